@@ -1,0 +1,229 @@
+//! The calliper gripper model shared by the planner (collision checks) and MuJoCo (geoms).
+//!
+//! Hand frame: origin at the tool centre point (TCP, midway between the fingertips), +y the
+//! closing axis (thumb pad at -y, index pad at +y), +z the approach direction, +x = y × z.
+//! Metres throughout. See `models/gripper.toml` for the numbers and where they come from.
+
+use crate::error::{Error, Result};
+use crate::math::{Iso3, Vector3};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// The gripper's geometry and force limits, as read from `models/gripper.toml`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GripperSpec {
+    /// A name for reports.
+    pub name: String,
+    /// Widest gap between the fingertip pads, metres.
+    pub max_opening_m: f64,
+    /// Force used to hold an object, newtons.
+    pub grip_force_n: f64,
+    /// Actuator force limit, newtons.
+    pub max_grip_force_n: f64,
+    /// Smallest controllable pinch force, newtons.
+    pub min_grip_force_n: f64,
+    /// Sliding friction coefficient of the fingertip pads.
+    pub finger_friction: f64,
+    /// Mass of one finger, kg.
+    pub finger_mass_kg: f64,
+    /// Mass of the palm (with wrist), kg.
+    pub palm_mass_kg: f64,
+    /// Extra opening beyond the object's width while approaching, metres.
+    pub approach_clearance_m: f64,
+    /// Half extents of one fingertip pad (x, y = thickness, z = length), metres.
+    pub pad_half: [f64; 3],
+    /// How far the pads reach past the TCP along +z, metres.
+    pub tip_beyond_tcp_m: f64,
+    /// Half extents of the palm box, metres.
+    pub palm_half: [f64; 3],
+    /// Gap between the pads' back ends and the palm's front face, metres.
+    pub palm_gap_m: f64,
+    /// Radius of the wrist cylinder, metres.
+    pub wrist_radius_m: f64,
+    /// Half length of the wrist cylinder, metres.
+    pub wrist_half_length_m: f64,
+}
+
+/// One primitive of the hand in the hand frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum HandShape {
+    /// A box: pose of its centre in the hand frame and half extents.
+    Box {
+        /// Which part of the hand this is.
+        part: HandPart,
+        /// Centre pose in the hand frame.
+        pose: Iso3,
+        /// Half extents, metres.
+        half: Vector3,
+    },
+    /// A cylinder along its local z axis.
+    Cylinder {
+        /// Which part of the hand this is.
+        part: HandPart,
+        /// Centre pose in the hand frame.
+        pose: Iso3,
+        /// Radius, metres.
+        radius: f64,
+        /// Half length, metres.
+        half_length: f64,
+    },
+}
+
+/// The parts of the hand.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum HandPart {
+    /// Thumb fingertip pad (at -y).
+    Thumb,
+    /// Index fingertip pad (at +y).
+    Index,
+    /// Palm.
+    Palm,
+    /// Wrist.
+    Wrist,
+}
+
+impl GripperSpec {
+    /// Reads and validates a gripper file.
+    ///
+    /// # Errors
+    /// [`Error::Io`] when the file cannot be read, [`Error::Invalid`] naming the field when a value
+    /// is missing, unknown, non-finite or out of range.
+    pub fn load(path: &Path) -> Result<Self> {
+        let text = crate::error::read_text(path)?;
+        let spec: GripperSpec = crate::error::parse_toml(path, &text)?;
+        spec.validate(path)?;
+        Ok(spec)
+    }
+
+    /// The gripper shipped in `models/gripper.toml` (compiled in, so the library works anywhere).
+    pub fn default_hand() -> Self {
+        let text = include_str!("../../models/gripper.toml");
+        let path = Path::new("models/gripper.toml");
+        let spec: GripperSpec = crate::error::parse_toml(path, text).expect("shipped gripper parses");
+        spec.validate(path).expect("shipped gripper is valid");
+        spec
+    }
+
+    /// Checks every number: finite, positive where a size, force limits ordered.
+    pub fn validate(&self, path: &Path) -> Result<()> {
+        let positive = [
+            ("max_opening_m", self.max_opening_m),
+            ("grip_force_n", self.grip_force_n),
+            ("max_grip_force_n", self.max_grip_force_n),
+            ("min_grip_force_n", self.min_grip_force_n),
+            ("finger_friction", self.finger_friction),
+            ("finger_mass_kg", self.finger_mass_kg),
+            ("palm_mass_kg", self.palm_mass_kg),
+            ("pad_half[0]", self.pad_half[0]),
+            ("pad_half[1]", self.pad_half[1]),
+            ("pad_half[2]", self.pad_half[2]),
+            ("palm_half[0]", self.palm_half[0]),
+            ("palm_half[1]", self.palm_half[1]),
+            ("palm_half[2]", self.palm_half[2]),
+            ("wrist_radius_m", self.wrist_radius_m),
+            ("wrist_half_length_m", self.wrist_half_length_m),
+        ];
+        for (field, v) in positive {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(Error::invalid(path, field, format!("a positive finite number, found {v}")));
+            }
+        }
+        for (field, v) in [
+            ("approach_clearance_m", self.approach_clearance_m),
+            ("tip_beyond_tcp_m", self.tip_beyond_tcp_m),
+            ("palm_gap_m", self.palm_gap_m),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(Error::invalid(path, field, format!("a non-negative finite number, found {v}")));
+            }
+        }
+        if !(self.min_grip_force_n <= self.grip_force_n && self.grip_force_n <= self.max_grip_force_n) {
+            return Err(Error::invalid(
+                path,
+                "grip_force_n",
+                format!(
+                    "min_grip_force_n <= grip_force_n <= max_grip_force_n, found {} <= {} <= {}",
+                    self.min_grip_force_n, self.grip_force_n, self.max_grip_force_n
+                ),
+            ));
+        }
+        if self.max_opening_m > 0.5 {
+            return Err(Error::invalid(path, "max_opening_m", "at most 0.5 m for a hand"));
+        }
+        Ok(())
+    }
+
+    /// Centre of a pad along z in the hand frame.
+    pub fn pad_centre_z(&self) -> f64 {
+        self.tip_beyond_tcp_m - self.pad_half[2]
+    }
+
+    /// Centre of the palm along z in the hand frame.
+    pub fn palm_centre_z(&self) -> f64 {
+        self.pad_centre_z() - self.pad_half[2] - self.palm_gap_m - self.palm_half[2]
+    }
+
+    /// Centre of the wrist cylinder along z in the hand frame.
+    pub fn wrist_centre_z(&self) -> f64 {
+        self.palm_centre_z() - self.palm_half[2] - self.wrist_half_length_m
+    }
+
+    /// Length of the hand from the pads' front faces to the back of the wrist, metres.
+    pub fn hand_length(&self) -> f64 {
+        self.tip_beyond_tcp_m - (self.wrist_centre_z() - self.wrist_half_length_m)
+    }
+
+    /// The hand's primitives in the hand frame with the pads' inner faces `opening` metres apart.
+    /// `opening` is clamped to `0..=max_opening_m`.
+    pub fn shapes(&self, opening: f64) -> Vec<HandShape> {
+        let w = opening.clamp(0.0, self.max_opening_m);
+        let pad_y = w / 2.0 + self.pad_half[1];
+        let pad_half = Vector3::from(self.pad_half);
+        let pad_z = self.pad_centre_z();
+        vec![
+            HandShape::Box { part: HandPart::Thumb, pose: Iso3::translation(0.0, -pad_y, pad_z), half: pad_half },
+            HandShape::Box { part: HandPart::Index, pose: Iso3::translation(0.0, pad_y, pad_z), half: pad_half },
+            HandShape::Box {
+                part: HandPart::Palm,
+                pose: Iso3::translation(0.0, 0.0, self.palm_centre_z()),
+                half: Vector3::from(self.palm_half),
+            },
+            HandShape::Cylinder {
+                part: HandPart::Wrist,
+                pose: Iso3::translation(0.0, 0.0, self.wrist_centre_z()),
+                radius: self.wrist_radius_m,
+                half_length: self.wrist_half_length_m,
+            },
+        ]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn shipped_hand_is_valid_and_stacks_along_minus_z() {
+        let g = GripperSpec::default_hand();
+        assert!((g.max_opening_m - 0.10).abs() < 1e-12);
+        assert!(g.palm_centre_z() < g.pad_centre_z());
+        assert!(g.wrist_centre_z() < g.palm_centre_z());
+        let shapes = g.shapes(0.06);
+        match shapes[1] {
+            HandShape::Box { pose, half, .. } => {
+                let inner = pose.translation.vector.y - half.y;
+                assert!((inner - 0.03).abs() < 1e-12, "index pad inner face at +w/2");
+            }
+            _ => panic!("index pad is a box"),
+        }
+    }
+
+    #[test]
+    fn bad_values_name_the_field() {
+        let mut g = GripperSpec::default_hand();
+        g.pad_half[1] = -1.0;
+        let e = g.validate(Path::new("x.toml")).unwrap_err().to_string();
+        assert!(e.contains("x.toml") && e.contains("pad_half[1]"), "{e}");
+    }
+}

@@ -1,0 +1,15 @@
+//! graspsim: plan grasps on unknown objects from single-view 2.5D point clouds (Richtsfeld &
+//! Vincze, "Robotic Grasping of Unknown Objects") and test them in a headless MuJoCo world.
+//!
+//! Modules in pipeline order: [`world`] (scenes → MuJoCo), [`sensor`] (laser, stereo),
+//! [`register`] (ICP), [`cloud`] / [`segment`] / [`grasp`] (the planner, pure Rust),
+//! [`exec`] (IK, motion, lift-and-hold trials), [`campaign`] and [`report`].
+//! Conventions (frames, units) are in [`math`].
+
+pub mod cloud;
+pub mod error;
+pub mod exec;
+pub mod grasp;
+pub mod math;
+
+pub use error::{Error, Result};

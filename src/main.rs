@@ -1,0 +1,144 @@
+//! The `graspsim` command line: campaign, scene, scan, plan, report, check.
+
+use anyhow::{Context, Result};
+use clap::{Parser, Subcommand};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+mod cli;
+
+/// Plan grasps on unknown objects from single-view 2.5D point clouds (Richtsfeld & Vincze) and
+/// test them in a headless MuJoCo world.
+#[derive(Debug, Parser)]
+#[command(name = "graspsim", version, about, long_about = None)]
+struct Args {
+    /// Directory of the models (objects, world, gripper, arm); default: the shipped `models/`.
+    #[arg(long, global = true)]
+    models: Option<PathBuf>,
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Run a campaign of trials (the main job) and write trials.csv, summary.json, report.md and
+    /// figures/ into the output directory. Without arguments: the paper's campaign
+    /// (scenes/paper.toml) into results/paper/.
+    Campaign {
+        /// Campaign file (TOML).
+        #[arg(long, default_value = "scenes/paper.toml")]
+        campaign: PathBuf,
+        /// Output directory (default: results/<campaign name>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Worker threads (default: all cores).
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Override the campaign's seed.
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Complete an interrupted campaign in --out without repeating or losing a trial.
+        #[arg(long)]
+        resume: bool,
+    },
+    /// Write a scene (arm, gripper, table, objects, lights, cameras, textures) as MuJoCo XML with
+    /// its assets beside it.
+    Scene {
+        /// Scene file (TOML).
+        file: PathBuf,
+        /// Output MJCF file; texture PNGs are written into the same directory.
+        #[arg(long)]
+        mjcf: PathBuf,
+    },
+    /// Simulate a sensor on a scene and write the point cloud (PLY or PCD by extension) and
+    /// CLOUD.json with quality figures beside it.
+    Scan {
+        /// Scene file (TOML).
+        file: PathBuf,
+        /// laser, stereo or both (stereo registered onto laser by ICP).
+        #[arg(long, value_parser = ["laser", "stereo", "both"])]
+        sensor: String,
+        /// Output cloud (.ply or .pcd).
+        #[arg(long)]
+        out: PathBuf,
+        /// Also write the rendered images, disparity and depth-error maps (PNG) into this directory.
+        #[arg(long)]
+        images: Option<PathBuf>,
+        /// Seed of the sensor noise.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+    },
+    /// Plan grasps on a point cloud file and write PLAN.json (and a figure).
+    Plan {
+        /// Input cloud (.ply or .pcd), any frame.
+        cloud: PathBuf,
+        /// Gripper file (default: models/gripper.toml).
+        #[arg(long)]
+        gripper: Option<PathBuf>,
+        /// Output plan (JSON); default: print to stdout.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Also draw the plan (PNG) like the paper's Fig. 6-8.
+        #[arg(long)]
+        figure: Option<PathBuf>,
+        /// Planner: paper (the paper's method) or centroid_axis (simple baseline).
+        #[arg(long, default_value = "paper")]
+        planner: String,
+    },
+    /// Rebuild report.md, summary.json and figures/ of a results directory from its trials.csv.
+    Report {
+        /// Results directory.
+        dir: PathBuf,
+    },
+    /// Compare a results directory with a baseline summary; exit 1 when a rate fell below the
+    /// baseline by more than its statistical tolerance.
+    Check {
+        /// Results directory.
+        dir: PathBuf,
+        /// Baseline summary.json.
+        #[arg(long)]
+        baseline: PathBuf,
+    },
+}
+
+fn main() -> ExitCode {
+    let args = Args::parse();
+    match run(args) {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("graspsim: error: {e:#}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+fn run(args: Args) -> Result<ExitCode> {
+    let models_dir = args.models.unwrap_or_else(graspsim::world::default_models_dir);
+    match args.command {
+        Command::Scene { file, mjcf } => {
+            let models = graspsim::world::Models::load(&models_dir).context("loading the models")?;
+            cli::scene(&models, &file, &mjcf)?;
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Scan { file, sensor, out, images, seed } => {
+            let models = graspsim::world::Models::load(&models_dir).context("loading the models")?;
+            cli::scan(&models, &file, &sensor, &out, images.as_deref(), seed)?;
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Plan { cloud, gripper, out, figure, planner } => {
+            let gripper_path = gripper.unwrap_or_else(|| models_dir.join("gripper.toml"));
+            cli::plan(&cloud, &gripper_path, out.as_deref(), figure.as_deref(), &planner)?;
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Campaign { campaign, out, threads, seed, resume } => {
+            let models = graspsim::world::Models::load(&models_dir).context("loading the models")?;
+            cli::campaign(&models, &campaign, out, threads, seed, resume)?;
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Report { dir } => {
+            cli::report(&dir)?;
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Check { dir, baseline } => cli::check(&dir, &baseline),
+    }
+}

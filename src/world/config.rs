@@ -1,0 +1,214 @@
+//! The fixed lab: table, arm base, sensor rig (`models/world.toml`).
+
+use crate::error::{Error, Result};
+use crate::math::{Iso3, Point3, UnitQuat, Vector3};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// The blue table (top at z = 0, centred on the world origin).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TableConfig {
+    /// Extents of the top along x and y, metres.
+    pub size_m: [f64; 2],
+    /// Thickness of the top, metres.
+    pub thickness_m: f64,
+    /// Length of the legs below the top, metres.
+    pub leg_height_m: f64,
+    /// Colour, RGB 0..1.
+    pub rgb: [f64; 3],
+    /// Sliding friction.
+    pub friction: f64,
+    /// Contrast of its faint texture, 0..1.
+    pub texture_contrast: f64,
+    /// Rendered gloss, 0..1.
+    pub specular: f64,
+}
+
+/// The region where objects may stand (in reach and view), world frame.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlacementConfig {
+    /// Allowed x range of an object's footprint, metres.
+    pub x_m: [f64; 2],
+    /// Allowed y range of an object's footprint, metres.
+    pub y_m: [f64; 2],
+    /// Smallest gap between two footprints, metres.
+    pub min_gap_m: f64,
+}
+
+/// Where the arm stands.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ArmPlacement {
+    /// URDF file, relative to the models directory.
+    pub urdf: String,
+    /// Base origin in the world, metres.
+    pub base_position_m: [f64; 3],
+    /// Rotation of the base about z, degrees.
+    pub base_yaw_deg: f64,
+}
+
+/// The laser scanner's origin and its central ray.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LaserConfig {
+    /// Scanner origin, world, metres.
+    pub position_m: [f64; 3],
+    /// Point the 0/0 pan/tilt ray goes through, world, metres.
+    pub look_at_m: [f64; 3],
+}
+
+/// The stereo camera.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StereoConfig {
+    /// Midpoint between the cameras, world, metres.
+    pub position_m: [f64; 3],
+    /// Point the rig's optical axis goes through, world, metres.
+    pub look_at_m: [f64; 3],
+    /// Distance between the camera centres, metres.
+    pub baseline_m: f64,
+    /// Each camera's rotation toward the other about its vertical axis, degrees.
+    pub toe_in_deg: f64,
+    /// Image width, pixels.
+    pub width: usize,
+    /// Image height, pixels.
+    pub height: usize,
+    /// Vertical field of view, degrees.
+    pub fovy_deg: f64,
+    /// Calibration error (rig frame translation), millimetres.
+    pub calibration_error_mm: [f64; 3],
+    /// Calibration error (rig frame rotation vector), degrees.
+    pub calibration_error_deg: [f64; 3],
+}
+
+/// The whole fixed lab.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WorldConfig {
+    /// Table.
+    pub table: TableConfig,
+    /// Placement region.
+    pub placement: PlacementConfig,
+    /// Arm base.
+    pub arm: ArmPlacement,
+    /// Laser scanner.
+    pub laser: LaserConfig,
+    /// Stereo camera.
+    pub stereo: StereoConfig,
+}
+
+/// A pose at `position` whose +x axis points at `target` with +z as close to world up as possible
+/// (the frame of a scanner or of a computer-vision rig turned so that its forward axis is x).
+pub fn look_at_x_forward(position: Point3, target: Point3) -> Iso3 {
+    let x = (target - position).normalize();
+    let y = Vector3::z().cross(&x).normalize();
+    let z = x.cross(&y);
+    let rot = nalgebra::Rotation3::from_matrix_unchecked(nalgebra::Matrix3::from_columns(&[x, y, z]));
+    Iso3::from_parts(position.into(), UnitQuat::from_rotation_matrix(&rot))
+}
+
+/// A computer-vision camera/rig pose at `position` looking at `target`: +z forward, +x right,
+/// +y down (image rows), with the horizon level.
+pub fn look_at_cv(position: Point3, target: Point3) -> Iso3 {
+    let z = (target - position).normalize();
+    let x = z.cross(&Vector3::z()).normalize();
+    let y = z.cross(&x);
+    let rot = nalgebra::Rotation3::from_matrix_unchecked(nalgebra::Matrix3::from_columns(&[x, y, z]));
+    Iso3::from_parts(position.into(), UnitQuat::from_rotation_matrix(&rot))
+}
+
+impl WorldConfig {
+    /// Reads and validates the world file.
+    ///
+    /// # Errors
+    /// [`Error::Io`] or [`Error::Invalid`] naming the file and the field.
+    pub fn load(path: &Path) -> Result<WorldConfig> {
+        let text = crate::error::read_text(path)?;
+        let cfg: WorldConfig = crate::error::parse_toml(path, &text)?;
+        cfg.validate(path)?;
+        Ok(cfg)
+    }
+
+    /// Checks sizes, ranges and that the placement region lies on the table.
+    pub fn validate(&self, path: &Path) -> Result<()> {
+        let t = &self.table;
+        for (field, v) in [
+            ("table.size_m[0]", t.size_m[0]),
+            ("table.size_m[1]", t.size_m[1]),
+            ("table.thickness_m", t.thickness_m),
+            ("table.leg_height_m", t.leg_height_m),
+            ("table.friction", t.friction),
+            ("stereo.baseline_m", self.stereo.baseline_m),
+            ("stereo.fovy_deg", self.stereo.fovy_deg),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(Error::invalid(path, field, format!("a positive number, found {v}")));
+            }
+        }
+        let p = &self.placement;
+        let (hx, hy) = (t.size_m[0] / 2.0, t.size_m[1] / 2.0);
+        if !(p.x_m[0] < p.x_m[1] && p.x_m[0] >= -hx && p.x_m[1] <= hx) {
+            return Err(Error::invalid(path, "placement.x_m", format!("an increasing range within the table [{}, {hx}]", -hx)));
+        }
+        if !(p.y_m[0] < p.y_m[1] && p.y_m[0] >= -hy && p.y_m[1] <= hy) {
+            return Err(Error::invalid(path, "placement.y_m", format!("an increasing range within the table [{}, {hy}]", -hy)));
+        }
+        if !(p.min_gap_m.is_finite() && p.min_gap_m >= 0.0) {
+            return Err(Error::invalid(path, "placement.min_gap_m", "a gap >= 0 in metres"));
+        }
+        let s = &self.stereo;
+        if !(16..=4096).contains(&s.width) || !(16..=4096).contains(&s.height) {
+            return Err(Error::invalid(path, "stereo.width", "image size in 16..4096 pixels"));
+        }
+        if !(0.0..=30.0).contains(&s.toe_in_deg) {
+            return Err(Error::invalid(path, "stereo.toe_in_deg", "degrees in 0..30"));
+        }
+        Ok(())
+    }
+
+    /// The laser scanner's frame in the world: origin at the scanner, +x the 0/0 ray, +z up-ish.
+    pub fn laser_pose(&self) -> Iso3 {
+        look_at_x_forward(Point3::from(self.laser.position_m), Point3::from(self.laser.look_at_m))
+    }
+
+    /// The stereo rig's true frame in the world (computer-vision convention: +z forward,
+    /// +x toward the right camera, +y down).
+    pub fn stereo_rig_pose(&self) -> Iso3 {
+        look_at_cv(Point3::from(self.stereo.position_m), Point3::from(self.stereo.look_at_m))
+    }
+
+    /// The rig pose the stereo triangulation believes (true pose composed with the calibration
+    /// error, applied in the rig frame).
+    pub fn stereo_calibrated_pose(&self) -> Iso3 {
+        let e = &self.stereo;
+        let t = Vector3::from(e.calibration_error_mm) / 1000.0;
+        let r = Vector3::from(e.calibration_error_deg).map(f64::to_radians);
+        self.stereo_rig_pose() * Iso3::new(t, r)
+    }
+
+    /// The arm base pose in the world.
+    pub fn arm_base_pose(&self) -> Iso3 {
+        let a = &self.arm;
+        Iso3::new(Vector3::from(a.base_position_m), Vector3::z() * a.base_yaw_deg.to_radians())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn look_at_frames_point_where_asked() {
+        let p = Point3::new(-0.7, 0.0, 0.6);
+        let t = Point3::new(0.0, 0.0, 0.0);
+        let f = look_at_x_forward(p, t);
+        let fwd = f.rotation * Vector3::x();
+        assert!((fwd - (t - p).normalize()).norm() < 1e-12);
+        let c = look_at_cv(p, t);
+        assert!(((c.rotation * Vector3::z()) - (t - p).normalize()).norm() < 1e-12);
+        assert!((c.rotation * Vector3::x()).z.abs() < 1e-12, "horizon level");
+        assert!((c.rotation * Vector3::y()).z < 0.0, "image y points down");
+    }
+}

@@ -1,0 +1,281 @@
+//! Writes a whole scene — arm, gripper, table, objects, lights, cameras, textures — as MuJoCo XML.
+//!
+//! Naming (relied on by the sensors, the executor and the tests):
+//! * table geoms `table_top`, `table_leg_<i>` (group 2), object bodies `obj_<Name>` with a free
+//!   joint `obj_<Name>_free` and geoms `obj_<Name>` or `obj_<Name>_<i>` (group 0),
+//! * robot geoms in group 1 (the laser ignores group 1), names given by [`crate::world::arm`],
+//! * cameras `stereo_left`, `stereo_right`, site `laser_origin`.
+
+use crate::math::{Iso3, UnitQuat, Vector3};
+use crate::world::config::WorldConfig;
+use crate::world::mesh::{revolved_frusta, superellipsoid};
+use crate::world::objects::Shape;
+use crate::world::scene::{PlacedObject, Scene};
+use crate::world::texture::{name_seed, print_texture};
+use std::fmt::Write;
+
+/// Geom group of scene geoms (objects).
+pub const OBJECT_GROUP: u8 = 0;
+/// Geom group of robot geoms (arm, hand): invisible to the laser's ray casts.
+pub const ROBOT_GROUP: u8 = 1;
+/// Geom group of the table.
+pub const TABLE_GROUP: u8 = 2;
+
+/// The robot's part of the MJCF (from [`crate::world::arm`]): pieces placed into the right sections.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct RobotXml {
+    /// Bodies inside `<worldbody>`.
+    pub worldbody: String,
+    /// Entries inside `<actuator>`.
+    pub actuators: String,
+    /// Entries inside `<contact>`.
+    pub contact: String,
+    /// Entries inside `<default>`.
+    pub defaults: String,
+    /// Entries inside `<equality>`.
+    pub equality: String,
+}
+
+/// A camera to place: name, computer-vision pose (x right, y down, z forward) and vertical fov.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CameraSpec {
+    /// MJCF camera name.
+    pub name: String,
+    /// Camera frame in the world, computer-vision convention.
+    pub cv_pose: Iso3,
+    /// Vertical field of view, degrees.
+    pub fovy_deg: f64,
+}
+
+/// The XML and the asset files that go beside it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MjcfScene {
+    /// The MJCF document.
+    pub xml: String,
+    /// (file name, bytes) of assets referenced by relative path.
+    pub assets: Vec<(String, Vec<u8>)>,
+}
+
+/// Converts a computer-vision camera pose (looks along +z, y down) to a MuJoCo camera frame
+/// (looks along -z, y up): a half turn about the camera's x axis.
+pub fn cv_to_mujoco_camera(cv_pose: &Iso3) -> Iso3 {
+    let flip = UnitQuat::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI);
+    Iso3::from_parts(cv_pose.translation, cv_pose.rotation * flip)
+}
+
+fn v3(v: &Vector3) -> String {
+    format!("{:.6} {:.6} {:.6}", v.x, v.y, v.z)
+}
+
+fn quat(q: &UnitQuat) -> String {
+    format!("{:.9} {:.9} {:.9} {:.9}", q.w, q.i, q.j, q.k)
+}
+
+/// Builds the scene's MJCF.
+///
+/// `physics_option` is the `<option>` element (see [`crate::exec::physics`]), `robot` the arm and
+/// hand, `cameras` the stereo pair. Texture PNGs are returned as assets.
+pub fn scene_mjcf(
+    scene: &Scene,
+    world: &WorldConfig,
+    robot: &RobotXml,
+    cameras: &[CameraSpec],
+    physics_option: &str,
+) -> MjcfScene {
+    let mut assets = Vec::new();
+    let mut asset_xml = String::new();
+    let mut body_xml = String::new();
+    let (img_w, img_h) = cameras.first().map(|_| (world.stereo.width, world.stereo.height)).unwrap_or((640, 480));
+
+    // Table: blue top with a faint grain, four legs.
+    let t = &world.table;
+    let table_look = crate::world::objects::Appearance {
+        rgb: t.rgb,
+        ink_rgb: [t.rgb[0] * 0.6, t.rgb[1] * 0.6, t.rgb[2] * 0.7],
+        texture_contrast: t.texture_contrast,
+        texture_scale_mm: 3.0,
+        specular: t.specular,
+    };
+    let table_png = print_texture(&table_look, 200.0, 256, name_seed("table")).to_png();
+    assets.push(("table.png".to_string(), table_png));
+    let _ = writeln!(asset_xml, r#"    <texture name="tex_table" type="2d" file="table.png"/>"#);
+    let _ = writeln!(
+        asset_xml,
+        r#"    <material name="mat_table" texture="tex_table" texrepeat="4 4" texuniform="false" specular="{:.3}" rgba="1 1 1 1"/>"#,
+        t.specular
+    );
+    let (hx, hy, ht) = (t.size_m[0] / 2.0, t.size_m[1] / 2.0, t.thickness_m / 2.0);
+    let _ = writeln!(
+        body_xml,
+        r#"    <geom name="table_top" type="box" group="{TABLE_GROUP}" pos="0 0 {:.6}" size="{hx:.6} {hy:.6} {ht:.6}" material="mat_table" friction="{:.3} 0.005 0.0001"/>"#,
+        -ht, t.friction
+    );
+    for (i, (sx, sy)) in [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)].iter().enumerate() {
+        let _ = writeln!(
+            body_xml,
+            r#"    <geom name="table_leg_{i}" type="box" group="{TABLE_GROUP}" pos="{:.6} {:.6} {:.6}" size="0.025 0.025 {:.6}" rgba="0.3 0.3 0.32 1"/>"#,
+            sx * (hx - 0.05),
+            sy * (hy - 0.05),
+            -t.thickness_m - t.leg_height_m / 2.0,
+            t.leg_height_m / 2.0
+        );
+    }
+
+    // Sensors: a site at the laser origin, the stereo cameras.
+    let laser = world.laser_pose();
+    let _ = writeln!(
+        body_xml,
+        r#"    <site name="laser_origin" pos="{}" quat="{}" size="0.01" group="3"/>"#,
+        v3(&laser.translation.vector),
+        quat(&laser.rotation)
+    );
+    for cam in cameras {
+        let mj = cv_to_mujoco_camera(&cam.cv_pose);
+        let _ = writeln!(
+            body_xml,
+            r#"    <camera name="{}" pos="{}" quat="{}" fovy="{:.6}"/>"#,
+            cam.name,
+            v3(&mj.translation.vector),
+            quat(&mj.rotation),
+            cam.fovy_deg
+        );
+    }
+
+    // Objects.
+    for obj in &scene.objects {
+        object_xml(obj, &mut asset_xml, &mut body_xml, &mut assets);
+    }
+
+    let mut xml = String::new();
+    let _ = writeln!(xml, r#"<mujoco model="graspsim_{}">"#, scene.name);
+    let _ = writeln!(xml, r#"  <compiler angle="radian" autolimits="true"/>"#);
+    let _ = writeln!(xml, "  {}", physics_option.trim());
+    let _ = writeln!(xml, "  <visual>");
+    let _ = writeln!(xml, r#"    <global offwidth="{img_w}" offheight="{img_h}"/>"#);
+    let _ = writeln!(xml, r#"    <quality shadowsize="0" offsamples="0"/>"#);
+    let _ = writeln!(xml, r#"    <map znear="0.01" zfar="20"/>"#);
+    let _ = writeln!(xml, r#"    <headlight ambient="0.35 0.35 0.35" diffuse="0.25 0.25 0.25" specular="0.1 0.1 0.1"/>"#);
+    let _ = writeln!(xml, "  </visual>");
+    let _ = writeln!(xml, "  <default>\n{}  </default>", robot.defaults);
+    let _ = writeln!(xml, "  <asset>\n{asset_xml}  </asset>");
+    let _ = writeln!(xml, "  <worldbody>");
+    let _ = writeln!(
+        xml,
+        r#"    <light name="ceiling" directional="true" castshadow="false" pos="0 0 2.5" dir="0.25 0.1 -1" diffuse="0.55 0.55 0.55" specular="0.25 0.25 0.25"/>"#
+    );
+    let _ = writeln!(
+        xml,
+        r#"    <light name="front" directional="false" castshadow="false" pos="-1.2 -0.4 1.4" dir="1 0.3 -1" diffuse="0.3 0.3 0.3" specular="0.1 0.1 0.1"/>"#
+    );
+    xml.push_str(&body_xml);
+    xml.push_str(&robot.worldbody);
+    let _ = writeln!(xml, "  </worldbody>");
+    if !robot.actuators.trim().is_empty() {
+        let _ = writeln!(xml, "  <actuator>\n{}  </actuator>", robot.actuators);
+    }
+    if !robot.contact.trim().is_empty() {
+        let _ = writeln!(xml, "  <contact>\n{}  </contact>", robot.contact);
+    }
+    if !robot.equality.trim().is_empty() {
+        let _ = writeln!(xml, "  <equality>\n{}  </equality>", robot.equality);
+    }
+    let _ = writeln!(xml, "</mujoco>");
+    MjcfScene { xml, assets }
+}
+
+fn object_xml(obj: &PlacedObject, asset_xml: &mut String, body_xml: &mut String, assets: &mut Vec<(String, Vec<u8>)>) {
+    let s = &obj.spec;
+    let name = &s.name;
+    let extent_mm = s.shape.half_extents().max() * 2000.0;
+    let png = print_texture(&s.appearance, extent_mm, 256, name_seed(name)).to_png();
+    assets.push((format!("{name}.png"), png));
+    let _ = writeln!(asset_xml, r#"    <texture name="tex_{name}" type="cube" file="{name}.png"/>"#);
+    let _ = writeln!(
+        asset_xml,
+        r#"    <material name="mat_{name}" texture="tex_{name}" specular="{:.3}" shininess="{:.3}" rgba="1 1 1 1"/>"#,
+        s.appearance.specular,
+        0.2 + 0.7 * s.appearance.specular
+    );
+    let c = &s.contact;
+    let common = format!(
+        r#"group="{OBJECT_GROUP}" material="mat_{name}" friction="{:.3} 0.005 0.0001" solref="{:.4} {:.3}" solimp="{:.3} {:.3} {:.4}" condim="4""#,
+        c.friction, c.solref[0], c.solref[1], c.solimp[0], c.solimp[1], c.solimp[2]
+    );
+    let t = obj.pose.translation.vector;
+    let _ = writeln!(
+        body_xml,
+        r#"    <body name="obj_{name}" pos="{:.6} {:.6} 0" quat="{}">"#,
+        t.x,
+        t.y,
+        quat(&obj.pose.rotation)
+    );
+    let _ = writeln!(body_xml, r#"      <freejoint name="obj_{name}_free"/>"#);
+    // Mass is given for the whole object: with several geoms, shared by volume via density.
+    match &s.shape {
+        Shape::Box { size_m } => {
+            let _ = writeln!(
+                body_xml,
+                r#"      <geom name="obj_{name}" type="box" pos="0 0 {:.6}" size="{:.6} {:.6} {:.6}" mass="{:.6}" {common}/>"#,
+                size_m[2] / 2.0,
+                size_m[0] / 2.0,
+                size_m[1] / 2.0,
+                size_m[2] / 2.0,
+                s.mass_kg
+            );
+        }
+        Shape::Cylinder { diameter_m, height_m } => {
+            let _ = writeln!(
+                body_xml,
+                r#"      <geom name="obj_{name}" type="cylinder" pos="0 0 {:.6}" size="{:.6} {:.6}" mass="{:.6}" {common}/>"#,
+                height_m / 2.0,
+                diameter_m / 2.0,
+                height_m / 2.0,
+                s.mass_kg
+            );
+        }
+        Shape::Superellipsoid { size_m, exponent } => {
+            let mesh = superellipsoid(*size_m, *exponent, 48, 24);
+            let _ = writeln!(
+                asset_xml,
+                r#"    <mesh name="mesh_{name}" vertex="{}" face="{}"/>"#,
+                mesh.vertex_attr(),
+                mesh.face_attr()
+            );
+            let _ = writeln!(
+                body_xml,
+                r#"      <geom name="obj_{name}" type="mesh" mesh="mesh_{name}" mass="{:.6}" {common}/>"#,
+                s.mass_kg
+            );
+        }
+        Shape::Revolved { profile } => {
+            let frusta = revolved_frusta(profile, 40);
+            let volumes: Vec<f64> = profile
+                .windows(2)
+                .map(|w| {
+                    let (h, r0, r1) = (w[1][0] - w[0][0], w[0][1], w[1][1]);
+                    std::f64::consts::PI * h / 3.0 * (r0 * r0 + r0 * r1 + r1 * r1)
+                })
+                .collect();
+            let total: f64 = volumes.iter().sum();
+            for (i, mesh) in frusta.iter().enumerate() {
+                let _ = writeln!(
+                    asset_xml,
+                    r#"    <mesh name="mesh_{name}_{i}" vertex="{}" face="{}"/>"#,
+                    mesh.vertex_attr(),
+                    mesh.face_attr()
+                );
+                let _ = writeln!(
+                    body_xml,
+                    r#"      <geom name="obj_{name}_{i}" type="mesh" mesh="mesh_{name}_{i}" mass="{:.6}" {common}/>"#,
+                    s.mass_kg * volumes[i] / total
+                );
+            }
+        }
+    }
+    let _ = writeln!(body_xml, "    </body>");
+}
+
+/// The physics `<option>` used when none is given (see [`crate::exec::physics`] for the one the
+/// trials use).
+pub const DEFAULT_OPTION: &str =
+    r#"<option timestep="0.002" integrator="implicitfast" solver="Newton" cone="elliptic" impratio="10"/>"#;

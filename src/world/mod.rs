@@ -1,0 +1,191 @@
+//! The simulated world: the object library, the fixed lab, scene files, and their MuJoCo model.
+//!
+//! [`Models`] is everything under `models/` (read once); [`CompiledScene`] is one scene as a
+//! MuJoCo model (constant, shared by all trials of that scene) plus what the sensors need to know
+//! about each geom. Trials make their own `MjData` from it.
+
+pub mod arm;
+pub mod config;
+pub mod mesh;
+pub mod mjcf;
+pub mod objects;
+pub mod optics;
+pub mod scene;
+pub mod texture;
+
+use crate::error::{Error, Result};
+use crate::grasp::gripper::GripperSpec;
+use crate::math::{Iso3, Point3, Vector3};
+use crate::sensor::stereo::StereoRig;
+use mujoco_rs::prelude::*;
+use std::path::{Path, PathBuf};
+
+pub use config::WorldConfig;
+pub use objects::{ObjectLibrary, ObjectSpec, Shape};
+pub use optics::SurfaceOptics;
+pub use scene::{PlacedObject, Scene};
+
+/// The directory of the shipped models (`models/` beside Cargo.toml).
+pub fn default_models_dir() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("models")
+}
+
+/// Everything under `models/`: objects, lab, hand, arm.
+#[derive(Debug, Clone)]
+pub struct Models {
+    /// The ten objects.
+    pub library: ObjectLibrary,
+    /// Table, arm base, sensor rig.
+    pub world: WorldConfig,
+    /// The calliper hand.
+    pub gripper: GripperSpec,
+    /// The 7-DOF arm (from its URDF).
+    pub arm: arm::ArmModel,
+    /// Where they were read from.
+    pub dir: PathBuf,
+}
+
+impl Models {
+    /// Reads and validates `dir/objects/*.toml`, `dir/world.toml`, `dir/gripper.toml` and the arm URDF.
+    ///
+    /// # Errors
+    /// The first file that does not load, naming the file and the field.
+    pub fn load(dir: &Path) -> Result<Models> {
+        let library = ObjectLibrary::load_dir(&dir.join("objects"))?;
+        let world = WorldConfig::load(&dir.join("world.toml"))?;
+        let gripper = GripperSpec::load(&dir.join("gripper.toml"))?;
+        let arm = arm::ArmModel::load(&dir.join(&world.arm.urdf))?;
+        Ok(Models { library, world, gripper, arm, dir: dir.to_path_buf() })
+    }
+
+    /// The shipped models.
+    pub fn load_default() -> Result<Models> {
+        Models::load(&default_models_dir())
+    }
+
+    /// The stereo rig at its true pose.
+    pub fn stereo_rig(&self) -> StereoRig {
+        let s = &self.world.stereo;
+        StereoRig {
+            intrinsics: crate::sensor::stereo::PinholeIntrinsics::from_fovy(s.width, s.height, s.fovy_deg),
+            baseline_m: s.baseline_m,
+            toe_in_deg: s.toe_in_deg,
+            pose: self.world.stereo_rig_pose(),
+        }
+    }
+
+    /// The scene's MJCF: the arm and hand from the URDF and the gripper file, the lab, the objects.
+    pub fn scene_mjcf(&self, scene: &Scene) -> mjcf::MjcfScene {
+        let robot = arm::arm_mjcf(&self.arm, &self.gripper, &self.world.arm_base_pose());
+        let robot_xml = mjcf::RobotXml {
+            worldbody: robot.worldbody,
+            actuators: robot.actuators,
+            contact: robot.contact_excludes,
+            defaults: robot.defaults,
+            equality: String::new(),
+        };
+        let rig = self.stereo_rig();
+        let fovy = self.world.stereo.fovy_deg;
+        let cameras = [
+            mjcf::CameraSpec { name: "stereo_left".into(), cv_pose: rig.left_camera_pose(), fovy_deg: fovy },
+            mjcf::CameraSpec { name: "stereo_right".into(), cv_pose: rig.right_camera_pose(), fovy_deg: fovy },
+        ];
+        mjcf::scene_mjcf(scene, &self.world, &robot_xml, &cameras, &crate::exec::physics::option_xml())
+    }
+
+    /// Compiles a scene into a MuJoCo model.
+    ///
+    /// # Errors
+    /// [`Error::Mujoco`] when MuJoCo rejects the generated model (a bug, or a bad model file).
+    pub fn compile(&self, scene: &Scene) -> Result<CompiledScene> {
+        let mjcf = self.scene_mjcf(scene);
+        let model = load_mjcf(&mjcf)?;
+        let optics = geom_optics(&model, scene);
+        let mut objects = Vec::new();
+        for obj in &scene.objects {
+            let name = format!("obj_{}", obj.spec.name);
+            let body = model
+                .name_to_id(MjtObjBase::mjOBJ_BODY, &name)
+                .ok_or_else(|| Error::Mujoco(format!("compiled scene lacks body {name}")))?;
+            objects.push(ObjectBody { name: obj.spec.name.clone(), body });
+        }
+        Ok(CompiledScene { scene: scene.clone(), model, optics, objects, mjcf })
+    }
+}
+
+/// Loads generated MJCF (with its assets) through a MuJoCo virtual file system.
+pub fn load_mjcf(mjcf: &mjcf::MjcfScene) -> Result<MjModel> {
+    let mut vfs = MjVfs::new();
+    vfs.add_from_buffer("scene.xml", mjcf.xml.as_bytes()).map_err(|e| Error::Mujoco(format!("vfs: {e:?}")))?;
+    for (name, bytes) in &mjcf.assets {
+        vfs.add_from_buffer(name, bytes).map_err(|e| Error::Mujoco(format!("vfs {name}: {e:?}")))?;
+    }
+    MjModel::from_xml_vfs("scene.xml", &vfs).map_err(|e| Error::Mujoco(format!("scene.xml: {e}")))
+}
+
+/// An object's body in the compiled model.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ObjectBody {
+    /// Library name.
+    pub name: String,
+    /// MuJoCo body id.
+    pub body: usize,
+}
+
+/// One scene as a MuJoCo model plus the sensors' view of each geom.
+#[derive(Debug)]
+pub struct CompiledScene {
+    /// The scene.
+    pub scene: Scene,
+    /// The compiled model (constant; make one `MjData` per trial).
+    pub model: MjModel,
+    /// Optics per geom id.
+    pub optics: Vec<SurfaceOptics>,
+    /// Object bodies, in scene order.
+    pub objects: Vec<ObjectBody>,
+    /// The MJCF it was compiled from.
+    pub mjcf: mjcf::MjcfScene,
+}
+
+impl CompiledScene {
+    /// The object's optimal grasp in the world at its placed pose: centre, optional fixed axis.
+    pub fn optimal_grasp_world(&self, name: &str) -> Option<(Point3, Option<Vector3>, f64)> {
+        let obj = self.scene.object(name)?;
+        let local = obj.spec.optimal_grasp_local();
+        Some((obj.pose * local.centre, local.axis.map(|a| obj.pose.rotation * a), local.width_m))
+    }
+
+    /// The body pose of an object in `data` (after stepping).
+    pub fn body_pose<M: std::ops::Deref<Target = MjModel>>(&self, data: &MjData<M>, body: usize) -> Iso3 {
+        let p = data.xpos()[body];
+        let q = data.xquat()[body];
+        Iso3::from_parts(
+            Vector3::new(p[0], p[1], p[2]).into(),
+            nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(q[0], q[1], q[2], q[3])),
+        )
+    }
+}
+
+/// Optics of every geom: objects from their library entry, the table blue (invisible to the red
+/// laser), robot parts grey.
+fn geom_optics(model: &MjModel, scene: &Scene) -> Vec<SurfaceOptics> {
+    let ngeom = model.ngeom() as usize;
+    let mut out = vec![SurfaceOptics::ROBOT; ngeom];
+    for (id, slot) in out.iter_mut().enumerate() {
+        let Some(name) = geom_name(model, id) else { continue };
+        if name.starts_with("table") {
+            *slot = SurfaceOptics::INVISIBLE_TO_LASER;
+        } else if let Some(rest) = name.strip_prefix("obj_") {
+            let obj_name = rest.split('_').next().unwrap_or(rest);
+            if let Some(o) = scene.object(obj_name) {
+                *slot = o.spec.optics;
+            }
+        }
+    }
+    out
+}
+
+/// The name of a geom, if it has one.
+pub fn geom_name(model: &MjModel, id: usize) -> Option<String> {
+    model.id_to_name(MjtObjBase::mjOBJ_GEOM, id).filter(|s| !s.is_empty()).map(str::to_string)
+}

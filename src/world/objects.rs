@@ -1,0 +1,375 @@
+//! The object library: the paper's ten objects (models/objects/*.toml), validated on load.
+//!
+//! Object frame: origin at the centre of the object's footprint on the table, z up, metres.
+
+use crate::error::{Error, Result};
+use crate::math::{Point3, Vector3};
+use crate::world::optics::SurfaceOptics;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// The geometry of an object, in the object frame (bottom at z = 0).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum Shape {
+    /// A box with full extents `size_m` = (x, y, z).
+    Box {
+        /// Full extents, metres.
+        size_m: [f64; 3],
+    },
+    /// An upright cylinder.
+    Cylinder {
+        /// Diameter, metres.
+        diameter_m: f64,
+        /// Height, metres.
+        height_m: f64,
+    },
+    /// A solid of revolution about z: `profile` lists (height, radius) from bottom to top.
+    /// Simulated as a stack of convex frusta (exact for collisions, rays and rendering).
+    Revolved {
+        /// (height above the bottom, radius), metres, heights strictly increasing.
+        profile: Vec<[f64; 2]>,
+    },
+    /// A superellipsoid |x/a|^e + |y/b|^e + |z/c|^e = 1 with full extents `size_m` (convex for e ≥ 2).
+    Superellipsoid {
+        /// Full extents, metres.
+        size_m: [f64; 3],
+        /// Exponent e ≥ 2 (2 = ellipsoid).
+        exponent: f64,
+    },
+}
+
+impl Shape {
+    /// Height of the object, metres.
+    pub fn height(&self) -> f64 {
+        match self {
+            Shape::Box { size_m } | Shape::Superellipsoid { size_m, .. } => size_m[2],
+            Shape::Cylinder { height_m, .. } => *height_m,
+            Shape::Revolved { profile } => profile.last().map(|p| p[0]).unwrap_or(0.0),
+        }
+    }
+
+    /// Half extents of the axis-aligned bounding box in the object frame, metres.
+    pub fn half_extents(&self) -> Vector3 {
+        match self {
+            Shape::Box { size_m } | Shape::Superellipsoid { size_m, .. } => Vector3::from(*size_m) / 2.0,
+            Shape::Cylinder { diameter_m, height_m } => Vector3::new(diameter_m / 2.0, diameter_m / 2.0, height_m / 2.0),
+            Shape::Revolved { profile } => {
+                let r = profile.iter().map(|p| p[1]).fold(0.0, f64::max);
+                Vector3::new(r, r, self.height() / 2.0)
+            }
+        }
+    }
+
+    /// True when the shape is round in the top view (any horizontal axis through its centre is a
+    /// grasp axis).
+    pub fn is_round(&self) -> bool {
+        matches!(self, Shape::Cylinder { .. } | Shape::Revolved { .. })
+    }
+
+    /// The top-view footprint as a convex polygon in the object frame (counter-clockwise, metres).
+    pub fn footprint(&self) -> Vec<[f64; 2]> {
+        match self {
+            Shape::Box { size_m } | Shape::Superellipsoid { size_m, .. } => {
+                let (a, b) = (size_m[0] / 2.0, size_m[1] / 2.0);
+                vec![[-a, -b], [a, -b], [a, b], [-a, b]]
+            }
+            Shape::Cylinder { .. } | Shape::Revolved { .. } => {
+                let r = self.half_extents().x;
+                // A circumscribed 24-gon, so the polygon contains the circle.
+                let n = 24;
+                let rc = r / (std::f64::consts::PI / n as f64).cos();
+                (0..n)
+                    .map(|i| {
+                        let t = 2.0 * std::f64::consts::PI * i as f64 / n as f64;
+                        [rc * t.cos(), rc * t.sin()]
+                    })
+                    .collect()
+            }
+        }
+    }
+
+    fn validate(&self, path: &Path) -> Result<()> {
+        let positive = |field: &str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(Error::invalid(path, field, format!("a positive size in metres, found {v}")))
+            }
+        };
+        match self {
+            Shape::Box { size_m } => {
+                for (i, v) in size_m.iter().enumerate() {
+                    positive(&format!("shape.size_m[{i}]"), *v)?;
+                }
+            }
+            Shape::Superellipsoid { size_m, exponent } => {
+                for (i, v) in size_m.iter().enumerate() {
+                    positive(&format!("shape.size_m[{i}]"), *v)?;
+                }
+                if !(exponent.is_finite() && *exponent >= 2.0 && *exponent <= 10.0) {
+                    return Err(Error::invalid(
+                        path,
+                        "shape.exponent",
+                        format!("an exponent in 2..10 (convex), found {exponent}"),
+                    ));
+                }
+            }
+            Shape::Cylinder { diameter_m, height_m } => {
+                positive("shape.diameter_m", *diameter_m)?;
+                positive("shape.height_m", *height_m)?;
+            }
+            Shape::Revolved { profile } => {
+                if profile.len() < 2 {
+                    return Err(Error::invalid(path, "shape.profile", "at least two [height, radius] pairs"));
+                }
+                for (i, p) in profile.iter().enumerate() {
+                    if !(p[0].is_finite() && p[0] >= 0.0) {
+                        return Err(Error::invalid(
+                            path,
+                            format!("shape.profile[{i}][0]"),
+                            format!("a height >= 0 in metres, found {}", p[0]),
+                        ));
+                    }
+                    positive(&format!("shape.profile[{i}][1]"), p[1])?;
+                    if i > 0 && p[0] <= profile[i - 1][0] {
+                        return Err(Error::invalid(
+                            path,
+                            format!("shape.profile[{i}][0]"),
+                            "heights strictly increasing from bottom to top",
+                        ));
+                    }
+                }
+                if profile[0][0] != 0.0 {
+                    return Err(Error::invalid(path, "shape.profile[0][0]", "the profile starts at height 0"));
+                }
+            }
+        }
+        let h = self.half_extents();
+        if h.max() > 0.5 {
+            return Err(Error::invalid(path, "shape", "an object smaller than 1 m"));
+        }
+        Ok(())
+    }
+}
+
+/// Contact parameters of the object's surface (MuJoCo friction, solref, solimp).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ContactSpec {
+    /// Sliding friction coefficient.
+    pub friction: f64,
+    /// MuJoCo solref (time constant s, damping ratio): larger time constant = softer.
+    pub solref: [f64; 2],
+    /// MuJoCo solimp (dmin, dmax, width m).
+    pub solimp: [f64; 3],
+}
+
+/// How the object looks to the camera.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Appearance {
+    /// Main colour of the package, linear RGB 0..1.
+    pub rgb: [f64; 3],
+    /// Colour of the print, RGB 0..1.
+    pub ink_rgb: [f64; 3],
+    /// Contrast of the printed texture, 0 (uniform) .. 1 (full-strength print).
+    pub texture_contrast: f64,
+    /// Typical size of printed features, millimetres.
+    pub texture_scale_mm: f64,
+    /// Rendered gloss (MuJoCo material specular), 0..1.
+    pub specular: f64,
+}
+
+/// The optimal grasp of Fig. 11 (blue lines): the pair of parallel surfaces near the centre.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OptimalGraspSpec {
+    /// Height of the grasp line above the table, metres.
+    pub height_m: f64,
+    /// Allowed distance of the grasp midpoint from the optimal line's midpoint, millimetres.
+    pub centre_tol_mm: f64,
+    /// Allowed angle between the grasp axis and the optimal axis, degrees.
+    pub axis_tol_deg: f64,
+}
+
+/// One object of the library.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ObjectSpec {
+    /// The paper's name (Dextro, Yippi, ...).
+    pub name: String,
+    /// The paper's number (1..10).
+    pub number: u32,
+    /// What the object is.
+    pub description: String,
+    /// Mass, kg.
+    pub mass_kg: f64,
+    /// Geometry.
+    pub shape: Shape,
+    /// Contact parameters.
+    pub contact: ContactSpec,
+    /// Camera appearance.
+    pub appearance: Appearance,
+    /// Laser optics.
+    pub optics: SurfaceOptics,
+    /// Ground-truth optimal grasp.
+    pub optimal_grasp: OptimalGraspSpec,
+}
+
+/// The optimal grasp in the object frame: a midpoint and the set of optimal axes.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OptimalGraspLocal {
+    /// Midpoint of the optimal grasp line, object frame, metres.
+    pub centre: Point3,
+    /// The optimal axis (object frame, unit) for boxes; `None` for round objects (any horizontal
+    /// axis through the vertical centre line).
+    pub axis: Option<Vector3>,
+    /// Needed opening along that axis, metres.
+    pub width_m: f64,
+}
+
+impl ObjectSpec {
+    /// Reads and validates one object file.
+    ///
+    /// # Errors
+    /// [`Error::Io`] or [`Error::Invalid`] naming the file and the field.
+    pub fn load(path: &Path) -> Result<ObjectSpec> {
+        let text = crate::error::read_text(path)?;
+        let spec: ObjectSpec = crate::error::parse_toml(path, &text)?;
+        spec.validate(path)?;
+        Ok(spec)
+    }
+
+    /// Checks every value: sizes positive, fractions in 0..1, grasp height inside the object.
+    pub fn validate(&self, path: &Path) -> Result<()> {
+        if self.name.trim().is_empty() {
+            return Err(Error::invalid(path, "name", "a non-empty name"));
+        }
+        if !(self.mass_kg.is_finite() && self.mass_kg > 0.0 && self.mass_kg < 20.0) {
+            return Err(Error::invalid(path, "mass_kg", format!("a mass in (0, 20) kg, found {}", self.mass_kg)));
+        }
+        self.shape.validate(path)?;
+        let c = &self.contact;
+        if !(c.friction.is_finite() && c.friction > 0.0 && c.friction <= 3.0) {
+            return Err(Error::invalid(path, "contact.friction", format!("a coefficient in (0, 3], found {}", c.friction)));
+        }
+        if !(c.solref[0].is_finite() && c.solref[0] > 0.0 && c.solref[1].is_finite() && c.solref[1] > 0.0) {
+            return Err(Error::invalid(path, "contact.solref", "positive time constant and damping ratio"));
+        }
+        if !(c.solimp.iter().all(|v| v.is_finite() && *v > 0.0) && c.solimp[0] <= c.solimp[1] && c.solimp[1] < 1.0) {
+            return Err(Error::invalid(path, "contact.solimp", "0 < dmin <= dmax < 1 and width > 0"));
+        }
+        let a = &self.appearance;
+        for (field, rgb) in [("appearance.rgb", a.rgb), ("appearance.ink_rgb", a.ink_rgb)] {
+            if !rgb.iter().all(|v| v.is_finite() && (0.0..=1.0).contains(v)) {
+                return Err(Error::invalid(path, field, "three numbers in 0..1"));
+            }
+        }
+        for (field, v) in [("appearance.texture_contrast", a.texture_contrast), ("appearance.specular", a.specular)] {
+            if !(v.is_finite() && (0.0..=1.0).contains(&v)) {
+                return Err(Error::invalid(path, field, format!("a number in 0..1, found {v}")));
+            }
+        }
+        if !(a.texture_scale_mm.is_finite() && a.texture_scale_mm > 0.0) {
+            return Err(Error::invalid(path, "appearance.texture_scale_mm", "a positive size in mm"));
+        }
+        if let Err((field, expected)) = self.optics.check() {
+            return Err(Error::invalid(path, format!("optics.{field}"), expected));
+        }
+        let g = &self.optimal_grasp;
+        if !(g.height_m.is_finite() && g.height_m > 0.0 && g.height_m < self.shape.height()) {
+            return Err(Error::invalid(
+                path,
+                "optimal_grasp.height_m",
+                format!("a height inside the object (0, {}) m, found {}", self.shape.height(), g.height_m),
+            ));
+        }
+        for (field, v) in [("optimal_grasp.centre_tol_mm", g.centre_tol_mm), ("optimal_grasp.axis_tol_deg", g.axis_tol_deg)] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(Error::invalid(path, field, format!("a positive tolerance, found {v}")));
+            }
+        }
+        Ok(())
+    }
+
+    /// The optimal grasp in the object frame, derived from the geometry: for boxes and
+    /// superellipsoids the axis across the narrower horizontal extent, for round objects any
+    /// horizontal axis through the centre line; always at `optimal_grasp.height_m`.
+    pub fn optimal_grasp_local(&self) -> OptimalGraspLocal {
+        let centre = Point3::new(0.0, 0.0, self.optimal_grasp.height_m);
+        match &self.shape {
+            Shape::Box { size_m } | Shape::Superellipsoid { size_m, .. } => {
+                let (axis, width) =
+                    if size_m[1] <= size_m[0] { (Vector3::y(), size_m[1]) } else { (Vector3::x(), size_m[0]) };
+                OptimalGraspLocal { centre, axis: Some(axis), width_m: width }
+            }
+            Shape::Cylinder { diameter_m, .. } => OptimalGraspLocal { centre, axis: None, width_m: *diameter_m },
+            Shape::Revolved { profile } => {
+                let h = self.optimal_grasp.height_m;
+                let r = radius_at(profile, h);
+                OptimalGraspLocal { centre, axis: None, width_m: 2.0 * r }
+            }
+        }
+    }
+}
+
+/// Radius of a revolved profile at height `h` (linear between profile points).
+pub fn radius_at(profile: &[[f64; 2]], h: f64) -> f64 {
+    for w in profile.windows(2) {
+        if h >= w[0][0] && h <= w[1][0] {
+            let t = (h - w[0][0]) / (w[1][0] - w[0][0]);
+            return w[0][1] + t * (w[1][1] - w[0][1]);
+        }
+    }
+    profile.last().map(|p| p[1]).unwrap_or(0.0)
+}
+
+/// All objects, by name.
+#[derive(Debug, Clone, Default)]
+pub struct ObjectLibrary {
+    /// Objects by their name.
+    pub objects: BTreeMap<String, ObjectSpec>,
+    /// Where they were read from.
+    pub dir: PathBuf,
+}
+
+impl ObjectLibrary {
+    /// Reads every `*.toml` in `dir`; names must be unique.
+    ///
+    /// # Errors
+    /// The first file that does not load, or a duplicate name.
+    pub fn load_dir(dir: &Path) -> Result<ObjectLibrary> {
+        let entries = std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))?;
+        let mut paths: Vec<PathBuf> = entries
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+            .collect();
+        paths.sort();
+        let mut objects = BTreeMap::new();
+        for path in paths {
+            let spec = ObjectSpec::load(&path)?;
+            if objects.contains_key(&spec.name) {
+                return Err(Error::invalid(&path, "name", format!("a unique name; `{}` is defined twice", spec.name)));
+            }
+            objects.insert(spec.name.clone(), spec);
+        }
+        if objects.is_empty() {
+            return Err(Error::invalid(dir, "*.toml", "at least one object file"));
+        }
+        Ok(ObjectLibrary { objects, dir: dir.to_path_buf() })
+    }
+
+    /// Looks an object up by name (case-sensitive).
+    pub fn get(&self, name: &str) -> Option<&ObjectSpec> {
+        self.objects.get(name)
+    }
+
+    /// The names, sorted by the paper's number.
+    pub fn names_by_number(&self) -> Vec<String> {
+        let mut v: Vec<&ObjectSpec> = self.objects.values().collect();
+        v.sort_by_key(|o| o.number);
+        v.into_iter().map(|o| o.name.clone()).collect()
+    }
+}

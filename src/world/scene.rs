@@ -1,0 +1,330 @@
+//! Scene files (TOML): which objects stand where on the table.
+//!
+//! ```toml
+//! name = "s01"
+//! description = "Dextro beside Yippi"
+//! [[objects]]
+//! name = "Dextro"      # an object of the library (models/objects)
+//! x_m = 0.02           # footprint centre, world frame, metres
+//! y_m = -0.10
+//! yaw_deg = 15.0       # rotation about z, degrees
+//! [[objects]]
+//! name = "Yippi"
+//! x_m = 0.05
+//! y_m = 0.08
+//! ```
+//! or, instead of `[[objects]]`, seeded random placement in the placement region:
+//! ```toml
+//! [random]
+//! objects = ["Dextro", "Yippi"]
+//! seed = 7
+//! ```
+
+use crate::error::{Error, Result};
+use crate::math::{Iso3, Vector3};
+use crate::world::config::WorldConfig;
+use crate::world::objects::{ObjectLibrary, ObjectSpec};
+use rand::{Rng, SeedableRng};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// One object placed by hand.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ObjectPlacement {
+    /// Library name.
+    pub name: String,
+    /// Footprint centre x, world, metres.
+    pub x_m: f64,
+    /// Footprint centre y, world, metres.
+    pub y_m: f64,
+    /// Rotation about z, degrees.
+    #[serde(default)]
+    pub yaw_deg: f64,
+}
+
+/// Seeded random placement of the named objects.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RandomPlacement {
+    /// Library names.
+    pub objects: Vec<String>,
+    /// Seed of the placement.
+    pub seed: u64,
+}
+
+/// A scene file as written.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SceneFile {
+    /// Scene name (defaults to the file stem).
+    #[serde(default)]
+    pub name: Option<String>,
+    /// Free text.
+    #[serde(default)]
+    pub description: Option<String>,
+    /// Objects placed by hand.
+    #[serde(default)]
+    pub objects: Vec<ObjectPlacement>,
+    /// Or objects placed at random.
+    #[serde(default)]
+    pub random: Option<RandomPlacement>,
+}
+
+/// An object standing on the table.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlacedObject {
+    /// Library entry.
+    pub spec: ObjectSpec,
+    /// Object frame (bottom centre, z up) in the world.
+    pub pose: Iso3,
+    /// Yaw about z, radians.
+    pub yaw: f64,
+}
+
+/// A validated scene: objects on the table, in reach and view, not touching.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Scene {
+    /// Name.
+    pub name: String,
+    /// The objects, in file order.
+    pub objects: Vec<PlacedObject>,
+}
+
+impl Scene {
+    /// Reads, resolves and validates a scene file.
+    ///
+    /// # Errors
+    /// Unknown objects or fields, sizes, objects off the table or outside the placement region,
+    /// overlapping objects: an [`Error::Invalid`] naming the file and the field.
+    pub fn load(path: &Path, library: &ObjectLibrary, world: &WorldConfig) -> Result<Scene> {
+        let text = crate::error::read_text(path)?;
+        let file: SceneFile = crate::error::parse_toml(path, &text)?;
+        let default_name = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+        Scene::from_file(&file, &default_name, path, library, world)
+    }
+
+    /// Resolves a parsed scene file (`path` is used in error messages).
+    pub fn from_file(
+        file: &SceneFile,
+        default_name: &str,
+        path: &Path,
+        library: &ObjectLibrary,
+        world: &WorldConfig,
+    ) -> Result<Scene> {
+        let name = file.name.clone().unwrap_or_else(|| default_name.to_string());
+        let placements = match (&file.random, file.objects.is_empty()) {
+            (Some(_), false) => {
+                return Err(Error::invalid(path, "random", "either [[objects]] or [random], not both"));
+            }
+            (None, true) => return Err(Error::invalid(path, "objects", "at least one [[objects]] entry or [random]")),
+            (Some(r), true) => random_placements(r, path, library, world)?,
+            (None, false) => file.objects.clone(),
+        };
+        let mut objects = Vec::with_capacity(placements.len());
+        for (i, p) in placements.iter().enumerate() {
+            let spec = library.get(&p.name).ok_or_else(|| {
+                Error::invalid(
+                    path,
+                    format!("objects[{i}].name"),
+                    format!("one of the library's objects ({}), found `{}`", library.names_by_number().join(", "), p.name),
+                )
+            })?;
+            for (field, v) in [("x_m", p.x_m), ("y_m", p.y_m), ("yaw_deg", p.yaw_deg)] {
+                if !v.is_finite() {
+                    return Err(Error::invalid(path, format!("objects[{i}].{field}"), "a finite number"));
+                }
+            }
+            let yaw = p.yaw_deg.to_radians();
+            objects.push(PlacedObject {
+                spec: spec.clone(),
+                pose: Iso3::new(Vector3::new(p.x_m, p.y_m, 0.0), Vector3::z() * yaw),
+                yaw,
+            });
+        }
+        validate_layout(&objects, path, world)?;
+        Ok(Scene { name, objects })
+    }
+
+    /// Builds a scene in memory (random placement of `names` with `seed`).
+    pub fn random(
+        name: &str,
+        names: &[String],
+        seed: u64,
+        library: &ObjectLibrary,
+        world: &WorldConfig,
+    ) -> Result<Scene> {
+        let file = SceneFile {
+            name: Some(name.to_string()),
+            random: Some(RandomPlacement { objects: names.to_vec(), seed }),
+            ..Default::default()
+        };
+        Scene::from_file(&file, name, Path::new(name), library, world)
+    }
+
+    /// The object of that name, if present.
+    pub fn object(&self, name: &str) -> Option<&PlacedObject> {
+        self.objects.iter().find(|o| o.spec.name == name)
+    }
+}
+
+/// The footprint polygon of a placed object in world x/y.
+pub fn world_footprint(obj: &PlacedObject) -> Vec<[f64; 2]> {
+    let (s, c) = obj.yaw.sin_cos();
+    let t = obj.pose.translation.vector;
+    obj.spec
+        .shape
+        .footprint()
+        .into_iter()
+        .map(|[x, y]| [t.x + c * x - s * y, t.y + s * x + c * y])
+        .collect()
+}
+
+/// Smallest distance between two convex polygons (0 when they overlap), by the separating axis
+/// theorem for overlap and vertex-edge distances otherwise. Written by hand: it is ten lines and
+/// no 2D geometry crate is among the dependencies.
+pub fn polygon_gap(a: &[[f64; 2]], b: &[[f64; 2]]) -> f64 {
+    if polygons_overlap(a, b) {
+        return 0.0;
+    }
+    let mut best = f64::INFINITY;
+    for (p, poly) in [(a, b), (b, a)] {
+        for v in p {
+            for i in 0..poly.len() {
+                let (s, e) = (poly[i], poly[(i + 1) % poly.len()]);
+                best = best.min(point_segment_distance(*v, s, e));
+            }
+        }
+    }
+    best
+}
+
+fn polygons_overlap(a: &[[f64; 2]], b: &[[f64; 2]]) -> bool {
+    for poly in [a, b] {
+        for i in 0..poly.len() {
+            let (s, e) = (poly[i], poly[(i + 1) % poly.len()]);
+            let n = [-(e[1] - s[1]), e[0] - s[0]];
+            let proj = |p: &[f64; 2]| p[0] * n[0] + p[1] * n[1];
+            let (amin, amax) = a.iter().map(proj).fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| (l.min(v), h.max(v)));
+            let (bmin, bmax) = b.iter().map(proj).fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| (l.min(v), h.max(v)));
+            if amax < bmin || bmax < amin {
+                return false;
+            }
+        }
+    }
+    true
+}
+
+fn point_segment_distance(p: [f64; 2], s: [f64; 2], e: [f64; 2]) -> f64 {
+    let d = [e[0] - s[0], e[1] - s[1]];
+    let len2 = d[0] * d[0] + d[1] * d[1];
+    let t = if len2 > 0.0 { (((p[0] - s[0]) * d[0] + (p[1] - s[1]) * d[1]) / len2).clamp(0.0, 1.0) } else { 0.0 };
+    let q = [s[0] + t * d[0], s[1] + t * d[1]];
+    ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2)).sqrt()
+}
+
+fn validate_layout(objects: &[PlacedObject], path: &Path, world: &WorldConfig) -> Result<()> {
+    let (hx, hy) = (world.table.size_m[0] / 2.0, world.table.size_m[1] / 2.0);
+    let region = &world.placement;
+    let footprints: Vec<Vec<[f64; 2]>> = objects.iter().map(world_footprint).collect();
+    for (i, fp) in footprints.iter().enumerate() {
+        let name = &objects[i].spec.name;
+        if fp.iter().any(|p| p[0].abs() > hx || p[1].abs() > hy) {
+            return Err(Error::invalid(
+                path,
+                format!("objects[{i}]"),
+                format!("`{name}` standing on the table (|x| <= {hx} m, |y| <= {hy} m); its footprint reaches off the table"),
+            ));
+        }
+        if fp.iter().any(|p| p[0] < region.x_m[0] || p[0] > region.x_m[1] || p[1] < region.y_m[0] || p[1] > region.y_m[1]) {
+            return Err(Error::invalid(
+                path,
+                format!("objects[{i}]"),
+                format!(
+                    "`{name}` inside the placement region in reach and view (x in {:?}, y in {:?} m)",
+                    region.x_m, region.y_m
+                ),
+            ));
+        }
+    }
+    for i in 0..objects.len() {
+        for j in i + 1..objects.len() {
+            let gap = polygon_gap(&footprints[i], &footprints[j]);
+            if gap < region.min_gap_m {
+                return Err(Error::invalid(
+                    path,
+                    format!("objects[{j}]"),
+                    format!(
+                        "`{}` at least {} m away from `{}` (objects must not touch), found a gap of {:.4} m",
+                        objects[j].spec.name, region.min_gap_m, objects[i].spec.name, gap
+                    ),
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Rejection sampling of poses in the placement region (uniform x, y and yaw), seeded.
+fn random_placements(
+    r: &RandomPlacement,
+    path: &Path,
+    library: &ObjectLibrary,
+    world: &WorldConfig,
+) -> Result<Vec<ObjectPlacement>> {
+    if r.objects.is_empty() {
+        return Err(Error::invalid(path, "random.objects", "at least one object name"));
+    }
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(r.seed);
+    let region = &world.placement;
+    let mut placed: Vec<PlacedObject> = Vec::new();
+    let mut out = Vec::new();
+    for (i, name) in r.objects.iter().enumerate() {
+        let spec = library.get(name).ok_or_else(|| {
+            Error::invalid(
+                path,
+                format!("random.objects[{i}]"),
+                format!("one of the library's objects ({}), found `{name}`", library.names_by_number().join(", ")),
+            )
+        })?;
+        let mut found = None;
+        for _ in 0..2000 {
+            let p = ObjectPlacement {
+                name: name.clone(),
+                x_m: rng.random_range(region.x_m[0]..region.x_m[1]),
+                y_m: rng.random_range(region.y_m[0]..region.y_m[1]),
+                yaw_deg: rng.random_range(-90.0..90.0),
+            };
+            let yaw = p.yaw_deg.to_radians();
+            let cand = PlacedObject {
+                spec: spec.clone(),
+                pose: Iso3::new(Vector3::new(p.x_m, p.y_m, 0.0), Vector3::z() * yaw),
+                yaw,
+            };
+            let mut trial = placed.clone();
+            trial.push(cand.clone());
+            if validate_layout(&trial, path, world).is_ok() {
+                found = Some((p, cand));
+                break;
+            }
+        }
+        let (p, cand) = found.ok_or_else(|| {
+            Error::invalid(path, format!("random.objects[{i}]"), format!("room for `{name}` in the placement region"))
+        })?;
+        placed.push(cand);
+        out.push(p);
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn polygon_gap_of_unit_squares() {
+        let sq = |x: f64| vec![[x, 0.0], [x + 1.0, 0.0], [x + 1.0, 1.0], [x, 1.0]];
+        assert_eq!(polygon_gap(&sq(0.0), &sq(0.5)), 0.0);
+        assert!((polygon_gap(&sq(0.0), &sq(1.25)) - 0.25).abs() < 1e-12);
+    }
+}

@@ -1,0 +1,131 @@
+//! Scene and model files: the shipped ones load, bad ones give clear errors that name the file,
+//! the field and what was expected — never a panic.
+
+use graspsim::world::config::WorldConfig;
+use graspsim::world::objects::{ObjectLibrary, ObjectSpec};
+use graspsim::world::scene::{Scene, world_footprint, polygon_gap};
+use std::path::{Path, PathBuf};
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn library() -> ObjectLibrary {
+    ObjectLibrary::load_dir(&root().join("models/objects")).expect("shipped objects load")
+}
+
+fn world() -> WorldConfig {
+    WorldConfig::load(&root().join("models/world.toml")).expect("shipped world loads")
+}
+
+fn scene_from(text: &str) -> Result<Scene, String> {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("bad_scene.toml");
+    std::fs::write(&path, text).unwrap();
+    Scene::load(&path, &library(), &world()).map_err(|e| e.to_string())
+}
+
+#[test]
+fn the_library_has_the_papers_ten_objects_and_only_manner_is_too_wide() {
+    let lib = library();
+    let names = lib.names_by_number();
+    assert_eq!(
+        names,
+        ["Dextro", "Yippi", "Snickers", "Cafemio", "Exotic", "Manner", "Maroni", "Cappy", "Smoothie", "Koala"]
+    );
+    let hand = graspsim::grasp::GripperSpec::default_hand();
+    for name in &names {
+        let g = lib.get(name).unwrap().optimal_grasp_local();
+        let fits = g.width_m + hand.approach_clearance_m <= hand.max_opening_m;
+        assert_eq!(fits, name != "Manner", "{name}: width {} m", g.width_m);
+    }
+}
+
+#[test]
+fn paper_scenes_pair_each_object_four_times_with_different_neighbours() {
+    let lib = library();
+    let w = world();
+    let mut neighbours: std::collections::BTreeMap<String, Vec<String>> = Default::default();
+    let mut n = 0;
+    for entry in std::fs::read_dir(root().join("scenes/paper")).unwrap() {
+        let path = entry.unwrap().path();
+        let scene = Scene::load(&path, &lib, &w).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(scene.objects.len(), 2, "{}", path.display());
+        let (a, b) = (&scene.objects[0].spec.name, &scene.objects[1].spec.name);
+        neighbours.entry(a.clone()).or_default().push(b.clone());
+        neighbours.entry(b.clone()).or_default().push(a.clone());
+        let gap = polygon_gap(&world_footprint(&scene.objects[0]), &world_footprint(&scene.objects[1]));
+        assert!(gap >= w.placement.min_gap_m);
+        n += 1;
+    }
+    assert_eq!(n, 20);
+    assert_eq!(neighbours.len(), 10);
+    for (name, list) in neighbours {
+        let mut unique = list.clone();
+        unique.sort();
+        unique.dedup();
+        assert_eq!(list.len(), 4, "{name} appears {} times", list.len());
+        assert_eq!(unique.len(), 4, "{name} has a repeated neighbour: {list:?}");
+    }
+}
+
+#[test]
+fn random_placement_is_seeded_and_valid() {
+    let (lib, w) = (library(), world());
+    let names = vec!["Manner".to_string(), "Cappy".to_string()];
+    let a = Scene::random("r", &names, 11, &lib, &w).unwrap();
+    let b = Scene::random("r", &names, 11, &lib, &w).unwrap();
+    let c = Scene::random("r", &names, 12, &lib, &w).unwrap();
+    assert_eq!(a, b);
+    assert_ne!(a, c);
+}
+
+fn expect_error(text: &str, needles: &[&str]) {
+    let err = scene_from(text).expect_err("a bad scene must be rejected");
+    assert!(err.contains("bad_scene.toml"), "names the file: {err}");
+    for n in needles {
+        assert!(err.contains(n), "error `{err}` should mention `{n}`");
+    }
+}
+
+#[test]
+fn bad_scenes_give_clear_errors() {
+    expect_error("[[objects]]\nname = \"Teapot\"\nx_m = 0.0\ny_m = 0.0\n", &["objects[0].name", "Teapot", "Dextro"]);
+    expect_error("[[objects]]\nname = \"Dextro\"\nx_m = 0.0\ny_m = 0.0\ncolour = 3\n", &["colour"]);
+    expect_error("[[objects]]\nname = \"Dextro\"\nx_m = 0.9\ny_m = 0.0\n", &["objects[0]", "off the table"]);
+    expect_error(
+        "[[objects]]\nname = \"Dextro\"\nx_m = 0.0\ny_m = 0.0\n[[objects]]\nname = \"Koala\"\nx_m = 0.01\ny_m = 0.01\n",
+        &["objects[1]", "must not touch"],
+    );
+    expect_error("[[objects]]\nname = \"Dextro\"\ny_m = 0.0\n", &["x_m"]);
+    expect_error("name = \"empty\"\n", &["objects"]);
+    expect_error("[[objects]\nname = ", &["line"]);
+}
+
+fn object_error(edit: impl Fn(&str) -> String) -> String {
+    let text = std::fs::read_to_string(root().join("models/objects/dextro.toml")).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("broken_object.toml");
+    std::fs::write(&path, edit(&text)).unwrap();
+    ObjectSpec::load(&path).expect_err("a broken object must be rejected").to_string()
+}
+
+#[test]
+fn bad_object_files_name_the_field() {
+    let e = object_error(|t| t.replace("size_m = [0.062, 0.024, 0.088]", "size_m = [0.062, -0.024, 0.088]"));
+    assert!(e.contains("broken_object.toml") && e.contains("shape.size_m[1]") && e.contains("positive"), "{e}");
+    let e = object_error(|t| t.replace("red_reflectance = 0.75", "red_reflectance = 1.75"));
+    assert!(e.contains("optics.red_reflectance"), "{e}");
+    let e = object_error(|t| t.replace("mass_kg = 0.052", "mass = 0.052"));
+    assert!(e.contains("mass"), "{e}");
+    let e = object_error(|t| t.replace("height_m = 0.044", "height_m = 0.5"));
+    assert!(e.contains("optimal_grasp.height_m"), "{e}");
+    let e = object_error(|t| t.replace("kind = \"box\"", "kind = \"torus\""));
+    assert!(e.contains("torus") || e.contains("kind"), "{e}");
+}
+
+#[test]
+fn missing_files_are_named() {
+    let e = WorldConfig::load(Path::new("/nonexistent/world.toml")).unwrap_err().to_string();
+    assert!(e.contains("/nonexistent/world.toml"), "{e}");
+}
