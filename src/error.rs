@@ -35,12 +35,19 @@ pub enum Error {
 impl Error {
     /// Shorthand for [`Error::Invalid`].
     pub fn invalid(path: impl Into<PathBuf>, field: impl Into<String>, expected: impl Into<String>) -> Self {
-        Error::Invalid { path: path.into(), field: field.into(), expected: expected.into() }
+        Error::Invalid {
+            path: path.into(),
+            field: field.into(),
+            expected: expected.into(),
+        }
     }
 
     /// Shorthand for [`Error::Io`].
     pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
-        Error::Io { path: path.into(), source }
+        Error::Io {
+            path: path.into(),
+            source,
+        }
     }
 }
 

@@ -3,13 +3,20 @@
 //!
 //! Modules in pipeline order: [`world`] (scenes → MuJoCo), [`sensor`] (laser, stereo),
 //! [`register`] (ICP), [`cloud`] / [`segment`] / [`grasp`] (the planner, pure Rust),
-//! [`exec`] (IK, motion, lift-and-hold trials), [`campaign`] and [`report`].
-//! Conventions (frames, units) are in [`math`].
+//! [`exec`] (IK, motion, lift-and-hold trials), [`campaign`] and [`report`]; [`io`] reads and
+//! writes point-cloud files. Conventions (frames, units) are in [`math`].
 
+pub mod campaign;
 pub mod cloud;
 pub mod error;
 pub mod exec;
 pub mod grasp;
+pub mod io;
 pub mod math;
+pub mod register;
+pub mod report;
+pub mod segment;
+pub mod sensor;
+pub mod world;
 
 pub use error::{Error, Result};

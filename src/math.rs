@@ -32,7 +32,11 @@ pub fn deg(d: f64) -> f64 {
 
 /// Any unit vector orthogonal to `n` (which need not be normalised but must be non-zero).
 pub fn any_orthogonal(n: &Vector3) -> Vector3 {
-    let a = if n.x.abs() < 0.9 { Vector3::x() } else { Vector3::y() };
+    let a = if n.x.abs() < 0.9 {
+        Vector3::x()
+    } else {
+        Vector3::y()
+    };
     n.cross(&a).normalize()
 }
 
@@ -42,7 +46,12 @@ mod tests {
 
     #[test]
     fn orthogonal_is_orthogonal_and_unit() {
-        for n in [Vector3::x(), Vector3::y(), Vector3::z(), Vector3::new(1.0, 2.0, -3.0)] {
+        for n in [
+            Vector3::x(),
+            Vector3::y(),
+            Vector3::z(),
+            Vector3::new(1.0, 2.0, -3.0),
+        ] {
             let o = any_orthogonal(&n);
             assert!(o.dot(&n).abs() < 1e-12);
             assert!((o.norm() - 1.0).abs() < 1e-12);

@@ -43,7 +43,12 @@ impl PointCloud {
     /// An unorganised cloud of bare points.
     pub fn from_points(points: Vec<Point3>) -> Self {
         let n = points.len();
-        PointCloud { points, width: n, height: 1, ..Default::default() }
+        PointCloud {
+            points,
+            width: n,
+            height: 1,
+            ..Default::default()
+        }
     }
 
     /// Number of points.
@@ -68,9 +73,18 @@ impl PointCloud {
         let n = points.len();
         PointCloud {
             points,
-            colors: self.colors.as_ref().map(|c| indices.iter().map(|&i| c[i]).collect()),
-            normals: self.normals.as_ref().map(|c| indices.iter().map(|&i| c[i]).collect()),
-            sources: self.sources.as_ref().map(|c| indices.iter().map(|&i| c[i]).collect()),
+            colors: self
+                .colors
+                .as_ref()
+                .map(|c| indices.iter().map(|&i| c[i]).collect()),
+            normals: self
+                .normals
+                .as_ref()
+                .map(|c| indices.iter().map(|&i| c[i]).collect()),
+            sources: self
+                .sources
+                .as_ref()
+                .map(|c| indices.iter().map(|&i| c[i]).collect()),
             width: n,
             height: 1,
             viewpoint: self.viewpoint,

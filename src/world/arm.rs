@@ -27,7 +27,7 @@
 
 use crate::error::{Error, Result};
 use crate::exec::physics::PadContact;
-use crate::grasp::gripper::{GripperSpec, HandShape};
+use crate::grasp::gripper::{GripperSpec, HandPart, HandShape};
 use crate::math::{Iso3, Matrix3, UnitQuat, Vector3};
 use nalgebra::{Translation3, Unit};
 use std::collections::{HashMap, HashSet};
@@ -162,6 +162,10 @@ pub struct ArmDrive {
     /// Viscous damping of each finger slide, N s/m (limits the closing speed to force/damping).
     /// Default 100 (0.4 m/s at 40 N).
     pub finger_damping: f64,
+    /// Reflected inertia of each finger's motor and gear at the fingertip, kg. Default 0.1. It
+    /// also sets how hard the pad contact is: MuJoCo scales contact stiffness with the effective
+    /// mass at the contact, so a heavier finger penetrates less under the same grip force.
+    pub finger_armature: f64,
     /// Apply gravity compensation to the arm and hand bodies (`gravcomp="1"`), as the modules'
     /// controller does. Default true.
     pub gravity_compensation: bool,
@@ -174,6 +178,7 @@ impl Default for ArmDrive {
             kp: [2500.0, 2500.0, 1500.0, 1500.0, 400.0, 400.0, 150.0],
             kv: [120.0, 120.0, 55.0, 65.0, 15.0, 15.0, 5.0],
             finger_damping: 100.0,
+            finger_armature: 0.1,
             gravity_compensation: true,
         }
     }
@@ -322,7 +327,11 @@ fn convert_inertial(path: &Path, link: &str, inertial: &urdf_rs::Inertial) -> Re
         ));
     }
     let frame = finite_pose(path, &format!("link `{link}`.inertial.origin"), &inertial.origin)?;
-    Ok(LinkInertial { mass, frame, inertia: m })
+    Ok(LinkInertial {
+        mass,
+        frame,
+        inertia: m,
+    })
 }
 
 fn convert_shapes(path: &Path, link: &urdf_rs::Link) -> Result<Vec<LinkShape>> {
@@ -334,7 +343,11 @@ fn convert_shapes(path: &Path, link: &urdf_rs::Link) -> Result<Vec<LinkShape>> {
             if v.is_finite() && v > 0.0 {
                 Ok(v)
             } else {
-                Err(Error::invalid(path, format!("{field}.geometry"), format!("a positive {what}, found {v}")))
+                Err(Error::invalid(
+                    path,
+                    format!("{field}.geometry"),
+                    format!("a positive {what}, found {v}"),
+                ))
             }
         };
         let shape = match &c.geometry {
@@ -356,9 +369,10 @@ fn convert_shapes(path: &Path, link: &urdf_rs::Link) -> Result<Vec<LinkShape>> {
                 radius: positive(*radius, "radius")?,
                 half_length: positive(*length, "length")? / 2.0,
             },
-            urdf_rs::Geometry::Sphere { radius } => {
-                LinkShape::Sphere { pose, radius: positive(*radius, "radius")? }
-            }
+            urdf_rs::Geometry::Sphere { radius } => LinkShape::Sphere {
+                pose,
+                radius: positive(*radius, "radius")?,
+            },
             _ => {
                 return Err(Error::invalid(
                     path,
@@ -377,7 +391,11 @@ fn convert_joint(path: &Path, j: &urdf_rs::Joint, child: &urdf_rs::Link) -> Resu
     let origin = finite_pose(path, &field("origin"), &j.origin)?;
     let axis = Vector3::from(j.axis.xyz.0);
     if !(axis.iter().all(|v| v.is_finite()) && axis.norm() > 1e-9) {
-        return Err(Error::invalid(path, field("axis"), format!("a non-zero finite axis, found {axis:?}")));
+        return Err(Error::invalid(
+            path,
+            field("axis"),
+            format!("a non-zero finite axis, found {axis:?}"),
+        ));
     }
     let l = &j.limit;
     let limit_ok = l.lower.is_finite()
@@ -399,11 +417,22 @@ fn convert_joint(path: &Path, j: &urdf_rs::Joint, child: &urdf_rs::Link) -> Resu
         ));
     }
     if l.upper - l.lower > 4.0 * std::f64::consts::PI {
-        return Err(Error::invalid(path, field("limit"), "a range of at most 4π radians"));
+        return Err(Error::invalid(
+            path,
+            field("limit"),
+            "a range of at most 4π radians",
+        ));
     }
-    let (damping, friction) = j.dynamics.as_ref().map_or((0.0, 0.0), |d| (d.damping, d.friction));
+    let (damping, friction) = j
+        .dynamics
+        .as_ref()
+        .map_or((0.0, 0.0), |d| (d.damping, d.friction));
     if !(damping.is_finite() && damping >= 0.0 && friction.is_finite() && friction >= 0.0) {
-        return Err(Error::invalid(path, field("dynamics"), "non-negative finite damping and friction"));
+        return Err(Error::invalid(
+            path,
+            field("dynamics"),
+            "non-negative finite damping and friction",
+        ));
     }
     Ok(ArmLink {
         link_name: child.name.clone(),
@@ -426,10 +455,18 @@ fn build_arm(path: &Path, robot: &urdf_rs::Robot) -> Result<ArmModel> {
     let mut links: HashMap<&str, &urdf_rs::Link> = HashMap::new();
     for l in &robot.links {
         if links.insert(l.name.as_str(), l).is_some() {
-            return Err(Error::invalid(path, format!("link `{}`", l.name), "a unique link name"));
+            return Err(Error::invalid(
+                path,
+                format!("link `{}`", l.name),
+                "a unique link name",
+            ));
         }
     }
-    let revolute = robot.joints.iter().filter(|j| j.joint_type == urdf_rs::JointType::Revolute).count();
+    let revolute = robot
+        .joints
+        .iter()
+        .filter(|j| j.joint_type == urdf_rs::JointType::Revolute)
+        .count();
     if revolute != ARM_DOF {
         return Err(Error::invalid(
             path,
@@ -446,7 +483,10 @@ fn build_arm(path: &Path, robot: &urdf_rs::Robot) -> Result<ArmModel> {
                 return Err(Error::invalid(
                     path,
                     format!("joint `{}`.type", j.name),
-                    format!("revolute (arm joints) or fixed (the flange), found {:?}", j.joint_type),
+                    format!(
+                        "revolute (arm joints) or fixed (the flange), found {:?}",
+                        j.joint_type
+                    ),
                 ));
             }
         }
@@ -468,8 +508,12 @@ fn build_arm(path: &Path, robot: &urdf_rs::Robot) -> Result<ArmModel> {
         }
         by_parent.entry(j.parent.link.as_str()).or_default().push(j);
     }
-    let roots: Vec<&str> =
-        robot.links.iter().map(|l| l.name.as_str()).filter(|n| !child_of.contains_key(n)).collect();
+    let roots: Vec<&str> = robot
+        .links
+        .iter()
+        .map(|l| l.name.as_str())
+        .filter(|n| !child_of.contains_key(n))
+        .collect();
     let [root] = roots.as_slice() else {
         return Err(Error::invalid(
             path,
@@ -489,12 +533,19 @@ fn build_arm(path: &Path, robot: &urdf_rs::Robot) -> Result<ArmModel> {
             return Err(Error::invalid(
                 path,
                 format!("link `{current}`"),
-                format!("a serial chain (one joint per link), found {} joints on this link", children.len()),
+                format!(
+                    "a serial chain (one joint per link), found {} joints on this link",
+                    children.len()
+                ),
             ));
         };
         let child = links[joint.child.link.as_str()];
         if !visited.insert(child.name.as_str()) {
-            return Err(Error::invalid(path, format!("joint `{}`", joint.name), "a chain without loops"));
+            return Err(Error::invalid(
+                path,
+                format!("joint `{}`", joint.name),
+                "a chain without loops",
+            ));
         }
         match joint.joint_type {
             urdf_rs::JointType::Revolute => {
@@ -526,15 +577,26 @@ fn build_arm(path: &Path, robot: &urdf_rs::Robot) -> Result<ArmModel> {
         current = child.name.as_str();
     }
     if visited.len() != robot.links.len() {
-        let stray: Vec<&str> =
-            robot.links.iter().map(|l| l.name.as_str()).filter(|n| !visited.contains(n)).collect();
-        return Err(Error::invalid(path, "robot.link", format!("every link on the one chain, not on it: {stray:?}")));
+        let stray: Vec<&str> = robot
+            .links
+            .iter()
+            .map(|l| l.name.as_str())
+            .filter(|n| !visited.contains(n))
+            .collect();
+        return Err(Error::invalid(
+            path,
+            "robot.link",
+            format!("every link on the one chain, not on it: {stray:?}"),
+        ));
     }
     if arm_links.len() != ARM_DOF {
         return Err(Error::invalid(
             path,
             "robot.joint",
-            format!("{ARM_DOF} revolute joints in one chain from `{root}`, found {}", arm_links.len()),
+            format!(
+                "{ARM_DOF} revolute joints in one chain from `{root}`, found {}",
+                arm_links.len()
+            ),
         ));
     }
     let Some((flange_name, flange)) = flange else {
@@ -579,33 +641,60 @@ fn v3(v: &Vector3) -> String {
 
 fn pose_attrs(p: &Iso3) -> String {
     let q = p.rotation;
-    format!("pos=\"{}\" quat=\"{} {} {} {}\"", v3(&p.translation.vector), q.w, q.i, q.j, q.k)
+    format!(
+        "pos=\"{}\" quat=\"{} {} {} {}\"",
+        v3(&p.translation.vector),
+        q.w,
+        q.i,
+        q.j,
+        q.k
+    )
 }
 
-fn inertial_xml(out: &mut String, indent: &str, inertial: &LinkInertial) {
-    let i = inertial.inertia_in_link_axes();
-    let _ = writeln!(
-        out,
-        "{indent}<inertial pos=\"{}\" mass=\"{}\" fullinertia=\"{} {} {} {} {} {}\"/>",
-        v3(&inertial.frame.translation.vector),
-        inertial.mass,
+/// MJCF `fullinertia` (ixx iyy izz ixy ixz iyz) of a symmetric tensor.
+fn fullinertia(i: &Matrix3) -> String {
+    format!(
+        "{} {} {} {} {} {}",
         i[(0, 0)],
         i[(1, 1)],
         i[(2, 2)],
         i[(0, 1)],
         i[(0, 2)],
         i[(1, 2)]
+    )
+}
+
+fn inertial_xml(out: &mut String, indent: &str, inertial: &LinkInertial) {
+    let i = inertial.inertia_in_link_axes();
+    let _ = writeln!(
+        out,
+        "{indent}<inertial pos=\"{}\" mass=\"{}\" fullinertia=\"{}\"/>",
+        v3(&inertial.frame.translation.vector),
+        inertial.mass,
+        fullinertia(&i)
     );
 }
 
 fn shape_xml(out: &mut String, indent: &str, name: &str, shape: &LinkShape) {
     let (ty, size, pose) = match shape {
         LinkShape::Box { pose, half } => ("box", v3(half), pose),
-        LinkShape::Cylinder { pose, radius, half_length } => ("cylinder", format!("{radius} {half_length}"), pose),
-        LinkShape::Capsule { pose, radius, half_length } => ("capsule", format!("{radius} {half_length}"), pose),
+        LinkShape::Cylinder {
+            pose,
+            radius,
+            half_length,
+        } => ("cylinder", format!("{radius} {half_length}"), pose),
+        LinkShape::Capsule {
+            pose,
+            radius,
+            half_length,
+        } => ("capsule", format!("{radius} {half_length}"), pose),
         LinkShape::Sphere { pose, radius } => ("sphere", format!("{radius}"), pose),
     };
-    let _ = writeln!(out, "{indent}<geom name=\"{name}\" type=\"{ty}\" size=\"{size}\" {}/>", pose_attrs(pose));
+    let _ = writeln!(
+        out,
+        "{indent}<geom name=\"{name}\" type=\"{ty}\" size=\"{size}\" {}/>",
+        pose_attrs(pose)
+    );
 }
 
 /// Mass properties of a solid box (half extents) about its centre, in its own axes.
@@ -640,27 +729,38 @@ fn combine_inertia(parts: &[(f64, Vector3, Matrix3)]) -> (f64, Vector3, Matrix3)
 fn shape_volume(shape: &HandShape) -> f64 {
     match shape {
         HandShape::Box { half, .. } => 8.0 * half.x * half.y * half.z,
-        HandShape::Cylinder { radius, half_length, .. } => {
-            std::f64::consts::PI * radius * radius * 2.0 * half_length
-        }
+        HandShape::Cylinder {
+            radius, half_length, ..
+        } => std::f64::consts::PI * radius * radius * 2.0 * half_length,
     }
 }
 
 fn shape_inertia(shape: &HandShape, mass: f64) -> (Vector3, Matrix3) {
     let (pose, local) = match shape {
         HandShape::Box { pose, half, .. } => (pose, box_inertia(mass, half)),
-        HandShape::Cylinder { pose, radius, half_length, .. } => (pose, cylinder_inertia(mass, *radius, *half_length)),
+        HandShape::Cylinder {
+            pose,
+            radius,
+            half_length,
+            ..
+        } => (pose, cylinder_inertia(mass, *radius, *half_length)),
     };
     let r = pose.rotation.to_rotation_matrix();
-    (pose.translation.vector, r.matrix() * local * r.matrix().transpose())
+    (
+        pose.translation.vector,
+        r.matrix() * local * r.matrix().transpose(),
+    )
 }
 
 fn hand_geom_xml(out: &mut String, indent: &str, name: &str, class: &str, shape: &HandShape) {
     let (ty, size, pose) = match shape {
         HandShape::Box { pose, half, .. } => ("box", v3(half), pose),
-        HandShape::Cylinder { pose, radius, half_length, .. } => {
-            ("cylinder", format!("{radius} {half_length}"), pose)
-        }
+        HandShape::Cylinder {
+            pose,
+            radius,
+            half_length,
+            ..
+        } => ("cylinder", format!("{radius} {half_length}"), pose),
     };
     let _ = writeln!(
         out,
@@ -683,9 +783,17 @@ pub fn arm_mjcf_with(
     drive: &ArmDrive,
     pad: &PadContact,
 ) -> ArmMjcf {
-    let gravcomp = if drive.gravity_compensation { " gravcomp=\"1\"" } else { "" };
+    let gravcomp = if drive.gravity_compensation {
+        " gravcomp=\"1\""
+    } else {
+        ""
+    };
     let mut wb = String::new();
-    let _ = writeln!(wb, "<body name=\"arm_base\" childclass=\"graspsim_robot\" {}>", pose_attrs(base));
+    let _ = writeln!(
+        wb,
+        "<body name=\"arm_base\" childclass=\"graspsim_robot\" {}>",
+        pose_attrs(base)
+    );
     if let Some(inertial) = &arm.base_inertial {
         inertial_xml(&mut wb, "  ", inertial);
     }
@@ -695,7 +803,11 @@ pub fn arm_mjcf_with(
     let mut indent = String::from("  ");
     for (i, link) in arm.links.iter().enumerate() {
         let n = i + 1;
-        let _ = writeln!(wb, "{indent}<body name=\"arm_link{n}\" {}{gravcomp}>", pose_attrs(&link.origin));
+        let _ = writeln!(
+            wb,
+            "{indent}<body name=\"arm_link{n}\" {}{gravcomp}>",
+            pose_attrs(&link.origin)
+        );
         let inner = format!("{indent}  ");
         inertial_xml(&mut wb, &inner, &link.inertial);
         let _ = writeln!(
@@ -715,13 +827,36 @@ pub fn arm_mjcf_with(
         indent = inner;
     }
     // The flange and the hand on the last link.
-    let _ = writeln!(wb, "{indent}<site name=\"arm_flange\" {} size=\"0.01\"/>", pose_attrs(&arm.flange));
+    let _ = writeln!(
+        wb,
+        "{indent}<site name=\"arm_flange\" {} size=\"0.01\"/>",
+        pose_attrs(&arm.flange)
+    );
     let shapes = gripper.shapes(0.0);
     let wrist_back = gripper.wrist_centre_z() - gripper.wrist_half_length_m;
     let hand_pose = arm.flange * Iso3::translation(0.0, 0.0, -wrist_back);
-    let _ = writeln!(wb, "{indent}<body name=\"hand\" {}{gravcomp}>", pose_attrs(&hand_pose));
+    let _ = writeln!(
+        wb,
+        "{indent}<body name=\"hand\" {}{gravcomp}>",
+        pose_attrs(&hand_pose)
+    );
     let hi = format!("{indent}  ");
-    let palm_and_wrist: Vec<&HandShape> = shapes[2..].iter().collect();
+    let part_of = |shape: &HandShape| match shape {
+        HandShape::Box { part, .. } | HandShape::Cylinder { part, .. } => *part,
+    };
+    let shape = |part: HandPart| {
+        shapes
+            .iter()
+            .find(|s| part_of(s) == part)
+            .expect("shapes() has every part")
+    };
+    let (thumb, index, palm, wrist) = (
+        shape(HandPart::Thumb),
+        shape(HandPart::Index),
+        shape(HandPart::Palm),
+        shape(HandPart::Wrist),
+    );
+    let palm_and_wrist = [palm, wrist];
     let volume: f64 = palm_and_wrist.iter().map(|s| shape_volume(s)).sum();
     let parts: Vec<(f64, Vector3, Matrix3)> = palm_and_wrist
         .iter()
@@ -734,38 +869,34 @@ pub fn arm_mjcf_with(
     let (m, c, i) = combine_inertia(&parts);
     let _ = writeln!(
         wb,
-        "{hi}<inertial pos=\"{}\" mass=\"{m}\" fullinertia=\"{} {} {} {} {} {}\"/>",
+        "{hi}<inertial pos=\"{}\" mass=\"{m}\" fullinertia=\"{}\"/>",
         v3(&c),
-        i[(0, 0)],
-        i[(1, 1)],
-        i[(2, 2)],
-        i[(0, 1)],
-        i[(0, 2)],
-        i[(1, 2)]
+        fullinertia(&i)
     );
     let _ = writeln!(wb, "{hi}<site name=\"tcp\" pos=\"0 0 0\" size=\"0.005\"/>");
-    let _ = writeln!(wb, "{hi}<site name=\"flange\" pos=\"0 0 {wrist_back}\" size=\"0.01\"/>");
-    hand_geom_xml(&mut wb, &hi, "hand_palm", "graspsim_robot", &shapes[2]);
-    hand_geom_xml(&mut wb, &hi, "hand_wrist", "graspsim_robot", &shapes[3]);
+    let _ = writeln!(
+        wb,
+        "{hi}<site name=\"flange\" pos=\"0 0 {wrist_back}\" size=\"0.01\"/>"
+    );
+    hand_geom_xml(&mut wb, &hi, "hand_palm", "graspsim_robot", palm);
+    hand_geom_xml(&mut wb, &hi, "hand_wrist", "graspsim_robot", wrist);
     let half_open = gripper.max_opening_m / 2.0;
-    for (finger, shape, axis) in [("thumb", &shapes[0], "0 -1 0"), ("index", &shapes[1], "0 1 0")] {
+    for (finger, shape, axis) in [("thumb", thumb, "0 -1 0"), ("index", index, "0 1 0")] {
         let _ = writeln!(wb, "{hi}<body name=\"hand_{finger}\" pos=\"0 0 0\"{gravcomp}>");
         let fi = format!("{hi}  ");
         let (c, inertia) = shape_inertia(shape, gripper.finger_mass_kg);
         let _ = writeln!(
             wb,
-            "{fi}<inertial pos=\"{}\" mass=\"{}\" fullinertia=\"{} {} {} 0 0 0\"/>",
+            "{fi}<inertial pos=\"{}\" mass=\"{}\" fullinertia=\"{}\"/>",
             v3(&c),
             gripper.finger_mass_kg,
-            inertia[(0, 0)],
-            inertia[(1, 1)],
-            inertia[(2, 2)]
+            fullinertia(&inertia)
         );
         let _ = writeln!(
             wb,
             "{fi}<joint name=\"finger_{finger}\" type=\"slide\" pos=\"0 0 0\" axis=\"{axis}\" limited=\"true\" \
-             range=\"0 {half_open}\" damping=\"{}\"/>",
-            drive.finger_damping
+             range=\"0 {half_open}\" damping=\"{}\" armature=\"{}\"/>",
+            drive.finger_damping, drive.finger_armature
         );
         hand_geom_xml(&mut wb, &fi, &format!("pad_{finger}"), "graspsim_pad", shape);
         let _ = writeln!(wb, "{hi}</body>");
@@ -836,7 +967,11 @@ mod tests {
         let up = arm.forward_kinematics(&[0.0; 7]);
         // 0.02 + 0.28 + 0.328 + 0.2765 + 0.1055 straight up.
         assert!((up.translation.vector - Vector3::new(0.0, 0.0, 1.01)).norm() < 1e-12);
-        assert!(arm.links.iter().all(|l| l.inertial.mass > 0.0 && l.lower < l.upper));
+        assert!(
+            arm.links
+                .iter()
+                .all(|l| l.inertial.mass > 0.0 && l.lower < l.upper)
+        );
         let axes: Vec<Vector3> = arm.links.iter().map(|l| l.axis.into_inner()).collect();
         for (i, a) in axes.iter().enumerate() {
             let expected = if i % 2 == 0 { Vector3::z() } else { Vector3::y() };
@@ -863,7 +998,9 @@ mod tests {
         let (m, c, i) = combine_inertia(&parts);
         assert_eq!(m, 2.0);
         assert!(c.norm() < 1e-15);
-        assert!((i[(1, 1)] - 2.0).abs() < 1e-12 && (i[(2, 2)] - 2.0).abs() < 1e-12 && i[(0, 0)].abs() < 1e-12);
+        assert!(
+            (i[(1, 1)] - 2.0).abs() < 1e-12 && (i[(2, 2)] - 2.0).abs() < 1e-12 && i[(0, 0)].abs() < 1e-12
+        );
     }
 
     #[test]
@@ -871,8 +1008,16 @@ mod tests {
         let arm = ArmModel::default_arm();
         let m = arm_mjcf(&arm, &GripperSpec::default_hand(), &Iso3::identity());
         for name in [
-            "\"arm_j1\"", "\"arm_j7\"", "\"hand\"", "\"tcp\"", "\"flange\"", "\"arm_flange\"", "\"finger_thumb\"",
-            "\"finger_index\"", "\"pad_thumb\"", "\"pad_index\"",
+            "\"arm_j1\"",
+            "\"arm_j7\"",
+            "\"hand\"",
+            "\"tcp\"",
+            "\"flange\"",
+            "\"arm_flange\"",
+            "\"finger_thumb\"",
+            "\"finger_index\"",
+            "\"pad_thumb\"",
+            "\"pad_index\"",
         ] {
             assert!(m.worldbody.contains(name), "{name}");
         }

@@ -56,13 +56,6 @@ pub struct MjcfScene {
     pub assets: Vec<(String, Vec<u8>)>,
 }
 
-/// Converts a computer-vision camera pose (looks along +z, y down) to a MuJoCo camera frame
-/// (looks along -z, y up): a half turn about the camera's x axis.
-pub fn cv_to_mujoco_camera(cv_pose: &Iso3) -> Iso3 {
-    let flip = UnitQuat::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI);
-    Iso3::from_parts(cv_pose.translation, cv_pose.rotation * flip)
-}
-
 fn v3(v: &Vector3) -> String {
     format!("{:.6} {:.6} {:.6}", v.x, v.y, v.z)
 }
@@ -130,7 +123,7 @@ pub fn scene_mjcf(
         quat(&laser.rotation)
     );
     for cam in cameras {
-        let mj = cv_to_mujoco_camera(&cam.cv_pose);
+        let mj = crate::sensor::stereo::mujoco_camera_frame(&cam.cv_pose);
         let _ = writeln!(
             body_xml,
             r#"    <camera name="{}" pos="{}" quat="{}" fovy="{:.6}"/>"#,

@@ -64,18 +64,29 @@ impl Models {
     }
 
     /// The stereo rig at its true pose.
-    pub fn stereo_rig(&self) -> StereoRig {
+    ///
+    /// # Errors
+    /// [`Error::Invalid`] naming `world.toml` when the image size or field of view is unusable.
+    pub fn stereo_rig(&self) -> Result<StereoRig> {
         let s = &self.world.stereo;
-        StereoRig {
-            intrinsics: crate::sensor::stereo::PinholeIntrinsics::from_fovy(s.width, s.height, s.fovy_deg),
+        let path = self.dir.join("world.toml");
+        let intrinsics = crate::sensor::stereo::PinholeIntrinsics::from_fovy(s.width, s.height, s.fovy_deg)
+            .map_err(|e| Error::invalid(&path, "stereo", e.to_string()))?;
+        let rig = StereoRig {
+            intrinsics,
             baseline_m: s.baseline_m,
             toe_in_deg: s.toe_in_deg,
             pose: self.world.stereo_rig_pose(),
-        }
+        };
+        rig.validate().map_err(|e| Error::invalid(&path, "stereo", e.to_string()))?;
+        Ok(rig)
     }
 
     /// The scene's MJCF: the arm and hand from the URDF and the gripper file, the lab, the objects.
-    pub fn scene_mjcf(&self, scene: &Scene) -> mjcf::MjcfScene {
+    ///
+    /// # Errors
+    /// An unusable stereo rig in `world.toml`.
+    pub fn scene_mjcf(&self, scene: &Scene) -> Result<mjcf::MjcfScene> {
         let robot = arm::arm_mjcf(&self.arm, &self.gripper, &self.world.arm_base_pose());
         let robot_xml = mjcf::RobotXml {
             worldbody: robot.worldbody,
@@ -84,13 +95,14 @@ impl Models {
             defaults: robot.defaults,
             equality: String::new(),
         };
-        let rig = self.stereo_rig();
+        let rig = self.stereo_rig()?;
         let fovy = self.world.stereo.fovy_deg;
         let cameras = [
             mjcf::CameraSpec { name: "stereo_left".into(), cv_pose: rig.left_camera_pose(), fovy_deg: fovy },
             mjcf::CameraSpec { name: "stereo_right".into(), cv_pose: rig.right_camera_pose(), fovy_deg: fovy },
         ];
-        mjcf::scene_mjcf(scene, &self.world, &robot_xml, &cameras, &crate::exec::physics::option_xml())
+        let option = crate::exec::physics::PhysicsSettings::default().option_mjcf();
+        Ok(mjcf::scene_mjcf(scene, &self.world, &robot_xml, &cameras, &option))
     }
 
     /// Compiles a scene into a MuJoCo model.
@@ -98,7 +110,7 @@ impl Models {
     /// # Errors
     /// [`Error::Mujoco`] when MuJoCo rejects the generated model (a bug, or a bad model file).
     pub fn compile(&self, scene: &Scene) -> Result<CompiledScene> {
-        let mjcf = self.scene_mjcf(scene);
+        let mjcf = self.scene_mjcf(scene)?;
         let model = load_mjcf(&mjcf)?;
         let optics = geom_optics(&model, scene);
         let mut objects = Vec::new();
@@ -115,7 +127,7 @@ impl Models {
 
 /// Loads generated MJCF (with its assets) through a MuJoCo virtual file system.
 pub fn load_mjcf(mjcf: &mjcf::MjcfScene) -> Result<MjModel> {
-    let mut vfs = MjVfs::new();
+    let mut vfs = mujoco_rs::wrappers::mj_auxiliary::MjVfs::new();
     vfs.add_from_buffer("scene.xml", mjcf.xml.as_bytes()).map_err(|e| Error::Mujoco(format!("vfs: {e:?}")))?;
     for (name, bytes) in &mjcf.assets {
         vfs.add_from_buffer(name, bytes).map_err(|e| Error::Mujoco(format!("vfs {name}: {e:?}")))?;
@@ -156,7 +168,7 @@ impl CompiledScene {
     }
 
     /// The body pose of an object in `data` (after stepping).
-    pub fn body_pose<M: std::ops::Deref<Target = MjModel>>(&self, data: &MjData<M>, body: usize) -> Iso3 {
+    pub fn body_pose(&self, data: &MjData<&MjModel>, body: usize) -> Iso3 {
         let p = data.xpos()[body];
         let q = data.xquat()[body];
         Iso3::from_parts(

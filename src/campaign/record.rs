@@ -1,0 +1,641 @@
+//! One row of `trials.csv`, and reading/writing the file.
+//!
+//! Columns, in order ([`COLUMNS`]): the identity (`trial, kind, scene, object, modality, planner,
+//! repetition, seed`), the result (`outcome, points_ok, centre_error_mm, axis_error_deg`, the
+//! contact points `p1_x … p2_z` in metres in the world frame, `width_m, roll_deg, feasible,
+//! reason, lift_height_m, sim_time_s, detail`), then the timings, all named `*_ms`
+//! (milliseconds). An empty cell means "does not apply" (no grasp, no robot run, a stage that did
+//! not run); no cell is ever NaN. The timing columns are the only ones that may differ between two
+//! runs with the same seed.
+
+use crate::campaign::judge::Judgement;
+use crate::campaign::spec::{Modality, TrialKind, TrialSpec};
+use crate::error::{Error, Result};
+use crate::exec::Outcome;
+use crate::grasp::{Grasp, InfeasibleReason, StageTimings};
+use serde::{Deserialize, Serialize};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+/// The column names of `trials.csv`, in order.
+pub const COLUMNS: [&str; 36] = [
+    "trial",
+    "kind",
+    "scene",
+    "object",
+    "modality",
+    "planner",
+    "repetition",
+    "seed",
+    "outcome",
+    "points_ok",
+    "centre_error_mm",
+    "axis_error_deg",
+    "p1_x",
+    "p1_y",
+    "p1_z",
+    "p2_x",
+    "p2_y",
+    "p2_z",
+    "width_m",
+    "roll_deg",
+    "feasible",
+    "reason",
+    "lift_height_m",
+    "sim_time_s",
+    "detail",
+    "filter_ms",
+    "smooth_ms",
+    "mesh_ms",
+    "segmentation_ms",
+    "grasp_points_ms",
+    "grasp_angle_ms",
+    "plan_ms",
+    "sense_ms",
+    "exec_ms",
+    "mj_step_ms",
+    "trial_ms",
+];
+
+/// The identity columns: a row belongs to a trial when all of them match.
+pub const IDENTITY_COLUMNS: [&str; 8] = [
+    "trial",
+    "kind",
+    "scene",
+    "object",
+    "modality",
+    "planner",
+    "repetition",
+    "seed",
+];
+
+/// Longest `detail` text kept, in characters.
+pub const DETAIL_MAX_CHARS: usize = 200;
+
+/// One trial's result: one row of `trials.csv`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrialRecord {
+    /// Trial index (the row order of the final file).
+    pub trial: usize,
+    /// Grasp points or robot trial.
+    pub kind: TrialKind,
+    /// Scene name ([`TrialSpec::scene_name`]).
+    pub scene: String,
+    /// Target object.
+    pub object: String,
+    /// Sensor modality.
+    pub modality: Modality,
+    /// Planner name.
+    pub planner: String,
+    /// Repetition, 0-based.
+    pub repetition: u32,
+    /// Sensing seed ([`TrialSpec::seed`]).
+    pub seed: u64,
+    /// Robot trials: what happened on the robot. Grasp-points trials: the planning outcome,
+    /// `success` when a feasible or a too-wide grasp was produced, else `no_object_found`,
+    /// `no_feasible_grasp` or `crashed` (see [`grasp_points_outcome`]).
+    pub outcome: Outcome,
+    /// The grasp points lie within tolerance of the object's optimal grasp (Table 2). Judged on
+    /// the points alone, so a too-wide grasp (Manner) counts when its points are right, as in the
+    /// paper. False when there is no grasp.
+    pub points_ok: bool,
+    /// Centre error against the optimal grasp, millimetres; empty without a grasp.
+    pub centre_error_mm: Option<f64>,
+    /// Axis error against the optimal grasp, degrees; empty without a grasp.
+    pub axis_error_deg: Option<f64>,
+    /// First contact point x, world, metres.
+    pub p1_x: Option<f64>,
+    /// First contact point y, world, metres.
+    pub p1_y: Option<f64>,
+    /// First contact point z, world, metres.
+    pub p1_z: Option<f64>,
+    /// Second contact point x, world, metres.
+    pub p2_x: Option<f64>,
+    /// Second contact point y, world, metres.
+    pub p2_y: Option<f64>,
+    /// Second contact point z, world, metres.
+    pub p2_z: Option<f64>,
+    /// Needed opening, metres.
+    pub width_m: Option<f64>,
+    /// Roll about the grasp axis chosen by the sweep, degrees.
+    pub roll_deg: Option<f64>,
+    /// Whether the hand can execute the grasp; empty without a grasp.
+    pub feasible: Option<bool>,
+    /// Why the grasp is not feasible, when it is not.
+    pub reason: Option<InfeasibleReason>,
+    /// Robot trials: how high the object was lifted above its start, metres.
+    pub lift_height_m: Option<f64>,
+    /// Robot trials: simulated time, seconds.
+    pub sim_time_s: Option<f64>,
+    /// Short text for failures (one line, at most [`DETAIL_MAX_CHARS`] characters).
+    pub detail: String,
+    /// Planner: geometric filter, ms.
+    pub filter_ms: Option<f64>,
+    /// Planner: smoothing, ms.
+    pub smooth_ms: Option<f64>,
+    /// Planner: Delaunay mesh, ms.
+    pub mesh_ms: Option<f64>,
+    /// Planner: segmentation, ms.
+    pub segmentation_ms: Option<f64>,
+    /// Planner: grasp point detection, ms.
+    pub grasp_points_ms: Option<f64>,
+    /// Planner: grasp angle sweep, ms.
+    pub grasp_angle_ms: Option<f64>,
+    /// Planner overall, ms.
+    pub plan_ms: Option<f64>,
+    /// Sensing (scan, stereo, registration), ms.
+    pub sense_ms: Option<f64>,
+    /// Execution on the robot, ms.
+    pub exec_ms: Option<f64>,
+    /// Time spent inside MuJoCo's step, ms.
+    pub mj_step_ms: Option<f64>,
+    /// Whole trial, wall clock, ms (set by the runner).
+    pub trial_ms: f64,
+}
+
+/// The identity of a row: what must match between a row and its trial.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct TrialIdentity {
+    /// Trial index.
+    pub trial: usize,
+    /// Kind.
+    pub kind: TrialKind,
+    /// Scene name.
+    pub scene: String,
+    /// Target object.
+    pub object: String,
+    /// Modality.
+    pub modality: Modality,
+    /// Planner.
+    pub planner: String,
+    /// Repetition.
+    pub repetition: u32,
+    /// Sensing seed.
+    pub seed: u64,
+}
+
+impl TrialIdentity {
+    /// The identity of a trial spec.
+    pub fn of_spec(spec: &TrialSpec) -> Self {
+        TrialIdentity {
+            trial: spec.trial,
+            kind: spec.kind,
+            scene: spec.scene_name.clone(),
+            object: spec.object.clone(),
+            modality: spec.modality,
+            planner: spec.planner.clone(),
+            repetition: spec.repetition,
+            seed: spec.seed,
+        }
+    }
+}
+
+impl std::fmt::Display for TrialIdentity {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "trial {} ({} {} {} {} {} rep {} seed {})",
+            self.trial,
+            self.kind,
+            self.scene,
+            self.object,
+            self.modality,
+            self.planner,
+            self.repetition,
+            self.seed
+        )
+    }
+}
+
+/// The outcome of a grasp-points trial from the planner's grasp for the target: `success` for a
+/// feasible or a too-wide grasp (its points can still be judged), `no_feasible_grasp` for any
+/// other infeasible grasp, `no_object_found` when the planner found no object for the target.
+pub fn grasp_points_outcome(grasp: Option<&Grasp>) -> Outcome {
+    match grasp {
+        None => Outcome::NoObjectFound,
+        Some(g) if g.feasible || g.reason == Some(InfeasibleReason::TooWide) => Outcome::Success,
+        Some(_) => Outcome::NoFeasibleGrasp,
+    }
+}
+
+impl TrialRecord {
+    /// A row for `spec` with `outcome` and every result and timing cell empty.
+    pub fn new(spec: &TrialSpec, outcome: Outcome) -> Self {
+        TrialRecord {
+            trial: spec.trial,
+            kind: spec.kind,
+            scene: spec.scene_name.clone(),
+            object: spec.object.clone(),
+            modality: spec.modality,
+            planner: spec.planner.clone(),
+            repetition: spec.repetition,
+            seed: spec.seed,
+            outcome,
+            points_ok: false,
+            centre_error_mm: None,
+            axis_error_deg: None,
+            p1_x: None,
+            p1_y: None,
+            p1_z: None,
+            p2_x: None,
+            p2_y: None,
+            p2_z: None,
+            width_m: None,
+            roll_deg: None,
+            feasible: None,
+            reason: None,
+            lift_height_m: None,
+            sim_time_s: None,
+            detail: String::new(),
+            filter_ms: None,
+            smooth_ms: None,
+            mesh_ms: None,
+            segmentation_ms: None,
+            grasp_points_ms: None,
+            grasp_angle_ms: None,
+            plan_ms: None,
+            sense_ms: None,
+            exec_ms: None,
+            mj_step_ms: None,
+            trial_ms: 0.0,
+        }
+    }
+
+    /// A `crashed` row for `spec` whose `detail` is `message` (shortened to one line).
+    pub fn crashed(spec: &TrialSpec, message: &str) -> Self {
+        let mut record = TrialRecord::new(spec, Outcome::Crashed);
+        record.detail = short_detail(message);
+        record
+    }
+
+    /// Fills the contact points, width, roll, feasibility and reason from `grasp`.
+    pub fn with_grasp(mut self, grasp: &Grasp) -> Self {
+        self.p1_x = Some(grasp.p1.x);
+        self.p1_y = Some(grasp.p1.y);
+        self.p1_z = Some(grasp.p1.z);
+        self.p2_x = Some(grasp.p2.x);
+        self.p2_y = Some(grasp.p2.y);
+        self.p2_z = Some(grasp.p2.z);
+        self.width_m = Some(grasp.width_m);
+        self.roll_deg = Some(grasp.roll_deg);
+        self.feasible = Some(grasp.feasible);
+        self.reason = grasp.reason;
+        self
+    }
+
+    /// Fills `points_ok`, `centre_error_mm` and `axis_error_deg` from a judgement.
+    pub fn with_judgement(mut self, judgement: &Judgement) -> Self {
+        self.points_ok = judgement.ok;
+        self.centre_error_mm = Some(judgement.centre_error_m * 1e3);
+        self.axis_error_deg = Some(judgement.axis_error_rad.to_degrees());
+        self
+    }
+
+    /// Fills the planner's stage timings (`plan_ms` from `overall`).
+    pub fn with_plan_timings(mut self, t: &StageTimings) -> Self {
+        self.filter_ms = Some(t.filter);
+        self.smooth_ms = Some(t.smooth);
+        self.mesh_ms = Some(t.mesh);
+        self.segmentation_ms = Some(t.segmentation);
+        self.grasp_points_ms = Some(t.grasp_points);
+        self.grasp_angle_ms = Some(t.grasp_angle);
+        self.plan_ms = Some(t.overall);
+        self
+    }
+
+    /// Sets `detail` (shortened to one line of at most [`DETAIL_MAX_CHARS`] characters).
+    pub fn with_detail(mut self, detail: &str) -> Self {
+        self.detail = short_detail(detail);
+        self
+    }
+
+    /// This row's identity.
+    pub fn identity(&self) -> TrialIdentity {
+        TrialIdentity {
+            trial: self.trial,
+            kind: self.kind,
+            scene: self.scene.clone(),
+            object: self.object.clone(),
+            modality: self.modality,
+            planner: self.planner.clone(),
+            repetition: self.repetition,
+            seed: self.seed,
+        }
+    }
+
+    /// Overwrites the identity columns with `spec`'s.
+    pub fn set_identity(&mut self, spec: &TrialSpec) {
+        self.trial = spec.trial;
+        self.kind = spec.kind;
+        self.scene.clone_from(&spec.scene_name);
+        self.object.clone_from(&spec.object);
+        self.modality = spec.modality;
+        self.planner.clone_from(&spec.planner);
+        self.repetition = spec.repetition;
+        self.seed = spec.seed;
+    }
+
+    /// The contact points, when all six coordinates are present.
+    pub fn points(&self) -> Option<(crate::math::Point3, crate::math::Point3)> {
+        use crate::math::Point3;
+        Some((
+            Point3::new(self.p1_x?, self.p1_y?, self.p1_z?),
+            Point3::new(self.p2_x?, self.p2_y?, self.p2_z?),
+        ))
+    }
+
+    /// The row with every non-finite number emptied (the timing `trial_ms` set to 0) and
+    /// `detail` shortened to one line: what the runner writes.
+    pub fn sanitized(mut self) -> Self {
+        let finite = |v: &mut Option<f64>| {
+            if v.is_some_and(|x| !x.is_finite()) {
+                *v = None;
+            }
+        };
+        for v in [
+            &mut self.centre_error_mm,
+            &mut self.axis_error_deg,
+            &mut self.p1_x,
+            &mut self.p1_y,
+            &mut self.p1_z,
+            &mut self.p2_x,
+            &mut self.p2_y,
+            &mut self.p2_z,
+            &mut self.width_m,
+            &mut self.roll_deg,
+            &mut self.lift_height_m,
+            &mut self.sim_time_s,
+            &mut self.filter_ms,
+            &mut self.smooth_ms,
+            &mut self.mesh_ms,
+            &mut self.segmentation_ms,
+            &mut self.grasp_points_ms,
+            &mut self.grasp_angle_ms,
+            &mut self.plan_ms,
+            &mut self.sense_ms,
+            &mut self.exec_ms,
+            &mut self.mj_step_ms,
+        ] {
+            finite(v);
+        }
+        if !self.trial_ms.is_finite() {
+            self.trial_ms = 0.0;
+        }
+        self.detail = short_detail(&self.detail);
+        self
+    }
+}
+
+/// `text` on one line (control characters and runs of whitespace become one space), trimmed,
+/// at most [`DETAIL_MAX_CHARS`] characters (an ellipsis marks a cut).
+pub fn short_detail(text: &str) -> String {
+    let one_line = text
+        .split(|c: char| c.is_whitespace() || c.is_control())
+        .filter(|w| !w.is_empty());
+    let joined = one_line.collect::<Vec<_>>().join(" ");
+    if joined.chars().count() <= DETAIL_MAX_CHARS {
+        joined
+    } else {
+        let mut cut: String = joined.chars().take(DETAIL_MAX_CHARS - 1).collect();
+        cut.push('…');
+        cut
+    }
+}
+
+/// Whether a column holds a timing (`*_ms`): the only columns that may differ between runs.
+pub fn is_timing_column(name: &str) -> bool {
+    name.ends_with("_ms")
+}
+
+/// `trials.csv` rows read back.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrialsFile {
+    /// The complete rows, in file order.
+    pub records: Vec<TrialRecord>,
+    /// Bytes of an incomplete last line (a killed run) that were dropped; 0 when none.
+    pub dropped_bytes: usize,
+}
+
+/// Parses the text of a `trials.csv`; an incomplete last line (no final newline, as a kill
+/// mid-write leaves it) is dropped, every complete line must be a valid row.
+///
+/// # Errors
+/// [`Error::Invalid`] naming `path` and the header or line when the header is not [`COLUMNS`] or
+/// a row does not parse.
+pub fn parse_trials(path: &Path, text: &str) -> Result<TrialsFile> {
+    let complete = match text.rfind('\n') {
+        Some(i) => &text[..=i],
+        None => "",
+    };
+    let dropped_bytes = text.len() - complete.len();
+    if complete.is_empty() {
+        return Ok(TrialsFile {
+            records: Vec::new(),
+            dropped_bytes,
+        });
+    }
+    let mut reader = csv::ReaderBuilder::new()
+        .has_headers(true)
+        .from_reader(complete.as_bytes());
+    let header = reader
+        .headers()
+        .map_err(|e| Error::invalid(path, "header", e.to_string()))?
+        .clone();
+    if header.iter().ne(COLUMNS.iter().copied()) {
+        return Err(Error::invalid(
+            path,
+            "header",
+            format!(
+                "the trials.csv columns `{}`, found `{}`",
+                COLUMNS.join(","),
+                header.iter().collect::<Vec<_>>().join(",")
+            ),
+        ));
+    }
+    let mut records = Vec::new();
+    for row in reader.deserialize::<TrialRecord>() {
+        let record = row.map_err(|e| {
+            let line = e
+                .position()
+                .map(|p| format!("line {}", p.line()))
+                .unwrap_or_else(|| "row".into());
+            Error::invalid(path, line, format!("a trials.csv row: {e}"))
+        })?;
+        records.push(record);
+    }
+    Ok(TrialsFile {
+        records,
+        dropped_bytes,
+    })
+}
+
+/// Reads a `trials.csv` (see [`parse_trials`]).
+///
+/// # Errors
+/// [`Error::Io`] when it cannot be read, else as [`parse_trials`].
+pub fn read_trials(path: &Path) -> Result<TrialsFile> {
+    let text = crate::error::read_text(path)?;
+    parse_trials(path, &text)
+}
+
+/// The CSV text (header and rows) of `records`, in the given order.
+///
+/// # Errors
+/// [`Error::Invalid`] (naming `path`) if a row cannot be serialised.
+pub fn to_csv(path: &Path, records: &[TrialRecord]) -> Result<Vec<u8>> {
+    let mut writer = csv::WriterBuilder::new()
+        .has_headers(false)
+        .from_writer(Vec::new());
+    writer
+        .write_record(COLUMNS)
+        .map_err(|e| Error::invalid(path, "header", e.to_string()))?;
+    for r in records {
+        writer
+            .serialize(r)
+            .map_err(|e| Error::invalid(path, format!("trial {}", r.trial), e.to_string()))?;
+    }
+    writer.into_inner().map_err(|e| Error::io(path, e.into_error()))
+}
+
+/// Writes `records` to `path` atomically: into `<path>.tmp` in the same folder, flushed and
+/// synced, then renamed over `path`.
+///
+/// # Errors
+/// [`Error::Io`] naming the file when writing or renaming fails.
+pub fn write_trials_atomic(path: &Path, records: &[TrialRecord]) -> Result<()> {
+    let bytes = to_csv(path, records)?;
+    write_atomic(path, &bytes)
+}
+
+/// Writes `bytes` to `path` through a temporary file and a rename.
+///
+/// # Errors
+/// [`Error::Io`] naming the file.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    let tmp = temp_path(path);
+    let mut file = std::fs::File::create(&tmp).map_err(|e| Error::io(&tmp, e))?;
+    file.write_all(bytes).map_err(|e| Error::io(&tmp, e))?;
+    file.sync_all().map_err(|e| Error::io(&tmp, e))?;
+    drop(file);
+    std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e))
+}
+
+/// `<path>.tmp`.
+fn temp_path(path: &Path) -> PathBuf {
+    let mut name = path.file_name().map(|n| n.to_os_string()).unwrap_or_default();
+    name.push(".tmp");
+    path.with_file_name(name)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::campaign::spec::SceneRef;
+
+    fn spec() -> TrialSpec {
+        TrialSpec {
+            trial: 3,
+            kind: TrialKind::Robot,
+            scene: SceneRef::File("s.toml".into()),
+            scene_name: "paper/s01".into(),
+            object: "Dextro".into(),
+            modality: Modality::Both,
+            planner: "paper".into(),
+            repetition: 0,
+            seed: 42,
+            exec_seed: 7,
+        }
+    }
+
+    #[test]
+    fn serde_header_matches_columns() {
+        let mut w = csv::Writer::from_writer(Vec::new());
+        w.serialize(TrialRecord::new(&spec(), Outcome::Success)).unwrap();
+        let text = String::from_utf8(w.into_inner().unwrap()).unwrap();
+        assert_eq!(text.lines().next().unwrap(), COLUMNS.join(","));
+    }
+
+    #[test]
+    fn rows_round_trip_with_empty_cells() {
+        let mut r = TrialRecord::crashed(&spec(), "boom,\n  with \"quotes\"");
+        r.p1_x = Some(0.1 + 0.2);
+        r.reason = Some(InfeasibleReason::TooWide);
+        r.feasible = Some(false);
+        r.trial_ms = 1.5;
+        let path = Path::new("t.csv");
+        let bytes = to_csv(path, std::slice::from_ref(&r)).unwrap();
+        let text = String::from_utf8(bytes).unwrap();
+        assert_eq!(text.lines().count(), 2, "{text}");
+        assert!(text.contains("crashed") && text.contains("too_wide"));
+        let back = parse_trials(path, &text).unwrap();
+        assert_eq!(back.records, vec![r]);
+        assert_eq!(back.dropped_bytes, 0);
+    }
+
+    #[test]
+    fn truncated_last_line_is_dropped() {
+        let path = Path::new("t.csv");
+        let records = [
+            TrialRecord::new(&spec(), Outcome::Success),
+            TrialRecord::new(&spec(), Outcome::Missed),
+        ];
+        let text = String::from_utf8(to_csv(path, &records).unwrap()).unwrap();
+        let cut = &text[..text.len() - 10];
+        let back = parse_trials(path, cut).unwrap();
+        assert_eq!(back.records.len(), 1);
+        assert!(back.dropped_bytes > 0);
+        assert!(parse_trials(path, "tri").unwrap().records.is_empty());
+    }
+
+    #[test]
+    fn wrong_header_and_bad_rows_are_errors() {
+        let path = Path::new("t.csv");
+        let err = parse_trials(path, "a,b\n1,2\n").unwrap_err().to_string();
+        assert!(err.contains("t.csv") && err.contains("header"), "{err}");
+        let mut text =
+            String::from_utf8(to_csv(path, &[TrialRecord::new(&spec(), Outcome::Success)]).unwrap()).unwrap();
+        text = text.replace("success", "exploded");
+        let err = parse_trials(path, &text).unwrap_err().to_string();
+        assert!(err.contains("line 2"), "{err}");
+    }
+
+    #[test]
+    fn sanitizing_removes_non_finite_values_and_long_details() {
+        let mut r = TrialRecord::new(&spec(), Outcome::Success);
+        r.width_m = Some(f64::NAN);
+        r.plan_ms = Some(f64::INFINITY);
+        r.trial_ms = f64::NAN;
+        r.detail = "x".repeat(500);
+        let r = r.sanitized();
+        assert_eq!((r.width_m, r.plan_ms, r.trial_ms), (None, None, 0.0));
+        assert_eq!(r.detail.chars().count(), DETAIL_MAX_CHARS);
+    }
+
+    #[test]
+    fn grasp_points_outcomes_follow_the_rule() {
+        use crate::math::{Iso3, Point3, Vector3};
+        let mut g = Grasp {
+            p1: Point3::origin(),
+            p2: Point3::new(0.05, 0.0, 0.0),
+            axis: Vector3::x(),
+            tcp: Iso3::identity(),
+            roll_deg: 0.0,
+            width_m: 0.05,
+            approach: -Vector3::z(),
+            free_range_deg: None,
+            centre_shift_m: 0.0,
+            feasible: true,
+            reason: None,
+        };
+        assert_eq!(grasp_points_outcome(Some(&g)), Outcome::Success);
+        g.feasible = false;
+        g.reason = Some(InfeasibleReason::TooWide);
+        assert_eq!(grasp_points_outcome(Some(&g)), Outcome::Success);
+        g.reason = Some(InfeasibleReason::NoCollisionFreePose);
+        assert_eq!(grasp_points_outcome(Some(&g)), Outcome::NoFeasibleGrasp);
+        assert_eq!(grasp_points_outcome(None), Outcome::NoObjectFound);
+        let r = TrialRecord::new(&spec(), Outcome::Success).with_grasp(&g);
+        assert_eq!(r.points().unwrap().1, Point3::new(0.05, 0.0, 0.0));
+        assert_eq!(r.feasible, Some(false));
+    }
+}

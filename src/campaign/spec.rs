@@ -1,0 +1,547 @@
+//! Campaign files (`scenes/*.toml`) and their expansion into a stable, ordered list of trials.
+//!
+//! ```toml
+//! name = "paper"
+//! seed = 2009
+//! description = "..."
+//! scenes = ["paper/s01.toml", "paper/s02.toml"]   # relative to the campaign file
+//!
+//! [points]          # Table 2: grasp points judged against each object's optimal grasp
+//! modalities = ["laser", "stereo", "both"]
+//! planners = ["paper", "centroid_axis"]
+//! repetitions = 1
+//!
+//! [robot]           # Table 3: lift-and-hold on the robot
+//! modalities = ["both"]
+//! planners = ["paper", "centroid_axis"]
+//!
+//! [random]          # optional: seeded random placements
+//! objects = ["Dextro", "Yippi"]
+//! placements_per_object = 25
+//! neighbours = 1
+//!
+//! [notes]           # optional: why the simulation differs from the paper, per object
+//! Yippi = "strongly curved surface"
+//! ```
+//!
+//! Every object of an explicit scene file is a target (one trial per object); a random scene has
+//! one target and `neighbours` other objects beside it.
+
+use crate::campaign::seed;
+use crate::error::{Error, Result, parse_toml, read_text};
+use rand::SeedableRng;
+use rand::seq::SliceRandom;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::{Path, PathBuf};
+
+pub use crate::sensor::Modality;
+
+/// What a trial measures.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TrialKind {
+    /// Sense and plan only; the grasp points are judged against the optimal grasp (Table 2).
+    GraspPoints,
+    /// Sense, plan, and execute lift-and-hold on the simulated robot (Table 3).
+    Robot,
+}
+
+impl TrialKind {
+    /// Both kinds, in expansion order.
+    pub const ALL: [TrialKind; 2] = [TrialKind::GraspPoints, TrialKind::Robot];
+
+    /// The snake_case name used in files.
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            TrialKind::GraspPoints => "grasp_points",
+            TrialKind::Robot => "robot",
+        }
+    }
+}
+
+impl std::fmt::Display for TrialKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+/// One section (`[points]` or `[robot]`): which modalities and planners, how many repetitions.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SectionSpec {
+    /// Sensor modalities to run (default: `["both"]`).
+    pub modalities: Vec<Modality>,
+    /// Planner names (default: `["paper"]`); the trial closure resolves them.
+    pub planners: Vec<String>,
+    /// Repetitions of each (scene, object, modality, planner), each with its own sensing seed
+    /// (default 1).
+    pub repetitions: u32,
+}
+
+impl Default for SectionSpec {
+    fn default() -> Self {
+        SectionSpec {
+            modalities: vec![Modality::Both],
+            planners: vec!["paper".into()],
+            repetitions: 1,
+        }
+    }
+}
+
+/// The `[random]` section: seeded random placements of each object beside random neighbours.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RandomSpec {
+    /// The object library names to place, each in turn as the target (default: none).
+    pub objects: Vec<String>,
+    /// Random placements per target object (default 25).
+    pub placements_per_object: u32,
+    /// How many other objects (drawn from `objects`, distinct, never the target) stand beside
+    /// the target (default 1).
+    pub neighbours: usize,
+}
+
+impl Default for RandomSpec {
+    fn default() -> Self {
+        RandomSpec {
+            objects: Vec::new(),
+            placements_per_object: 25,
+            neighbours: 1,
+        }
+    }
+}
+
+/// A campaign file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CampaignSpec {
+    /// Campaign name (the default output folder is `results/<name>/`).
+    pub name: String,
+    /// Campaign seed; every trial seed is derived from it (see [`crate::campaign::seed`]).
+    pub seed: u64,
+    /// What the campaign is for (free text).
+    #[serde(default)]
+    pub description: String,
+    /// Explicit scene files, relative to the campaign file; every object in them is a target.
+    #[serde(default)]
+    pub scenes: Vec<PathBuf>,
+    /// Grasp-point trials (Table 2), if any.
+    #[serde(default)]
+    pub points: Option<SectionSpec>,
+    /// Robot trials (Table 3), if any.
+    #[serde(default)]
+    pub robot: Option<SectionSpec>,
+    /// Random placements, if any.
+    #[serde(default)]
+    pub random: Option<RandomSpec>,
+    /// Per-object notes for the report's "where the simulation disagrees" section.
+    #[serde(default)]
+    pub notes: BTreeMap<String, String>,
+}
+
+impl CampaignSpec {
+    /// Reads and validates a campaign file.
+    ///
+    /// # Errors
+    /// [`Error::Io`] when the file cannot be read, [`Error::Invalid`] naming the file and the field
+    /// when it does not parse or fails [`CampaignSpec::validate`].
+    pub fn load(path: &Path) -> Result<CampaignSpec> {
+        let text = read_text(path)?;
+        let spec: CampaignSpec = parse_toml(path, &text)?;
+        spec.validate(path)?;
+        Ok(spec)
+    }
+
+    /// Checks what serde cannot: a non-empty name, at least one section with modalities,
+    /// planners and repetitions, at least one scene source, no duplicate entries, and a random
+    /// section whose neighbours can be drawn.
+    ///
+    /// # Errors
+    /// [`Error::Invalid`] naming `path` and the offending field.
+    pub fn validate(&self, path: &Path) -> Result<()> {
+        if self.name.trim().is_empty() {
+            return Err(Error::invalid(path, "name", "a non-empty campaign name"));
+        }
+        if self.points.is_none() && self.robot.is_none() {
+            return Err(Error::invalid(
+                path,
+                "points",
+                "a [points] or a [robot] section (found neither)",
+            ));
+        }
+        for (field, section) in [("points", &self.points), ("robot", &self.robot)] {
+            let Some(section) = section else { continue };
+            if section.modalities.is_empty() {
+                return Err(Error::invalid(
+                    path,
+                    format!("{field}.modalities"),
+                    "at least one modality",
+                ));
+            }
+            if let Some(m) = first_duplicate(section.modalities.iter().map(|m| m.as_str())) {
+                return Err(Error::invalid(
+                    path,
+                    format!("{field}.modalities"),
+                    format!("`{m}` listed twice"),
+                ));
+            }
+            if section.planners.is_empty() {
+                return Err(Error::invalid(
+                    path,
+                    format!("{field}.planners"),
+                    "at least one planner",
+                ));
+            }
+            if let Some(p) = section.planners.iter().find(|p| p.trim().is_empty()) {
+                return Err(Error::invalid(
+                    path,
+                    format!("{field}.planners"),
+                    format!("a planner name, found {p:?}"),
+                ));
+            }
+            if let Some(p) = first_duplicate(section.planners.iter().map(String::as_str)) {
+                return Err(Error::invalid(
+                    path,
+                    format!("{field}.planners"),
+                    format!("`{p}` listed twice"),
+                ));
+            }
+            if section.repetitions == 0 {
+                return Err(Error::invalid(path, format!("{field}.repetitions"), "at least 1"));
+            }
+        }
+        if let Some(s) = first_duplicate(self.scenes.iter().map(|s| s.to_str().unwrap_or(""))) {
+            return Err(Error::invalid(path, "scenes", format!("`{s}` listed twice")));
+        }
+        match &self.random {
+            None if self.scenes.is_empty() => {
+                return Err(Error::invalid(
+                    path,
+                    "scenes",
+                    "at least one scene file or a [random] section",
+                ));
+            }
+            None => {}
+            Some(random) => {
+                if random.objects.is_empty() && self.scenes.is_empty() {
+                    return Err(Error::invalid(path, "random.objects", "at least one object"));
+                }
+                if let Some(o) = first_duplicate(random.objects.iter().map(String::as_str)) {
+                    return Err(Error::invalid(
+                        path,
+                        "random.objects",
+                        format!("`{o}` listed twice"),
+                    ));
+                }
+                if !random.objects.is_empty() && random.placements_per_object == 0 {
+                    return Err(Error::invalid(path, "random.placements_per_object", "at least 1"));
+                }
+                if !random.objects.is_empty() && random.neighbours >= random.objects.len() {
+                    return Err(Error::invalid(
+                        path,
+                        "random.neighbours",
+                        format!(
+                            "fewer neighbours than objects ({} objects, so at most {}), found {}",
+                            random.objects.len(),
+                            random.objects.len() - 1,
+                            random.neighbours
+                        ),
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The first value that occurs twice, if any.
+fn first_duplicate<'a>(items: impl Iterator<Item = &'a str>) -> Option<&'a str> {
+    let mut seen = BTreeSet::new();
+    items.into_iter().find(|item| !seen.insert(*item))
+}
+
+/// Where a trial's scene comes from.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub enum SceneRef {
+    /// An explicit scene file (path resolved against the campaign file's folder).
+    File(PathBuf),
+    /// A random placement of `target` beside `neighbours`, drawn from `placement_seed`.
+    Random {
+        /// The object to grasp (object library name).
+        target: String,
+        /// The other objects on the table (object library names, distinct, never the target).
+        neighbours: Vec<String>,
+        /// Seed of the placement (positions and yaw angles), derived from the campaign seed.
+        placement_seed: u64,
+    },
+}
+
+/// One trial: everything the trial closure needs, and the identity written to `trials.csv`.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct TrialSpec {
+    /// Index 0..n in the stable expansion order (the row order of the final `trials.csv`).
+    pub trial: usize,
+    /// What the trial measures.
+    pub kind: TrialKind,
+    /// The scene.
+    pub scene: SceneRef,
+    /// The scene's name: a scene file's path relative to the campaign file without `.toml`
+    /// (`paper/s01`), or `random/<target>/p<NN>` for a random placement.
+    pub scene_name: String,
+    /// The target object's name.
+    pub object: String,
+    /// The sensor data planned on.
+    pub modality: Modality,
+    /// The planner's name.
+    pub planner: String,
+    /// Repetition number, 0-based.
+    pub repetition: u32,
+    /// Sensing seed, shared by every planner, object and kind of (scene, modality, repetition):
+    /// see [`seed::sensing_seed`].
+    pub seed: u64,
+    /// Execution seed, shared by every planner: see [`seed::execution_seed`].
+    pub exec_seed: u64,
+}
+
+/// One scene instance before it is crossed with modalities, planners and repetitions.
+#[derive(Debug, Clone)]
+struct SceneInstance {
+    scene: SceneRef,
+    scene_name: String,
+    targets: Vec<String>,
+}
+
+/// Expands a campaign into its trials, in a stable order:
+/// kind (grasp points, then robot) → scene (the files in listed order, then the random
+/// placements by object and placement number) → target object (in the order `scene_objects`
+/// returns them) → modality (as listed) → planner (as listed) → repetition.
+///
+/// `spec_path` is the campaign file (scene paths are relative to its folder); `scene_objects`
+/// returns the object names of a scene file (called once per file, with the resolved path).
+///
+/// # Errors
+/// Whatever `scene_objects` returns; [`Error::Invalid`] when the spec fails
+/// [`CampaignSpec::validate`] or a scene has no objects or two objects with the same name.
+pub fn expand(
+    spec: &CampaignSpec,
+    spec_path: &Path,
+    scene_objects: &dyn Fn(&Path) -> Result<Vec<String>>,
+) -> Result<Vec<TrialSpec>> {
+    spec.validate(spec_path)?;
+    let instances = scene_instances(spec, spec_path, scene_objects)?;
+    let mut trials = Vec::new();
+    for kind in TrialKind::ALL {
+        let section = match kind {
+            TrialKind::GraspPoints => &spec.points,
+            TrialKind::Robot => &spec.robot,
+        };
+        let Some(section) = section else { continue };
+        for instance in &instances {
+            for object in &instance.targets {
+                for &modality in &section.modalities {
+                    for planner in &section.planners {
+                        for repetition in 0..section.repetitions {
+                            trials.push(TrialSpec {
+                                trial: trials.len(),
+                                kind,
+                                scene: instance.scene.clone(),
+                                scene_name: instance.scene_name.clone(),
+                                object: object.clone(),
+                                modality,
+                                planner: planner.clone(),
+                                repetition,
+                                seed: seed::sensing_seed(
+                                    spec.seed,
+                                    &instance.scene_name,
+                                    modality.as_str(),
+                                    repetition,
+                                ),
+                                exec_seed: seed::execution_seed(
+                                    spec.seed,
+                                    &instance.scene_name,
+                                    object,
+                                    modality.as_str(),
+                                    repetition,
+                                    kind.as_str(),
+                                ),
+                            });
+                        }
+                    }
+                }
+            }
+        }
+    }
+    Ok(trials)
+}
+
+/// The scene files (with their objects) followed by the random placements.
+fn scene_instances(
+    spec: &CampaignSpec,
+    spec_path: &Path,
+    scene_objects: &dyn Fn(&Path) -> Result<Vec<String>>,
+) -> Result<Vec<SceneInstance>> {
+    let base = spec_path.parent().unwrap_or_else(|| Path::new(""));
+    let mut instances = Vec::new();
+    for (i, rel) in spec.scenes.iter().enumerate() {
+        let path = base.join(rel);
+        let targets = scene_objects(&path)?;
+        if targets.is_empty() {
+            return Err(Error::invalid(&path, "objects", "at least one object (a target)"));
+        }
+        if let Some(dup) = first_duplicate(targets.iter().map(String::as_str)) {
+            return Err(Error::invalid(
+                &path,
+                "objects",
+                format!("distinct object names, `{dup}` occurs twice"),
+            ));
+        }
+        let scene_name = scene_file_name(rel);
+        if scene_name.is_empty() {
+            return Err(Error::invalid(
+                spec_path,
+                format!("scenes[{i}]"),
+                "a scene file path",
+            ));
+        }
+        instances.push(SceneInstance {
+            scene: SceneRef::File(path),
+            scene_name,
+            targets,
+        });
+    }
+    if let Some(random) = &spec.random {
+        for target in &random.objects {
+            for placement in 0..random.placements_per_object {
+                let neighbours = choose_neighbours(
+                    &random.objects,
+                    target,
+                    random.neighbours,
+                    seed::neighbour_seed(spec.seed, target, placement),
+                );
+                instances.push(SceneInstance {
+                    scene: SceneRef::Random {
+                        target: target.clone(),
+                        neighbours,
+                        placement_seed: seed::placement_seed(spec.seed, target, placement),
+                    },
+                    scene_name: random_scene_name(target, placement),
+                    targets: vec![target.clone()],
+                });
+            }
+        }
+    }
+    Ok(instances)
+}
+
+/// A scene file's name: its path as written in the campaign, `/`-separated, without `.toml`.
+pub fn scene_file_name(rel: &Path) -> String {
+    let joined = rel
+        .components()
+        .filter_map(|c| match c {
+            std::path::Component::Normal(s) => Some(s.to_string_lossy().into_owned()),
+            std::path::Component::ParentDir => Some("..".into()),
+            _ => None,
+        })
+        .collect::<Vec<_>>()
+        .join("/");
+    joined.strip_suffix(".toml").map(str::to_string).unwrap_or(joined)
+}
+
+/// A random scene's name: `random/<target>/p<NN>` (placement number, two digits at least).
+pub fn random_scene_name(target: &str, placement: u32) -> String {
+    format!("random/{target}/p{placement:02}")
+}
+
+/// `count` distinct neighbours for `target`, drawn from `objects` without the target by a
+/// partial shuffle with ChaCha8 seeded from `seed` (deterministic for a seed).
+pub fn choose_neighbours(objects: &[String], target: &str, count: usize, seed: u64) -> Vec<String> {
+    let mut pool: Vec<&String> = objects.iter().filter(|o| o.as_str() != target).collect();
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let take = count.min(pool.len());
+    let (chosen, _) = pool.partial_shuffle(&mut rng, take);
+    chosen.iter().map(|s| (*s).clone()).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn parse(text: &str) -> Result<CampaignSpec> {
+        let path = Path::new("/tmp/c.toml");
+        let spec: CampaignSpec = parse_toml(path, text)?;
+        spec.validate(path)?;
+        Ok(spec)
+    }
+
+    #[test]
+    fn partial_sections_take_defaults() {
+        let spec =
+            parse("name = \"x\"\nseed = 1\nscenes = [\"a.toml\"]\n[robot]\nplanners = [\"p\"]\n").unwrap();
+        let robot = spec.robot.unwrap();
+        assert_eq!(robot.modalities, vec![Modality::Both]);
+        assert_eq!(robot.repetitions, 1);
+        assert!(spec.points.is_none());
+    }
+
+    #[test]
+    fn unknown_fields_name_the_file() {
+        let err = parse("name = \"x\"\nseed = 1\nscenes = [\"a.toml\"]\n[points]\nplaners = [\"p\"]\n")
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("/tmp/c.toml") && err.contains("planers"), "{err}");
+    }
+
+    #[test]
+    fn bad_values_name_the_field() {
+        let cases = [
+            ("name = \"\"\nseed = 1\nscenes = [\"a\"]\n[points]\n", "name"),
+            ("name = \"x\"\nseed = 1\nscenes = [\"a\"]\n", "points"),
+            ("name = \"x\"\nseed = 1\n[points]\n", "scenes"),
+            (
+                "name = \"x\"\nseed = 1\nscenes = [\"a\"]\n[points]\nrepetitions = 0\n",
+                "points.repetitions",
+            ),
+            (
+                "name = \"x\"\nseed = 1\nscenes = [\"a\"]\n[robot]\nmodalities = []\n",
+                "robot.modalities",
+            ),
+            (
+                "name = \"x\"\nseed = 1\nscenes = [\"a\", \"a\"]\n[robot]\n",
+                "scenes",
+            ),
+            (
+                "name = \"x\"\nseed = 1\n[robot]\n[random]\nobjects = [\"A\"]\n",
+                "random.neighbours",
+            ),
+        ];
+        for (text, field) in cases {
+            let err = parse(text).unwrap_err().to_string();
+            assert!(err.contains(&format!("`{field}`")), "{text:?}: {err}");
+        }
+        let err = parse("name = \"x\"\nseed = 1\nscenes = [\"a\"]\n[points]\nmodalities = [\"sonar\"]\n")
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("sonar"), "{err}");
+    }
+
+    #[test]
+    fn scene_names_drop_the_extension() {
+        assert_eq!(scene_file_name(Path::new("paper/s01.toml")), "paper/s01");
+        assert_eq!(scene_file_name(Path::new("./x.toml")), "x");
+        assert_eq!(random_scene_name("Dextro", 3), "random/Dextro/p03");
+    }
+
+    #[test]
+    fn neighbours_are_distinct_and_never_the_target() {
+        let objects: Vec<String> = ["A", "B", "C", "D"].iter().map(|s| s.to_string()).collect();
+        for seed in 0..50 {
+            let n = choose_neighbours(&objects, "B", 2, seed);
+            assert_eq!(n.len(), 2);
+            assert!(!n.contains(&"B".to_string()));
+            assert_ne!(n[0], n[1]);
+            assert_eq!(n, choose_neighbours(&objects, "B", 2, seed));
+        }
+    }
+}

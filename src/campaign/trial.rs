@@ -1,0 +1,229 @@
+//! The real trial: scene → MuJoCo → sensors → planner → judge (Table 2) → robot (Table 3).
+//!
+//! A [`TrialRunner`] is shared by all workers. Work that several trials need is done once and
+//! cached: each scene is compiled once, each (scene, modality, repetition) is sensed once (both
+//! objects, both planners and both kinds of trial see the same cloud, which makes the planner
+//! comparison fair), and each (cloud, planner) is planned once. Every cached value is a pure
+//! function of its key and the campaign seed, so the results do not depend on which thread fills
+//! the cache first.
+
+use crate::campaign::judge::{JudgeTolerances, OptimalAxis, judge};
+use crate::campaign::record::{TrialRecord, grasp_points_outcome};
+use crate::campaign::spec::{SceneRef, TrialKind, TrialSpec};
+use crate::cloud::PointCloud;
+use crate::exec::Outcome;
+use crate::exec::trial::{TrialSettings, execute_grasp};
+use crate::grasp::planner::{CentroidAxisPlanner, GraspPlanner, PaperPlanner, PlannerSettings};
+use crate::grasp::plan::{GraspPlan, ObjectPlan};
+use crate::math::{Point3, Vector3};
+use crate::segment::TableModel;
+use crate::segment::plane::Plane;
+use crate::sensor::acquire::{Acquisition, SensorSettings, acquire, lab_stereo};
+use crate::sensor::stereo::StereoPipeline;
+use crate::sensor::Modality;
+use crate::world::{CompiledScene, Models, Scene};
+use std::cell::RefCell;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, OnceLock};
+
+/// Names of the planners a campaign may use.
+pub const PLANNERS: [&str; 2] = ["paper", "centroid_axis"];
+
+/// A planner by name, with settings suited to the modality: the laser does not see the blue
+/// table, so its planner is given the table plane the lab is calibrated to (z = 0, as the paper's
+/// system knew its table); stereo and fused clouds see the table and find it by RANSAC.
+pub fn planner_for(name: &str, modality: Modality) -> Option<Box<dyn GraspPlanner>> {
+    let mut settings = PlannerSettings::default();
+    settings.segment.up_hint = Some(Vector3::z());
+    settings.segment.table = match modality {
+        Modality::Laser => TableModel::Known(Plane { normal: Vector3::z(), offset: 0.0 }),
+        Modality::Stereo | Modality::Both => TableModel::Detect,
+    };
+    match name {
+        "paper" => Some(Box::new(PaperPlanner::new(settings))),
+        "centroid_axis" => Some(Box::new(CentroidAxisPlanner::new(settings))),
+        _ => None,
+    }
+}
+
+/// What one acquisition left for the planners.
+#[derive(Debug)]
+pub struct Sensed {
+    /// The cloud, world frame.
+    pub cloud: PointCloud,
+    /// Wall time of sensing, ms.
+    pub sense_ms: f64,
+    /// Everything the sensors reported.
+    pub acquisition: Acquisition,
+}
+
+type Shared<T> = OnceLock<Result<Arc<T>, String>>;
+
+thread_local! {
+    /// One stereo pipeline per worker thread (its buffers are reused between frames).
+    static STEREO: RefCell<Option<StereoPipeline>> = const { RefCell::new(None) };
+}
+
+/// Runs trials of one campaign; `run` is the closure given to [`crate::campaign::run_campaign`].
+pub struct TrialRunner<'a> {
+    models: &'a Models,
+    spec_dir: PathBuf,
+    sensor: SensorSettings,
+    exec: TrialSettings,
+    scenes: BTreeMap<String, Shared<CompiledScene>>,
+    sensed: BTreeMap<(String, Modality, u32), Shared<Sensed>>,
+    plans: BTreeMap<(String, Modality, u32, String), Shared<GraspPlan>>,
+}
+
+impl<'a> TrialRunner<'a> {
+    /// Prepares the caches for `trials` (paths of scene files are relative to `spec_path`'s
+    /// directory, as the campaign's expansion left them).
+    pub fn new(models: &'a Models, trials: &[TrialSpec], spec_path: &Path) -> TrialRunner<'a> {
+        let mut scenes = BTreeMap::new();
+        let mut sensed = BTreeMap::new();
+        let mut plans = BTreeMap::new();
+        for t in trials {
+            scenes.entry(t.scene_name.clone()).or_insert_with(OnceLock::new);
+            sensed.entry((t.scene_name.clone(), t.modality, t.repetition)).or_insert_with(OnceLock::new);
+            plans
+                .entry((t.scene_name.clone(), t.modality, t.repetition, t.planner.clone()))
+                .or_insert_with(OnceLock::new);
+        }
+        TrialRunner {
+            models,
+            spec_dir: spec_path.parent().map(Path::to_path_buf).unwrap_or_default(),
+            sensor: SensorSettings::default(),
+            exec: TrialSettings::default(),
+            scenes,
+            sensed,
+            plans,
+        }
+    }
+
+    fn scene(&self, spec: &TrialSpec) -> Result<Arc<CompiledScene>, String> {
+        let cell = self.scenes.get(&spec.scene_name).ok_or("trial not known to this runner")?;
+        cell.get_or_init(|| {
+            let scene = match &spec.scene {
+                SceneRef::File(path) => {
+                    let path = if path.is_absolute() { path.clone() } else { self.spec_dir.join(path) };
+                    Scene::load(&path, &self.models.library, &self.models.world)
+                }
+                SceneRef::Random { target, neighbours, placement_seed } => {
+                    let mut names = vec![target.clone()];
+                    names.extend(neighbours.iter().cloned());
+                    Scene::random(&spec.scene_name, &names, *placement_seed, &self.models.library, &self.models.world)
+                }
+            }
+            .map_err(|e| e.to_string())?;
+            self.models.compile(&scene).map(Arc::new).map_err(|e| e.to_string())
+        })
+        .clone()
+    }
+
+    fn sensed(&self, spec: &TrialSpec, compiled: &CompiledScene) -> Result<Arc<Sensed>, String> {
+        let key = (spec.scene_name.clone(), spec.modality, spec.repetition);
+        let cell = self.sensed.get(&key).ok_or("trial not known to this runner")?;
+        cell.get_or_init(|| {
+            let mut data = crate::exec::settle::settled_data(&compiled.model, &self.exec.home_q, 0.3)?;
+            let acquisition = STEREO.with_borrow_mut(|slot| {
+                if slot.is_none() {
+                    *slot = Some(lab_stereo(self.models, &self.sensor).map_err(|e| e.to_string())?);
+                }
+                let stereo = slot.as_mut().expect("set above");
+                acquire(self.models, compiled, &mut data, spec.modality, spec.seed, &self.sensor, stereo, false)
+                    .map_err(|e| e.to_string())
+            })?;
+            Ok(Arc::new(Sensed { cloud: acquisition.cloud.clone(), sense_ms: acquisition.sense_ms, acquisition }))
+        })
+        .clone()
+    }
+
+    fn plan(&self, spec: &TrialSpec, sensed: &Sensed) -> Result<Arc<GraspPlan>, String> {
+        let key = (spec.scene_name.clone(), spec.modality, spec.repetition, spec.planner.clone());
+        let cell = self.plans.get(&key).ok_or("trial not known to this runner")?;
+        cell.get_or_init(|| {
+            let planner = planner_for(&spec.planner, spec.modality)
+                .ok_or_else(|| format!("unknown planner `{}` (known: {})", spec.planner, PLANNERS.join(", ")))?;
+            planner.plan(&sensed.cloud, &self.models.gripper).map(Arc::new).map_err(|e| e.to_string())
+        })
+        .clone()
+    }
+
+    /// Runs one trial. Never panics on its own account; a harness failure becomes `crashed`.
+    pub fn run(&self, spec: &TrialSpec) -> TrialRecord {
+        match self.try_run(spec) {
+            Ok(record) => record,
+            Err(message) => TrialRecord::crashed(spec, &message),
+        }
+    }
+
+    fn try_run(&self, spec: &TrialSpec) -> Result<TrialRecord, String> {
+        let compiled = self.scene(spec)?;
+        let sensed = self.sensed(spec, &compiled)?;
+        let plan = self.plan(spec, &sensed)?;
+        let target = compiled
+            .scene
+            .object(&spec.object)
+            .ok_or_else(|| format!("scene {} has no object {}", spec.scene_name, spec.object))?;
+        let found = match_object(&plan.objects, &compiled.scene, &spec.object);
+        let mut record = TrialRecord::new(spec, grasp_points_outcome(found.map(|o| &o.grasp)))
+            .with_plan_timings(&plan.timings_ms);
+        record.sense_ms = Some(sensed.sense_ms);
+        let Some(object) = found else {
+            return Ok(record.with_detail(&format!("{} segments, none at {}", plan.objects.len(), spec.object)));
+        };
+        record = record.with_grasp(&object.grasp);
+        let (centre, axis, _width) = compiled.optimal_grasp_world(&spec.object).ok_or("no optimal grasp")?;
+        let g = &target.spec.optimal_grasp;
+        let tolerances = JudgeTolerances {
+            centre_tol_m: g.centre_tol_mm / 1000.0,
+            axis_tol_deg: g.axis_tol_deg,
+            half_band_m: 0.0,
+        };
+        let kind = match axis {
+            Some(a) => OptimalAxis::Fixed(a),
+            None => OptimalAxis::AnyHorizontalThroughAxis { axis_dir: target.pose.rotation * Vector3::z() },
+        };
+        let judgement = judge(&object.grasp.p1, &object.grasp.p2, &tolerances.optimal(centre, kind));
+        record = record.with_judgement(&judgement);
+        if spec.kind == TrialKind::GraspPoints {
+            return Ok(record);
+        }
+        let body = format!("obj_{}", spec.object);
+        let result = execute_grasp(&compiled.model, &object.grasp, &body, &self.models.gripper, &self.exec);
+        record.outcome = result.outcome;
+        record.lift_height_m = Some(result.lift_height_m);
+        record.sim_time_s = Some(result.sim_time_s);
+        record.mj_step_ms = Some(result.mj_step_ms);
+        record.exec_ms = Some(result.wall_ms);
+        if result.outcome != Outcome::Success {
+            record.detail = result.detail;
+        }
+        Ok(record)
+    }
+}
+
+/// The segment that is the named object: the plan object whose bounding-box centre is nearest
+/// (in the table plane) to the object's true footprint centre, provided it is nearer to it than
+/// to any other object of the scene and within the object's own size plus 3 cm.
+pub fn match_object<'p>(objects: &'p [ObjectPlan], scene: &Scene, name: &str) -> Option<&'p ObjectPlan> {
+    let target = scene.object(name)?;
+    let flat = |p: &Point3| Vector3::new(p.x, p.y, 0.0);
+    let truth = |o: &crate::world::PlacedObject| flat(&Point3::from(o.pose.translation.vector));
+    let reach = target.spec.shape.half_extents().xy().norm() + 0.03;
+    let best = objects
+        .iter()
+        .map(|o| (o, (flat(&o.centre) - truth(target)).norm()))
+        .min_by(|a, b| a.1.total_cmp(&b.1))?;
+    if best.1 > reach {
+        return None;
+    }
+    let nearest_other = scene
+        .objects
+        .iter()
+        .filter(|o| o.spec.name != name)
+        .map(|o| (flat(&best.0.centre) - truth(o)).norm())
+        .fold(f64::INFINITY, f64::min);
+    (best.1 <= nearest_other).then_some(best.0)
+}

@@ -1,0 +1,186 @@
+//! The subcommands' work: thin wrappers that read files, call the library and write results.
+
+use anyhow::{Context, Result};
+use graspsim::world::{Models, Scene};
+use std::path::Path;
+
+/// `graspsim scene FILE --mjcf OUT.xml`: the scene as MuJoCo XML with its assets beside it.
+pub fn scene(models: &Models, file: &Path, mjcf_out: &Path) -> Result<()> {
+    let scene = Scene::load(file, &models.library, &models.world)?;
+    let mjcf = models.scene_mjcf(&scene)?;
+    // Check that MuJoCo accepts what we write before writing it.
+    graspsim::world::load_mjcf(&mjcf).with_context(|| format!("compiling {}", file.display()))?;
+    let dir = mjcf_out.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    std::fs::write(mjcf_out, &mjcf.xml).with_context(|| format!("writing {}", mjcf_out.display()))?;
+    for (name, bytes) in &mjcf.assets {
+        let path = dir.join(name);
+        std::fs::write(&path, bytes).with_context(|| format!("writing {}", path.display()))?;
+    }
+    eprintln!(
+        "wrote {} ({} objects, {} assets)",
+        mjcf_out.display(),
+        scene.objects.len(),
+        mjcf.assets.len()
+    );
+    Ok(())
+}
+
+/// `graspsim scan SCENE --sensor S --out CLOUD [--images DIR] [--seed S]`.
+pub fn scan(
+    models: &Models,
+    file: &Path,
+    sensor_name: &str,
+    out: &Path,
+    images: Option<&Path>,
+    seed: u64,
+) -> Result<()> {
+    use graspsim::sensor::Modality;
+    use graspsim::sensor::acquire::{SensorSettings, acquire, lab_stereo};
+    let modality = Modality::parse(sensor_name)
+        .with_context(|| format!("--sensor: expected laser, stereo or both, found `{sensor_name}`"))?;
+    // Fail on a bad output name before the work.
+    let encoding = graspsim::io::Encoding::Binary;
+    graspsim::io::CloudFormat::from_path(out)?;
+    let scene = Scene::load(file, &models.library, &models.world)?;
+    let compiled = models.compile(&scene)?;
+    let settings = SensorSettings::default();
+    let home = graspsim::exec::trial::TrialSettings::default().home_q;
+    let mut data =
+        graspsim::exec::settle::settled_data(&compiled.model, &home, 0.3).map_err(|e| anyhow::anyhow!(e))?;
+    let mut stereo = lab_stereo(models, &settings)?;
+    let acq = acquire(models, &compiled, &mut data, modality, seed, &settings, &mut stereo, images.is_some())?;
+    if let Some(dir) = out.parent().filter(|p| !p.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    }
+    graspsim::io::write_cloud(out, &acq.cloud, encoding)?;
+    let mut meta = serde_json::json!({
+        "sensor": modality.as_str(),
+        "n_points": acq.cloud.len(),
+        "scene": file.display().to_string(),
+        "scene_name": scene.name,
+        "seed": seed,
+        "sense_ms": acq.sense_ms,
+        "frame": "world (z up, metres, table top at z = 0)",
+    });
+    if let Some(l) = &acq.laser {
+        meta["laser"] = serde_json::to_value(l)?;
+    }
+    if let Some(s) = &acq.stereo {
+        meta["stereo"] = serde_json::json!({
+            "valid_fraction": s.quality.valid_fraction,
+            "depth_error_mm_median": s.quality.depth_error_mm_median,
+            "depth_error_mm_p95": s.quality.depth_error_mm_p95,
+            "object_pixels": s.quality.pixels,
+            "n_points": s.n_points,
+        });
+    }
+    if let Some(i) = &acq.icp {
+        meta["icp"] = serde_json::to_value(i)?;
+    }
+    let json_path = out.with_extension("json");
+    std::fs::write(&json_path, serde_json::to_string_pretty(&meta)?)
+        .with_context(|| format!("writing {}", json_path.display()))?;
+    if let (Some(dir), Some(img)) = (images, &acq.images) {
+        graspsim::report::scan_images::write_scan_images(dir, img)?;
+    }
+    eprintln!("wrote {} ({} points) and {}", out.display(), acq.cloud.len(), json_path.display());
+    Ok(())
+}
+
+/// `graspsim plan CLOUD [--gripper G] [--out PLAN.json] [--figure PLAN.png] [--planner P]`.
+pub fn plan(cloud_path: &Path, gripper_path: &Path, out: Option<&Path>, figure: Option<&Path>, planner: &str) -> Result<()> {
+    use graspsim::grasp::planner::{CentroidAxisPlanner, GraspPlanner, PaperPlanner, PlannerSettings, plan_to_json};
+    let gripper = graspsim::grasp::GripperSpec::load(gripper_path)?;
+    let options = graspsim::io::ReadOptions { drop_non_finite: true };
+    let cloud = graspsim::io::read_cloud_with(cloud_path, &options)?;
+    let planner: Box<dyn GraspPlanner> = match planner {
+        "paper" => Box::new(PaperPlanner::new(PlannerSettings::default())),
+        "centroid_axis" => Box::new(CentroidAxisPlanner::new(PlannerSettings::default())),
+        other => anyhow::bail!("--planner: expected paper or centroid_axis, found `{other}`"),
+    };
+    let plan = planner.plan(&cloud, &gripper).with_context(|| format!("planning on {}", cloud_path.display()))?;
+    let json = serde_json::to_string_pretty(&plan_to_json(&plan))?;
+    match out {
+        Some(path) => {
+            std::fs::write(path, json).with_context(|| format!("writing {}", path.display()))?;
+            eprintln!("wrote {} ({} objects)", path.display(), plan.objects.len());
+        }
+        None => println!("{json}"),
+    }
+    if let Some(fig) = figure {
+        graspsim::report::plan_figure::draw_plan_figure(&cloud, &plan, &gripper, fig)?;
+    }
+    Ok(())
+}
+
+/// `graspsim campaign [--campaign FILE] [--out DIR] [--threads N] [--seed S] [--resume]`.
+pub fn campaign(
+    models: &Models,
+    campaign_path: &Path,
+    out: Option<std::path::PathBuf>,
+    threads: Option<usize>,
+    seed: Option<u64>,
+    resume: bool,
+) -> Result<()> {
+    use graspsim::campaign::trial::TrialRunner;
+    use graspsim::campaign::{CampaignSpec, RunOptions, expand, run_campaign};
+    let mut spec = CampaignSpec::load(campaign_path)?;
+    if let Some(s) = seed {
+        spec.seed = s;
+    }
+    let scene_objects = |path: &Path| -> graspsim::Result<Vec<String>> {
+        let scene = Scene::load(path, &models.library, &models.world)?;
+        Ok(scene.objects.iter().map(|o| o.spec.name.clone()).collect())
+    };
+    let trials = expand(&spec, campaign_path, &scene_objects)?;
+    let out = out.unwrap_or_else(|| std::path::PathBuf::from("results").join(&spec.name));
+    let threads = threads.unwrap_or(0);
+    let used_threads = if threads == 0 { std::thread::available_parallelism().map_or(1, |n| n.get()) } else { threads };
+    let runner = TrialRunner::new(models, &trials, campaign_path);
+    let run = |t: &graspsim::campaign::TrialSpec| runner.run(t);
+    let started = std::time::Instant::now();
+    let records = run_campaign(&trials, &run, &out, &RunOptions { threads, resume, progress: true })?;
+    let wall_s = started.elapsed().as_secs_f64();
+    let command = std::env::args().collect::<Vec<_>>().join(" ");
+    let mut meta = graspsim::report::RunMeta::new(&spec.name, spec.seed, used_threads, &command);
+    meta.explanations = spec.notes.clone();
+    let summary = graspsim::report::write_report(&out, &records, &meta)?;
+    eprintln!(
+        "{} trials in {wall_s:.1} s on {used_threads} threads; wrote {}/{{trials.csv, summary.json, report.md, figures/}}",
+        summary.trials,
+        out.display()
+    );
+    Ok(())
+}
+
+/// `graspsim report DIR`.
+pub fn report(dir: &Path) -> Result<()> {
+    let summary = graspsim::report::rebuild_report(dir)?;
+    eprintln!("rebuilt {}/report.md from {} trials", dir.display(), summary.trials);
+    Ok(())
+}
+
+/// `graspsim check DIR --baseline SUMMARY.json`: exit 1 on a regression.
+pub fn check(dir: &Path, baseline: &Path) -> Result<std::process::ExitCode> {
+    use graspsim::report::{Summary, check};
+    let current = Summary::load(&dir.join("summary.json"))?;
+    let base = Summary::load(baseline)?;
+    let result = check(&current, &base);
+    for r in &result.regressions {
+        match r.current {
+            Some(c) => println!(
+                "REGRESSION {}: {:.3} (n = {}) below baseline {:.3} beyond tolerance {:.3}",
+                r.key, c, r.n, r.baseline, r.tolerance
+            ),
+            None => println!("REGRESSION {}: missing (baseline {:.3})", r.key, r.baseline),
+        }
+    }
+    println!(
+        "{} rates compared, {} skipped, {} regressions",
+        result.compared,
+        result.skipped.len(),
+        result.regressions.len()
+    );
+    Ok(if result.passed() { std::process::ExitCode::SUCCESS } else { std::process::ExitCode::from(1) })
+}

@@ -1,0 +1,403 @@
+//! The geometric filter of the planner's pre-processing (paper, Section 3: "the raw data points are
+//! pre-processed with a geometrical filter ... to reduce noise and outliers").
+//!
+//! Filters return the indices of the surviving points, ascending, in the style of PCL; extracting
+//! them is a separate step ([`crate::cloud::PointCloud::select`]), so one can trace which points
+//! survived. Non-finite points never survive. [`filter`] composes, in this order: drop non-finite
+//! points, crop to a box, voxel down-sampling, statistical outlier removal. Voxel down-sampling
+//! comes before outlier removal because it is O(n) and shrinks a 200k-point scan to a few ten
+//! thousand points, so the k-nearest-neighbour search of the outlier filter runs on far fewer
+//! points; an isolated outlier stays isolated after down-sampling, so it is removed all the same.
+
+use crate::cloud::PointCloud;
+use crate::cloud::grid::{self, OffsetsWithin, PointGrid, dist2, insert_best, is_finite_point};
+use crate::math::Point3;
+use serde::{Deserialize, Serialize};
+
+/// An axis-aligned box in the cloud's frame, metres (`min` ≤ `max` per axis; a box with
+/// `min > max` on some axis is empty).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Aabb {
+    /// Lower corner, metres.
+    pub min: Point3,
+    /// Upper corner, metres.
+    pub max: Point3,
+}
+
+impl Aabb {
+    /// A box from its corners.
+    pub fn new(min: Point3, max: Point3) -> Self {
+        Aabb { min, max }
+    }
+
+    /// True when `p` lies inside the box or on its boundary (false for non-finite points and for
+    /// boxes with NaN corners).
+    #[inline]
+    pub fn contains(&self, p: &Point3) -> bool {
+        (0..3).all(|a| p[a] >= self.min[a] && p[a] <= self.max[a])
+    }
+}
+
+/// Settings of the geometric filter ([`filter`]).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct FilterSettings {
+    /// Keep only points inside this box (cloud frame, metres). Default `None` (no crop).
+    pub crop: Option<Aabb>,
+    /// Voxel edge for down-sampling, metres; 0 (or any non-positive value) turns it off.
+    /// Default 0.003 (3 mm: a 200k-point table scan becomes about 40k points, dense enough for the
+    /// 1 cm Delaunay edge threshold of [`crate::segment::SegmentSettings`]).
+    pub voxel_size_m: f64,
+    /// Neighbours per point for statistical outlier removal; 0 turns it off. Default 8.
+    pub outlier_k: usize,
+    /// A point is an outlier when its mean neighbour distance exceeds the cloud's mean by more
+    /// than this many standard deviations. Default 2.5.
+    pub outlier_std_ratio: f64,
+}
+
+impl Default for FilterSettings {
+    fn default() -> Self {
+        FilterSettings { crop: None, voxel_size_m: 0.003, outlier_k: 8, outlier_std_ratio: 2.5 }
+    }
+}
+
+/// Indices of the finite points, ascending.
+pub fn finite_indices(points: &[Point3]) -> Vec<usize> {
+    (0..points.len()).filter(|&i| is_finite_point(&points[i])).collect()
+}
+
+/// Indices of the finite points inside `aabb` (boundary included), ascending.
+pub fn crop_indices(points: &[Point3], aabb: &Aabb) -> Vec<usize> {
+    (0..points.len()).filter(|&i| aabb.contains(&points[i])).collect()
+}
+
+/// Voxel-grid down-sampling: one representative per occupied voxel of edge `voxel_m` (voxels
+/// aligned to the frame's origin), namely the point nearest the centroid of the voxel's points
+/// (ties: the lower index), so the survivors are original, unmoved points. Indices ascending.
+/// A non-positive or non-finite `voxel_m` turns the filter off (all finite points survive).
+/// O(n): the voxel keys are radix-sorted.
+pub fn voxel_downsample_indices(points: &[Point3], voxel_m: f64) -> Vec<usize> {
+    if !(voxel_m.is_finite() && voxel_m > 0.0) {
+        return finite_indices(points);
+    }
+    let mut keep = vec![false; points.len()];
+    let mut count = 0usize;
+    grid::for_each_cell_group(points, voxel_m, |group| {
+        let first = points[group[0] as usize];
+        let mut sum = nalgebra::Vector3::<f64>::zeros();
+        for &i in group {
+            sum += points[i as usize] - first;
+        }
+        let centroid = first + sum / group.len() as f64;
+        let mut best = (f64::INFINITY, group[0]);
+        for &i in group {
+            let d = (points[i as usize] - centroid).norm_squared();
+            if d < best.0 {
+                best = (d, i);
+            }
+        }
+        keep[best.1 as usize] = true;
+        count += 1;
+    });
+    let mut out = Vec::with_capacity(count);
+    out.extend((0..points.len()).filter(|&i| keep[i]));
+    out
+}
+
+/// Statistical outlier removal as in PCL: for each finite point the mean distance to its `k`
+/// nearest neighbours (itself excluded); points whose mean exceeds the mean over all points by more
+/// than `std_ratio` sample standard deviations are removed. Returns the survivors, ascending.
+///
+/// Neighbours come from a [`PointGrid`] sized to hold about `k` points per cell. Each neighbour
+/// distance is capped at two grid cells (several times the typical spacing): the distances of
+/// every point with k neighbours closer than that are exact, and a point farther from the cloud
+/// counts as exactly that far, which keeps a few far outliers from inflating the standard
+/// deviation (PCL's uncapped version lets them). `k == 0`, a non-finite `std_ratio`, or at most `k`
+/// finite points turn the filter off (all finite points survive).
+pub fn statistical_outlier_indices(points: &[Point3], k: usize, std_ratio: f64) -> Vec<usize> {
+    let finite = finite_indices(points);
+    if k == 0 || !std_ratio.is_finite() || finite.len() <= k {
+        return finite;
+    }
+    let Some(grid) = PointGrid::with_occupancy(points, k as f64) else {
+        return finite;
+    };
+    sor_with_grid(points, &grid, finite, k, std_ratio)
+}
+
+/// [`statistical_outlier_indices`] with a given grid over `points`; `finite` lists the finite
+/// points, ascending.
+fn sor_with_grid(points: &[Point3], grid: &PointGrid, finite: Vec<usize>, k: usize, std_ratio: f64) -> Vec<usize> {
+    let mean_dist = mean_knn_distances(points, grid, k, SOR_CAP_CELLS);
+    let (mut sum, mut sum_sq) = (0.0, 0.0);
+    for &i in &finite {
+        sum += mean_dist[i];
+        sum_sq += mean_dist[i] * mean_dist[i];
+    }
+    let n = finite.len() as f64;
+    let mean = sum / n;
+    let var = ((sum_sq - sum * sum / n) / (n - 1.0)).max(0.0);
+    let limit = mean + std_ratio * var.sqrt();
+    finite.into_iter().filter(|&i| mean_dist[i] <= limit).collect()
+}
+
+/// Neighbour distances of the outlier filter are capped at this many grid cells.
+const SOR_CAP_CELLS: usize = 2;
+
+/// Mean distance of every finite point to its `k` nearest other points, each distance capped at
+/// `cap_cells` grid cells; NaN for non-finite points.
+///
+/// Batched per grid cell: the 3×3×3 block of a cell is gathered once into contiguous `f32` offset
+/// arrays for all its points; each point's squared distances to the block are computed in one
+/// vectorisable loop and the k + 1 smallest kept (the point itself is the first, at distance 0).
+/// When the k-th distance exceeds one cell (the block no longer certifies it) the point falls back
+/// to an exact ring search in double precision.
+fn mean_knn_distances(points: &[Point3], grid: &PointGrid, k: usize, cap_cells: usize) -> Vec<f64> {
+    let mut out = vec![f64::NAN; points.len()];
+    let pos = grid.slot_positions();
+    let idx = grid.slot_indices();
+    let cell = grid.cell_m();
+    let cap = cap_cells as f64 * cell;
+    let certified2 = (cell * cell) as f32;
+    let mut ranges = Vec::with_capacity(9);
+    let mut ring = Vec::with_capacity(64);
+    let mut within = OffsetsWithin::default();
+    let mut keys: Vec<u32> = Vec::new();
+    let mut best: Vec<(f64, usize)> = Vec::with_capacity(k + 1);
+    for c in 0..grid.num_cells() {
+        grid.cell_block(c, 1, &mut ranges);
+        let cand = PointGrid::range_len(&ranges);
+        if keys.len() < cand + 4 {
+            keys.resize(cand + 4, 0);
+        }
+        // Neighbouring points have similar k-th distances: the previous point's (with a margin)
+        // bounds the candidates worth sorting; if too few fall inside, the full cell radius is used.
+        let mut bound2 = certified2;
+        for s in grid.cell_slots(c) {
+            let q = grid.offset_of(&pos[s]);
+            let mut m = grid.offsets_within(&ranges, q, bound2, &mut within);
+            if m <= k && bound2 < certified2 {
+                m = grid.offsets_within(&ranges, q, certified2, &mut within);
+            }
+            if m > k {
+                // The k + 1 smallest squared distances (the point itself, at 0, among them):
+                // non-negative floats order like their bit patterns.
+                let bits: &mut [u32] = &mut keys[..m];
+                for (b, d) in bits.iter_mut().zip(&within.d2[..m]) {
+                    *b = d.to_bits();
+                }
+                // Few candidates pass the adaptive bound: sorting them (small-sort networks) beats
+                // selection; many (first point of a cell) are selected.
+                if m <= 24 {
+                    bits.sort_unstable();
+                } else {
+                    bits.select_nth_unstable(k);
+                }
+                let kth = f32::from_bits(bits[k]);
+                bound2 = (kth * 1.6).min(certified2);
+                let total: f64 = bits[..=k].iter().map(|&b| (f32::from_bits(b) as f64).sqrt().min(cap)).sum();
+                out[idx[s] as usize] = total / k as f64;
+                continue;
+            }
+            // Sparse neighbourhood: exact search over rings of cells.
+            let q = Point3::new(pos[s][0], pos[s][1], pos[s][2]);
+            best.clear();
+            for r in &ranges {
+                for t in r.clone() {
+                    if t != s {
+                        insert_best(&mut best, k, (dist2(&pos[t], &q), t));
+                    }
+                }
+            }
+            // Certified radius after visiting rings 0..=r is r cells.
+            let mut reached = 1;
+            let last_ring = cap_cells.min(grid.span_cells());
+            while reached < last_ring && !(best.len() == k && best[k - 1].0 <= (reached as f64 * cell).powi(2)) {
+                reached += 1;
+                grid.cell_ring(c, reached, &mut ring);
+                for r in &ring {
+                    for t in r.clone() {
+                        insert_best(&mut best, k, (dist2(&pos[t], &q), t));
+                    }
+                }
+            }
+            let total: f64 = best.iter().map(|e| e.0.sqrt().min(cap)).sum::<f64>() + (k - best.len()) as f64 * cap;
+            out[idx[s] as usize] = total / k as f64;
+        }
+    }
+    out
+}
+
+/// The whole geometric filter: finite points, then [`crop_indices`] (when `crop` is set), then
+/// [`voxel_downsample_indices`], then [`statistical_outlier_indices`]. Returns indices into
+/// `cloud.points` of the survivors, ascending.
+pub fn filter(cloud: &PointCloud, settings: &FilterSettings) -> Vec<usize> {
+    let points = &cloud.points;
+    let mut kept: Vec<usize> = match &settings.crop {
+        Some(aabb) => crop_indices(points, aabb),
+        None => finite_indices(points),
+    };
+    let full = kept.len() == points.len();
+    let subset = |kept: &[usize]| -> Vec<Point3> { kept.iter().map(|&i| points[i]).collect() };
+    if settings.voxel_size_m > 0.0 && settings.voxel_size_m.is_finite() {
+        kept = if full {
+            voxel_downsample_indices(points, settings.voxel_size_m)
+        } else {
+            let sub = subset(&kept);
+            voxel_downsample_indices(&sub, settings.voxel_size_m).into_iter().map(|j| kept[j]).collect()
+        };
+    }
+    if settings.outlier_k > 0 && settings.outlier_std_ratio.is_finite() && kept.len() > settings.outlier_k {
+        let sub = subset(&kept);
+        let k = settings.outlier_k;
+        // After voxel down-sampling the spacing is known: surfaces hold about (cell / voxel)² × 1.5
+        // points per cell (noise spreads a surface over more than one voxel layer), so the grid
+        // needs no estimation pass. About k/2 points per cell: the k-th neighbour then still lies
+        // within one cell for all but about 1% of the points, with half the candidates of k per cell.
+        let grid = if settings.voxel_size_m > 0.0 && settings.voxel_size_m.is_finite() {
+            PointGrid::new(&sub, settings.voxel_size_m * (k as f64 / 3.0).sqrt().max(1.0))
+        } else {
+            PointGrid::with_occupancy(&sub, k as f64)
+        };
+        if let Some(grid) = grid {
+            let all: Vec<usize> = (0..sub.len()).collect();
+            kept = sor_with_grid(&sub, &grid, all, k, settings.outlier_std_ratio).into_iter().map(|j| kept[j]).collect();
+        }
+    }
+    kept
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    fn plane_with_outliers(seed: u64) -> (Vec<Point3>, Vec<usize>) {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let mut pts: Vec<Point3> = (0..100)
+            .flat_map(|i| (0..100).map(move |j| (i, j)))
+            .map(|(i, j)| {
+                // Offsets keep the samples and the plane off voxel boundaries.
+                let z = 0.0031 + rng.random_range(-0.0005..0.0005);
+                Point3::new(0.0011 + i as f64 * 0.003, 0.0011 + j as f64 * 0.003, z)
+            })
+            .collect();
+        let mut planted = Vec::new();
+        for _ in 0..30 {
+            planted.push(pts.len());
+            pts.push(Point3::new(
+                rng.random_range(0.0..0.3),
+                rng.random_range(0.0..0.3),
+                rng.random_range(0.03..0.3) * if rng.random_bool(0.5) { 1.0 } else { -1.0 },
+            ));
+        }
+        (pts, planted)
+    }
+
+    #[test]
+    fn crop_keeps_inside_and_boundary_only() {
+        let pts = vec![
+            Point3::new(0.0, 0.0, 0.0),
+            Point3::new(1.0, 1.0, 1.0),
+            Point3::new(0.5, 2.0, 0.5),
+            Point3::new(f64::NAN, 0.5, 0.5),
+        ];
+        let b = Aabb::new(Point3::new(0.0, 0.0, 0.0), Point3::new(1.0, 1.0, 1.0));
+        assert_eq!(crop_indices(&pts, &b), vec![0, 1]);
+    }
+
+    #[test]
+    fn voxel_keeps_one_point_nearest_centroid_per_voxel() {
+        // Two voxels of 1 cm: three points in the first (centroid near index 1), one in the second.
+        let pts = vec![
+            Point3::new(0.001, 0.001, 0.001),
+            Point3::new(0.004, 0.004, 0.004),
+            Point3::new(0.008, 0.008, 0.008),
+            Point3::new(0.015, 0.005, 0.005),
+            Point3::new(f64::NAN, 0.0, 0.0),
+        ];
+        assert_eq!(voxel_downsample_indices(&pts, 0.01), vec![1, 3]);
+        assert_eq!(voxel_downsample_indices(&pts, 0.0), vec![0, 1, 2, 3]);
+        assert_eq!(voxel_downsample_indices(&pts, f64::NAN), vec![0, 1, 2, 3]);
+    }
+
+    #[test]
+    fn voxel_output_has_one_point_per_occupied_voxel() {
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        let pts: Vec<Point3> = (0..20_000)
+            .map(|_| Point3::new(rng.random_range(-0.2..0.2), rng.random_range(-0.2..0.2), rng.random_range(0.0..0.05)))
+            .collect();
+        let v = 0.01;
+        let kept = voxel_downsample_indices(&pts, v);
+        let key = |p: &Point3| [(p.x / v).floor() as i64, (p.y / v).floor() as i64, (p.z / v).floor() as i64];
+        let occupied: std::collections::BTreeSet<_> = pts.iter().map(key).collect();
+        let kept_keys: std::collections::BTreeSet<_> = kept.iter().map(|&i| key(&pts[i])).collect();
+        assert_eq!(kept.len(), occupied.len());
+        assert_eq!(kept_keys, occupied);
+        assert!(kept.windows(2).all(|w| w[0] < w[1]));
+    }
+
+    #[test]
+    fn sor_removes_planted_outliers_and_keeps_the_plane() {
+        let (pts, planted) = plane_with_outliers(5);
+        let kept = statistical_outlier_indices(&pts, 8, 2.0);
+        for i in &planted {
+            assert!(kept.binary_search(i).is_err(), "outlier {i} survived");
+        }
+        let plane_kept = kept.iter().filter(|&&i| i < 10_000).count();
+        assert!(plane_kept > 9_700, "kept only {plane_kept} of 10000 plane points");
+    }
+
+    #[test]
+    fn sor_matches_brute_force_mean_distances() {
+        let (pts, _) = plane_with_outliers(6);
+        let pts = &pts[..]; // 10030 points
+        let grid = PointGrid::with_occupancy(pts, 6.0).unwrap();
+        let fast = mean_knn_distances(pts, &grid, 6, 1_000_000);
+        for i in (0..pts.len()).step_by(211) {
+            let mut d: Vec<f64> = (0..pts.len()).filter(|&j| j != i).map(|j| (pts[j] - pts[i]).norm()).collect();
+            d.sort_by(f64::total_cmp);
+            let brute = d[..6].iter().sum::<f64>() / 6.0;
+            assert!((fast[i] - brute).abs() < 1e-7, "point {i}: {} vs {brute}", fast[i]);
+        }
+    }
+
+    #[test]
+    fn sor_bad_input_does_not_panic() {
+        assert!(statistical_outlier_indices(&[], 8, 1.0).is_empty());
+        let one = [Point3::new(1.0, 2.0, 3.0)];
+        assert_eq!(statistical_outlier_indices(&one, 8, 1.0), vec![0]);
+        let nan = [Point3::new(f64::NAN, 0.0, 0.0), Point3::origin()];
+        assert_eq!(statistical_outlier_indices(&nan, 0, 1.0), vec![1]);
+        let same = vec![Point3::new(0.1, 0.1, 0.1); 50];
+        assert_eq!(statistical_outlier_indices(&same, 4, 1.0).len(), 50);
+    }
+
+    #[test]
+    fn filter_composes_crop_voxel_and_sor() {
+        let (mut pts, planted) = plane_with_outliers(7);
+        pts.push(Point3::new(5.0, 5.0, 0.0)); // outside the crop
+        pts.push(Point3::new(f64::INFINITY, 0.0, 0.0));
+        let cloud = PointCloud::from_points(pts.clone());
+        let settings = FilterSettings {
+            crop: Some(Aabb::new(Point3::new(-1.0, -1.0, -1.0), Point3::new(1.0, 1.0, 1.0))),
+            voxel_size_m: 0.006,
+            outlier_k: 8,
+            outlier_std_ratio: 2.0,
+        };
+        let kept = filter(&cloud, &settings);
+        assert!(kept.windows(2).all(|w| w[0] < w[1]));
+        assert!(!kept.contains(&(pts.len() - 1)) && !kept.contains(&(pts.len() - 2)));
+        assert!(planted.iter().all(|i| !kept.contains(i)));
+        // 3 mm samples in 6 mm voxels: about a quarter survive.
+        assert!((2_300..2_700).contains(&kept.len()), "{}", kept.len());
+    }
+
+    #[test]
+    fn settings_load_partially_from_toml() {
+        let s: FilterSettings = toml::from_str("voxel_size_m = 0.005").unwrap();
+        assert_eq!(s.voxel_size_m, 0.005);
+        assert_eq!(s.outlier_k, FilterSettings::default().outlier_k);
+    }
+}

@@ -1,0 +1,908 @@
+//! A uniform spatial grid over a point set: occupied cells only, points stored cell by cell.
+//!
+//! This is the neighbour search of the pre-processing and segmentation stages. Building it is
+//! O(n) (an LSD radix sort of the cell keys), queries look at the 3×3×3 block (or wider rings) of
+//! cells around the query, and the points of each cell lie contiguously in memory, so the per-cell
+//! batched loops of [`crate::cloud::filter`] and [`crate::cloud::smooth`] scan contiguous slices.
+//! For the clouds of a table scene (surfaces sampled every few millimetres) this is several times
+//! faster than a k-d tree, and it needs no allocation per query.
+//!
+//! Cells are cubes of side `cell_m` (metres, in the cloud's frame) aligned to the origin of that
+//! frame: the cell of a point p is `floor(p / cell_m)` per axis. Non-finite points are not stored.
+//! Cell coordinates are stored relative to the smallest occupied cell and clamped to 2²¹ − 1 per
+//! axis; a cloud wider than that (2 million cells, e.g. 2 km at 1 mm cells) shares its outermost
+//! cells between far points, which keeps every query exact (distances are always checked) but slower.
+//!
+//! The radix sort is written here because none of the allowed crates sorts integer keys in O(n),
+//! and the comparison sort it replaces was the largest cost of the voxel filter.
+
+use crate::math::Point3;
+use glamx::Vec4;
+use std::ops::Range;
+
+/// Largest relative cell coordinate per axis (21 bits, so a linear key fits 63 bits).
+const AXIS_MAX: i64 = (1 << 21) - 1;
+/// Marker of an empty slot in the dense or hashed cell lookup.
+const EMPTY: u32 = u32::MAX;
+/// Most points a grid holds (indices are stored as `u32`); further points are ignored.
+pub const MAX_POINTS: usize = (u32::MAX - 1) as usize;
+
+/// True when all three coordinates are finite.
+#[inline]
+pub fn is_finite_point(p: &Point3) -> bool {
+    p.x.is_finite() && p.y.is_finite() && p.z.is_finite()
+}
+
+/// `floor(t)` as an integer, saturating for huge values. Written out because `f64::floor` is a
+/// library call on baseline x86-64 (no SSE4.1) and was the largest cost of building a grid.
+#[inline]
+fn floor_i64(t: f64) -> i64 {
+    let i = t as i64;
+    i - ((t < i as f64) as i64)
+}
+
+/// Integer cell coordinates of a point (saturating for huge values).
+#[inline]
+fn cell_coords(p: &Point3, inv_cell: f64) -> [i64; 3] {
+    [floor_i64(p.x * inv_cell), floor_i64(p.y * inv_cell), floor_i64(p.z * inv_cell)]
+}
+
+/// The mapping from cell coordinates to linear keys for one point set.
+#[derive(Debug, Clone, Copy)]
+struct CellFrame {
+    inv_cell: f64,
+    base: [i64; 3],
+    dims: [i64; 3],
+    /// True when no axis had to be clamped (every occupied cell has its own key).
+    exact: bool,
+}
+
+impl CellFrame {
+    /// The frame of the finite points among the first [`MAX_POINTS`] of `points`, or `None` when
+    /// there are none. (The bounding box is taken in floating point and only its corners are
+    /// floored: `floor` is monotonic, so this equals the range of the points' cells.)
+    fn of(points: &[Point3], inv_cell: f64) -> Option<CellFrame> {
+        let mut lo = [f64::INFINITY; 3];
+        let mut hi = [f64::NEG_INFINITY; 3];
+        for p in points.iter().take(MAX_POINTS) {
+            if !is_finite_point(p) {
+                continue;
+            }
+            for a in 0..3 {
+                lo[a] = lo[a].min(p[a]);
+                hi[a] = hi[a].max(p[a]);
+            }
+        }
+        if lo[0] > hi[0] {
+            return None;
+        }
+        let clo = cell_coords(&Point3::from(lo), inv_cell);
+        let chi = cell_coords(&Point3::from(hi), inv_cell);
+        let mut dims = [1i64; 3];
+        let mut exact = true;
+        for a in 0..3 {
+            let span = chi[a].saturating_sub(clo[a]);
+            if span > AXIS_MAX {
+                exact = false;
+            }
+            dims[a] = span.min(AXIS_MAX) + 1;
+        }
+        Some(CellFrame { inv_cell, base: clo, dims, exact })
+    }
+
+    /// Relative cell coordinates of a point, not clamped (may lie outside `0..dims`).
+    #[inline]
+    fn relative(&self, p: &Point3) -> [i64; 3] {
+        let c = cell_coords(p, self.inv_cell);
+        [c[0].saturating_sub(self.base[0]), c[1].saturating_sub(self.base[1]), c[2].saturating_sub(self.base[2])]
+    }
+
+    /// Relative coordinates clamped into the frame.
+    #[inline]
+    fn clamped(&self, p: &Point3) -> [i64; 3] {
+        let r = self.relative(p);
+        [r[0].clamp(0, self.dims[0] - 1), r[1].clamp(0, self.dims[1] - 1), r[2].clamp(0, self.dims[2] - 1)]
+    }
+
+    /// Linear key of in-range relative coordinates (x fastest, so a row of x-neighbours is a run
+    /// of consecutive keys).
+    #[inline]
+    fn key(&self, r: [i64; 3]) -> u64 {
+        ((r[2] * self.dims[1] + r[1]) * self.dims[0] + r[0]) as u64
+    }
+
+    /// Relative coordinates of a key.
+    #[inline]
+    fn decode(&self, key: u64) -> [i64; 3] {
+        let k = key as i64;
+        let x = k % self.dims[0];
+        let yz = k / self.dims[0];
+        [x, yz % self.dims[1], yz / self.dims[1]]
+    }
+
+    /// Number of bits needed for any key of this frame.
+    fn key_bits(&self) -> u32 {
+        let max_key = self.key([self.dims[0] - 1, self.dims[1] - 1, self.dims[2] - 1]);
+        64 - max_key.leading_zeros()
+    }
+}
+
+/// Finite points sorted by cell (ties in index order), in the most compact form available.
+enum SortedCells {
+    /// `key << shift | index`, sorted.
+    Packed { values: Vec<u64>, shift: u32 },
+    /// `(key, index)` pairs, sorted, when key and index bits do not fit one `u64`.
+    Pairs(Vec<(u64, u32)>),
+}
+
+impl SortedCells {
+    /// Sorts the finite points among the first [`MAX_POINTS`] by their (clamped) cell key.
+    fn build(points: &[Point3], frame: &CellFrame) -> SortedCells {
+        let n = points.len().min(MAX_POINTS);
+        let index_bits = 64 - (n as u64).leading_zeros();
+        let key_bits = frame.key_bits();
+        if key_bits + index_bits <= 64 {
+            let mut values = Vec::with_capacity(n);
+            for (i, p) in points[..n].iter().enumerate() {
+                if is_finite_point(p) {
+                    values.push((frame.key(frame.clamped(p)) << index_bits) | i as u64);
+                }
+            }
+            // Values are built in index order and the sort is stable, so sorting the key bits
+            // alone leaves equal keys in index order.
+            radix_sort(&mut values, index_bits, key_bits);
+            SortedCells::Packed { values, shift: index_bits }
+        } else {
+            let mut pairs: Vec<(u64, u32)> = points[..n]
+                .iter()
+                .enumerate()
+                .filter(|(_, p)| is_finite_point(p))
+                .map(|(i, p)| (frame.key(frame.clamped(p)), i as u32))
+                .collect();
+            pairs.sort_unstable();
+            SortedCells::Pairs(pairs)
+        }
+    }
+
+    fn len(&self) -> usize {
+        match self {
+            SortedCells::Packed { values, .. } => values.len(),
+            SortedCells::Pairs(p) => p.len(),
+        }
+    }
+
+    /// (cell key, point index) of the i-th sorted entry.
+    #[inline]
+    fn get(&self, i: usize) -> (u64, u32) {
+        match self {
+            SortedCells::Packed { values, shift } => {
+                let v = values[i];
+                (v >> shift, (v & ((1u64 << shift) - 1)) as u32)
+            }
+            SortedCells::Pairs(p) => p[i],
+        }
+    }
+}
+
+/// Stable LSD radix sort of `values` by bits `lo_bit .. lo_bit + n_bits` (digits of at most 12
+/// bits, as few passes as that allows; passes whose digit is the same for every value are skipped).
+fn radix_sort(values: &mut Vec<u64>, lo_bit: u32, n_bits: u32) {
+    if values.len() < 2 || n_bits == 0 {
+        return;
+    }
+    let passes = n_bits.div_ceil(12);
+    let digit = n_bits.div_ceil(passes);
+    let buckets = 1usize << digit;
+    let mask = (buckets - 1) as u64;
+    let mut hist = vec![0u32; buckets * passes as usize];
+    for &v in values.iter() {
+        let mut x = v >> lo_bit;
+        for h in hist.chunks_exact_mut(buckets) {
+            h[(x & mask) as usize] += 1;
+            x >>= digit;
+        }
+    }
+    let mut tmp = vec![0u64; values.len()];
+    for (p, h) in hist.chunks_exact_mut(buckets).enumerate() {
+        if h.iter().any(|&c| c as usize == values.len()) {
+            continue;
+        }
+        let mut sum = 0u32;
+        for c in h.iter_mut() {
+            let count = *c;
+            *c = sum;
+            sum += count;
+        }
+        let shift = lo_bit + p as u32 * digit;
+        for &v in values.iter() {
+            let b = ((v >> shift) & mask) as usize;
+            tmp[h[b] as usize] = v;
+            h[b] += 1;
+        }
+        std::mem::swap(values, &mut tmp);
+    }
+}
+
+/// Calls `f` with the indices of each group of finite points that share a cell of side `cell_m`
+/// (exact cells: no clamping), groups in cell-key order, indices ascending within a group.
+/// Does nothing when `cell_m` is not a positive finite number or no point is finite.
+pub(crate) fn for_each_cell_group(points: &[Point3], cell_m: f64, mut f: impl FnMut(&[u32])) {
+    if !(cell_m.is_finite() && cell_m > 0.0) {
+        return;
+    }
+    let Some(frame) = CellFrame::of(points, 1.0 / cell_m) else {
+        return;
+    };
+    let mut group: Vec<u32> = Vec::with_capacity(64);
+    if frame.exact {
+        match SortedCells::build(points, &frame) {
+            SortedCells::Packed { values, shift } => {
+                let mask = (1u64 << shift) - 1;
+                let mut current = u64::MAX;
+                for v in values {
+                    let key = v >> shift;
+                    if key != current && !group.is_empty() {
+                        f(&group);
+                        group.clear();
+                    }
+                    current = key;
+                    group.push((v & mask) as u32);
+                }
+            }
+            SortedCells::Pairs(pairs) => {
+                let mut current = u64::MAX;
+                for (key, idx) in pairs {
+                    if key != current && !group.is_empty() {
+                        f(&group);
+                        group.clear();
+                    }
+                    current = key;
+                    group.push(idx);
+                }
+            }
+        }
+    } else {
+        // A cloud wider than 2^21 cells: sort by the full cell coordinates instead.
+        let n = points.len().min(MAX_POINTS);
+        let mut entries: Vec<([i64; 3], u32)> = points[..n]
+            .iter()
+            .enumerate()
+            .filter(|(_, p)| is_finite_point(p))
+            .map(|(i, p)| {
+                let c = cell_coords(p, frame.inv_cell);
+                ([c[2], c[1], c[0]], i as u32)
+            })
+            .collect();
+        entries.sort_unstable();
+        let mut current = None;
+        for (key, idx) in entries {
+            if current != Some(key) && !group.is_empty() {
+                f(&group);
+                group.clear();
+            }
+            current = Some(key);
+            group.push(idx);
+        }
+    }
+    if !group.is_empty() {
+        f(&group);
+    }
+}
+
+/// How occupied cells are found from their key.
+#[derive(Debug, Clone)]
+enum Lookup {
+    /// One entry per possible key (used when the frame is small).
+    Dense(Vec<u32>),
+    /// Open addressing with linear probing, `(key, cell)`; `cell == EMPTY` marks a free slot.
+    Hash { table: Vec<(u64, u32)>, shift: u32 },
+}
+
+/// A uniform grid over the finite points of a slice (see the module docs).
+#[derive(Debug, Clone)]
+pub struct PointGrid {
+    frame: Option<CellFrame>,
+    cell_m: f64,
+    cell_keys: Vec<u64>,
+    cell_start: Vec<u32>,
+    slot_index: Vec<u32>,
+    slot_pos: Vec<[f64; 3]>,
+    origin: [f64; 3],
+    sx: Vec<f32>,
+    sy: Vec<f32>,
+    sz: Vec<f32>,
+    lookup: Lookup,
+}
+
+impl PointGrid {
+    /// Builds a grid of cubic cells of side `cell_m` metres over the finite points of `points`
+    /// (at most [`MAX_POINTS`] of them). Returns `None` when `cell_m` is not a positive finite number.
+    /// An input without finite points gives an empty grid.
+    pub fn new(points: &[Point3], cell_m: f64) -> Option<PointGrid> {
+        if !(cell_m.is_finite() && cell_m > 0.0) {
+            return None;
+        }
+        let empty = PointGrid {
+            frame: None,
+            cell_m,
+            cell_keys: Vec::new(),
+            cell_start: vec![0],
+            slot_index: Vec::new(),
+            slot_pos: Vec::new(),
+            origin: [0.0; 3],
+            sx: Vec::new(),
+            sy: Vec::new(),
+            sz: Vec::new(),
+            lookup: Lookup::Dense(Vec::new()),
+        };
+        let Some(frame) = CellFrame::of(points, 1.0 / cell_m) else {
+            return Some(empty);
+        };
+        let sorted = SortedCells::build(points, &frame);
+        let m = sorted.len();
+        let mut cell_keys = Vec::new();
+        let mut cell_start = Vec::new();
+        let mut slot_index = Vec::with_capacity(m);
+        let mut slot_pos = Vec::with_capacity(m);
+        let mut current = u64::MAX;
+        for i in 0..m {
+            let (key, idx) = sorted.get(i);
+            if key != current {
+                cell_keys.push(key);
+                cell_start.push(i as u32);
+                current = key;
+            }
+            slot_index.push(idx);
+            let p = &points[idx as usize];
+            slot_pos.push([p.x, p.y, p.z]);
+        }
+        drop(sorted);
+        cell_start.push(m as u32);
+        let lookup = build_lookup(&frame, &cell_keys, m);
+        let origin = [frame.base[0] as f64 * cell_m, frame.base[1] as f64 * cell_m, frame.base[2] as f64 * cell_m];
+        let origin = if origin.iter().all(|v| v.is_finite()) { origin } else { slot_pos[0] };
+        let sx = slot_pos.iter().map(|p| (p[0] - origin[0]) as f32).collect();
+        let sy = slot_pos.iter().map(|p| (p[1] - origin[1]) as f32).collect();
+        let sz = slot_pos.iter().map(|p| (p[2] - origin[2]) as f32).collect();
+        Some(PointGrid {
+            frame: Some(frame),
+            cell_m,
+            cell_keys,
+            cell_start,
+            slot_index,
+            slot_pos,
+            origin,
+            sx,
+            sy,
+            sz,
+            lookup,
+        })
+    }
+
+    /// Builds a grid whose cell size is chosen from the data so that an occupied cell holds about
+    /// `target_per_cell` points on average (two passes: a first grid sized from the bounding box,
+    /// then one rescaled assuming a surface-like cloud, where occupancy grows with the square of the
+    /// cell size). Returns `None` when `target_per_cell` is not positive and finite.
+    pub fn with_occupancy(points: &[Point3], target_per_cell: f64) -> Option<PointGrid> {
+        if !(target_per_cell.is_finite() && target_per_cell > 0.0) {
+            return None;
+        }
+        let cell = initial_cell_size(points, target_per_cell);
+        let first = PointGrid::new(points, cell)?;
+        if first.num_cells() == 0 {
+            return Some(first);
+        }
+        let occupancy = first.len() as f64 / first.num_cells() as f64;
+        let factor = (target_per_cell / occupancy).sqrt().clamp(0.125, 8.0);
+        if (factor - 1.0).abs() < 0.2 {
+            return Some(first);
+        }
+        PointGrid::new(points, cell * factor)
+    }
+
+    /// Cell side, metres.
+    pub fn cell_m(&self) -> f64 {
+        self.cell_m
+    }
+
+    /// Number of points stored (the finite ones).
+    pub fn len(&self) -> usize {
+        self.slot_index.len()
+    }
+
+    /// True when no point is stored.
+    pub fn is_empty(&self) -> bool {
+        self.slot_index.is_empty()
+    }
+
+    /// The largest extent of the occupied cells along any axis, in cells (0 when empty): a ring
+    /// search around any occupied cell has visited every point once its ring reaches this.
+    pub fn span_cells(&self) -> usize {
+        self.frame.map_or(0, |f| f.dims.iter().copied().max().unwrap_or(1) as usize)
+    }
+
+    /// Number of occupied cells.
+    pub fn num_cells(&self) -> usize {
+        self.cell_keys.len()
+    }
+
+    /// The slots (positions in [`Self::slot_positions`]) of the points of occupied cell `cell`
+    /// (`cell < num_cells()`).
+    pub fn cell_slots(&self, cell: usize) -> Range<usize> {
+        self.cell_start[cell] as usize..self.cell_start[cell + 1] as usize
+    }
+
+    /// Point positions in slot order (cell by cell), metres.
+    pub fn slot_positions(&self) -> &[[f64; 3]] {
+        &self.slot_pos
+    }
+
+    /// Index into the input slice of the point in each slot.
+    pub fn slot_indices(&self) -> &[u32] {
+        &self.slot_index
+    }
+
+    /// Finds an occupied cell by relative coordinates.
+    #[inline]
+    fn find(&self, frame: &CellFrame, r: [i64; 3]) -> Option<usize> {
+        let key = frame.key(r);
+        match &self.lookup {
+            Lookup::Dense(d) => {
+                let c = d[key as usize];
+                (c != EMPTY).then_some(c as usize)
+            }
+            Lookup::Hash { table, shift } => {
+                let mask = table.len() - 1;
+                let mut h = hash_slot(key, *shift);
+                loop {
+                    let (k, c) = table[h];
+                    if c == EMPTY {
+                        return None;
+                    }
+                    if k == key {
+                        return Some(c as usize);
+                    }
+                    h = (h + 1) & mask;
+                }
+            }
+        }
+    }
+
+    /// Appends to `out` the slot range of the occupied cells of one x-row `x0..=x1` at (y, z)
+    /// (in-range coordinates; the cells of a row are consecutive in slot order).
+    #[inline]
+    fn push_row(&self, frame: &CellFrame, x0: i64, x1: i64, y: i64, z: i64, out: &mut Vec<Range<usize>>) {
+        let mut first = None;
+        for x in x0..=x1 {
+            if let Some(c) = self.find(frame, [x, y, z]) {
+                first = Some(c);
+                break;
+            }
+        }
+        let Some(first) = first else {
+            return;
+        };
+        let mut last = first;
+        for x in (x0..=x1).rev() {
+            if let Some(c) = self.find(frame, [x, y, z]) {
+                last = c;
+                break;
+            }
+        }
+        out.push(self.cell_start[first] as usize..self.cell_start[last + 1] as usize);
+    }
+
+    /// Appends to `out` the slot ranges of the occupied cells within Chebyshev distance `reach`
+    /// (in cells) of the cell with relative coordinates `r` (which may lie outside the frame).
+    fn block_at(&self, frame: &CellFrame, r: [i64; 3], reach: i64, out: &mut Vec<Range<usize>>) {
+        let d = frame.dims;
+        let x0 = r[0].saturating_sub(reach).max(0);
+        let x1 = r[0].saturating_add(reach).min(d[0] - 1);
+        if x0 > x1 {
+            return;
+        }
+        for z in r[2].saturating_sub(reach).max(0)..=r[2].saturating_add(reach).min(d[2] - 1) {
+            for y in r[1].saturating_sub(reach).max(0)..=r[1].saturating_add(reach).min(d[1] - 1) {
+                self.push_row(frame, x0, x1, y, z, out);
+            }
+        }
+    }
+
+    /// Appends to `out` the slot ranges of the occupied cells at Chebyshev distance exactly
+    /// `ring` (ring ≥ 1) from relative coordinates `r`.
+    fn ring_at(&self, frame: &CellFrame, r: [i64; 3], ring: i64, out: &mut Vec<Range<usize>>) {
+        let d = frame.dims;
+        let in_x = |x: i64| (0..d[0]).contains(&x);
+        for dz in -ring..=ring {
+            let z = r[2].saturating_add(dz);
+            if !(0..d[2]).contains(&z) {
+                continue;
+            }
+            for dy in -ring..=ring {
+                let y = r[1].saturating_add(dy);
+                if !(0..d[1]).contains(&y) {
+                    continue;
+                }
+                if dz.abs() == ring || dy.abs() == ring {
+                    let x0 = r[0].saturating_sub(ring).max(0);
+                    let x1 = r[0].saturating_add(ring).min(d[0] - 1);
+                    if x0 <= x1 {
+                        self.push_row(frame, x0, x1, y, z, out);
+                    }
+                } else {
+                    for x in [r[0].saturating_sub(ring), r[0].saturating_add(ring)] {
+                        if in_x(x) {
+                            self.push_row(frame, x, x, y, z, out);
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    /// Clears `out` and fills it with the slot ranges of the occupied cells within Chebyshev
+    /// distance `reach` (cells) of occupied cell `cell` (including itself). For reach 1 these are
+    /// the points that can lie within `cell_m` of any point of the cell.
+    pub fn cell_block(&self, cell: usize, reach: usize, out: &mut Vec<Range<usize>>) {
+        out.clear();
+        if let Some(frame) = &self.frame {
+            let r = frame.decode(self.cell_keys[cell]);
+            self.block_at(frame, r, reach.min(AXIS_MAX as usize) as i64, out);
+        }
+    }
+
+    /// Clears `out` and fills it with the slot ranges of the occupied cells at Chebyshev distance
+    /// exactly `ring` (≥ 1) from occupied cell `cell`. Every point not in rings `0..=ring` is at
+    /// least `ring * cell_m` from any point of `cell`.
+    pub fn cell_ring(&self, cell: usize, ring: usize, out: &mut Vec<Range<usize>>) {
+        out.clear();
+        if let Some(frame) = &self.frame {
+            let r = frame.decode(self.cell_keys[cell]);
+            self.ring_at(frame, r, ring.clamp(1, AXIS_MAX as usize) as i64, out);
+        }
+    }
+
+    /// Clears `out` and fills it with the indices (into the input slice) of the points within
+    /// `radius_m` (inclusive) of `query`, in slot order. A non-finite query or radius finds nothing.
+    pub fn radius_neighbours(&self, query: &Point3, radius_m: f64, out: &mut Vec<usize>) {
+        out.clear();
+        let Some(frame) = &self.frame else {
+            return;
+        };
+        if !(is_finite_point(query) && radius_m.is_finite() && radius_m >= 0.0) {
+            return;
+        }
+        let reach = (radius_m / self.cell_m).ceil().min(AXIS_MAX as f64) as i64;
+        let mut ranges = Vec::new();
+        // Clamping is a contraction, so every point within the radius is within `reach` cells of
+        // the clamped query (points beyond the frame's edge were clamped the same way).
+        self.block_at(frame, frame.clamped(query), reach, &mut ranges);
+        let r2 = radius_m * radius_m;
+        for range in ranges {
+            for s in range {
+                if dist2(&self.slot_pos[s], query) <= r2 {
+                    out.push(self.slot_index[s] as usize);
+                }
+            }
+        }
+    }
+
+    /// Clears `out` and fills it with up to `k` nearest points to `query` within `max_radius_m`,
+    /// as `(squared distance m², index into the input slice)` sorted by distance (ties by index).
+    /// Exact: rings of cells are searched until the k-th distance is certified or the radius is
+    /// exhausted. A non-finite query finds nothing.
+    pub fn nearest_k(&self, query: &Point3, k: usize, max_radius_m: f64, out: &mut Vec<(f64, usize)>) {
+        out.clear();
+        let Some(frame) = &self.frame else {
+            return;
+        };
+        if k == 0 || !is_finite_point(query) || max_radius_m.is_nan() || max_radius_m < 0.0 {
+            return;
+        }
+        let max_r2 = max_radius_m * max_radius_m;
+        // Clamped like the stored points: distances in clamped cells never exceed true ones, so
+        // the ring bounds stay valid.
+        let r = frame.clamped(query);
+        // Beyond this ring every cell of the frame has been visited.
+        let span = (0..3).map(|a| r[a].max((frame.dims[a] - 1).saturating_sub(r[a]))).max().unwrap_or(0).max(1);
+        let max_ring = ((max_radius_m / self.cell_m).ceil().min(AXIS_MAX as f64) as i64 + 1).min(span);
+        let mut ranges = Vec::new();
+        let mut best: Vec<(f64, usize)> = Vec::with_capacity(k + 1);
+        // Ring 0 and 1 together, then outward. After ring `ring` every unvisited point is at least
+        // `ring * cell_m` away (the query may sit anywhere in its own cell).
+        self.block_at(frame, r, 1, &mut ranges);
+        let mut ring = 1;
+        loop {
+            for range in ranges.drain(..) {
+                for s in range {
+                    let d2 = dist2(&self.slot_pos[s], query);
+                    if d2 <= max_r2 {
+                        insert_best(&mut best, k, (d2, self.slot_index[s] as usize));
+                    }
+                }
+            }
+            let certified = (ring as f64 * self.cell_m).powi(2);
+            let done = (best.len() == k && best[k - 1].0 <= certified) || certified >= max_r2;
+            if done || ring >= max_ring {
+                break;
+            }
+            ring += 1;
+            self.ring_at(frame, r, ring, &mut ranges);
+        }
+        out.extend_from_slice(&best);
+    }
+}
+
+impl PointGrid {
+    /// Offset of a position from [`Self::origin`], single precision (the frame of
+    /// [`Self::slot_offsets`]).
+    #[inline]
+    pub fn offset_of(&self, p: &[f64; 3]) -> [f32; 3] {
+        let o = self.origin;
+        [(p[0] - o[0]) as f32, (p[1] - o[1]) as f32, (p[2] - o[2]) as f32]
+    }
+
+    /// Origin of the single-precision offsets (the lower corner of the occupied cells), metres.
+    pub fn origin(&self) -> [f64; 3] {
+        self.origin
+    }
+
+    /// Point positions in slot order as single-precision offsets from [`Self::origin`]
+    /// (structure of arrays: x, y, z), for vectorised distance loops. Offsets within a metre of
+    /// the origin are exact to about 0.1 µm.
+    pub fn slot_offsets(&self) -> (&[f32], &[f32], &[f32]) {
+        (&self.sx, &self.sy, &self.sz)
+    }
+
+    /// Total number of slots in `ranges`.
+    pub fn range_len(ranges: &[Range<usize>]) -> usize {
+        ranges.iter().map(|r| r.len()).sum()
+    }
+
+    /// Clears the outputs and fills them with the offsets from `q` (an offset as from
+    /// [`Self::offset_of`]) and squared distances (m², single precision) of the points of the slot
+    /// `ranges` whose squared distance is at most `bound2`; returns how many. Each output is
+    /// resized to at least `range_len(ranges) + 4` (entries past the count are scratch). Distances
+    /// are computed four at a time and compacted without branches, so the loop costs the same
+    /// whatever the geometry.
+    pub fn offsets_within(&self, ranges: &[Range<usize>], q: [f32; 3], bound2: f32, out: &mut OffsetsWithin) -> usize {
+        let cap = Self::range_len(ranges) + 4;
+        for v in [&mut out.x, &mut out.y, &mut out.z, &mut out.d2] {
+            if v.len() < cap {
+                v.resize(cap, 0.0);
+            }
+        }
+        let (ox, oy, oz, od) = (&mut out.x[..cap], &mut out.y[..cap], &mut out.z[..cap], &mut out.d2[..cap]);
+        let (qx, qy, qz) = (Vec4::splat(q[0]), Vec4::splat(q[1]), Vec4::splat(q[2]));
+        let bound = Vec4::splat(bound2);
+        let mut m = 0;
+        for r in ranges {
+            let (xs, ys, zs) = (&self.sx[r.clone()], &self.sy[r.clone()], &self.sz[r.clone()]);
+            let (mut xc, mut yc, mut zc) = (xs.chunks_exact(4), ys.chunks_exact(4), zs.chunks_exact(4));
+            for ((x, y), z) in xc.by_ref().zip(yc.by_ref()).zip(zc.by_ref()) {
+                let (dx, dy, dz) = (Vec4::from_slice(x) - qx, Vec4::from_slice(y) - qy, Vec4::from_slice(z) - qz);
+                let d2 = dx * dx + dy * dy + dz * dz;
+                let inside = d2.cmple(bound).bitmask() as usize;
+                let (ax, ay, az, ad) = (dx.to_array(), dy.to_array(), dz.to_array(), d2.to_array());
+                for l in 0..4 {
+                    ox[m] = ax[l];
+                    oy[m] = ay[l];
+                    oz[m] = az[l];
+                    od[m] = ad[l];
+                    m += (inside >> l) & 1;
+                }
+            }
+            for ((x, y), z) in xc.remainder().iter().zip(yc.remainder()).zip(zc.remainder()) {
+                let (dx, dy, dz) = (x - q[0], y - q[1], z - q[2]);
+                let d2 = dx * dx + dy * dy + dz * dz;
+                ox[m] = dx;
+                oy[m] = dy;
+                oz[m] = dz;
+                od[m] = d2;
+                m += (d2 <= bound2) as usize;
+            }
+        }
+        m
+    }
+}
+
+/// Output of [`PointGrid::offsets_within`]: offsets (metres) and squared distances (m²) in
+/// structure-of-arrays form; only the first `count` entries (its return value) are meaningful.
+#[derive(Debug, Clone, Default)]
+pub struct OffsetsWithin {
+    /// x offsets from the query, metres.
+    pub x: Vec<f32>,
+    /// y offsets from the query, metres.
+    pub y: Vec<f32>,
+    /// z offsets from the query, metres.
+    pub z: Vec<f32>,
+    /// Squared distances from the query, m².
+    pub d2: Vec<f32>,
+}
+
+/// Keeps `best` sorted ascending with at most `k` entries after offering `cand`.
+#[inline]
+pub(crate) fn insert_best(best: &mut Vec<(f64, usize)>, k: usize, cand: (f64, usize)) {
+    if best.len() == k {
+        let last = best[k - 1];
+        if cand.0 > last.0 || (cand.0 == last.0 && cand.1 >= last.1) {
+            return;
+        }
+        best.pop();
+    }
+    let mut i = best.len();
+    while i > 0 && (best[i - 1].0 > cand.0 || (best[i - 1].0 == cand.0 && best[i - 1].1 > cand.1)) {
+        i -= 1;
+    }
+    best.insert(i, cand);
+}
+
+/// Squared distance between a stored position and a point.
+#[inline]
+pub(crate) fn dist2(a: &[f64; 3], b: &Point3) -> f64 {
+    let dx = a[0] - b.x;
+    let dy = a[1] - b.y;
+    let dz = a[2] - b.z;
+    dx * dx + dy * dy + dz * dz
+}
+
+#[inline]
+fn hash_slot(key: u64, shift: u32) -> usize {
+    (key.wrapping_mul(0x9E37_79B9_7F4A_7C15) >> shift) as usize
+}
+
+fn build_lookup(frame: &CellFrame, cell_keys: &[u64], n_points: usize) -> Lookup {
+    let total = frame.dims.iter().try_fold(1u64, |acc, &d| acc.checked_mul(d as u64));
+    // A dense table costs 4 bytes per cell of the bounding box; up to 16 cells per point it is
+    // still cheap to clear and much faster to query than the hash.
+    let dense_limit = (16 * n_points as u64 + 65_536).min(1 << 26);
+    if let Some(total) = total.filter(|&t| t <= dense_limit) {
+        let mut dense = vec![EMPTY; total as usize];
+        for (c, &k) in cell_keys.iter().enumerate() {
+            dense[k as usize] = c as u32;
+        }
+        return Lookup::Dense(dense);
+    }
+    let size = (cell_keys.len() * 2).next_power_of_two().max(16);
+    let shift = 64 - size.trailing_zeros();
+    let mut table = vec![(0u64, EMPTY); size];
+    for (c, &k) in cell_keys.iter().enumerate() {
+        let mut h = hash_slot(k, shift);
+        while table[h].1 != EMPTY {
+            h = (h + 1) & (size - 1);
+        }
+        table[h] = (k, c as u32);
+    }
+    Lookup::Hash { table, shift }
+}
+
+/// A first cell size for [`PointGrid::with_occupancy`]: the edge of a cube holding
+/// `target_per_cell` points if the finite points filled their bounding box's largest face.
+fn initial_cell_size(points: &[Point3], target_per_cell: f64) -> f64 {
+    let mut lo = [f64::INFINITY; 3];
+    let mut hi = [f64::NEG_INFINITY; 3];
+    let mut n = 0usize;
+    for p in points.iter().take(MAX_POINTS).filter(|p| is_finite_point(p)) {
+        n += 1;
+        for a in 0..3 {
+            lo[a] = lo[a].min(p[a]);
+            hi[a] = hi[a].max(p[a]);
+        }
+    }
+    if n == 0 {
+        return 1.0;
+    }
+    let mut ext = [hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]];
+    ext.sort_by(f64::total_cmp);
+    let area = ext[1] * ext[2];
+    let cell = (area * target_per_cell / n as f64).sqrt();
+    if cell.is_finite() && cell > 0.0 { cell.max(1e-9) } else { 1.0 }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    fn random_points(n: usize, seed: u64) -> Vec<Point3> {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        (0..n)
+            .map(|_| Point3::new(rng.random_range(-0.5..0.5), rng.random_range(-0.5..0.5), rng.random_range(0.0..0.1)))
+            .collect()
+    }
+
+    #[test]
+    fn radix_sort_sorts_and_is_stable() {
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let mut v: Vec<u64> = (0..5000u64).map(|i| (rng.random_range(0..40_000u64) << 13) | i).collect();
+        let mut expected = v.clone();
+        expected.sort_by_key(|x| (x >> 13, x & 0x1fff));
+        radix_sort(&mut v, 13, 16);
+        assert_eq!(v, expected);
+    }
+
+    #[test]
+    fn radius_query_matches_brute_force() {
+        let pts = random_points(3000, 1);
+        let grid = PointGrid::new(&pts, 0.03).unwrap();
+        let mut out = Vec::new();
+        for q in pts.iter().step_by(97) {
+            grid.radius_neighbours(q, 0.05, &mut out);
+            out.sort_unstable();
+            let brute: Vec<usize> = (0..pts.len()).filter(|&i| (pts[i] - q).norm() <= 0.05).collect();
+            assert_eq!(out, brute);
+        }
+    }
+
+    #[test]
+    fn knn_matches_brute_force_including_sparse_queries() {
+        let mut pts = random_points(2000, 2);
+        pts.push(Point3::new(3.0, 3.0, 3.0));
+        let grid = PointGrid::new(&pts, 0.02).unwrap();
+        let mut out = Vec::new();
+        for q in pts.iter().step_by(101).chain([Point3::new(3.0, 3.0, 3.0), Point3::new(-2.0, 0.0, 9.0)].iter()) {
+            grid.nearest_k(q, 7, f64::INFINITY, &mut out);
+            let mut brute: Vec<(f64, usize)> = (0..pts.len()).map(|i| ((pts[i] - q).norm_squared(), i)).collect();
+            brute.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+            brute.truncate(7);
+            assert_eq!(out, brute);
+        }
+    }
+
+    #[test]
+    fn cell_blocks_cover_all_close_points() {
+        let pts = random_points(1500, 4);
+        let grid = PointGrid::new(&pts, 0.04).unwrap();
+        let mut ranges = Vec::new();
+        for c in 0..grid.num_cells() {
+            grid.cell_block(c, 1, &mut ranges);
+            let mut found: Vec<u32> = ranges.iter().flat_map(|r| grid.slot_indices()[r.clone()].to_vec()).collect();
+            found.sort_unstable();
+            for s in grid.cell_slots(c) {
+                let i = grid.slot_indices()[s] as usize;
+                for j in 0..pts.len() {
+                    if (pts[i] - pts[j]).norm() < 0.04 {
+                        assert!(found.binary_search(&(j as u32)).is_ok());
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn huge_extents_and_bad_input_do_not_panic() {
+        let pts = vec![
+            Point3::new(0.0, 0.0, 0.0),
+            Point3::new(1e12, -1e12, 5.0),
+            Point3::new(f64::NAN, 0.0, 0.0),
+            Point3::new(0.001, 0.0, 0.0),
+            Point3::new(f64::INFINITY, 0.0, 0.0),
+        ];
+        let grid = PointGrid::new(&pts, 0.01).unwrap();
+        assert_eq!(grid.len(), 3);
+        let mut out = Vec::new();
+        grid.radius_neighbours(&Point3::origin(), 0.01, &mut out);
+        out.sort_unstable();
+        assert_eq!(out, vec![0, 3]);
+        let mut knn = Vec::new();
+        grid.nearest_k(&Point3::origin(), 3, 1.0, &mut knn);
+        assert_eq!(knn.iter().map(|e| e.1).collect::<Vec<_>>(), vec![0, 3]);
+        assert!(PointGrid::new(&pts, 0.0).is_none());
+        assert!(PointGrid::new(&pts, f64::NAN).is_none());
+        assert!(PointGrid::new(&[], 0.1).unwrap().is_empty());
+        let mut groups = 0;
+        for_each_cell_group(&pts, 0.01, |_| groups += 1);
+        assert_eq!(groups, 2, "origin and 1 mm share a cell; the far point has its own");
+    }
+
+    #[test]
+    fn occupancy_sizing_lands_near_target() {
+        // A plane sampled every 2 mm.
+        let pts: Vec<Point3> =
+            (0..200).flat_map(|i| (0..200).map(move |j| Point3::new(i as f64 * 0.002, j as f64 * 0.002, 0.0))).collect();
+        let grid = PointGrid::with_occupancy(&pts, 16.0).unwrap();
+        let occ = grid.len() as f64 / grid.num_cells() as f64;
+        assert!((8.0..32.0).contains(&occ), "occupancy {occ}");
+    }
+}

@@ -1,0 +1,633 @@
+//! The planner's collision model: the hand's primitives as parry shapes (from
+//! [`GripperSpec::shapes`]), tested against point sets (the segmented objects, down-sampled into
+//! voxels) and against the table as a parry half-space.
+//!
+//! A cloud point is treated as a small ball of radius [`CollisionSettings::point_margin_m`]: a
+//! primitive is inflated by that margin and the point's centre is tested for containment. Points
+//! of the grasped object are allowed between the pads (that is where the object goes); points of
+//! any *other* object there are a collision (the hand would close on two objects).
+//!
+//! Frames: the hand frame is the one of [`crate::grasp::gripper`] (TCP origin, +y closing axis,
+//! +z approach); poses map the hand frame into the cloud frame. Metres throughout.
+
+use crate::grasp::gripper::{GripperSpec, HandPart, HandShape};
+use crate::math::{Iso3, Point3, Vector3};
+use crate::segment::plane::Plane;
+use parry3d_f64::math::{Pose as PPose, Vector as PVec};
+use parry3d_f64::query::PointQuery;
+use parry3d_f64::shape::{Cuboid, Cylinder, HalfSpace, Shape};
+use serde::{Deserialize, Serialize};
+use std::collections::HashMap;
+
+/// Settings of the collision model (used by the gripper check of stage 3 and the sweep of stage 4).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct CollisionSettings {
+    /// Edge of the voxels the object points are averaged into before collision checks, metres
+    /// (default 0.003: finer than the pads' 12 mm thickness, coarse enough to keep the sweep fast).
+    pub voxel_m: f64,
+    /// Radius of the ball each (voxel) point stands for, metres (default 0.001).
+    pub point_margin_m: f64,
+    /// How far above the table plane every hand part must stay, metres (default 0.003).
+    pub table_clearance_m: f64,
+    /// Edge of the lookup grid over the voxel points, metres (default 0.05).
+    pub grid_cell_m: f64,
+    /// Points of the grasped object inside the hand that are tolerated as sensor noise (default 3):
+    /// the hull is taken from a thin slab, so a few points elsewhere on the contact faces lie a
+    /// millimetre or two beyond it; a real overlap (palm on the top, pad in a bulge) hits hundreds.
+    pub max_own_hits: usize,
+    /// Points of other objects inside the hand (or between the pads) that are tolerated (default 0).
+    pub max_foreign_hits: usize,
+}
+
+impl Default for CollisionSettings {
+    fn default() -> Self {
+        CollisionSettings {
+            voxel_m: 0.003,
+            point_margin_m: 0.001,
+            table_clearance_m: 0.003,
+            grid_cell_m: 0.05,
+            max_own_hits: 3,
+            max_foreign_hits: 0,
+        }
+    }
+}
+
+impl CollisionSettings {
+    /// Checks that every length is finite and of the right sign; names the bad field.
+    pub fn validate(&self) -> Result<(), (&'static str, String)> {
+        for (field, v, min_exclusive) in [
+            ("voxel_m", self.voxel_m, true),
+            ("grid_cell_m", self.grid_cell_m, true),
+            ("point_margin_m", self.point_margin_m, false),
+            ("table_clearance_m", self.table_clearance_m, false),
+        ] {
+            let ok = v.is_finite() && if min_exclusive { v > 0.0 } else { v >= 0.0 };
+            if !ok {
+                let want = if min_exclusive {
+                    "a positive"
+                } else {
+                    "a non-negative"
+                };
+                return Err((field, format!("{want} finite length in metres, found {v}")));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// A parry shape used for point containment.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum PrimitiveShape {
+    /// A box (parry cuboid, half extents in its local frame).
+    Cuboid(Cuboid),
+    /// A cylinder (parry cylinder: its axis is the local **y** axis).
+    Cylinder(Cylinder),
+}
+
+impl PrimitiveShape {
+    fn contains_local(&self, p: PVec) -> bool {
+        match self {
+            PrimitiveShape::Cuboid(c) => c.contains_local_point(p),
+            PrimitiveShape::Cylinder(c) => c.contains_local_point(p),
+        }
+    }
+
+    fn as_shape(&self) -> &dyn Shape {
+        match self {
+            PrimitiveShape::Cuboid(c) => c,
+            PrimitiveShape::Cylinder(c) => c,
+        }
+    }
+
+    /// Half extents of the shape's local AABB.
+    fn local_half_extents(&self) -> Vector3 {
+        match self {
+            PrimitiveShape::Cuboid(c) => Vector3::new(c.half_extents.x, c.half_extents.y, c.half_extents.z),
+            PrimitiveShape::Cylinder(c) => Vector3::new(c.radius, c.half_height, c.radius),
+        }
+    }
+}
+
+/// One primitive of the hand prepared for queries.
+#[derive(Debug, Clone, PartialEq)]
+pub struct HandPrimitive {
+    /// The hand part, or `None` for the closing region between the pads.
+    pub part: Option<HandPart>,
+    /// The exact shape (used against the table).
+    pub shape: PrimitiveShape,
+    /// The shape inflated by the point margin (used against points).
+    pub inflated: PrimitiveShape,
+    /// Pose of the parry shape in the hand frame.
+    pub pose: Iso3,
+    inverse: Iso3,
+    /// Corner of the inflated shape's AABB in the hand frame with the smallest coordinates.
+    pub aabb_min: Point3,
+    /// Corner of the inflated shape's AABB in the hand frame with the largest coordinates.
+    pub aabb_max: Point3,
+}
+
+impl HandPrimitive {
+    fn new(part: Option<HandPart>, shape: PrimitiveShape, inflated: PrimitiveShape, pose: Iso3) -> Self {
+        let he = inflated.local_half_extents();
+        let rot = pose.rotation.to_rotation_matrix();
+        let abs = rot.matrix().abs();
+        let half = abs * he;
+        let c = Point3::from(pose.translation.vector);
+        HandPrimitive {
+            part,
+            shape,
+            inflated,
+            pose,
+            inverse: pose.inverse(),
+            aabb_min: c - half,
+            aabb_max: c + half,
+        }
+    }
+
+    /// True when the point (hand frame) lies in the inflated shape.
+    pub fn contains(&self, p_hand: &Point3) -> bool {
+        if !in_box(p_hand, &self.aabb_min, &self.aabb_max) {
+            return false;
+        }
+        let l = self.inverse * p_hand;
+        self.inflated.contains_local(PVec::new(l.x, l.y, l.z))
+    }
+}
+
+fn in_box(p: &Point3, lo: &Point3, hi: &Point3) -> bool {
+    p.x >= lo.x && p.x <= hi.x && p.y >= lo.y && p.y <= hi.y && p.z >= lo.z && p.z <= hi.z
+}
+
+/// The hand at one opening, as parry shapes in the hand frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct HandModel {
+    /// Gap between the pads' inner faces, metres (clamped to the gripper's maximum).
+    pub opening_m: f64,
+    /// The solid parts: thumb pad, index pad, palm, wrist.
+    pub solids: Vec<HandPrimitive>,
+    /// The box between the pads (pad width × opening × pad length).
+    pub closing: HandPrimitive,
+    /// Hand-frame AABB of everything above (inflated), smallest corner.
+    pub aabb_min: Point3,
+    /// Hand-frame AABB of everything above (inflated), largest corner.
+    pub aabb_max: Point3,
+    /// Largest distance of the AABB's corners from the TCP, metres.
+    pub reach_m: f64,
+}
+
+impl HandModel {
+    /// Builds the hand of `gripper` with the pads `opening` metres apart (clamped to
+    /// `0..=max_opening_m`), every primitive inflated by `margin` metres for point tests.
+    pub fn new(gripper: &GripperSpec, opening: f64, margin: f64) -> Self {
+        Self::with_body_clearance(gripper, opening, margin, 0.0)
+    }
+
+    /// As [`HandModel::new`], with the palm and the wrist inflated by `body_clearance` metres more
+    /// for point tests (the gripper check of stage 3 wants the palm clear of the object's top).
+    pub fn with_body_clearance(
+        gripper: &GripperSpec,
+        opening: f64,
+        margin: f64,
+        body_clearance: f64,
+    ) -> Self {
+        let opening = if opening.is_finite() {
+            opening.clamp(0.0, gripper.max_opening_m)
+        } else {
+            0.0
+        };
+        let margin = if margin.is_finite() { margin.max(0.0) } else { 0.0 };
+        let body = margin
+            + if body_clearance.is_finite() {
+                body_clearance.max(0.0)
+            } else {
+                0.0
+            };
+        let inflation = |part: HandPart| match part {
+            HandPart::Thumb | HandPart::Index => margin,
+            HandPart::Palm | HandPart::Wrist => body,
+        };
+        // parry's cylinder axis is its local y; the gripper's wrist cylinder runs along local z.
+        let y_to_z = Iso3::rotation(Vector3::x() * std::f64::consts::FRAC_PI_2);
+        let solids: Vec<HandPrimitive> = gripper
+            .shapes(opening)
+            .into_iter()
+            .map(|s| match s {
+                HandShape::Box { part, pose, half } => {
+                    let m = inflation(part);
+                    HandPrimitive::new(
+                        Some(part),
+                        PrimitiveShape::Cuboid(Cuboid::new(PVec::new(half.x, half.y, half.z))),
+                        PrimitiveShape::Cuboid(Cuboid::new(PVec::new(half.x + m, half.y + m, half.z + m))),
+                        pose,
+                    )
+                }
+                HandShape::Cylinder {
+                    part,
+                    pose,
+                    radius,
+                    half_length,
+                } => {
+                    let m = inflation(part);
+                    HandPrimitive::new(
+                        Some(part),
+                        PrimitiveShape::Cylinder(Cylinder::new(half_length, radius)),
+                        PrimitiveShape::Cylinder(Cylinder::new(half_length + m, radius + m)),
+                        pose * y_to_z,
+                    )
+                }
+            })
+            .collect();
+        let pad = Vector3::from(gripper.pad_half);
+        // The region the object occupies between the pads: as wide and long as a pad.
+        let closing_half = Vector3::new(pad.x, opening / 2.0, pad.z);
+        let closing = HandPrimitive::new(
+            None,
+            PrimitiveShape::Cuboid(Cuboid::new(PVec::new(
+                closing_half.x,
+                closing_half.y,
+                closing_half.z,
+            ))),
+            PrimitiveShape::Cuboid(Cuboid::new(PVec::new(
+                closing_half.x,
+                closing_half.y,
+                closing_half.z,
+            ))),
+            Iso3::translation(0.0, 0.0, gripper.pad_centre_z()),
+        );
+        let mut lo = closing.aabb_min;
+        let mut hi = closing.aabb_max;
+        for s in &solids {
+            lo = lo.inf(&s.aabb_min);
+            hi = hi.sup(&s.aabb_max);
+        }
+        let reach_m = (0..8)
+            .map(|k| {
+                let c = Vector3::new(
+                    if k & 1 == 0 { lo.x } else { hi.x },
+                    if k & 2 == 0 { lo.y } else { hi.y },
+                    if k & 4 == 0 { lo.z } else { hi.z },
+                );
+                c.norm()
+            })
+            .fold(0.0, f64::max);
+        HandModel {
+            opening_m: opening,
+            solids,
+            closing,
+            aabb_min: lo,
+            aabb_max: hi,
+            reach_m,
+        }
+    }
+
+    /// True when a point given in the hand frame collides with the hand: inside a solid part, or
+    /// (when `foreign`, i.e. not of the grasped object) inside the closing region.
+    #[inline]
+    pub fn point_collides(&self, p_hand: &Point3, foreign: bool) -> bool {
+        if !in_box(p_hand, &self.aabb_min, &self.aabb_max) {
+            return false;
+        }
+        self.solids.iter().any(|s| s.contains(p_hand)) || (foreign && self.closing.contains(p_hand))
+    }
+
+    /// True when the hand at `tcp` (hand frame → cloud frame) reaches below `table` raised by
+    /// `clearance` metres, i.e. intersects the solid half-space under the table (parry
+    /// half-space test against each exact primitive). `table.normal` points up, away from the solid.
+    pub fn hits_table(&self, tcp: &Iso3, table: &Plane, clearance: f64) -> bool {
+        let n = table.normal;
+        let origin = n * (table.offset + clearance);
+        let half_space = HalfSpace::new(PVec::new(n.x, n.y, n.z));
+        let table_pose = PPose::translation(origin.x, origin.y, origin.z);
+        self.solids.iter().any(|s| {
+            let pose: PPose = (tcp * s.pose).into();
+            // Half-space against cuboid or cylinder is always supported; an unsupported pair
+            // would count as a collision (the conservative answer).
+            parry3d_f64::query::intersection_test(&table_pose, &half_space, &pose, s.shape.as_shape())
+                .map(|r| r.intersecting)
+                .unwrap_or(true)
+        })
+    }
+}
+
+/// Object points averaged into voxels, each with the label of its object, and a uniform grid
+/// over them for neighbourhood queries.
+///
+/// Written by hand rather than with kiddo: the voxel hash that down-samples the points is also
+/// the lookup structure, and the sweep needs all points in a box or ball (a kd-tree's k-nearest
+/// queries are not what is asked).
+#[derive(Debug, Clone, Default)]
+pub struct ObstacleSet {
+    points: Vec<Point3>,
+    labels: Vec<u32>,
+    cell_m: f64,
+    cells: HashMap<[i32; 3], (u32, u32)>,
+}
+
+fn cell_of(p: &Point3, cell: f64) -> [i32; 3] {
+    // `as` saturates, so far-away or huge coordinates cannot overflow.
+    [
+        (p.x / cell).floor() as i32,
+        (p.y / cell).floor() as i32,
+        (p.z / cell).floor() as i32,
+    ]
+}
+
+/// Averages `points` into voxels of edge `voxel_m` (non-finite points are skipped). Voxels come
+/// out in a deterministic order (sorted by voxel index).
+pub fn voxel_downsample(points: &[Point3], voxel_m: f64) -> Vec<Point3> {
+    let mut acc: HashMap<[i32; 3], (Vector3, u32)> = HashMap::with_capacity(points.len() / 4 + 1);
+    for p in points.iter().filter(|p| p.coords.iter().all(|v| v.is_finite())) {
+        let e = acc.entry(cell_of(p, voxel_m)).or_insert((Vector3::zeros(), 0));
+        e.0 += p.coords;
+        e.1 += 1;
+    }
+    let mut cells: Vec<([i32; 3], (Vector3, u32))> = acc.into_iter().collect();
+    cells.sort_unstable_by_key(|c| c.0);
+    cells
+        .into_iter()
+        .map(|(_, (s, n))| Point3::from(s / n as f64))
+        .collect()
+}
+
+impl ObstacleSet {
+    /// Builds the set from labelled objects (label, points): each object is down-sampled into
+    /// voxels of `settings.voxel_m`, then all voxels are put in a grid of `settings.grid_cell_m`.
+    pub fn new<'a>(
+        objects: impl IntoIterator<Item = (u32, &'a [Point3])>,
+        settings: &CollisionSettings,
+    ) -> Self {
+        let voxel = if settings.voxel_m.is_finite() && settings.voxel_m > 0.0 {
+            settings.voxel_m
+        } else {
+            0.003
+        };
+        let cell_m = if settings.grid_cell_m.is_finite() && settings.grid_cell_m > 0.0 {
+            settings.grid_cell_m
+        } else {
+            0.05
+        };
+        let mut tagged: Vec<([i32; 3], Point3, u32)> = Vec::new();
+        for (label, pts) in objects {
+            for p in voxel_downsample(pts, voxel) {
+                tagged.push((cell_of(&p, cell_m), p, label));
+            }
+        }
+        tagged.sort_by_key(|t| t.0);
+        let mut cells = HashMap::new();
+        let mut start = 0usize;
+        for i in 1..=tagged.len() {
+            if i == tagged.len() || tagged[i].0 != tagged[start].0 {
+                cells.insert(tagged[start].0, (start as u32, i as u32));
+                start = i;
+            }
+        }
+        let points = tagged.iter().map(|t| t.1).collect();
+        let labels = tagged.iter().map(|t| t.2).collect();
+        ObstacleSet {
+            points,
+            labels,
+            cell_m,
+            cells,
+        }
+    }
+
+    /// Number of voxel points.
+    pub fn len(&self) -> usize {
+        self.points.len()
+    }
+
+    /// True when there is no point.
+    pub fn is_empty(&self) -> bool {
+        self.points.is_empty()
+    }
+
+    /// The voxel points (cloud frame, metres).
+    pub fn points(&self) -> &[Point3] {
+        &self.points
+    }
+
+    /// The object label of each voxel point.
+    pub fn labels(&self) -> &[u32] {
+        &self.labels
+    }
+
+    /// Calls `f(index)` for every point within `radius` metres of `centre`.
+    pub fn for_each_within(&self, centre: &Point3, radius: f64, mut f: impl FnMut(usize)) {
+        if self.points.is_empty() || radius.is_nan() || radius < 0.0 || !centre.coords.iter().all(|v| v.is_finite()) {
+            return;
+        }
+        let r = Vector3::repeat(radius);
+        let (lo, hi) = (
+            cell_of(&(centre - r), self.cell_m),
+            cell_of(&(centre + r), self.cell_m),
+        );
+        let n_cells = (0..3)
+            .map(|k| (hi[k] as i64 - lo[k] as i64 + 1) as u128)
+            .product::<u128>();
+        let r2 = radius * radius;
+        let mut visit = |range: (u32, u32)| {
+            for i in range.0 as usize..range.1 as usize {
+                if (self.points[i] - centre).norm_squared() <= r2 {
+                    f(i);
+                }
+            }
+        };
+        if n_cells > self.cells.len() as u128 {
+            // A huge ball: walking the occupied cells is cheaper than the empty ones.
+            let mut ranges: Vec<(u32, u32)> = self
+                .cells
+                .iter()
+                .filter(|(k, _)| (0..3).all(|d| k[d] >= lo[d] && k[d] <= hi[d]))
+                .map(|(_, v)| *v)
+                .collect();
+            ranges.sort_unstable();
+            ranges.into_iter().for_each(&mut visit);
+            return;
+        }
+        for x in lo[0]..=hi[0] {
+            for y in lo[1]..=hi[1] {
+                for z in lo[2]..=hi[2] {
+                    if let Some(&range) = self.cells.get(&[x, y, z]) {
+                        visit(range);
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// Counts points in the hand and decides whether they amount to a collision.
+#[derive(Debug, Clone, Copy)]
+pub struct HitCounter {
+    own: usize,
+    foreign: usize,
+    max_own: usize,
+    max_foreign: usize,
+}
+
+impl HitCounter {
+    /// A counter with the tolerances of `settings`.
+    pub fn new(settings: &CollisionSettings) -> Self {
+        HitCounter {
+            own: 0,
+            foreign: 0,
+            max_own: settings.max_own_hits,
+            max_foreign: settings.max_foreign_hits,
+        }
+    }
+
+    /// Records one point in the hand; returns true once the hits amount to a collision.
+    #[inline]
+    pub fn hit(&mut self, foreign: bool) -> bool {
+        if foreign {
+            self.foreign += 1;
+        } else {
+            self.own += 1;
+        }
+        self.collided()
+    }
+
+    /// True when more points than tolerated are in the hand.
+    pub fn collided(&self) -> bool {
+        self.own > self.max_own || self.foreign > self.max_foreign
+    }
+}
+
+/// True when the hand at `tcp` (hand frame → cloud frame) collides with the table (if any) or
+/// with the obstacle points (beyond the tolerated hits); points labelled `own` (the grasped
+/// object) are allowed between the pads.
+/// This is the general single-pose check; the rotation sweep uses the faster
+/// [`crate::grasp::pose::RollChecker`].
+pub fn hand_collides(
+    hand: &HandModel,
+    tcp: &Iso3,
+    obstacles: &ObstacleSet,
+    own: Option<u32>,
+    table: Option<&Plane>,
+    settings: &CollisionSettings,
+) -> bool {
+    if let Some(t) = table
+        && hand.hits_table(tcp, t, settings.table_clearance_m)
+    {
+        return true;
+    }
+    let inv = tcp.inverse();
+    let mut hits = HitCounter::new(settings);
+    obstacles.for_each_within(&Point3::from(tcp.translation.vector), hand.reach_m, |i| {
+        if !hits.collided() {
+            let local = inv * obstacles.points[i];
+            let foreign = Some(obstacles.labels[i]) != own;
+            if hand.point_collides(&local, foreign) {
+                hits.hit(foreign);
+            }
+        }
+    });
+    hits.collided()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn table() -> Plane {
+        Plane {
+            normal: Vector3::z(),
+            offset: 0.0,
+        }
+    }
+
+    #[test]
+    fn pads_palm_and_closing_region() {
+        let g = GripperSpec::default_hand();
+        let hand = HandModel::new(&g, 0.06, 0.0);
+        // Pad centre of the index finger.
+        let pad = Point3::new(0.0, 0.03 + g.pad_half[1], g.pad_centre_z());
+        assert!(hand.point_collides(&pad, false));
+        // Between the pads: only foreign points collide.
+        let mid = Point3::new(0.0, 0.0, g.pad_centre_z());
+        assert!(!hand.point_collides(&mid, false));
+        assert!(hand.point_collides(&mid, true));
+        // Palm and wrist.
+        assert!(hand.point_collides(&Point3::new(0.0, 0.0, g.palm_centre_z()), false));
+        assert!(hand.point_collides(&Point3::new(0.0, 0.0, g.wrist_centre_z()), false));
+        // Beyond the wrist radius but within the palm's x extent → free at wrist height.
+        let beside_wrist = Point3::new(0.0, g.wrist_radius_m + 0.005, g.wrist_centre_z());
+        assert!(!hand.point_collides(&beside_wrist, false));
+        // Far away.
+        assert!(!hand.point_collides(&Point3::new(0.5, 0.0, 0.0), true));
+        assert!(hand.reach_m > g.hand_length() * 0.9);
+    }
+
+    #[test]
+    fn table_half_space() {
+        let g = GripperSpec::default_hand();
+        let hand = HandModel::new(&g, 0.06, 0.0);
+        // Approach from above (hand +z = world -z): tips reach tip_beyond_tcp below the TCP.
+        let down = Iso3::from_parts(
+            nalgebra::Translation3::new(0.0, 0.0, g.tip_beyond_tcp_m + 0.01),
+            nalgebra::UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI),
+        );
+        assert!(!hand.hits_table(&down, &table(), 0.0));
+        assert!(
+            hand.hits_table(&down, &table(), 0.02),
+            "clearance lifts the forbidden space"
+        );
+        let low = Iso3::from_parts(nalgebra::Translation3::new(0.0, 0.0, 0.005), down.rotation);
+        assert!(hand.hits_table(&low, &table(), 0.0));
+        // Horizontal approach: the palm's x half extent (0.04) hangs below a TCP at 3 cm.
+        let side = Iso3::from_parts(
+            nalgebra::Translation3::new(0.0, 0.0, 0.03),
+            nalgebra::UnitQuaternion::from_axis_angle(&Vector3::y_axis(), std::f64::consts::FRAC_PI_2),
+        );
+        assert!(hand.hits_table(&side, &table(), 0.0));
+    }
+
+    #[test]
+    fn voxels_and_ball_queries() {
+        let pts: Vec<Point3> = (0..1000)
+            .map(|i| Point3::new(i as f64 * 0.001, 0.0, 0.0))
+            .collect();
+        let vox = voxel_downsample(&pts, 0.01);
+        assert_eq!(vox.len(), 100);
+        let set = ObstacleSet::new([(0u32, pts.as_slice())], &CollisionSettings::default());
+        let mut n = 0;
+        set.for_each_within(&Point3::new(0.5, 0.0, 0.0), 0.1, |_| n += 1);
+        let brute = set
+            .points()
+            .iter()
+            .filter(|p| (*p - Point3::new(0.5, 0.0, 0.0)).norm() <= 0.1)
+            .count();
+        assert_eq!(n, brute);
+        let mut all = 0;
+        set.for_each_within(&Point3::origin(), 1e9, |_| all += 1);
+        assert_eq!(all, set.len());
+        set.for_each_within(&Point3::new(f64::NAN, 0.0, 0.0), 1.0, |_| {
+            panic!("no point for a NaN centre")
+        });
+    }
+
+    #[test]
+    fn hit_tolerance() {
+        let s = CollisionSettings {
+            max_own_hits: 2,
+            max_foreign_hits: 0,
+            ..Default::default()
+        };
+        let mut h = HitCounter::new(&s);
+        assert!(!h.hit(false) && !h.hit(false));
+        assert!(h.hit(false), "the third own point is one too many");
+        let mut h = HitCounter::new(&s);
+        assert!(h.hit(true), "no foreign point is tolerated");
+    }
+
+    #[test]
+    fn bad_settings_name_the_field() {
+        let s = CollisionSettings {
+            voxel_m: 0.0,
+            ..Default::default()
+        };
+        assert_eq!(s.validate().unwrap_err().0, "voxel_m");
+        assert!(CollisionSettings::default().validate().is_ok());
+    }
+}

@@ -1,0 +1,13 @@
+//! Grasp points (the paper's convex-hull method, Sec. 4), grasp pose (the rotation sweep, Sec. 5),
+//! the gripper model and its collision checks, the planners, and the plan they produce.
+
+pub mod collision;
+pub mod gripper;
+pub mod hull;
+pub mod plan;
+pub mod planner;
+pub mod points;
+pub mod pose;
+
+pub use gripper::{GripperSpec, HandPart, HandShape};
+pub use plan::{BoundingBox, Grasp, GraspPlan, InfeasibleReason, ObjectPlan, PlaneRecord, StageTimings};

@@ -1,0 +1,615 @@
+//! The planners: the paper's (filter → smooth → segment → grasp points → rotation sweep) and a
+//! simple baseline on the same front end, behind one trait so campaigns can compare them on the
+//! same trials.
+//!
+//! Bad input never panics. An empty cloud, or one whose points are all non-finite, or one with
+//! only a table, gives a plan with no objects (that is a plan outcome: "nothing to grasp").
+//! [`PlanError`] is for what is not a plan outcome: invalid settings, an invalid gripper, or a
+//! segmentation that could not run.
+
+use crate::cloud::PointCloud;
+use crate::cloud::filter::FilterSettings;
+use crate::cloud::preprocess::preprocess;
+use crate::cloud::smooth::SmoothSettings;
+use crate::grasp::collision::{HandModel, ObstacleSet, hand_collides};
+use crate::grasp::gripper::GripperSpec;
+use crate::grasp::plan::{Grasp, GraspPlan, InfeasibleReason, ObjectPlan, PlaneRecord, StageTimings};
+use crate::grasp::points::{GraspPoints, PointsSettings, grasp_points_with, table_aligned_bbox};
+use crate::grasp::pose::{AxisFrame, PoseSettings, SweepResult, sweep};
+use crate::math::{Iso3, Matrix3, Point3, Vector2, Vector3, any_orthogonal};
+use crate::segment::plane::Plane;
+use crate::segment::{SegmentError, SegmentSettings, Segmentation, segment};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+use std::time::Instant;
+
+/// Why a planner could not produce a plan (not a plan outcome such as "too wide").
+#[derive(Debug, thiserror::Error)]
+pub enum PlanError {
+    /// A settings value is out of range.
+    #[error("planner settings: field `{field}`: {expected}")]
+    InvalidSettings {
+        /// Dotted path of the field, e.g. `points.slab_thickness_m`.
+        field: String,
+        /// What was expected, and what was found.
+        expected: String,
+    },
+    /// The gripper model is invalid.
+    #[error("gripper: {0}")]
+    InvalidGripper(String),
+    /// The segmentation failed.
+    #[error("segmentation: {0}")]
+    Segment(#[from] SegmentError),
+}
+
+/// A grasp planner: a cloud and a gripper in, a plan out.
+pub trait GraspPlanner: Send + Sync {
+    /// A short name for reports and CSV files.
+    fn name(&self) -> &str;
+
+    /// Plans a grasp for every object found in `cloud` (any frame; the plan is in the same frame).
+    ///
+    /// # Errors
+    /// [`PlanError`] for invalid settings or gripper, or a failed segmentation.
+    fn plan(&self, cloud: &PointCloud, gripper: &GripperSpec) -> Result<GraspPlan, PlanError>;
+}
+
+/// Settings of the whole planner; every part has documented defaults and a partial file loads.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default)]
+pub struct PlannerSettings {
+    /// Stage 1: the geometric filter.
+    pub filter: FilterSettings,
+    /// Stage 1: smoothing.
+    pub smooth: SmoothSettings,
+    /// Stage 2: table and objects.
+    pub segment: SegmentSettings,
+    /// Stage 3: grasp points.
+    pub points: PointsSettings,
+    /// Stage 4: rotation sweep (its `collision` part is used by stage 3's check too).
+    pub pose: PoseSettings,
+}
+
+impl PlannerSettings {
+    /// Checks the planner's own parts (stages 3-4); names the bad field.
+    ///
+    /// # Errors
+    /// [`PlanError::InvalidSettings`].
+    pub fn validate(&self) -> Result<(), PlanError> {
+        let wrap = |prefix: &str, (field, expected): (&str, String)| PlanError::InvalidSettings {
+            field: format!("{prefix}.{field}"),
+            expected,
+        };
+        self.points.validate().map_err(|e| wrap("points", e))?;
+        self.pose.validate().map_err(|e| {
+            let prefix = if self.pose.collision.validate().is_err() {
+                "pose.collision"
+            } else {
+                "pose"
+            };
+            wrap(prefix, e)
+        })
+    }
+}
+
+/// The front end shared by the planners: stages 1-2 with their times.
+struct FrontEnd {
+    cloud: PointCloud,
+    segmentation: Option<Segmentation>,
+    objects: Vec<Vec<Point3>>,
+    timings: StageTimings,
+}
+
+fn ms_since(t: Instant) -> f64 {
+    t.elapsed().as_secs_f64() * 1e3
+}
+
+fn front_end(cloud: &PointCloud, settings: &PlannerSettings) -> Result<FrontEnd, PlanError> {
+    let (pre, filter_ms, smooth_ms) = preprocess(cloud, &settings.filter, &settings.smooth);
+    let mut timings = StageTimings {
+        filter: filter_ms,
+        smooth: smooth_ms,
+        ..Default::default()
+    };
+    let finite = pre
+        .points
+        .iter()
+        .filter(|p| p.coords.iter().all(|v| v.is_finite()))
+        .count();
+    if finite == 0 {
+        return Ok(FrontEnd {
+            cloud: pre,
+            segmentation: None,
+            objects: Vec::new(),
+            timings,
+        });
+    }
+    let seg = segment(&pre, &settings.segment)?;
+    timings.mesh = seg.mesh_ms;
+    timings.segmentation = seg.segmentation_ms;
+    let objects = seg
+        .objects
+        .iter()
+        .map(|idx| {
+            idx.iter()
+                .filter_map(|&i| pre.points.get(i).copied())
+                .filter(|p| p.coords.iter().all(|v| v.is_finite()))
+                .collect()
+        })
+        .collect();
+    Ok(FrontEnd {
+        cloud: pre,
+        segmentation: Some(seg),
+        objects,
+        timings,
+    })
+}
+
+fn check_inputs(settings: &PlannerSettings, gripper: &GripperSpec) -> Result<(), PlanError> {
+    settings.validate()?;
+    gripper
+        .validate(Path::new("<gripper>"))
+        .map_err(|e| PlanError::InvalidGripper(e.to_string()))
+}
+
+fn record(p: &Plane) -> PlaneRecord {
+    PlaneRecord {
+        normal: p.normal,
+        offset: p.offset,
+    }
+}
+
+/// Puts the objects in a deterministic order — by distance of the centre to the cloud's viewpoint
+/// when known, else by x, then y, then z — and numbers them 0, 1, ….
+fn order_objects(mut objects: Vec<ObjectPlan>, viewpoint: Option<Point3>) -> Vec<ObjectPlan> {
+    let key = |o: &ObjectPlan| match viewpoint {
+        Some(v) => [(o.centre - v).norm(), o.centre.x, o.centre.y, o.centre.z],
+        None => [o.centre.x, o.centre.y, o.centre.z, 0.0],
+    };
+    objects.sort_by(|a, b| {
+        let (ka, kb) = (key(a), key(b));
+        ka.iter()
+            .zip(kb.iter())
+            .map(|(x, y)| x.total_cmp(y))
+            .find(|o| o.is_ne())
+            .unwrap_or(std::cmp::Ordering::Equal)
+    });
+    for (i, o) in objects.iter_mut().enumerate() {
+        o.id = i;
+    }
+    objects
+}
+
+/// The paper's planner (Richtsfeld & Vincze): stages 1-4, each timed into [`StageTimings`].
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct PaperPlanner {
+    /// All settings.
+    pub settings: PlannerSettings,
+}
+
+impl PaperPlanner {
+    /// A planner with these settings.
+    pub fn new(settings: PlannerSettings) -> Self {
+        PaperPlanner { settings }
+    }
+}
+
+/// Assembles the [`Grasp`] from stage 3 and (when it ran) the sweep.
+fn grasp_from(gp: &GraspPoints, sweep: Option<&SweepResult>, up: &Vector3) -> Grasp {
+    let (tcp, roll_deg, free_range_deg) = match sweep {
+        Some(s) => (s.tcp, s.roll_deg.unwrap_or(0.0), s.free_range_deg),
+        None => {
+            let tcp = AxisFrame::new(&gp.p1, &gp.p2, up)
+                .map(|f| f.hand_pose(0.0))
+                .unwrap_or_else(|| degenerate_pose(&gp.p1, &gp.axis, up));
+            (tcp, 0.0, None)
+        }
+    };
+    let reason = gp.reason.or(match sweep {
+        Some(s) if s.roll_deg.is_none() => Some(InfeasibleReason::NoCollisionFreePose),
+        _ => None,
+    });
+    Grasp {
+        p1: gp.p1,
+        p2: gp.p2,
+        axis: gp.axis,
+        tcp,
+        roll_deg,
+        width_m: gp.width_m,
+        approach: tcp.rotation * Vector3::z(),
+        free_range_deg,
+        centre_shift_m: gp.centre_shift_m,
+        feasible: reason.is_none(),
+        reason,
+    }
+}
+
+/// A hand pose from above at `at` with closing axis `axis` (used when p1 = p2).
+fn degenerate_pose(at: &Point3, axis: &Vector3, up: &Vector3) -> Iso3 {
+    let a = axis.try_normalize(1e-12).unwrap_or_else(|| any_orthogonal(up));
+    let other = Point3::from(at.coords + a * 1e-3);
+    AxisFrame::new(at, &other, up)
+        .map(|f| f.at(*at).hand_pose(0.0))
+        .unwrap_or_else(Iso3::identity)
+}
+
+impl GraspPlanner for PaperPlanner {
+    fn name(&self) -> &str {
+        "paper"
+    }
+
+    fn plan(&self, cloud: &PointCloud, gripper: &GripperSpec) -> Result<GraspPlan, PlanError> {
+        let start = Instant::now();
+        let s = &self.settings;
+        check_inputs(s, gripper)?;
+        let fe = front_end(cloud, s)?;
+        let mut timings = fe.timings;
+        let (table, up) = match &fe.segmentation {
+            Some(seg) => (seg.table, seg.up),
+            None => (None, Vector3::z()),
+        };
+        let up = up.try_normalize(1e-12).unwrap_or_else(Vector3::z);
+
+        let t3 = Instant::now();
+        let collision = &s.pose.collision;
+        let obstacles = ObstacleSet::new(
+            fe.objects
+                .iter()
+                .enumerate()
+                .map(|(j, p)| (j as u32, p.as_slice())),
+            collision,
+        );
+        let points: Vec<GraspPoints> = fe
+            .objects
+            .iter()
+            .enumerate()
+            .map(|(j, pts)| {
+                grasp_points_with(
+                    pts,
+                    &up,
+                    table.as_ref(),
+                    gripper,
+                    &s.points,
+                    collision,
+                    &obstacles,
+                    Some(j as u32),
+                )
+            })
+            .collect();
+        timings.grasp_points = ms_since(t3);
+
+        let t4 = Instant::now();
+        let sweeps: Vec<Option<SweepResult>> = points
+            .iter()
+            .enumerate()
+            .map(|(j, gp)| {
+                if gp.reason.is_some() {
+                    return None;
+                }
+                let frame = AxisFrame::new(&gp.p1, &gp.p2, &up)?;
+                let opening = (gp.width_m + gripper.approach_clearance_m).min(gripper.max_opening_m);
+                let hand = HandModel::new(gripper, opening, collision.point_margin_m);
+                Some(sweep(
+                    &frame,
+                    &hand,
+                    &obstacles,
+                    Some(j as u32),
+                    table.as_ref(),
+                    &s.pose,
+                ))
+            })
+            .collect();
+        timings.grasp_angle = ms_since(t4);
+
+        let objects: Vec<ObjectPlan> = points
+            .iter()
+            .zip(&sweeps)
+            .zip(&fe.objects)
+            .map(|((gp, sw), pts)| ObjectPlan {
+                id: 0,
+                n_points: pts.len(),
+                centre: gp.centre,
+                bbox: gp.bbox,
+                top_plane: gp.top_plane.as_ref().map(record),
+                hull: gp.hull.clone(),
+                grasp: grasp_from(gp, sw.as_ref(), &up),
+            })
+            .collect();
+        let objects = order_objects(objects, fe.cloud.viewpoint.or(cloud.viewpoint));
+        timings.overall = ms_since(start);
+        Ok(GraspPlan {
+            objects,
+            table: table.as_ref().map(record),
+            timings_ms: timings,
+        })
+    }
+}
+
+/// A simple baseline on the same front end: the TCP at the centroid of the object's points, the
+/// closing axis perpendicular to the principal axis of the top view (the narrow way), approach from
+/// above (roll 0), the width the points' extent along the closing axis. The same too-wide rule; the
+/// collision check (table, the object, the other objects) at that one pose decides feasibility.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct CentroidAxisPlanner {
+    /// All settings (stages 1-2 as for the paper's planner; `points` gives the bounding box options,
+    /// `pose.collision` the collision model).
+    pub settings: PlannerSettings,
+}
+
+impl CentroidAxisPlanner {
+    /// A planner with these settings.
+    pub fn new(settings: PlannerSettings) -> Self {
+        CentroidAxisPlanner { settings }
+    }
+}
+
+/// The baseline's contacts for one object: (p1, p2) symmetric about the centroid along the top
+/// view's minor principal direction, `None` for no points. Cloud frame, metres.
+pub fn centroid_axis_contacts(points: &[Point3], up: &Vector3) -> Option<(Point3, Point3)> {
+    if points.is_empty() {
+        return None;
+    }
+    let up = up.try_normalize(1e-12).unwrap_or_else(Vector3::z);
+    let e1 = any_orthogonal(&up);
+    let e2 = up.cross(&e1);
+    let m = points.iter().fold(Vector3::zeros(), |a, p| a + p.coords) / points.len() as f64;
+    let (mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0);
+    for p in points {
+        let q = p.coords - m;
+        let (x, y) = (e1.dot(&q), e2.dot(&q));
+        sxx += x * x;
+        sxy += x * y;
+        syy += y * y;
+    }
+    // Major axis angle of the 2x2 covariance; the grasp runs along the minor axis.
+    let theta = 0.5 * (2.0 * sxy).atan2(sxx - syy);
+    let minor = Vector2::new(-theta.sin(), theta.cos());
+    let g = e1 * minor.x + e2 * minor.y;
+    let (lo, hi) = points
+        .iter()
+        .map(|p| g.dot(&(p.coords - m)))
+        .fold((f64::MAX, f64::MIN), |(a, b), t| (a.min(t), b.max(t)));
+    let half = (hi - lo) / 2.0;
+    Some((Point3::from(m - g * half), Point3::from(m + g * half)))
+}
+
+impl GraspPlanner for CentroidAxisPlanner {
+    fn name(&self) -> &str {
+        "centroid_axis"
+    }
+
+    fn plan(&self, cloud: &PointCloud, gripper: &GripperSpec) -> Result<GraspPlan, PlanError> {
+        let start = Instant::now();
+        let s = &self.settings;
+        check_inputs(s, gripper)?;
+        let fe = front_end(cloud, s)?;
+        let mut timings = fe.timings;
+        let (table, up) = match &fe.segmentation {
+            Some(seg) => (seg.table, seg.up),
+            None => (None, Vector3::z()),
+        };
+        let up = up.try_normalize(1e-12).unwrap_or_else(Vector3::z);
+        let collision = &s.pose.collision;
+
+        let t3 = Instant::now();
+        let obstacles = ObstacleSet::new(
+            fe.objects
+                .iter()
+                .enumerate()
+                .map(|(j, p)| (j as u32, p.as_slice())),
+            collision,
+        );
+        let contacts: Vec<Option<(Point3, Point3)>> = fe
+            .objects
+            .iter()
+            .map(|pts| centroid_axis_contacts(pts, &up))
+            .collect();
+        timings.grasp_points = ms_since(t3);
+
+        let t4 = Instant::now();
+        let mut objects = Vec::with_capacity(fe.objects.len());
+        for (j, (pts, c)) in fe.objects.iter().zip(&contacts).enumerate() {
+            let Some(bbox) = table_aligned_bbox(
+                pts,
+                &up,
+                table.as_ref(),
+                s.points.extend_bbox_to_table,
+                s.points.bbox_table_gap_max_m,
+            ) else {
+                continue;
+            };
+            let (p1, p2) = c.unwrap_or((bbox.centre, bbox.centre));
+            let width = (p2 - p1).norm();
+            let frame = AxisFrame::new(&p1, &p2, &up);
+            let tcp = match &frame {
+                Some(f) => f.hand_pose(0.0),
+                None => degenerate_pose(&p1, &any_orthogonal(&up), &up),
+            };
+            let reason = if frame.is_none() {
+                Some(InfeasibleReason::DegenerateObject)
+            } else if width > gripper.max_opening_m {
+                Some(InfeasibleReason::TooWide)
+            } else {
+                let opening = (width + gripper.approach_clearance_m).min(gripper.max_opening_m);
+                let hand = HandModel::new(gripper, opening, collision.point_margin_m);
+                hand_collides(&hand, &tcp, &obstacles, Some(j as u32), table.as_ref(), collision)
+                    .then_some(InfeasibleReason::NoCollisionFreePose)
+            };
+            let axis = frame
+                .map(|f| f.axis)
+                .unwrap_or_else(|| tcp.rotation * Vector3::y());
+            objects.push(ObjectPlan {
+                id: 0,
+                n_points: pts.len(),
+                centre: bbox.centre,
+                bbox,
+                top_plane: None,
+                hull: Vec::new(),
+                grasp: Grasp {
+                    p1,
+                    p2,
+                    axis,
+                    tcp,
+                    roll_deg: 0.0,
+                    width_m: width,
+                    approach: tcp.rotation * Vector3::z(),
+                    free_range_deg: reason.is_none().then_some((0.0, 0.0)),
+                    centre_shift_m: 0.0,
+                    feasible: reason.is_none(),
+                    reason,
+                },
+            });
+        }
+        timings.grasp_angle = ms_since(t4);
+        let objects = order_objects(objects, fe.cloud.viewpoint.or(cloud.viewpoint));
+        timings.overall = ms_since(start);
+        Ok(GraspPlan {
+            objects,
+            table: table.as_ref().map(record),
+            timings_ms: timings,
+        })
+    }
+}
+
+fn xyz(p: &[f64]) -> serde_json::Value {
+    serde_json::Value::from(p.to_vec())
+}
+
+fn quat_wxyz(q: &nalgebra::UnitQuaternion<f64>) -> serde_json::Value {
+    xyz(&[q.w, q.i, q.j, q.k])
+}
+
+/// The plan as `PLAN.json`: points and vectors as `[x, y, z]` arrays, poses as
+/// `{"position": [x, y, z], "quaternion_wxyz": [w, x, y, z], "rotation_matrix": [[row], ...]}`
+/// (nalgebra's own serde writes quaternions as `[x, y, z, w]`, which MuJoCo users misread), angles
+/// in degrees, lengths in metres. Keys: `objects[{id, n_points, centre, bbox, top_plane, hull,
+/// grasp{p1, p2, axis, tcp, roll_deg, width_m, approach, free_range_deg, centre_shift_m, feasible,
+/// reason}}]`, `table{normal, offset}` (or null), `timings_ms{filter, smooth, mesh, segmentation,
+/// grasp_points, grasp_angle, overall}`.
+pub fn plan_to_json(plan: &GraspPlan) -> serde_json::Value {
+    use serde_json::json;
+    let pose = |iso: &Iso3| {
+        let m: Matrix3 = *iso.rotation.to_rotation_matrix().matrix();
+        let rows: Vec<serde_json::Value> = (0..3).map(|r| xyz(&[m[(r, 0)], m[(r, 1)], m[(r, 2)]])).collect();
+        json!({
+            "position": xyz(iso.translation.vector.as_slice()),
+            "quaternion_wxyz": quat_wxyz(&iso.rotation),
+            "rotation_matrix": rows,
+        })
+    };
+    let plane = |p: &PlaneRecord| json!({ "normal": xyz(p.normal.as_slice()), "offset": p.offset });
+    let objects: Vec<serde_json::Value> = plan
+        .objects
+        .iter()
+        .map(|o| {
+            let g = &o.grasp;
+            json!({
+                "id": o.id,
+                "n_points": o.n_points,
+                "centre": xyz(o.centre.coords.as_slice()),
+                "bbox": {
+                    "centre": xyz(o.bbox.centre.coords.as_slice()),
+                    "half_extents": xyz(o.bbox.half_extents.as_slice()),
+                    "quaternion_wxyz": quat_wxyz(&o.bbox.rotation),
+                },
+                "top_plane": o.top_plane.as_ref().map(plane),
+                "hull": o.hull.iter().map(|p| xyz(p.coords.as_slice())).collect::<Vec<_>>(),
+                "grasp": {
+                    "p1": xyz(g.p1.coords.as_slice()),
+                    "p2": xyz(g.p2.coords.as_slice()),
+                    "axis": xyz(g.axis.as_slice()),
+                    "tcp": pose(&g.tcp),
+                    "roll_deg": g.roll_deg,
+                    "width_m": g.width_m,
+                    "approach": xyz(g.approach.as_slice()),
+                    "free_range_deg": g.free_range_deg.map(|(a, b)| vec![a, b]),
+                    "centre_shift_m": g.centre_shift_m,
+                    "feasible": g.feasible,
+                    "reason": g.reason.map(|r| r.as_str()),
+                },
+            })
+        })
+        .collect();
+    let t = &plan.timings_ms;
+    json!({
+        "objects": objects,
+        "table": plan.table.as_ref().map(plane),
+        "timings_ms": {
+            "filter": t.filter,
+            "smooth": t.smooth,
+            "mesh": t.mesh,
+            "segmentation": t.segmentation,
+            "grasp_points": t.grasp_points,
+            "grasp_angle": t.grasp_angle,
+            "overall": t.overall,
+        },
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn empty_and_non_finite_clouds_plan_nothing() {
+        let g = GripperSpec::default_hand();
+        for planner in [
+            &PaperPlanner::default() as &dyn GraspPlanner,
+            &CentroidAxisPlanner::default(),
+        ] {
+            let plan = planner.plan(&PointCloud::default(), &g).unwrap();
+            assert!(plan.objects.is_empty());
+            let nan = PointCloud::from_points(vec![Point3::new(f64::NAN, 0.0, 0.0); 10]);
+            assert!(planner.plan(&nan, &g).unwrap().objects.is_empty());
+        }
+    }
+
+    #[test]
+    fn bad_settings_and_gripper_are_errors() {
+        let mut s = PlannerSettings::default();
+        s.pose.collision.voxel_m = -1.0;
+        let e = PaperPlanner::new(s)
+            .plan(&PointCloud::default(), &GripperSpec::default_hand())
+            .unwrap_err();
+        assert!(e.to_string().contains("pose.collision.voxel_m"), "{e}");
+        let mut g = GripperSpec::default_hand();
+        g.max_opening_m = f64::NAN;
+        let e = PaperPlanner::default()
+            .plan(&PointCloud::default(), &g)
+            .unwrap_err();
+        assert!(matches!(e, PlanError::InvalidGripper(_)), "{e}");
+    }
+
+    #[test]
+    fn centroid_contacts_cross_the_narrow_way() {
+        let pts: Vec<Point3> = (0..50)
+            .flat_map(|i| (0..10).map(move |j| Point3::new(i as f64 * 0.002, j as f64 * 0.002, 0.05)))
+            .collect();
+        let (p1, p2) = centroid_axis_contacts(&pts, &Vector3::z()).unwrap();
+        let d = p2 - p1;
+        assert!(d.x.abs() < 1e-9 && (d.norm() - 0.018).abs() < 1e-9, "{d:?}");
+    }
+
+    #[test]
+    fn json_has_the_documented_keys() {
+        let plan = GraspPlan {
+            objects: vec![],
+            table: None,
+            timings_ms: StageTimings::default(),
+        };
+        let v = plan_to_json(&plan);
+        for k in [
+            "filter",
+            "smooth",
+            "mesh",
+            "segmentation",
+            "grasp_points",
+            "grasp_angle",
+            "overall",
+        ] {
+            assert!(v["timings_ms"][k].is_number(), "{k}");
+        }
+        assert!(v["objects"].as_array().unwrap().is_empty());
+        assert!(v["table"].is_null());
+    }
+}

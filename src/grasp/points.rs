@@ -1,0 +1,720 @@
+//! Stage 3: grasp points by the paper's convex-hull method (Sec. 4, Equ. 1 and 2).
+//!
+//! For one object's points and the up direction (the table normal):
+//! 1. the table-aligned bounding box (z = up, x/y the minimum-area rectangle of the top view's
+//!    convex hull) and its centre c;
+//! 2. the top surface: a RANSAC plane among the object's upper points whose normal is within
+//!    [`PointsSettings::top_max_angle_deg`] of up; without one the table normal is used;
+//! 3. the points in a thin slab through c parallel to the top plane, and their planar convex hull
+//!    (Equ. 1);
+//! 4. for each hull edge the altitude d = |v × w| / |v| (Equ. 2) of c over the edge's line; the
+//!    edge with the smallest d gives p1 (the foot of the perpendicular from c, clamped to the
+//!    edge) and p2 = 2c − p1 (the mirror image through c: the unseen back side);
+//! 5. the gripper check "lateral and from above" with the 3D hand model against the object's own
+//!    points; when it fails, c moves toward the top surface along the top normal in 1 mm steps
+//!    until the check passes (at most up to the top plane), the shift is recorded.
+//!
+//! One deliberate addition to the paper, needed for single-view data: a hull edge only counts when
+//! it lies on seen surface (see [`PointsSettings::require_supported_edges`]). The hull of the
+//! visible half of a box (an L in the slab) or of a cylinder (an arc) closes with a chord across
+//! the unseen side that runs through or near c; without this rule that chord would always win.
+//!
+//! A width beyond the gripper's maximum opening gives `TooWide` with the points still reported (the
+//! paper's object 6, Manner). Frames: everything is in the cloud frame, metres.
+
+use crate::grasp::collision::{CollisionSettings, HandModel, ObstacleSet};
+use crate::grasp::gripper::GripperSpec;
+use crate::grasp::hull::{convex_hull_2d, cross2, min_area_rectangle};
+use crate::grasp::plan::{BoundingBox, InfeasibleReason};
+use crate::grasp::pose::{AxisFrame, RollChecker};
+use crate::math::{Matrix3, Point2, Point3, UnitQuat, Vector2, Vector3, any_orthogonal};
+use crate::segment::plane::{Plane, RansacSettings, fit_plane_ransac};
+use serde::{Deserialize, Serialize};
+
+/// Settings of stage 3.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct PointsSettings {
+    /// Thickness of the cutting slab through c, metres (default 0.004: thick enough to hold a
+    /// ring of points at 1-2 mm sampling, thin against the objects' curvature).
+    pub slab_thickness_m: f64,
+    /// Step of the centre shift toward the top, metres (default 0.001, as in the paper).
+    pub shift_step_m: f64,
+    /// Points within this distance below the object's highest point are the candidates for the
+    /// top plane, metres (default 0.015).
+    pub top_band_m: f64,
+    /// Largest angle between the top plane's normal and up, degrees (default 20).
+    pub top_max_angle_deg: f64,
+    /// RANSAC inlier distance for the top plane, metres (default 0.003).
+    pub top_distance_threshold_m: f64,
+    /// After RANSAC the top plane is refitted (three times, least squares) to the upper points
+    /// within this distance of it, metres (default 0.0015). The thinner band keeps the strip of
+    /// side wall just below the rim out of the fit, which otherwise tilts the plane toward the
+    /// viewer by 2-3° (and a shift of c along that normal then drifts sideways).
+    pub top_refine_band_m: f64,
+    /// RANSAC iterations for the top plane (default 200).
+    pub top_iterations: usize,
+    /// The top plane needs at least this fraction of the upper-band points as inliers (default 0.25).
+    pub top_min_inlier_fraction: f64,
+    /// ... and at least this many inliers (default 20).
+    pub top_min_inliers: usize,
+    /// At most this many upper-band points go into RANSAC (an even subsample; default 3000).
+    pub top_max_points: usize,
+    /// RANSAC seed (default 0x5EED).
+    pub seed: u64,
+    /// A slab with fewer points gives no hull at this height (default 5).
+    pub min_slab_points: usize,
+    /// Only hull edges lying on seen surface count (default true; see [`edge_is_supported`]).
+    pub require_supported_edges: bool,
+    /// Slab points within this distance inside an edge's line support it, metres (default 0.003).
+    pub edge_support_tol_m: f64,
+    /// An edge is on seen surface when its supporting points leave no gap longer than this along
+    /// it, metres (default 0.010).
+    pub edge_support_gap_m: f64,
+    /// Rolls about the grasp axis tried by the gripper check, degrees; the check passes when the
+    /// hand at any of them is free of the object's own points. Default [0]: the hand from above,
+    /// which is how this crate reads the paper's "lateral and above grasp": the fingers beside the
+    /// object (lateral) and the palm over its top (above); a tall object then makes the centre
+    /// move up until the palm clears the top, as in the paper's Fig. 6-7. Add ±90 to also accept
+    /// the two horizontal approaches.
+    pub check_rolls_deg: Vec<f64>,
+    /// In the gripper check the palm and the wrist must stay this far from the object's points,
+    /// metres (default 0.01): the check then stops shifting c with the palm a centimetre above the
+    /// top, which leaves the sweep of stage 4 a range of rolls about "from above" instead of the
+    /// single roll at which the palm just touches the top.
+    pub check_body_clearance_m: f64,
+    /// Extend the box down to the table when the object's lowest point is near it: the table
+    /// margin of the segmentation cuts off the object's foot (default true).
+    pub extend_bbox_to_table: bool,
+    /// ... when the gap between the lowest point and the table is at most this, metres (default 0.03).
+    pub bbox_table_gap_max_m: f64,
+    /// At most this many centre shifts are tried (default 1000, i.e. 1 m at 1 mm).
+    pub max_shifts: usize,
+}
+
+impl Default for PointsSettings {
+    fn default() -> Self {
+        PointsSettings {
+            slab_thickness_m: 0.004,
+            shift_step_m: 0.001,
+            top_band_m: 0.015,
+            top_max_angle_deg: 20.0,
+            top_distance_threshold_m: 0.003,
+            top_refine_band_m: 0.0015,
+            top_iterations: 200,
+            top_min_inlier_fraction: 0.25,
+            top_min_inliers: 20,
+            top_max_points: 3000,
+            seed: 0x5EED,
+            min_slab_points: 5,
+            require_supported_edges: true,
+            edge_support_tol_m: 0.003,
+            edge_support_gap_m: 0.010,
+            check_rolls_deg: vec![0.0],
+            check_body_clearance_m: 0.01,
+            extend_bbox_to_table: true,
+            bbox_table_gap_max_m: 0.03,
+            max_shifts: 1000,
+        }
+    }
+}
+
+impl PointsSettings {
+    /// Checks the numbers; names the bad field.
+    pub fn validate(&self) -> Result<(), (&'static str, String)> {
+        for (field, v) in [
+            ("slab_thickness_m", self.slab_thickness_m),
+            ("shift_step_m", self.shift_step_m),
+            ("top_band_m", self.top_band_m),
+            ("top_distance_threshold_m", self.top_distance_threshold_m),
+            ("top_refine_band_m", self.top_refine_band_m),
+            ("edge_support_tol_m", self.edge_support_tol_m),
+            ("edge_support_gap_m", self.edge_support_gap_m),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err((field, format!("a positive finite length in metres, found {v}")));
+            }
+        }
+        for (field, v) in [
+            ("bbox_table_gap_max_m", self.bbox_table_gap_max_m),
+            ("check_body_clearance_m", self.check_body_clearance_m),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err((
+                    field,
+                    format!("a non-negative finite length in metres, found {v}"),
+                ));
+            }
+        }
+        if !(self.top_max_angle_deg.is_finite() && (0.0..=90.0).contains(&self.top_max_angle_deg)) {
+            return Err((
+                "top_max_angle_deg",
+                format!("an angle in 0..=90, found {}", self.top_max_angle_deg),
+            ));
+        }
+        if !(0.0..=1.0).contains(&self.top_min_inlier_fraction) {
+            return Err((
+                "top_min_inlier_fraction",
+                format!("a fraction in 0..=1, found {}", self.top_min_inlier_fraction),
+            ));
+        }
+        if self.check_rolls_deg.is_empty() || self.check_rolls_deg.iter().any(|r| !r.is_finite()) {
+            return Err(("check_rolls_deg", "at least one finite angle in degrees".into()));
+        }
+        Ok(())
+    }
+}
+
+/// What stage 3 found for one object (cloud frame, metres).
+#[derive(Debug, Clone, PartialEq)]
+pub struct GraspPoints {
+    /// Table-aligned bounding box.
+    pub bbox: BoundingBox,
+    /// Its centre c (before any shift).
+    pub centre: Point3,
+    /// The top plane found by RANSAC (normal toward up), if any.
+    pub top_plane: Option<Plane>,
+    /// Normal of the cutting plane (the top plane's, or up); also the shift direction.
+    pub cut_normal: Vector3,
+    /// Convex hull of the slab that gave the reported points (empty when none did).
+    pub hull: Vec<Point3>,
+    /// First grasp point (on the seen side).
+    pub p1: Point3,
+    /// Second grasp point, 2c' − p1 with c' the (shifted) centre.
+    pub p2: Point3,
+    /// Unit vector from p1 to p2 (any horizontal direction when p1 = p2).
+    pub axis: Vector3,
+    /// |p2 − p1|, the opening the object needs.
+    pub width_m: f64,
+    /// Shift of the centre toward the top before the gripper check passed.
+    pub centre_shift_m: f64,
+    /// The roll (degrees) at which the gripper check passed.
+    pub check_roll_deg: Option<f64>,
+    /// Points in the slab that gave the reported points.
+    pub n_slab_points: usize,
+    /// `None` when the gripper check passed; otherwise why not.
+    pub reason: Option<InfeasibleReason>,
+}
+
+/// The hull edge chosen by [`pick_edge`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EdgePick {
+    /// Index of the edge's first vertex in the hull (the edge runs to the next vertex).
+    pub edge: usize,
+    /// Altitude of the centre over the edge's line (Equ. 2), metres.
+    pub d: f64,
+    /// Foot of the perpendicular from the centre on the edge, clamped to the edge.
+    pub foot: Point2,
+}
+
+/// An orthonormal basis (e1, e2) of the plane perpendicular to unit `n`, with e1 × e2 = n.
+fn plane_basis(n: &Vector3) -> (Vector3, Vector3) {
+    let e1 = any_orthogonal(n);
+    (e1, n.cross(&e1))
+}
+
+/// The table-aligned bounding box of `points`: z along `up`, x/y the sides of the minimum-area
+/// rectangle around the top view's convex hull (x the longer side). With `extend_to_table` and a
+/// table, the bottom goes down to the table when the lowest point is within `gap_max` of it.
+/// `None` when no point is finite.
+pub fn table_aligned_bbox(
+    points: &[Point3],
+    up: &Vector3,
+    table: Option<&Plane>,
+    extend_to_table: bool,
+    gap_max: f64,
+) -> Option<BoundingBox> {
+    let up = up.try_normalize(1e-12).unwrap_or_else(Vector3::z);
+    let (e1, e2) = plane_basis(&up);
+    let finite: Vec<&Point3> = points
+        .iter()
+        .filter(|p| p.coords.iter().all(|v| v.is_finite()))
+        .collect();
+    if finite.is_empty() {
+        return None;
+    }
+    let top_view: Vec<Point2> = finite
+        .iter()
+        .map(|p| Point2::new(e1.dot(&p.coords), e2.dot(&p.coords)))
+        .collect();
+    let hull: Vec<Point2> = convex_hull_2d(&top_view)
+        .into_iter()
+        .map(|i| top_view[i])
+        .collect();
+    let rect = min_area_rectangle(&hull)?;
+    let (mut zmin, mut zmax) = (f64::MAX, f64::MIN);
+    for p in &finite {
+        let z = up.dot(&p.coords);
+        zmin = zmin.min(z);
+        zmax = zmax.max(z);
+    }
+    if extend_to_table && let Some(t) = table {
+        // Height of the table plane under the rectangle's centre.
+        let nz = t.normal.dot(&up);
+        if nz.abs() > 1e-6 {
+            let horizontal = e1 * rect.centre.x + e2 * rect.centre.y;
+            let z_table = (t.offset - t.normal.dot(&horizontal)) / nz;
+            if z_table < zmin && zmin - z_table <= gap_max {
+                zmin = z_table;
+            }
+        }
+    }
+    let (u, v) = (rect.u, rect.v());
+    let bx = e1 * u.x + e2 * u.y;
+    let by = e1 * v.x + e2 * v.y;
+    let centre = Point3::from(e1 * rect.centre.x + e2 * rect.centre.y + up * (zmin + zmax) / 2.0);
+    let rotation = UnitQuat::from_matrix(&Matrix3::from_columns(&[bx, by, up]));
+    Some(BoundingBox {
+        centre,
+        half_extents: Vector3::new(rect.half_u, rect.half_v, (zmax - zmin) / 2.0),
+        rotation,
+    })
+}
+
+/// The top surface: a RANSAC plane among the points within `settings.top_band_m` of the highest
+/// one (along `up`) whose normal is within `settings.top_max_angle_deg` of up, with enough inliers,
+/// refitted to the points within `settings.top_refine_band_m` of it. The normal points along up.
+pub fn fit_top_plane(points: &[Point3], up: &Vector3, settings: &PointsSettings) -> Option<Plane> {
+    let up = up.try_normalize(1e-12)?;
+    let zmax = points.iter().map(|p| up.dot(&p.coords)).fold(f64::MIN, f64::max);
+    let upper: Vec<Point3> = points
+        .iter()
+        .filter(|p| up.dot(&p.coords) >= zmax - settings.top_band_m)
+        .copied()
+        .collect();
+    let stride = upper.len().div_ceil(settings.top_max_points.max(3)).max(1);
+    let sample: Vec<Point3> = upper.iter().step_by(stride).copied().collect();
+    if sample.len() < 3 {
+        return None;
+    }
+    let max_angle = settings.top_max_angle_deg.to_radians();
+    let min_inliers = settings
+        .top_min_inliers
+        .max((settings.top_min_inlier_fraction * sample.len() as f64).ceil() as usize);
+    let ransac = RansacSettings {
+        distance_threshold_m: settings.top_distance_threshold_m,
+        max_iterations: settings.top_iterations,
+        min_inliers,
+        seed: settings.seed,
+        normal_constraint: Some((up, max_angle)),
+        ..RansacSettings::default()
+    };
+    let fit = fit_plane_ransac(&sample, &ransac)?;
+    let orient = |p: Plane| {
+        if p.normal.dot(&up) < 0.0 {
+            Plane {
+                normal: -p.normal,
+                offset: -p.offset,
+            }
+        } else {
+            p
+        }
+    };
+    let mut plane = orient(fit.plane);
+    for _ in 0..3 {
+        let near: Vec<Point3> = upper
+            .iter()
+            .filter(|p| plane.signed_distance(p).abs() <= settings.top_refine_band_m)
+            .copied()
+            .collect();
+        match Plane::from_points_least_squares(&near) {
+            Some(p) if near.len() >= min_inliers.min(near.len()).max(3) => plane = orient(p),
+            _ => break,
+        }
+    }
+    let ok =
+        plane.normal.dot(&up).clamp(-1.0, 1.0).acos() <= max_angle + 1e-9 && fit.inliers.len() >= min_inliers;
+    ok.then_some(plane)
+}
+
+/// Whether the hull edge a → b (counter-clockwise hull, so its inside is on the left) lies on seen
+/// surface: the slab points within `tol` of its line on the inner side, projected on the edge, leave
+/// no gap longer than `max_gap` (the edge's ends count as covered by its own vertices).
+pub fn edge_is_supported(a: &Point2, b: &Point2, slab: &[Point2], tol: f64, max_gap: f64) -> bool {
+    let e = b - a;
+    let len = e.norm();
+    if len <= max_gap {
+        return true;
+    }
+    let dir = e / len;
+    let inward = Vector2::new(-dir.y, dir.x);
+    let mut ts: Vec<f64> = slab
+        .iter()
+        .filter_map(|q| {
+            let w = q - a;
+            let (t, h) = (dir.dot(&w), inward.dot(&w));
+            (t >= 0.0 && t <= len && h >= -tol && h <= tol).then_some(t)
+        })
+        .collect();
+    ts.push(0.0);
+    ts.push(len);
+    ts.sort_unstable_by(f64::total_cmp);
+    ts.windows(2).all(|w| w[1] - w[0] <= max_gap)
+}
+
+/// Picks the hull edge nearest to the centre (the 2D origin) by Equ. 2, d = |v × w| / |v| with v the
+/// edge direction and w the vector from the edge's start to the centre.
+///
+/// Edges are taken in tiers and the first non-empty tier wins: supported edges with the centre on
+/// their inner side; then supported edges; then (or always, when `require_supported` is false)
+/// edges with the centre on their inner side; then all edges. `None` when the hull has fewer than
+/// two distinct vertices.
+pub fn pick_edge(hull: &[Point2], slab: &[Point2], settings: &PointsSettings) -> Option<EdgePick> {
+    if hull.len() < 2 {
+        return None;
+    }
+    let c = Point2::origin();
+    let mut best: [Option<EdgePick>; 4] = [None; 4];
+    for i in 0..hull.len() {
+        let (a, b) = (hull[i], hull[(i + 1) % hull.len()]);
+        let v = b - a;
+        let len = v.norm();
+        if len <= 1e-12 {
+            continue;
+        }
+        let w = c - a;
+        let cross = v.x * w.y - v.y * w.x;
+        let d = cross.abs() / len; // Equ. 2
+        let inner = cross2(&a, &b, &c) >= 0.0;
+        let supported = settings.require_supported_edges
+            && edge_is_supported(
+                &a,
+                &b,
+                slab,
+                settings.edge_support_tol_m,
+                settings.edge_support_gap_m,
+            );
+        let t = (v.dot(&w) / (len * len)).clamp(0.0, 1.0);
+        let pick = EdgePick {
+            edge: i,
+            d,
+            foot: a + v * t,
+        };
+        let tiers = [supported && inner, supported, inner, true];
+        for (k, in_tier) in tiers.iter().enumerate() {
+            if *in_tier && best[k].is_none_or(|b| d < b.d) {
+                best[k] = Some(pick);
+            }
+        }
+    }
+    best.into_iter().flatten().next()
+}
+
+/// Everything stage 3 needs to know about the hand and its checks.
+struct Checker<'a> {
+    gripper: &'a GripperSpec,
+    collision: &'a CollisionSettings,
+    /// The grasped object's voxel points (the check ignores the table and the other objects:
+    /// those are stage 4's).
+    own_points: Vec<Point3>,
+    up: Vector3,
+    rolls: Vec<f64>,
+    body_clearance: f64,
+}
+
+impl Checker<'_> {
+    /// The first check roll (degrees) at which the hand fits the object's own points, if any.
+    fn fits(&self, p1: &Point3, p2: &Point3, width: f64) -> Option<f64> {
+        if width > self.gripper.max_opening_m {
+            return None;
+        }
+        let frame = AxisFrame::new(p1, p2, &self.up)?;
+        let opening = (width + self.gripper.approach_clearance_m).min(self.gripper.max_opening_m);
+        let hand = HandModel::with_body_clearance(
+            self.gripper,
+            opening,
+            self.collision.point_margin_m,
+            self.body_clearance,
+        );
+        let checker = RollChecker::from_points(
+            &hand,
+            frame,
+            self.own_points.iter().map(|p| (*p, false)),
+            None,
+            self.collision,
+        );
+        self.rolls
+            .iter()
+            .copied()
+            .find(|r| !checker.collides(r.to_radians()))
+    }
+}
+
+/// Stage 3 for one object whose points are also in `obstacles` under the label `own` (as the
+/// planner does it: one obstacle set for the whole scene). See the module docs for the method.
+#[allow(clippy::too_many_arguments)]
+pub fn grasp_points_with(
+    points: &[Point3],
+    up: &Vector3,
+    table: Option<&Plane>,
+    gripper: &GripperSpec,
+    settings: &PointsSettings,
+    collision: &CollisionSettings,
+    obstacles: &ObstacleSet,
+    own: Option<u32>,
+) -> GraspPoints {
+    let up = up
+        .try_normalize(1e-12)
+        .filter(|u| u.iter().all(|v| v.is_finite()))
+        .unwrap_or_else(Vector3::z);
+    let finite: Vec<Point3> = points
+        .iter()
+        .filter(|p| p.coords.iter().all(|v| v.is_finite()))
+        .copied()
+        .collect();
+    let Some(bbox) = table_aligned_bbox(
+        &finite,
+        &up,
+        table,
+        settings.extend_bbox_to_table,
+        settings.bbox_table_gap_max_m,
+    ) else {
+        return degenerate(Point3::origin(), &up, None, up, empty_bbox());
+    };
+    let c = bbox.centre;
+    let top_plane = fit_top_plane(&finite, &up, settings);
+    let n = top_plane.map(|t| t.normal).unwrap_or(up);
+    let (e1, e2) = plane_basis(&n);
+    // Height above c along n and in-plane coordinates of every point, sorted by height so that
+    // each slab is a contiguous range.
+    let mut rows: Vec<(f64, Point2)> = finite
+        .iter()
+        .map(|p| {
+            let q = p - c;
+            (n.dot(&q), Point2::new(e1.dot(&q), e2.dot(&q)))
+        })
+        .collect();
+    rows.sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
+    let top_dist = match &top_plane {
+        Some(t) => -t.signed_distance(&c),
+        None => rows.last().map(|r| r.0).unwrap_or(0.0),
+    };
+    let step = settings.shift_step_m;
+    let n_shifts = ((top_dist.max(0.0) / step + 1e-9).floor() as usize).min(settings.max_shifts);
+    let half = settings.slab_thickness_m / 2.0;
+    let checker = Checker {
+        gripper,
+        collision,
+        own_points: obstacles
+            .points()
+            .iter()
+            .zip(obstacles.labels())
+            .filter(|(_, l)| Some(**l) == own)
+            .map(|(p, _)| *p)
+            .collect(),
+        up,
+        rolls: settings.check_rolls_deg.clone(),
+        body_clearance: settings.check_body_clearance_m,
+    };
+    let mut first: Option<GraspPoints> = None;
+    for k in 0..=n_shifts {
+        let s = k as f64 * step;
+        let lo = rows.partition_point(|r| r.0 < s - half);
+        let hi = rows.partition_point(|r| r.0 <= s + half);
+        if hi - lo < settings.min_slab_points.max(2) {
+            continue;
+        }
+        let slab: Vec<Point2> = rows[lo..hi].iter().map(|r| r.1).collect();
+        let hull: Vec<Point2> = convex_hull_2d(&slab).into_iter().map(|i| slab[i]).collect();
+        let Some(pick) = pick_edge(&hull, &slab, settings) else {
+            continue;
+        };
+        let ck = c + n * s;
+        let p1 = ck + e1 * pick.foot.x + e2 * pick.foot.y;
+        let p2 = Point3::from(ck.coords * 2.0 - p1.coords);
+        let width = (p2 - p1).norm();
+        if width <= 1e-9 {
+            continue;
+        }
+        let fit = checker.fits(&p1, &p2, width);
+        let result = GraspPoints {
+            bbox,
+            centre: c,
+            top_plane,
+            cut_normal: n,
+            hull: hull.iter().map(|h| ck + e1 * h.x + e2 * h.y).collect(),
+            p1,
+            p2,
+            axis: (p2 - p1) / width,
+            width_m: width,
+            centre_shift_m: s,
+            check_roll_deg: fit,
+            n_slab_points: slab.len(),
+            reason: None,
+        };
+        if fit.is_some() {
+            return result;
+        }
+        if first.is_none() {
+            first = Some(result);
+        }
+    }
+    match first {
+        Some(mut g) => {
+            g.reason = Some(if g.width_m > gripper.max_opening_m {
+                InfeasibleReason::TooWide
+            } else {
+                InfeasibleReason::NoGripperFit
+            });
+            g
+        }
+        None => degenerate(c, &up, top_plane, n, bbox),
+    }
+}
+
+/// Stage 3 for a lone object: builds the object's own obstacle set, then [`grasp_points_with`].
+pub fn grasp_points(
+    points: &[Point3],
+    up: &Vector3,
+    table: Option<&Plane>,
+    gripper: &GripperSpec,
+    settings: &PointsSettings,
+    collision: &CollisionSettings,
+) -> GraspPoints {
+    let obstacles = ObstacleSet::new([(0u32, points)], collision);
+    grasp_points_with(
+        points,
+        up,
+        table,
+        gripper,
+        settings,
+        collision,
+        &obstacles,
+        Some(0),
+    )
+}
+
+fn empty_bbox() -> BoundingBox {
+    BoundingBox {
+        centre: Point3::origin(),
+        half_extents: Vector3::zeros(),
+        rotation: UnitQuat::identity(),
+    }
+}
+
+fn degenerate(
+    c: Point3,
+    up: &Vector3,
+    top_plane: Option<Plane>,
+    n: Vector3,
+    bbox: BoundingBox,
+) -> GraspPoints {
+    GraspPoints {
+        bbox,
+        centre: c,
+        top_plane,
+        cut_normal: n,
+        hull: Vec::new(),
+        p1: c,
+        p2: c,
+        axis: any_orthogonal(up),
+        width_m: 0.0,
+        centre_shift_m: 0.0,
+        check_roll_deg: None,
+        n_slab_points: 0,
+        reason: Some(InfeasibleReason::DegenerateObject),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn p2(x: f64, y: f64) -> Point2 {
+        Point2::new(x, y)
+    }
+
+    /// Dense points on the visible L of a 60 × 100 mm rectangle centred at the origin.
+    fn l_shape() -> Vec<Point2> {
+        let mut v = Vec::new();
+        for i in 0..=60 {
+            v.push(p2(-0.03 + i as f64 * 0.001, -0.05));
+        }
+        for i in 0..=100 {
+            v.push(p2(-0.03, -0.05 + i as f64 * 0.001));
+        }
+        v
+    }
+
+    #[test]
+    fn chord_across_the_unseen_side_is_not_an_edge() {
+        let slab = l_shape();
+        let hull: Vec<Point2> = convex_hull_2d(&slab).into_iter().map(|i| slab[i]).collect();
+        assert_eq!(hull.len(), 3);
+        let s = PointsSettings::default();
+        let pick = pick_edge(&hull, &slab, &s).unwrap();
+        // The narrower dimension (60 mm, along x) is across the face at x = -0.03.
+        assert!((pick.d - 0.03).abs() < 1e-9, "d = {}", pick.d);
+        assert!((pick.foot - p2(-0.03, 0.0)).norm() < 1e-9);
+        // Without the support rule the hypotenuse (through the centre) wins, as in a literal reading.
+        let literal = PointsSettings {
+            require_supported_edges: false,
+            ..Default::default()
+        };
+        assert!(pick_edge(&hull, &slab, &literal).unwrap().d < 1e-9);
+    }
+
+    #[test]
+    fn equ2_altitude() {
+        // Edge from (1, -1) to (1, 1); centre at the origin: altitude 1.
+        let hull = vec![p2(1.0, -1.0), p2(1.0, 1.0), p2(-1.0, 1.0), p2(-1.0, -1.0)];
+        let s = PointsSettings {
+            require_supported_edges: false,
+            ..Default::default()
+        };
+        let pick = pick_edge(&hull, &hull, &s).unwrap();
+        assert!((pick.d - 1.0).abs() < 1e-12);
+        assert!(pick_edge(&hull[..1], &hull, &s).is_none());
+    }
+
+    #[test]
+    fn bbox_of_rotated_box_points() {
+        let yaw = 0.4f64;
+        let rot = UnitQuat::from_axis_angle(&Vector3::z_axis(), yaw);
+        let pts: Vec<Point3> = (0..=10)
+            .flat_map(|i| (0..=10).flat_map(move |j| (0..=10).map(move |k| (i, j, k))))
+            .map(|(i, j, k)| {
+                let local = Vector3::new(
+                    -0.05 + 0.01 * i as f64,
+                    -0.02 + 0.004 * j as f64,
+                    0.01 + 0.009 * k as f64,
+                );
+                Point3::from(rot * local + Vector3::new(0.3, -0.1, 0.0))
+            })
+            .collect();
+        let table = Plane {
+            normal: Vector3::z(),
+            offset: 0.0,
+        };
+        let b = table_aligned_bbox(&pts, &Vector3::z(), Some(&table), true, 0.03).unwrap();
+        assert!(
+            (b.half_extents - Vector3::new(0.05, 0.02, 0.05)).norm() < 1e-9,
+            "{:?}",
+            b.half_extents
+        );
+        assert!(
+            (b.centre - Point3::new(0.3, -0.1, 0.05)).norm() < 1e-9,
+            "extended to the table"
+        );
+        let bx = b.rotation * Vector3::x();
+        assert!(bx.dot(&(rot * Vector3::x())).abs() > 1.0 - 1e-9);
+        let unextended = table_aligned_bbox(&pts, &Vector3::z(), Some(&table), false, 0.03).unwrap();
+        assert!((unextended.centre.z - 0.055).abs() < 1e-9);
+        assert!(table_aligned_bbox(&[], &Vector3::z(), None, true, 0.03).is_none());
+    }
+
+    #[test]
+    fn settings_validation_names_fields() {
+        assert!(PointsSettings::default().validate().is_ok());
+        let s = PointsSettings {
+            slab_thickness_m: -1.0,
+            ..Default::default()
+        };
+        assert_eq!(s.validate().unwrap_err().0, "slab_thickness_m");
+        let s = PointsSettings {
+            check_rolls_deg: vec![],
+            ..Default::default()
+        };
+        assert_eq!(s.validate().unwrap_err().0, "check_rolls_deg");
+    }
+}

@@ -1,0 +1,83 @@
+//! Reports: `summary.json` ([`summary`]), `report.md` ([`tables`]), `figures/*.png`
+//! ([`figures`]) from the rows of `trials.csv`, the paper's published numbers ([`paper`]), and
+//! the baseline check ([`check`]).
+//!
+//! A report folder holds `trials.csv` (written by [`crate::campaign::run_campaign`]), `run.json`
+//! ([`RunMeta`]: what the rows do not hold), `summary.json`, `report.md` and `figures/`.
+
+pub mod check;
+pub mod figures;
+pub mod paper;
+pub mod plan_figure;
+pub mod scan_images;
+pub mod summary;
+pub mod tables;
+
+pub use check::{CheckResult, Regression, check};
+pub use summary::{Count, RunMeta, Summary, machine_description, wilson};
+
+use crate::campaign::record::{self, TrialRecord, write_atomic};
+use crate::error::{Error, Result};
+use std::path::Path;
+
+/// The summary file name in a report folder.
+pub const SUMMARY_FILE: &str = "summary.json";
+/// The report file name in a report folder.
+pub const REPORT_FILE: &str = "report.md";
+/// The run description file name in a report folder.
+pub const RUN_FILE: &str = "run.json";
+/// The figures folder name in a report folder.
+pub const FIGURES_DIR: &str = "figures";
+
+/// Writes `run.json`, `summary.json`, `report.md` and `figures/*.png` for `records` into `dir`
+/// (created if needed); returns the summary.
+///
+/// # Errors
+/// [`Error::Io`] naming the file that could not be written.
+pub fn write_report(dir: &Path, records: &[TrialRecord], meta: &RunMeta) -> Result<Summary> {
+    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    let run_path = dir.join(RUN_FILE);
+    let run =
+        serde_json::to_string_pretty(meta).map_err(|e| Error::invalid(&run_path, "run", e.to_string()))?;
+    write_atomic(&run_path, run.as_bytes())?;
+    let summary = Summary::from_records(records, meta);
+    let summary_path = dir.join(SUMMARY_FILE);
+    write_atomic(&summary_path, summary.to_json(&summary_path)?.as_bytes())?;
+    figures::write_figures(&dir.join(FIGURES_DIR), &summary, records)?;
+    let md = tables::render_markdown(&summary, records, meta, &meta.explanations);
+    write_atomic(&dir.join(REPORT_FILE), md.as_bytes())?;
+    Ok(summary)
+}
+
+/// Reads `run.json` from `dir` when it exists (else an empty [`RunMeta`]: seed, threads and
+/// machine unknown).
+///
+/// # Errors
+/// [`Error::Io`] when it exists but cannot be read, [`Error::Invalid`] when it does not parse.
+pub fn read_run_meta(dir: &Path) -> Result<RunMeta> {
+    let path = dir.join(RUN_FILE);
+    if !path.exists() {
+        return Ok(RunMeta::default());
+    }
+    let text = crate::error::read_text(&path)?;
+    serde_json::from_str(&text).map_err(|e| {
+        Error::invalid(
+            &path,
+            format!("line {}", e.line()),
+            format!("a graspsim run.json: {e}"),
+        )
+    })
+}
+
+/// Rebuilds `summary.json`, `report.md` and the figures of `dir` from its `trials.csv` (and
+/// `run.json` when present): what `graspsim report DIR` does. An incomplete last line of
+/// `trials.csv` (a killed run) is ignored. Returns the summary.
+///
+/// # Errors
+/// [`Error::Io`] when `trials.csv` is missing or a file cannot be written; [`Error::Invalid`] when
+/// `trials.csv` or `run.json` does not parse.
+pub fn rebuild_report(dir: &Path) -> Result<Summary> {
+    let trials = record::read_trials(&crate::campaign::trials_path(dir))?;
+    let meta = read_run_meta(dir)?;
+    write_report(dir, &trials.records, &meta)
+}

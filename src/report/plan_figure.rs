@@ -1,0 +1,365 @@
+//! The plan figure (like the paper's Fig. 6-8): a top view of the cloud projected on the table
+//! plane with each object's cutting-plane hull (black points joined by red lines), the centre c
+//! (yellow), the shifted centre (red) when the gripper check moved it, the two grasp points
+//! (green) and the gripper's outline (pads, palm, wrist) at the chosen pose; beside it a side view
+//! (height above the table against the same horizontal axis).
+//!
+//! The views use the table's frame: up = the table normal (or the cloud's +z without a table),
+//! the horizontal axes the cloud's x and y made perpendicular to up. Metres on both axes, equal
+//! scale.
+
+use crate::cloud::PointCloud;
+use crate::error::{Error, Result};
+use crate::grasp::collision::{HandModel, PrimitiveShape};
+use crate::grasp::gripper::{GripperSpec, HandPart};
+use crate::grasp::hull::convex_hull_2d;
+use crate::grasp::plan::GraspPlan;
+use crate::math::{Point2, Point3, Vector3, any_orthogonal};
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use std::path::Path;
+use std::sync::OnceLock;
+
+/// Width of the PNG, pixels.
+const WIDTH: u32 = 1600;
+/// Height of the PNG, pixels.
+const HEIGHT: u32 = 800;
+/// At most this many cloud points are drawn (an even subsample beyond).
+const MAX_DRAWN_POINTS: usize = 300_000;
+
+fn ensure_font() -> Result<(), String> {
+    static FONT: OnceLock<Result<(), String>> = OnceLock::new();
+    FONT.get_or_init(|| {
+        plotters::style::register_font(
+            "sans-serif",
+            FontStyle::Normal,
+            include_bytes!("../../assets/fonts/DejaVuSans.ttf"),
+        )
+        .map_err(|_| "the shipped DejaVuSans.ttf is not a valid font".to_string())
+    })
+    .clone()
+}
+
+/// The frame of the views: up and two horizontal unit axes (e1 → image right, e2 → image up in
+/// the top view), and the table's height along up.
+#[derive(Debug, Clone, Copy)]
+struct ViewFrame {
+    e1: Vector3,
+    e2: Vector3,
+    up: Vector3,
+    base: f64,
+}
+
+impl ViewFrame {
+    fn new(plan: &GraspPlan) -> Self {
+        let (up, base) = match &plan.table {
+            Some(t) => match t.normal.try_normalize(1e-12) {
+                Some(n) => (n, t.offset / t.normal.norm()),
+                None => (Vector3::z(), 0.0),
+            },
+            None => (Vector3::z(), 0.0),
+        };
+        let x = Vector3::x() - up * up.dot(&Vector3::x());
+        let e1 = x.try_normalize(1e-6).unwrap_or_else(|| any_orthogonal(&up));
+        ViewFrame {
+            e1,
+            e2: up.cross(&e1),
+            up,
+            base,
+        }
+    }
+
+    fn top(&self, p: &Point3) -> (f64, f64) {
+        (self.e1.dot(&p.coords), self.e2.dot(&p.coords))
+    }
+
+    fn side(&self, p: &Point3) -> (f64, f64) {
+        (self.e1.dot(&p.coords), self.up.dot(&p.coords) - self.base)
+    }
+}
+
+fn finite(p: &Point3) -> bool {
+    p.coords.iter().all(|v| v.is_finite())
+}
+
+/// Bounds (min, max) of 2D points, grown by `margin`; a default window when there are none.
+fn bounds(points: impl Iterator<Item = (f64, f64)>, margin: f64) -> ((f64, f64), (f64, f64)) {
+    let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
+    for (x, y) in points.filter(|(x, y)| x.is_finite() && y.is_finite()) {
+        x0 = x0.min(x);
+        x1 = x1.max(x);
+        y0 = y0.min(y);
+        y1 = y1.max(y);
+    }
+    if x0 > x1 {
+        return ((-0.5, 0.5), (-0.5, 0.5));
+    }
+    ((x0 - margin, x1 + margin), (y0 - margin, y1 + margin))
+}
+
+/// Grows the shorter range so that x and y have the same metres per pixel in a `w` × `h` area.
+fn equal_aspect(x: (f64, f64), y: (f64, f64), w: f64, h: f64) -> ((f64, f64), (f64, f64)) {
+    let (sx, sy) = ((x.1 - x.0).max(1e-6), (y.1 - y.0).max(1e-6));
+    let scale = (sx / w).max(sy / h);
+    let (cx, cy) = ((x.0 + x.1) / 2.0, (y.0 + y.1) / 2.0);
+    (
+        (cx - scale * w / 2.0, cx + scale * w / 2.0),
+        (cy - scale * h / 2.0, cy + scale * h / 2.0),
+    )
+}
+
+/// The cloud-frame corners (or rim points) of a hand primitive at a hand pose.
+fn primitive_outline_points(shape: &PrimitiveShape, pose: &crate::math::Iso3) -> Vec<Point3> {
+    let mut out = Vec::new();
+    match shape {
+        PrimitiveShape::Cuboid(c) => {
+            let h = c.half_extents;
+            for k in 0..8 {
+                let l = Point3::new(
+                    if k & 1 == 0 { -h.x } else { h.x },
+                    if k & 2 == 0 { -h.y } else { h.y },
+                    if k & 4 == 0 { -h.z } else { h.z },
+                );
+                out.push(pose * l);
+            }
+        }
+        PrimitiveShape::Cylinder(c) => {
+            for k in 0..24 {
+                let a = k as f64 / 24.0 * std::f64::consts::TAU;
+                for y in [-c.half_height, c.half_height] {
+                    out.push(pose * Point3::new(c.radius * a.cos(), y, c.radius * a.sin()));
+                }
+            }
+        }
+    }
+    out
+}
+
+/// The 2D outline (closed convex polygon) of 3D points under a projection.
+fn outline(points: &[Point3], project: impl Fn(&Point3) -> (f64, f64)) -> Vec<(f64, f64)> {
+    let flat: Vec<Point2> = points
+        .iter()
+        .map(&project)
+        .map(|(x, y)| Point2::new(x, y))
+        .collect();
+    let mut poly: Vec<(f64, f64)> = convex_hull_2d(&flat)
+        .into_iter()
+        .map(|i| (flat[i].x, flat[i].y))
+        .collect();
+    if let Some(&first) = poly.first() {
+        poly.push(first);
+    }
+    poly
+}
+
+fn plot_err(path: &Path, e: impl std::fmt::Display) -> Error {
+    Error::io(
+        path,
+        std::io::Error::other(format!("drawing the plan figure: {e}")),
+    )
+}
+
+/// Which view a panel shows.
+#[derive(Clone, Copy, PartialEq)]
+enum View {
+    Top,
+    Side,
+}
+
+/// Draws the plan figure of `plan` over `cloud` as a PNG at `path` (see the module docs).
+/// `gripper` gives the hand outline at each grasp's pose.
+///
+/// # Errors
+/// [`Error::Io`] naming `path` when the file cannot be written or drawing fails.
+pub fn draw_plan_figure(
+    cloud: &PointCloud,
+    plan: &GraspPlan,
+    gripper: &GripperSpec,
+    path: &Path,
+) -> Result<()> {
+    ensure_font().map_err(|e| plot_err(path, e))?;
+    let root = BitMapBackend::new(path, (WIDTH, HEIGHT)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| plot_err(path, e))?;
+    let (left, right) = root.split_horizontally(WIDTH / 2);
+    let frame = ViewFrame::new(plan);
+    draw_panel(&left, View::Top, cloud, plan, gripper, &frame).map_err(|e| plot_err(path, e))?;
+    draw_panel(&right, View::Side, cloud, plan, gripper, &frame).map_err(|e| plot_err(path, e))?;
+    root.present().map_err(|e| plot_err(path, e))?;
+    Ok(())
+}
+
+type PanelResult = std::result::Result<(), Box<dyn std::error::Error>>;
+
+fn draw_panel(
+    area: &DrawingArea<BitMapBackend<'_>, Shift>,
+    view: View,
+    cloud: &PointCloud,
+    plan: &GraspPlan,
+    gripper: &GripperSpec,
+    frame: &ViewFrame,
+) -> PanelResult {
+    let project = |p: &Point3| match view {
+        View::Top => frame.top(p),
+        View::Side => frame.side(p),
+    };
+    // Window: the objects (boxes, hulls, grasp points) with a margin; the whole cloud when no
+    // object was found.
+    let mut focus: Vec<(f64, f64)> = Vec::new();
+    for o in &plan.objects {
+        let b = &o.bbox;
+        for k in 0..8 {
+            let l = Vector3::new(
+                if k & 1 == 0 { -1.0 } else { 1.0 } * b.half_extents.x,
+                if k & 2 == 0 { -1.0 } else { 1.0 } * b.half_extents.y,
+                if k & 4 == 0 { -1.0 } else { 1.0 } * b.half_extents.z,
+            );
+            focus.push(project(&(b.centre + b.rotation * l)));
+        }
+        focus.push(project(&o.grasp.p1));
+        focus.push(project(&o.grasp.p2));
+    }
+    if view == View::Side {
+        focus.push((focus.first().map(|f| f.0).unwrap_or(0.0), 0.0));
+    }
+    if focus.is_empty() {
+        focus = cloud.points.iter().filter(|p| finite(p)).map(project).collect();
+    }
+    let (x, y) = bounds(focus.into_iter(), 0.08);
+    let (w, h) = area.dim_in_pixel();
+    let (x, mut y) = equal_aspect(x, y, w as f64 - 90.0, h as f64 - 90.0);
+    if view == View::Side {
+        // Keep the table near the bottom edge rather than in the middle.
+        let span = y.1 - y.0;
+        y = (-0.05, span - 0.05);
+    }
+    let title = match view {
+        View::Top => "top view (on the table plane)",
+        View::Side => "side view (height above the table)",
+    };
+    let mut chart = ChartBuilder::on(area)
+        .caption(title, ("sans-serif", 22))
+        .margin(10)
+        .x_label_area_size(35)
+        .y_label_area_size(55)
+        .build_cartesian_2d(x.0..x.1, y.0..y.1)?;
+    chart
+        .configure_mesh()
+        .disable_mesh()
+        .x_desc("m")
+        .y_desc("m")
+        .label_style(("sans-serif", 13))
+        .axis_desc_style(("sans-serif", 15))
+        .draw()?;
+
+    // Cloud points, coloured when the cloud has colour, else grey.
+    let stride = cloud.points.len().div_ceil(MAX_DRAWN_POINTS).max(1);
+    let inside = |(px, py): (f64, f64)| px >= x.0 && px <= x.1 && py >= y.0 && py <= y.1;
+    let grey = RGBColor(150, 150, 150);
+    chart.draw_series(
+        cloud
+            .points
+            .iter()
+            .enumerate()
+            .step_by(stride)
+            .filter_map(|(i, p)| {
+                let q = project(p);
+                if !finite(p) || !inside(q) {
+                    return None;
+                }
+                let c = match &cloud.colors {
+                    Some(cs) => cs.get(i).map(|c| RGBColor(c[0], c[1], c[2])).unwrap_or(grey),
+                    None => grey,
+                };
+                Some(Pixel::new(q, c))
+            }),
+    )?;
+    if view == View::Side {
+        chart.draw_series(LineSeries::new([(x.0, 0.0), (x.1, 0.0)], BLACK.stroke_width(2)))?;
+    }
+
+    for o in &plan.objects {
+        let g = &o.grasp;
+        // The hand's outline at the chosen pose.
+        let opening = (g.width_m + gripper.approach_clearance_m).min(gripper.max_opening_m);
+        let hand = HandModel::new(gripper, opening, 0.0);
+        for s in &hand.solids {
+            let colour = match s.part {
+                Some(HandPart::Thumb) | Some(HandPart::Index) => RGBColor(20, 60, 220),
+                _ => RGBColor(120, 140, 200),
+            };
+            let poly = outline(&primitive_outline_points(&s.shape, &(g.tcp * s.pose)), project);
+            chart.draw_series(std::iter::once(PathElement::new(poly, colour.stroke_width(2))))?;
+        }
+        // The cutting-plane hull: black points joined by red lines (one segment per edge: a thick
+        // polyline would draw miter spikes at the hairpin turns of a thin hull).
+        let hull: Vec<(f64, f64)> = o.hull.iter().map(project).collect();
+        if hull.len() >= 2 {
+            let edges = (0..hull.len()).map(|i| (hull[i], hull[(i + 1) % hull.len()]));
+            chart.draw_series(edges.map(|(a, b)| PathElement::new(vec![a, b], RED.stroke_width(2))))?;
+        }
+        chart.draw_series(hull.iter().map(|&q| Circle::new(q, 3, BLACK.filled())))?;
+        // Centre c (yellow), shifted centre (red), grasp points (green).
+        let c = project(&o.centre);
+        chart.draw_series([
+            Circle::new(c, 7, YELLOW.filled()),
+            Circle::new(c, 7, BLACK.stroke_width(1)),
+        ])?;
+        if g.centre_shift_m > 0.0 {
+            // Smaller than c, so both show where they coincide in the top view.
+            let shifted = project(&Point3::from((g.p1.coords + g.p2.coords) / 2.0));
+            chart.draw_series([Circle::new(shifted, 4, RED.filled())])?;
+        }
+        for p in [&g.p1, &g.p2] {
+            let q = project(p);
+            chart.draw_series([
+                Circle::new(q, 6, GREEN.filled()),
+                Circle::new(q, 6, BLACK.stroke_width(1)),
+            ])?;
+        }
+        if view == View::Top {
+            let status = match g.reason {
+                None => format!("roll {:+.1}°", g.roll_deg),
+                Some(r) => r.as_str().to_string(),
+            };
+            let label = format!("#{} w {:.0} mm, {}", o.id, g.width_m * 1e3, status);
+            let at = (
+                c.0 + 0.01,
+                c.1 + o.bbox.half_extents.y.max(o.bbox.half_extents.x) + 0.02,
+            );
+            chart.draw_series(std::iter::once(Text::new(
+                label,
+                at,
+                ("sans-serif", 15).into_font(),
+            )))?;
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn aspect_is_equal() {
+        let (x, y) = equal_aspect((0.0, 1.0), (0.0, 0.1), 800.0, 400.0);
+        assert!(((x.1 - x.0) / 800.0 - (y.1 - y.0) / 400.0).abs() < 1e-12);
+        assert!(x.1 - x.0 >= 1.0 && y.1 - y.0 >= 0.1);
+        assert_eq!(bounds(std::iter::empty(), 0.1), ((-0.5, 0.5), (-0.5, 0.5)));
+    }
+
+    #[test]
+    fn empty_plan_draws() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("empty.png");
+        let plan = GraspPlan {
+            objects: vec![],
+            table: None,
+            timings_ms: Default::default(),
+        };
+        draw_plan_figure(&PointCloud::default(), &plan, &GripperSpec::default_hand(), &path).unwrap();
+        assert!(std::fs::metadata(&path).unwrap().len() > 1000);
+        let bad = dir.path().join("no_such_dir").join("x.png");
+        assert!(draw_plan_figure(&PointCloud::default(), &plan, &GripperSpec::default_hand(), &bad).is_err());
+    }
+}

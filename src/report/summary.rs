@@ -1,0 +1,525 @@
+//! `summary.json`: the campaign's rates and timings, built from the trial rows alone.
+//!
+//! Definitions (what each key means, exactly):
+//! * `table1.<step>`: mean milliseconds of the step over the grasp-points trials of planner
+//!   `paper` with modality `both` that recorded it (`overall` is `plan_ms`); `table1_trials` is the
+//!   number of trials behind `overall`. Null when no trial recorded the step.
+//! * `table2.per_object.<Name>.<modality>`: fraction of grasp-points trials of planner `paper`
+//!   with `points_ok`; `table2.overall.<modality>` pools all objects (k and n summed). Crashed
+//!   trials count as failures. Null when no trial ran.
+//! * `table3.per_object.<Name>`: fraction of robot trials of planner `paper` with modality `both`
+//!   whose outcome is `success`; `table3.overall` pools all objects.
+//! * `table3.overall_without_too_large`: as `table3.overall`, but without the objects listed in
+//!   `table3.too_large_objects`: those whose robot trials (planner `paper`, modality `both`) are
+//!   *all* `too_wide` (at least one trial). The paper's equivalent is "without Manner".
+//! * `planners.<name>`: the same overall rates for every planner (the comparison).
+//! * `outcomes.<kind>.<planner>.<outcome>`: trial counts.
+//! * `counts.<key>`: `{k, n}` behind every rate above (key = the rate's dotted path), so that
+//!   `graspsim check` can compute tolerances.
+
+use crate::campaign::record::TrialRecord;
+use crate::campaign::spec::{Modality, TrialKind};
+use crate::error::{Error, Result};
+use crate::exec::Outcome;
+use serde::{Deserialize, Serialize};
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::Path;
+
+/// The planner whose rates fill Tables 2 and 3.
+pub const PAPER_PLANNER: &str = "paper";
+
+/// The standard normal quantile for a two-sided 95 % interval (Φ⁻¹(0.975)).
+pub const Z95: f64 = 1.959_963_984_540_054;
+
+/// Wilson score interval for k successes in n trials at normal quantile `z`: (low, high), both
+/// in [0, 1]; `None` when n = 0 or k > n.
+pub fn wilson_z(k: u64, n: u64, z: f64) -> Option<(f64, f64)> {
+    if n == 0 || k > n {
+        return None;
+    }
+    let (k, n) = (k as f64, n as f64);
+    let p = k / n;
+    let z2 = z * z;
+    let denom = 1.0 + z2 / n;
+    let centre = (p + z2 / (2.0 * n)) / denom;
+    let half = z * (p * (1.0 - p) / n + z2 / (4.0 * n * n)).sqrt() / denom;
+    Some(((centre - half).max(0.0), (centre + half).min(1.0)))
+}
+
+/// Wilson score 95 % interval for k successes in n trials (see [`wilson_z`]).
+pub fn wilson(k: u64, n: u64) -> Option<(f64, f64)> {
+    wilson_z(k, n, Z95)
+}
+
+/// Successes k out of n trials behind one rate.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Count {
+    /// Successes.
+    pub k: u64,
+    /// Trials.
+    pub n: u64,
+}
+
+impl Count {
+    /// Adds one trial.
+    pub fn add(&mut self, success: bool) {
+        self.n += 1;
+        self.k += u64::from(success);
+    }
+
+    /// k/n, or `None` when n = 0.
+    pub fn rate(&self) -> Option<f64> {
+        (self.n > 0).then(|| self.k as f64 / self.n as f64)
+    }
+
+    /// Wilson 95 % interval, or `None` when n = 0.
+    pub fn interval(&self) -> Option<(f64, f64)> {
+        wilson(self.k, self.n)
+    }
+
+    /// The sum of two counts.
+    pub fn plus(self, other: Count) -> Count {
+        Count {
+            k: self.k + other.k,
+            n: self.n + other.n,
+        }
+    }
+}
+
+/// Table 1: mean milliseconds per planner step.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct Table1 {
+    /// Geometric filter, ms.
+    pub filter: Option<f64>,
+    /// Smoothing, ms.
+    pub smooth: Option<f64>,
+    /// Mesh generation, ms.
+    pub mesh: Option<f64>,
+    /// Segmentation, ms.
+    pub segmentation: Option<f64>,
+    /// Grasp point detection, ms.
+    pub grasp_points: Option<f64>,
+    /// Grasp angle sweep, ms.
+    pub grasp_angle: Option<f64>,
+    /// Whole planner, ms.
+    pub overall: Option<f64>,
+}
+
+impl Table1 {
+    /// The value of step `key` (the keys of [`crate::report::paper::TABLE1`]).
+    pub fn get(&self, key: &str) -> Option<f64> {
+        match key {
+            "filter" => self.filter,
+            "smooth" => self.smooth,
+            "mesh" => self.mesh,
+            "segmentation" => self.segmentation,
+            "grasp_points" => self.grasp_points,
+            "grasp_angle" => self.grasp_angle,
+            "overall" => self.overall,
+            _ => None,
+        }
+    }
+}
+
+/// One rate per modality (fractions 0..1, null when no trial ran).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct ModalityRates {
+    /// Laser alone.
+    pub laser: Option<f64>,
+    /// Stereo alone.
+    pub stereo: Option<f64>,
+    /// Both combined.
+    pub both: Option<f64>,
+}
+
+impl ModalityRates {
+    /// The rate of `modality`.
+    pub fn get(&self, modality: Modality) -> Option<f64> {
+        match modality {
+            Modality::Laser => self.laser,
+            Modality::Stereo => self.stereo,
+            Modality::Both => self.both,
+        }
+    }
+
+    fn from_counts(counts: &BTreeMap<Modality, Count>) -> Self {
+        let rate = |m| counts.get(&m).and_then(Count::rate);
+        ModalityRates {
+            laser: rate(Modality::Laser),
+            stereo: rate(Modality::Stereo),
+            both: rate(Modality::Both),
+        }
+    }
+}
+
+/// Table 2: grasp points on the optimal grasp, planner `paper`.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Table2 {
+    /// Per object.
+    pub per_object: BTreeMap<String, ModalityRates>,
+    /// All objects pooled.
+    pub overall: ModalityRates,
+}
+
+/// Table 3: robot success with modality `both`, planner `paper`.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Table3 {
+    /// Per object.
+    pub per_object: BTreeMap<String, Option<f64>>,
+    /// All objects pooled.
+    pub overall: Option<f64>,
+    /// All objects but the too large ones, pooled.
+    pub overall_without_too_large: Option<f64>,
+    /// Objects whose robot trials were all `too_wide`.
+    pub too_large_objects: Vec<String>,
+}
+
+/// One planner's overall rates (the comparison).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct PlannerRates {
+    /// Table 2 overall per modality.
+    pub table2_overall: ModalityRates,
+    /// Table 3 overall.
+    pub table3_overall: Option<f64>,
+    /// Table 3 overall without this planner's too large objects.
+    pub table3_overall_without_too_large: Option<f64>,
+}
+
+/// How a campaign was run: what the trial rows do not hold. Saved as `run.json` beside the
+/// report so that `graspsim report DIR` can rebuild it.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct RunMeta {
+    /// Campaign name.
+    pub campaign: String,
+    /// Campaign seed (null when unknown).
+    pub seed: Option<u64>,
+    /// Worker threads used (null when unknown).
+    pub threads: Option<usize>,
+    /// The machine that ran it (see [`machine_description`]).
+    pub machine: String,
+    /// The exact command that ran it.
+    pub command: String,
+    /// Per-object notes for "where the simulation disagrees with the paper" (object → text).
+    pub explanations: BTreeMap<String, String>,
+}
+
+impl RunMeta {
+    /// Meta for a run on this machine.
+    pub fn new(campaign: &str, seed: u64, threads: usize, command: &str) -> Self {
+        RunMeta {
+            campaign: campaign.into(),
+            seed: Some(seed),
+            threads: Some(threads),
+            machine: machine_description(),
+            command: command.into(),
+            explanations: BTreeMap::new(),
+        }
+    }
+}
+
+/// This machine: the CPU model name and logical core count from `/proc/cpuinfo`, with the
+/// architecture and OS, e.g. `Intel(R) Xeon(R) CPU @ 2.20GHz, 2 logical cores (x86_64 linux)`.
+/// Without `/proc/cpuinfo` the model is `unknown CPU` and the count comes from the OS.
+pub fn machine_description() -> String {
+    let cpuinfo = std::fs::read_to_string("/proc/cpuinfo").unwrap_or_default();
+    let (model, cores) = parse_cpuinfo(&cpuinfo);
+    let cores = cores
+        .or_else(|| std::thread::available_parallelism().ok().map(|n| n.get()))
+        .unwrap_or(1);
+    format!(
+        "{}, {cores} logical cores ({} {})",
+        model.unwrap_or_else(|| "unknown CPU".into()),
+        std::env::consts::ARCH,
+        std::env::consts::OS
+    )
+}
+
+/// The first `model name` and the number of `processor` entries of a `/proc/cpuinfo` text.
+pub fn parse_cpuinfo(text: &str) -> (Option<String>, Option<usize>) {
+    let field = |line: &str, name: &str| {
+        let (key, value) = line.split_once(':')?;
+        (key.trim() == name).then(|| value.trim().to_string())
+    };
+    let model = text.lines().find_map(|l| field(l, "model name"));
+    let cores = text.lines().filter(|l| field(l, "processor").is_some()).count();
+    (model, (cores > 0).then_some(cores))
+}
+
+/// The contents of `summary.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Summary {
+    /// graspsim version that wrote it.
+    pub version: String,
+    /// Campaign name.
+    pub campaign: String,
+    /// Campaign seed.
+    pub seed: Option<u64>,
+    /// Number of trials (rows).
+    pub trials: u64,
+    /// Worker threads.
+    pub threads: Option<usize>,
+    /// The machine.
+    pub machine: String,
+    /// Table 1, ms per step.
+    pub table1: Table1,
+    /// Trials behind `table1.overall`.
+    pub table1_trials: u64,
+    /// Table 2.
+    pub table2: Table2,
+    /// Table 3.
+    pub table3: Table3,
+    /// Overall rates per planner.
+    pub planners: BTreeMap<String, PlannerRates>,
+    /// Outcome counts: kind → planner → outcome → trials.
+    pub outcomes: BTreeMap<String, BTreeMap<String, BTreeMap<String, u64>>>,
+    /// k and n behind every rate, by the rate's dotted key.
+    pub counts: BTreeMap<String, Count>,
+}
+
+/// Per-object counts of one planner.
+#[derive(Debug, Clone, Default)]
+struct PlannerCounts {
+    /// Grasp-points trials: object → modality → points_ok count.
+    points: BTreeMap<String, BTreeMap<Modality, Count>>,
+    /// Robot trials with `both`: object → success count.
+    robot: BTreeMap<String, Count>,
+    /// Robot trials with `both`: objects with a trial that was not too_wide.
+    robot_not_all_too_wide: BTreeSet<String>,
+}
+
+impl PlannerCounts {
+    fn of(records: &[TrialRecord], planner: &str) -> Self {
+        let mut c = PlannerCounts::default();
+        for r in records.iter().filter(|r| r.planner == planner) {
+            match r.kind {
+                TrialKind::GraspPoints => {
+                    c.points
+                        .entry(r.object.clone())
+                        .or_default()
+                        .entry(r.modality)
+                        .or_default()
+                        .add(r.points_ok);
+                }
+                TrialKind::Robot if r.modality == Modality::Both => {
+                    c.robot
+                        .entry(r.object.clone())
+                        .or_default()
+                        .add(r.outcome == Outcome::Success);
+                    if r.outcome != Outcome::TooWide {
+                        c.robot_not_all_too_wide.insert(r.object.clone());
+                    }
+                }
+                TrialKind::Robot => {}
+            }
+        }
+        c
+    }
+
+    fn points_overall(&self) -> BTreeMap<Modality, Count> {
+        let mut overall: BTreeMap<Modality, Count> =
+            Modality::ALL.iter().map(|&m| (m, Count::default())).collect();
+        for per_modality in self.points.values() {
+            for (m, count) in per_modality {
+                let total = overall.entry(*m).or_default();
+                *total = total.plus(*count);
+            }
+        }
+        overall
+    }
+
+    fn too_large(&self) -> Vec<String> {
+        self.robot
+            .keys()
+            .filter(|o| !self.robot_not_all_too_wide.contains(*o))
+            .cloned()
+            .collect()
+    }
+
+    fn robot_overall(&self, without: &[String]) -> Count {
+        self.robot
+            .iter()
+            .filter(|(o, _)| !without.contains(o))
+            .fold(Count::default(), |acc, (_, c)| acc.plus(*c))
+    }
+}
+
+/// The mean of the present values, or `None`.
+fn mean(values: impl Iterator<Item = Option<f64>>) -> Option<f64> {
+    let (sum, n) = values.flatten().fold((0.0, 0u64), |(s, n), v| (s + v, n + 1));
+    (n > 0).then(|| sum / n as f64)
+}
+
+impl Summary {
+    /// Builds the summary of `records` (see the module docs for every definition).
+    pub fn from_records(records: &[TrialRecord], meta: &RunMeta) -> Summary {
+        let mut counts = BTreeMap::new();
+
+        let timed: Vec<&TrialRecord> = records
+            .iter()
+            .filter(|r| {
+                r.kind == TrialKind::GraspPoints && r.planner == PAPER_PLANNER && r.modality == Modality::Both
+            })
+            .collect();
+        let step = |f: fn(&TrialRecord) -> Option<f64>| mean(timed.iter().map(|r| f(r)));
+        let table1 = Table1 {
+            filter: step(|r| r.filter_ms),
+            smooth: step(|r| r.smooth_ms),
+            mesh: step(|r| r.mesh_ms),
+            segmentation: step(|r| r.segmentation_ms),
+            grasp_points: step(|r| r.grasp_points_ms),
+            grasp_angle: step(|r| r.grasp_angle_ms),
+            overall: step(|r| r.plan_ms),
+        };
+        let table1_trials = timed.iter().filter(|r| r.plan_ms.is_some()).count() as u64;
+
+        let planner_names: BTreeSet<&str> = records.iter().map(|r| r.planner.as_str()).collect();
+        let mut planners = BTreeMap::new();
+        for name in &planner_names {
+            let pc = PlannerCounts::of(records, name);
+            let prefix = format!("planners.{name}");
+            let overall = pc.points_overall();
+            for (m, c) in &overall {
+                counts.insert(format!("{prefix}.table2_overall.{m}"), *c);
+            }
+            let too_large = pc.too_large();
+            let robot_all = pc.robot_overall(&[]);
+            let robot_without = pc.robot_overall(&too_large);
+            counts.insert(format!("{prefix}.table3_overall"), robot_all);
+            counts.insert(
+                format!("{prefix}.table3_overall_without_too_large"),
+                robot_without,
+            );
+            planners.insert(
+                name.to_string(),
+                PlannerRates {
+                    table2_overall: ModalityRates::from_counts(&overall),
+                    table3_overall: robot_all.rate(),
+                    table3_overall_without_too_large: robot_without.rate(),
+                },
+            );
+        }
+
+        let pc = PlannerCounts::of(records, PAPER_PLANNER);
+        let mut table2 = Table2::default();
+        for (object, per_modality) in &pc.points {
+            for m in Modality::ALL {
+                let c = per_modality.get(&m).copied().unwrap_or_default();
+                counts.insert(format!("table2.per_object.{object}.{m}"), c);
+            }
+            table2
+                .per_object
+                .insert(object.clone(), ModalityRates::from_counts(per_modality));
+        }
+        let overall = pc.points_overall();
+        for (m, c) in &overall {
+            counts.insert(format!("table2.overall.{m}"), *c);
+        }
+        table2.overall = ModalityRates::from_counts(&overall);
+
+        let too_large = pc.too_large();
+        let mut table3 = Table3::default();
+        for (object, c) in &pc.robot {
+            counts.insert(format!("table3.per_object.{object}"), *c);
+            table3.per_object.insert(object.clone(), c.rate());
+        }
+        let robot_all = pc.robot_overall(&[]);
+        let robot_without = pc.robot_overall(&too_large);
+        counts.insert("table3.overall".into(), robot_all);
+        counts.insert("table3.overall_without_too_large".into(), robot_without);
+        table3.overall = robot_all.rate();
+        table3.overall_without_too_large = robot_without.rate();
+        table3.too_large_objects = too_large;
+
+        let mut outcomes: BTreeMap<String, BTreeMap<String, BTreeMap<String, u64>>> = BTreeMap::new();
+        for r in records {
+            *outcomes
+                .entry(r.kind.as_str().into())
+                .or_default()
+                .entry(r.planner.clone())
+                .or_default()
+                .entry(r.outcome.as_str().into())
+                .or_default() += 1;
+        }
+
+        Summary {
+            version: env!("CARGO_PKG_VERSION").into(),
+            campaign: meta.campaign.clone(),
+            seed: meta.seed,
+            trials: records.len() as u64,
+            threads: meta.threads,
+            machine: meta.machine.clone(),
+            table1,
+            table1_trials,
+            table2,
+            table3,
+            planners,
+            outcomes,
+            counts,
+        }
+    }
+
+    /// The summary as pretty JSON.
+    ///
+    /// # Errors
+    /// [`Error::Invalid`] naming `path` if serialisation fails.
+    pub fn to_json(&self, path: &Path) -> Result<String> {
+        serde_json::to_string_pretty(self).map_err(|e| Error::invalid(path, "summary", e.to_string()))
+    }
+
+    /// Reads a `summary.json`.
+    ///
+    /// # Errors
+    /// [`Error::Io`] when it cannot be read; [`Error::Invalid`] naming the file, the line and what
+    /// serde expected when it is not a summary.
+    pub fn load(path: &Path) -> Result<Summary> {
+        let text = crate::error::read_text(path)?;
+        serde_json::from_str(&text).map_err(|e| {
+            Error::invalid(
+                path,
+                format!("line {}", e.line()),
+                format!("a graspsim summary: {e}"),
+            )
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn wilson_matches_known_values() {
+        let (lo, hi) = wilson(8, 10).unwrap();
+        assert!(
+            (lo - 0.4902).abs() < 5e-4 && (hi - 0.9433).abs() < 5e-4,
+            "{lo} {hi}"
+        );
+        let (lo, hi) = wilson(0, 4).unwrap();
+        assert!(lo == 0.0 && (hi - 3.8415 / 7.8415).abs() < 1e-4);
+        let (lo, hi) = wilson(4, 4).unwrap();
+        assert!((lo - 4.0 / 7.8415).abs() < 1e-4 && hi == 1.0);
+        let (lo, hi) = wilson(50, 100).unwrap();
+        assert!((lo - 0.4038).abs() < 5e-4 && (hi - 0.5962).abs() < 5e-4);
+        assert_eq!(wilson(0, 0), None);
+        assert_eq!(wilson(5, 4), None);
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn wilson_contains_the_estimate(n in 1u64..500, frac in 0.0..=1.0f64) {
+            let k = ((n as f64) * frac).round() as u64;
+            let (lo, hi) = wilson(k, n).unwrap();
+            let p = k as f64 / n as f64;
+            proptest::prop_assert!(0.0 <= lo && lo <= p + 1e-12 && p <= hi + 1e-12 && hi <= 1.0);
+        }
+    }
+
+    #[test]
+    fn cpuinfo_is_parsed() {
+        let text = "processor\t: 0\nmodel name\t: Test CPU @ 3.2GHz\n\nprocessor\t: 1\nmodel name\t: Test CPU @ 3.2GHz\n";
+        assert_eq!(parse_cpuinfo(text), (Some("Test CPU @ 3.2GHz".into()), Some(2)));
+        assert_eq!(parse_cpuinfo(""), (None, None));
+        assert!(machine_description().contains("logical cores"));
+    }
+}

@@ -1,0 +1,295 @@
+//! One acquisition of a scene from the rig's viewpoint: laser scan, stereo pair, or both fused by
+//! ICP (the stereo cloud registered onto the laser cloud, as in the paper's Fig. 4).
+//!
+//! The stereo cloud is triangulated with the *calibrated* rig pose, which differs from the true
+//! pose by the lab's calibration error; ICP recovers that error when both sensors are used.
+
+use crate::cloud::PointCloud;
+use crate::error::{Error, Result};
+use crate::math::{Iso3, Point3};
+use crate::register::icp::{IcpSettings, pose_error, register};
+use crate::sensor::Modality;
+use crate::sensor::laser::{LaserScanner, LaserStats, RayFilter, scan};
+use crate::sensor::noise::add_image_noise;
+use crate::sensor::stereo::render::{RenderedView, render_views};
+use crate::sensor::stereo::{DisparityMap, SgmSettings, StereoPipeline, StereoQuality, StereoRectification, stereo_quality};
+use crate::world::{CompiledScene, Models};
+use mujoco_rs::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::time::Instant;
+
+/// Settings of the simulated sensors (defaults describe the lab's rig).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct SensorSettings {
+    /// Approximate number of laser rays over the table window.
+    pub laser_rays: usize,
+    /// Noise and return model of the laser (its pose and window are set from the lab).
+    pub laser: LaserScanner,
+    /// Camera sensor noise, grey levels (standard deviation).
+    pub image_noise_grey: f64,
+    /// Dense matching.
+    pub sgm: SgmSettings,
+    /// Nearest and farthest depth the stereo matcher searches, metres.
+    pub stereo_depth_range_m: (f64, f64),
+    /// Stereo registration onto the laser cloud.
+    pub icp: IcpSettings,
+}
+
+impl Default for SensorSettings {
+    fn default() -> Self {
+        SensorSettings {
+            laser_rays: 300_000,
+            laser: LaserScanner::default(),
+            image_noise_grey: 1.5,
+            sgm: SgmSettings::default(),
+            stereo_depth_range_m: (0.45, 1.3),
+            icp: IcpSettings::default(),
+        }
+    }
+}
+
+/// What the stereo step measured against MuJoCo's exact depth.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct StereoReport {
+    /// Quality on object pixels (valid fraction, depth error median and 95th percentile, mm).
+    pub quality: StereoQuality,
+    /// Points triangulated.
+    pub n_points: usize,
+}
+
+/// What ICP found, against the simulated truth.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct IcpReport {
+    /// Distance between the recovered and the true calibration correction, mm.
+    pub translation_error_mm: f64,
+    /// Angle between them, degrees.
+    pub rotation_error_deg: f64,
+    /// RMS point-to-plane residual, mm.
+    pub rmse_mm: f64,
+    /// The size of the calibration error ICP had to undo, mm and degrees.
+    pub initial_error_mm: f64,
+    /// See `initial_error_mm`.
+    pub initial_error_deg: f64,
+    /// Iterations run.
+    pub iterations: usize,
+}
+
+/// The images of a stereo acquisition (for `--images`).
+#[derive(Debug, Clone)]
+pub struct StereoImages {
+    /// Left and right rendered views (after sensor noise).
+    pub views: Vec<RenderedView>,
+    /// Disparity map in the rectified left image.
+    pub disparity: DisparityMap,
+    /// Per unrectified left pixel: |stereo depth − true depth| in mm (NaN where no stereo depth or
+    /// no surface).
+    pub depth_error_mm: Vec<f32>,
+}
+
+/// The result of one acquisition.
+#[derive(Debug, Clone)]
+pub struct Acquisition {
+    /// The cloud the planner gets, world frame (stereo with its calibration error unless fused).
+    pub cloud: PointCloud,
+    /// Laser statistics, when the laser was used.
+    pub laser: Option<LaserStats>,
+    /// Stereo quality, when the camera was used.
+    pub stereo: Option<StereoReport>,
+    /// Registration, for `both`.
+    pub icp: Option<IcpReport>,
+    /// Images, when the camera was used and `keep_images` was asked for.
+    pub images: Option<StereoImages>,
+    /// Wall time of the acquisition, milliseconds.
+    pub sense_ms: f64,
+}
+
+/// The laser scanner of the lab: pose from `models/world.toml`, window fitted over the table
+/// region the objects may stand in (at the table and at 25 cm above it), ray steps chosen for about
+/// `settings.laser_rays` rays.
+pub fn lab_laser(models: &Models, settings: &SensorSettings) -> Result<LaserScanner> {
+    let w = &models.world;
+    let origin = Point3::from(w.laser.position_m);
+    let target = Point3::from(w.laser.look_at_m);
+    let mut scanner = settings.laser.clone();
+    scanner.pose = LaserScanner::look_at(origin, target)
+        .ok_or_else(|| Error::invalid(models.dir.join("world.toml"), "laser.look_at_m", "a target not straight below the scanner"))?;
+    let p = &w.placement;
+    let mut corners = Vec::new();
+    for x in [p.x_m[0] - 0.05, p.x_m[1] + 0.05] {
+        for y in [p.y_m[0] - 0.05, p.y_m[1] + 0.05] {
+            for z in [0.0, 0.25] {
+                corners.push(Point3::new(x, y, z));
+            }
+        }
+    }
+    scanner.fit_window(&corners, 1.0).map_err(|e| Error::invalid(models.dir.join("world.toml"), "laser", e.to_string()))?;
+    let pan = (scanner.pan_range_deg.1 - scanner.pan_range_deg.0).abs();
+    let tilt = (scanner.tilt_range_deg.1 - scanner.tilt_range_deg.0).abs();
+    let step = (pan * tilt / settings.laser_rays.max(1) as f64).sqrt();
+    scanner.pan_step_deg = step;
+    scanner.tilt_step_deg = step;
+    Ok(scanner)
+}
+
+/// A stereo pipeline for the lab's rig, its search range set from `stereo_depth_range_m` (at least
+/// 64 disparities, a multiple of 16).
+pub fn lab_stereo(models: &Models, settings: &SensorSettings) -> Result<StereoPipeline> {
+    let rig = models.stereo_rig()?;
+    let rect = StereoRectification::from_rig(&rig).map_err(|e| Error::Mujoco(format!("stereo rig: {e}")))?;
+    let (near, far) = settings.stereo_depth_range_m;
+    let (min_d, n) = rect.disparity_search_range(near, far).map_err(|e| Error::Mujoco(format!("stereo range: {e}")))?;
+    let mut sgm = settings.sgm.clone();
+    sgm.min_disparity = min_d;
+    sgm.num_disparities = n.max(64).div_ceil(16) * 16;
+    StereoPipeline::new(rig, sgm).map_err(|e| Error::Mujoco(format!("stereo pipeline: {e}")))
+}
+
+/// Senses the scene in `data` (call after the objects have settled).
+///
+/// `seed` drives every noise source; the same seed gives the same cloud.
+///
+/// # Errors
+/// A broken harness (rendering unavailable, inconsistent settings). A scene where a sensor sees
+/// nothing is not an error: the cloud is just small or empty.
+#[allow(clippy::too_many_arguments)]
+pub fn acquire(
+    models: &Models,
+    compiled: &CompiledScene,
+    data: &mut MjData<&MjModel>,
+    modality: Modality,
+    seed: u64,
+    settings: &SensorSettings,
+    stereo: &mut StereoPipeline,
+    keep_images: bool,
+) -> Result<Acquisition> {
+    let start = Instant::now();
+    let want_laser = matches!(modality, Modality::Laser | Modality::Both);
+    let want_stereo = matches!(modality, Modality::Stereo | Modality::Both);
+    let laser = if want_laser {
+        let scanner = lab_laser(models, settings)?;
+        let scan = scan(data, &compiled.optics, &scanner, &RayFilter::default(), seed ^ 0x1a5e)
+            .map_err(|e| Error::Mujoco(format!("laser scan: {e}")))?;
+        Some(scan)
+    } else {
+        None
+    };
+    let mut images = None;
+    let mut stereo_cloud = None;
+    let mut stereo_report = None;
+    if want_stereo {
+        let (w, h) = (models.world.stereo.width, models.world.stereo.height);
+        let mut views = render_views(data, &["stereo_left", "stereo_right"], w, h)
+            .map_err(|e| Error::Mujoco(format!("rendering the stereo pair: {e}")))?;
+        for (i, v) in views.iter_mut().enumerate() {
+            add_image_noise(&mut v.rgb, settings.image_noise_grey, seed.wrapping_add(i as u64 + 1));
+        }
+        let calibrated = models.world.stereo_calibrated_pose();
+        let (near, far) = settings.stereo_depth_range_m;
+        let frame = stereo
+            .process(&views[0].rgb, &views[1].rgb, &calibrated, far.max(near))
+            .map_err(|e| Error::Mujoco(format!("stereo matching: {e}")))?;
+        let true_depth = &views[0].depth_m;
+        let mask = object_pixel_mask(&views[0], &stereo.rig().intrinsics);
+        let quality = stereo_quality(&frame.disparity, stereo.rectification(), true_depth, &mask)
+            .map_err(|e| Error::Mujoco(format!("stereo quality: {e}")))?;
+        stereo_report = Some(StereoReport { quality, n_points: frame.cloud.len() });
+        if keep_images {
+            let depth_error_mm = depth_error_map(&frame.disparity, stereo.rectification(), true_depth);
+            images = Some(StereoImages { views, disparity: frame.disparity.clone(), depth_error_mm });
+        }
+        stereo_cloud = Some(frame.cloud);
+    }
+    let mut icp = None;
+    let cloud = match (laser.as_ref(), stereo_cloud) {
+        (Some(l), None) => l.cloud.clone(),
+        (None, Some(s)) => s,
+        (Some(l), Some(mut s)) => {
+            // The stereo cloud is off by A = T E T⁻¹ (true pose T, calibration error E); ICP should
+            // find A⁻¹.
+            let t = models.world.stereo_rig_pose();
+            let c = models.world.stereo_calibrated_pose();
+            let correction_truth: Iso3 = t * c.inverse();
+            let (e0_t, e0_r) = pose_error(&Iso3::identity(), &correction_truth);
+            let mut merged = l.cloud.clone();
+            match register(&s, &l.cloud, &Iso3::identity(), &settings.icp) {
+                Ok(result) => {
+                    s.transform(&result.transform);
+                    let (et, er) = pose_error(&result.transform, &correction_truth);
+                    icp = Some(IcpReport {
+                        translation_error_mm: et * 1000.0,
+                        rotation_error_deg: er.to_degrees(),
+                        rmse_mm: result.rmse_m * 1000.0,
+                        initial_error_mm: e0_t * 1000.0,
+                        initial_error_deg: e0_r.to_degrees(),
+                        iterations: result.iterations,
+                    });
+                }
+                // Too little overlap (for example a laser that sees almost nothing): the clouds are
+                // superimposed with the calibration as it is, as the paper's system would.
+                Err(_) => {}
+            }
+            merged.append(&s);
+            merged.viewpoint = l.cloud.viewpoint;
+            merged
+        }
+        (None, None) => PointCloud::default(),
+    };
+    Ok(Acquisition {
+        cloud,
+        laser: laser.map(|l| l.stats),
+        stereo: stereo_report,
+        icp,
+        images,
+        sense_ms: start.elapsed().as_secs_f64() * 1000.0,
+    })
+}
+
+/// Pixels of the (unrectified) left image that show an object: their true surface point (from
+/// MuJoCo's exact depth along the optical axis) lies more than 3 mm above the table top and over
+/// the table.
+pub fn object_pixel_mask(view: &RenderedView, intrinsics: &crate::sensor::stereo::PinholeIntrinsics) -> Vec<bool> {
+    let left = crate::sensor::stereo::mujoco_camera_frame(&view.camera_pose);
+    let (w, h) = (intrinsics.width, intrinsics.height);
+    let mut mask = vec![false; w * h];
+    for v in 0..h {
+        for u in 0..w {
+            let z = view.depth_m[v * w + u];
+            if !z.is_finite() {
+                continue;
+            }
+            let p = left * Point3::from(intrinsics.ray(u as f64, v as f64) * z as f64);
+            mask[v * w + u] = p.z > 0.003 && p.x.abs() < 0.4 && p.y.abs() < 0.4;
+        }
+    }
+    mask
+}
+
+/// |stereo depth − true depth| per unrectified left pixel, mm (NaN where either is missing).
+fn depth_error_map(disparity: &DisparityMap, rect: &StereoRectification, true_depth: &[f32]) -> Vec<f32> {
+    let src = rect.source;
+    let mut out = vec![f32::NAN; src.width * src.height];
+    for v in 0..src.height {
+        for u in 0..src.width {
+            let z_true = true_depth[v * src.width + u];
+            if !z_true.is_finite() {
+                continue;
+            }
+            let Some(r) = rect.left_rectified_pixel(u as f64, v as f64) else { continue };
+            let (x, y) = (r.x.round(), r.y.round());
+            if x < 0.0 || y < 0.0 {
+                continue;
+            }
+            let Some(d) = disparity.get(x as usize, y as usize) else { continue };
+            if !d.is_finite() {
+                continue;
+            }
+            // Depth along the rectified left axis, converted to the source camera's optical axis.
+            let z_rect = rect.depth_from_disparity(d as f64);
+            let ray_rect = rect.left.ray(r.x, r.y) * z_rect;
+            let p_cam = rect.left_rect_to_cam * Point3::from(ray_rect);
+            out[v * src.width + u] = ((p_cam.z - z_true as f64).abs() * 1000.0) as f32;
+        }
+    }
+    out
+}

@@ -1,0 +1,685 @@
+//! Campaigns and reports without MuJoCo: expansion, seeds, the parallel resumable runner with
+//! fake trials, summaries, the baseline check and the report files.
+
+use graspsim::campaign::{
+    CampaignSpec, Modality, RunOptions, SceneRef, TrialKind, TrialRecord, TrialSpec, expand, run_campaign,
+    trials_path,
+};
+use graspsim::exec::Outcome;
+use graspsim::report::{self, Count, RunMeta, Summary, check, wilson};
+use graspsim::{Error, Result};
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::Duration;
+
+/// The repository's `scenes/` folder, found from this file's path (works wherever the test is built).
+fn scenes_dir() -> PathBuf {
+    Path::new(file!()).parent().unwrap().join("../scenes")
+}
+
+fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
+    let path = dir.join(name);
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+/// Fake scene reader: `a.toml` holds X and Y, `b.toml` holds Z.
+fn fake_objects(path: &Path) -> Result<Vec<String>> {
+    match path.file_name().and_then(|n| n.to_str()) {
+        Some("a.toml") => Ok(vec!["X".into(), "Y".into()]),
+        Some("b.toml") => Ok(vec!["Z".into()]),
+        _ => Err(Error::invalid(path, "objects", "a known fake scene")),
+    }
+}
+
+const SMALL: &str = r#"
+name = "small"
+seed = 7
+scenes = ["sub/a.toml", "sub/b.toml"]
+[points]
+modalities = ["laser", "both"]
+planners = ["paper", "centroid_axis"]
+repetitions = 2
+[robot]
+planners = ["paper"]
+"#;
+
+fn small_trials(dir: &Path) -> Vec<TrialSpec> {
+    let path = write(dir, "small.toml", SMALL);
+    let spec = CampaignSpec::load(&path).unwrap();
+    expand(&spec, &path, &fake_objects).unwrap()
+}
+
+#[test]
+fn small_spec_expands_in_a_stable_order() {
+    let dir = tempfile::tempdir().unwrap();
+    let trials = small_trials(dir.path());
+    // Points: 3 objects × 2 modalities × 2 planners × 2 repetitions; robot: 3 × both × paper × 1.
+    assert_eq!(trials.len(), 24 + 3);
+    for (i, t) in trials.iter().enumerate() {
+        assert_eq!(t.trial, i);
+    }
+    assert!(trials[..24].iter().all(|t| t.kind == TrialKind::GraspPoints));
+    assert!(
+        trials[24..]
+            .iter()
+            .all(|t| t.kind == TrialKind::Robot && t.modality == Modality::Both)
+    );
+    // Scene files are resolved against the campaign file's folder and named as written.
+    assert_eq!(trials[0].scene, SceneRef::File(dir.path().join("sub/a.toml")));
+    assert_eq!(trials[0].scene_name, "sub/a");
+    let first: Vec<(String, Modality, String, u32)> = trials[..4]
+        .iter()
+        .map(|t| (t.object.clone(), t.modality, t.planner.clone(), t.repetition))
+        .collect();
+    assert_eq!(
+        first,
+        vec![
+            ("X".into(), Modality::Laser, "paper".into(), 0),
+            ("X".into(), Modality::Laser, "paper".into(), 1),
+            ("X".into(), Modality::Laser, "centroid_axis".into(), 0),
+            ("X".into(), Modality::Laser, "centroid_axis".into(), 1),
+        ]
+    );
+    assert_eq!(trials, small_trials(dir.path()), "expansion is deterministic");
+}
+
+#[test]
+fn scene_reader_errors_and_bad_scenes_are_reported() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = write(
+        dir.path(),
+        "c.toml",
+        "name = \"c\"\nseed = 1\nscenes = [\"nope.toml\"]\n[robot]\n",
+    );
+    let spec = CampaignSpec::load(&path).unwrap();
+    let err = expand(&spec, &path, &fake_objects).unwrap_err().to_string();
+    assert!(err.contains("nope.toml"), "{err}");
+    let twice = |_: &Path| -> Result<Vec<String>> { Ok(vec!["A".into(), "A".into()]) };
+    let err = expand(&spec, &path, &twice).unwrap_err().to_string();
+    assert!(err.contains("twice"), "{err}");
+    let err = CampaignSpec::load(&dir.path().join("missing.toml"))
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("missing.toml"), "{err}");
+}
+
+#[test]
+fn paper_campaign_has_the_papers_trial_counts() {
+    let path = scenes_dir().join("paper.toml");
+    let spec = CampaignSpec::load(&path).unwrap();
+    assert_eq!(spec.scenes.len(), 20);
+    let two = |p: &Path| -> Result<Vec<String>> {
+        let stem = p.file_stem().unwrap().to_string_lossy().into_owned();
+        Ok(vec![format!("{stem}-a"), format!("{stem}-b")])
+    };
+    let trials = expand(&spec, &path, &two).unwrap();
+    let points = trials.iter().filter(|t| t.kind == TrialKind::GraspPoints).count();
+    let robot = trials.iter().filter(|t| t.kind == TrialKind::Robot).count();
+    assert_eq!(points, 40 * 3 * 2);
+    assert_eq!(robot, 40 * 2);
+    assert_eq!(trials.len(), 320);
+    match &trials[0].scene {
+        SceneRef::File(p) => assert!(p.ends_with("paper/s01.toml"), "{p:?}"),
+        other => panic!("expected a scene file, got {other:?}"),
+    }
+}
+
+#[test]
+fn random_campaign_places_every_object_25_times_beside_one_neighbour() {
+    let path = scenes_dir().join("random.toml");
+    let spec = CampaignSpec::load(&path).unwrap();
+    let never = |p: &Path| -> Result<Vec<String>> { Err(Error::invalid(p, "objects", "no scene files")) };
+    let trials = expand(&spec, &path, &never).unwrap();
+    // 10 objects × 25 placements = 250 scenes; points 3 modalities × 2 planners, robot 1 × 2.
+    assert_eq!(trials.len(), 250 * (6 + 2));
+    let mut per_object: BTreeMap<String, BTreeSet<String>> = BTreeMap::new();
+    for t in &trials {
+        let SceneRef::Random {
+            target, neighbours, ..
+        } = &t.scene
+        else {
+            panic!("random scene expected")
+        };
+        assert_eq!(target, &t.object);
+        assert_eq!(neighbours.len(), 1);
+        assert_ne!(&neighbours[0], target);
+        per_object
+            .entry(t.object.clone())
+            .or_default()
+            .insert(t.scene_name.clone());
+    }
+    assert_eq!(per_object.len(), 10);
+    assert!(per_object.values().all(|scenes| scenes.len() == 25));
+    // Placements differ from each other and are the same on every expansion.
+    let seeds: BTreeSet<u64> = trials
+        .iter()
+        .map(|t| match &t.scene {
+            SceneRef::Random { placement_seed, .. } => *placement_seed,
+            SceneRef::File(_) => unreachable!(),
+        })
+        .collect();
+    assert_eq!(seeds.len(), 250);
+    assert_eq!(trials, expand(&spec, &path, &never).unwrap());
+}
+
+#[test]
+fn seeds_depend_on_scene_modality_and_repetition_only() {
+    let dir = tempfile::tempdir().unwrap();
+    let trials = small_trials(dir.path());
+    let mut by_key: BTreeMap<(String, Modality, u32), BTreeSet<u64>> = BTreeMap::new();
+    for t in &trials {
+        by_key
+            .entry((t.scene_name.clone(), t.modality, t.repetition))
+            .or_default()
+            .insert(t.seed);
+    }
+    // Every planner, object and kind of one (scene, modality, repetition) shares one sensing seed…
+    assert!(by_key.values().all(|s| s.len() == 1), "{by_key:?}");
+    // …and different keys get different seeds.
+    let distinct: BTreeSet<u64> = by_key.values().flatten().copied().collect();
+    assert_eq!(distinct.len(), by_key.len());
+    // Execution seeds do not depend on the planner either.
+    for t in &trials {
+        for u in &trials {
+            if (t.kind, &t.scene_name, &t.object, t.modality, t.repetition)
+                == (u.kind, &u.scene_name, &u.object, u.modality, u.repetition)
+            {
+                assert_eq!(t.exec_seed, u.exec_seed);
+            }
+        }
+    }
+    // Another campaign seed changes every seed.
+    let path = write(dir.path(), "other.toml", &SMALL.replace("seed = 7", "seed = 8"));
+    let other = expand(&CampaignSpec::load(&path).unwrap(), &path, &fake_objects).unwrap();
+    assert!(trials.iter().zip(&other).all(|(a, b)| a.seed != b.seed));
+}
+
+/// The trial that panics in the fake runs.
+const PANICKING_TRIAL: usize = 5;
+
+/// A fake trial: results from the seed alone, a short pseudo-random sleep to shuffle the completion
+/// order, and one panic.
+fn fake_trial(spec: &TrialSpec) -> TrialRecord {
+    let h = graspsim::campaign::seed::splitmix64(spec.seed ^ spec.exec_seed ^ spec.planner.len() as u64);
+    std::thread::sleep(Duration::from_micros(h % 3000));
+    if spec.trial == PANICKING_TRIAL {
+        panic!("fake trial {} exploded", spec.trial);
+    }
+    let outcome = [
+        Outcome::Success,
+        Outcome::Missed,
+        Outcome::TooWide,
+        Outcome::SlippedWhileLifting,
+    ][(h % 4) as usize];
+    let mut r = TrialRecord::new(spec, outcome);
+    r.points_ok = !h.is_multiple_of(3);
+    let x = (h % 1000) as f64 / 7000.0;
+    r.p1_x = Some(x);
+    r.p1_y = Some(-x / 3.0);
+    r.p1_z = Some(0.05);
+    r.p2_x = Some(x + 0.06);
+    r.p2_y = Some(x / 3.0);
+    r.p2_z = Some(0.05);
+    r.width_m = Some(0.06 + x / 100.0);
+    r.centre_error_mm = Some((h % 97) as f64 / 9.0);
+    r.axis_error_deg = Some(f64::NAN); // sanitised to an empty cell
+    r.plan_ms = Some(h as f64 / 1e15); // a timing: allowed to differ, here it does not matter
+    r.detail = format!("fake\nwith a newline {}", h % 10);
+    r
+}
+
+/// The CSV text without the `*_ms` columns.
+fn without_timings(path: &Path) -> String {
+    let mut reader = csv::Reader::from_path(path).unwrap();
+    let header = reader.headers().unwrap().clone();
+    let keep: Vec<usize> = (0..header.len())
+        .filter(|&i| !header[i].ends_with("_ms"))
+        .collect();
+    let mut out = csv::Writer::from_writer(Vec::new());
+    out.write_record(keep.iter().map(|&i| &header[i])).unwrap();
+    for row in reader.records() {
+        let row = row.unwrap();
+        out.write_record(keep.iter().map(|&i| &row[i])).unwrap();
+    }
+    String::from_utf8(out.into_inner().unwrap()).unwrap()
+}
+
+fn opts(threads: usize, resume: bool) -> RunOptions {
+    RunOptions {
+        threads,
+        resume,
+        progress: false,
+    }
+}
+
+#[test]
+fn runs_with_one_and_two_threads_give_the_same_trials_csv() {
+    let dir = tempfile::tempdir().unwrap();
+    let trials = small_trials(dir.path());
+    let (one, two) = (dir.path().join("one"), dir.path().join("two"));
+    let r1 = run_campaign(&trials, &fake_trial, &one, &opts(1, false)).unwrap();
+    let r2 = run_campaign(&trials, &fake_trial, &two, &opts(2, false)).unwrap();
+    let (c1, c2) = (
+        without_timings(&trials_path(&one)),
+        without_timings(&trials_path(&two)),
+    );
+    assert_eq!(c1, c2);
+    assert_eq!(
+        c1.lines().count(),
+        trials.len() + 1,
+        "one line per trial plus the header"
+    );
+    assert!(
+        c1.lines()
+            .next()
+            .unwrap()
+            .starts_with("trial,kind,scene,object,modality,planner,repetition,seed,outcome")
+    );
+    // Returned in trial order, the panic became `crashed` and the campaign went on.
+    assert!(r1.iter().enumerate().all(|(i, r)| r.trial == i));
+    assert_eq!(r1.len(), trials.len());
+    let crashed: Vec<&TrialRecord> = r2.iter().filter(|r| r.outcome == Outcome::Crashed).collect();
+    assert_eq!(crashed.len(), 1);
+    assert_eq!(crashed[0].trial, PANICKING_TRIAL);
+    assert!(
+        crashed[0].detail.contains("fake trial 5 exploded"),
+        "{}",
+        crashed[0].detail
+    );
+    assert!(crashed[0].p1_x.is_none() && !crashed[0].points_ok);
+    // Sanitised: NaN became an empty cell, the detail is one line; the runner set trial_ms.
+    assert!(
+        r1.iter()
+            .all(|r| r.axis_error_deg.is_none() && !r.detail.contains('\n') && r.trial_ms > 0.0)
+    );
+    assert!(!c1.contains("NaN"));
+}
+
+/// Runs the fake trials into `dir` with 2 threads and returns the final CSV without timings.
+fn reference_run(trials: &[TrialSpec], dir: &Path) -> String {
+    run_campaign(trials, &fake_trial, dir, &opts(2, false)).unwrap();
+    without_timings(&trials_path(dir))
+}
+
+#[test]
+fn resume_after_a_kill_completes_without_duplicates_or_loss() {
+    let dir = tempfile::tempdir().unwrap();
+    let trials = small_trials(dir.path());
+    let reference = reference_run(&trials, &dir.path().join("ref"));
+
+    // Build what a killed run leaves: some rows in completion order, the last one cut mid-line.
+    let out = dir.path().join("killed");
+    std::fs::create_dir_all(&out).unwrap();
+    let full = std::fs::read_to_string(trials_path(&dir.path().join("ref"))).unwrap();
+    let mut lines: Vec<&str> = full.lines().collect();
+    let header = lines.remove(0);
+    let picked = [9usize, 2, 17, 0, 11, 4, 20];
+    let mut text = format!("{header}\n");
+    for &i in &picked {
+        text.push_str(lines[i]);
+        text.push('\n');
+    }
+    let cut = &lines[13][..lines[13].len() / 2];
+    text.push_str(cut);
+    std::fs::write(trials_path(&out), &text).unwrap();
+
+    let ran = Mutex::new(Vec::new());
+    let counting = |spec: &TrialSpec| {
+        ran.lock().unwrap().push(spec.trial);
+        fake_trial(spec)
+    };
+    let records = run_campaign(&trials, &counting, &out, &opts(2, true)).unwrap();
+    let mut ran = ran.into_inner().unwrap();
+    ran.sort_unstable();
+    let expected: Vec<usize> = (0..trials.len()).filter(|i| !picked.contains(i)).collect();
+    assert_eq!(
+        ran, expected,
+        "exactly the missing trials ran (the cut one included), each once"
+    );
+    assert_eq!(records.len(), trials.len());
+    assert_eq!(without_timings(&trials_path(&out)), reference);
+
+    // Resuming a complete file runs nothing.
+    let calls = AtomicUsize::new(0);
+    let never = |spec: &TrialSpec| {
+        calls.fetch_add(1, Ordering::SeqCst);
+        fake_trial(spec)
+    };
+    run_campaign(&trials, &never, &out, &opts(2, true)).unwrap();
+    assert_eq!(calls.load(Ordering::SeqCst), 0);
+    assert_eq!(without_timings(&trials_path(&out)), reference);
+}
+
+#[test]
+fn resume_refuses_another_campaigns_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let trials = small_trials(dir.path());
+    let out = dir.path().join("run");
+    reference_run(&trials, &out);
+    let path = write(dir.path(), "other.toml", &SMALL.replace("seed = 7", "seed = 8"));
+    let other = expand(&CampaignSpec::load(&path).unwrap(), &path, &fake_objects).unwrap();
+    let err = run_campaign(&other, &fake_trial, &out, &opts(1, true))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("trials.csv") && err.contains("another campaign"),
+        "{err}"
+    );
+    // A file with another header is refused too.
+    std::fs::write(trials_path(&out), "a,b,c\n1,2,3\n").unwrap();
+    let err = run_campaign(&trials, &fake_trial, &out, &opts(1, true))
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("header"), "{err}");
+    // Without --resume the old file is simply replaced.
+    run_campaign(&trials, &fake_trial, &out, &opts(1, false)).unwrap();
+    assert_eq!(
+        without_timings(&trials_path(&out)).lines().count(),
+        trials.len() + 1
+    );
+}
+
+/// A hand-made record for the summary tests.
+fn rec(
+    trial: usize,
+    kind: TrialKind,
+    object: &str,
+    modality: Modality,
+    planner: &str,
+    outcome: Outcome,
+    ok: bool,
+) -> TrialRecord {
+    let spec = TrialSpec {
+        trial,
+        kind,
+        scene: SceneRef::File(PathBuf::from("s.toml")),
+        scene_name: format!("s{trial}"),
+        object: object.into(),
+        modality,
+        planner: planner.into(),
+        repetition: 0,
+        seed: trial as u64,
+        exec_seed: 0,
+    };
+    let mut r = TrialRecord::new(&spec, outcome);
+    r.points_ok = ok;
+    r
+}
+
+/// Dextro: laser 3/4, stereo 4/4, both 2/4 points (paper planner), robot 3/4; Manner: robot all
+/// too wide, both 4/4 points; centroid_axis: Dextro both 1/4 points, robot 1/4.
+fn hand_made() -> Vec<TrialRecord> {
+    use Modality::*;
+    use TrialKind::*;
+    let mut v = Vec::new();
+    let mut push = |kind, object: &str, m, planner: &str, outcome, ok| {
+        let n = v.len();
+        v.push(rec(n, kind, object, m, planner, outcome, ok));
+    };
+    for i in 0..4 {
+        push(GraspPoints, "Dextro", Laser, "paper", Outcome::Success, i < 3);
+        push(GraspPoints, "Dextro", Stereo, "paper", Outcome::Success, true);
+        push(
+            GraspPoints,
+            "Dextro",
+            Both,
+            "paper",
+            if i == 0 {
+                Outcome::NoObjectFound
+            } else {
+                Outcome::Success
+            },
+            i >= 2,
+        );
+        push(GraspPoints, "Manner", Both, "paper", Outcome::Success, true);
+        push(
+            GraspPoints,
+            "Dextro",
+            Both,
+            "centroid_axis",
+            Outcome::Success,
+            i == 0,
+        );
+        push(
+            Robot,
+            "Dextro",
+            Both,
+            "paper",
+            if i < 3 { Outcome::Success } else { Outcome::Missed },
+            false,
+        );
+        push(Robot, "Manner", Both, "paper", Outcome::TooWide, false);
+        push(
+            Robot,
+            "Dextro",
+            Both,
+            "centroid_axis",
+            if i == 0 { Outcome::Success } else { Outcome::Missed },
+            false,
+        );
+    }
+    // Timings on the paper/both grasp-points rows: filter 1, 2, 3 (one row without), overall 10, 20, 30.
+    let mut t = 0;
+    for r in v.iter_mut() {
+        if r.kind == GraspPoints
+            && r.planner == "paper"
+            && r.modality == Both
+            && r.object == "Dextro"
+            && t < 3
+        {
+            t += 1;
+            r.filter_ms = Some(t as f64);
+            r.plan_ms = Some(10.0 * t as f64);
+        }
+    }
+    v
+}
+
+fn meta() -> RunMeta {
+    let mut m = RunMeta::new("hand", 2009, 2, "graspsim campaign --campaign hand.toml");
+    m.explanations.insert(
+        "Dextro".into(),
+        "the simulated Dextro box is shinier than the real one".into(),
+    );
+    m
+}
+
+#[test]
+fn summary_numbers_of_a_hand_made_record_set() {
+    let records = hand_made();
+    let s = Summary::from_records(&records, &meta());
+    assert_eq!(s.trials, 32);
+    assert_eq!(s.seed, Some(2009));
+    let dextro = &s.table2.per_object["Dextro"];
+    assert_eq!(
+        (dextro.laser, dextro.stereo, dextro.both),
+        (Some(0.75), Some(1.0), Some(0.5))
+    );
+    assert_eq!(s.table2.per_object["Manner"].laser, None);
+    assert_eq!(s.table2.overall.both, Some(6.0 / 8.0));
+    assert_eq!(s.table2.overall.laser, Some(0.75));
+    assert_eq!(s.counts["table2.per_object.Dextro.laser"], Count { k: 3, n: 4 });
+    assert_eq!(s.counts["table2.per_object.Manner.laser"], Count { k: 0, n: 0 });
+    assert_eq!(s.table3.per_object["Dextro"], Some(0.75));
+    assert_eq!(s.table3.per_object["Manner"], Some(0.0));
+    assert_eq!(s.table3.overall, Some(3.0 / 8.0));
+    assert_eq!(s.table3.too_large_objects, vec!["Manner".to_string()]);
+    assert_eq!(s.table3.overall_without_too_large, Some(0.75));
+    assert_eq!(s.table1.filter, Some(2.0));
+    assert_eq!(s.table1.overall, Some(20.0));
+    assert_eq!(s.table1.mesh, None);
+    assert_eq!(s.table1_trials, 3);
+    let ca = &s.planners["centroid_axis"];
+    assert_eq!(ca.table2_overall.both, Some(0.25));
+    assert_eq!(ca.table3_overall, Some(0.25));
+    assert_eq!(s.planners["paper"].table3_overall_without_too_large, Some(0.75));
+    assert_eq!(s.outcomes["robot"]["paper"]["too_wide"], 4);
+    assert_eq!(s.outcomes["grasp_points"]["paper"]["no_object_found"], 1);
+    assert_eq!(s.version, env!("CARGO_PKG_VERSION"));
+}
+
+#[test]
+fn wilson_interval_of_8_out_of_10() {
+    let (lo, hi) = wilson(8, 10).unwrap();
+    assert_eq!(
+        (format!("{lo:.3}"), format!("{hi:.3}")),
+        ("0.490".into(), "0.943".into())
+    );
+}
+
+#[test]
+fn check_flags_a_clear_regression_and_passes_an_equal_summary() {
+    let baseline = Summary::from_records(&hand_made(), &meta());
+    let same = check(&baseline, &baseline);
+    assert!(same.passed(), "{:?}", same.regressions);
+    assert!(same.compared > 10);
+    assert!(
+        same.skipped
+            .contains(&"table2.per_object.Manner.laser".to_string())
+    );
+
+    // Dextro's points from stereo drop from 4/4 to 0/4 (Wilson upper bound 0.49 < 1).
+    let mut worse = hand_made();
+    for r in worse
+        .iter_mut()
+        .filter(|r| r.object == "Dextro" && r.modality == Modality::Stereo)
+    {
+        r.points_ok = false;
+    }
+    let current = Summary::from_records(&worse, &meta());
+    let result = check(&current, &baseline);
+    let keys: Vec<&str> = result.regressions.iter().map(|r| r.key.as_str()).collect();
+    assert!(keys.contains(&"table2.per_object.Dextro.stereo"), "{keys:?}");
+    assert!(keys.contains(&"table2.overall.stereo"), "{keys:?}");
+    let r = result
+        .regressions
+        .iter()
+        .find(|r| r.key == "table2.per_object.Dextro.stereo")
+        .unwrap();
+    assert_eq!((r.baseline, r.current, r.n), (1.0, Some(0.0), 4));
+    assert!((r.tolerance - 0.490).abs() < 1e-3);
+
+    // A small drop within the tolerance passes: Dextro laser 3/4 → 2/4.
+    let mut slightly = hand_made();
+    if let Some(r) = slightly
+        .iter_mut()
+        .find(|r| r.object == "Dextro" && r.modality == Modality::Laser && r.points_ok)
+    {
+        r.points_ok = false;
+    }
+    assert!(check(&Summary::from_records(&slightly, &meta()), &baseline).passed());
+
+    // Keys missing from the current summary are regressions.
+    let mut missing = baseline.clone();
+    missing.counts.remove("table3.overall");
+    let result = check(&missing, &baseline);
+    assert_eq!(result.regressions.len(), 1);
+    assert_eq!(result.regressions[0].key, "table3.overall");
+    assert_eq!(result.regressions[0].current, None);
+}
+
+fn is_png(path: &Path) -> (u32, u32) {
+    let bytes = std::fs::read(path).unwrap();
+    assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n", "{path:?}");
+    let img = image::load_from_memory_with_format(&bytes, image::ImageFormat::Png).unwrap();
+    (img.width(), img.height())
+}
+
+#[test]
+fn report_files_are_written_and_rebuilt_from_trials_csv() {
+    let dir = tempfile::tempdir().unwrap();
+    let records = hand_made();
+    graspsim::campaign::record::write_trials_atomic(&trials_path(dir.path()), &records).unwrap();
+    let summary = report::write_report(dir.path(), &records, &meta()).unwrap();
+
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("summary.json")).unwrap()).unwrap();
+    for key in [
+        "filter",
+        "smooth",
+        "mesh",
+        "segmentation",
+        "grasp_points",
+        "grasp_angle",
+        "overall",
+    ] {
+        assert!(json["table1"].get(key).is_some(), "table1.{key}");
+    }
+    for m in ["laser", "stereo", "both"] {
+        assert!(
+            json["table2"]["per_object"]["Dextro"][m].is_number(),
+            "table2.per_object.Dextro.{m}"
+        );
+        assert!(json["table2"]["overall"].get(m).is_some(), "table2.overall.{m}");
+    }
+    assert_eq!(json["table2"]["per_object"]["Dextro"]["laser"], 0.75);
+    assert_eq!(json["table3"]["per_object"]["Dextro"], 0.75);
+    assert_eq!(json["table3"]["overall"], 0.375);
+    assert_eq!(json["table3"]["overall_without_too_large"], 0.75);
+    assert_eq!(json["trials"], 32);
+    assert_eq!(json["seed"], 2009);
+    assert_eq!(json["version"], env!("CARGO_PKG_VERSION"));
+    assert!(json["planners"]["centroid_axis"]["table3_overall"].is_number());
+    assert!(json["counts"]["table3.overall"]["n"] == 8);
+
+    let md = std::fs::read_to_string(dir.path().join("report.md")).unwrap();
+    for needle in [
+        "## Table 1",
+        "## Table 2",
+        "## Table 3",
+        "| Dextro |",
+        "75 % [30, 95] (3/4)",
+        "## Planner comparison",
+        "## Outcomes per object and planner",
+        "## Where the simulation disagrees with the paper",
+        "the simulated Dextro box is shinier",
+        "graspsim campaign --campaign hand.toml",
+        "seed:     2009",
+        "figures/table2.png",
+    ] {
+        assert!(md.contains(needle), "report.md lacks {needle:?}:\n{md}");
+    }
+    // Dextro both 2/4: the paper's 100 % lies above the interval [15, 85].
+    assert!(
+        md.contains("- **Dextro**: the simulated Dextro box is shinier than the real one\n"),
+        "{md}"
+    );
+    assert!(
+        md.contains("\n  - Table 2, both: simulation 50 % [15, 85] (2/4), paper 100 %.\n"),
+        "{md}"
+    );
+
+    for (file, _) in graspsim::report::figures::FIGURES {
+        let (w, h) = is_png(&dir.path().join("figures").join(file));
+        assert!(w >= 800 && h >= 400, "{file}: {w}×{h}");
+    }
+
+    // Rebuilding from trials.csv (and run.json) gives the same summary and report.
+    std::fs::remove_file(dir.path().join("summary.json")).unwrap();
+    std::fs::remove_file(dir.path().join("report.md")).unwrap();
+    let rebuilt = report::rebuild_report(dir.path()).unwrap();
+    assert_eq!(rebuilt, summary);
+    assert_eq!(std::fs::read_to_string(dir.path().join("report.md")).unwrap(), md);
+    assert_eq!(Summary::load(&dir.path().join("summary.json")).unwrap(), summary);
+}
+
+#[test]
+fn campaign_to_report_end_to_end_with_fake_trials() {
+    let dir = tempfile::tempdir().unwrap();
+    let trials = small_trials(dir.path());
+    let out = dir.path().join("out");
+    let records = run_campaign(&trials, &fake_trial, &out, &opts(2, false)).unwrap();
+    let summary = report::write_report(&out, &records, &meta()).unwrap();
+    assert_eq!(summary.trials as usize, trials.len());
+    assert_eq!(summary.outcomes["grasp_points"]["paper"].get("crashed"), Some(&1));
+    let rebuilt = report::rebuild_report(&out).unwrap();
+    // Only the timing means may differ (they do not here: rebuilt from the same rows).
+    assert_eq!(rebuilt, summary);
+    let err = report::rebuild_report(&dir.path().join("nowhere"))
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("trials.csv"), "{err}");
+}

@@ -1,0 +1,658 @@
+//! The planner's stages 3-4 and the planner as a whole on synthetic single-view clouds: boxes and
+//! cylinders standing on a table, scanned by rays from one viewpoint (only what it sees), with
+//! range noise and outliers (a small generator below, independent of the crate's own synthetic
+//! scenes).
+
+use graspsim::cloud::PointCloud;
+use graspsim::grasp::hull::{convex_hull_2d, cross2};
+use graspsim::grasp::planner::{
+    CentroidAxisPlanner, GraspPlanner, PaperPlanner, PlannerSettings, plan_to_json,
+};
+use graspsim::grasp::{GraspPlan, GripperSpec, InfeasibleReason, ObjectPlan};
+use graspsim::math::{Iso3, Point2, Point3, UnitQuat, Vector3};
+use proptest::prelude::*;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Normal};
+
+/// A solid standing on the table z = 0.
+#[derive(Debug, Clone, Copy)]
+enum Solid {
+    /// Centre (x, y) of the footprint, yaw about z, half extents.
+    Box { x: f64, y: f64, yaw: f64, half: Vector3 },
+    /// Centre (x, y) of the footprint, radius, height.
+    Cylinder { x: f64, y: f64, r: f64, h: f64 },
+}
+
+impl Solid {
+    fn centre_xy(&self) -> Point2 {
+        match *self {
+            Solid::Box { x, y, .. } | Solid::Cylinder { x, y, .. } => Point2::new(x, y),
+        }
+    }
+
+    /// Distance along the ray `o + t d` (unit `d`) to the first hit, t > 0.
+    fn ray_hit(&self, o: &Point3, d: &Vector3) -> Option<f64> {
+        match *self {
+            Solid::Box { x, y, yaw, half } => {
+                let pose = Iso3::new(Vector3::new(x, y, half.z), Vector3::z() * yaw);
+                let (lo, ld) = (pose.inverse_transform_point(o), pose.inverse_transform_vector(d));
+                let (mut t0, mut t1) = (1e-9f64, f64::INFINITY);
+                for k in 0..3 {
+                    if ld[k].abs() < 1e-15 {
+                        if lo[k].abs() > half[k] {
+                            return None;
+                        }
+                        continue;
+                    }
+                    let (a, b) = ((-half[k] - lo[k]) / ld[k], (half[k] - lo[k]) / ld[k]);
+                    t0 = t0.max(a.min(b));
+                    t1 = t1.min(a.max(b));
+                }
+                (t0 <= t1).then_some(t0)
+            }
+            Solid::Cylinder { x, y, r, h } => {
+                let (ox, oy) = (o.x - x, o.y - y);
+                let mut best = f64::INFINITY;
+                let a = d.x * d.x + d.y * d.y;
+                let b = 2.0 * (ox * d.x + oy * d.y);
+                let disc = b * b - 4.0 * a * (ox * ox + oy * oy - r * r);
+                if a > 1e-15 && disc >= 0.0 {
+                    let t = (-b - disc.sqrt()) / (2.0 * a);
+                    let z = o.z + t * d.z;
+                    if t > 0.0 && (0.0..=h).contains(&z) {
+                        best = t;
+                    }
+                }
+                if d.z.abs() > 1e-15 {
+                    let t = (h - o.z) / d.z;
+                    if t > 0.0 && (ox + t * d.x).hypot(oy + t * d.y) <= r {
+                        best = best.min(t);
+                    }
+                }
+                best.is_finite().then_some(best)
+            }
+        }
+    }
+}
+
+/// A single-view scan of `solids` on a table of half size `table_half`: a regular grid of rays
+/// from `vp` toward the origin (about 2 mm apart on the scene), the nearest hit per ray, range
+/// noise `sigma` along the ray, and a fraction of uniform outliers above the table.
+fn scene(solids: &[Solid], vp: Point3, table_half: f64, sigma: f64, outliers: f64, seed: u64) -> PointCloud {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let noise = Normal::new(0.0, sigma).unwrap();
+    let forward = (Point3::origin() - vp).normalize();
+    let right = forward.cross(&Vector3::z()).normalize();
+    let up = right.cross(&forward);
+    let step = 0.002 / (Point3::origin() - vp).norm();
+    let half_angle = ((table_half + 0.05) / (Point3::origin() - vp).norm()).atan();
+    let n = (half_angle / step) as i64;
+    let mut pts = Vec::new();
+    for i in -n..=n {
+        for j in -n..=n {
+            let (pan, tilt) = (i as f64 * step, j as f64 * step);
+            let d = (forward + right * pan.tan() + up * tilt.tan()).normalize();
+            let mut best = solids
+                .iter()
+                .filter_map(|s| s.ray_hit(&vp, &d))
+                .fold(f64::INFINITY, f64::min);
+            if d.z < 0.0 {
+                let t = -vp.z / d.z;
+                let p = vp + d * t;
+                if p.x.abs() <= table_half && p.y.abs() <= table_half {
+                    best = best.min(t);
+                }
+            }
+            if best.is_finite() {
+                pts.push(vp + d * (best + noise.sample(&mut rng)));
+            }
+        }
+    }
+    let n_out = (pts.len() as f64 * outliers) as usize;
+    for _ in 0..n_out {
+        pts.push(Point3::new(
+            rng.random_range(-table_half..table_half),
+            rng.random_range(-table_half..table_half),
+            rng.random_range(0.0..0.3),
+        ));
+    }
+    let mut cloud = PointCloud::from_points(pts);
+    cloud.viewpoint = Some(vp);
+    cloud
+}
+
+fn viewpoint() -> Point3 {
+    Point3::new(0.05, -0.55, 0.6)
+}
+
+fn single(solid: Solid, seed: u64) -> PointCloud {
+    scene(&[solid], viewpoint(), 0.2, 0.001, 0.002, seed)
+}
+
+fn plan(cloud: &PointCloud) -> GraspPlan {
+    PaperPlanner::default()
+        .plan(cloud, &GripperSpec::default_hand())
+        .expect("plans")
+}
+
+/// The object whose centre is nearest (top view) to `xy`.
+fn object_at(plan: &GraspPlan, xy: Point2) -> &ObjectPlan {
+    plan.objects
+        .iter()
+        .min_by(|a, b| {
+            let d = |o: &ObjectPlan| (Point2::new(o.centre.x, o.centre.y) - xy).norm();
+            d(a).total_cmp(&d(b))
+        })
+        .expect("an object")
+}
+
+/// Top-view distance from `xy` to the line through p1 along the grasp axis, metres.
+fn line_offset(o: &ObjectPlan, xy: Point2) -> f64 {
+    let a = nalgebra::Vector2::new(o.grasp.axis.x, o.grasp.axis.y).normalize();
+    let w = xy - Point2::new(o.grasp.p1.x, o.grasp.p1.y);
+    (a.x * w.y - a.y * w.x).abs()
+}
+
+fn angle_deg(a: &Vector3, b: &Vector3) -> f64 {
+    a.normalize()
+        .dot(&b.normalize())
+        .abs()
+        .clamp(0.0, 1.0)
+        .acos()
+        .to_degrees()
+}
+
+#[test]
+fn box_grasp_is_across_the_narrow_side_through_the_centre() {
+    // One view sees a box's side faces only where they do not face away or graze: the hull of
+    // the slab (and so the grasp) can only use the faces it sees. Turned by 35-65° from the view,
+    // both side faces are seen; seen head-on (yaw 0) only the front face is, which here is the
+    // long side, so the grasp runs across the depth, the narrow way.
+    let cases = [
+        (Vector3::new(0.03, 0.045, 0.05), 0.8, 1u64),
+        (Vector3::new(0.05, 0.025, 0.04), -0.6, 2),
+        (Vector3::new(0.035, 0.03, 0.09), 1.1, 3), // tall: the centre moves up
+        (Vector3::new(0.06, 0.02, 0.03), 0.0, 4),
+        (Vector3::new(0.025, 0.04, 0.06), -1.0, 5),
+    ];
+    for (half, yaw, seed) in cases {
+        let solid = Solid::Box {
+            x: 0.02,
+            y: 0.01,
+            yaw,
+            half,
+        };
+        let p = plan(&single(solid, seed));
+        assert_eq!(p.objects.len(), 1, "one object for {half:?}");
+        let o = &p.objects[0];
+        let g = &o.grasp;
+        let narrow_local = if half.x < half.y {
+            Vector3::x()
+        } else {
+            Vector3::y()
+        };
+        let narrow = UnitQuat::from_axis_angle(&Vector3::z_axis(), yaw) * narrow_local;
+        let width = 2.0 * half.x.min(half.y);
+        assert!(g.feasible, "{half:?}: {:?}", g.reason);
+        assert!(
+            angle_deg(&g.axis, &narrow) <= 5.0,
+            "{half:?}: axis {:?} vs {narrow:?}",
+            g.axis
+        );
+        assert!(
+            line_offset(o, solid.centre_xy()) <= 0.005,
+            "{half:?}: {} m off",
+            line_offset(o, solid.centre_xy())
+        );
+        assert!(
+            (g.width_m - width).abs() <= 0.005,
+            "{half:?}: width {} vs {width}",
+            g.width_m
+        );
+        for q in [&g.p1, &g.p2] {
+            assert!(
+                q.z > 0.0 && q.z < 2.0 * half.z,
+                "{half:?}: contact height {}",
+                q.z
+            );
+        }
+        assert!(
+            (o.centre - Point3::new(0.02, 0.01, half.z)).norm() <= 0.005,
+            "{half:?}: centre {:?}",
+            o.centre
+        );
+        if half.z > 0.08 {
+            assert!(g.centre_shift_m > 0.01, "a tall box is grasped above its centre");
+        }
+        // The hand closes along the axis and approaches perpendicular to it.
+        assert!((g.tcp.rotation * Vector3::y() - g.axis).norm() < 1e-9);
+        assert!(g.approach.dot(&g.axis).abs() < 1e-9);
+    }
+}
+
+#[test]
+fn cylinder_grasp_is_horizontal_through_the_axis() {
+    for (r, h, seed) in [(0.03, 0.1, 5u64), (0.04, 0.07, 6), (0.02, 0.14, 7)] {
+        let solid = Solid::Cylinder {
+            x: -0.03,
+            y: 0.02,
+            r,
+            h,
+        };
+        let p = plan(&single(solid, seed));
+        assert_eq!(p.objects.len(), 1);
+        let o = &p.objects[0];
+        let g = &o.grasp;
+        assert!(g.feasible, "r {r}: {:?}", g.reason);
+        assert!(
+            angle_deg(&g.axis, &Vector3::z()) >= 85.0,
+            "r {r}: axis {:?} not horizontal",
+            g.axis
+        );
+        assert!(
+            line_offset(o, solid.centre_xy()) <= 0.005,
+            "r {r}: {} m off the axis",
+            line_offset(o, solid.centre_xy())
+        );
+        assert!((g.width_m - 2.0 * r).abs() <= 0.006, "r {r}: width {}", g.width_m);
+    }
+}
+
+/// Maps a point or vector of a plan made in a moved frame back by `inv`.
+fn back(inv: &Iso3, p: &Point3) -> Point3 {
+    inv * p
+}
+
+#[test]
+fn plan_is_invariant_under_rigid_motion_of_the_cloud() {
+    let solid = Solid::Box {
+        x: 0.0,
+        y: 0.0,
+        yaw: 0.4,
+        half: Vector3::new(0.03, 0.045, 0.06),
+    };
+    let cloud = single(solid, 11);
+    let moved_by = Iso3::new(Vector3::new(0.7, -0.3, 1.2), Vector3::new(0.4, -0.3, 0.9));
+    let mut moved = cloud.clone();
+    moved.transform(&moved_by);
+    let (a, b) = (plan(&cloud), plan(&moved));
+    assert_eq!(a.objects.len(), 1);
+    assert_eq!(b.objects.len(), 1);
+    let inv = moved_by.inverse();
+    let ta = a.table.unwrap();
+    let tb = b.table.unwrap();
+    let tilt = angle_deg(&ta.normal, &(inv.rotation * tb.normal));
+    assert!(
+        tilt < 0.5,
+        "the table moves with the cloud: {:?} vs {:?} ({tilt}°)",
+        ta.normal,
+        inv.rotation * tb.normal
+    );
+    let (ga, gb) = (&a.objects[0].grasp, &b.objects[0].grasp);
+    assert_eq!(ga.feasible, gb.feasible);
+    assert!(angle_deg(&ga.axis, &(inv.rotation * gb.axis)) <= 3.0);
+    // The contacts may swap sides (p1 is whichever seen face is nearer); compare the pair.
+    let (b1, b2) = (back(&inv, &gb.p1), back(&inv, &gb.p2));
+    let d = ((ga.p1 - b1).norm() + (ga.p2 - b2).norm()).min((ga.p1 - b2).norm() + (ga.p2 - b1).norm());
+    assert!(d <= 0.008, "contacts differ by {d} m");
+    assert!((ga.width_m - gb.width_m).abs() <= 0.003);
+    assert!((ga.centre_shift_m - gb.centre_shift_m).abs() <= 0.004);
+    assert!((a.objects[0].centre - back(&inv, &b.objects[0].centre)).norm() <= 0.003);
+    let approach_b = inv.rotation * gb.approach;
+    assert!(angle_deg(&ga.approach, &approach_b) <= 10.0 || ga.approach.dot(&approach_b) > 0.98);
+}
+
+#[test]
+fn neighbour_pushes_the_roll_away_and_a_low_object_forbids_horizontal_rolls() {
+    // Target: narrow along y (its wide front face is seen), so the axis runs along y and the roll
+    // turns the hand in the x-z plane; the neighbour stands at +x, 20 mm away.
+    let target = Solid::Box {
+        x: 0.0,
+        y: 0.0,
+        yaw: 0.0,
+        half: Vector3::new(0.045, 0.025, 0.025),
+    };
+    let obstacle = Solid::Box {
+        x: 0.095,
+        y: 0.0,
+        yaw: 0.0,
+        half: Vector3::new(0.03, 0.06, 0.12),
+    };
+    let alone = plan(&scene(&[target], viewpoint(), 0.25, 0.001, 0.002, 21));
+    let beside = plan(&scene(&[target, obstacle], viewpoint(), 0.25, 0.001, 0.002, 21));
+    assert_eq!(beside.objects.len(), 2);
+    let (a, b) = (
+        object_at(&alone, Point2::origin()),
+        object_at(&beside, Point2::origin()),
+    );
+    assert!(
+        a.grasp.feasible && b.grasp.feasible,
+        "{:?} {:?}",
+        a.grasp.reason,
+        b.grasp.reason
+    );
+    assert!(angle_deg(&a.grasp.axis, &Vector3::y()) < 5.0 && angle_deg(&b.grasp.axis, &Vector3::y()) < 5.0);
+    let (ra, rb) = (a.grasp.free_range_deg.unwrap(), b.grasp.free_range_deg.unwrap());
+    assert!(
+        rb.1 - rb.0 < ra.1 - ra.0,
+        "the neighbour narrows the free range: {ra:?} → {rb:?}"
+    );
+    assert!(
+        (a.grasp.roll_deg - b.grasp.roll_deg).abs() >= 10.0,
+        "roll {} → {} ({ra:?} → {rb:?})",
+        a.grasp.roll_deg,
+        b.grasp.roll_deg
+    );
+    // The hand body lies behind the TCP (−approach): it must turn away from the neighbour (+x).
+    let toward = Vector3::x();
+    assert!(
+        (-b.grasp.approach).dot(&toward) < (-a.grasp.approach).dot(&toward) - 0.1,
+        "approach {:?} → {:?}",
+        a.grasp.approach,
+        b.grasp.approach
+    );
+    // A low object: the palm hangs below the TCP at ±90°, so the table cuts the range short.
+    assert!(
+        ra.0 > -90.0 && ra.1 < 90.0,
+        "a 5 cm box cannot be taken horizontally: {ra:?}"
+    );
+    // A tall slim one, grasped high up after the shift, can be taken from every side: its top
+    // edges stay inside the circle the palm's front face sweeps about the axis.
+    let tall = Solid::Box {
+        x: 0.0,
+        y: 0.0,
+        yaw: 0.0,
+        half: Vector3::new(0.02, 0.018, 0.09),
+    };
+    let t = plan(&single(tall, 22));
+    assert_eq!(t.objects[0].grasp.free_range_deg, Some((-90.0, 90.0)));
+}
+
+#[test]
+fn too_wide_box_keeps_its_grasp_points() {
+    // The paper's Manner: wider than the 100 mm opening both ways.
+    let solid = Solid::Box {
+        x: 0.0,
+        y: 0.0,
+        yaw: 0.2,
+        half: Vector3::new(0.07, 0.08, 0.04),
+    };
+    let p = plan(&single(solid, 31));
+    assert_eq!(p.objects.len(), 1);
+    let g = &p.objects[0].grasp;
+    assert!(!g.feasible);
+    assert_eq!(g.reason, Some(InfeasibleReason::TooWide));
+    // Across whichever side face the slab saw: 140 or 160 mm.
+    assert!(g.width_m > 0.135 && g.width_m < 0.165, "width {}", g.width_m);
+    let box_x = UnitQuat::from_axis_angle(&Vector3::z_axis(), 0.2) * Vector3::x();
+    assert!(
+        angle_deg(&g.axis, &box_x).min(90.0 - angle_deg(&g.axis, &box_x)) < 5.0,
+        "axis {:?}",
+        g.axis
+    );
+    assert!((g.p2 - g.p1).norm() > 0.1 && line_offset(&p.objects[0], Point2::origin()) < 0.005);
+    assert_eq!(
+        g.centre_shift_m, 0.0,
+        "the reported points are the unshifted ones"
+    );
+    let json = plan_to_json(&p);
+    assert_eq!(json["objects"][0]["grasp"]["reason"], "too_wide");
+}
+
+#[test]
+fn bad_and_degenerate_clouds_give_clear_results() {
+    let g = GripperSpec::default_hand();
+    let planners: [&dyn GraspPlanner; 2] = [&PaperPlanner::default(), &CentroidAxisPlanner::default()];
+    let table_only = scene(&[], viewpoint(), 0.2, 0.001, 0.0, 41);
+    for planner in planners {
+        assert!(
+            planner
+                .plan(&PointCloud::default(), &g)
+                .unwrap()
+                .objects
+                .is_empty()
+        );
+        let one = PointCloud::from_points(vec![Point3::new(0.1, 0.2, 0.3)]);
+        assert!(planner.plan(&one, &g).unwrap().objects.is_empty());
+        let nan = PointCloud::from_points(vec![Point3::new(f64::NAN, 1.0, f64::INFINITY); 1000]);
+        assert!(planner.plan(&nan, &g).unwrap().objects.is_empty());
+        let p = planner.plan(&table_only, &g).unwrap();
+        assert!(p.objects.is_empty());
+        assert!(p.table.expect("the table is found").normal.z > 0.99);
+    }
+    // NaN points mixed into a real scene change nothing.
+    let solid = Solid::Box {
+        x: 0.0,
+        y: 0.0,
+        yaw: 0.3,
+        half: Vector3::new(0.03, 0.04, 0.05),
+    };
+    let clean = single(solid, 42);
+    let mut dirty = clean.clone();
+    let mut pts = dirty.points.clone();
+    for k in (0..pts.len()).step_by(97) {
+        pts.insert(k, Point3::new(f64::NAN, 0.0, 0.0));
+    }
+    dirty = PointCloud {
+        points: pts,
+        viewpoint: dirty.viewpoint,
+        ..PointCloud::default()
+    };
+    dirty.width = dirty.points.len();
+    dirty.height = 1;
+    let (a, b) = (plan(&clean), plan(&dirty));
+    assert_eq!(a.objects.len(), b.objects.len());
+    assert!((a.objects[0].grasp.p1 - b.objects[0].grasp.p1).norm() < 0.003);
+}
+
+#[test]
+fn two_million_points_plan_without_trouble() {
+    // A dense cloud (2 M points: 10 M takes several seconds in the front end's voxel filter and
+    // ~1 GB, too much for a unit test; benches/planner_memory.rs measures 1 M).
+    let solid = Solid::Box {
+        x: 0.0,
+        y: 0.0,
+        yaw: 0.5,
+        half: Vector3::new(0.03, 0.045, 0.05),
+    };
+    let base = single(solid, 51);
+    let mut rng = ChaCha8Rng::seed_from_u64(52);
+    let jitter = Normal::new(0.0, 0.0003).unwrap();
+    let mut pts = Vec::with_capacity(2_000_000);
+    while pts.len() < 2_000_000 {
+        for p in &base.points {
+            if pts.len() == 2_000_000 {
+                break;
+            }
+            pts.push(
+                p + Vector3::new(
+                    jitter.sample(&mut rng),
+                    jitter.sample(&mut rng),
+                    jitter.sample(&mut rng),
+                ),
+            );
+        }
+    }
+    let mut dense = PointCloud::from_points(pts);
+    dense.viewpoint = base.viewpoint;
+    let p = plan(&dense);
+    assert_eq!(p.objects.len(), 1);
+    assert!(p.objects[0].grasp.feasible, "{:?}", p.objects[0].grasp.reason);
+    assert!((p.objects[0].grasp.width_m - 0.06).abs() < 0.006);
+}
+
+#[test]
+fn plans_are_deterministic_and_planners_share_the_front_end() {
+    let solids = [
+        Solid::Box {
+            x: -0.08,
+            y: 0.0,
+            yaw: 0.2,
+            half: Vector3::new(0.03, 0.04, 0.05),
+        },
+        Solid::Cylinder {
+            x: 0.08,
+            y: 0.03,
+            r: 0.03,
+            h: 0.09,
+        },
+    ];
+    let cloud = scene(&solids, viewpoint(), 0.25, 0.001, 0.002, 61);
+    let g = GripperSpec::default_hand();
+    let (a, b) = (plan(&cloud), plan(&cloud));
+    assert_eq!(a.objects, b.objects, "same input, same plan");
+    assert_eq!(a.objects.len(), 2);
+    // Objects are ordered by distance to the viewpoint.
+    let vp = viewpoint();
+    assert!((a.objects[0].centre - vp).norm() <= (a.objects[1].centre - vp).norm());
+    assert!(a.objects.iter().enumerate().all(|(i, o)| o.id == i));
+    let base = CentroidAxisPlanner::default().plan(&cloud, &g).unwrap();
+    assert_eq!(base.objects.len(), 2);
+    for (x, y) in a.objects.iter().zip(&base.objects) {
+        assert_eq!(x.n_points, y.n_points, "identical segmentation");
+        assert!((x.centre - y.centre).norm() < 1e-12);
+    }
+    assert_eq!(CentroidAxisPlanner::default().name(), "centroid_axis");
+    assert_eq!(PaperPlanner::default().name(), "paper");
+}
+
+#[test]
+fn plan_json_has_the_documented_shape() {
+    let solid = Solid::Box {
+        x: 0.0,
+        y: 0.0,
+        yaw: 0.3,
+        half: Vector3::new(0.03, 0.04, 0.05),
+    };
+    let p = plan(&single(solid, 71));
+    let v = plan_to_json(&p);
+    let o = &v["objects"][0];
+    for k in ["id", "n_points", "centre", "bbox", "grasp", "hull", "top_plane"] {
+        assert!(!o[k].is_null(), "objects[0].{k}");
+    }
+    for k in [
+        "p1",
+        "p2",
+        "axis",
+        "tcp",
+        "roll_deg",
+        "width_m",
+        "feasible",
+        "reason",
+        "approach",
+        "free_range_deg",
+    ] {
+        assert!(o["grasp"].get(k).is_some(), "grasp.{k}");
+    }
+    assert!(o["grasp"]["reason"].is_null() && o["grasp"]["feasible"] == true);
+    let q = &o["grasp"]["tcp"]["quaternion_wxyz"];
+    let tcp = p.objects[0].grasp.tcp;
+    let wxyz = [tcp.rotation.w, tcp.rotation.i, tcp.rotation.j, tcp.rotation.k];
+    for (i, w) in wxyz.iter().enumerate() {
+        assert!((q[i].as_f64().unwrap() - w).abs() < 1e-12);
+    }
+    assert_eq!(o["grasp"]["p1"].as_array().unwrap().len(), 3);
+    assert!(v["table"]["normal"].is_array() && v["table"]["offset"].is_number());
+    for k in [
+        "filter",
+        "smooth",
+        "mesh",
+        "segmentation",
+        "grasp_points",
+        "grasp_angle",
+        "overall",
+    ] {
+        assert!(v["timings_ms"][k].as_f64().unwrap() >= 0.0, "timings_ms.{k}");
+    }
+    let t = &p.timings_ms;
+    assert!(t.overall >= t.filter + t.smooth + t.grasp_points + t.grasp_angle);
+    // Partial settings files load (serde defaults).
+    let s: PlannerSettings = serde_json::from_str(r#"{"points": {"slab_thickness_m": 0.005}}"#).unwrap();
+    assert_eq!(s.points.slab_thickness_m, 0.005);
+    assert_eq!(s.pose, Default::default());
+}
+
+#[test]
+fn plan_figure_shows_hull_centre_and_grasp_points() {
+    let solids = [
+        Solid::Box {
+            x: -0.08,
+            y: 0.0,
+            yaw: 0.2,
+            half: Vector3::new(0.03, 0.04, 0.1),
+        },
+        Solid::Cylinder {
+            x: 0.08,
+            y: 0.03,
+            r: 0.03,
+            h: 0.09,
+        },
+    ];
+    let mut cloud = scene(&solids, viewpoint(), 0.25, 0.001, 0.002, 81);
+    cloud.colors = Some(
+        cloud
+            .points
+            .iter()
+            .map(|p| [(p.z * 2000.0).min(255.0) as u8, 90, 160])
+            .collect(),
+    );
+    let p = plan(&cloud);
+    assert!(
+        p.objects.iter().any(|o| o.grasp.centre_shift_m > 0.0),
+        "the tall box is shifted"
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("plan.png");
+    graspsim::report::plan_figure::draw_plan_figure(&cloud, &p, &GripperSpec::default_hand(), &path).unwrap();
+    let img = image::open(&path).unwrap().to_rgb8();
+    assert_eq!(img.dimensions(), (1600, 800));
+    let count = |rgb: [u8; 3]| img.pixels().filter(|px| px.0 == rgb).count();
+    assert!(count([0, 255, 0]) > 100, "green grasp points");
+    assert!(count([255, 255, 0]) > 50, "yellow centres");
+    assert!(count([255, 0, 0]) > 50, "red hull lines and shifted centre");
+}
+
+/// Random point sets with duplicates and collinear runs.
+fn point_sets() -> impl Strategy<Value = Vec<Point2>> {
+    let grid = prop::collection::vec((-5i32..5, -5i32..5), 0..60).prop_map(|v| {
+        v.into_iter()
+            .map(|(x, y)| Point2::new(x as f64 * 0.01, y as f64 * 0.01))
+            .collect()
+    });
+    let free = prop::collection::vec((-1.0f64..1.0, -1.0f64..1.0), 0..200)
+        .prop_map(|v| v.into_iter().map(|(x, y)| Point2::new(x, y)).collect());
+    prop_oneof![grid, free]
+}
+
+proptest! {
+    #[test]
+    fn hull_contains_all_points_and_is_convex_ccw(points in point_sets()) {
+        let hull = convex_hull_2d(&points);
+        prop_assert!(hull.iter().all(|&i| i < points.len()), "hull vertices are input points");
+        let mut seen = hull.clone();
+        seen.sort_unstable();
+        seen.dedup();
+        prop_assert_eq!(seen.len(), hull.len(), "no vertex twice");
+        let h: Vec<Point2> = hull.iter().map(|&i| points[i]).collect();
+        if h.len() >= 3 {
+            for k in 0..h.len() {
+                let (a, b, c) = (&h[k], &h[(k + 1) % h.len()], &h[(k + 2) % h.len()]);
+                prop_assert!(cross2(a, b, c) > 0.0, "strictly convex, counter-clockwise");
+            }
+            for p in &points {
+                for k in 0..h.len() {
+                    prop_assert!(cross2(&h[k], &h[(k + 1) % h.len()], p) >= -1e-12, "{:?} outside", p);
+                }
+            }
+        } else if !points.is_empty() {
+            // Degenerate: every point lies on the segment (or the single point).
+            let (a, b) = (h[0], *h.last().unwrap());
+            for p in &points {
+                prop_assert!(cross2(&a, &b, p).abs() <= 1e-12);
+                let t = (p - a).dot(&(b - a));
+                prop_assert!(t >= -1e-12 && t <= (b - a).norm_squared() + 1e-12);
+            }
+        }
+    }
+}
