@@ -3,11 +3,14 @@
 //! rayon pools of 1 and 2 threads.
 //!
 //! `cargo bench --bench icp`. Prints the pose error each ICP variant reaches first, so speed is
-//! never reported without the accuracy it buys.
+//! never reported without the accuracy it buys. `point_to_plane` and `local_planes` are given the
+//! target normals / planes (estimated once, outside the timing, as `normals` times); `register`
+//! includes estimating the planes it needs.
 
 use std::hint::black_box;
+use std::time::Duration;
 
-use criterion::{Criterion, criterion_group, criterion_main};
+use criterion::{Criterion, SamplingMode, criterion_group, criterion_main};
 use graspsim::cloud::PointCloud;
 use graspsim::cloud::normals::{NormalSettings, estimate_local_planes, estimate_normals};
 use graspsim::math::Iso3;
@@ -70,7 +73,10 @@ fn bench(c: &mut Criterion) {
     report("register", &views, &registered().expect("ICP runs"));
 
     let mut group = c.benchmark_group("icp");
-    group.sample_size(20);
+    group
+        .sample_size(20)
+        .sampling_mode(SamplingMode::Flat)
+        .measurement_time(Duration::from_secs(8));
     for threads in [1, 2] {
         let pool = pool(threads);
         group.bench_function(format!("point_to_plane_100k/threads={threads}"), |b| {

@@ -94,7 +94,7 @@ fn sweep_per_object(c: &mut Criterion) {
             continue;
         };
         let opening = (gp.width_m + gripper.approach_clearance_m).min(gripper.max_opening_m);
-        let hand = HandModel::new(&gripper, opening, collision.point_margin_m);
+        let hand = HandModel::for_checks(&gripper, opening, collision, 0.0);
         let r = sweep(&frame, &hand, &obstacles, own, seg.table.as_ref(), &s.pose);
         eprintln!(
             "object {j}: {} points, {} candidates, {} rolls, free range {:?}",

@@ -137,9 +137,11 @@ pub fn campaign(
     let out = out.unwrap_or_else(|| std::path::PathBuf::from("results").join(&spec.name));
     let threads = threads.unwrap_or(0);
     let used_threads = if threads == 0 { std::thread::available_parallelism().map_or(1, |n| n.get()) } else { threads };
-    let runner = TrialRunner::new(models, &trials, campaign_path);
+    let runner = TrialRunner::new(models, &trials);
     let run = |t: &graspsim::campaign::TrialSpec| runner.run(t);
     let started = std::time::Instant::now();
+    eprintln!("sensing and planning {} trials' scenes on {used_threads} threads", trials.len());
+    runner.prepare(&trials, used_threads);
     let records = run_campaign(&trials, &run, &out, &RunOptions { threads, resume, progress: true })?;
     let wall_s = started.elapsed().as_secs_f64();
     let command = std::env::args().collect::<Vec<_>>().join(" ");

@@ -300,7 +300,16 @@ fn plan_is_invariant_under_rigid_motion_of_the_cloud() {
     assert!((ga.centre_shift_m - gb.centre_shift_m).abs() <= 0.004);
     assert!((a.objects[0].centre - back(&inv, &b.objects[0].centre)).norm() <= 0.003);
     let approach_b = inv.rotation * gb.approach;
-    assert!(angle_deg(&ga.approach, &approach_b) <= 10.0 || ga.approach.dot(&approach_b) > 0.98);
+    assert!(
+        angle_deg(&ga.approach, &approach_b) <= 10.0,
+        "approach {:?} vs {:?}: roll {} in {:?} vs {} in {:?}",
+        ga.approach,
+        approach_b,
+        ga.roll_deg,
+        ga.free_range_deg,
+        gb.roll_deg,
+        gb.free_range_deg
+    );
 }
 
 #[test]
@@ -447,9 +456,9 @@ fn bad_and_degenerate_clouds_give_clear_results() {
 }
 
 #[test]
-fn two_million_points_plan_without_trouble() {
-    // A dense cloud (2 M points: 10 M takes several seconds in the front end's voxel filter and
-    // ~1 GB, too much for a unit test; benches/planner_memory.rs measures 1 M).
+fn ten_million_points_plan_without_trouble() {
+    // The same scan repeated with sub-millimetre jitter up to 10 M points (about 240 MB of points;
+    // the front end's voxel filter brings it back to scan density).
     let solid = Solid::Box {
         x: 0.0,
         y: 0.0,
@@ -457,21 +466,17 @@ fn two_million_points_plan_without_trouble() {
         half: Vector3::new(0.03, 0.045, 0.05),
     };
     let base = single(solid, 51);
+    let n = 10_000_000;
     let mut rng = ChaCha8Rng::seed_from_u64(52);
-    let jitter = Normal::new(0.0, 0.0003).unwrap();
-    let mut pts = Vec::with_capacity(2_000_000);
-    while pts.len() < 2_000_000 {
-        for p in &base.points {
-            if pts.len() == 2_000_000 {
-                break;
-            }
-            pts.push(
-                p + Vector3::new(
-                    jitter.sample(&mut rng),
-                    jitter.sample(&mut rng),
-                    jitter.sample(&mut rng),
-                ),
+    let mut pts = Vec::with_capacity(n);
+    while pts.len() < n {
+        for p in base.points.iter().take(n - pts.len()) {
+            let j = Vector3::new(
+                rng.random_range(-5e-4..5e-4),
+                rng.random_range(-5e-4..5e-4),
+                rng.random_range(-5e-4..5e-4),
             );
+            pts.push(p + j);
         }
     }
     let mut dense = PointCloud::from_points(pts);

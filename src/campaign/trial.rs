@@ -24,7 +24,6 @@ use crate::sensor::Modality;
 use crate::world::{CompiledScene, Models, Scene};
 use std::cell::RefCell;
 use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
 use std::sync::{Arc, OnceLock};
 
 /// Names of the planners a campaign may use.
@@ -68,7 +67,6 @@ thread_local! {
 /// Runs trials of one campaign; `run` is the closure given to [`crate::campaign::run_campaign`].
 pub struct TrialRunner<'a> {
     models: &'a Models,
-    spec_dir: PathBuf,
     sensor: SensorSettings,
     exec: TrialSettings,
     scenes: BTreeMap<String, Shared<CompiledScene>>,
@@ -77,9 +75,8 @@ pub struct TrialRunner<'a> {
 }
 
 impl<'a> TrialRunner<'a> {
-    /// Prepares the caches for `trials` (paths of scene files are relative to `spec_path`'s
-    /// directory, as the campaign's expansion left them).
-    pub fn new(models: &'a Models, trials: &[TrialSpec], spec_path: &Path) -> TrialRunner<'a> {
+    /// Prepares the caches for `trials` (as [`crate::campaign::expand`] made them).
+    pub fn new(models: &'a Models, trials: &[TrialSpec]) -> TrialRunner<'a> {
         let mut scenes = BTreeMap::new();
         let mut sensed = BTreeMap::new();
         let mut plans = BTreeMap::new();
@@ -92,7 +89,6 @@ impl<'a> TrialRunner<'a> {
         }
         TrialRunner {
             models,
-            spec_dir: spec_path.parent().map(Path::to_path_buf).unwrap_or_default(),
             sensor: SensorSettings::default(),
             exec: TrialSettings::default(),
             scenes,
@@ -105,10 +101,8 @@ impl<'a> TrialRunner<'a> {
         let cell = self.scenes.get(&spec.scene_name).ok_or("trial not known to this runner")?;
         cell.get_or_init(|| {
             let scene = match &spec.scene {
-                SceneRef::File(path) => {
-                    let path = if path.is_absolute() { path.clone() } else { self.spec_dir.join(path) };
-                    Scene::load(&path, &self.models.library, &self.models.world)
-                }
+                // Expansion already resolved the path against the campaign file's directory.
+                SceneRef::File(path) => Scene::load(path, &self.models.library, &self.models.world),
                 SceneRef::Random { target, neighbours, placement_seed } => {
                     let mut names = vec![target.clone()];
                     names.extend(neighbours.iter().cloned());
@@ -148,6 +142,49 @@ impl<'a> TrialRunner<'a> {
             planner.plan(&sensed.cloud, &self.models.gripper).map(Arc::new).map_err(|e| e.to_string())
         })
         .clone()
+    }
+
+    /// Senses and plans everything `trials` need, in parallel over distinct scenes, modalities and
+    /// planners, so that trials later find their cloud and plan ready instead of waiting for one
+    /// another. Optional (each trial would otherwise fill the caches itself); the results are the
+    /// same either way. A panic here is swallowed: the trial that needs the value meets it again
+    /// inside the campaign runner, which records it as `crashed`.
+    pub fn prepare(&self, trials: &[TrialSpec], threads: usize) {
+        use rayon::prelude::*;
+        let mut firsts: BTreeMap<(String, Modality, u32, String), &TrialSpec> = BTreeMap::new();
+        for t in trials {
+            firsts.entry((t.scene_name.clone(), t.modality, t.repetition, t.planner.clone())).or_insert(t);
+        }
+        let work: Vec<&TrialSpec> = firsts.into_values().collect();
+        let Ok(pool) = rayon::ThreadPoolBuilder::new().num_threads(threads).build() else { return };
+        let quiet = |f: &mut dyn FnMut()| {
+            let _ = std::panic::catch_unwind(std::panic::AssertUnwindSafe(f));
+        };
+        pool.install(|| {
+            // Sensing first (one per scene, modality and repetition), then the plans.
+            let mut sensing: Vec<&TrialSpec> = Vec::new();
+            for t in &work {
+                if !sensing.iter().any(|s| (s.scene_name == t.scene_name) && s.modality == t.modality && s.repetition == t.repetition) {
+                    sensing.push(t);
+                }
+            }
+            sensing.par_iter().for_each(|t| {
+                quiet(&mut || {
+                    if let Ok(c) = self.scene(t) {
+                        let _ = self.sensed(t, &c);
+                    }
+                })
+            });
+            work.par_iter().for_each(|t| {
+                quiet(&mut || {
+                    if let Ok(c) = self.scene(t)
+                        && let Ok(s) = self.sensed(t, &c)
+                    {
+                        let _ = self.plan(t, &s);
+                    }
+                })
+            });
+        });
     }
 
     /// Runs one trial. Never panics on its own account; a harness failure becomes `crashed`.

@@ -10,7 +10,7 @@
 //! points; an isolated outlier stays isolated after down-sampling, so it is removed all the same.
 
 use crate::cloud::PointCloud;
-use crate::cloud::grid::{self, OffsetsWithin, PointGrid, dist2, insert_best, is_finite_point};
+use crate::cloud::grid::{self, PointGrid, dist2, insert_best, is_finite_point};
 use crate::math::Point3;
 use serde::{Deserialize, Serialize};
 
@@ -45,8 +45,9 @@ pub struct FilterSettings {
     /// Keep only points inside this box (cloud frame, metres). Default `None` (no crop).
     pub crop: Option<Aabb>,
     /// Voxel edge for down-sampling, metres; 0 (or any non-positive value) turns it off.
-    /// Default 0.003 (3 mm: a 200k-point table scan becomes about 40k points, dense enough for the
-    /// 1 cm Delaunay edge threshold of [`crate::segment::SegmentSettings`]).
+    /// Default 0.004 (4 mm: the 200k-point synthetic table scene becomes about 55k points, still
+    /// dense enough for the 1 cm Delaunay edge threshold of [`crate::segment::SegmentSettings`];
+    /// 3 mm gives 90k points and roughly doubles the time of the later stages).
     pub voxel_size_m: f64,
     /// Neighbours per point for statistical outlier removal; 0 turns it off. Default 8.
     pub outlier_k: usize,
@@ -57,13 +58,20 @@ pub struct FilterSettings {
 
 impl Default for FilterSettings {
     fn default() -> Self {
-        FilterSettings { crop: None, voxel_size_m: 0.003, outlier_k: 8, outlier_std_ratio: 2.5 }
+        FilterSettings {
+            crop: None,
+            voxel_size_m: 0.004,
+            outlier_k: 8,
+            outlier_std_ratio: 2.5,
+        }
     }
 }
 
 /// Indices of the finite points, ascending.
 pub fn finite_indices(points: &[Point3]) -> Vec<usize> {
-    (0..points.len()).filter(|&i| is_finite_point(&points[i])).collect()
+    (0..points.len())
+        .filter(|&i| is_finite_point(&points[i]))
+        .collect()
 }
 
 /// Indices of the finite points inside `aabb` (boundary included), ascending.
@@ -127,7 +135,13 @@ pub fn statistical_outlier_indices(points: &[Point3], k: usize, std_ratio: f64) 
 
 /// [`statistical_outlier_indices`] with a given grid over `points`; `finite` lists the finite
 /// points, ascending.
-fn sor_with_grid(points: &[Point3], grid: &PointGrid, finite: Vec<usize>, k: usize, std_ratio: f64) -> Vec<usize> {
+fn sor_with_grid(
+    points: &[Point3],
+    grid: &PointGrid,
+    finite: Vec<usize>,
+    k: usize,
+    std_ratio: f64,
+) -> Vec<usize> {
     let mean_dist = mean_knn_distances(points, grid, k, SOR_CAP_CELLS);
     let (mut sum, mut sum_sq) = (0.0, 0.0);
     for &i in &finite {
@@ -147,11 +161,11 @@ const SOR_CAP_CELLS: usize = 2;
 /// Mean distance of every finite point to its `k` nearest other points, each distance capped at
 /// `cap_cells` grid cells; NaN for non-finite points.
 ///
-/// Batched per grid cell: the 3×3×3 block of a cell is gathered once into contiguous `f32` offset
-/// arrays for all its points; each point's squared distances to the block are computed in one
-/// vectorisable loop and the k + 1 smallest kept (the point itself is the first, at distance 0).
-/// When the k-th distance exceeds one cell (the block no longer certifies it) the point falls back
-/// to an exact ring search in double precision.
+/// Batched per grid cell: the 3×3×3 block of a cell is looked up once for all its points; each
+/// point's candidates within one cell size are found by [`PointGrid::distances_within`] (single
+/// precision, four at a time) and the k + 1 smallest kept (the point itself among them, at
+/// distance 0). When fewer than k + 1 lie within one cell (the block no longer certifies the k-th
+/// distance) the point falls back to an exact ring search in double precision.
 fn mean_knn_distances(points: &[Point3], grid: &PointGrid, k: usize, cap_cells: usize) -> Vec<f64> {
     let mut out = vec![f64::NAN; points.len()];
     let pos = grid.slot_positions();
@@ -161,42 +175,32 @@ fn mean_knn_distances(points: &[Point3], grid: &PointGrid, k: usize, cap_cells: 
     let certified2 = (cell * cell) as f32;
     let mut ranges = Vec::with_capacity(9);
     let mut ring = Vec::with_capacity(64);
-    let mut within = OffsetsWithin::default();
-    let mut keys: Vec<u32> = Vec::new();
+    let mut d2: Vec<f32> = Vec::new();
     let mut best: Vec<(f64, usize)> = Vec::with_capacity(k + 1);
+    let mut near: Vec<f32> = Vec::new();
     for c in 0..grid.num_cells() {
         grid.cell_block(c, 1, &mut ranges);
-        let cand = PointGrid::range_len(&ranges);
-        if keys.len() < cand + 4 {
-            keys.resize(cand + 4, 0);
-        }
-        // Neighbouring points have similar k-th distances: the previous point's (with a margin)
-        // bounds the candidates worth sorting; if too few fall inside, the full cell radius is used.
-        let mut bound2 = certified2;
+        // Neighbouring points have similar k-th distances: candidates beyond 1.3 times the
+        // previous point's are set aside before the selection (unless too few remain).
+        let mut hint2 = f32::INFINITY;
         for s in grid.cell_slots(c) {
-            let q = grid.offset_of(&pos[s]);
-            let mut m = grid.offsets_within(&ranges, q, bound2, &mut within);
-            if m <= k && bound2 < certified2 {
-                m = grid.offsets_within(&ranges, q, certified2, &mut within);
-            }
+            // Candidates within one cell: if at least k + 1 (the point itself among them, at
+            // distance 0), the k nearest are certified to be among them.
+            let m = grid.distances_within(&ranges, grid.offset_of(&pos[s]), certified2, &mut d2);
             if m > k {
-                // The k + 1 smallest squared distances (the point itself, at 0, among them):
-                // non-negative floats order like their bit patterns.
-                let bits: &mut [u32] = &mut keys[..m];
-                for (b, d) in bits.iter_mut().zip(&within.d2[..m]) {
-                    *b = d.to_bits();
+                if near.len() < m {
+                    near.resize(m, 0.0);
                 }
-                // Few candidates pass the adaptive bound: sorting them (small-sort networks) beats
-                // selection; many (first point of a cell) are selected.
-                if m <= 24 {
-                    bits.sort_unstable();
-                } else {
-                    bits.select_nth_unstable(k);
+                let mut j = 0;
+                for &d in &d2[..m] {
+                    near[j] = d;
+                    j += (d <= hint2) as usize;
                 }
-                let kth = f32::from_bits(bits[k]);
-                bound2 = (kth * 1.6).min(certified2);
-                let total: f64 = bits[..=k].iter().map(|&b| (f32::from_bits(b) as f64).sqrt().min(cap)).sum();
-                out[idx[s] as usize] = total / k as f64;
+                let pool = if j > k { &mut near[..j] } else { &mut d2[..m] };
+                let (sum, kth2) = sum_sqrt_smallest(pool, k + 1);
+                hint2 = kth2 * 1.69;
+                // All within one cell, below the cap.
+                out[idx[s] as usize] = sum / k as f64;
                 continue;
             }
             // Sparse neighbourhood: exact search over rings of cells.
@@ -212,7 +216,9 @@ fn mean_knn_distances(points: &[Point3], grid: &PointGrid, k: usize, cap_cells: 
             // Certified radius after visiting rings 0..=r is r cells.
             let mut reached = 1;
             let last_ring = cap_cells.min(grid.span_cells());
-            while reached < last_ring && !(best.len() == k && best[k - 1].0 <= (reached as f64 * cell).powi(2)) {
+            while reached < last_ring
+                && !(best.len() == k && best[k - 1].0 <= (reached as f64 * cell).powi(2))
+            {
                 reached += 1;
                 grid.cell_ring(c, reached, &mut ring);
                 for r in &ring {
@@ -221,11 +227,43 @@ fn mean_knn_distances(points: &[Point3], grid: &PointGrid, k: usize, cap_cells: 
                     }
                 }
             }
-            let total: f64 = best.iter().map(|e| e.0.sqrt().min(cap)).sum::<f64>() + (k - best.len()) as f64 * cap;
+            let total: f64 =
+                best.iter().map(|e| e.0.sqrt().min(cap)).sum::<f64>() + (k - best.len()) as f64 * cap;
             out[idx[s] as usize] = total / k as f64;
         }
     }
     out
+}
+
+/// Sum of the square roots of the `j` smallest values of `d2` (all of them when fewer) and the
+/// largest of those values; reorders `d2`.
+fn sum_sqrt_smallest(d2: &mut [f32], j: usize) -> (f64, f32) {
+    let j = j.min(d2.len());
+    if j == 0 {
+        return (0.0, 0.0);
+    }
+    if d2.len() - j <= 8 {
+        // A few too many: move the largest to the back one at a time (branch-free max scans beat
+        // a general selection at this size).
+        let mut len = d2.len();
+        while len > j {
+            let (mut at, mut top) = (0, d2[0]);
+            for (i, &v) in d2[..len].iter().enumerate() {
+                let larger = v >= top;
+                at = if larger { i } else { at };
+                top = if larger { v } else { top };
+            }
+            d2.swap(at, len - 1);
+            len -= 1;
+        }
+    } else {
+        d2.select_nth_unstable_by(j - 1, f32::total_cmp);
+    }
+    let head = &d2[..j];
+    (
+        head.iter().map(|&d| (d as f64).sqrt()).sum(),
+        head.iter().copied().fold(0.0, f32::max),
+    )
 }
 
 /// The whole geometric filter: finite points, then [`crop_indices`] (when `crop` is set), then
@@ -244,7 +282,10 @@ pub fn filter(cloud: &PointCloud, settings: &FilterSettings) -> Vec<usize> {
             voxel_downsample_indices(points, settings.voxel_size_m)
         } else {
             let sub = subset(&kept);
-            voxel_downsample_indices(&sub, settings.voxel_size_m).into_iter().map(|j| kept[j]).collect()
+            voxel_downsample_indices(&sub, settings.voxel_size_m)
+                .into_iter()
+                .map(|j| kept[j])
+                .collect()
         };
     }
     if settings.outlier_k > 0 && settings.outlier_std_ratio.is_finite() && kept.len() > settings.outlier_k {
@@ -261,7 +302,10 @@ pub fn filter(cloud: &PointCloud, settings: &FilterSettings) -> Vec<usize> {
         };
         if let Some(grid) = grid {
             let all: Vec<usize> = (0..sub.len()).collect();
-            kept = sor_with_grid(&sub, &grid, all, k, settings.outlier_std_ratio).into_iter().map(|j| kept[j]).collect();
+            kept = sor_with_grid(&sub, &grid, all, k, settings.outlier_std_ratio)
+                .into_iter()
+                .map(|j| kept[j])
+                .collect();
         }
     }
     kept
@@ -326,11 +370,23 @@ mod tests {
     fn voxel_output_has_one_point_per_occupied_voxel() {
         let mut rng = ChaCha8Rng::seed_from_u64(9);
         let pts: Vec<Point3> = (0..20_000)
-            .map(|_| Point3::new(rng.random_range(-0.2..0.2), rng.random_range(-0.2..0.2), rng.random_range(0.0..0.05)))
+            .map(|_| {
+                Point3::new(
+                    rng.random_range(-0.2..0.2),
+                    rng.random_range(-0.2..0.2),
+                    rng.random_range(0.0..0.05),
+                )
+            })
             .collect();
         let v = 0.01;
         let kept = voxel_downsample_indices(&pts, v);
-        let key = |p: &Point3| [(p.x / v).floor() as i64, (p.y / v).floor() as i64, (p.z / v).floor() as i64];
+        let key = |p: &Point3| {
+            [
+                (p.x / v).floor() as i64,
+                (p.y / v).floor() as i64,
+                (p.z / v).floor() as i64,
+            ]
+        };
         let occupied: std::collections::BTreeSet<_> = pts.iter().map(key).collect();
         let kept_keys: std::collections::BTreeSet<_> = kept.iter().map(|&i| key(&pts[i])).collect();
         assert_eq!(kept.len(), occupied.len());
@@ -356,10 +412,34 @@ mod tests {
         let grid = PointGrid::with_occupancy(pts, 6.0).unwrap();
         let fast = mean_knn_distances(pts, &grid, 6, 1_000_000);
         for i in (0..pts.len()).step_by(211) {
-            let mut d: Vec<f64> = (0..pts.len()).filter(|&j| j != i).map(|j| (pts[j] - pts[i]).norm()).collect();
+            let mut d: Vec<f64> = (0..pts.len())
+                .filter(|&j| j != i)
+                .map(|j| (pts[j] - pts[i]).norm())
+                .collect();
             d.sort_by(f64::total_cmp);
             let brute = d[..6].iter().sum::<f64>() / 6.0;
-            assert!((fast[i] - brute).abs() < 1e-7, "point {i}: {} vs {brute}", fast[i]);
+            assert!(
+                (fast[i] - brute).abs() < 1e-7,
+                "point {i}: {} vs {brute}",
+                fast[i]
+            );
+        }
+    }
+
+    #[test]
+    fn smallest_sums_match_sorting() {
+        let mut rng = ChaCha8Rng::seed_from_u64(4);
+        for len in [1usize, 5, 9, 12, 17, 40] {
+            for keep in [1usize, 3, 9] {
+                let v: Vec<f32> = (0..len).map(|_| rng.random_range(0.0..1.0)).collect();
+                let mut sorted = v.clone();
+                sorted.sort_by(f32::total_cmp);
+                let j = keep.min(len);
+                let expected: f64 = sorted[..j].iter().map(|&d| (d as f64).sqrt()).sum();
+                let (sum, top) = sum_sqrt_smallest(&mut v.clone(), keep);
+                assert!((sum - expected).abs() < 1e-9, "len {len} keep {keep}");
+                assert_eq!(top, sorted[j - 1]);
+            }
         }
     }
 
@@ -381,7 +461,10 @@ mod tests {
         pts.push(Point3::new(f64::INFINITY, 0.0, 0.0));
         let cloud = PointCloud::from_points(pts.clone());
         let settings = FilterSettings {
-            crop: Some(Aabb::new(Point3::new(-1.0, -1.0, -1.0), Point3::new(1.0, 1.0, 1.0))),
+            crop: Some(Aabb::new(
+                Point3::new(-1.0, -1.0, -1.0),
+                Point3::new(1.0, 1.0, 1.0),
+            )),
             voxel_size_m: 0.006,
             outlier_k: 8,
             outlier_std_ratio: 2.0,

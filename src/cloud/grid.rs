@@ -1,11 +1,13 @@
 //! A uniform spatial grid over a point set: occupied cells only, points stored cell by cell.
 //!
-//! This is the neighbour search of the pre-processing and segmentation stages. Building it is
-//! O(n) (an LSD radix sort of the cell keys), queries look at the 3×3×3 block (or wider rings) of
-//! cells around the query, and the points of each cell lie contiguously in memory, so the per-cell
-//! batched loops of [`crate::cloud::filter`] and [`crate::cloud::smooth`] scan contiguous slices.
-//! For the clouds of a table scene (surfaces sampled every few millimetres) this is several times
-//! faster than a k-d tree, and it needs no allocation per query.
+//! This is the neighbour search of the pre-processing stages. Building it is O(n) (an LSD radix
+//! sort of the cell keys); queries look at the 3×3×3 block (or wider rings) of cells around the
+//! query. The points of each cell lie contiguously, and the cells of one x-row of a block are
+//! consecutive, so a block is nine contiguous slices; the grid keeps a single-precision
+//! structure-of-arrays copy of the positions ([`PointGrid::slot_offsets`]) that
+//! [`PointGrid::offsets_within`] and [`PointGrid::distances_within`] scan four points at a time
+//! and compact without branches. For the clouds of a table scene (surfaces sampled every few
+//! millimetres) this is several times faster than a k-d tree, and queries allocate nothing.
 //!
 //! Cells are cubes of side `cell_m` (metres, in the cloud's frame) aligned to the origin of that
 //! frame: the cell of a point p is `floor(p / cell_m)` per axis. Non-finite points are not stored.
@@ -44,7 +46,11 @@ fn floor_i64(t: f64) -> i64 {
 /// Integer cell coordinates of a point (saturating for huge values).
 #[inline]
 fn cell_coords(p: &Point3, inv_cell: f64) -> [i64; 3] {
-    [floor_i64(p.x * inv_cell), floor_i64(p.y * inv_cell), floor_i64(p.z * inv_cell)]
+    [
+        floor_i64(p.x * inv_cell),
+        floor_i64(p.y * inv_cell),
+        floor_i64(p.z * inv_cell),
+    ]
 }
 
 /// The mapping from cell coordinates to linear keys for one point set.
@@ -87,21 +93,34 @@ impl CellFrame {
             }
             dims[a] = span.min(AXIS_MAX) + 1;
         }
-        Some(CellFrame { inv_cell, base: clo, dims, exact })
+        Some(CellFrame {
+            inv_cell,
+            base: clo,
+            dims,
+            exact,
+        })
     }
 
     /// Relative cell coordinates of a point, not clamped (may lie outside `0..dims`).
     #[inline]
     fn relative(&self, p: &Point3) -> [i64; 3] {
         let c = cell_coords(p, self.inv_cell);
-        [c[0].saturating_sub(self.base[0]), c[1].saturating_sub(self.base[1]), c[2].saturating_sub(self.base[2])]
+        [
+            c[0].saturating_sub(self.base[0]),
+            c[1].saturating_sub(self.base[1]),
+            c[2].saturating_sub(self.base[2]),
+        ]
     }
 
     /// Relative coordinates clamped into the frame.
     #[inline]
     fn clamped(&self, p: &Point3) -> [i64; 3] {
         let r = self.relative(p);
-        [r[0].clamp(0, self.dims[0] - 1), r[1].clamp(0, self.dims[1] - 1), r[2].clamp(0, self.dims[2] - 1)]
+        [
+            r[0].clamp(0, self.dims[0] - 1),
+            r[1].clamp(0, self.dims[1] - 1),
+            r[2].clamp(0, self.dims[2] - 1),
+        ]
     }
 
     /// Linear key of in-range relative coordinates (x fastest, so a row of x-neighbours is a run
@@ -151,7 +170,10 @@ impl SortedCells {
             // Values are built in index order and the sort is stable, so sorting the key bits
             // alone leaves equal keys in index order.
             radix_sort(&mut values, index_bits, key_bits);
-            SortedCells::Packed { values, shift: index_bits }
+            SortedCells::Packed {
+                values,
+                shift: index_bits,
+            }
         } else {
             let mut pairs: Vec<(u64, u32)> = points[..n]
                 .iter()
@@ -359,8 +381,16 @@ impl PointGrid {
         drop(sorted);
         cell_start.push(m as u32);
         let lookup = build_lookup(&frame, &cell_keys, m);
-        let origin = [frame.base[0] as f64 * cell_m, frame.base[1] as f64 * cell_m, frame.base[2] as f64 * cell_m];
-        let origin = if origin.iter().all(|v| v.is_finite()) { origin } else { slot_pos[0] };
+        let origin = [
+            frame.base[0] as f64 * cell_m,
+            frame.base[1] as f64 * cell_m,
+            frame.base[2] as f64 * cell_m,
+        ];
+        let origin = if origin.iter().all(|v| v.is_finite()) {
+            origin
+        } else {
+            slot_pos[0]
+        };
         let sx = slot_pos.iter().map(|p| (p[0] - origin[0]) as f32).collect();
         let sy = slot_pos.iter().map(|p| (p[1] - origin[1]) as f32).collect();
         let sz = slot_pos.iter().map(|p| (p[2] - origin[2]) as f32).collect();
@@ -418,7 +448,8 @@ impl PointGrid {
     /// The largest extent of the occupied cells along any axis, in cells (0 when empty): a ring
     /// search around any occupied cell has visited every point once its ring reaches this.
     pub fn span_cells(&self) -> usize {
-        self.frame.map_or(0, |f| f.dims.iter().copied().max().unwrap_or(1) as usize)
+        self.frame
+            .map_or(0, |f| f.dims.iter().copied().max().unwrap_or(1) as usize)
     }
 
     /// Number of occupied cells.
@@ -604,7 +635,11 @@ impl PointGrid {
         // the ring bounds stay valid.
         let r = frame.clamped(query);
         // Beyond this ring every cell of the frame has been visited.
-        let span = (0..3).map(|a| r[a].max((frame.dims[a] - 1).saturating_sub(r[a]))).max().unwrap_or(0).max(1);
+        let span = (0..3)
+            .map(|a| r[a].max((frame.dims[a] - 1).saturating_sub(r[a])))
+            .max()
+            .unwrap_or(0)
+            .max(1);
         let max_ring = ((max_radius_m / self.cell_m).ceil().min(AXIS_MAX as f64) as i64 + 1).min(span);
         let mut ranges = Vec::new();
         let mut best: Vec<(f64, usize)> = Vec::with_capacity(k + 1);
@@ -665,14 +700,25 @@ impl PointGrid {
     /// resized to at least `range_len(ranges) + 4` (entries past the count are scratch). Distances
     /// are computed four at a time and compacted without branches, so the loop costs the same
     /// whatever the geometry.
-    pub fn offsets_within(&self, ranges: &[Range<usize>], q: [f32; 3], bound2: f32, out: &mut OffsetsWithin) -> usize {
+    pub fn offsets_within(
+        &self,
+        ranges: &[Range<usize>],
+        q: [f32; 3],
+        bound2: f32,
+        out: &mut OffsetsWithin,
+    ) -> usize {
         let cap = Self::range_len(ranges) + 4;
         for v in [&mut out.x, &mut out.y, &mut out.z, &mut out.d2] {
             if v.len() < cap {
                 v.resize(cap, 0.0);
             }
         }
-        let (ox, oy, oz, od) = (&mut out.x[..cap], &mut out.y[..cap], &mut out.z[..cap], &mut out.d2[..cap]);
+        let (ox, oy, oz, od) = (
+            &mut out.x[..cap],
+            &mut out.y[..cap],
+            &mut out.z[..cap],
+            &mut out.d2[..cap],
+        );
         let (qx, qy, qz) = (Vec4::splat(q[0]), Vec4::splat(q[1]), Vec4::splat(q[2]));
         let bound = Vec4::splat(bound2);
         let mut m = 0;
@@ -680,7 +726,11 @@ impl PointGrid {
             let (xs, ys, zs) = (&self.sx[r.clone()], &self.sy[r.clone()], &self.sz[r.clone()]);
             let (mut xc, mut yc, mut zc) = (xs.chunks_exact(4), ys.chunks_exact(4), zs.chunks_exact(4));
             for ((x, y), z) in xc.by_ref().zip(yc.by_ref()).zip(zc.by_ref()) {
-                let (dx, dy, dz) = (Vec4::from_slice(x) - qx, Vec4::from_slice(y) - qy, Vec4::from_slice(z) - qz);
+                let (dx, dy, dz) = (
+                    Vec4::from_slice(x) - qx,
+                    Vec4::from_slice(y) - qy,
+                    Vec4::from_slice(z) - qz,
+                );
                 let d2 = dx * dx + dy * dy + dz * dz;
                 let inside = d2.cmple(bound).bitmask() as usize;
                 let (ax, ay, az, ad) = (dx.to_array(), dy.to_array(), dz.to_array(), d2.to_array());
@@ -698,6 +748,52 @@ impl PointGrid {
                 ox[m] = dx;
                 oy[m] = dy;
                 oz[m] = dz;
+                od[m] = d2;
+                m += (d2 <= bound2) as usize;
+            }
+        }
+        m
+    }
+}
+
+impl PointGrid {
+    /// Like [`Self::offsets_within`] but only the squared distances (into `out`, resized to at
+    /// least `range_len(ranges) + 4`; entries past the returned count are scratch).
+    pub fn distances_within(
+        &self,
+        ranges: &[Range<usize>],
+        q: [f32; 3],
+        bound2: f32,
+        out: &mut Vec<f32>,
+    ) -> usize {
+        let cap = Self::range_len(ranges) + 4;
+        if out.len() < cap {
+            out.resize(cap, 0.0);
+        }
+        let od = &mut out[..cap];
+        let (qx, qy, qz) = (Vec4::splat(q[0]), Vec4::splat(q[1]), Vec4::splat(q[2]));
+        let bound = Vec4::splat(bound2);
+        let mut m = 0;
+        for r in ranges {
+            let (xs, ys, zs) = (&self.sx[r.clone()], &self.sy[r.clone()], &self.sz[r.clone()]);
+            let (mut xc, mut yc, mut zc) = (xs.chunks_exact(4), ys.chunks_exact(4), zs.chunks_exact(4));
+            for ((x, y), z) in xc.by_ref().zip(yc.by_ref()).zip(zc.by_ref()) {
+                let (dx, dy, dz) = (
+                    Vec4::from_slice(x) - qx,
+                    Vec4::from_slice(y) - qy,
+                    Vec4::from_slice(z) - qz,
+                );
+                let d2 = dx * dx + dy * dy + dz * dz;
+                let inside = d2.cmple(bound).bitmask() as usize;
+                let ad = d2.to_array();
+                for (l, d) in ad.iter().enumerate() {
+                    od[m] = *d;
+                    m += (inside >> l) & 1;
+                }
+            }
+            for ((x, y), z) in xc.remainder().iter().zip(yc.remainder()).zip(zc.remainder()) {
+                let (dx, dy, dz) = (x - q[0], y - q[1], z - q[2]);
+                let d2 = dx * dx + dy * dy + dz * dz;
                 od[m] = d2;
                 m += (d2 <= bound2) as usize;
             }
@@ -752,7 +848,10 @@ fn hash_slot(key: u64, shift: u32) -> usize {
 }
 
 fn build_lookup(frame: &CellFrame, cell_keys: &[u64], n_points: usize) -> Lookup {
-    let total = frame.dims.iter().try_fold(1u64, |acc, &d| acc.checked_mul(d as u64));
+    let total = frame
+        .dims
+        .iter()
+        .try_fold(1u64, |acc, &d| acc.checked_mul(d as u64));
     // A dense table costs 4 bytes per cell of the bounding box; up to 16 cells per point it is
     // still cheap to clear and much faster to query than the hash.
     let dense_limit = (16 * n_points as u64 + 65_536).min(1 << 26);
@@ -796,7 +895,11 @@ fn initial_cell_size(points: &[Point3], target_per_cell: f64) -> f64 {
     ext.sort_by(f64::total_cmp);
     let area = ext[1] * ext[2];
     let cell = (area * target_per_cell / n as f64).sqrt();
-    if cell.is_finite() && cell > 0.0 { cell.max(1e-9) } else { 1.0 }
+    if cell.is_finite() && cell > 0.0 {
+        cell.max(1e-9)
+    } else {
+        1.0
+    }
 }
 
 #[cfg(test)]
@@ -808,14 +911,22 @@ mod tests {
     fn random_points(n: usize, seed: u64) -> Vec<Point3> {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         (0..n)
-            .map(|_| Point3::new(rng.random_range(-0.5..0.5), rng.random_range(-0.5..0.5), rng.random_range(0.0..0.1)))
+            .map(|_| {
+                Point3::new(
+                    rng.random_range(-0.5..0.5),
+                    rng.random_range(-0.5..0.5),
+                    rng.random_range(0.0..0.1),
+                )
+            })
             .collect()
     }
 
     #[test]
     fn radix_sort_sorts_and_is_stable() {
         let mut rng = ChaCha8Rng::seed_from_u64(3);
-        let mut v: Vec<u64> = (0..5000u64).map(|i| (rng.random_range(0..40_000u64) << 13) | i).collect();
+        let mut v: Vec<u64> = (0..5000u64)
+            .map(|i| (rng.random_range(0..40_000u64) << 13) | i)
+            .collect();
         let mut expected = v.clone();
         expected.sort_by_key(|x| (x >> 13, x & 0x1fff));
         radix_sort(&mut v, 13, 16);
@@ -841,9 +952,14 @@ mod tests {
         pts.push(Point3::new(3.0, 3.0, 3.0));
         let grid = PointGrid::new(&pts, 0.02).unwrap();
         let mut out = Vec::new();
-        for q in pts.iter().step_by(101).chain([Point3::new(3.0, 3.0, 3.0), Point3::new(-2.0, 0.0, 9.0)].iter()) {
+        for q in pts
+            .iter()
+            .step_by(101)
+            .chain([Point3::new(3.0, 3.0, 3.0), Point3::new(-2.0, 0.0, 9.0)].iter())
+        {
             grid.nearest_k(q, 7, f64::INFINITY, &mut out);
-            let mut brute: Vec<(f64, usize)> = (0..pts.len()).map(|i| ((pts[i] - q).norm_squared(), i)).collect();
+            let mut brute: Vec<(f64, usize)> =
+                (0..pts.len()).map(|i| ((pts[i] - q).norm_squared(), i)).collect();
             brute.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
             brute.truncate(7);
             assert_eq!(out, brute);
@@ -857,7 +973,10 @@ mod tests {
         let mut ranges = Vec::new();
         for c in 0..grid.num_cells() {
             grid.cell_block(c, 1, &mut ranges);
-            let mut found: Vec<u32> = ranges.iter().flat_map(|r| grid.slot_indices()[r.clone()].to_vec()).collect();
+            let mut found: Vec<u32> = ranges
+                .iter()
+                .flat_map(|r| grid.slot_indices()[r.clone()].to_vec())
+                .collect();
             found.sort_unstable();
             for s in grid.cell_slots(c) {
                 let i = grid.slot_indices()[s] as usize;
@@ -865,6 +984,40 @@ mod tests {
                     if (pts[i] - pts[j]).norm() < 0.04 {
                         assert!(found.binary_search(&(j as u32)).is_ok());
                     }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn offsets_and_distances_within_match_brute_force() {
+        let pts = random_points(2500, 8);
+        let grid = PointGrid::new(&pts, 0.03).unwrap();
+        let (mut ranges, mut within, mut d2) = (Vec::new(), OffsetsWithin::default(), Vec::new());
+        let bound = 0.025f32 * 0.025;
+        for c in (0..grid.num_cells()).step_by(7) {
+            grid.cell_block(c, 1, &mut ranges);
+            for s in grid.cell_slots(c) {
+                let qp = grid.slot_positions()[s];
+                let q = grid.offset_of(&qp);
+                let m = grid.offsets_within(&ranges, q, bound, &mut within);
+                assert_eq!(grid.distances_within(&ranges, q, bound, &mut d2), m);
+                let qp = Point3::from(qp);
+                let mut brute: Vec<f32> = pts
+                    .iter()
+                    .map(|p| (p - qp).norm_squared() as f32)
+                    .filter(|&d| d <= bound)
+                    .collect();
+                let mut got = within.d2[..m].to_vec();
+                brute.sort_by(f32::total_cmp);
+                got.sort_by(f32::total_cmp);
+                assert_eq!(got.len(), brute.len());
+                for (g, b) in got.iter().zip(&brute) {
+                    assert!((g - b).abs() < 2e-8, "{g} vs {b}");
+                }
+                for j in 0..m {
+                    let (x, y, z) = (within.x[j], within.y[j], within.z[j]);
+                    assert!((x * x + y * y + z * z - within.d2[j]).abs() < 1e-12);
                 }
             }
         }
@@ -893,14 +1046,18 @@ mod tests {
         assert!(PointGrid::new(&[], 0.1).unwrap().is_empty());
         let mut groups = 0;
         for_each_cell_group(&pts, 0.01, |_| groups += 1);
-        assert_eq!(groups, 2, "origin and 1 mm share a cell; the far point has its own");
+        assert_eq!(
+            groups, 2,
+            "origin and 1 mm share a cell; the far point has its own"
+        );
     }
 
     #[test]
     fn occupancy_sizing_lands_near_target() {
         // A plane sampled every 2 mm.
-        let pts: Vec<Point3> =
-            (0..200).flat_map(|i| (0..200).map(move |j| Point3::new(i as f64 * 0.002, j as f64 * 0.002, 0.0))).collect();
+        let pts: Vec<Point3> = (0..200)
+            .flat_map(|i| (0..200).map(move |j| Point3::new(i as f64 * 0.002, j as f64 * 0.002, 0.0)))
+            .collect();
         let grid = PointGrid::with_occupancy(&pts, 16.0).unwrap();
         let occ = grid.len() as f64 / grid.num_cells() as f64;
         assert!((8.0..32.0).contains(&occ), "occupancy {occ}");

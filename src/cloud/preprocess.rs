@@ -24,7 +24,11 @@ pub struct Preprocessed {
 }
 
 /// Filters and smooths `cloud`; see [`Preprocessed`].
-pub fn preprocess_full(cloud: &PointCloud, filter_settings: &FilterSettings, smooth: &SmoothSettings) -> Preprocessed {
+pub fn preprocess_full(
+    cloud: &PointCloud,
+    filter_settings: &FilterSettings,
+    smooth: &SmoothSettings,
+) -> Preprocessed {
     let t0 = Instant::now();
     let kept = filter(cloud, filter_settings);
     let mut out = cloud.select(&kept);
@@ -45,11 +49,20 @@ pub fn preprocess_full(cloud: &PointCloud, filter_settings: &FilterSettings, smo
         out.normals = Some(normals);
     }
     let smooth_ms = t1.elapsed().as_secs_f64() * 1e3;
-    Preprocessed { cloud: out, kept, filter_ms, smooth_ms }
+    Preprocessed {
+        cloud: out,
+        kept,
+        filter_ms,
+        smooth_ms,
+    }
 }
 
 /// [`preprocess_full`] as `(cloud, filter_ms, smooth_ms)`.
-pub fn preprocess(cloud: &PointCloud, filter_settings: &FilterSettings, smooth: &SmoothSettings) -> (PointCloud, f64, f64) {
+pub fn preprocess(
+    cloud: &PointCloud,
+    filter_settings: &FilterSettings,
+    smooth: &SmoothSettings,
+) -> (PointCloud, f64, f64) {
     let p = preprocess_full(cloud, filter_settings, smooth);
     (p.cloud, p.filter_ms, p.smooth_ms)
 }
@@ -69,11 +82,19 @@ mod tests {
         let colors = p.cloud.colors.as_ref().unwrap();
         for (k, &i) in p.kept.iter().enumerate() {
             assert_eq!(colors[k], [(i % 256) as u8, 0, 0]);
-            assert!((p.cloud.points[k] - cloud.points[i]).norm() < 0.01, "smoothing moves points by mm only");
+            assert!(
+                (p.cloud.points[k] - cloud.points[i]).norm() < 0.01,
+                "smoothing moves points by mm only"
+            );
         }
         let normals = p.cloud.normals.as_ref().unwrap();
         let vp = cloud.viewpoint.unwrap();
-        assert!(normals.iter().zip(&p.cloud.points).all(|(n, q)| n.dot(&(vp - q)) >= 0.0));
+        assert!(
+            normals
+                .iter()
+                .zip(&p.cloud.points)
+                .all(|(n, q)| n.dot(&(vp - q)) >= 0.0)
+        );
         assert_eq!(p.cloud.viewpoint, cloud.viewpoint);
         let (c2, f_ms, s_ms) = preprocess(&cloud, &FilterSettings::default(), &SmoothSettings::default());
         assert_eq!(c2, p.cloud);
@@ -82,7 +103,11 @@ mod tests {
 
     #[test]
     fn empty_cloud_is_fine() {
-        let p = preprocess_full(&PointCloud::default(), &FilterSettings::default(), &SmoothSettings::default());
+        let p = preprocess_full(
+            &PointCloud::default(),
+            &FilterSettings::default(),
+            &SmoothSettings::default(),
+        );
         assert!(p.cloud.is_empty() && p.kept.is_empty());
     }
 }

@@ -16,8 +16,8 @@
 //! Points are unchanged where fewer than `min_neighbours` points (the point included) lie within
 //! the radius. Output has one entry per input point, in input order; non-finite points are passed
 //! through unchanged. Neighbours come from a [`PointGrid`] with cells of `radius_m`, processed cell
-//! by cell (each cell's 3×3×3 block gathered once into `f32` arrays); no allocation happens per
-//! point.
+//! by cell ([`PointGrid::offsets_within`] on the cell's 3×3×3 block); the moment sums run in
+//! four-wide `f32` lanes; no allocation happens per point.
 
 use crate::cloud::grid::{OffsetsWithin, PointGrid, is_finite_point};
 use crate::math::{Point3, Vector3};
@@ -42,7 +42,11 @@ pub struct SmoothSettings {
 
 impl Default for SmoothSettings {
     fn default() -> Self {
-        SmoothSettings { radius_m: 0.008, polynomial_order: 1, min_neighbours: 6 }
+        SmoothSettings {
+            radius_m: 0.008,
+            polynomial_order: 1,
+            min_neighbours: 6,
+        }
     }
 }
 
@@ -192,7 +196,12 @@ fn weighted_moments(nb: &Neighbourhood) -> Option<([f64; 3], [f64; 6])> {
         .zip(nb.z[..len].chunks_exact(LANES))
         .zip(nb.w[..len].chunks_exact(LANES))
     {
-        let (x, y, z, w) = (Vec4::from_slice(x), Vec4::from_slice(y), Vec4::from_slice(z), Vec4::from_slice(w));
+        let (x, y, z, w) = (
+            Vec4::from_slice(x),
+            Vec4::from_slice(y),
+            Vec4::from_slice(z),
+            Vec4::from_slice(w),
+        );
         let (wx, wy, wz) = (w * x, w * y, w * z);
         sw += w;
         sx += wx;
@@ -208,7 +217,7 @@ fn weighted_moments(nb: &Neighbourhood) -> Option<([f64; 3], [f64; 6])> {
     let acc = [sw, sx, sy, sz, sxx, sxy, sxz, syy, syz, szz].map(|v| v.to_array());
     let sum = |i: usize| acc[i].iter().map(|&v| v as f64).sum::<f64>();
     let w_sum = sum(0);
-    if !(w_sum > 1e-30) {
+    if w_sum.is_nan() || w_sum <= 1e-30 {
         return None;
     }
     let inv = 1.0 / w_sum;
@@ -240,9 +249,15 @@ fn fit_local(nb: &Neighbourhood, quadratic: bool) -> Option<LocalFit> {
     let offset = m[0] * n.x + m[1] * n.y + m[2] * n.z;
     let plane_shift = n * offset;
     if !quadratic {
-        return Some(LocalFit { normal: n, shift: plane_shift });
+        return Some(LocalFit {
+            normal: n,
+            shift: plane_shift,
+        });
     }
-    quadratic_fit(nb, &n, &plane_shift).or(Some(LocalFit { normal: n, shift: plane_shift }))
+    quadratic_fit(nb, &n, &plane_shift).or(Some(LocalFit {
+        normal: n,
+        shift: plane_shift,
+    }))
 }
 
 /// Weighted least-squares height field h(a, b) = c0 + c1 a + c2 b + c3 a² + c4 ab + c5 b² over the
@@ -259,7 +274,11 @@ fn quadratic_fit(nb: &Neighbourhood, n: &Vector3, origin: &Vector3) -> Option<Lo
         let (x, y, z) = (nb.x[j] as f64, nb.y[j] as f64, nb.z[j] as f64);
         scale2 = scale2.max(x * x + y * y + z * z);
     }
-    let s = if scale2 > 0.0 { 1.0 / scale2.sqrt() } else { return None };
+    let s = if scale2 > 0.0 {
+        1.0 / scale2.sqrt()
+    } else {
+        return None;
+    };
     let mut ata = nalgebra::Matrix6::<f64>::zeros();
     let mut atb = nalgebra::Vector6::<f64>::zeros();
     for j in 0..nb.n {
@@ -275,7 +294,10 @@ fn quadratic_fit(nb: &Neighbourhood, n: &Vector3, origin: &Vector3) -> Option<Lo
         return None;
     }
     let normal = (n - u * coef[1] - v * coef[2]).try_normalize(1e-12)?;
-    Some(LocalFit { normal, shift: origin + n * (coef[0] / s) })
+    Some(LocalFit {
+        normal,
+        shift: origin + n * (coef[0] / s),
+    })
 }
 
 /// Unit eigenvector of the smallest eigenvalue of a symmetric positive semi-definite 3×3 matrix
@@ -291,7 +313,7 @@ fn quadratic_fit(nb: &Neighbourhood, n: &Vector3, origin: &Vector3) -> Option<Lo
 /// product of two rows of A − λI.
 pub fn smallest_eigenvector(a: &[f64; 6]) -> Option<Vector3> {
     let tr = a[0] + a[3] + a[5];
-    if !(tr.is_finite() && tr > 0.0) || !a.iter().all(|x| x.is_finite()) {
+    if !(tr.is_finite() && tr > 0.0 && a.iter().all(|x| x.is_finite())) {
         return None;
     }
     let s = 1.0 / tr;
@@ -307,7 +329,7 @@ pub fn smallest_eigenvector(a: &[f64; 6]) -> Option<Vector3> {
     for _ in 0..50 {
         let p = ((-lambda + 1.0) * lambda - c1) * lambda + c0;
         let dp = (-3.0 * lambda + 2.0) * lambda - c1;
-        if !(dp < 0.0) {
+        if dp.is_nan() || dp >= 0.0 {
             break;
         }
         let step = p / dp;
@@ -321,7 +343,8 @@ pub fn smallest_eigenvector(a: &[f64; 6]) -> Option<Vector3> {
     let prod = c1 - lambda * rest;
     let disc = (rest * rest - 4.0 * prod).max(0.0);
     let middle = (rest - disc.sqrt()) / 2.0;
-    if !(middle - lambda > 1e-9) {
+    let gap = middle - lambda;
+    if gap.is_nan() || gap <= 1e-9 {
         return None;
     }
     let r0 = Vector3::new(b[0] - lambda, b[1], b[2]);
@@ -370,13 +393,21 @@ mod tests {
         let pts = noisy_plane(100, 0.003, 0.001, 11);
         // The quadratic fit has six unknowns, so it needs a wider neighbourhood to smooth as much.
         for (order, radius_m) in [(1u8, 0.008), (2, 0.012)] {
-            let s = SmoothSettings { polynomial_order: order, radius_m, ..Default::default() };
+            let s = SmoothSettings {
+                polynomial_order: order,
+                radius_m,
+                ..Default::default()
+            };
             let out = mls_smooth(&pts, &s);
             let interior = |p: &Point3| (0.02..0.28).contains(&p.x) && (0.02..0.28).contains(&p.y);
             let (before, after) = (rms_z(&pts, interior), rms_z(&out, interior));
             assert!(after < before / 2.0, "order {order}: rms {before} -> {after}");
             // Points move along the normal only (to first order): x, y barely change.
-            let max_xy = pts.iter().zip(&out).map(|(a, b)| (a.xy() - b.xy()).norm()).fold(0.0, f64::max);
+            let max_xy = pts
+                .iter()
+                .zip(&out)
+                .map(|(a, b)| (a.xy() - b.xy()).norm())
+                .fold(0.0, f64::max);
             assert!(max_xy < 1e-3, "order {order}: lateral shift {max_xy}");
         }
     }
@@ -396,11 +427,23 @@ mod tests {
         let out = mls_smooth(&pts, &SmoothSettings::default());
         // Distance of each smoothed point to the true surface (union of the two half-planes).
         let surface_dist = |p: &Point3| {
-            let top = if p.x <= 0.0 { p.z.abs() } else { (p.x * p.x + p.z * p.z).sqrt() };
-            let front = if p.z <= 0.0 { p.x.abs() } else { (p.x * p.x + p.z * p.z).sqrt() };
+            let top = if p.x <= 0.0 {
+                p.z.abs()
+            } else {
+                (p.x * p.x + p.z * p.z).sqrt()
+            };
+            let front = if p.z <= 0.0 {
+                p.x.abs()
+            } else {
+                (p.x * p.x + p.z * p.z).sqrt()
+            };
             top.min(front)
         };
-        let worst = out.iter().filter(|p| (0.02..0.06).contains(&p.y)).map(surface_dist).fold(0.0, f64::max);
+        let worst = out
+            .iter()
+            .filter(|p| (0.02..0.06).contains(&p.y))
+            .map(surface_dist)
+            .fold(0.0, f64::max);
         assert!(worst < 0.0015, "edge rounded by {worst} m");
         // The corner points stay within 2 mm of the edge line.
         for (a, b) in pts.iter().zip(&out) {
@@ -424,15 +467,24 @@ mod tests {
     #[test]
     fn normals_face_the_viewpoint() {
         let pts = noisy_plane(30, 0.003, 0.0005, 2);
-        let (_, normals) = mls_smooth_with_normals(&pts, &SmoothSettings::default(), Some(Point3::new(0.0, 0.0, 1.0)));
-        assert!(normals.iter().all(|n| n.z > 0.95 && (n.norm() - 1.0).abs() < 1e-9));
+        let (_, normals) =
+            mls_smooth_with_normals(&pts, &SmoothSettings::default(), Some(Point3::new(0.0, 0.0, 1.0)));
+        assert!(
+            normals
+                .iter()
+                .all(|n| n.z > 0.95 && (n.norm() - 1.0).abs() < 1e-9)
+        );
     }
 
     #[test]
     fn degenerate_inputs_pass_through() {
         let s = SmoothSettings::default();
         assert!(mls_smooth(&[], &s).is_empty());
-        let pts = vec![Point3::new(f64::NAN, 0.0, 0.0), Point3::origin(), Point3::new(0.001, 0.0, 0.0)];
+        let pts = vec![
+            Point3::new(f64::NAN, 0.0, 0.0),
+            Point3::origin(),
+            Point3::new(0.001, 0.0, 0.0),
+        ];
         let out = mls_smooth(&pts, &s);
         assert!(out[0].x.is_nan());
         assert_eq!(&out[1..], &pts[1..]);

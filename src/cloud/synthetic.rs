@@ -51,7 +51,11 @@ impl SyntheticObject {
             SyntheticShape::Cylinder { half_height, .. } => half_height,
         };
         let pose = Iso3::new(Vector3::new(x, y, half_height), Vector3::z() * yaw_rad);
-        SyntheticObject { name: name.to_string(), shape, pose }
+        SyntheticObject {
+            name: name.to_string(),
+            shape,
+            pose,
+        }
     }
 
     /// Distance along the ray `origin + t * dir` (`dir` unit, world frame) to the first hit with
@@ -182,8 +186,13 @@ impl Default for SyntheticSettings {
 /// moved by up to 1 cm and turned by up to ±0.3 rad by `seed`.
 pub fn five_objects(seed: u64) -> Vec<SyntheticObject> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5eed_0b1e);
-    let b = |x: f64, y: f64, z: f64| SyntheticShape::Box { half_extents: Vector3::new(x, y, z) };
-    let c = |r: f64, hh: f64| SyntheticShape::Cylinder { radius: r, half_height: hh };
+    let b = |x: f64, y: f64, z: f64| SyntheticShape::Box {
+        half_extents: Vector3::new(x, y, z),
+    };
+    let c = |r: f64, hh: f64| SyntheticShape::Cylinder {
+        radius: r,
+        half_height: hh,
+    };
     let slots = [
         ("tall_box", b(0.03, 0.025, 0.07), -0.22, 0.06, 0.3),
         ("flat_box", b(0.06, 0.04, 0.025), -0.02, 0.13, -0.2),
@@ -220,10 +229,20 @@ struct ScanFrame {
 
 impl ScanFrame {
     fn new(origin: Point3) -> Self {
-        let forward = (Point3::origin() - origin).try_normalize(1e-12).unwrap_or(-Vector3::z());
-        let right = forward.cross(&Vector3::z()).try_normalize(1e-9).unwrap_or_else(|| any_orthogonal(&forward));
+        let forward = (Point3::origin() - origin)
+            .try_normalize(1e-12)
+            .unwrap_or(-Vector3::z());
+        let right = forward
+            .cross(&Vector3::z())
+            .try_normalize(1e-9)
+            .unwrap_or_else(|| any_orthogonal(&forward));
         let up = right.cross(&forward);
-        ScanFrame { origin, forward, right, up }
+        ScanFrame {
+            origin,
+            forward,
+            right,
+            up,
+        }
     }
 
     /// (pan, tilt) of a world point.
@@ -235,13 +254,20 @@ impl ScanFrame {
 
     /// Unit ray direction of (pan, tilt).
     fn ray(&self, pan: f64, tilt: f64) -> Vector3 {
-        (self.forward * (tilt.cos() * pan.cos()) + self.right * (tilt.cos() * pan.sin()) + self.up * tilt.sin())
-            .normalize()
+        (self.forward * (tilt.cos() * pan.cos())
+            + self.right * (tilt.cos() * pan.sin())
+            + self.up * tilt.sin())
+        .normalize()
     }
 }
 
 /// Distance to the nearest surface along a ray, if any.
-fn cast(origin: &Point3, dir: &Vector3, objects: &[SyntheticObject], settings: &SyntheticSettings) -> Option<f64> {
+fn cast(
+    origin: &Point3,
+    dir: &Vector3,
+    objects: &[SyntheticObject],
+    settings: &SyntheticSettings,
+) -> Option<f64> {
     let mut best = f64::INFINITY;
     for o in objects {
         if let Some(t) = o.ray_hit(origin, dir) {
@@ -297,7 +323,8 @@ pub fn synthetic_scene(
     if corners.is_empty() || n_points == 0 {
         return cloud;
     }
-    let (mut p0, mut p1, mut t0, mut t1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
+    let (mut p0, mut p1, mut t0, mut t1) =
+        (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
     for c in &corners {
         let (p, t) = frame.angles(c);
         p0 = p0.min(p);
@@ -313,7 +340,10 @@ pub fn synthetic_scene(
         let (mut hits, n) = (0usize, 64usize);
         for i in 0..n {
             for j in 0..n {
-                let d = frame.ray(p0 + span_p * (i as f64 + 0.5) / n as f64, t0 + span_t * (j as f64 + 0.5) / n as f64);
+                let d = frame.ray(
+                    p0 + span_p * (i as f64 + 0.5) / n as f64,
+                    t0 + span_t * (j as f64 + 0.5) / n as f64,
+                );
                 hits += cast(&frame.origin, &d, objects, settings).is_some() as usize;
             }
         }
@@ -355,7 +385,11 @@ pub fn synthetic_scene(
     }
     let mut points = surface;
     for _ in 0..n_out {
-        points.push(Point3::new(rng.random_range(-hx..=hx), rng.random_range(-hy..=hy), rng.random_range(0.0..=0.3)));
+        points.push(Point3::new(
+            rng.random_range(-hx..=hx),
+            rng.random_range(-hy..=hy),
+            rng.random_range(0.0..=0.3),
+        ));
     }
     let n = points.len();
     cloud.points = points;
@@ -377,7 +411,10 @@ mod tests {
         let surf = &cloud.points[..cloud.len() - n_out];
         let mut on_objects = vec![0usize; objects.len()];
         for p in surf {
-            let d_obj = objects.iter().map(|o| o.surface_distance(p).abs()).fold(f64::INFINITY, f64::min);
+            let d_obj = objects
+                .iter()
+                .map(|o| o.surface_distance(p).abs())
+                .fold(f64::INFINITY, f64::min);
             assert!(d_obj < 0.006 || p.z.abs() < 0.006, "{p:?} on no surface");
             for (k, o) in objects.iter().enumerate() {
                 if o.surface_distance(p).abs() < 0.006 && p.z > 0.01 {
@@ -385,7 +422,10 @@ mod tests {
                 }
             }
         }
-        assert!(on_objects.iter().all(|&c| c > 200), "every object is seen: {on_objects:?}");
+        assert!(
+            on_objects.iter().all(|&c| c > 200),
+            "every object is seen: {on_objects:?}"
+        );
     }
 
     #[test]
@@ -408,10 +448,27 @@ mod tests {
 
     #[test]
     fn ray_hits_are_analytic() {
-        let b = SyntheticObject::standing("b", SyntheticShape::Box { half_extents: Vector3::new(0.1, 0.1, 0.1) }, 0.0, 0.0, 0.0);
+        let b = SyntheticObject::standing(
+            "b",
+            SyntheticShape::Box {
+                half_extents: Vector3::new(0.1, 0.1, 0.1),
+            },
+            0.0,
+            0.0,
+            0.0,
+        );
         let t = b.ray_hit(&Point3::new(0.0, 0.0, 1.0), &-Vector3::z()).unwrap();
         assert!((t - 0.8).abs() < 1e-12);
-        let c = SyntheticObject::standing("c", SyntheticShape::Cylinder { radius: 0.05, half_height: 0.1 }, 0.0, 0.0, 0.0);
+        let c = SyntheticObject::standing(
+            "c",
+            SyntheticShape::Cylinder {
+                radius: 0.05,
+                half_height: 0.1,
+            },
+            0.0,
+            0.0,
+            0.0,
+        );
         let t = c.ray_hit(&Point3::new(-1.0, 0.0, 0.1), &Vector3::x()).unwrap();
         assert!((t - 0.95).abs() < 1e-12);
         assert!(c.ray_hit(&Point3::new(-1.0, 0.2, 0.1), &Vector3::x()).is_none());
@@ -421,7 +478,10 @@ mod tests {
     #[test]
     fn empty_requests() {
         assert!(synthetic_table_scene(0, 1).0.is_empty());
-        let s = SyntheticSettings { table_visible: false, ..Default::default() };
+        let s = SyntheticSettings {
+            table_visible: false,
+            ..Default::default()
+        };
         assert!(synthetic_scene(100, &[], &s, 1).is_empty());
     }
 }

@@ -38,6 +38,11 @@ pub struct CollisionSettings {
     pub max_own_hits: usize,
     /// Points of other objects inside the hand (or between the pads) that are tolerated (default 0).
     pub max_foreign_hits: usize,
+    /// Points of the grasped object up to this far beyond a pad's inner face do not count, metres
+    /// (default 0.004): there the pad only presses on the contact face. The mirrored back side and
+    /// a centre c biased a millimetre or two toward the seen side (2.5D data) would otherwise put
+    /// the far pad into the seen rim of the top.
+    pub contact_tolerance_m: f64,
 }
 
 impl Default for CollisionSettings {
@@ -49,6 +54,7 @@ impl Default for CollisionSettings {
             grid_cell_m: 0.05,
             max_own_hits: 3,
             max_foreign_hits: 0,
+            contact_tolerance_m: 0.004,
         }
     }
 }
@@ -61,6 +67,7 @@ impl CollisionSettings {
             ("grid_cell_m", self.grid_cell_m, true),
             ("point_margin_m", self.point_margin_m, false),
             ("table_clearance_m", self.table_clearance_m, false),
+            ("contact_tolerance_m", self.contact_tolerance_m, false),
         ] {
             let ok = v.is_finite() && if min_exclusive { v > 0.0 } else { v >= 0.0 };
             if !ok {
@@ -174,6 +181,9 @@ pub struct HandModel {
     pub aabb_max: Point3,
     /// Largest distance of the AABB's corners from the TCP, metres.
     pub reach_m: f64,
+    /// Points of the grasped object at most this far beyond a pad's inner face (|y| ≤
+    /// opening / 2 + this) do not collide with that pad, metres (0 unless set).
+    pub contact_tolerance_m: f64,
 }
 
 impl HandModel {
@@ -278,17 +288,42 @@ impl HandModel {
             aabb_min: lo,
             aabb_max: hi,
             reach_m,
+            contact_tolerance_m: 0.0,
         }
     }
 
-    /// True when a point given in the hand frame collides with the hand: inside a solid part, or
-    /// (when `foreign`, i.e. not of the grasped object) inside the closing region.
+    /// The hand the planner checks with: point margin and contact tolerance from `settings`, the
+    /// palm and wrist inflated by `body_clearance` more (see [`HandModel::with_body_clearance`]).
+    pub fn for_checks(
+        gripper: &GripperSpec,
+        opening: f64,
+        settings: &CollisionSettings,
+        body_clearance: f64,
+    ) -> Self {
+        let mut hand = Self::with_body_clearance(gripper, opening, settings.point_margin_m, body_clearance);
+        hand.contact_tolerance_m = if settings.contact_tolerance_m.is_finite() {
+            settings.contact_tolerance_m.max(0.0)
+        } else {
+            0.0
+        };
+        hand
+    }
+
+    /// True when a point given in the hand frame collides with the hand: inside a solid part
+    /// (except a point of the grasped object within the contact tolerance of a pad's inner face),
+    /// or, when `foreign` (not of the grasped object), inside the closing region.
     #[inline]
     pub fn point_collides(&self, p_hand: &Point3, foreign: bool) -> bool {
         if !in_box(p_hand, &self.aabb_min, &self.aabb_max) {
             return false;
         }
-        self.solids.iter().any(|s| s.contains(p_hand)) || (foreign && self.closing.contains(p_hand))
+        let pressed = |s: &HandPrimitive| {
+            !foreign
+                && matches!(s.part, Some(HandPart::Thumb) | Some(HandPart::Index))
+                && p_hand.y.abs() <= self.opening_m / 2.0 + self.contact_tolerance_m
+        };
+        self.solids.iter().any(|s| s.contains(p_hand) && !pressed(s))
+            || (foreign && self.closing.contains(p_hand))
     }
 
     /// True when the hand at `tcp` (hand frame → cloud frame) reaches below `table` raised by
@@ -414,7 +449,11 @@ impl ObstacleSet {
 
     /// Calls `f(index)` for every point within `radius` metres of `centre`.
     pub fn for_each_within(&self, centre: &Point3, radius: f64, mut f: impl FnMut(usize)) {
-        if self.points.is_empty() || radius.is_nan() || radius < 0.0 || !centre.coords.iter().all(|v| v.is_finite()) {
+        if self.points.is_empty()
+            || radius.is_nan()
+            || radius < 0.0
+            || !centre.coords.iter().all(|v| v.is_finite())
+        {
             return;
         }
         let r = Vector3::repeat(radius);
@@ -494,6 +533,22 @@ impl HitCounter {
     }
 }
 
+/// True when the hand at `tcp` (hand frame → cloud frame) holds more of `points` (cloud frame,
+/// each flagged foreign or not) than `settings` tolerate. Stops at the first hit too many; no
+/// table, no lookup grid (for small point sets checked at one pose).
+pub fn points_collide(
+    hand: &HandModel,
+    tcp: &Iso3,
+    points: impl IntoIterator<Item = (Point3, bool)>,
+    settings: &CollisionSettings,
+) -> bool {
+    let inv = tcp.inverse();
+    let mut hits = HitCounter::new(settings);
+    points
+        .into_iter()
+        .any(|(p, foreign)| hand.point_collides(&(inv * p), foreign) && hits.hit(foreign))
+}
+
 /// True when the hand at `tcp` (hand frame → cloud frame) collides with the table (if any) or
 /// with the obstacle points (beyond the tolerated hits); points labelled `own` (the grasped
 /// object) are allowed between the pads.
@@ -557,6 +612,23 @@ mod tests {
         // Far away.
         assert!(!hand.point_collides(&Point3::new(0.5, 0.0, 0.0), true));
         assert!(hand.reach_m > g.hand_length() * 0.9);
+    }
+
+    #[test]
+    fn own_points_may_press_on_the_pads() {
+        let g = GripperSpec::default_hand();
+        let settings = CollisionSettings {
+            contact_tolerance_m: 0.004,
+            ..Default::default()
+        };
+        let hand = HandModel::for_checks(&g, 0.06, &settings, 0.0);
+        let z = g.pad_centre_z();
+        // 3 mm into the index pad: the grasped object's point is forgiven, a neighbour's is not.
+        assert!(!hand.point_collides(&Point3::new(0.0, 0.033, z), false));
+        assert!(hand.point_collides(&Point3::new(0.0, 0.033, z), true));
+        // 6 mm in is a collision for any point.
+        assert!(hand.point_collides(&Point3::new(0.0, 0.036, z), false));
+        assert!(!HandModel::new(&g, 0.06, 0.0).point_collides(&Point3::new(0.0, 0.029, z), false));
     }
 
     #[test]

@@ -180,7 +180,10 @@ fn order_objects(mut objects: Vec<ObjectPlan>, viewpoint: Option<Point3>) -> Vec
     objects
 }
 
-/// The paper's planner (Richtsfeld & Vincze): stages 1-4, each timed into [`StageTimings`].
+/// The paper's planner (Richtsfeld & Vincze): stages 1-4, each timed into [`StageTimings`]:
+/// `filter`, `smooth`, `mesh`, `segmentation` as the front end reports them; `grasp_points` for
+/// all objects' stage 3 (including building the voxel obstacle set both stages share);
+/// `grasp_angle` for all sweeps; `overall` for the whole call. Runs on the calling thread.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct PaperPlanner {
     /// All settings.
@@ -288,7 +291,7 @@ impl GraspPlanner for PaperPlanner {
                 }
                 let frame = AxisFrame::new(&gp.p1, &gp.p2, &up)?;
                 let opening = (gp.width_m + gripper.approach_clearance_m).min(gripper.max_opening_m);
-                let hand = HandModel::new(gripper, opening, collision.point_margin_m);
+                let hand = HandModel::for_checks(gripper, opening, collision, 0.0);
                 Some(sweep(
                     &frame,
                     &hand,
@@ -409,13 +412,7 @@ impl GraspPlanner for CentroidAxisPlanner {
         let t4 = Instant::now();
         let mut objects = Vec::with_capacity(fe.objects.len());
         for (j, (pts, c)) in fe.objects.iter().zip(&contacts).enumerate() {
-            let Some(bbox) = table_aligned_bbox(
-                pts,
-                &up,
-                table.as_ref(),
-                s.points.extend_bbox_to_table,
-                s.points.bbox_table_gap_max_m,
-            ) else {
+            let Some(bbox) = table_aligned_bbox(pts, &up, table.as_ref(), &s.points) else {
                 continue;
             };
             let (p1, p2) = c.unwrap_or((bbox.centre, bbox.centre));
@@ -431,7 +428,7 @@ impl GraspPlanner for CentroidAxisPlanner {
                 Some(InfeasibleReason::TooWide)
             } else {
                 let opening = (width + gripper.approach_clearance_m).min(gripper.max_opening_m);
-                let hand = HandModel::new(gripper, opening, collision.point_margin_m);
+                let hand = HandModel::for_checks(gripper, opening, collision, 0.0);
                 hand_collides(&hand, &tcp, &obstacles, Some(j as u32), table.as_ref(), collision)
                     .then_some(InfeasibleReason::NoCollisionFreePose)
             };

@@ -11,22 +11,27 @@
 //!    edge with the smallest d gives p1 (the foot of the perpendicular from c, clamped to the
 //!    edge) and p2 = 2c − p1 (the mirror image through c: the unseen back side);
 //! 5. the gripper check "lateral and from above" with the 3D hand model against the object's own
-//!    points; when it fails, c moves toward the top surface along the top normal in 1 mm steps
-//!    until the check passes (at most up to the top plane), the shift is recorded.
+//!    points (the fingers beside the object, the palm above it); when it fails, c moves toward the
+//!    top surface along the top normal in 1 mm steps until the check passes (at most up to the top
+//!    plane), the shift is recorded.
 //!
-//! One deliberate addition to the paper, needed for single-view data: a hull edge only counts when
-//! it lies on seen surface (see [`PointsSettings::require_supported_edges`]). The hull of the
-//! visible half of a box (an L in the slab) or of a cylinder (an arc) closes with a chord across
-//! the unseen side that runs through or near c; without this rule that chord would always win.
+//! Additions to the paper, needed for single-view data and documented where they act: a hull edge
+//! only counts when it lies on seen surface ([`PointsSettings::require_supported_edges`]; the hull
+//! of the visible half of a box, an L in the slab, or of a cylinder, an arc, closes with a chord
+//! across the unseen side that runs through or near c, and would always win); an edge whose foot
+//! of the perpendicular falls outside it is as far as its nearer end ([`pick_edge`]); the top plane
+//! is refitted on a thin band ([`PointsSettings::top_refine_band_m`]); stray extreme points do not
+//! stretch the box ([`trimmed_range`]); and the check wants the palm a little clear of the top
+//! ([`PointsSettings::check_body_clearance_m`]).
 //!
 //! A width beyond the gripper's maximum opening gives `TooWide` with the points still reported (the
 //! paper's object 6, Manner). Frames: everything is in the cloud frame, metres.
 
-use crate::grasp::collision::{CollisionSettings, HandModel, ObstacleSet};
+use crate::grasp::collision::{CollisionSettings, HandModel, ObstacleSet, points_collide};
 use crate::grasp::gripper::GripperSpec;
 use crate::grasp::hull::{convex_hull_2d, cross2, min_area_rectangle};
 use crate::grasp::plan::{BoundingBox, InfeasibleReason};
-use crate::grasp::pose::{AxisFrame, RollChecker};
+use crate::grasp::pose::AxisFrame;
 use crate::math::{Matrix3, Point2, Point3, UnitQuat, Vector2, Vector3, any_orthogonal};
 use crate::segment::plane::{Plane, RansacSettings, fit_plane_ransac};
 use serde::{Deserialize, Serialize};
@@ -58,7 +63,7 @@ pub struct PointsSettings {
     pub top_min_inlier_fraction: f64,
     /// ... and at least this many inliers (default 20).
     pub top_min_inliers: usize,
-    /// At most this many upper-band points go into RANSAC (an even subsample; default 3000).
+    /// At most this many upper-band points go into RANSAC (an even subsample; default 1000).
     pub top_max_points: usize,
     /// RANSAC seed (default 0x5EED).
     pub seed: u64,
@@ -66,13 +71,20 @@ pub struct PointsSettings {
     pub min_slab_points: usize,
     /// Only hull edges lying on seen surface count (default true; see [`edge_is_supported`]).
     pub require_supported_edges: bool,
-    /// Slab points within this distance inside an edge's line support it, metres (default 0.003).
+    /// Points within this distance of an edge's line support it, metres (default 0.003) ...
     pub edge_support_tol_m: f64,
+    /// ... taken from a band of this thickness around the cutting plane, metres (default 0.012;
+    /// never thinner than the slab).
+    pub edge_support_band_m: f64,
     /// An edge is on seen surface when its supporting points leave no gap longer than this along
-    /// it, metres (default 0.010).
+    /// it, metres (default 0.010) ...
     pub edge_support_gap_m: f64,
+    /// ... or than this fraction of the edge's length, whichever is longer (default 0.4): a face
+    /// seen at a slant is sampled sparsely, while a chord across the unseen side has one gap as
+    /// long as itself.
+    pub edge_support_gap_fraction: f64,
     /// Rolls about the grasp axis tried by the gripper check, degrees; the check passes when the
-    /// hand at any of them is free of the object's own points. Default [0]: the hand from above,
+    /// hand at any of them is free of the object's own points. Default `[0.0]`: the hand from above,
     /// which is how this crate reads the paper's "lateral and above grasp": the fingers beside the
     /// object (lateral) and the palm over its top (above); a tall object then makes the centre
     /// move up until the palm clears the top, as in the paper's Fig. 6-7. Add ±90 to also accept
@@ -83,6 +95,10 @@ pub struct PointsSettings {
     /// top, which leaves the sweep of stage 4 a range of rolls about "from above" instead of the
     /// single roll at which the palm just touches the top.
     pub check_body_clearance_m: f64,
+    /// The bounding box ignores up to this many stray extreme points per side (default 5) ...
+    pub bbox_trim_points: usize,
+    /// ... those separated from the rest by a gap wider than this, metres (default 0.003).
+    pub bbox_outlier_gap_m: f64,
     /// Extend the box down to the table when the object's lowest point is near it: the table
     /// margin of the segmentation cuts off the object's foot (default true).
     pub extend_bbox_to_table: bool,
@@ -104,14 +120,18 @@ impl Default for PointsSettings {
             top_iterations: 200,
             top_min_inlier_fraction: 0.25,
             top_min_inliers: 20,
-            top_max_points: 3000,
+            top_max_points: 1000,
             seed: 0x5EED,
             min_slab_points: 5,
             require_supported_edges: true,
             edge_support_tol_m: 0.003,
+            edge_support_band_m: 0.012,
             edge_support_gap_m: 0.010,
+            edge_support_gap_fraction: 0.4,
             check_rolls_deg: vec![0.0],
             check_body_clearance_m: 0.01,
+            bbox_trim_points: 5,
+            bbox_outlier_gap_m: 0.003,
             extend_bbox_to_table: true,
             bbox_table_gap_max_m: 0.03,
             max_shifts: 1000,
@@ -129,7 +149,9 @@ impl PointsSettings {
             ("top_distance_threshold_m", self.top_distance_threshold_m),
             ("top_refine_band_m", self.top_refine_band_m),
             ("edge_support_tol_m", self.edge_support_tol_m),
+            ("edge_support_band_m", self.edge_support_band_m),
             ("edge_support_gap_m", self.edge_support_gap_m),
+            ("bbox_outlier_gap_m", self.bbox_outlier_gap_m),
         ] {
             if !(v.is_finite() && v > 0.0) {
                 return Err((field, format!("a positive finite length in metres, found {v}")));
@@ -150,6 +172,12 @@ impl PointsSettings {
             return Err((
                 "top_max_angle_deg",
                 format!("an angle in 0..=90, found {}", self.top_max_angle_deg),
+            ));
+        }
+        if !(0.0..1.0).contains(&self.edge_support_gap_fraction) {
+            return Err((
+                "edge_support_gap_fraction",
+                format!("a fraction in 0..1, found {}", self.edge_support_gap_fraction),
             ));
         }
         if !(0.0..=1.0).contains(&self.top_min_inlier_fraction) {
@@ -201,7 +229,7 @@ pub struct GraspPoints {
 pub struct EdgePick {
     /// Index of the edge's first vertex in the hull (the edge runs to the next vertex).
     pub edge: usize,
-    /// Altitude of the centre over the edge's line (Equ. 2), metres.
+    /// Distance of the centre from the edge (Equ. 2's altitude when the foot lies on it), metres.
     pub d: f64,
     /// Foot of the perpendicular from the centre on the edge, clamped to the edge.
     pub foot: Point2,
@@ -213,48 +241,90 @@ fn plane_basis(n: &Vector3) -> (Vector3, Vector3) {
     (e1, n.cross(&e1))
 }
 
+/// The range of `values` without stray extremes: from each end, at most `max_trim` values are
+/// dropped, namely all those before the innermost gap wider than `gap` among the outermost
+/// `max_trim + 1` values. A surface's extreme samples lie close together (noise is a millimetre);
+/// a stray point stands apart. Returns (min, max) of what is left; (inf, -inf) for no value.
+pub fn trimmed_range(mut values: Vec<f64>, max_trim: usize, gap: f64) -> (f64, f64) {
+    values.retain(|v| v.is_finite());
+    values.sort_unstable_by(f64::total_cmp);
+    let n = values.len();
+    if n == 0 {
+        return (f64::INFINITY, f64::NEG_INFINITY);
+    }
+    let k = max_trim.min(n.saturating_sub(1) / 2);
+    let lo = (1..=k)
+        .rev()
+        .find(|&i| values[i] - values[i - 1] > gap)
+        .unwrap_or(0);
+    let hi = (1..=k)
+        .rev()
+        .find(|&i| values[n - i] - values[n - 1 - i] > gap)
+        .map(|i| n - 1 - i)
+        .unwrap_or(n - 1);
+    (values[lo], values[hi])
+}
+
 /// The table-aligned bounding box of `points`: z along `up`, x/y the sides of the minimum-area
-/// rectangle around the top view's convex hull (x the longer side). With `extend_to_table` and a
-/// table, the bottom goes down to the table when the lowest point is within `gap_max` of it.
-/// `None` when no point is finite.
+/// rectangle around the top view's convex hull (x the longer side).
+///
+/// Stray points that survived the filter next to an object would stretch the box and move c by
+/// half their distance, so along both rectangle axes and along up up to
+/// `settings.bbox_trim_points` extreme points per side that stand more than
+/// `settings.bbox_outlier_gap_m` apart from the rest are ignored (see [`trimmed_range`]). With `settings.extend_bbox_to_table` and a table, the
+/// bottom goes down to the table when the lowest point is within `settings.bbox_table_gap_max_m`
+/// of it. `None` when no point is finite.
 pub fn table_aligned_bbox(
     points: &[Point3],
     up: &Vector3,
     table: Option<&Plane>,
-    extend_to_table: bool,
-    gap_max: f64,
+    settings: &PointsSettings,
 ) -> Option<BoundingBox> {
     let up = up.try_normalize(1e-12).unwrap_or_else(Vector3::z);
     let (e1, e2) = plane_basis(&up);
-    let finite: Vec<&Point3> = points
-        .iter()
-        .filter(|p| p.coords.iter().all(|v| v.is_finite()))
-        .collect();
-    if finite.is_empty() {
-        return None;
+    let finite = points.iter().filter(|p| p.coords.iter().all(|v| v.is_finite()));
+    let (mut top_view, mut heights): (Vec<Point2>, Vec<f64>) = finite
+        .map(|p| {
+            (
+                Point2::new(e1.dot(&p.coords), e2.dot(&p.coords)),
+                up.dot(&p.coords),
+            )
+        })
+        .unzip();
+    let rect_of = |pts: &[Point2]| {
+        let hull: Vec<Point2> = convex_hull_2d(pts).into_iter().map(|i| pts[i]).collect();
+        min_area_rectangle(&hull)
+    };
+    let first = rect_of(&top_view)?;
+    let (max_trim, gap) = (settings.bbox_trim_points, settings.bbox_outlier_gap_m);
+    if max_trim > 0 {
+        let (u, v) = (first.u, first.v());
+        let ((ulo, uhi), (vlo, vhi)) = (
+            trimmed_range(top_view.iter().map(|p| u.dot(&p.coords)).collect(), max_trim, gap),
+            trimmed_range(top_view.iter().map(|p| v.dot(&p.coords)).collect(), max_trim, gap),
+        );
+        let (zlo, zhi) = trimmed_range(heights.clone(), max_trim, gap);
+        let keep: Vec<usize> = (0..top_view.len())
+            .filter(|&i| {
+                let (a, b, z) = (u.dot(&top_view[i].coords), v.dot(&top_view[i].coords), heights[i]);
+                a >= ulo && a <= uhi && b >= vlo && b <= vhi && z >= zlo && z <= zhi
+            })
+            .collect();
+        top_view = keep.iter().map(|&i| top_view[i]).collect();
+        heights = keep.iter().map(|&i| heights[i]).collect();
     }
-    let top_view: Vec<Point2> = finite
-        .iter()
-        .map(|p| Point2::new(e1.dot(&p.coords), e2.dot(&p.coords)))
-        .collect();
-    let hull: Vec<Point2> = convex_hull_2d(&top_view)
-        .into_iter()
-        .map(|i| top_view[i])
-        .collect();
-    let rect = min_area_rectangle(&hull)?;
-    let (mut zmin, mut zmax) = (f64::MAX, f64::MIN);
-    for p in &finite {
-        let z = up.dot(&p.coords);
-        zmin = zmin.min(z);
-        zmax = zmax.max(z);
-    }
-    if extend_to_table && let Some(t) = table {
+    let rect = rect_of(&top_view)?;
+    let zmax = heights.iter().copied().fold(f64::MIN, f64::max);
+    let mut zmin = heights.iter().copied().fold(f64::MAX, f64::min);
+    if settings.extend_bbox_to_table
+        && let Some(t) = table
+    {
         // Height of the table plane under the rectangle's centre.
         let nz = t.normal.dot(&up);
         if nz.abs() > 1e-6 {
             let horizontal = e1 * rect.centre.x + e2 * rect.centre.y;
             let z_table = (t.offset - t.normal.dot(&horizontal)) / nz;
-            if z_table < zmin && zmin - z_table <= gap_max {
+            if z_table < zmin && zmin - z_table <= settings.bbox_table_gap_max_m {
                 zmin = z_table;
             }
         }
@@ -318,8 +388,8 @@ pub fn fit_top_plane(points: &[Point3], up: &Vector3, settings: &PointsSettings)
             .copied()
             .collect();
         match Plane::from_points_least_squares(&near) {
-            Some(p) if near.len() >= min_inliers.min(near.len()).max(3) => plane = orient(p),
-            _ => break,
+            Some(p) => plane = orient(p),
+            None => break,
         }
     }
     let ok =
@@ -328,17 +398,27 @@ pub fn fit_top_plane(points: &[Point3], up: &Vector3, settings: &PointsSettings)
 }
 
 /// Whether the hull edge a → b (counter-clockwise hull, so its inside is on the left) lies on seen
-/// surface: the slab points within `tol` of its line on the inner side, projected on the edge, leave
-/// no gap longer than `max_gap` (the edge's ends count as covered by its own vertices).
-pub fn edge_is_supported(a: &Point2, b: &Point2, slab: &[Point2], tol: f64, max_gap: f64) -> bool {
+/// surface: the points of `support` (the band around the cutting plane, in its 2D coordinates)
+/// within `tol` of its line, projected on the edge, leave no gap longer
+/// than `max_gap` or `gap_fraction` of the edge's length, whichever is longer (the edge's ends
+/// count as covered by its own vertices).
+pub fn edge_is_supported(
+    a: &Point2,
+    b: &Point2,
+    support: &[Point2],
+    tol: f64,
+    max_gap: f64,
+    gap_fraction: f64,
+) -> bool {
     let e = b - a;
     let len = e.norm();
+    let max_gap = max_gap.max(gap_fraction * len);
     if len <= max_gap {
         return true;
     }
     let dir = e / len;
     let inward = Vector2::new(-dir.y, dir.x);
-    let mut ts: Vec<f64> = slab
+    let mut ts: Vec<f64> = support
         .iter()
         .filter_map(|q| {
             let w = q - a;
@@ -352,14 +432,18 @@ pub fn edge_is_supported(a: &Point2, b: &Point2, slab: &[Point2], tol: f64, max_
     ts.windows(2).all(|w| w[1] - w[0] <= max_gap)
 }
 
-/// Picks the hull edge nearest to the centre (the 2D origin) by Equ. 2, d = |v × w| / |v| with v the
-/// edge direction and w the vector from the edge's start to the centre.
+/// Picks the hull edge nearest to the centre (the 2D origin). The distance of an edge is the
+/// altitude of Equ. 2, d = |v × w| / |v| (v the edge direction, w the vector from the edge's start
+/// to the centre), when the foot of the perpendicular lies on the edge, and the distance to the
+/// nearer end otherwise: with the centre inside the hull both agree on the nearest edge; with the
+/// centre outside (a hull of the seen side only) the line of a short edge far to the side could
+/// pass close to c while its points are far from it.
 ///
 /// Edges are taken in tiers and the first non-empty tier wins: supported edges with the centre on
-/// their inner side; then supported edges; then (or always, when `require_supported` is false)
-/// edges with the centre on their inner side; then all edges. `None` when the hull has fewer than
-/// two distinct vertices.
-pub fn pick_edge(hull: &[Point2], slab: &[Point2], settings: &PointsSettings) -> Option<EdgePick> {
+/// their inner side; then supported edges; then (or always, when `require_supported_edges` is
+/// false) edges with the centre on their inner side; then all edges. `None` when the hull has
+/// fewer than two distinct vertices. `EdgePick::d` is the distance used.
+pub fn pick_edge(hull: &[Point2], support: &[Point2], settings: &PointsSettings) -> Option<EdgePick> {
     if hull.len() < 2 {
         return None;
     }
@@ -374,22 +458,25 @@ pub fn pick_edge(hull: &[Point2], slab: &[Point2], settings: &PointsSettings) ->
         }
         let w = c - a;
         let cross = v.x * w.y - v.y * w.x;
-        let d = cross.abs() / len; // Equ. 2
+        let t_raw = v.dot(&w) / (len * len);
+        let t = t_raw.clamp(0.0, 1.0);
+        let foot = a + v * t;
+        let d = if t == t_raw {
+            cross.abs() / len
+        } else {
+            (foot - c).norm()
+        }; // Equ. 2 on the edge
         let inner = cross2(&a, &b, &c) >= 0.0;
         let supported = settings.require_supported_edges
             && edge_is_supported(
                 &a,
                 &b,
-                slab,
+                support,
                 settings.edge_support_tol_m,
                 settings.edge_support_gap_m,
+                settings.edge_support_gap_fraction,
             );
-        let t = (v.dot(&w) / (len * len)).clamp(0.0, 1.0);
-        let pick = EdgePick {
-            edge: i,
-            d,
-            foot: a + v * t,
-        };
+        let pick = EdgePick { edge: i, d, foot };
         let tiers = [supported && inner, supported, inner, true];
         for (k, in_tier) in tiers.iter().enumerate() {
             if *in_tier && best[k].is_none_or(|b| d < b.d) {
@@ -420,23 +507,16 @@ impl Checker<'_> {
         }
         let frame = AxisFrame::new(p1, p2, &self.up)?;
         let opening = (width + self.gripper.approach_clearance_m).min(self.gripper.max_opening_m);
-        let hand = HandModel::with_body_clearance(
-            self.gripper,
-            opening,
-            self.collision.point_margin_m,
-            self.body_clearance,
-        );
-        let checker = RollChecker::from_points(
-            &hand,
-            frame,
-            self.own_points.iter().map(|p| (*p, false)),
-            None,
-            self.collision,
-        );
-        self.rolls
-            .iter()
-            .copied()
-            .find(|r| !checker.collides(r.to_radians()))
+        let hand = HandModel::for_checks(self.gripper, opening, self.collision, self.body_clearance);
+        self.rolls.iter().copied().find(|r| {
+            let tcp = frame.hand_pose(r.to_radians());
+            !points_collide(
+                &hand,
+                &tcp,
+                self.own_points.iter().map(|p| (*p, false)),
+                self.collision,
+            )
+        })
     }
 }
 
@@ -462,13 +542,7 @@ pub fn grasp_points_with(
         .filter(|p| p.coords.iter().all(|v| v.is_finite()))
         .copied()
         .collect();
-    let Some(bbox) = table_aligned_bbox(
-        &finite,
-        &up,
-        table,
-        settings.extend_bbox_to_table,
-        settings.bbox_table_gap_max_m,
-    ) else {
+    let Some(bbox) = table_aligned_bbox(&finite, &up, table, settings) else {
         return degenerate(Point3::origin(), &up, None, up, empty_bbox());
     };
     let c = bbox.centre;
@@ -516,7 +590,15 @@ pub fn grasp_points_with(
         }
         let slab: Vec<Point2> = rows[lo..hi].iter().map(|r| r.1).collect();
         let hull: Vec<Point2> = convex_hull_2d(&slab).into_iter().map(|i| slab[i]).collect();
-        let Some(pick) = pick_edge(&hull, &slab, settings) else {
+        // Whether an edge lies on seen surface is judged on a thicker band than the slab: a face
+        // seen at a slant is sampled in sparse rows that a thin slab may catch only in part.
+        let band = settings.edge_support_band_m.max(settings.slab_thickness_m) / 2.0;
+        let (blo, bhi) = (
+            rows.partition_point(|r| r.0 < s - band),
+            rows.partition_point(|r| r.0 <= s + band),
+        );
+        let support: Vec<Point2> = rows[blo..bhi].iter().map(|r| r.1).collect();
+        let Some(pick) = pick_edge(&hull, &support, settings) else {
             continue;
         };
         let ck = c + n * s;
@@ -686,7 +768,8 @@ mod tests {
             normal: Vector3::z(),
             offset: 0.0,
         };
-        let b = table_aligned_bbox(&pts, &Vector3::z(), Some(&table), true, 0.03).unwrap();
+        let s = PointsSettings::default();
+        let b = table_aligned_bbox(&pts, &Vector3::z(), Some(&table), &s).unwrap();
         assert!(
             (b.half_extents - Vector3::new(0.05, 0.02, 0.05)).norm() < 1e-9,
             "{:?}",
@@ -698,9 +781,43 @@ mod tests {
         );
         let bx = b.rotation * Vector3::x();
         assert!(bx.dot(&(rot * Vector3::x())).abs() > 1.0 - 1e-9);
-        let unextended = table_aligned_bbox(&pts, &Vector3::z(), Some(&table), false, 0.03).unwrap();
+        let flat = PointsSettings {
+            extend_bbox_to_table: false,
+            ..Default::default()
+        };
+        let unextended = table_aligned_bbox(&pts, &Vector3::z(), Some(&table), &flat).unwrap();
         assert!((unextended.centre.z - 0.055).abs() < 1e-9);
-        assert!(table_aligned_bbox(&[], &Vector3::z(), None, true, 0.03).is_none());
+        assert!(table_aligned_bbox(&[], &Vector3::z(), None, &s).is_none());
+        // Stray points beside the box are trimmed away.
+        let mut stray = pts.clone();
+        stray.extend([
+            Point3::new(0.5, 0.0, 0.05),
+            Point3::new(0.3, -0.3, 0.2),
+            Point3::new(0.2, 0.1, 0.0),
+        ]);
+        let t = table_aligned_bbox(&stray, &Vector3::z(), Some(&table), &s).unwrap();
+        assert!((t.half_extents - b.half_extents).norm() < 1e-9 && (t.centre - b.centre).norm() < 1e-9);
+    }
+
+    #[test]
+    fn trimming_drops_only_stray_extremes() {
+        let dense: Vec<f64> = (0..100).map(|i| i as f64 * 0.001).collect();
+        assert_eq!(trimmed_range(dense.clone(), 5, 0.003), (0.0, 0.099));
+        let mut stray = dense.clone();
+        stray.extend([0.2, 0.21, -0.05]);
+        assert_eq!(trimmed_range(stray, 5, 0.003), (0.0, 0.099));
+        let mut too_many = dense;
+        too_many.extend([0.2, 0.201, 0.202, 0.203, 0.204, 0.205]);
+        assert_eq!(
+            trimmed_range(too_many, 5, 0.003).1,
+            0.205,
+            "more strays than max_trim stay"
+        );
+        assert_eq!(
+            trimmed_range(vec![], 5, 0.003),
+            (f64::INFINITY, f64::NEG_INFINITY)
+        );
+        assert_eq!(trimmed_range(vec![1.0, f64::NAN, 5.0], 5, 0.003), (1.0, 5.0));
     }
 
     #[test]

@@ -93,7 +93,8 @@ impl RobustKernel {
     }
 }
 
-/// Settings of [`icp_point_to_plane`] and [`register`]. Every field has a default, and a partial
+/// Settings of [`icp_point_to_plane`], [`icp_point_to_local_planes`] and [`register`]. Every
+/// field has a default, and a partial
 /// config (TOML/JSON) fills the rest from [`Default`].
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(default)]
@@ -225,7 +226,7 @@ pub enum IcpError {
         distance_m: f64,
     },
     /// The correspondences do not constrain all six degrees of freedom (for example a single
-    /// plane, or a cloud with no normals).
+    /// plane, which leaves sliding and spinning in it free).
     #[error(
         "iteration {iteration}: the scene does not constrain all six degrees of freedom (conditioning {conditioning:e})"
     )]
@@ -393,7 +394,11 @@ fn run<F>(
 where
     F: Fn(usize) -> (Point3, Vector3) + Sync,
 {
-    let sample = sample_indices(source.len(), settings.source_sample, settings.seed);
+    let samples: Vec<Point3> = sample_indices(source.len(), settings.source_sample, settings.seed)
+        .into_iter()
+        .map(|i| source[i])
+        .collect();
+    let mut tracks = vec![Track::UNKNOWN; samples.len()];
     let needed = settings.min_correspondences;
     let mut transform = *initial;
     let mut distance = settings.max_correspondence_m.max(settings.final_correspondence_m);
@@ -401,7 +406,7 @@ where
     for iteration in 1..=settings.max_iterations {
         let at_final = distance <= settings.final_correspondence_m;
         let exact = at_final || !settings.approximate_coarse;
-        let pairs = find_pairs(source, &sample, &transform, index, &plane, distance, exact);
+        let pairs = find_pairs(&samples, &mut tracks, &transform, index, &plane, distance, exact);
         let too_few = |found| IcpError::TooFewCorrespondences {
             iteration,
             found,
@@ -437,7 +442,7 @@ where
             rmse_m,
             iterations: iteration,
             converged,
-            inlier_fraction: inliers as f64 / sample.len() as f64,
+            inlier_fraction: inliers as f64 / samples.len() as f64,
             correspondences: inliers,
             conditioning: step.conditioning,
         });
@@ -465,11 +470,31 @@ fn sample_indices(n: usize, sample: usize, seed: u64) -> Vec<usize> {
     picked
 }
 
-/// Nearest-neighbour pairs within `distance` whose target normal is non-zero, in sample order;
-/// approximate nearest neighbours unless `exact`.
+/// What the last search learnt about one source sample.
+#[derive(Debug, Clone, Copy)]
+struct Track {
+    /// Where the sample was then (target frame).
+    position: Point3,
+    /// An upper bound of its nearest-neighbour distance there, metres (infinite when unknown).
+    bound: f64,
+}
+
+impl Track {
+    /// Nothing known yet.
+    const UNKNOWN: Track = Track {
+        position: Point3::new(0.0, 0.0, 0.0),
+        bound: f64::INFINITY,
+    };
+}
+
+/// Nearest-neighbour pairs of the source `samples` (source frame) mapped by `transform`, within
+/// `distance`, whose target normal is non-zero, in sample order;
+/// approximate nearest neighbours unless `exact`. `tracks` (one per sample) bound each exact
+/// search: the point found last time is at most `bound + |moved|` away, so the search radius
+/// shrinks to that without changing the result; they are updated for the next call.
 fn find_pairs<F>(
-    source: &[Point3],
-    sample: &[usize],
+    samples: &[Point3],
+    tracks: &mut [Track],
     transform: &Iso3,
     index: &PointIndex,
     plane: &F,
@@ -479,17 +504,23 @@ fn find_pairs<F>(
 where
     F: Fn(usize) -> (Point3, Vector3) + Sync,
 {
-    let found: Vec<Option<Pair>> = sample
+    let found: Vec<Option<Pair>> = samples
         .par_iter()
-        .map(|&i| {
-            let p = transform * source[i];
-            let (j, dist2) = if exact {
-                index.nearest_within_radius(&p, distance)?
+        .zip(tracks.par_iter_mut())
+        .map(|(s, track)| {
+            let p = transform * s;
+            let hit = if exact {
+                // Relative slack so that rounding never puts last time's point outside.
+                let reach = (track.bound + (p - track.position).norm()) * (1.0 + 1e-9);
+                index.nearest_within_radius(&p, reach.min(distance))
             } else {
-                index
-                    .approx_nearest(&p)
-                    .filter(|&(_, d2)| d2 <= distance * distance)?
+                index.approx_nearest(&p)
             };
+            *track = Track {
+                position: p,
+                bound: hit.map_or(f64::INFINITY, |(_, d2)| d2.sqrt()),
+            };
+            let (j, dist2) = hit.filter(|&(_, d2)| d2 <= distance * distance)?;
             let (q, n) = plane(j);
             (n != Vector3::zeros()).then_some(Pair { p, q, n, dist2 })
         })
@@ -769,6 +800,38 @@ mod tests {
         );
         assert!(result.rmse_m < 1e-5);
         assert!(result.conditioning > 0.0 && result.conditioning <= 1.0);
+    }
+
+    #[test]
+    fn tracked_searches_find_the_same_pairs_as_fresh_ones() {
+        let (target, normals) = corner();
+        let index = PointIndex::new(&target).unwrap();
+        let source: Vec<Point3> = target
+            .iter()
+            .map(|p| p + Vector3::new(0.0021, -0.0013, 0.0032))
+            .collect();
+        let samples: Vec<Point3> = source.iter().step_by(3).copied().collect();
+        let plane = |j: usize| (target[j], normals[j]);
+        let mut tracks = vec![Track::UNKNOWN; samples.len()];
+        let mut motion = Iso3::identity();
+        let nudge = Iso3::new(
+            Vector3::new(-0.0005, 0.0002, -0.0007),
+            Vector3::new(0.001, -0.002, 0.0005),
+        );
+        for step in 0..6 {
+            // The first pass is approximate, as in the coarse phase; its bounds must still hold.
+            let exact = step > 0;
+            let tracked = find_pairs(&samples, &mut tracks, &motion, &index, &plane, 0.01, exact);
+            let mut unknown = vec![Track::UNKNOWN; samples.len()];
+            let fresh = find_pairs(&samples, &mut unknown, &motion, &index, &plane, 0.01, exact);
+            assert_eq!(tracked.len(), fresh.len());
+            // Every sample is within 1 cm of the corner; the approximate pass misses some.
+            assert!(tracked.len() == samples.len() || !exact && tracked.len() > samples.len() / 4);
+            for (a, b) in tracked.iter().zip(&fresh) {
+                assert_eq!((a.p, a.q, a.n, a.dist2), (b.p, b.q, b.n, b.dist2));
+            }
+            motion = nudge * motion;
+        }
     }
 
     #[test]

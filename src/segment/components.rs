@@ -9,7 +9,10 @@ struct UnionFind {
 
 impl UnionFind {
     fn new(n: usize) -> Self {
-        UnionFind { parent: (0..n as u32).collect(), size: vec![1; n] }
+        UnionFind {
+            parent: (0..n as u32).collect(),
+            size: vec![1; n],
+        }
     }
 
     fn find(&mut self, mut x: u32) -> u32 {
@@ -55,10 +58,7 @@ pub fn connected_components(n_points: usize, triangles: &[[usize; 3]]) -> Vec<Ve
     // Points are visited ascending, so components appear in order of their smallest index.
     let mut slot_of_root = vec![u32::MAX; n];
     let mut out: Vec<Vec<usize>> = Vec::new();
-    for i in 0..n {
-        if !used[i] {
-            continue;
-        }
+    for (i, _) in used.iter().enumerate().filter(|(_, u)| **u) {
         let r = uf.find(i as u32) as usize;
         if slot_of_root[r] == u32::MAX {
             slot_of_root[r] = out.len() as u32;
@@ -81,7 +81,10 @@ mod tests {
         assert_eq!(comps, vec![vec![0, 2, 3, 9], vec![5, 6, 7, 8]]);
         assert!(connected_components(0, &tris).is_empty());
         assert!(connected_components(4, &[]).is_empty());
-        assert_eq!(connected_components(3, &[[0, 1, 2], [1, 2, 7]]), vec![vec![0, 1, 2]]);
+        assert_eq!(
+            connected_components(3, &[[0, 1, 2], [1, 2, 7]]),
+            vec![vec![0, 1, 2]]
+        );
     }
 
     proptest! {

@@ -53,7 +53,12 @@ impl ViewProjection {
         }
         match self {
             ViewProjection::Plane { u, v } => Some([u.dot(&p.coords), v.dot(&p.coords)]),
-            ViewProjection::Spherical { viewpoint, forward, right, up } => {
+            ViewProjection::Spherical {
+                viewpoint,
+                forward,
+                right,
+                up,
+            } => {
                 let d = p - viewpoint;
                 let (f, r, u) = (d.dot(forward), d.dot(right), d.dot(up));
                 let horiz = f.hypot(r);
@@ -83,12 +88,20 @@ fn principal_normal(points: &[Point3]) -> Option<Vector3> {
 /// mean viewing direction when `viewpoint` is known, else perpendicular to `up_hint`, else to the
 /// points' smallest principal axis, else the xy plane. `u`, `v` are unit and orthogonal, and
 /// `u × v` points back toward the viewer (or along the up hint / principal axis).
-pub fn view_plane_basis(points: &[Point3], viewpoint: Option<Point3>, up_hint: Option<Vector3>) -> (Vector3, Vector3) {
+pub fn view_plane_basis(
+    points: &[Point3],
+    viewpoint: Option<Point3>,
+    up_hint: Option<Vector3>,
+) -> (Vector3, Vector3) {
     let toward_viewer = viewpoint
         .filter(is_finite_point)
         .and_then(|vp| mean_view_direction(points, &vp))
         .map(|d| -d)
-        .or_else(|| up_hint.and_then(|u| u.try_normalize(1e-12)).filter(|u| u.iter().all(|x| x.is_finite())))
+        .or_else(|| {
+            up_hint
+                .and_then(|u| u.try_normalize(1e-12))
+                .filter(|u| u.iter().all(|x| x.is_finite()))
+        })
         .or_else(|| principal_normal(points))
         .unwrap_or_else(Vector3::z);
     let u = any_orthogonal(&toward_viewer);
@@ -99,7 +112,11 @@ pub fn view_plane_basis(points: &[Point3], viewpoint: Option<Point3>, up_hint: O
 /// The projection used by [`crate::segment::segment`]: [`ViewProjection::Spherical`] around the
 /// viewpoint when it is known (image x roughly horizontal when `up_hint` is given), else
 /// [`ViewProjection::Plane`] from [`view_plane_basis`].
-pub fn view_projection(points: &[Point3], viewpoint: Option<Point3>, up_hint: Option<Vector3>) -> ViewProjection {
+pub fn view_projection(
+    points: &[Point3],
+    viewpoint: Option<Point3>,
+    up_hint: Option<Vector3>,
+) -> ViewProjection {
     if let Some(vp) = viewpoint.filter(is_finite_point)
         && let Some(forward) = mean_view_direction(points, &vp)
     {
@@ -109,7 +126,12 @@ pub fn view_projection(points: &[Point3], viewpoint: Option<Point3>, up_hint: Op
             .unwrap_or_else(|| any_orthogonal(&forward));
         let right = forward.cross(&up_ref).normalize();
         let up = right.cross(&forward);
-        return ViewProjection::Spherical { viewpoint: vp, forward, right, up };
+        return ViewProjection::Spherical {
+            viewpoint: vp,
+            forward,
+            right,
+            up,
+        };
     }
     let (u, v) = view_plane_basis(points, None, up_hint);
     ViewProjection::Plane { u, v }
@@ -141,11 +163,17 @@ pub fn triangulate(points: &[Point3], projection: &ViewProjection) -> Vec<[usize
 /// projected (non-finite, at the viewpoint, out-of-range indices) are left out. Points with the
 /// same 2D image are merged (one of them is kept and the others are in no triangle). Fewer than
 /// three points or all points on one line give no triangles.
-pub fn triangulate_indices(points: &[Point3], indices: &[usize], projection: &ViewProjection) -> Vec<[usize; 3]> {
+pub fn triangulate_indices(
+    points: &[Point3],
+    indices: &[usize],
+    projection: &ViewProjection,
+) -> Vec<[usize; 3]> {
     let mut vertices = Vec::with_capacity(indices.len());
     for &i in indices {
         let Some(p) = points.get(i) else { continue };
-        let Some([x, y]) = projection.project(p) else { continue };
+        let Some([x, y]) = projection.project(p) else {
+            continue;
+        };
         let (x, y) = (flush_tiny(x), flush_tiny(y));
         let pos = spade::Point2::new(x, y);
         if spade::validate_coordinate(x).is_ok() && spade::validate_coordinate(y).is_ok() {
@@ -171,14 +199,18 @@ pub fn triangulate_indices(points: &[Point3], indices: &[usize], projection: &Vi
 /// Sets values spade would reject as too small (below 2⁻¹⁴², subnormal range) to zero.
 #[inline]
 fn flush_tiny(x: f64) -> f64 {
-    if x.abs() < spade::MIN_ALLOWED_VALUE { 0.0 } else { x }
+    if x.abs() < spade::MIN_ALLOWED_VALUE {
+        0.0
+    } else {
+        x
+    }
 }
 
 /// The triangles whose three 3D edges are all at most `max_edge_m` long (metres). Triangles with
 /// out-of-range or non-finite vertices are dropped; a non-positive or NaN threshold drops all.
 pub fn filter_long_edges(points: &[Point3], triangles: &[[usize; 3]], max_edge_m: f64) -> Vec<[usize; 3]> {
     let max2 = max_edge_m * max_edge_m;
-    if !(max_edge_m > 0.0) {
+    if max_edge_m.is_nan() || max_edge_m <= 0.0 {
         return Vec::new();
     }
     triangles
@@ -198,13 +230,18 @@ mod tests {
     use super::*;
 
     fn grid(n: usize, spacing: f64) -> Vec<Point3> {
-        (0..n * n).map(|k| Point3::new((k / n) as f64 * spacing, (k % n) as f64 * spacing, 0.0)).collect()
+        (0..n * n)
+            .map(|k| Point3::new((k / n) as f64 * spacing, (k % n) as f64 * spacing, 0.0))
+            .collect()
     }
 
     #[test]
     fn grid_triangulates_into_two_triangles_per_square() {
         let pts = grid(10, 0.003);
-        let proj = ViewProjection::Plane { u: Vector3::x(), v: Vector3::y() };
+        let proj = ViewProjection::Plane {
+            u: Vector3::x(),
+            v: Vector3::y(),
+        };
         let tris = triangulate(&pts, &proj);
         assert_eq!(tris.len(), 2 * 9 * 9);
         assert_eq!(filter_long_edges(&pts, &tris, 0.0043).len(), tris.len());
@@ -223,8 +260,16 @@ mod tests {
             }
         }
         let proj = view_projection(&pts, Some(Point3::new(0.05, -0.5, 0.5)), Some(Vector3::z()));
-        let ViewProjection::Spherical { right, up, forward, .. } = proj else { panic!("expected spherical") };
-        assert!((right.cross(&up) + forward).norm() < 1e-12, "right-handed: right × up = -forward");
+        let ViewProjection::Spherical {
+            right, up, forward, ..
+        } = proj
+        else {
+            panic!("expected spherical")
+        };
+        assert!(
+            (right.cross(&up) + forward).norm() < 1e-12,
+            "right-handed: right × up = -forward"
+        );
         let tris = filter_long_edges(&pts, &triangulate(&pts, &proj), 0.0075);
         let mut used = vec![false; pts.len()];
         for t in &tris {
@@ -251,7 +296,10 @@ mod tests {
 
     #[test]
     fn duplicates_and_degenerate_input_do_not_panic() {
-        let proj = ViewProjection::Plane { u: Vector3::x(), v: Vector3::y() };
+        let proj = ViewProjection::Plane {
+            u: Vector3::x(),
+            v: Vector3::y(),
+        };
         let mut pts = grid(4, 0.01);
         pts.extend(grid(4, 0.01)); // every 2D position twice
         pts.push(Point3::new(f64::NAN, 0.0, 0.0));

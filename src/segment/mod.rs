@@ -2,7 +2,11 @@
 //!
 //! [`segment`] removes the supporting table, triangulates the remaining points in the sensor's
 //! view ([`delaunay`]), drops triangles with long 3D edges (depth jumps between objects) and
-//! returns each connected set of triangles ([`components`]) as one object.
+//! returns each connected set of triangles ([`components`]) as one object. One step goes beyond
+//! the paper: small components (fewer than ten times `min_object_points`) that come within
+//! `max_edge_m` of another component in 3D are joined to it, because a face seen at a grazing
+//! angle is compressed in the image and its image-space triangles can be too long in 3D even
+//! though its points are close to the rest of its object.
 //!
 //! The table: the paper's laser could not see the blue table, and its system knew the table plane
 //! from calibration; the simulation likewise knows its table (z = 0 in the world frame) and passes
@@ -18,7 +22,9 @@ pub mod delaunay;
 pub mod plane;
 
 pub use components::connected_components;
-pub use delaunay::{ViewProjection, filter_long_edges, triangulate, triangulate_indices, view_plane_basis, view_projection};
+pub use delaunay::{
+    ViewProjection, filter_long_edges, triangulate, triangulate_indices, view_plane_basis, view_projection,
+};
 pub use plane::{Plane, PlaneFit, RansacSettings, fit_plane_ransac, fit_plane_ransac_subset};
 
 use crate::cloud::PointCloud;
@@ -42,7 +48,7 @@ pub enum TableModel {
     None,
 }
 
-/// Settings of [`segment`]. Defaults suit a table scene voxelised at 3 mm.
+/// Settings of [`segment`]. Defaults suit a table scene voxelised at 3–4 mm.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct SegmentSettings {
@@ -54,7 +60,7 @@ pub struct SegmentSettings {
     /// Default 0.006.
     pub table_margin_m: f64,
     /// Triangles with a 3D edge longer than this are dropped, metres. It must exceed the sample
-    /// spacing on the objects (3 mm voxels: 3–6 mm between neighbours) and stay below the gaps that
+    /// spacing on the objects (4 mm voxels: 4–7 mm between neighbours) and stay below the gaps that
     /// separate objects. Default 0.01.
     pub max_edge_m: f64,
     /// Components with fewer points are dropped (noise, stray table patches). Default 40.
@@ -140,21 +146,36 @@ fn invalid(field: &'static str, expected: String) -> SegmentError {
 pub fn segment(cloud: &PointCloud, settings: &SegmentSettings) -> Result<Segmentation, SegmentError> {
     let start = Instant::now();
     if !(settings.max_edge_m.is_finite() && settings.max_edge_m > 0.0) {
-        return Err(invalid("max_edge_m", format!("a positive length in metres, found {}", settings.max_edge_m)));
+        return Err(invalid(
+            "max_edge_m",
+            format!("a positive length in metres, found {}", settings.max_edge_m),
+        ));
     }
     if !(settings.table_margin_m.is_finite() && settings.table_margin_m >= 0.0) {
-        return Err(invalid("table_margin_m", format!("a length >= 0 m, found {}", settings.table_margin_m)));
+        return Err(invalid(
+            "table_margin_m",
+            format!("a length >= 0 m, found {}", settings.table_margin_m),
+        ));
     }
     let points = &cloud.points;
     let viewpoint = cloud.viewpoint.filter(is_finite_point);
-    let up_hint = settings.up_hint.and_then(|u| u.try_normalize(1e-12)).filter(|u| u.iter().all(|x| x.is_finite()));
-    let finite: Vec<usize> = (0..points.len()).filter(|&i| is_finite_point(&points[i])).collect();
+    let up_hint = settings
+        .up_hint
+        .and_then(|u| u.try_normalize(1e-12))
+        .filter(|u| u.iter().all(|x| x.is_finite()));
+    let finite: Vec<usize> = (0..points.len())
+        .filter(|&i| is_finite_point(&points[i]))
+        .collect();
 
     let table = match settings.table {
         TableModel::None => None,
         TableModel::Known(p) => {
-            let p = Plane::new(p.normal, p.offset)
-                .ok_or_else(|| invalid("table", format!("a plane with a non-zero finite normal, found {p:?}")))?;
+            let p = Plane::new(p.normal, p.offset).ok_or_else(|| {
+                invalid(
+                    "table",
+                    format!("a plane with a non-zero finite normal, found {p:?}"),
+                )
+            })?;
             Some(match (viewpoint, up_hint) {
                 (Some(v), _) => p.facing(&v),
                 (None, Some(u)) if p.normal.dot(&u) < 0.0 => p.flipped(),
@@ -164,12 +185,19 @@ pub fn segment(cloud: &PointCloud, settings: &SegmentSettings) -> Result<Segment
         TableModel::Detect => detect_table(points, &finite, settings, viewpoint, up_hint),
     };
     let candidates: Vec<usize> = match &table {
-        Some(t) => finite.iter().copied().filter(|&i| t.signed_distance(&points[i]) > settings.table_margin_m).collect(),
+        Some(t) => finite
+            .iter()
+            .copied()
+            .filter(|&i| t.signed_distance(&points[i]) > settings.table_margin_m)
+            .collect(),
         None => finite.clone(),
     };
     let up = table.map(|t| t.normal).or(up_hint).unwrap_or_else(|| {
         let centroid = centroid_of(points, &finite);
-        viewpoint.zip(centroid).and_then(|(v, c)| (v - c).try_normalize(1e-12)).unwrap_or_else(Vector3::z)
+        viewpoint
+            .zip(centroid)
+            .and_then(|(v, c)| (v - c).try_normalize(1e-12))
+            .unwrap_or_else(Vector3::z)
     });
     let table_ms = ms_since(start);
 
@@ -181,14 +209,97 @@ pub fn segment(cloud: &PointCloud, settings: &SegmentSettings) -> Result<Segment
     let mesh_ms = ms_since(mesh_start);
 
     let comp_start = Instant::now();
-    let objects: Vec<Vec<usize>> = connected_components(cand_points.len(), &local)
+    let components = connected_components(cand_points.len(), &local);
+    let small = settings.min_object_points.max(1).saturating_mul(10);
+    let components = merge_close_components(&cand_points, components, small, settings.max_edge_m);
+    let objects: Vec<Vec<usize>> = components
         .into_iter()
         .filter(|c| c.len() >= settings.min_object_points.max(1))
         .map(|c| c.into_iter().map(|j| candidates[j]).collect())
         .collect();
-    let triangles = local.iter().map(|t| [candidates[t[0]], candidates[t[1]], candidates[t[2]]]).collect();
+    let triangles = local
+        .iter()
+        .map(|t| [candidates[t[0]], candidates[t[1]], candidates[t[2]]])
+        .collect();
     let segmentation_ms = table_ms + ms_since(comp_start);
-    Ok(Segmentation { table, up, objects, triangles, mesh_ms, segmentation_ms })
+    Ok(Segmentation {
+        table,
+        up,
+        objects,
+        triangles,
+        mesh_ms,
+        segmentation_ms,
+    })
+}
+
+/// Merges every component with fewer than `small_limit` points into each other component that
+/// comes within `max_edge_m` of it in 3D (transitively). Components stay sorted by their smallest
+/// index, each sorted ascending.
+///
+/// A face seen at a grazing angle is compressed in the sensor's image, so its image-space
+/// Delaunay triangles are long in 3D and the long-edge filter can cut it off its object although
+/// its points lie within the edge threshold of the object's other faces. This restores the 3D
+/// proximity that the mesh misses; a gap wider than `max_edge_m` still separates objects. Only
+/// small components are checked, so the cost stays a small fraction of the mesh.
+fn merge_close_components(
+    points: &[Point3],
+    components: Vec<Vec<usize>>,
+    small_limit: usize,
+    max_edge_m: f64,
+) -> Vec<Vec<usize>> {
+    let n_comp = components.len();
+    if n_comp < 2 || components.iter().all(|c| c.len() >= small_limit) {
+        return components;
+    }
+    let mut label = vec![usize::MAX; points.len()];
+    for (c, comp) in components.iter().enumerate() {
+        for &i in comp {
+            label[i] = c;
+        }
+    }
+    let members: Vec<usize> = components.iter().flatten().copied().collect();
+    let member_points: Vec<Point3> = members.iter().map(|&i| points[i]).collect();
+    let Some(grid) = crate::cloud::grid::PointGrid::new(&member_points, max_edge_m) else {
+        return components;
+    };
+    let mut parent: Vec<usize> = (0..n_comp).collect();
+    fn root(parent: &mut [usize], mut x: usize) -> usize {
+        while parent[x] != x {
+            parent[x] = parent[parent[x]];
+            x = parent[x];
+        }
+        x
+    }
+    let mut near = Vec::new();
+    for (c, comp) in components
+        .iter()
+        .enumerate()
+        .filter(|(_, comp)| comp.len() < small_limit)
+    {
+        for &i in comp {
+            grid.radius_neighbours(&points[i], max_edge_m, &mut near);
+            for &j in &near {
+                let other = label[members[j]];
+                if other != c {
+                    let (ra, rb) = (root(&mut parent, c), root(&mut parent, other));
+                    if ra != rb {
+                        parent[ra.max(rb)] = ra.min(rb);
+                    }
+                }
+            }
+        }
+    }
+    let mut merged: Vec<Vec<usize>> = vec![Vec::new(); n_comp];
+    for (c, comp) in components.into_iter().enumerate() {
+        let r = root(&mut parent, c);
+        merged[r].extend(comp);
+    }
+    let mut out: Vec<Vec<usize>> = merged.into_iter().filter(|c| !c.is_empty()).collect();
+    for c in &mut out {
+        c.sort_unstable();
+    }
+    out.sort_by_key(|c| c[0]);
+    out
 }
 
 /// Milliseconds since `t`.
@@ -260,7 +371,9 @@ mod tests {
     use super::*;
 
     fn flat_grid(nx: usize, ny: usize, spacing: f64, z: f64) -> Vec<Point3> {
-        (0..nx * ny).map(|k| Point3::new((k / ny) as f64 * spacing, (k % ny) as f64 * spacing, z)).collect()
+        (0..nx * ny)
+            .map(|k| Point3::new((k / ny) as f64 * spacing, (k % ny) as f64 * spacing, z))
+            .collect()
     }
 
     #[test]
@@ -283,15 +396,77 @@ mod tests {
     }
 
     #[test]
+    fn small_components_near_an_object_are_merged_into_it() {
+        // Component 0: a 10 x 10 patch; 1: a sliver 5 mm beside it; 2: a sliver 3 cm away.
+        let mut pts = flat_grid(10, 10, 0.004, 0.0);
+        let patch: Vec<usize> = (0..pts.len()).collect();
+        let near: Vec<usize> = (pts.len()..pts.len() + 3).collect();
+        pts.extend((0..3).map(|i| Point3::new(0.041, i as f64 * 0.004, 0.0)));
+        let far: Vec<usize> = (pts.len()..pts.len() + 3).collect();
+        pts.extend((0..3).map(|i| Point3::new(0.066, i as f64 * 0.004, 0.0)));
+        let merged = merge_close_components(&pts, vec![patch.clone(), near.clone(), far.clone()], 10, 0.01);
+        let mut joined = patch.clone();
+        joined.extend(&near);
+        assert_eq!(merged, vec![joined, far.clone()]);
+        // Components at least `small_limit` large are not checked.
+        assert_eq!(
+            merge_close_components(&pts, vec![patch.clone(), near.clone()], 3, 0.01).len(),
+            2
+        );
+        assert!(merge_close_components(&pts, vec![], 10, 0.01).is_empty());
+    }
+
+    #[test]
+    fn settings_load_partially_from_toml() {
+        let s: SegmentSettings = toml::from_str("max_edge_m = 0.012\n[ransac]\nseed = 7\n").unwrap();
+        assert_eq!(s.max_edge_m, 0.012);
+        assert_eq!(s.ransac.seed, 7);
+        assert_eq!(
+            s.ransac.distance_threshold_m,
+            RansacSettings::default().distance_threshold_m
+        );
+        assert_eq!(s.table, TableModel::Detect);
+        let k: SegmentSettings =
+            toml::from_str("table = { known = { normal = [0.0, 0.0, 1.0], offset = 0.02 } }").unwrap();
+        assert_eq!(
+            k.table,
+            TableModel::Known(Plane {
+                normal: Vector3::z(),
+                offset: 0.02
+            })
+        );
+        let n: SegmentSettings = toml::from_str("table = \"none\"").unwrap();
+        assert_eq!(n.table, TableModel::None);
+    }
+
+    #[test]
     fn invalid_settings_are_errors() {
         let cloud = PointCloud::from_points(flat_grid(5, 5, 0.004, 0.0));
         for s in [
-            SegmentSettings { max_edge_m: 0.0, ..Default::default() },
-            SegmentSettings { max_edge_m: f64::NAN, ..Default::default() },
-            SegmentSettings { table_margin_m: -1.0, ..Default::default() },
-            SegmentSettings { table: TableModel::Known(Plane { normal: Vector3::zeros(), offset: 0.0 }), ..Default::default() },
+            SegmentSettings {
+                max_edge_m: 0.0,
+                ..Default::default()
+            },
+            SegmentSettings {
+                max_edge_m: f64::NAN,
+                ..Default::default()
+            },
+            SegmentSettings {
+                table_margin_m: -1.0,
+                ..Default::default()
+            },
+            SegmentSettings {
+                table: TableModel::Known(Plane {
+                    normal: Vector3::zeros(),
+                    offset: 0.0,
+                }),
+                ..Default::default()
+            },
         ] {
-            assert!(matches!(segment(&cloud, &s), Err(SegmentError::InvalidSettings { .. })));
+            assert!(matches!(
+                segment(&cloud, &s),
+                Err(SegmentError::InvalidSettings { .. })
+            ));
         }
     }
 
@@ -299,7 +474,10 @@ mod tests {
     fn without_table_one_flat_patch_is_one_object_and_up_follows_the_viewpoint() {
         let mut cloud = PointCloud::from_points(flat_grid(20, 20, 0.004, 0.05));
         cloud.viewpoint = Some(Point3::new(0.04, 0.04, 1.05));
-        let s = SegmentSettings { table: TableModel::None, ..Default::default() };
+        let s = SegmentSettings {
+            table: TableModel::None,
+            ..Default::default()
+        };
         let seg = segment(&cloud, &s).unwrap();
         assert_eq!(seg.objects.len(), 1);
         assert_eq!(seg.objects[0].len(), 400);
@@ -312,9 +490,15 @@ mod tests {
         pts.extend(flat_grid(10, 10, 0.004, 0.003)); // within the margin
         let n_low = pts.len();
         pts.extend(flat_grid(10, 10, 0.004, 0.05));
-        let cloud = PointCloud { viewpoint: Some(Point3::new(0.0, 0.0, 1.0)), ..PointCloud::from_points(pts) };
+        let cloud = PointCloud {
+            viewpoint: Some(Point3::new(0.0, 0.0, 1.0)),
+            ..PointCloud::from_points(pts)
+        };
         let s = SegmentSettings {
-            table: TableModel::Known(Plane { normal: -Vector3::z(), offset: 0.0 }),
+            table: TableModel::Known(Plane {
+                normal: -Vector3::z(),
+                offset: 0.0,
+            }),
             min_object_points: 10,
             ..Default::default()
         };

@@ -21,8 +21,10 @@ impl Plane {
     /// `None` when the normal is zero or anything is non-finite.
     pub fn new(normal: Vector3, offset: f64) -> Option<Plane> {
         let len = normal.norm();
-        (len > 1e-12 && len.is_finite() && offset.is_finite())
-            .then(|| Plane { normal: normal / len, offset: offset / len })
+        (len > 1e-12 && len.is_finite() && offset.is_finite()).then(|| Plane {
+            normal: normal / len,
+            offset: offset / len,
+        })
     }
 
     /// The plane through `point` with the given normal (normalised); `None` when degenerate.
@@ -36,7 +38,8 @@ impl Plane {
     pub fn from_three_points(a: &Point3, b: &Point3, c: &Point3) -> Option<Plane> {
         let n = (b - a).cross(&(c - a));
         let scale = (b - a).norm_squared().max((c - a).norm_squared());
-        if !(n.norm_squared() > 1e-18 * scale * scale) {
+        let area2 = n.norm_squared();
+        if area2.is_nan() || area2 <= 1e-18 * scale * scale {
             return None;
         }
         Plane::from_point_normal(a, &n)
@@ -55,12 +58,19 @@ impl Plane {
 
     /// The same plane with the normal reversed.
     pub fn flipped(&self) -> Plane {
-        Plane { normal: -self.normal, offset: -self.offset }
+        Plane {
+            normal: -self.normal,
+            offset: -self.offset,
+        }
     }
 
     /// The plane with its normal turned toward `p` (unchanged when `p` lies on it).
     pub fn facing(&self, p: &Point3) -> Plane {
-        if self.signed_distance(p) < 0.0 { self.flipped() } else { *self }
+        if self.signed_distance(p) < 0.0 {
+            self.flipped()
+        } else {
+            *self
+        }
     }
 
     /// Total least-squares plane (PCA: through the centroid, normal along the smallest principal
@@ -97,7 +107,7 @@ fn least_squares<'a>(iter: impl Iterator<Item = &'a Point3> + Clone) -> Option<P
     order.sort_by(|&a, &b| eig.eigenvalues[a].total_cmp(&eig.eigenvalues[b]));
     let (l0, l1) = (eig.eigenvalues[order[0]], eig.eigenvalues[order[1]]);
     let spread = eig.eigenvalues.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-    if !(spread > 0.0) || (l1 - l0) <= 1e-12 * spread {
+    if spread.is_nan() || spread <= 0.0 || (l1 - l0) <= 1e-12 * spread {
         return None;
     }
     let normal = eig.eigenvectors.column(order[0]).into_owned();
@@ -163,19 +173,28 @@ pub fn fit_plane_ransac(points: &[Point3], settings: &RansacSettings) -> Option<
 
 /// [`fit_plane_ransac`] restricted to `points[i]` for `i` in `indices` (out-of-range indices are
 /// ignored); the inliers index into `points`.
-pub fn fit_plane_ransac_subset(points: &[Point3], indices: &[usize], settings: &RansacSettings) -> Option<PlaneFit> {
+pub fn fit_plane_ransac_subset(
+    points: &[Point3],
+    indices: &[usize],
+    settings: &RansacSettings,
+) -> Option<PlaneFit> {
     let thr = settings.distance_threshold_m;
     if !(thr.is_finite() && thr > 0.0) {
         return None;
     }
-    let pool: Vec<usize> =
-        indices.iter().copied().filter(|&i| i < points.len() && is_finite_point(&points[i])).collect();
+    let pool: Vec<usize> = indices
+        .iter()
+        .copied()
+        .filter(|&i| i < points.len() && is_finite_point(&points[i]))
+        .collect();
     if pool.len() < 3 {
         return None;
     }
     let constraint = settings.normal_constraint.and_then(|(axis, angle)| {
         let a = axis.try_normalize(1e-12)?;
-        angle.is_finite().then_some((a, angle.clamp(0.0, std::f64::consts::FRAC_PI_2).cos()))
+        angle
+            .is_finite()
+            .then_some((a, angle.clamp(0.0, std::f64::consts::FRAC_PI_2).cos()))
     });
     let accepts = |p: &Plane| constraint.is_none_or(|(a, cos_max)| p.normal.dot(&a).abs() >= cos_max - 1e-12);
     let mut rng = ChaCha8Rng::seed_from_u64(settings.seed);
@@ -187,7 +206,12 @@ pub fn fit_plane_ransac_subset(points: &[Point3], indices: &[usize], settings: &
     } else {
         pool.iter().map(|&i| points[i]).collect()
     };
-    let count = |p: &Plane| scored.iter().filter(|q| p.signed_distance(q).abs() <= thr).count();
+    let count = |p: &Plane| {
+        scored
+            .iter()
+            .filter(|q| p.signed_distance(q).abs() <= thr)
+            .count()
+    };
 
     let mut best: Option<(usize, Plane)> = None;
     let mut needed = settings.max_iterations;
@@ -224,7 +248,10 @@ pub fn fit_plane_ransac_subset(points: &[Point3], indices: &[usize], settings: &
     }
     let (_, mut plane) = best?;
     let inliers_of = |p: &Plane| -> Vec<usize> {
-        pool.iter().copied().filter(|&i| p.signed_distance(&points[i]).abs() <= thr).collect()
+        pool.iter()
+            .copied()
+            .filter(|&i| p.signed_distance(&points[i]).abs() <= thr)
+            .collect()
     };
     let mut inliers = inliers_of(&plane);
     for _ in 0..2 {
@@ -241,7 +268,6 @@ pub fn fit_plane_ransac_subset(points: &[Point3], indices: &[usize], settings: &
         plane = refined;
         inliers = next;
     }
-    let mut inliers = inliers;
     inliers.sort_unstable();
     inliers.dedup();
     (inliers.len() >= settings.min_inliers.max(3)).then_some(PlaneFit { plane, inliers })
@@ -255,7 +281,14 @@ mod tests {
     use rand_distr::{Distribution, Normal};
 
     /// Points on a random plane (noise `sigma`) plus uniform outliers in a cube.
-    fn plane_scene(normal: Vector3, offset: f64, n_in: usize, n_out: usize, sigma: f64, seed: u64) -> Vec<Point3> {
+    fn plane_scene(
+        normal: Vector3,
+        offset: f64,
+        n_in: usize,
+        n_out: usize,
+        sigma: f64,
+        seed: u64,
+    ) -> Vec<Point3> {
         let plane = Plane::new(normal, offset).unwrap();
         let u = crate::math::any_orthogonal(&plane.normal);
         let v = plane.normal.cross(&u);
@@ -268,7 +301,14 @@ mod tests {
             pts.push(origin + u * a + v * b + plane.normal * noise.sample(&mut rng));
         }
         for _ in 0..n_out {
-            pts.push(origin + Vector3::new(rng.random_range(-0.5..0.5), rng.random_range(-0.5..0.5), rng.random_range(-0.5..0.5)));
+            pts.push(
+                origin
+                    + Vector3::new(
+                        rng.random_range(-0.5..0.5),
+                        rng.random_range(-0.5..0.5),
+                        rng.random_range(-0.5..0.5),
+                    ),
+            );
         }
         pts
     }
@@ -281,7 +321,14 @@ mod tests {
         assert_eq!(p.project(&Point3::new(3.0, 4.0, 3.0)), Point3::new(3.0, 4.0, 1.0));
         assert_eq!(p.facing(&Point3::origin()).normal, -Vector3::z());
         assert!(Plane::new(Vector3::zeros(), 1.0).is_none());
-        assert!(Plane::from_three_points(&Point3::origin(), &Point3::new(1.0, 0.0, 0.0), &Point3::new(2.0, 0.0, 0.0)).is_none());
+        assert!(
+            Plane::from_three_points(
+                &Point3::origin(),
+                &Point3::new(1.0, 0.0, 0.0),
+                &Point3::new(2.0, 0.0, 0.0)
+            )
+            .is_none()
+        );
     }
 
     #[test]
@@ -291,21 +338,35 @@ mod tests {
         let truth = Plane::new(Vector3::new(1.0, 2.0, 3.0), 0.4).unwrap();
         assert!(p.normal.dot(&truth.normal).abs() > 1.0 - 1e-12);
         assert!(pts.iter().all(|q| p.signed_distance(q).abs() < 1e-9));
-        let line: Vec<Point3> = (0..10).map(|i| Point3::new(i as f64, 2.0 * i as f64, 0.0)).collect();
+        let line: Vec<Point3> = (0..10)
+            .map(|i| Point3::new(i as f64, 2.0 * i as f64, 0.0))
+            .collect();
         assert!(Plane::from_points_least_squares(&line).is_none());
         assert!(Plane::from_points_least_squares(&line[..2]).is_none());
     }
 
     #[test]
     fn ransac_bad_input() {
-        let s = RansacSettings { min_inliers: 3, ..Default::default() };
+        let s = RansacSettings {
+            min_inliers: 3,
+            ..Default::default()
+        };
         assert!(fit_plane_ransac(&[], &s).is_none());
         assert!(fit_plane_ransac(&[Point3::origin(); 2], &s).is_none());
         assert!(fit_plane_ransac(&[Point3::new(f64::NAN, 0.0, 0.0); 10], &s).is_none());
         let same = vec![Point3::new(1.0, 1.0, 1.0); 20];
         assert!(fit_plane_ransac(&same, &s).is_none());
         let pts = plane_scene(Vector3::z(), 0.0, 200, 0, 0.0, 2);
-        assert!(fit_plane_ransac(&pts, &RansacSettings { distance_threshold_m: 0.0, ..s }).is_none());
+        assert!(
+            fit_plane_ransac(
+                &pts,
+                &RansacSettings {
+                    distance_threshold_m: 0.0,
+                    ..s
+                }
+            )
+            .is_none()
+        );
         assert!(fit_plane_ransac_subset(&pts, &[0, 1, 5000], &s).is_none());
     }
 
@@ -316,7 +377,10 @@ mod tests {
         pts.extend(plane_scene(Vector3::z(), -0.6, 1000, 0, 0.0005, 4));
         let free = fit_plane_ransac(&pts, &RansacSettings::default()).unwrap();
         assert!(free.plane.normal.x.abs() > 0.99);
-        let s = RansacSettings { normal_constraint: Some((Vector3::z(), 0.2)), ..Default::default() };
+        let s = RansacSettings {
+            normal_constraint: Some((Vector3::z(), 0.2)),
+            ..Default::default()
+        };
         let floor = fit_plane_ransac(&pts, &s).unwrap();
         assert!(floor.plane.normal.z.abs() > 0.99);
         assert!(floor.inliers.iter().all(|&i| i >= 3000));

@@ -1,0 +1,146 @@
+//! The command line end to end: every subcommand on small inputs, and bad input.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn graspsim(args: &[&str], cwd: &Path) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_graspsim")).args(args).current_dir(cwd).output().expect("runs")
+}
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn json(path: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+#[test]
+fn scene_scan_and_plan() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let scene = root().join("scenes/paper/s06.toml");
+    let scene = scene.to_str().unwrap();
+    let o = graspsim(&["scene", scene, "--mjcf", "out/s06.xml"], d);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(std::fs::read_to_string(d.join("out/s06.xml")).unwrap().contains("<mujoco"));
+    assert!(d.join("out/table.png").exists());
+
+    let o = graspsim(&["scan", scene, "--sensor", "both", "--out", "c/both.pcd", "--images", "img", "--seed", "3"], d);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let meta = json(&d.join("c/both.json"));
+    assert_eq!(meta["sensor"], "both");
+    assert_eq!(meta["seed"], 3);
+    let n = meta["n_points"].as_u64().unwrap() as usize;
+    let cloud = graspsim::io::read_cloud(&d.join("c/both.pcd")).unwrap();
+    assert_eq!(cloud.len(), n, "n_points is what the file holds");
+    for key in ["valid_fraction", "depth_error_mm_median", "depth_error_mm_p95"] {
+        assert!(meta["stereo"][key].is_number(), "stereo.{key}");
+    }
+    for key in ["translation_error_mm", "rotation_error_deg", "rmse_mm"] {
+        assert!(meta["icp"][key].is_number(), "icp.{key}");
+    }
+    let (after, before) =
+        (meta["icp"]["translation_error_mm"].as_f64().unwrap(), meta["icp"]["initial_error_mm"].as_f64().unwrap());
+    assert!(after < before, "ICP reduces the calibration error: {before} mm -> {after} mm");
+    for img in ["left.png", "right.png", "disparity.png", "depth_error.png"] {
+        assert!(d.join("img").join(img).exists(), "{img}");
+    }
+
+    let o = graspsim(&["plan", "c/both.pcd", "--out", "plan.json", "--figure", "plan.png"], d);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let plan = json(&d.join("plan.json"));
+    for key in ["filter", "smooth", "mesh", "segmentation", "grasp_points", "grasp_angle", "overall"] {
+        assert!(plan["timings_ms"][key].is_number(), "timings_ms.{key}");
+    }
+    assert!(!plan["objects"].as_array().unwrap().is_empty());
+    assert!(d.join("plan.png").exists());
+}
+
+#[test]
+fn plan_works_on_a_real_cloud() {
+    let dir = tempfile::tempdir().unwrap();
+    let real = root().join("../shared/data/real/haf_grasping/table1_mult_obj_rcs_1428580506606673.pcd");
+    let real = if real.exists() {
+        real
+    } else {
+        PathBuf::from("/work/shared/data/real/haf_grasping/table1_mult_obj_rcs_1428580506606673.pcd")
+    };
+    let o = graspsim(&["plan", real.to_str().unwrap(), "--out", "p.json"], dir.path());
+    assert!(o.status.success(), "{}", stderr(&o));
+    let plan = json(&dir.path().join("p.json"));
+    assert!(!plan["objects"].as_array().unwrap().is_empty(), "objects found on the real table scene");
+}
+
+#[test]
+fn campaign_report_and_check() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let spec = format!(
+        "name = \"mini\"\nseed = 5\nscenes = [\"{}\"]\n[points]\nmodalities = [\"laser\"]\nplanners = [\"paper\"]\n[robot]\nmodalities = [\"both\"]\nplanners = [\"paper\"]\n",
+        root().join("scenes/paper/s06.toml").display()
+    );
+    std::fs::write(d.join("mini.toml"), spec).unwrap();
+    let o = graspsim(&["campaign", "--campaign", "mini.toml", "--out", "res", "--threads", "2"], d);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let trials = std::fs::read_to_string(d.join("res/trials.csv")).unwrap();
+    assert_eq!(trials.lines().count(), 1 + 4, "header + 2 objects x (points + robot)");
+    let summary = json(&d.join("res/summary.json"));
+    for key in ["table1", "table2", "table3", "trials", "seed", "version"] {
+        assert!(!summary[key].is_null(), "summary.{key}");
+    }
+    assert!(d.join("res/report.md").exists() && d.join("res/figures/table3.png").exists());
+
+    std::fs::remove_file(d.join("res/report.md")).unwrap();
+    let o = graspsim(&["report", "res"], d);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(std::fs::read_to_string(d.join("res/report.md")).unwrap().contains("Table 3"));
+
+    let o = graspsim(&["check", "res", "--baseline", "res/summary.json"], d);
+    assert_eq!(o.status.code(), Some(0), "a run passes against itself: {}", String::from_utf8_lossy(&o.stdout));
+    // A baseline where every robot grasp succeeded: the current rates cannot all pass against it
+    // unless they are all perfect too.
+    let mut perfect = summary.clone();
+    let all_success = summary["table3"]["overall"].as_f64().unwrap() >= 1.0;
+    for (_, v) in perfect["table3"]["per_object"].as_object_mut().unwrap() {
+        *v = serde_json::json!(1.0);
+    }
+    perfect["table3"]["overall"] = serde_json::json!(1.0);
+    for (key, count) in perfect["counts"].as_object_mut().unwrap() {
+        if key.starts_with("table3") {
+            count["k"] = count["n"].clone();
+        }
+    }
+    std::fs::write(d.join("perfect.json"), serde_json::to_string(&perfect).unwrap()).unwrap();
+    let o = graspsim(&["check", "res", "--baseline", "perfect.json"], d);
+    if !all_success {
+        assert_eq!(o.status.code(), Some(1), "{}", String::from_utf8_lossy(&o.stdout));
+    }
+}
+
+#[test]
+fn bad_input_is_a_clear_error_not_a_panic() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let o = graspsim(&["scene", "nowhere.toml", "--mjcf", "x.xml"], d);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("nowhere.toml"), "{}", stderr(&o));
+
+    std::fs::write(d.join("bad.toml"), "[[objects]]\nname = \"Teapot\"\nx_m = 0.0\ny_m = 0.0\n").unwrap();
+    let o = graspsim(&["scan", "bad.toml", "--sensor", "laser", "--out", "c.ply"], d);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("bad.toml") && stderr(&o).contains("Teapot"), "{}", stderr(&o));
+
+    std::fs::write(d.join("broken.ply"), "ply\nformat ascii 1.0\nelement vertex 5\nproperty float x\nend_header\n1\n").unwrap();
+    let o = graspsim(&["plan", "broken.ply"], d);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("broken.ply"), "{}", stderr(&o));
+
+    let o = graspsim(&["check", "nowhere", "--baseline", "none.json"], d);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(!stderr(&o).contains("panicked"), "{}", stderr(&o));
+}
