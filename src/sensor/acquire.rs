@@ -212,22 +212,19 @@ pub fn acquire(
             let correction_truth: Iso3 = t * c.inverse();
             let (e0_t, e0_r) = pose_error(&Iso3::identity(), &correction_truth);
             let mut merged = l.cloud.clone();
-            match register(&s, &l.cloud, &Iso3::identity(), &settings.icp) {
-                Ok(result) => {
-                    s.transform(&result.transform);
-                    let (et, er) = pose_error(&result.transform, &correction_truth);
-                    icp = Some(IcpReport {
-                        translation_error_mm: et * 1000.0,
-                        rotation_error_deg: er.to_degrees(),
-                        rmse_mm: result.rmse_m * 1000.0,
-                        initial_error_mm: e0_t * 1000.0,
-                        initial_error_deg: e0_r.to_degrees(),
-                        iterations: result.iterations,
-                    });
-                }
-                // Too little overlap (for example a laser that sees almost nothing): the clouds are
-                // superimposed with the calibration as it is, as the paper's system would.
-                Err(_) => {}
+            // On failure (too little overlap, for example a laser that sees almost nothing) the
+            // clouds are superimposed with the calibration as it is, as the paper's system would.
+            if let Ok(result) = register(&s, &l.cloud, &Iso3::identity(), &settings.icp) {
+                s.transform(&result.transform);
+                let (et, er) = pose_error(&result.transform, &correction_truth);
+                icp = Some(IcpReport {
+                    translation_error_mm: et * 1000.0,
+                    rotation_error_deg: er.to_degrees(),
+                    rmse_mm: result.rmse_m * 1000.0,
+                    initial_error_mm: e0_t * 1000.0,
+                    initial_error_deg: e0_r.to_degrees(),
+                    iterations: result.iterations,
+                });
             }
             merged.append(&s);
             merged.viewpoint = l.cloud.viewpoint;

@@ -1,0 +1,145 @@
+#!/usr/bin/env bash
+# Peer benchmark: graspsim's planner beside the same steps in Open3D, on the same cloud files.
+# Not part of CI and not a cargo bench; run it by hand from anywhere:  benches/open3d_peer.sh
+#
+# What it does:
+#   1. once, a virtual environment target/open3d-venv with open3d-cpu 0.20 (PyPI);
+#   2. `cargo build --release`;
+#   3. input clouds made by graspsim itself (`graspsim scan SCENE --sensor both`), plus the real
+#      HAF table cloud from ../shared/data/real/haf_grasping/ when it is there;
+#   4. per cloud: graspsim's time is `timings_ms.overall` of `graspsim plan CLOUD --out PLAN.json`
+#      (the planner call alone: process start, reading the cloud and writing the JSON are not in
+#      it), median of RUNS runs; Open3D's time is the sum of the steps timed by
+#      benches/open3d_peer.py (reading the file not included either), median of RUNS runs;
+#   5. a table: cloud, points, graspsim ms, open3d ms, ratio = open3d / graspsim (> 1: graspsim is
+#      faster), then the per-step medians of both.
+#
+# Threads: nothing is pinned. Open3D uses its OpenMP pool (all cores unless OMP_NUM_THREADS is set);
+# graspsim's `plan` leaves rayon's default pool as it is (all cores unless RAYON_NUM_THREADS is
+# set), but at the time of writing no stage of the planner runs in parallel: it uses one core.
+# Open3D does less than graspsim here (no grasp-angle sweep, no gripper checks, no MLS
+# projection): see the docstring of benches/open3d_peer.py for what each step stands in for.
+#
+# Environment (all optional):
+#   RUNS=5                      timed runs per cloud and side
+#   PEER_SCENES="s01 s05 s12"   paper scenes (scenes/paper/NAME.toml) to scan with --sensor both
+#   OPEN3D_VENV=DIR             use this virtual environment instead of target/open3d-venv
+#   PEER_OUT=DIR                where clouds and plans go (default target/peer)
+#   CARGO_TARGET_DIR            honoured as cargo does (the binary is taken from there)
+set -euo pipefail
+
+ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+cd "$ROOT"
+
+RUNS="${RUNS:-5}"
+PEER_SCENES="${PEER_SCENES:-s01 s05 s12}"
+VENV="${OPEN3D_VENV:-target/open3d-venv}"
+OUT="${PEER_OUT:-target/peer}"
+TARGET_DIR="${CARGO_TARGET_DIR:-target}"
+BIN="$TARGET_DIR/release/graspsim"
+REAL_CLOUD="../shared/data/real/haf_grasping/table1_mult_obj_rcs_1428580506606673.pcd"
+
+die() {
+    echo "open3d_peer.sh: $*" >&2
+    exit 1
+}
+
+case "$RUNS" in
+'' | *[!0-9]* | 0) die "RUNS: expected a positive integer, found '$RUNS'" ;;
+esac
+
+# --- 1. Open3D ---------------------------------------------------------------------------------
+# Open3D's Linux wheels link libusb-1.0 (for its RealSense support) and fail on import without it.
+if ! ldconfig -p 2>/dev/null | grep -q 'libusb-1\.0\.so\.0'; then
+    die "Open3D needs the system library libusb-1.0 (libusb-1.0.so.0), which is missing.
+On Debian/Ubuntu install it with:  sudo apt-get install libusb-1.0-0"
+fi
+if ! "$VENV/bin/python" -c 'import open3d' >/dev/null 2>&1; then
+    if [ -n "${OPEN3D_VENV:-}" ] && [ -x "$VENV/bin/python" ]; then
+        die "OPEN3D_VENV=$VENV has a python that cannot import open3d"
+    fi
+    echo "creating $VENV with open3d-cpu 0.20 (once)" >&2
+    python3 -m venv "$VENV" || die "python3 -m venv failed (on Debian: sudo apt-get install python3-venv)"
+    "$VENV/bin/python" -m pip install --quiet --upgrade pip
+    "$VENV/bin/python" -m pip install --quiet 'open3d-cpu==0.20.*' || die "pip install open3d-cpu==0.20.* failed"
+    "$VENV/bin/python" -c 'import open3d' || die "open3d installed into $VENV but does not import (see above)"
+fi
+PY="$VENV/bin/python"
+
+# --- 2. graspsim -------------------------------------------------------------------------------
+cargo build --release
+[ -x "$BIN" ] || die "cargo build --release gave no $BIN"
+
+# --- 3. clouds ---------------------------------------------------------------------------------
+mkdir -p "$OUT"
+clouds=()
+for scene in $PEER_SCENES; do
+    file="scenes/paper/$scene.toml"
+    [ -f "$file" ] || die "PEER_SCENES: no scene file $file"
+    cloud="$OUT/${scene}_both.pcd"
+    "$BIN" scan "$file" --sensor both --out "$cloud" 2>/dev/null || die "graspsim scan $file failed"
+    clouds+=("$cloud")
+done
+if [ -f "$REAL_CLOUD" ]; then
+    clouds+=("$REAL_CLOUD")
+else
+    echo "note: $REAL_CLOUD not found, real cloud skipped" >&2
+fi
+
+# --- 4. timing ---------------------------------------------------------------------------------
+# graspsim: RUNS plans, one JSON per run; prints {"overall": median, stage: median, ...}.
+graspsim_times() {
+    local cloud="$1" name="$2" i plans=()
+    for ((i = 1; i <= RUNS; i++)); do
+        local plan="$OUT/plan_${name}_$i.json"
+        "$BIN" plan "$cloud" --out "$plan" 2>/dev/null || die "graspsim plan $cloud failed"
+        plans+=("$plan")
+    done
+    "$PY" - "${plans[@]}" <<'EOF'
+import json, statistics, sys
+runs = [json.load(open(p)) for p in sys.argv[1:]]
+keys = list(runs[0]["timings_ms"])
+out = {k: statistics.median(r["timings_ms"][k] for r in runs) for k in keys}
+out["objects"] = len(runs[0]["objects"])
+print(json.dumps(out))
+EOF
+}
+
+results="$OUT/results.jsonl"
+: >"$results"
+for cloud in "${clouds[@]}"; do
+    name="$(basename "$cloud" .pcd)"
+    echo "timing $name ($RUNS runs each)" >&2
+    gs="$(graspsim_times "$cloud" "$name")"
+    o3="$("$PY" benches/open3d_peer.py "$cloud" --runs "$RUNS")" || die "open3d_peer.py $cloud failed"
+    printf '{"cloud": "%s", "graspsim": %s, "open3d": %s}\n' "$name" "$gs" "$o3" >>"$results"
+done
+
+# --- 5. table ----------------------------------------------------------------------------------
+"$PY" - "$results" "$(nproc)" "$RUNS" <<'EOF'
+import json, sys
+rows = [json.loads(line) for line in open(sys.argv[1])]
+cores, runs = sys.argv[2], sys.argv[3]
+print(f"graspsim plan vs Open3D {rows[0]['open3d']['open3d']}, {cores} cores, medians of {runs} runs, "
+      "file reading excluded on both sides")
+print()
+print(f"{'cloud':<44} {'points':>8} {'graspsim ms':>12} {'open3d ms':>10} {'ratio':>7}")
+for r in rows:
+    g, o = r["graspsim"]["overall"], r["open3d"]["overall_ms"]
+    ratio = o / g if g > 0 else float("inf")
+    print(f"{r['cloud']:<44} {r['open3d']['points']:>8} {g:>12.1f} {o:>10.1f} {ratio:>7.2f}")
+print()
+print("ratio = open3d ms / graspsim ms (> 1: graspsim faster). Per step, ms:")
+for r in rows:
+    g, o = r["graspsim"], r["open3d"]
+    s = o["steps_ms"]
+    c = o["counts"]
+    print(f"  {r['cloud']}")
+    print(f"    graspsim  filter {g['filter']:.1f}  smooth {g['smooth']:.1f}  mesh {g['mesh']:.1f}  "
+          f"segmentation {g['segmentation']:.1f}  grasp_points {g['grasp_points']:.1f}  "
+          f"grasp_angle {g['grasp_angle']:.1f}  ({g['objects']} objects)")
+    print(f"    open3d    crop+voxel+outlier {s['crop'] + s['voxel'] + s['outlier']:.1f}  "
+          f"normals {s['normals']:.1f}  plane+remove+cluster {s['plane'] + s['remove'] + s['cluster']:.1f}  "
+          f"objects {s['objects']:.1f}  ({c['after_outlier']} points filtered, {c['clusters']} clusters)")
+EOF
+echo "raw results: $results" >&2

@@ -1,0 +1,63 @@
+//! CI's regression gate: the paper's campaign (scenes/paper.toml) runs and its rates are checked
+//! against the committed baseline (results/baseline/summary.json) with `graspsim check`; and the
+//! same seed gives the same trials.csv whatever the thread count.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn graspsim(args: &[&str], cwd: &Path) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_graspsim")).args(args).current_dir(cwd).output().expect("runs")
+}
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// trials.csv without the `*_ms` columns (the only ones allowed to differ between runs).
+fn without_timings(path: &Path) -> Vec<Vec<String>> {
+    let mut reader = csv::Reader::from_path(path).unwrap();
+    let header: Vec<String> = reader.headers().unwrap().iter().map(str::to_string).collect();
+    let keep: Vec<usize> = (0..header.len()).filter(|&i| !header[i].ends_with("_ms")).collect();
+    let mut rows = vec![keep.iter().map(|&i| header[i].clone()).collect()];
+    for r in reader.records() {
+        let r = r.unwrap();
+        rows.push(keep.iter().map(|&i| r[i].to_string()).collect());
+    }
+    rows
+}
+
+#[test]
+fn the_paper_campaign_does_not_regress_against_the_baseline() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("paper");
+    let campaign = root().join("scenes/paper.toml");
+    let o = graspsim(&["campaign", "--campaign", campaign.to_str().unwrap(), "--out", out.to_str().unwrap()], &root());
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let baseline = root().join("results/baseline/summary.json");
+    let o = graspsim(&["check", out.to_str().unwrap(), "--baseline", baseline.to_str().unwrap()], &root());
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "regression against the baseline:\n{}",
+        String::from_utf8_lossy(&o.stdout)
+    );
+}
+
+#[test]
+fn the_same_seed_gives_the_same_trials_for_any_thread_count() {
+    let dir = tempfile::tempdir().unwrap();
+    let spec = format!(
+        "name = \"threads\"\nseed = 11\nscenes = [\"{}\", \"{}\"]\n[points]\nmodalities = [\"laser\", \"stereo\", \"both\"]\nplanners = [\"paper\", \"centroid_axis\"]\n[robot]\nmodalities = [\"both\"]\nplanners = [\"paper\"]\n",
+        root().join("scenes/paper/s03.toml").display(),
+        root().join("scenes/paper/s14.toml").display()
+    );
+    std::fs::write(dir.path().join("t.toml"), spec).unwrap();
+    for threads in ["1", "2"] {
+        let o = graspsim(&["campaign", "--campaign", "t.toml", "--out", threads, "--threads", threads], dir.path());
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    }
+    let one = without_timings(&dir.path().join("1/trials.csv"));
+    let two = without_timings(&dir.path().join("2/trials.csv"));
+    assert_eq!(one.len(), 1 + 2 * 2 * 3 * 2 + 2 * 2);
+    assert_eq!(one, two);
+}
