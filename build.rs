@@ -51,18 +51,22 @@ fn provide_library(lib_dir: &Path) -> Result<(), String> {
         let wheel = cached_wheel()?;
         fs::create_dir_all(lib_dir).map_err(|e| format!("cannot create {}: {e}", lib_dir.display()))?;
         let file = fs::File::open(&wheel).map_err(|e| format!("cannot open {}: {e}", wheel.display()))?;
-        let mut archive = zip::ZipArchive::new(file).map_err(|e| format!("{} is not a wheel: {e}", wheel.display()))?;
+        let mut archive =
+            zip::ZipArchive::new(file).map_err(|e| format!("{} is not a wheel: {e}", wheel.display()))?;
         let mut entry = archive
             .by_name(LIB_IN_WHEEL)
             .map_err(|e| format!("{} lacks {LIB_IN_WHEEL}: {e}", wheel.display()))?;
         let mut bytes = Vec::new();
-        entry.read_to_end(&mut bytes).map_err(|e| format!("cannot unpack {LIB_IN_WHEEL}: {e}"))?;
+        entry
+            .read_to_end(&mut bytes)
+            .map_err(|e| format!("cannot unpack {LIB_IN_WHEEL}: {e}"))?;
         let partial = lib_dir.join(format!("{LIB_NAME}.partial"));
         fs::write(&partial, &bytes).map_err(|e| format!("cannot write {}: {e}", partial.display()))?;
         fs::rename(&partial, &lib).map_err(|e| format!("cannot move {}: {e}", lib.display()))?;
     }
     if fs::symlink_metadata(&link).is_err() {
-        std::os::unix::fs::symlink(LIB_NAME, &link).map_err(|e| format!("cannot link {}: {e}", link.display()))?;
+        std::os::unix::fs::symlink(LIB_NAME, &link)
+            .map_err(|e| format!("cannot link {}: {e}", link.display()))?;
     }
     Ok(())
 }
@@ -83,7 +87,10 @@ fn cached_wheel() -> Result<PathBuf, String> {
     let digest = sha256_hex(&wheel)?;
     if digest != WHEEL_SHA256 {
         let _ = fs::remove_file(&wheel);
-        return Err(format!("{} has sha256 {digest}, expected {WHEEL_SHA256}", wheel.display()));
+        return Err(format!(
+            "{} has sha256 {digest}, expected {WHEEL_SHA256}",
+            wheel.display()
+        ));
     }
     Ok(wheel)
 }

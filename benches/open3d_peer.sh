@@ -50,19 +50,29 @@ esac
 
 # --- 1. Open3D ---------------------------------------------------------------------------------
 # Open3D's Linux wheels link libusb-1.0 (for its RealSense support) and fail on import without it.
-if ! ldconfig -p 2>/dev/null | grep -q 'libusb-1\.0\.so\.0'; then
-    die "Open3D needs the system library libusb-1.0 (libusb-1.0.so.0), which is missing.
+LIBUSB_HINT="Open3D needs the system library libusb-1.0 (libusb-1.0.so.0), which is missing.
 On Debian/Ubuntu install it with:  sudo apt-get install libusb-1.0-0"
+ldconfig_bin="$(command -v ldconfig || echo /sbin/ldconfig)"
+if [ -x "$ldconfig_bin" ] && ! "$ldconfig_bin" -p | grep -q 'libusb-1\.0\.so\.0'; then
+    die "$LIBUSB_HINT"
 fi
-if ! "$VENV/bin/python" -c 'import open3d' >/dev/null 2>&1; then
+# Imports open3d with the venv's python; on failure prints why (a missing libusb is named).
+check_open3d() {
+    local err
+    err="$("$VENV/bin/python" -c 'import open3d' 2>&1)" && return 0
+    case "$err" in *libusb*) die "$LIBUSB_HINT" ;; esac
+    [ "${1:-}" = quiet ] || echo "$err" >&2
+    return 1
+}
+if [ ! -x "$VENV/bin/python" ] || ! check_open3d quiet; then
     if [ -n "${OPEN3D_VENV:-}" ] && [ -x "$VENV/bin/python" ]; then
-        die "OPEN3D_VENV=$VENV has a python that cannot import open3d"
+        check_open3d || die "OPEN3D_VENV=$VENV has a python that cannot import open3d"
     fi
     echo "creating $VENV with open3d-cpu 0.20 (once)" >&2
     python3 -m venv "$VENV" || die "python3 -m venv failed (on Debian: sudo apt-get install python3-venv)"
     "$VENV/bin/python" -m pip install --quiet --upgrade pip
     "$VENV/bin/python" -m pip install --quiet 'open3d-cpu==0.20.*' || die "pip install open3d-cpu==0.20.* failed"
-    "$VENV/bin/python" -c 'import open3d' || die "open3d installed into $VENV but does not import (see above)"
+    check_open3d || die "open3d installed into $VENV but does not import (see above)"
 fi
 PY="$VENV/bin/python"
 
@@ -72,12 +82,14 @@ cargo build --release
 
 # --- 3. clouds ---------------------------------------------------------------------------------
 mkdir -p "$OUT"
+: >"$OUT/graspsim.log"
 clouds=()
 for scene in $PEER_SCENES; do
     file="scenes/paper/$scene.toml"
     [ -f "$file" ] || die "PEER_SCENES: no scene file $file"
     cloud="$OUT/${scene}_both.pcd"
-    "$BIN" scan "$file" --sensor both --out "$cloud" 2>/dev/null || die "graspsim scan $file failed"
+    "$BIN" scan "$file" --sensor both --out "$cloud" 2>>"$OUT/graspsim.log" ||
+        die "graspsim scan $file failed (see $OUT/graspsim.log)"
     clouds+=("$cloud")
 done
 if [ -f "$REAL_CLOUD" ]; then
@@ -92,7 +104,8 @@ graspsim_times() {
     local cloud="$1" name="$2" i plans=()
     for ((i = 1; i <= RUNS; i++)); do
         local plan="$OUT/plan_${name}_$i.json"
-        "$BIN" plan "$cloud" --out "$plan" 2>/dev/null || die "graspsim plan $cloud failed"
+        "$BIN" plan "$cloud" --out "$plan" 2>>"$OUT/graspsim.log" ||
+            die "graspsim plan $cloud failed (see $OUT/graspsim.log)"
         plans+=("$plan")
     done
     "$PY" - "${plans[@]}" <<'EOF'

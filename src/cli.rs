@@ -10,7 +10,10 @@ pub fn scene(models: &Models, file: &Path, mjcf_out: &Path) -> Result<()> {
     let mjcf = models.scene_mjcf(&scene)?;
     // Check that MuJoCo accepts what we write before writing it.
     graspsim::world::load_mjcf(&mjcf).with_context(|| format!("compiling {}", file.display()))?;
-    let dir = mjcf_out.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let dir = mjcf_out
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     std::fs::write(mjcf_out, &mjcf.xml).with_context(|| format!("writing {}", mjcf_out.display()))?;
     for (name, bytes) in &mjcf.assets {
@@ -49,7 +52,16 @@ pub fn scan(
     let mut data =
         graspsim::exec::settle::settled_data(&compiled.model, &home, 0.3).map_err(|e| anyhow::anyhow!(e))?;
     let mut stereo = lab_stereo(models, &settings)?;
-    let acq = acquire(models, &compiled, &mut data, modality, seed, &settings, &mut stereo, images.is_some())?;
+    let acq = acquire(
+        models,
+        &compiled,
+        &mut data,
+        modality,
+        seed,
+        &settings,
+        &mut stereo,
+        images.is_some(),
+    )?;
     if let Some(dir) = out.parent().filter(|p| !p.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     }
@@ -84,22 +96,39 @@ pub fn scan(
     if let (Some(dir), Some(img)) = (images, &acq.images) {
         graspsim::report::scan_images::write_scan_images(dir, img)?;
     }
-    eprintln!("wrote {} ({} points) and {}", out.display(), acq.cloud.len(), json_path.display());
+    eprintln!(
+        "wrote {} ({} points) and {}",
+        out.display(),
+        acq.cloud.len(),
+        json_path.display()
+    );
     Ok(())
 }
 
 /// `graspsim plan CLOUD [--gripper G] [--out PLAN.json] [--figure PLAN.png] [--planner P]`.
-pub fn plan(cloud_path: &Path, gripper_path: &Path, out: Option<&Path>, figure: Option<&Path>, planner: &str) -> Result<()> {
-    use graspsim::grasp::planner::{CentroidAxisPlanner, GraspPlanner, PaperPlanner, PlannerSettings, plan_to_json};
+pub fn plan(
+    cloud_path: &Path,
+    gripper_path: &Path,
+    out: Option<&Path>,
+    figure: Option<&Path>,
+    planner: &str,
+) -> Result<()> {
+    use graspsim::grasp::planner::{
+        CentroidAxisPlanner, GraspPlanner, PaperPlanner, PlannerSettings, plan_to_json,
+    };
     let gripper = graspsim::grasp::GripperSpec::load(gripper_path)?;
-    let options = graspsim::io::ReadOptions { drop_non_finite: true };
+    let options = graspsim::io::ReadOptions {
+        drop_non_finite: true,
+    };
     let cloud = graspsim::io::read_cloud_with(cloud_path, &options)?;
     let planner: Box<dyn GraspPlanner> = match planner {
         "paper" => Box::new(PaperPlanner::new(PlannerSettings::default())),
         "centroid_axis" => Box::new(CentroidAxisPlanner::new(PlannerSettings::default())),
         other => anyhow::bail!("--planner: expected paper or centroid_axis, found `{other}`"),
     };
-    let plan = planner.plan(&cloud, &gripper).with_context(|| format!("planning on {}", cloud_path.display()))?;
+    let plan = planner
+        .plan(&cloud, &gripper)
+        .with_context(|| format!("planning on {}", cloud_path.display()))?;
     let json = serde_json::to_string_pretty(&plan_to_json(&plan))?;
     match out {
         Some(path) => {
@@ -136,13 +165,29 @@ pub fn campaign(
     let trials = expand(&spec, campaign_path, &scene_objects)?;
     let out = out.unwrap_or_else(|| std::path::PathBuf::from("results").join(&spec.name));
     let threads = threads.unwrap_or(0);
-    let used_threads = if threads == 0 { std::thread::available_parallelism().map_or(1, |n| n.get()) } else { threads };
+    let used_threads = if threads == 0 {
+        std::thread::available_parallelism().map_or(1, |n| n.get())
+    } else {
+        threads
+    };
     let runner = TrialRunner::new(models, &trials);
     let run = |t: &graspsim::campaign::TrialSpec| runner.run(t);
     let started = std::time::Instant::now();
-    eprintln!("sensing and planning {} trials' scenes on {used_threads} threads", trials.len());
+    eprintln!(
+        "sensing and planning {} trials' scenes on {used_threads} threads",
+        trials.len()
+    );
     runner.prepare(&trials, used_threads);
-    let records = run_campaign(&trials, &run, &out, &RunOptions { threads, resume, progress: true })?;
+    let records = run_campaign(
+        &trials,
+        &run,
+        &out,
+        &RunOptions {
+            threads,
+            resume,
+            progress: true,
+        },
+    )?;
     let wall_s = started.elapsed().as_secs_f64();
     let command = std::env::args().collect::<Vec<_>>().join(" ");
     let mut meta = graspsim::report::RunMeta::new(&spec.name, spec.seed, used_threads, &command);
@@ -159,7 +204,11 @@ pub fn campaign(
 /// `graspsim report DIR`.
 pub fn report(dir: &Path) -> Result<()> {
     let summary = graspsim::report::rebuild_report(dir)?;
-    eprintln!("rebuilt {}/report.md from {} trials", dir.display(), summary.trials);
+    eprintln!(
+        "rebuilt {}/report.md from {} trials",
+        dir.display(),
+        summary.trials
+    );
     Ok(())
 }
 
@@ -184,5 +233,9 @@ pub fn check(dir: &Path, baseline: &Path) -> Result<std::process::ExitCode> {
         result.skipped.len(),
         result.regressions.len()
     );
-    Ok(if result.passed() { std::process::ExitCode::SUCCESS } else { std::process::ExitCode::from(1) })
+    Ok(if result.passed() {
+        std::process::ExitCode::SUCCESS
+    } else {
+        std::process::ExitCode::from(1)
+    })
 }

@@ -120,17 +120,35 @@ fn run(args: Args) -> Result<ExitCode> {
             cli::scene(&models, &file, &mjcf)?;
             Ok(ExitCode::SUCCESS)
         }
-        Command::Scan { file, sensor, out, images, seed } => {
+        Command::Scan {
+            file,
+            sensor,
+            out,
+            images,
+            seed,
+        } => {
             let models = graspsim::world::Models::load(&models_dir).context("loading the models")?;
             cli::scan(&models, &file, &sensor, &out, images.as_deref(), seed)?;
             Ok(ExitCode::SUCCESS)
         }
-        Command::Plan { cloud, gripper, out, figure, planner } => {
+        Command::Plan {
+            cloud,
+            gripper,
+            out,
+            figure,
+            planner,
+        } => {
             let gripper_path = gripper.unwrap_or_else(|| models_dir.join("gripper.toml"));
             cli::plan(&cloud, &gripper_path, out.as_deref(), figure.as_deref(), &planner)?;
             Ok(ExitCode::SUCCESS)
         }
-        Command::Campaign { campaign, out, threads, seed, resume } => {
+        Command::Campaign {
+            campaign,
+            out,
+            threads,
+            seed,
+            resume,
+        } => {
             let models = graspsim::world::Models::load(&models_dir).context("loading the models")?;
             cli::campaign(&models, &campaign, out, threads, seed, resume)?;
             Ok(ExitCode::SUCCESS)

@@ -4,7 +4,11 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 fn graspsim(args: &[&str], cwd: &Path) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_graspsim")).args(args).current_dir(cwd).output().expect("runs")
+    Command::new(env!("CARGO_BIN_EXE_graspsim"))
+        .args(args)
+        .current_dir(cwd)
+        .output()
+        .expect("runs")
 }
 
 fn root() -> PathBuf {
@@ -27,10 +31,28 @@ fn scene_scan_and_plan() {
     let scene = scene.to_str().unwrap();
     let o = graspsim(&["scene", scene, "--mjcf", "out/s06.xml"], d);
     assert!(o.status.success(), "{}", stderr(&o));
-    assert!(std::fs::read_to_string(d.join("out/s06.xml")).unwrap().contains("<mujoco"));
+    assert!(
+        std::fs::read_to_string(d.join("out/s06.xml"))
+            .unwrap()
+            .contains("<mujoco")
+    );
     assert!(d.join("out/table.png").exists());
 
-    let o = graspsim(&["scan", scene, "--sensor", "both", "--out", "c/both.pcd", "--images", "img", "--seed", "3"], d);
+    let o = graspsim(
+        &[
+            "scan",
+            scene,
+            "--sensor",
+            "both",
+            "--out",
+            "c/both.pcd",
+            "--images",
+            "img",
+            "--seed",
+            "3",
+        ],
+        d,
+    );
     assert!(o.status.success(), "{}", stderr(&o));
     let meta = json(&d.join("c/both.json"));
     assert_eq!(meta["sensor"], "both");
@@ -44,17 +66,33 @@ fn scene_scan_and_plan() {
     for key in ["translation_error_mm", "rotation_error_deg", "rmse_mm"] {
         assert!(meta["icp"][key].is_number(), "icp.{key}");
     }
-    let (after, before) =
-        (meta["icp"]["translation_error_mm"].as_f64().unwrap(), meta["icp"]["initial_error_mm"].as_f64().unwrap());
-    assert!(after < before, "ICP reduces the calibration error: {before} mm -> {after} mm");
+    let (after, before) = (
+        meta["icp"]["translation_error_mm"].as_f64().unwrap(),
+        meta["icp"]["initial_error_mm"].as_f64().unwrap(),
+    );
+    assert!(
+        after < before,
+        "ICP reduces the calibration error: {before} mm -> {after} mm"
+    );
     for img in ["left.png", "right.png", "disparity.png", "depth_error.png"] {
         assert!(d.join("img").join(img).exists(), "{img}");
     }
 
-    let o = graspsim(&["plan", "c/both.pcd", "--out", "plan.json", "--figure", "plan.png"], d);
+    let o = graspsim(
+        &["plan", "c/both.pcd", "--out", "plan.json", "--figure", "plan.png"],
+        d,
+    );
     assert!(o.status.success(), "{}", stderr(&o));
     let plan = json(&d.join("plan.json"));
-    for key in ["filter", "smooth", "mesh", "segmentation", "grasp_points", "grasp_angle", "overall"] {
+    for key in [
+        "filter",
+        "smooth",
+        "mesh",
+        "segmentation",
+        "grasp_points",
+        "grasp_angle",
+        "overall",
+    ] {
         assert!(plan["timings_ms"][key].is_number(), "timings_ms.{key}");
     }
     assert!(!plan["objects"].as_array().unwrap().is_empty());
@@ -73,7 +111,10 @@ fn plan_works_on_a_real_cloud() {
     let o = graspsim(&["plan", real.to_str().unwrap(), "--out", "p.json"], dir.path());
     assert!(o.status.success(), "{}", stderr(&o));
     let plan = json(&dir.path().join("p.json"));
-    assert!(!plan["objects"].as_array().unwrap().is_empty(), "objects found on the real table scene");
+    assert!(
+        !plan["objects"].as_array().unwrap().is_empty(),
+        "objects found on the real table scene"
+    );
 }
 
 #[test]
@@ -85,10 +126,25 @@ fn campaign_report_and_check() {
         root().join("scenes/paper/s06.toml").display()
     );
     std::fs::write(d.join("mini.toml"), spec).unwrap();
-    let o = graspsim(&["campaign", "--campaign", "mini.toml", "--out", "res", "--threads", "2"], d);
+    let o = graspsim(
+        &[
+            "campaign",
+            "--campaign",
+            "mini.toml",
+            "--out",
+            "res",
+            "--threads",
+            "2",
+        ],
+        d,
+    );
     assert!(o.status.success(), "{}", stderr(&o));
     let trials = std::fs::read_to_string(d.join("res/trials.csv")).unwrap();
-    assert_eq!(trials.lines().count(), 1 + 4, "header + 2 objects x (points + robot)");
+    assert_eq!(
+        trials.lines().count(),
+        1 + 4,
+        "header + 2 objects x (points + robot)"
+    );
     let summary = json(&d.join("res/summary.json"));
     for key in ["table1", "table2", "table3", "trials", "seed", "version"] {
         assert!(!summary[key].is_null(), "summary.{key}");
@@ -98,10 +154,19 @@ fn campaign_report_and_check() {
     std::fs::remove_file(d.join("res/report.md")).unwrap();
     let o = graspsim(&["report", "res"], d);
     assert!(o.status.success(), "{}", stderr(&o));
-    assert!(std::fs::read_to_string(d.join("res/report.md")).unwrap().contains("Table 3"));
+    assert!(
+        std::fs::read_to_string(d.join("res/report.md"))
+            .unwrap()
+            .contains("Table 3")
+    );
 
     let o = graspsim(&["check", "res", "--baseline", "res/summary.json"], d);
-    assert_eq!(o.status.code(), Some(0), "a run passes against itself: {}", String::from_utf8_lossy(&o.stdout));
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "a run passes against itself: {}",
+        String::from_utf8_lossy(&o.stdout)
+    );
     // A baseline where every robot grasp succeeded: the current rates cannot all pass against it
     // unless they are all perfect too.
     let mut perfect = summary.clone();
@@ -130,12 +195,24 @@ fn bad_input_is_a_clear_error_not_a_panic() {
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("nowhere.toml"), "{}", stderr(&o));
 
-    std::fs::write(d.join("bad.toml"), "[[objects]]\nname = \"Teapot\"\nx_m = 0.0\ny_m = 0.0\n").unwrap();
+    std::fs::write(
+        d.join("bad.toml"),
+        "[[objects]]\nname = \"Teapot\"\nx_m = 0.0\ny_m = 0.0\n",
+    )
+    .unwrap();
     let o = graspsim(&["scan", "bad.toml", "--sensor", "laser", "--out", "c.ply"], d);
     assert_eq!(o.status.code(), Some(2));
-    assert!(stderr(&o).contains("bad.toml") && stderr(&o).contains("Teapot"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("bad.toml") && stderr(&o).contains("Teapot"),
+        "{}",
+        stderr(&o)
+    );
 
-    std::fs::write(d.join("broken.ply"), "ply\nformat ascii 1.0\nelement vertex 5\nproperty float x\nend_header\n1\n").unwrap();
+    std::fs::write(
+        d.join("broken.ply"),
+        "ply\nformat ascii 1.0\nelement vertex 5\nproperty float x\nend_header\n1\n",
+    )
+    .unwrap();
     let o = graspsim(&["plan", "broken.ply"], d);
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("broken.ply"), "{}", stderr(&o));

@@ -4,12 +4,15 @@
 //! scenes).
 
 use graspsim::cloud::PointCloud;
+use graspsim::grasp::collision::CollisionSettings;
 use graspsim::grasp::hull::{convex_hull_2d, cross2};
 use graspsim::grasp::planner::{
     CentroidAxisPlanner, GraspPlanner, PaperPlanner, PlannerSettings, plan_to_json,
 };
+use graspsim::grasp::points::{PointsSettings, grasp_points};
 use graspsim::grasp::{GraspPlan, GripperSpec, InfeasibleReason, ObjectPlan};
 use graspsim::math::{Iso3, Point2, Point3, UnitQuat, Vector3};
+use graspsim::segment::plane::Plane;
 use proptest::prelude::*;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -172,7 +175,7 @@ fn box_grasp_is_across_the_narrow_side_through_the_centre() {
     let cases = [
         (Vector3::new(0.03, 0.045, 0.05), 0.8, 1u64),
         (Vector3::new(0.05, 0.025, 0.04), -0.6, 2),
-        (Vector3::new(0.035, 0.03, 0.09), 1.1, 3), // tall: the centre moves up
+        (Vector3::new(0.035, 0.03, 0.09), 1.1, 3), // tall: grasped laterally at mid-height
         (Vector3::new(0.06, 0.02, 0.03), 0.0, 4),
         (Vector3::new(0.025, 0.04, 0.06), -1.0, 5),
     ];
@@ -223,12 +226,74 @@ fn box_grasp_is_across_the_narrow_side_through_the_centre() {
             o.centre
         );
         if half.z > 0.08 {
-            assert!(g.centre_shift_m > 0.01, "a tall box is grasped above its centre");
+            // From above the palm would hit the top (the fingers reach 5 cm), but the hand fits
+            // laterally: the check accepts the pair at the centre, and the sweep approaches from
+            // the side.
+            assert!(
+                g.centre_shift_m <= 0.002,
+                "a tall box is grasped at mid-height: shift {}",
+                g.centre_shift_m
+            );
+            assert!(
+                g.roll_deg.abs() >= 45.0,
+                "tall box: roll {} is not lateral",
+                g.roll_deg
+            );
         }
         // The hand closes along the axis and approaches perpendicular to it.
         assert!((g.tcp.rotation * Vector3::y() - g.axis).norm() < 1e-9);
         assert!(g.approach.dot(&g.axis).abs() < 1e-9);
     }
+}
+
+#[test]
+fn tall_box_too_deep_for_a_lateral_grasp_is_grasped_near_its_top() {
+    // 95 mm along the approach of a lateral grasp: the palm (48 mm behind the TCP) would hit the
+    // near side at every roll, and from above the 140 mm height is too much, so the check fails
+    // at the centre and c moves up until the hand fits from above (the paper's red points).
+    let half = Vector3::new(0.0475, 0.0225, 0.07);
+    let solid = Solid::Box {
+        x: 0.0,
+        y: 0.0,
+        yaw: 0.3,
+        half,
+    };
+    let p = plan(&single(solid, 11));
+    assert_eq!(p.objects.len(), 1);
+    let g = &p.objects[0].grasp;
+    assert!(g.feasible, "{:?}", g.reason);
+    assert!(
+        g.centre_shift_m > 0.02 && g.centre_shift_m < 0.07,
+        "shift {}",
+        g.centre_shift_m
+    );
+    assert!(g.roll_deg.abs() <= 30.0, "from about above: roll {}", g.roll_deg);
+    assert!((g.width_m - 0.045).abs() <= 0.005, "width {}", g.width_m);
+}
+
+#[test]
+fn a_single_seen_face_gives_no_zero_width_grasp() {
+    // Only a flat face (no depth, no top): c lies on it and the mirror has nothing to mirror.
+    let pts: Vec<Point3> = (0..=40)
+        .flat_map(|i| {
+            (0..=50).map(move |k| Point3::new(0.0, -0.04 + 0.002 * i as f64, 0.01 + 0.002 * k as f64))
+        })
+        .collect();
+    let g = GripperSpec::default_hand();
+    let s = PointsSettings::default();
+    let gp = grasp_points(
+        &pts,
+        &Vector3::z(),
+        Some(&Plane {
+            normal: Vector3::z(),
+            offset: 0.0,
+        }),
+        &g,
+        &s,
+        &CollisionSettings::default(),
+    );
+    assert_eq!(gp.reason, Some(InfeasibleReason::DegenerateObject), "{gp:?}");
+    assert!(gp.width_m < s.min_width_m);
 }
 
 #[test]
@@ -270,7 +335,9 @@ fn plan_is_invariant_under_rigid_motion_of_the_cloud() {
         x: 0.0,
         y: 0.0,
         yaw: 0.4,
-        half: Vector3::new(0.03, 0.045, 0.06),
+        // 70 mm tall: the hand fits from above with a clear margin, so the discrete outcome of
+        // the gripper check (fit here, or a shift) is not decided by a millimetre of noise.
+        half: Vector3::new(0.03, 0.045, 0.035),
     };
     let cloud = single(solid, 11);
     let moved_by = Iso3::new(Vector3::new(0.7, -0.3, 1.2), Vector3::new(0.4, -0.3, 0.9));
@@ -291,7 +358,12 @@ fn plan_is_invariant_under_rigid_motion_of_the_cloud() {
     );
     let (ga, gb) = (&a.objects[0].grasp, &b.objects[0].grasp);
     assert_eq!(ga.feasible, gb.feasible);
-    assert!(angle_deg(&ga.axis, &(inv.rotation * gb.axis)) <= 3.0);
+    assert!(
+        angle_deg(&ga.axis, &(inv.rotation * gb.axis)) <= 3.0,
+        "{ga:?}\n{gb:?}\n{:?} {:?}",
+        a.objects[0].centre,
+        back(&inv, &b.objects[0].centre)
+    );
     // The contacts may swap sides (p1 is whichever seen face is nearer); compare the pair.
     let (b1, b2) = (back(&inv, &gb.p1), back(&inv, &gb.p2));
     let d = ((ga.p1 - b1).norm() + (ga.p2 - b2).norm()).min((ga.p1 - b2).norm() + (ga.p2 - b1).norm());
@@ -366,8 +438,8 @@ fn neighbour_pushes_the_roll_away_and_a_low_object_forbids_horizontal_rolls() {
         ra.0 > -90.0 && ra.1 < 90.0,
         "a 5 cm box cannot be taken horizontally: {ra:?}"
     );
-    // A tall slim one, grasped high up after the shift, can be taken from every side: its top
-    // edges stay inside the circle the palm's front face sweeps about the axis.
+    // A tall slim one fits laterally at its centre, so it is grasped there (no shift) from the
+    // side: from above the palm would hit its top, so the free range leaves out roll 0.
     let tall = Solid::Box {
         x: 0.0,
         y: 0.0,
@@ -375,7 +447,11 @@ fn neighbour_pushes_the_roll_away_and_a_low_object_forbids_horizontal_rolls() {
         half: Vector3::new(0.02, 0.018, 0.09),
     };
     let t = plan(&single(tall, 22));
-    assert_eq!(t.objects[0].grasp.free_range_deg, Some((-90.0, 90.0)));
+    let tg = &t.objects[0].grasp;
+    assert!(tg.feasible && tg.centre_shift_m <= 0.002, "{tg:?}");
+    let (lo, hi) = tg.free_range_deg.unwrap();
+    assert!(lo > 0.0 || hi < 0.0, "from above is blocked: {lo}..{hi}");
+    assert!(tg.roll_deg.abs() >= 45.0, "lateral: roll {}", tg.roll_deg);
 }
 
 #[test]
@@ -585,7 +661,8 @@ fn plan_figure_shows_hull_centre_and_grasp_points() {
             x: -0.08,
             y: 0.0,
             yaw: 0.2,
-            half: Vector3::new(0.03, 0.04, 0.1),
+            // 95 mm along a lateral approach: the palm cannot pass beside it at its centre.
+            half: Vector3::new(0.0475, 0.0225, 0.1),
         },
         Solid::Cylinder {
             x: 0.08,

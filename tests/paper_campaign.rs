@@ -6,7 +6,11 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 fn graspsim(args: &[&str], cwd: &Path) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_graspsim")).args(args).current_dir(cwd).output().expect("runs")
+    Command::new(env!("CARGO_BIN_EXE_graspsim"))
+        .args(args)
+        .current_dir(cwd)
+        .output()
+        .expect("runs")
 }
 
 fn root() -> PathBuf {
@@ -17,7 +21,9 @@ fn root() -> PathBuf {
 fn without_timings(path: &Path) -> Vec<Vec<String>> {
     let mut reader = csv::Reader::from_path(path).unwrap();
     let header: Vec<String> = reader.headers().unwrap().iter().map(str::to_string).collect();
-    let keep: Vec<usize> = (0..header.len()).filter(|&i| !header[i].ends_with("_ms")).collect();
+    let keep: Vec<usize> = (0..header.len())
+        .filter(|&i| !header[i].ends_with("_ms"))
+        .collect();
     let mut rows = vec![keep.iter().map(|&i| header[i].clone()).collect()];
     for r in reader.records() {
         let r = r.unwrap();
@@ -31,10 +37,27 @@ fn the_paper_campaign_does_not_regress_against_the_baseline() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("paper");
     let campaign = root().join("scenes/paper.toml");
-    let o = graspsim(&["campaign", "--campaign", campaign.to_str().unwrap(), "--out", out.to_str().unwrap()], &root());
+    let o = graspsim(
+        &[
+            "campaign",
+            "--campaign",
+            campaign.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        &root(),
+    );
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let baseline = root().join("results/baseline/summary.json");
-    let o = graspsim(&["check", out.to_str().unwrap(), "--baseline", baseline.to_str().unwrap()], &root());
+    let o = graspsim(
+        &[
+            "check",
+            out.to_str().unwrap(),
+            "--baseline",
+            baseline.to_str().unwrap(),
+        ],
+        &root(),
+    );
     assert_eq!(
         o.status.code(),
         Some(0),
@@ -53,7 +76,18 @@ fn the_same_seed_gives_the_same_trials_for_any_thread_count() {
     );
     std::fs::write(dir.path().join("t.toml"), spec).unwrap();
     for threads in ["1", "2"] {
-        let o = graspsim(&["campaign", "--campaign", "t.toml", "--out", threads, "--threads", threads], dir.path());
+        let o = graspsim(
+            &[
+                "campaign",
+                "--campaign",
+                "t.toml",
+                "--out",
+                threads,
+                "--threads",
+                threads,
+            ],
+            dir.path(),
+        );
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     }
     let one = without_timings(&dir.path().join("1/trials.csv"));

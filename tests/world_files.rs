@@ -3,7 +3,7 @@
 
 use graspsim::world::config::WorldConfig;
 use graspsim::world::objects::{ObjectLibrary, ObjectSpec};
-use graspsim::world::scene::{Scene, world_footprint, polygon_gap};
+use graspsim::world::scene::{Scene, polygon_gap, world_footprint};
 use std::path::{Path, PathBuf};
 
 fn root() -> PathBuf {
@@ -31,7 +31,10 @@ fn the_library_has_the_papers_ten_objects_and_only_manner_is_too_wide() {
     let names = lib.names_by_number();
     assert_eq!(
         names,
-        ["Dextro", "Yippi", "Snickers", "Cafemio", "Exotic", "Manner", "Maroni", "Cappy", "Smoothie", "Koala"]
+        [
+            "Dextro", "Yippi", "Snickers", "Cafemio", "Exotic", "Manner", "Maroni", "Cappy", "Smoothie",
+            "Koala"
+        ]
     );
     let hand = graspsim::grasp::GripperSpec::default_hand();
     for name in &names {
@@ -54,7 +57,10 @@ fn paper_scenes_pair_each_object_four_times_with_different_neighbours() {
         let (a, b) = (&scene.objects[0].spec.name, &scene.objects[1].spec.name);
         neighbours.entry(a.clone()).or_default().push(b.clone());
         neighbours.entry(b.clone()).or_default().push(a.clone());
-        let gap = polygon_gap(&world_footprint(&scene.objects[0]), &world_footprint(&scene.objects[1]));
+        let gap = polygon_gap(
+            &world_footprint(&scene.objects[0]),
+            &world_footprint(&scene.objects[1]),
+        );
         assert!(gap >= w.placement.min_gap_m);
         n += 1;
     }
@@ -90,9 +96,18 @@ fn expect_error(text: &str, needles: &[&str]) {
 
 #[test]
 fn bad_scenes_give_clear_errors() {
-    expect_error("[[objects]]\nname = \"Teapot\"\nx_m = 0.0\ny_m = 0.0\n", &["objects[0].name", "Teapot", "Dextro"]);
-    expect_error("[[objects]]\nname = \"Dextro\"\nx_m = 0.0\ny_m = 0.0\ncolour = 3\n", &["colour"]);
-    expect_error("[[objects]]\nname = \"Dextro\"\nx_m = 0.9\ny_m = 0.0\n", &["objects[0]", "off the table"]);
+    expect_error(
+        "[[objects]]\nname = \"Teapot\"\nx_m = 0.0\ny_m = 0.0\n",
+        &["objects[0].name", "Teapot", "Dextro"],
+    );
+    expect_error(
+        "[[objects]]\nname = \"Dextro\"\nx_m = 0.0\ny_m = 0.0\ncolour = 3\n",
+        &["colour"],
+    );
+    expect_error(
+        "[[objects]]\nname = \"Dextro\"\nx_m = 0.9\ny_m = 0.0\n",
+        &["objects[0]", "off the table"],
+    );
     expect_error(
         "[[objects]]\nname = \"Dextro\"\nx_m = 0.0\ny_m = 0.0\n[[objects]]\nname = \"Koala\"\nx_m = 0.01\ny_m = 0.01\n",
         &["objects[1]", "must not touch"],
@@ -107,13 +122,23 @@ fn object_error(edit: impl Fn(&str) -> String) -> String {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("broken_object.toml");
     std::fs::write(&path, edit(&text)).unwrap();
-    ObjectSpec::load(&path).expect_err("a broken object must be rejected").to_string()
+    ObjectSpec::load(&path)
+        .expect_err("a broken object must be rejected")
+        .to_string()
 }
 
 #[test]
 fn bad_object_files_name_the_field() {
-    let e = object_error(|t| t.replace("size_m = [0.062, 0.024, 0.088]", "size_m = [0.062, -0.024, 0.088]"));
-    assert!(e.contains("broken_object.toml") && e.contains("shape.size_m[1]") && e.contains("positive"), "{e}");
+    let e = object_error(|t| {
+        t.replace(
+            "size_m = [0.062, 0.024, 0.088]",
+            "size_m = [0.062, -0.024, 0.088]",
+        )
+    });
+    assert!(
+        e.contains("broken_object.toml") && e.contains("shape.size_m[1]") && e.contains("positive"),
+        "{e}"
+    );
     let e = object_error(|t| t.replace("red_reflectance = 0.75", "red_reflectance = 1.75"));
     assert!(e.contains("optics.red_reflectance"), "{e}");
     let e = object_error(|t| t.replace("mass_kg = 0.052", "mass = 0.052"));
@@ -126,6 +151,8 @@ fn bad_object_files_name_the_field() {
 
 #[test]
 fn missing_files_are_named() {
-    let e = WorldConfig::load(Path::new("/nonexistent/world.toml")).unwrap_err().to_string();
+    let e = WorldConfig::load(Path::new("/nonexistent/world.toml"))
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("/nonexistent/world.toml"), "{e}");
 }

@@ -126,7 +126,10 @@ mod tests {
     #[test]
     fn derived_seeds_are_pinned() {
         // Pinned so that an accidental change of the hash shows up as a failing test.
-        assert_eq!(sensing_seed(2009, "paper/s01", "laser", 0), 12_963_510_172_482_681_032);
+        assert_eq!(
+            sensing_seed(2009, "paper/s01", "laser", 0),
+            12_963_510_172_482_681_032
+        );
         let s = sensing_seed(2009, "paper/s01", "both", 0);
         assert_eq!(s, derive(2009, &["sense", "paper/s01", "both", "0"]));
         assert_eq!(

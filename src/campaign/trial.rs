@@ -13,14 +13,14 @@ use crate::campaign::spec::{SceneRef, TrialKind, TrialSpec};
 use crate::cloud::PointCloud;
 use crate::exec::Outcome;
 use crate::exec::trial::{TrialSettings, execute_grasp};
-use crate::grasp::planner::{CentroidAxisPlanner, GraspPlanner, PaperPlanner, PlannerSettings};
 use crate::grasp::plan::{GraspPlan, ObjectPlan};
+use crate::grasp::planner::{CentroidAxisPlanner, GraspPlanner, PaperPlanner, PlannerSettings};
 use crate::math::{Point3, Vector3};
 use crate::segment::TableModel;
 use crate::segment::plane::Plane;
+use crate::sensor::Modality;
 use crate::sensor::acquire::{Acquisition, SensorSettings, acquire, lab_stereo};
 use crate::sensor::stereo::StereoPipeline;
-use crate::sensor::Modality;
 use crate::world::{CompiledScene, Models, Scene};
 use std::cell::RefCell;
 use std::collections::BTreeMap;
@@ -35,8 +35,14 @@ pub const PLANNERS: [&str; 2] = ["paper", "centroid_axis"];
 pub fn planner_for(name: &str, modality: Modality) -> Option<Box<dyn GraspPlanner>> {
     let mut settings = PlannerSettings::default();
     settings.segment.up_hint = Some(Vector3::z());
+    // The arm stands beside the table at +y: of two equally good side grasps, take the one the arm
+    // comes to from its own side, from above.
+    settings.pose.preferred_approach = Some(Vector3::new(0.0, -1.0, -1.0));
     settings.segment.table = match modality {
-        Modality::Laser => TableModel::Known(Plane { normal: Vector3::z(), offset: 0.0 }),
+        Modality::Laser => TableModel::Known(Plane {
+            normal: Vector3::z(),
+            offset: 0.0,
+        }),
         Modality::Stereo | Modality::Both => TableModel::Detect,
     };
     match name {
@@ -82,7 +88,9 @@ impl<'a> TrialRunner<'a> {
         let mut plans = BTreeMap::new();
         for t in trials {
             scenes.entry(t.scene_name.clone()).or_insert_with(OnceLock::new);
-            sensed.entry((t.scene_name.clone(), t.modality, t.repetition)).or_insert_with(OnceLock::new);
+            sensed
+                .entry((t.scene_name.clone(), t.modality, t.repetition))
+                .or_insert_with(OnceLock::new);
             plans
                 .entry((t.scene_name.clone(), t.modality, t.repetition, t.planner.clone()))
                 .or_insert_with(OnceLock::new);
@@ -98,19 +106,35 @@ impl<'a> TrialRunner<'a> {
     }
 
     fn scene(&self, spec: &TrialSpec) -> Result<Arc<CompiledScene>, String> {
-        let cell = self.scenes.get(&spec.scene_name).ok_or("trial not known to this runner")?;
+        let cell = self
+            .scenes
+            .get(&spec.scene_name)
+            .ok_or("trial not known to this runner")?;
         cell.get_or_init(|| {
             let scene = match &spec.scene {
                 // Expansion already resolved the path against the campaign file's directory.
                 SceneRef::File(path) => Scene::load(path, &self.models.library, &self.models.world),
-                SceneRef::Random { target, neighbours, placement_seed } => {
+                SceneRef::Random {
+                    target,
+                    neighbours,
+                    placement_seed,
+                } => {
                     let mut names = vec![target.clone()];
                     names.extend(neighbours.iter().cloned());
-                    Scene::random(&spec.scene_name, &names, *placement_seed, &self.models.library, &self.models.world)
+                    Scene::random(
+                        &spec.scene_name,
+                        &names,
+                        *placement_seed,
+                        &self.models.library,
+                        &self.models.world,
+                    )
                 }
             }
             .map_err(|e| e.to_string())?;
-            self.models.compile(&scene).map(Arc::new).map_err(|e| e.to_string())
+            self.models
+                .compile(&scene)
+                .map(Arc::new)
+                .map_err(|e| e.to_string())
         })
         .clone()
     }
@@ -125,21 +149,47 @@ impl<'a> TrialRunner<'a> {
                     *slot = Some(lab_stereo(self.models, &self.sensor).map_err(|e| e.to_string())?);
                 }
                 let stereo = slot.as_mut().expect("set above");
-                acquire(self.models, compiled, &mut data, spec.modality, spec.seed, &self.sensor, stereo, false)
-                    .map_err(|e| e.to_string())
+                acquire(
+                    self.models,
+                    compiled,
+                    &mut data,
+                    spec.modality,
+                    spec.seed,
+                    &self.sensor,
+                    stereo,
+                    false,
+                )
+                .map_err(|e| e.to_string())
             })?;
-            Ok(Arc::new(Sensed { cloud: acquisition.cloud.clone(), sense_ms: acquisition.sense_ms, acquisition }))
+            Ok(Arc::new(Sensed {
+                cloud: acquisition.cloud.clone(),
+                sense_ms: acquisition.sense_ms,
+                acquisition,
+            }))
         })
         .clone()
     }
 
     fn plan(&self, spec: &TrialSpec, sensed: &Sensed) -> Result<Arc<GraspPlan>, String> {
-        let key = (spec.scene_name.clone(), spec.modality, spec.repetition, spec.planner.clone());
+        let key = (
+            spec.scene_name.clone(),
+            spec.modality,
+            spec.repetition,
+            spec.planner.clone(),
+        );
         let cell = self.plans.get(&key).ok_or("trial not known to this runner")?;
         cell.get_or_init(|| {
-            let planner = planner_for(&spec.planner, spec.modality)
-                .ok_or_else(|| format!("unknown planner `{}` (known: {})", spec.planner, PLANNERS.join(", ")))?;
-            planner.plan(&sensed.cloud, &self.models.gripper).map(Arc::new).map_err(|e| e.to_string())
+            let planner = planner_for(&spec.planner, spec.modality).ok_or_else(|| {
+                format!(
+                    "unknown planner `{}` (known: {})",
+                    spec.planner,
+                    PLANNERS.join(", ")
+                )
+            })?;
+            planner
+                .plan(&sensed.cloud, &self.models.gripper)
+                .map(Arc::new)
+                .map_err(|e| e.to_string())
         })
         .clone()
     }
@@ -153,10 +203,14 @@ impl<'a> TrialRunner<'a> {
         use rayon::prelude::*;
         let mut firsts: BTreeMap<(String, Modality, u32, String), &TrialSpec> = BTreeMap::new();
         for t in trials {
-            firsts.entry((t.scene_name.clone(), t.modality, t.repetition, t.planner.clone())).or_insert(t);
+            firsts
+                .entry((t.scene_name.clone(), t.modality, t.repetition, t.planner.clone()))
+                .or_insert(t);
         }
         let work: Vec<&TrialSpec> = firsts.into_values().collect();
-        let Ok(pool) = rayon::ThreadPoolBuilder::new().num_threads(threads).build() else { return };
+        let Ok(pool) = rayon::ThreadPoolBuilder::new().num_threads(threads).build() else {
+            return;
+        };
         let quiet = |f: &mut dyn FnMut()| {
             let _ = std::panic::catch_unwind(std::panic::AssertUnwindSafe(f));
         };
@@ -164,7 +218,9 @@ impl<'a> TrialRunner<'a> {
             // Sensing first (one per scene, modality and repetition), then the plans.
             let mut sensing: Vec<&TrialSpec> = Vec::new();
             for t in &work {
-                if !sensing.iter().any(|s| (s.scene_name == t.scene_name) && s.modality == t.modality && s.repetition == t.repetition) {
+                if !sensing.iter().any(|s| {
+                    (s.scene_name == t.scene_name) && s.modality == t.modality && s.repetition == t.repetition
+                }) {
                     sensing.push(t);
                 }
             }
@@ -208,10 +264,16 @@ impl<'a> TrialRunner<'a> {
             .with_plan_timings(&plan.timings_ms);
         record.sense_ms = Some(sensed.sense_ms);
         let Some(object) = found else {
-            return Ok(record.with_detail(&format!("{} segments, none at {}", plan.objects.len(), spec.object)));
+            return Ok(record.with_detail(&format!(
+                "{} segments, none at {}",
+                plan.objects.len(),
+                spec.object
+            )));
         };
         record = record.with_grasp(&object.grasp);
-        let (centre, axis, _width) = compiled.optimal_grasp_world(&spec.object).ok_or("no optimal grasp")?;
+        let (centre, axis, _width) = compiled
+            .optimal_grasp_world(&spec.object)
+            .ok_or("no optimal grasp")?;
         let g = &target.spec.optimal_grasp;
         let tolerances = JudgeTolerances {
             centre_tol_m: g.centre_tol_mm / 1000.0,
@@ -220,15 +282,27 @@ impl<'a> TrialRunner<'a> {
         };
         let kind = match axis {
             Some(a) => OptimalAxis::Fixed(a),
-            None => OptimalAxis::AnyHorizontalThroughAxis { axis_dir: target.pose.rotation * Vector3::z() },
+            None => OptimalAxis::AnyHorizontalThroughAxis {
+                axis_dir: target.pose.rotation * Vector3::z(),
+            },
         };
-        let judgement = judge(&object.grasp.p1, &object.grasp.p2, &tolerances.optimal(centre, kind));
+        let judgement = judge(
+            &object.grasp.p1,
+            &object.grasp.p2,
+            &tolerances.optimal(centre, kind),
+        );
         record = record.with_judgement(&judgement);
         if spec.kind == TrialKind::GraspPoints {
             return Ok(record);
         }
         let body = format!("obj_{}", spec.object);
-        let result = execute_grasp(&compiled.model, &object.grasp, &body, &self.models.gripper, &self.exec);
+        let result = execute_grasp(
+            &compiled.model,
+            &object.grasp,
+            &body,
+            &self.models.gripper,
+            &self.exec,
+        );
         record.outcome = result.outcome;
         record.lift_height_m = Some(result.lift_height_m);
         record.sim_time_s = Some(result.sim_time_s);

@@ -11,7 +11,11 @@ use mujoco_rs::prelude::*;
 /// # Errors
 /// The model lacks the arm's names, or the simulation is unstable (MuJoCo warnings or non-finite
 /// state) while settling.
-pub fn settled_data<'m>(model: &'m MjModel, home_q: &[f64; DOF], seconds: f64) -> Result<SimData<'m>, String> {
+pub fn settled_data<'m>(
+    model: &'m MjModel,
+    home_q: &[f64; DOF],
+    seconds: f64,
+) -> Result<SimData<'m>, String> {
     let robot = RobotIndex::resolve(model)?;
     let arm: &ArmIndex = &robot.arm;
     let mut data = MjData::new(model);
@@ -29,12 +33,19 @@ pub fn settled_data<'m>(model: &'m MjModel, home_q: &[f64; DOF], seconds: f64) -
         }
         data.step();
     }
-    if data.qpos().iter().chain(data.qvel().iter()).any(|v| !v.is_finite()) {
+    if data
+        .qpos()
+        .iter()
+        .chain(data.qvel().iter())
+        .any(|v| !v.is_finite())
+    {
         return Err("simulation unstable while settling (non-finite state)".into());
     }
     let warnings: i32 = data.warning().iter().map(|w| w.number).sum();
     if warnings > 0 {
-        return Err(format!("simulation unstable while settling ({warnings} MuJoCo warnings)"));
+        return Err(format!(
+            "simulation unstable while settling ({warnings} MuJoCo warnings)"
+        ));
     }
     data.forward();
     Ok(data)

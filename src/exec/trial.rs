@@ -48,6 +48,9 @@ pub struct TrialSettings {
     /// Start configuration of the arm, radians. Default (0, 0.3, 0, 1.3, 0, 1.5, 0): elbow up,
     /// hand pointing down about 0.3 m above the base plane and 0.38 m in front of the base.
     pub home_q: [f64; DOF],
+    /// Also try the other rolls of the planner's collision-free range when the planned pose is
+    /// out of the arm's reach or its path is blocked. Default true.
+    pub try_free_range: bool,
     /// IK, pre-grasp, approach, lift and path planning.
     pub motion: MotionSettings,
     /// Peak joint speed of transit motions as a fraction of the URDF `velocity`. Default 0.4.
@@ -107,6 +110,7 @@ impl Default for TrialSettings {
     fn default() -> Self {
         TrialSettings {
             home_q: [0.0, 0.3, 0.0, 1.3, 0.0, 1.5, 0.0],
+            try_free_range: true,
             motion: MotionSettings::default(),
             joint_speed_fraction: 0.4,
             joint_speed_limits: [1.2, 1.2, 1.5, 1.5, 2.0, 2.0, 2.0],
@@ -481,6 +485,45 @@ impl HoldWatch {
     }
 }
 
+/// The hand poses to try, in order: the planned pose, then (when `try_free_range`) the other rolls
+/// of the planner's collision-free range about the grasp axis (hand y), nearest first, in the
+/// planner's step; each also turned 180° about the approach axis when `try_flipped_hand` (the
+/// calliper is symmetric). The planner does not know the arm, as in the paper, where a path
+/// planner brought the hand to the pose: the first pose the arm can reach on a free path is taken.
+fn hand_variants(grasp: &Grasp, s: &TrialSettings) -> Vec<(Iso3, bool)> {
+    let mut rolls = vec![0.0f64];
+    if s.try_free_range
+        && let Some((lo, hi)) = grasp.free_range_deg
+    {
+        let step = 5.0;
+        let mut k = 1;
+        loop {
+            let mut any = false;
+            for d in [k as f64 * step, -(k as f64) * step] {
+                let r = grasp.roll_deg + d;
+                if r >= lo - 1e-9 && r <= hi + 1e-9 {
+                    rolls.push(d);
+                    any = true;
+                }
+            }
+            if !any {
+                break;
+            }
+            k += 1;
+        }
+    }
+    let flip = UnitQuat::from_axis_angle(&Vector3::z_axis(), std::f64::consts::PI);
+    let mut out = Vec::new();
+    for d in rolls {
+        let tcp = grasp.tcp * UnitQuat::from_axis_angle(&Vector3::y_axis(), d.to_radians());
+        out.push((tcp, false));
+        if s.motion.try_flipped_hand {
+            out.push((tcp * flip, true));
+        }
+    }
+    out
+}
+
 fn infeasible_outcome(grasp: &Grasp, gripper: &GripperSpec) -> Option<(Outcome, String)> {
     if !grasp.feasible {
         let outcome = match grasp.reason {
@@ -680,12 +723,7 @@ fn run_trial(
     // Plan everything before the first step.
     let mut scratch = MjData::new(model);
     let mut checker = CollisionChecker::new(model, &robot, data.qpos());
-    let flipped_tcp = grasp.tcp * UnitQuat::from_axis_angle(&Vector3::z_axis(), std::f64::consts::PI);
-    let variants: Vec<(Iso3, bool)> = if s.motion.try_flipped_hand {
-        vec![(grasp.tcp, false), (flipped_tcp, true)]
-    } else {
-        vec![(grasp.tcp, false)]
-    };
+    let variants = hand_variants(grasp, s);
     let mut failures = Vec::new();
     let mut motion = None;
     for (tcp, flipped) in &variants {

@@ -126,7 +126,11 @@ impl GripperSpec {
         ];
         for (field, v) in positive {
             if !(v.is_finite() && v > 0.0) {
-                return Err(Error::invalid(path, field, format!("a positive finite number, found {v}")));
+                return Err(Error::invalid(
+                    path,
+                    field,
+                    format!("a positive finite number, found {v}"),
+                ));
             }
         }
         for (field, v) in [
@@ -135,7 +139,11 @@ impl GripperSpec {
             ("palm_gap_m", self.palm_gap_m),
         ] {
             if !(v.is_finite() && v >= 0.0) {
-                return Err(Error::invalid(path, field, format!("a non-negative finite number, found {v}")));
+                return Err(Error::invalid(
+                    path,
+                    field,
+                    format!("a non-negative finite number, found {v}"),
+                ));
             }
         }
         if !(self.min_grip_force_n <= self.grip_force_n && self.grip_force_n <= self.max_grip_force_n) {
@@ -182,8 +190,16 @@ impl GripperSpec {
         let pad_half = Vector3::from(self.pad_half);
         let pad_z = self.pad_centre_z();
         vec![
-            HandShape::Box { part: HandPart::Thumb, pose: Iso3::translation(0.0, -pad_y, pad_z), half: pad_half },
-            HandShape::Box { part: HandPart::Index, pose: Iso3::translation(0.0, pad_y, pad_z), half: pad_half },
+            HandShape::Box {
+                part: HandPart::Thumb,
+                pose: Iso3::translation(0.0, -pad_y, pad_z),
+                half: pad_half,
+            },
+            HandShape::Box {
+                part: HandPart::Index,
+                pose: Iso3::translation(0.0, pad_y, pad_z),
+                half: pad_half,
+            },
             HandShape::Box {
                 part: HandPart::Palm,
                 pose: Iso3::translation(0.0, 0.0, self.palm_centre_z()),

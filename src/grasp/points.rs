@@ -10,9 +10,11 @@
 //! 4. for each hull edge the altitude d = |v × w| / |v| (Equ. 2) of c over the edge's line; the
 //!    edge with the smallest d gives p1 (the foot of the perpendicular from c, clamped to the
 //!    edge) and p2 = 2c − p1 (the mirror image through c: the unseen back side);
-//! 5. the gripper check "lateral and from above" with the 3D hand model against the object's own
-//!    points (the fingers beside the object, the palm above it); when it fails, c moves toward the
-//!    top surface along the top normal in 1 mm steps until the check passes (at most up to the top
+//! 5. the gripper check of a "potential lateral and above grasp" with the 3D hand model against
+//!    the object's own points and the table: the pair passes when the hand fits at any roll about
+//!    the grasp axis from one lateral approach through "from above" to the other
+//!    ([`PointsSettings::check_rolls_deg`]); only when it fits at none, c moves toward the top
+//!    surface along the top normal in 1 mm steps until the check passes (at most up to the top
 //!    plane), the shift is recorded.
 //!
 //! Additions to the paper, needed for single-view data and documented where they act: a hull edge
@@ -27,11 +29,11 @@
 //! A width beyond the gripper's maximum opening gives `TooWide` with the points still reported (the
 //! paper's object 6, Manner). Frames: everything is in the cloud frame, metres.
 
-use crate::grasp::collision::{CollisionSettings, HandModel, ObstacleSet, points_collide};
+use crate::grasp::collision::{CollisionSettings, HandModel, ObstacleSet};
 use crate::grasp::gripper::GripperSpec;
 use crate::grasp::hull::{convex_hull_2d, cross2, min_area_rectangle};
 use crate::grasp::plan::{BoundingBox, InfeasibleReason};
-use crate::grasp::pose::AxisFrame;
+use crate::grasp::pose::{AxisFrame, RollChecker};
 use crate::math::{Matrix3, Point2, Point3, UnitQuat, Vector2, Vector3, any_orthogonal};
 use crate::segment::plane::{Plane, RansacSettings, fit_plane_ransac};
 use serde::{Deserialize, Serialize};
@@ -83,12 +85,16 @@ pub struct PointsSettings {
     /// seen at a slant is sampled sparsely, while a chord across the unseen side has one gap as
     /// long as itself.
     pub edge_support_gap_fraction: f64,
-    /// Rolls about the grasp axis tried by the gripper check, degrees; the check passes when the
-    /// hand at any of them is free of the object's own points. Default `[0.0]`: the hand from above,
-    /// which is how this crate reads the paper's "lateral and above grasp": the fingers beside the
-    /// object (lateral) and the palm over its top (above); a tall object then makes the centre
-    /// move up until the palm clears the top, as in the paper's Fig. 6-7. Add ±90 to also accept
-    /// the two horizontal approaches.
+    /// Rolls about the grasp axis tried by the gripper check, degrees (roll 0: the hand from above,
+    /// ±90: the two lateral approaches; see [`crate::grasp::pose`]); the check passes when the hand
+    /// at any of them is free of the object's own points and of the table. Default −90..=90 in
+    /// 5° steps, the rolls the sweep of stage 4 tries. This is how this crate reads the paper's
+    /// "we check a potential lateral and above grasp ... with a simplified 3D model of the hand":
+    /// the pair of points is accepted when the hand fits laterally *or* from above (or at any roll
+    /// between), and the centre moves toward the top only when it fits at none of them. Checking
+    /// from above alone (`[0.0]`) would shift the grasp of every object taller than the fingers
+    /// (about 5 cm from the fingertip to the palm) far above the centre, although the lateral
+    /// grasp at the centre fits; and a roll that the table forbids is no "potential" grasp.
     pub check_rolls_deg: Vec<f64>,
     /// In the gripper check the palm and the wrist must stay this far from the object's points,
     /// metres (default 0.01): the check then stops shifting c with the palm a centimetre above the
@@ -106,6 +112,18 @@ pub struct PointsSettings {
     pub bbox_table_gap_max_m: f64,
     /// At most this many centre shifts are tried (default 1000, i.e. 1 m at 1 mm).
     pub max_shifts: usize,
+    /// A pair of points narrower than this is no grasp, metres (default 0.004). When a view sees
+    /// only one face of an object (a laser often sees just the front of a box), the bounding box
+    /// has no depth, c lies on the seen face, the nearest hull edge passes through c and the
+    /// mirror image of p1 is p1 itself: the symmetry assumption has nothing to mirror. Such a
+    /// slab is skipped (and an object with nothing else is `DegenerateObject`) instead of giving
+    /// a "feasible" grasp of a few tenths of a millimetre that closes on nothing.
+    pub min_width_m: f64,
+}
+
+/// −90, −85, …, 90 degrees: the default rolls of the gripper check (the sweep's rolls).
+fn default_check_rolls_deg() -> Vec<f64> {
+    (0..=36).map(|k| -90.0 + 5.0 * k as f64).collect()
 }
 
 impl Default for PointsSettings {
@@ -128,13 +146,14 @@ impl Default for PointsSettings {
             edge_support_band_m: 0.012,
             edge_support_gap_m: 0.010,
             edge_support_gap_fraction: 0.4,
-            check_rolls_deg: vec![0.0],
+            check_rolls_deg: default_check_rolls_deg(),
             check_body_clearance_m: 0.01,
             bbox_trim_points: 5,
             bbox_outlier_gap_m: 0.003,
             extend_bbox_to_table: true,
             bbox_table_gap_max_m: 0.03,
             max_shifts: 1000,
+            min_width_m: 0.004,
         }
     }
 }
@@ -152,6 +171,7 @@ impl PointsSettings {
             ("edge_support_band_m", self.edge_support_band_m),
             ("edge_support_gap_m", self.edge_support_gap_m),
             ("bbox_outlier_gap_m", self.bbox_outlier_gap_m),
+            ("min_width_m", self.min_width_m),
         ] {
             if !(v.is_finite() && v > 0.0) {
                 return Err((field, format!("a positive finite length in metres, found {v}")));
@@ -491,16 +511,19 @@ pub fn pick_edge(hull: &[Point2], support: &[Point2], settings: &PointsSettings)
 struct Checker<'a> {
     gripper: &'a GripperSpec,
     collision: &'a CollisionSettings,
-    /// The grasped object's voxel points (the check ignores the table and the other objects:
-    /// those are stage 4's).
+    /// The grasped object's voxel points (the other objects are stage 4's: the check asks whether
+    /// the points allow a grasp of this object at all, not whether the scene allows it).
     own_points: Vec<Point3>,
+    /// The table, when known: a roll whose hand reaches into it is no potential grasp.
+    table: Option<Plane>,
     up: Vector3,
     rolls: Vec<f64>,
     body_clearance: f64,
 }
 
 impl Checker<'_> {
-    /// The first check roll (degrees) at which the hand fits the object's own points, if any.
+    /// The first check roll (degrees) at which the hand fits the object's own points and the
+    /// table, if any (the rolls are tried nearest to "from above" first).
     fn fits(&self, p1: &Point3, p2: &Point3, width: f64) -> Option<f64> {
         if width > self.gripper.max_opening_m {
             return None;
@@ -508,15 +531,18 @@ impl Checker<'_> {
         let frame = AxisFrame::new(p1, p2, &self.up)?;
         let opening = (width + self.gripper.approach_clearance_m).min(self.gripper.max_opening_m);
         let hand = HandModel::for_checks(self.gripper, opening, self.collision, self.body_clearance);
-        self.rolls.iter().copied().find(|r| {
-            let tcp = frame.hand_pose(r.to_radians());
-            !points_collide(
-                &hand,
-                &tcp,
-                self.own_points.iter().map(|p| (*p, false)),
-                self.collision,
-            )
-        })
+        // The sweep's fast checker: the points are put in the axis frame once, each roll is then
+        // a 2D rotation per point.
+        let roll_checker = RollChecker::from_points(
+            &hand,
+            frame,
+            self.own_points.iter().map(|p| (*p, false)),
+            self.table.as_ref(),
+            self.collision,
+        );
+        let mut rolls = self.rolls.clone();
+        rolls.sort_by(|a, b| a.abs().total_cmp(&b.abs()).then(a.total_cmp(b)));
+        rolls.into_iter().find(|r| !roll_checker.collides(r.to_radians()))
     }
 }
 
@@ -576,6 +602,7 @@ pub fn grasp_points_with(
             .filter(|(_, l)| Some(**l) == own)
             .map(|(p, _)| *p)
             .collect(),
+        table: table.copied(),
         up,
         rolls: settings.check_rolls_deg.clone(),
         body_clearance: settings.check_body_clearance_m,
@@ -605,7 +632,7 @@ pub fn grasp_points_with(
         let p1 = ck + e1 * pick.foot.x + e2 * pick.foot.y;
         let p2 = Point3::from(ck.coords * 2.0 - p1.coords);
         let width = (p2 - p1).norm();
-        if width <= 1e-9 {
+        if width < settings.min_width_m {
             continue;
         }
         let fit = checker.fits(&p1, &p2, width);

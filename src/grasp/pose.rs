@@ -25,6 +25,11 @@ pub struct PoseSettings {
     pub roll_step_deg: f64,
     /// The collision model (also used by the gripper check of stage 3).
     pub collision: CollisionSettings,
+    /// When several collision-free ranges are equally large (within one step), take the one whose
+    /// middle approach direction (cloud frame, need not be unit) is closest to this, instead of the
+    /// one nearest roll 0. A robot sets it to the direction from its base toward the workspace, so
+    /// that of two mirror-image side grasps it gets the one on its own side. Default `None`.
+    pub preferred_approach: Option<Vector3>,
 }
 
 impl Default for PoseSettings {
@@ -34,6 +39,7 @@ impl Default for PoseSettings {
             roll_max_deg: 90.0,
             roll_step_deg: 5.0,
             collision: Default::default(),
+            preferred_approach: None,
         }
     }
 }
@@ -281,6 +287,29 @@ pub fn largest_free_range(free: &[bool]) -> Option<(usize, usize)> {
     best
 }
 
+/// Like [`largest_free_range`], but among the runs within one step of the largest length the one
+/// whose middle roll's approach direction has the largest component along `preferred` wins.
+pub fn preferred_free_range(free: &[bool], rolls_deg: &[f64], frame: &AxisFrame, preferred: &Vector3) -> Option<(usize, usize)> {
+    let mut runs = Vec::new();
+    let mut i = 0;
+    while i < free.len() {
+        if free[i] {
+            let start = i;
+            while i + 1 < free.len() && free[i + 1] {
+                i += 1;
+            }
+            runs.push((start, i));
+        }
+        i += 1;
+    }
+    let longest = runs.iter().map(|r| r.1 - r.0).max()?;
+    let score = |r: &(usize, usize)| {
+        let mid = (rolls_deg[r.0] + rolls_deg[r.1]) / 2.0;
+        frame.approach(mid.to_radians()).dot(preferred)
+    };
+    runs.into_iter().filter(|r| r.1 - r.0 + 1 >= longest).max_by(|a, b| score(a).total_cmp(&score(b)))
+}
+
 /// What the sweep found.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SweepResult {
@@ -318,7 +347,10 @@ pub fn sweep(
         .iter()
         .map(|r| !checker.collides(r.to_radians()))
         .collect();
-    let range = largest_free_range(&free);
+    let range = match settings.preferred_approach {
+        Some(p) => preferred_free_range(&free, &rolls_deg, frame, &p),
+        None => largest_free_range(&free),
+    };
     let free_range_deg = range.map(|(a, b)| (rolls_deg[a], rolls_deg[b]));
     let roll_deg = range.map(|(a, b)| {
         let mid = (rolls_deg[a] + rolls_deg[b]) / 2.0;

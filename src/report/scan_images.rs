@@ -15,7 +15,11 @@ pub fn write_scan_images(dir: &Path, images: &StereoImages) -> Result<()> {
     }
     let d = &images.disparity;
     let valid: Vec<f32> = d.data.iter().copied().filter(|v| v.is_finite()).collect();
-    let (lo, hi) = valid.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(l, h), &v| (l.min(v), h.max(v)));
+    let (lo, hi) = valid
+        .iter()
+        .fold((f32::INFINITY, f32::NEG_INFINITY), |(l, h), &v| {
+            (l.min(v), h.max(v))
+        });
     let span = if hi > lo { hi - lo } else { 1.0 };
     let mut rgb = Vec::with_capacity(d.data.len() * 3);
     for &v in &d.data {
@@ -49,6 +53,12 @@ fn heat(t: f32) -> [u8; 3] {
 }
 
 fn save_rgb(path: &Path, width: usize, height: usize, rgb: &[u8]) -> Result<()> {
-    image::save_buffer(path, rgb, width as u32, height as u32, image::ExtendedColorType::Rgb8)
-        .map_err(|e| Error::invalid(path, "image", e.to_string()))
+    image::save_buffer(
+        path,
+        rgb,
+        width as u32,
+        height as u32,
+        image::ExtendedColorType::Rgb8,
+    )
+    .map_err(|e| Error::invalid(path, "image", e.to_string()))
 }

@@ -2,28 +2,43 @@
 //!
 //! [`segment`] removes the supporting table, triangulates the remaining points in the sensor's
 //! view ([`delaunay`]), drops triangles with long 3D edges (depth jumps between objects) and
-//! returns each connected set of triangles ([`components`]) as one object. One step goes beyond
-//! the paper: small components (fewer than ten times `min_object_points`) that come within
-//! `max_edge_m` of another component in 3D are joined to it, because a face seen at a grazing
-//! angle is compressed in the image and its image-space triangles can be too long in 3D even
-//! though its points are close to the rest of its object.
+//! returns each connected set of triangles ([`components`]) as one object. Steps beyond the paper,
+//! for the clouds real sensors give:
+//! - Small components (fewer than ten times `min_object_points`) that come within `max_edge_m` of
+//!   another component in 3D are joined to it: a face seen at a grazing angle is compressed in the
+//!   image, so its image-space triangles can be too long in 3D although its points are close to
+//!   the rest of its object.
+//! - Points just above the table belong to an object only where the object rises above them
+//!   ([`footprint::supported_by_higher`]): stereo noise and mismatches leave patches a centimetre
+//!   or two above the table, and matching and smoothing smear table points up an object's base,
+//!   which would widen its bounding box and move its centre.
+//! - With a table, components one above the other in the top view are one object whose middle the
+//!   sensor missed ([`footprint::merge_stacked`]), and components wholly beyond the table's seen
+//!   region are not on it.
 //!
 //! The table: the paper's laser could not see the blue table, and its system knew the table plane
 //! from calibration; the simulation likewise knows its table (z = 0 in the world frame) and passes
 //! it as [`TableModel::Known`]. Clouds that see the table (stereo, real scans) use
 //! [`TableModel::Detect`]: RANSAC finds the dominant plane ([`plane`]), which is accepted as the
-//! table only when it is large and (almost) all points off it lie on one side of it — the
-//! viewpoint's side when the viewpoint is known — which a box face with other objects on both
-//! sides does not satisfy. Everything works in any frame (a camera frame with z forward and a
-//! tilted table included): no axis is assumed unless given as `up_hint`.
+//! table only when it is large (a fraction of the points, and spread over at least
+//! `table_min_extent_m` in every direction, which no object face is) and the points clearly off
+//! it (beyond `table_side_margin_m`, outside the table's own noise) lie on one side of it — the
+//! viewpoint's side when the viewpoint is known — or the few on the other side are strays next to
+//! its many inliers. A box face with other faces behind it does not pass. Everything works in any
+//! frame (a camera frame with z forward and a tilted table included): no axis is assumed unless
+//! given as `up_hint`.
 
 pub mod components;
 pub mod delaunay;
+pub mod footprint;
 pub mod plane;
 
 pub use components::connected_components;
 pub use delaunay::{
     ViewProjection, filter_long_edges, triangulate, triangulate_indices, view_plane_basis, view_projection,
+};
+pub use footprint::{
+    TopView, convex_hull, convex_hull_of_rows, in_convex, merge_stacked, supported_by_higher,
 };
 pub use plane::{Plane, PlaneFit, RansacSettings, fit_plane_ransac, fit_plane_ransac_subset};
 
@@ -48,7 +63,9 @@ pub enum TableModel {
     None,
 }
 
-/// Settings of [`segment`]. Defaults suit a table scene voxelised at 3–4 mm.
+/// Settings of [`segment`]. Defaults suit a table scene voxelised at 3–4 mm, seen by a laser
+/// (millimetre noise) or by stereo (noise of a few millimetres, more at the far end of the table,
+/// a calibration off by a few millimetres and half a degree).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct SegmentSettings {
@@ -57,14 +74,37 @@ pub struct SegmentSettings {
     /// RANSAC for [`TableModel::Detect`]. Default [`RansacSettings::default`] (5 mm threshold).
     pub ransac: RansacSettings,
     /// Points less than this far above the table (and all points below it) are removed, metres.
-    /// Default 0.006.
+    /// Default 0.006 (three times the stereo noise at 0.8 m).
     pub table_margin_m: f64,
+    /// Points lower than this above the table are kept only when the object rises above them: some
+    /// point at least this high must lie within `support_radius_m` of them in the top view (see
+    /// [`footprint::supported_by_higher`]). This removes the patches that stereo noise and
+    /// mismatches leave a centimetre or two above the table, and table points that matching and
+    /// smoothing smear up an object's base; objects must therefore rise at least this high.
+    /// 0 turns the rule off. Metres; default 0.015.
+    pub support_height_m: f64,
+    /// Top-view radius of the support rule, metres. It must exceed the scatter of a vertical face's
+    /// samples in the top view (noise along the view ray) and stays small, because it is also how
+    /// far table points in front of a face survive. Default 0.005.
+    pub support_radius_m: f64,
+    /// Components none of whose points lies within this distance of the convex hull of a detected
+    /// table's inliers in the top view are dropped: what stands beyond the table's edge (walls,
+    /// people, the robot) is not on it. Metres; `None` keeps them. Whole components are judged,
+    /// not points, because an object hides the table behind it: one at the far edge of the seen
+    /// table reaches beyond the hull. Not used for [`TableModel::Known`], whose extent is not
+    /// known. Default `Some(0.02)`.
+    pub table_region_margin_m: Option<f64>,
     /// Triangles with a 3D edge longer than this are dropped, metres. It must exceed the sample
     /// spacing on the objects (4 mm voxels: 4–7 mm between neighbours) and stay below the gaps that
     /// separate objects. Default 0.01.
     pub max_edge_m: f64,
     /// Components with fewer points are dropped (noise, stray table patches). Default 40.
     pub min_object_points: usize,
+    /// With a table, two components one above the other in the top view are one object (see
+    /// [`footprint::merge_stacked`]): they merge when at least this fraction of the smaller one's
+    /// points lie inside the larger one's top-view hull (within `support_radius_m`). A value
+    /// outside (0, 1] turns merging off. Default 0.5.
+    pub stacked_overlap_fraction: f64,
     /// The table's up direction when known in advance (cloud frame, need not be unit); it
     /// constrains the table search and orients the view. Default `None`.
     pub up_hint: Option<Vector3>,
@@ -73,9 +113,26 @@ pub struct SegmentSettings {
     pub table_max_tilt_rad: f64,
     /// A table candidate must hold at least this fraction of the finite points. Default 0.15.
     pub table_min_fraction: f64,
-    /// Of the points farther than `table_margin_m` from a table candidate, at least this fraction
-    /// must lie on its upper side. Default 0.95.
+    /// A table candidate's inliers must spread at least this far in every direction of its plane,
+    /// metres: the side of a uniformly filled square with the same smallest second moment
+    /// (`sqrt(12 λ_min)` of the inliers' in-plane covariance). A table seen by a sensor is tens of
+    /// centimetres across, while an object face (the largest plane of a laser scan that cannot see
+    /// the table) is a few centimetres to 15 cm, and a strip of a cylinder is narrower still.
+    /// Default 0.15.
+    pub table_min_extent_m: f64,
+    /// The side test of a table candidate counts only points farther than this from it, metres:
+    /// far enough that the noise tails of the table itself (stereo: a few millimetres, up to a
+    /// centimetre at the far end) do not count, near enough that the faces of a box whose top or
+    /// front face is the candidate do. Default 0.015.
+    pub table_side_margin_m: f64,
+    /// Of the points farther than `table_side_margin_m` from a table candidate, at least this
+    /// fraction must lie on its upper side (the viewpoint's, else the up hint's, else the
+    /// majority). Default 0.95.
     pub table_side_fraction: f64,
+    /// A candidate is also accepted when the points on its lower side (beyond the side margin) are
+    /// at most this fraction of its inliers: a few mismatches below a large table (which hides
+    /// what is under it) are sensor errors, even with few objects on it. Default 0.01.
+    pub table_stray_fraction: f64,
     /// Planes tried as the table before giving up (each rejected plane's inliers are set aside
     /// before the next search). Default 3.
     pub table_attempts: usize,
@@ -87,12 +144,19 @@ impl Default for SegmentSettings {
             table: TableModel::Detect,
             ransac: RansacSettings::default(),
             table_margin_m: 0.006,
+            support_height_m: 0.015,
+            support_radius_m: 0.005,
+            table_region_margin_m: Some(0.02),
             max_edge_m: 0.01,
             min_object_points: 40,
+            stacked_overlap_fraction: 0.5,
             up_hint: None,
             table_max_tilt_rad: 25f64.to_radians(),
             table_min_fraction: 0.15,
+            table_min_extent_m: 0.15,
+            table_side_margin_m: 0.015,
             table_side_fraction: 0.95,
+            table_stray_fraction: 0.01,
             table_attempts: 3,
         }
     }
@@ -142,21 +206,11 @@ fn invalid(field: &'static str, expected: String) -> SegmentError {
 ///
 /// # Errors
 /// [`SegmentError::InvalidSettings`] when `max_edge_m` is not positive and finite,
-/// `table_margin_m` is negative or not finite, or a [`TableModel::Known`] plane is degenerate.
+/// `table_margin_m`, `support_height_m`, `support_radius_m` or `table_region_margin_m` is negative
+/// or not finite, or a [`TableModel::Known`] plane is degenerate.
 pub fn segment(cloud: &PointCloud, settings: &SegmentSettings) -> Result<Segmentation, SegmentError> {
     let start = Instant::now();
-    if !(settings.max_edge_m.is_finite() && settings.max_edge_m > 0.0) {
-        return Err(invalid(
-            "max_edge_m",
-            format!("a positive length in metres, found {}", settings.max_edge_m),
-        ));
-    }
-    if !(settings.table_margin_m.is_finite() && settings.table_margin_m >= 0.0) {
-        return Err(invalid(
-            "table_margin_m",
-            format!("a length >= 0 m, found {}", settings.table_margin_m),
-        ));
-    }
+    validate(settings)?;
     let points = &cloud.points;
     let viewpoint = cloud.viewpoint.filter(is_finite_point);
     let up_hint = settings
@@ -167,8 +221,8 @@ pub fn segment(cloud: &PointCloud, settings: &SegmentSettings) -> Result<Segment
         .filter(|&i| is_finite_point(&points[i]))
         .collect();
 
-    let table = match settings.table {
-        TableModel::None => None,
+    let (table, table_inliers) = match settings.table {
+        TableModel::None => (None, Vec::new()),
         TableModel::Known(p) => {
             let p = Plane::new(p.normal, p.offset).ok_or_else(|| {
                 invalid(
@@ -176,20 +230,20 @@ pub fn segment(cloud: &PointCloud, settings: &SegmentSettings) -> Result<Segment
                     format!("a plane with a non-zero finite normal, found {p:?}"),
                 )
             })?;
-            Some(match (viewpoint, up_hint) {
+            let p = match (viewpoint, up_hint) {
                 (Some(v), _) => p.facing(&v),
                 (None, Some(u)) if p.normal.dot(&u) < 0.0 => p.flipped(),
                 _ => p,
-            })
+            };
+            (Some(p), Vec::new())
         }
-        TableModel::Detect => detect_table(points, &finite, settings, viewpoint, up_hint),
+        TableModel::Detect => match detect_table(points, &finite, settings, viewpoint, up_hint) {
+            Some((p, inliers)) => (Some(p), inliers),
+            None => (None, Vec::new()),
+        },
     };
     let candidates: Vec<usize> = match &table {
-        Some(t) => finite
-            .iter()
-            .copied()
-            .filter(|&i| t.signed_distance(&points[i]) > settings.table_margin_m)
-            .collect(),
+        Some(t) => objects_on_table(points, &finite, t, settings),
         None => finite.clone(),
     };
     let up = table.map(|t| t.normal).or(up_hint).unwrap_or_else(|| {
@@ -211,7 +265,20 @@ pub fn segment(cloud: &PointCloud, settings: &SegmentSettings) -> Result<Segment
     let comp_start = Instant::now();
     let components = connected_components(cand_points.len(), &local);
     let small = settings.min_object_points.max(1).saturating_mul(10);
-    let components = merge_close_components(&cand_points, components, small, settings.max_edge_m);
+    let mut components = merge_close_components(&cand_points, components, small, settings.max_edge_m);
+    if let Some(t) = &table {
+        let view = TopView::new(*t);
+        let xy: Vec<[f64; 2]> = cand_points.iter().map(|p| view.xy(p)).collect();
+        components = merge_stacked(
+            &xy,
+            components,
+            settings.stacked_overlap_fraction,
+            settings.support_radius_m,
+        );
+        if let Some((hull, margin)) = table_region(points, &view, &table_inliers, settings) {
+            components.retain(|c| c.iter().any(|&j| in_convex(&hull, xy[j], margin)));
+        }
+    }
     let objects: Vec<Vec<usize>> = components
         .into_iter()
         .filter(|c| c.len() >= settings.min_object_points.max(1))
@@ -230,6 +297,73 @@ pub fn segment(cloud: &PointCloud, settings: &SegmentSettings) -> Result<Segment
         mesh_ms,
         segmentation_ms,
     })
+}
+
+fn validate(settings: &SegmentSettings) -> Result<(), SegmentError> {
+    if !(settings.max_edge_m.is_finite() && settings.max_edge_m > 0.0) {
+        return Err(invalid(
+            "max_edge_m",
+            format!("a positive length in metres, found {}", settings.max_edge_m),
+        ));
+    }
+    let lengths = [
+        ("table_margin_m", settings.table_margin_m),
+        ("support_height_m", settings.support_height_m),
+        ("support_radius_m", settings.support_radius_m),
+        (
+            "table_region_margin_m",
+            settings.table_region_margin_m.unwrap_or(0.0),
+        ),
+    ];
+    for (field, v) in lengths {
+        if !(v.is_finite() && v >= 0.0) {
+            return Err(invalid(field, format!("a length >= 0 m, found {v}")));
+        }
+    }
+    Ok(())
+}
+
+/// The candidate object points on `table` (indices into `points`, ascending): the finite points
+/// more than `table_margin_m` above it that are supported by higher points (see
+/// [`footprint::supported_by_higher`]).
+fn objects_on_table(
+    points: &[Point3],
+    finite: &[usize],
+    table: &Plane,
+    settings: &SegmentSettings,
+) -> Vec<usize> {
+    let view = TopView::new(*table);
+    let above: Vec<usize> = finite
+        .iter()
+        .copied()
+        .filter(|&i| view.height(&points[i]) > settings.table_margin_m)
+        .collect();
+    let xy: Vec<[f64; 2]> = above.iter().map(|&i| view.xy(&points[i])).collect();
+    let height: Vec<f64> = above.iter().map(|&i| view.height(&points[i])).collect();
+    let keep = supported_by_higher(&xy, &height, settings.support_height_m, settings.support_radius_m);
+    above
+        .into_iter()
+        .zip(keep)
+        .filter_map(|(i, k)| k.then_some(i))
+        .collect()
+}
+
+/// The top-view region of a detected table: the convex hull of its inliers, approximated with rows
+/// of 5 mm (at most 5 mm smaller than the exact hull, for a pass over the inliers instead of a
+/// sort), and the margin of `table_region_margin_m`; `None` when that is unset or there are fewer
+/// than three inliers.
+fn table_region(
+    points: &[Point3],
+    view: &TopView,
+    inliers: &[usize],
+    settings: &SegmentSettings,
+) -> Option<(Vec<[f64; 2]>, f64)> {
+    let margin = settings.table_region_margin_m?;
+    if inliers.len() < 3 {
+        return None;
+    }
+    let xy: Vec<[f64; 2]> = inliers.iter().map(|&i| view.xy(&points[i])).collect();
+    Some((convex_hull_of_rows(&xy, 0.005), margin))
 }
 
 /// Merges every component with fewer than `small_limit` points into each other component that
@@ -313,14 +447,15 @@ fn centroid_of(points: &[Point3], indices: &[usize]) -> Option<Point3> {
     Some(first + sum / indices.len() as f64)
 }
 
-/// The table plane, oriented up, or `None` (see the module docs).
+/// The table plane, oriented up, and its inliers (indices into `points`, ascending), or `None`
+/// (see the module docs).
 fn detect_table(
     points: &[Point3],
     finite: &[usize],
     settings: &SegmentSettings,
     viewpoint: Option<Point3>,
     up_hint: Option<Vector3>,
-) -> Option<Plane> {
+) -> Option<(Plane, Vec<usize>)> {
     let mut ransac = settings.ransac;
     if ransac.normal_constraint.is_none()
         && let Some(u) = up_hint
@@ -330,7 +465,11 @@ fn detect_table(
     let min_size = ((settings.table_min_fraction.clamp(0.0, 1.0) * finite.len() as f64).ceil() as usize)
         .max(ransac.min_inliers)
         .max(3);
-    let margin = settings.table_margin_m;
+    let margin = if settings.table_side_margin_m.is_finite() {
+        settings.table_side_margin_m.max(0.0)
+    } else {
+        settings.table_margin_m
+    };
     let mut pool = finite.to_vec();
     for attempt in 0..settings.table_attempts {
         ransac.seed = settings.ransac.seed.wrapping_add(attempt as u64);
@@ -339,6 +478,11 @@ fn detect_table(
             return None;
         }
         let plane = fit.plane;
+        if in_plane_extent(points, &fit.inliers, &plane) < settings.table_min_extent_m {
+            let inliers = fit.inliers;
+            pool.retain(|i| inliers.binary_search(i).is_err());
+            continue;
+        }
         let (mut above, mut below) = (0usize, 0usize);
         for &i in finite {
             let d = plane.signed_distance(&points[i]);
@@ -355,15 +499,56 @@ fn detect_table(
             (None, Some(u)) => plane.normal.dot(&u) >= 0.0,
             (None, None) => above >= below,
         };
-        let (on_side, off_side) = if up_side { (above, below) } else { (below, above) };
-        let total = on_side + off_side;
-        if total == 0 || on_side as f64 >= settings.table_side_fraction * total as f64 {
-            return Some(if up_side { plane } else { plane.flipped() });
+        if side_test_passes(up_side, above, below, fit.inliers.len(), settings) {
+            return Some((if up_side { plane } else { plane.flipped() }, fit.inliers));
         }
         let inliers = fit.inliers;
         pool.retain(|i| inliers.binary_search(i).is_err());
     }
     None
+}
+
+/// The smallest spread of `points[i]`, `i` in `indices`, within `plane`: `sqrt(12 λ_min)` of their
+/// in-plane covariance (the side of the square with that second moment), metres; 0 for fewer than
+/// two points.
+fn in_plane_extent(points: &[Point3], indices: &[usize], plane: &Plane) -> f64 {
+    let view = TopView::new(*plane);
+    let Some(&first) = indices.first() else {
+        return 0.0;
+    };
+    let o = view.xy(&points[first]);
+    let (mut sx, mut sy, mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0, 0.0, 0.0);
+    for &i in indices {
+        let [x, y] = view.xy(&points[i]);
+        let (x, y) = (x - o[0], y - o[1]);
+        sx += x;
+        sy += y;
+        sxx += x * x;
+        sxy += x * y;
+        syy += y * y;
+    }
+    let n = indices.len() as f64;
+    let (mx, my) = (sx / n, sy / n);
+    let (a, b, c) = (sxx / n - mx * mx, sxy / n - mx * my, syy / n - my * my);
+    let lambda_min = (a + c) / 2.0 - (((a - c) / 2.0).powi(2) + b * b).sqrt();
+    (12.0 * lambda_min.max(0.0)).sqrt()
+}
+
+/// The side test of a table candidate with `above` / `below` points beyond the side margin on the
+/// normal's / the other side and `n_inliers` inliers: (almost) all off-plane points on the upper
+/// side, or so few on the lower one that they are strays.
+fn side_test_passes(
+    up_side: bool,
+    above: usize,
+    below: usize,
+    n_inliers: usize,
+    settings: &SegmentSettings,
+) -> bool {
+    let (on_side, off_side) = if up_side { (above, below) } else { (below, above) };
+    let total = on_side + off_side;
+    total == 0
+        || on_side as f64 >= settings.table_side_fraction * total as f64
+        || (off_side as f64) <= settings.table_stray_fraction * n_inliers as f64
 }
 
 #[cfg(test)]
@@ -374,6 +559,53 @@ mod tests {
         (0..nx * ny)
             .map(|k| Point3::new((k / ny) as f64 * spacing, (k % ny) as f64 * spacing, z))
             .collect()
+    }
+
+    /// Points on the faces of an upright box (centre `(cx, cy)`, half sizes `hx`, `hy`, height
+    /// `h`, axis-aligned) that face a viewpoint at -x and above: the top and the -x face, sampled
+    /// every `step` metres.
+    fn box_faces(cx: f64, cy: f64, hx: f64, hy: f64, h: f64, step: f64) -> Vec<Point3> {
+        let mut pts = Vec::new();
+        let n = |len: f64| (len / step).round() as usize;
+        for i in 0..=n(2.0 * hx) {
+            for j in 0..=n(2.0 * hy) {
+                pts.push(Point3::new(
+                    cx - hx + i as f64 * step,
+                    cy - hy + j as f64 * step,
+                    h,
+                ));
+            }
+        }
+        for j in 0..=n(2.0 * hy) {
+            for k in 0..n(h) {
+                pts.push(Point3::new(cx - hx, cy - hy + j as f64 * step, k as f64 * step));
+            }
+        }
+        pts
+    }
+
+    /// A 60 x 60 cm table of 4 mm samples with stereo-like noise: Gaussian (2 mm) plus 1 % of
+    /// mismatches up to 1.2 cm off on either side, tilted by about 0.5 degrees and raised by 5 mm.
+    fn noisy_table(seed: u64) -> (Vec<Point3>, Plane) {
+        use rand::{Rng, SeedableRng};
+        use rand_distr::{Distribution, Normal};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let noise = Normal::new(0.0, 0.002).unwrap();
+        let truth = Plane::new(Vector3::new(0.008, -0.006, 1.0), 0.005).unwrap();
+        let pts = (0..150 * 150)
+            .map(|k| {
+                let (x, y) = (-0.3 + (k / 150) as f64 * 0.004, -0.3 + (k % 150) as f64 * 0.004);
+                let e = if rng.random_bool(0.01) {
+                    rng.random_range(-0.012..0.012)
+                } else {
+                    noise.sample(&mut rng)
+                };
+                let on = Point3::new(x, y, 0.0);
+                let z = (truth.offset - truth.normal.x * x - truth.normal.y * y) / truth.normal.z;
+                Point3::new(on.x, on.y, z) + truth.normal * e
+            })
+            .collect();
+        (pts, truth)
     }
 
     #[test]
@@ -456,6 +688,18 @@ mod tests {
                 ..Default::default()
             },
             SegmentSettings {
+                support_height_m: f64::NAN,
+                ..Default::default()
+            },
+            SegmentSettings {
+                support_radius_m: -0.001,
+                ..Default::default()
+            },
+            SegmentSettings {
+                table_region_margin_m: Some(f64::INFINITY),
+                ..Default::default()
+            },
+            SegmentSettings {
                 table: TableModel::Known(Plane {
                     normal: Vector3::zeros(),
                     offset: 0.0,
@@ -505,5 +749,222 @@ mod tests {
         let seg = segment(&cloud, &s).unwrap();
         assert_eq!(seg.table.unwrap().normal, Vector3::z());
         assert_eq!(seg.objects, vec![(n_low..n_low + 100).collect::<Vec<_>>()]);
+    }
+
+    #[test]
+    fn a_noisy_tilted_stereo_table_is_found_with_and_without_up_hint() {
+        // Two small boxes on the table: few object points against the table's noise tails, which
+        // made the side test with a 6 mm margin reject the table.
+        let (mut pts, truth) = noisy_table(4);
+        let n_table = pts.len();
+        for (cx, cy) in [(-0.02, -0.06), (0.04, 0.11)] {
+            let lift = truth.offset + 0.002;
+            pts.extend(
+                box_faces(cx, cy, 0.012, 0.03, 0.09, 0.004)
+                    .into_iter()
+                    .map(|p| p + Vector3::z() * lift),
+            );
+        }
+        let cloud = PointCloud {
+            viewpoint: Some(Point3::new(-0.55, 0.02, 0.45)),
+            ..PointCloud::from_points(pts)
+        };
+        for up_hint in [None, Some(Vector3::z())] {
+            let s = SegmentSettings {
+                up_hint,
+                ..Default::default()
+            };
+            let seg = segment(&cloud, &s).unwrap();
+            let table = seg.table.expect("the table is found");
+            assert!(
+                table.normal.dot(&truth.normal) > (0.2f64).to_radians().cos(),
+                "{table:?}"
+            );
+            assert!((table.offset - truth.offset).abs() < 0.001, "{table:?}");
+            assert_eq!(
+                seg.objects.len(),
+                2,
+                "{:?}",
+                seg.objects.iter().map(Vec::len).collect::<Vec<_>>()
+            );
+            // No table point is part of an object.
+            assert!(seg.objects.iter().flatten().all(|&i| i >= n_table));
+        }
+    }
+
+    /// The front of an upright cylinder (radius `r`, from 6 mm to `h` high) seen from -x, within
+    /// `half_angle` (radians) of the viewing direction, sampled every 3.5 mm in height and at `n`
+    /// angles, leaving out heights in `gap`.
+    fn cylinder_front(r: f64, h: f64, half_angle: f64, n: usize, gap: std::ops::Range<f64>) -> Vec<Point3> {
+        let mut pts = Vec::new();
+        for k in 0..((h - 0.006) / 0.0035) as usize {
+            let z = 0.006 + k as f64 * 0.0035;
+            if gap.contains(&z) {
+                continue;
+            }
+            for a in 0..n {
+                let t = std::f64::consts::PI + half_angle * (2.0 * a as f64 / (n - 1) as f64 - 1.0);
+                pts.push(Point3::new(r * t.cos(), r * t.sin(), z));
+            }
+        }
+        pts
+    }
+
+    #[test]
+    fn an_object_is_not_taken_for_the_table() {
+        // Laser scans that cannot see the table: a box, whose largest plane is its front face, and
+        // a glossy bottle that returns only the middle of its front (±35°), whose largest "plane"
+        // is a strip across it with nothing off it beyond the side margin.
+        let vp = Some(Point3::new(-0.55, 0.02, 0.5));
+        let box_cloud = PointCloud {
+            viewpoint: vp,
+            ..PointCloud::from_points(box_faces(0.0, 0.0, 0.02, 0.06, 0.12, 0.003))
+        };
+        let bottle = PointCloud {
+            viewpoint: vp,
+            ..PointCloud::from_points(cylinder_front(0.032, 0.15, 35f64.to_radians(), 16, 0.0..0.0))
+        };
+        for cloud in [&box_cloud, &bottle] {
+            let seg = segment(cloud, &SegmentSettings::default()).unwrap();
+            assert!(seg.table.is_none(), "{:?}", seg.table);
+            assert_eq!(seg.objects.len(), 1);
+            // All but a few samples at the silhouette, seen edge-on.
+            assert!(
+                seg.objects[0].len() * 100 >= cloud.len() * 98,
+                "{}",
+                seg.objects[0].len()
+            );
+        }
+        // The side test alone does not reject the bottle's strip; its extent does.
+        let no_extent = SegmentSettings {
+            table_min_extent_m: 0.0,
+            ..Default::default()
+        };
+        assert!(segment(&bottle, &no_extent).unwrap().table.is_some());
+    }
+
+    #[test]
+    fn table_noise_patches_and_points_at_the_base_do_not_become_objects() {
+        let mut pts = box_faces(0.0, 0.0, 0.02, 0.03, 0.1, 0.004);
+        let n_box = pts.len();
+        // A patch of matching noise a centimetre above the table, away from the box, and a strip
+        // of table points smeared 8 mm high just in front of the box's base.
+        pts.extend(
+            flat_grid(15, 15, 0.004, 0.011)
+                .into_iter()
+                .map(|p| p + Vector3::new(0.1, 0.1, 0.0)),
+        );
+        pts.extend((0..15).map(|j| Point3::new(-0.03, -0.03 + j as f64 * 0.004, 0.008)));
+        pts.extend((0..15).map(|j| Point3::new(-0.026, -0.03 + j as f64 * 0.004, 0.008)));
+        let cloud = PointCloud {
+            viewpoint: Some(Point3::new(-0.55, 0.02, 0.5)),
+            ..PointCloud::from_points(pts)
+        };
+        let known = SegmentSettings {
+            table: TableModel::Known(Plane {
+                normal: Vector3::z(),
+                offset: 0.0,
+            }),
+            ..Default::default()
+        };
+        let seg = segment(&cloud, &known).unwrap();
+        assert_eq!(seg.objects.len(), 1);
+        assert!(seg.objects[0].iter().all(|&i| i < n_box));
+        // Without the support rule both become part of the scene's objects.
+        let off = SegmentSettings {
+            support_height_m: 0.0,
+            ..known
+        };
+        let seg = segment(&cloud, &off).unwrap();
+        assert_eq!(
+            seg.objects.iter().flatten().filter(|&&i| i >= n_box).count(),
+            225 + 30
+        );
+    }
+
+    #[test]
+    fn an_object_split_by_missing_returns_is_merged_over_the_table_only() {
+        // The front of a bottle (radius 3 cm) without returns from 9 to 10.5 cm (a glossy band).
+        let cloud = PointCloud {
+            viewpoint: Some(Point3::new(-0.55, 0.02, 0.5)),
+            ..PointCloud::from_points(cylinder_front(
+                0.03,
+                0.15,
+                std::f64::consts::FRAC_PI_2,
+                24,
+                0.09..0.105,
+            ))
+        };
+        let known = SegmentSettings {
+            table: TableModel::Known(Plane {
+                normal: Vector3::z(),
+                offset: 0.0,
+            }),
+            ..Default::default()
+        };
+        assert_eq!(segment(&cloud, &known).unwrap().objects.len(), 1);
+        let no_table = SegmentSettings {
+            table: TableModel::None,
+            ..Default::default()
+        };
+        assert_eq!(segment(&cloud, &no_table).unwrap().objects.len(), 2);
+    }
+
+    #[test]
+    fn side_test_accepts_strays_below_a_large_table_only() {
+        let s = SegmentSettings::default();
+        // Mostly above: accepted on either rule.
+        assert!(side_test_passes(true, 1000, 10, 20_000, &s));
+        // Half below, but they are few against the inliers (strays): accepted.
+        assert!(side_test_passes(true, 100, 100, 20_000, &s));
+        // Half below and many (a box top with its front face below it): rejected.
+        assert!(!side_test_passes(true, 100, 100, 1_000, &s));
+        // The normal's side is the wrong one: the roles swap.
+        assert!(side_test_passes(false, 10, 1000, 1_000, &s));
+        assert!(side_test_passes(true, 0, 0, 0, &s));
+    }
+
+    #[test]
+    fn extent_of_a_square_and_a_strip() {
+        let plane = Plane {
+            normal: Vector3::z(),
+            offset: 0.0,
+        };
+        let square = flat_grid(51, 51, 0.004, 0.0);
+        let all: Vec<usize> = (0..square.len()).collect();
+        let e = in_plane_extent(&square, &all, &plane);
+        assert!((e - 0.204).abs() < 0.005, "{e}");
+        let strip = flat_grid(51, 5, 0.004, 0.0);
+        let all: Vec<usize> = (0..strip.len()).collect();
+        assert!(in_plane_extent(&strip, &all, &plane) < 0.02);
+        assert_eq!(in_plane_extent(&strip, &[], &plane), 0.0);
+    }
+
+    #[test]
+    fn what_stands_beyond_the_seen_table_is_not_on_it() {
+        // A 40 x 40 cm table (x, y in 0..0.4), a box standing on it at its far edge (half of it
+        // beyond the last table row: the table behind it is hidden), and a wall 10 cm beyond the edge.
+        let mut pts = flat_grid(100, 100, 0.004, 0.0);
+        let n_table = pts.len();
+        pts.extend(box_faces(0.4, 0.2, 0.03, 0.04, 0.1, 0.004));
+        let n_box = pts.len();
+        for j in 0..50 {
+            for k in 0..30 {
+                pts.push(Point3::new(0.5, 0.1 + j as f64 * 0.004, 0.01 + k as f64 * 0.004));
+            }
+        }
+        let cloud = PointCloud {
+            viewpoint: Some(Point3::new(-0.4, 0.2, 0.5)),
+            ..PointCloud::from_points(pts)
+        };
+        let seg = segment(&cloud, &SegmentSettings::default()).unwrap();
+        assert!(seg.table.is_some());
+        assert_eq!(seg.objects.len(), 1);
+        assert!(seg.objects[0].iter().all(|&i| (n_table..n_box).contains(&i)));
+        let keep_all = SegmentSettings {
+            table_region_margin_m: None,
+            ..Default::default()
+        };
+        assert_eq!(segment(&cloud, &keep_all).unwrap().objects.len(), 2);
     }
 }

@@ -12,7 +12,9 @@ use crate::sensor::Modality;
 use crate::sensor::laser::{LaserScanner, LaserStats, RayFilter, scan};
 use crate::sensor::noise::add_image_noise;
 use crate::sensor::stereo::render::{RenderedView, render_views};
-use crate::sensor::stereo::{DisparityMap, SgmSettings, StereoPipeline, StereoQuality, StereoRectification, stereo_quality};
+use crate::sensor::stereo::{
+    DisparityMap, SgmSettings, StereoPipeline, StereoQuality, StereoRectification, stereo_quality,
+};
 use crate::world::{CompiledScene, Models};
 use mujoco_rs::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -112,8 +114,13 @@ pub fn lab_laser(models: &Models, settings: &SensorSettings) -> Result<LaserScan
     let origin = Point3::from(w.laser.position_m);
     let target = Point3::from(w.laser.look_at_m);
     let mut scanner = settings.laser.clone();
-    scanner.pose = LaserScanner::look_at(origin, target)
-        .ok_or_else(|| Error::invalid(models.dir.join("world.toml"), "laser.look_at_m", "a target not straight below the scanner"))?;
+    scanner.pose = LaserScanner::look_at(origin, target).ok_or_else(|| {
+        Error::invalid(
+            models.dir.join("world.toml"),
+            "laser.look_at_m",
+            "a target not straight below the scanner",
+        )
+    })?;
     let p = &w.placement;
     let mut corners = Vec::new();
     for x in [p.x_m[0] - 0.05, p.x_m[1] + 0.05] {
@@ -123,7 +130,9 @@ pub fn lab_laser(models: &Models, settings: &SensorSettings) -> Result<LaserScan
             }
         }
     }
-    scanner.fit_window(&corners, 1.0).map_err(|e| Error::invalid(models.dir.join("world.toml"), "laser", e.to_string()))?;
+    scanner
+        .fit_window(&corners, 1.0)
+        .map_err(|e| Error::invalid(models.dir.join("world.toml"), "laser", e.to_string()))?;
     let pan = (scanner.pan_range_deg.1 - scanner.pan_range_deg.0).abs();
     let tilt = (scanner.tilt_range_deg.1 - scanner.tilt_range_deg.0).abs();
     let step = (pan * tilt / settings.laser_rays.max(1) as f64).sqrt();
@@ -138,7 +147,9 @@ pub fn lab_stereo(models: &Models, settings: &SensorSettings) -> Result<StereoPi
     let rig = models.stereo_rig()?;
     let rect = StereoRectification::from_rig(&rig).map_err(|e| Error::Mujoco(format!("stereo rig: {e}")))?;
     let (near, far) = settings.stereo_depth_range_m;
-    let (min_d, n) = rect.disparity_search_range(near, far).map_err(|e| Error::Mujoco(format!("stereo range: {e}")))?;
+    let (min_d, n) = rect
+        .disparity_search_range(near, far)
+        .map_err(|e| Error::Mujoco(format!("stereo range: {e}")))?;
     let mut sgm = settings.sgm.clone();
     sgm.min_disparity = min_d;
     sgm.num_disparities = n.max(64).div_ceil(16) * 16;
@@ -168,8 +179,14 @@ pub fn acquire(
     let want_stereo = matches!(modality, Modality::Stereo | Modality::Both);
     let laser = if want_laser {
         let scanner = lab_laser(models, settings)?;
-        let scan = scan(data, &compiled.optics, &scanner, &RayFilter::default(), seed ^ 0x1a5e)
-            .map_err(|e| Error::Mujoco(format!("laser scan: {e}")))?;
+        let scan = scan(
+            data,
+            &compiled.optics,
+            &scanner,
+            &RayFilter::default(),
+            seed ^ 0x1a5e,
+        )
+        .map_err(|e| Error::Mujoco(format!("laser scan: {e}")))?;
         Some(scan)
     } else {
         None
@@ -182,7 +199,11 @@ pub fn acquire(
         let mut views = render_views(data, &["stereo_left", "stereo_right"], w, h)
             .map_err(|e| Error::Mujoco(format!("rendering the stereo pair: {e}")))?;
         for (i, v) in views.iter_mut().enumerate() {
-            add_image_noise(&mut v.rgb, settings.image_noise_grey, seed.wrapping_add(i as u64 + 1));
+            add_image_noise(
+                &mut v.rgb,
+                settings.image_noise_grey,
+                seed.wrapping_add(i as u64 + 1),
+            );
         }
         let calibrated = models.world.stereo_calibrated_pose();
         let (near, far) = settings.stereo_depth_range_m;
@@ -193,10 +214,17 @@ pub fn acquire(
         let mask = object_pixel_mask(&views[0], &stereo.rig().intrinsics);
         let quality = stereo_quality(&frame.disparity, stereo.rectification(), true_depth, &mask)
             .map_err(|e| Error::Mujoco(format!("stereo quality: {e}")))?;
-        stereo_report = Some(StereoReport { quality, n_points: frame.cloud.len() });
+        stereo_report = Some(StereoReport {
+            quality,
+            n_points: frame.cloud.len(),
+        });
         if keep_images {
             let depth_error_mm = depth_error_map(&frame.disparity, stereo.rectification(), true_depth);
-            images = Some(StereoImages { views, disparity: frame.disparity.clone(), depth_error_mm });
+            images = Some(StereoImages {
+                views,
+                disparity: frame.disparity.clone(),
+                depth_error_mm,
+            });
         }
         stereo_cloud = Some(frame.cloud);
     }
@@ -245,7 +273,10 @@ pub fn acquire(
 /// Pixels of the (unrectified) left image that show an object: their true surface point (from
 /// MuJoCo's exact depth along the optical axis) lies more than 3 mm above the table top and over
 /// the table.
-pub fn object_pixel_mask(view: &RenderedView, intrinsics: &crate::sensor::stereo::PinholeIntrinsics) -> Vec<bool> {
+pub fn object_pixel_mask(
+    view: &RenderedView,
+    intrinsics: &crate::sensor::stereo::PinholeIntrinsics,
+) -> Vec<bool> {
     let left = crate::sensor::stereo::mujoco_camera_frame(&view.camera_pose);
     let (w, h) = (intrinsics.width, intrinsics.height);
     let mut mask = vec![false; w * h];
@@ -272,12 +303,16 @@ fn depth_error_map(disparity: &DisparityMap, rect: &StereoRectification, true_de
             if !z_true.is_finite() {
                 continue;
             }
-            let Some(r) = rect.left_rectified_pixel(u as f64, v as f64) else { continue };
+            let Some(r) = rect.left_rectified_pixel(u as f64, v as f64) else {
+                continue;
+            };
             let (x, y) = (r.x.round(), r.y.round());
             if x < 0.0 || y < 0.0 {
                 continue;
             }
-            let Some(d) = disparity.get(x as usize, y as usize) else { continue };
+            let Some(d) = disparity.get(x as usize, y as usize) else {
+                continue;
+            };
             if !d.is_finite() {
                 continue;
             }

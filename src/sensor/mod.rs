@@ -49,4 +49,3 @@ impl std::fmt::Display for Modality {
         f.write_str(self.as_str())
     }
 }
-

@@ -144,23 +144,43 @@ impl WorldConfig {
             ("stereo.fovy_deg", self.stereo.fovy_deg),
         ] {
             if !(v.is_finite() && v > 0.0) {
-                return Err(Error::invalid(path, field, format!("a positive number, found {v}")));
+                return Err(Error::invalid(
+                    path,
+                    field,
+                    format!("a positive number, found {v}"),
+                ));
             }
         }
         let p = &self.placement;
         let (hx, hy) = (t.size_m[0] / 2.0, t.size_m[1] / 2.0);
         if !(p.x_m[0] < p.x_m[1] && p.x_m[0] >= -hx && p.x_m[1] <= hx) {
-            return Err(Error::invalid(path, "placement.x_m", format!("an increasing range within the table [{}, {hx}]", -hx)));
+            return Err(Error::invalid(
+                path,
+                "placement.x_m",
+                format!("an increasing range within the table [{}, {hx}]", -hx),
+            ));
         }
         if !(p.y_m[0] < p.y_m[1] && p.y_m[0] >= -hy && p.y_m[1] <= hy) {
-            return Err(Error::invalid(path, "placement.y_m", format!("an increasing range within the table [{}, {hy}]", -hy)));
+            return Err(Error::invalid(
+                path,
+                "placement.y_m",
+                format!("an increasing range within the table [{}, {hy}]", -hy),
+            ));
         }
         if !(p.min_gap_m.is_finite() && p.min_gap_m >= 0.0) {
-            return Err(Error::invalid(path, "placement.min_gap_m", "a gap >= 0 in metres"));
+            return Err(Error::invalid(
+                path,
+                "placement.min_gap_m",
+                "a gap >= 0 in metres",
+            ));
         }
         let s = &self.stereo;
         if !(16..=4096).contains(&s.width) || !(16..=4096).contains(&s.height) {
-            return Err(Error::invalid(path, "stereo.width", "image size in 16..4096 pixels"));
+            return Err(Error::invalid(
+                path,
+                "stereo.width",
+                "image size in 16..4096 pixels",
+            ));
         }
         if !(0.0..=30.0).contains(&s.toe_in_deg) {
             return Err(Error::invalid(path, "stereo.toe_in_deg", "degrees in 0..30"));
@@ -170,13 +190,19 @@ impl WorldConfig {
 
     /// The laser scanner's frame in the world: origin at the scanner, +x the 0/0 ray, +z up-ish.
     pub fn laser_pose(&self) -> Iso3 {
-        look_at_x_forward(Point3::from(self.laser.position_m), Point3::from(self.laser.look_at_m))
+        look_at_x_forward(
+            Point3::from(self.laser.position_m),
+            Point3::from(self.laser.look_at_m),
+        )
     }
 
     /// The stereo rig's true frame in the world (computer-vision convention: +z forward,
     /// +x toward the right camera, +y down).
     pub fn stereo_rig_pose(&self) -> Iso3 {
-        look_at_cv(Point3::from(self.stereo.position_m), Point3::from(self.stereo.look_at_m))
+        look_at_cv(
+            Point3::from(self.stereo.position_m),
+            Point3::from(self.stereo.look_at_m),
+        )
     }
 
     /// The rig pose the stereo triangulation believes (true pose composed with the calibration
@@ -191,7 +217,10 @@ impl WorldConfig {
     /// The arm base pose in the world.
     pub fn arm_base_pose(&self) -> Iso3 {
         let a = &self.arm;
-        Iso3::new(Vector3::from(a.base_position_m), Vector3::z() * a.base_yaw_deg.to_radians())
+        Iso3::new(
+            Vector3::from(a.base_position_m),
+            Vector3::z() * a.base_yaw_deg.to_radians(),
+        )
     }
 }
 

@@ -24,7 +24,11 @@ impl TriMesh {
 
     /// The MJCF `face` attribute.
     pub fn face_attr(&self) -> String {
-        self.faces.iter().map(|f| format!("{} {} {}", f[0], f[1], f[2])).collect::<Vec<_>>().join(" ")
+        self.faces
+            .iter()
+            .map(|f| format!("{} {} {}", f[0], f[1], f[2]))
+            .collect::<Vec<_>>()
+            .join(" ")
     }
 }
 
@@ -55,7 +59,10 @@ pub fn frustum(z0: f64, r0: f64, z1: f64, r1: f64, segments: usize) -> TriMesh {
 
 /// The convex frusta of a revolved profile, bottom to top.
 pub fn revolved_frusta(profile: &[[f64; 2]], segments: usize) -> Vec<TriMesh> {
-    profile.windows(2).map(|w| frustum(w[0][0], w[0][1], w[1][0], w[1][1], segments)).collect()
+    profile
+        .windows(2)
+        .map(|w| frustum(w[0][0], w[0][1], w[1][0], w[1][1], segments))
+        .collect()
 }
 
 /// A superellipsoid with full extents `size` and exponent `e`, bottom at z = 0, as a UV sphere
@@ -101,7 +108,11 @@ mod tests {
         m.faces
             .iter()
             .map(|f| {
-                let (a, b, c) = (m.vertices[f[0] as usize], m.vertices[f[1] as usize], m.vertices[f[2] as usize]);
+                let (a, b, c) = (
+                    m.vertices[f[0] as usize],
+                    m.vertices[f[1] as usize],
+                    m.vertices[f[2] as usize],
+                );
                 a.coords.dot(&b.coords.cross(&c.coords)) / 6.0
             })
             .sum()
@@ -111,14 +122,22 @@ mod tests {
     fn frustum_volume_matches_formula() {
         let m = frustum(0.0, 0.03, 0.1, 0.02, 256);
         let exact = std::f64::consts::PI * 0.1 / 3.0 * (0.03f64.powi(2) + 0.03 * 0.02 + 0.02f64.powi(2));
-        assert!((volume(&m) - exact).abs() / exact < 1e-3, "{} vs {exact}", volume(&m));
+        assert!(
+            (volume(&m) - exact).abs() / exact < 1e-3,
+            "{} vs {exact}",
+            volume(&m)
+        );
     }
 
     #[test]
     fn superellipsoid_with_exponent_two_is_an_ellipsoid() {
         let m = superellipsoid([0.1, 0.06, 0.12], 2.0, 128, 64);
         let exact = 4.0 / 3.0 * std::f64::consts::PI * 0.05 * 0.03 * 0.06;
-        assert!((volume(&m) - exact).abs() / exact < 2e-3, "{} vs {exact}", volume(&m));
+        assert!(
+            (volume(&m) - exact).abs() / exact < 2e-3,
+            "{} vs {exact}",
+            volume(&m)
+        );
         let zmax = m.vertices.iter().map(|v| v.z).fold(0.0, f64::max);
         assert!((zmax - 0.12).abs() < 1e-12);
     }

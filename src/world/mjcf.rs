@@ -78,7 +78,10 @@ pub fn scene_mjcf(
     let mut assets = Vec::new();
     let mut asset_xml = String::new();
     let mut body_xml = String::new();
-    let (img_w, img_h) = cameras.first().map(|_| (world.stereo.width, world.stereo.height)).unwrap_or((640, 480));
+    let (img_w, img_h) = cameras
+        .first()
+        .map(|_| (world.stereo.width, world.stereo.height))
+        .unwrap_or((640, 480));
 
     // Table: blue top with a faint grain, four legs.
     let t = &world.table;
@@ -91,7 +94,10 @@ pub fn scene_mjcf(
     };
     let table_png = print_texture(&table_look, 200.0, 256, name_seed("table")).to_png();
     assets.push(("table.png".to_string(), table_png));
-    let _ = writeln!(asset_xml, r#"    <texture name="tex_table" type="2d" file="table.png"/>"#);
+    let _ = writeln!(
+        asset_xml,
+        r#"    <texture name="tex_table" type="2d" file="table.png"/>"#
+    );
     let _ = writeln!(
         asset_xml,
         r#"    <material name="mat_table" texture="tex_table" texrepeat="4 4" texuniform="false" specular="{:.3}" rgba="1 1 1 1"/>"#,
@@ -103,7 +109,10 @@ pub fn scene_mjcf(
         r#"    <geom name="table_top" type="box" group="{TABLE_GROUP}" pos="0 0 {:.6}" size="{hx:.6} {hy:.6} {ht:.6}" material="mat_table" friction="{:.3} 0.005 0.0001"/>"#,
         -ht, t.friction
     );
-    for (i, (sx, sy)) in [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)].iter().enumerate() {
+    for (i, (sx, sy)) in [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)]
+        .iter()
+        .enumerate()
+    {
         let _ = writeln!(
             body_xml,
             r#"    <geom name="table_leg_{i}" type="box" group="{TABLE_GROUP}" pos="{:.6} {:.6} {:.6}" size="0.025 0.025 {:.6}" rgba="0.3 0.3 0.32 1"/>"#,
@@ -147,7 +156,10 @@ pub fn scene_mjcf(
     let _ = writeln!(xml, r#"    <global offwidth="{img_w}" offheight="{img_h}"/>"#);
     let _ = writeln!(xml, r#"    <quality shadowsize="0" offsamples="0"/>"#);
     let _ = writeln!(xml, r#"    <map znear="0.01" zfar="20"/>"#);
-    let _ = writeln!(xml, r#"    <headlight ambient="0.35 0.35 0.35" diffuse="0.25 0.25 0.25" specular="0.1 0.1 0.1"/>"#);
+    let _ = writeln!(
+        xml,
+        r#"    <headlight ambient="0.35 0.35 0.35" diffuse="0.25 0.25 0.25" specular="0.1 0.1 0.1"/>"#
+    );
     let _ = writeln!(xml, "  </visual>");
     let _ = writeln!(xml, "  <default>\n{}  </default>", robot.defaults);
     let _ = writeln!(xml, "  <asset>\n{asset_xml}  </asset>");
@@ -176,13 +188,21 @@ pub fn scene_mjcf(
     MjcfScene { xml, assets }
 }
 
-fn object_xml(obj: &PlacedObject, asset_xml: &mut String, body_xml: &mut String, assets: &mut Vec<(String, Vec<u8>)>) {
+fn object_xml(
+    obj: &PlacedObject,
+    asset_xml: &mut String,
+    body_xml: &mut String,
+    assets: &mut Vec<(String, Vec<u8>)>,
+) {
     let s = &obj.spec;
     let name = &s.name;
     let extent_mm = s.shape.half_extents().max() * 2000.0;
     let png = print_texture(&s.appearance, extent_mm, 256, name_seed(name)).to_png();
     assets.push((format!("{name}.png"), png));
-    let _ = writeln!(asset_xml, r#"    <texture name="tex_{name}" type="cube" file="{name}.png"/>"#);
+    let _ = writeln!(
+        asset_xml,
+        r#"    <texture name="tex_{name}" type="cube" file="{name}.png"/>"#
+    );
     let _ = writeln!(
         asset_xml,
         r#"    <material name="mat_{name}" texture="tex_{name}" specular="{:.3}" shininess="{:.3}" rgba="1 1 1 1"/>"#,

@@ -55,7 +55,13 @@ impl Models {
         let world = WorldConfig::load(&dir.join("world.toml"))?;
         let gripper = GripperSpec::load(&dir.join("gripper.toml"))?;
         let arm = arm::ArmModel::load(&dir.join(&world.arm.urdf))?;
-        Ok(Models { library, world, gripper, arm, dir: dir.to_path_buf() })
+        Ok(Models {
+            library,
+            world,
+            gripper,
+            arm,
+            dir: dir.to_path_buf(),
+        })
     }
 
     /// The shipped models.
@@ -78,7 +84,8 @@ impl Models {
             toe_in_deg: s.toe_in_deg,
             pose: self.world.stereo_rig_pose(),
         };
-        rig.validate().map_err(|e| Error::invalid(&path, "stereo", e.to_string()))?;
+        rig.validate()
+            .map_err(|e| Error::invalid(&path, "stereo", e.to_string()))?;
         Ok(rig)
     }
 
@@ -98,11 +105,25 @@ impl Models {
         let rig = self.stereo_rig()?;
         let fovy = self.world.stereo.fovy_deg;
         let cameras = [
-            mjcf::CameraSpec { name: "stereo_left".into(), cv_pose: rig.left_camera_pose(), fovy_deg: fovy },
-            mjcf::CameraSpec { name: "stereo_right".into(), cv_pose: rig.right_camera_pose(), fovy_deg: fovy },
+            mjcf::CameraSpec {
+                name: "stereo_left".into(),
+                cv_pose: rig.left_camera_pose(),
+                fovy_deg: fovy,
+            },
+            mjcf::CameraSpec {
+                name: "stereo_right".into(),
+                cv_pose: rig.right_camera_pose(),
+                fovy_deg: fovy,
+            },
         ];
         let option = crate::exec::physics::PhysicsSettings::default().option_mjcf();
-        Ok(mjcf::scene_mjcf(scene, &self.world, &robot_xml, &cameras, &option))
+        Ok(mjcf::scene_mjcf(
+            scene,
+            &self.world,
+            &robot_xml,
+            &cameras,
+            &option,
+        ))
     }
 
     /// Compiles a scene into a MuJoCo model.
@@ -119,18 +140,29 @@ impl Models {
             let body = model
                 .name_to_id(MjtObjBase::mjOBJ_BODY, &name)
                 .ok_or_else(|| Error::Mujoco(format!("compiled scene lacks body {name}")))?;
-            objects.push(ObjectBody { name: obj.spec.name.clone(), body });
+            objects.push(ObjectBody {
+                name: obj.spec.name.clone(),
+                body,
+            });
         }
-        Ok(CompiledScene { scene: scene.clone(), model, optics, objects, mjcf })
+        Ok(CompiledScene {
+            scene: scene.clone(),
+            model,
+            optics,
+            objects,
+            mjcf,
+        })
     }
 }
 
 /// Loads generated MJCF (with its assets) through a MuJoCo virtual file system.
 pub fn load_mjcf(mjcf: &mjcf::MjcfScene) -> Result<MjModel> {
     let mut vfs = mujoco_rs::wrappers::mj_auxiliary::MjVfs::new();
-    vfs.add_from_buffer("scene.xml", mjcf.xml.as_bytes()).map_err(|e| Error::Mujoco(format!("vfs: {e:?}")))?;
+    vfs.add_from_buffer("scene.xml", mjcf.xml.as_bytes())
+        .map_err(|e| Error::Mujoco(format!("vfs: {e:?}")))?;
     for (name, bytes) in &mjcf.assets {
-        vfs.add_from_buffer(name, bytes).map_err(|e| Error::Mujoco(format!("vfs {name}: {e:?}")))?;
+        vfs.add_from_buffer(name, bytes)
+            .map_err(|e| Error::Mujoco(format!("vfs {name}: {e:?}")))?;
     }
     MjModel::from_xml_vfs("scene.xml", &vfs).map_err(|e| Error::Mujoco(format!("scene.xml: {e}")))
 }
@@ -164,7 +196,11 @@ impl CompiledScene {
     pub fn optimal_grasp_world(&self, name: &str) -> Option<(Point3, Option<Vector3>, f64)> {
         let obj = self.scene.object(name)?;
         let local = obj.spec.optimal_grasp_local();
-        Some((obj.pose * local.centre, local.axis.map(|a| obj.pose.rotation * a), local.width_m))
+        Some((
+            obj.pose * local.centre,
+            local.axis.map(|a| obj.pose.rotation * a),
+            local.width_m,
+        ))
     }
 
     /// The body pose of an object in `data` (after stepping).
@@ -184,7 +220,9 @@ fn geom_optics(model: &MjModel, scene: &Scene) -> Vec<SurfaceOptics> {
     let ngeom = model.ngeom() as usize;
     let mut out = vec![SurfaceOptics::ROBOT; ngeom];
     for (id, slot) in out.iter_mut().enumerate() {
-        let Some(name) = geom_name(model, id) else { continue };
+        let Some(name) = geom_name(model, id) else {
+            continue;
+        };
         if name.starts_with("table") {
             *slot = SurfaceOptics::INVISIBLE_TO_LASER;
         } else if let Some(rest) = name.strip_prefix("obj_") {
@@ -199,5 +237,8 @@ fn geom_optics(model: &MjModel, scene: &Scene) -> Vec<SurfaceOptics> {
 
 /// The name of a geom, if it has one.
 pub fn geom_name(model: &MjModel, id: usize) -> Option<String> {
-    model.id_to_name(MjtObjBase::mjOBJ_GEOM, id).filter(|s| !s.is_empty()).map(str::to_string)
+    model
+        .id_to_name(MjtObjBase::mjOBJ_GEOM, id)
+        .filter(|s| !s.is_empty())
+        .map(str::to_string)
 }

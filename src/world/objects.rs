@@ -54,7 +54,9 @@ impl Shape {
     pub fn half_extents(&self) -> Vector3 {
         match self {
             Shape::Box { size_m } | Shape::Superellipsoid { size_m, .. } => Vector3::from(*size_m) / 2.0,
-            Shape::Cylinder { diameter_m, height_m } => Vector3::new(diameter_m / 2.0, diameter_m / 2.0, height_m / 2.0),
+            Shape::Cylinder { diameter_m, height_m } => {
+                Vector3::new(diameter_m / 2.0, diameter_m / 2.0, height_m / 2.0)
+            }
             Shape::Revolved { profile } => {
                 let r = profile.iter().map(|p| p[1]).fold(0.0, f64::max);
                 Vector3::new(r, r, self.height() / 2.0)
@@ -95,7 +97,11 @@ impl Shape {
             if v.is_finite() && v > 0.0 {
                 Ok(())
             } else {
-                Err(Error::invalid(path, field, format!("a positive size in metres, found {v}")))
+                Err(Error::invalid(
+                    path,
+                    field,
+                    format!("a positive size in metres, found {v}"),
+                ))
             }
         };
         match self {
@@ -122,7 +128,11 @@ impl Shape {
             }
             Shape::Revolved { profile } => {
                 if profile.len() < 2 {
-                    return Err(Error::invalid(path, "shape.profile", "at least two [height, radius] pairs"));
+                    return Err(Error::invalid(
+                        path,
+                        "shape.profile",
+                        "at least two [height, radius] pairs",
+                    ));
                 }
                 for (i, p) in profile.iter().enumerate() {
                     if !(p[0].is_finite() && p[0] >= 0.0) {
@@ -142,7 +152,11 @@ impl Shape {
                     }
                 }
                 if profile[0][0] != 0.0 {
-                    return Err(Error::invalid(path, "shape.profile[0][0]", "the profile starts at height 0"));
+                    return Err(Error::invalid(
+                        path,
+                        "shape.profile[0][0]",
+                        "the profile starts at height 0",
+                    ));
                 }
             }
         }
@@ -248,18 +262,37 @@ impl ObjectSpec {
             return Err(Error::invalid(path, "name", "a non-empty name"));
         }
         if !(self.mass_kg.is_finite() && self.mass_kg > 0.0 && self.mass_kg < 20.0) {
-            return Err(Error::invalid(path, "mass_kg", format!("a mass in (0, 20) kg, found {}", self.mass_kg)));
+            return Err(Error::invalid(
+                path,
+                "mass_kg",
+                format!("a mass in (0, 20) kg, found {}", self.mass_kg),
+            ));
         }
         self.shape.validate(path)?;
         let c = &self.contact;
         if !(c.friction.is_finite() && c.friction > 0.0 && c.friction <= 3.0) {
-            return Err(Error::invalid(path, "contact.friction", format!("a coefficient in (0, 3], found {}", c.friction)));
+            return Err(Error::invalid(
+                path,
+                "contact.friction",
+                format!("a coefficient in (0, 3], found {}", c.friction),
+            ));
         }
         if !(c.solref[0].is_finite() && c.solref[0] > 0.0 && c.solref[1].is_finite() && c.solref[1] > 0.0) {
-            return Err(Error::invalid(path, "contact.solref", "positive time constant and damping ratio"));
+            return Err(Error::invalid(
+                path,
+                "contact.solref",
+                "positive time constant and damping ratio",
+            ));
         }
-        if !(c.solimp.iter().all(|v| v.is_finite() && *v > 0.0) && c.solimp[0] <= c.solimp[1] && c.solimp[1] < 1.0) {
-            return Err(Error::invalid(path, "contact.solimp", "0 < dmin <= dmax < 1 and width > 0"));
+        if !(c.solimp.iter().all(|v| v.is_finite() && *v > 0.0)
+            && c.solimp[0] <= c.solimp[1]
+            && c.solimp[1] < 1.0)
+        {
+            return Err(Error::invalid(
+                path,
+                "contact.solimp",
+                "0 < dmin <= dmax < 1 and width > 0",
+            ));
         }
         let a = &self.appearance;
         for (field, rgb) in [("appearance.rgb", a.rgb), ("appearance.ink_rgb", a.ink_rgb)] {
@@ -267,13 +300,24 @@ impl ObjectSpec {
                 return Err(Error::invalid(path, field, "three numbers in 0..1"));
             }
         }
-        for (field, v) in [("appearance.texture_contrast", a.texture_contrast), ("appearance.specular", a.specular)] {
+        for (field, v) in [
+            ("appearance.texture_contrast", a.texture_contrast),
+            ("appearance.specular", a.specular),
+        ] {
             if !(v.is_finite() && (0.0..=1.0).contains(&v)) {
-                return Err(Error::invalid(path, field, format!("a number in 0..1, found {v}")));
+                return Err(Error::invalid(
+                    path,
+                    field,
+                    format!("a number in 0..1, found {v}"),
+                ));
             }
         }
         if !(a.texture_scale_mm.is_finite() && a.texture_scale_mm > 0.0) {
-            return Err(Error::invalid(path, "appearance.texture_scale_mm", "a positive size in mm"));
+            return Err(Error::invalid(
+                path,
+                "appearance.texture_scale_mm",
+                "a positive size in mm",
+            ));
         }
         if let Err((field, expected)) = self.optics.check() {
             return Err(Error::invalid(path, format!("optics.{field}"), expected));
@@ -283,12 +327,23 @@ impl ObjectSpec {
             return Err(Error::invalid(
                 path,
                 "optimal_grasp.height_m",
-                format!("a height inside the object (0, {}) m, found {}", self.shape.height(), g.height_m),
+                format!(
+                    "a height inside the object (0, {}) m, found {}",
+                    self.shape.height(),
+                    g.height_m
+                ),
             ));
         }
-        for (field, v) in [("optimal_grasp.centre_tol_mm", g.centre_tol_mm), ("optimal_grasp.axis_tol_deg", g.axis_tol_deg)] {
+        for (field, v) in [
+            ("optimal_grasp.centre_tol_mm", g.centre_tol_mm),
+            ("optimal_grasp.axis_tol_deg", g.axis_tol_deg),
+        ] {
             if !(v.is_finite() && v > 0.0) {
-                return Err(Error::invalid(path, field, format!("a positive tolerance, found {v}")));
+                return Err(Error::invalid(
+                    path,
+                    field,
+                    format!("a positive tolerance, found {v}"),
+                ));
             }
         }
         Ok(())
@@ -301,15 +356,30 @@ impl ObjectSpec {
         let centre = Point3::new(0.0, 0.0, self.optimal_grasp.height_m);
         match &self.shape {
             Shape::Box { size_m } | Shape::Superellipsoid { size_m, .. } => {
-                let (axis, width) =
-                    if size_m[1] <= size_m[0] { (Vector3::y(), size_m[1]) } else { (Vector3::x(), size_m[0]) };
-                OptimalGraspLocal { centre, axis: Some(axis), width_m: width }
+                let (axis, width) = if size_m[1] <= size_m[0] {
+                    (Vector3::y(), size_m[1])
+                } else {
+                    (Vector3::x(), size_m[0])
+                };
+                OptimalGraspLocal {
+                    centre,
+                    axis: Some(axis),
+                    width_m: width,
+                }
             }
-            Shape::Cylinder { diameter_m, .. } => OptimalGraspLocal { centre, axis: None, width_m: *diameter_m },
+            Shape::Cylinder { diameter_m, .. } => OptimalGraspLocal {
+                centre,
+                axis: None,
+                width_m: *diameter_m,
+            },
             Shape::Revolved { profile } => {
                 let h = self.optimal_grasp.height_m;
                 let r = radius_at(profile, h);
-                OptimalGraspLocal { centre, axis: None, width_m: 2.0 * r }
+                OptimalGraspLocal {
+                    centre,
+                    axis: None,
+                    width_m: 2.0 * r,
+                }
             }
         }
     }
@@ -351,14 +421,21 @@ impl ObjectLibrary {
         for path in paths {
             let spec = ObjectSpec::load(&path)?;
             if objects.contains_key(&spec.name) {
-                return Err(Error::invalid(&path, "name", format!("a unique name; `{}` is defined twice", spec.name)));
+                return Err(Error::invalid(
+                    &path,
+                    "name",
+                    format!("a unique name; `{}` is defined twice", spec.name),
+                ));
             }
             objects.insert(spec.name.clone(), spec);
         }
         if objects.is_empty() {
             return Err(Error::invalid(dir, "*.toml", "at least one object file"));
         }
-        Ok(ObjectLibrary { objects, dir: dir.to_path_buf() })
+        Ok(ObjectLibrary {
+            objects,
+            dir: dir.to_path_buf(),
+        })
     }
 
     /// Looks an object up by name (case-sensitive).

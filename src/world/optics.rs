@@ -25,12 +25,20 @@ pub struct SurfaceOptics {
 
 impl SurfaceOptics {
     /// A surface the red laser does not see (the blue table).
-    pub const INVISIBLE_TO_LASER: SurfaceOptics =
-        SurfaceOptics { red_reflectance: 0.02, specularity: 0.0, specular_lobe_deg: 0.0, transparency: 0.0 };
+    pub const INVISIBLE_TO_LASER: SurfaceOptics = SurfaceOptics {
+        red_reflectance: 0.02,
+        specularity: 0.0,
+        specular_lobe_deg: 0.0,
+        transparency: 0.0,
+    };
 
     /// A matte robot part (grey anodised aluminium).
-    pub const ROBOT: SurfaceOptics =
-        SurfaceOptics { red_reflectance: 0.4, specularity: 0.2, specular_lobe_deg: 10.0, transparency: 0.0 };
+    pub const ROBOT: SurfaceOptics = SurfaceOptics {
+        red_reflectance: 0.4,
+        specularity: 0.2,
+        specular_lobe_deg: 10.0,
+        transparency: 0.0,
+    };
 
     /// Checks ranges; returns the name of the first field out of range, with the expectation.
     pub fn check(&self) -> Result<(), (&'static str, &'static str)> {

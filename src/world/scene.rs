@@ -100,7 +100,10 @@ impl Scene {
     pub fn load(path: &Path, library: &ObjectLibrary, world: &WorldConfig) -> Result<Scene> {
         let text = crate::error::read_text(path)?;
         let file: SceneFile = crate::error::parse_toml(path, &text)?;
-        let default_name = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+        let default_name = path
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default();
         Scene::from_file(&file, &default_name, path, library, world)
     }
 
@@ -115,9 +118,19 @@ impl Scene {
         let name = file.name.clone().unwrap_or_else(|| default_name.to_string());
         let placements = match (&file.random, file.objects.is_empty()) {
             (Some(_), false) => {
-                return Err(Error::invalid(path, "random", "either [[objects]] or [random], not both"));
+                return Err(Error::invalid(
+                    path,
+                    "random",
+                    "either [[objects]] or [random], not both",
+                ));
             }
-            (None, true) => return Err(Error::invalid(path, "objects", "at least one [[objects]] entry or [random]")),
+            (None, true) => {
+                return Err(Error::invalid(
+                    path,
+                    "objects",
+                    "at least one [[objects]] entry or [random]",
+                ));
+            }
             (Some(r), true) => random_placements(r, path, library, world)?,
             (None, false) => file.objects.clone(),
         };
@@ -127,12 +140,20 @@ impl Scene {
                 Error::invalid(
                     path,
                     format!("objects[{i}].name"),
-                    format!("one of the library's objects ({}), found `{}`", library.names_by_number().join(", "), p.name),
+                    format!(
+                        "one of the library's objects ({}), found `{}`",
+                        library.names_by_number().join(", "),
+                        p.name
+                    ),
                 )
             })?;
             for (field, v) in [("x_m", p.x_m), ("y_m", p.y_m), ("yaw_deg", p.yaw_deg)] {
                 if !v.is_finite() {
-                    return Err(Error::invalid(path, format!("objects[{i}].{field}"), "a finite number"));
+                    return Err(Error::invalid(
+                        path,
+                        format!("objects[{i}].{field}"),
+                        "a finite number",
+                    ));
                 }
             }
             let yaw = p.yaw_deg.to_radians();
@@ -156,7 +177,10 @@ impl Scene {
     ) -> Result<Scene> {
         let file = SceneFile {
             name: Some(name.to_string()),
-            random: Some(RandomPlacement { objects: names.to_vec(), seed }),
+            random: Some(RandomPlacement {
+                objects: names.to_vec(),
+                seed,
+            }),
             ..Default::default()
         };
         Scene::from_file(&file, name, Path::new(name), library, world)
@@ -205,8 +229,18 @@ fn polygons_overlap(a: &[[f64; 2]], b: &[[f64; 2]]) -> bool {
             let (s, e) = (poly[i], poly[(i + 1) % poly.len()]);
             let n = [-(e[1] - s[1]), e[0] - s[0]];
             let proj = |p: &[f64; 2]| p[0] * n[0] + p[1] * n[1];
-            let (amin, amax) = a.iter().map(proj).fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| (l.min(v), h.max(v)));
-            let (bmin, bmax) = b.iter().map(proj).fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| (l.min(v), h.max(v)));
+            let (amin, amax) = a
+                .iter()
+                .map(proj)
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| {
+                    (l.min(v), h.max(v))
+                });
+            let (bmin, bmax) = b
+                .iter()
+                .map(proj)
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| {
+                    (l.min(v), h.max(v))
+                });
             if amax < bmin || bmax < amin {
                 return false;
             }
@@ -218,7 +252,11 @@ fn polygons_overlap(a: &[[f64; 2]], b: &[[f64; 2]]) -> bool {
 fn point_segment_distance(p: [f64; 2], s: [f64; 2], e: [f64; 2]) -> f64 {
     let d = [e[0] - s[0], e[1] - s[1]];
     let len2 = d[0] * d[0] + d[1] * d[1];
-    let t = if len2 > 0.0 { (((p[0] - s[0]) * d[0] + (p[1] - s[1]) * d[1]) / len2).clamp(0.0, 1.0) } else { 0.0 };
+    let t = if len2 > 0.0 {
+        (((p[0] - s[0]) * d[0] + (p[1] - s[1]) * d[1]) / len2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
     let q = [s[0] + t * d[0], s[1] + t * d[1]];
     ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2)).sqrt()
 }
@@ -233,10 +271,14 @@ fn validate_layout(objects: &[PlacedObject], path: &Path, world: &WorldConfig) -
             return Err(Error::invalid(
                 path,
                 format!("objects[{i}]"),
-                format!("`{name}` standing on the table (|x| <= {hx} m, |y| <= {hy} m); its footprint reaches off the table"),
+                format!(
+                    "`{name}` standing on the table (|x| <= {hx} m, |y| <= {hy} m); its footprint reaches off the table"
+                ),
             ));
         }
-        if fp.iter().any(|p| p[0] < region.x_m[0] || p[0] > region.x_m[1] || p[1] < region.y_m[0] || p[1] > region.y_m[1]) {
+        if fp.iter().any(|p| {
+            p[0] < region.x_m[0] || p[0] > region.x_m[1] || p[1] < region.y_m[0] || p[1] > region.y_m[1]
+        }) {
             return Err(Error::invalid(
                 path,
                 format!("objects[{i}]"),
@@ -284,7 +326,10 @@ fn random_placements(
             Error::invalid(
                 path,
                 format!("random.objects[{i}]"),
-                format!("one of the library's objects ({}), found `{name}`", library.names_by_number().join(", ")),
+                format!(
+                    "one of the library's objects ({}), found `{name}`",
+                    library.names_by_number().join(", ")
+                ),
             )
         })?;
         let mut found = None;
@@ -309,7 +354,11 @@ fn random_placements(
             }
         }
         let (p, cand) = found.ok_or_else(|| {
-            Error::invalid(path, format!("random.objects[{i}]"), format!("room for `{name}` in the placement region"))
+            Error::invalid(
+                path,
+                format!("random.objects[{i}]"),
+                format!("room for `{name}` in the placement region"),
+            )
         })?;
         placed.push(cand);
         out.push(p);

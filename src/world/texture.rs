@@ -54,9 +54,15 @@ pub fn print_texture(appearance: &Appearance, extent_mm: f64, size_px: usize, se
         let cy = rng.random_range(0.0..size_px as f64);
         let strength = rng.random_range(0.4..1.0) as f32;
         let (hw, hh) = match kind {
-            0 => (feature_px * rng.random_range(0.3..1.2), feature_px * rng.random_range(0.3..1.2)),
+            0 => (
+                feature_px * rng.random_range(0.3..1.2),
+                feature_px * rng.random_range(0.3..1.2),
+            ),
             1 => (feature_px * rng.random_range(0.3..0.8), 0.0),
-            _ => (feature_px * rng.random_range(1.5..4.0), feature_px * rng.random_range(0.12..0.25)),
+            _ => (
+                feature_px * rng.random_range(1.5..4.0),
+                feature_px * rng.random_range(0.12..0.25),
+            ),
         };
         let r = hw.max(hh).ceil() as i64 + 1;
         for y in (cy as i64 - r).max(0)..(cy as i64 + r).min(size_px as i64) {
@@ -81,12 +87,18 @@ pub fn print_texture(appearance: &Appearance, extent_mm: f64, size_px: usize, se
             data.push((v.clamp(0.0, 1.0) * 255.0).round() as u8);
         }
     }
-    RgbImage { width: size_px, height: size_px, data }
+    RgbImage {
+        width: size_px,
+        height: size_px,
+        data,
+    }
 }
 
 /// A stable seed from a name (FNV-1a), so each object's print is the same in every run.
 pub fn name_seed(name: &str) -> u64 {
-    name.bytes().fold(0xcbf29ce484222325u64, |h, b| (h ^ b as u64).wrapping_mul(0x100000001b3))
+    name.bytes().fold(0xcbf29ce484222325u64, |h, b| {
+        (h ^ b as u64).wrapping_mul(0x100000001b3)
+    })
 }
 
 #[cfg(test)]
@@ -94,11 +106,21 @@ mod tests {
     use super::*;
 
     fn appearance(contrast: f64) -> Appearance {
-        Appearance { rgb: [0.9, 0.9, 0.9], ink_rgb: [0.1, 0.1, 0.1], texture_contrast: contrast, texture_scale_mm: 6.0, specular: 0.1 }
+        Appearance {
+            rgb: [0.9, 0.9, 0.9],
+            ink_rgb: [0.1, 0.1, 0.1],
+            texture_contrast: contrast,
+            texture_scale_mm: 6.0,
+            specular: 0.1,
+        }
     }
 
     fn grey_std(img: &RgbImage) -> f64 {
-        let g: Vec<f64> = img.data.chunks(3).map(|p| p.iter().map(|&v| v as f64).sum::<f64>() / 3.0).collect();
+        let g: Vec<f64> = img
+            .data
+            .chunks(3)
+            .map(|p| p.iter().map(|&v| v as f64).sum::<f64>() / 3.0)
+            .collect();
         let m = g.iter().sum::<f64>() / g.len() as f64;
         (g.iter().map(|v| (v - m).powi(2)).sum::<f64>() / g.len() as f64).sqrt()
     }
@@ -107,7 +129,12 @@ mod tests {
     fn contrast_controls_texture_strength_and_is_deterministic() {
         let low = print_texture(&appearance(0.05), 100.0, 128, 1);
         let high = print_texture(&appearance(0.8), 100.0, 128, 1);
-        assert!(grey_std(&high) > 5.0 * grey_std(&low), "{} vs {}", grey_std(&high), grey_std(&low));
+        assert!(
+            grey_std(&high) > 5.0 * grey_std(&low),
+            "{} vs {}",
+            grey_std(&high),
+            grey_std(&low)
+        );
         assert_eq!(high, print_texture(&appearance(0.8), 100.0, 128, 1));
         assert!(high.to_png().starts_with(&[0x89, b'P', b'N', b'G']));
     }
