@@ -289,7 +289,12 @@ pub fn largest_free_range(free: &[bool]) -> Option<(usize, usize)> {
 
 /// Like [`largest_free_range`], but among the runs within one step of the largest length the one
 /// whose middle roll's approach direction has the largest component along `preferred` wins.
-pub fn preferred_free_range(free: &[bool], rolls_deg: &[f64], frame: &AxisFrame, preferred: &Vector3) -> Option<(usize, usize)> {
+pub fn preferred_free_range(
+    free: &[bool],
+    rolls_deg: &[f64],
+    frame: &AxisFrame,
+    preferred: &Vector3,
+) -> Option<(usize, usize)> {
     let mut runs = Vec::new();
     let mut i = 0;
     while i < free.len() {
@@ -307,7 +312,9 @@ pub fn preferred_free_range(free: &[bool], rolls_deg: &[f64], frame: &AxisFrame,
         let mid = (rolls_deg[r.0] + rolls_deg[r.1]) / 2.0;
         frame.approach(mid.to_radians()).dot(preferred)
     };
-    runs.into_iter().filter(|r| r.1 - r.0 + 1 >= longest).max_by(|a, b| score(a).total_cmp(&score(b)))
+    runs.into_iter()
+        .filter(|r| r.1 - r.0 + 1 >= longest)
+        .max_by(|a, b| score(a).total_cmp(&score(b)))
 }
 
 /// What the sweep found.

@@ -36,6 +36,10 @@ pub struct SensorSettings {
     pub stereo_depth_range_m: (f64, f64),
     /// Stereo registration onto the laser cloud.
     pub icp: IcpSettings,
+    /// Largest correction ICP may make to the calibration, millimetres and degrees: a larger one
+    /// means the clouds did not constrain the registration (for example a laser that sees a single
+    /// flat face) and is rejected; the clouds are then superimposed as calibrated.
+    pub icp_max_correction: (f64, f64),
 }
 
 impl Default for SensorSettings {
@@ -47,6 +51,7 @@ impl Default for SensorSettings {
             sgm: SgmSettings::default(),
             stereo_depth_range_m: (0.45, 1.3),
             icp: IcpSettings::default(),
+            icp_max_correction: (20.0, 2.0),
         }
     }
 }
@@ -75,6 +80,8 @@ pub struct IcpReport {
     pub initial_error_deg: f64,
     /// Iterations run.
     pub iterations: usize,
+    /// False when the correction was implausibly large and not applied.
+    pub accepted: bool,
 }
 
 /// The images of a stereo acquisition (for `--images`).
@@ -243,8 +250,16 @@ pub fn acquire(
             // On failure (too little overlap, for example a laser that sees almost nothing) the
             // clouds are superimposed with the calibration as it is, as the paper's system would.
             if let Ok(result) = register(&s, &l.cloud, &Iso3::identity(), &settings.icp) {
-                s.transform(&result.transform);
-                let (et, er) = pose_error(&result.transform, &correction_truth);
+                let (ct, cr) = pose_error(&Iso3::identity(), &result.transform);
+                let (max_mm, max_deg) = settings.icp_max_correction;
+                let accepted = ct * 1000.0 <= max_mm && cr.to_degrees() <= max_deg;
+                let applied = if accepted {
+                    result.transform
+                } else {
+                    Iso3::identity()
+                };
+                s.transform(&applied);
+                let (et, er) = pose_error(&applied, &correction_truth);
                 icp = Some(IcpReport {
                     translation_error_mm: et * 1000.0,
                     rotation_error_deg: er.to_degrees(),
@@ -252,6 +267,7 @@ pub fn acquire(
                     initial_error_mm: e0_t * 1000.0,
                     initial_error_deg: e0_r.to_degrees(),
                     iterations: result.iterations,
+                    accepted,
                 });
             }
             merged.append(&s);
