@@ -311,7 +311,8 @@ fn gripper_closes_on_boxes_and_stops_at_contact() {
             (opening - w).abs() < 1e-3,
             "w = {w}: pads stopped {opening:.5} m apart"
         );
-        assert!((r.approach_opening_m - (w + gripper.approach_clearance_m)).abs() < 1e-12);
+        let expected = (w + gripper.approach_clearance_m).min(gripper.max_opening_m);
+        assert!((r.approach_opening_m - expected).abs() < 1e-12);
     }
 }
 
@@ -415,8 +416,9 @@ fn a_grasp_three_cm_off_the_object_misses() {
 
 #[test]
 fn pads_landing_on_the_object_are_a_collision_on_approach() {
-    // The plan claims 3 cm but the box is 5 cm wide along the closing axis: the pads hit its top.
-    let model = box_scene(0.05, 0.2);
+    // The plan claims 3 cm but the box is 8 cm wide along the closing axis: the hand opens to
+    // 3 cm + the approach clearance (6 cm) and the pads hit its top.
+    let model = box_scene(0.08, 0.2);
     let r = execute_grasp(
         &model,
         &top_grasp(0.5, 0.03, 0.06),
