@@ -193,6 +193,20 @@ pub fn campaign(
     let mut meta = graspsim::report::RunMeta::new(&spec.name, spec.seed, used_threads, &command);
     meta.explanations = spec.notes.clone();
     let summary = graspsim::report::write_report(&out, &records, &meta)?;
+    // Pictures people want to see, for the first robot trial of each of the first scenes.
+    let mut drawn = std::collections::BTreeSet::new();
+    for t in trials
+        .iter()
+        .filter(|t| t.kind == graspsim::campaign::TrialKind::Robot)
+    {
+        if drawn.len() >= 4 || !drawn.insert(t.scene_name.clone()) {
+            continue;
+        }
+        let stem = format!("{}_{}_{}", t.scene_name.replace('/', "_"), t.modality, t.planner);
+        if let Err(e) = runner.draw_trial_figures(t, &out.join("figures"), &stem) {
+            eprintln!("figure for trial {}: {e}", t.trial);
+        }
+    }
     eprintln!(
         "{} trials in {wall_s:.1} s on {used_threads} threads; wrote {}/{{trials.csv, summary.json, report.md, figures/}}",
         summary.trials,

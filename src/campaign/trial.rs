@@ -243,6 +243,71 @@ impl<'a> TrialRunner<'a> {
         });
     }
 
+    /// Pictures of one trial for people, into `dir`: the plan drawn on the cloud as in the paper's
+    /// Fig. 6-8 (`<stem>_plan.png`) and the left camera image with the planned grasp points and
+    /// axis drawn on it (`<stem>_camera.png`). Uses the cached cloud and plan (computed if needed).
+    ///
+    /// # Errors
+    /// The trial's harness failed (message), or a file could not be written.
+    pub fn draw_trial_figures(
+        &self,
+        spec: &TrialSpec,
+        dir: &std::path::Path,
+        stem: &str,
+    ) -> Result<(), String> {
+        let compiled = self.scene(spec)?;
+        let sensed = self.sensed(spec, &compiled)?;
+        let plan = self.plan(spec, &sensed)?;
+        std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+        crate::report::plan_figure::draw_plan_figure(
+            &sensed.cloud,
+            &plan,
+            &self.models.gripper,
+            &dir.join(format!("{stem}_plan.png")),
+        )
+        .map_err(|e| e.to_string())?;
+        let mut data = crate::exec::settle::settled_data(&compiled.model, &self.exec.home_q, 0.3)?;
+        let (w, h) = (self.models.world.stereo.width, self.models.world.stereo.height);
+        let views = crate::sensor::stereo::render_views(&mut data, &["stereo_left"], w, h)
+            .map_err(|e| e.to_string())?;
+        let view = &views[0];
+        let cv = crate::sensor::stereo::mujoco_camera_frame(&view.camera_pose);
+        let intrinsics =
+            crate::sensor::stereo::PinholeIntrinsics::from_fovy(w, h, view.fovy_rad.to_degrees())
+                .map_err(|e| e.to_string())?;
+        let mut rgb = view.rgb.clone();
+        let project = |p: &Point3| intrinsics.project(&(cv.inverse() * p));
+        for o in &plan.objects {
+            let colour = if o.grasp.feasible {
+                [40, 230, 40]
+            } else {
+                [230, 40, 40]
+            };
+            if let (Some(a), Some(b)) = (project(&o.grasp.p1), project(&o.grasp.p2)) {
+                for i in 0..=100 {
+                    let t = i as f64 / 100.0;
+                    paint(
+                        &mut rgb,
+                        w,
+                        h,
+                        a.x + t * (b.x - a.x),
+                        a.y + t * (b.y - a.y),
+                        1,
+                        colour,
+                    );
+                }
+                paint(&mut rgb, w, h, a.x, a.y, 4, colour);
+                paint(&mut rgb, w, h, b.x, b.y, 4, colour);
+            }
+            if let Some(c) = project(&o.centre) {
+                paint(&mut rgb, w, h, c.x, c.y, 3, [250, 230, 20]);
+            }
+        }
+        let path = dir.join(format!("{stem}_camera.png"));
+        image::save_buffer(&path, &rgb, w as u32, h as u32, image::ExtendedColorType::Rgb8)
+            .map_err(|e| format!("{}: {e}", path.display()))
+    }
+
     /// Runs one trial. Never panics on its own account; a harness failure becomes `crashed`.
     pub fn run(&self, spec: &TrialSpec) -> TrialRecord {
         match self.try_run(spec) {
@@ -337,4 +402,17 @@ pub fn match_object<'p>(objects: &'p [ObjectPlan], scene: &Scene, name: &str) ->
         .map(|o| (flat(&best.0.centre) - truth(o)).norm())
         .fold(f64::INFINITY, f64::min);
     (best.1 <= nearest_other).then_some(best.0)
+}
+
+/// Paints a filled square of half-size `r` pixels at (x, y) into an RGB image.
+fn paint(rgb: &mut [u8], w: usize, h: usize, x: f64, y: f64, r: i64, colour: [u8; 3]) {
+    let (cx, cy) = (x.round() as i64, y.round() as i64);
+    for yy in cy - r..=cy + r {
+        for xx in cx - r..=cx + r {
+            if xx >= 0 && yy >= 0 && (xx as usize) < w && (yy as usize) < h {
+                let i = 3 * (yy as usize * w + xx as usize);
+                rgb[i..i + 3].copy_from_slice(&colour);
+            }
+        }
+    }
 }
