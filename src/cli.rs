@@ -113,18 +113,17 @@ pub fn plan(
     figure: Option<&Path>,
     planner: &str,
 ) -> Result<()> {
-    use graspsim::grasp::planner::{
-        CentroidAxisPlanner, GraspPlanner, PaperPlanner, PlannerSettings, plan_to_json,
-    };
+    use graspsim::grasp::planner::{PLANNER_NAMES, PlannerSettings, plan_to_json, planner_by_name};
     let gripper = graspsim::grasp::GripperSpec::load(gripper_path)?;
     let options = graspsim::io::ReadOptions {
         drop_non_finite: true,
     };
     let cloud = graspsim::io::read_cloud_with(cloud_path, &options)?;
-    let planner: Box<dyn GraspPlanner> = match planner {
-        "paper" => Box::new(PaperPlanner::new(PlannerSettings::default())),
-        "centroid_axis" => Box::new(CentroidAxisPlanner::new(PlannerSettings::default())),
-        other => anyhow::bail!("--planner: expected paper or centroid_axis, found `{other}`"),
+    let Some(planner) = planner_by_name(planner, PlannerSettings::default()) else {
+        anyhow::bail!(
+            "--planner: expected one of {}, found `{planner}`",
+            PLANNER_NAMES.join(", ")
+        );
     };
     let plan = planner
         .plan(&cloud, &gripper)

@@ -14,7 +14,7 @@ use crate::cloud::PointCloud;
 use crate::exec::Outcome;
 use crate::exec::trial::{TrialSettings, execute_grasp};
 use crate::grasp::plan::{GraspPlan, ObjectPlan};
-use crate::grasp::planner::{CentroidAxisPlanner, GraspPlanner, PaperPlanner, PlannerSettings};
+use crate::grasp::planner::{GraspPlanner, PLANNER_NAMES, PlannerSettings, planner_by_name};
 use crate::math::{Point3, Vector3};
 use crate::segment::TableModel;
 use crate::segment::plane::Plane;
@@ -25,9 +25,6 @@ use crate::world::{CompiledScene, Models, Scene};
 use std::cell::RefCell;
 use std::collections::BTreeMap;
 use std::sync::{Arc, OnceLock};
-
-/// Names of the planners a campaign may use.
-pub const PLANNERS: [&str; 2] = ["paper", "centroid_axis"];
 
 /// A planner by name, with settings suited to the modality: the laser does not see the blue
 /// table, so its planner is given the table plane the lab is calibrated to (z = 0, as the paper's
@@ -45,11 +42,7 @@ pub fn planner_for(name: &str, modality: Modality) -> Option<Box<dyn GraspPlanne
         }),
         Modality::Stereo | Modality::Both => TableModel::Detect,
     };
-    match name {
-        "paper" => Some(Box::new(PaperPlanner::new(settings))),
-        "centroid_axis" => Some(Box::new(CentroidAxisPlanner::new(settings))),
-        _ => None,
-    }
+    planner_by_name(name, settings)
 }
 
 /// What one acquisition left for the planners.
@@ -183,7 +176,7 @@ impl<'a> TrialRunner<'a> {
                 format!(
                     "unknown planner `{}` (known: {})",
                     spec.planner,
-                    PLANNERS.join(", ")
+                    PLANNER_NAMES.join(", ")
                 )
             })?;
             planner

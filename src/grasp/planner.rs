@@ -482,6 +482,19 @@ fn quat_wxyz(q: &nalgebra::UnitQuaternion<f64>) -> serde_json::Value {
 /// in degrees, lengths in metres. Keys: `objects[{id, n_points, centre, bbox, top_plane, hull,
 /// grasp{p1, p2, axis, tcp, roll_deg, width_m, approach, free_range_deg, centre_shift_m, feasible,
 /// reason}}]`, `table{normal, offset}` (or null), `timings_ms{filter, smooth, mesh, segmentation,
+/// The names of the planners shipped with graspsim (as used in campaign files and `graspsim plan`).
+pub const PLANNER_NAMES: [&str; 2] = ["paper", "centroid_axis"];
+
+/// A shipped planner by name (see [`PLANNER_NAMES`]) with the given settings; `None` for an
+/// unknown name.
+pub fn planner_by_name(name: &str, settings: PlannerSettings) -> Option<Box<dyn GraspPlanner>> {
+    match name {
+        "paper" => Some(Box::new(PaperPlanner::new(settings))),
+        "centroid_axis" => Some(Box::new(CentroidAxisPlanner::new(settings))),
+        _ => None,
+    }
+}
+
 /// grasp_points, grasp_angle, overall}`.
 pub fn plan_to_json(plan: &GraspPlan) -> serde_json::Value {
     use serde_json::json;

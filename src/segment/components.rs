@@ -1,21 +1,25 @@
 //! Connected components of a triangle mesh (the paper's "we look at connected triangles and
 //! separate objects"): union-find over the vertices of each triangle.
 
-/// Disjoint-set forest with path halving and union by size.
-struct UnionFind {
+/// Disjoint-set forest with path halving and union by size (over mesh vertices here, and over
+/// components where the segmentation merges parts of one object).
+#[derive(Debug, Clone)]
+pub struct UnionFind {
     parent: Vec<u32>,
     size: Vec<u32>,
 }
 
 impl UnionFind {
-    fn new(n: usize) -> Self {
+    /// `n` singleton sets.
+    pub fn new(n: usize) -> Self {
         UnionFind {
             parent: (0..n as u32).collect(),
             size: vec![1; n],
         }
     }
 
-    fn find(&mut self, mut x: u32) -> u32 {
+    /// The root of `x`.
+    pub fn find(&mut self, mut x: u32) -> u32 {
         while self.parent[x as usize] != x {
             let grand = self.parent[self.parent[x as usize] as usize];
             self.parent[x as usize] = grand;
@@ -24,7 +28,8 @@ impl UnionFind {
         x
     }
 
-    fn union(&mut self, a: u32, b: u32) {
+    /// Joins the sets of `a` and `b`.
+    pub fn union(&mut self, a: u32, b: u32) {
         let (mut ra, mut rb) = (self.find(a), self.find(b));
         if ra == rb {
             return;
@@ -34,6 +39,23 @@ impl UnionFind {
         }
         self.parent[rb as usize] = ra;
         self.size[ra as usize] += self.size[rb as usize];
+    }
+
+    /// Concatenates the index lists of each set (`components` has one list per element): every
+    /// list sorted ascending, the lists ordered by their smallest index, empty ones dropped — so the
+    /// result does not depend on which element became a root.
+    pub fn merge(mut self, components: Vec<Vec<usize>>) -> Vec<Vec<usize>> {
+        let mut merged: Vec<Vec<usize>> = vec![Vec::new(); self.parent.len()];
+        for (c, comp) in components.into_iter().enumerate() {
+            let r = self.find(c as u32) as usize;
+            merged[r].extend(comp);
+        }
+        let mut out: Vec<Vec<usize>> = merged.into_iter().filter(|c| !c.is_empty()).collect();
+        for c in &mut out {
+            c.sort_unstable();
+        }
+        out.sort_by_key(|c| c[0]);
+        out
     }
 }
 

@@ -224,14 +224,7 @@ pub fn merge_stacked(
             )
         })
         .collect();
-    let mut parent: Vec<usize> = (0..n_comp).collect();
-    fn root(parent: &mut [usize], mut x: usize) -> usize {
-        while parent[x] != x {
-            parent[x] = parent[parent[x]];
-            x = parent[x];
-        }
-        x
-    }
+    let mut groups = super::components::UnionFind::new(n_comp);
     for a in 0..n_comp {
         for b in a + 1..n_comp {
             let (ba, bb) = (boxes[a], boxes[b]);
@@ -254,24 +247,11 @@ pub fn merge_stacked(
             };
             let need = (overlap_fraction * components[small].len() as f64).ceil() as usize;
             if inside(&components[small], &hulls[large]) >= need.max(1) {
-                let (ra, rb) = (root(&mut parent, a), root(&mut parent, b));
-                if ra != rb {
-                    parent[ra.max(rb)] = ra.min(rb);
-                }
+                groups.union(a as u32, b as u32);
             }
         }
     }
-    let mut merged: Vec<Vec<usize>> = vec![Vec::new(); n_comp];
-    for (c, comp) in components.into_iter().enumerate() {
-        let r = root(&mut parent, c);
-        merged[r].extend(comp);
-    }
-    let mut out: Vec<Vec<usize>> = merged.into_iter().filter(|c| !c.is_empty()).collect();
-    for c in &mut out {
-        c.sort_unstable();
-    }
-    out.sort_by_key(|c| c[0]);
-    out
+    groups.merge(components)
 }
 
 #[cfg(test)]

@@ -396,14 +396,7 @@ fn merge_close_components(
     let Some(grid) = crate::cloud::grid::PointGrid::new(&member_points, max_edge_m) else {
         return components;
     };
-    let mut parent: Vec<usize> = (0..n_comp).collect();
-    fn root(parent: &mut [usize], mut x: usize) -> usize {
-        while parent[x] != x {
-            parent[x] = parent[parent[x]];
-            x = parent[x];
-        }
-        x
-    }
+    let mut groups = components::UnionFind::new(n_comp);
     let mut near = Vec::new();
     for (c, comp) in components
         .iter()
@@ -415,25 +408,12 @@ fn merge_close_components(
             for &j in &near {
                 let other = label[members[j]];
                 if other != c {
-                    let (ra, rb) = (root(&mut parent, c), root(&mut parent, other));
-                    if ra != rb {
-                        parent[ra.max(rb)] = ra.min(rb);
-                    }
+                    groups.union(c as u32, other as u32);
                 }
             }
         }
     }
-    let mut merged: Vec<Vec<usize>> = vec![Vec::new(); n_comp];
-    for (c, comp) in components.into_iter().enumerate() {
-        let r = root(&mut parent, c);
-        merged[r].extend(comp);
-    }
-    let mut out: Vec<Vec<usize>> = merged.into_iter().filter(|c| !c.is_empty()).collect();
-    for c in &mut out {
-        c.sort_unstable();
-    }
-    out.sort_by_key(|c| c[0]);
-    out
+    groups.merge(components)
 }
 
 /// Milliseconds since `t`.

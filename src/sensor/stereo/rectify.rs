@@ -410,10 +410,7 @@ pub fn rgb_to_gray(rgb: &[u8], width: usize, height: usize) -> Result<Vec<u8>, S
             found: rgb.len(),
         });
     }
-    Ok(rgb
-        .chunks_exact(3)
-        .map(|p| ((77 * p[0] as u32 + 150 * p[1] as u32 + 29 * p[2] as u32 + 128) >> 8) as u8)
-        .collect())
+    Ok(super::render::to_gray(rgb))
 }
 
 #[cfg(test)]
