@@ -7,16 +7,17 @@
 #   2. `cargo build --release`;
 #   3. input clouds made by graspsim itself (`graspsim scan SCENE --sensor both`), plus the real
 #      HAF table cloud from ../shared/data/real/haf_grasping/ when it is there;
-#   4. per cloud: graspsim's time is `timings_ms.overall` of `graspsim plan CLOUD --out PLAN.json`
-#      (the planner call alone: process start, reading the cloud and writing the JSON are not in
-#      it), median of RUNS runs; Open3D's time is the sum of the steps timed by
-#      benches/open3d_peer.py (reading the file not included either), median of RUNS runs;
+#   4. per cloud: graspsim's time is the planner's own `timings_ms.overall` (what `graspsim plan`
+#      reports in PLAN.json), median of RUNS runs after one warm-up, all in one process
+#      (benches/plan_files.rs; reading the cloud is not timed); Open3D's time is the sum of the
+#      steps timed by benches/open3d_peer.py in one process (reading the file not included
+#      either), median of RUNS runs;
 #   5. a table: cloud, points, graspsim ms, open3d ms, ratio = open3d / graspsim (> 1: graspsim is
 #      faster), then the per-step medians of both.
 #
 # Threads: nothing is pinned. Open3D uses its OpenMP pool (all cores unless OMP_NUM_THREADS is set);
-# graspsim's `plan` leaves rayon's default pool as it is (all cores unless RAYON_NUM_THREADS is
-# set), but at the time of writing no stage of the planner runs in parallel: it uses one core.
+# graspsim uses rayon's default pool (all cores unless RAYON_NUM_THREADS is set): the filter and
+# the smoothing run by chunks of grid cells, stages 3 and 4 by object and by centre shift.
 # Open3D does less than graspsim here (no grasp-angle sweep, no gripper checks, no MLS
 # projection): see the docstring of benches/open3d_peer.py for what each step stands in for.
 #
@@ -99,23 +100,11 @@ else
 fi
 
 # --- 4. timing ---------------------------------------------------------------------------------
-# graspsim: RUNS plans, one JSON per run; prints {"overall": median, stage: median, ...}.
+# graspsim: the plan_files bench binary reads the cloud once and plans it RUNS times in one warm
+# process (as the Open3D script runs its steps), printing one JSON line with the stage medians.
 graspsim_times() {
-    local cloud="$1" name="$2" i plans=()
-    for ((i = 1; i <= RUNS; i++)); do
-        local plan="$OUT/plan_${name}_$i.json"
-        "$BIN" plan "$cloud" --out "$plan" 2>>"$OUT/graspsim.log" ||
-            die "graspsim plan $cloud failed (see $OUT/graspsim.log)"
-        plans+=("$plan")
-    done
-    "$PY" - "${plans[@]}" <<'EOF'
-import json, statistics, sys
-runs = [json.load(open(p)) for p in sys.argv[1:]]
-keys = list(runs[0]["timings_ms"])
-out = {k: statistics.median(r["timings_ms"][k] for r in runs) for k in keys}
-out["objects"] = len(runs[0]["objects"])
-print(json.dumps(out))
-EOF
+    RUNS="$RUNS" cargo bench --quiet --bench plan_files -- "$1" 2>>"$OUT/graspsim.log" ||
+        die "cargo bench --bench plan_files -- $1 failed (see $OUT/graspsim.log)"
 }
 
 results="$OUT/results.jsonl"

@@ -599,6 +599,40 @@ fn plans_are_deterministic_and_planners_share_the_front_end() {
 }
 
 #[test]
+fn plans_do_not_depend_on_the_thread_count() {
+    // The parallel stages (filter, smoothing, stage 3 shifts, objects) gather their results in
+    // order: 1, 2 and 5 threads give the same plan, on a synthetic scene and on a real cloud.
+    let real = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../shared/data/real/haf_grasping/table1_mult_obj_rcs_1428580506606673.pcd");
+    let real = graspsim::io::read_cloud_with(
+        &real,
+        &graspsim::io::ReadOptions {
+            drop_non_finite: true,
+        },
+    )
+    .expect("the real haf_grasping cloud in ../shared/data");
+    let clouds = [
+        graspsim::cloud::synthetic::synthetic_table_scene(120_000, 3).0,
+        real,
+    ];
+    let g = GripperSpec::default_hand();
+    for cloud in &clouds {
+        let plans: Vec<GraspPlan> = [1, 2, 5]
+            .iter()
+            .map(|&n| {
+                let pool = rayon::ThreadPoolBuilder::new().num_threads(n).build().unwrap();
+                pool.install(|| PaperPlanner::default().plan(cloud, &g).unwrap())
+            })
+            .collect();
+        assert!(!plans[0].objects.is_empty());
+        for p in &plans[1..] {
+            assert_eq!(p.objects, plans[0].objects);
+            assert_eq!(p.table, plans[0].table);
+        }
+    }
+}
+
+#[test]
 fn plan_json_has_the_documented_shape() {
     let solid = Solid::Box {
         x: 0.0,

@@ -10,8 +10,9 @@
 //! points; an isolated outlier stays isolated after down-sampling, so it is removed all the same.
 
 use crate::cloud::PointCloud;
-use crate::cloud::grid::{self, PointGrid, dist2, insert_best, is_finite_point};
+use crate::cloud::grid::{self, GatheredBlock, PointGrid, dist2, insert_best, is_finite_point};
 use crate::math::Point3;
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 /// An axis-aligned box in the cloud's frame, metres (`min` ≤ `max` per axis; a box with
@@ -89,27 +90,42 @@ pub fn voxel_downsample_indices(points: &[Point3], voxel_m: f64) -> Vec<usize> {
         return finite_indices(points);
     }
     let mut keep = vec![false; points.len()];
-    let mut count = 0usize;
-    grid::for_each_cell_group(points, voxel_m, |group| {
-        let first = points[group[0] as usize];
-        let mut sum = nalgebra::Vector3::<f64>::zeros();
-        for &i in group {
-            sum += points[i as usize] - first;
-        }
-        let centroid = first + sum / group.len() as f64;
-        let mut best = (f64::INFINITY, group[0]);
-        for &i in group {
-            let d = (points[i as usize] - centroid).norm_squared();
-            if d < best.0 {
-                best = (d, i);
+    match grid::cell_groups(points, voxel_m) {
+        Some((order, starts)) => {
+            // Voxels in parallel; each yields its representative, in voxel order.
+            let chosen: Vec<u32> = starts
+                .par_windows(2)
+                .with_min_len(1024)
+                .map(|w| voxel_representative(points, &order[w[0] as usize..w[1] as usize]))
+                .collect();
+            for i in chosen {
+                keep[i as usize] = true;
             }
         }
-        keep[best.1 as usize] = true;
-        count += 1;
-    });
-    let mut out = Vec::with_capacity(count);
-    out.extend((0..points.len()).filter(|&i| keep[i]));
-    out
+        None => grid::for_each_cell_group(points, voxel_m, |group| {
+            keep[voxel_representative(points, group) as usize] = true;
+        }),
+    }
+    (0..points.len()).filter(|&i| keep[i]).collect()
+}
+
+/// The point of a voxel's `group` (indices into `points`, ascending) nearest the group's centroid
+/// (ties: the lower index).
+fn voxel_representative(points: &[Point3], group: &[u32]) -> u32 {
+    let first = points[group[0] as usize];
+    let mut sum = nalgebra::Vector3::<f64>::zeros();
+    for &i in group {
+        sum += points[i as usize] - first;
+    }
+    let centroid = first + sum / group.len() as f64;
+    let mut best = (f64::INFINITY, group[0]);
+    for &i in group {
+        let d = (points[i as usize] - centroid).norm_squared();
+        if d < best.0 {
+            best = (d, i);
+        }
+    }
+    best.1
 }
 
 /// Statistical outlier removal as in PCL: for each finite point the mean distance to its `k`
@@ -162,77 +178,136 @@ const SOR_CAP_CELLS: usize = 2;
 /// `cap_cells` grid cells; NaN for non-finite points.
 ///
 /// Batched per grid cell: the 3×3×3 block of a cell is looked up once for all its points; each
-/// point's candidates within one cell size are found by [`PointGrid::distances_within`] (single
-/// precision, four at a time) and the k + 1 smallest kept (the point itself among them, at
-/// distance 0). When fewer than k + 1 lie within one cell (the block no longer certifies the k-th
-/// distance) the point falls back to an exact ring search in double precision.
+/// point's candidates within the radius that the block covers ([`PointGrid::block_radius`], one
+/// to one and a half cells) are found by [`PointGrid::distances_within`] (single precision, four
+/// at a time) and the k + 1 smallest kept (the point itself among them, at distance 0). When fewer
+/// than k + 1 lie within that radius (the block no longer certifies the k-th distance) the point falls back to an exact ring search in double precision. Runs on rayon's
+/// current pool, chunks of cells in parallel; the result does not depend on the thread count.
 fn mean_knn_distances(points: &[Point3], grid: &PointGrid, k: usize, cap_cells: usize) -> Vec<f64> {
     let mut out = vec![f64::NAN; points.len()];
-    let pos = grid.slot_positions();
     let idx = grid.slot_indices();
-    let cell = grid.cell_m();
-    let cap = cap_cells as f64 * cell;
-    let certified2 = (cell * cell) as f32;
-    let mut ranges = Vec::with_capacity(9);
-    let mut ring = Vec::with_capacity(64);
-    let mut d2: Vec<f32> = Vec::new();
-    let mut best: Vec<(f64, usize)> = Vec::with_capacity(k + 1);
-    let mut near: Vec<f32> = Vec::new();
-    for c in 0..grid.num_cells() {
-        grid.cell_block(c, 1, &mut ranges);
-        // Neighbouring points have similar k-th distances: candidates beyond 1.3 times the
-        // previous point's are set aside before the selection (unless too few remain).
-        let mut hint2 = f32::INFINITY;
-        for s in grid.cell_slots(c) {
-            // Candidates within one cell: if at least k + 1 (the point itself among them, at
-            // distance 0), the k nearest are certified to be among them.
-            let m = grid.distances_within(&ranges, grid.offset_of(&pos[s]), certified2, &mut d2);
-            if m > k {
-                if near.len() < m {
-                    near.resize(m, 0.0);
-                }
-                let mut j = 0;
-                for &d in &d2[..m] {
-                    near[j] = d;
-                    j += (d <= hint2) as usize;
-                }
-                let pool = if j > k { &mut near[..j] } else { &mut d2[..m] };
-                let (sum, kth2) = sum_sqrt_smallest(pool, k + 1);
-                hint2 = kth2 * 1.69;
-                // All within one cell, below the cap.
-                out[idx[s] as usize] = sum / k as f64;
-                continue;
+    // Cells are independent: chunks of cells run in parallel, each writing the values of its own
+    // slots (contiguous, in slot order), so the result does not depend on the thread count.
+    let per_slot: Vec<Vec<f64>> = grid
+        .cell_chunks(POINTS_PER_TASK)
+        .into_par_iter()
+        .map(|cells| {
+            let mut scratch = KnnScratch::new(k);
+            let slots = grid.cell_slots(cells.start).start..grid.cell_slots(cells.end - 1).end;
+            let mut values = Vec::with_capacity(slots.len());
+            for c in cells {
+                knn_means_of_cell(grid, c, k, cap_cells, &mut scratch, &mut values);
             }
-            // Sparse neighbourhood: exact search over rings of cells.
-            let q = Point3::new(pos[s][0], pos[s][1], pos[s][2]);
-            best.clear();
-            for r in &ranges {
-                for t in r.clone() {
-                    if t != s {
-                        insert_best(&mut best, k, (dist2(&pos[t], &q), t));
-                    }
-                }
-            }
-            // Certified radius after visiting rings 0..=r is r cells.
-            let mut reached = 1;
-            let last_ring = cap_cells.min(grid.span_cells());
-            while reached < last_ring
-                && !(best.len() == k && best[k - 1].0 <= (reached as f64 * cell).powi(2))
-            {
-                reached += 1;
-                grid.cell_ring(c, reached, &mut ring);
-                for r in &ring {
-                    for t in r.clone() {
-                        insert_best(&mut best, k, (dist2(&pos[t], &q), t));
-                    }
-                }
-            }
-            let total: f64 =
-                best.iter().map(|e| e.0.sqrt().min(cap)).sum::<f64>() + (k - best.len()) as f64 * cap;
-            out[idx[s] as usize] = total / k as f64;
-        }
+            values
+        })
+        .collect();
+    for (s, v) in per_slot.into_iter().flatten().enumerate() {
+        out[idx[s] as usize] = v;
     }
     out
+}
+
+/// Points per parallel task of the neighbour loops (enough work to pay for a task, small enough to
+/// balance two to sixteen threads on a table scene).
+pub(crate) const POINTS_PER_TASK: usize = 512;
+
+/// Scratch buffers of one task of [`mean_knn_distances`].
+struct KnnScratch {
+    ranges: Vec<std::ops::Range<usize>>,
+    block: GatheredBlock,
+    ring: Vec<std::ops::Range<usize>>,
+    d2: Vec<f32>,
+    best: Vec<(f64, usize)>,
+    near: Vec<f32>,
+}
+
+impl KnnScratch {
+    fn new(k: usize) -> Self {
+        KnnScratch {
+            ranges: Vec::with_capacity(9),
+            block: GatheredBlock::default(),
+            ring: Vec::with_capacity(64),
+            d2: Vec::new(),
+            best: Vec::with_capacity(k + 1),
+            near: Vec::new(),
+        }
+    }
+}
+
+/// Appends to `values` the capped mean k-nearest distance of every point of cell `c`, in slot
+/// order (see [`mean_knn_distances`]).
+fn knn_means_of_cell(
+    grid: &PointGrid,
+    c: usize,
+    k: usize,
+    cap_cells: usize,
+    scratch: &mut KnnScratch,
+    values: &mut Vec<f64>,
+) {
+    let pos = grid.slot_positions();
+    let cell = grid.cell_m();
+    let cap = cap_cells as f64 * cell;
+    let KnnScratch {
+        ranges,
+        block,
+        ring,
+        d2,
+        best,
+        near,
+    } = scratch;
+    grid.cell_block(c, 1, ranges);
+    grid.gather(ranges, block);
+    // Neighbouring points have similar k-th distances: candidates beyond 1.3 times the
+    // previous point's are set aside before the selection (unless too few remain).
+    let mut hint2 = f32::INFINITY;
+    for s in grid.cell_slots(c) {
+        // Candidates within the block's radius: if at least k + 1 (the point itself among them,
+        // at distance 0), the k nearest are certified to be among them.
+        let q = grid.offset_of(&pos[s]);
+        let certified2 = grid.block_radius(q).powi(2) as f32;
+        let m = block.distances_within(q, certified2, d2);
+        if m > k {
+            if near.len() < m {
+                near.resize(m, 0.0);
+            }
+            let mut j = 0;
+            for &d in &d2[..m] {
+                near[j] = d;
+                j += (d <= hint2) as usize;
+            }
+            let pool = if j > k { &mut near[..j] } else { &mut d2[..m] };
+            let (sum, kth2) = sum_sqrt_smallest(pool, k + 1);
+            hint2 = kth2 * 1.69;
+            // All within one cell, below the cap.
+            values.push(sum / k as f64);
+            continue;
+        }
+        // Sparse neighbourhood: exact search over rings of cells.
+        let q = Point3::new(pos[s][0], pos[s][1], pos[s][2]);
+        best.clear();
+        for r in ranges.iter() {
+            for t in r.clone() {
+                if t != s {
+                    insert_best(best, k, (dist2(&pos[t], &q), t));
+                }
+            }
+        }
+        // Certified radius after visiting rings 0..=r is r cells.
+        let mut reached = 1;
+        let last_ring = cap_cells.min(grid.span_cells());
+        while reached < last_ring && !(best.len() == k && best[k - 1].0 <= (reached as f64 * cell).powi(2)) {
+            reached += 1;
+            grid.cell_ring(c, reached, ring);
+            for r in ring.iter() {
+                for t in r.clone() {
+                    insert_best(best, k, (dist2(&pos[t], &q), t));
+                }
+            }
+        }
+        let total: f64 =
+            best.iter().map(|e| e.0.sqrt().min(cap)).sum::<f64>() + (k - best.len()) as f64 * cap;
+        values.push(total / k as f64);
+    }
 }
 
 /// Sum of the square roots of the `j` smallest values of `d2` (all of them when fewer) and the
@@ -271,14 +346,16 @@ fn sum_sqrt_smallest(d2: &mut [f32], j: usize) -> (f64, f32) {
 /// `cloud.points` of the survivors, ascending.
 pub fn filter(cloud: &PointCloud, settings: &FilterSettings) -> Vec<usize> {
     let points = &cloud.points;
+    let voxel = settings.voxel_size_m > 0.0 && settings.voxel_size_m.is_finite();
+    let subset = |kept: &[usize]| -> Vec<Point3> { kept.iter().map(|&i| points[i]).collect() };
     let mut kept: Vec<usize> = match &settings.crop {
         Some(aabb) => crop_indices(points, aabb),
+        // The voxel filter drops non-finite points itself: no separate pass over the cloud.
+        None if voxel => Vec::new(),
         None => finite_indices(points),
     };
-    let full = kept.len() == points.len();
-    let subset = |kept: &[usize]| -> Vec<Point3> { kept.iter().map(|&i| points[i]).collect() };
-    if settings.voxel_size_m > 0.0 && settings.voxel_size_m.is_finite() {
-        kept = if full {
+    if voxel {
+        kept = if settings.crop.is_none() || kept.len() == points.len() {
             voxel_downsample_indices(points, settings.voxel_size_m)
         } else {
             let sub = subset(&kept);

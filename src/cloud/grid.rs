@@ -20,6 +20,7 @@
 
 use crate::math::Point3;
 use glamx::Vec4;
+use rayon::prelude::*;
 use std::ops::Range;
 
 /// Largest relative cell coordinate per axis (21 bits, so a linear key fits 63 bits).
@@ -161,12 +162,22 @@ impl SortedCells {
         let index_bits = 64 - (n as u64).leading_zeros();
         let key_bits = frame.key_bits();
         if key_bits + index_bits <= 64 {
-            let mut values = Vec::with_capacity(n);
-            for (i, p) in points[..n].iter().enumerate() {
-                if is_finite_point(p) {
-                    values.push((frame.key(frame.clamped(p)) << index_bits) | i as u64);
-                }
-            }
+            // Keys in parallel (rayon keeps the order), in index order.
+            // (An indexed map writes in place; non-finite points are marked and removed after.)
+            let mut values: Vec<u64> = points[..n]
+                .par_iter()
+                .enumerate()
+                .with_min_len(8192)
+                .map(|(i, p)| {
+                    if is_finite_point(p) {
+                        (frame.key(frame.clamped(p)) << index_bits) | i as u64
+                    } else {
+                        u64::MAX
+                    }
+                })
+                .collect();
+            // No packed value is all ones: the index bits hold at most n - 1 < 2^index_bits - 1.
+            values.retain(|&v| v != u64::MAX);
             // Values are built in index order and the sort is stable, so sorting the key bits
             // alone leaves equal keys in index order.
             radix_sort(&mut values, index_bits, key_bits);
@@ -243,6 +254,36 @@ fn radix_sort(values: &mut Vec<u64>, lo_bit: u32, n_bits: u32) {
         }
         std::mem::swap(values, &mut tmp);
     }
+}
+
+/// The finite points grouped by the cell of side `cell_m` they fall in: point indices ordered by
+/// cell key (ascending within a cell) and the start of each cell's run in them (plus the total at
+/// the end), as [`for_each_cell_group`] visits them. `None` when `cell_m` is not a positive finite
+/// number, no point is finite, or the cloud is too wide for exact cell keys (use
+/// [`for_each_cell_group`] then).
+pub(crate) fn cell_groups(points: &[Point3], cell_m: f64) -> Option<(Vec<u32>, Vec<u32>)> {
+    if !(cell_m.is_finite() && cell_m > 0.0) {
+        return None;
+    }
+    let frame = CellFrame::of(points, 1.0 / cell_m)?;
+    if !frame.exact {
+        return None;
+    }
+    let SortedCells::Packed { values, shift } = SortedCells::build(points, &frame) else {
+        return None;
+    };
+    let mask = (1u64 << shift) - 1;
+    let mut starts = Vec::new();
+    let mut current = u64::MAX;
+    for (i, v) in values.iter().enumerate() {
+        if v >> shift != current {
+            current = v >> shift;
+            starts.push(i as u32);
+        }
+    }
+    starts.push(values.len() as u32);
+    let order = values.iter().map(|v| (v & mask) as u32).collect();
+    Some((order, starts))
 }
 
 /// Calls `f` with the indices of each group of finite points that share a cell of side `cell_m`
@@ -461,6 +502,45 @@ impl PointGrid {
     /// (`cell < num_cells()`).
     pub fn cell_slots(&self, cell: usize) -> Range<usize> {
         self.cell_start[cell] as usize..self.cell_start[cell + 1] as usize
+    }
+
+    /// Consecutive runs of occupied cells holding at least `points_per_chunk` points each (the
+    /// last run may hold fewer), covering every cell once, in cell order: the units of work of the
+    /// parallel neighbour loops. Each run's slots are contiguous, so results gathered per run in
+    /// slot order and concatenated are in slot order.
+    pub fn cell_chunks(&self, points_per_chunk: usize) -> Vec<Range<usize>> {
+        let target = points_per_chunk.max(1);
+        let mut chunks = Vec::with_capacity(self.len() / target + 1);
+        let mut start = 0;
+        for c in 0..self.num_cells() {
+            if (self.cell_start[c + 1] - self.cell_start[start]) as usize >= target {
+                chunks.push(start..c + 1);
+                start = c + 1;
+            }
+        }
+        if start < self.num_cells() {
+            chunks.push(start..self.num_cells());
+        }
+        chunks
+    }
+
+    /// The radius around `q` (an offset as from [`Self::offset_of`], metres) inside which every
+    /// stored point lies in the 3×3×3 block of q's cell: one cell plus q's distance to the nearest
+    /// face of its own cell, less 1 µm for the single-precision offsets. One cell when cells are
+    /// shared (a cloud wider than the key range), where the faces are not known.
+    #[inline]
+    pub fn block_radius(&self, q: [f32; 3]) -> f64 {
+        let cell = self.cell_m;
+        if !self.frame.is_some_and(|f| f.exact) {
+            return cell;
+        }
+        let mut margin = f64::INFINITY;
+        for v in q {
+            let t = v as f64 / cell;
+            let frac = t - floor_i64(t) as f64;
+            margin = margin.min(frac.min(1.0 - frac));
+        }
+        cell + (margin * cell - 1e-6).clamp(0.0, 0.5 * cell)
     }
 
     /// Point positions in slot order (cell by cell), metres.
@@ -814,6 +894,132 @@ pub struct OffsetsWithin {
     pub z: Vec<f32>,
     /// Squared distances from the query, m².
     pub d2: Vec<f32>,
+}
+
+/// The points of a block of cells copied into one contiguous single-precision buffer (offsets
+/// from the grid's origin, structure of arrays, padded with far-away points to a multiple of four),
+/// so that the queries of all the points of one cell scan it without per-cell-row overhead. The
+/// entries keep the order of the slot ranges they were gathered from.
+#[derive(Debug, Clone, Default)]
+pub struct GatheredBlock {
+    x: Vec<f32>,
+    y: Vec<f32>,
+    z: Vec<f32>,
+    n: usize,
+}
+
+/// Coordinate of the padding entries: far beyond any query bound, finite so that squared
+/// distances stay finite (never NaN) in single precision.
+const FAR_AWAY: f32 = 1.0e15;
+
+impl GatheredBlock {
+    /// Number of gathered points (padding excluded).
+    pub fn len(&self) -> usize {
+        self.n
+    }
+
+    /// True when nothing was gathered.
+    pub fn is_empty(&self) -> bool {
+        self.n == 0
+    }
+
+    /// As [`PointGrid::offsets_within`] over the gathered points: fills `out` with the offsets
+    /// from `q` and squared distances of the points within `sqrt(bound2)` metres, in gathered
+    /// order, and returns their number.
+    pub fn offsets_within(&self, q: [f32; 3], bound2: f32, out: &mut OffsetsWithin) -> usize {
+        let cap = self.x.len() + 4;
+        for v in [&mut out.x, &mut out.y, &mut out.z, &mut out.d2] {
+            if v.len() < cap {
+                v.resize(cap, 0.0);
+            }
+        }
+        let (ox, oy, oz, od) = (
+            &mut out.x[..cap],
+            &mut out.y[..cap],
+            &mut out.z[..cap],
+            &mut out.d2[..cap],
+        );
+        let (qx, qy, qz) = (Vec4::splat(q[0]), Vec4::splat(q[1]), Vec4::splat(q[2]));
+        let bound = Vec4::splat(bound2);
+        let mut m = 0;
+        for ((x, y), z) in self
+            .x
+            .chunks_exact(4)
+            .zip(self.y.chunks_exact(4))
+            .zip(self.z.chunks_exact(4))
+        {
+            let (dx, dy, dz) = (
+                Vec4::from_slice(x) - qx,
+                Vec4::from_slice(y) - qy,
+                Vec4::from_slice(z) - qz,
+            );
+            let d2 = dx * dx + dy * dy + dz * dz;
+            let inside = d2.cmple(bound).bitmask() as usize;
+            let (ax, ay, az, ad) = (dx.to_array(), dy.to_array(), dz.to_array(), d2.to_array());
+            for l in 0..4 {
+                ox[m] = ax[l];
+                oy[m] = ay[l];
+                oz[m] = az[l];
+                od[m] = ad[l];
+                m += (inside >> l) & 1;
+            }
+        }
+        m
+    }
+
+    /// As [`PointGrid::distances_within`] over the gathered points: fills `out` with the squared
+    /// distances from `q` (m²) that are at most `bound2`, in gathered order, and returns their number.
+    pub fn distances_within(&self, q: [f32; 3], bound2: f32, out: &mut Vec<f32>) -> usize {
+        let cap = self.x.len() + 4;
+        if out.len() < cap {
+            out.resize(cap, 0.0);
+        }
+        let od = &mut out[..cap];
+        let (qx, qy, qz) = (Vec4::splat(q[0]), Vec4::splat(q[1]), Vec4::splat(q[2]));
+        let bound = Vec4::splat(bound2);
+        let mut m = 0;
+        for ((x, y), z) in self
+            .x
+            .chunks_exact(4)
+            .zip(self.y.chunks_exact(4))
+            .zip(self.z.chunks_exact(4))
+        {
+            let (dx, dy, dz) = (
+                Vec4::from_slice(x) - qx,
+                Vec4::from_slice(y) - qy,
+                Vec4::from_slice(z) - qz,
+            );
+            let d2 = dx * dx + dy * dy + dz * dz;
+            let inside = d2.cmple(bound).bitmask() as usize;
+            for (l, d) in d2.to_array().iter().enumerate() {
+                od[m] = *d;
+                m += (inside >> l) & 1;
+            }
+        }
+        m
+    }
+}
+
+impl PointGrid {
+    /// Copies the points of the slot `ranges` (e.g. from [`Self::cell_block`]) into `block`, in
+    /// range order.
+    pub fn gather(&self, ranges: &[Range<usize>], block: &mut GatheredBlock) {
+        let n = Self::range_len(ranges);
+        let padded = n.div_ceil(4) * 4;
+        for v in [&mut block.x, &mut block.y, &mut block.z] {
+            v.clear();
+            v.reserve(padded);
+        }
+        for r in ranges {
+            block.x.extend_from_slice(&self.sx[r.clone()]);
+            block.y.extend_from_slice(&self.sy[r.clone()]);
+            block.z.extend_from_slice(&self.sz[r.clone()]);
+        }
+        for v in [&mut block.x, &mut block.y, &mut block.z] {
+            v.resize(padded, FAR_AWAY);
+        }
+        block.n = n;
+    }
 }
 
 /// Keeps `best` sorted ascending with at most `k` entries after offering `cand`.

@@ -16,12 +16,15 @@
 //! Points are unchanged where fewer than `min_neighbours` points (the point included) lie within
 //! the radius. Output has one entry per input point, in input order; non-finite points are passed
 //! through unchanged. Neighbours come from a [`PointGrid`] with cells of `radius_m`, processed cell
-//! by cell ([`PointGrid::offsets_within`] on the cell's 3×3×3 block); the moment sums run in
-//! four-wide `f32` lanes; no allocation happens per point.
+//! by cell (the cell's 3×3×3 block gathered once into a [`GatheredBlock`], scanned per point); the moment sums run in
+//! four-wide `f32` lanes; no allocation happens per point. Chunks of cells run in parallel on
+//! rayon's current pool; the output does not depend on the thread count.
 
-use crate::cloud::grid::{OffsetsWithin, PointGrid, is_finite_point};
+use crate::cloud::filter::POINTS_PER_TASK;
+use crate::cloud::grid::{GatheredBlock, OffsetsWithin, PointGrid, is_finite_point};
 use crate::math::{Point3, Vector3};
 use glamx::Vec4;
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 /// Settings of [`mls_smooth`].
@@ -104,31 +107,47 @@ pub fn mls_smooth_with_normals(
     };
     let pos = grid.slot_positions();
     let idx = grid.slot_indices();
-    let mut ranges = Vec::with_capacity(9);
-    let mut nb = Neighbourhood::default();
-    for c in 0..grid.num_cells() {
-        grid.cell_block(c, 1, &mut ranges);
-        for s_q in grid.cell_slots(c) {
-            let q = grid.offset_of(&pos[s_q]);
-            nb.collect(&grid, &ranges, q, inv_r2);
-            if nb.n < min_nb {
-                continue;
+    // Chunks of cells in parallel, each fitting its own slots in slot order: the result does not
+    // depend on the thread count.
+    let fits: Vec<Vec<Option<LocalFit>>> = grid
+        .cell_chunks(POINTS_PER_TASK)
+        .into_par_iter()
+        .map(|cells| {
+            let mut ranges = Vec::with_capacity(9);
+            let mut block = GatheredBlock::default();
+            let mut nb = Neighbourhood::default();
+            let slots = grid.cell_slots(cells.start).start..grid.cell_slots(cells.end - 1).end;
+            let mut fits = Vec::with_capacity(slots.len());
+            for c in cells {
+                grid.cell_block(c, 1, &mut ranges);
+                grid.gather(&ranges, &mut block);
+                for s_q in grid.cell_slots(c) {
+                    nb.collect(&block, grid.offset_of(&pos[s_q]), inv_r2);
+                    fits.push(if nb.n < min_nb {
+                        None
+                    } else {
+                        fit_local(&nb, quadratic)
+                    });
+                }
             }
-            let Some(fit) = fit_local(&nb, quadratic) else {
-                continue;
-            };
-            let i = idx[s_q] as usize;
-            let qp = Point3::new(pos[s_q][0], pos[s_q][1], pos[s_q][2]);
-            let mut n = fit.normal;
-            if let Some(v) = viewpoint
-                && (v - qp).dot(&n) < 0.0
-            {
-                n = -n;
-            }
-            out_nrm[i] = n;
-            if project {
-                out_pts[i] = qp + fit.shift;
-            }
+            fits
+        })
+        .collect();
+    for (s_q, fit) in fits.into_iter().flatten().enumerate() {
+        let Some(fit) = fit else {
+            continue;
+        };
+        let i = idx[s_q] as usize;
+        let qp = Point3::new(pos[s_q][0], pos[s_q][1], pos[s_q][2]);
+        let mut n = fit.normal;
+        if let Some(v) = viewpoint
+            && (v - qp).dot(&n) < 0.0
+        {
+            n = -n;
+        }
+        out_nrm[i] = n;
+        if project {
+            out_pts[i] = qp + fit.shift;
         }
     }
     (out_pts, out_nrm)
@@ -158,12 +177,12 @@ impl Neighbourhood {
         self.n.div_ceil(LANES) * LANES
     }
 
-    /// Collects the points of the slot `ranges` of `grid` within the radius of `q` (an offset as
-    /// from [`PointGrid::offset_of`]; `inv_r2 = 1 / r²`) with their kernel weights.
+    /// Collects the points of `block` within the radius of `q` (an offset as from
+    /// [`PointGrid::offset_of`]; `inv_r2 = 1 / r²`) with their kernel weights.
     #[inline]
-    fn collect(&mut self, grid: &PointGrid, ranges: &[std::ops::Range<usize>], q: [f32; 3], inv_r2: f32) {
+    fn collect(&mut self, block: &GatheredBlock, q: [f32; 3], inv_r2: f32) {
         let mut within = std::mem::take(&mut self.within);
-        let n = grid.offsets_within(ranges, q, 1.0 / inv_r2, &mut within);
+        let n = block.offsets_within(q, 1.0 / inv_r2, &mut within);
         let len = n.div_ceil(LANES) * LANES;
         std::mem::swap(&mut self.x, &mut within.x);
         std::mem::swap(&mut self.y, &mut within.y);

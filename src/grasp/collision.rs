@@ -13,9 +13,9 @@
 use crate::grasp::gripper::{GripperSpec, HandPart, HandShape};
 use crate::math::{Iso3, Point3, Vector3};
 use crate::segment::plane::Plane;
-use parry3d_f64::math::{Pose as PPose, Vector as PVec};
+use parry3d_f64::math::Vector as PVec;
 use parry3d_f64::query::PointQuery;
-use parry3d_f64::shape::{Cuboid, Cylinder, HalfSpace, Shape};
+use parry3d_f64::shape::{Cuboid, Cylinder};
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 
@@ -100,7 +100,8 @@ impl PrimitiveShape {
         }
     }
 
-    fn as_shape(&self) -> &dyn Shape {
+    #[cfg(test)]
+    fn as_shape(&self) -> &dyn parry3d_f64::shape::Shape {
         match self {
             PrimitiveShape::Cuboid(c) => c,
             PrimitiveShape::Cylinder(c) => c,
@@ -326,22 +327,64 @@ impl HandModel {
             || (foreign && self.closing.contains(p_hand))
     }
 
+    /// False when a point at hand-frame `y` and distance `rho` from the hand's y axis (the grasp
+    /// axis; metres) lies in no part of the hand at any roll about that axis: [`Self::point_collides`]
+    /// is then false for every roll, so such points can be left out of a roll sweep. Exact: each
+    /// part's inflated box, turned about the axis, sweeps the band of radii between its nearest
+    /// and farthest xz-corner; the pads never hold the grasped object's points within the contact
+    /// tolerance, as in [`Self::point_collides`].
+    pub fn may_collide_at_some_roll(&self, y: f64, rho: f64, foreign: bool) -> bool {
+        let in_band = |s: &HandPrimitive| {
+            if y < s.aabb_min.y || y > s.aabb_max.y {
+                return false;
+            }
+            let dx = s.aabb_min.x.max(-s.aabb_max.x).max(0.0);
+            let dz = s.aabb_min.z.max(-s.aabb_max.z).max(0.0);
+            let fx = s.aabb_min.x.abs().max(s.aabb_max.x.abs());
+            let fz = s.aabb_min.z.abs().max(s.aabb_max.z.abs());
+            rho * rho >= dx * dx + dz * dz && rho * rho <= fx * fx + fz * fz
+        };
+        let pressed = !foreign && y.abs() <= self.opening_m / 2.0 + self.contact_tolerance_m;
+        self.solids.iter().any(|s| {
+            let pad = matches!(s.part, Some(HandPart::Thumb) | Some(HandPart::Index));
+            !(pad && pressed) && in_band(s)
+        }) || (foreign && in_band(&self.closing))
+    }
+
     /// True when the hand at `tcp` (hand frame → cloud frame) reaches below `table` raised by
-    /// `clearance` metres, i.e. intersects the solid half-space under the table (parry
-    /// half-space test against each exact primitive). `table.normal` points up, away from the solid.
+    /// `clearance` metres, i.e. intersects (or touches) the solid half-space under the table.
+    /// `table.normal` points up, away from the solid.
     pub fn hits_table(&self, tcp: &Iso3, table: &Plane, clearance: f64) -> bool {
         let n = table.normal;
-        let origin = n * (table.offset + clearance);
-        let half_space = HalfSpace::new(PVec::new(n.x, n.y, n.z));
-        let table_pose = PPose::translation(origin.x, origin.y, origin.z);
-        self.solids.iter().any(|s| {
-            let pose: PPose = (tcp * s.pose).into();
-            // Half-space against cuboid or cylinder is always supported; an unsupported pair
-            // would count as a collision (the conservative answer).
-            parry3d_f64::query::intersection_test(&table_pose, &half_space, &pose, s.shape.as_shape())
-                .map(|r| r.intersecting)
-                .unwrap_or(true)
-        })
+        let n_hand = tcp.rotation.inverse_transform_vector(&n);
+        n.dot(&tcp.translation.vector) + self.lowest_along(&n_hand) <= table.offset + clearance
+    }
+
+    /// The smallest value of `n · p` over the points p of the exact solid parts (hand frame,
+    /// metres; `n` a unit vector in the hand frame): how far the hand reaches along −n from the TCP.
+    ///
+    /// Written out (the support function of each box and cylinder) rather than asked of parry's
+    /// half-space test, because the sweeps ask it for every roll of every check and parry's query
+    /// builds poses and dispatches on shapes each time; a test checks it against parry.
+    pub fn lowest_along(&self, n: &Vector3) -> f64 {
+        self.solids
+            .iter()
+            .map(|s| {
+                let local = s.pose.rotation.inverse_transform_vector(n);
+                let centre = n.dot(&s.pose.translation.vector);
+                let support = match &s.shape {
+                    PrimitiveShape::Cuboid(c) => {
+                        let h = c.half_extents;
+                        h.x * local.x.abs() + h.y * local.y.abs() + h.z * local.z.abs()
+                    }
+                    PrimitiveShape::Cylinder(c) => {
+                        let along = local.y.abs().min(1.0);
+                        c.half_height * along + c.radius * (1.0 - along * along).max(0.0).sqrt()
+                    }
+                };
+                centre - support
+            })
+            .fold(f64::INFINITY, f64::min)
     }
 }
 
@@ -653,6 +696,94 @@ mod tests {
             nalgebra::UnitQuaternion::from_axis_angle(&Vector3::y_axis(), std::f64::consts::FRAC_PI_2),
         );
         assert!(hand.hits_table(&side, &table(), 0.0));
+    }
+
+    /// parry's half-space test, the reference for [`HandModel::hits_table`].
+    fn hits_table_parry(hand: &HandModel, tcp: &Iso3, table: &Plane, clearance: f64) -> bool {
+        use parry3d_f64::math::Pose as PPose;
+        use parry3d_f64::shape::HalfSpace;
+        let n = table.normal;
+        let origin = n * (table.offset + clearance);
+        let half_space = HalfSpace::new(PVec::new(n.x, n.y, n.z));
+        let table_pose = PPose::translation(origin.x, origin.y, origin.z);
+        hand.solids.iter().any(|s| {
+            let pose: PPose = (tcp * s.pose).into();
+            parry3d_f64::query::intersection_test(&table_pose, &half_space, &pose, s.shape.as_shape())
+                .map(|r| r.intersecting)
+                .unwrap_or(true)
+        })
+    }
+
+    #[test]
+    fn points_ruled_out_for_every_roll_never_collide() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(23);
+        let g = GripperSpec::default_hand();
+        let mut hand = HandModel::with_body_clearance(&g, 0.05, 0.002, 0.01);
+        hand.contact_tolerance_m = 0.002;
+        let (mut ruled_out, mut hits) = (0, 0);
+        for _ in 0..20_000 {
+            let p = Point3::new(
+                rng.random_range(-0.12..0.12),
+                rng.random_range(-0.08..0.08),
+                rng.random_range(-0.12..0.25),
+            );
+            let foreign = rng.random_bool(0.3);
+            let rho = (p.x * p.x + p.z * p.z).sqrt();
+            let phi = p.z.atan2(p.x);
+            let may = hand.may_collide_at_some_roll(p.y, rho, foreign);
+            for k in 0..72 {
+                let a = phi + k as f64 * std::f64::consts::PI / 36.0;
+                let q = Point3::new(rho * a.cos(), p.y, rho * a.sin());
+                if hand.point_collides(&q, foreign) {
+                    hits += 1;
+                    assert!(may, "{q:?} (foreign {foreign}) collides but was ruled out");
+                }
+            }
+            ruled_out += !may as usize;
+        }
+        assert!(
+            ruled_out > 1000 && hits > 1000,
+            "both cases exercised: {ruled_out} {hits}"
+        );
+    }
+
+    #[test]
+    fn table_test_agrees_with_parry() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(17);
+        let g = GripperSpec::default_hand();
+        let mut both = [0usize; 2];
+        for _ in 0..4000 {
+            let hand = HandModel::new(&g, rng.random_range(0.0..0.1), 0.0);
+            let axis = Vector3::new(
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-1.0..1.0),
+            );
+            let rot = nalgebra::UnitQuaternion::from_scaled_axis(axis * 3.0);
+            let tcp = Iso3::from_parts(
+                nalgebra::Translation3::new(0.0, 0.0, rng.random_range(-0.05..0.25)),
+                rot,
+            );
+            let tilt = Vector3::new(rng.random_range(-0.2..0.2), rng.random_range(-0.2..0.2), 1.0);
+            let plane = Plane::new(tilt.normalize(), rng.random_range(-0.02..0.02)).unwrap();
+            let clearance = rng.random_range(0.0..0.01);
+            let (ours, parry) = (
+                hand.hits_table(&tcp, &plane, clearance),
+                hits_table_parry(&hand, &tcp, &plane, clearance),
+            );
+            if ours != parry {
+                // Only a pose within rounding of touching may disagree.
+                let n_hand = tcp.rotation.inverse_transform_vector(&plane.normal);
+                let gap = plane.normal.dot(&tcp.translation.vector) + hand.lowest_along(&n_hand)
+                    - plane.offset
+                    - clearance;
+                assert!(gap.abs() < 1e-9, "disagree at gap {gap}");
+            }
+            both[ours as usize] += 1;
+        }
+        assert!(both[0] > 500 && both[1] > 500, "both answers exercised: {both:?}");
     }
 
     #[test]

@@ -19,6 +19,7 @@ use crate::grasp::pose::{AxisFrame, PoseSettings, SweepResult, sweep};
 use crate::math::{Iso3, Matrix3, Point3, Vector2, Vector3, any_orthogonal};
 use crate::segment::plane::Plane;
 use crate::segment::{SegmentError, SegmentSettings, Segmentation, segment};
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 use std::time::Instant;
@@ -183,7 +184,9 @@ fn order_objects(mut objects: Vec<ObjectPlan>, viewpoint: Option<Point3>) -> Vec
 /// The paper's planner (Richtsfeld & Vincze): stages 1-4, each timed into [`StageTimings`]:
 /// `filter`, `smooth`, `mesh`, `segmentation` as the front end reports them; `grasp_points` for
 /// all objects' stage 3 (including building the voxel obstacle set both stages share);
-/// `grasp_angle` for all sweeps; `overall` for the whole call. Runs on the calling thread.
+/// `grasp_angle` for all sweeps; `overall` for the whole call. Runs on rayon's current pool
+/// (pre-processing by chunks of cells, stages 3-4 by object); the plan does not depend on the
+/// number of threads.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct PaperPlanner {
     /// All settings.
@@ -262,9 +265,10 @@ impl GraspPlanner for PaperPlanner {
                 .map(|(j, p)| (j as u32, p.as_slice())),
             collision,
         );
+        // Objects in parallel (rayon's current pool); results are collected in object order.
         let points: Vec<GraspPoints> = fe
             .objects
-            .iter()
+            .par_iter()
             .enumerate()
             .map(|(j, pts)| {
                 grasp_points_with(
@@ -283,7 +287,7 @@ impl GraspPlanner for PaperPlanner {
 
         let t4 = Instant::now();
         let sweeps: Vec<Option<SweepResult>> = points
-            .iter()
+            .par_iter()
             .enumerate()
             .map(|(j, gp)| {
                 if gp.reason.is_some() {

@@ -36,6 +36,7 @@ use crate::grasp::plan::{BoundingBox, InfeasibleReason};
 use crate::grasp::pose::{AxisFrame, RollChecker};
 use crate::math::{Matrix3, Point2, Point3, UnitQuat, Vector2, Vector3, any_orthogonal};
 use crate::segment::plane::{Plane, RansacSettings, fit_plane_ransac};
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 /// Settings of stage 3.
@@ -517,6 +518,7 @@ struct Checker<'a> {
     /// The table, when known: a roll whose hand reaches into it is no potential grasp.
     table: Option<Plane>,
     up: Vector3,
+    /// The check rolls in the order they are tried: nearest to "from above" (0°) first.
     rolls: Vec<f64>,
     body_clearance: f64,
 }
@@ -540,9 +542,11 @@ impl Checker<'_> {
             self.table.as_ref(),
             self.collision,
         );
-        let mut rolls = self.rolls.clone();
-        rolls.sort_by(|a, b| a.abs().total_cmp(&b.abs()).then(a.total_cmp(b)));
-        rolls.into_iter().find(|r| !roll_checker.collides(r.to_radians()))
+        let mut recent = Vec::new();
+        self.rolls
+            .iter()
+            .copied()
+            .find(|r| !roll_checker.collides_hinted(r.to_radians(), &mut recent))
     }
 }
 
@@ -604,16 +608,21 @@ pub fn grasp_points_with(
             .collect(),
         table: table.copied(),
         up,
-        rolls: settings.check_rolls_deg.clone(),
+        rolls: {
+            let mut rolls = settings.check_rolls_deg.clone();
+            rolls.sort_by(|a, b| a.abs().total_cmp(&b.abs()).then(a.total_cmp(b)));
+            rolls
+        },
         body_clearance: settings.check_body_clearance_m,
     };
-    let mut first: Option<GraspPoints> = None;
-    for k in 0..=n_shifts {
+    // One centre shift: the slab, its hull, the edge, the pair and the hand check (None when
+    // the slab is too thin or gives no usable edge).
+    let at_shift = |k: usize| -> Option<GraspPoints> {
         let s = k as f64 * step;
         let lo = rows.partition_point(|r| r.0 < s - half);
         let hi = rows.partition_point(|r| r.0 <= s + half);
         if hi - lo < settings.min_slab_points.max(2) {
-            continue;
+            return None;
         }
         let slab: Vec<Point2> = rows[lo..hi].iter().map(|r| r.1).collect();
         let hull: Vec<Point2> = convex_hull_2d(&slab).into_iter().map(|i| slab[i]).collect();
@@ -625,18 +634,16 @@ pub fn grasp_points_with(
             rows.partition_point(|r| r.0 <= s + band),
         );
         let support: Vec<Point2> = rows[blo..bhi].iter().map(|r| r.1).collect();
-        let Some(pick) = pick_edge(&hull, &support, settings) else {
-            continue;
-        };
+        let pick = pick_edge(&hull, &support, settings)?;
         let ck = c + n * s;
         let p1 = ck + e1 * pick.foot.x + e2 * pick.foot.y;
         let p2 = Point3::from(ck.coords * 2.0 - p1.coords);
         let width = (p2 - p1).norm();
         if width < settings.min_width_m {
-            continue;
+            return None;
         }
         let fit = checker.fits(&p1, &p2, width);
-        let result = GraspPoints {
+        Some(GraspPoints {
             bbox,
             centre: c,
             top_plane,
@@ -650,13 +657,26 @@ pub fn grasp_points_with(
             check_roll_deg: fit,
             n_slab_points: slab.len(),
             reason: None,
-        };
-        if fit.is_some() {
-            return result;
+        })
+    };
+    // The shifts are tried in order, a batch of one per thread at a time in parallel; the first
+    // that fits wins, so the answer does not depend on the thread count (a batch may compute a
+    // few shifts beyond the winner).
+    let batch = rayon::current_num_threads().max(1);
+    let mut first: Option<GraspPoints> = None;
+    let mut k0 = 0;
+    while k0 <= n_shifts {
+        let k1 = (k0 + batch).min(n_shifts + 1);
+        let results: Vec<Option<GraspPoints>> = (k0..k1).into_par_iter().map(at_shift).collect();
+        for result in results.into_iter().flatten() {
+            if result.check_roll_deg.is_some() {
+                return result;
+            }
+            if first.is_none() {
+                first = Some(result);
+            }
         }
-        if first.is_none() {
-            first = Some(result);
-        }
+        k0 = k1;
     }
     match first {
         Some(mut g) => {

@@ -131,8 +131,10 @@ impl AxisFrame {
         let (s, c) = roll.sin_cos();
         let x = self.x0 * c - self.z0 * s;
         let z = self.x0 * s + self.z0 * c;
+        // The columns are orthonormal by construction: convert directly (Shepperd's method)
+        // instead of nalgebra's iterative `from_matrix`, which re-orthogonalises.
         let m = Matrix3::from_columns(&[x, self.axis, z]);
-        let rot = UnitQuat::from_matrix(&m);
+        let rot = UnitQuat::from_rotation_matrix(&nalgebra::Rotation3::from_matrix_unchecked(m));
         Iso3::from_parts(nalgebra::Translation3::from(self.tcp.coords), rot)
     }
 }
@@ -143,10 +145,23 @@ impl AxisFrame {
 pub struct RollChecker<'h> {
     hand: &'h HandModel,
     frame: AxisFrame,
-    /// (x0·q, axis·q, z0·q) of each candidate point q − tcp, and whether it is foreign.
-    local: Vec<([f64; 3], bool)>,
-    table: Option<(Plane, f64)>,
+    /// x0·q, axis·q and z0·q of each candidate point q − tcp (structure of arrays, so the box
+    /// test of a roll runs four points at a time), and whether it is foreign.
+    local_x: Vec<f64>,
+    local_y: Vec<f64>,
+    local_z: Vec<f64>,
+    foreign: Vec<bool>,
+    table: Option<TableInAxisFrame>,
     tolerance: HitCounter,
+}
+
+/// The table as a roll checker needs it: the normal's components along x0, the axis and z0 of the
+/// axis frame, the normal's component of the TCP, and the height the hand must stay above.
+#[derive(Debug, Clone, Copy)]
+struct TableInAxisFrame {
+    normal_axis: [f64; 3],
+    tcp_height: f64,
+    limit: f64,
 }
 
 impl<'h> RollChecker<'h> {
@@ -197,7 +212,8 @@ impl<'h> RollChecker<'h> {
         // No roll brings a point farther from the axis than the hand's farthest corner.
         let r_xz2 = hand.aabb_min.x.abs().max(hand.aabb_max.x.abs()).powi(2)
             + hand.aabb_min.z.abs().max(hand.aabb_max.z.abs()).powi(2);
-        let mut local = Vec::new();
+        let (mut local_x, mut local_y, mut local_z, mut is_foreign) =
+            (Vec::new(), Vec::new(), Vec::new(), Vec::new());
         for (p, foreign) in points {
             let q = p - frame.tcp;
             let ya = frame.axis.dot(&q);
@@ -205,23 +221,38 @@ impl<'h> RollChecker<'h> {
                 continue;
             }
             let (xa, za) = (frame.x0.dot(&q), frame.z0.dot(&q));
-            if xa * xa + za * za > r_xz2 {
+            let rho2 = xa * xa + za * za;
+            if rho2 > r_xz2 || !hand.may_collide_at_some_roll(ya, rho2.sqrt(), foreign) {
                 continue;
             }
-            local.push(([xa, ya, za], foreign));
+            local_x.push(xa);
+            local_y.push(ya);
+            local_z.push(za);
+            is_foreign.push(foreign);
         }
         RollChecker {
             hand,
             frame,
-            local,
-            table: table.map(|t| (*t, settings.table_clearance_m)),
+            local_x,
+            local_y,
+            local_z,
+            foreign: is_foreign,
+            table: table.map(|t| TableInAxisFrame {
+                normal_axis: [
+                    t.normal.dot(&frame.x0),
+                    t.normal.dot(&frame.axis),
+                    t.normal.dot(&frame.z0),
+                ],
+                tcp_height: t.normal.dot(&frame.tcp.coords),
+                limit: t.offset + settings.table_clearance_m,
+            }),
             tolerance: HitCounter::new(settings),
         }
     }
 
     /// Number of candidate points kept.
     pub fn n_candidates(&self) -> usize {
-        self.local.len()
+        self.foreign.len()
     }
 
     /// The axis frame.
@@ -231,26 +262,68 @@ impl<'h> RollChecker<'h> {
 
     /// True when the hand at `roll` radians collides with the table or a candidate point.
     pub fn collides(&self, roll: f64) -> bool {
-        if let Some((t, clearance)) = &self.table
-            && self.hand.hits_table(&self.frame.hand_pose(roll), t, *clearance)
+        self.collides_hinted(roll, &mut Vec::new())
+    }
+
+    /// [`RollChecker::collides`] for a run of nearby rolls: `recent` holds the candidates that were
+    /// in the hand at the previous roll (filled by this call; start with an empty vector) and is
+    /// tested first, since neighbouring rolls mostly hit the same points. The answer is the same
+    /// as without the hint: a collision is a count of points in the hand, whatever their order.
+    pub fn collides_hinted(&self, roll: f64, recent: &mut Vec<u32>) -> bool {
+        let (s, c) = roll.sin_cos();
+        if let Some(t) = &self.table {
+            // The table normal in the hand frame at this roll (as HandModel::hits_table).
+            let [nx, ny, nz] = t.normal_axis;
+            let n_hand = Vector3::new(nx * c - nz * s, ny, nx * s + nz * c);
+            if t.tcp_height + self.hand.lowest_along(&n_hand) <= t.limit {
+                return true;
+            }
+        }
+        let (lo, hi) = (&self.hand.aabb_min, &self.hand.aabb_max);
+        let (xs, ys, zs) = (&self.local_x, &self.local_y, &self.local_z);
+        // Hand coordinates: x(θ) = x0 cos θ − z0 sin θ, z(θ) = x0 sin θ + z0 cos θ.
+        let in_box = |i: usize| {
+            let hx = xs[i] * c - zs[i] * s;
+            let hz = xs[i] * s + zs[i] * c;
+            (hx >= lo.x) & (hx <= hi.x) & (hz >= lo.z) & (hz <= hi.z)
+        };
+        let in_hand = |i: usize| {
+            let hx = xs[i] * c - zs[i] * s;
+            let hz = xs[i] * s + zs[i] * c;
+            self.hand
+                .point_collides(&Point3::new(hx, ys[i], hz), self.foreign[i])
+        };
+        let mut hits = self.tolerance;
+        if recent
+            .iter()
+            .any(|&i| in_box(i as usize) && in_hand(i as usize) && hits.hit(self.foreign[i as usize]))
         {
             return true;
         }
-        let (s, c) = roll.sin_cos();
-        let (lo, hi) = (&self.hand.aabb_min, &self.hand.aabb_max);
+        recent.clear();
         let mut hits = self.tolerance;
-        self.local.iter().any(|&([xa, ya, za], foreign)| {
-            // Hand coordinates: x(θ) = x0 cos θ − z0 sin θ, z(θ) = x0 sin θ + z0 cos θ.
-            let hx = xa * c - za * s;
-            if hx < lo.x || hx > hi.x {
-                return false;
+        let n = self.foreign.len();
+        let mut i = 0;
+        while i < n {
+            // Box test of four points without branches; the exact test only for those inside.
+            let lanes = (n - i).min(4);
+            let mut mask = 0u32;
+            for l in 0..lanes {
+                mask |= (in_box(i + l) as u32) << l;
             }
-            let hz = xa * s + za * c;
-            if hz < lo.z || hz > hi.z {
-                return false;
+            while mask != 0 {
+                let j = i + mask.trailing_zeros() as usize;
+                mask &= mask - 1;
+                if in_hand(j) {
+                    recent.push(j as u32);
+                    if hits.hit(self.foreign[j]) {
+                        return true;
+                    }
+                }
             }
-            self.hand.point_collides(&Point3::new(hx, ya, hz), foreign) && hits.hit(foreign)
-        })
+            i += lanes;
+        }
+        false
     }
 }
 
@@ -350,9 +423,10 @@ pub fn sweep(
 ) -> SweepResult {
     let checker = RollChecker::new(hand, *frame, obstacles, own, table, &settings.collision);
     let rolls_deg = settings.rolls_deg();
+    let mut recent = Vec::new();
     let free: Vec<bool> = rolls_deg
         .iter()
-        .map(|r| !checker.collides(r.to_radians()))
+        .map(|r| !checker.collides_hinted(r.to_radians(), &mut recent))
         .collect();
     let range = match settings.preferred_approach {
         Some(p) => preferred_free_range(&free, &rolls_deg, frame, &p),
