@@ -202,8 +202,13 @@ pub fn campaign(
             continue;
         }
         let stem = format!("{}_{}_{}", t.scene_name.replace('/', "_"), t.modality, t.planner);
-        if let Err(e) = runner.draw_trial_figures(t, &out.join("figures"), &stem) {
-            eprintln!("figure for trial {}: {e}", t.trial);
+        match runner.draw_trial_figures(t, &out.join("figures"), &stem) {
+            Ok(figures) => {
+                if let Some(why) = figures.skipped {
+                    eprintln!("figures of trial {} ({stem}): {why}", t.trial);
+                }
+            }
+            Err(e) => eprintln!("figures of trial {} ({stem}): {e}", t.trial),
         }
     }
     eprintln!(

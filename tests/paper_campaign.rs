@@ -1,6 +1,6 @@
 //! CI's regression gate: the paper's campaign (scenes/paper.toml) runs and its rates are checked
 //! against the committed baseline (results/baseline/summary.json) with `graspsim check`; and the
-//! same seed gives the same trials.csv whatever the thread count.
+//! same seed gives the same trials.csv whatever the thread count; the campaign draws its figures.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -48,6 +48,25 @@ fn the_paper_campaign_does_not_regress_against_the_baseline() {
         &root(),
     );
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // The pictures of the first robot trials: plan, camera image, and (for those that reached the
+    // close) the gripper at the object before lifting, each a real image (not one flat colour).
+    let figures = out.join("figures");
+    let mut kinds = std::collections::BTreeMap::<&str, usize>::new();
+    for entry in std::fs::read_dir(&figures).unwrap() {
+        let path = entry.unwrap().path();
+        let name = path.file_name().unwrap().to_string_lossy().to_string();
+        for kind in ["_plan.png", "_camera.png", "_pre_lift.png"] {
+            if name.ends_with(kind) {
+                *kinds.entry(kind).or_default() += 1;
+                let img = image::open(&path).unwrap().to_rgb8();
+                let first = img.get_pixel(0, 0);
+                assert!(img.pixels().any(|p| p != first), "{name} is one flat colour");
+            }
+        }
+    }
+    assert_eq!(kinds.get("_plan.png"), Some(&4), "{kinds:?}");
+    assert_eq!(kinds.get("_camera.png"), Some(&4), "{kinds:?}");
+    assert!(kinds.get("_pre_lift.png").is_some_and(|&n| n >= 2), "{kinds:?}");
     let baseline = root().join("results/baseline/summary.json");
     let o = graspsim(
         &[

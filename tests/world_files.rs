@@ -156,3 +156,34 @@ fn missing_files_are_named() {
         .to_string();
     assert!(e.contains("/nonexistent/world.toml"), "{e}");
 }
+
+#[test]
+fn a_bad_figure_camera_is_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(root().join("models/world.toml")).unwrap();
+    let path = dir.path().join("world.toml");
+    std::fs::write(&path, text.replace("fovy_deg = 38.0", "fovy_deg = 0.0")).unwrap();
+    let e = WorldConfig::load(&path).unwrap_err().to_string();
+    assert!(
+        e.contains("figure_camera.fovy_deg") && e.contains("world.toml"),
+        "{e}"
+    );
+    std::fs::write(
+        &path,
+        text.replace(
+            "look_at_m = [0.03, 0.02, 0.04]",
+            "look_at_m = [0.55, -0.50, 0.42]",
+        ),
+    )
+    .unwrap();
+    let e = WorldConfig::load(&path).unwrap_err().to_string();
+    assert!(e.contains("figure_camera.look_at_m"), "{e}");
+    // Without the section the defaults hold.
+    let start = text.find("[figure_camera]").unwrap();
+    std::fs::write(&path, &text[..start]).unwrap();
+    let w = WorldConfig::load(&path).unwrap();
+    assert_eq!(
+        w.figure_camera,
+        graspsim::world::config::FigureCameraConfig::default()
+    );
+}

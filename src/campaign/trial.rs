@@ -237,8 +237,13 @@ impl<'a> TrialRunner<'a> {
     }
 
     /// Pictures of one trial for people, into `dir`: the plan drawn on the cloud as in the paper's
-    /// Fig. 6-8 (`<stem>_plan.png`) and the left camera image with the planned grasp points and
-    /// axis drawn on it (`<stem>_camera.png`). Uses the cached cloud and plan (computed if needed).
+    /// Fig. 6-8 (`<stem>_plan.png`), the left camera image with the planned grasp points and axis
+    /// drawn on it (`<stem>_camera.png`), and for a robot trial the gripper at the object before
+    /// lifting (`<stem>_pre_lift.png`: the trial run again, deterministic as in the campaign, and
+    /// its state when the fingers stopped closing seen through the figure camera, with the planned
+    /// grasp points drawn). Uses the cached cloud and plan (computed if needed). Returns the files
+    /// written and, when a picture could not be drawn for a reason of the trial (its object not
+    /// found, or the trial ended before the close), that reason.
     ///
     /// # Errors
     /// The trial's harness failed (message), or a file could not be written.
@@ -247,58 +252,77 @@ impl<'a> TrialRunner<'a> {
         spec: &TrialSpec,
         dir: &std::path::Path,
         stem: &str,
-    ) -> Result<(), String> {
+    ) -> Result<TrialFigures, String> {
         let compiled = self.scene(spec)?;
         let sensed = self.sensed(spec, &compiled)?;
         let plan = self.plan(spec, &sensed)?;
         std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
-        crate::report::plan_figure::draw_plan_figure(
-            &sensed.cloud,
-            &plan,
-            &self.models.gripper,
-            &dir.join(format!("{stem}_plan.png")),
-        )
-        .map_err(|e| e.to_string())?;
+        let mut figures = TrialFigures::default();
+        let plan_path = dir.join(format!("{stem}_plan.png"));
+        crate::report::plan_figure::draw_plan_figure(&sensed.cloud, &plan, &self.models.gripper, &plan_path)
+            .map_err(|e| e.to_string())?;
+        figures.written.push(plan_path);
         let mut data = crate::exec::settle::settled_data(&compiled.model, &self.exec.home_q, 0.3)?;
         let (w, h) = (self.models.world.stereo.width, self.models.world.stereo.height);
-        let views = crate::sensor::stereo::render_views(&mut data, &["stereo_left"], w, h)
-            .map_err(|e| e.to_string())?;
-        let view = &views[0];
-        let cv = crate::sensor::stereo::mujoco_camera_frame(&view.camera_pose);
-        let intrinsics =
-            crate::sensor::stereo::PinholeIntrinsics::from_fovy(w, h, view.fovy_rad.to_degrees())
-                .map_err(|e| e.to_string())?;
-        let mut rgb = view.rgb.clone();
-        let project = |p: &Point3| intrinsics.project(&(cv.inverse() * p));
-        for o in &plan.objects {
-            let colour = if o.grasp.feasible {
-                [40, 230, 40]
-            } else {
-                [230, 40, 40]
-            };
-            if let (Some(a), Some(b)) = (project(&o.grasp.p1), project(&o.grasp.p2)) {
-                for i in 0..=100 {
-                    let t = i as f64 / 100.0;
-                    paint(
-                        &mut rgb,
-                        w,
-                        h,
-                        a.x + t * (b.x - a.x),
-                        a.y + t * (b.y - a.y),
-                        1,
-                        colour,
-                    );
-                }
-                paint(&mut rgb, w, h, a.x, a.y, 4, colour);
-                paint(&mut rgb, w, h, b.x, b.y, 4, colour);
-            }
-            if let Some(c) = project(&o.centre) {
-                paint(&mut rgb, w, h, c.x, c.y, 3, [250, 230, 20]);
-            }
+        let camera_path = dir.join(format!("{stem}_camera.png"));
+        let grasps: Vec<&ObjectPlan> = plan.objects.iter().collect();
+        render_with_grasps(&mut data, "stereo_left", w, h, &grasps, &camera_path)?;
+        figures.written.push(camera_path);
+        if spec.kind != TrialKind::Robot {
+            return Ok(figures);
         }
-        let path = dir.join(format!("{stem}_camera.png"));
-        image::save_buffer(&path, &rgb, w as u32, h as u32, image::ExtendedColorType::Rgb8)
-            .map_err(|e| format!("{}: {e}", path.display()))
+        let Some(object) = match_object(&plan.objects, &compiled.scene, &spec.object) else {
+            figures.skipped = Some(format!(
+                "no pre-lift picture: {} was not found in the cloud",
+                spec.object
+            ));
+            return Ok(figures);
+        };
+        let result = self.execute(&compiled, object, spec);
+        let Some(q) = &result.pre_lift_qpos else {
+            figures.skipped = Some(format!(
+                "no pre-lift picture: the trial ended in `{}` before the fingers closed",
+                result.outcome
+            ));
+            return Ok(figures);
+        };
+        if q.len() != data.qpos().len() {
+            return Err(format!(
+                "pre-lift state has {} coordinates, the model {}",
+                q.len(),
+                data.qpos().len()
+            ));
+        }
+        data.qpos_mut().copy_from_slice(q);
+        data.qvel_mut().fill(0.0);
+        data.forward();
+        let pre_lift_path = dir.join(format!("{stem}_pre_lift.png"));
+        render_with_grasps(
+            &mut data,
+            crate::world::FIGURE_CAMERA,
+            w,
+            h,
+            &[object],
+            &pre_lift_path,
+        )?;
+        figures.written.push(pre_lift_path);
+        Ok(figures)
+    }
+
+    /// The robot part of a trial: `object`'s planned grasp executed on the scene's model.
+    fn execute(
+        &self,
+        compiled: &CompiledScene,
+        object: &ObjectPlan,
+        spec: &TrialSpec,
+    ) -> crate::exec::trial::TrialResult {
+        execute_grasp(
+            &compiled.model,
+            &object.grasp,
+            &format!("obj_{}", spec.object),
+            &self.models.gripper,
+            &self.exec,
+        )
     }
 
     /// Runs one trial. Never panics on its own account; a harness failure becomes `crashed`.
@@ -353,14 +377,7 @@ impl<'a> TrialRunner<'a> {
         if spec.kind == TrialKind::GraspPoints {
             return Ok(record);
         }
-        let body = format!("obj_{}", spec.object);
-        let result = execute_grasp(
-            &compiled.model,
-            &object.grasp,
-            &body,
-            &self.models.gripper,
-            &self.exec,
-        );
+        let result = self.execute(&compiled, object, spec);
         record.outcome = result.outcome;
         record.lift_height_m = Some(result.lift_height_m);
         record.sim_time_s = Some(result.sim_time_s);
@@ -395,6 +412,62 @@ pub fn match_object<'p>(objects: &'p [ObjectPlan], scene: &Scene, name: &str) ->
         .map(|o| (flat(&best.0.centre) - truth(o)).norm())
         .fold(f64::INFINITY, f64::min);
     (best.1 <= nearest_other).then_some(best.0)
+}
+
+/// What [`TrialRunner::draw_trial_figures`] drew.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct TrialFigures {
+    /// The PNG files written.
+    pub written: Vec<std::path::PathBuf>,
+    /// Why a picture of the trial was not drawn (the trial's own reason, not an error).
+    pub skipped: Option<String>,
+}
+
+/// Renders `camera` of the model in `data`'s current state and draws each object's planned grasp
+/// on it (points and axis, green when feasible, red when not; the centre in yellow), as a PNG.
+fn render_with_grasps(
+    data: &mut crate::exec::ik::SimData<'_>,
+    camera: &str,
+    w: usize,
+    h: usize,
+    objects: &[&ObjectPlan],
+    path: &std::path::Path,
+) -> Result<(), String> {
+    let views = crate::sensor::stereo::render_views(data, &[camera], w, h).map_err(|e| e.to_string())?;
+    let view = &views[0];
+    let cv = crate::sensor::stereo::mujoco_camera_frame(&view.camera_pose);
+    let intrinsics = crate::sensor::stereo::PinholeIntrinsics::from_fovy(w, h, view.fovy_rad.to_degrees())
+        .map_err(|e| e.to_string())?;
+    let mut rgb = view.rgb.clone();
+    let project = |p: &Point3| intrinsics.project(&(cv.inverse() * p));
+    for o in objects {
+        let colour = if o.grasp.feasible {
+            [40, 230, 40]
+        } else {
+            [230, 40, 40]
+        };
+        if let (Some(a), Some(b)) = (project(&o.grasp.p1), project(&o.grasp.p2)) {
+            for i in 0..=100 {
+                let t = i as f64 / 100.0;
+                paint(
+                    &mut rgb,
+                    w,
+                    h,
+                    a.x + t * (b.x - a.x),
+                    a.y + t * (b.y - a.y),
+                    1,
+                    colour,
+                );
+            }
+            paint(&mut rgb, w, h, a.x, a.y, 4, colour);
+            paint(&mut rgb, w, h, b.x, b.y, 4, colour);
+        }
+        if let Some(c) = project(&o.centre) {
+            paint(&mut rgb, w, h, c.x, c.y, 3, [250, 230, 20]);
+        }
+    }
+    image::save_buffer(path, &rgb, w as u32, h as u32, image::ExtendedColorType::Rgb8)
+        .map_err(|e| format!("{}: {e}", path.display()))
 }
 
 /// Paints a filled square of half-size `r` pixels at (x, y) into an RGB image.

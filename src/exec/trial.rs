@@ -200,6 +200,9 @@ pub struct TrialResult {
     pub plan_ms: f64,
     /// Collision checks made by the planner.
     pub collision_checks: u64,
+    /// `qpos` when the fingers had stopped closing, just before the lift (the state of the
+    /// picture of the gripper at the object); `None` when the trial ended before the close.
+    pub pre_lift_qpos: Option<Vec<f64>>,
     /// `qpos` at the end of the trial.
     pub final_qpos: Vec<f64>,
     /// `qvel` at the end of the trial.
@@ -663,6 +666,7 @@ fn bare_result(
         wall_ms: started.elapsed().as_secs_f64() * 1e3,
         plan_ms: started.elapsed().as_secs_f64() * 1e3,
         collision_checks: 0,
+        pre_lift_qpos: None,
         final_qpos: qpos.to_vec(),
         final_qvel: qvel.to_vec(),
     }
@@ -774,6 +778,7 @@ fn run_trial(
     let grip_force = s.grip_force_n.unwrap_or(gripper.grip_force_n);
     let mut lift_height = 0.0;
     let mut grip_opening = None;
+    let mut pre_lift_qpos = None;
     let outcome = simulate(
         &mut run,
         &motion,
@@ -781,6 +786,7 @@ fn run_trial(
         grip_force,
         &mut lift_height,
         &mut grip_opening,
+        &mut pre_lift_qpos,
     );
     let (outcome, detail) = match outcome {
         Ok(detail) => (Outcome::Success, detail),
@@ -803,6 +809,7 @@ fn run_trial(
         wall_ms: started.elapsed().as_secs_f64() * 1e3,
         plan_ms,
         collision_checks,
+        pre_lift_qpos,
         final_qpos: run.data.qpos().to_vec(),
         final_qvel: run.data.qvel().to_vec(),
     }
@@ -815,6 +822,7 @@ fn simulate(
     grip_force: f64,
     lift_height: &mut f64,
     grip_opening: &mut Option<f64>,
+    pre_lift_qpos: &mut Option<Vec<f64>>,
 ) -> Result<String, Stop> {
     let s = run.settings;
     let vmax = s.joint_speed_limits;
@@ -864,6 +872,7 @@ fn simulate(
     }
     let g = run.grasp_state();
     *grip_opening = Some(g.opening);
+    *pre_lift_qpos = Some(run.data.qpos().to_vec());
     run.end_phase();
     if !(g.touch[0] && g.touch[1] && run.between_pads(&g)) {
         return Err(stop(

@@ -97,6 +97,52 @@ pub struct WorldConfig {
     pub laser: LaserConfig,
     /// Stereo camera.
     pub stereo: StereoConfig,
+    /// The camera of the figures (not a sensor); defaults when the section is absent.
+    #[serde(default)]
+    pub figure_camera: FigureCameraConfig,
+}
+
+/// A camera that only the figures look through (the picture of the gripper at the object before
+/// lifting): it is not a sensor and nothing in a trial depends on it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FigureCameraConfig {
+    /// Camera centre, world, metres. Default (0.55, -0.50, 0.42): in front of the table and to
+    /// the right of the sensors, so it sees the objects' far sides and the arm behind them.
+    pub position_m: [f64; 3],
+    /// Point the optical axis goes through, world, metres. Default (0.03, 0.02, 0.04).
+    pub look_at_m: [f64; 3],
+    /// Vertical field of view, degrees (the image has the stereo cameras' size). Default 38.
+    pub fovy_deg: f64,
+}
+
+impl Default for FigureCameraConfig {
+    fn default() -> Self {
+        FigureCameraConfig {
+            position_m: [0.55, -0.50, 0.42],
+            look_at_m: [0.03, 0.02, 0.04],
+            fovy_deg: 38.0,
+        }
+    }
+}
+
+impl FigureCameraConfig {
+    /// The camera frame in the world, computer-vision convention (x right, y down, z forward along
+    /// the optical axis, x horizontal); `None` when the camera looks straight up or down or at
+    /// its own position.
+    pub fn cv_pose(&self) -> Option<Iso3> {
+        let position = Point3::from(self.position_m);
+        let forward = (Point3::from(self.look_at_m) - position).try_normalize(1e-9)?;
+        let right = forward.cross(&Vector3::z()).try_normalize(1e-9)?;
+        let down = forward.cross(&right);
+        let rot = nalgebra::Rotation3::from_matrix_unchecked(nalgebra::Matrix3::from_columns(&[
+            right, down, forward,
+        ]));
+        Some(Iso3::from_parts(
+            position.into(),
+            UnitQuat::from_rotation_matrix(&rot),
+        ))
+    }
 }
 
 /// A pose at `position` whose +x axis points at `target` with +z as close to world up as possible
@@ -142,6 +188,7 @@ impl WorldConfig {
             ("table.friction", t.friction),
             ("stereo.baseline_m", self.stereo.baseline_m),
             ("stereo.fovy_deg", self.stereo.fovy_deg),
+            ("figure_camera.fovy_deg", self.figure_camera.fovy_deg),
         ] {
             if !(v.is_finite() && v > 0.0) {
                 return Err(Error::invalid(
@@ -150,6 +197,20 @@ impl WorldConfig {
                     format!("a positive number, found {v}"),
                 ));
             }
+        }
+        if self.figure_camera.fovy_deg >= 180.0 {
+            return Err(Error::invalid(
+                path,
+                "figure_camera.fovy_deg",
+                format!("less than 180 degrees, found {}", self.figure_camera.fovy_deg),
+            ));
+        }
+        if self.figure_camera.cv_pose().is_none() {
+            return Err(Error::invalid(
+                path,
+                "figure_camera.look_at_m",
+                "a point away from figure_camera.position_m and not straight above or below it".to_string(),
+            ));
         }
         let p = &self.placement;
         let (hx, hy) = (t.size_m[0] / 2.0, t.size_m[1] / 2.0);
@@ -227,6 +288,24 @@ impl WorldConfig {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn figure_camera_looks_at_its_target_with_a_level_x_axis() {
+        let cam = FigureCameraConfig::default();
+        let pose = cam.cv_pose().unwrap();
+        let forward = pose.rotation * Vector3::z();
+        let to_target = (Point3::from(cam.look_at_m) - Point3::from(cam.position_m)).normalize();
+        assert!((forward - to_target).norm() < 1e-12);
+        let right = pose.rotation * Vector3::x();
+        assert!(right.z.abs() < 1e-12, "x axis horizontal");
+        let down = pose.rotation * Vector3::y();
+        assert!(down.z < 0.0, "image y points down in the world");
+        let straight_down = FigureCameraConfig {
+            look_at_m: [0.55, -0.50, 0.0],
+            ..cam
+        };
+        assert!(straight_down.cv_pose().is_none());
+    }
 
     #[test]
     fn look_at_frames_point_where_asked() {

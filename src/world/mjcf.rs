@@ -4,7 +4,8 @@
 //! * table geoms `table_top`, `table_leg_<i>` (group 2), object bodies `obj_<Name>` with a free
 //!   joint `obj_<Name>_free` and geoms `obj_<Name>` or `obj_<Name>_<i>` (group 0),
 //! * robot geoms in group 1 (the laser ignores group 1), names given by [`crate::world::arm`],
-//! * cameras `stereo_left`, `stereo_right`, site `laser_origin`.
+//! * cameras `stereo_left`, `stereo_right` (the sensors) and `figure_view` (figures only), site
+//!   `laser_origin`.
 
 use crate::math::{Iso3, UnitQuat, Vector3};
 use crate::world::config::WorldConfig;

@@ -20,6 +20,9 @@ use crate::sensor::stereo::StereoRig;
 use mujoco_rs::prelude::*;
 use std::path::{Path, PathBuf};
 
+/// Name of the MJCF camera that only the figures use ([`config::FigureCameraConfig`]).
+pub const FIGURE_CAMERA: &str = "figure_view";
+
 pub use config::WorldConfig;
 pub use objects::{ObjectLibrary, ObjectSpec, Shape};
 pub use optics::SurfaceOptics;
@@ -114,6 +117,19 @@ impl Models {
                 name: "stereo_right".into(),
                 cv_pose: rig.right_camera_pose(),
                 fovy_deg: fovy,
+            },
+            // Not a sensor: the figures' view of the gripper at the object.
+            mjcf::CameraSpec {
+                name: FIGURE_CAMERA.into(),
+                cv_pose: self.world.figure_camera.cv_pose().ok_or_else(|| {
+                    Error::invalid(
+                        self.dir.join("world.toml"),
+                        "figure_camera.look_at_m",
+                        "a point away from figure_camera.position_m and not straight above or below it"
+                            .to_string(),
+                    )
+                })?,
+                fovy_deg: self.world.figure_camera.fovy_deg,
             },
         ];
         let option = crate::exec::physics::PhysicsSettings::default().option_mjcf();
