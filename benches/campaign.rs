@@ -13,7 +13,7 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 fn main() {
-    let models = Models::load_default().expect("models");
+    let models: &'static Models = Box::leak(Box::new(Models::load_default().expect("models")));
     let spec_path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenes/paper.toml");
     let spec = CampaignSpec::load(&spec_path).expect("campaign");
     let names = |p: &std::path::Path| -> graspsim::Result<Vec<String>> {
@@ -27,16 +27,18 @@ fn main() {
     let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
     let out = tempfile::tempdir().expect("temp dir");
     let started = Instant::now();
-    let runner = TrialRunner::new(&models, &trials);
+    let runner = std::sync::Arc::new(TrialRunner::new(models, &trials));
     runner.prepare(&trials, threads);
     let prepared_s = started.elapsed().as_secs_f64();
-    let run = |t: &graspsim::campaign::TrialSpec| runner.run(t);
+    let run = {
+        let runner = runner.clone();
+        std::sync::Arc::new(move |t: &graspsim::campaign::TrialSpec| runner.run(t))
+    };
     let options = RunOptions {
         threads,
-        resume: false,
-        progress: false,
+        ..RunOptions::default()
     };
-    let records = run_campaign(&trials, &run, out.path(), &options).expect("campaign");
+    let records = run_campaign(&trials, run, out.path(), &options).expect("campaign");
     let wall_s = started.elapsed().as_secs_f64();
     let robot: Vec<_> = records
         .iter()

@@ -142,14 +142,27 @@ pub fn plan(
     Ok(())
 }
 
-/// `graspsim campaign [--campaign FILE] [--out DIR] [--threads N] [--seed S] [--resume]`.
+/// The campaign's trial time limit from `--trial-timeout-s` (0: none).
+///
+/// # Errors
+/// A negative or non-finite value.
+pub fn trial_timeout(seconds: f64) -> Result<Option<std::time::Duration>> {
+    if !(seconds.is_finite() && seconds >= 0.0) {
+        anyhow::bail!("--trial-timeout-s: expected seconds >= 0 (0: no limit), found {seconds}");
+    }
+    Ok((seconds > 0.0).then(|| std::time::Duration::from_secs_f64(seconds)))
+}
+
+/// `graspsim campaign [--campaign FILE] [--out DIR] [--threads N] [--seed S] [--resume]
+/// [--trial-timeout-s S]`.
 pub fn campaign(
-    models: &Models,
+    models: &'static Models,
     campaign_path: &Path,
     out: Option<std::path::PathBuf>,
     threads: Option<usize>,
     seed: Option<u64>,
     resume: bool,
+    trial_timeout: Option<std::time::Duration>,
 ) -> Result<()> {
     use graspsim::campaign::trial::TrialRunner;
     use graspsim::campaign::{CampaignSpec, RunOptions, expand, run_campaign};
@@ -169,8 +182,11 @@ pub fn campaign(
     } else {
         threads
     };
-    let runner = TrialRunner::new(models, &trials);
-    let run = |t: &graspsim::campaign::TrialSpec| runner.run(t);
+    let runner = std::sync::Arc::new(TrialRunner::new(models, &trials));
+    let run = {
+        let runner = runner.clone();
+        std::sync::Arc::new(move |t: &graspsim::campaign::TrialSpec| runner.run(t))
+    };
     let started = std::time::Instant::now();
     eprintln!(
         "sensing and planning {} trials' scenes on {used_threads} threads",
@@ -179,12 +195,13 @@ pub fn campaign(
     runner.prepare(&trials, used_threads);
     let records = run_campaign(
         &trials,
-        &run,
+        run,
         &out,
         &RunOptions {
             threads,
             resume,
             progress: true,
+            trial_timeout,
         },
     )?;
     let wall_s = started.elapsed().as_secs_f64();

@@ -40,6 +40,10 @@ enum Command {
         /// Complete an interrupted campaign in --out without repeating or losing a trial.
         #[arg(long)]
         resume: bool,
+        /// Wall-clock seconds after which a still-running trial is recorded as `time_limit` and
+        /// left behind (0: no limit).
+        #[arg(long, default_value_t = 300.0)]
+        trial_timeout_s: f64,
     },
     /// Write a scene (arm, gripper, table, objects, lights, cameras, textures) as MuJoCo XML with
     /// its assets beside it.
@@ -148,9 +152,14 @@ fn run(args: Args) -> Result<ExitCode> {
             threads,
             seed,
             resume,
+            trial_timeout_s,
         } => {
+            let timeout = cli::trial_timeout(trial_timeout_s)?;
             let models = graspsim::world::Models::load(&models_dir).context("loading the models")?;
-            cli::campaign(&models, &campaign, out, threads, seed, resume)?;
+            // The workers may outlive the campaign call (a hung trial is left behind), so the
+            // models live as long as the process.
+            let models: &'static graspsim::world::Models = Box::leak(Box::new(models));
+            cli::campaign(models, &campaign, out, threads, seed, resume, timeout)?;
             Ok(ExitCode::SUCCESS)
         }
         Command::Report { dir } => {

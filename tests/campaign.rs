@@ -10,8 +10,8 @@ use graspsim::report::{self, Count, RunMeta, Summary, check, wilson};
 use graspsim::{Error, Result};
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
-use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 /// The repository's `scenes/` folder, found from this file's path (works wherever the test is built).
@@ -252,7 +252,52 @@ fn opts(threads: usize, resume: bool) -> RunOptions {
         threads,
         resume,
         progress: false,
+        trial_timeout: Some(Duration::from_secs(60)),
     }
+}
+
+#[test]
+fn a_hung_trial_becomes_time_limit_and_the_campaign_goes_on() {
+    let dir = tempfile::tempdir().unwrap();
+    let trials = small_trials(dir.path());
+    let out = dir.path().join("hung");
+    // Trial 3 never ends (it waits on a channel nobody sends to); the others are quick.
+    let (_keep_open, never) = std::sync::mpsc::channel::<()>();
+    let never = Mutex::new(never);
+    let hanging = move |spec: &TrialSpec| {
+        if spec.trial == 3 {
+            let _ = never.lock().unwrap().recv();
+        }
+        fake_trial(spec)
+    };
+    let options = RunOptions {
+        trial_timeout: Some(Duration::from_millis(300)),
+        ..opts(2, false)
+    };
+    let started = std::time::Instant::now();
+    let records = run_campaign(&trials, Arc::new(hanging), &out, &options).unwrap();
+    assert!(
+        started.elapsed() < Duration::from_secs(20),
+        "the campaign did not wait for the hung trial"
+    );
+    assert_eq!(records.len(), trials.len());
+    assert!(records.iter().enumerate().all(|(i, r)| r.trial == i));
+    assert_eq!(records[3].outcome, Outcome::TimeLimit);
+    assert!(records[3].detail.contains("abandoned"), "{}", records[3].detail);
+    assert_eq!(
+        records.iter().filter(|r| r.outcome == Outcome::TimeLimit).count(),
+        1
+    );
+    // Every other trial ran as without the hang; the file holds one row per trial.
+    let reference = reference_run(&trials, &dir.path().join("ref"));
+    let got = without_timings(&trials_path(&out));
+    let differing: Vec<(&str, &str)> = got
+        .lines()
+        .zip(reference.lines())
+        .filter(|(a, b)| a != b)
+        .collect();
+    assert_eq!(differing.len(), 1, "{differing:?}");
+    assert!(differing[0].0.starts_with("3,"), "{differing:?}");
 }
 
 #[test]
@@ -260,8 +305,8 @@ fn runs_with_one_and_two_threads_give_the_same_trials_csv() {
     let dir = tempfile::tempdir().unwrap();
     let trials = small_trials(dir.path());
     let (one, two) = (dir.path().join("one"), dir.path().join("two"));
-    let r1 = run_campaign(&trials, &fake_trial, &one, &opts(1, false)).unwrap();
-    let r2 = run_campaign(&trials, &fake_trial, &two, &opts(2, false)).unwrap();
+    let r1 = run_campaign(&trials, Arc::new(fake_trial), &one, &opts(1, false)).unwrap();
+    let r2 = run_campaign(&trials, Arc::new(fake_trial), &two, &opts(2, false)).unwrap();
     let (c1, c2) = (
         without_timings(&trials_path(&one)),
         without_timings(&trials_path(&two)),
@@ -300,7 +345,7 @@ fn runs_with_one_and_two_threads_give_the_same_trials_csv() {
 
 /// Runs the fake trials into `dir` with 2 threads and returns the final CSV without timings.
 fn reference_run(trials: &[TrialSpec], dir: &Path) -> String {
-    run_campaign(trials, &fake_trial, dir, &opts(2, false)).unwrap();
+    run_campaign(trials, Arc::new(fake_trial), dir, &opts(2, false)).unwrap();
     without_timings(&trials_path(dir))
 }
 
@@ -326,13 +371,16 @@ fn resume_after_a_kill_completes_without_duplicates_or_loss() {
     text.push_str(cut);
     std::fs::write(trials_path(&out), &text).unwrap();
 
-    let ran = Mutex::new(Vec::new());
-    let counting = |spec: &TrialSpec| {
-        ran.lock().unwrap().push(spec.trial);
-        fake_trial(spec)
+    let ran = Arc::new(Mutex::new(Vec::new()));
+    let counting = {
+        let ran = ran.clone();
+        move |spec: &TrialSpec| {
+            ran.lock().unwrap().push(spec.trial);
+            fake_trial(spec)
+        }
     };
-    let records = run_campaign(&trials, &counting, &out, &opts(2, true)).unwrap();
-    let mut ran = ran.into_inner().unwrap();
+    let records = run_campaign(&trials, Arc::new(counting), &out, &opts(2, true)).unwrap();
+    let mut ran = ran.lock().unwrap().clone();
     ran.sort_unstable();
     let expected: Vec<usize> = (0..trials.len()).filter(|i| !picked.contains(i)).collect();
     assert_eq!(
@@ -343,12 +391,15 @@ fn resume_after_a_kill_completes_without_duplicates_or_loss() {
     assert_eq!(without_timings(&trials_path(&out)), reference);
 
     // Resuming a complete file runs nothing.
-    let calls = AtomicUsize::new(0);
-    let never = |spec: &TrialSpec| {
-        calls.fetch_add(1, Ordering::SeqCst);
-        fake_trial(spec)
+    let calls = Arc::new(AtomicUsize::new(0));
+    let never = {
+        let calls = calls.clone();
+        move |spec: &TrialSpec| {
+            calls.fetch_add(1, Ordering::SeqCst);
+            fake_trial(spec)
+        }
     };
-    run_campaign(&trials, &never, &out, &opts(2, true)).unwrap();
+    run_campaign(&trials, Arc::new(never), &out, &opts(2, true)).unwrap();
     assert_eq!(calls.load(Ordering::SeqCst), 0);
     assert_eq!(without_timings(&trials_path(&out)), reference);
 }
@@ -361,7 +412,7 @@ fn resume_refuses_another_campaigns_file() {
     reference_run(&trials, &out);
     let path = write(dir.path(), "other.toml", &SMALL.replace("seed = 7", "seed = 8"));
     let other = expand(&CampaignSpec::load(&path).unwrap(), &path, &fake_objects).unwrap();
-    let err = run_campaign(&other, &fake_trial, &out, &opts(1, true))
+    let err = run_campaign(&other, Arc::new(fake_trial), &out, &opts(1, true))
         .unwrap_err()
         .to_string();
     assert!(
@@ -370,12 +421,12 @@ fn resume_refuses_another_campaigns_file() {
     );
     // A file with another header is refused too.
     std::fs::write(trials_path(&out), "a,b,c\n1,2,3\n").unwrap();
-    let err = run_campaign(&trials, &fake_trial, &out, &opts(1, true))
+    let err = run_campaign(&trials, Arc::new(fake_trial), &out, &opts(1, true))
         .unwrap_err()
         .to_string();
     assert!(err.contains("header"), "{err}");
     // Without --resume the old file is simply replaced.
-    run_campaign(&trials, &fake_trial, &out, &opts(1, false)).unwrap();
+    run_campaign(&trials, Arc::new(fake_trial), &out, &opts(1, false)).unwrap();
     assert_eq!(
         without_timings(&trials_path(&out)).lines().count(),
         trials.len() + 1
@@ -671,7 +722,7 @@ fn campaign_to_report_end_to_end_with_fake_trials() {
     let dir = tempfile::tempdir().unwrap();
     let trials = small_trials(dir.path());
     let out = dir.path().join("out");
-    let records = run_campaign(&trials, &fake_trial, &out, &opts(2, false)).unwrap();
+    let records = run_campaign(&trials, Arc::new(fake_trial), &out, &opts(2, false)).unwrap();
     let summary = report::write_report(&out, &records, &meta()).unwrap();
     assert_eq!(summary.trials as usize, trials.len());
     assert_eq!(summary.outcomes["grasp_points"]["paper"].get("crashed"), Some(&1));

@@ -217,6 +217,10 @@ fn bad_input_is_a_clear_error_not_a_panic() {
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("broken.ply"), "{}", stderr(&o));
 
+    let o = graspsim(&["campaign", "--trial-timeout-s=-3", "--out", "x"], d);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("--trial-timeout-s"), "{}", stderr(&o));
+
     let o = graspsim(&["check", "nowhere", "--baseline", "none.json"], d);
     assert_eq!(o.status.code(), Some(2));
     assert!(!stderr(&o).contains("panicked"), "{}", stderr(&o));

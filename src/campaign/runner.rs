@@ -1,8 +1,8 @@
 //! Running a campaign: parallel, ordered, resumable.
 //!
-//! * Trials run on a rayon pool of [`RunOptions::threads`] workers; the per-trial work is a
-//!   closure (which makes its own simulation state per call), so the runner knows nothing of
-//!   MuJoCo.
+//! * Trials run on [`RunOptions::threads`] worker threads that take them in order from a shared
+//!   counter; the per-trial work is a closure (which makes its own simulation state per call), so
+//!   the runner knows nothing of MuJoCo.
 //! * Each finished trial is appended to `trials.csv` and flushed at once (completion order, the
 //!   header written once), so a killed campaign loses only the trials in flight.
 //! * At the end `trials.csv` is rewritten in trial order (temporary file, then rename): the same
@@ -15,36 +15,58 @@
 //!   suppressed for panics inside trial closures only.
 //! * The runner owns `trial_ms` (wall clock around the closure) and the identity columns (taken
 //!   from the [`TrialSpec`], whatever the closure put there).
-//! * Results are collected by index (rayon's ordered `collect`), never in completion order.
+//! * A trial still running after [`RunOptions::trial_timeout`] becomes a `time_limit` row; its
+//!   worker is abandoned (left to finish, its result discarded) and a fresh worker takes its place,
+//!   so a hung trial neither stops the campaign nor lowers its parallelism.
+//! * Results are stored by trial index, never in completion order.
 
 use crate::campaign::record::{self, TrialIdentity, TrialRecord};
 use crate::campaign::spec::TrialSpec;
 use crate::error::{Error, Result};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
-use rayon::prelude::*;
 use std::cell::{Cell, RefCell};
 use std::fs::{File, OpenOptions};
 use std::io::IsTerminal;
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::path::{Path, PathBuf};
-use std::sync::{Mutex, Once};
-use std::time::Instant;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex, Once, mpsc};
+use std::time::{Duration, Instant};
 
 /// The file name of the trial table inside the output folder.
 pub const TRIALS_FILE: &str = "trials.csv";
 
 /// How to run a campaign.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct RunOptions {
-    /// Worker threads; 0 means one per logical CPU (rayon's default). Default 0.
+    /// Worker threads; 0 means one per logical CPU. Default 0.
     pub threads: usize,
     /// Keep the rows of an existing `trials.csv` and run only the missing trials. Default false:
     /// an existing file is replaced.
     pub resume: bool,
-    /// Show a progress bar (only when stderr is a terminal) and report crashed trials on stderr
-    /// (one line each). Default false.
+    /// Show a progress bar (only when stderr is a terminal) and report crashed and abandoned
+    /// trials on stderr (one line each). Default false.
     pub progress: bool,
+    /// A trial still running after this long (wall clock) is abandoned: it is recorded as
+    /// `time_limit`, its worker is left to finish (its result is discarded) and a new worker takes
+    /// its place. `None`: no limit. Default 300 s.
+    pub trial_timeout: Option<Duration>,
 }
+
+impl Default for RunOptions {
+    fn default() -> Self {
+        RunOptions {
+            threads: 0,
+            resume: false,
+            progress: false,
+            trial_timeout: Some(Duration::from_secs(300)),
+        }
+    }
+}
+
+/// The per-trial work of a campaign: a trial in, its record out. Shared with the worker threads,
+/// which may outlive [`run_campaign`] when a trial hangs, hence `'static`.
+pub type TrialFn = dyn Fn(&TrialSpec) -> TrialRecord + Send + Sync + 'static;
 
 /// The path of `trials.csv` in `out_dir`.
 pub fn trials_path(out_dir: &Path) -> PathBuf {
@@ -57,10 +79,10 @@ pub fn trials_path(out_dir: &Path) -> PathBuf {
 /// # Errors
 /// [`Error::Invalid`] when the trial numbers are not 0..n, when resuming from a `trials.csv` with
 /// another header, unreadable rows, or rows of another campaign; [`Error::Io`] when the folder or
-/// the file cannot be written or the thread pool cannot start.
+/// the file cannot be written or a worker thread cannot start.
 pub fn run_campaign(
     trials: &[TrialSpec],
-    run_trial: &(dyn Fn(&TrialSpec) -> TrialRecord + Sync),
+    run_trial: Arc<TrialFn>,
     out_dir: &Path,
     opts: &RunOptions,
 ) -> Result<Vec<TrialRecord>> {
@@ -94,44 +116,216 @@ pub fn run_campaign(
         .append(true)
         .open(&path)
         .map_err(|e| Error::io(&path, e))?;
-    let writer = Mutex::new(csv::WriterBuilder::new().has_headers(false).from_writer(file));
+    let mut writer = csv::WriterBuilder::new().has_headers(false).from_writer(file);
     let bar = progress_bar(todo.len() as u64, opts.progress);
+    let report = |line: String| {
+        if !opts.progress {
+        } else if bar.is_hidden() {
+            eprintln!("{line}")
+        } else {
+            bar.println(line)
+        }
+    };
 
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(opts.threads)
-        .build()
-        .map_err(|e| Error::io(out_dir, std::io::Error::other(e)))?;
-    let fresh: Vec<Result<TrialRecord>> = pool.install(|| {
-        todo.par_iter()
-            .map(|&i| {
-                let record = run_one(&trials[i], run_trial);
-                if record.outcome == crate::exec::Outcome::Crashed && opts.progress {
-                    let line = format!(
-                        "{}: crashed: {}",
-                        TrialIdentity::of_spec(&trials[i]),
-                        record.detail
-                    );
-                    if bar.is_hidden() {
-                        eprintln!("{line}")
-                    } else {
-                        bar.println(line)
-                    }
+    let threads = match opts.threads {
+        0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
+        n => n,
+    }
+    .min(todo.len().max(1));
+    let pool = WorkerPool::start(
+        Arc::new(todo.iter().map(|&i| trials[i].clone()).collect()),
+        run_trial,
+        threads,
+        out_dir,
+    )?;
+    // Rows are appended as trials end (completion order) by this thread alone; a trial past the
+    // time limit is recorded as `time_limit` and its worker replaced.
+    let mut done = 0;
+    while done < todo.len() {
+        let poll = opts.trial_timeout.map_or(Duration::from_millis(500), |t| {
+            (t / 4).clamp(Duration::from_millis(5), Duration::from_millis(500))
+        });
+        let finished = match pool.results.recv_timeout(poll) {
+            Ok(Finished { job, record, .. }) => {
+                if !pool.take(job) {
+                    continue; // already recorded as abandoned
                 }
-                append_row(&writer, &path, &record)?;
-                bar.inc(1);
-                Ok(record)
-            })
-            .collect()
-    });
+                Some((job, record))
+            }
+            Err(mpsc::RecvTimeoutError::Timeout) => None,
+            Err(mpsc::RecvTimeoutError::Disconnected) => {
+                return Err(Error::io(
+                    out_dir,
+                    std::io::Error::other("every campaign worker stopped before the trials were done"),
+                ));
+            }
+        };
+        let mut ended: Vec<(usize, TrialRecord)> = finished.into_iter().collect();
+        if let Some(limit) = opts.trial_timeout {
+            for (job, ran_for) in pool.overdue(limit) {
+                let spec = &trials[todo[job]];
+                let record = abandoned(spec, ran_for);
+                report(format!(
+                    "{}: time_limit: {}",
+                    TrialIdentity::of_spec(spec),
+                    record.detail
+                ));
+                pool.replace_worker(out_dir)?;
+                ended.push((job, record));
+            }
+        }
+        for (job, record) in ended {
+            let i = todo[job];
+            if record.outcome == crate::exec::Outcome::Crashed {
+                report(format!(
+                    "{}: crashed: {}",
+                    TrialIdentity::of_spec(&trials[i]),
+                    record.detail
+                ));
+            }
+            append_row(&mut writer, &path, &record)?;
+            bar.inc(1);
+            slots[i] = Some(record);
+            done += 1;
+        }
+    }
     bar.finish_and_clear();
     drop(writer);
+    drop(pool);
 
-    for (&i, record) in todo.iter().zip(fresh) {
-        slots[i] = Some(record?);
-    }
     let records: Vec<TrialRecord> = slots.into_iter().flatten().collect();
     record::write_trials_atomic(&path, &records)?;
     Ok(records)
+}
+
+/// The record of a trial abandoned after running for `ran_for`.
+fn abandoned(spec: &TrialSpec, ran_for: Duration) -> TrialRecord {
+    let mut record = TrialRecord::new(spec, crate::exec::Outcome::TimeLimit);
+    record.detail = format!(
+        "still running after {:.1} s of wall time: abandoned by the campaign",
+        ran_for.as_secs_f64()
+    );
+    record.set_identity(spec);
+    record.trial_ms = (ran_for.as_secs_f64() * 1e6).round() / 1e3;
+    record.sanitized()
+}
+
+/// One trial's result from a worker.
+struct Finished {
+    job: usize,
+    record: TrialRecord,
+}
+
+/// What the workers share: the jobs, the next job to take, and which worker runs which job since
+/// when (`None` when idle or abandoned).
+struct Shared {
+    jobs: Arc<Vec<TrialSpec>>,
+    next: AtomicUsize,
+    running: Mutex<Vec<Option<(usize, Instant)>>>,
+    /// Per job: true once recorded (by its worker's result or as abandoned).
+    recorded: Mutex<Vec<bool>>,
+}
+
+/// Worker threads pulling jobs in order from a shared counter. Not a rayon pool: a worker stuck in
+/// a hung trial must be left behind without blocking the campaign, which a scoped or pooled
+/// thread cannot be.
+struct WorkerPool {
+    shared: Arc<Shared>,
+    run_trial: Arc<TrialFn>,
+    sender: mpsc::Sender<Finished>,
+    results: mpsc::Receiver<Finished>,
+}
+
+impl WorkerPool {
+    fn start(
+        jobs: Arc<Vec<TrialSpec>>,
+        run_trial: Arc<TrialFn>,
+        threads: usize,
+        out_dir: &Path,
+    ) -> Result<Self> {
+        let (sender, results) = mpsc::channel();
+        let n = jobs.len();
+        let pool = WorkerPool {
+            shared: Arc::new(Shared {
+                jobs,
+                next: AtomicUsize::new(0),
+                running: Mutex::new(Vec::new()),
+                recorded: Mutex::new(vec![false; n]),
+            }),
+            run_trial,
+            sender,
+            results,
+        };
+        for _ in 0..threads {
+            pool.replace_worker(out_dir)?;
+        }
+        Ok(pool)
+    }
+
+    /// Starts one more worker (at the start, or in place of an abandoned one).
+    fn replace_worker(&self, out_dir: &Path) -> Result<()> {
+        let slot = {
+            let mut running = lock(&self.shared.running);
+            running.push(None);
+            running.len() - 1
+        };
+        let (shared, run_trial, sender) = (self.shared.clone(), self.run_trial.clone(), self.sender.clone());
+        std::thread::Builder::new()
+            .name(format!("trial-worker-{slot}"))
+            .spawn(move || {
+                loop {
+                    let job = shared.next.fetch_add(1, Ordering::SeqCst);
+                    let Some(spec) = shared.jobs.get(job) else {
+                        return;
+                    };
+                    lock(&shared.running)[slot] = Some((job, Instant::now()));
+                    let record = run_one(spec, run_trial.as_ref());
+                    let mine = {
+                        let mut running = lock(&shared.running);
+                        let mine = running[slot].is_some_and(|(j, _)| j == job);
+                        running[slot] = None;
+                        mine
+                    };
+                    // An abandoned worker stops: another took its place.
+                    if !mine || sender.send(Finished { job, record }).is_err() {
+                        return;
+                    }
+                }
+            })
+            .map(|_| ())
+            .map_err(|e| Error::io(out_dir, e))
+    }
+
+    /// Marks `job` as recorded; false when it already was (abandoned before it finished).
+    fn take(&self, job: usize) -> bool {
+        !std::mem::replace(&mut lock(&self.shared.recorded)[job], true)
+    }
+
+    /// The jobs running for longer than `limit`, with how long; each is marked recorded and its
+    /// worker abandoned.
+    fn overdue(&self, limit: Duration) -> Vec<(usize, Duration)> {
+        let now = Instant::now();
+        let mut running = lock(&self.shared.running);
+        let mut recorded = lock(&self.shared.recorded);
+        let mut out = Vec::new();
+        for slot in running.iter_mut() {
+            if let Some((job, since)) = *slot
+                && now.duration_since(since) > limit
+                && !recorded[job]
+            {
+                recorded[job] = true;
+                *slot = None;
+                out.push((job, now.duration_since(since)));
+            }
+        }
+        out
+    }
+}
+
+/// Locks a mutex, taking it back when another thread panicked while holding it (the data are
+/// plain counters and flags, still valid).
+fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
 }
 
 /// The rows of an existing `trials.csv` that belong to `trials` (first row per trial kept).
@@ -166,7 +360,7 @@ fn resumable_rows(path: &Path, trials: &[TrialSpec]) -> Result<Vec<TrialRecord>>
 }
 
 /// Runs one trial: times it, catches a panic, fixes the identity columns, sanitises.
-fn run_one(spec: &TrialSpec, run_trial: &(dyn Fn(&TrialSpec) -> TrialRecord + Sync)) -> TrialRecord {
+fn run_one(spec: &TrialSpec, run_trial: &TrialFn) -> TrialRecord {
     install_quiet_panic_hook();
     LAST_PANIC.with(|l| l.borrow_mut().take());
     let start = Instant::now();
@@ -190,10 +384,7 @@ fn run_one(spec: &TrialSpec, run_trial: &(dyn Fn(&TrialSpec) -> TrialRecord + Sy
 }
 
 /// Appends one row and flushes it to the file.
-fn append_row(writer: &Mutex<csv::Writer<File>>, path: &Path, record: &TrialRecord) -> Result<()> {
-    // A poisoned lock only means another worker panicked while holding it; the writer is still
-    // usable (rows are written whole or the error is reported), so take it back.
-    let mut w = writer.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
+fn append_row(w: &mut csv::Writer<File>, path: &Path, record: &TrialRecord) -> Result<()> {
     w.serialize(record)
         .map_err(|e| Error::invalid(path, format!("trial {}", record.trial), e.to_string()))?;
     w.flush().map_err(|e| Error::io(path, e))
