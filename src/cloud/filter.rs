@@ -10,7 +10,7 @@
 //! points; an isolated outlier stays isolated after down-sampling, so it is removed all the same.
 
 use crate::cloud::PointCloud;
-use crate::cloud::grid::{self, GatheredBlock, PointGrid, dist2, insert_best, is_finite_point};
+use crate::cloud::grid::{self, GatheredBlock, PointGrid, is_finite_point};
 use crate::math::Point3;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -192,7 +192,7 @@ fn mean_knn_distances(points: &[Point3], grid: &PointGrid, k: usize, cap_cells: 
         .cell_chunks(POINTS_PER_TASK)
         .into_par_iter()
         .map(|cells| {
-            let mut scratch = KnnScratch::new(k);
+            let mut scratch = KnnScratch::new();
             let slots = grid.cell_slots(cells.start).start..grid.cell_slots(cells.end - 1).end;
             let mut values = Vec::with_capacity(slots.len());
             for c in cells {
@@ -216,19 +216,20 @@ struct KnnScratch {
     ranges: Vec<std::ops::Range<usize>>,
     block: GatheredBlock,
     ring: Vec<std::ops::Range<usize>>,
+    /// The 5×5×5 block of the cell, for the points whose k-th neighbour lies beyond the 3×3×3.
+    wide: GatheredBlock,
     d2: Vec<f32>,
-    best: Vec<(f64, usize)>,
     near: Vec<f32>,
 }
 
 impl KnnScratch {
-    fn new(k: usize) -> Self {
+    fn new() -> Self {
         KnnScratch {
             ranges: Vec::with_capacity(9),
             block: GatheredBlock::default(),
-            ring: Vec::with_capacity(64),
+            ring: Vec::with_capacity(25),
+            wide: GatheredBlock::default(),
             d2: Vec::new(),
-            best: Vec::with_capacity(k + 1),
             near: Vec::new(),
         }
     }
@@ -251,12 +252,13 @@ fn knn_means_of_cell(
         ranges,
         block,
         ring,
+        wide,
         d2,
-        best,
         near,
     } = scratch;
     grid.cell_block(c, 1, ranges);
     grid.gather(ranges, block);
+    let mut wide_ready = false;
     // Neighbouring points have similar k-th distances: candidates beyond 1.3 times the
     // previous point's are set aside before the selection (unless too few remain).
     let mut hint2 = f32::INFINITY;
@@ -282,30 +284,18 @@ fn knn_means_of_cell(
             values.push(sum / k as f64);
             continue;
         }
-        // Sparse neighbourhood: exact search over rings of cells.
-        let q = Point3::new(pos[s][0], pos[s][1], pos[s][2]);
-        best.clear();
-        for r in ranges.iter() {
-            for t in r.clone() {
-                if t != s {
-                    insert_best(best, k, (dist2(&pos[t], &q), t));
-                }
-            }
+        // Sparse neighbourhood: every point within the cap (two cells) lies in the 5×5×5 block
+        // around the cell, gathered once per cell when first needed; neighbours beyond the cap
+        // (or missing) count as the cap.
+        if !wide_ready {
+            grid.cell_block(c, cap_cells, ring);
+            grid.gather(ring, wide);
+            wide_ready = true;
         }
-        // Certified radius after visiting rings 0..=r is r cells.
-        let mut reached = 1;
-        let last_ring = cap_cells.min(grid.span_cells());
-        while reached < last_ring && !(best.len() == k && best[k - 1].0 <= (reached as f64 * cell).powi(2)) {
-            reached += 1;
-            grid.cell_ring(c, reached, ring);
-            for r in ring.iter() {
-                for t in r.clone() {
-                    insert_best(best, k, (dist2(&pos[t], &q), t));
-                }
-            }
-        }
-        let total: f64 =
-            best.iter().map(|e| e.0.sqrt().min(cap)).sum::<f64>() + (k - best.len()) as f64 * cap;
+        let m = wide.distances_within(q, (cap * cap) as f32, d2);
+        let found = m.min(k + 1);
+        let (sum, _) = sum_sqrt_smallest(&mut d2[..m], k + 1);
+        let total = sum + (k + 1 - found) as f64 * cap;
         values.push(total / k as f64);
     }
 }
