@@ -195,9 +195,9 @@ fn mean_knn_distances(points: &[Point3], grid: &PointGrid, k: usize, cap_cells: 
             let mut scratch = KnnScratch::new();
             let slots = grid.cell_slots(cells.start).start..grid.cell_slots(cells.end - 1).end;
             let mut values = Vec::with_capacity(slots.len());
-            for c in cells {
-                knn_means_of_cell(grid, c, k, cap_cells, &mut scratch, &mut values);
-            }
+            grid.for_each_block(cells, |c, block| {
+                knn_means_of_cell(grid, c, block, k, cap_cells, &mut scratch, &mut values);
+            });
             values
         })
         .collect();
@@ -213,7 +213,6 @@ pub(crate) const POINTS_PER_TASK: usize = 512;
 
 /// Scratch buffers of one task of [`mean_knn_distances`].
 struct KnnScratch {
-    ranges: Vec<std::ops::Range<usize>>,
     block: GatheredBlock,
     ring: Vec<std::ops::Range<usize>>,
     /// The 5×5×5 block of the cell, for the points whose k-th neighbour lies beyond the 3×3×3.
@@ -225,7 +224,6 @@ struct KnnScratch {
 impl KnnScratch {
     fn new() -> Self {
         KnnScratch {
-            ranges: Vec::with_capacity(9),
             block: GatheredBlock::default(),
             ring: Vec::with_capacity(25),
             wide: GatheredBlock::default(),
@@ -235,11 +233,12 @@ impl KnnScratch {
     }
 }
 
-/// Appends to `values` the capped mean k-nearest distance of every point of cell `c`, in slot
-/// order (see [`mean_knn_distances`]).
+/// Appends to `values` the capped mean k-nearest distance of every point of cell `c` (whose
+/// 3×3×3 block is `ranges`), in slot order (see [`mean_knn_distances`]).
 fn knn_means_of_cell(
     grid: &PointGrid,
     c: usize,
+    ranges: &[std::ops::Range<usize>],
     k: usize,
     cap_cells: usize,
     scratch: &mut KnnScratch,
@@ -249,14 +248,12 @@ fn knn_means_of_cell(
     let cell = grid.cell_m();
     let cap = cap_cells as f64 * cell;
     let KnnScratch {
-        ranges,
         block,
         ring,
         wide,
         d2,
         near,
     } = scratch;
-    grid.cell_block(c, 1, ranges);
     grid.gather(ranges, block);
     let mut wide_ready = false;
     // Neighbouring points have similar k-th distances: candidates beyond 1.3 times the

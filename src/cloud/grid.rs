@@ -579,6 +579,53 @@ impl PointGrid {
         }
     }
 
+    /// Calls `f(cell, ranges)` for each cell of `cells` in order with the slot ranges of its 3×3×3
+    /// block, the same ranges in the same order as [`Self::cell_block`] with reach 1 gives.
+    ///
+    /// Cells are visited in key order, so the first cell of each of the block's nine x-rows only
+    /// moves forward: nine cursors into the sorted cell keys replace the per-row lookups (whose
+    /// random accesses into the lookup table were the largest cost of the neighbour loops when
+    /// cells hold few points). A grid with shared cells falls back to [`Self::cell_block`].
+    pub fn for_each_block(&self, cells: Range<usize>, mut f: impl FnMut(usize, &[Range<usize>])) {
+        let mut ranges = Vec::with_capacity(9);
+        let Some(frame) = self.frame.filter(|fr| fr.exact) else {
+            for c in cells {
+                self.cell_block(c, 1, &mut ranges);
+                f(c, &ranges);
+            }
+            return;
+        };
+        let keys = &self.cell_keys;
+        let d = frame.dims;
+        let mut cursors = [usize::MAX; 9];
+        for c in cells {
+            let [x, y, z] = frame.decode(keys[c]);
+            let (x0, x1) = ((x - 1).max(0), (x + 1).min(d[0] - 1));
+            ranges.clear();
+            for (j, cursor) in cursors.iter_mut().enumerate() {
+                let (yy, zz) = (y + (j % 3) as i64 - 1, z + (j / 3) as i64 - 1);
+                if yy < 0 || yy >= d[1] || zz < 0 || zz >= d[2] {
+                    continue;
+                }
+                let (lo, hi) = (frame.key([x0, yy, zz]), frame.key([x1, yy, zz]));
+                if *cursor == usize::MAX {
+                    *cursor = keys.partition_point(|&k| k < lo);
+                }
+                while *cursor < keys.len() && keys[*cursor] < lo {
+                    *cursor += 1;
+                }
+                let mut last = *cursor;
+                while last < keys.len() && keys[last] <= hi {
+                    last += 1;
+                }
+                if last > *cursor {
+                    ranges.push(self.cell_start[*cursor] as usize..self.cell_start[last] as usize);
+                }
+            }
+            f(c, &ranges);
+        }
+    }
+
     /// Appends to `out` the slot range of the occupied cells of one x-row `x0..=x1` at (y, z)
     /// (in-range coordinates; the cells of a row are consecutive in slot order).
     #[inline]
@@ -1125,6 +1172,31 @@ mod tests {
                 )
             })
             .collect()
+    }
+
+    #[test]
+    fn sliding_blocks_equal_looked_up_blocks() {
+        let mut pts = random_points(4000, 8);
+        // A far outlier makes the frame huge (hash lookup), the dense cloud a small one.
+        let far = {
+            let mut p = pts.clone();
+            p.push(Point3::new(40.0, -30.0, 9.0));
+            p
+        };
+        pts.truncate(3000);
+        for (cloud, cell) in [(&pts, 0.02), (&pts, 0.004), (&far, 0.03)] {
+            let grid = PointGrid::new(cloud, cell).unwrap();
+            let mut expected = Vec::new();
+            for chunk in grid.cell_chunks(300) {
+                let mut seen = Vec::new();
+                grid.for_each_block(chunk.clone(), |c, ranges| {
+                    grid.cell_block(c, 1, &mut expected);
+                    assert_eq!(ranges, &expected[..], "cell {c}");
+                    seen.push(c);
+                });
+                assert_eq!(seen, chunk.collect::<Vec<_>>());
+            }
+        }
     }
 
     #[test]

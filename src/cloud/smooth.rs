@@ -113,14 +113,12 @@ pub fn mls_smooth_with_normals(
         .cell_chunks(POINTS_PER_TASK)
         .into_par_iter()
         .map(|cells| {
-            let mut ranges = Vec::with_capacity(9);
             let mut block = GatheredBlock::default();
             let mut nb = Neighbourhood::default();
             let slots = grid.cell_slots(cells.start).start..grid.cell_slots(cells.end - 1).end;
             let mut fits = Vec::with_capacity(slots.len());
-            for c in cells {
-                grid.cell_block(c, 1, &mut ranges);
-                grid.gather(&ranges, &mut block);
+            grid.for_each_block(cells, |c, ranges| {
+                grid.gather(ranges, &mut block);
                 for s_q in grid.cell_slots(c) {
                     nb.collect(&block, grid.offset_of(&pos[s_q]), inv_r2);
                     fits.push(if nb.n < min_nb {
@@ -129,7 +127,7 @@ pub fn mls_smooth_with_normals(
                         fit_local(&nb, quadratic)
                     });
                 }
-            }
+            });
             fits
         })
         .collect();
