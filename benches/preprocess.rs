@@ -1,5 +1,6 @@
 //! Stages 1 and 2 of the planner (paper's Table 1 rows filter, smooth, mesh, segmentation) on the
-//! synthetic five-object table scene at 50k, 200k and 1M points, default settings, one thread.
+//! synthetic five-object table scene at 50k, 200k and 1M points, default settings, on a rayon pool of
+//! one thread (the stages' parallel loops then run serially).
 //!
 //! `cargo bench --bench preprocess`; each group has one entry per cloud size.
 
@@ -55,6 +56,13 @@ fn stages() -> Vec<Stage> {
 }
 
 fn bench(c: &mut Criterion) {
+    // One thread: the filter and the smoothing would otherwise run on all cores (rayon). Each
+    // timed call runs inside the one-thread pool (criterion itself stays on the main thread).
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .expect("thread pool");
+    let one = |f: &mut (dyn FnMut() + Send)| pool.install(f);
     let stages = stages();
     let (fs, ss, seg) = (
         FilterSettings::default(),
@@ -65,7 +73,7 @@ fn bench(c: &mut Criterion) {
     group.sample_size(10);
     for s in &stages {
         group.bench_with_input(BenchmarkId::from_parameter(s.n), &s.raw, |b, raw| {
-            b.iter(|| filter(black_box(raw), &fs))
+            b.iter(|| one(&mut || drop(black_box(filter(black_box(raw), &fs)))))
         });
     }
     group.finish();
@@ -74,7 +82,7 @@ fn bench(c: &mut Criterion) {
     group.sample_size(10);
     for s in &stages {
         group.bench_with_input(BenchmarkId::from_parameter(s.n), &s.filtered, |b, pts| {
-            b.iter(|| mls_smooth(black_box(pts), &ss))
+            b.iter(|| one(&mut || drop(black_box(mls_smooth(black_box(pts), &ss)))))
         });
     }
     group.finish();
@@ -85,8 +93,10 @@ fn bench(c: &mut Criterion) {
         let vp = s.raw.viewpoint;
         group.bench_with_input(BenchmarkId::from_parameter(s.n), &s.objects, |b, pts| {
             b.iter(|| {
-                let proj = view_projection(black_box(pts), vp, Some(graspsim::math::world_up()));
-                filter_long_edges(pts, &triangulate(pts, &proj), seg.max_edge_m)
+                one(&mut || {
+                    let proj = view_projection(black_box(pts), vp, Some(graspsim::math::world_up()));
+                    black_box(filter_long_edges(pts, &triangulate(pts, &proj), seg.max_edge_m));
+                })
             })
         });
     }
@@ -96,7 +106,7 @@ fn bench(c: &mut Criterion) {
     group.sample_size(10);
     for s in &stages {
         group.bench_with_input(BenchmarkId::from_parameter(s.n), &s.preprocessed, |b, cloud| {
-            b.iter(|| segment(black_box(cloud), &seg).expect("segments"))
+            b.iter(|| one(&mut || drop(black_box(segment(black_box(cloud), &seg).expect("segments")))))
         });
     }
     group.finish();
@@ -106,8 +116,10 @@ fn bench(c: &mut Criterion) {
     for s in &stages {
         group.bench_with_input(BenchmarkId::from_parameter(s.n), &s.raw, |b, raw| {
             b.iter(|| {
-                let pre = preprocess_full(black_box(raw), &fs, &ss);
-                segment(&pre.cloud, &seg).expect("segments")
+                one(&mut || {
+                    let pre = preprocess_full(black_box(raw), &fs, &ss);
+                    black_box(segment(&pre.cloud, &seg).expect("segments"));
+                })
             })
         });
     }
