@@ -3,10 +3,12 @@
 //! This is the neighbour search of the pre-processing stages. Building it is O(n) (an LSD radix
 //! sort of the cell keys); queries look at the 3×3×3 block (or wider rings) of cells around the
 //! query. The points of each cell lie contiguously, and the cells of one x-row of a block are
-//! consecutive, so a block is nine contiguous slices; the grid keeps a single-precision
-//! structure-of-arrays copy of the positions ([`PointGrid::slot_offsets`]) that
-//! [`PointGrid::offsets_within`] and [`PointGrid::distances_within`] scan four points at a time
-//! and compact without branches. For the clouds of a table scene (surfaces sampled every few
+//! consecutive, so a block is nine contiguous slices ([`PointGrid::for_each_block`] walks them for
+//! every cell in order). The grid keeps a single-precision structure-of-arrays copy of the
+//! positions ([`PointGrid::slot_offsets`]); a cell's block is copied once into a
+//! [`GatheredBlock`], which [`GatheredBlock::offsets_within`] and
+//! [`GatheredBlock::distances_within`] scan four points at a time and compact without branches,
+//! for every point of the cell. For the clouds of a table scene (surfaces sampled every few
 //! millimetres) this is several times faster than a k-d tree, and queries allocate nothing.
 //!
 //! Cells are cubes of side `cell_m` (metres, in the cloud's frame) aligned to the origin of that
@@ -820,116 +822,9 @@ impl PointGrid {
     pub fn range_len(ranges: &[Range<usize>]) -> usize {
         ranges.iter().map(|r| r.len()).sum()
     }
-
-    /// Clears the outputs and fills them with the offsets from `q` (an offset as from
-    /// [`Self::offset_of`]) and squared distances (m², single precision) of the points of the slot
-    /// `ranges` whose squared distance is at most `bound2`; returns how many. Each output is
-    /// resized to at least `range_len(ranges) + 4` (entries past the count are scratch). Distances
-    /// are computed four at a time and compacted without branches, so the loop costs the same
-    /// whatever the geometry.
-    pub fn offsets_within(
-        &self,
-        ranges: &[Range<usize>],
-        q: [f32; 3],
-        bound2: f32,
-        out: &mut OffsetsWithin,
-    ) -> usize {
-        let cap = Self::range_len(ranges) + 4;
-        for v in [&mut out.x, &mut out.y, &mut out.z, &mut out.d2] {
-            if v.len() < cap {
-                v.resize(cap, 0.0);
-            }
-        }
-        let (ox, oy, oz, od) = (
-            &mut out.x[..cap],
-            &mut out.y[..cap],
-            &mut out.z[..cap],
-            &mut out.d2[..cap],
-        );
-        let (qx, qy, qz) = (Vec4::splat(q[0]), Vec4::splat(q[1]), Vec4::splat(q[2]));
-        let bound = Vec4::splat(bound2);
-        let mut m = 0;
-        for r in ranges {
-            let (xs, ys, zs) = (&self.sx[r.clone()], &self.sy[r.clone()], &self.sz[r.clone()]);
-            let (mut xc, mut yc, mut zc) = (xs.chunks_exact(4), ys.chunks_exact(4), zs.chunks_exact(4));
-            for ((x, y), z) in xc.by_ref().zip(yc.by_ref()).zip(zc.by_ref()) {
-                let (dx, dy, dz) = (
-                    Vec4::from_slice(x) - qx,
-                    Vec4::from_slice(y) - qy,
-                    Vec4::from_slice(z) - qz,
-                );
-                let d2 = dx * dx + dy * dy + dz * dz;
-                let inside = d2.cmple(bound).bitmask() as usize;
-                let (ax, ay, az, ad) = (dx.to_array(), dy.to_array(), dz.to_array(), d2.to_array());
-                for l in 0..4 {
-                    ox[m] = ax[l];
-                    oy[m] = ay[l];
-                    oz[m] = az[l];
-                    od[m] = ad[l];
-                    m += (inside >> l) & 1;
-                }
-            }
-            for ((x, y), z) in xc.remainder().iter().zip(yc.remainder()).zip(zc.remainder()) {
-                let (dx, dy, dz) = (x - q[0], y - q[1], z - q[2]);
-                let d2 = dx * dx + dy * dy + dz * dz;
-                ox[m] = dx;
-                oy[m] = dy;
-                oz[m] = dz;
-                od[m] = d2;
-                m += (d2 <= bound2) as usize;
-            }
-        }
-        m
-    }
 }
 
-impl PointGrid {
-    /// Like [`Self::offsets_within`] but only the squared distances (into `out`, resized to at
-    /// least `range_len(ranges) + 4`; entries past the returned count are scratch).
-    pub fn distances_within(
-        &self,
-        ranges: &[Range<usize>],
-        q: [f32; 3],
-        bound2: f32,
-        out: &mut Vec<f32>,
-    ) -> usize {
-        let cap = Self::range_len(ranges) + 4;
-        if out.len() < cap {
-            out.resize(cap, 0.0);
-        }
-        let od = &mut out[..cap];
-        let (qx, qy, qz) = (Vec4::splat(q[0]), Vec4::splat(q[1]), Vec4::splat(q[2]));
-        let bound = Vec4::splat(bound2);
-        let mut m = 0;
-        for r in ranges {
-            let (xs, ys, zs) = (&self.sx[r.clone()], &self.sy[r.clone()], &self.sz[r.clone()]);
-            let (mut xc, mut yc, mut zc) = (xs.chunks_exact(4), ys.chunks_exact(4), zs.chunks_exact(4));
-            for ((x, y), z) in xc.by_ref().zip(yc.by_ref()).zip(zc.by_ref()) {
-                let (dx, dy, dz) = (
-                    Vec4::from_slice(x) - qx,
-                    Vec4::from_slice(y) - qy,
-                    Vec4::from_slice(z) - qz,
-                );
-                let d2 = dx * dx + dy * dy + dz * dz;
-                let inside = d2.cmple(bound).bitmask() as usize;
-                let ad = d2.to_array();
-                for (l, d) in ad.iter().enumerate() {
-                    od[m] = *d;
-                    m += (inside >> l) & 1;
-                }
-            }
-            for ((x, y), z) in xc.remainder().iter().zip(yc.remainder()).zip(zc.remainder()) {
-                let (dx, dy, dz) = (x - q[0], y - q[1], z - q[2]);
-                let d2 = dx * dx + dy * dy + dz * dz;
-                od[m] = d2;
-                m += (d2 <= bound2) as usize;
-            }
-        }
-        m
-    }
-}
-
-/// Output of [`PointGrid::offsets_within`]: offsets (metres) and squared distances (m²) in
+/// Output of [`GatheredBlock::offsets_within`]: offsets (metres) and squared distances (m²) in
 /// structure-of-arrays form; only the first `count` entries (its return value) are meaningful.
 #[derive(Debug, Clone, Default)]
 pub struct OffsetsWithin {
@@ -970,9 +865,11 @@ impl GatheredBlock {
         self.n == 0
     }
 
-    /// As [`PointGrid::offsets_within`] over the gathered points: fills `out` with the offsets
-    /// from `q` and squared distances of the points within `sqrt(bound2)` metres, in gathered
-    /// order, and returns their number.
+    /// Fills `out` with the offsets from `q` (an offset as from [`PointGrid::offset_of`]) and the
+    /// squared distances (m², single precision) of the gathered points within `sqrt(bound2)`
+    /// metres, in gathered order, and returns their number. Each output is resized to at least the
+    /// gathered length + 4 (entries past the count are scratch). Distances are computed four at a
+    /// time and compacted without branches, so the loop costs the same whatever the geometry.
     pub fn offsets_within(&self, q: [f32; 3], bound2: f32, out: &mut OffsetsWithin) -> usize {
         let cap = self.x.len() + 4;
         for v in [&mut out.x, &mut out.y, &mut out.z, &mut out.d2] {
@@ -1014,8 +911,8 @@ impl GatheredBlock {
         m
     }
 
-    /// As [`PointGrid::distances_within`] over the gathered points: fills `out` with the squared
-    /// distances from `q` (m²) that are at most `bound2`, in gathered order, and returns their number.
+    /// Like [`Self::offsets_within`] but only the squared distances (m²) that are at most
+    /// `bound2`, into `out`, in gathered order; returns their number.
     pub fn distances_within(&self, q: [f32; 3], bound2: f32, out: &mut Vec<f32>) -> usize {
         let cap = self.x.len() + 4;
         if out.len() < cap {
@@ -1272,14 +1169,17 @@ mod tests {
         let pts = random_points(2500, 8);
         let grid = PointGrid::new(&pts, 0.03).unwrap();
         let (mut ranges, mut within, mut d2) = (Vec::new(), OffsetsWithin::default(), Vec::new());
+        let mut block = GatheredBlock::default();
         let bound = 0.025f32 * 0.025;
         for c in (0..grid.num_cells()).step_by(7) {
             grid.cell_block(c, 1, &mut ranges);
+            grid.gather(&ranges, &mut block);
+            assert_eq!(block.len(), PointGrid::range_len(&ranges));
             for s in grid.cell_slots(c) {
                 let qp = grid.slot_positions()[s];
                 let q = grid.offset_of(&qp);
-                let m = grid.offsets_within(&ranges, q, bound, &mut within);
-                assert_eq!(grid.distances_within(&ranges, q, bound, &mut d2), m);
+                let m = block.offsets_within(q, bound, &mut within);
+                assert_eq!(block.distances_within(q, bound, &mut d2), m);
                 let qp = Point3::from(qp);
                 let mut brute: Vec<f32> = pts
                     .iter()
