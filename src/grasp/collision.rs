@@ -334,21 +334,36 @@ impl HandModel {
     /// and farthest xz-corner; the pads never hold the grasped object's points within the contact
     /// tolerance, as in [`Self::point_collides`].
     pub fn may_collide_at_some_roll(&self, y: f64, rho: f64, foreign: bool) -> bool {
-        let in_band = |s: &HandPrimitive| {
-            if y < s.aabb_min.y || y > s.aabb_max.y {
-                return false;
-            }
+        self.roll_bands().may_collide(y, rho * rho, foreign)
+    }
+
+    /// The parts of the hand as bands about its y axis, for [`RollBands::may_collide`] (the
+    /// precomputed form of [`Self::may_collide_at_some_roll`], for loops over many points).
+    pub fn roll_bands(&self) -> RollBands {
+        let band = |s: &HandPrimitive, kind: BandKind| {
             let dx = s.aabb_min.x.max(-s.aabb_max.x).max(0.0);
             let dz = s.aabb_min.z.max(-s.aabb_max.z).max(0.0);
             let fx = s.aabb_min.x.abs().max(s.aabb_max.x.abs());
             let fz = s.aabb_min.z.abs().max(s.aabb_max.z.abs());
-            rho * rho >= dx * dx + dz * dz && rho * rho <= fx * fx + fz * fz
+            RollBand {
+                y: [s.aabb_min.y, s.aabb_max.y],
+                rho2: [dx * dx + dz * dz, fx * fx + fz * fz],
+                kind,
+            }
         };
-        let pressed = !foreign && y.abs() <= self.opening_m / 2.0 + self.contact_tolerance_m;
-        self.solids.iter().any(|s| {
-            let pad = matches!(s.part, Some(HandPart::Thumb) | Some(HandPart::Index));
-            !(pad && pressed) && in_band(s)
-        }) || (foreign && in_band(&self.closing))
+        let mut bands: Vec<RollBand> = self
+            .solids
+            .iter()
+            .map(|s| {
+                let pad = matches!(s.part, Some(HandPart::Thumb) | Some(HandPart::Index));
+                band(s, if pad { BandKind::Pad } else { BandKind::Body })
+            })
+            .collect();
+        bands.push(band(&self.closing, BandKind::Closing));
+        RollBands {
+            bands,
+            pressed_half_width: self.opening_m / 2.0 + self.contact_tolerance_m,
+        }
     }
 
     /// True when the hand at `tcp` (hand frame → cloud frame) reaches below `table` raised by
@@ -385,6 +400,51 @@ impl HandModel {
                 centre - support
             })
             .fold(f64::INFINITY, f64::min)
+    }
+}
+
+/// What a band of [`RollBands`] stands for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum BandKind {
+    /// Palm or wrist: every point counts.
+    Body,
+    /// A pad: the grasped object's points within the contact tolerance of its face do not count.
+    Pad,
+    /// The region between the pads: only foreign points count.
+    Closing,
+}
+
+/// One hand part turned about the hand's y axis: the y range of its box (metres) and the band of
+/// squared distances from the axis (m²) its box sweeps.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct RollBand {
+    y: [f64; 2],
+    rho2: [f64; 2],
+    kind: BandKind,
+}
+
+/// The hand as bands about its y axis (see [`HandModel::roll_bands`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct RollBands {
+    bands: Vec<RollBand>,
+    pressed_half_width: f64,
+}
+
+impl RollBands {
+    /// False when a point at hand-frame `y` (metres) and squared distance `rho2` (m²) from the
+    /// hand's y axis collides with the hand at no roll (see
+    /// [`HandModel::may_collide_at_some_roll`]); `foreign` as in [`HandModel::point_collides`].
+    #[inline]
+    pub fn may_collide(&self, y: f64, rho2: f64, foreign: bool) -> bool {
+        let pressed = !foreign && y.abs() <= self.pressed_half_width;
+        self.bands.iter().any(|b| {
+            let counts = match b.kind {
+                BandKind::Body => true,
+                BandKind::Pad => !pressed,
+                BandKind::Closing => foreign,
+            };
+            counts && y >= b.y[0] && y <= b.y[1] && rho2 >= b.rho2[0] && rho2 <= b.rho2[1]
+        })
     }
 }
 

@@ -542,11 +542,12 @@ impl Checker<'_> {
             self.table.as_ref(),
             self.collision,
         );
-        let mut recent = Vec::new();
-        self.rolls
-            .iter()
-            .copied()
-            .find(|r| !roll_checker.collides_hinted(r.to_radians(), &mut recent))
+        // The rolls alternate sides (0, -5, 5, -10, ...): one hint per side.
+        let (mut below, mut above) = (Vec::new(), Vec::new());
+        self.rolls.iter().copied().find(|r| {
+            let recent = if *r < 0.0 { &mut below } else { &mut above };
+            !roll_checker.collides_hinted(r.to_radians(), recent)
+        })
     }
 }
 

@@ -212,8 +212,12 @@ impl<'h> RollChecker<'h> {
         // No roll brings a point farther from the axis than the hand's farthest corner.
         let r_xz2 = hand.aabb_min.x.abs().max(hand.aabb_max.x.abs()).powi(2)
             + hand.aabb_min.z.abs().max(hand.aabb_max.z.abs()).powi(2);
-        let (mut local_x, mut local_y, mut local_z, mut is_foreign) =
-            (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        // Points that no roll brings into the hand are left out once, here.
+        let bands = hand.roll_bands();
+        const BUCKETS: usize = 16;
+        let bucket_scale = BUCKETS as f64 / y_lo.abs().max(y_hi.abs()).max(1e-9);
+        let mut counts = [0usize; BUCKETS];
+        let mut kept: Vec<(u8, f64, f64, f64, bool)> = Vec::new();
         for (p, foreign) in points {
             let q = p - frame.tcp;
             let ya = frame.axis.dot(&q);
@@ -222,13 +226,32 @@ impl<'h> RollChecker<'h> {
             }
             let (xa, za) = (frame.x0.dot(&q), frame.z0.dot(&q));
             let rho2 = xa * xa + za * za;
-            if rho2 > r_xz2 || !hand.may_collide_at_some_roll(ya, rho2.sqrt(), foreign) {
+            if rho2 > r_xz2 || !bands.may_collide(ya, rho2, foreign) {
                 continue;
             }
-            local_x.push(xa);
-            local_y.push(ya);
-            local_z.push(za);
-            is_foreign.push(foreign);
+            let b = ((ya.abs() * bucket_scale) as usize).min(BUCKETS - 1);
+            counts[b] += 1;
+            kept.push((b as u8, xa, ya, za, foreign));
+        }
+        // Farthest from the hand's middle along the axis first, by buckets of |y| (a counting
+        // sort): a colliding roll's hits are found soonest there, beside and beyond the pads.
+        // Any order gives the same answer; this one keeps colliding rolls' scans short.
+        let mut start = [0usize; BUCKETS];
+        let mut acc = 0;
+        for b in (0..BUCKETS).rev() {
+            start[b] = acc;
+            acc += counts[b];
+        }
+        let n = kept.len();
+        let (mut local_x, mut local_y, mut local_z, mut is_foreign) =
+            (vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![false; n]);
+        for (b, xa, ya, za, foreign) in kept {
+            let at = start[b as usize];
+            start[b as usize] += 1;
+            local_x[at] = xa;
+            local_y[at] = ya;
+            local_z[at] = za;
+            is_foreign[at] = foreign;
         }
         RollChecker {
             hand,
