@@ -298,35 +298,39 @@ fn knn_means_of_cell(
 }
 
 /// Sum of the square roots of the `j` smallest values of `d2` (all of them when fewer) and the
-/// largest of those values; reorders `d2`.
+/// largest of those values; may reorder `d2`.
 fn sum_sqrt_smallest(d2: &mut [f32], j: usize) -> (f64, f32) {
     let j = j.min(d2.len());
     if j == 0 {
         return (0.0, 0.0);
     }
-    if d2.len() - j <= 8 {
-        // A few too many: move the largest to the back one at a time (branch-free max scans beat
-        // a general selection at this size).
-        let mut len = d2.len();
-        while len > j {
-            let (mut at, mut top) = (0, d2[0]);
-            for (i, &v) in d2[..len].iter().enumerate() {
-                let larger = v >= top;
-                at = if larger { i } else { at };
-                top = if larger { v } else { top };
+    let sum_sqrt = |head: &[f32]| head.iter().map(|&d| (d as f64).sqrt()).sum::<f64>();
+    if j <= SMALL_SELECTION {
+        // The j smallest kept sorted in a small array: most candidates fail the one comparison
+        // with the current j-th value, the rest are inserted by shifting a few entries.
+        let mut best = [f32::INFINITY; SMALL_SELECTION];
+        let mut n = 0;
+        for &v in d2.iter() {
+            if n == j && v >= best[j - 1] {
+                continue;
             }
-            d2.swap(at, len - 1);
-            len -= 1;
+            let mut at = n.min(j - 1);
+            while at > 0 && best[at - 1] > v {
+                best[at] = best[at - 1];
+                at -= 1;
+            }
+            best[at] = v;
+            n = (n + 1).min(j);
         }
-    } else {
-        d2.select_nth_unstable_by(j - 1, f32::total_cmp);
+        return (sum_sqrt(&best[..j]), best[j - 1]);
     }
+    d2.select_nth_unstable_by(j - 1, f32::total_cmp);
     let head = &d2[..j];
-    (
-        head.iter().map(|&d| (d as f64).sqrt()).sum(),
-        head.iter().copied().fold(0.0, f32::max),
-    )
+    (sum_sqrt(head), head.iter().copied().fold(0.0, f32::max))
 }
+
+/// Up to this many smallest values are selected by insertion (k + 1 of the outlier filter).
+const SMALL_SELECTION: usize = 24;
 
 /// The whole geometric filter: finite points, then [`crop_indices`] (when `crop` is set), then
 /// [`voxel_downsample_indices`], then [`statistical_outlier_indices`]. Returns indices into

@@ -77,9 +77,11 @@ impl CellFrame {
             if !is_finite_point(p) {
                 continue;
             }
+            // Plain comparisons (the values are finite): cheaper than f64::min's NaN rules.
             for a in 0..3 {
-                lo[a] = lo[a].min(p[a]);
-                hi[a] = hi[a].max(p[a]);
+                let v = p[a];
+                lo[a] = if v < lo[a] { v } else { lo[a] };
+                hi[a] = if v > hi[a] { v } else { hi[a] };
             }
         }
         if lo[0] > hi[0] {
@@ -124,6 +126,21 @@ impl CellFrame {
             r[1].clamp(0, self.dims[1] - 1),
             r[2].clamp(0, self.dims[2] - 1),
         ]
+    }
+
+    /// The linear key of the (clamped) cell of a finite point: `key(clamped(p))`, computed without
+    /// the clamps when the frame is exact (every finite point of the frame's own set then lies in
+    /// range, since the frame spans the floored corners of that set's bounding box). Only for
+    /// points of the set the frame was made from.
+    #[inline]
+    fn key_of_member(&self, p: &Point3) -> u64 {
+        if !self.exact {
+            return self.key(self.clamped(p));
+        }
+        let x = floor_i64(p.x * self.inv_cell) - self.base[0];
+        let y = floor_i64(p.y * self.inv_cell) - self.base[1];
+        let z = floor_i64(p.z * self.inv_cell) - self.base[2];
+        ((z * self.dims[1] + y) * self.dims[0] + x) as u64
     }
 
     /// Linear key of in-range relative coordinates (x fastest, so a row of x-neighbours is a run
@@ -172,7 +189,7 @@ impl SortedCells {
                 .with_min_len(8192)
                 .map(|(i, p)| {
                     if is_finite_point(p) {
-                        (frame.key(frame.clamped(p)) << index_bits) | i as u64
+                        (frame.key_of_member(p) << index_bits) | i as u64
                     } else {
                         u64::MAX
                     }
@@ -192,7 +209,7 @@ impl SortedCells {
                 .iter()
                 .enumerate()
                 .filter(|(_, p)| is_finite_point(p))
-                .map(|(i, p)| (frame.key(frame.clamped(p)), i as u32))
+                .map(|(i, p)| (frame.key_of_member(p), i as u32))
                 .collect();
             pairs.sort_unstable();
             SortedCells::Pairs(pairs)
@@ -899,6 +916,9 @@ impl GatheredBlock {
             );
             let d2 = dx * dx + dy * dy + dz * dz;
             let inside = d2.cmple(bound).bitmask() as usize;
+            if inside == 0 {
+                continue;
+            }
             let (ax, ay, az, ad) = (dx.to_array(), dy.to_array(), dz.to_array(), d2.to_array());
             for l in 0..4 {
                 ox[m] = ax[l];
@@ -935,6 +955,9 @@ impl GatheredBlock {
             );
             let d2 = dx * dx + dy * dy + dz * dz;
             let inside = d2.cmple(bound).bitmask() as usize;
+            if inside == 0 {
+                continue;
+            }
             for (l, d) in d2.to_array().iter().enumerate() {
                 od[m] = *d;
                 m += (inside >> l) & 1;
