@@ -54,7 +54,9 @@ esac
 LIBUSB_HINT="Open3D needs the system library libusb-1.0 (libusb-1.0.so.0), which is missing.
 On Debian/Ubuntu install it with:  sudo apt-get install libusb-1.0-0"
 ldconfig_bin="$(command -v ldconfig || echo /sbin/ldconfig)"
-if [ -x "$ldconfig_bin" ] && ! "$ldconfig_bin" -p | grep -q 'libusb-1\.0\.so\.0'; then
+# (grep reads all of ldconfig's output: with `grep -q` and pipefail, ldconfig could die of SIGPIPE
+# after an early match and the check would fail although the library is there.)
+if [ -x "$ldconfig_bin" ] && ! "$ldconfig_bin" -p | grep 'libusb-1\.0\.so\.0' >/dev/null; then
     die "$LIBUSB_HINT"
 fi
 # Imports open3d with the venv's python; on failure prints why (a missing libusb is named).
