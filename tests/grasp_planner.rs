@@ -602,8 +602,16 @@ fn plans_are_deterministic_and_planners_share_the_front_end() {
 fn plans_do_not_depend_on_the_thread_count() {
     // The parallel stages (filter, smoothing, stage 3 shifts, objects) gather their results in
     // order: 1, 2 and 5 threads give the same plan, on a synthetic scene and on a real cloud.
-    let real = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../shared/data/real/haf_grasping/table1_mult_obj_rcs_1428580506606673.pcd");
+    // shared/ beside the crate (work tree, CI), else the work tree's absolute copy.
+    let name = "data/real/haf_grasping/table1_mult_obj_rcs_1428580506606673.pcd";
+    let beside = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../shared")
+        .join(name);
+    let real = if beside.exists() {
+        beside
+    } else {
+        std::path::Path::new("/work/shared").join(name)
+    };
     let real = graspsim::io::read_cloud_with(
         &real,
         &graspsim::io::ReadOptions {
