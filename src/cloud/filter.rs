@@ -218,7 +218,6 @@ struct KnnScratch {
     /// The 5×5×5 block of the cell, for the points whose k-th neighbour lies beyond the 3×3×3.
     wide: GatheredBlock,
     d2: Vec<f32>,
-    near: Vec<f32>,
 }
 
 impl KnnScratch {
@@ -228,7 +227,6 @@ impl KnnScratch {
             ring: Vec::with_capacity(25),
             wide: GatheredBlock::default(),
             d2: Vec::new(),
-            near: Vec::new(),
         }
     }
 }
@@ -252,13 +250,9 @@ fn knn_means_of_cell(
         ring,
         wide,
         d2,
-        near,
     } = scratch;
     grid.gather(ranges, block);
     let mut wide_ready = false;
-    // Neighbouring points have similar k-th distances: candidates beyond 1.3 times the
-    // previous point's are set aside before the selection (unless too few remain).
-    let mut hint2 = f32::INFINITY;
     for s in grid.cell_slots(c) {
         // Candidates within the block's radius: if at least k + 1 (the point itself among them,
         // at distance 0), the k nearest are certified to be among them.
@@ -266,18 +260,8 @@ fn knn_means_of_cell(
         let certified2 = grid.block_radius(q).powi(2) as f32;
         let m = block.distances_within(q, certified2, d2);
         if m > k {
-            if near.len() < m {
-                near.resize(m, 0.0);
-            }
-            let mut j = 0;
-            for &d in &d2[..m] {
-                near[j] = d;
-                j += (d <= hint2) as usize;
-            }
-            let pool = if j > k { &mut near[..j] } else { &mut d2[..m] };
-            let (sum, kth2) = sum_sqrt_smallest(pool, k + 1);
-            hint2 = kth2 * 1.69;
-            // All within one cell, below the cap.
+            let (sum, _) = sum_sqrt_smallest(&mut d2[..m], k + 1);
+            // All within the block, below the cap.
             values.push(sum / k as f64);
             continue;
         }

@@ -882,6 +882,17 @@ impl GatheredBlock {
         self.n == 0
     }
 
+    /// The gathered points four at a time (x, y, z offsets from the grid's origin, metres; the
+    /// padding is far away).
+    #[inline]
+    pub fn chunks(&self) -> impl Iterator<Item = (Vec4, Vec4, Vec4)> + '_ {
+        self.x
+            .chunks_exact(4)
+            .zip(self.y.chunks_exact(4))
+            .zip(self.z.chunks_exact(4))
+            .map(|((x, y), z)| (Vec4::from_slice(x), Vec4::from_slice(y), Vec4::from_slice(z)))
+    }
+
     /// Fills `out` with the offsets from `q` (an offset as from [`PointGrid::offset_of`]) and the
     /// squared distances (m², single precision) of the gathered points within `sqrt(bound2)`
     /// metres, in gathered order, and returns their number. Each output is resized to at least the

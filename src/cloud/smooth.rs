@@ -120,11 +120,14 @@ pub fn mls_smooth_with_normals(
             grid.for_each_block(cells, |c, ranges| {
                 grid.gather(ranges, &mut block);
                 for s_q in grid.cell_slots(c) {
-                    nb.collect(&block, grid.offset_of(&pos[s_q]), inv_r2);
-                    fits.push(if nb.n < min_nb {
-                        None
+                    let q = grid.offset_of(&pos[s_q]);
+                    fits.push(if quadratic {
+                        nb.collect(&block, q, inv_r2);
+                        (nb.n >= min_nb).then(|| fit_local(&nb, true)).flatten()
                     } else {
-                        fit_local(&nb, quadratic)
+                        // Order 1: the moments straight from the block, one pass.
+                        let (n, moments) = block_moments(&block, q, inv_r2);
+                        (n >= min_nb).then(|| moments.and_then(plane_fit)).flatten()
                     });
                 }
             });
@@ -202,52 +205,104 @@ impl Neighbourhood {
 /// `f32` lanes (offsets of millimetres: the covariance keeps about 1e-12 m² of precision, far
 /// below the noise) and are combined in `f64`.
 #[inline]
-fn weighted_moments(nb: &Neighbourhood) -> Option<([f64; 3], [f64; 6])> {
+fn weighted_moments(nb: &Neighbourhood) -> Option<MeanCov> {
     let len = nb.padded();
-    let z = Vec4::ZERO;
-    let (mut sw, mut sx, mut sy, mut sz) = (z, z, z, z);
-    let (mut sxx, mut sxy, mut sxz, mut syy, mut syz, mut szz) = (z, z, z, z, z, z);
+    let mut acc = Moments::default();
     for (((x, y), z), w) in nb.x[..len]
         .chunks_exact(LANES)
         .zip(nb.y[..len].chunks_exact(LANES))
         .zip(nb.z[..len].chunks_exact(LANES))
         .zip(nb.w[..len].chunks_exact(LANES))
     {
-        let (x, y, z, w) = (
+        acc.add(
             Vec4::from_slice(x),
             Vec4::from_slice(y),
             Vec4::from_slice(z),
             Vec4::from_slice(w),
         );
+    }
+    acc.mean_and_covariance()
+}
+
+/// [`weighted_moments`] of the points of `block` around `q` (an offset as from
+/// [`PointGrid::offset_of`]) in one pass, without collecting the neighbours first: points beyond
+/// the radius get weight 0 from the kernel, so they add nothing. Also returns the number of points
+/// within the radius (`inv_r2 = 1 / r²`), as [`Neighbourhood::collect`] counts them. The plane fit
+/// of order 1 needs nothing else; the sums add the same terms in another order, so results agree
+/// with the two-pass form to single-precision rounding.
+#[inline]
+fn block_moments(block: &GatheredBlock, q: [f32; 3], inv_r2: f32) -> (usize, Option<MeanCov>) {
+    let (qx, qy, qz) = (Vec4::splat(q[0]), Vec4::splat(q[1]), Vec4::splat(q[2]));
+    let (one, zero, scale, bound) = (
+        Vec4::ONE,
+        Vec4::ZERO,
+        Vec4::splat(inv_r2),
+        Vec4::splat(1.0 / inv_r2),
+    );
+    let mut acc = Moments::default();
+    let mut n = 0;
+    for (x, y, z) in block.chunks() {
+        let (dx, dy, dz) = (x - qx, y - qy, z - qz);
+        let d2 = dx * dx + dy * dy + dz * dz;
+        let inside = d2.cmple(bound).bitmask();
+        if inside == 0 {
+            continue;
+        }
+        n += inside.count_ones() as usize;
+        let u = (one - d2 * scale).max(zero);
+        acc.add(dx, dy, dz, u * u * u);
+    }
+    (n, acc.mean_and_covariance())
+}
+
+/// A weighted mean (metres, relative to the query) and covariance (m², packed
+/// `[xx, xy, xz, yy, yz, zz]`).
+type MeanCov = ([f64; 3], [f64; 6]);
+
+/// The ten weighted moment sums of a neighbourhood in four-wide `f32` lanes.
+#[derive(Default)]
+struct Moments {
+    s: [Vec4; 10],
+}
+
+impl Moments {
+    #[inline]
+    fn add(&mut self, x: Vec4, y: Vec4, z: Vec4, w: Vec4) {
         let (wx, wy, wz) = (w * x, w * y, w * z);
-        sw += w;
-        sx += wx;
-        sy += wy;
-        sz += wz;
-        sxx += wx * x;
-        sxy += wx * y;
-        sxz += wx * z;
-        syy += wy * y;
-        syz += wy * z;
-        szz += wz * z;
+        let s = &mut self.s;
+        s[0] += w;
+        s[1] += wx;
+        s[2] += wy;
+        s[3] += wz;
+        s[4] += wx * x;
+        s[5] += wx * y;
+        s[6] += wx * z;
+        s[7] += wy * y;
+        s[8] += wy * z;
+        s[9] += wz * z;
     }
-    let acc = [sw, sx, sy, sz, sxx, sxy, sxz, syy, syz, szz].map(|v| v.to_array());
-    let sum = |i: usize| acc[i].iter().map(|&v| v as f64).sum::<f64>();
-    let w_sum = sum(0);
-    if w_sum.is_nan() || w_sum <= 1e-30 {
-        return None;
+
+    /// Weighted mean and covariance (packed `[xx, xy, xz, yy, yz, zz]`), combined in `f64`;
+    /// `None` when the weights vanish.
+    fn mean_and_covariance(&self) -> Option<MeanCov> {
+        let acc = self.s.map(|v| v.to_array());
+        let sum = |i: usize| acc[i].iter().map(|&v| v as f64).sum::<f64>();
+        let w_sum = sum(0);
+        if w_sum.is_nan() || w_sum <= 1e-30 {
+            return None;
+        }
+        let inv = 1.0 / w_sum;
+        let m = [sum(1) * inv, sum(2) * inv, sum(3) * inv];
+        let cov = [
+            sum(4) * inv - m[0] * m[0],
+            sum(5) * inv - m[0] * m[1],
+            sum(6) * inv - m[0] * m[2],
+            sum(7) * inv - m[1] * m[1],
+            sum(8) * inv - m[1] * m[2],
+            sum(9) * inv - m[2] * m[2],
+        ];
+        Some((m, cov))
     }
-    let inv = 1.0 / w_sum;
-    let m = [sum(1) * inv, sum(2) * inv, sum(3) * inv];
-    let cov = [
-        sum(4) * inv - m[0] * m[0],
-        sum(5) * inv - m[0] * m[1],
-        sum(6) * inv - m[0] * m[2],
-        sum(7) * inv - m[1] * m[1],
-        sum(8) * inv - m[1] * m[2],
-        sum(9) * inv - m[2] * m[2],
-    ];
-    Some((m, cov))
 }
 
 /// The local surface fitted around a query point.
@@ -260,21 +315,24 @@ struct LocalFit {
 
 /// Plane (and optional quadratic) fit of one neighbourhood; offsets are relative to the query.
 fn fit_local(nb: &Neighbourhood, quadratic: bool) -> Option<LocalFit> {
-    let (m, cov) = weighted_moments(nb)?;
+    let plane = plane_fit(weighted_moments(nb)?)?;
+    if !quadratic {
+        return Some(plane);
+    }
+    quadratic_fit(nb, &plane.normal, &plane.shift).or(Some(plane))
+}
+
+/// The weighted plane through the mean with the covariance's smallest eigenvector as normal, and
+/// the projection of the query (the origin of the offsets) onto it.
+#[inline]
+fn plane_fit((m, cov): MeanCov) -> Option<LocalFit> {
     let n = smallest_eigenvector(&cov)?;
     // Plane through m with normal n; the query (origin) projects to o = (m·n) n.
     let offset = m[0] * n.x + m[1] * n.y + m[2] * n.z;
-    let plane_shift = n * offset;
-    if !quadratic {
-        return Some(LocalFit {
-            normal: n,
-            shift: plane_shift,
-        });
-    }
-    quadratic_fit(nb, &n, &plane_shift).or(Some(LocalFit {
+    Some(LocalFit {
         normal: n,
-        shift: plane_shift,
-    }))
+        shift: n * offset,
+    })
 }
 
 /// Weighted least-squares height field h(a, b) = c0 + c1 a + c2 b + c3 a² + c4 ab + c5 b² over the
