@@ -728,17 +728,6 @@ impl PointGrid {
         }
     }
 
-    /// Clears `out` and fills it with the slot ranges of the occupied cells at Chebyshev distance
-    /// exactly `ring` (≥ 1) from occupied cell `cell`. Every point not in rings `0..=ring` is at
-    /// least `ring * cell_m` from any point of `cell`.
-    pub fn cell_ring(&self, cell: usize, ring: usize, out: &mut Vec<Range<usize>>) {
-        out.clear();
-        if let Some(frame) = &self.frame {
-            let r = frame.decode(self.cell_keys[cell]);
-            self.ring_at(frame, r, ring.clamp(1, AXIS_MAX as usize) as i64, out);
-        }
-    }
-
     /// Clears `out` and fills it with the indices (into the input slice) of the points within
     /// `radius_m` (inclusive) of `query`, in slot order. A non-finite query or radius finds nothing.
     pub fn radius_neighbours(&self, query: &Point3, radius_m: f64, out: &mut Vec<usize>) {
