@@ -118,13 +118,10 @@ pub fn run_campaign(
         .map_err(|e| Error::io(&path, e))?;
     let mut writer = csv::WriterBuilder::new().has_headers(false).from_writer(file);
     let bar = progress_bar(todo.len() as u64, opts.progress);
-    let report = |line: String| {
-        if !opts.progress {
-        } else if bar.is_hidden() {
-            eprintln!("{line}")
-        } else {
-            bar.println(line)
-        }
+    let report = |line: String| match (opts.progress, bar.is_hidden()) {
+        (false, _) => {}
+        (true, true) => eprintln!("{line}"),
+        (true, false) => bar.println(line),
     };
 
     let threads = match opts.threads {

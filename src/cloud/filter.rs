@@ -10,7 +10,7 @@
 //! points; an isolated outlier stays isolated after down-sampling, so it is removed all the same.
 
 use crate::cloud::PointCloud;
-use crate::cloud::grid::{self, GatheredBlock, PointGrid, is_finite_point};
+use crate::cloud::grid::{self, GatheredBlock, POINTS_PER_TASK, PointGrid, is_finite_point};
 use crate::math::Point3;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -206,10 +206,6 @@ fn mean_knn_distances(points: &[Point3], grid: &PointGrid, k: usize, cap_cells: 
     }
     out
 }
-
-/// Points per parallel task of the neighbour loops (enough work to pay for a task, small enough to
-/// balance two to sixteen threads on a table scene).
-pub(crate) const POINTS_PER_TASK: usize = 512;
 
 /// Scratch buffers of one task of [`mean_knn_distances`].
 struct KnnScratch {

@@ -29,6 +29,9 @@ use std::ops::Range;
 const AXIS_MAX: i64 = (1 << 21) - 1;
 /// Marker of an empty slot in the dense or hashed cell lookup.
 const EMPTY: u32 = u32::MAX;
+/// Points per parallel task of the neighbour loops over [`PointGrid::cell_chunks`] (enough work
+/// to pay for a task, small enough to balance two to sixteen threads on a table scene).
+pub const POINTS_PER_TASK: usize = 512;
 /// Most points a grid holds (indices are stored as `u32`); further points are ignored.
 pub const MAX_POINTS: usize = (u32::MAX - 1) as usize;
 
@@ -871,22 +874,32 @@ impl GatheredBlock {
         self.n == 0
     }
 
-    /// The gathered points four at a time (x, y, z offsets from the grid's origin, metres; the
-    /// padding is far away).
+    /// The gathered points four at a time as offsets from `q` (an offset as from
+    /// [`PointGrid::offset_of`]): `(dx, dy, dz, d²)` in metres and m², single precision. The
+    /// padding lies far away (finite, beyond any bound). The one distance loop of the three scans
+    /// over a block (these two and the smoothing's one-pass moments).
     #[inline]
-    pub fn chunks(&self) -> impl Iterator<Item = (Vec4, Vec4, Vec4)> + '_ {
+    pub fn offset_chunks(&self, q: [f32; 3]) -> impl Iterator<Item = [Vec4; 4]> + '_ {
+        let (qx, qy, qz) = (Vec4::splat(q[0]), Vec4::splat(q[1]), Vec4::splat(q[2]));
         self.x
             .chunks_exact(4)
             .zip(self.y.chunks_exact(4))
             .zip(self.z.chunks_exact(4))
-            .map(|((x, y), z)| (Vec4::from_slice(x), Vec4::from_slice(y), Vec4::from_slice(z)))
+            .map(move |((x, y), z)| {
+                let (dx, dy, dz) = (
+                    Vec4::from_slice(x) - qx,
+                    Vec4::from_slice(y) - qy,
+                    Vec4::from_slice(z) - qz,
+                );
+                [dx, dy, dz, dx * dx + dy * dy + dz * dz]
+            })
     }
 
     /// Fills `out` with the offsets from `q` (an offset as from [`PointGrid::offset_of`]) and the
     /// squared distances (m², single precision) of the gathered points within `sqrt(bound2)`
     /// metres, in gathered order, and returns their number. Each output is resized to at least the
-    /// gathered length + 4 (entries past the count are scratch). Distances are computed four at a
-    /// time and compacted without branches, so the loop costs the same whatever the geometry.
+    /// gathered length + 4 (entries past the count are scratch). Within a chunk of four the
+    /// compaction has no branches; chunks with no point inside are skipped.
     pub fn offsets_within(&self, q: [f32; 3], bound2: f32, out: &mut OffsetsWithin) -> usize {
         let cap = self.x.len() + 4;
         for v in [&mut out.x, &mut out.y, &mut out.z, &mut out.d2] {
@@ -900,21 +913,9 @@ impl GatheredBlock {
             &mut out.z[..cap],
             &mut out.d2[..cap],
         );
-        let (qx, qy, qz) = (Vec4::splat(q[0]), Vec4::splat(q[1]), Vec4::splat(q[2]));
         let bound = Vec4::splat(bound2);
         let mut m = 0;
-        for ((x, y), z) in self
-            .x
-            .chunks_exact(4)
-            .zip(self.y.chunks_exact(4))
-            .zip(self.z.chunks_exact(4))
-        {
-            let (dx, dy, dz) = (
-                Vec4::from_slice(x) - qx,
-                Vec4::from_slice(y) - qy,
-                Vec4::from_slice(z) - qz,
-            );
-            let d2 = dx * dx + dy * dy + dz * dz;
+        for [dx, dy, dz, d2] in self.offset_chunks(q) {
             let inside = d2.cmple(bound).bitmask() as usize;
             if inside == 0 {
                 continue;
@@ -939,21 +940,9 @@ impl GatheredBlock {
             out.resize(cap, 0.0);
         }
         let od = &mut out[..cap];
-        let (qx, qy, qz) = (Vec4::splat(q[0]), Vec4::splat(q[1]), Vec4::splat(q[2]));
         let bound = Vec4::splat(bound2);
         let mut m = 0;
-        for ((x, y), z) in self
-            .x
-            .chunks_exact(4)
-            .zip(self.y.chunks_exact(4))
-            .zip(self.z.chunks_exact(4))
-        {
-            let (dx, dy, dz) = (
-                Vec4::from_slice(x) - qx,
-                Vec4::from_slice(y) - qy,
-                Vec4::from_slice(z) - qz,
-            );
-            let d2 = dx * dx + dy * dy + dz * dz;
+        for [_, _, _, d2] in self.offset_chunks(q) {
             let inside = d2.cmple(bound).bitmask() as usize;
             if inside == 0 {
                 continue;

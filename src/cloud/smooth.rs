@@ -20,8 +20,7 @@
 //! four-wide `f32` lanes; no allocation happens per point. Chunks of cells run in parallel on
 //! rayon's current pool; the output does not depend on the thread count.
 
-use crate::cloud::filter::POINTS_PER_TASK;
-use crate::cloud::grid::{GatheredBlock, OffsetsWithin, PointGrid, is_finite_point};
+use crate::cloud::grid::{GatheredBlock, OffsetsWithin, POINTS_PER_TASK, PointGrid, is_finite_point};
 use crate::math::{Point3, Vector3};
 use glamx::Vec4;
 use rayon::prelude::*;
@@ -232,7 +231,6 @@ fn weighted_moments(nb: &Neighbourhood) -> Option<MeanCov> {
 /// with the two-pass form to single-precision rounding.
 #[inline]
 fn block_moments(block: &GatheredBlock, q: [f32; 3], inv_r2: f32) -> (usize, Option<MeanCov>) {
-    let (qx, qy, qz) = (Vec4::splat(q[0]), Vec4::splat(q[1]), Vec4::splat(q[2]));
     let (one, zero, scale, bound) = (
         Vec4::ONE,
         Vec4::ZERO,
@@ -241,9 +239,7 @@ fn block_moments(block: &GatheredBlock, q: [f32; 3], inv_r2: f32) -> (usize, Opt
     );
     let mut acc = Moments::default();
     let mut n = 0;
-    for (x, y, z) in block.chunks() {
-        let (dx, dy, dz) = (x - qx, y - qy, z - qz);
-        let d2 = dx * dx + dy * dy + dz * dz;
+    for [dx, dy, dz, d2] in block.offset_chunks(q) {
         let inside = d2.cmple(bound).bitmask();
         if inside == 0 {
             continue;

@@ -327,18 +327,13 @@ impl HandModel {
             || (foreign && self.closing.contains(p_hand))
     }
 
-    /// False when a point at hand-frame `y` and distance `rho` from the hand's y axis (the grasp
-    /// axis; metres) lies in no part of the hand at any roll about that axis: [`Self::point_collides`]
-    /// is then false for every roll, so such points can be left out of a roll sweep. Exact: each
-    /// part's inflated box, turned about the axis, sweeps the band of radii between its nearest
-    /// and farthest xz-corner; the pads never hold the grasped object's points within the contact
-    /// tolerance, as in [`Self::point_collides`].
-    pub fn may_collide_at_some_roll(&self, y: f64, rho: f64, foreign: bool) -> bool {
-        self.roll_bands().may_collide(y, rho * rho, foreign)
-    }
-
-    /// The parts of the hand as bands about its y axis, for [`RollBands::may_collide`] (the
-    /// precomputed form of [`Self::may_collide_at_some_roll`], for loops over many points).
+    /// The parts of the hand as bands about its y axis (the grasp axis), for
+    /// [`RollBands::may_collide`]: a point at hand-frame `y` whose distance from that axis lies in
+    /// no band of a part it can hit is in no part of the hand at any roll about the axis
+    /// ([`Self::point_collides`] is then false for every roll), so it can be left out of a roll
+    /// sweep. Exact: each part's inflated box, turned about the axis, sweeps the band of radii
+    /// between its nearest and farthest xz-corner; the pads never hold the grasped object's points
+    /// within the contact tolerance, as in [`Self::point_collides`].
     pub fn roll_bands(&self) -> RollBands {
         let band = |s: &HandPrimitive, kind: BandKind| {
             let dx = s.aabb_min.x.max(-s.aabb_max.x).max(0.0);
@@ -433,7 +428,7 @@ pub struct RollBands {
 impl RollBands {
     /// False when a point at hand-frame `y` (metres) and squared distance `rho2` (m²) from the
     /// hand's y axis collides with the hand at no roll (see
-    /// [`HandModel::may_collide_at_some_roll`]); `foreign` as in [`HandModel::point_collides`].
+    /// [`HandModel::roll_bands`]); `foreign` as in [`HandModel::point_collides`].
     #[inline]
     pub fn may_collide(&self, y: f64, rho2: f64, foreign: bool) -> bool {
         let pressed = !foreign && y.abs() <= self.pressed_half_width;
@@ -791,7 +786,7 @@ mod tests {
             let foreign = rng.random_bool(0.3);
             let rho = (p.x * p.x + p.z * p.z).sqrt();
             let phi = p.z.atan2(p.x);
-            let may = hand.may_collide_at_some_roll(p.y, rho, foreign);
+            let may = hand.roll_bands().may_collide(p.y, rho * rho, foreign);
             for k in 0..72 {
                 let a = phi + k as f64 * std::f64::consts::PI / 36.0;
                 let q = Point3::new(rho * a.cos(), p.y, rho * a.sin());
