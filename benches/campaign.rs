@@ -13,6 +13,7 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 fn main() {
+    graspsim::heap::keep_freed_memory();
     let models: &'static Models = Box::leak(Box::new(Models::load_default().expect("models")));
     let spec_path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenes/paper.toml");
     let spec = CampaignSpec::load(&spec_path).expect("campaign");

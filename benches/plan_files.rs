@@ -28,6 +28,7 @@ fn median(mut v: Vec<f64>) -> f64 {
 }
 
 fn main() {
+    graspsim::heap::keep_freed_memory();
     let runs: usize = match std::env::var("RUNS") {
         Ok(s) => s.parse().ok().filter(|&n| n > 0).unwrap_or_else(|| {
             eprintln!("plan_files: RUNS: expected a positive integer, found `{s}`");

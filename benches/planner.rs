@@ -43,6 +43,8 @@ fn print_timings(n: usize, plan: &GraspPlan) {
 }
 
 fn whole_planner(c: &mut Criterion) {
+    // As the CLI does: freed memory stays in the heap (see graspsim::heap).
+    graspsim::heap::keep_freed_memory();
     let pool = one_thread();
     let gripper = GripperSpec::default_hand();
     let planner = PaperPlanner::default();
@@ -62,6 +64,8 @@ fn whole_planner(c: &mut Criterion) {
 }
 
 fn sweep_per_object(c: &mut Criterion) {
+    // As the CLI does: freed memory stays in the heap (see graspsim::heap).
+    graspsim::heap::keep_freed_memory();
     let gripper = GripperSpec::default_hand();
     let s = PlannerSettings::default();
     let (cloud, _) = synthetic_table_scene(200_000, 1);

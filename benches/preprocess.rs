@@ -56,6 +56,8 @@ fn stages() -> Vec<Stage> {
 }
 
 fn bench(c: &mut Criterion) {
+    // As the CLI does: freed memory stays in the heap (see graspsim::heap).
+    graspsim::heap::keep_freed_memory();
     // One thread: the filter and the smoothing would otherwise run on all cores (rayon). Each
     // timed call runs inside the one-thread pool (criterion itself stays on the main thread).
     let pool = rayon::ThreadPoolBuilder::new()

@@ -11,6 +11,7 @@ pub mod cloud;
 pub mod error;
 pub mod exec;
 pub mod grasp;
+pub mod heap;
 pub mod io;
 pub mod math;
 pub mod register;

@@ -106,6 +106,7 @@ enum Command {
 }
 
 fn main() -> ExitCode {
+    graspsim::heap::keep_freed_memory();
     let args = Args::parse();
     match run(args) {
         Ok(code) => code,

@@ -331,15 +331,26 @@ fn back(inv: &Iso3, p: &Point3) -> Point3 {
 
 #[test]
 fn plan_is_invariant_under_rigid_motion_of_the_cloud() {
+    // Several noise seeds, so that passing is not the luck of one sample.
+    for seed in 11..15 {
+        plan_is_invariant_for_seed(seed);
+    }
+}
+
+fn plan_is_invariant_for_seed(seed: u64) {
     let solid = Solid::Box {
         x: 0.0,
         y: 0.0,
-        yaw: 0.4,
+        // Turned 46° from the view, so both side faces are well seen. (At 23° one side face
+        // grazes the view: whether its few points reach the slab's hull decides which edge is
+        // nearest the centre, and the voxel grid, aligned to each cloud's own frame, samples them
+        // differently in the moved frame.)
+        yaw: 0.8,
         // 70 mm tall: the hand fits from above with a clear margin, so the discrete outcome of
         // the gripper check (fit here, or a shift) is not decided by a millimetre of noise.
         half: Vector3::new(0.03, 0.045, 0.035),
     };
-    let cloud = single(solid, 11);
+    let cloud = single(solid, seed);
     let moved_by = Iso3::new(Vector3::new(0.7, -0.3, 1.2), Vector3::new(0.4, -0.3, 0.9));
     let mut moved = cloud.clone();
     moved.transform(&moved_by);

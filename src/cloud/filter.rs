@@ -91,12 +91,12 @@ pub fn voxel_downsample_indices(points: &[Point3], voxel_m: f64) -> Vec<usize> {
     }
     let mut keep = vec![false; points.len()];
     match grid::cell_groups(points, voxel_m) {
-        Some((order, starts)) => {
+        Some((members, starts)) => {
             // Voxels in parallel; each yields its representative, in voxel order.
             let chosen: Vec<u32> = starts
                 .par_windows(2)
                 .with_min_len(1024)
-                .map(|w| voxel_representative(points, &order[w[0] as usize..w[1] as usize]))
+                .map(|w| voxel_member_nearest_centroid(&members[w[0] as usize..w[1] as usize]))
                 .collect();
             for i in chosen {
                 keep[i as usize] = true;
@@ -109,9 +109,39 @@ pub fn voxel_downsample_indices(points: &[Point3], voxel_m: f64) -> Vec<usize> {
     (0..points.len()).filter(|&i| keep[i]).collect()
 }
 
+/// The index of the member of one voxel (`group`: its members, ascending index) nearest the
+/// members' centroid, positions in cell units inside the voxel (ties: the lower index).
+fn voxel_member_nearest_centroid(group: &[grid::CellMember]) -> u32 {
+    if group.len() <= 2 {
+        // Two points are equally far from their centroid: the tie goes to the lower index
+        // (computed, rounding would decide it).
+        return group[0].index;
+    }
+    let mut sum = [0.0f64; 3];
+    for m in group {
+        for (s, &v) in sum.iter_mut().zip(&m.in_cell) {
+            *s += v as f64;
+        }
+    }
+    let inv = 1.0 / group.len() as f64;
+    let centroid = sum.map(|s| (s * inv) as f32);
+    let mut best = (f32::INFINITY, group[0].index);
+    for m in group {
+        let d: f32 = (0..3).map(|a| (m.in_cell[a] - centroid[a]).powi(2)).sum();
+        if d < best.0 {
+            best = (d, m.index);
+        }
+    }
+    best.1
+}
+
 /// The point of a voxel's `group` (indices into `points`, ascending) nearest the group's centroid
 /// (ties: the lower index).
 fn voxel_representative(points: &[Point3], group: &[u32]) -> u32 {
+    if group.len() <= 2 {
+        // As in voxel_member_nearest_centroid: an exact tie, to the lower index.
+        return group[0];
+    }
     let first = points[group[0] as usize];
     let mut sum = nalgebra::Vector3::<f64>::zeros();
     for &i in group {
@@ -285,32 +315,39 @@ fn sum_sqrt_smallest(d2: &mut [f32], j: usize) -> (f64, f32) {
         return (0.0, 0.0);
     }
     let sum_sqrt = |head: &[f32]| head.iter().map(|&d| (d as f64).sqrt()).sum::<f64>();
-    if j <= SMALL_SELECTION {
-        // The j smallest kept sorted in a small array: most candidates fail the one comparison
-        // with the current j-th value, the rest are inserted by shifting a few entries.
-        let mut best = [f32::INFINITY; SMALL_SELECTION];
-        let mut n = 0;
-        for &v in d2.iter() {
-            if n == j && v >= best[j - 1] {
-                continue;
-            }
-            let mut at = n.min(j - 1);
-            while at > 0 && best[at - 1] > v {
-                best[at] = best[at - 1];
-                at -= 1;
-            }
-            best[at] = v;
-            n = (n + 1).min(j);
+    let head_of = |best: &[f32]| (sum_sqrt(&best[..j]), best[j - 1]);
+    match j {
+        0..=8 => head_of(&smallest_sorted::<8>(d2)),
+        9..=12 => head_of(&smallest_sorted::<12>(d2)),
+        13..=16 => head_of(&smallest_sorted::<16>(d2)),
+        _ => {
+            d2.select_nth_unstable_by(j - 1, f32::total_cmp);
+            let head = &d2[..j];
+            (sum_sqrt(head), head.iter().copied().fold(0.0, f32::max))
         }
-        return (sum_sqrt(&best[..j]), best[j - 1]);
     }
-    d2.select_nth_unstable_by(j - 1, f32::total_cmp);
-    let head = &d2[..j];
-    (sum_sqrt(head), head.iter().copied().fold(0.0, f32::max))
 }
 
-/// Up to this many smallest values are selected by insertion (k + 1 of the outlier filter).
-const SMALL_SELECTION: usize = 24;
+/// The `N` smallest of `values` (finite or +inf), ascending; +inf fills the lanes beyond
+/// `values.len()`.
+///
+/// Each value is inserted into the sorted array without a branch: every lane becomes the smaller
+/// of itself and the larger of the value and its left neighbour, which shifts the larger entries
+/// up by one and drops the largest. With `N` fixed the array lives in registers; the branchy
+/// insertion sort it replaced spent most of its time on mispredicted loop exits and on
+/// store-to-load round trips through its array (a fifth of the whole planner's time).
+#[inline(always)]
+fn smallest_sorted<const N: usize>(values: &[f32]) -> [f32; N] {
+    let mut best = [f32::INFINITY; N];
+    for &v in values {
+        for i in (1..N).rev() {
+            let shifted = if best[i - 1] > v { best[i - 1] } else { v };
+            best[i] = if best[i] < shifted { best[i] } else { shifted };
+        }
+        best[0] = if best[0] < v { best[0] } else { v };
+    }
+    best
+}
 
 /// The whole geometric filter: finite points, then [`crop_indices`] (when `crop` is set), then
 /// [`voxel_downsample_indices`], then [`statistical_outlier_indices`]. Returns indices into
@@ -412,6 +449,41 @@ mod tests {
         assert_eq!(voxel_downsample_indices(&pts, 0.01), vec![1, 3]);
         assert_eq!(voxel_downsample_indices(&pts, 0.0), vec![0, 1, 2, 3]);
         assert_eq!(voxel_downsample_indices(&pts, f64::NAN), vec![0, 1, 2, 3]);
+    }
+
+    #[test]
+    fn voxel_records_choose_the_representatives_of_the_general_path() {
+        // The fast path (positions carried through the sort, single precision inside the voxel)
+        // against the general one (indices, double precision from the input), on a cloud far
+        // from the origin as a moved scan is.
+        let mut rng = ChaCha8Rng::seed_from_u64(12);
+        for (offset, v) in [(0.0, 0.004), (1.3, 0.004), (-7.9, 0.01)] {
+            // 20 points per voxel on average.
+            let side = v * 200.0;
+            let pts: Vec<Point3> = (0..40_000)
+                .map(|_| {
+                    Point3::new(
+                        offset + rng.random_range(0.0..side),
+                        offset * 0.5 + rng.random_range(0.0..side),
+                        offset + rng.random_range(0.0..side * 0.25),
+                    )
+                })
+                .collect();
+            let mut general = vec![false; pts.len()];
+            grid::for_each_cell_group(&pts, v, |g| {
+                general[voxel_representative(&pts, g) as usize] = true
+            });
+            let general: Vec<usize> = (0..pts.len()).filter(|&i| general[i]).collect();
+            let fast = voxel_downsample_indices(&pts, v);
+            assert_eq!(fast.len(), general.len());
+            let differ: Vec<_> = fast
+                .iter()
+                .zip(&general)
+                .filter(|(a, b)| a != b)
+                .take(5)
+                .collect();
+            assert!(differ.is_empty(), "offset {offset}: {differ:?}");
+        }
     }
 
     #[test]

@@ -242,6 +242,12 @@ impl SortedCells {
 /// Stable LSD radix sort of `values` by bits `lo_bit .. lo_bit + n_bits` (digits of at most 12
 /// bits, as few passes as that allows; passes whose digit is the same for every value are skipped).
 fn radix_sort(values: &mut Vec<u64>, lo_bit: u32, n_bits: u32) {
+    radix_sort_by_key(values, |&v| v >> lo_bit, n_bits);
+}
+
+/// Stable LSD radix sort of `values` by the low `n_bits` bits of `key` (digits of at most 12
+/// bits, as few passes as that allows; passes whose digit is the same for every value are skipped).
+fn radix_sort_by_key<T: Copy + Default>(values: &mut Vec<T>, key: impl Fn(&T) -> u64, n_bits: u32) {
     if values.len() < 2 || n_bits == 0 {
         return;
     }
@@ -250,14 +256,14 @@ fn radix_sort(values: &mut Vec<u64>, lo_bit: u32, n_bits: u32) {
     let buckets = 1usize << digit;
     let mask = (buckets - 1) as u64;
     let mut hist = vec![0u32; buckets * passes as usize];
-    for &v in values.iter() {
-        let mut x = v >> lo_bit;
+    for v in values.iter() {
+        let mut x = key(v);
         for h in hist.chunks_exact_mut(buckets) {
             h[(x & mask) as usize] += 1;
             x >>= digit;
         }
     }
-    let mut tmp = vec![0u64; values.len()];
+    let mut tmp = vec![T::default(); values.len()];
     for (p, h) in hist.chunks_exact_mut(buckets).enumerate() {
         if h.iter().any(|&c| c as usize == values.len()) {
             continue;
@@ -268,44 +274,88 @@ fn radix_sort(values: &mut Vec<u64>, lo_bit: u32, n_bits: u32) {
             *c = sum;
             sum += count;
         }
-        let shift = lo_bit + p as u32 * digit;
-        for &v in values.iter() {
-            let b = ((v >> shift) & mask) as usize;
-            tmp[h[b] as usize] = v;
+        let shift = p as u32 * digit;
+        for v in values.iter() {
+            let b = ((key(v) >> shift) & mask) as usize;
+            tmp[h[b] as usize] = *v;
             h[b] += 1;
         }
         std::mem::swap(values, &mut tmp);
     }
 }
 
-/// The finite points grouped by the cell of side `cell_m` they fall in: point indices ordered by
-/// cell key (ascending within a cell) and the start of each cell's run in them (plus the total at
-/// the end), as [`for_each_cell_group`] visits them. `None` when `cell_m` is not a positive finite
-/// number, no point is finite, or the cloud is too wide for exact cell keys (use
-/// [`for_each_cell_group`] then).
-pub(crate) fn cell_groups(points: &[Point3], cell_m: f64) -> Option<(Vec<u32>, Vec<u32>)> {
+/// A finite point as [`cell_groups`] sorts it: its cell's linear key, its index in the input, and
+/// its position inside its cell in cell units (each coordinate in [0, 1], single precision:
+/// 6e-8 of a cell, a fraction of a nanometre at millimetre cells). Moving the position along with
+/// the key makes each cell's points contiguous in memory, so the per-cell work that follows reads
+/// them in order instead of gathering them from the input at random.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub(crate) struct CellMember {
+    key: u32,
+    /// Index of the point in the input slice.
+    pub index: u32,
+    /// Position inside the cell, cell units, per axis in [0, 1].
+    pub in_cell: [f32; 3],
+}
+
+/// Records per parallel task when [`cell_groups`] makes its records.
+const RECORDS_PER_TASK: usize = 16_384;
+
+/// The finite points grouped by the cell of side `cell_m` they fall in: [`CellMember`]s ordered by
+/// cell key (ascending index within a cell) and the start of each cell's run in them (plus the
+/// total at the end), the same groups in the same order as [`for_each_cell_group`] visits them.
+/// `None` when `cell_m` is not a positive finite number, no point is finite, or the cloud is too
+/// wide for 31-bit cell keys (use [`for_each_cell_group`] then).
+pub(crate) fn cell_groups(points: &[Point3], cell_m: f64) -> Option<(Vec<CellMember>, Vec<u32>)> {
     if !(cell_m.is_finite() && cell_m > 0.0) {
         return None;
     }
     let frame = CellFrame::of(points, 1.0 / cell_m)?;
-    if !frame.exact {
+    let key_bits = frame.key_bits();
+    if !frame.exact || key_bits > 31 {
         return None;
     }
-    let SortedCells::Packed { values, shift } = SortedCells::build(points, &frame) else {
-        return None;
-    };
-    let mask = (1u64 << shift) - 1;
-    let mut starts = Vec::new();
-    let mut current = u64::MAX;
-    for (i, v) in values.iter().enumerate() {
-        if v >> shift != current {
-            current = v >> shift;
+    let n = points.len().min(MAX_POINTS);
+    // Records in parallel, in index order; u32::MAX (above every 31-bit key) marks a non-finite
+    // point, removed after.
+    let mut members: Vec<CellMember> = points[..n]
+        .par_iter()
+        .enumerate()
+        .with_min_len(RECORDS_PER_TASK)
+        .map(|(i, p)| {
+            if !is_finite_point(p) {
+                return CellMember {
+                    key: u32::MAX,
+                    ..CellMember::default()
+                };
+            }
+            let t = [p.x * frame.inv_cell, p.y * frame.inv_cell, p.z * frame.inv_cell];
+            let c = [floor_i64(t[0]), floor_i64(t[1]), floor_i64(t[2])];
+            let r = [c[0] - frame.base[0], c[1] - frame.base[1], c[2] - frame.base[2]];
+            CellMember {
+                key: frame.key(r) as u32,
+                index: i as u32,
+                in_cell: [
+                    (t[0] - c[0] as f64) as f32,
+                    (t[1] - c[1] as f64) as f32,
+                    (t[2] - c[2] as f64) as f32,
+                ],
+            }
+        })
+        .collect();
+    members.retain(|m| m.key != u32::MAX);
+    // Built in index order and sorted stably: equal keys stay in index order.
+    radix_sort_by_key(&mut members, |m| m.key as u64, key_bits);
+    let mut starts = Vec::with_capacity(members.len() / 4 + 2);
+    let mut current = u32::MAX;
+    for (i, m) in members.iter().enumerate() {
+        if m.key != current {
+            current = m.key;
             starts.push(i as u32);
         }
     }
-    starts.push(values.len() as u32);
-    let order = values.iter().map(|v| (v & mask) as u32).collect();
-    Some((order, starts))
+    starts.push(members.len() as u32);
+    Some((members, starts))
 }
 
 /// Calls `f` with the indices of each group of finite points that share a cell of side `cell_m`

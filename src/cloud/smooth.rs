@@ -403,9 +403,17 @@ pub fn smallest_eigenvector(a: &[f64; 6]) -> Option<Vector3> {
         if dp.is_nan() || dp >= 0.0 {
             break;
         }
-        let step = p / dp;
+        // Halley's step (cubic convergence) where the curvature term is small, Newton's otherwise.
+        let ddp = 2.0 - 6.0 * lambda;
+        let l = p * ddp / (dp * dp);
+        let halley = l.abs() <= 1.0;
+        let step = if halley {
+            p / (dp * (1.0 - 0.5 * l))
+        } else {
+            p / dp
+        };
         lambda -= step;
-        if step.abs() <= 1e-9 {
+        if step.abs() <= if halley { 1e-6 } else { 1e-9 } {
             break;
         }
     }

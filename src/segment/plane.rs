@@ -262,7 +262,11 @@ pub fn fit_plane_ransac_subset(
             break;
         }
         let next = inliers_of(&refined);
-        if next.len() < inliers.len() {
+        // The refit is the better plane of these inliers (a three-point hypothesis can be tilted
+        // by half a degree and still hold a whole table within the threshold); it may lose a few
+        // inliers at the band's edges, or the stray points that only the tilted band held, but
+        // not most of them.
+        if 2 * next.len() < inliers.len() {
             break;
         }
         plane = refined;
