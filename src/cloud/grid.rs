@@ -806,6 +806,26 @@ impl PointGrid {
         }
     }
 
+    /// True when some stored point lies within `radius_m` metres of `query` (boundary included);
+    /// false for a non-finite query or radius. Stops at the first such point; `ranges` is scratch
+    /// space for the cells' slot ranges, so repeated queries allocate nothing.
+    pub fn any_within(&self, query: &Point3, radius_m: f64, ranges: &mut Vec<Range<usize>>) -> bool {
+        let Some(frame) = &self.frame else {
+            return false;
+        };
+        if !(is_finite_point(query) && radius_m.is_finite() && radius_m >= 0.0) {
+            return false;
+        }
+        let reach = (radius_m / self.cell_m).ceil().min(AXIS_MAX as f64) as i64;
+        // As in radius_neighbours: clamping keeps every point within the radius within reach.
+        ranges.clear();
+        self.block_at(frame, frame.clamped(query), reach, ranges);
+        let r2 = radius_m * radius_m;
+        ranges
+            .iter()
+            .any(|range| self.slot_pos[range.clone()].iter().any(|p| dist2(p, query) <= r2))
+    }
+
     /// Clears `out` and fills it with up to `k` nearest points to `query` within `max_radius_m`,
     /// as `(squared distance m², index into the input slice)` sorted by distance (ties by index).
     /// Exact: rings of cells are searched until the k-th distance is certified or the radius is
@@ -1181,6 +1201,25 @@ mod tests {
             let brute: Vec<usize> = (0..pts.len()).filter(|&i| (pts[i] - q).norm() <= 0.05).collect();
             assert_eq!(out, brute);
         }
+    }
+
+    #[test]
+    fn any_within_matches_the_radius_query() {
+        let pts = random_points(2000, 5);
+        let grid = PointGrid::new(&pts, 0.02).unwrap();
+        let (mut out, mut ranges) = (Vec::new(), Vec::new());
+        let mut rng = ChaCha8Rng::seed_from_u64(6);
+        for _ in 0..500 {
+            let q = Point3::new(
+                rng.random_range(-0.6..0.6),
+                rng.random_range(-0.6..0.6),
+                rng.random_range(-0.1..0.2),
+            );
+            let r = rng.random_range(0.0..0.05);
+            grid.radius_neighbours(&q, r, &mut out);
+            assert_eq!(grid.any_within(&q, r, &mut ranges), !out.is_empty(), "{q:?} {r}");
+        }
+        assert!(!grid.any_within(&Point3::new(f64::NAN, 0.0, 0.0), 1.0, &mut ranges));
     }
 
     #[test]

@@ -9,6 +9,45 @@
 
 use crate::math::{Point2, Vector2};
 
+/// Removes from `order` (indices of finite points) those strictly inside the quadrilateral of
+/// the extreme points in x and y (Akl and Toussaint's heuristic): they cannot be hull vertices,
+/// and most points of an object's top view or slab are such, so the sort that follows handles a
+/// fraction of them. Points within a rounding margin of the quadrilateral's edges are kept, so the
+/// hull is the same as without the filter. Small inputs are left as they are.
+fn drop_interior_points(points: &[Point2], order: &mut Vec<usize>) {
+    if order.len() < 64 {
+        return;
+    }
+    let (mut lo_x, mut hi_x, mut lo_y, mut hi_y) = (order[0], order[0], order[0], order[0]);
+    for &i in order.iter() {
+        let p = &points[i];
+        if p.x < points[lo_x].x {
+            lo_x = i;
+        }
+        if p.x > points[hi_x].x {
+            hi_x = i;
+        }
+        if p.y < points[lo_y].y {
+            lo_y = i;
+        }
+        if p.y > points[hi_y].y {
+            hi_y = i;
+        }
+    }
+    // Counter-clockwise: leftmost, lowest, rightmost, highest.
+    let quad = [points[lo_x], points[lo_y], points[hi_x], points[hi_y]];
+    let extent = (points[hi_x].x - points[lo_x].x).max(points[hi_y].y - points[lo_y].y);
+    // cross2 is twice an area: a point within about 1e-9 of the extent from an edge is kept.
+    let margin = 1e-9 * extent * extent;
+    if !(margin.is_finite() && margin > 0.0) {
+        return;
+    }
+    order.retain(|&i| {
+        let p = &points[i];
+        !(0..4).all(|e| cross2(&quad[e], &quad[(e + 1) % 4], p) > margin)
+    });
+}
+
 /// Twice the signed area of the triangle (o, a, b): positive when o → a → b turns
 /// counter-clockwise, zero when collinear.
 pub fn cross2(o: &Point2, a: &Point2, b: &Point2) -> f64 {
@@ -25,6 +64,13 @@ pub fn convex_hull_2d(points: &[Point2]) -> Vec<usize> {
     let mut order: Vec<usize> = (0..points.len())
         .filter(|&i| points[i].x.is_finite() && points[i].y.is_finite())
         .collect();
+    drop_interior_points(points, &mut order);
+    monotone_chain(points, order)
+}
+
+/// Andrew's monotone chain over the points `order` lists (finite ones), as [`convex_hull_2d`]
+/// returns it.
+fn monotone_chain(points: &[Point2], mut order: Vec<usize>) -> Vec<usize> {
     order.sort_unstable_by(|&a, &b| {
         let (pa, pb) = (&points[a], &points[b]);
         pa.x.total_cmp(&pb.x).then(pa.y.total_cmp(&pb.y)).then(a.cmp(&b))
@@ -172,6 +218,34 @@ mod tests {
         ];
         let h = convex_hull_2d(&pts);
         assert_eq!(h, vec![0, 1, 2, 3]);
+    }
+
+    #[test]
+    fn interior_filter_keeps_the_hull() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        for case in 0..200 {
+            let n = rng.random_range(60..600);
+            let pts: Vec<Point2> = (0..n)
+                .map(|_| match case % 3 {
+                    // Continuous, on a coarse lattice (collinear and repeated points), in a disc.
+                    0 => p(rng.random_range(-1.0..1.0), rng.random_range(-0.2..0.3)),
+                    1 => p(
+                        rng.random_range(0..6) as f64 * 0.01,
+                        rng.random_range(0..4) as f64 * 0.01,
+                    ),
+                    _ => {
+                        let (r, t) = (
+                            rng.random_range(0.0f64..1.0).sqrt(),
+                            rng.random_range(0.0..6.3f64),
+                        );
+                        p(3.0 + r * t.cos(), -2.0 + r * t.sin())
+                    }
+                })
+                .collect();
+            let all: Vec<usize> = (0..pts.len()).collect();
+            assert_eq!(convex_hull_2d(&pts), monotone_chain(&pts, all), "case {case}");
+        }
     }
 
     #[test]

@@ -268,12 +268,21 @@ fn plane_basis(n: &Vector3) -> (Vector3, Vector3) {
 /// a stray point stands apart. Returns (min, max) of what is left; (inf, -inf) for no value.
 pub fn trimmed_range(mut values: Vec<f64>, max_trim: usize, gap: f64) -> (f64, f64) {
     values.retain(|v| v.is_finite());
-    values.sort_unstable_by(f64::total_cmp);
     let n = values.len();
     if n == 0 {
         return (f64::INFINITY, f64::NEG_INFINITY);
     }
     let k = max_trim.min(n.saturating_sub(1) / 2);
+    // Only the outermost k + 1 values at each end are looked at: put them in place (two
+    // selections, O(n)) and sort just those, instead of sorting everything.
+    if n > 2 * (k + 1) + 16 {
+        values.select_nth_unstable_by(k, f64::total_cmp);
+        values[..=k].sort_unstable_by(f64::total_cmp);
+        values[k + 1..].select_nth_unstable_by(n - 2 * k - 2, f64::total_cmp);
+        values[n - 1 - k..].sort_unstable_by(f64::total_cmp);
+    } else {
+        values.sort_unstable_by(f64::total_cmp);
+    }
     let lo = (1..=k)
         .rev()
         .find(|&i| values[i] - values[i - 1] > gap)
@@ -660,14 +669,18 @@ pub fn grasp_points_with(
             reason: None,
         })
     };
-    // The shifts are tried in order, a batch of one per thread at a time in parallel; the first
-    // that fits wins, so the answer does not depend on the thread count (a batch may compute a
-    // few shifts beyond the winner).
-    let batch = rayon::current_num_threads().max(1);
+    // The shifts are tried in order, in batches run in parallel; the first that fits wins, so
+    // the answer does not depend on the thread count. The first batch has one shift per thread
+    // (most objects fit at once), later ones double in size: an object that needs many shifts
+    // (or fits at none, as a too wide one) pays for a few synchronisations instead of one per
+    // thread's worth of shifts, and a batch computes at most as many shifts beyond the winner as
+    // were needed before it.
+    let mut batch = rayon::current_num_threads().max(1);
     let mut first: Option<GraspPoints> = None;
     let mut k0 = 0;
     while k0 <= n_shifts {
         let k1 = (k0 + batch).min(n_shifts + 1);
+        batch *= 2;
         let results: Vec<Option<GraspPoints>> = (k0..k1).into_par_iter().map(at_shift).collect();
         for result in results.into_iter().flatten() {
             if result.check_roll_deg.is_some() {
@@ -866,6 +879,43 @@ mod tests {
             (f64::INFINITY, f64::NEG_INFINITY)
         );
         assert_eq!(trimmed_range(vec![1.0, f64::NAN, 5.0], 5, 0.003), (1.0, 5.0));
+    }
+
+    #[test]
+    fn trimming_by_selection_matches_trimming_a_sorted_copy() {
+        use rand::{Rng, SeedableRng};
+        // The reference: the same rule on a fully sorted copy.
+        let reference = |mut v: Vec<f64>, max_trim: usize, gap: f64| {
+            v.sort_by(f64::total_cmp);
+            let n = v.len();
+            let k = max_trim.min((n - 1) / 2);
+            let lo = (1..=k).rev().find(|&i| v[i] - v[i - 1] > gap).unwrap_or(0);
+            let hi = (1..=k)
+                .rev()
+                .find(|&i| v[n - i] - v[n - 1 - i] > gap)
+                .map_or(n - 1, |i| n - 1 - i);
+            (v[lo], v[hi])
+        };
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(8);
+        for case in 0..300 {
+            let n = rng.random_range(1..400);
+            let v: Vec<f64> = (0..n)
+                .map(|_| {
+                    let x: f64 = rng.random_range(0.0..0.1);
+                    if rng.random_bool(0.03) {
+                        x * 4.0 - 0.15
+                    } else {
+                        (x * 1000.0).round() / 1000.0
+                    }
+                })
+                .collect();
+            let max_trim = rng.random_range(0..8);
+            assert_eq!(
+                trimmed_range(v.clone(), max_trim, 0.003),
+                reference(v, max_trim, 0.003),
+                "case {case}"
+            );
+        }
     }
 
     #[test]

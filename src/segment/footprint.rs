@@ -183,10 +183,9 @@ pub fn supported_by_higher(
     let Some(grid) = PointGrid::new(&high_pts, radius_m) else {
         return out;
     };
-    let mut near = Vec::new();
+    let mut ranges = Vec::new();
     for i in (0..n).filter(|&i| !high[i] && finite(i)) {
-        grid.radius_neighbours(&Point3::new(xy[i][0], xy[i][1], 0.0), radius_m, &mut near);
-        out[i] = !near.is_empty();
+        out[i] = grid.any_within(&Point3::new(xy[i][0], xy[i][1], 0.0), radius_m, &mut ranges);
     }
     out
 }

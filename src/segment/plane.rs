@@ -5,6 +5,7 @@ use crate::cloud::grid::is_finite_point;
 use crate::math::{Point3, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 /// The plane `normal · p = offset` (unit normal, offset in metres, in the cloud's frame).
@@ -206,42 +207,65 @@ pub fn fit_plane_ransac_subset(
     } else {
         pool.iter().map(|&i| points[i]).collect()
     };
-    let count = |p: &Plane| {
-        scored
-            .iter()
-            .filter(|q| p.signed_distance(q).abs() <= thr)
-            .count()
+    // The scored points as coordinate columns: the count below runs over them without
+    // branches, which the compiler vectorises (the same arithmetic as `signed_distance`).
+    let (sx, sy, sz): (Vec<f64>, Vec<f64>, Vec<f64>) = (
+        scored.iter().map(|p| p.x).collect(),
+        scored.iter().map(|p| p.y).collect(),
+        scored.iter().map(|p| p.z).collect(),
+    );
+    let count = |p: &Plane| -> usize {
+        let (nx, ny, nz, d) = (p.normal.x, p.normal.y, p.normal.z, p.offset);
+        sx.iter()
+            .zip(&sy)
+            .zip(&sz)
+            .map(|((&x, &y), &z)| ((nx * x + ny * y + nz * z - d).abs() <= thr) as usize)
+            .sum()
     };
 
+    // Hypotheses are drawn in order, as one sequential loop would draw them, and scored in
+    // batches in parallel; the scores are then taken in order with the sequential rule (the
+    // first strictly better one wins, the adaptive bound stops the loop), so the result does not
+    // depend on the thread count. Hypotheses drawn beyond the stop are discarded.
+    let batch = (4 * rayon::current_num_threads()).max(8);
     let mut best: Option<(usize, Plane)> = None;
     let mut needed = settings.max_iterations;
     let log_fail = (1.0 - settings.confidence.clamp(0.0, 1.0 - 1e-12)).ln();
     let mut it = 0;
     while it < needed {
-        it += 1;
-        let a = rng.random_range(0..pool.len());
-        let b = rng.random_range(0..pool.len());
-        let c = rng.random_range(0..pool.len());
-        if a == b || b == c || a == c {
-            continue;
-        }
-        let Some(h) = Plane::from_three_points(&points[pool[a]], &points[pool[b]], &points[pool[c]]) else {
-            continue;
-        };
-        if !accepts(&h) {
-            continue;
-        }
-        let n = count(&h);
-        if best.is_none_or(|(bn, _)| n > bn) {
-            best = Some((n, h));
-            let w = n as f64 / scored.len() as f64;
-            let miss = 1.0 - w * w * w;
-            if miss <= 0.0 {
-                needed = it;
-            } else if miss < 1.0 {
-                let k = log_fail / miss.ln();
-                if k.is_finite() && k >= 0.0 {
-                    needed = needed.min(k.ceil() as usize);
+        let hypotheses: Vec<Option<Plane>> = (0..batch.min(needed - it))
+            .map(|_| {
+                let a = rng.random_range(0..pool.len());
+                let b = rng.random_range(0..pool.len());
+                let c = rng.random_range(0..pool.len());
+                if a == b || b == c || a == c {
+                    return None;
+                }
+                Plane::from_three_points(&points[pool[a]], &points[pool[b]], &points[pool[c]])
+                    .filter(|h| accepts(h))
+            })
+            .collect();
+        let scores: Vec<Option<(usize, Plane)>> =
+            hypotheses.par_iter().map(|h| h.map(|h| (count(&h), h))).collect();
+        for score in scores {
+            if it >= needed {
+                break;
+            }
+            it += 1;
+            let Some((n, h)) = score else {
+                continue;
+            };
+            if best.is_none_or(|(bn, _)| n > bn) {
+                best = Some((n, h));
+                let w = n as f64 / scored.len() as f64;
+                let miss = 1.0 - w * w * w;
+                if miss <= 0.0 {
+                    needed = it;
+                } else if miss < 1.0 {
+                    let k = log_fail / miss.ln();
+                    if k.is_finite() && k >= 0.0 {
+                        needed = needed.min(k.ceil() as usize);
+                    }
                 }
             }
         }
