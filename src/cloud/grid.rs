@@ -21,7 +21,6 @@
 //! and the comparison sort it replaces was the largest cost of the voxel filter.
 
 use crate::math::Point3;
-use glamx::Vec4;
 use rayon::prelude::*;
 use std::ops::Range;
 
@@ -918,9 +917,9 @@ pub struct OffsetsWithin {
 }
 
 /// The points of a block of cells copied into one contiguous single-precision buffer (offsets
-/// from the grid's origin, structure of arrays, padded with far-away points to a multiple of four),
-/// so that the queries of all the points of one cell scan it without per-cell-row overhead. The
-/// entries keep the order of the slot ranges they were gathered from.
+/// from the grid's origin, structure of arrays, padded with far-away points to a multiple of
+/// [`BLOCK_LANES`]), so that the queries of all the points of one cell scan it without per-cell-row
+/// overhead. The entries keep the order of the slot ranges they were gathered from.
 #[derive(Debug, Clone, Default)]
 pub struct GatheredBlock {
     x: Vec<f32>,
@@ -933,6 +932,39 @@ pub struct GatheredBlock {
 /// distances stay finite (never NaN) in single precision.
 const FAR_AWAY: f32 = 1.0e15;
 
+/// Width of the chunks in which the block scans run (eight `f32` lanes: one AVX register, two SSE
+/// ones); a gathered block is padded to a multiple of it.
+pub const BLOCK_LANES: usize = 8;
+
+/// One chunk of a block scan: a value per lane.
+pub type Lanes = [f32; BLOCK_LANES];
+
+/// Defines `$name`, which runs `$kernel` (an `#[inline(always)]` function of the same arguments)
+/// compiled for AVX2 when the CPU has it (x86-64; std detects it once and caches the answer) and
+/// for the build's baseline otherwise. The kernels are plain loops over [`Lanes`] that the
+/// compiler vectorises: eight lanes in one register with AVX2, in two without. The arithmetic is
+/// the same either way (no fused multiply-add is introduced), so results do not depend on the CPU.
+macro_rules! with_wide_vectors {
+    ($(#[$meta:meta])* $vis:vis fn $name:ident($($arg:ident: $ty:ty),* $(,)?) -> $ret:ty => $kernel:path) => {
+        $(#[$meta])*
+        $vis fn $name($($arg: $ty),*) -> $ret {
+            #[cfg(target_arch = "x86_64")]
+            {
+                #[target_feature(enable = "avx2")]
+                fn wide($($arg: $ty),*) -> $ret {
+                    $kernel($($arg),*)
+                }
+                if std::arch::is_x86_feature_detected!("avx2") {
+                    // SAFETY: `wide` only needs AVX2, which the CPU was just found to have.
+                    return unsafe { wide($($arg),*) };
+                }
+            }
+            $kernel($($arg),*)
+        }
+    };
+}
+pub(crate) use with_wide_vectors;
+
 impl GatheredBlock {
     /// Number of gathered points (padding excluded).
     pub fn len(&self) -> usize {
@@ -944,86 +976,121 @@ impl GatheredBlock {
         self.n == 0
     }
 
-    /// The gathered points four at a time as offsets from `q` (an offset as from
-    /// [`PointGrid::offset_of`]): `(dx, dy, dz, d²)` in metres and m², single precision. The
+    /// The gathered points [`BLOCK_LANES`] at a time as offsets from `q` (an offset as from
+    /// [`PointGrid::offset_of`]): `[dx, dy, dz, d²]` in metres and m², single precision. The
     /// padding lies far away (finite, beyond any bound). The one distance loop of the three scans
     /// over a block (these two and the smoothing's one-pass moments).
-    #[inline]
-    pub fn offset_chunks(&self, q: [f32; 3]) -> impl Iterator<Item = [Vec4; 4]> + '_ {
-        let (qx, qy, qz) = (Vec4::splat(q[0]), Vec4::splat(q[1]), Vec4::splat(q[2]));
-        self.x
-            .chunks_exact(4)
-            .zip(self.y.chunks_exact(4))
-            .zip(self.z.chunks_exact(4))
-            .map(move |((x, y), z)| {
-                let (dx, dy, dz) = (
-                    Vec4::from_slice(x) - qx,
-                    Vec4::from_slice(y) - qy,
-                    Vec4::from_slice(z) - qz,
-                );
-                [dx, dy, dz, dx * dx + dy * dy + dz * dz]
-            })
+    #[inline(always)]
+    pub fn lane_chunks(&self, q: [f32; 3]) -> impl Iterator<Item = [Lanes; 4]> + '_ {
+        let (x, _) = self.x.as_chunks::<BLOCK_LANES>();
+        let (y, _) = self.y.as_chunks::<BLOCK_LANES>();
+        let (z, _) = self.z.as_chunks::<BLOCK_LANES>();
+        x.iter().zip(y).zip(z).map(move |((x, y), z)| {
+            let mut out = [[0.0f32; BLOCK_LANES]; 4];
+            for l in 0..BLOCK_LANES {
+                let (dx, dy, dz) = (x[l] - q[0], y[l] - q[1], z[l] - q[2]);
+                out[0][l] = dx;
+                out[1][l] = dy;
+                out[2][l] = dz;
+                out[3][l] = dx * dx + dy * dy + dz * dz;
+            }
+            out
+        })
     }
 
     /// Fills `out` with the offsets from `q` (an offset as from [`PointGrid::offset_of`]) and the
     /// squared distances (m², single precision) of the gathered points within `sqrt(bound2)`
     /// metres, in gathered order, and returns their number. Each output is resized to at least the
-    /// gathered length + 4 (entries past the count are scratch). Within a chunk of four the
+    /// gathered length + [`BLOCK_LANES`] (entries past the count are scratch). Within a chunk the
     /// compaction has no branches; chunks with no point inside are skipped.
     pub fn offsets_within(&self, q: [f32; 3], bound2: f32, out: &mut OffsetsWithin) -> usize {
-        let cap = self.x.len() + 4;
+        let cap = self.x.len() + BLOCK_LANES;
         for v in [&mut out.x, &mut out.y, &mut out.z, &mut out.d2] {
             if v.len() < cap {
                 v.resize(cap, 0.0);
             }
         }
-        let (ox, oy, oz, od) = (
-            &mut out.x[..cap],
-            &mut out.y[..cap],
-            &mut out.z[..cap],
-            &mut out.d2[..cap],
-        );
-        let bound = Vec4::splat(bound2);
-        let mut m = 0;
-        for [dx, dy, dz, d2] in self.offset_chunks(q) {
-            let inside = d2.cmple(bound).bitmask() as usize;
-            if inside == 0 {
-                continue;
-            }
-            let (ax, ay, az, ad) = (dx.to_array(), dy.to_array(), dz.to_array(), d2.to_array());
-            for l in 0..4 {
-                ox[m] = ax[l];
-                oy[m] = ay[l];
-                oz[m] = az[l];
-                od[m] = ad[l];
-                m += (inside >> l) & 1;
-            }
-        }
-        m
+        offsets_within_dispatch(self, q, bound2, out)
     }
 
     /// Like [`Self::offsets_within`] but only the squared distances (m²) that are at most
     /// `bound2`, into `out`, in gathered order; returns their number.
     pub fn distances_within(&self, q: [f32; 3], bound2: f32, out: &mut Vec<f32>) -> usize {
-        let cap = self.x.len() + 4;
+        let cap = self.x.len() + BLOCK_LANES;
         if out.len() < cap {
             out.resize(cap, 0.0);
         }
-        let od = &mut out[..cap];
-        let bound = Vec4::splat(bound2);
-        let mut m = 0;
-        for [_, _, _, d2] in self.offset_chunks(q) {
-            let inside = d2.cmple(bound).bitmask() as usize;
-            if inside == 0 {
-                continue;
-            }
-            for (l, d) in d2.to_array().iter().enumerate() {
-                od[m] = *d;
-                m += (inside >> l) & 1;
-            }
-        }
-        m
+        distances_within_dispatch(self, q, bound2, out)
     }
+}
+
+/// Which lanes of `d2` are at most `bound2`, and whether any is.
+#[inline(always)]
+fn lanes_within(d2: &Lanes, bound2: f32) -> ([bool; BLOCK_LANES], bool) {
+    let mut inside = [false; BLOCK_LANES];
+    let mut any = false;
+    for l in 0..BLOCK_LANES {
+        inside[l] = d2[l] <= bound2;
+        any |= inside[l];
+    }
+    (inside, any)
+}
+
+with_wide_vectors!(
+    fn offsets_within_dispatch(
+        block: &GatheredBlock,
+        q: [f32; 3],
+        bound2: f32,
+        out: &mut OffsetsWithin,
+    ) -> usize => offsets_within_kernel
+);
+
+#[inline(always)]
+fn offsets_within_kernel(block: &GatheredBlock, q: [f32; 3], bound2: f32, out: &mut OffsetsWithin) -> usize {
+    let cap = block.x.len() + BLOCK_LANES;
+    let (ox, oy, oz, od) = (
+        &mut out.x[..cap],
+        &mut out.y[..cap],
+        &mut out.z[..cap],
+        &mut out.d2[..cap],
+    );
+    let mut m = 0;
+    for [dx, dy, dz, d2] in block.lane_chunks(q) {
+        let (inside, any) = lanes_within(&d2, bound2);
+        if !any {
+            continue;
+        }
+        for l in 0..BLOCK_LANES {
+            ox[m] = dx[l];
+            oy[m] = dy[l];
+            oz[m] = dz[l];
+            od[m] = d2[l];
+            m += inside[l] as usize;
+        }
+    }
+    m
+}
+
+with_wide_vectors!(
+    fn distances_within_dispatch(block: &GatheredBlock, q: [f32; 3], bound2: f32, out: &mut [f32]) -> usize
+        => distances_within_kernel
+);
+
+#[inline(always)]
+fn distances_within_kernel(block: &GatheredBlock, q: [f32; 3], bound2: f32, out: &mut [f32]) -> usize {
+    let od = &mut out[..block.x.len() + BLOCK_LANES];
+    let mut m = 0;
+    for [_, _, _, d2] in block.lane_chunks(q) {
+        let (inside, any) = lanes_within(&d2, bound2);
+        if !any {
+            continue;
+        }
+        for l in 0..BLOCK_LANES {
+            od[m] = d2[l];
+            m += inside[l] as usize;
+        }
+    }
+    m
 }
 
 impl PointGrid {
@@ -1031,7 +1098,7 @@ impl PointGrid {
     /// range order.
     pub fn gather(&self, ranges: &[Range<usize>], block: &mut GatheredBlock) {
         let n = Self::range_len(ranges);
-        let padded = n.div_ceil(4) * 4;
+        let padded = n.div_ceil(BLOCK_LANES) * BLOCK_LANES;
         for v in [&mut block.x, &mut block.y, &mut block.z] {
             v.clear();
             v.reserve(padded);
@@ -1298,6 +1365,31 @@ mod tests {
                     let (x, y, z) = (within.x[j], within.y[j], within.z[j]);
                     assert!((x * x + y * y + z * z - within.d2[j]).abs() < 1e-12);
                 }
+            }
+        }
+    }
+
+    #[test]
+    fn wide_vector_scans_equal_the_baseline_ones() {
+        // On a CPU with AVX2 the dispatching scans run the wide form; the kernels called directly
+        // are the baseline form: bit for bit the same.
+        let pts = random_points(3000, 9);
+        let grid = PointGrid::new(&pts, 0.03).unwrap();
+        let (mut ranges, mut block) = (Vec::new(), GatheredBlock::default());
+        let (mut a, mut b) = (vec![0.0; 4096], vec![0.0; 4096]);
+        let (mut wa, mut wb) = (OffsetsWithin::default(), OffsetsWithin::default());
+        for c in (0..grid.num_cells()).step_by(5) {
+            grid.cell_block(c, 1, &mut ranges);
+            grid.gather(&ranges, &mut block);
+            for s in grid.cell_slots(c) {
+                let q = grid.offset_of(&grid.slot_positions()[s]);
+                let m = block.distances_within(q, 0.0009, &mut a);
+                assert_eq!(m, distances_within_kernel(&block, q, 0.0009, &mut b));
+                assert_eq!(a[..m], b[..m]);
+                let m = block.offsets_within(q, 0.0009, &mut wa);
+                wb = wa.clone();
+                assert_eq!(m, offsets_within_kernel(&block, q, 0.0009, &mut wb));
+                assert_eq!((&wa.x[..m], &wa.d2[..m]), (&wb.x[..m], &wb.d2[..m]));
             }
         }
     }

@@ -20,9 +20,11 @@
 //! four-wide `f32` lanes; no allocation happens per point. Chunks of cells run in parallel on
 //! rayon's current pool; the output does not depend on the thread count.
 
-use crate::cloud::grid::{GatheredBlock, OffsetsWithin, POINTS_PER_TASK, PointGrid, is_finite_point};
+use crate::cloud::grid::{
+    BLOCK_LANES, GatheredBlock, Lanes, OffsetsWithin, POINTS_PER_TASK, PointGrid, is_finite_point,
+    with_wide_vectors,
+};
 use crate::math::{Point3, Vector3};
-use glamx::Vec4;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -167,8 +169,8 @@ struct Neighbourhood {
     n: usize,
 }
 
-/// Width of the chunks of the moment sums (four `f32` lanes: one SSE register per sum).
-const LANES: usize = 4;
+/// Width of the chunks of the moment sums (as the block scans).
+const LANES: usize = BLOCK_LANES;
 
 impl Neighbourhood {
     /// Number of entries including the zero padding.
@@ -207,18 +209,16 @@ impl Neighbourhood {
 fn weighted_moments(nb: &Neighbourhood) -> Option<MeanCov> {
     let len = nb.padded();
     let mut acc = Moments::default();
-    for (((x, y), z), w) in nb.x[..len]
-        .chunks_exact(LANES)
-        .zip(nb.y[..len].chunks_exact(LANES))
-        .zip(nb.z[..len].chunks_exact(LANES))
-        .zip(nb.w[..len].chunks_exact(LANES))
+    fn lanes(v: &[f32], len: usize) -> &[Lanes] {
+        v[..len].as_chunks::<LANES>().0
+    }
+    for (((x, y), z), w) in lanes(&nb.x, len)
+        .iter()
+        .zip(lanes(&nb.y, len))
+        .zip(lanes(&nb.z, len))
+        .zip(lanes(&nb.w, len))
     {
-        acc.add(
-            Vec4::from_slice(x),
-            Vec4::from_slice(y),
-            Vec4::from_slice(z),
-            Vec4::from_slice(w),
-        );
+        acc.add(x, y, z, w);
     }
     acc.mean_and_covariance()
 }
@@ -231,22 +231,36 @@ fn weighted_moments(nb: &Neighbourhood) -> Option<MeanCov> {
 /// with the two-pass form to single-precision rounding.
 #[inline]
 fn block_moments(block: &GatheredBlock, q: [f32; 3], inv_r2: f32) -> (usize, Option<MeanCov>) {
-    let (one, zero, scale, bound) = (
-        Vec4::ONE,
-        Vec4::ZERO,
-        Vec4::splat(inv_r2),
-        Vec4::splat(1.0 / inv_r2),
-    );
+    block_moments_dispatch(block, q, inv_r2)
+}
+
+with_wide_vectors!(
+    fn block_moments_dispatch(block: &GatheredBlock, q: [f32; 3], inv_r2: f32) -> (usize, Option<MeanCov>)
+        => block_moments_kernel
+);
+
+#[inline(always)]
+fn block_moments_kernel(block: &GatheredBlock, q: [f32; 3], inv_r2: f32) -> (usize, Option<MeanCov>) {
+    let bound = 1.0 / inv_r2;
     let mut acc = Moments::default();
     let mut n = 0;
-    for [dx, dy, dz, d2] in block.offset_chunks(q) {
-        let inside = d2.cmple(bound).bitmask();
+    for [dx, dy, dz, d2] in block.lane_chunks(q) {
+        let mut inside = 0;
+        for d in d2 {
+            inside += (d <= bound) as usize;
+        }
         if inside == 0 {
             continue;
         }
-        n += inside.count_ones() as usize;
-        let u = (one - d2 * scale).max(zero);
-        acc.add(dx, dy, dz, u * u * u);
+        n += inside;
+        let mut w = [0.0f32; LANES];
+        for l in 0..LANES {
+            // The kernel (1 - t)³, zero beyond the radius (a plain comparison: no NaN here).
+            let u = 1.0 - d2[l] * inv_r2;
+            let u = if u > 0.0 { u } else { 0.0 };
+            w[l] = u * u * u;
+        }
+        acc.add(&dx, &dy, &dz, &w);
     }
     (n, acc.mean_and_covariance())
 }
@@ -255,34 +269,35 @@ fn block_moments(block: &GatheredBlock, q: [f32; 3], inv_r2: f32) -> (usize, Opt
 /// `[xx, xy, xz, yy, yz, zz]`).
 type MeanCov = ([f64; 3], [f64; 6]);
 
-/// The ten weighted moment sums of a neighbourhood in four-wide `f32` lanes.
+/// The ten weighted moment sums of a neighbourhood in [`LANES`]-wide `f32` lanes.
 #[derive(Default)]
 struct Moments {
-    s: [Vec4; 10],
+    s: [Lanes; 10],
 }
 
 impl Moments {
-    #[inline]
-    fn add(&mut self, x: Vec4, y: Vec4, z: Vec4, w: Vec4) {
-        let (wx, wy, wz) = (w * x, w * y, w * z);
+    #[inline(always)]
+    fn add(&mut self, x: &Lanes, y: &Lanes, z: &Lanes, w: &Lanes) {
         let s = &mut self.s;
-        s[0] += w;
-        s[1] += wx;
-        s[2] += wy;
-        s[3] += wz;
-        s[4] += wx * x;
-        s[5] += wx * y;
-        s[6] += wx * z;
-        s[7] += wy * y;
-        s[8] += wy * z;
-        s[9] += wz * z;
+        for l in 0..LANES {
+            let (wx, wy, wz) = (w[l] * x[l], w[l] * y[l], w[l] * z[l]);
+            s[0][l] += w[l];
+            s[1][l] += wx;
+            s[2][l] += wy;
+            s[3][l] += wz;
+            s[4][l] += wx * x[l];
+            s[5][l] += wx * y[l];
+            s[6][l] += wx * z[l];
+            s[7][l] += wy * y[l];
+            s[8][l] += wy * z[l];
+            s[9][l] += wz * z[l];
+        }
     }
 
     /// Weighted mean and covariance (packed `[xx, xy, xz, yy, yz, zz]`), combined in `f64`;
     /// `None` when the weights vanish.
     fn mean_and_covariance(&self) -> Option<MeanCov> {
-        let acc = self.s.map(|v| v.to_array());
-        let sum = |i: usize| acc[i].iter().map(|&v| v as f64).sum::<f64>();
+        let sum = |i: usize| self.s[i].iter().map(|&v| v as f64).sum::<f64>();
         let w_sum = sum(0);
         if w_sum.is_nan() || w_sum <= 1e-30 {
             return None;
@@ -573,6 +588,25 @@ mod tests {
         let off = SmoothSettings { radius_m: 0.0, ..s };
         let plane = noisy_plane(10, 0.003, 0.001, 3);
         assert_eq!(mls_smooth(&plane, &off), plane);
+    }
+
+    #[test]
+    fn wide_vector_moments_equal_the_baseline_ones() {
+        let pts = noisy_plane(60, 0.003, 0.001, 12);
+        let grid = PointGrid::new(&pts, 0.008).unwrap();
+        let (mut ranges, mut block) = (Vec::new(), GatheredBlock::default());
+        let inv_r2 = 1.0 / (0.008f32 * 0.008);
+        for c in (0..grid.num_cells()).step_by(3) {
+            grid.cell_block(c, 1, &mut ranges);
+            grid.gather(&ranges, &mut block);
+            for s in grid.cell_slots(c) {
+                let q = grid.offset_of(&grid.slot_positions()[s]);
+                assert_eq!(
+                    block_moments(&block, q, inv_r2),
+                    block_moments_kernel(&block, q, inv_r2)
+                );
+            }
+        }
     }
 
     proptest! {
