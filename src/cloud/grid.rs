@@ -1377,7 +1377,7 @@ mod tests {
         let grid = PointGrid::new(&pts, 0.03).unwrap();
         let (mut ranges, mut block) = (Vec::new(), GatheredBlock::default());
         let (mut a, mut b) = (vec![0.0; 4096], vec![0.0; 4096]);
-        let (mut wa, mut wb) = (OffsetsWithin::default(), OffsetsWithin::default());
+        let mut wa = OffsetsWithin::default();
         for c in (0..grid.num_cells()).step_by(5) {
             grid.cell_block(c, 1, &mut ranges);
             grid.gather(&ranges, &mut block);
@@ -1387,7 +1387,7 @@ mod tests {
                 assert_eq!(m, distances_within_kernel(&block, q, 0.0009, &mut b));
                 assert_eq!(a[..m], b[..m]);
                 let m = block.offsets_within(q, 0.0009, &mut wa);
-                wb = wa.clone();
+                let mut wb = wa.clone();
                 assert_eq!(m, offsets_within_kernel(&block, q, 0.0009, &mut wb));
                 assert_eq!((&wa.x[..m], &wa.d2[..m]), (&wb.x[..m], &wb.d2[..m]));
             }
