@@ -106,7 +106,12 @@ pub fn voxel_downsample_indices(points: &[Point3], voxel_m: f64) -> Vec<usize> {
             keep[voxel_representative(points, group) as usize] = true;
         }),
     }
-    (0..points.len()).filter(|&i| keep[i]).collect()
+    // In parallel; rayon's collect keeps the order, so the indices come out ascending.
+    (0..points.len())
+        .into_par_iter()
+        .with_min_len(16_384)
+        .filter(|&i| keep[i])
+        .collect()
 }
 
 /// The index of the member of one voxel (`group`: its members, ascending index) nearest the

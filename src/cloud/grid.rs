@@ -58,6 +58,24 @@ fn cell_coords(p: &Point3, inv_cell: f64) -> [i64; 3] {
     ]
 }
 
+/// Per-axis lower and upper bounds of the finite points of `points` (infinities when none).
+fn finite_bounds(points: &[Point3]) -> ([f64; 3], [f64; 3]) {
+    let mut lo = [f64::INFINITY; 3];
+    let mut hi = [f64::NEG_INFINITY; 3];
+    for p in points {
+        if !is_finite_point(p) {
+            continue;
+        }
+        // Plain comparisons (the values are finite): cheaper than f64::min's NaN rules.
+        for a in 0..3 {
+            let v = p[a];
+            lo[a] = if v < lo[a] { v } else { lo[a] };
+            hi[a] = if v > hi[a] { v } else { hi[a] };
+        }
+    }
+    (lo, hi)
+}
+
 /// The mapping from cell coordinates to linear keys for one point set.
 #[derive(Debug, Clone, Copy)]
 struct CellFrame {
@@ -73,19 +91,20 @@ impl CellFrame {
     /// there are none. (The bounding box is taken in floating point and only its corners are
     /// floored: `floor` is monotonic, so this equals the range of the points' cells.)
     fn of(points: &[Point3], inv_cell: f64) -> Option<CellFrame> {
-        let mut lo = [f64::INFINITY; 3];
-        let mut hi = [f64::NEG_INFINITY; 3];
-        for p in points.iter().take(MAX_POINTS) {
-            if !is_finite_point(p) {
-                continue;
-            }
-            // Plain comparisons (the values are finite): cheaper than f64::min's NaN rules.
-            for a in 0..3 {
-                let v = p[a];
-                lo[a] = if v < lo[a] { v } else { lo[a] };
-                hi[a] = if v > hi[a] { v } else { hi[a] };
-            }
-        }
+        // Bounds of chunks in parallel, merged (min and max are exact, so the order of the
+        // merge does not matter).
+        let (lo, hi) = points[..points.len().min(MAX_POINTS)]
+            .par_chunks(RECORDS_PER_TASK)
+            .map(finite_bounds)
+            .reduce(
+                || ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]),
+                |(alo, ahi), (blo, bhi)| {
+                    (
+                        std::array::from_fn(|a| alo[a].min(blo[a])),
+                        std::array::from_fn(|a| ahi[a].max(bhi[a])),
+                    )
+                },
+            );
         if lo[0] > hi[0] {
             return None;
         }

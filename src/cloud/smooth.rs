@@ -102,10 +102,11 @@ pub fn mls_smooth_with_normals(
             .and_then(|v| (v - p).try_normalize(1e-12))
             .unwrap_or_else(Vector3::z)
     };
-    let mut out_nrm: Vec<Vector3> = points.iter().map(fallback).collect();
     let Some(grid) = PointGrid::new(points, radius) else {
-        return (out_pts, out_nrm);
+        return (out_pts, points.iter().map(fallback).collect());
     };
+    // Zero until a fit sets it (fitted normals are unit); the rest get the fallback at the end.
+    let mut out_nrm: Vec<Vector3> = vec![Vector3::zeros(); points.len()];
     let pos = grid.slot_positions();
     let idx = grid.slot_indices();
     // Chunks of cells in parallel, each fitting its own slots in slot order: the result does not
@@ -150,6 +151,11 @@ pub fn mls_smooth_with_normals(
         out_nrm[i] = n;
         if project {
             out_pts[i] = qp + fit.shift;
+        }
+    }
+    for (n, p) in out_nrm.iter_mut().zip(points) {
+        if *n == Vector3::zeros() {
+            *n = fallback(p);
         }
     }
     (out_pts, out_nrm)
