@@ -478,7 +478,9 @@ pub fn pick_edge(hull: &[Point2], support: &[Point2], settings: &PointsSettings)
         return None;
     }
     let c = Point2::origin();
-    let mut best: [Option<EdgePick>; 4] = [None; 4];
+    // Every edge's distance and side first; support (the costly test, a pass over the band's
+    // points) is asked only of the candidates in order of distance, until a tier is decided.
+    let mut edges: Vec<(EdgePick, bool, Point2, Point2)> = Vec::with_capacity(hull.len());
     for i in 0..hull.len() {
         let (a, b) = (hull[i], hull[(i + 1) % hull.len()]);
         let v = b - a;
@@ -497,24 +499,38 @@ pub fn pick_edge(hull: &[Point2], support: &[Point2], settings: &PointsSettings)
             (foot - c).norm()
         }; // Equ. 2 on the edge
         let inner = cross2(&a, &b, &c) >= 0.0;
-        let supported = settings.require_supported_edges
-            && edge_is_supported(
-                &a,
-                &b,
-                support,
-                settings.edge_support_tol_m,
-                settings.edge_support_gap_m,
-                settings.edge_support_gap_fraction,
-            );
-        let pick = EdgePick { edge: i, d, foot };
-        let tiers = [supported && inner, supported, inner, true];
-        for (k, in_tier) in tiers.iter().enumerate() {
-            if *in_tier && best[k].is_none_or(|b| d < b.d) {
-                best[k] = Some(pick);
+        edges.push((EdgePick { edge: i, d, foot }, inner, a, b));
+    }
+    // Nearest first, ties to the lower edge index (as a scan keeping the first minimum would).
+    edges.sort_by(|x, y| x.0.d.total_cmp(&y.0.d).then(x.0.edge.cmp(&y.0.edge)));
+    let supported = |a: &Point2, b: &Point2| {
+        edge_is_supported(
+            a,
+            b,
+            support,
+            settings.edge_support_tol_m,
+            settings.edge_support_gap_m,
+            settings.edge_support_gap_fraction,
+        )
+    };
+    if settings.require_supported_edges {
+        // Tier 1: the nearest supported inner edge; tier 2: the nearest supported edge (an inner
+        // one would have been found in tier 1, so only the others are asked).
+        let mut outer_supported = None;
+        for (pick, inner, a, b) in &edges {
+            if supported(a, b) {
+                if *inner {
+                    return Some(*pick);
+                }
+                outer_supported.get_or_insert(*pick);
             }
         }
+        if outer_supported.is_some() {
+            return outer_supported;
+        }
     }
-    best.into_iter().flatten().next()
+    // Tier 3: the nearest inner edge; tier 4: the nearest edge.
+    edges.iter().find(|e| e.1).or(edges.first()).map(|e| e.0)
 }
 
 /// Everything stage 3 needs to know about the hand and its checks.
@@ -879,6 +895,64 @@ mod tests {
             (f64::INFINITY, f64::NEG_INFINITY)
         );
         assert_eq!(trimmed_range(vec![1.0, f64::NAN, 5.0], 5, 0.003), (1.0, 5.0));
+    }
+
+    #[test]
+    fn lazy_support_tests_pick_the_edge_of_the_tiered_scan() {
+        use rand::{Rng, SeedableRng};
+        // The reference: every edge's support tested, the first non-empty tier's nearest edge.
+        fn tiered(hull: &[Point2], support: &[Point2], s: &PointsSettings) -> Option<(usize, f64)> {
+            let mut best: [Option<(usize, f64)>; 4] = [None; 4];
+            for i in 0..hull.len() {
+                let (a, b) = (hull[i], hull[(i + 1) % hull.len()]);
+                let (v, w) = (b - a, -a.coords);
+                let len = v.norm();
+                if len <= 1e-12 {
+                    continue;
+                }
+                let t_raw = v.dot(&w) / (len * len);
+                let t = t_raw.clamp(0.0, 1.0);
+                let d = if t == t_raw {
+                    (v.x * w.y - v.y * w.x).abs() / len
+                } else {
+                    (a + v * t).coords.norm()
+                };
+                let inner = cross2(&a, &b, &Point2::origin()) >= 0.0;
+                let sup = s.require_supported_edges
+                    && edge_is_supported(
+                        &a,
+                        &b,
+                        support,
+                        s.edge_support_tol_m,
+                        s.edge_support_gap_m,
+                        s.edge_support_gap_fraction,
+                    );
+                for (k, in_tier) in [sup && inner, sup, inner, true].iter().enumerate() {
+                    if *in_tier && best[k].is_none_or(|b| d < b.1) {
+                        best[k] = Some((i, d));
+                    }
+                }
+            }
+            best.into_iter().flatten().next()
+        }
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(21);
+        for case in 0..400 {
+            let centre = Point2::new(rng.random_range(-0.03..0.03), rng.random_range(-0.03..0.03));
+            let pts: Vec<Point2> = (0..rng.random_range(3..80))
+                .map(|_| {
+                    Point2::new(rng.random_range(-0.05..0.05), rng.random_range(-0.03..0.04)) - centre.coords
+                })
+                .collect();
+            let hull: Vec<Point2> = convex_hull_2d(&pts).into_iter().map(|i| pts[i]).collect();
+            // Support on a random part of the points, so that some edges lack it.
+            let support: Vec<Point2> = pts.iter().copied().filter(|_| rng.random_bool(0.5)).collect();
+            let s = PointsSettings {
+                require_supported_edges: case % 4 != 0,
+                ..PointsSettings::default()
+            };
+            let got = pick_edge(&hull, &support, &s).map(|p| (p.edge, p.d));
+            assert_eq!(got, tiered(&hull, &support, &s), "case {case}");
+        }
     }
 
     #[test]
