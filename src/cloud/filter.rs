@@ -323,7 +323,9 @@ fn sum_sqrt_smallest(d2: &mut [f32], j: usize) -> (f64, f32) {
     let head_of = |best: &[f32]| (sum_sqrt(&best[..j]), best[j - 1]);
     match j {
         0..=8 => head_of(&smallest_sorted::<8>(d2)),
-        9..=12 => head_of(&smallest_sorted::<12>(d2)),
+        // k = 8 (the default) needs 9: its own size, a quarter less work than 12.
+        9 => head_of(&smallest_sorted::<9>(d2)),
+        10..=12 => head_of(&smallest_sorted::<12>(d2)),
         13..=16 => head_of(&smallest_sorted::<16>(d2)),
         _ => {
             d2.select_nth_unstable_by(j - 1, f32::total_cmp);
@@ -555,7 +557,7 @@ mod tests {
     fn smallest_sums_match_sorting() {
         let mut rng = ChaCha8Rng::seed_from_u64(4);
         for len in [1usize, 5, 9, 12, 17, 40] {
-            for keep in [1usize, 3, 9] {
+            for keep in [1usize, 3, 8, 9, 10, 13, 20] {
                 let v: Vec<f32> = (0..len).map(|_| rng.random_range(0.0..1.0)).collect();
                 let mut sorted = v.clone();
                 sorted.sort_by(f32::total_cmp);
