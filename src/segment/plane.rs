@@ -271,8 +271,10 @@ pub fn fit_plane_ransac_subset(
         }
     }
     let (_, mut plane) = best?;
+    // In parallel over the whole pool; rayon's collect keeps the pool's order.
     let inliers_of = |p: &Plane| -> Vec<usize> {
-        pool.iter()
+        pool.par_iter()
+            .with_min_len(8192)
             .copied()
             .filter(|&i| p.signed_distance(&points[i]).abs() <= thr)
             .collect()
