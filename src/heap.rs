@@ -4,8 +4,8 @@
 //! voxel filter's sorted records, the grids of the outlier filter and the smoothing). glibc's
 //! malloc gives such blocks back to the kernel when they are freed (above its dynamic mmap and
 //! trim thresholds), so the next plan gets fresh pages that the kernel must fault in and zero
-//! again: about 1500 page faults and 1.5 ms of a 20 ms plan, measured with `perf stat` on the
-//! peer benchmark's clouds. Programs that plan many clouds in one process (the CLI's campaign,
+//! again: about 1500 page faults per plan of the peer benchmark's s01 cloud (`perf stat`), and
+//! its voxel step took 7.4 ms on one core instead of 4.5 ms with the memory kept. Programs that plan many clouds in one process (the CLI's campaign,
 //! the benchmarks) call [`keep_freed_memory`] once at start; the library never changes the heap by
 //! itself.
 
