@@ -82,7 +82,8 @@ pub fn crop_indices(points: &[Point3], aabb: &Aabb) -> Vec<usize> {
 
 /// Voxel-grid down-sampling: one representative per occupied voxel of edge `voxel_m` (voxels
 /// aligned to the frame's origin), namely the point nearest the centroid of the voxel's points
-/// (ties: the lower index), so the survivors are original, unmoved points. Indices ascending.
+/// (ties: the lower index; a voxel of two points keeps the lower; distances in single precision
+/// inside the voxel), so the survivors are original, unmoved points. Indices ascending.
 /// A non-positive or non-finite `voxel_m` turns the filter off (all finite points survive).
 /// O(n): the voxel keys are radix-sorted.
 pub fn voxel_downsample_indices(points: &[Point3], voxel_m: f64) -> Vec<usize> {
@@ -119,7 +120,7 @@ pub fn voxel_downsample_indices(points: &[Point3], voxel_m: f64) -> Vec<usize> {
 fn voxel_member_nearest_centroid(group: &[grid::CellMember]) -> u32 {
     if group.len() <= 2 {
         // Two points are equally far from their centroid: the tie goes to the lower index
-        // (computed, rounding would decide it).
+        // (computing the distances would leave it to rounding).
         return group[0].index;
     }
     let mut sum = [0.0f64; 3];
@@ -214,10 +215,12 @@ const SOR_CAP_CELLS: usize = 2;
 ///
 /// Batched per grid cell: the 3×3×3 block of a cell is looked up once for all its points; each
 /// point's candidates within the radius that the block covers ([`PointGrid::block_radius`], one
-/// to one and a half cells) are found by [`PointGrid::distances_within`] (single precision, four
-/// at a time) and the k + 1 smallest kept (the point itself among them, at distance 0). When fewer
-/// than k + 1 lie within that radius (the block no longer certifies the k-th distance) the point falls back to an exact ring search in double precision. Runs on rayon's
-/// current pool, chunks of cells in parallel; the result does not depend on the thread count.
+/// to one and a half cells) are found by [`GatheredBlock::distances_within`] (single precision,
+/// eight lanes at a time) and the k + 1 smallest kept (the point itself among them, at distance 0).
+/// When fewer than k + 1 lie within that radius (the block no longer certifies the k-th distance)
+/// the point's candidates come from the 5×5×5 block, which holds every point within the cap. Runs
+/// on rayon's current pool, chunks of cells in parallel; the result does not depend on the thread
+/// count.
 fn mean_knn_distances(points: &[Point3], grid: &PointGrid, k: usize, cap_cells: usize) -> Vec<f64> {
     let mut out = vec![f64::NAN; points.len()];
     let idx = grid.slot_indices();

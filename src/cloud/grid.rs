@@ -7,7 +7,7 @@
 //! every cell in order). The grid keeps a single-precision structure-of-arrays copy of the
 //! positions ([`PointGrid::slot_offsets`]); a cell's block is copied once into a
 //! [`GatheredBlock`], which [`GatheredBlock::offsets_within`] and
-//! [`GatheredBlock::distances_within`] scan four points at a time and compact without branches,
+//! [`GatheredBlock::distances_within`] scan eight lanes at a time (AVX2 when the CPU has it) and compact without branches,
 //! for every point of the cell. For the clouds of a table scene (surfaces sampled every few
 //! millimetres) this is several times faster than a k-d tree, and queries allocate nothing.
 //!

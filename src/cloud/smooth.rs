@@ -16,8 +16,9 @@
 //! Points are unchanged where fewer than `min_neighbours` points (the point included) lie within
 //! the radius. Output has one entry per input point, in input order; non-finite points are passed
 //! through unchanged. Neighbours come from a [`PointGrid`] with cells of `radius_m`, processed cell
-//! by cell (the cell's 3×3×3 block gathered once into a [`GatheredBlock`], scanned per point); the moment sums run in
-//! four-wide `f32` lanes; no allocation happens per point. Chunks of cells run in parallel on
+//! by cell (the cell's 3×3×3 block gathered once into a [`GatheredBlock`], scanned per point); the
+//! moment sums run in eight `f32` lanes (AVX2 when the CPU has it); no allocation happens per
+//! point. Chunks of cells run in parallel on
 //! rayon's current pool; the output does not depend on the thread count.
 
 use crate::cloud::grid::{
