@@ -158,10 +158,18 @@ impl CellFrame {
         if !self.exact {
             return self.key(self.clamped(p));
         }
-        let x = floor_i64(p.x * self.inv_cell) - self.base[0];
-        let y = floor_i64(p.y * self.inv_cell) - self.base[1];
-        let z = floor_i64(p.z * self.inv_cell) - self.base[2];
-        ((z * self.dims[1] + y) * self.dims[0] + x) as u64
+        self.key_and_position_of_member(p).0
+    }
+
+    /// [`Self::key_of_member`] of an exact frame, with the point's position inside its cell in
+    /// cell units (per axis in [0, 1], single precision).
+    #[inline]
+    fn key_and_position_of_member(&self, p: &Point3) -> (u64, [f32; 3]) {
+        let t = [p.x * self.inv_cell, p.y * self.inv_cell, p.z * self.inv_cell];
+        let c = t.map(floor_i64);
+        let r = [c[0] - self.base[0], c[1] - self.base[1], c[2] - self.base[2]];
+        let key = ((r[2] * self.dims[1] + r[1]) * self.dims[0] + r[0]) as u64;
+        (key, [0, 1, 2].map(|a| (t[a] - c[a] as f64) as f32))
     }
 
     /// Linear key of in-range relative coordinates (x fastest, so a row of x-neighbours is a run
@@ -347,17 +355,11 @@ pub(crate) fn cell_groups(points: &[Point3], cell_m: f64) -> Option<(Vec<CellMem
                     ..CellMember::default()
                 };
             }
-            let t = [p.x * frame.inv_cell, p.y * frame.inv_cell, p.z * frame.inv_cell];
-            let c = [floor_i64(t[0]), floor_i64(t[1]), floor_i64(t[2])];
-            let r = [c[0] - frame.base[0], c[1] - frame.base[1], c[2] - frame.base[2]];
+            let (key, in_cell) = frame.key_and_position_of_member(p);
             CellMember {
-                key: frame.key(r) as u32,
+                key: key as u32,
                 index: i as u32,
-                in_cell: [
-                    (t[0] - c[0] as f64) as f32,
-                    (t[1] - c[1] as f64) as f32,
-                    (t[2] - c[2] as f64) as f32,
-                ],
+                in_cell,
             }
         })
         .collect();
