@@ -690,7 +690,7 @@ pub fn grasp_points_with(
     // (most objects fit at once), later ones double in size: an object that needs many shifts
     // (or fits at none, as a too wide one) pays for a few synchronisations instead of one per
     // thread's worth of shifts, and a batch computes at most as many shifts beyond the winner as
-    // were needed before it.
+    // there were before the batch, plus one per thread.
     let mut batch = rayon::current_num_threads().max(1);
     let mut first: Option<GraspPoints> = None;
     let mut k0 = 0;
