@@ -324,7 +324,8 @@ pub(crate) struct CellMember {
     pub in_cell: [f32; 3],
 }
 
-/// Records per parallel task when [`cell_groups`] makes its records.
+/// Points per parallel task of the passes over a whole input: [`cell_groups`]'s records and the
+/// cell frame's bounds.
 const RECORDS_PER_TASK: usize = 16_384;
 
 /// The finite points grouped by the cell of side `cell_m` they fall in: [`CellMember`]s ordered by

@@ -230,19 +230,15 @@ fn weighted_moments(nb: &Neighbourhood) -> Option<MeanCov> {
     acc.mean_and_covariance()
 }
 
-/// [`weighted_moments`] of the points of `block` around `q` (an offset as from
-/// [`PointGrid::offset_of`]) in one pass, without collecting the neighbours first: points beyond
-/// the radius get weight 0 from the kernel, so they add nothing. Also returns the number of points
-/// within the radius (`inv_r2 = 1 / r²`), as [`Neighbourhood::collect`] counts them. The plane fit
-/// of order 1 needs nothing else; the sums add the same terms in another order, so results agree
-/// with the two-pass form to single-precision rounding.
-#[inline]
-fn block_moments(block: &GatheredBlock, q: [f32; 3], inv_r2: f32) -> (usize, Option<MeanCov>) {
-    block_moments_dispatch(block, q, inv_r2)
-}
-
 with_wide_vectors!(
-    fn block_moments_dispatch(block: &GatheredBlock, q: [f32; 3], inv_r2: f32) -> (usize, Option<MeanCov>)
+    /// [`weighted_moments`] of the points of `block` around `q` (an offset as from
+    /// [`PointGrid::offset_of`]) in one pass, without collecting the neighbours first: points beyond
+    /// the radius get weight 0 from the kernel, so they add nothing. Also returns the number of points
+    /// within the radius (`inv_r2 = 1 / r²`), as [`Neighbourhood::collect`] counts them. The plane fit
+    /// of order 1 needs nothing else; the sums add the same terms in another order, so results agree
+    /// with the two-pass form to single-precision rounding. AVX2 when the CPU has it
+    /// ([`block_moments_kernel`] is the arithmetic).
+    fn block_moments(block: &GatheredBlock, q: [f32; 3], inv_r2: f32) -> (usize, Option<MeanCov>)
         => block_moments_kernel
 );
 
