@@ -91,15 +91,9 @@ pub fn voxel_downsample_indices(points: &[Point3], voxel_m: f64) -> Vec<usize> {
         return finite_indices(points);
     }
     let mut keep = vec![false; points.len()];
-    match grid::cell_groups(points, voxel_m) {
-        Some((members, starts)) => {
-            // Voxels in parallel; each yields its representative, in voxel order.
-            let chosen: Vec<u32> = starts
-                .par_windows(2)
-                .with_min_len(1024)
-                .map(|w| voxel_member_nearest_centroid(&members[w[0] as usize..w[1] as usize]))
-                .collect();
-            for i in chosen {
+    match grid::map_cell_groups(points, voxel_m, voxel_member_nearest_centroid) {
+        Some(chosen) => {
+            for &i in &chosen {
                 keep[i as usize] = true;
             }
         }
@@ -107,12 +101,22 @@ pub fn voxel_downsample_indices(points: &[Point3], voxel_m: f64) -> Vec<usize> {
             keep[voxel_representative(points, group) as usize] = true;
         }),
     }
-    // In parallel; rayon's collect keeps the order, so the indices come out ascending.
-    (0..points.len())
-        .into_par_iter()
-        .with_min_len(16_384)
-        .filter(|&i| keep[i])
-        .collect()
+    kept_indices(&keep)
+}
+
+/// The indices `i` with `keep[i]`, ascending. Without a branch per element (a kept voxel
+/// representative is one point in several, at random: a branch mispredicts often).
+fn kept_indices(keep: &[bool]) -> Vec<usize> {
+    let mut out = vec![0usize; keep.iter().filter(|&&k| k).count()];
+    let mut j = 0;
+    for (i, &k) in keep.iter().enumerate() {
+        // The last kept index writes the last slot; later writes land on it until a kept one.
+        if j < out.len() {
+            out[j] = i;
+        }
+        j += k as usize;
+    }
+    out
 }
 
 /// The index of the member of one voxel (`group`: its members, ascending index) nearest the

@@ -17,8 +17,9 @@
 //! axis; a cloud wider than that (2 million cells, e.g. 2 km at 1 mm cells) shares its outermost
 //! cells between far points, which keeps every query exact (distances are always checked) but slower.
 //!
-//! The radix sort is written here because none of the allowed crates sorts integer keys in O(n),
-//! and the comparison sort it replaces was the largest cost of the voxel filter.
+//! The radix sort of the cell keys is written here because none of the allowed crates sorts
+//! integer keys in O(n). The voxel filter needs the points grouped by cell but not the cells in
+//! order: [`map_cell_groups`] groups them in parallel by hashed partitions, without a sort.
 
 use crate::math::Point3;
 use rayon::prelude::*;
@@ -31,6 +32,8 @@ const EMPTY: u32 = u32::MAX;
 /// Points per parallel task of the neighbour loops over [`PointGrid::cell_chunks`] (enough work
 /// to pay for a task, small enough to balance two to sixteen threads on a table scene).
 pub const POINTS_PER_TASK: usize = 512;
+/// Slots per parallel task of the gathers that build a grid.
+const GATHER_PER_TASK: usize = 8192;
 /// Most points a grid holds (indices are stored as `u32`); further points are ignored.
 pub const MAX_POINTS: usize = (u32::MAX - 1) as usize;
 
@@ -45,7 +48,7 @@ pub fn is_finite_point(p: &Point3) -> bool {
 #[inline]
 fn floor_i64(t: f64) -> i64 {
     let i = t as i64;
-    i - ((t < i as f64) as i64)
+    i.saturating_sub((t < i as f64) as i64)
 }
 
 /// Integer cell coordinates of a point (saturating for huge values).
@@ -310,11 +313,11 @@ fn radix_sort_by_key<T: Copy + Default>(values: &mut Vec<T>, key: impl Fn(&T) ->
     }
 }
 
-/// A finite point as [`cell_groups`] sorts it: its cell's linear key, its index in the input, and
-/// its position inside its cell in cell units (each coordinate in [0, 1], single precision:
+/// A finite point as [`map_cell_groups`] groups it: its cell's linear key, its index in the input,
+/// and its position inside its cell in cell units (each coordinate in [0, 1], single precision:
 /// 6e-8 of a cell, a fraction of a nanometre at millimetre cells). Moving the position along with
-/// the key makes each cell's points contiguous in memory, so the per-cell work that follows reads
-/// them in order instead of gathering them from the input at random.
+/// the key makes each cell's points contiguous in memory, so the per-cell work reads them in order
+/// instead of gathering them from the input at random.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub(crate) struct CellMember {
     key: u32,
@@ -324,59 +327,170 @@ pub(crate) struct CellMember {
     pub in_cell: [f32; 3],
 }
 
-/// Points per parallel task of the passes over a whole input: [`cell_groups`]'s records and the
-/// cell frame's bounds.
+/// Points per parallel task of the passes over a whole input: [`map_cell_groups`]'s records and
+/// the cell frame's bounds.
 const RECORDS_PER_TASK: usize = 16_384;
 
-/// The finite points grouped by the cell of side `cell_m` they fall in: [`CellMember`]s ordered by
-/// cell key (ascending index within a cell) and the start of each cell's run in them (plus the
-/// total at the end), the same groups in the same order as [`for_each_cell_group`] visits them.
-/// `None` when `cell_m` is not a positive finite number, no point is finite, or the cloud is too
-/// wide for 31-bit cell keys (use [`for_each_cell_group`] then).
-pub(crate) fn cell_groups(points: &[Point3], cell_m: f64) -> Option<(Vec<CellMember>, Vec<u32>)> {
+/// Records per partition of [`map_cell_groups`] on average (a partition's cell table, about twice
+/// as many entries of eight bytes, then fits the first-level cache).
+const RECORDS_PER_PARTITION: usize = 1024;
+
+/// Calls `choose(members)` for every cell of side `cell_m` that holds finite points, with the
+/// cell's [`CellMember`]s in ascending index, and returns the results: in an order fixed by the
+/// input (not by the thread count) but not sorted by cell. `None` when `cell_m` is not a positive
+/// finite number, no point is finite, or the cloud is too wide for 31-bit cell keys (use
+/// [`for_each_cell_group`] then).
+///
+/// Grouping without sorting, in parallel throughout: chunks of the input compute their records
+/// and bin them by a hash of the cell key into partitions (a counting sort inside the chunk, so
+/// each chunk's records of one partition are contiguous and in index order); then every partition
+/// gathers its records from the chunks in chunk order and groups them by cell with a small
+/// open-addressing table, stably, so each cell's members come out in index order. Every cell lies
+/// in exactly one partition. (The radix sort of all records this replaces ran on one thread and
+/// was the largest serial part of the planner on two cores.)
+pub(crate) fn map_cell_groups<R: Send>(
+    points: &[Point3],
+    cell_m: f64,
+    choose: impl Fn(&[CellMember]) -> R + Sync,
+) -> Option<Vec<R>> {
     if !(cell_m.is_finite() && cell_m > 0.0) {
         return None;
     }
     let frame = CellFrame::of(points, 1.0 / cell_m)?;
-    let key_bits = frame.key_bits();
-    if !frame.exact || key_bits > 31 {
+    if !frame.exact || frame.key_bits() > 31 {
         return None;
     }
     let n = points.len().min(MAX_POINTS);
-    // Records in parallel, in index order; u32::MAX (above every 31-bit key) marks a non-finite
-    // point, removed after.
-    let mut members: Vec<CellMember> = points[..n]
-        .par_iter()
+    let partition_bits = (n / RECORDS_PER_PARTITION)
+        .max(1)
+        .next_power_of_two()
+        .trailing_zeros()
+        .min(12);
+    let n_partitions = 1usize << partition_bits;
+    let partition_of = |key: u32| -> usize {
+        if partition_bits == 0 {
+            0
+        } else {
+            (key.wrapping_mul(0x9E37_79B1) >> (32 - partition_bits)) as usize
+        }
+    };
+    // Per chunk: its records ordered by partition, and where each partition's run starts.
+    let chunks: Vec<(Vec<CellMember>, Vec<u32>)> = points[..n]
+        .par_chunks(RECORDS_PER_TASK)
         .enumerate()
-        .with_min_len(RECORDS_PER_TASK)
-        .map(|(i, p)| {
-            if !is_finite_point(p) {
-                return CellMember {
-                    key: u32::MAX,
-                    ..CellMember::default()
-                };
+        .map(|(c, chunk)| {
+            let base = c * RECORDS_PER_TASK;
+            let mut records = Vec::with_capacity(chunk.len());
+            let mut counts = vec![0u32; n_partitions + 1];
+            for (i, p) in chunk.iter().enumerate() {
+                if !is_finite_point(p) {
+                    continue;
+                }
+                let (key, in_cell) = frame.key_and_position_of_member(p);
+                let key = key as u32;
+                counts[partition_of(key) + 1] += 1;
+                records.push(CellMember {
+                    key,
+                    index: (base + i) as u32,
+                    in_cell,
+                });
             }
-            let (key, in_cell) = frame.key_and_position_of_member(p);
-            CellMember {
-                key: key as u32,
-                index: i as u32,
-                in_cell,
+            for j in 1..=n_partitions {
+                counts[j] += counts[j - 1];
             }
+            let starts = counts.clone();
+            let mut binned = vec![CellMember::default(); records.len()];
+            for m in records {
+                let at = &mut counts[partition_of(m.key)];
+                binned[*at as usize] = m;
+                *at += 1;
+            }
+            (binned, starts)
         })
         .collect();
-    members.retain(|m| m.key != u32::MAX);
-    // Built in index order and sorted stably: equal keys stay in index order.
-    radix_sort_by_key(&mut members, |m| m.key as u64, key_bits);
-    let mut starts = Vec::with_capacity(members.len() / 4 + 2);
-    let mut current = u32::MAX;
-    for (i, m) in members.iter().enumerate() {
-        if m.key != current {
-            current = m.key;
-            starts.push(i as u32);
+    let results: Vec<Vec<R>> = (0..n_partitions)
+        .into_par_iter()
+        .map_init(PartitionScratch::default, |scratch, part| {
+            let runs = chunks
+                .iter()
+                .map(|(records, starts)| &records[starts[part] as usize..starts[part + 1] as usize]);
+            scratch.group(runs, &choose)
+        })
+        .collect();
+    Some(results.into_iter().flatten().collect())
+}
+
+/// Scratch buffers of one task of [`map_cell_groups`], reused across its partitions.
+#[derive(Default)]
+struct PartitionScratch {
+    /// Open addressing, `(key, cell)`; `cell == EMPTY` marks a free entry.
+    table: Vec<(u32, u32)>,
+    /// Cell of each record, in record order.
+    cell_of_record: Vec<u32>,
+    /// Records per cell, then where each cell's run starts in `grouped`.
+    counts: Vec<u32>,
+    grouped: Vec<CellMember>,
+}
+
+impl PartitionScratch {
+    /// Groups the records of one partition (`runs`, concatenated, in index order) by cell and
+    /// returns `choose` of each cell, cells in the order of their first record.
+    fn group<'a, R>(
+        &mut self,
+        runs: impl Iterator<Item = &'a [CellMember]> + Clone,
+        choose: &impl Fn(&[CellMember]) -> R,
+    ) -> Vec<R> {
+        let total: usize = runs.clone().map(<[CellMember]>::len).sum();
+        if total == 0 {
+            return Vec::new();
         }
+        let size = (2 * total).next_power_of_two().max(16);
+        let mask = size - 1;
+        self.table.clear();
+        self.table.resize(size, (0, EMPTY));
+        self.cell_of_record.clear();
+        self.counts.clear();
+        for m in runs.clone().flatten() {
+            // A multiplier other than the partition's, so the keys of one partition spread.
+            let mut h = (m.key.wrapping_mul(0x85EB_CA6B) as usize).rotate_right(7) & mask;
+            let cell = loop {
+                let (k, c) = self.table[h];
+                if c == EMPTY {
+                    let c = self.counts.len() as u32;
+                    self.table[h] = (m.key, c);
+                    self.counts.push(0);
+                    break c;
+                }
+                if k == m.key {
+                    break c;
+                }
+                h = (h + 1) & mask;
+            };
+            self.counts[cell as usize] += 1;
+            self.cell_of_record.push(cell);
+        }
+        let mut start = 0u32;
+        for c in self.counts.iter_mut() {
+            let count = *c;
+            *c = start;
+            start += count;
+        }
+        self.grouped.clear();
+        self.grouped.resize(total, CellMember::default());
+        for (m, &cell) in runs.flatten().zip(&self.cell_of_record) {
+            let at = &mut self.counts[cell as usize];
+            self.grouped[*at as usize] = *m;
+            *at += 1;
+        }
+        // counts[c] now holds the end of cell c's run.
+        let mut out = Vec::with_capacity(self.counts.len());
+        let mut begin = 0usize;
+        for &end in &self.counts {
+            out.push(choose(&self.grouped[begin..end as usize]));
+            begin = end as usize;
+        }
+        out
     }
-    starts.push(members.len() as u32);
-    Some((members, starts))
 }
 
 /// Calls `f` with the indices of each group of finite points that share a cell of side `cell_m`
@@ -498,22 +612,31 @@ impl PointGrid {
         let m = sorted.len();
         let mut cell_keys = Vec::new();
         let mut cell_start = Vec::new();
-        let mut slot_index = Vec::with_capacity(m);
-        let mut slot_pos = Vec::with_capacity(m);
         let mut current = u64::MAX;
         for i in 0..m {
-            let (key, idx) = sorted.get(i);
+            let key = sorted.get(i).0;
             if key != current {
                 cell_keys.push(key);
                 cell_start.push(i as u32);
                 current = key;
             }
-            slot_index.push(idx);
-            let p = &points[idx as usize];
-            slot_pos.push([p.x, p.y, p.z]);
         }
-        drop(sorted);
         cell_start.push(m as u32);
+        // The gathers in parallel (rayon keeps the order).
+        let slot_index: Vec<u32> = (0..m)
+            .into_par_iter()
+            .with_min_len(GATHER_PER_TASK)
+            .map(|i| sorted.get(i).1)
+            .collect();
+        drop(sorted);
+        let slot_pos: Vec<[f64; 3]> = slot_index
+            .par_iter()
+            .with_min_len(GATHER_PER_TASK)
+            .map(|&i| {
+                let p = &points[i as usize];
+                [p.x, p.y, p.z]
+            })
+            .collect();
         let lookup = build_lookup(&frame, &cell_keys, m);
         let origin = [
             frame.base[0] as f64 * cell_m,
@@ -525,9 +648,14 @@ impl PointGrid {
         } else {
             slot_pos[0]
         };
-        let sx = slot_pos.iter().map(|p| (p[0] - origin[0]) as f32).collect();
-        let sy = slot_pos.iter().map(|p| (p[1] - origin[1]) as f32).collect();
-        let sz = slot_pos.iter().map(|p| (p[2] - origin[2]) as f32).collect();
+        let axis = |a: usize| -> Vec<f32> {
+            slot_pos
+                .par_iter()
+                .with_min_len(GATHER_PER_TASK)
+                .map(|p| (p[a] - origin[a]) as f32)
+                .collect()
+        };
+        let (sx, sy, sz) = (axis(0), axis(1), axis(2));
         Some(PointGrid {
             frame: Some(frame),
             cell_m,
@@ -1240,6 +1368,50 @@ mod tests {
                 )
             })
             .collect()
+    }
+
+    #[test]
+    fn mapped_cell_groups_are_the_sorted_groups_whatever_the_threads() {
+        // Non-finite points, a dense cloud (many points per cell, many partitions) and a sparse
+        // one (one partition), cells far from the origin.
+        let mut dense = random_points(30_000, 21);
+        dense[17] = Point3::new(f64::NAN, 0.0, 0.0);
+        dense[29_000] = Point3::new(0.0, f64::INFINITY, 0.0);
+        let sparse: Vec<Point3> = random_points(300, 22)
+            .into_iter()
+            .map(|p| p + nalgebra::Vector3::new(-3.7, 12.1, 0.4))
+            .collect();
+        for (cloud, cell) in [(&dense, 0.01), (&dense, 0.003), (&sparse, 0.05)] {
+            let mut expected = Vec::new();
+            for_each_cell_group(cloud, cell, |g| expected.push(g.to_vec()));
+            let indices = |g: &[CellMember]| g.iter().map(|m| m.index).collect::<Vec<u32>>();
+            let runs: Vec<Vec<Vec<u32>>> = [1, 2, 5]
+                .iter()
+                .map(|&t| {
+                    let pool = rayon::ThreadPoolBuilder::new().num_threads(t).build().unwrap();
+                    pool.install(|| map_cell_groups(cloud, cell, indices).unwrap())
+                })
+                .collect();
+            assert!(
+                runs.iter().all(|r| *r == runs[0]),
+                "order depends on the thread count"
+            );
+            let mut got = runs[0].clone();
+            // Each group in ascending index; groups as sets equal the sorted ones.
+            assert!(got.iter().all(|g| g.windows(2).all(|w| w[0] < w[1])));
+            got.sort();
+            expected.sort();
+            assert_eq!(got, expected, "cell {cell}");
+            // Positions inside the cell are within the cell.
+            map_cell_groups(cloud, cell, |g| {
+                assert!(
+                    g.iter()
+                        .all(|m| m.in_cell.iter().all(|&v| (0.0..=1.0).contains(&v)))
+                )
+            });
+        }
+        assert!(map_cell_groups(&[Point3::new(f64::NAN, 0.0, 0.0)], 0.01, |g| g.len()).is_none());
+        assert!(map_cell_groups(&dense, 0.0, |g| g.len()).is_none());
     }
 
     #[test]

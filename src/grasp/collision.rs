@@ -16,6 +16,7 @@ use crate::segment::plane::Plane;
 use parry3d_f64::math::Vector as PVec;
 use parry3d_f64::query::PointQuery;
 use parry3d_f64::shape::{Cuboid, Cylinder};
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 
@@ -458,28 +459,43 @@ pub struct ObstacleSet {
 }
 
 fn cell_of(p: &Point3, cell: f64) -> [i32; 3] {
-    // `as` saturates, so far-away or huge coordinates cannot overflow.
     [
-        (p.x / cell).floor() as i32,
-        (p.y / cell).floor() as i32,
-        (p.z / cell).floor() as i32,
+        floor_i32(p.x / cell),
+        floor_i32(p.y / cell),
+        floor_i32(p.z / cell),
     ]
+}
+
+/// `t.floor() as i32` (saturating; NaN gives 0), written out because `f64::floor` is a library
+/// call on baseline x86-64 (no SSE4.1).
+#[inline]
+fn floor_i32(t: f64) -> i32 {
+    // `as` saturates, so far-away or huge coordinates cannot overflow.
+    let i = t as i64;
+    let f = i.saturating_sub((t < i as f64) as i64);
+    f.clamp(i32::MIN as i64, i32::MAX as i64) as i32
 }
 
 /// Averages `points` into voxels of edge `voxel_m` (non-finite points are skipped). Voxels come
 /// out in a deterministic order (sorted by voxel index).
 pub fn voxel_downsample(points: &[Point3], voxel_m: f64) -> Vec<Point3> {
-    let mut acc: HashMap<[i32; 3], (Vector3, u32)> = HashMap::with_capacity(points.len() / 4 + 1);
-    for p in points.iter().filter(|p| p.coords.iter().all(|v| v.is_finite())) {
-        let e = acc.entry(cell_of(p, voxel_m)).or_insert((Vector3::zeros(), 0));
-        e.0 += p.coords;
-        e.1 += 1;
-    }
-    let mut cells: Vec<([i32; 3], (Vector3, u32))> = acc.into_iter().collect();
-    cells.sort_unstable_by_key(|c| c.0);
-    cells
-        .into_iter()
-        .map(|(_, (s, n))| Point3::from(s / n as f64))
+    // Sorted (voxel, index) pairs instead of a hash map: each voxel's points are summed in input
+    // order all the same, without hashing every point.
+    let mut keyed: Vec<([i32; 3], u32)> = points
+        .iter()
+        .enumerate()
+        .filter(|(_, p)| p.coords.iter().all(|v| v.is_finite()))
+        .map(|(i, p)| (cell_of(p, voxel_m), i as u32))
+        .collect();
+    keyed.sort_unstable();
+    keyed
+        .chunk_by(|a, b| a.0 == b.0)
+        .map(|group| {
+            let sum = group
+                .iter()
+                .fold(Vector3::zeros(), |acc, &(_, i)| acc + points[i as usize].coords);
+            Point3::from(sum / group.len() as f64)
+        })
         .collect()
 }
 
@@ -500,12 +516,16 @@ impl ObstacleSet {
         } else {
             0.05
         };
-        let mut tagged: Vec<([i32; 3], Point3, u32)> = Vec::new();
-        for (label, pts) in objects {
-            for p in voxel_downsample(pts, voxel) {
-                tagged.push((cell_of(&p, cell_m), p, label));
-            }
-        }
+        // Objects down-sampled in parallel, concatenated in the order given.
+        let objects: Vec<(u32, &[Point3])> = objects.into_iter().collect();
+        let mut tagged: Vec<([i32; 3], Point3, u32)> = objects
+            .par_iter()
+            .flat_map_iter(|&(label, pts)| {
+                voxel_downsample(pts, voxel)
+                    .into_iter()
+                    .map(move |p| (cell_of(&p, cell_m), p, label))
+            })
+            .collect();
         tagged.sort_by_key(|t| t.0);
         let mut cells = HashMap::new();
         let mut start = 0usize;
@@ -839,6 +859,43 @@ mod tests {
             both[ours as usize] += 1;
         }
         assert!(both[0] > 500 && both[1] > 500, "both answers exercised: {both:?}");
+    }
+
+    #[test]
+    fn voxel_means_match_a_hash_map_of_floored_cells() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(31);
+        // Negative and positive coordinates, points on cell faces, non-finite points.
+        let mut pts: Vec<Point3> = (0..5000)
+            .map(|_| {
+                Point3::new(
+                    rng.random_range(-0.2..0.2),
+                    rng.random_range(-0.05..0.3),
+                    rng.random_range(-0.1..0.1),
+                )
+            })
+            .collect();
+        pts.extend([Point3::new(0.0, -0.003, 0.006), Point3::new(-0.009, 0.0, 0.0)]);
+        pts.push(Point3::new(f64::NAN, 0.0, 0.0));
+        pts.push(Point3::new(0.0, f64::INFINITY, 0.0));
+        let voxel = 0.003;
+        let mut reference: std::collections::BTreeMap<[i64; 3], (Vector3, u32)> = Default::default();
+        for p in pts.iter().filter(|p| p.coords.iter().all(|v| v.is_finite())) {
+            let key = [0, 1, 2].map(|a| (p[a] / voxel).floor() as i64);
+            let e = reference.entry(key).or_insert((Vector3::zeros(), 0));
+            e.0 += p.coords;
+            e.1 += 1;
+        }
+        let expected: Vec<Point3> = reference
+            .values()
+            .map(|(s, n)| Point3::from(s / *n as f64))
+            .collect();
+        assert_eq!(voxel_downsample(&pts, voxel), expected);
+        assert_eq!(floor_i32(-0.5), -1);
+        assert_eq!(floor_i32(2.0), 2);
+        assert_eq!(floor_i32(f64::NAN), 0);
+        assert_eq!(floor_i32(1e300), i32::MAX);
+        assert_eq!(floor_i32(f64::NEG_INFINITY), i32::MIN);
     }
 
     #[test]

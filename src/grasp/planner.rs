@@ -246,6 +246,21 @@ impl GraspPlanner for PaperPlanner {
 
     fn plan(&self, cloud: &PointCloud, gripper: &GripperSpec) -> Result<GraspPlan, PlanError> {
         let start = Instant::now();
+        // Inside rayon's current pool, so the serial parts run on a worker and each parallel loop
+        // starts on the thread that reaches it (from outside, every loop would be handed to the
+        // pool and this thread woken again after it).
+        rayon::scope(|_| self.plan_in_pool(cloud, gripper, start))
+    }
+}
+
+impl PaperPlanner {
+    /// [`GraspPlanner::plan`] on a thread of rayon's pool; `start` is when the call began.
+    fn plan_in_pool(
+        &self,
+        cloud: &PointCloud,
+        gripper: &GripperSpec,
+        start: Instant,
+    ) -> Result<GraspPlan, PlanError> {
         let s = &self.settings;
         check_inputs(s, gripper)?;
         let fe = front_end(cloud, s)?;
@@ -387,6 +402,19 @@ impl GraspPlanner for CentroidAxisPlanner {
 
     fn plan(&self, cloud: &PointCloud, gripper: &GripperSpec) -> Result<GraspPlan, PlanError> {
         let start = Instant::now();
+        // In the pool, as the paper's planner.
+        rayon::scope(|_| self.plan_in_pool(cloud, gripper, start))
+    }
+}
+
+impl CentroidAxisPlanner {
+    /// [`GraspPlanner::plan`] on a thread of rayon's pool; `start` is when the call began.
+    fn plan_in_pool(
+        &self,
+        cloud: &PointCloud,
+        gripper: &GripperSpec,
+        start: Instant,
+    ) -> Result<GraspPlan, PlanError> {
         let s = &self.settings;
         check_inputs(s, gripper)?;
         let fe = front_end(cloud, s)?;

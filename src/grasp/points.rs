@@ -687,16 +687,18 @@ pub fn grasp_points_with(
     };
     // The shifts are tried in order, in batches run in parallel; the first that fits wins, so
     // the answer does not depend on the thread count. The first batch has one shift per thread
-    // (most objects fit at once), later ones double in size: an object that needs many shifts
-    // (or fits at none, as a too wide one) pays for a few synchronisations instead of one per
-    // thread's worth of shifts, and a batch computes at most as many shifts beyond the winner as
-    // there were before the batch, plus one per thread.
-    let mut batch = rayon::current_num_threads().max(1);
+    // (most objects fit at once); later ones double in size up to four shifts per thread: an
+    // object that needs many shifts (or fits at none, as a too wide one) pays for a few
+    // synchronisations instead of one per thread's worth of shifts, and a batch computes fewer
+    // than four shifts per thread beyond the winner. (Unbounded doubling computed up to as many
+    // shifts beyond the winner as before it: on the paper's scene 5, 92 shifts where 57 decide.)
+    let threads = rayon::current_num_threads().max(1);
+    let mut batch = threads;
     let mut first: Option<GraspPoints> = None;
     let mut k0 = 0;
     while k0 <= n_shifts {
         let k1 = (k0 + batch).min(n_shifts + 1);
-        batch *= 2;
+        batch = (batch * 2).min(4 * threads);
         let results: Vec<Option<GraspPoints>> = (k0..k1).into_par_iter().map(at_shift).collect();
         for result in results.into_iter().flatten() {
             if result.check_roll_deg.is_some() {

@@ -217,7 +217,8 @@ impl<'h> RollChecker<'h> {
         const BUCKETS: usize = 16;
         let bucket_scale = BUCKETS as f64 / y_lo.abs().max(y_hi.abs()).max(1e-9);
         let mut counts = [0usize; BUCKETS];
-        let mut kept: Vec<(u8, f64, f64, f64, bool)> = Vec::new();
+        let points = points.into_iter();
+        let mut kept: Vec<(u8, f64, f64, f64, bool)> = Vec::with_capacity(points.size_hint().0);
         for (p, foreign) in points {
             let q = p - frame.tcp;
             let ya = frame.axis.dot(&q);

@@ -45,6 +45,7 @@ pub use plane::{Plane, PlaneFit, RansacSettings, fit_plane_ransac, fit_plane_ran
 use crate::cloud::PointCloud;
 use crate::cloud::grid::is_finite_point;
 use crate::math::{Point3, Vector3};
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::time::Instant;
 
@@ -396,21 +397,32 @@ fn merge_close_components(
     let Some(grid) = crate::cloud::grid::PointGrid::new(&member_points, max_edge_m) else {
         return components;
     };
-    let mut groups = components::UnionFind::new(n_comp);
-    let mut near = Vec::new();
-    for (c, comp) in components
-        .iter()
-        .enumerate()
-        .filter(|(_, comp)| comp.len() < small_limit)
-    {
-        for &i in comp {
-            grid.radius_neighbours(&points[i], max_edge_m, &mut near);
-            for &j in &near {
-                let other = label[members[j]];
-                if other != c {
-                    groups.union(c as u32, other as u32);
-                }
+    // The small components in parallel, each listing the other components it comes near; the
+    // unions after, in component order (the merged groups do not depend on the order anyway).
+    let small: Vec<usize> = (0..n_comp)
+        .filter(|&c| components[c].len() < small_limit)
+        .collect();
+    let touching: Vec<Vec<u32>> = small
+        .par_iter()
+        .map_init(Vec::new, |near, &c| {
+            let mut others = Vec::new();
+            for &i in &components[c] {
+                grid.radius_neighbours(&points[i], max_edge_m, near);
+                others.extend(
+                    near.iter()
+                        .map(|&j| label[members[j]] as u32)
+                        .filter(|&o| o != c as u32),
+                );
             }
+            others.sort_unstable();
+            others.dedup();
+            others
+        })
+        .collect();
+    let mut groups = components::UnionFind::new(n_comp);
+    for (&c, others) in small.iter().zip(&touching) {
+        for &other in others {
+            groups.union(c as u32, other);
         }
     }
     groups.merge(components)
