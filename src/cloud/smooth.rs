@@ -96,7 +96,6 @@ pub fn mls_smooth_with_normals(
     let min_nb = s.min_neighbours.max(3);
     let quadratic = s.polynomial_order == 2;
 
-    let mut out_pts = points.to_vec();
     let fallback = |p: &Point3| -> Vector3 {
         viewpoint
             .filter(|v| is_finite_point(v) && is_finite_point(p))
@@ -104,61 +103,61 @@ pub fn mls_smooth_with_normals(
             .unwrap_or_else(Vector3::z)
     };
     let Some(grid) = PointGrid::new(points, radius) else {
-        return (out_pts, points.iter().map(fallback).collect());
+        return (points.to_vec(), points.iter().map(fallback).collect());
     };
-    // Zero until a fit sets it (fitted normals are unit); the rest get the fallback at the end.
-    let mut out_nrm: Vec<Vector3> = vec![Vector3::zeros(); points.len()];
     let pos = grid.slot_positions();
-    let idx = grid.slot_indices();
-    // Chunks of cells in parallel, each fitting its own slots in slot order: the result does not
-    // depend on the thread count.
-    let fits: Vec<Vec<Option<LocalFit>>> = grid
-        .cell_chunks(POINTS_PER_TASK)
-        .into_par_iter()
-        .map(|cells| {
-            let mut block = GatheredBlock::default();
-            let mut nb = Neighbourhood::default();
-            let slots = grid.cell_slots(cells.start).start..grid.cell_slots(cells.end - 1).end;
-            let mut fits = Vec::with_capacity(slots.len());
-            grid.for_each_block(cells, |c, ranges| {
-                grid.gather(ranges, &mut block);
-                for s_q in grid.cell_slots(c) {
-                    let q = grid.offset_of(&pos[s_q]);
-                    fits.push(if quadratic {
-                        nb.collect(&block, q, inv_r2);
-                        (nb.n >= min_nb).then(|| fit_local(&nb, true)).flatten()
-                    } else {
-                        // Order 1: the moments straight from the block, one pass.
-                        let (n, moments) = block_moments(&block, q, inv_r2);
-                        (n >= min_nb).then(|| moments.and_then(plane_fit)).flatten()
-                    });
+    // Chunks of cells in parallel, each fitting its own slots (a contiguous run, in slot order)
+    // into its own part of `fits`: the result does not depend on the thread count.
+    let mut fits: Vec<Option<LocalFit>> = vec![None; grid.len()];
+    let mut parts = Vec::new();
+    let mut rest = fits.as_mut_slice();
+    for cells in grid.cell_chunks(POINTS_PER_TASK) {
+        let first = grid.cell_slots(cells.start).start;
+        let n_slots = grid.cell_slots(cells.end - 1).end - first;
+        let (part, tail) = rest.split_at_mut(n_slots);
+        parts.push((cells, first, part));
+        rest = tail;
+    }
+    parts.into_par_iter().for_each(|(cells, first, part)| {
+        let mut block = GatheredBlock::default();
+        let mut nb = Neighbourhood::default();
+        grid.for_each_block(cells, |c, ranges| {
+            grid.gather(ranges, &mut block);
+            for s_q in grid.cell_slots(c) {
+                let q = grid.offset_of(&pos[s_q]);
+                part[s_q - first] = if quadratic {
+                    nb.collect(&block, q, inv_r2);
+                    (nb.n >= min_nb).then(|| fit_local(&nb, true)).flatten()
+                } else {
+                    // Order 1: the moments straight from the block, one pass.
+                    let (n, moments) = block_moments(&block, q, inv_r2);
+                    (n >= min_nb).then(|| moments.and_then(plane_fit)).flatten()
+                };
+            }
+        });
+    });
+    // Each input point's slot (u32::MAX: none, a non-finite point), then the outputs in parallel.
+    let mut slot_of = vec![u32::MAX; points.len()];
+    for (s_q, &i) in grid.slot_indices().iter().enumerate() {
+        slot_of[i as usize] = s_q as u32;
+    }
+    let (out_pts, out_nrm): (Vec<Point3>, Vec<Vector3>) = points
+        .par_iter()
+        .zip(&slot_of)
+        .with_min_len(4096)
+        .map(|(p, &s_q)| match fits.get(s_q as usize).copied().flatten() {
+            Some(fit) => {
+                let mut n = fit.normal;
+                if let Some(v) = viewpoint
+                    && (v - p).dot(&n) < 0.0
+                {
+                    n = -n;
                 }
-            });
-            fits
+                (if project { p + fit.shift } else { *p }, n)
+            }
+            None => (*p, fallback(p)),
         })
-        .collect();
-    for (s_q, fit) in fits.into_iter().flatten().enumerate() {
-        let Some(fit) = fit else {
-            continue;
-        };
-        let i = idx[s_q] as usize;
-        let qp = Point3::new(pos[s_q][0], pos[s_q][1], pos[s_q][2]);
-        let mut n = fit.normal;
-        if let Some(v) = viewpoint
-            && (v - qp).dot(&n) < 0.0
-        {
-            n = -n;
-        }
-        out_nrm[i] = n;
-        if project {
-            out_pts[i] = qp + fit.shift;
-        }
-    }
-    for (n, p) in out_nrm.iter_mut().zip(points) {
-        if *n == Vector3::zeros() {
-            *n = fallback(p);
-        }
-    }
+        .unzip();
     (out_pts, out_nrm)
 }
 
@@ -320,6 +319,7 @@ impl Moments {
 }
 
 /// The local surface fitted around a query point.
+#[derive(Clone, Copy)]
 struct LocalFit {
     /// Unit normal (sign arbitrary).
     normal: Vector3,
