@@ -447,3 +447,45 @@ fn ten_million_points_do_not_panic() {
         seg.objects.iter().map(|o| o.len()).collect::<Vec<_>>()
     );
 }
+
+#[test]
+fn grouped_triangulation_of_the_real_cloud_is_the_whole_ones() {
+    use graspsim::segment::{filter_long_edges, short_triangles, triangulate, view_projection};
+    let name = "data/real/haf_grasping/table1_mult_obj_rcs_1428580506606673.pcd";
+    let beside = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../shared")
+        .join(name);
+    let path = if beside.exists() {
+        beside
+    } else {
+        std::path::Path::new("/work/shared").join(name)
+    };
+    let cloud = graspsim::io::read_cloud_with(
+        &path,
+        &graspsim::io::ReadOptions {
+            drop_non_finite: true,
+        },
+    )
+    .expect("the real haf_grasping cloud in ../shared/data");
+    let (pre, _) = pipeline(&cloud, &SegmentSettings::default());
+    // The objects above the table (near z = 0 in the robot frame), as the segmentation meshes them.
+    let above: Vec<Point3> = pre.cloud.points.iter().copied().filter(|p| p.z > 0.01).collect();
+    assert!(above.len() > 2000, "{} points above the table", above.len());
+    let canonical = |mut tris: Vec<[usize; 3]>| {
+        tris.iter_mut().for_each(|t| t.sort_unstable());
+        tris.sort_unstable();
+        tris
+    };
+    for viewpoint in [None, pre.cloud.viewpoint, Some(Point3::new(0.0, 0.0, 1.2))] {
+        let projection = view_projection(&above, viewpoint, Some(Vector3::z()));
+        for edge in [0.01, 0.02] {
+            let whole = filter_long_edges(&above, &triangulate(&above, &projection), edge);
+            assert!(!whole.is_empty());
+            assert_eq!(
+                canonical(short_triangles(&above, &projection, edge)),
+                canonical(whole),
+                "viewpoint {viewpoint:?}, edge {edge}"
+            );
+        }
+    }
+}

@@ -35,7 +35,8 @@ pub mod plane;
 
 pub use components::connected_components;
 pub use delaunay::{
-    ViewProjection, filter_long_edges, triangulate, triangulate_indices, view_plane_basis, view_projection,
+    ViewProjection, filter_long_edges, short_triangles, triangulate, triangulate_indices, view_plane_basis,
+    view_projection,
 };
 pub use footprint::{
     TopView, convex_hull, convex_hull_of_rows, in_convex, merge_stacked, supported_by_higher,
@@ -259,8 +260,7 @@ pub fn segment(cloud: &PointCloud, settings: &SegmentSettings) -> Result<Segment
     let mesh_start = Instant::now();
     let cand_points: Vec<Point3> = candidates.iter().map(|&i| points[i]).collect();
     let projection = view_projection(&cand_points, viewpoint, Some(up));
-    let local = triangulate(&cand_points, &projection);
-    let local = filter_long_edges(&cand_points, &local, settings.max_edge_m);
+    let local = short_triangles(&cand_points, &projection, settings.max_edge_m);
     let mesh_ms = ms_since(mesh_start);
 
     let comp_start = Instant::now();
