@@ -397,33 +397,46 @@ fn merge_close_components(
     let Some(grid) = crate::cloud::grid::PointGrid::new(&member_points, max_edge_m) else {
         return components;
     };
-    // The small components in parallel, each listing the other components it comes near; the
-    // unions after, in component order (the merged groups do not depend on the order anyway).
-    let small: Vec<usize> = (0..n_comp)
-        .filter(|&c| components[c].len() < small_limit)
+    // Cells of the edge's size: every point within the edge of a point lies in the 3×3×3 block of
+    // its cell. Chunks of cells in parallel, each listing the (small component, other component)
+    // pairs that come within the edge; the unions after (the merged groups do not depend on
+    // their order).
+    let pos = grid.slot_positions();
+    let comp_of_slot: Vec<u32> = grid
+        .slot_indices()
+        .iter()
+        .map(|&m| label[members[m as usize]] as u32)
         .collect();
-    let touching: Vec<Vec<u32>> = small
-        .par_iter()
-        .map_init(Vec::new, |near, &c| {
-            let mut others = Vec::new();
-            for &i in &components[c] {
-                grid.radius_neighbours(&points[i], max_edge_m, near);
-                others.extend(
-                    near.iter()
-                        .map(|&j| label[members[j]] as u32)
-                        .filter(|&o| o != c as u32),
-                );
-            }
-            others.sort_unstable();
-            others.dedup();
-            others
+    let is_small: Vec<bool> = components.iter().map(|c| c.len() < small_limit).collect();
+    let r2 = max_edge_m * max_edge_m;
+    let pairs: Vec<Vec<(u32, u32)>> = grid
+        .cell_chunks(crate::cloud::grid::POINTS_PER_TASK)
+        .into_par_iter()
+        .map(|cells| {
+            let mut pairs = Vec::new();
+            grid.for_each_block(cells, |c, ranges| {
+                for s_q in grid.cell_slots(c) {
+                    let own = comp_of_slot[s_q];
+                    if !is_small[own as usize] {
+                        continue;
+                    }
+                    let q = Point3::from(pos[s_q]);
+                    for s in ranges.iter().flat_map(|r| r.clone()) {
+                        let other = comp_of_slot[s];
+                        if other != own && crate::cloud::grid::dist2(&pos[s], &q) <= r2 {
+                            pairs.push((own, other));
+                        }
+                    }
+                }
+            });
+            pairs.sort_unstable();
+            pairs.dedup();
+            pairs
         })
         .collect();
     let mut groups = components::UnionFind::new(n_comp);
-    for (&c, others) in small.iter().zip(&touching) {
-        for &other in others {
-            groups.union(c as u32, other);
-        }
+    for (own, other) in pairs.into_iter().flatten() {
+        groups.union(own, other);
     }
     groups.merge(components)
 }
@@ -638,6 +651,55 @@ mod tests {
             2
         );
         assert!(merge_close_components(&pts, vec![], 10, 0.01).is_empty());
+    }
+
+    #[test]
+    fn close_component_merge_matches_all_pairs() {
+        // Random clumps, split into components of random sizes; the reference unites every small
+        // component with every component that has a point within the edge of one of its points.
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(17);
+        for trial in 0..4 {
+            let pts: Vec<Point3> = (0..900)
+                .map(|_| {
+                    Point3::new(
+                        rng.random_range(0.0..0.3),
+                        rng.random_range(0.0..0.2),
+                        rng.random_range(0.0..0.05),
+                    )
+                })
+                .collect();
+            let mut order: Vec<usize> = (0..pts.len()).collect();
+            order.sort_by(|&a, &b| pts[a].x.total_cmp(&pts[b].x));
+            let mut components = Vec::new();
+            let mut rest = order.as_slice();
+            while !rest.is_empty() {
+                let n = rng.random_range(1..60).min(rest.len());
+                let mut c = rest[..n].to_vec();
+                c.sort_unstable();
+                components.push(c);
+                rest = &rest[n..];
+            }
+            components.sort_by_key(|c| c[0]);
+            let (small, edge) = (20, 0.012);
+            let mut reference = components::UnionFind::new(components.len());
+            for (a, ca) in components.iter().enumerate().filter(|(_, c)| c.len() < small) {
+                for (b, cb) in components.iter().enumerate() {
+                    let near = ca
+                        .iter()
+                        .any(|&i| cb.iter().any(|&j| (pts[i] - pts[j]).norm() <= edge));
+                    if a != b && near {
+                        reference.union(a as u32, b as u32);
+                    }
+                }
+            }
+            let expected = reference.merge(components.clone());
+            assert_eq!(
+                merge_close_components(&pts, components, small, edge),
+                expected,
+                "trial {trial}"
+            );
+        }
     }
 
     #[test]
