@@ -446,13 +446,15 @@ impl PartitionScratch {
         }
         let size = (2 * total).next_power_of_two().max(16);
         let mask = size - 1;
+        // Multiplicative hashing (the high bits of the product), with a multiplier other than the
+        // partition's, so the keys of one partition spread over the table.
+        let shift = 32 - size.trailing_zeros();
         self.table.clear();
         self.table.resize(size, (0, EMPTY));
         self.cell_of_record.clear();
         self.counts.clear();
         for m in runs.clone().flatten() {
-            // A multiplier other than the partition's, so the keys of one partition spread.
-            let mut h = (m.key.wrapping_mul(0x85EB_CA6B) as usize).rotate_right(7) & mask;
+            let mut h = (m.key.wrapping_mul(0x85EB_CA6B) >> shift) as usize;
             let cell = loop {
                 let (k, c) = self.table[h];
                 if c == EMPTY {
