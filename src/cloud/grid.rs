@@ -448,7 +448,7 @@ impl PartitionScratch {
         let mask = size - 1;
         // Multiplicative hashing (the high bits of the product), with a multiplier other than the
         // partition's, so the keys of one partition spread over the table.
-        let shift = 32 - size.trailing_zeros();
+        let shift = 32u32.saturating_sub(size.trailing_zeros());
         self.table.clear();
         self.table.resize(size, (0, EMPTY));
         self.cell_of_record.clear();
