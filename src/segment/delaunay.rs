@@ -306,11 +306,12 @@ fn image_of(projection: &ViewProjection, p: &Point3) -> Option<[f64; 2]> {
 ///
 /// Orthographic: images are never farther apart than the points, so the edge itself (with a 1 %
 /// margin). Spherical, with ρ the smallest range from the viewpoint and c the smallest cosine of an
-/// elevation: two directions whose images differ by δ make an angle α with chord
-/// 2 sin(α/2) ≥ (2c/π) δ (from |d1 − d2|² = 4 sin²(Δe/2) + 4 cos e1 cos e2 sin²(Δa/2) and
-/// sin(x/2) ≥ x/π for |Δa| ≤ π, so every azimuth must lie within ±π/2), and two points on them are
-/// at least ρ sin α ≥ ρ (2/π) chord apart while α ≤ π/2 (farther, at least ρ√2, beyond). So the
-/// gap π² e / (4 c ρ) for an edge e, when ρ exceeds the edge.
+/// elevation: two unit directions whose images (azimuth, elevation) differ by Δa, Δe, δ in all,
+/// have |d1 − d2|² = 4 sin²(Δe/2) + 4 cos e1 cos e2 sin²(Δa/2) ≥ 4c² (sin²(Δe/2) + sin²(Δa/2))
+/// ≥ 4c² sin²(δ/2) (sin²(√t/2) is concave in t up to π², and every azimuth lies within ±π/2), so
+/// their angle α ≥ 2 asin(c sin(δ/2)); two points on them are at least ρ sin α apart while
+/// α ≤ π/2 (at least ρ beyond). So the gap 2 asin(sin(asin(e/ρ)/2) / c) for an edge e < ρ, with
+/// a 1 % margin.
 fn image_gap(
     points: &[Point3],
     images: &[Option<[f64; 2]>],
@@ -329,8 +330,11 @@ fn image_gap(
                 rho = rho.min((p - viewpoint).norm());
                 c = c.min(el.cos());
             }
-            (rho.is_finite() && rho > max_edge_m && c > 0.05)
-                .then(|| 1.01 * std::f64::consts::PI.powi(2) * max_edge_m / (4.0 * c * rho))
+            if !(rho.is_finite() && rho > max_edge_m && c > 0.05) {
+                return None;
+            }
+            let s = ((max_edge_m / rho).asin() / 2.0).sin() / c;
+            (s < 1.0).then(|| 1.01 * 2.0 * s.asin())
         }
     }
 }
@@ -657,32 +661,47 @@ mod tests {
 
     #[test]
     fn image_gap_bounds_the_3d_distance() {
-        // Any two points whose images are a gap apart are farther apart than the edge.
+        // Any two points whose images are a gap apart are farther apart than the edge: from a
+        // distant viewpoint, and from a near one that sees the points at steep elevations.
         use rand::{Rng, SeedableRng};
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
-        let viewpoint = Point3::new(0.1, -0.4, 0.9);
-        let pts: Vec<Point3> = (0..400)
-            .map(|_| {
-                Point3::new(
-                    rng.random_range(-0.4..0.4),
-                    rng.random_range(-0.3..0.5),
-                    rng.random_range(0.0..0.3),
-                )
-            })
-            .collect();
-        let projection = view_projection(&pts, Some(viewpoint), Some(Vector3::z()));
-        let images: Vec<_> = pts.iter().map(|p| image_of(&projection, p)).collect();
-        for edge in [0.005, 0.02, 0.1] {
-            let gap = image_gap(&pts, &images, &projection, edge).unwrap();
-            for i in 0..pts.len() {
-                for j in 0..i {
-                    let (a, b) = (images[i].unwrap(), images[j].unwrap());
-                    if (a[0] - b[0]).hypot(a[1] - b[1]) >= gap {
-                        assert!((pts[i] - pts[j]).norm() > edge);
+        let mut checked = 0;
+        for (viewpoint, seed) in [
+            (Point3::new(0.1, -0.4, 0.9), 9),
+            (Point3::new(0.0, -0.1, 0.45), 10),
+        ] {
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+            let pts: Vec<Point3> = (0..400)
+                .map(|_| {
+                    Point3::new(
+                        rng.random_range(-0.4..0.4),
+                        rng.random_range(-0.3..0.5),
+                        rng.random_range(0.0..0.3),
+                    )
+                })
+                .collect();
+            let projection = view_projection(&pts, Some(viewpoint), Some(Vector3::z()));
+            let images: Vec<_> = pts.iter().map(|p| image_of(&projection, p)).collect();
+            for edge in [0.005, 0.02, 0.1] {
+                let Some(gap) = image_gap(&pts, &images, &projection, edge) else {
+                    continue;
+                };
+                checked += 1;
+                let mut closest = f64::INFINITY;
+                for i in 0..pts.len() {
+                    for j in 0..i {
+                        let (a, b) = (images[i].unwrap(), images[j].unwrap());
+                        if (a[0] - b[0]).hypot(a[1] - b[1]) >= gap {
+                            closest = closest.min((pts[i] - pts[j]).norm());
+                        }
                     }
                 }
+                assert!(
+                    closest > edge,
+                    "edge {edge}: a pair a gap apart is {closest} m apart"
+                );
             }
         }
+        assert!(checked >= 4, "only {checked} cases had a gap");
     }
 
     #[test]
