@@ -3,6 +3,8 @@
 //! range noise and outliers (a small generator below, independent of the crate's own synthetic
 //! scenes).
 
+mod common;
+
 use graspsim::cloud::PointCloud;
 use graspsim::grasp::collision::CollisionSettings;
 use graspsim::grasp::hull::{convex_hull_2d, cross2};
@@ -613,23 +615,7 @@ fn plans_are_deterministic_and_planners_share_the_front_end() {
 fn plans_do_not_depend_on_the_thread_count() {
     // The parallel stages (filter, smoothing, stage 3 shifts, objects) gather their results in
     // order: 1, 2 and 5 threads give the same plan, on a synthetic scene and on a real cloud.
-    // shared/ beside the crate (work tree, CI), else the work tree's absolute copy.
-    let name = "data/real/haf_grasping/table1_mult_obj_rcs_1428580506606673.pcd";
-    let beside = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../shared")
-        .join(name);
-    let real = if beside.exists() {
-        beside
-    } else {
-        std::path::Path::new("/work/shared").join(name)
-    };
-    let real = graspsim::io::read_cloud_with(
-        &real,
-        &graspsim::io::ReadOptions {
-            drop_non_finite: true,
-        },
-    )
-    .expect("the real haf_grasping cloud in ../shared/data");
+    let real = common::real_table_cloud();
     let clouds = [
         graspsim::cloud::synthetic::synthetic_table_scene(120_000, 3).0,
         real,

@@ -1,6 +1,8 @@
 //! Stages 1 and 2 of the planner on synthetic scans: pre-processing (filter, MLS) and
 //! segmentation (table, Delaunay mesh, connected components).
 
+mod common;
+
 use graspsim::cloud::PointCloud;
 use graspsim::cloud::filter::FilterSettings;
 use graspsim::cloud::preprocess::{Preprocessed, preprocess_full};
@@ -451,22 +453,7 @@ fn ten_million_points_do_not_panic() {
 #[test]
 fn grouped_triangulation_of_the_real_cloud_is_the_whole_ones() {
     use graspsim::segment::{filter_long_edges, short_triangles, triangulate, view_projection};
-    let name = "data/real/haf_grasping/table1_mult_obj_rcs_1428580506606673.pcd";
-    let beside = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../shared")
-        .join(name);
-    let path = if beside.exists() {
-        beside
-    } else {
-        std::path::Path::new("/work/shared").join(name)
-    };
-    let cloud = graspsim::io::read_cloud_with(
-        &path,
-        &graspsim::io::ReadOptions {
-            drop_non_finite: true,
-        },
-    )
-    .expect("the real haf_grasping cloud in ../shared/data");
+    let cloud = common::real_table_cloud();
     let (pre, _) = pipeline(&cloud, &SegmentSettings::default());
     // The objects above the table (near z = 0 in the robot frame), as the segmentation meshes them.
     let above: Vec<Point3> = pre.cloud.points.iter().copied().filter(|p| p.z > 0.01).collect();
