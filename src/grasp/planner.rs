@@ -249,100 +249,90 @@ impl GraspPlanner for PaperPlanner {
         // Inside rayon's current pool, so the serial parts run on a worker and each parallel loop
         // starts on the thread that reaches it (from outside, every loop would be handed to the
         // pool and this thread woken again after it).
-        rayon::scope(|_| self.plan_in_pool(cloud, gripper, start))
-    }
-}
+        rayon::scope(|_| {
+            let s = &self.settings;
+            check_inputs(s, gripper)?;
+            let fe = front_end(cloud, s)?;
+            let mut timings = fe.timings;
+            let (table, up) = match &fe.segmentation {
+                Some(seg) => (seg.table, seg.up),
+                None => (None, Vector3::z()),
+            };
+            let up = up.try_normalize(1e-12).unwrap_or_else(Vector3::z);
 
-impl PaperPlanner {
-    /// [`GraspPlanner::plan`] on a thread of rayon's pool; `start` is when the call began.
-    fn plan_in_pool(
-        &self,
-        cloud: &PointCloud,
-        gripper: &GripperSpec,
-        start: Instant,
-    ) -> Result<GraspPlan, PlanError> {
-        let s = &self.settings;
-        check_inputs(s, gripper)?;
-        let fe = front_end(cloud, s)?;
-        let mut timings = fe.timings;
-        let (table, up) = match &fe.segmentation {
-            Some(seg) => (seg.table, seg.up),
-            None => (None, Vector3::z()),
-        };
-        let up = up.try_normalize(1e-12).unwrap_or_else(Vector3::z);
-
-        let t3 = Instant::now();
-        let collision = &s.pose.collision;
-        let obstacles = ObstacleSet::new(
-            fe.objects
-                .iter()
+            let t3 = Instant::now();
+            let collision = &s.pose.collision;
+            let obstacles = ObstacleSet::new(
+                fe.objects
+                    .iter()
+                    .enumerate()
+                    .map(|(j, p)| (j as u32, p.as_slice())),
+                collision,
+            );
+            // Objects in parallel (rayon's current pool); results are collected in object order.
+            let points: Vec<GraspPoints> = fe
+                .objects
+                .par_iter()
                 .enumerate()
-                .map(|(j, p)| (j as u32, p.as_slice())),
-            collision,
-        );
-        // Objects in parallel (rayon's current pool); results are collected in object order.
-        let points: Vec<GraspPoints> = fe
-            .objects
-            .par_iter()
-            .enumerate()
-            .map(|(j, pts)| {
-                grasp_points_with(
-                    pts,
-                    &up,
-                    table.as_ref(),
-                    gripper,
-                    &s.points,
-                    collision,
-                    &obstacles,
-                    Some(j as u32),
-                )
-            })
-            .collect();
-        timings.grasp_points = ms_since(t3);
+                .map(|(j, pts)| {
+                    grasp_points_with(
+                        pts,
+                        &up,
+                        table.as_ref(),
+                        gripper,
+                        &s.points,
+                        collision,
+                        &obstacles,
+                        Some(j as u32),
+                    )
+                })
+                .collect();
+            timings.grasp_points = ms_since(t3);
 
-        let t4 = Instant::now();
-        let sweeps: Vec<Option<SweepResult>> = points
-            .par_iter()
-            .enumerate()
-            .map(|(j, gp)| {
-                if gp.reason.is_some() {
-                    return None;
-                }
-                let frame = AxisFrame::new(&gp.p1, &gp.p2, &up)?;
-                let opening = (gp.width_m + gripper.approach_clearance_m).min(gripper.max_opening_m);
-                let hand = HandModel::for_checks(gripper, opening, collision, 0.0);
-                Some(sweep(
-                    &frame,
-                    &hand,
-                    &obstacles,
-                    Some(j as u32),
-                    table.as_ref(),
-                    &s.pose,
-                ))
-            })
-            .collect();
-        timings.grasp_angle = ms_since(t4);
+            let t4 = Instant::now();
+            let sweeps: Vec<Option<SweepResult>> = points
+                .par_iter()
+                .enumerate()
+                .map(|(j, gp)| {
+                    if gp.reason.is_some() {
+                        return None;
+                    }
+                    let frame = AxisFrame::new(&gp.p1, &gp.p2, &up)?;
+                    let opening = (gp.width_m + gripper.approach_clearance_m).min(gripper.max_opening_m);
+                    let hand = HandModel::for_checks(gripper, opening, collision, 0.0);
+                    Some(sweep(
+                        &frame,
+                        &hand,
+                        &obstacles,
+                        Some(j as u32),
+                        table.as_ref(),
+                        &s.pose,
+                    ))
+                })
+                .collect();
+            timings.grasp_angle = ms_since(t4);
 
-        let objects: Vec<ObjectPlan> = points
-            .iter()
-            .zip(&sweeps)
-            .zip(&fe.objects)
-            .map(|((gp, sw), pts)| ObjectPlan {
-                id: 0,
-                n_points: pts.len(),
-                centre: gp.centre,
-                bbox: gp.bbox,
-                top_plane: gp.top_plane.as_ref().map(record),
-                hull: gp.hull.clone(),
-                grasp: grasp_from(gp, sw.as_ref(), &up),
+            let objects: Vec<ObjectPlan> = points
+                .iter()
+                .zip(&sweeps)
+                .zip(&fe.objects)
+                .map(|((gp, sw), pts)| ObjectPlan {
+                    id: 0,
+                    n_points: pts.len(),
+                    centre: gp.centre,
+                    bbox: gp.bbox,
+                    top_plane: gp.top_plane.as_ref().map(record),
+                    hull: gp.hull.clone(),
+                    grasp: grasp_from(gp, sw.as_ref(), &up),
+                })
+                .collect();
+            let objects = order_objects(objects, fe.cloud.viewpoint.or(cloud.viewpoint));
+            timings.overall = ms_since(start);
+            Ok(GraspPlan {
+                objects,
+                table: table.as_ref().map(record),
+                timings_ms: timings,
             })
-            .collect();
-        let objects = order_objects(objects, fe.cloud.viewpoint.or(cloud.viewpoint));
-        timings.overall = ms_since(start);
-        Ok(GraspPlan {
-            objects,
-            table: table.as_ref().map(record),
-            timings_ms: timings,
         })
     }
 }
@@ -403,99 +393,89 @@ impl GraspPlanner for CentroidAxisPlanner {
     fn plan(&self, cloud: &PointCloud, gripper: &GripperSpec) -> Result<GraspPlan, PlanError> {
         let start = Instant::now();
         // In the pool, as the paper's planner.
-        rayon::scope(|_| self.plan_in_pool(cloud, gripper, start))
-    }
-}
+        rayon::scope(|_| {
+            let s = &self.settings;
+            check_inputs(s, gripper)?;
+            let fe = front_end(cloud, s)?;
+            let mut timings = fe.timings;
+            let (table, up) = match &fe.segmentation {
+                Some(seg) => (seg.table, seg.up),
+                None => (None, Vector3::z()),
+            };
+            let up = up.try_normalize(1e-12).unwrap_or_else(Vector3::z);
+            let collision = &s.pose.collision;
 
-impl CentroidAxisPlanner {
-    /// [`GraspPlanner::plan`] on a thread of rayon's pool; `start` is when the call began.
-    fn plan_in_pool(
-        &self,
-        cloud: &PointCloud,
-        gripper: &GripperSpec,
-        start: Instant,
-    ) -> Result<GraspPlan, PlanError> {
-        let s = &self.settings;
-        check_inputs(s, gripper)?;
-        let fe = front_end(cloud, s)?;
-        let mut timings = fe.timings;
-        let (table, up) = match &fe.segmentation {
-            Some(seg) => (seg.table, seg.up),
-            None => (None, Vector3::z()),
-        };
-        let up = up.try_normalize(1e-12).unwrap_or_else(Vector3::z);
-        let collision = &s.pose.collision;
-
-        let t3 = Instant::now();
-        let obstacles = ObstacleSet::new(
-            fe.objects
+            let t3 = Instant::now();
+            let obstacles = ObstacleSet::new(
+                fe.objects
+                    .iter()
+                    .enumerate()
+                    .map(|(j, p)| (j as u32, p.as_slice())),
+                collision,
+            );
+            let contacts: Vec<Option<(Point3, Point3)>> = fe
+                .objects
                 .iter()
-                .enumerate()
-                .map(|(j, p)| (j as u32, p.as_slice())),
-            collision,
-        );
-        let contacts: Vec<Option<(Point3, Point3)>> = fe
-            .objects
-            .iter()
-            .map(|pts| centroid_axis_contacts(pts, &up))
-            .collect();
-        timings.grasp_points = ms_since(t3);
+                .map(|pts| centroid_axis_contacts(pts, &up))
+                .collect();
+            timings.grasp_points = ms_since(t3);
 
-        let t4 = Instant::now();
-        let mut objects = Vec::with_capacity(fe.objects.len());
-        for (j, (pts, c)) in fe.objects.iter().zip(&contacts).enumerate() {
-            let Some(bbox) = table_aligned_bbox(pts, &up, table.as_ref(), &s.points) else {
-                continue;
-            };
-            let (p1, p2) = c.unwrap_or((bbox.centre, bbox.centre));
-            let width = (p2 - p1).norm();
-            let frame = AxisFrame::new(&p1, &p2, &up);
-            let tcp = match &frame {
-                Some(f) => f.hand_pose(0.0),
-                None => degenerate_pose(&p1, &any_orthogonal(&up), &up),
-            };
-            let reason = if frame.is_none() {
-                Some(InfeasibleReason::DegenerateObject)
-            } else if width > gripper.max_opening_m {
-                Some(InfeasibleReason::TooWide)
-            } else {
-                let opening = (width + gripper.approach_clearance_m).min(gripper.max_opening_m);
-                let hand = HandModel::for_checks(gripper, opening, collision, 0.0);
-                hand_collides(&hand, &tcp, &obstacles, Some(j as u32), table.as_ref(), collision)
-                    .then_some(InfeasibleReason::NoCollisionFreePose)
-            };
-            let axis = frame
-                .map(|f| f.axis)
-                .unwrap_or_else(|| tcp.rotation * Vector3::y());
-            objects.push(ObjectPlan {
-                id: 0,
-                n_points: pts.len(),
-                centre: bbox.centre,
-                bbox,
-                top_plane: None,
-                hull: Vec::new(),
-                grasp: Grasp {
-                    p1,
-                    p2,
-                    axis,
-                    tcp,
-                    roll_deg: 0.0,
-                    width_m: width,
-                    approach: tcp.rotation * Vector3::z(),
-                    free_range_deg: reason.is_none().then_some((0.0, 0.0)),
-                    centre_shift_m: 0.0,
-                    feasible: reason.is_none(),
-                    reason,
-                },
-            });
-        }
-        timings.grasp_angle = ms_since(t4);
-        let objects = order_objects(objects, fe.cloud.viewpoint.or(cloud.viewpoint));
-        timings.overall = ms_since(start);
-        Ok(GraspPlan {
-            objects,
-            table: table.as_ref().map(record),
-            timings_ms: timings,
+            let t4 = Instant::now();
+            let mut objects = Vec::with_capacity(fe.objects.len());
+            for (j, (pts, c)) in fe.objects.iter().zip(&contacts).enumerate() {
+                let Some(bbox) = table_aligned_bbox(pts, &up, table.as_ref(), &s.points) else {
+                    continue;
+                };
+                let (p1, p2) = c.unwrap_or((bbox.centre, bbox.centre));
+                let width = (p2 - p1).norm();
+                let frame = AxisFrame::new(&p1, &p2, &up);
+                let tcp = match &frame {
+                    Some(f) => f.hand_pose(0.0),
+                    None => degenerate_pose(&p1, &any_orthogonal(&up), &up),
+                };
+                let reason = if frame.is_none() {
+                    Some(InfeasibleReason::DegenerateObject)
+                } else if width > gripper.max_opening_m {
+                    Some(InfeasibleReason::TooWide)
+                } else {
+                    let opening = (width + gripper.approach_clearance_m).min(gripper.max_opening_m);
+                    let hand = HandModel::for_checks(gripper, opening, collision, 0.0);
+                    hand_collides(&hand, &tcp, &obstacles, Some(j as u32), table.as_ref(), collision)
+                        .then_some(InfeasibleReason::NoCollisionFreePose)
+                };
+                let axis = frame
+                    .map(|f| f.axis)
+                    .unwrap_or_else(|| tcp.rotation * Vector3::y());
+                objects.push(ObjectPlan {
+                    id: 0,
+                    n_points: pts.len(),
+                    centre: bbox.centre,
+                    bbox,
+                    top_plane: None,
+                    hull: Vec::new(),
+                    grasp: Grasp {
+                        p1,
+                        p2,
+                        axis,
+                        tcp,
+                        roll_deg: 0.0,
+                        width_m: width,
+                        approach: tcp.rotation * Vector3::z(),
+                        free_range_deg: reason.is_none().then_some((0.0, 0.0)),
+                        centre_shift_m: 0.0,
+                        feasible: reason.is_none(),
+                        reason,
+                    },
+                });
+            }
+            timings.grasp_angle = ms_since(t4);
+            let objects = order_objects(objects, fe.cloud.viewpoint.or(cloud.viewpoint));
+            timings.overall = ms_since(start);
+            Ok(GraspPlan {
+                objects,
+                table: table.as_ref().map(record),
+                timings_ms: timings,
+            })
         })
     }
 }
