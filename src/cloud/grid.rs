@@ -650,12 +650,15 @@ impl PointGrid {
         } else {
             slot_pos[0]
         };
+        // Each axis with BLOCK_LANES spare entries at the end, for `gather`'s whole-chunk copies.
         let axis = |a: usize| -> Vec<f32> {
-            slot_pos
+            let mut v: Vec<f32> = slot_pos
                 .par_iter()
                 .with_min_len(GATHER_PER_TASK)
                 .map(|p| (p[a] - origin[a]) as f32)
-                .collect()
+                .collect();
+            v.extend([FAR_AWAY; BLOCK_LANES]);
+            v
         };
         let (sx, sy, sz) = (axis(0), axis(1), axis(2));
         Some(PointGrid {
@@ -1045,7 +1048,8 @@ impl PointGrid {
     /// (structure of arrays: x, y, z), for vectorised distance loops. Offsets within a metre of
     /// the origin are exact to about 0.1 µm.
     pub fn slot_offsets(&self) -> (&[f32], &[f32], &[f32]) {
-        (&self.sx, &self.sy, &self.sz)
+        let n = self.len();
+        (&self.sx[..n], &self.sy[..n], &self.sz[..n])
     }
 
     /// Total number of slots in `ranges`.
@@ -1074,10 +1078,14 @@ pub struct OffsetsWithin {
 /// overhead. The entries keep the order of the slot ranges they were gathered from.
 #[derive(Debug, Clone, Default)]
 pub struct GatheredBlock {
+    /// Coordinates; the first `padded` entries are the block, the rest (at least
+    /// [`BLOCK_LANES`] more) scratch for the gather's whole-chunk copies.
     x: Vec<f32>,
     y: Vec<f32>,
     z: Vec<f32>,
     n: usize,
+    /// `n` rounded up to a multiple of [`BLOCK_LANES`].
+    padded: usize,
 }
 
 /// Coordinate of the padding entries: far beyond any query bound, finite so that squared
@@ -1134,9 +1142,9 @@ impl GatheredBlock {
     /// over a block (these two and the smoothing's one-pass moments).
     #[inline(always)]
     pub fn lane_chunks(&self, q: [f32; 3]) -> impl Iterator<Item = [Lanes; 4]> + '_ {
-        let (x, _) = self.x.as_chunks::<BLOCK_LANES>();
-        let (y, _) = self.y.as_chunks::<BLOCK_LANES>();
-        let (z, _) = self.z.as_chunks::<BLOCK_LANES>();
+        let (x, _) = self.x[..self.padded].as_chunks::<BLOCK_LANES>();
+        let (y, _) = self.y[..self.padded].as_chunks::<BLOCK_LANES>();
+        let (z, _) = self.z[..self.padded].as_chunks::<BLOCK_LANES>();
         x.iter().zip(y).zip(z).map(move |((x, y), z)| {
             let mut out = [[0.0f32; BLOCK_LANES]; 4];
             for l in 0..BLOCK_LANES {
@@ -1156,7 +1164,7 @@ impl GatheredBlock {
     /// gathered length + [`BLOCK_LANES`] (entries past the count are scratch). Within a chunk the
     /// compaction has no branches; chunks with no point inside are skipped.
     pub fn offsets_within(&self, q: [f32; 3], bound2: f32, out: &mut OffsetsWithin) -> usize {
-        let cap = self.x.len() + BLOCK_LANES;
+        let cap = self.padded + BLOCK_LANES;
         for v in [&mut out.x, &mut out.y, &mut out.z, &mut out.d2] {
             if v.len() < cap {
                 v.resize(cap, 0.0);
@@ -1168,7 +1176,7 @@ impl GatheredBlock {
     /// Like [`Self::offsets_within`] but only the squared distances (m²) that are at most
     /// `bound2`, into `out`, in gathered order; returns their number.
     pub fn distances_within(&self, q: [f32; 3], bound2: f32, out: &mut Vec<f32>) -> usize {
-        let cap = self.x.len() + BLOCK_LANES;
+        let cap = self.padded + BLOCK_LANES;
         if out.len() < cap {
             out.resize(cap, 0.0);
         }
@@ -1199,7 +1207,7 @@ with_wide_vectors!(
 
 #[inline(always)]
 fn offsets_within_kernel(block: &GatheredBlock, q: [f32; 3], bound2: f32, out: &mut OffsetsWithin) -> usize {
-    let cap = block.x.len() + BLOCK_LANES;
+    let cap = block.padded + BLOCK_LANES;
     let (ox, oy, oz, od) = (
         &mut out.x[..cap],
         &mut out.y[..cap],
@@ -1230,7 +1238,7 @@ with_wide_vectors!(
 
 #[inline(always)]
 fn distances_within_kernel(block: &GatheredBlock, q: [f32; 3], bound2: f32, out: &mut [f32]) -> usize {
-    let od = &mut out[..block.x.len() + BLOCK_LANES];
+    let od = &mut out[..block.padded + BLOCK_LANES];
     let mut m = 0;
     for [_, _, _, d2] in block.lane_chunks(q) {
         let (inside, any) = lanes_within(&d2, bound2);
@@ -1248,22 +1256,50 @@ fn distances_within_kernel(block: &GatheredBlock, q: [f32; 3], bound2: f32, out:
 impl PointGrid {
     /// Copies the points of the slot `ranges` (e.g. from [`Self::cell_block`]) into `block`, in
     /// range order.
+    ///
+    /// Ranges are short (a row of three cells, a dozen points): each is copied in whole chunks of
+    /// [`BLOCK_LANES`] values, the last one running past the range's end into the next range's
+    /// place (overwritten by it) or into the padding (overwritten with [`FAR_AWAY`]). The grid's
+    /// coordinate arrays carry [`BLOCK_LANES`] spare entries at their end for the source side.
+    /// A call of `copy_from_slice` per range and axis, as before, spent more time in the calls
+    /// than in the copying.
     pub fn gather(&self, ranges: &[Range<usize>], block: &mut GatheredBlock) {
         let n = Self::range_len(ranges);
         let padded = n.div_ceil(BLOCK_LANES) * BLOCK_LANES;
         for v in [&mut block.x, &mut block.y, &mut block.z] {
-            v.clear();
-            v.reserve(padded);
+            if v.len() < padded + BLOCK_LANES {
+                v.resize(padded + BLOCK_LANES, FAR_AWAY);
+            }
         }
+        let mut at = 0;
         for r in ranges {
-            block.x.extend_from_slice(&self.sx[r.clone()]);
-            block.y.extend_from_slice(&self.sy[r.clone()]);
-            block.z.extend_from_slice(&self.sz[r.clone()]);
+            for (src, dst) in [
+                (&self.sx, &mut block.x),
+                (&self.sy, &mut block.y),
+                (&self.sz, &mut block.z),
+            ] {
+                copy_in_chunks(&src[r.start..], &mut dst[at..], r.len());
+            }
+            at += r.len();
         }
         for v in [&mut block.x, &mut block.y, &mut block.z] {
-            v.resize(padded, FAR_AWAY);
+            v[n..padded].fill(FAR_AWAY);
         }
         block.n = n;
+        block.padded = padded;
+    }
+}
+
+/// Copies the first `len` values of `src` to `dst` in whole chunks of [`BLOCK_LANES`]: up to
+/// `BLOCK_LANES - 1` values past `len` are copied too, so both slices must hold `len` rounded up
+/// to a multiple of `BLOCK_LANES` (checked: a short slice panics rather than reads or writes out of
+/// bounds).
+#[inline(always)]
+fn copy_in_chunks(src: &[f32], dst: &mut [f32], len: usize) {
+    let mut c = 0;
+    while c < len {
+        dst[c..c + BLOCK_LANES].copy_from_slice(&src[c..c + BLOCK_LANES]);
+        c += BLOCK_LANES;
     }
 }
 
