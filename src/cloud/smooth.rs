@@ -17,8 +17,9 @@
 //! the radius. Output has one entry per input point, in input order; non-finite points are passed
 //! through unchanged. Neighbours come from a [`PointGrid`] with cells of `radius_m`, processed cell
 //! by cell (the cell's 3×3×3 block gathered once into a [`GatheredBlock`], scanned per point); the
-//! moment sums run in eight `f32` lanes (AVX2 when the CPU has it); no allocation happens per
-//! point. Chunks of cells run in parallel on
+//! moment sums run in eight `f32` lanes (AVX2 when the CPU has it), and the planes' normals
+//! (smallest eigenvectors) are solved sixteen at a time with their Newton iterations side by side;
+//! no allocation happens per point. Chunks of cells run in parallel on
 //! rayon's current pool; the output does not depend on the thread count.
 
 use crate::cloud::grid::{
@@ -121,20 +122,26 @@ pub fn mls_smooth_with_normals(
     parts.into_par_iter().for_each(|(cells, first, part)| {
         let mut block = GatheredBlock::default();
         let mut nb = Neighbourhood::default();
+        let mut planes = PlaneBatch::default();
         grid.for_each_block(cells, |c, ranges| {
             grid.gather(ranges, &mut block);
             for s_q in grid.cell_slots(c) {
                 let q = grid.offset_of(&pos[s_q]);
-                part[s_q - first] = if quadratic {
+                if quadratic {
                     nb.collect(&block, q, inv_r2);
-                    (nb.n >= min_nb).then(|| fit_local(&nb, true)).flatten()
+                    part[s_q - first] = (nb.n >= min_nb).then(|| fit_local(&nb, true)).flatten();
                 } else {
-                    // Order 1: the moments straight from the block, one pass.
-                    let (n, moments) = block_moments(&block, q, inv_r2);
-                    (n >= min_nb).then(|| moments.and_then(plane_fit)).flatten()
-                };
+                    // Order 1: the moments straight from the block, one pass; the plane fits
+                    // batched.
+                    if let (n, Some(moments)) = block_moments(&block, q, inv_r2)
+                        && n >= min_nb
+                    {
+                        planes.push(s_q - first, moments, part);
+                    }
+                }
             }
         });
+        planes.flush(part);
     });
     // Each input point's slot (u32::MAX: none, a non-finite point), then the outputs in parallel.
     let mut slot_of = vec![u32::MAX; points.len()];
@@ -340,13 +347,53 @@ fn fit_local(nb: &Neighbourhood, quadratic: bool) -> Option<LocalFit> {
 /// the projection of the query (the origin of the offsets) onto it.
 #[inline]
 fn plane_fit((m, cov): MeanCov) -> Option<LocalFit> {
-    let n = smallest_eigenvector(&cov)?;
-    // Plane through m with normal n; the query (origin) projects to o = (m·n) n.
+    Some(plane_through(&m, smallest_eigenvector(&cov)?))
+}
+
+/// The plane through the weighted mean `m` (relative to the query) with unit normal `n`, and the
+/// projection of the query (the origin of the offsets) onto it.
+#[inline]
+fn plane_through(m: &[f64; 3], n: Vector3) -> LocalFit {
+    // The query (origin) projects to o = (m·n) n.
     let offset = m[0] * n.x + m[1] * n.y + m[2] * n.z;
-    Some(LocalFit {
+    LocalFit {
         normal: n,
         shift: n * offset,
-    })
+    }
+}
+
+/// Plane fits of order 1 waiting for their eigenvectors, solved [`EIGEN_LANES`] at a time by
+/// [`smallest_eigenvectors`] (the same fits as [`plane_fit`] one by one, bit for bit).
+#[derive(Default)]
+struct PlaneBatch {
+    /// `(slot in the output part, moments)` of each waiting fit.
+    waiting: Vec<(usize, MeanCov)>,
+}
+
+impl PlaneBatch {
+    /// Queues the fit of `moments` for `part[at]`, solving a full batch into `part`.
+    #[inline]
+    fn push(&mut self, at: usize, moments: MeanCov, part: &mut [Option<LocalFit>]) {
+        self.waiting.push((at, moments));
+        if self.waiting.len() == EIGEN_LANES {
+            self.flush(part);
+        }
+    }
+
+    /// Solves the waiting fits into `part`.
+    fn flush(&mut self, part: &mut [Option<LocalFit>]) {
+        if self.waiting.is_empty() {
+            return;
+        }
+        // Missing lanes repeat the first fit (solved and dropped).
+        let first = self.waiting[0].1.1;
+        let covs = std::array::from_fn(|l| self.waiting.get(l).map_or(first, |w| w.1.1));
+        let normals = smallest_eigenvectors(&covs);
+        for (&(at, (m, _)), n) in self.waiting.iter().zip(normals) {
+            part[at] = n.map(|n| plane_through(&m, n));
+        }
+        self.waiting.clear();
+    }
 }
 
 /// Weighted least-squares height field h(a, b) = c0 + c1 a + c2 b + c3 a² + c4 ab + c5 b² over the
@@ -401,40 +448,146 @@ fn quadratic_fit(nb: &Neighbourhood, n: &Vector3, origin: &Vector3) -> Option<Lo
 /// roots follow from the quadratic that remains, and the eigenvector is the largest cross
 /// product of two rows of A − λI.
 pub fn smallest_eigenvector(a: &[f64; 6]) -> Option<Vector3> {
+    let (b, c0, c1) = unit_trace_characteristic(a)?;
+    eigenvector_of_root(&b, c1, smallest_root(c0, c1))
+}
+
+/// [`smallest_eigenvector`] of [`EIGEN_LANES`] matrices at once, each result bit-identical to the
+/// one-matrix call. The Newton iterations, whose divisions form one long dependency chain per
+/// matrix with an unpredictable number of steps, run side by side in lanes (each lane stops
+/// updating where its own iteration stops), so the matrices' chains overlap; the cheap,
+/// straight-line parts before and after run matrix by matrix.
+fn smallest_eigenvectors(a: &[[f64; 6]; EIGEN_LANES]) -> [Option<Vector3>; EIGEN_LANES] {
+    let chars = a.each_ref().map(unit_trace_characteristic);
+    let mut c0 = [0.0; EIGEN_LANES];
+    let mut c1 = [0.0; EIGEN_LANES];
+    let mut valid = [false; EIGEN_LANES];
+    for l in 0..EIGEN_LANES {
+        if let Some((_, c0l, c1l)) = chars[l] {
+            (c0[l], c1[l], valid[l]) = (c0l, c1l, true);
+        }
+    }
+    let lambda = smallest_roots(&c0, &c1, valid);
+    std::array::from_fn(|l| chars[l].and_then(|(b, _, c1l)| eigenvector_of_root(&b, c1l, lambda[l])))
+}
+
+/// Matrices per call of [`smallest_eigenvectors`]: four AVX registers of `f64` per value, enough
+/// independent chains to hide the divisions' latency (measured: 4, 8 and 16 lanes took the
+/// smoothing from 7.4 ms to 5.9, 5.4 and 5.2 ms on one core, s05 scene).
+const EIGEN_LANES: usize = 16;
+
+/// The matrix `a` (packed as in [`smallest_eigenvector`]) scaled to unit trace, `b`, with the
+/// coefficients of `det(b - λI) = -λ³ + λ² - c1 λ + c0`: `(b, c0, c1)`. `None` when `a` is not
+/// finite, its trace not positive, or it is not positive semi-definite (beyond rounding).
+#[inline(always)]
+fn unit_trace_characteristic(a: &[f64; 6]) -> Option<([f64; 6], f64, f64)> {
     let tr = a[0] + a[3] + a[5];
     if !(tr.is_finite() && tr > 0.0 && a.iter().all(|x| x.is_finite())) {
         return None;
     }
     let s = 1.0 / tr;
     let b = [a[0] * s, a[1] * s, a[2] * s, a[3] * s, a[4] * s, a[5] * s];
-    // det(B - λI) = -λ³ + λ² - c1 λ + c0 (trace 1).
     let c1 = b[0] * b[3] - b[1] * b[1] + b[0] * b[5] - b[2] * b[2] + b[3] * b[5] - b[4] * b[4];
     let c0 = b[0] * (b[3] * b[5] - b[4] * b[4]) - b[1] * (b[1] * b[5] - b[4] * b[2])
         + b[2] * (b[1] * b[4] - b[3] * b[2]);
     if c0 < -1e-12 || c1 < -1e-12 {
         return None;
     }
+    Some((b, c0, c1))
+}
+
+/// One step of the smallest-root iteration from `lambda`: `(next, go on)`, or `None` when the
+/// iteration stops before stepping (the slope no longer negative). Halley's step (cubic
+/// convergence) where the curvature term is small, Newton's otherwise; it goes on while the step
+/// exceeds 1e-6 (Halley) or 1e-9 (Newton).
+#[inline(always)]
+fn root_step(lambda: f64, c0: f64, c1: f64) -> Option<(f64, bool)> {
+    let p = ((-lambda + 1.0) * lambda - c1) * lambda + c0;
+    let dp = (-3.0 * lambda + 2.0) * lambda - c1;
+    if dp.is_nan() || dp >= 0.0 {
+        return None;
+    }
+    let ddp = 2.0 - 6.0 * lambda;
+    let l = p * ddp / (dp * dp);
+    let halley = l.abs() <= 1.0;
+    let step = if halley {
+        p / (dp * (1.0 - 0.5 * l))
+    } else {
+        p / dp
+    };
+    let tol = if halley { 1e-6 } else { 1e-9 };
+    // A NaN step goes on, as it always has (the next slope is NaN and stops it).
+    Some((lambda - step, step.abs() > tol || step.is_nan()))
+}
+
+/// Most steps of the smallest-root iteration.
+const ROOT_STEPS: usize = 50;
+
+/// The smallest root of `-λ³ + λ² - c1 λ + c0` by [`root_step`] from 0 (monotone for a cubic with
+/// real non-negative roots, fast once close).
+#[inline(always)]
+fn smallest_root(c0: f64, c1: f64) -> f64 {
     let mut lambda = 0.0f64;
-    for _ in 0..50 {
-        let p = ((-lambda + 1.0) * lambda - c1) * lambda + c0;
-        let dp = (-3.0 * lambda + 2.0) * lambda - c1;
-        if dp.is_nan() || dp >= 0.0 {
-            break;
-        }
-        // Halley's step (cubic convergence) where the curvature term is small, Newton's otherwise.
-        let ddp = 2.0 - 6.0 * lambda;
-        let l = p * ddp / (dp * dp);
-        let halley = l.abs() <= 1.0;
-        let step = if halley {
-            p / (dp * (1.0 - 0.5 * l))
-        } else {
-            p / dp
-        };
-        lambda -= step;
-        if step.abs() <= if halley { 1e-6 } else { 1e-9 } {
-            break;
+    for _ in 0..ROOT_STEPS {
+        match root_step(lambda, c0, c1) {
+            Some((next, more)) => {
+                lambda = next;
+                if !more {
+                    break;
+                }
+            }
+            None => break,
         }
     }
+    lambda
+}
+
+with_wide_vectors!(
+    /// [`smallest_root`] of each lane where `active` (0 elsewhere), the lanes side by side: every
+    /// round steps all lanes still going and keeps each lane's value once its own iteration has
+    /// stopped, so each lane takes exactly the steps of the one-lane call.
+    fn smallest_roots(
+        c0: &[f64; EIGEN_LANES],
+        c1: &[f64; EIGEN_LANES],
+        active: [bool; EIGEN_LANES],
+    ) -> [f64; EIGEN_LANES] => smallest_roots_kernel
+);
+
+#[inline(always)]
+fn smallest_roots_kernel(
+    c0: &[f64; EIGEN_LANES],
+    c1: &[f64; EIGEN_LANES],
+    mut active: [bool; EIGEN_LANES],
+) -> [f64; EIGEN_LANES] {
+    let mut lambda = [0.0f64; EIGEN_LANES];
+    for _ in 0..ROOT_STEPS {
+        if !active.iter().any(|&a| a) {
+            break;
+        }
+        for l in 0..EIGEN_LANES {
+            // root_step written without branches, so that the lanes vectorise.
+            let x = lambda[l];
+            let p = ((-x + 1.0) * x - c1[l]) * x + c0[l];
+            let dp = (-3.0 * x + 2.0) * x - c1[l];
+            let steps = active[l] & (dp < 0.0);
+            let ddp = 2.0 - 6.0 * x;
+            let ll = p * ddp / (dp * dp);
+            let halley = ll.abs() <= 1.0;
+            let denom = if halley { dp * (1.0 - 0.5 * ll) } else { dp };
+            let step = p / denom;
+            let tol = if halley { 1e-6 } else { 1e-9 };
+            lambda[l] = if steps { x - step } else { x };
+            active[l] = steps & (step.abs() > tol || step.is_nan());
+        }
+    }
+    lambda
+}
+
+/// The unit eigenvector of the unit-trace matrix `b` for its smallest eigenvalue `lambda`
+/// (`c1` as from [`unit_trace_characteristic`]); `None` when the two smallest eigenvalues are
+/// not clearly apart.
+#[inline(always)]
+fn eigenvector_of_root(b: &[f64; 6], c1: f64, lambda: f64) -> Option<Vector3> {
     // The other two roots solve λ² - (1 - λ0) λ + (c0 / λ0 or c1 - λ0(1 - λ0)) = 0.
     let rest = 1.0 - lambda;
     let prod = c1 - lambda * rest;
@@ -610,6 +763,50 @@ mod tests {
                 );
             }
         }
+    }
+
+    #[test]
+    fn batched_eigenvectors_equal_single_ones_bit_for_bit() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(17);
+        let mut mats: Vec<[f64; 6]> = Vec::new();
+        for i in 0..40 * EIGEN_LANES {
+            // Sums of weighted outer products: planes (one small weight), lines, blobs.
+            let mut m = [0.0; 6];
+            for _ in 0..rng.random_range(1..5) {
+                let v: [f64; 3] = std::array::from_fn(|_| rng.random_range(-1.0..1.0));
+                let w = 10f64.powf(rng.random_range(-6.0..0.0));
+                let outer = [
+                    v[0] * v[0],
+                    v[0] * v[1],
+                    v[0] * v[2],
+                    v[1] * v[1],
+                    v[1] * v[2],
+                    v[2] * v[2],
+                ];
+                for (e, o) in m.iter_mut().zip(outer) {
+                    *e += w * o;
+                }
+            }
+            mats.push(match i % 23 {
+                // Degenerate and invalid inputs among the ordinary ones.
+                0 => [0.0; 6],
+                1 => [1.0, 0.0, 0.0, 1.0, 0.0, 1.0],
+                2 => [f64::NAN, 0.0, 0.0, 1.0, 0.0, 1.0],
+                3 => [-1.0, 0.0, 0.0, -1.0, 0.0, -1.0],
+                4 => [1.0, 1.0, 1.0, 1.0, 1.0, 1.0],
+                5 => [f64::INFINITY, 0.0, 0.0, 1.0, 0.0, 1.0],
+                _ => m,
+            });
+        }
+        let bits = |v: Option<Vector3>| v.map(|v| v.map(f64::to_bits));
+        for batch in mats.as_chunks::<EIGEN_LANES>().0 {
+            let together = smallest_eigenvectors(batch);
+            for (a, got) in batch.iter().zip(together) {
+                assert_eq!(bits(got), bits(smallest_eigenvector(a)), "{a:?}");
+            }
+        }
+        assert!(mats.iter().filter(|m| smallest_eigenvector(m).is_some()).count() > mats.len() / 2);
     }
 
     proptest! {
