@@ -11,6 +11,7 @@
 use crate::cloud::grid::PointGrid;
 use crate::math::{Point3, Vector3, any_orthogonal};
 use crate::segment::plane::Plane;
+use rayon::prelude::*;
 
 /// Top-view coordinates: `xy` in the table plane (metres, along two orthonormal axes of the plane)
 /// and `height` above it (signed distance, metres).
@@ -55,14 +56,79 @@ fn cross(o: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
 /// monotone chain, O(n log n)). Fewer than three distinct points give the distinct points (0–2);
 /// collinear input gives its two end points.
 ///
+/// Before the sort, the points clearly inside the octagon of the extreme points in eight
+/// directions are dropped (Akl and Toussaint's heuristic): on an object's top view that is most of
+/// them, and the hull is the same.
+///
 /// Written by hand: it is twenty lines, and the crates at hand offer hulls only in 3D (parry3d) or
 /// as a by-product of a full Delaunay triangulation (spade), which costs several times more.
 pub fn convex_hull(points: &[[f64; 2]]) -> Vec<[f64; 2]> {
-    let mut pts: Vec<[f64; 2]> = points
+    let pts: Vec<[f64; 2]> = points
         .iter()
         .copied()
         .filter(|p| p[0].is_finite() && p[1].is_finite())
         .collect();
+    monotone_chain(drop_clearly_interior(pts))
+}
+
+/// Points at most this many times the squared extent inside an edge of the extreme octagon are
+/// kept: far above the rounding of [`cross`] (about 1e-16 of it), so no point that could be a
+/// hull vertex is dropped.
+const INTERIOR_TOLERANCE: f64 = 1e-9;
+
+/// `pts` (finite) without the points strictly inside the convex polygon of their extreme points
+/// in the directions of the axes and diagonals by more than [`INTERIOR_TOLERANCE`]: those are no
+/// hull vertices. Small inputs are returned as they are.
+fn drop_clearly_interior(mut pts: Vec<[f64; 2]>) -> Vec<[f64; 2]> {
+    if pts.len() < 32 {
+        return pts;
+    }
+    // Directions counter-clockwise: the support points follow the hull counter-clockwise.
+    const DIRS: [[f64; 2]; 8] = [
+        [1.0, 0.0],
+        [1.0, 1.0],
+        [0.0, 1.0],
+        [-1.0, 1.0],
+        [-1.0, 0.0],
+        [-1.0, -1.0],
+        [0.0, -1.0],
+        [1.0, -1.0],
+    ];
+    let mut best = [(f64::NEG_INFINITY, [0.0; 2]); 8];
+    let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+    for p in &pts {
+        for (b, d) in best.iter_mut().zip(&DIRS) {
+            let v = d[0] * p[0] + d[1] * p[1];
+            if v > b.0 {
+                *b = (v, *p);
+            }
+        }
+        for a in 0..2 {
+            lo[a] = lo[a].min(p[a]);
+            hi[a] = hi[a].max(p[a]);
+        }
+    }
+    let mut octagon: Vec<[f64; 2]> = Vec::with_capacity(8);
+    for (_, p) in best {
+        if octagon.last() != Some(&p) {
+            octagon.push(p);
+        }
+    }
+    while octagon.len() > 1 && octagon.first() == octagon.last() {
+        octagon.pop();
+    }
+    if octagon.len() < 3 {
+        return pts;
+    }
+    let extent = (hi[0] - lo[0]).max(hi[1] - lo[1]);
+    let tol = INTERIOR_TOLERANCE * extent * extent;
+    let n = octagon.len();
+    pts.retain(|&p| (0..n).any(|i| cross(octagon[i], octagon[(i + 1) % n], p) <= tol));
+    pts
+}
+
+/// Andrew's monotone chain over finite points (see [`convex_hull`]).
+fn monotone_chain(mut pts: Vec<[f64; 2]>) -> Vec<[f64; 2]> {
     pts.sort_unstable_by(|a, b| a[0].total_cmp(&b[0]).then(a[1].total_cmp(&b[1])));
     pts.dedup();
     if pts.len() < 3 {
@@ -172,22 +238,24 @@ pub fn supported_by_higher(
     let high: Vec<bool> = (0..n)
         .map(|i| finite(i) && height[i] >= support_height_m)
         .collect();
-    let mut out = high.clone();
     if !(radius_m > 0.0 && radius_m.is_finite() && high.iter().any(|&h| h)) {
-        return out;
+        return high;
     }
     let high_pts: Vec<Point3> = (0..n)
         .filter(|&i| high[i])
         .map(|i| Point3::new(xy[i][0], xy[i][1], 0.0))
         .collect();
     let Some(grid) = PointGrid::new(&high_pts, radius_m) else {
-        return out;
+        return high;
     };
-    let mut ranges = Vec::new();
-    for i in (0..n).filter(|&i| !high[i] && finite(i)) {
-        out[i] = grid.any_within(&Point3::new(xy[i][0], xy[i][1], 0.0), radius_m, &mut ranges);
-    }
-    out
+    // The low points' queries in parallel (rayon keeps the order).
+    (0..n)
+        .into_par_iter()
+        .with_min_len(1024)
+        .map_init(Vec::new, |ranges, i| {
+            high[i] || (finite(i) && grid.any_within(&Point3::new(xy[i][0], xy[i][1], 0.0), radius_m, ranges))
+        })
+        .collect()
 }
 
 /// Merges components that lie one above the other in the top view: when at least
@@ -211,7 +279,7 @@ pub fn merge_stacked(
         return components;
     }
     let hulls: Vec<Vec<[f64; 2]>> = components
-        .iter()
+        .par_iter()
         .map(|c| convex_hull(&c.iter().filter_map(|&i| xy.get(i).copied()).collect::<Vec<_>>()))
         .collect();
     let boxes: Vec<[f64; 4]> = hulls
@@ -359,6 +427,19 @@ mod tests {
             for v in &h {
                 prop_assert!(in_convex(&exact, *v, 1e-9));
             }
+        }
+
+        #[test]
+        fn dropping_interior_points_keeps_the_hull(
+            pts in prop::collection::vec(prop::array::uniform2(-1.0f64..1.0), 0..300),
+            grid in 0usize..3,
+        ) {
+            // Also on a lattice (many collinear and duplicate points, ties among the extremes).
+            let pts: Vec<[f64; 2]> = match grid {
+                0 => pts,
+                g => pts.iter().map(|p| p.map(|v| (v * 4.0 * g as f64).round() / 4.0)).collect(),
+            };
+            prop_assert_eq!(convex_hull(&pts), monotone_chain(pts.clone()));
         }
 
         #[test]

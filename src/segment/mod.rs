@@ -260,7 +260,16 @@ pub fn segment(cloud: &PointCloud, settings: &SegmentSettings) -> Result<Segment
     let mesh_start = Instant::now();
     let cand_points: Vec<Point3> = candidates.iter().map(|&i| points[i]).collect();
     let projection = view_projection(&cand_points, viewpoint, Some(up));
-    let local = short_triangles(&cand_points, &projection, settings.max_edge_m);
+    // The table's region in the top view (for the last step) does not depend on the mesh: it is
+    // computed beside it, on a thread the mesh leaves idle.
+    let (local, region) = rayon::join(
+        || short_triangles(&cand_points, &projection, settings.max_edge_m),
+        || {
+            table
+                .as_ref()
+                .and_then(|t| table_region(points, &TopView::new(*t), &table_inliers, settings))
+        },
+    );
     let mesh_ms = ms_since(mesh_start);
 
     let comp_start = Instant::now();
@@ -276,7 +285,7 @@ pub fn segment(cloud: &PointCloud, settings: &SegmentSettings) -> Result<Segment
             settings.stacked_overlap_fraction,
             settings.support_radius_m,
         );
-        if let Some((hull, margin)) = table_region(points, &view, &table_inliers, settings) {
+        if let Some((hull, margin)) = region {
             components.retain(|c| c.iter().any(|&j| in_convex(&hull, xy[j], margin)));
         }
     }

@@ -97,11 +97,20 @@ fn least_squares<'a>(iter: impl Iterator<Item = &'a Point3> + Clone) -> Option<P
         return None;
     }
     let centroid = first + sum / n as f64;
-    let mut cov = nalgebra::Matrix3::<f64>::zeros();
+    // The six distinct sums of the covariance, each in point order (as `d * dᵀ` summed as
+    // matrices gives them, at a third of the cost).
+    let mut c = [0.0f64; 6];
     for p in iter {
         let d = p - centroid;
-        cov += d * d.transpose();
+        let (x, y, z) = (d.x, d.y, d.z);
+        c[0] += x * x;
+        c[1] += x * y;
+        c[2] += x * z;
+        c[3] += y * y;
+        c[4] += y * z;
+        c[5] += z * z;
     }
+    let mut cov = nalgebra::Matrix3::new(c[0], c[1], c[2], c[1], c[3], c[4], c[2], c[4], c[5]);
     cov /= n as f64;
     let eig = nalgebra::SymmetricEigen::new(cov);
     let mut order = [0usize, 1, 2];
