@@ -566,6 +566,10 @@ pub(crate) fn for_each_cell_group(points: &[Point3], cell_m: f64, mut f: impl Fn
 enum Lookup {
     /// One entry per possible key (used when the frame is small).
     Dense(Vec<u32>),
+    /// Per x-row of the frame (index `z * dims[1] + y`), the first occupied cell of that row or a
+    /// later one: the occupied cells of row `r` are `starts[r]..starts[r + 1]`, ascending in x
+    /// (used when the frame has too many cells for `Dense` but not too many rows).
+    Rows(Vec<u32>),
     /// Open addressing with linear probing, `(key, cell)`; `cell == EMPTY` marks a free slot.
     Hash { table: Vec<(u64, u32)>, shift: u32 },
 }
@@ -788,6 +792,7 @@ impl PointGrid {
                 let c = d[key as usize];
                 (c != EMPTY).then_some(c as usize)
             }
+            Lookup::Rows(_) => unreachable!("push_row searches the rows itself"),
             Lookup::Hash { table, shift } => {
                 let mask = table.len() - 1;
                 let mut h = hash_slot(key, *shift);
@@ -856,6 +861,19 @@ impl PointGrid {
     /// (in-range coordinates; the cells of a row are consecutive in slot order).
     #[inline]
     fn push_row(&self, frame: &CellFrame, x0: i64, x1: i64, y: i64, z: i64, out: &mut Vec<Range<usize>>) {
+        if let Lookup::Rows(starts) = &self.lookup {
+            // The row's cells are consecutive and sorted: two binary searches among them.
+            let row = (z * frame.dims[1] + y) as usize;
+            let (a, b) = (starts[row] as usize, starts[row + 1] as usize);
+            let keys = &self.cell_keys[a..b];
+            let (lo, hi) = (frame.key([x0, y, z]), frame.key([x1, y, z]));
+            let first = a + keys.partition_point(|&k| k < lo);
+            let end = a + keys.partition_point(|&k| k <= hi);
+            if first < end {
+                out.push(self.cell_start[first] as usize..self.cell_start[end] as usize);
+            }
+            return;
+        }
         let mut first = None;
         for x in x0..=x1 {
             if let Some(c) = self.find(frame, [x, y, z]) {
@@ -1340,7 +1358,10 @@ fn build_lookup(frame: &CellFrame, cell_keys: &[u64], n_points: usize) -> Lookup
         .iter()
         .try_fold(1u64, |acc, &d| acc.checked_mul(d as u64));
     // A dense table costs 4 bytes per cell of the bounding box; up to 16 cells per point it is
-    // still cheap to clear and much faster to query than the hash.
+    // still cheap to clear and much faster to query than the hash. Past that, a table of 4 bytes
+    // per x-row of the box under the same limit: a row's cells are then found by two short binary
+    // searches, not by a hash lookup per cell of the row (most rows of a block are empty or hold
+    // a few cells).
     let dense_limit = (16 * n_points as u64 + 65_536).min(1 << 26);
     if let Some(total) = total.filter(|&t| t <= dense_limit) {
         let mut dense = vec![EMPTY; total as usize];
@@ -1348,6 +1369,22 @@ fn build_lookup(frame: &CellFrame, cell_keys: &[u64], n_points: usize) -> Lookup
             dense[k as usize] = c as u32;
         }
         return Lookup::Dense(dense);
+    }
+    let rows = (frame.dims[1] as u64).checked_mul(frame.dims[2] as u64);
+    if let Some(rows) = rows.filter(|&r| r <= dense_limit) {
+        // Row by row: the keys are sorted, so each row's cells follow the previous row's.
+        let row_len = frame.dims[0] as u64;
+        let mut starts = Vec::with_capacity(rows as usize + 1);
+        let mut c = 0;
+        for r in 0..rows {
+            starts.push(c as u32);
+            let end = (r + 1) * row_len;
+            while c < cell_keys.len() && cell_keys[c] < end {
+                c += 1;
+            }
+        }
+        starts.push(cell_keys.len() as u32);
+        return Lookup::Rows(starts);
     }
     let size = (cell_keys.len() * 2).next_power_of_two().max(16);
     let shift = 64 - size.trailing_zeros();
@@ -1462,8 +1499,34 @@ mod tests {
             p
         };
         pts.truncate(3000);
-        for (cloud, cell) in [(&pts, 0.02), (&pts, 0.004), (&far, 0.03)] {
+        for (cloud, cell, lookup) in [(&pts, 0.02, "dense"), (&pts, 0.004, "rows"), (&far, 0.03, "hash")] {
             let grid = PointGrid::new(cloud, cell).unwrap();
+            // The three ways of finding cells, each checked against the sliding cursors.
+            let kind = match grid.lookup {
+                Lookup::Dense(_) => "dense",
+                Lookup::Rows(_) => "rows",
+                Lookup::Hash { .. } => "hash",
+            };
+            assert_eq!(kind, lookup);
+            // Reach 2 against the cells' coordinates (every point of the 5×5×5 block, no other).
+            let coords = |p: &Point3| [p.x, p.y, p.z].map(|v| (v * (1.0 / cell)).floor() as i64);
+            let mut ranges = Vec::new();
+            for c in (0..grid.num_cells()).step_by(37) {
+                grid.cell_block(c, 2, &mut ranges);
+                let mut found: Vec<u32> = ranges
+                    .iter()
+                    .flat_map(|r| grid.slot_indices()[r.clone()].to_vec())
+                    .collect();
+                found.sort_unstable();
+                let centre = coords(&cloud[grid.slot_indices()[grid.cell_slots(c).start] as usize]);
+                let expected: Vec<u32> = (0..cloud.len() as u32)
+                    .filter(|&j| {
+                        let q = coords(&cloud[j as usize]);
+                        (0..3).all(|a| (q[a] - centre[a]).abs() <= 2)
+                    })
+                    .collect();
+                assert_eq!(found, expected, "{lookup}: cell {c}");
+            }
             let mut expected = Vec::new();
             for chunk in grid.cell_chunks(300) {
                 let mut seen = Vec::new();
