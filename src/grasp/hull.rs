@@ -9,42 +9,57 @@
 
 use crate::math::{Point2, Vector2};
 
-/// Removes from `order` (indices of finite points) those strictly inside the quadrilateral of
-/// the extreme points in x and y (Akl and Toussaint's heuristic): they cannot be hull vertices,
-/// and most points of an object's top view or slab are such, so the sort that follows handles a
-/// fraction of them. Points within a rounding margin of the quadrilateral's edges are kept, so the
-/// hull is the same as without the filter. Small inputs are left as they are.
+/// Removes from `order` (indices of finite points) those strictly inside the octagon of the
+/// extreme points in the directions of the axes and diagonals (Akl and Toussaint's heuristic):
+/// they cannot be hull vertices, and most points of an object's top view or slab are such, so the
+/// sort that follows handles a fraction of them. Points within a rounding margin of the octagon's
+/// edges are kept, so the hull is the same as without the filter. Small inputs are left as they
+/// are.
 fn drop_interior_points(points: &[Point2], order: &mut Vec<usize>) {
     if order.len() < 64 {
         return;
     }
-    let (mut lo_x, mut hi_x, mut lo_y, mut hi_y) = (order[0], order[0], order[0], order[0]);
+    // Directions counter-clockwise: their extreme points follow the hull counter-clockwise.
+    const DIRS: [[f64; 2]; 8] = [
+        [1.0, 0.0],
+        [1.0, 1.0],
+        [0.0, 1.0],
+        [-1.0, 1.0],
+        [-1.0, 0.0],
+        [-1.0, -1.0],
+        [0.0, -1.0],
+        [1.0, -1.0],
+    ];
+    let mut best = [(f64::NEG_INFINITY, order[0]); 8];
     for &i in order.iter() {
         let p = &points[i];
-        if p.x < points[lo_x].x {
-            lo_x = i;
-        }
-        if p.x > points[hi_x].x {
-            hi_x = i;
-        }
-        if p.y < points[lo_y].y {
-            lo_y = i;
-        }
-        if p.y > points[hi_y].y {
-            hi_y = i;
+        for (b, d) in best.iter_mut().zip(&DIRS) {
+            let v = d[0] * p.x + d[1] * p.y;
+            if v > b.0 {
+                *b = (v, i);
+            }
         }
     }
-    // Counter-clockwise: leftmost, lowest, rightmost, highest.
-    let quad = [points[lo_x], points[lo_y], points[hi_x], points[hi_y]];
-    let extent = (points[hi_x].x - points[lo_x].x).max(points[hi_y].y - points[lo_y].y);
+    let mut octagon: Vec<Point2> = Vec::with_capacity(8);
+    for (_, i) in best {
+        if octagon.last() != Some(&points[i]) {
+            octagon.push(points[i]);
+        }
+    }
+    while octagon.len() > 1 && octagon.first() == octagon.last() {
+        octagon.pop();
+    }
+    // best[0], [2], [4], [6]: the largest x and y, the smallest x and y.
+    let extent = (best[0].0 + best[4].0).max(best[2].0 + best[6].0);
     // cross2 is twice an area: a point within about 1e-9 of the extent from an edge is kept.
     let margin = 1e-9 * extent * extent;
-    if !(margin.is_finite() && margin > 0.0) {
+    let n = octagon.len();
+    if n < 3 || !(margin.is_finite() && margin > 0.0) {
         return;
     }
     order.retain(|&i| {
         let p = &points[i];
-        !(0..4).all(|e| cross2(&quad[e], &quad[(e + 1) % 4], p) > margin)
+        !(0..n).all(|e| cross2(&octagon[e], &octagon[(e + 1) % n], p) > margin)
     });
 }
 

@@ -9,7 +9,8 @@
 //! missing data ([`merge_stacked`]).
 
 use crate::cloud::grid::PointGrid;
-use crate::math::{Point3, Vector3, any_orthogonal};
+use crate::grasp::hull::convex_hull_2d;
+use crate::math::{Point2, Point3, Vector3, any_orthogonal};
 use crate::segment::plane::Plane;
 use rayon::prelude::*;
 
@@ -52,110 +53,14 @@ fn cross(o: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
     (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
 }
 
-/// The convex hull of the finite points, counter-clockwise, without collinear vertices (Andrew's
-/// monotone chain, O(n log n)). Fewer than three distinct points give the distinct points (0–2);
-/// collinear input gives its two end points.
-///
-/// Before the sort, the points clearly inside the octagon of the extreme points in eight
-/// directions are dropped (Akl and Toussaint's heuristic): on an object's top view that is most of
-/// them, and the hull is the same.
-///
-/// Written by hand: it is twenty lines, and the crates at hand offer hulls only in 3D (parry3d) or
-/// as a by-product of a full Delaunay triangulation (spade), which costs several times more.
+/// The convex hull of the finite points, counter-clockwise from the vertex with the smallest x
+/// (then y), without collinear vertices: [`crate::grasp::hull::convex_hull_2d`]'s vertices (Andrew's
+/// monotone chain after dropping the points clearly inside the extreme octagon, O(n log n)).
+/// Fewer than three distinct points give the distinct points (0–2); collinear input gives its two
+/// end points.
 pub fn convex_hull(points: &[[f64; 2]]) -> Vec<[f64; 2]> {
-    let pts: Vec<[f64; 2]> = points
-        .iter()
-        .copied()
-        .filter(|p| p[0].is_finite() && p[1].is_finite())
-        .collect();
-    monotone_chain(drop_clearly_interior(pts))
-}
-
-/// Points at most this many times the squared extent inside an edge of the extreme octagon are
-/// kept: far above the rounding of [`cross`] (about 1e-16 of it), so no point that could be a
-/// hull vertex is dropped.
-const INTERIOR_TOLERANCE: f64 = 1e-9;
-
-/// `pts` (finite) without the points strictly inside the convex polygon of their extreme points
-/// in the directions of the axes and diagonals by more than [`INTERIOR_TOLERANCE`]: those are no
-/// hull vertices. Small inputs are returned as they are.
-fn drop_clearly_interior(mut pts: Vec<[f64; 2]>) -> Vec<[f64; 2]> {
-    if pts.len() < 32 {
-        return pts;
-    }
-    // Directions counter-clockwise: the support points follow the hull counter-clockwise.
-    const DIRS: [[f64; 2]; 8] = [
-        [1.0, 0.0],
-        [1.0, 1.0],
-        [0.0, 1.0],
-        [-1.0, 1.0],
-        [-1.0, 0.0],
-        [-1.0, -1.0],
-        [0.0, -1.0],
-        [1.0, -1.0],
-    ];
-    let mut best = [(f64::NEG_INFINITY, [0.0; 2]); 8];
-    let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
-    for p in &pts {
-        for (b, d) in best.iter_mut().zip(&DIRS) {
-            let v = d[0] * p[0] + d[1] * p[1];
-            if v > b.0 {
-                *b = (v, *p);
-            }
-        }
-        for a in 0..2 {
-            lo[a] = lo[a].min(p[a]);
-            hi[a] = hi[a].max(p[a]);
-        }
-    }
-    let mut octagon: Vec<[f64; 2]> = Vec::with_capacity(8);
-    for (_, p) in best {
-        if octagon.last() != Some(&p) {
-            octagon.push(p);
-        }
-    }
-    while octagon.len() > 1 && octagon.first() == octagon.last() {
-        octagon.pop();
-    }
-    if octagon.len() < 3 {
-        return pts;
-    }
-    let extent = (hi[0] - lo[0]).max(hi[1] - lo[1]);
-    let tol = INTERIOR_TOLERANCE * extent * extent;
-    let n = octagon.len();
-    pts.retain(|&p| (0..n).any(|i| cross(octagon[i], octagon[(i + 1) % n], p) <= tol));
-    pts
-}
-
-/// Andrew's monotone chain over finite points (see [`convex_hull`]).
-fn monotone_chain(mut pts: Vec<[f64; 2]>) -> Vec<[f64; 2]> {
-    pts.sort_unstable_by(|a, b| a[0].total_cmp(&b[0]).then(a[1].total_cmp(&b[1])));
-    pts.dedup();
-    if pts.len() < 3 {
-        return pts;
-    }
-    let mut hull: Vec<[f64; 2]> = Vec::with_capacity(2 * pts.len());
-    for pass in 0..2 {
-        let start = hull.len();
-        let iter: Box<dyn Iterator<Item = &[f64; 2]>> = if pass == 0 {
-            Box::new(pts.iter())
-        } else {
-            Box::new(pts.iter().rev())
-        };
-        for &p in iter {
-            while hull.len() >= start + 2 && cross(hull[hull.len() - 2], hull[hull.len() - 1], p) <= 0.0 {
-                hull.pop();
-            }
-            hull.push(p);
-        }
-        // The last point of each chain is the first of the other.
-        hull.pop();
-    }
-    if hull.len() < 3 {
-        // All points on one line: its two end points.
-        return vec![pts[0], pts[pts.len() - 1]];
-    }
-    hull
+    let pts: Vec<Point2> = points.iter().map(|p| Point2::new(p[0], p[1])).collect();
+    convex_hull_2d(&pts).into_iter().map(|i| points[i]).collect()
 }
 
 /// An approximate [`convex_hull`] for large point sets, in linear time: the points are binned into
@@ -427,19 +332,6 @@ mod tests {
             for v in &h {
                 prop_assert!(in_convex(&exact, *v, 1e-9));
             }
-        }
-
-        #[test]
-        fn dropping_interior_points_keeps_the_hull(
-            pts in prop::collection::vec(prop::array::uniform2(-1.0f64..1.0), 0..300),
-            grid in 0usize..3,
-        ) {
-            // Also on a lattice (many collinear and duplicate points, ties among the extremes).
-            let pts: Vec<[f64; 2]> = match grid {
-                0 => pts,
-                g => pts.iter().map(|p| p.map(|v| (v * 4.0 * g as f64).round() / 4.0)).collect(),
-            };
-            prop_assert_eq!(convex_hull(&pts), monotone_chain(pts.clone()));
         }
 
         #[test]
