@@ -14,7 +14,7 @@ use crate::cloud::smooth::SmoothSettings;
 use crate::grasp::collision::{HandModel, ObstacleSet, hand_collides};
 use crate::grasp::gripper::GripperSpec;
 use crate::grasp::plan::{Grasp, GraspPlan, InfeasibleReason, ObjectPlan, PlaneRecord, StageTimings};
-use crate::grasp::points::{GraspPoints, PointsSettings, grasp_points_with, table_aligned_bbox};
+use crate::grasp::points::{GraspPoints, ObjectSlabs, PointsSettings, table_aligned_bbox};
 use crate::grasp::pose::{AxisFrame, PoseSettings, SweepResult, sweep};
 use crate::math::{Iso3, Matrix3, Point3, Vector2, Vector3, any_orthogonal};
 use crate::segment::plane::Plane;
@@ -262,29 +262,39 @@ impl GraspPlanner for PaperPlanner {
 
             let t3 = Instant::now();
             let collision = &s.pose.collision;
-            let obstacles = ObstacleSet::new(
-                fe.objects
-                    .iter()
-                    .enumerate()
-                    .map(|(j, p)| (j as u32, p.as_slice())),
-                collision,
-            );
+            // The scene's obstacle set is built while the objects' boxes, top planes and height
+            // orders are computed (they need no obstacles); then the slabs and gripper checks.
             // Objects in parallel (rayon's current pool); results are collected in object order.
-            let points: Vec<GraspPoints> = fe
-                .objects
-                .par_iter()
+            let (obstacles, slabs) = rayon::join(
+                || {
+                    ObstacleSet::new(
+                        fe.objects
+                            .iter()
+                            .enumerate()
+                            .map(|(j, p)| (j as u32, p.as_slice())),
+                        collision,
+                    )
+                },
+                || {
+                    fe.objects
+                        .par_iter()
+                        .map(|pts| ObjectSlabs::new(pts, &up, table.as_ref(), &s.points))
+                        .collect::<Vec<_>>()
+                },
+            );
+            let points: Vec<GraspPoints> = slabs
+                .into_par_iter()
                 .enumerate()
-                .map(|(j, pts)| {
-                    grasp_points_with(
-                        pts,
-                        &up,
+                .map(|(j, slabs)| match slabs {
+                    Ok(slabs) => slabs.grasp_points(
                         table.as_ref(),
                         gripper,
                         &s.points,
                         collision,
                         &obstacles,
                         Some(j as u32),
-                    )
+                    ),
+                    Err(degenerate) => *degenerate,
                 })
                 .collect();
             timings.grasp_points = ms_since(t3);

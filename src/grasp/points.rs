@@ -578,6 +578,7 @@ impl Checker<'_> {
 
 /// Stage 3 for one object whose points are also in `obstacles` under the label `own` (as the
 /// planner does it: one obstacle set for the whole scene). See the module docs for the method.
+/// The same as [`ObjectSlabs::new`] then [`ObjectSlabs::grasp_points`].
 #[allow(clippy::too_many_arguments)]
 pub fn grasp_points_with(
     points: &[Point3],
@@ -589,137 +590,218 @@ pub fn grasp_points_with(
     obstacles: &ObstacleSet,
     own: Option<u32>,
 ) -> GraspPoints {
-    let up = up
-        .try_normalize(1e-12)
-        .filter(|u| u.iter().all(|v| v.is_finite()))
-        .unwrap_or_else(Vector3::z);
-    let finite: Vec<Point3> = points
-        .iter()
-        .filter(|p| p.coords.iter().all(|v| v.is_finite()))
-        .copied()
-        .collect();
-    let Some(bbox) = table_aligned_bbox(&finite, &up, table, settings) else {
-        return degenerate(Point3::origin(), &up, None, up, empty_bbox());
-    };
-    let c = bbox.centre;
-    let top_plane = fit_top_plane(&finite, &up, settings);
-    let n = top_plane.map(|t| t.normal).unwrap_or(up);
-    let (e1, e2) = plane_basis(&n);
-    // Height above c along n and in-plane coordinates of every point, sorted by height so that
-    // each slab is a contiguous range.
-    let mut rows: Vec<(f64, Point2)> = finite
-        .iter()
-        .map(|p| {
-            let q = p - c;
-            (n.dot(&q), Point2::new(e1.dot(&q), e2.dot(&q)))
-        })
-        .collect();
-    rows.sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
-    let top_dist = match &top_plane {
-        Some(t) => -t.signed_distance(&c),
-        None => rows.last().map(|r| r.0).unwrap_or(0.0),
-    };
-    let step = settings.shift_step_m;
-    let n_shifts = ((top_dist.max(0.0) / step + 1e-9).floor() as usize).min(settings.max_shifts);
-    let half = settings.slab_thickness_m / 2.0;
-    let checker = Checker {
-        gripper,
-        collision,
-        own_points: obstacles
-            .points()
+    match ObjectSlabs::new(points, up, table, settings) {
+        Ok(slabs) => slabs.grasp_points(table, gripper, settings, collision, obstacles, own),
+        Err(degenerate) => *degenerate,
+    }
+}
+
+/// The part of stage 3 for one object that needs no obstacles (steps 1 and 2 of the module docs,
+/// and the points ordered by height over the centre for the slabs of step 3), so that the planner
+/// can compute it while the scene's obstacle set is built.
+#[derive(Debug, Clone)]
+pub struct ObjectSlabs {
+    /// Up, unit length (cloud frame).
+    up: Vector3,
+    bbox: BoundingBox,
+    /// The box centre c, cloud frame, metres.
+    centre: Point3,
+    top_plane: Option<Plane>,
+    /// The cutting normal n (the top plane's, else up) and an in-plane basis.
+    n: Vector3,
+    e1: Vector3,
+    e2: Vector3,
+    /// Height above c along n (metres) and in-plane coordinates of every finite point, ascending
+    /// in height.
+    rows: Vec<(f64, Point2)>,
+    /// Distance from c to the top along n, metres (at least 0 when used).
+    top_dist: f64,
+}
+
+impl ObjectSlabs {
+    /// Steps 1 and 2 for `points` (cloud frame, metres) with `up` (any length; +z when zero or not
+    /// finite). `Err` holds the degenerate result when the points have no bounding box (none
+    /// finite).
+    pub fn new(
+        points: &[Point3],
+        up: &Vector3,
+        table: Option<&Plane>,
+        settings: &PointsSettings,
+    ) -> Result<ObjectSlabs, Box<GraspPoints>> {
+        let up = up
+            .try_normalize(1e-12)
+            .filter(|u| u.iter().all(|v| v.is_finite()))
+            .unwrap_or_else(Vector3::z);
+        let finite: Vec<Point3> = points
             .iter()
-            .zip(obstacles.labels())
-            .filter(|(_, l)| Some(**l) == own)
-            .map(|(p, _)| *p)
-            .collect(),
-        table: table.copied(),
-        up,
-        rolls: {
-            let mut rolls = settings.check_rolls_deg.clone();
-            rolls.sort_by(|a, b| a.abs().total_cmp(&b.abs()).then(a.total_cmp(b)));
-            rolls
-        },
-        body_clearance: settings.check_body_clearance_m,
-    };
-    // One centre shift: the slab, its hull, the edge, the pair and the hand check (None when
-    // the slab is too thin or gives no usable edge).
-    let at_shift = |k: usize| -> Option<GraspPoints> {
-        let s = k as f64 * step;
-        let lo = rows.partition_point(|r| r.0 < s - half);
-        let hi = rows.partition_point(|r| r.0 <= s + half);
-        if hi - lo < settings.min_slab_points.max(2) {
-            return None;
-        }
-        let slab: Vec<Point2> = rows[lo..hi].iter().map(|r| r.1).collect();
-        let hull: Vec<Point2> = convex_hull_2d(&slab).into_iter().map(|i| slab[i]).collect();
-        // Whether an edge lies on seen surface is judged on a thicker band than the slab: a face
-        // seen at a slant is sampled in sparse rows that a thin slab may catch only in part.
-        let band = settings.edge_support_band_m.max(settings.slab_thickness_m) / 2.0;
-        let (blo, bhi) = (
-            rows.partition_point(|r| r.0 < s - band),
-            rows.partition_point(|r| r.0 <= s + band),
-        );
-        let support: Vec<Point2> = rows[blo..bhi].iter().map(|r| r.1).collect();
-        let pick = pick_edge(&hull, &support, settings)?;
-        let ck = c + n * s;
-        let p1 = ck + e1 * pick.foot.x + e2 * pick.foot.y;
-        let p2 = Point3::from(ck.coords * 2.0 - p1.coords);
-        let width = (p2 - p1).norm();
-        if width < settings.min_width_m {
-            return None;
-        }
-        let fit = checker.fits(&p1, &p2, width);
-        Some(GraspPoints {
+            .filter(|p| p.coords.iter().all(|v| v.is_finite()))
+            .copied()
+            .collect();
+        let Some(bbox) = table_aligned_bbox(&finite, &up, table, settings) else {
+            return Err(Box::new(degenerate(
+                Point3::origin(),
+                &up,
+                None,
+                up,
+                empty_bbox(),
+            )));
+        };
+        let c = bbox.centre;
+        let top_plane = fit_top_plane(&finite, &up, settings);
+        let n = top_plane.map(|t| t.normal).unwrap_or(up);
+        let (e1, e2) = plane_basis(&n);
+        // Height above c along n and in-plane coordinates of every point, sorted by height so that
+        // each slab is a contiguous range.
+        let mut rows: Vec<(f64, Point2)> = finite
+            .iter()
+            .map(|p| {
+                let q = p - c;
+                (n.dot(&q), Point2::new(e1.dot(&q), e2.dot(&q)))
+            })
+            .collect();
+        rows.sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
+        let top_dist = match &top_plane {
+            Some(t) => -t.signed_distance(&c),
+            None => rows.last().map(|r| r.0).unwrap_or(0.0),
+        };
+        Ok(ObjectSlabs {
+            up,
             bbox,
             centre: c,
             top_plane,
-            cut_normal: n,
-            hull: hull.iter().map(|h| ck + e1 * h.x + e2 * h.y).collect(),
-            p1,
-            p2,
-            axis: (p2 - p1) / width,
-            width_m: width,
-            centre_shift_m: s,
-            check_roll_deg: fit,
-            n_slab_points: slab.len(),
-            reason: None,
+            n,
+            e1,
+            e2,
+            rows,
+            top_dist,
         })
-    };
-    // The shifts are tried in order, in batches run in parallel; the first that fits wins, so
-    // the answer does not depend on the thread count. The first batch has one shift per thread
-    // (most objects fit at once); later ones double in size up to four shifts per thread: an
-    // object that needs many shifts (or fits at none, as a too wide one) pays for a few
-    // synchronisations instead of one per thread's worth of shifts, and a batch computes fewer
-    // than four shifts per thread beyond the winner. (Unbounded doubling computed up to as many
-    // shifts beyond the winner as before it: on the paper's scene 5, 92 shifts where 57 decide.)
-    let threads = rayon::current_num_threads().max(1);
-    let mut batch = threads;
-    let mut first: Option<GraspPoints> = None;
-    let mut k0 = 0;
-    while k0 <= n_shifts {
-        let k1 = (k0 + batch).min(n_shifts + 1);
-        batch = (batch * 2).min(4 * threads);
-        let results: Vec<Option<GraspPoints>> = (k0..k1).into_par_iter().map(at_shift).collect();
-        for result in results.into_iter().flatten() {
-            if result.check_roll_deg.is_some() {
-                return result;
-            }
-            if first.is_none() {
-                first = Some(result);
-            }
-        }
-        k0 = k1;
     }
-    match first {
-        Some(mut g) => {
-            g.reason = Some(if g.width_m > gripper.max_opening_m {
-                InfeasibleReason::TooWide
-            } else {
-                InfeasibleReason::NoGripperFit
-            });
-            g
+
+    /// Steps 3 to 5 (the slabs, their hulls and edges, the gripper checks and the centre shifts)
+    /// for the object, whose points are also in `obstacles` under the label `own`; `table` and
+    /// `settings` as given to [`ObjectSlabs::new`].
+    pub fn grasp_points(
+        self,
+        table: Option<&Plane>,
+        gripper: &GripperSpec,
+        settings: &PointsSettings,
+        collision: &CollisionSettings,
+        obstacles: &ObstacleSet,
+        own: Option<u32>,
+    ) -> GraspPoints {
+        let ObjectSlabs {
+            up,
+            bbox,
+            centre: c,
+            top_plane,
+            n,
+            e1,
+            e2,
+            rows,
+            top_dist,
+        } = self;
+        let step = settings.shift_step_m;
+        let n_shifts = ((top_dist.max(0.0) / step + 1e-9).floor() as usize).min(settings.max_shifts);
+        let half = settings.slab_thickness_m / 2.0;
+        let checker = Checker {
+            gripper,
+            collision,
+            own_points: obstacles
+                .points()
+                .iter()
+                .zip(obstacles.labels())
+                .filter(|(_, l)| Some(**l) == own)
+                .map(|(p, _)| *p)
+                .collect(),
+            table: table.copied(),
+            up,
+            rolls: {
+                let mut rolls = settings.check_rolls_deg.clone();
+                rolls.sort_by(|a, b| a.abs().total_cmp(&b.abs()).then(a.total_cmp(b)));
+                rolls
+            },
+            body_clearance: settings.check_body_clearance_m,
+        };
+        // One centre shift: the slab, its hull, the edge, the pair and the hand check (None when
+        // the slab is too thin or gives no usable edge).
+        let at_shift = |k: usize| -> Option<GraspPoints> {
+            let s = k as f64 * step;
+            let lo = rows.partition_point(|r| r.0 < s - half);
+            let hi = rows.partition_point(|r| r.0 <= s + half);
+            if hi - lo < settings.min_slab_points.max(2) {
+                return None;
+            }
+            let slab: Vec<Point2> = rows[lo..hi].iter().map(|r| r.1).collect();
+            let hull: Vec<Point2> = convex_hull_2d(&slab).into_iter().map(|i| slab[i]).collect();
+            // Whether an edge lies on seen surface is judged on a thicker band than the slab: a face
+            // seen at a slant is sampled in sparse rows that a thin slab may catch only in part.
+            let band = settings.edge_support_band_m.max(settings.slab_thickness_m) / 2.0;
+            let (blo, bhi) = (
+                rows.partition_point(|r| r.0 < s - band),
+                rows.partition_point(|r| r.0 <= s + band),
+            );
+            let support: Vec<Point2> = rows[blo..bhi].iter().map(|r| r.1).collect();
+            let pick = pick_edge(&hull, &support, settings)?;
+            let ck = c + n * s;
+            let p1 = ck + e1 * pick.foot.x + e2 * pick.foot.y;
+            let p2 = Point3::from(ck.coords * 2.0 - p1.coords);
+            let width = (p2 - p1).norm();
+            if width < settings.min_width_m {
+                return None;
+            }
+            let fit = checker.fits(&p1, &p2, width);
+            Some(GraspPoints {
+                bbox,
+                centre: c,
+                top_plane,
+                cut_normal: n,
+                hull: hull.iter().map(|h| ck + e1 * h.x + e2 * h.y).collect(),
+                p1,
+                p2,
+                axis: (p2 - p1) / width,
+                width_m: width,
+                centre_shift_m: s,
+                check_roll_deg: fit,
+                n_slab_points: slab.len(),
+                reason: None,
+            })
+        };
+        // The shifts are tried in order, in batches run in parallel; the first that fits wins, so
+        // the answer does not depend on the thread count. The first batch has one shift per thread
+        // (most objects fit at once); later ones double in size up to four shifts per thread: an
+        // object that needs many shifts (or fits at none, as a too wide one) pays for a few
+        // synchronisations instead of one per thread's worth of shifts, and a batch computes fewer
+        // than four shifts per thread beyond the winner. (Unbounded doubling computed up to as many
+        // shifts beyond the winner as before it: on the paper's scene 5, 92 shifts where 57 decide.)
+        let threads = rayon::current_num_threads().max(1);
+        let mut batch = threads;
+        let mut first: Option<GraspPoints> = None;
+        let mut k0 = 0;
+        while k0 <= n_shifts {
+            let k1 = (k0 + batch).min(n_shifts + 1);
+            batch = (batch * 2).min(4 * threads);
+            let results: Vec<Option<GraspPoints>> = (k0..k1).into_par_iter().map(at_shift).collect();
+            for result in results.into_iter().flatten() {
+                if result.check_roll_deg.is_some() {
+                    return result;
+                }
+                if first.is_none() {
+                    first = Some(result);
+                }
+            }
+            k0 = k1;
         }
-        None => degenerate(c, &up, top_plane, n, bbox),
+        match first {
+            Some(mut g) => {
+                g.reason = Some(if g.width_m > gripper.max_opening_m {
+                    InfeasibleReason::TooWide
+                } else {
+                    InfeasibleReason::NoGripperFit
+                });
+                g
+            }
+            None => degenerate(c, &up, top_plane, n, bbox),
+        }
     }
 }
 

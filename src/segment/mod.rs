@@ -432,7 +432,11 @@ fn merge_close_components(
                     let q = Point3::from(pos[s_q]);
                     for s in ranges.iter().flat_map(|r| r.clone()) {
                         let other = comp_of_slot[s];
-                        if other != own && crate::cloud::grid::dist2(&pos[s], &q) <= r2 {
+                        // Neighbouring points repeat the same pair: only a change is listed.
+                        if other != own
+                            && pairs.last() != Some(&(own, other))
+                            && crate::cloud::grid::dist2(&pos[s], &q) <= r2
+                        {
                             pairs.push((own, other));
                         }
                     }
