@@ -367,46 +367,11 @@ pub(crate) fn map_cell_groups<R: Send>(
         .trailing_zeros()
         .min(12);
     let n_partitions = 1usize << partition_bits;
-    let partition_of = |key: u32| -> usize {
-        if partition_bits == 0 {
-            0
-        } else {
-            (key.wrapping_mul(0x9E37_79B1) >> (32 - partition_bits)) as usize
-        }
-    };
     // Per chunk: its records ordered by partition, and where each partition's run starts.
     let chunks: Vec<(Vec<CellMember>, Vec<u32>)> = points[..n]
         .par_chunks(RECORDS_PER_TASK)
         .enumerate()
-        .map(|(c, chunk)| {
-            let base = c * RECORDS_PER_TASK;
-            let mut records = Vec::with_capacity(chunk.len());
-            let mut counts = vec![0u32; n_partitions + 1];
-            for (i, p) in chunk.iter().enumerate() {
-                if !is_finite_point(p) {
-                    continue;
-                }
-                let (key, in_cell) = frame.key_and_position_of_member(p);
-                let key = key as u32;
-                counts[partition_of(key) + 1] += 1;
-                records.push(CellMember {
-                    key,
-                    index: (base + i) as u32,
-                    in_cell,
-                });
-            }
-            for j in 1..=n_partitions {
-                counts[j] += counts[j - 1];
-            }
-            let starts = counts.clone();
-            let mut binned = vec![CellMember::default(); records.len()];
-            for m in records {
-                let at = &mut counts[partition_of(m.key)];
-                binned[*at as usize] = m;
-                *at += 1;
-            }
-            (binned, starts)
-        })
+        .map(|(c, chunk)| binned_records(&frame, chunk, c * RECORDS_PER_TASK, partition_bits))
         .collect();
     let results: Vec<Vec<R>> = (0..n_partitions)
         .into_par_iter()
@@ -418,6 +383,69 @@ pub(crate) fn map_cell_groups<R: Send>(
         })
         .collect();
     Some(results.into_iter().flatten().collect())
+}
+
+/// The partition of a cell key among `1 << partition_bits` (the product's high bits).
+#[inline(always)]
+fn partition_of(key: u32, partition_bits: u32) -> usize {
+    if partition_bits == 0 {
+        0
+    } else {
+        (key.wrapping_mul(0x9E37_79B1) >> (32 - partition_bits)) as usize
+    }
+}
+
+with_wide_vectors!(
+    /// The records of the finite points of one chunk of [`map_cell_groups`]' input (`base`: the
+    /// index of its first point), ordered by partition (a counting sort, so in index order within
+    /// each), and where each partition's run starts (`1 << partition_bits` + 1 entries).
+    fn binned_records(
+        frame: &CellFrame,
+        chunk: &[Point3],
+        base: usize,
+        partition_bits: u32,
+    ) -> (Vec<CellMember>, Vec<u32>) => binned_records_kernel
+);
+
+#[inline(always)]
+fn binned_records_kernel(
+    frame: &CellFrame,
+    chunk: &[Point3],
+    base: usize,
+    partition_bits: u32,
+) -> (Vec<CellMember>, Vec<u32>) {
+    let n_partitions = 1usize << partition_bits;
+    let mut records = Vec::with_capacity(chunk.len());
+    let mut counts = vec![0u32; n_partitions + 1];
+    for (i, p) in chunk.iter().enumerate() {
+        if !is_finite_point(p) {
+            continue;
+        }
+        // As CellFrame::key_and_position_of_member, with f64::floor instead of floor_i64: one
+        // instruction in the AVX2 build (which has SSE4.1's rounding), the same cells and
+        // positions (the floor of a finite value inside the frame is exact either way).
+        let t = [p.x * frame.inv_cell, p.y * frame.inv_cell, p.z * frame.inv_cell];
+        let c = t.map(f64::floor);
+        let key = frame.key([0, 1, 2].map(|a| c[a] as i64 - frame.base[a])) as u32;
+        let in_cell = [0, 1, 2].map(|a| (t[a] - c[a]) as f32);
+        counts[partition_of(key, partition_bits) + 1] += 1;
+        records.push(CellMember {
+            key,
+            index: (base + i) as u32,
+            in_cell,
+        });
+    }
+    for j in 1..=n_partitions {
+        counts[j] += counts[j - 1];
+    }
+    let starts = counts.clone();
+    let mut binned = vec![CellMember::default(); records.len()];
+    for m in records {
+        let at = &mut counts[partition_of(m.key, partition_bits)];
+        binned[*at as usize] = m;
+        *at += 1;
+    }
+    (binned, starts)
 }
 
 /// Scratch buffers of one task of [`map_cell_groups`], reused across its partitions.
