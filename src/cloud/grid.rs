@@ -1517,6 +1517,18 @@ mod tests {
         assert!(map_cell_groups(&dense, 0.0, |g| g.len()).is_none());
     }
 
+    /// The input indices of the points in the block of `reach` around cell `c`, ascending.
+    fn block_members(grid: &PointGrid, c: usize, reach: usize) -> Vec<u32> {
+        let mut ranges = Vec::new();
+        grid.cell_block(c, reach, &mut ranges);
+        let mut found: Vec<u32> = ranges
+            .iter()
+            .flat_map(|r| grid.slot_indices()[r.clone()].to_vec())
+            .collect();
+        found.sort_unstable();
+        found
+    }
+
     #[test]
     fn sliding_blocks_equal_looked_up_blocks() {
         let mut pts = random_points(4000, 8);
@@ -1538,14 +1550,8 @@ mod tests {
             assert_eq!(kind, lookup);
             // Reach 2 against the cells' coordinates (every point of the 5×5×5 block, no other).
             let coords = |p: &Point3| [p.x, p.y, p.z].map(|v| (v * (1.0 / cell)).floor() as i64);
-            let mut ranges = Vec::new();
             for c in (0..grid.num_cells()).step_by(37) {
-                grid.cell_block(c, 2, &mut ranges);
-                let mut found: Vec<u32> = ranges
-                    .iter()
-                    .flat_map(|r| grid.slot_indices()[r.clone()].to_vec())
-                    .collect();
-                found.sort_unstable();
+                let found = block_members(&grid, c, 2);
                 let centre = coords(&cloud[grid.slot_indices()[grid.cell_slots(c).start] as usize]);
                 let expected: Vec<u32> = (0..cloud.len() as u32)
                     .filter(|&j| {
@@ -1636,14 +1642,8 @@ mod tests {
     fn cell_blocks_cover_all_close_points() {
         let pts = random_points(1500, 4);
         let grid = PointGrid::new(&pts, 0.04).unwrap();
-        let mut ranges = Vec::new();
         for c in 0..grid.num_cells() {
-            grid.cell_block(c, 1, &mut ranges);
-            let mut found: Vec<u32> = ranges
-                .iter()
-                .flat_map(|r| grid.slot_indices()[r.clone()].to_vec())
-                .collect();
-            found.sort_unstable();
+            let found = block_members(&grid, c, 1);
             for s in grid.cell_slots(c) {
                 let i = grid.slot_indices()[s] as usize;
                 for j in 0..pts.len() {
