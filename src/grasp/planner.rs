@@ -101,6 +101,18 @@ struct FrontEnd {
     timings: StageTimings,
 }
 
+impl FrontEnd {
+    /// The table plane (when found or given) and the unit up direction (+z without a
+    /// segmentation or a usable up).
+    fn table_and_up(&self) -> (Option<Plane>, Vector3) {
+        let (table, up) = match &self.segmentation {
+            Some(seg) => (seg.table, seg.up),
+            None => (None, Vector3::z()),
+        };
+        (table, up.try_normalize(1e-12).unwrap_or_else(Vector3::z))
+    }
+}
+
 fn ms_since(t: Instant) -> f64 {
     t.elapsed().as_secs_f64() * 1e3
 }
@@ -254,11 +266,7 @@ impl GraspPlanner for PaperPlanner {
             check_inputs(s, gripper)?;
             let fe = front_end(cloud, s)?;
             let mut timings = fe.timings;
-            let (table, up) = match &fe.segmentation {
-                Some(seg) => (seg.table, seg.up),
-                None => (None, Vector3::z()),
-            };
-            let up = up.try_normalize(1e-12).unwrap_or_else(Vector3::z);
+            let (table, up) = fe.table_and_up();
 
             let t3 = Instant::now();
             let collision = &s.pose.collision;
@@ -408,11 +416,7 @@ impl GraspPlanner for CentroidAxisPlanner {
             check_inputs(s, gripper)?;
             let fe = front_end(cloud, s)?;
             let mut timings = fe.timings;
-            let (table, up) = match &fe.segmentation {
-                Some(seg) => (seg.table, seg.up),
-                None => (None, Vector3::z()),
-            };
-            let up = up.try_normalize(1e-12).unwrap_or_else(Vector3::z);
+            let (table, up) = fe.table_and_up();
             let collision = &s.pose.collision;
 
             let t3 = Instant::now();
