@@ -117,7 +117,13 @@ fn ms_since(t: Instant) -> f64 {
     t.elapsed().as_secs_f64() * 1e3
 }
 
-fn front_end(cloud: &PointCloud, settings: &PlannerSettings) -> Result<FrontEnd, PlanError> {
+/// What both planners do first: the inputs checked, then stages 1 and 2 and the objects' points.
+fn front_end(
+    cloud: &PointCloud,
+    settings: &PlannerSettings,
+    gripper: &GripperSpec,
+) -> Result<FrontEnd, PlanError> {
+    check_inputs(settings, gripper)?;
     let (pre, filter_ms, smooth_ms) = preprocess(cloud, &settings.filter, &settings.smooth);
     let mut timings = StageTimings {
         filter: filter_ms,
@@ -263,8 +269,7 @@ impl GraspPlanner for PaperPlanner {
         // pool and this thread woken again after it).
         rayon::scope(|_| {
             let s = &self.settings;
-            check_inputs(s, gripper)?;
-            let fe = front_end(cloud, s)?;
+            let fe = front_end(cloud, s, gripper)?;
             let mut timings = fe.timings;
             let (table, up) = fe.table_and_up();
 
@@ -413,8 +418,7 @@ impl GraspPlanner for CentroidAxisPlanner {
         // In the pool, as the paper's planner.
         rayon::scope(|_| {
             let s = &self.settings;
-            check_inputs(s, gripper)?;
-            let fe = front_end(cloud, s)?;
+            let fe = front_end(cloud, s, gripper)?;
             let mut timings = fe.timings;
             let (table, up) = fe.table_and_up();
             let collision = &s.pose.collision;
