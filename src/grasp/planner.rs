@@ -266,8 +266,9 @@ impl GraspPlanner for PaperPlanner {
         let start = Instant::now();
         // Inside rayon's current pool, so the serial parts run on a worker and each parallel loop
         // starts on the thread that reaches it (from outside, every loop would be handed to the
-        // pool and this thread woken again after it).
-        rayon::scope(|_| {
+        // pool and this thread woken again after it); the pool's other workers are kept looking
+        // for work meanwhile instead of parked between the loops (`pool::with_workers_awake`).
+        crate::pool::with_workers_awake(|| {
             let s = &self.settings;
             let fe = front_end(cloud, s, gripper)?;
             let mut timings = fe.timings;
@@ -416,7 +417,7 @@ impl GraspPlanner for CentroidAxisPlanner {
     fn plan(&self, cloud: &PointCloud, gripper: &GripperSpec) -> Result<GraspPlan, PlanError> {
         let start = Instant::now();
         // In the pool, as the paper's planner.
-        rayon::scope(|_| {
+        crate::pool::with_workers_awake(|| {
             let s = &self.settings;
             let fe = front_end(cloud, s, gripper)?;
             let mut timings = fe.timings;

@@ -1,0 +1,182 @@
+//! Running a short, many-loop computation on rayon's current pool without the pool's workers
+//! falling asleep between its loops.
+//!
+//! A plan is a chain of short parallel loops (chunks of grid cells, objects, centre shifts) with
+//! short serial steps between them. Rayon parks an idle worker after a few dozen rounds of
+//! looking for work, and the next loop must wake it (a futex call; on a virtual machine the idle
+//! virtual CPU must also be scheduled again by the host): on the real HAF cloud on two cores the
+//! second worker was parked and woken about 19 times per plan, tens of microseconds each, and a
+//! plan's time varied with how fast the host gave the CPU back. OpenMP pools (Open3D's) spin
+//! between parallel regions by default for the same reason.
+//!
+//! [`with_workers_awake`] keeps every other worker of the current pool looking for work (stealing
+//! and running the computation's jobs as soon as they appear) until the computation returns. The
+//! result does not depend on it: the jobs and their order of results are the same; only who
+//! runs them, and how soon, changes.
+
+use std::cell::Cell;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+
+thread_local! {
+    /// How many [`with_workers_awake`] bodies are in progress on this thread (nested ones count).
+    static BODIES_HERE: Cell<u32> = const { Cell::new(0) };
+}
+
+/// Runs `body` inside rayon's current pool (as `rayon::scope` does) while the pool's other
+/// workers, one keeper job each, spin looking for work instead of parking; they return when
+/// `body` has returned. With one thread, or outside any pool's reach, it is `rayon::scope` alone.
+///
+/// The keepers burn the other cores for the duration of `body`: meant for computations of
+/// milliseconds that are made of many parallel loops (a plan), not for long ones.
+pub fn with_workers_awake<R: Send>(body: impl FnOnce() -> R + Send) -> R {
+    let done = AtomicBool::new(false);
+    // Bit i set: worker i runs a keeper (at most one per worker; workers 64 and up get none).
+    let kept = AtomicU64::new(0);
+    rayon::scope(|s| {
+        for _ in 1..rayon::current_num_threads().min(64) {
+            s.spawn(|_| keep_looking(&done, &kept));
+        }
+        let _end = BodyInProgress::start(&done);
+        body()
+    })
+}
+
+/// Marks a body in progress on this thread; on drop (also when the body panics, so that the
+/// keepers stop and the scope can end) unmarks it and tells the keepers to stop.
+struct BodyInProgress<'a> {
+    done: &'a AtomicBool,
+}
+
+impl<'a> BodyInProgress<'a> {
+    fn start(done: &'a AtomicBool) -> Self {
+        BODIES_HERE.with(|n| n.set(n.get() + 1));
+        BodyInProgress { done }
+    }
+}
+
+impl Drop for BodyInProgress<'_> {
+    fn drop(&mut self) {
+        BODIES_HERE.with(|n| n.set(n.get() - 1));
+        self.done.store(true, Ordering::Release);
+    }
+}
+
+/// A keeper: runs other jobs of the pool, or spins, until `done`. Returns at once on a worker
+/// that already runs a keeper, and on a thread with a body in progress (its own body's thread,
+/// which would otherwise wait here for its own end; and any other: two bodies each under the
+/// other's keeper would wait for each other for ever).
+fn keep_looking(done: &AtomicBool, kept: &AtomicU64) {
+    let Some(me) = rayon::current_thread_index() else {
+        return;
+    };
+    if me >= 64 || BODIES_HERE.with(|n| n.get()) > 0 {
+        return;
+    }
+    let bit = 1u64 << me;
+    if kept.fetch_or(bit, Ordering::AcqRel) & bit != 0 {
+        return;
+    }
+    while !done.load(Ordering::Acquire) {
+        if rayon::yield_now() != Some(rayon::Yield::Executed) {
+            std::hint::spin_loop();
+        }
+    }
+    kept.fetch_and(!bit, Ordering::AcqRel);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rayon::prelude::*;
+    use std::sync::mpsc;
+    use std::time::Duration;
+
+    fn pool(threads: usize) -> rayon::ThreadPool {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+    }
+
+    /// Runs `f` on another thread and fails the test if it has not finished within a minute
+    /// (a keeper that never stops would hang the test instead of failing it).
+    fn within_a_minute<T: Send + 'static>(f: impl FnOnce() -> T + Send + 'static) -> T {
+        let (tx, rx) = mpsc::channel();
+        std::thread::spawn(move || {
+            let _ = tx.send(f());
+        });
+        rx.recv_timeout(Duration::from_secs(60))
+            .expect("with_workers_awake did not return within a minute")
+    }
+
+    fn work(n: u64) -> u64 {
+        (0..n).into_par_iter().map(|i| i * i % 7).sum()
+    }
+
+    #[test]
+    fn returns_the_body_result_on_any_pool_and_outside_one() {
+        let expected = work(100_000);
+        assert_eq!(with_workers_awake(|| work(100_000)), expected);
+        for threads in [1, 2, 3, 8] {
+            let got = within_a_minute(move || pool(threads).install(|| with_workers_awake(|| work(100_000))));
+            assert_eq!(got, expected, "{threads} threads");
+        }
+    }
+
+    #[test]
+    fn keepers_stop_and_leave_no_marks() {
+        within_a_minute(|| {
+            pool(4).install(|| {
+                for _ in 0..20 {
+                    assert_eq!(with_workers_awake(|| work(10_000)), work(10_000));
+                }
+                // Every worker is free again: a job on each of them finishes.
+                let seen: Vec<usize> = rayon::broadcast(|ctx| {
+                    assert_eq!(BODIES_HERE.with(|n| n.get()), 0);
+                    ctx.index()
+                });
+                assert_eq!(seen, vec![0, 1, 2, 3]);
+            })
+        });
+    }
+
+    #[test]
+    fn nested_and_concurrent_bodies_finish() {
+        // Bodies running side by side on every worker, each with nested parallel loops and a
+        // nested body: none waits for ever for another's keepers (a stress test: such a wait
+        // needs two workers to steal each other's keepers at the wrong moment).
+        for (threads, bodies) in [(2, 1000u64), (4, 400)] {
+            let sums = within_a_minute(move || {
+                pool(threads).install(|| {
+                    (0..bodies)
+                        .into_par_iter()
+                        .map(|i| with_workers_awake(|| work(2_000 + i) + with_workers_awake(|| work(500))))
+                        .collect::<Vec<_>>()
+                })
+            });
+            let expected: Vec<u64> = (0..bodies).map(|i| work(2_000 + i) + work(500)).collect();
+            assert_eq!(sums, expected, "{threads} threads");
+        }
+    }
+
+    #[test]
+    fn a_panicking_body_stops_its_keepers_and_the_panic_reaches_the_caller() {
+        let outcome = within_a_minute(|| {
+            pool(3).install(|| {
+                std::panic::catch_unwind(|| {
+                    with_workers_awake(|| {
+                        work(1_000);
+                        panic!("body failed");
+                    })
+                })
+                .is_err()
+            })
+        });
+        assert!(outcome, "the panic propagates");
+        // The pool still works afterwards.
+        assert_eq!(
+            within_a_minute(|| pool(3).install(|| with_workers_awake(|| work(1_000)))),
+            work(1_000)
+        );
+    }
+}
