@@ -270,7 +270,7 @@ impl SortedCells {
 
 /// Stable LSD radix sort of `values` by bits `lo_bit .. lo_bit + n_bits` (digits of at most 12
 /// bits, as few passes as that allows; passes whose digit is the same for every value are skipped).
-fn radix_sort(values: &mut Vec<u64>, lo_bit: u32, n_bits: u32) {
+pub(crate) fn radix_sort(values: &mut Vec<u64>, lo_bit: u32, n_bits: u32) {
     radix_sort_by_key(values, |&v| v >> lo_bit, n_bits);
 }
 

@@ -455,7 +455,9 @@ pub struct ObstacleSet {
     points: Vec<Point3>,
     labels: Vec<u32>,
     cell_m: f64,
-    cells: HashMap<[i32; 3], (u32, u32)>,
+    /// Occupied grid cells → their run of `points`. Hashed with foldhash (a fixed seed) rather
+    /// than the standard SipHash: the sweep looks cells up for every hand pose it checks.
+    cells: HashMap<[i32; 3], (u32, u32), foldhash::fast::FixedState>,
 }
 
 fn cell_of(p: &Point3, cell: f64) -> [i32; 3] {
@@ -487,7 +489,10 @@ pub fn voxel_downsample(points: &[Point3], voxel_m: f64) -> Vec<Point3> {
         .filter(|(_, p)| p.coords.iter().all(|v| v.is_finite()))
         .map(|(i, p)| (cell_of(p, voxel_m), i as u32))
         .collect();
-    keyed.sort_unstable();
+    match cell_order(&keyed, |k| k.0) {
+        Some(order) => keyed = order.into_iter().map(|j| keyed[j as usize]).collect(),
+        None => keyed.sort_unstable(),
+    }
     keyed
         .chunk_by(|a, b| a.0 == b.0)
         .map(|group| {
@@ -497,6 +502,48 @@ pub fn voxel_downsample(points: &[Point3], voxel_m: f64) -> Vec<Point3> {
             Point3::from(sum / group.len() as f64)
         })
         .collect()
+}
+
+/// The positions of `items` in the order of their cells (lexicographic in x, then y, then z), ties
+/// in position order: the order of a stable sort by `cell_of_item`. Computed as a radix sort of
+/// the cells, relative to the smallest, packed with the position into one `u64` (a few passes
+/// over the items instead of comparisons of three coordinates). `None` when the cells' extent and
+/// the positions need more than 64 bits.
+fn cell_order<T>(items: &[T], cell_of_item: impl Fn(&T) -> [i32; 3]) -> Option<Vec<u32>> {
+    let n = u32::try_from(items.len()).ok()?;
+    if n == 0 {
+        return Some(Vec::new());
+    }
+    let (mut lo, mut hi) = ([i32::MAX; 3], [i32::MIN; 3]);
+    for c in items.iter().map(&cell_of_item) {
+        for a in 0..3 {
+            lo[a] = lo[a].min(c[a]);
+            hi[a] = hi[a].max(c[a]);
+        }
+    }
+    // Bits of each axis's span and of the positions (at least one, so the shifts stay in range).
+    let bits = |span: u64| (64 - span.leading_zeros()).max(1);
+    let axis_bits: [u32; 3] = std::array::from_fn(|a| bits(hi[a].abs_diff(lo[a]) as u64));
+    let index_bits = bits(n as u64);
+    let key_bits: u32 = axis_bits.iter().sum();
+    if key_bits + index_bits > 64 {
+        return None;
+    }
+    let (shift_y, shift_x) = (axis_bits[2], axis_bits[2] + axis_bits[1]);
+    let mut packed: Vec<u64> = items
+        .iter()
+        .enumerate()
+        .map(|(i, t)| {
+            let c = cell_of_item(t);
+            let rel = |a: usize| c[a].abs_diff(lo[a]) as u64;
+            let key = rel(0) << shift_x | rel(1) << shift_y | rel(2);
+            key << index_bits | i as u64
+        })
+        .collect();
+    // Built in position order and sorted stably by the key bits alone: ties stay in that order.
+    crate::cloud::grid::radix_sort(&mut packed, index_bits, key_bits);
+    let mask = (1u64 << index_bits) - 1;
+    Some(packed.into_iter().map(|v| (v & mask) as u32).collect())
 }
 
 impl ObstacleSet {
@@ -526,8 +573,11 @@ impl ObstacleSet {
                     .map(move |p| (cell_of(&p, cell_m), p, label))
             })
             .collect();
-        tagged.sort_by_key(|t| t.0);
-        let mut cells = HashMap::new();
+        match cell_order(&tagged, |t| t.0) {
+            Some(order) => tagged = order.into_iter().map(|j| tagged[j as usize]).collect(),
+            None => tagged.sort_by_key(|t| t.0),
+        }
+        let mut cells = HashMap::default();
         let mut start = 0usize;
         for i in 1..=tagged.len() {
             if i == tagged.len() || tagged[i].0 != tagged[start].0 {
@@ -896,6 +946,31 @@ mod tests {
         assert_eq!(floor_i32(f64::NAN), 0);
         assert_eq!(floor_i32(1e300), i32::MAX);
         assert_eq!(floor_i32(f64::NEG_INFINITY), i32::MIN);
+    }
+
+    #[test]
+    fn cell_order_is_a_stable_sort_by_cell() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        for spread in [1, 3, 40, 50_000] {
+            // Many ties (small spreads) and negative cells; the payload tells ties apart.
+            let items: Vec<([i32; 3], usize)> = (0..2000)
+                .map(|i| ([0, 1, 2].map(|_| rng.random_range(-spread..=spread)), i))
+                .collect();
+            let mut expected = items.clone();
+            expected.sort_by_key(|t| t.0);
+            let order = cell_order(&items, |t| t.0).expect("fits 64 bits");
+            let got: Vec<([i32; 3], usize)> = order.iter().map(|&j| items[j as usize]).collect();
+            assert_eq!(got, expected, "spread {spread}");
+        }
+        assert_eq!(
+            cell_order(&Vec::<([i32; 3], ())>::new(), |t| t.0),
+            Some(Vec::new())
+        );
+        assert_eq!(cell_order(&[([5, -7, 9], ())], |t| t.0), Some(vec![0]));
+        // The whole i32 range on every axis does not fit one u64: the caller sorts instead.
+        let wide = [([i32::MIN; 3], ()), ([i32::MAX; 3], ())];
+        assert_eq!(cell_order(&wide, |t| t.0), None);
     }
 
     #[test]
