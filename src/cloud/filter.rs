@@ -226,26 +226,28 @@ const SOR_CAP_CELLS: usize = 2;
 /// on rayon's current pool, chunks of cells in parallel; the result does not depend on the thread
 /// count.
 fn mean_knn_distances(points: &[Point3], grid: &PointGrid, k: usize, cap_cells: usize) -> Vec<f64> {
-    let mut out = vec![f64::NAN; points.len()];
-    let idx = grid.slot_indices();
     // Cells are independent: chunks of cells run in parallel, each writing the values of its own
-    // slots (contiguous, in slot order), so the result does not depend on the thread count.
-    let per_slot: Vec<Vec<f64>> = grid
-        .cell_chunks(POINTS_PER_TASK)
-        .into_par_iter()
-        .map(|cells| {
-            let mut scratch = KnnScratch::new();
-            let slots = grid.cell_slots(cells.start).start..grid.cell_slots(cells.end - 1).end;
-            let mut values = Vec::with_capacity(slots.len());
-            grid.for_each_block(cells, |c, block| {
-                knn_means_of_cell(grid, c, block, k, cap_cells, &mut scratch, &mut values);
-            });
-            values
-        })
-        .collect();
-    for (s, v) in per_slot.into_iter().flatten().enumerate() {
-        out[idx[s] as usize] = v;
+    // slots (contiguous, in slot order) into its own part of `per_slot`, so the result does not
+    // depend on the thread count.
+    let mut per_slot = vec![f64::NAN; grid.len()];
+    let mut parts = Vec::new();
+    let mut rest = per_slot.as_mut_slice();
+    for cells in grid.cell_chunks(POINTS_PER_TASK) {
+        let n_slots = grid.cell_slots(cells.end - 1).end - grid.cell_slots(cells.start).start;
+        let (part, tail) = rest.split_at_mut(n_slots);
+        parts.push((cells, part));
+        rest = tail;
     }
+    parts.into_par_iter().for_each(|(cells, part)| {
+        let mut scratch = KnnScratch::new();
+        let mut values = Vec::with_capacity(part.len());
+        grid.for_each_block(cells, |c, block| {
+            knn_means_of_cell(grid, c, block, k, cap_cells, &mut scratch, &mut values);
+        });
+        part.copy_from_slice(&values);
+    });
+    let mut out = vec![f64::NAN; points.len()];
+    grid.scatter_to_input(&mut out, |s| per_slot[s]);
     out
 }
 

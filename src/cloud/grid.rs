@@ -270,8 +270,82 @@ impl SortedCells {
 
 /// Stable LSD radix sort of `values` by bits `lo_bit .. lo_bit + n_bits` (digits of at most 12
 /// bits, as few passes as that allows; passes whose digit is the same for every value are skipped).
+/// Large inputs are sorted by chunks in parallel on rayon's current pool ([`par_radix_sort`]); a
+/// stable sort has one result, so it does not depend on the thread count.
 pub(crate) fn radix_sort(values: &mut Vec<u64>, lo_bit: u32, n_bits: u32) {
-    radix_sort_by_key(values, |&v| v >> lo_bit, n_bits);
+    if values.len() >= 2 * RADIX_CHUNK && rayon::current_num_threads() > 1 {
+        par_radix_sort(values, lo_bit, n_bits);
+    } else {
+        radix_sort_by_key(values, |&v| v >> lo_bit, n_bits);
+    }
+}
+
+/// Values per parallel task of [`par_radix_sort`].
+const RADIX_CHUNK: usize = 16_384;
+
+/// [`radix_sort`] in parallel: per pass, each chunk of [`RADIX_CHUNK`] values counts its digits,
+/// the counts give each chunk's place in every bucket (buckets in order, chunks in order within
+/// a bucket, so equal digits keep their order), and the chunks scatter their values there side by
+/// side.
+fn par_radix_sort(values: &mut Vec<u64>, lo_bit: u32, n_bits: u32) {
+    let n = values.len();
+    if n < 2 || n_bits == 0 {
+        return;
+    }
+    let passes = n_bits.div_ceil(12);
+    let digit = n_bits.div_ceil(passes);
+    let buckets = 1usize << digit;
+    let mask = (buckets - 1) as u64;
+    let mut tmp = vec![0u64; n];
+    for p in 0..passes {
+        let shift = lo_bit + p * digit;
+        let bucket = |v: u64| ((v >> shift) & mask) as usize;
+        let counts: Vec<Vec<u32>> = values
+            .par_chunks(RADIX_CHUNK)
+            .map(|chunk| {
+                let mut h = vec![0u32; buckets];
+                for &v in chunk {
+                    h[bucket(v)] += 1;
+                }
+                h
+            })
+            .collect();
+        // Where each chunk's values of each bucket go (buckets in order, chunks in order within
+        // a bucket); a pass whose digit is the same for every value changes nothing: skipped.
+        let mut starts = vec![vec![0u32; buckets]; counts.len()];
+        let mut at = 0u32;
+        let mut same_digit = false;
+        for b in 0..buckets {
+            let before = at;
+            for (c, h) in counts.iter().enumerate() {
+                starts[c][b] = at;
+                at += h[b];
+            }
+            same_digit |= (at - before) as usize == n;
+        }
+        if same_digit {
+            continue;
+        }
+        let target = SharedTarget(tmp.as_mut_ptr());
+        let target = &target;
+        values
+            .par_chunks(RADIX_CHUNK)
+            .zip(starts.into_par_iter())
+            .for_each(|(chunk, mut next)| {
+                for &v in chunk {
+                    let slot = &mut next[bucket(v)];
+                    let i = *slot as usize;
+                    assert!(i < n, "radix sort: a place beyond the values");
+                    // SAFETY: `i < n` (checked) and the places of all chunks and buckets are
+                    // disjoint runs that together cover 0..n once (from the counts of these very
+                    // values), so no two writes touch the same element of `tmp`, which is not
+                    // otherwise used until the loop ends.
+                    unsafe { *target.at(i) = v };
+                    *slot += 1;
+                }
+            });
+        std::mem::swap(values, &mut tmp);
+    }
 }
 
 /// Stable LSD radix sort of `values` by the low `n_bits` bits of `key` (digits of at most 12
@@ -602,6 +676,23 @@ enum Lookup {
     Hash { table: Vec<(u64, u32)>, shift: u32 },
 }
 
+/// `out`'s elements for writes from several tasks at distinct places (see
+/// [`PointGrid::scatter_to_input`]).
+struct SharedTarget<T>(*mut T);
+
+// SAFETY: only used to write distinct elements of one `&mut [T]` from several threads, which is
+// sound for `T: Send` (each element is handed to exactly one thread).
+unsafe impl<T: Send> Sync for SharedTarget<T> {}
+
+impl<T> SharedTarget<T> {
+    /// Pointer to element `i` (a method, so closures capture the whole wrapper, not its field).
+    #[inline]
+    fn at(&self, i: usize) -> *mut T {
+        // SAFETY: callers pass an index within the slice (checked by `scatter_to_input`).
+        unsafe { self.0.add(i) }
+    }
+}
+
 /// A uniform grid over the finite points of a slice (see the module docs).
 #[derive(Debug, Clone)]
 pub struct PointGrid {
@@ -609,6 +700,8 @@ pub struct PointGrid {
     cell_m: f64,
     cell_keys: Vec<u64>,
     cell_start: Vec<u32>,
+    /// Length of the input slice (every slot index is below it).
+    input_len: usize,
     slot_index: Vec<u32>,
     slot_pos: Vec<[f64; 3]>,
     origin: [f64; 3],
@@ -631,6 +724,7 @@ impl PointGrid {
             cell_m,
             cell_keys: Vec::new(),
             cell_start: vec![0],
+            input_len: points.len(),
             slot_index: Vec::new(),
             slot_pos: Vec::new(),
             origin: [0.0; 3],
@@ -644,17 +738,18 @@ impl PointGrid {
         };
         let sorted = SortedCells::build(points, &frame);
         let m = sorted.len();
-        let mut cell_keys = Vec::new();
-        let mut cell_start = Vec::new();
-        let mut current = u64::MAX;
-        for i in 0..m {
-            let key = sorted.get(i).0;
-            if key != current {
-                cell_keys.push(key);
-                cell_start.push(i as u32);
-                current = key;
-            }
-        }
+        // Each cell's run starts where the key changes: found in parallel (rayon keeps the order).
+        let mut cell_start: Vec<u32> = (0..m)
+            .into_par_iter()
+            .with_min_len(GATHER_PER_TASK)
+            .filter(|&i| i == 0 || sorted.get(i).0 != sorted.get(i - 1).0)
+            .map(|i| i as u32)
+            .collect();
+        let cell_keys: Vec<u64> = cell_start
+            .par_iter()
+            .with_min_len(GATHER_PER_TASK)
+            .map(|&i| sorted.get(i as usize).0)
+            .collect();
         cell_start.push(m as u32);
         // The gathers in parallel (rayon keeps the order).
         let slot_index: Vec<u32> = (0..m)
@@ -698,6 +793,7 @@ impl PointGrid {
             cell_m,
             cell_keys,
             cell_start,
+            input_len: points.len(),
             slot_index,
             slot_pos,
             origin,
@@ -809,6 +905,38 @@ impl PointGrid {
     /// Index into the input slice of the point in each slot.
     pub fn slot_indices(&self) -> &[u32] {
         &self.slot_index
+    }
+
+    /// Writes `value(s)` to `out[slot_indices()[s]]` for every slot `s`, chunks of slots in
+    /// parallel (each input point has at most one slot, so the writes never meet); the other
+    /// entries of `out` are left as they are.
+    ///
+    /// # Panics
+    /// When `out` is shorter than the input the grid was built on.
+    pub fn scatter_to_input<T: Send>(&self, out: &mut [T], value: impl Fn(usize) -> T + Sync) {
+        assert!(
+            out.len() >= self.input_len,
+            "scatter_to_input: `out` holds {} values, the grid's input {}",
+            out.len(),
+            self.input_len
+        );
+        let target = SharedTarget(out.as_mut_ptr());
+        let target = &target;
+        self.slot_index
+            .par_chunks(GATHER_PER_TASK)
+            .enumerate()
+            .for_each(|(chunk, indices)| {
+                let first = chunk * GATHER_PER_TASK;
+                for (k, &i) in indices.iter().enumerate() {
+                    // SAFETY: every index is below the input's length, so below `out.len()`
+                    // (checked above), and the slot
+                    // indices are distinct (each finite input point is put in exactly one slot
+                    // when the grid is built, and they never change), so no two writes, in this
+                    // task or another, touch the same element while `out` is borrowed mutably.
+                    // The old value is dropped in place, as an assignment would.
+                    unsafe { *target.at(i as usize) = value(first + k) };
+                }
+            });
     }
 
     /// Finds an occupied cell by relative coordinates.
@@ -1584,6 +1712,56 @@ mod tests {
         expected.sort_by_key(|x| (x >> 13, x & 0x1fff));
         radix_sort(&mut v, 13, 16);
         assert_eq!(v, expected);
+    }
+
+    #[test]
+    fn parallel_radix_sort_equals_the_serial_one() {
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        // Key widths of one and two passes, one with a constant high digit (a skipped pass), and
+        // lengths around the chunk size; the low 20 bits tell equal keys apart (stability).
+        for (n, key_bits, key_range) in [
+            (100_000usize, 20u32, 1u64 << 20),
+            (2 * RADIX_CHUNK + 1, 12, 4096),
+            (70_001, 24, 3000),
+            (40_000, 31, 1 << 31),
+        ] {
+            let values: Vec<u64> = (0..n as u64)
+                .map(|i| (rng.random_range(0..key_range) << 20) | i)
+                .collect();
+            let mut serial = values.clone();
+            radix_sort_by_key(&mut serial, |&v| v >> 20, key_bits);
+            let mut expected = values.clone();
+            expected.sort_by_key(|&v| v >> 20);
+            assert_eq!(serial, expected, "serial, {n} values, {key_bits} bits");
+            for threads in [2, 3] {
+                let mut parallel = values.clone();
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .build()
+                    .unwrap()
+                    .install(|| radix_sort(&mut parallel, 20, key_bits));
+                assert_eq!(
+                    parallel, expected,
+                    "{threads} threads, {n} values, {key_bits} bits"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn scatter_to_input_writes_each_point_at_its_index() {
+        let mut pts = random_points(30_000, 9);
+        pts[17] = Point3::new(f64::NAN, 0.0, 0.0);
+        let grid = PointGrid::new(&pts, 0.02).unwrap();
+        let mut out = vec![usize::MAX; pts.len() + 3];
+        grid.scatter_to_input(&mut out, |s| s);
+        for (s, &i) in grid.slot_indices().iter().enumerate() {
+            assert_eq!(out[i as usize], s);
+        }
+        assert_eq!(out[17], usize::MAX, "a non-finite point has no slot");
+        assert!(out[pts.len()..].iter().all(|&v| v == usize::MAX));
+        let result = std::panic::catch_unwind(|| grid.scatter_to_input(&mut [0usize; 10], |s| s));
+        assert!(result.is_err(), "a short output is refused");
     }
 
     #[test]

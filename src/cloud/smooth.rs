@@ -145,9 +145,7 @@ pub fn mls_smooth_with_normals(
     });
     // Each input point's slot (u32::MAX: none, a non-finite point), then the outputs in parallel.
     let mut slot_of = vec![u32::MAX; points.len()];
-    for (s_q, &i) in grid.slot_indices().iter().enumerate() {
-        slot_of[i as usize] = s_q as u32;
-    }
+    grid.scatter_to_input(&mut slot_of, |s_q| s_q as u32);
     let (out_pts, out_nrm): (Vec<Point3>, Vec<Vector3>) = points
         .par_iter()
         .zip(&slot_of)

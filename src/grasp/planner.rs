@@ -130,12 +130,7 @@ fn front_end(
         smooth: smooth_ms,
         ..Default::default()
     };
-    let finite = pre
-        .points
-        .iter()
-        .filter(|p| p.coords.iter().all(|v| v.is_finite()))
-        .count();
-    if finite == 0 {
+    if !pre.points.iter().any(|p| p.coords.iter().all(|v| v.is_finite())) {
         return Ok(FrontEnd {
             cloud: pre,
             segmentation: None,

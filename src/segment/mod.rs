@@ -220,6 +220,8 @@ pub fn segment(cloud: &PointCloud, settings: &SegmentSettings) -> Result<Segment
         .and_then(|u| u.try_normalize(1e-12))
         .filter(|u| u.iter().all(|x| x.is_finite()));
     let finite: Vec<usize> = (0..points.len())
+        .into_par_iter()
+        .with_min_len(8192)
         .filter(|&i| is_finite_point(&points[i]))
         .collect();
 
