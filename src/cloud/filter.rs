@@ -371,7 +371,7 @@ fn smallest_sorted<const N: usize>(values: &[f32]) -> [f32; N] {
 pub fn filter(cloud: &PointCloud, settings: &FilterSettings) -> Vec<usize> {
     let points = &cloud.points;
     let voxel = settings.voxel_size_m > 0.0 && settings.voxel_size_m.is_finite();
-    let subset = |kept: &[usize]| -> Vec<Point3> { kept.iter().map(|&i| points[i]).collect() };
+    let subset = |kept: &[usize]| -> Vec<Point3> { crate::cloud::point_cloud::gather(points, kept) };
     let mut kept: Vec<usize> = match &settings.crop {
         Some(aabb) => crop_indices(points, aabb),
         // The voxel filter drops non-finite points itself: no separate pass over the cloud.

@@ -1,6 +1,7 @@
 //! The point cloud passed between stages: plain data, no behaviour beyond bookkeeping.
 
 use crate::math::{Point3, Vector3};
+use rayon::prelude::*;
 
 /// Which sensor produced a point (for fused clouds).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
@@ -39,6 +40,19 @@ pub struct PointCloud {
     pub viewpoint: Option<Point3>,
 }
 
+/// `values[i]` for every `i` of `indices`, in that order (parallel over chunks of indices on
+/// rayon's current pool for long selections).
+///
+/// # Panics
+/// When an index is out of range.
+pub(crate) fn gather<T: Copy + Send + Sync>(values: &[T], indices: &[usize]) -> Vec<T> {
+    indices
+        .par_iter()
+        .with_min_len(8192)
+        .map(|&i| values[i])
+        .collect()
+}
+
 impl PointCloud {
     /// An unorganised cloud of bare points.
     pub fn from_points(points: Vec<Point3>) -> Self {
@@ -69,22 +83,13 @@ impl PointCloud {
     /// The sub-cloud of the given indices (attributes follow; the result is unorganised).
     /// Indices out of range are a programming error and panic.
     pub fn select(&self, indices: &[usize]) -> PointCloud {
-        let points: Vec<Point3> = indices.iter().map(|&i| self.points[i]).collect();
+        let points: Vec<Point3> = gather(&self.points, indices);
         let n = points.len();
         PointCloud {
             points,
-            colors: self
-                .colors
-                .as_ref()
-                .map(|c| indices.iter().map(|&i| c[i]).collect()),
-            normals: self
-                .normals
-                .as_ref()
-                .map(|c| indices.iter().map(|&i| c[i]).collect()),
-            sources: self
-                .sources
-                .as_ref()
-                .map(|c| indices.iter().map(|&i| c[i]).collect()),
+            colors: self.colors.as_ref().map(|c| gather(c, indices)),
+            normals: self.normals.as_ref().map(|c| gather(c, indices)),
+            sources: self.sources.as_ref().map(|c| gather(c, indices)),
             width: n,
             height: 1,
             viewpoint: self.viewpoint,

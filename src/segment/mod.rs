@@ -260,7 +260,7 @@ pub fn segment(cloud: &PointCloud, settings: &SegmentSettings) -> Result<Segment
     let table_ms = ms_since(start);
 
     let mesh_start = Instant::now();
-    let cand_points: Vec<Point3> = candidates.iter().map(|&i| points[i]).collect();
+    let cand_points: Vec<Point3> = crate::cloud::point_cloud::gather(points, &candidates);
     let projection = view_projection(&cand_points, viewpoint, Some(up));
     // The table's region in the top view (for the last step) does not depend on the mesh: it is
     // computed beside it, on a thread the mesh leaves idle.
@@ -280,7 +280,11 @@ pub fn segment(cloud: &PointCloud, settings: &SegmentSettings) -> Result<Segment
     let mut components = merge_close_components(&cand_points, components, small, settings.max_edge_m);
     if let Some(t) = &table {
         let view = TopView::new(*t);
-        let xy: Vec<[f64; 2]> = cand_points.iter().map(|p| view.xy(p)).collect();
+        let xy: Vec<[f64; 2]> = cand_points
+            .par_iter()
+            .with_min_len(8192)
+            .map(|p| view.xy(p))
+            .collect();
         components = merge_stacked(
             &xy,
             components,
@@ -345,13 +349,18 @@ fn objects_on_table(
     settings: &SegmentSettings,
 ) -> Vec<usize> {
     let view = TopView::new(*table);
+    // Point by point, so in parallel (rayon keeps the order).
     let above: Vec<usize> = finite
-        .iter()
+        .par_iter()
+        .with_min_len(8192)
         .copied()
         .filter(|&i| view.height(&points[i]) > settings.table_margin_m)
         .collect();
-    let xy: Vec<[f64; 2]> = above.iter().map(|&i| view.xy(&points[i])).collect();
-    let height: Vec<f64> = above.iter().map(|&i| view.height(&points[i])).collect();
+    let (xy, height): (Vec<[f64; 2]>, Vec<f64>) = above
+        .par_iter()
+        .with_min_len(8192)
+        .map(|&i| (view.xy(&points[i]), view.height(&points[i])))
+        .unzip();
     let keep = supported_by_higher(&xy, &height, settings.support_height_m, settings.support_radius_m);
     above
         .into_iter()
@@ -503,15 +512,15 @@ fn detect_table(
             pool.retain(|i| inliers.binary_search(i).is_err());
             continue;
         }
-        let (mut above, mut below) = (0usize, 0usize);
-        for &i in finite {
-            let d = plane.signed_distance(&points[i]);
-            if d > margin {
-                above += 1;
-            } else if d < -margin {
-                below += 1;
-            }
-        }
+        // Counts: exact in any order, so in parallel.
+        let (above, below) = finite
+            .par_iter()
+            .with_min_len(8192)
+            .map(|&i| {
+                let d = plane.signed_distance(&points[i]);
+                ((d > margin) as usize, (d < -margin) as usize)
+            })
+            .reduce(|| (0, 0), |a, b| (a.0 + b.0, a.1 + b.1));
         // The side that must hold (almost) all off-plane points: the viewpoint's, else the up
         // hint's, else the majority side.
         let up_side = match (viewpoint, up_hint) {

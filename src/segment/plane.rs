@@ -193,7 +193,8 @@ pub fn fit_plane_ransac_subset(
         return None;
     }
     let pool: Vec<usize> = indices
-        .iter()
+        .par_iter()
+        .with_min_len(8192)
         .copied()
         .filter(|&i| i < points.len() && is_finite_point(&points[i]))
         .collect();
