@@ -413,7 +413,7 @@ fn merge_close_components(
         }
     }
     let members: Vec<usize> = components.iter().flatten().copied().collect();
-    let member_points: Vec<Point3> = members.iter().map(|&i| points[i]).collect();
+    let member_points: Vec<Point3> = crate::cloud::point_cloud::gather(points, &members);
     let Some(grid) = crate::cloud::grid::PointGrid::new(&member_points, max_edge_m) else {
         return components;
     };
@@ -424,7 +424,8 @@ fn merge_close_components(
     let pos = grid.slot_positions();
     let comp_of_slot: Vec<u32> = grid
         .slot_indices()
-        .iter()
+        .par_iter()
+        .with_min_len(8192)
         .map(|&m| label[members[m as usize]] as u32)
         .collect();
     let is_small: Vec<bool> = components.iter().map(|c| c.len() < small_limit).collect();
