@@ -15,7 +15,8 @@
 //! runs them, and how soon, changes.
 
 use std::cell::Cell;
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::OnceLock;
+use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
 
 thread_local! {
     /// How many [`with_workers_awake`] bodies are in progress on this thread (nested ones count).
@@ -39,6 +40,43 @@ pub fn with_workers_awake<R: Send>(body: impl FnOnce() -> R + Send) -> R {
         let _end = BodyInProgress::start(&done);
         body()
     })
+}
+
+/// `f(i)` for every `i` in `0..costs.len()`, on rayon's current pool, items started costliest
+/// first (`costs[i]`: any estimate of item `i`'s work; ties in index order) by whichever worker is
+/// free; the results in index order.
+///
+/// For a few items of very different sizes (the mesh's point groups, the objects of a scene):
+/// rayon's `par_iter` hands each worker a contiguous half of the items, so the largest item may
+/// start last on one worker while the other has run out; taking the items from one shared list,
+/// largest first, is the classic longest-processing-time rule (within 4/3 of the best schedule).
+/// The results do not depend on which worker ran which item.
+pub fn map_costliest_first<T: Send + Sync>(costs: &[usize], f: impl Fn(usize) -> T + Sync) -> Vec<T> {
+    let n = costs.len();
+    let mut order: Vec<usize> = (0..n).collect();
+    order.sort_by_key(|&i| std::cmp::Reverse(costs[i]));
+    let next = AtomicUsize::new(0);
+    let results: Vec<OnceLock<T>> = (0..n).map(|_| OnceLock::new()).collect();
+    let drain = || {
+        loop {
+            let k = next.fetch_add(1, Ordering::Relaxed);
+            let Some(&i) = order.get(k) else {
+                break;
+            };
+            // Each index is taken once, so its cell is empty here.
+            let _ = results[i].set(f(i));
+        }
+    };
+    rayon::scope(|s| {
+        for _ in 1..rayon::current_num_threads().min(n) {
+            s.spawn(|_| drain());
+        }
+        drain();
+    });
+    results
+        .into_iter()
+        .map(|r| r.into_inner().expect("every item was taken by a worker"))
+        .collect()
 }
 
 /// Marks a body in progress on this thread; on drop (also when the body panics, so that the
@@ -157,6 +195,44 @@ mod tests {
             let expected: Vec<u64> = (0..bodies).map(|i| work(2_000 + i) + work(500)).collect();
             assert_eq!(sums, expected, "{threads} threads");
         }
+    }
+
+    #[test]
+    fn costliest_first_returns_every_result_in_index_order() {
+        let costs = [5usize, 0, 900, 5, 17, 900, 1, 3, 250, 0, 42];
+        let expected: Vec<u64> = (0..costs.len())
+            .map(|i| work(1_000 + 100 * i as u64) + i as u64)
+            .collect();
+        for threads in [1, 2, 4, 16] {
+            let got = within_a_minute(move || {
+                pool(threads).install(|| {
+                    with_workers_awake(|| {
+                        map_costliest_first(&costs, |i| work(1_000 + 100 * i as u64) + i as u64)
+                    })
+                })
+            });
+            assert_eq!(got, expected, "{threads} threads");
+        }
+        assert!(map_costliest_first(&[], |i| i).is_empty());
+        // Outside any pool, and with every cost the same.
+        assert_eq!(
+            map_costliest_first(&[1; 7], |i| i * i),
+            vec![0, 1, 4, 9, 16, 25, 36]
+        );
+    }
+
+    #[test]
+    fn costliest_first_starts_the_largest_item_first() {
+        // On one thread the items run one after another, in the order taken.
+        let taken = std::sync::Mutex::new(Vec::new());
+        pool(1).install(|| {
+            map_costliest_first(&[3, 10, 3, 7], |i| taken.lock().unwrap().push(i));
+        });
+        assert_eq!(
+            taken.into_inner().unwrap(),
+            vec![1, 3, 0, 2],
+            "largest first, ties in index order"
+        );
     }
 
     #[test]

@@ -17,9 +17,9 @@ use crate::grasp::plan::{Grasp, GraspPlan, InfeasibleReason, ObjectPlan, PlaneRe
 use crate::grasp::points::{GraspPoints, ObjectSlabs, PointsSettings, table_aligned_bbox};
 use crate::grasp::pose::{AxisFrame, PoseSettings, SweepResult, sweep};
 use crate::math::{Iso3, Matrix3, Point3, Vector2, Vector3, any_orthogonal};
+use crate::pool::map_costliest_first;
 use crate::segment::plane::Plane;
 use crate::segment::{SegmentError, SegmentSettings, Segmentation, segment};
-use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 use std::time::Instant;
@@ -273,7 +273,9 @@ impl GraspPlanner for PaperPlanner {
             let collision = &s.pose.collision;
             // The scene's obstacle set is built while the objects' boxes, top planes and height
             // orders are computed (they need no obstacles); then the slabs and gripper checks.
-            // Objects in parallel (rayon's current pool); results are collected in object order.
+            // Objects in parallel (rayon's current pool), the largest started first; results are
+            // collected in object order.
+            let sizes: Vec<usize> = fe.objects.iter().map(Vec::len).collect();
             let (obstacles, slabs) = rayon::join(
                 || {
                     ObstacleSet::new(
@@ -285,50 +287,48 @@ impl GraspPlanner for PaperPlanner {
                     )
                 },
                 || {
-                    fe.objects
-                        .par_iter()
-                        .map(|pts| ObjectSlabs::new(pts, &up, table.as_ref(), &s.points))
-                        .collect::<Vec<_>>()
+                    map_costliest_first(&sizes, |j| {
+                        ObjectSlabs::new(&fe.objects[j], &up, table.as_ref(), &s.points)
+                    })
                 },
             );
-            let points: Vec<GraspPoints> = slabs
-                .into_par_iter()
-                .enumerate()
-                .map(|(j, slabs)| match slabs {
-                    Ok(slabs) => slabs.grasp_points(
-                        table.as_ref(),
-                        gripper,
-                        &s.points,
-                        collision,
-                        &obstacles,
-                        Some(j as u32),
-                    ),
-                    Err(degenerate) => *degenerate,
-                })
-                .collect();
+            let points: Vec<GraspPoints> = map_costliest_first(&sizes, |j| match &slabs[j] {
+                Ok(slabs) => slabs.grasp_points(
+                    table.as_ref(),
+                    gripper,
+                    &s.points,
+                    collision,
+                    &obstacles,
+                    Some(j as u32),
+                ),
+                Err(degenerate) => (**degenerate).clone(),
+            });
             timings.grasp_points = ms_since(t3);
 
             let t4 = Instant::now();
-            let sweeps: Vec<Option<SweepResult>> = points
-                .par_iter()
-                .enumerate()
-                .map(|(j, gp)| {
-                    if gp.reason.is_some() {
-                        return None;
-                    }
-                    let frame = AxisFrame::new(&gp.p1, &gp.p2, &up)?;
-                    let opening = (gp.width_m + gripper.approach_clearance_m).min(gripper.max_opening_m);
-                    let hand = HandModel::for_checks(gripper, opening, collision, 0.0);
-                    Some(sweep(
-                        &frame,
-                        &hand,
-                        &obstacles,
-                        Some(j as u32),
-                        table.as_ref(),
-                        &s.pose,
-                    ))
-                })
+            // Only feasible objects are swept: the others cost nothing.
+            let sweep_sizes: Vec<usize> = points
+                .iter()
+                .zip(&sizes)
+                .map(|(gp, &n)| if gp.reason.is_some() { 0 } else { n })
                 .collect();
+            let sweeps: Vec<Option<SweepResult>> = map_costliest_first(&sweep_sizes, |j| {
+                let gp = &points[j];
+                if gp.reason.is_some() {
+                    return None;
+                }
+                let frame = AxisFrame::new(&gp.p1, &gp.p2, &up)?;
+                let opening = (gp.width_m + gripper.approach_clearance_m).min(gripper.max_opening_m);
+                let hand = HandModel::for_checks(gripper, opening, collision, 0.0);
+                Some(sweep(
+                    &frame,
+                    &hand,
+                    &obstacles,
+                    Some(j as u32),
+                    table.as_ref(),
+                    &s.pose,
+                ))
+            });
             timings.grasp_angle = ms_since(t4);
 
             let objects: Vec<ObjectPlan> = points

@@ -681,7 +681,7 @@ impl ObjectSlabs {
     /// for the object, whose points are also in `obstacles` under the label `own`; `table` and
     /// `settings` as given to [`ObjectSlabs::new`].
     pub fn grasp_points(
-        self,
+        &self,
         table: Option<&Plane>,
         gripper: &GripperSpec,
         settings: &PointsSettings,
@@ -697,9 +697,9 @@ impl ObjectSlabs {
             n,
             e1,
             e2,
-            rows,
+            ref rows,
             top_dist,
-        } = self;
+        } = *self;
         let step = settings.shift_step_m;
         let n_shifts = ((top_dist.max(0.0) / step + 1e-9).floor() as usize).min(settings.max_shifts);
         let half = settings.slab_thickness_m / 2.0;

@@ -271,21 +271,21 @@ pub fn short_triangles(points: &[Point3], projection: &ViewProjection, max_edge_
     }
     // Per group: its short triangles without those whose circle holds another group's point;
     // `None` when some circle cannot be judged (a triangle collinear in floating point).
-    let per_group: Vec<Option<Vec<[usize; 3]>>> = members
-        .par_iter()
-        .enumerate()
-        .map(|(g, idx)| {
-            let tris = short(triangulate_images(idx.iter().map(|&i| (i, images[i]))));
-            let mut kept = Vec::with_capacity(tris.len());
-            for t in tris {
-                let corners = t.map(|i| images[i].expect("triangulated points have images"));
-                if cells.circle_holds_no_other_group(&images, corners, g as u32)? {
-                    kept.push(t);
-                }
+    // Groups in parallel, the largest started first: their sizes differ a lot (one object's
+    // points, a few stray ones), and the largest one's triangulation is the mesh's longest step.
+    let sizes: Vec<usize> = members.iter().map(Vec::len).collect();
+    let per_group: Vec<Option<Vec<[usize; 3]>>> = crate::pool::map_costliest_first(&sizes, |g| {
+        let idx = &members[g];
+        let tris = short(triangulate_images(idx.iter().map(|&i| (i, images[i]))));
+        let mut kept = Vec::with_capacity(tris.len());
+        for t in tris {
+            let corners = t.map(|i| images[i].expect("triangulated points have images"));
+            if cells.circle_holds_no_other_group(&images, corners, g as u32)? {
+                kept.push(t);
             }
-            Some(kept)
-        })
-        .collect();
+        }
+        Some(kept)
+    });
     match per_group.into_iter().collect::<Option<Vec<_>>>() {
         Some(groups) => groups.into_iter().flatten().collect(),
         None => whole(),
