@@ -8,7 +8,7 @@
 #   3. input clouds made by graspsim itself (`graspsim scan SCENE --sensor both`), plus the real
 #      HAF table cloud from ../shared/data/real/haf_grasping/ when it is there;
 #   4. per cloud: graspsim's time is the planner's own `timings_ms.overall` (what `graspsim plan`
-#      reports in PLAN.json), median of RUNS runs after one warm-up, all in one process
+#      reports in PLAN.json), median of GRASPSIM_RUNS runs after one warm-up, all in one process
 #      (benches/plan_files.rs; reading the cloud is not timed); Open3D's time is the sum of the
 #      steps timed by benches/open3d_peer.py in one process (reading the file not included
 #      either), median of RUNS runs;
@@ -22,7 +22,12 @@
 # projection): see the docstring of benches/open3d_peer.py for what each step stands in for.
 #
 # Environment (all optional):
-#   RUNS=5                      timed runs per cloud and side
+#   RUNS=5                      Open3D's timed runs per cloud
+#   GRASPSIM_RUNS=6*RUNS        graspsim's timed runs per cloud: a graspsim plan takes about a
+#                               sixth of Open3D's time, so its runs then span about the same wall
+#                               time as Open3D's, and a burst of the host's load (which on a shared
+#                               VM can double every timing for a few hundred milliseconds) weighs
+#                               on both medians alike instead of on a short window of one side
 #   PEER_SCENES="s01 s05 s12"   paper scenes (scenes/paper/NAME.toml) to scan with --sensor both
 #   OPEN3D_VENV=DIR             use this virtual environment instead of target/open3d-venv
 #   PEER_OUT=DIR                where clouds and plans go (default target/peer)
@@ -47,6 +52,10 @@ die() {
 
 case "$RUNS" in
 '' | *[!0-9]* | 0) die "RUNS: expected a positive integer, found '$RUNS'" ;;
+esac
+GRASPSIM_RUNS="${GRASPSIM_RUNS:-$((6 * RUNS))}"
+case "$GRASPSIM_RUNS" in
+'' | *[!0-9]* | 0) die "GRASPSIM_RUNS: expected a positive integer, found '$GRASPSIM_RUNS'" ;;
 esac
 
 # --- 1. Open3D ---------------------------------------------------------------------------------
@@ -102,10 +111,10 @@ else
 fi
 
 # --- 4. timing ---------------------------------------------------------------------------------
-# graspsim: the plan_files bench binary reads the cloud once and plans it RUNS times in one warm
+# graspsim: the plan_files bench binary reads the cloud once and plans it GRASPSIM_RUNS times in one warm
 # process (as the Open3D script runs its steps), printing one JSON line with the stage medians.
 graspsim_times() {
-    RUNS="$RUNS" cargo bench --quiet --bench plan_files -- "$1" 2>>"$OUT/graspsim.log" ||
+    RUNS="$GRASPSIM_RUNS" cargo bench --quiet --bench plan_files -- "$1" 2>>"$OUT/graspsim.log" ||
         die "cargo bench --bench plan_files -- $1 failed (see $OUT/graspsim.log)"
 }
 
@@ -113,19 +122,19 @@ results="$OUT/results.jsonl"
 : >"$results"
 for cloud in "${clouds[@]}"; do
     name="$(basename "$cloud" .pcd)"
-    echo "timing $name ($RUNS runs each)" >&2
+    echo "timing $name ($GRASPSIM_RUNS graspsim runs, $RUNS Open3D runs)" >&2
     gs="$(graspsim_times "$cloud" "$name")"
     o3="$("$PY" benches/open3d_peer.py "$cloud" --runs "$RUNS")" || die "open3d_peer.py $cloud failed"
     printf '{"cloud": "%s", "graspsim": %s, "open3d": %s}\n' "$name" "$gs" "$o3" >>"$results"
 done
 
 # --- 5. table ----------------------------------------------------------------------------------
-"$PY" - "$results" "$(nproc)" "$RUNS" <<'EOF'
+"$PY" - "$results" "$(nproc)" "$RUNS" "$GRASPSIM_RUNS" <<'EOF'
 import json, sys
 rows = [json.loads(line) for line in open(sys.argv[1])]
-cores, runs = sys.argv[2], sys.argv[3]
-print(f"graspsim plan vs Open3D {rows[0]['open3d']['open3d']}, {cores} cores, medians of {runs} runs, "
-      "file reading excluded on both sides")
+cores, runs, gs_runs = sys.argv[2], sys.argv[3], sys.argv[4]
+print(f"graspsim plan vs Open3D {rows[0]['open3d']['open3d']}, {cores} cores, medians of {gs_runs} "
+      f"graspsim and {runs} Open3D runs, file reading excluded on both sides")
 print()
 print(f"{'cloud':<44} {'points':>8} {'graspsim ms':>12} {'open3d ms':>10} {'ratio':>7}")
 for r in rows:
