@@ -1,5 +1,6 @@
-//! Running a short, many-loop computation on rayon's current pool without the pool's workers
-//! falling asleep between its loops.
+//! Scheduling helpers for the planner's short parallel steps on rayon's current pool: keeping the
+//! pool's workers awake between the loops of one plan, and running a few items of very different
+//! sizes largest first.
 //!
 //! A plan is a chain of short parallel loops (chunks of grid cells, objects, centre shifts) with
 //! short serial steps between them. Rayon parks an idle worker after a few dozen rounds of
@@ -13,10 +14,20 @@
 //! and running the computation's jobs as soon as they appear) until the computation returns. The
 //! result does not depend on it: the jobs and their order of results are the same; only who
 //! runs them, and how soon, changes.
+//!
+//! A keeper may also be taken up by a worker that waits inside a parallel loop for its other
+//! half (rayon's workers look for any job while they wait); the waiting loop then resumes only
+//! when the keeper returns. So a keeper never spins on a thread with a body in progress, and never
+//! for longer than [`KEEPER_MAX`]: two plans side by side (a campaign) whose loops each wait under
+//! the other's keeper are held up for at most that long instead of for ever.
 
 use std::cell::Cell;
 use std::sync::OnceLock;
 use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
+
+/// The longest a keeper spins: several plans' worth on two cores (a plan of 150k points takes
+/// about 12 ms); a longer body runs on without keepers.
+pub const KEEPER_MAX: std::time::Duration = std::time::Duration::from_millis(25);
 
 thread_local! {
     /// How many [`with_workers_awake`] bodies are in progress on this thread (nested ones count).
@@ -25,17 +36,21 @@ thread_local! {
 
 /// Runs `body` inside rayon's current pool (as `rayon::scope` does) while the pool's other
 /// workers, one keeper job each, spin looking for work instead of parking; they return when
-/// `body` has returned. With one thread, or outside any pool's reach, it is `rayon::scope` alone.
+/// `body` has returned, or after [`KEEPER_MAX`]. With one thread it is `rayon::scope` alone.
 ///
 /// The keepers burn the other cores for the duration of `body`: meant for computations of
 /// milliseconds that are made of many parallel loops (a plan), not for long ones.
 pub fn with_workers_awake<R: Send>(body: impl FnOnce() -> R + Send) -> R {
+    with_keepers_marked(&AtomicU64::new(0), body)
+}
+
+/// [`with_workers_awake`], with bit i of `kept` set while worker i runs one of its keepers (at
+/// most one per worker; workers 64 and up get none).
+fn with_keepers_marked<R: Send>(kept: &AtomicU64, body: impl FnOnce() -> R + Send) -> R {
     let done = AtomicBool::new(false);
-    // Bit i set: worker i runs a keeper (at most one per worker; workers 64 and up get none).
-    let kept = AtomicU64::new(0);
     rayon::scope(|s| {
         for _ in 1..rayon::current_num_threads().min(64) {
-            s.spawn(|_| keep_looking(&done, &kept));
+            s.spawn(|_| keep_looking(&done, kept));
         }
         let _end = BodyInProgress::start(&done);
         body()
@@ -99,10 +114,10 @@ impl Drop for BodyInProgress<'_> {
     }
 }
 
-/// A keeper: runs other jobs of the pool, or spins, until `done`. Returns at once on a worker
-/// that already runs a keeper, and on a thread with a body in progress (its own body's thread,
-/// which would otherwise wait here for its own end; and any other: two bodies each under the
-/// other's keeper would wait for each other for ever).
+/// A keeper: runs other jobs of the pool, or spins, until `done` or for [`KEEPER_MAX`]. Returns at
+/// once on a worker that already runs a keeper, and on a thread with a body in progress (its own
+/// body's thread, which would otherwise wait here for its own end; and any other: two bodies
+/// each under the other's keeper would wait for each other).
 fn keep_looking(done: &AtomicBool, kept: &AtomicU64) {
     let Some(me) = rayon::current_thread_index() else {
         return;
@@ -114,9 +129,15 @@ fn keep_looking(done: &AtomicBool, kept: &AtomicU64) {
     if kept.fetch_or(bit, Ordering::AcqRel) & bit != 0 {
         return;
     }
+    let start = std::time::Instant::now();
+    let mut rounds = 0u32;
     while !done.load(Ordering::Acquire) {
         if rayon::yield_now() != Some(rayon::Yield::Executed) {
             std::hint::spin_loop();
+        }
+        rounds = rounds.wrapping_add(1);
+        if rounds.is_multiple_of(256) && start.elapsed() > KEEPER_MAX {
+            break;
         }
     }
     kept.fetch_and(!bit, Ordering::AcqRel);
@@ -159,6 +180,29 @@ mod tests {
             let got = within_a_minute(move || pool(threads).install(|| with_workers_awake(|| work(100_000))));
             assert_eq!(got, expected, "{threads} threads");
         }
+    }
+
+    #[test]
+    fn a_keeper_gives_up_after_its_longest_spin() {
+        let kept = AtomicU64::new(0);
+        let wait_for = |what: &dyn Fn() -> bool, limit: Duration| {
+            let t = std::time::Instant::now();
+            while !what() && t.elapsed() < limit {
+                std::thread::sleep(Duration::from_millis(1));
+            }
+            what()
+        };
+        let (started, stopped_early) = pool(2).install(|| {
+            with_keepers_marked(&kept, || {
+                // The other worker takes up its keeper, which then stops on its own although this
+                // body is still running.
+                let started = wait_for(&|| kept.load(Ordering::Acquire) != 0, Duration::from_secs(5));
+                let stopped = wait_for(&|| kept.load(Ordering::Acquire) == 0, KEEPER_MAX * 40);
+                (started, stopped)
+            })
+        });
+        assert!(started, "a keeper ran");
+        assert!(stopped_early, "the keeper stopped while the body ran on");
     }
 
     #[test]
