@@ -11,9 +11,10 @@
 #      reports in PLAN.json), median of GRASPSIM_RUNS runs after one warm-up, all in one process
 #      (benches/plan_files.rs; reading the cloud is not timed); Open3D's time is the sum of the
 #      steps timed by benches/open3d_peer.py in one process (reading the file not included
-#      either), median of RUNS runs;
-#   5. a table: cloud, points, graspsim ms, open3d ms, ratio = open3d / graspsim (> 1: graspsim is
-#      faster), then the per-step medians of both.
+#      either), median of RUNS runs; all clouds so timed ROUNDS times;
+#   5. a table: cloud, points, graspsim ms, open3d ms (each the median over the rounds), ratio =
+#      open3d / graspsim (> 1: graspsim is faster) and each round's ratio, then the per-step
+#      figures of both.
 #
 # Threads: nothing is pinned. Open3D uses its OpenMP pool (all cores unless OMP_NUM_THREADS is set);
 # graspsim uses rayon's default pool (all cores unless RAYON_NUM_THREADS is set): the filter and
@@ -23,6 +24,10 @@
 #
 # Environment (all optional):
 #   RUNS=5                      Open3D's timed runs per cloud
+#   ROUNDS=3                    rounds over all clouds; each round times every cloud on both
+#                               sides (graspsim, then Open3D), and each side's figure is the
+#                               median of its rounds' medians: a burst of the host's load that
+#                               hits one round of one cloud does not decide its ratio
 #   GRASPSIM_RUNS=6*RUNS        graspsim's timed runs per cloud: a graspsim plan takes about a
 #                               sixth of Open3D's time, so its runs then span about the same wall
 #                               time as Open3D's, and a burst of the host's load (which on a shared
@@ -54,6 +59,10 @@ case "$RUNS" in
 '' | *[!0-9]* | 0) die "RUNS: expected a positive integer, found '$RUNS'" ;;
 esac
 GRASPSIM_RUNS="${GRASPSIM_RUNS:-$((6 * RUNS))}"
+ROUNDS="${ROUNDS:-3}"
+case "$ROUNDS" in
+'' | *[!0-9]* | 0) die "ROUNDS: expected a positive integer, found '$ROUNDS'" ;;
+esac
 case "$GRASPSIM_RUNS" in
 '' | *[!0-9]* | 0) die "GRASPSIM_RUNS: expected a positive integer, found '$GRASPSIM_RUNS'" ;;
 esac
@@ -120,27 +129,50 @@ graspsim_times() {
 
 results="$OUT/results.jsonl"
 : >"$results"
-for cloud in "${clouds[@]}"; do
-    name="$(basename "$cloud" .pcd)"
-    echo "timing $name ($GRASPSIM_RUNS graspsim runs, $RUNS Open3D runs)" >&2
-    gs="$(graspsim_times "$cloud" "$name")"
-    o3="$("$PY" benches/open3d_peer.py "$cloud" --runs "$RUNS")" || die "open3d_peer.py $cloud failed"
-    printf '{"cloud": "%s", "graspsim": %s, "open3d": %s}\n' "$name" "$gs" "$o3" >>"$results"
+for round in $(seq "$ROUNDS"); do
+    for cloud in "${clouds[@]}"; do
+        name="$(basename "$cloud" .pcd)"
+        echo "round $round/$ROUNDS: timing $name ($GRASPSIM_RUNS graspsim runs, $RUNS Open3D runs)" >&2
+        gs="$(graspsim_times "$cloud" "$name")"
+        o3="$("$PY" benches/open3d_peer.py "$cloud" --runs "$RUNS")" || die "open3d_peer.py $cloud failed"
+        printf '{"cloud": "%s", "round": %s, "graspsim": %s, "open3d": %s}\n' "$name" "$round" "$gs" "$o3" >>"$results"
+    done
 done
 
 # --- 5. table ----------------------------------------------------------------------------------
-"$PY" - "$results" "$(nproc)" "$RUNS" "$GRASPSIM_RUNS" <<'EOF'
-import json, sys
-rows = [json.loads(line) for line in open(sys.argv[1])]
-cores, runs, gs_runs = sys.argv[2], sys.argv[3], sys.argv[4]
-print(f"graspsim plan vs Open3D {rows[0]['open3d']['open3d']}, {cores} cores, medians of {gs_runs} "
-      f"graspsim and {runs} Open3D runs, file reading excluded on both sides")
+"$PY" - "$results" "$(nproc)" "$RUNS" "$GRASPSIM_RUNS" "$ROUNDS" <<'EOF'
+import json, statistics, sys
+cores, runs, gs_runs, n_rounds = sys.argv[2], sys.argv[3], sys.argv[4], sys.argv[5]
+by_cloud = {}
+for line in open(sys.argv[1]):
+    r = json.loads(line)
+    by_cloud.setdefault(r["cloud"], []).append(r)
+
+def median_of(records, pick):
+    return statistics.median(pick(x) for x in records)
+
+# One row per cloud: each number the median over the rounds of that round's median.
+rows = []
+for cloud, rounds in by_cloud.items():
+    gs_keys = ["overall", "filter", "smooth", "mesh", "segmentation", "grasp_points", "grasp_angle"]
+    g = {k: median_of(rounds, lambda x: x["graspsim"][k]) for k in gs_keys}
+    g["objects"] = rounds[0]["graspsim"]["objects"]
+    steps = rounds[0]["open3d"]["steps_ms"].keys()
+    o = dict(rounds[0]["open3d"])
+    o["overall_ms"] = median_of(rounds, lambda x: x["open3d"]["overall_ms"])
+    o["steps_ms"] = {k: median_of(rounds, lambda x: x["open3d"]["steps_ms"][k]) for k in steps}
+    per_round = [x["open3d"]["overall_ms"] / x["graspsim"]["overall"] for x in rounds]
+    rows.append({"cloud": cloud, "graspsim": g, "open3d": o, "per_round": per_round})
+print(f"graspsim plan vs Open3D {rows[0]['open3d']['open3d']}, {cores} cores, medians over {n_rounds} "
+      f"rounds of the medians of {gs_runs} graspsim and {runs} Open3D runs, file reading excluded on "
+      "both sides")
 print()
 print(f"{'cloud':<44} {'points':>8} {'graspsim ms':>12} {'open3d ms':>10} {'ratio':>7}")
 for r in rows:
     g, o = r["graspsim"]["overall"], r["open3d"]["overall_ms"]
     ratio = o / g if g > 0 else float("inf")
-    print(f"{r['cloud']:<44} {r['open3d']['points']:>8} {g:>12.1f} {o:>10.1f} {ratio:>7.2f}")
+    rounds = " ".join(f"{x:.2f}" for x in r["per_round"])
+    print(f"{r['cloud']:<44} {r['open3d']['points']:>8} {g:>12.1f} {o:>10.1f} {ratio:>7.2f}   rounds: {rounds}")
 print()
 print("ratio = open3d ms / graspsim ms (> 1: graspsim faster). Per step, ms:")
 for r in rows:
