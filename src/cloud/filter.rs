@@ -230,15 +230,8 @@ fn mean_knn_distances(points: &[Point3], grid: &PointGrid, k: usize, cap_cells: 
     // slots (contiguous, in slot order) into its own part of `per_slot`, so the result does not
     // depend on the thread count.
     let mut per_slot = vec![f64::NAN; grid.len()];
-    let mut parts = Vec::new();
-    let mut rest = per_slot.as_mut_slice();
-    for cells in grid.cell_chunks(POINTS_PER_TASK) {
-        let n_slots = grid.cell_slots(cells.end - 1).end - grid.cell_slots(cells.start).start;
-        let (part, tail) = rest.split_at_mut(n_slots);
-        parts.push((cells, part));
-        rest = tail;
-    }
-    parts.into_par_iter().for_each(|(cells, part)| {
+    let parts = grid.chunk_parts(&mut per_slot, POINTS_PER_TASK);
+    parts.into_par_iter().for_each(|(cells, _, part)| {
         let mut scratch = KnnScratch::new();
         let mut values = Vec::with_capacity(part.len());
         grid.for_each_block(cells, |c, block| {

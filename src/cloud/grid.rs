@@ -858,6 +858,29 @@ impl PointGrid {
         self.cell_start[cell] as usize..self.cell_start[cell + 1] as usize
     }
 
+    /// [`Self::cell_chunks`] with each chunk's part of `per_slot` (a slice with one entry per slot,
+    /// `len()` long): `(cells, first slot, the chunk's slots of per_slot)`, in cell order, so that
+    /// parallel tasks each fill their own slots and the whole is in slot order.
+    ///
+    /// # Panics
+    /// When `per_slot` is shorter than the grid.
+    pub fn chunk_parts<'a, T>(
+        &self,
+        per_slot: &'a mut [T],
+        points_per_chunk: usize,
+    ) -> Vec<(Range<usize>, usize, &'a mut [T])> {
+        let mut parts = Vec::new();
+        let mut rest = per_slot;
+        for cells in self.cell_chunks(points_per_chunk) {
+            let first = self.cell_slots(cells.start).start;
+            let n_slots = self.cell_slots(cells.end - 1).end - first;
+            let (part, tail) = std::mem::take(&mut rest).split_at_mut(n_slots);
+            parts.push((cells, first, part));
+            rest = tail;
+        }
+        parts
+    }
+
     /// Consecutive runs of occupied cells holding at least `points_per_chunk` points each (the
     /// last run may hold fewer), covering every cell once, in cell order: the units of work of the
     /// parallel neighbour loops. Each run's slots are contiguous, so results gathered per run in
@@ -1746,6 +1769,24 @@ mod tests {
                 );
             }
         }
+    }
+
+    #[test]
+    fn chunk_parts_cover_the_slots_in_order() {
+        let pts = random_points(20_000, 4);
+        let grid = PointGrid::new(&pts, 0.02).unwrap();
+        let mut per_slot: Vec<usize> = (0..grid.len()).collect();
+        let parts = grid.chunk_parts(&mut per_slot, 1000);
+        assert_eq!(parts.len(), grid.cell_chunks(1000).len());
+        let mut next = 0;
+        for (cells, first, part) in parts {
+            assert_eq!(first, next);
+            assert_eq!(first, grid.cell_slots(cells.start).start);
+            assert_eq!(first + part.len(), grid.cell_slots(cells.end - 1).end);
+            assert!(part.iter().enumerate().all(|(k, &s)| s == first + k));
+            next += part.len();
+        }
+        assert_eq!(next, grid.len());
     }
 
     #[test]

@@ -110,15 +110,7 @@ pub fn mls_smooth_with_normals(
     // Chunks of cells in parallel, each fitting its own slots (a contiguous run, in slot order)
     // into its own part of `fits`: the result does not depend on the thread count.
     let mut fits: Vec<Option<LocalFit>> = vec![None; grid.len()];
-    let mut parts = Vec::new();
-    let mut rest = fits.as_mut_slice();
-    for cells in grid.cell_chunks(POINTS_PER_TASK) {
-        let first = grid.cell_slots(cells.start).start;
-        let n_slots = grid.cell_slots(cells.end - 1).end - first;
-        let (part, tail) = rest.split_at_mut(n_slots);
-        parts.push((cells, first, part));
-        rest = tail;
-    }
+    let parts = grid.chunk_parts(&mut fits, POINTS_PER_TASK);
     parts.into_par_iter().for_each(|(cells, first, part)| {
         let mut block = GatheredBlock::default();
         let mut nb = Neighbourhood::default();
