@@ -5,7 +5,8 @@ Runs the steps of graspsim's planner that Open3D has, in Open3D terms, on one cl
 prints one JSON object on stdout: the median time of each step and of their sum over N runs
 (milliseconds, time.perf_counter), plus the counts after each step so the two pipelines can be
 checked to see similar data. Reading the file is not timed (graspsim's `timings_ms.overall`
-excludes reading as well). Open3D runs on its own thread pool (OpenMP, all cores by default).
+excludes reading as well). Open3D runs on its own thread pool (TBB in the open3d-cpu 0.20
+wheel, all cores by default).
 
 The steps and what they stand in for (graspsim default settings in brackets):
 

@@ -16,7 +16,8 @@
 #      open3d / graspsim (> 1: graspsim is faster) and each round's ratio, then the per-step
 #      figures of both.
 #
-# Threads: nothing is pinned. Open3D uses its OpenMP pool (all cores unless OMP_NUM_THREADS is set);
+# Threads: nothing is pinned. Open3D uses its TBB pool (the open3d-cpu 0.20 wheel links libtbb, not
+# OpenMP: `ldd libOpen3D.so`), all cores;
 # graspsim uses rayon's default pool (all cores unless RAYON_NUM_THREADS is set): the filter and
 # the smoothing run by chunks of grid cells, stages 3 and 4 by object and by centre shift.
 # Open3D does less than graspsim here (no grasp-angle sweep, no gripper checks, no MLS

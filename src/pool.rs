@@ -6,9 +6,9 @@
 //! short serial steps between them. Rayon parks an idle worker after a few dozen rounds of
 //! looking for work, and the next loop must wake it (a futex call; on a virtual machine the idle
 //! virtual CPU must also be scheduled again by the host): on the real HAF cloud on two cores the
-//! second worker was parked and woken about 19 times per plan, tens of microseconds each, and a
-//! plan's time varied with how fast the host gave the CPU back. OpenMP pools (Open3D's) spin
-//! between parallel regions by default for the same reason.
+//! second worker was parked and woken about 19 times per plan, and a
+//! plan's time varied with how fast the host gave the CPU back. OpenMP runtimes spin between
+//! parallel regions by default for the same reason.
 //!
 //! [`with_workers_awake`] keeps every other worker of the current pool looking for work (stealing
 //! and running the computation's jobs as soon as they appear) until the computation returns. The
