@@ -11,10 +11,10 @@ use std::time::Duration;
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use graspsim::cloud::preprocess::preprocess;
 use graspsim::cloud::synthetic::synthetic_table_scene;
-use graspsim::grasp::collision::{HandModel, ObstacleSet};
+use graspsim::grasp::collision::ObstacleSet;
 use graspsim::grasp::planner::{GraspPlanner, PaperPlanner, PlannerSettings};
 use graspsim::grasp::points::grasp_points_with;
-use graspsim::grasp::pose::{AxisFrame, sweep};
+use graspsim::grasp::pose::{AxisFrame, PlannerHands, sweep};
 use graspsim::grasp::{GraspPlan, GripperSpec};
 use graspsim::segment::segment;
 
@@ -97,9 +97,8 @@ fn sweep_per_object(c: &mut Criterion) {
         let Some(frame) = AxisFrame::new(&gp.p1, &gp.p2, &seg.up) else {
             continue;
         };
-        let opening = (gp.width_m + gripper.approach_clearance_m).min(gripper.max_opening_m);
-        let hand = HandModel::for_checks(&gripper, opening, collision, 0.0);
-        let r = sweep(&frame, &hand, &obstacles, own, seg.table.as_ref(), &s.pose);
+        let hands = PlannerHands::new(&gripper, gp.width_m, collision);
+        let r = sweep(&frame, &hands, &obstacles, own, seg.table.as_ref(), &s.pose);
         eprintln!(
             "object {j}: {} points, {} candidates, {} rolls, free range {:?}",
             pts.len(),
@@ -108,7 +107,16 @@ fn sweep_per_object(c: &mut Criterion) {
             r.free_range_deg
         );
         group.bench_function(BenchmarkId::new("object", j), |b| {
-            b.iter(|| black_box(sweep(&frame, &hand, &obstacles, own, seg.table.as_ref(), &s.pose)))
+            b.iter(|| {
+                black_box(sweep(
+                    &frame,
+                    &hands,
+                    &obstacles,
+                    own,
+                    seg.table.as_ref(),
+                    &s.pose,
+                ))
+            })
         });
         group.bench_function(BenchmarkId::new("grasp_points", j), |b| {
             b.iter(|| {

@@ -43,6 +43,7 @@ fn grasp() -> Grasp {
         tcp: Iso3::from_parts(Vector3::new(0.5, 0.0, 0.06).into(), rotation),
         roll_deg: 0.0,
         width_m: 0.05,
+        approach_opening_m: 0.08,
         approach: -Vector3::z(),
         free_range_deg: None,
         centre_shift_m: 0.0,

@@ -59,6 +59,7 @@ fn top_grasp(x: f64, width: f64, z: f64) -> Grasp {
         tcp: Iso3::from_parts(Vector3::new(x, 0.0, z).into(), rotation),
         roll_deg: 0.0,
         width_m: width,
+        approach_opening_m: (width + 0.03).min(0.1),
         approach: -Vector3::z(),
         free_range_deg: None,
         centre_shift_m: 0.0,

@@ -250,10 +250,12 @@ fn box_grasp_is_across_the_narrow_side_through_the_centre() {
 
 #[test]
 fn tall_box_too_deep_for_a_lateral_grasp_is_grasped_near_its_top() {
-    // 95 mm along the approach of a lateral grasp: the palm (48 mm behind the TCP) would hit the
-    // near side at every roll, and from above the 140 mm height is too much, so the check fails
-    // at the centre and c moves up until the hand fits from above (the paper's red points).
-    let half = Vector3::new(0.0475, 0.0225, 0.07);
+    // Longer along the approach of a lateral grasp than the fingers are deep (the palm, tcp_to_palm
+    // behind the TCP, would hit the near side at every roll), and from above the top is too far
+    // above the centre, so the check fails at the centre and c moves up until the hand fits from
+    // above (the paper's red points).
+    let depth = GripperSpec::default_hand().tcp_to_palm_m;
+    let half = Vector3::new(depth + 0.015, 0.0225, depth + 0.025);
     let solid = Solid::Box {
         x: 0.0,
         y: 0.0,
@@ -453,11 +455,12 @@ fn neighbour_pushes_the_roll_away_and_a_low_object_forbids_horizontal_rolls() {
     );
     // A tall slim one fits laterally at its centre, so it is grasped there (no shift) from the
     // side: from above the palm would hit its top, so the free range leaves out roll 0.
+    let depth = GripperSpec::default_hand().tcp_to_palm_m;
     let tall = Solid::Box {
         x: 0.0,
         y: 0.0,
         yaw: 0.0,
-        half: Vector3::new(0.02, 0.018, 0.09),
+        half: Vector3::new(0.02, 0.018, depth + 0.02),
     };
     let t = plan(&single(tall, 22));
     let tg = &t.objects[0].grasp;
@@ -700,8 +703,13 @@ fn plan_figure_shows_hull_centre_and_grasp_points() {
             x: -0.08,
             y: 0.0,
             yaw: 0.2,
-            // 95 mm along a lateral approach: the palm cannot pass beside it at its centre.
-            half: Vector3::new(0.0475, 0.0225, 0.1),
+            // Longer along a lateral approach and taller than the fingers are deep: the palm can
+            // pass beside it nowhere at its centre.
+            half: Vector3::new(
+                GripperSpec::default_hand().tcp_to_palm_m + 0.015,
+                0.0225,
+                GripperSpec::default_hand().tcp_to_palm_m + 0.025,
+            ),
         },
         Solid::Cylinder {
             x: 0.08,
@@ -776,4 +784,117 @@ proptest! {
             }
         }
     }
+}
+
+/// Points every `step` metres on the closed surface of an upright cylinder (radius `r`, height
+/// `h`) standing on the table at (x, y).
+fn cylinder_surface(x: f64, y: f64, r: f64, h: f64, step: f64) -> Vec<Point3> {
+    let mut out = Vec::new();
+    let rings = (h / step).ceil() as usize;
+    let around = ((std::f64::consts::TAU * r / step).ceil() as usize).max(8);
+    for k in 0..=rings {
+        let z = h * k as f64 / rings as f64;
+        for a in 0..around {
+            let phi = std::f64::consts::TAU * a as f64 / around as f64;
+            out.push(Point3::new(x + r * phi.cos(), y + r * phi.sin(), z));
+        }
+    }
+    for ring in 0..(r / step).ceil() as usize {
+        let rr = ring as f64 * step;
+        let n = ((std::f64::consts::TAU * rr / step).ceil() as usize).max(1);
+        for a in 0..n {
+            let phi = std::f64::consts::TAU * a as f64 / n as f64;
+            out.push(Point3::new(x + rr * phi.cos(), y + rr * phi.sin(), h));
+        }
+    }
+    out
+}
+
+/// The hand poses of the paper's Fig. 9 (Cappy grasped at −32.5°, Smoothie at −55°, in the scene
+/// where the two stand side by side: scenes/paper/s15.toml) are collision-free for the planner's
+/// collision model with the shipped hand: the object, its neighbour and the table, the grasp at the
+/// object's optimal height across the line joining the two objects, the hand tilted by the paper's
+/// angle away from the neighbour (the paper's sign convention is not stated). The hand of the
+/// earlier model (TCP 48 mm in front of the palm) collides at Cappy's angle.
+#[test]
+fn fig9_angles_are_collision_free_with_the_shipped_hand() {
+    use graspsim::grasp::collision::ObstacleSet;
+    use graspsim::grasp::pose::{AxisFrame, OpeningsChecker, PlannerHands};
+    use graspsim::world::{Models, Scene, Shape};
+    let models = Models::load_default().unwrap();
+    let scene = Scene::load(
+        &std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/paper/s15.toml"),
+        &models.library,
+        &models.world,
+    )
+    .unwrap();
+    let collision = CollisionSettings::default();
+    let table = Plane {
+        normal: Vector3::z(),
+        offset: 0.0,
+    };
+    let surfaces: Vec<(String, Point3, f64, Vec<Point3>)> = scene
+        .objects
+        .iter()
+        .map(|o| {
+            let Shape::Cylinder { diameter_m, height_m } = o.spec.shape else {
+                panic!("s15 holds two cylinders");
+            };
+            let c = Point3::from(o.pose.translation.vector);
+            let r = diameter_m / 2.0;
+            (
+                o.spec.name.clone(),
+                c,
+                r,
+                cylinder_surface(c.x, c.y, r, height_m, 0.003),
+            )
+        })
+        .collect();
+    let labelled: Vec<(u32, &[Point3])> = surfaces
+        .iter()
+        .enumerate()
+        .map(|(i, s)| (i as u32, s.3.as_slice()))
+        .collect();
+    let obstacles = ObstacleSet::new(labelled, &collision);
+    let free_at = |gripper: &GripperSpec, name: &str, angle_deg: f64| -> bool {
+        let (i, (_, c, r, _)) = surfaces.iter().enumerate().find(|(_, s)| s.0 == name).unwrap();
+        let other = &surfaces[1 - i].1;
+        let spec = models.library.get(name).unwrap();
+        let centre = Point3::new(c.x, c.y, spec.optimal_grasp.height_m);
+        // Grasp axis horizontal and perpendicular to the line to the neighbour.
+        let to_other = Vector3::new(other.x - c.x, other.y - c.y, 0.0).normalize();
+        let axis = Vector3::new(-to_other.y, to_other.x, 0.0);
+        let (p1, p2) = (centre - axis * *r, centre + axis * *r);
+        let frame = AxisFrame::new(&p1, &p2, &Vector3::z()).unwrap();
+        let hands = PlannerHands::new(gripper, 2.0 * r, &collision);
+        let checker = OpeningsChecker::new(
+            &hands,
+            frame,
+            &obstacles,
+            Some(i as u32),
+            Some(&table),
+            &collision,
+        );
+        // The tilt away from the neighbour: the sign whose approach points toward it (the palm
+        // then leans away from it).
+        let roll = [angle_deg, -angle_deg]
+            .into_iter()
+            .max_by(|a, b| {
+                let f = |d: f64| frame.approach(d.to_radians()).dot(&to_other);
+                f(*a).total_cmp(&f(*b))
+            })
+            .unwrap();
+        checker.fit(roll.to_radians()).is_some()
+    };
+    let shipped = GripperSpec::default_hand();
+    assert!(free_at(&shipped, "Cappy", 32.5), "Cappy at 32.5°");
+    assert!(free_at(&shipped, "Smoothie", 55.0), "Smoothie at 55°");
+    let shallow = GripperSpec {
+        tcp_to_palm_m: 0.048,
+        ..shipped.clone()
+    };
+    assert!(
+        !free_at(&shallow, "Cappy", 32.5),
+        "a 48 mm deep hand hits Cappy's top"
+    );
 }

@@ -187,3 +187,28 @@ fn a_bad_figure_camera_is_named() {
         graspsim::world::config::FigureCameraConfig::default()
     );
 }
+
+/// Every shipped object states its judge range, and the stated range is the one rule's
+/// (`ObjectSpec::judge_range_rule`): the central half of the height about the optimal height and
+/// of the faces, so no object has a range of its own making.
+#[test]
+fn shipped_judge_ranges_follow_the_one_rule() {
+    let models = graspsim::world::Models::load_default().unwrap();
+    for name in models.library.names_by_number() {
+        let o = models.library.get(&name).unwrap();
+        let g = &o.optimal_grasp;
+        let stated = (
+            g.height_range_m.expect("height_range_m stated"),
+            g.face_half_range_m.expect("face_half_range_m stated"),
+        );
+        let (rule_range, rule_face) = o.judge_range_rule();
+        assert!(
+            (stated.0[0] - rule_range[0]).abs() < 1e-6
+                && (stated.0[1] - rule_range[1]).abs() < 1e-6
+                && (stated.1 - rule_face).abs() < 1e-6,
+            "{name}: file {stated:?}, rule {:?}",
+            (rule_range, rule_face)
+        );
+        assert!(rule_range[0] < g.height_m && g.height_m < rule_range[1]);
+    }
+}

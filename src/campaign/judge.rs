@@ -14,14 +14,19 @@
 //!   is optimal (for an upright cylinder: every horizontal line through its centre line). Axis
 //!   error: the angle of the grasp axis out of the plane perpendicular to `axis_dir`, in [0, π/2].
 //!
-//! Centre error, both kinds: the grasp midpoint's offset d = midpoint − centre is split into its
-//! component a along the *band direction* (world up for `Fixed`, `axis_dir` for a body of
-//! revolution) and the rest r. Along the band, an offset up to `half_band_m` is free: the error is
-//! √(|r|² + max(0, |a| − half_band_m)²). For a cylinder with a band as tall as the graspable part
-//! this is the distance of the midpoint from the cylinder axis at the grasp height while the
-//! height lies within the band. With `half_band_m` = 0 it is the plain distance |d|.
+//! Centre error, both kinds: the paper's optimal grasping points lie "on parallel surfaces near
+//! the centre of the objects", within a "pre-defined range" (Fig. 11's blue lines). The grasp
+//! midpoint's offset d = midpoint − centre is split into its component a along the *band
+//! direction* (up for `Fixed`, `axis_dir` for a body of revolution), for `Fixed` its component b
+//! along the faces (horizontal and perpendicular to the optimal axis), and the rest r (along the
+//! optimal axis, i.e. how far the mirrored back point is off the back face's mirror image). An
+//! offset a within the range `band_m` = [lo, hi] and |b| within `face_half_m` is free; beyond, the
+//! excess counts: error = √(|r|² + excess(a)² + excess(b)²). With a band and a face range of zero
+//! this is the plain distance |d|. The ranges come from each object's geometry by one rule
+//! ([`crate::world::objects::ObjectSpec::judge_range`]).
 //!
-//! All positions are in the world frame, metres; angles radians.
+//! All positions are in one frame (the frame the judged cloud places the object in), metres;
+//! angles radians.
 
 use crate::math::{Point3, Vector3};
 use serde::{Deserialize, Serialize};
@@ -43,21 +48,25 @@ pub enum OptimalAxis {
 /// An object's optimal grasp and how far a grasp may be from it.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct OptimalGrasp {
-    /// Centre of the optimal grasp (the object's centre at the optimal grasp height), world, m.
+    /// Centre of the optimal grasp (the object's centre at the optimal grasp height), metres.
     pub centre: Point3,
     /// Which axes are optimal.
     pub axis_kind: OptimalAxis,
+    /// The up direction (need not be unit): the band direction of a `Fixed` optimal axis.
+    pub up: Vector3,
     /// Largest accepted centre error, metres.
     pub centre_tol_m: f64,
     /// Largest accepted axis error, radians.
     pub axis_tol_rad: f64,
-    /// Half height of the band along the band direction in which the midpoint may lie at no
-    /// cost, metres (0: the midpoint must be at `centre`).
-    pub half_band_m: f64,
+    /// The range [lo, hi] (lo ≤ 0 ≤ hi) of the midpoint's offset from `centre` along the band
+    /// direction that is free, metres.
+    pub band_m: [f64; 2],
+    /// Half the range of the midpoint's offset along the faces that is free, metres (`Fixed` only).
+    pub face_half_m: f64,
 }
 
-/// Tolerances as written in files (degrees for people): turned into an [`OptimalGrasp`] with
-/// [`JudgeTolerances::optimal`].
+/// Tolerances and ranges as written in files (degrees for people): turned into an
+/// [`OptimalGrasp`] with [`JudgeTolerances::optimal`].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct JudgeTolerances {
@@ -65,8 +74,11 @@ pub struct JudgeTolerances {
     pub centre_tol_m: f64,
     /// Largest accepted axis error, degrees (default 15).
     pub axis_tol_deg: f64,
-    /// Free half band along the band direction, metres (default 0.0).
-    pub half_band_m: f64,
+    /// Free range of the midpoint along the band direction relative to the centre, metres
+    /// (default [0, 0]).
+    pub band_m: [f64; 2],
+    /// Free half range along the faces, metres (default 0).
+    pub face_half_m: f64,
 }
 
 impl Default for JudgeTolerances {
@@ -74,20 +86,34 @@ impl Default for JudgeTolerances {
         JudgeTolerances {
             centre_tol_m: 0.015,
             axis_tol_deg: 15.0,
-            half_band_m: 0.0,
+            band_m: [0.0, 0.0],
+            face_half_m: 0.0,
         }
     }
 }
 
 impl JudgeTolerances {
-    /// The optimal grasp at `centre` with axes `axis_kind` under these tolerances.
-    pub fn optimal(&self, centre: Point3, axis_kind: OptimalAxis) -> OptimalGrasp {
+    /// The optimal grasp at `centre` with axes `axis_kind` (band direction `up` for a fixed axis)
+    /// under these tolerances.
+    pub fn optimal(&self, centre: Point3, axis_kind: OptimalAxis, up: Vector3) -> OptimalGrasp {
         OptimalGrasp {
             centre,
             axis_kind,
+            up,
             centre_tol_m: self.centre_tol_m,
             axis_tol_rad: self.axis_tol_deg.to_radians(),
-            half_band_m: self.half_band_m,
+            band_m: self.band_m,
+            face_half_m: self.face_half_m,
+        }
+    }
+
+    /// These tolerances with the free ranges (band and faces) scaled by `factor` about the centre
+    /// (the sensitivity study's judge range); tolerances unchanged.
+    pub fn with_range_scale(&self, factor: f64) -> JudgeTolerances {
+        JudgeTolerances {
+            band_m: [self.band_m[0] * factor, self.band_m[1] * factor],
+            face_half_m: self.face_half_m * factor,
+            ..*self
         }
     }
 }
@@ -97,6 +123,10 @@ impl JudgeTolerances {
 pub struct Judgement {
     /// Centre error (see the module docs), metres, ≥ 0.
     pub centre_error_m: f64,
+    /// Signed offset of the midpoint from the centre along the band direction (height), metres.
+    pub band_offset_m: f64,
+    /// Signed offset of the midpoint along the faces, metres (0 for a body of revolution).
+    pub face_offset_m: f64,
     /// Axis error, sign-free, radians in [0, π/2].
     pub axis_error_rad: f64,
     /// True when both errors are within their tolerances.
@@ -137,29 +167,50 @@ pub fn try_judge(p1: &Point3, p2: &Point3, optimal: &OptimalGrasp) -> Result<Jud
     if !optimal.centre.coords.iter().all(|c| c.is_finite()) {
         return Err(JudgeError::BadOptimal("centre is not finite"));
     }
-    let tolerances = [optimal.centre_tol_m, optimal.axis_tol_rad, optimal.half_band_m];
+    let tolerances = [
+        optimal.centre_tol_m,
+        optimal.axis_tol_rad,
+        -optimal.band_m[0],
+        optimal.band_m[1],
+        optimal.face_half_m,
+    ];
     if !tolerances.iter().all(|t| t.is_finite() && *t >= 0.0) {
-        return Err(JudgeError::BadOptimal("tolerances must be finite and ≥ 0"));
+        return Err(JudgeError::BadOptimal(
+            "tolerances must be finite and ≥ 0, the band must contain 0",
+        ));
     }
     let span = p2 - p1;
     if span.norm() < MIN_GRASP_LENGTH_M {
         return Err(JudgeError::DegenerateGrasp);
     }
     let grasp_axis = span.normalize();
-    let (band_dir, axis_error_rad) = match optimal.axis_kind {
+    let (band_dir, face_dir, axis_error_rad) = match optimal.axis_kind {
         OptimalAxis::Fixed(axis) => {
             let axis = unit(&axis).ok_or(JudgeError::BadOptimal("axis is zero or not finite"))?;
-            (Vector3::z(), grasp_axis.dot(&axis).abs().min(1.0).acos())
+            let up = unit(&optimal.up).ok_or(JudgeError::BadOptimal("up is zero or not finite"))?;
+            // The faces run along up (the band) and along up × axis.
+            let face = unit(&up.cross(&axis));
+            (up, face, grasp_axis.dot(&axis).abs().min(1.0).acos())
         }
         OptimalAxis::AnyHorizontalThroughAxis { axis_dir } => {
             let dir = unit(&axis_dir).ok_or(JudgeError::BadOptimal("axis_dir is zero or not finite"))?;
-            (dir, grasp_axis.dot(&dir).abs().min(1.0).asin())
+            (dir, None, grasp_axis.dot(&dir).abs().min(1.0).asin())
         }
     };
     let midpoint = Point3::from((p1.coords + p2.coords) * 0.5);
-    let centre_error_m = banded_distance(&(midpoint - optimal.centre), &band_dir, optimal.half_band_m);
+    let d = midpoint - optimal.centre;
+    let band_offset_m = d.dot(&band_dir);
+    let face_offset_m = face_dir.map_or(0.0, |f| d.dot(&f));
+    let rest = d - band_dir * band_offset_m - face_dir.map_or(Vector3::zeros(), |f| f * face_offset_m);
+    let band_excess = (band_offset_m - optimal.band_m[1])
+        .max(optimal.band_m[0] - band_offset_m)
+        .max(0.0);
+    let face_excess = (face_offset_m.abs() - optimal.face_half_m).max(0.0);
+    let centre_error_m = (rest.norm_squared() + band_excess * band_excess + face_excess * face_excess).sqrt();
     Ok(Judgement {
         centre_error_m,
+        band_offset_m,
+        face_offset_m,
         axis_error_rad,
         ok: centre_error_m <= optimal.centre_tol_m && axis_error_rad <= optimal.axis_tol_rad,
     })
@@ -180,19 +231,13 @@ pub fn judge(p1: &Point3, p2: &Point3, optimal: &OptimalGrasp) -> Judgement {
                 .fold(f64::MAX, f64::min);
             Judgement {
                 centre_error_m,
+                band_offset_m: 0.0,
+                face_offset_m: 0.0,
                 axis_error_rad: std::f64::consts::FRAC_PI_2,
                 ok: false,
             }
         }
     }
-}
-
-/// √(|r|² + max(0, |a| − half_band)²) for d split into a along the unit `band_dir` and r.
-fn banded_distance(d: &Vector3, band_dir: &Vector3, half_band: f64) -> f64 {
-    let a = d.dot(band_dir);
-    let r = d - band_dir * a;
-    let excess = (a.abs() - half_band).max(0.0);
-    (r.norm_squared() + excess * excess).sqrt()
 }
 
 #[cfg(test)]
@@ -208,9 +253,11 @@ mod tests {
         OptimalGrasp {
             centre,
             axis_kind: OptimalAxis::Fixed(axis),
+            up: Vector3::z(),
             centre_tol_m: 0.01,
             axis_tol_rad: 10f64.to_radians(),
-            half_band_m: 0.0,
+            band_m: [0.0, 0.0],
+            face_half_m: 0.0,
         }
     }
 
@@ -220,10 +267,70 @@ mod tests {
             axis_kind: OptimalAxis::AnyHorizontalThroughAxis {
                 axis_dir: Vector3::z(),
             },
+            up: Vector3::z(),
             centre_tol_m: 0.01,
             axis_tol_rad: 10f64.to_radians(),
-            half_band_m,
+            band_m: [-half_band_m, half_band_m],
+            face_half_m: 0.0,
         }
+    }
+
+    /// A box 60 mm wide (faces along y), grasped across x, whose range is the central half of
+    /// its 100 mm height (±25 mm) and of its faces (±15 mm): a grasp at the top of the range
+    /// passes, just outside fails; so along the faces; the centre tolerance adds on top.
+    #[test]
+    fn box_range_boundaries() {
+        let mut opt = boxed(p(0.0, 0.0, 0.05), Vector3::x());
+        opt.band_m = [-0.025, 0.025];
+        opt.face_half_m = 0.015;
+        opt.centre_tol_m = 0.005;
+        let at = |y: f64, z: f64| try_judge(&p(-0.02, y, z), &p(0.02, y, z), &opt).unwrap();
+        // Top of the range, and the tolerance beyond it.
+        assert!(at(0.0, 0.075).ok && at(0.0, 0.075).centre_error_m < 1e-12);
+        assert!(at(0.0, 0.08).ok && (at(0.0, 0.08).centre_error_m - 0.005).abs() < 1e-12);
+        assert!(!at(0.0, 0.0801).ok);
+        assert!(!at(0.0, 0.0199).ok && at(0.0, 0.0201).ok);
+        // Along the faces (y): ±15 mm free, then 5 mm of tolerance.
+        assert!(at(0.015, 0.05).ok && at(-0.0199, 0.05).ok && !at(0.0201, 0.05).ok);
+        // Both excesses add in quadrature: 4 mm + 4 mm beyond → 5.66 mm > 5 mm.
+        assert!(!at(0.019, 0.079).ok);
+        // Along the grasp axis (the mirrored point's error) nothing is free.
+        let j = try_judge(&p(-0.014, 0.0, 0.05), &p(0.026, 0.0, 0.05), &opt).unwrap();
+        assert!((j.centre_error_m - 0.006).abs() < 1e-12 && !j.ok);
+        // The signed offsets are reported.
+        let j = at(0.01, 0.07);
+        assert!((j.band_offset_m - 0.02).abs() < 1e-12 && (j.face_offset_m.abs() - 0.01).abs() < 1e-12);
+    }
+
+    /// A cylinder's range holds at every azimuth: a grasp through the axis at the top of the
+    /// band passes from any direction, 1 mm above the band plus the tolerance fails.
+    #[test]
+    fn cylinder_range_at_any_azimuth() {
+        let mut opt = cylinder(p(0.2, 0.1, 0.08), 0.04);
+        opt.centre_tol_m = 0.008;
+        for k in 0..24 {
+            let phi = k as f64 * std::f64::consts::PI / 12.0;
+            let dir = Vector3::new(phi.cos(), phi.sin(), 0.0) * 0.033;
+            let c = p(0.2, 0.1, 0.12);
+            assert!(try_judge(&(c - dir), &(c + dir), &opt).unwrap().ok, "{phi}");
+            let c = p(0.2, 0.1, 0.1281);
+            assert!(!try_judge(&(c - dir), &(c + dir), &opt).unwrap().ok, "{phi}");
+        }
+    }
+
+    #[test]
+    fn range_scale_scales_the_free_ranges_only() {
+        let t = JudgeTolerances {
+            centre_tol_m: 0.01,
+            axis_tol_deg: 15.0,
+            band_m: [-0.02, 0.03],
+            face_half_m: 0.01,
+        };
+        let s = t.with_range_scale(2.0);
+        assert_eq!(
+            (s.band_m, s.face_half_m, s.centre_tol_m),
+            ([-0.04, 0.06], 0.02, 0.01)
+        );
     }
 
     #[test]

@@ -1,7 +1,8 @@
 //! One row of `trials.csv`, and reading/writing the file.
 //!
 //! Columns, in order ([`COLUMNS`]): the identity (`trial, kind, scene, object, modality, planner,
-//! repetition, seed`), the result (`outcome, points_ok, centre_error_mm, axis_error_deg`, the
+//! repetition, seed`), the result (`outcome, points_ok, centre_error_mm, axis_error_deg,
+//! height_offset_mm, face_offset_mm`, the
 //! contact points `p1_x … p2_z` in metres in the world frame, `width_m, roll_deg, feasible,
 //! reason, lift_height_m, sim_time_s, detail`), then the timings, all named `*_ms`
 //! (milliseconds). An empty cell means "does not apply" (no grasp, no robot run, a stage that did
@@ -18,7 +19,7 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 
 /// The column names of `trials.csv`, in order.
-pub const COLUMNS: [&str; 36] = [
+pub const COLUMNS: [&str; 38] = [
     "trial",
     "kind",
     "scene",
@@ -31,6 +32,8 @@ pub const COLUMNS: [&str; 36] = [
     "points_ok",
     "centre_error_mm",
     "axis_error_deg",
+    "height_offset_mm",
+    "face_offset_mm",
     "p1_x",
     "p1_y",
     "p1_z",
@@ -103,6 +106,12 @@ pub struct TrialRecord {
     pub centre_error_mm: Option<f64>,
     /// Axis error against the optimal grasp, degrees; empty without a grasp.
     pub axis_error_deg: Option<f64>,
+    /// Signed height of the grasp midpoint above the optimal grasp's centre (in the judged
+    /// frame), millimetres; the judge's height range is free. Empty without a grasp.
+    pub height_offset_mm: Option<f64>,
+    /// Signed offset of the grasp midpoint along the optimal faces, millimetres (0 for a body of
+    /// revolution); the judge's face range is free. Empty without a grasp.
+    pub face_offset_mm: Option<f64>,
     /// First contact point x, world, metres.
     pub p1_x: Option<f64>,
     /// First contact point y, world, metres.
@@ -234,6 +243,8 @@ impl TrialRecord {
             points_ok: false,
             centre_error_mm: None,
             axis_error_deg: None,
+            height_offset_mm: None,
+            face_offset_mm: None,
             p1_x: None,
             p1_y: None,
             p1_z: None,
@@ -288,6 +299,8 @@ impl TrialRecord {
         self.points_ok = judgement.ok;
         self.centre_error_mm = Some(judgement.centre_error_m * 1e3);
         self.axis_error_deg = Some(judgement.axis_error_rad.to_degrees());
+        self.height_offset_mm = Some(judgement.band_offset_m * 1e3);
+        self.face_offset_mm = Some(judgement.face_offset_m * 1e3);
         self
     }
 
@@ -355,6 +368,8 @@ impl TrialRecord {
         for v in [
             &mut self.centre_error_mm,
             &mut self.axis_error_deg,
+            &mut self.height_offset_mm,
+            &mut self.face_offset_mm,
             &mut self.p1_x,
             &mut self.p1_y,
             &mut self.p1_z,
@@ -621,6 +636,7 @@ mod tests {
             tcp: Iso3::identity(),
             roll_deg: 0.0,
             width_m: 0.05,
+            approach_opening_m: 0.08,
             approach: -Vector3::z(),
             free_range_deg: None,
             centre_shift_m: 0.0,

@@ -7,7 +7,7 @@
 //! function of its key and the campaign seed, so the results do not depend on which thread fills
 //! the cache first.
 
-use crate::campaign::judge::{JudgeTolerances, OptimalAxis, judge};
+use crate::campaign::judge::{JudgeTolerances, OptimalAxis, OptimalGrasp, judge};
 use crate::campaign::record::{TrialRecord, grasp_points_outcome};
 use crate::campaign::spec::{SceneRef, TrialKind, TrialSpec};
 use crate::cloud::PointCloud;
@@ -15,7 +15,7 @@ use crate::exec::Outcome;
 use crate::exec::trial::{TrialSettings, execute_grasp};
 use crate::grasp::plan::{GraspPlan, ObjectPlan};
 use crate::grasp::planner::{GraspPlanner, PLANNER_NAMES, PlannerSettings, planner_by_name};
-use crate::math::{Point3, Vector3};
+use crate::math::{Iso3, Point3, Vector3};
 use crate::segment::TableModel;
 use crate::segment::plane::Plane;
 use crate::sensor::Modality;
@@ -71,6 +71,7 @@ pub struct TrialRunner<'a> {
     scenes: BTreeMap<String, Shared<CompiledScene>>,
     sensed: BTreeMap<(String, Modality, u32), Shared<Sensed>>,
     plans: BTreeMap<(String, Modality, u32, String), Shared<GraspPlan>>,
+    judge_range_scale: f64,
 }
 
 impl<'a> TrialRunner<'a> {
@@ -95,7 +96,43 @@ impl<'a> TrialRunner<'a> {
             scenes,
             sensed,
             plans,
+            judge_range_scale: 1.0,
         }
+    }
+
+    /// Scales every object's judge range (height band and face range) by `factor` (the campaign's
+    /// `[judge] range_scale`, default 1).
+    pub fn with_judge_range_scale(mut self, factor: f64) -> Self {
+        self.judge_range_scale = factor;
+        self
+    }
+
+    /// The optimal grasp of `name` (placed as `target` in the compiled scene), as a cloud whose
+    /// frame error is `frame` (true world → cloud frame) places it, with the object file's
+    /// tolerances and its judge range scaled by the campaign's range scale.
+    fn optimal_grasp(
+        &self,
+        compiled: &CompiledScene,
+        target: &crate::world::PlacedObject,
+        name: &str,
+        frame: &Iso3,
+    ) -> Result<OptimalGrasp, String> {
+        let (centre, axis, _width) = compiled.optimal_grasp_world(name).ok_or("no optimal grasp")?;
+        let g = &target.spec.optimal_grasp;
+        let ([lo, hi], face_half_m) = target.spec.judge_range();
+        let tolerances = JudgeTolerances {
+            centre_tol_m: g.centre_tol_mm / 1000.0,
+            axis_tol_deg: g.axis_tol_deg,
+            band_m: [lo - g.height_m, hi - g.height_m],
+            face_half_m,
+        }
+        .with_range_scale(self.judge_range_scale);
+        let up = frame.rotation * (target.pose.rotation * Vector3::z());
+        let kind = match axis {
+            Some(a) => OptimalAxis::Fixed(frame.rotation * a),
+            None => OptimalAxis::AnyHorizontalThroughAxis { axis_dir: up },
+        };
+        Ok(tolerances.optimal(frame * centre, kind, up))
     }
 
     fn scene(&self, spec: &TrialSpec) -> Result<Arc<CompiledScene>, String> {
@@ -353,26 +390,17 @@ impl<'a> TrialRunner<'a> {
             )));
         };
         record = record.with_grasp(&object.grasp);
-        let (centre, axis, _width) = compiled
-            .optimal_grasp_world(&spec.object)
-            .ok_or("no optimal grasp")?;
-        let g = &target.spec.optimal_grasp;
-        let tolerances = JudgeTolerances {
-            centre_tol_m: g.centre_tol_mm / 1000.0,
-            axis_tol_deg: g.axis_tol_deg,
-            half_band_m: 0.0,
+        // Table 2 judges what the point detection found: the object as this modality's cloud places
+        // it (the stereo cloud carries the lab's calibration error, a property of the lab, not of
+        // the grasp-point detection). The robot (Table 3) acts in the true world, uncorrected.
+        let frame = match spec.modality {
+            Modality::Stereo => {
+                self.models.world.stereo_calibrated_pose() * self.models.world.stereo_rig_pose().inverse()
+            }
+            Modality::Laser | Modality::Both => Iso3::identity(),
         };
-        let kind = match axis {
-            Some(a) => OptimalAxis::Fixed(a),
-            None => OptimalAxis::AnyHorizontalThroughAxis {
-                axis_dir: target.pose.rotation * Vector3::z(),
-            },
-        };
-        let judgement = judge(
-            &object.grasp.p1,
-            &object.grasp.p2,
-            &tolerances.optimal(centre, kind),
-        );
+        let optimal = self.optimal_grasp(&compiled, target, &spec.object, &frame)?;
+        let judgement = judge(&object.grasp.p1, &object.grasp.p2, &optimal);
         record = record.with_judgement(&judgement);
         if spec.kind == TrialKind::GraspPoints {
             return Ok(record);

@@ -975,6 +975,7 @@ mod tests {
             tcp: Iso3::translation(0.5, 0.0, 0.05),
             roll_deg: 0.0,
             width_m: width,
+            approach_opening_m: (width + 0.03).min(0.1),
             approach: -Vector3::z(),
             free_range_deg: None,
             centre_shift_m: 0.0,

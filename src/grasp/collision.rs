@@ -192,33 +192,12 @@ impl HandModel {
     /// Builds the hand of `gripper` with the pads `opening` metres apart (clamped to
     /// `0..=max_opening_m`), every primitive inflated by `margin` metres for point tests.
     pub fn new(gripper: &GripperSpec, opening: f64, margin: f64) -> Self {
-        Self::with_body_clearance(gripper, opening, margin, 0.0)
-    }
-
-    /// As [`HandModel::new`], with the palm and the wrist inflated by `body_clearance` metres more
-    /// for point tests (the gripper check of stage 3 wants the palm clear of the object's top).
-    pub fn with_body_clearance(
-        gripper: &GripperSpec,
-        opening: f64,
-        margin: f64,
-        body_clearance: f64,
-    ) -> Self {
         let opening = if opening.is_finite() {
             opening.clamp(0.0, gripper.max_opening_m)
         } else {
             0.0
         };
         let margin = if margin.is_finite() { margin.max(0.0) } else { 0.0 };
-        let body = margin
-            + if body_clearance.is_finite() {
-                body_clearance.max(0.0)
-            } else {
-                0.0
-            };
-        let inflation = |part: HandPart| match part {
-            HandPart::Thumb | HandPart::Index => margin,
-            HandPart::Palm | HandPart::Wrist => body,
-        };
         // parry's cylinder axis is its local y; the gripper's wrist cylinder runs along local z.
         let y_to_z = Iso3::rotation(Vector3::x() * std::f64::consts::FRAC_PI_2);
         let solids: Vec<HandPrimitive> = gripper
@@ -226,7 +205,7 @@ impl HandModel {
             .into_iter()
             .map(|s| match s {
                 HandShape::Box { part, pose, half } => {
-                    let m = inflation(part);
+                    let m = margin;
                     HandPrimitive::new(
                         Some(part),
                         PrimitiveShape::Cuboid(Cuboid::new(PVec::new(half.x, half.y, half.z))),
@@ -240,7 +219,7 @@ impl HandModel {
                     radius,
                     half_length,
                 } => {
-                    let m = inflation(part);
+                    let m = margin;
                     HandPrimitive::new(
                         Some(part),
                         PrimitiveShape::Cylinder(Cylinder::new(half_length, radius)),
@@ -250,7 +229,7 @@ impl HandModel {
                 }
             })
             .collect();
-        let pad = Vector3::from(gripper.pad_half);
+        let pad = gripper.finger_half();
         // The region the object occupies between the pads: as wide and long as a pad.
         let closing_half = Vector3::new(pad.x, opening / 2.0, pad.z);
         let closing = HandPrimitive::new(
@@ -294,15 +273,10 @@ impl HandModel {
         }
     }
 
-    /// The hand the planner checks with: point margin and contact tolerance from `settings`, the
-    /// palm and wrist inflated by `body_clearance` more (see [`HandModel::with_body_clearance`]).
-    pub fn for_checks(
-        gripper: &GripperSpec,
-        opening: f64,
-        settings: &CollisionSettings,
-        body_clearance: f64,
-    ) -> Self {
-        let mut hand = Self::with_body_clearance(gripper, opening, settings.point_margin_m, body_clearance);
+    /// The hand the planner checks with, in both the gripper check of stage 3 and the sweep of
+    /// stage 4 (one collision model for both): point margin and contact tolerance from `settings`.
+    pub fn for_checks(gripper: &GripperSpec, opening: f64, settings: &CollisionSettings) -> Self {
+        let mut hand = Self::new(gripper, opening, settings.point_margin_m);
         hand.contact_tolerance_m = if settings.contact_tolerance_m.is_finite() {
             settings.contact_tolerance_m.max(0.0)
         } else {
@@ -396,6 +370,24 @@ impl HandModel {
                 centre - support
             })
             .fold(f64::INFINITY, f64::min)
+    }
+}
+
+/// The openings at which the planner checks a grasp `width` metres wide, widest first: the hand
+/// fully open (`max_opening_m`, the paper's rigid open hand model) and, when narrower, the
+/// narrowest approach (`width + approach_clearance_m`). A roll is collision-free when the hand
+/// fits at one of them; both planner stages use this rule. Empty when `width` exceeds the
+/// maximum opening or is not finite.
+pub fn approach_openings(gripper: &GripperSpec, width: f64) -> Vec<f64> {
+    if !(width.is_finite() && width <= gripper.max_opening_m) {
+        return Vec::new();
+    }
+    let max = gripper.max_opening_m;
+    let narrowest = (width.max(0.0) + gripper.approach_clearance_m).min(max);
+    if narrowest < max - 1e-9 {
+        vec![max, narrowest]
+    } else {
+        vec![max]
     }
 }
 
@@ -765,7 +757,7 @@ mod tests {
         let g = GripperSpec::default_hand();
         let hand = HandModel::new(&g, 0.06, 0.0);
         // Pad centre of the index finger.
-        let pad = Point3::new(0.0, 0.03 + g.pad_half[1], g.pad_centre_z());
+        let pad = Point3::new(0.0, 0.03 + g.finger_half().y, g.pad_centre_z());
         assert!(hand.point_collides(&pad, false));
         // Between the pads: only foreign points collide.
         let mid = Point3::new(0.0, 0.0, g.pad_centre_z());
@@ -789,7 +781,7 @@ mod tests {
             contact_tolerance_m: 0.004,
             ..Default::default()
         };
-        let hand = HandModel::for_checks(&g, 0.06, &settings, 0.0);
+        let hand = HandModel::for_checks(&g, 0.06, &settings);
         let z = g.pad_centre_z();
         // 3 mm into the index pad: the grasped object's point is forgiven, a neighbour's is not.
         assert!(!hand.point_collides(&Point3::new(0.0, 0.033, z), false));
@@ -844,14 +836,14 @@ mod tests {
         use rand::{Rng, SeedableRng};
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(23);
         let g = GripperSpec::default_hand();
-        let mut hand = HandModel::with_body_clearance(&g, 0.05, 0.002, 0.01);
+        let mut hand = HandModel::new(&g, 0.05, 0.002);
         hand.contact_tolerance_m = 0.002;
         let (mut ruled_out, mut hits) = (0, 0);
         for _ in 0..20_000 {
             let p = Point3::new(
                 rng.random_range(-0.12..0.12),
                 rng.random_range(-0.08..0.08),
-                rng.random_range(-0.12..0.25),
+                rng.random_range(-0.30..0.05),
             );
             let foreign = rng.random_bool(0.3);
             let rho = (p.x * p.x + p.z * p.z).sqrt();

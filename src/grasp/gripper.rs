@@ -29,16 +29,21 @@ pub struct GripperSpec {
     pub finger_mass_kg: f64,
     /// Mass of the palm (with wrist), kg.
     pub palm_mass_kg: f64,
-    /// Extra opening beyond the object's width while approaching, metres.
+    /// The narrowest approach: the smallest extra opening beyond the planned width, metres. The
+    /// planner checks the hand fully open and, where the neighbours leave no room for that, at
+    /// width + this (see [`crate::grasp::collision::approach_openings`]).
     pub approach_clearance_m: f64,
-    /// Half extents of one fingertip pad (x, y = thickness, z = length), metres.
-    pub pad_half: [f64; 3],
-    /// How far the pads reach past the TCP along +z, metres.
+    /// Width of a finger (hand x), metres.
+    pub finger_width_m: f64,
+    /// Thickness of a finger (hand y), metres.
+    pub finger_thickness_m: f64,
+    /// How far the fingertips reach past the TCP along +z, metres.
     pub tip_beyond_tcp_m: f64,
+    /// Distance from the TCP back to the palm's front face along −z (the depth of the fingers),
+    /// metres.
+    pub tcp_to_palm_m: f64,
     /// Half extents of the palm box, metres.
     pub palm_half: [f64; 3],
-    /// Gap between the pads' back ends and the palm's front face, metres.
-    pub palm_gap_m: f64,
     /// Radius of the wrist cylinder, metres.
     pub wrist_radius_m: f64,
     /// Half length of the wrist cylinder, metres.
@@ -115,9 +120,9 @@ impl GripperSpec {
             ("finger_friction", self.finger_friction),
             ("finger_mass_kg", self.finger_mass_kg),
             ("palm_mass_kg", self.palm_mass_kg),
-            ("pad_half[0]", self.pad_half[0]),
-            ("pad_half[1]", self.pad_half[1]),
-            ("pad_half[2]", self.pad_half[2]),
+            ("finger_width_m", self.finger_width_m),
+            ("finger_thickness_m", self.finger_thickness_m),
+            ("tcp_to_palm_m", self.tcp_to_palm_m),
             ("palm_half[0]", self.palm_half[0]),
             ("palm_half[1]", self.palm_half[1]),
             ("palm_half[2]", self.palm_half[2]),
@@ -136,7 +141,6 @@ impl GripperSpec {
         for (field, v) in [
             ("approach_clearance_m", self.approach_clearance_m),
             ("tip_beyond_tcp_m", self.tip_beyond_tcp_m),
-            ("palm_gap_m", self.palm_gap_m),
         ] {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(Error::invalid(
@@ -156,20 +160,33 @@ impl GripperSpec {
                 ),
             ));
         }
+        if self.tcp_to_palm_m > 0.5 {
+            return Err(Error::invalid(path, "tcp_to_palm_m", "at most 0.5 m for a hand"));
+        }
         if self.max_opening_m > 0.5 {
             return Err(Error::invalid(path, "max_opening_m", "at most 0.5 m for a hand"));
         }
         Ok(())
     }
 
-    /// Centre of a pad along z in the hand frame.
-    pub fn pad_centre_z(&self) -> f64 {
-        self.tip_beyond_tcp_m - self.pad_half[2]
+    /// Half extents of one finger box (x, y = thickness, z = length from the palm to the tip),
+    /// metres.
+    pub fn finger_half(&self) -> Vector3 {
+        Vector3::new(
+            self.finger_width_m / 2.0,
+            self.finger_thickness_m / 2.0,
+            (self.tcp_to_palm_m + self.tip_beyond_tcp_m) / 2.0,
+        )
     }
 
-    /// Centre of the palm along z in the hand frame.
+    /// Centre of a finger along z in the hand frame, metres.
+    pub fn pad_centre_z(&self) -> f64 {
+        (self.tip_beyond_tcp_m - self.tcp_to_palm_m) / 2.0
+    }
+
+    /// Centre of the palm along z in the hand frame, metres: its front face at −`tcp_to_palm_m`.
     pub fn palm_centre_z(&self) -> f64 {
-        self.pad_centre_z() - self.pad_half[2] - self.palm_gap_m - self.palm_half[2]
+        -self.tcp_to_palm_m - self.palm_half[2]
     }
 
     /// Centre of the wrist cylinder along z in the hand frame.
@@ -186,8 +203,8 @@ impl GripperSpec {
     /// `opening` is clamped to `0..=max_opening_m`.
     pub fn shapes(&self, opening: f64) -> Vec<HandShape> {
         let w = opening.clamp(0.0, self.max_opening_m);
-        let pad_y = w / 2.0 + self.pad_half[1];
-        let pad_half = Vector3::from(self.pad_half);
+        let pad_half = self.finger_half();
+        let pad_y = w / 2.0 + pad_half.y;
         let pad_z = self.pad_centre_z();
         vec![
             HandShape::Box {
@@ -225,6 +242,11 @@ mod tests {
         assert!((g.max_opening_m - 0.10).abs() < 1e-12);
         assert!(g.palm_centre_z() < g.pad_centre_z());
         assert!(g.wrist_centre_z() < g.palm_centre_z());
+        // The fingers end at the palm's front face, tcp_to_palm_m behind the TCP.
+        let f = g.finger_half();
+        assert!((g.pad_centre_z() - f.z + g.tcp_to_palm_m).abs() < 1e-12);
+        assert!((g.pad_centre_z() + f.z - g.tip_beyond_tcp_m).abs() < 1e-12);
+        assert!((g.palm_centre_z() + g.palm_half[2] + g.tcp_to_palm_m).abs() < 1e-12);
         let shapes = g.shapes(0.06);
         match shapes[1] {
             HandShape::Box { pose, half, .. } => {
@@ -238,8 +260,8 @@ mod tests {
     #[test]
     fn bad_values_name_the_field() {
         let mut g = GripperSpec::default_hand();
-        g.pad_half[1] = -1.0;
+        g.finger_thickness_m = -1.0;
         let e = g.validate(Path::new("x.toml")).unwrap_err().to_string();
-        assert!(e.contains("x.toml") && e.contains("pad_half[1]"), "{e}");
+        assert!(e.contains("x.toml") && e.contains("finger_thickness_m"), "{e}");
     }
 }

@@ -58,6 +58,10 @@ pub struct Grasp {
     pub roll_deg: f64,
     /// Distance between p1 and p2, metres (the needed opening).
     pub width_m: f64,
+    /// The opening the hand approaches with, metres: fully open unless the neighbours leave no
+    /// room, then the widest opening the planner's collision model finds free at the chosen roll
+    /// (at least the width plus the gripper's approach clearance).
+    pub approach_opening_m: f64,
     /// Unit approach direction of the hand (hand +z) in the cloud frame.
     pub approach: Vector3,
     /// The largest collision-free roll range found, degrees (start, end); empty when none.

@@ -11,11 +11,11 @@ use crate::cloud::PointCloud;
 use crate::cloud::filter::FilterSettings;
 use crate::cloud::preprocess::preprocess;
 use crate::cloud::smooth::SmoothSettings;
-use crate::grasp::collision::{HandModel, ObstacleSet, hand_collides};
+use crate::grasp::collision::{HandModel, ObstacleSet, approach_openings, hand_collides};
 use crate::grasp::gripper::GripperSpec;
 use crate::grasp::plan::{Grasp, GraspPlan, InfeasibleReason, ObjectPlan, PlaneRecord, StageTimings};
 use crate::grasp::points::{GraspPoints, ObjectSlabs, PointsSettings, table_aligned_bbox};
-use crate::grasp::pose::{AxisFrame, PoseSettings, SweepResult, sweep};
+use crate::grasp::pose::{AxisFrame, PlannerHands, PoseSettings, SweepResult, sweep, widest_free_opening};
 use crate::math::{Iso3, Matrix3, Point3, Vector2, Vector3, any_orthogonal};
 use crate::pool::map_costliest_first;
 use crate::segment::plane::Plane;
@@ -214,7 +214,7 @@ impl PaperPlanner {
 }
 
 /// Assembles the [`Grasp`] from stage 3 and (when it ran) the sweep.
-fn grasp_from(gp: &GraspPoints, sweep: Option<&SweepResult>, up: &Vector3) -> Grasp {
+fn grasp_from(gp: &GraspPoints, sweep: Option<&SweepResult>, up: &Vector3, gripper: &GripperSpec) -> Grasp {
     let (tcp, roll_deg, free_range_deg) = match sweep {
         Some(s) => (s.tcp, s.roll_deg.unwrap_or(0.0), s.free_range_deg),
         None => {
@@ -235,12 +235,54 @@ fn grasp_from(gp: &GraspPoints, sweep: Option<&SweepResult>, up: &Vector3) -> Gr
         tcp,
         roll_deg,
         width_m: gp.width_m,
+        approach_opening_m: sweep
+            .and_then(|s| s.opening_m)
+            .unwrap_or_else(|| narrowest_opening(gripper, gp.width_m)),
         approach: tcp.rotation * Vector3::z(),
         free_range_deg,
         centre_shift_m: gp.centre_shift_m,
         feasible: reason.is_none(),
         reason,
     }
+}
+
+/// The narrowest approach opening for a grasp `width` metres wide: width + the gripper's approach
+/// clearance, at most its maximum opening (0 for a width that is not finite).
+fn narrowest_opening(gripper: &GripperSpec, width: f64) -> f64 {
+    if width.is_finite() {
+        (width.max(0.0) + gripper.approach_clearance_m).min(gripper.max_opening_m)
+    } else {
+        0.0
+    }
+}
+
+/// The sweep's result with its approach opening widened to the widest free opening at the chosen
+/// roll (1 mm steps down from fully open) when the hand did not fit fully open there.
+#[allow(clippy::too_many_arguments)]
+fn widen_opening(
+    mut result: SweepResult,
+    frame: &AxisFrame,
+    gripper: &GripperSpec,
+    collision: &crate::grasp::collision::CollisionSettings,
+    obstacles: &ObstacleSet,
+    own: Option<u32>,
+    table: Option<&Plane>,
+) -> SweepResult {
+    if let (Some(roll), Some(o)) = (result.roll_deg, result.opening_m)
+        && o < gripper.max_opening_m - 1e-9
+    {
+        result.opening_m = Some(widest_free_opening(
+            gripper,
+            collision,
+            frame,
+            roll.to_radians(),
+            obstacles,
+            own,
+            table,
+            (o, gripper.max_opening_m, 0.001),
+        ));
+    }
+    result
 }
 
 /// A hand pose from above at `at` with closing axis `axis` (used when p1 = p2).
@@ -318,15 +360,17 @@ impl GraspPlanner for PaperPlanner {
                     return None;
                 }
                 let frame = AxisFrame::new(&gp.p1, &gp.p2, &up)?;
-                let opening = (gp.width_m + gripper.approach_clearance_m).min(gripper.max_opening_m);
-                let hand = HandModel::for_checks(gripper, opening, collision, 0.0);
-                Some(sweep(
+                let hands = PlannerHands::new(gripper, gp.width_m, collision);
+                let own = Some(j as u32);
+                let result = sweep(&frame, &hands, &obstacles, own, table.as_ref(), &s.pose);
+                Some(widen_opening(
+                    result,
                     &frame,
-                    &hand,
+                    gripper,
+                    collision,
                     &obstacles,
-                    Some(j as u32),
+                    own,
                     table.as_ref(),
-                    &s.pose,
                 ))
             });
             timings.grasp_angle = ms_since(t4);
@@ -342,7 +386,7 @@ impl GraspPlanner for PaperPlanner {
                     bbox: gp.bbox,
                     top_plane: gp.top_plane.as_ref().map(record),
                     hull: gp.hull.clone(),
-                    grasp: grasp_from(gp, sw.as_ref(), &up),
+                    grasp: grasp_from(gp, sw.as_ref(), &up, gripper),
                 })
                 .collect();
             let objects = order_objects(objects, fe.cloud.viewpoint.or(cloud.viewpoint));
@@ -447,15 +491,17 @@ impl GraspPlanner for CentroidAxisPlanner {
                     Some(f) => f.hand_pose(0.0),
                     None => degenerate_pose(&p1, &any_orthogonal(&up), &up),
                 };
+                // The hand fully open, else at the narrowest approach (as the paper planner's stages).
+                let fitting = approach_openings(gripper, width).into_iter().find(|&o| {
+                    let hand = HandModel::for_checks(gripper, o, collision);
+                    !hand_collides(&hand, &tcp, &obstacles, Some(j as u32), table.as_ref(), collision)
+                });
                 let reason = if frame.is_none() {
                     Some(InfeasibleReason::DegenerateObject)
                 } else if width > gripper.max_opening_m {
                     Some(InfeasibleReason::TooWide)
                 } else {
-                    let opening = (width + gripper.approach_clearance_m).min(gripper.max_opening_m);
-                    let hand = HandModel::for_checks(gripper, opening, collision, 0.0);
-                    hand_collides(&hand, &tcp, &obstacles, Some(j as u32), table.as_ref(), collision)
-                        .then_some(InfeasibleReason::NoCollisionFreePose)
+                    fitting.is_none().then_some(InfeasibleReason::NoCollisionFreePose)
                 };
                 let axis = frame
                     .map(|f| f.axis)
@@ -474,6 +520,7 @@ impl GraspPlanner for CentroidAxisPlanner {
                         tcp,
                         roll_deg: 0.0,
                         width_m: width,
+                        approach_opening_m: fitting.unwrap_or_else(|| narrowest_opening(gripper, width)),
                         approach: tcp.rotation * Vector3::z(),
                         free_range_deg: reason.is_none().then_some((0.0, 0.0)),
                         centre_shift_m: 0.0,
@@ -506,7 +553,7 @@ fn quat_wxyz(q: &nalgebra::UnitQuaternion<f64>) -> serde_json::Value {
 /// `{"position": [x, y, z], "quaternion_wxyz": [w, x, y, z], "rotation_matrix": [[row], ...]}`
 /// (nalgebra's own serde writes quaternions as `[x, y, z, w]`, which MuJoCo users misread), angles
 /// in degrees, lengths in metres. Keys: `objects[{id, n_points, centre, bbox, top_plane, hull,
-/// grasp{p1, p2, axis, tcp, roll_deg, width_m, approach, free_range_deg, centre_shift_m, feasible,
+/// grasp{p1, p2, axis, tcp, roll_deg, width_m, approach_opening_m, approach, free_range_deg, centre_shift_m, feasible,
 /// reason}}]`, `table{normal, offset}` (or null), `timings_ms{filter, smooth, mesh, segmentation,
 /// The names of the planners shipped with graspsim (as used in campaign files and `graspsim plan`).
 pub const PLANNER_NAMES: [&str; 2] = ["paper", "centroid_axis"];
@@ -557,6 +604,7 @@ pub fn plan_to_json(plan: &GraspPlan) -> serde_json::Value {
                     "tcp": pose(&g.tcp),
                     "roll_deg": g.roll_deg,
                     "width_m": g.width_m,
+                    "approach_opening_m": g.approach_opening_m,
                     "approach": xyz(g.approach.as_slice()),
                     "free_range_deg": g.free_range_deg.map(|(a, b)| vec![a, b]),
                     "centre_shift_m": g.centre_shift_m,

@@ -22,18 +22,19 @@
 //! of the visible half of a box, an L in the slab, or of a cylinder, an arc, closes with a chord
 //! across the unseen side that runs through or near c, and would always win); an edge whose foot
 //! of the perpendicular falls outside it is as far as its nearer end ([`pick_edge`]); the top plane
-//! is refitted on a thin band ([`PointsSettings::top_refine_band_m`]); stray extreme points do not
-//! stretch the box ([`trimmed_range`]); and the check wants the palm a little clear of the top
-//! ([`PointsSettings::check_body_clearance_m`]).
+//! is refitted on a thin band ([`PointsSettings::top_refine_band_m`]); and stray extreme points do
+//! not stretch the box ([`trimmed_range`]). The gripper check uses the same collision model and the
+//! same openings as the sweep of stage 4 ([`crate::grasp::pose::PlannerHands`]), so the two stages
+//! agree on every pose.
 //!
 //! A width beyond the gripper's maximum opening gives `TooWide` with the points still reported (the
 //! paper's object 6, Manner). Frames: everything is in the cloud frame, metres.
 
-use crate::grasp::collision::{CollisionSettings, HandModel, ObstacleSet};
+use crate::grasp::collision::{CollisionSettings, ObstacleSet};
 use crate::grasp::gripper::GripperSpec;
 use crate::grasp::hull::{convex_hull_2d, cross2, min_area_rectangle};
 use crate::grasp::plan::{BoundingBox, InfeasibleReason};
-use crate::grasp::pose::{AxisFrame, RollChecker};
+use crate::grasp::pose::{AxisFrame, OpeningsChecker, PlannerHands};
 use crate::math::{Matrix3, Point2, Point3, UnitQuat, Vector2, Vector3, any_orthogonal};
 use crate::segment::plane::{Plane, RansacSettings, fit_plane_ransac};
 use rayon::prelude::*;
@@ -97,11 +98,6 @@ pub struct PointsSettings {
     /// (about 5 cm from the fingertip to the palm) far above the centre, although the lateral
     /// grasp at the centre fits; and a roll that the table forbids is no "potential" grasp.
     pub check_rolls_deg: Vec<f64>,
-    /// In the gripper check the palm and the wrist must stay this far from the object's points,
-    /// metres (default 0.01): the check then stops shifting c with the palm a centimetre above the
-    /// top, which leaves the sweep of stage 4 a range of rolls about "from above" instead of the
-    /// single roll at which the palm just touches the top.
-    pub check_body_clearance_m: f64,
     /// The bounding box ignores up to this many stray extreme points per side (default 5) ...
     pub bbox_trim_points: usize,
     /// ... those separated from the rest by a gap wider than this, metres (default 0.003).
@@ -148,7 +144,6 @@ impl Default for PointsSettings {
             edge_support_gap_m: 0.010,
             edge_support_gap_fraction: 0.4,
             check_rolls_deg: default_check_rolls_deg(),
-            check_body_clearance_m: 0.01,
             bbox_trim_points: 5,
             bbox_outlier_gap_m: 0.003,
             extend_bbox_to_table: true,
@@ -178,10 +173,7 @@ impl PointsSettings {
                 return Err((field, format!("a positive finite length in metres, found {v}")));
             }
         }
-        for (field, v) in [
-            ("bbox_table_gap_max_m", self.bbox_table_gap_max_m),
-            ("check_body_clearance_m", self.check_body_clearance_m),
-        ] {
+        for (field, v) in [("bbox_table_gap_max_m", self.bbox_table_gap_max_m)] {
             if !(v.is_finite() && v >= 0.0) {
                 return Err((
                     field,
@@ -537,15 +529,15 @@ pub fn pick_edge(hull: &[Point2], support: &[Point2], settings: &PointsSettings)
 struct Checker<'a> {
     gripper: &'a GripperSpec,
     collision: &'a CollisionSettings,
-    /// The grasped object's voxel points (the other objects are stage 4's: the check asks whether
-    /// the points allow a grasp of this object at all, not whether the scene allows it).
-    own_points: Vec<Point3>,
+    /// The grasped object's voxel points, none foreign (the other objects are stage 4's: the check
+    /// asks whether the points allow a grasp of this object at all, not whether the scene allows
+    /// it).
+    own_points: Vec<(Point3, bool)>,
     /// The table, when known: a roll whose hand reaches into it is no potential grasp.
     table: Option<Plane>,
     up: Vector3,
     /// The check rolls in the order they are tried: nearest to "from above" (0°) first.
     rolls: Vec<f64>,
-    body_clearance: f64,
 }
 
 impl Checker<'_> {
@@ -556,14 +548,14 @@ impl Checker<'_> {
             return None;
         }
         let frame = AxisFrame::new(p1, p2, &self.up)?;
-        let opening = (width + self.gripper.approach_clearance_m).min(self.gripper.max_opening_m);
-        let hand = HandModel::for_checks(self.gripper, opening, self.collision, self.body_clearance);
-        // The sweep's fast checker: the points are put in the axis frame once, each roll is then
-        // a 2D rotation per point.
-        let roll_checker = RollChecker::from_points(
-            &hand,
+        // The hand at the same openings and with the same collision model as the sweep of stage 4
+        // (one model for both stages); the points are put in the axis frame once, each roll is
+        // then a 2D rotation per point.
+        let hands = PlannerHands::new(self.gripper, width, self.collision);
+        let checker = OpeningsChecker::from_points(
+            &hands,
             frame,
-            self.own_points.iter().map(|p| (*p, false)),
+            &self.own_points,
             self.table.as_ref(),
             self.collision,
         );
@@ -571,7 +563,7 @@ impl Checker<'_> {
         let (mut below, mut above) = (Vec::new(), Vec::new());
         self.rolls.iter().copied().find(|r| {
             let recent = if *r < 0.0 { &mut below } else { &mut above };
-            !roll_checker.collides_hinted(r.to_radians(), recent)
+            checker.fit_hinted(r.to_radians(), recent).is_some()
         })
     }
 }
@@ -711,7 +703,7 @@ impl ObjectSlabs {
                 .iter()
                 .zip(obstacles.labels())
                 .filter(|(_, l)| Some(**l) == own)
-                .map(|(p, _)| *p)
+                .map(|(p, _)| (*p, false))
                 .collect(),
             table: table.copied(),
             up,
@@ -720,7 +712,6 @@ impl ObjectSlabs {
                 rolls.sort_by(|a, b| a.abs().total_cmp(&b.abs()).then(a.total_cmp(b)));
                 rolls
             },
-            body_clearance: settings.check_body_clearance_m,
         };
         // One centre shift: the slab, its hull, the edge, the pair and the hand check (None when
         // the slab is too thin or gives no usable edge).
@@ -1089,5 +1080,87 @@ mod tests {
             ..Default::default()
         };
         assert_eq!(s.validate().unwrap_err().0, "check_rolls_deg");
+    }
+
+    /// Points on the surface of an upright box of half extents `h` standing on the table at `c`,
+    /// turned by `yaw` about z, every `step` metres.
+    fn box_surface(c: Point2, h: Vector3, yaw: f64, step: f64) -> Vec<Point3> {
+        let (sy, cy) = yaw.sin_cos();
+        let n = |half: f64| ((2.0 * half / step).ceil() as usize).max(1);
+        let mut out = Vec::new();
+        let mut push = |x: f64, y: f64, z: f64| {
+            out.push(Point3::new(c.x + cy * x - sy * y, c.y + sy * x + cy * y, z));
+        };
+        let (nx, ny, nz) = (n(h.x), n(h.y), n(h.z));
+        for i in 0..=nx {
+            for j in 0..=ny {
+                let (x, y) = (
+                    -h.x + 2.0 * h.x * i as f64 / nx as f64,
+                    -h.y + 2.0 * h.y * j as f64 / ny as f64,
+                );
+                push(x, y, 2.0 * h.z);
+            }
+            for k in 0..=nz {
+                let (x, z) = (
+                    -h.x + 2.0 * h.x * i as f64 / nx as f64,
+                    2.0 * h.z * k as f64 / nz as f64,
+                );
+                push(x, -h.y, z);
+                push(x, h.y, z);
+            }
+        }
+        for j in 0..=ny {
+            for k in 0..=nz {
+                let (y, z) = (
+                    -h.y + 2.0 * h.y * j as f64 / ny as f64,
+                    2.0 * h.z * k as f64 / nz as f64,
+                );
+                push(-h.x, y, z);
+                push(h.x, y, z);
+            }
+        }
+        out
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(48))]
+        /// Stage 3's gripper check and stage 4's sweep are one collision model: for the object's
+        /// own points and the table, a roll passes the check exactly when the sweep finds it free.
+        #[test]
+        fn gripper_check_and_sweep_agree_on_every_roll(
+            hx in 0.01f64..0.06, hy in 0.01f64..0.05, hz in 0.02f64..0.09,
+            yaw in -3.2f64..3.2, height in 0.1f64..0.95, shift in -0.02f64..0.02,
+            axis_turn in -0.3f64..0.3,
+        ) {
+            use crate::grasp::collision::ObstacleSet;
+            use crate::grasp::pose::{PlannerHands, PoseSettings, sweep};
+            let gripper = GripperSpec::default_hand();
+            let collision = CollisionSettings::default();
+            let pts = box_surface(Point2::new(0.1, 0.0), Vector3::new(hx, hy, hz), yaw, 0.004);
+            let obstacles = ObstacleSet::new([(0u32, pts.as_slice())], &collision);
+            let table = Plane { normal: Vector3::z(), offset: 0.0 };
+            // A grasp across the box's y extent (turned a little), at some height, off-centre.
+            let (sy, cy) = (yaw + axis_turn).sin_cos();
+            let across = Vector3::new(-sy, cy, 0.0);
+            let centre = Point3::new(0.1 + shift * cy, shift * sy, 2.0 * hz * height);
+            let p1 = centre - across * hy;
+            let p2 = centre + across * hy;
+            let width = 2.0 * hy;
+            let pose = PoseSettings::default();
+            let frame = AxisFrame::new(&p1, &p2, &Vector3::z()).unwrap();
+            let hands = PlannerHands::new(&gripper, width, &collision);
+            let swept = sweep(&frame, &hands, &obstacles, Some(0), Some(&table), &pose);
+            for (roll, free) in swept.rolls_deg.iter().zip(&swept.free) {
+                let checker = Checker {
+                    gripper: &gripper,
+                    collision: &collision,
+                    own_points: obstacles.points().iter().map(|p| (*p, false)).collect(),
+                    table: Some(table),
+                    up: Vector3::z(),
+                    rolls: vec![*roll],
+                };
+                proptest::prop_assert_eq!(checker.fits(&p1, &p2, width).is_some(), *free, "roll {}", roll);
+            }
+        }
     }
 }

@@ -8,7 +8,8 @@
 //! by the right-hand rule: `approach(θ) = cos θ · z0 + sin θ · x0`, with `x0 = y × z0`. So ±90°
 //! are the two horizontal approaches, perpendicular to the axis.
 
-use crate::grasp::collision::{CollisionSettings, HandModel, HitCounter, ObstacleSet};
+use crate::grasp::collision::{CollisionSettings, HandModel, HitCounter, ObstacleSet, approach_openings};
+use crate::grasp::gripper::GripperSpec;
 use crate::math::{Iso3, Matrix3, Point3, UnitQuat, Vector3, any_orthogonal};
 use crate::segment::plane::Plane;
 use serde::{Deserialize, Serialize};
@@ -351,6 +352,124 @@ impl<'h> RollChecker<'h> {
     }
 }
 
+/// The planner's hand for one grasp at each of its approach openings (see
+/// [`approach_openings`]), widest first. Stage 3's gripper check and stage 4's sweep both check a
+/// roll with these hands: the roll is collision-free when the hand fits at one of the openings.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlannerHands {
+    /// The openings, metres, widest first.
+    pub openings: Vec<f64>,
+    /// The hand at each opening (the collision model of [`HandModel::for_checks`]).
+    pub hands: Vec<HandModel>,
+}
+
+impl PlannerHands {
+    /// The hands for a grasp `width` metres wide (none when it is wider than the hand opens).
+    pub fn new(gripper: &GripperSpec, width: f64, collision: &CollisionSettings) -> Self {
+        let openings = approach_openings(gripper, width);
+        let hands = openings
+            .iter()
+            .map(|&o| HandModel::for_checks(gripper, o, collision))
+            .collect();
+        PlannerHands { openings, hands }
+    }
+}
+
+/// [`RollChecker`]s of the same points for every hand of a [`PlannerHands`].
+#[derive(Debug, Clone)]
+pub struct OpeningsChecker<'h> {
+    checkers: Vec<RollChecker<'h>>,
+}
+
+impl<'h> OpeningsChecker<'h> {
+    /// Checkers of `obstacles` about `frame` (labels other than `own` foreign) and `table`.
+    pub fn new(
+        hands: &'h PlannerHands,
+        frame: AxisFrame,
+        obstacles: &ObstacleSet,
+        own: Option<u32>,
+        table: Option<&Plane>,
+        settings: &CollisionSettings,
+    ) -> Self {
+        OpeningsChecker {
+            checkers: hands
+                .hands
+                .iter()
+                .map(|h| RollChecker::new(h, frame, obstacles, own, table, settings))
+                .collect(),
+        }
+    }
+
+    /// Checkers of explicit points (cloud frame), each flagged foreign or not.
+    pub fn from_points(
+        hands: &'h PlannerHands,
+        frame: AxisFrame,
+        points: &[(Point3, bool)],
+        table: Option<&Plane>,
+        settings: &CollisionSettings,
+    ) -> Self {
+        OpeningsChecker {
+            checkers: hands
+                .hands
+                .iter()
+                .map(|h| RollChecker::from_points(h, frame, points.iter().copied(), table, settings))
+                .collect(),
+        }
+    }
+
+    /// The index (into the hands' openings) of the widest opening at which the hand at `roll`
+    /// radians is collision-free, `None` when it collides at every one. `recent` holds one hint
+    /// vector per opening (see [`RollChecker::collides_hinted`]; resized as needed).
+    pub fn fit_hinted(&self, roll: f64, recent: &mut Vec<Vec<u32>>) -> Option<usize> {
+        recent.resize_with(self.checkers.len(), Vec::new);
+        self.checkers
+            .iter()
+            .zip(recent.iter_mut())
+            .position(|(c, r)| !c.collides_hinted(roll, r))
+    }
+
+    /// [`OpeningsChecker::fit_hinted`] without hints.
+    pub fn fit(&self, roll: f64) -> Option<usize> {
+        self.checkers.iter().position(|c| !c.collides(roll))
+    }
+
+    /// Candidate points of the widest hand's checker.
+    pub fn n_candidates(&self) -> usize {
+        self.checkers.first().map_or(0, RollChecker::n_candidates)
+    }
+}
+
+/// The widest opening in `lo..=hi` (metres, tried from `hi` down in steps of `step`, then `lo`)
+/// at which the hand at `roll` radians about `frame` is free of `obstacles` (labels other than
+/// `own` foreign) and `table`; `lo` when none is. The approach opening of a planned grasp: fully
+/// open unless the neighbours leave no room.
+#[allow(clippy::too_many_arguments)]
+pub fn widest_free_opening(
+    gripper: &GripperSpec,
+    collision: &CollisionSettings,
+    frame: &AxisFrame,
+    roll: f64,
+    obstacles: &ObstacleSet,
+    own: Option<u32>,
+    table: Option<&Plane>,
+    (lo, hi, step): (f64, f64, f64),
+) -> f64 {
+    let step = if step.is_finite() && step > 0.0 {
+        step
+    } else {
+        0.001
+    };
+    let n = ((hi - lo) / step + 1e-9).floor().max(0.0) as usize;
+    (0..=n)
+        .map(|k| hi - k as f64 * step)
+        .chain(std::iter::once(lo))
+        .find(|&o| {
+            let hand = HandModel::for_checks(gripper, o, collision);
+            !RollChecker::new(&hand, *frame, obstacles, own, table, collision).collides(roll)
+        })
+        .unwrap_or(lo)
+}
+
 /// The largest run of `true` in `free` as inclusive indices (first, last). Ties go to the run whose
 /// middle is nearest the middle of the slice (roll 0 in the default sweep), then to the first.
 pub fn largest_free_range(free: &[bool]) -> Option<(usize, usize)> {
@@ -426,6 +545,8 @@ pub struct SweepResult {
     /// The chosen roll, degrees: the middle of that range (or the nearest free roll tried, in the
     /// rare case that the exact middle collides). `None` when no roll is free.
     pub roll_deg: Option<f64>,
+    /// The widest of the checked openings (metres) at which the hand fits at the chosen roll.
+    pub opening_m: Option<f64>,
     /// The hand pose at the chosen roll (at roll 0 when none is free): hand frame → cloud frame.
     pub tcp: Iso3,
     /// Approach direction (hand +z) of that pose.
@@ -435,42 +556,49 @@ pub struct SweepResult {
 }
 
 /// Stage 4: rotates the hand about the axis of `frame` through the rolls of `settings` and picks the
-/// middle of the largest collision-free range. `obstacles` hold all objects (the grasped one
-/// labelled `own`), `table` the supporting plane (normal up) if known.
+/// middle of the largest collision-free range. A roll is free when one of `hands` fits there (the
+/// widest first). `obstacles` hold all objects (the grasped one labelled `own`), `table` the
+/// supporting plane (normal up) if known.
 pub fn sweep(
     frame: &AxisFrame,
-    hand: &HandModel,
+    hands: &PlannerHands,
     obstacles: &ObstacleSet,
     own: Option<u32>,
     table: Option<&Plane>,
     settings: &PoseSettings,
 ) -> SweepResult {
-    let checker = RollChecker::new(hand, *frame, obstacles, own, table, &settings.collision);
+    let checker = OpeningsChecker::new(hands, *frame, obstacles, own, table, &settings.collision);
     let rolls_deg = settings.rolls_deg();
     let mut recent = Vec::new();
-    let free: Vec<bool> = rolls_deg
+    let fits: Vec<Option<usize>> = rolls_deg
         .iter()
-        .map(|r| !checker.collides_hinted(r.to_radians(), &mut recent))
+        .map(|r| checker.fit_hinted(r.to_radians(), &mut recent))
         .collect();
+    let free: Vec<bool> = fits.iter().map(Option::is_some).collect();
     let range = match settings.preferred_approach {
         Some(p) => preferred_free_range(&free, &rolls_deg, frame, &p),
         None => largest_free_range(&free),
     };
     let free_range_deg = range.map(|(a, b)| (rolls_deg[a], rolls_deg[b]));
-    let roll_deg = range.map(|(a, b)| {
+    let chosen = range.map(|(a, b)| {
         let mid = (rolls_deg[a] + rolls_deg[b]) / 2.0;
-        if a == b || !checker.collides(mid.to_radians()) {
-            mid
-        } else {
-            rolls_deg[(a + b) / 2]
+        match (a == b, checker.fit(mid.to_radians())) {
+            (true, _) => (mid, fits[a]),
+            (false, Some(k)) => (mid, Some(k)),
+            (false, None) => (rolls_deg[(a + b) / 2], fits[(a + b) / 2]),
         }
     });
+    let roll_deg = chosen.map(|c| c.0);
+    let opening_m = chosen
+        .and_then(|c| c.1)
+        .and_then(|k| hands.openings.get(k).copied());
     let roll = roll_deg.unwrap_or(0.0).to_radians();
     SweepResult {
         rolls_deg,
         free,
         free_range_deg,
         roll_deg,
+        opening_m,
         tcp: frame.hand_pose(roll),
         approach: frame.approach(roll),
         n_candidates: checker.n_candidates(),
@@ -569,9 +697,13 @@ mod tests {
             );
             assert_eq!(checker.collides(roll), general, "roll {}", k * 5);
         }
+        let hands = PlannerHands {
+            openings: vec![0.065],
+            hands: vec![hand.clone()],
+        };
         let res = sweep(
             &frame,
-            &hand,
+            &hands,
             &obstacles,
             Some(0),
             Some(&table),

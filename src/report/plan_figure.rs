@@ -279,9 +279,8 @@ fn draw_panel(
 
     for o in &plan.objects {
         let g = &o.grasp;
-        // The hand's outline at the chosen pose.
-        let opening = (g.width_m + gripper.approach_clearance_m).min(gripper.max_opening_m);
-        let hand = HandModel::new(gripper, opening, 0.0);
+        // The hand's outline at the chosen pose, opened as it approaches.
+        let hand = HandModel::new(gripper, g.approach_opening_m, 0.0);
         for s in &hand.solids {
             let colour = match s.part {
                 Some(HandPart::Thumb) | Some(HandPart::Index) => RGBColor(20, 60, 220),

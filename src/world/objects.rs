@@ -196,12 +196,22 @@ pub struct Appearance {
     pub specular: f64,
 }
 
-/// The optimal grasp of Fig. 11 (blue lines): the pair of parallel surfaces near the centre.
+/// The optimal grasp of Fig. 11 (blue lines): the pair of parallel surfaces near the centre, with
+/// the paper's "pre-defined range" in which the grasp may lie.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct OptimalGraspSpec {
     /// Height of the grasp line above the table, metres.
     pub height_m: f64,
+    /// The range of heights (object frame, above the table, metres) in which the grasp midpoint
+    /// may lie at no cost. Absent: the rule of [`ObjectSpec::judge_range_rule`].
+    #[serde(default)]
+    pub height_range_m: Option<[f64; 2]>,
+    /// Half the range along the faces (horizontal, perpendicular to the optimal axis) in which the
+    /// midpoint may lie at no cost, metres; 0 for bodies of revolution. Absent: the rule of
+    /// [`ObjectSpec::judge_range_rule`].
+    #[serde(default)]
+    pub face_half_range_m: Option<f64>,
     /// Allowed distance of the grasp midpoint from the optimal line's midpoint, millimetres.
     pub centre_tol_mm: f64,
     /// Allowed angle between the grasp axis and the optimal axis, degrees.
@@ -334,6 +344,32 @@ impl ObjectSpec {
                 ),
             ));
         }
+        let (range, face_half) = self.judge_range();
+        if !(range[0].is_finite()
+            && range[1].is_finite()
+            && 0.0 <= range[0]
+            && range[0] <= g.height_m
+            && g.height_m <= range[1]
+            && range[1] <= self.shape.height())
+        {
+            return Err(Error::invalid(
+                path,
+                "optimal_grasp.height_range_m",
+                format!(
+                    "[low, high] with 0 <= low <= height_m ({}) <= high <= the object's height ({}), found {:?}",
+                    g.height_m,
+                    self.shape.height(),
+                    range
+                ),
+            ));
+        }
+        if !(face_half.is_finite() && face_half >= 0.0) {
+            return Err(Error::invalid(
+                path,
+                "optimal_grasp.face_half_range_m",
+                format!("a non-negative length in metres, found {face_half}"),
+            ));
+        }
         for (field, v) in [
             ("optimal_grasp.centre_tol_mm", g.centre_tol_mm),
             ("optimal_grasp.axis_tol_deg", g.axis_tol_deg),
@@ -347,6 +383,36 @@ impl ObjectSpec {
             }
         }
         Ok(())
+    }
+
+    /// The judge's range by the one rule used for every shipped object, from its geometry: the
+    /// central half of the object's height about the optimal grasp height (`height_m` ± H/4,
+    /// clipped to the object), and along the faces the central half of the face (± W/4, W the
+    /// horizontal extent perpendicular to the optimal axis; 0 for a body of revolution, whose
+    /// every azimuth is optimal already). Returns ([low, high] heights, face half range), metres.
+    ///
+    /// Why halves: the paper asks for points "near the centre of the objects" within a
+    /// "pre-defined range" (Fig. 11's blue lines, drawn along the middle of each object); the
+    /// middle half is the plainest reading of "near the centre" that holds for every object.
+    pub fn judge_range_rule(&self) -> ([f64; 2], f64) {
+        let h = self.shape.height();
+        let c = self.optimal_grasp.height_m;
+        let range = [(c - h / 4.0).max(0.0), (c + h / 4.0).min(h)];
+        let face = match &self.shape {
+            Shape::Box { size_m } | Shape::Superellipsoid { size_m, .. } => size_m[0].max(size_m[1]) / 4.0,
+            Shape::Cylinder { .. } | Shape::Revolved { .. } => 0.0,
+        };
+        (range, face)
+    }
+
+    /// The judge's range: the file's `height_range_m` and `face_half_range_m` where given, else
+    /// [`ObjectSpec::judge_range_rule`]. ([low, high] heights in the object frame, face half), m.
+    pub fn judge_range(&self) -> ([f64; 2], f64) {
+        let (rule_range, rule_face) = self.judge_range_rule();
+        (
+            self.optimal_grasp.height_range_m.unwrap_or(rule_range),
+            self.optimal_grasp.face_half_range_m.unwrap_or(rule_face),
+        )
     }
 
     /// The optimal grasp in the object frame, derived from the geometry: for boxes and
