@@ -208,6 +208,7 @@ pub fn campaign(
     let command = std::env::args().collect::<Vec<_>>().join(" ");
     let mut meta = graspsim::report::RunMeta::new(&spec.name, spec.seed, used_threads, &command);
     meta.explanations = spec.notes.clone();
+    meta.judge_ranges = runner.judge_ranges();
     let summary = graspsim::report::write_report(&out, &records, &meta)?;
     // Pictures people want to see, for the first robot trial of each of the first scenes.
     let mut drawn = std::collections::BTreeSet::new();

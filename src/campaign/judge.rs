@@ -118,6 +118,22 @@ impl JudgeTolerances {
     }
 }
 
+/// One object's judge range as a campaign used it (after its `[judge] range_scale`), for
+/// `run.json` and the report. Heights above the table in the object frame; millimetres.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct JudgeRange {
+    /// Height of the optimal grasp, mm.
+    pub height_mm: f64,
+    /// Lowest and highest midpoint height that is free, mm.
+    pub height_range_mm: [f64; 2],
+    /// Free half range along the faces, mm (0 for a body of revolution).
+    pub face_half_range_mm: f64,
+    /// Centre tolerance beyond the free range, mm.
+    pub centre_tol_mm: f64,
+    /// Axis tolerance, degrees.
+    pub axis_tol_deg: f64,
+}
+
 /// How far a grasp is from the optimal one.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Judgement {

@@ -7,7 +7,7 @@
 //! function of its key and the campaign seed, so the results do not depend on which thread fills
 //! the cache first.
 
-use crate::campaign::judge::{JudgeTolerances, OptimalAxis, OptimalGrasp, judge};
+use crate::campaign::judge::{JudgeRange, JudgeTolerances, OptimalAxis, OptimalGrasp, judge};
 use crate::campaign::record::{TrialRecord, grasp_points_outcome};
 use crate::campaign::spec::{SceneRef, TrialKind, TrialSpec};
 use crate::cloud::PointCloud;
@@ -105,6 +105,33 @@ impl<'a> TrialRunner<'a> {
     pub fn with_judge_range_scale(mut self, factor: f64) -> Self {
         self.judge_range_scale = factor;
         self
+    }
+
+    /// The judge range of every object of the library as this runner judges it (range scale
+    /// applied), for `run.json` and the report.
+    pub fn judge_ranges(&self) -> BTreeMap<String, JudgeRange> {
+        self.models
+            .library
+            .names_by_number()
+            .into_iter()
+            .filter_map(|name| {
+                let spec = self.models.library.get(&name)?;
+                let g = &spec.optimal_grasp;
+                let ([lo, hi], face) = spec.judge_range();
+                let k = self.judge_range_scale;
+                let range = JudgeRange {
+                    height_mm: g.height_m * 1e3,
+                    height_range_mm: [
+                        (g.height_m + k * (lo - g.height_m)) * 1e3,
+                        (g.height_m + k * (hi - g.height_m)) * 1e3,
+                    ],
+                    face_half_range_mm: k * face * 1e3,
+                    centre_tol_mm: g.centre_tol_mm,
+                    axis_tol_deg: g.axis_tol_deg,
+                };
+                Some((name, range))
+            })
+            .collect()
     }
 
     /// The optimal grasp of `name` (placed as `target` in the compiled scene), as a cloud whose

@@ -7,6 +7,7 @@
 
 pub mod check;
 pub mod figures;
+pub mod judging;
 pub mod paper;
 pub mod plan_figure;
 pub mod scan_images;

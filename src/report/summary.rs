@@ -202,6 +202,8 @@ pub struct RunMeta {
     pub command: String,
     /// Per-object notes for "where the simulation disagrees with the paper" (object → text).
     pub explanations: BTreeMap<String, String>,
+    /// Each object's judge range as the campaign used it (object → range).
+    pub judge_ranges: BTreeMap<String, crate::campaign::judge::JudgeRange>,
 }
 
 impl RunMeta {
@@ -214,6 +216,7 @@ impl RunMeta {
             machine: machine_description(),
             command: command.into(),
             explanations: BTreeMap::new(),
+            judge_ranges: BTreeMap::new(),
         }
     }
 }

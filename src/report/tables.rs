@@ -170,11 +170,17 @@ pub fn render_markdown(
     );
     table1(&mut md, summary);
     table2(&mut md, summary);
+    crate::report::judging::judge_ranges_section(
+        &mut md,
+        &meta.judge_ranges,
+        &ordered_objects(meta.judge_ranges.keys()),
+    );
     table3(&mut md, summary);
     planner_comparison(&mut md, summary);
     outcome_breakdown(&mut md, records);
     disagreement_section(&mut md, summary, explanations);
     figures(&mut md);
+    crate::report::judging::trial_judgements_section(&mut md, records, PAPER_PLANNER);
     reproduction(&mut md, summary, meta);
     md
 }
