@@ -14,6 +14,7 @@ pub mod grasp;
 pub mod heap;
 pub mod io;
 pub mod math;
+pub mod overrides;
 pub mod pool;
 pub mod register;
 pub mod report;

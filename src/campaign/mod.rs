@@ -15,4 +15,7 @@ pub mod trial;
 pub use judge::{JudgeError, JudgeTolerances, Judgement, OptimalAxis, OptimalGrasp, judge, try_judge};
 pub use record::{TrialIdentity, TrialRecord, TrialsFile, grasp_points_outcome, read_trials};
 pub use runner::{RunOptions, TRIALS_FILE, run_campaign, trials_path};
-pub use spec::{CampaignSpec, Modality, RandomSpec, SceneRef, SectionSpec, TrialKind, TrialSpec, expand};
+pub use spec::{
+    CampaignSpec, JudgeSpec, Modality, OverrideTexts, SensitivityParameter, SensitivitySpec, RandomSpec, SceneRef, SectionSpec, TrialKind, TrialSpec,
+    expand,
+};

@@ -29,6 +29,7 @@
 
 use crate::campaign::seed;
 use crate::error::{Error, Result, parse_toml, read_text};
+use crate::overrides::{Overrides, Target};
 use rand::SeedableRng;
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
@@ -113,6 +114,78 @@ impl Default for RandomSpec {
     }
 }
 
+/// The `[judge]` section: how the grasp points of a trial are judged.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct JudgeSpec {
+    /// A multiplier of every object's judge range (the distance a grasp may lie from the
+    /// optimal grasp and still count); default 1. Finite and > 0.
+    pub range_scale: f64,
+}
+
+impl Default for JudgeSpec {
+    fn default() -> Self {
+        JudgeSpec { range_scale: 1.0 }
+    }
+}
+
+/// One or more `--set` overrides written in a campaign file: a string or an array of strings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum OverrideTexts {
+    /// One override (`"gripper.finger_friction*=0.7"`).
+    One(String),
+    /// Several, applied in order.
+    Many(Vec<String>),
+}
+
+impl OverrideTexts {
+    /// The texts, in order.
+    pub fn texts(&self) -> Vec<String> {
+        match self {
+            OverrideTexts::One(s) => vec![s.clone()],
+            OverrideTexts::Many(v) => v.clone(),
+        }
+    }
+}
+
+/// One parameter of a sensitivity study: the campaign runs once with `low` and once with `high`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SensitivityParameter {
+    /// What is varied, for tables and the chart (`"hand depth ±10 mm"`).
+    pub label: String,
+    /// The override(s) of the low run (`--set` syntax, see [`crate::overrides`]).
+    pub low: OverrideTexts,
+    /// The override(s) of the high run.
+    pub high: OverrideTexts,
+}
+
+impl SensitivityParameter {
+    /// The label as a file-name slug: lower-case ASCII letters and digits, runs of anything else
+    /// one `-` (`"hand depth ±10 mm"` → `hand-depth-10-mm`).
+    pub fn slug(&self) -> String {
+        let mut out = String::new();
+        for c in self.label.chars() {
+            if c.is_ascii_alphanumeric() {
+                out.push(c.to_ascii_lowercase());
+            } else if !out.ends_with('-') {
+                out.push('-');
+            }
+        }
+        out.trim_matches('-').to_string()
+    }
+}
+
+/// The `[sensitivity]` section: parameters, each run at a low and a high value beside the base
+/// campaign (see `graspsim campaign`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SensitivitySpec {
+    /// The parameters, in the order they run.
+    pub parameters: Vec<SensitivityParameter>,
+}
+
 /// A campaign file.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -139,6 +212,12 @@ pub struct CampaignSpec {
     /// Per-object notes for the report's "where the simulation disagrees" section.
     #[serde(default)]
     pub notes: BTreeMap<String, String>,
+    /// How grasp points are judged (default: every object's own range).
+    #[serde(default)]
+    pub judge: JudgeSpec,
+    /// Parameters to rerun the campaign with at a low and a high value, if any.
+    #[serde(default)]
+    pub sensitivity: Option<SensitivitySpec>,
 }
 
 impl CampaignSpec {
@@ -152,6 +231,16 @@ impl CampaignSpec {
         let spec: CampaignSpec = parse_toml(path, &text)?;
         spec.validate(path)?;
         Ok(spec)
+    }
+
+    /// As [`CampaignSpec::load`], with the `campaign.` overrides of `overrides` applied to the
+    /// document before it is deserialised and validated (other keys are ignored here).
+    ///
+    /// # Errors
+    /// As [`CampaignSpec::load`]; an override that does not fit is an [`Error::Invalid`] naming
+    /// the file and the key.
+    pub fn load_with(path: &Path, overrides: &Overrides) -> Result<CampaignSpec> {
+        overrides.load(path, |t| *t == Target::Campaign, CampaignSpec::validate)
     }
 
     /// Checks what serde cannot: a non-empty name, at least one section with modalities,
@@ -212,6 +301,16 @@ impl CampaignSpec {
                 return Err(Error::invalid(path, format!("{field}.repetitions"), "at least 1"));
             }
         }
+        if !(self.judge.range_scale.is_finite() && self.judge.range_scale > 0.0) {
+            return Err(Error::invalid(
+                path,
+                "judge.range_scale",
+                format!("a finite multiplier > 0, found {}", self.judge.range_scale),
+            ));
+        }
+        if let Some(sensitivity) = &self.sensitivity {
+            validate_sensitivity(sensitivity, path)?;
+        }
         if let Some(s) = first_duplicate(self.scenes.iter().map(|s| s.to_str().unwrap_or(""))) {
             return Err(Error::invalid(path, "scenes", format!("`{s}` listed twice")));
         }
@@ -254,6 +353,42 @@ impl CampaignSpec {
         }
         Ok(())
     }
+}
+
+/// At least one parameter; labels non-empty with distinct slugs; every override parses.
+fn validate_sensitivity(sensitivity: &SensitivitySpec, path: &Path) -> Result<()> {
+    if sensitivity.parameters.is_empty() {
+        return Err(Error::invalid(path, "sensitivity.parameters", "at least one parameter"));
+    }
+    let mut slugs = BTreeSet::new();
+    for (i, p) in sensitivity.parameters.iter().enumerate() {
+        let field = format!("sensitivity.parameters[{i}]");
+        let slug = p.slug();
+        if slug.is_empty() {
+            return Err(Error::invalid(
+                path,
+                format!("{field}.label"),
+                format!("a label with a letter or digit, found {:?}", p.label),
+            ));
+        }
+        if !slugs.insert(slug.clone()) {
+            return Err(Error::invalid(
+                path,
+                format!("{field}.label"),
+                format!("distinct labels; {:?} gives the folder name `{slug}` of an earlier one", p.label),
+            ));
+        }
+        for (side, texts) in [("low", &p.low), ("high", &p.high)] {
+            let texts = texts.texts();
+            if texts.is_empty() {
+                return Err(Error::invalid(path, format!("{field}.{side}"), "at least one override"));
+            }
+            Overrides::parse(&texts).map_err(|e| {
+                Error::invalid(path, format!("{field}.{side}"), format!("a KEY=VALUE override: {e}"))
+            })?;
+        }
+    }
+    Ok(())
 }
 
 /// The first value that occurs twice, if any.

@@ -16,6 +16,7 @@ pub mod texture;
 use crate::error::{Error, Result};
 use crate::grasp::gripper::GripperSpec;
 use crate::math::{Iso3, Point3, Vector3};
+use crate::overrides::Overrides;
 use crate::sensor::stereo::StereoRig;
 use mujoco_rs::prelude::*;
 use std::path::{Path, PathBuf};
@@ -57,6 +58,50 @@ impl Models {
         let library = ObjectLibrary::load_dir(&dir.join("objects"))?;
         let world = WorldConfig::load(&dir.join("world.toml"))?;
         let gripper = GripperSpec::load(&dir.join("gripper.toml"))?;
+        let arm = arm::ArmModel::load(&dir.join(&world.arm.urdf))?;
+        Ok(Models {
+            library,
+            world,
+            gripper,
+            arm,
+            dir: dir.to_path_buf(),
+        })
+    }
+
+    /// As [`Models::load`], with `--set` overrides applied to the TOML documents before they are
+    /// deserialised and validated (see [`crate::overrides`]): `gripper.` keys to `gripper.toml`,
+    /// `world.` keys to `world.toml`, `objects.<Name>.` keys to the object file of that `name`
+    /// (`objects.*.`: every object file). `campaign.` keys are ignored here.
+    ///
+    /// # Errors
+    /// As [`Models::load`]; an override that does not fit its file, or an `objects.<Name>.` key
+    /// naming no object, is an [`Error::Invalid`] naming the file and the key.
+    pub fn load_with(dir: &Path, overrides: &Overrides) -> Result<Models> {
+        use crate::overrides::{Target, object_file_name};
+        if overrides.is_empty() {
+            return Models::load(dir);
+        }
+        let objects_dir = dir.join("objects");
+        let load_object = |path: &Path| -> Result<ObjectSpec> {
+            let name = object_file_name(path);
+            let applies = |t: &Target| match (t, &name) {
+                (Target::Objects(sel), Some(n)) => sel.matches(n),
+                _ => false,
+            };
+            overrides.load(path, applies, ObjectSpec::validate)
+        };
+        let library = ObjectLibrary::load_dir_with(&objects_dir, &load_object)?;
+        overrides.check_object_names(&objects_dir, library.objects.keys())?;
+        let world = overrides.load(
+            &dir.join("world.toml"),
+            |t| *t == Target::World,
+            WorldConfig::validate,
+        )?;
+        let gripper = overrides.load(
+            &dir.join("gripper.toml"),
+            |t| *t == Target::Gripper,
+            GripperSpec::validate,
+        )?;
         let arm = arm::ArmModel::load(&dir.join(&world.arm.urdf))?;
         Ok(Models {
             library,

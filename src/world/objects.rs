@@ -411,6 +411,15 @@ impl ObjectLibrary {
     /// # Errors
     /// The first file that does not load, or a duplicate name.
     pub fn load_dir(dir: &Path) -> Result<ObjectLibrary> {
+        ObjectLibrary::load_dir_with(dir, &ObjectSpec::load)
+    }
+
+    /// As [`ObjectLibrary::load_dir`], reading each file with `load` (e.g. with `--set`
+    /// overrides applied, see [`crate::world::Models::load_with`]).
+    ///
+    /// # Errors
+    /// The first file that `load` rejects, or a duplicate name.
+    pub fn load_dir_with(dir: &Path, load: &dyn Fn(&Path) -> Result<ObjectSpec>) -> Result<ObjectLibrary> {
         let entries = std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))?;
         let mut paths: Vec<PathBuf> = entries
             .filter_map(|e| e.ok().map(|e| e.path()))
@@ -419,7 +428,7 @@ impl ObjectLibrary {
         paths.sort();
         let mut objects = BTreeMap::new();
         for path in paths {
-            let spec = ObjectSpec::load(&path)?;
+            let spec = load(&path)?;
             if objects.contains_key(&spec.name) {
                 return Err(Error::invalid(
                     &path,
