@@ -153,37 +153,152 @@ pub fn trial_timeout(seconds: f64) -> Result<Option<std::time::Duration>> {
     Ok((seconds > 0.0).then(|| std::time::Duration::from_secs_f64(seconds)))
 }
 
-/// `graspsim campaign [--campaign FILE] [--out DIR] [--threads N] [--seed S] [--resume]
-/// [--trial-timeout-s S]`.
-pub fn campaign(
-    models: &'static Models,
+/// What `graspsim campaign` was asked for besides the campaign file.
+#[derive(Debug, Clone)]
+pub struct CampaignArgs {
+    /// `--models`: the models directory.
+    pub models_dir: std::path::PathBuf,
+    /// `--out` (default: `results/<campaign name>`).
+    pub out: Option<std::path::PathBuf>,
+    /// `--threads` (0 or none: all cores).
+    pub threads: Option<usize>,
+    /// `--seed`: replaces the campaign's seed.
+    pub seed: Option<u64>,
+    /// `--resume`.
+    pub resume: bool,
+    /// `--trial-timeout-s` as a duration (none: no limit).
+    pub trial_timeout: Option<std::time::Duration>,
+    /// `--set` overrides, in order.
+    pub overrides: graspsim::overrides::Overrides,
+}
+
+/// One run of a campaign ready to go: its models (leaked once: the workers may outlive the call
+/// when a trial hangs), its spec and its overrides.
+struct PreparedRun {
+    models: &'static graspsim::world::Models,
+    spec: graspsim::campaign::CampaignSpec,
+    overrides: graspsim::overrides::Overrides,
+}
+
+/// Loads the models and the campaign file with `overrides` applied (and `--seed`).
+fn prepare_run(
     campaign_path: &Path,
-    out: Option<std::path::PathBuf>,
-    threads: Option<usize>,
-    seed: Option<u64>,
-    resume: bool,
-    trial_timeout: Option<std::time::Duration>,
-) -> Result<()> {
-    use graspsim::campaign::trial::TrialRunner;
-    use graspsim::campaign::{CampaignSpec, RunOptions, expand, run_campaign};
-    let mut spec = CampaignSpec::load(campaign_path)?;
-    if let Some(s) = seed {
+    args: &CampaignArgs,
+    overrides: graspsim::overrides::Overrides,
+) -> Result<PreparedRun> {
+    let models = graspsim::world::Models::load_with(&args.models_dir, &overrides)
+        .context("loading the models")?;
+    let models: &'static graspsim::world::Models = Box::leak(Box::new(models));
+    let mut spec = graspsim::campaign::CampaignSpec::load_with(campaign_path, &overrides)?;
+    if let Some(s) = args.seed {
         spec.seed = s;
     }
+    Ok(PreparedRun {
+        models,
+        spec,
+        overrides,
+    })
+}
+
+/// `graspsim campaign [--campaign FILE] [--out DIR] [--threads N] [--seed S] [--resume]
+/// [--trial-timeout-s S] [--set KEY=VALUE ...]`. With a `[sensitivity]` section the campaign
+/// runs once as it is (into the out dir) and once per parameter at its low and its high value
+/// (into `runs/<slug>-low/` and `runs/<slug>-high/`), then writes `sensitivity.json`,
+/// `sensitivity.csv`, `figures/sensitivity.png` and the section of `report.md`.
+pub fn campaign(campaign_path: &Path, args: &CampaignArgs) -> Result<()> {
+    use graspsim::report::sensitivity::{ParameterResult, RunRates, SENSITIVITY_JSON, Sensitivity};
+    let base = prepare_run(campaign_path, args, args.overrides.clone())?;
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| std::path::PathBuf::from("results").join(&base.spec.name));
+    let stale = out.join(SENSITIVITY_JSON);
+    if stale.exists() {
+        // A study's results belong to the run that wrote them; this run replaces that one.
+        std::fs::remove_file(&stale).with_context(|| format!("removing {}", stale.display()))?;
+    }
+    let Some(study) = base.spec.sensitivity.clone() else {
+        run_once(&base, campaign_path, &out, args, true)?;
+        return Ok(());
+    };
+    // Load every variant first, so a bad override fails before any trial runs.
+    let mut variants = Vec::new();
+    for p in &study.parameters {
+        let mut sides = Vec::new();
+        for (side, texts) in [("low", &p.low), ("high", &p.high)] {
+            let own = graspsim::overrides::Overrides::parse(&texts.texts())?;
+            let run = prepare_run(campaign_path, args, args.overrides.then(&own))
+                .with_context(|| format!("sensitivity parameter {:?} ({side})", p.label))?;
+            sides.push((format!("runs/{}-{side}", p.slug()), run));
+        }
+        variants.push((p, sides));
+    }
+    let total = 1 + 2 * variants.len();
+    eprintln!("sensitivity run 1/{total}: the base campaign");
+    let base_summary = run_once(&base, campaign_path, &out, args, true)?;
+    let mut results = Vec::new();
+    let mut i = 1;
+    for (p, sides) in variants {
+        let mut rates = Vec::new();
+        for (dir, run) in sides {
+            i += 1;
+            eprintln!(
+                "sensitivity run {i}/{total}: {} with {}",
+                p.label,
+                run.overrides.texts().join(", ")
+            );
+            let summary = run_once(&run, campaign_path, &out.join(&dir), args, false)?;
+            rates.push(RunRates::from_summary(&dir, run.overrides.texts(), &summary));
+        }
+        let high = rates.pop().context("a high run")?;
+        let low = rates.pop().context("a low run")?;
+        results.push(ParameterResult {
+            label: p.label.clone(),
+            slug: p.slug(),
+            low,
+            high,
+        });
+    }
+    let sensitivity = Sensitivity {
+        campaign: base.spec.name.clone(),
+        base: RunRates::from_summary(".", base.overrides.texts(), &base_summary),
+        parameters: results,
+    };
+    sensitivity.write(&out)?;
+    // The base report again, now with the study's section.
+    graspsim::report::rebuild_report(&out)?;
+    eprintln!(
+        "wrote {}/{{sensitivity.json, sensitivity.csv, figures/sensitivity.png}} and the sensitivity section of report.md",
+        out.display()
+    );
+    Ok(())
+}
+
+/// Runs one campaign into `out` and writes its report (and, with `trial_figures`, the pictures of
+/// the first robot trials); returns its summary.
+fn run_once(
+    run: &PreparedRun,
+    campaign_path: &Path,
+    out: &Path,
+    args: &CampaignArgs,
+    trial_figures: bool,
+) -> Result<graspsim::report::Summary> {
+    use graspsim::campaign::trial::TrialRunner;
+    use graspsim::campaign::{RunOptions, expand, run_campaign};
+    let (models, spec) = (run.models, &run.spec);
     let scene_objects = |path: &Path| -> graspsim::Result<Vec<String>> {
         let scene = Scene::load(path, &models.library, &models.world)?;
         Ok(scene.objects.iter().map(|o| o.spec.name.clone()).collect())
     };
-    let trials = expand(&spec, campaign_path, &scene_objects)?;
-    let out = out.unwrap_or_else(|| std::path::PathBuf::from("results").join(&spec.name));
-    let threads = threads.unwrap_or(0);
+    let trials = expand(spec, campaign_path, &scene_objects)?;
+    let threads = args.threads.unwrap_or(0);
     let used_threads = if threads == 0 {
         std::thread::available_parallelism().map_or(1, |n| n.get())
     } else {
         threads
     };
-    let runner = std::sync::Arc::new(TrialRunner::new(models, &trials));
-    let run = {
+    let runner = std::sync::Arc::new(TrialRunner::new(models, &trials).with_judge(spec.judge.clone()));
+    let run_trial = {
         let runner = runner.clone();
         std::sync::Arc::new(move |t: &graspsim::campaign::TrialSpec| runner.run(t))
     };
@@ -195,25 +310,26 @@ pub fn campaign(
     runner.prepare(&trials, used_threads);
     let records = run_campaign(
         &trials,
-        run,
-        &out,
+        run_trial,
+        out,
         &RunOptions {
             threads,
-            resume,
+            resume: args.resume,
             progress: true,
-            trial_timeout,
+            trial_timeout: args.trial_timeout,
         },
     )?;
     let wall_s = started.elapsed().as_secs_f64();
     let command = std::env::args().collect::<Vec<_>>().join(" ");
     let mut meta = graspsim::report::RunMeta::new(&spec.name, spec.seed, used_threads, &command);
     meta.explanations = spec.notes.clone();
-    let summary = graspsim::report::write_report(&out, &records, &meta)?;
+    meta.overrides = run.overrides.texts();
+    let summary = graspsim::report::write_report(out, &records, &meta)?;
     // Pictures people want to see, for the first robot trial of each of the first scenes.
     let mut drawn = std::collections::BTreeSet::new();
     for t in trials
         .iter()
-        .filter(|t| t.kind == graspsim::campaign::TrialKind::Robot)
+        .filter(|t| trial_figures && t.kind == graspsim::campaign::TrialKind::Robot)
     {
         if drawn.len() >= 4 || !drawn.insert(t.scene_name.clone()) {
             continue;
@@ -233,7 +349,7 @@ pub fn campaign(
         summary.trials,
         out.display()
     );
-    Ok(())
+    Ok(summary)
 }
 
 /// `graspsim report DIR`.

@@ -44,6 +44,12 @@ enum Command {
         /// left behind (0: no limit).
         #[arg(long, default_value_t = 300.0)]
         trial_timeout_s: f64,
+        /// Override a model or campaign value (repeatable, applied in order): KEY=VALUE sets,
+        /// KEY*=FACTOR scales a number (or every number of an array), KEY+=DELTA adds. KEY is
+        /// `gripper.<field>`, `world.<section>.<field>`, `objects.<Name or *>.<section>.<field>`
+        /// or `campaign.<field>`, e.g. `--set gripper.finger_friction*=0.7`.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
     },
     /// Write a scene (arm, gripper, table, objects, lights, cameras, textures) as MuJoCo XML with
     /// its assets beside it.
@@ -154,13 +160,20 @@ fn run(args: Args) -> Result<ExitCode> {
             seed,
             resume,
             trial_timeout_s,
+            set,
         } => {
-            let timeout = cli::trial_timeout(trial_timeout_s)?;
-            let models = graspsim::world::Models::load(&models_dir).context("loading the models")?;
-            // The workers may outlive the campaign call (a hung trial is left behind), so the
-            // models live as long as the process.
-            let models: &'static graspsim::world::Models = Box::leak(Box::new(models));
-            cli::campaign(models, &campaign, out, threads, seed, resume, timeout)?;
+            let args = cli::CampaignArgs {
+                models_dir,
+                out,
+                threads,
+                seed,
+                resume,
+                trial_timeout: cli::trial_timeout(trial_timeout_s)?,
+                overrides: graspsim::overrides::Overrides::parse(&set)?,
+            };
+            // The models are leaked once per run inside: the workers may outlive the campaign
+            // call (a hung trial is left behind), so the models live as long as the process.
+            cli::campaign(&campaign, &args)?;
             Ok(ExitCode::SUCCESS)
         }
         Command::Report { dir } => {

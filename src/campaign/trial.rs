@@ -9,7 +9,7 @@
 
 use crate::campaign::judge::{JudgeTolerances, OptimalAxis, judge};
 use crate::campaign::record::{TrialRecord, grasp_points_outcome};
-use crate::campaign::spec::{SceneRef, TrialKind, TrialSpec};
+use crate::campaign::spec::{JudgeSpec, SceneRef, TrialKind, TrialSpec};
 use crate::cloud::PointCloud;
 use crate::exec::Outcome;
 use crate::exec::trial::{TrialSettings, execute_grasp};
@@ -71,6 +71,7 @@ pub struct TrialRunner<'a> {
     scenes: BTreeMap<String, Shared<CompiledScene>>,
     sensed: BTreeMap<(String, Modality, u32), Shared<Sensed>>,
     plans: BTreeMap<(String, Modality, u32, String), Shared<GraspPlan>>,
+    judge: JudgeSpec,
 }
 
 impl<'a> TrialRunner<'a> {
@@ -95,7 +96,15 @@ impl<'a> TrialRunner<'a> {
             scenes,
             sensed,
             plans,
+            judge: JudgeSpec::default(),
         }
+    }
+
+    /// The same runner judging with the campaign's `[judge]` section (default: every object's
+    /// own range, [`JudgeSpec::default`]).
+    pub fn with_judge(mut self, judge: JudgeSpec) -> Self {
+        self.judge = judge;
+        self
     }
 
     fn scene(&self, spec: &TrialSpec) -> Result<Arc<CompiledScene>, String> {
@@ -358,7 +367,8 @@ impl<'a> TrialRunner<'a> {
             .ok_or("no optimal grasp")?;
         let g = &target.spec.optimal_grasp;
         let tolerances = JudgeTolerances {
-            centre_tol_m: g.centre_tol_mm / 1000.0,
+            // The judge range (distances, not the axis angle) scales with `[judge] range_scale`.
+            centre_tol_m: g.centre_tol_mm / 1000.0 * self.judge.range_scale,
             axis_tol_deg: g.axis_tol_deg,
             half_band_m: 0.0,
         };

@@ -89,7 +89,7 @@ fn draw_err(path: &Path, e: impl std::fmt::Display) -> Error {
 }
 
 /// Draws into an RGB buffer of `size` pixels with `draw`, then writes it to `path` as PNG.
-fn render_png(
+pub(crate) fn render_png(
     path: &Path,
     size: (u32, u32),
     draw: impl FnOnce(&DrawingArea<BitMapBackend<'_>, Shift>) -> std::result::Result<(), String>,

@@ -10,6 +10,7 @@ pub mod figures;
 pub mod paper;
 pub mod plan_figure;
 pub mod scan_images;
+pub mod sensitivity;
 pub mod summary;
 pub mod tables;
 
@@ -30,7 +31,8 @@ pub const RUN_FILE: &str = "run.json";
 pub const FIGURES_DIR: &str = "figures";
 
 /// Writes `run.json`, `summary.json`, `report.md` and `figures/*.png` for `records` into `dir`
-/// (created if needed); returns the summary.
+/// (created if needed); returns the summary. When `dir` holds a `sensitivity.json`
+/// ([`sensitivity::Sensitivity`]), `report.md` gets its section.
 ///
 /// # Errors
 /// [`Error::Io`] naming the file that could not be written.
@@ -44,7 +46,14 @@ pub fn write_report(dir: &Path, records: &[TrialRecord], meta: &RunMeta) -> Resu
     let summary_path = dir.join(SUMMARY_FILE);
     write_atomic(&summary_path, summary.to_json(&summary_path)?.as_bytes())?;
     figures::write_figures(&dir.join(FIGURES_DIR), &summary, records)?;
-    let md = tables::render_markdown(&summary, records, meta, &meta.explanations);
+    let mut md = tables::render_markdown(&summary, records, meta, &meta.explanations);
+    if let Some(study) = sensitivity::Sensitivity::read(dir)? {
+        // The study's section goes before the reproduction section.
+        let mut section = String::new();
+        study.render_markdown(&mut section);
+        let at = md.find("## Reproduction").unwrap_or(md.len());
+        md.insert_str(at, &section);
+    }
     write_atomic(&dir.join(REPORT_FILE), md.as_bytes())?;
     Ok(summary)
 }

@@ -202,6 +202,8 @@ pub struct RunMeta {
     pub command: String,
     /// Per-object notes for "where the simulation disagrees with the paper" (object → text).
     pub explanations: BTreeMap<String, String>,
+    /// The `--set` overrides the run used, as written, in the order applied (empty: none).
+    pub overrides: Vec<String>,
 }
 
 impl RunMeta {
@@ -214,6 +216,7 @@ impl RunMeta {
             machine: machine_description(),
             command: command.into(),
             explanations: BTreeMap::new(),
+            overrides: Vec::new(),
         }
     }
 }

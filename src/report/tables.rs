@@ -443,6 +443,16 @@ fn reproduction(md: &mut String, s: &Summary, meta: &RunMeta) {
         "command:  {}",
         or_unknown((!meta.command.is_empty()).then(|| meta.command.clone()))
     );
+    let overrides = if meta.overrides.is_empty() {
+        "none".to_string()
+    } else {
+        meta.overrides
+            .iter()
+            .map(|o| format!("--set '{o}'"))
+            .collect::<Vec<_>>()
+            .join(" ")
+    };
+    let _ = writeln!(md, "overrides: {overrides}");
     let _ = writeln!(md, "```\n");
     let _ = writeln!(
         md,
