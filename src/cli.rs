@@ -186,8 +186,8 @@ fn prepare_run(
     args: &CampaignArgs,
     overrides: graspsim::overrides::Overrides,
 ) -> Result<PreparedRun> {
-    let models = graspsim::world::Models::load_with(&args.models_dir, &overrides)
-        .context("loading the models")?;
+    let models =
+        graspsim::world::Models::load_with(&args.models_dir, &overrides).context("loading the models")?;
     let models: &'static graspsim::world::Models = Box::leak(Box::new(models));
     let mut spec = graspsim::campaign::CampaignSpec::load_with(campaign_path, &overrides)?;
     if let Some(s) = args.seed {

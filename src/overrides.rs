@@ -105,7 +105,9 @@ fn is_key_char(c: char) -> bool {
 fn parse_value(text: &str) -> toml::Value {
     let wrapped = format!("v = {text}");
     match toml::from_str::<toml::Table>(&wrapped) {
-        Ok(mut table) if table.len() == 1 => table.remove("v").unwrap_or_else(|| toml::Value::String(text.into())),
+        Ok(mut table) if table.len() == 1 => table
+            .remove("v")
+            .unwrap_or_else(|| toml::Value::String(text.into())),
         _ => toml::Value::String(text.to_string()),
     }
 }
@@ -158,9 +160,14 @@ impl Override {
             (lhs, Op::Set)
         };
         let key = key.trim();
-        if let Some(c) = key.chars().last().filter(|c| !is_key_char(*c)) {
+        // A key ends in a letter, digit or `_`; anything else before `=` is an operator.
+        if let Some(c) = key
+            .chars()
+            .last()
+            .filter(|c| !(c.is_ascii_alphanumeric() || *c == '_'))
+        {
             return Err(bad(
-                key.trim_end_matches(|c: char| !is_key_char(c)),
+                key.trim_end_matches(|c: char| !(c.is_ascii_alphanumeric() || c == '_')),
                 format!("an operator `=`, `*=` or `+=`, found `{c}=`"),
             ));
         }
@@ -207,10 +214,7 @@ impl Override {
             return Err(bad(key, format!("a finite number, found {rhs}")));
         }
         if op != Op::Set && !matches!(value, toml::Value::Integer(_) | toml::Value::Float(_)) {
-            return Err(bad(
-                key,
-                format!("a number after `{}`, found {rhs}", op.as_str()),
-            ));
+            return Err(bad(key, format!("a number after `{}`, found {rhs}", op.as_str())));
         }
         Ok(Override {
             text: text.to_string(),
@@ -238,7 +242,9 @@ impl Override {
         let mut walked = Vec::new();
         for s in sections {
             walked.push(s.as_str());
-            default = default.and_then(|d| d.get(s.as_str())).and_then(toml::Value::as_table);
+            default = default
+                .and_then(|d| d.get(s.as_str()))
+                .and_then(toml::Value::as_table);
             let entry = table
                 .entry(s.clone())
                 .or_insert_with(|| toml::Value::Table(toml::Table::new()));
@@ -287,7 +293,11 @@ fn set_like(old: &toml::Value, new: &toml::Value) -> std::result::Result<toml::V
         (V::String(_), other) => Ok(V::String(other.to_string())),
         (V::Array(_), V::Array(_)) | (V::Table(_), V::Table(_)) => Ok(new.clone()),
         (a, b) if std::mem::discriminant(a) == std::mem::discriminant(b) => Ok(new.clone()),
-        (a, b) => Err(format!("{} like the file's {a}, found {} {b}", type_name(a), type_name(b))),
+        (a, b) => Err(format!(
+            "{} like the file's {a}, found {} {b}",
+            type_name(a),
+            type_name(b)
+        )),
     }
 }
 
@@ -303,7 +313,11 @@ fn arithmetic(old: &toml::Value, op: Op, operand: &toml::Value) -> std::result::
     match old {
         V::Float(f) => Ok(V::Float(if op == Op::Scale { f * x } else { f + x })),
         V::Integer(i) => {
-            let r = if op == Op::Scale { *i as f64 * x } else { *i as f64 + x };
+            let r = if op == Op::Scale {
+                *i as f64 * x
+            } else {
+                *i as f64 + x
+            };
             if r.fract() == 0.0 && r.abs() < 9.0e15 {
                 Ok(V::Integer(r as i64))
             } else {
@@ -382,7 +396,11 @@ impl Overrides {
     ///
     /// # Errors
     /// [`Error::Invalid`] naming `dir` and the key, with the known names.
-    pub fn check_object_names<'a>(&self, dir: &Path, names: impl Iterator<Item = &'a String> + Clone) -> Result<()> {
+    pub fn check_object_names<'a>(
+        &self,
+        dir: &Path,
+        names: impl Iterator<Item = &'a String> + Clone,
+    ) -> Result<()> {
         for o in &self.list {
             if let Target::Objects(ObjectSelector::Named(n)) = &o.target
                 && !names.clone().any(|k| k == n)
@@ -512,7 +530,10 @@ mod tests {
             ("world.*.x=1", "world.*.x"),
         ] {
             let e = Override::parse(text).unwrap_err().to_string();
-            assert!(e.contains(&format!("`{key}`")) && e.contains(SET_FLAG), "{text}: {e}");
+            assert!(
+                e.contains(&format!("`{key}`")) && e.contains(SET_FLAG),
+                "{text}: {e}"
+            );
         }
     }
 

@@ -358,7 +358,11 @@ impl CampaignSpec {
 /// At least one parameter; labels non-empty with distinct slugs; every override parses.
 fn validate_sensitivity(sensitivity: &SensitivitySpec, path: &Path) -> Result<()> {
     if sensitivity.parameters.is_empty() {
-        return Err(Error::invalid(path, "sensitivity.parameters", "at least one parameter"));
+        return Err(Error::invalid(
+            path,
+            "sensitivity.parameters",
+            "at least one parameter",
+        ));
     }
     let mut slugs = BTreeSet::new();
     for (i, p) in sensitivity.parameters.iter().enumerate() {
@@ -375,16 +379,27 @@ fn validate_sensitivity(sensitivity: &SensitivitySpec, path: &Path) -> Result<()
             return Err(Error::invalid(
                 path,
                 format!("{field}.label"),
-                format!("distinct labels; {:?} gives the folder name `{slug}` of an earlier one", p.label),
+                format!(
+                    "distinct labels; {:?} gives the folder name `{slug}` of an earlier one",
+                    p.label
+                ),
             ));
         }
         for (side, texts) in [("low", &p.low), ("high", &p.high)] {
             let texts = texts.texts();
             if texts.is_empty() {
-                return Err(Error::invalid(path, format!("{field}.{side}"), "at least one override"));
+                return Err(Error::invalid(
+                    path,
+                    format!("{field}.{side}"),
+                    "at least one override",
+                ));
             }
             Overrides::parse(&texts).map_err(|e| {
-                Error::invalid(path, format!("{field}.{side}"), format!("a KEY=VALUE override: {e}"))
+                Error::invalid(
+                    path,
+                    format!("{field}.{side}"),
+                    format!("a KEY=VALUE override: {e}"),
+                )
             })?;
         }
     }
@@ -659,6 +674,60 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(err.contains("sonar"), "{err}");
+    }
+
+    #[test]
+    fn judge_and_sensitivity_sections_are_validated() {
+        let head = "name = \"x\"\nseed = 1\nscenes = [\"a\"]\n[points]\n";
+        let spec = parse(head).unwrap();
+        assert_eq!(spec.judge.range_scale, 1.0);
+        assert!(spec.sensitivity.is_none());
+        let spec = parse(&format!(
+            "{head}[judge]\nrange_scale = 2.0\n[sensitivity]\nparameters = [{{ label = \"Friction ±30 %\", \
+             low = \"gripper.finger_friction*=0.7\", high = [\"gripper.finger_friction*=1.3\", \"campaign.seed=2\"] }}]\n"
+        ))
+        .unwrap();
+        assert_eq!(spec.judge.range_scale, 2.0);
+        let p = &spec.sensitivity.unwrap().parameters[0];
+        assert_eq!(p.slug(), "friction-30");
+        assert_eq!(p.high.texts().len(), 2);
+        let one = |label: &str, low: &str| {
+            format!("{{ label = \"{label}\", low = \"{low}\", high = \"gripper.finger_friction*=2\" }}")
+        };
+        let cases = [
+            (format!("{head}[judge]\nrange_scale = 0.0\n"), "judge.range_scale"),
+            (format!("{head}[judge]\nrange_scale = nan\n"), "judge.range_scale"),
+            (
+                format!("{head}[sensitivity]\nparameters = []\n"),
+                "sensitivity.parameters",
+            ),
+            (
+                format!(
+                    "{head}[sensitivity]\nparameters = [{}]\n",
+                    one("a", "gripper.x-=1")
+                ),
+                "sensitivity.parameters[0].low",
+            ),
+            (
+                format!(
+                    "{head}[sensitivity]\nparameters = [{}, {}]\n",
+                    one("A b", "gripper.x=1"),
+                    one("a-B", "gripper.x=1")
+                ),
+                "sensitivity.parameters[1].label",
+            ),
+            (
+                format!(
+                    "{head}[sensitivity]\nparameters = [{}]\n",
+                    one("±", "gripper.x=1")
+                ),
+                "sensitivity.parameters[0].label",
+            ),
+        ];
+        for (text, field) in cases {
+            let err = parse(&text).unwrap_err().to_string();
+            assert!(err.contains(&format!("`{field}`")), "{text:?}: {err}");
+        }
     }
 
     #[test]

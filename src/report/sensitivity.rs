@@ -187,7 +187,11 @@ impl Sensitivity {
             "overrides",
         ])
         .map_err(err)?;
-        let pct = |c: Option<&Count>| c.and_then(Count::rate).map(|r| format!("{:.2}", r * 100.0)).unwrap_or_default();
+        let pct = |c: Option<&Count>| {
+            c.and_then(Count::rate)
+                .map(|r| format!("{:.2}", r * 100.0))
+                .unwrap_or_default()
+        };
         let num = |v: Option<u64>| v.map(|v| v.to_string()).unwrap_or_default();
         let mut runs: Vec<(&str, &str, &RunRates)> = vec![("", "base", &self.base)];
         for p in &self.parameters {
@@ -276,11 +280,7 @@ impl Sensitivity {
 
 /// The overrides of `run` that the base run does not have (the parameter's own).
 fn new_overrides(base: &RunRates, run: &RunRates) -> Vec<String> {
-    run.overrides
-        .iter()
-        .skip(base.overrides.len())
-        .cloned()
-        .collect()
+    run.overrides.iter().skip(base.overrides.len()).cloned().collect()
 }
 
 /// Colour of the low run's bars.
@@ -309,12 +309,9 @@ pub fn tornado_figure(path: &Path, study: &Sensitivity) -> Result<()> {
         ))
         .map_err(|x| e(&x))?;
         let legend = TextStyle::from((FAMILY, 15).into_font()).pos(Pos::new(HPos::Left, VPos::Center));
-        for (i, (label, colour)) in [
-            ("low value", LOW_COLOUR),
-            ("high value", HIGH_COLOUR),
-        ]
-        .iter()
-        .enumerate()
+        for (i, (label, colour)) in [("low value", LOW_COLOUR), ("high value", HIGH_COLOUR)]
+            .iter()
+            .enumerate()
         {
             let x = 20 + 160 * i as i32;
             top.draw(&Rectangle::new([(x, 43), (x + 16, 57)], colour.filled()))
@@ -322,12 +319,8 @@ pub fn tornado_figure(path: &Path, study: &Sensitivity) -> Result<()> {
             top.draw(&Text::new(label.to_string(), (x + 22, 50), legend.clone()))
                 .map_err(|x| e(&x))?;
         }
-        top.draw(&Text::new(
-            "black line: base rate",
-            (340, 50),
-            legend.clone(),
-        ))
-        .map_err(|x| e(&x))?;
+        top.draw(&Text::new("black line: base rate", (340, 50), legend.clone()))
+            .map_err(|x| e(&x))?;
         if rates.is_empty() {
             body.draw(&Text::new("no rates", (20, 20), legend))
                 .map_err(|x| e(&x))?;
@@ -339,10 +332,7 @@ pub fn tornado_figure(path: &Path, study: &Sensitivity) -> Result<()> {
             let base = study.base.rate(key).unwrap_or(0.0) * 100.0;
             let n = order.len().max(1) as f64;
             let mut chart = ChartBuilder::on(panel)
-                .caption(
-                    format!("{label} (base {base:.1} %)"),
-                    (FAMILY, 17),
-                )
+                .caption(format!("{label} (base {base:.1} %)"), (FAMILY, 17))
                 .margin_left(10)
                 .margin_right(30)
                 .margin_top(4)
@@ -356,6 +346,7 @@ pub fn tornado_figure(path: &Path, study: &Sensitivity) -> Result<()> {
                 .y_labels(0)
                 .y_label_formatter(&|_| String::new())
                 .x_desc("rate [%]")
+                .x_labels(11)
                 .x_label_formatter(&|v| format!("{v:.0}"))
                 .label_style((FAMILY, 13))
                 .axis_desc_style((FAMILY, 14))
@@ -388,13 +379,13 @@ pub fn tornado_figure(path: &Path, study: &Sensitivity) -> Result<()> {
                 }
                 let (px, py) = chart.backend_coord(&(0.0, y0 + 0.5));
                 let swing = p.swing(&study.base, key);
-                panel
-                    .draw(&Text::new(
-                        format!("{} (±{swing:.1})", p.label),
-                        (px - 8, py),
-                        label_style.clone(),
-                    ))
-                    .map_err(|x| e(&x))?;
+                // backend_coord is in the whole image's pixels, so the label goes on the root.
+                root.draw(&Text::new(
+                    format!("{} (±{swing:.1})", p.label),
+                    (px - 8, py),
+                    label_style.clone(),
+                ))
+                .map_err(|x| e(&x))?;
             }
             chart
                 .draw_series(std::iter::once(PathElement::new(
@@ -456,10 +447,16 @@ mod tests {
         assert_eq!(s.rates(), vec![(key, "Table 2 both")]);
         let mut md = String::new();
         s.render_markdown(&mut md);
-        assert!(md.contains("| large | 50 % [24, 76] (5/10) | 50 % [24, 76] (5/10) | 90 %"), "{md}");
+        assert!(
+            md.contains("| large | 50 % [24, 76] (5/10) | 50 % [24, 76] (5/10) | 90 %"),
+            "{md}"
+        );
         assert!(md.contains("+40.0"), "{md}");
         let csv = String::from_utf8(s.to_csv(Path::new("x.csv")).unwrap()).unwrap();
         assert_eq!(csv.lines().count(), 1 + 5);
-        assert!(csv.contains("large,high,table2.overall.both,9,10,90.00,5,10,50.00,40.00,d,"), "{csv}");
+        assert!(
+            csv.contains("large,high,table2.overall.both,9,10,90.00,5,10,50.00,40.00,d,"),
+            "{csv}"
+        );
     }
 }
