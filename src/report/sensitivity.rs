@@ -381,7 +381,7 @@ pub fn tornado_figure(path: &Path, study: &Sensitivity) -> Result<()> {
                 let swing = p.swing(&study.base, key);
                 // backend_coord is in the whole image's pixels, so the label goes on the root.
                 root.draw(&Text::new(
-                    format!("{} (±{swing:.1})", p.label),
+                    format!("{} (swing {swing:.1} pt)", p.label),
                     (px - 8, py),
                     label_style.clone(),
                 ))
