@@ -9,7 +9,7 @@
 
 use crate::campaign::judge::{JudgeRange, JudgeTolerances, OptimalAxis, OptimalGrasp, judge};
 use crate::campaign::record::{TrialRecord, grasp_points_outcome};
-use crate::campaign::spec::{SceneRef, TrialKind, TrialSpec};
+use crate::campaign::spec::{JudgeSpec, SceneRef, TrialKind, TrialSpec};
 use crate::cloud::PointCloud;
 use crate::exec::Outcome;
 use crate::exec::trial::{TrialSettings, execute_grasp};
@@ -71,7 +71,7 @@ pub struct TrialRunner<'a> {
     scenes: BTreeMap<String, Shared<CompiledScene>>,
     sensed: BTreeMap<(String, Modality, u32), Shared<Sensed>>,
     plans: BTreeMap<(String, Modality, u32, String), Shared<GraspPlan>>,
-    judge_range_scale: f64,
+    judge: JudgeSpec,
 }
 
 impl<'a> TrialRunner<'a> {
@@ -96,14 +96,14 @@ impl<'a> TrialRunner<'a> {
             scenes,
             sensed,
             plans,
-            judge_range_scale: 1.0,
+            judge: JudgeSpec::default(),
         }
     }
 
-    /// Scales every object's judge range (height band and face range) by `factor` (the campaign's
-    /// `[judge] range_scale`, default 1).
-    pub fn with_judge_range_scale(mut self, factor: f64) -> Self {
-        self.judge_range_scale = factor;
+    /// The same runner judging with the campaign's `[judge]` section: every object's judge range
+    /// (height band and face range, not the tolerances) scaled by `range_scale` (default 1).
+    pub fn with_judge(mut self, judge: JudgeSpec) -> Self {
+        self.judge = judge;
         self
     }
 
@@ -118,7 +118,7 @@ impl<'a> TrialRunner<'a> {
                 let spec = self.models.library.get(&name)?;
                 let g = &spec.optimal_grasp;
                 let ([lo, hi], face) = spec.judge_range();
-                let k = self.judge_range_scale;
+                let k = self.judge.range_scale;
                 let range = JudgeRange {
                     height_mm: g.height_m * 1e3,
                     height_range_mm: [
@@ -153,7 +153,7 @@ impl<'a> TrialRunner<'a> {
             band_m: [lo - g.height_m, hi - g.height_m],
             face_half_m,
         }
-        .with_range_scale(self.judge_range_scale);
+        .with_range_scale(self.judge.range_scale);
         let up = frame.rotation * (target.pose.rotation * Vector3::z());
         let kind = match axis {
             Some(a) => OptimalAxis::Fixed(frame.rotation * a),

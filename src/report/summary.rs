@@ -204,6 +204,8 @@ pub struct RunMeta {
     pub explanations: BTreeMap<String, String>,
     /// Each object's judge range as the campaign used it (object → range).
     pub judge_ranges: BTreeMap<String, crate::campaign::judge::JudgeRange>,
+    /// The `--set` overrides the run used, as written, in the order applied (empty: none).
+    pub overrides: Vec<String>,
 }
 
 impl RunMeta {
@@ -217,6 +219,7 @@ impl RunMeta {
             command: command.into(),
             explanations: BTreeMap::new(),
             judge_ranges: BTreeMap::new(),
+            overrides: Vec::new(),
         }
     }
 }
