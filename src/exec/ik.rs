@@ -32,9 +32,9 @@ pub struct IkSettings {
     pub restarts: usize,
     /// Damping λ of the least squares, in the units of the error (m, rad). Default 0.02.
     pub damping: f64,
-    /// Accepted position error, metres. Default 0.001.
+    /// Accepted position error, metres. Default 1e-4 (0.1 mm).
     pub position_tolerance_m: f64,
-    /// Accepted orientation error, radians. Default 1° (0.01745).
+    /// Accepted orientation error, radians. Default 1e-3 (0.06°).
     pub orientation_tolerance_rad: f64,
     /// Largest change of one joint per iteration, radians. Default 0.3.
     pub max_step_rad: f64,
@@ -49,6 +49,12 @@ pub struct IkSettings {
     pub restart_range_fraction: f64,
     /// Seed of the restarts. Default 7.
     pub seed: u64,
+    /// [`solve_ik_best`] stops after this many accepted solutions and returns the cheapest.
+    /// Default 3.
+    pub accepted_solutions: usize,
+    /// Weight of the distance to the reference configuration in the cost of [`solution_cost`]
+    /// (per rad², against 1 per squared half range of the limit-centre term). Default 0.5.
+    pub reference_weight: f64,
 }
 
 impl Default for IkSettings {
@@ -57,13 +63,15 @@ impl Default for IkSettings {
             max_iterations: 200,
             restarts: 12,
             damping: 0.02,
-            position_tolerance_m: 0.001,
-            orientation_tolerance_rad: 1f64.to_radians(),
+            position_tolerance_m: 1e-4,
+            orientation_tolerance_rad: 1e-3,
             max_step_rad: 0.3,
             null_space_gain: 0.05,
             limit_margin_rad: 0.3,
             restart_range_fraction: 0.8,
             seed: 7,
+            accepted_solutions: 3,
+            reference_weight: 0.5,
         }
     }
 }
@@ -84,12 +92,83 @@ pub enum IkFailure {
         /// Orientation error of that attempt, radians.
         best_orientation_error_rad: f64,
     },
+    /// Every attempt stopped on a joint limit short of the target: the pose would need a joint
+    /// beyond its range.
+    #[error(
+        "joint_limits: the pose needs {joint} beyond its limit (best error {best_position_error_m:.4} m, \
+         {best_orientation_error_rad:.4} rad after {attempts} attempts)"
+    )]
+    JointLimits {
+        /// Attempts made.
+        attempts: usize,
+        /// The joint pinned at its limit in the best attempt (`arm_j1` ..).
+        joint: String,
+        /// Smallest position error reached, metres.
+        best_position_error_m: f64,
+        /// Orientation error of that attempt, radians.
+        best_orientation_error_rad: f64,
+    },
+    /// The pose was reached, but every configuration found was rejected by the check (a
+    /// collision of the robot with itself or with the scene).
+    #[error("{reason}: all {solutions} configurations reaching the pose collide ({detail})")]
+    Rejected {
+        /// Why the first rejected configuration was rejected.
+        reason: IkReason,
+        /// How many configurations reached the pose.
+        solutions: usize,
+        /// The check's message for the first one (e.g. the geom pair).
+        detail: String,
+    },
     /// The target pose or the start configuration is not finite.
     #[error("IK input is not finite")]
     NonFinite,
     /// The model lacks a name the arm needs, or a joint has the wrong type.
     #[error("model: {0}")]
     Model(String),
+}
+
+/// The reason of an IK failure, as written in `detail` (snake_case).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum IkReason {
+    /// No attempt came within tolerance of the pose (out of reach or no converging seed).
+    Unreachable,
+    /// The pose would need a joint beyond its range.
+    JointLimits,
+    /// Every configuration reaching the pose makes the robot touch itself.
+    SelfCollision,
+    /// Every configuration reaching the pose makes the robot touch the table or an object.
+    CollidesWithScene,
+}
+
+impl IkReason {
+    /// The snake_case name.
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            IkReason::Unreachable => "unreachable",
+            IkReason::JointLimits => "joint_limits",
+            IkReason::SelfCollision => "self_collision",
+            IkReason::CollidesWithScene => "collides_with_scene",
+        }
+    }
+}
+
+impl std::fmt::Display for IkReason {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+impl IkFailure {
+    /// The reason in the vocabulary of `detail`; `None` for input and model errors.
+    pub fn reason(&self) -> Option<IkReason> {
+        match self {
+            IkFailure::NoConvergence { .. } => Some(IkReason::Unreachable),
+            IkFailure::JointLimits { .. } => Some(IkReason::JointLimits),
+            IkFailure::Rejected { reason, .. } => Some(*reason),
+            IkFailure::NonFinite | IkFailure::Model(_) => None,
+        }
+    }
 }
 
 /// Where the arm lives in a compiled model (resolved once per model).
@@ -370,6 +449,205 @@ pub fn solve_ik_indexed(
         best_position_error_m: best.0,
         best_orientation_error_rad: best.1,
     })
+}
+
+/// The cost by which [`solve_ik_best`] ranks solutions (dimensionless, lower is better):
+/// `Σᵢ ((qᵢ − midᵢ) / halfᵢ)⁴ + w · Σᵢ (qᵢ − refᵢ)²`, where mid/half are the centre and half width
+/// of joint i's range and `w` is [`IkSettings::reference_weight`] per rad². The quartic limit
+/// term is flat near the centres and steep near the limits (room for the approach and lift that
+/// follow); the reference term keeps the transit from the reference (home) short.
+pub fn solution_cost(q: &[f64; DOF], reference: &[f64; DOF], lower: &[f64; DOF], upper: &[f64; DOF], w: f64) -> f64 {
+    (0..DOF)
+        .map(|i| {
+            let mid = 0.5 * (lower[i] + upper[i]);
+            let half = (0.5 * (upper[i] - lower[i])).max(1e-9);
+            let u = (q[i] - mid) / half;
+            u * u * u * u + w * (q[i] - reference[i]).powi(2)
+        })
+        .sum()
+}
+
+/// The configurations that put every link of an S-R-S arm whose axes alternate z, y, z, y, z, y, z
+/// in the same place as `q` with other joint values: turning a roll joint by π and negating the
+/// pitch joint after it, and turning the next roll joint back by π (shoulder j1/j2/j3, elbow
+/// j3/j4/j5, wrist j5/j6/j7), in every combination. Since `R_z(a) R_y(b) R_z(c) = R_z(a+π) R_y(−b)
+/// R_z(c+π)` and the links between these joints lie along z, the tcp pose is the same; the twins
+/// differ only in how far each joint is from its limits, so they are the seeds that reach the
+/// branches a single descent cannot (a roll joint near ±170° has its twin near ∓10°). Angles are
+/// wrapped into (−π, π]; twins outside the joint limits are dropped by the caller.
+pub fn branch_twins(q: &[f64; DOF]) -> Vec<[f64; DOF]> {
+    let wrap = |a: f64| {
+        let mut a = a % std::f64::consts::TAU;
+        if a > std::f64::consts::PI {
+            a -= std::f64::consts::TAU;
+        } else if a <= -std::f64::consts::PI {
+            a += std::f64::consts::TAU;
+        }
+        a
+    };
+    let mut out = Vec::new();
+    for mask in 1u8..8 {
+        let mut t = *q;
+        for (bit, roll) in [(0u8, 0usize), (1, 2), (2, 4)] {
+            if mask & (1 << bit) != 0 {
+                t[roll] = wrap(t[roll] + std::f64::consts::PI);
+                t[roll + 1] = -t[roll + 1];
+                t[roll + 2] = wrap(t[roll + 2] + std::f64::consts::PI);
+            }
+        }
+        out.push(t);
+    }
+    out
+}
+
+/// Redundancy-aware IK: damped least squares (with the null-space pull toward the joint-limit
+/// centres of [`dls_step`]) from several seeds — `reference`, its [`branch_twins`] within the
+/// limits, then [`IkSettings::restarts`] seeded random configurations — each converged solution
+/// checked by `accept` (joint limits are kept by clamping; `accept` is where the collision check
+/// goes and returns the reason and a message when it rejects). Stops after
+/// [`IkSettings::accepted_solutions`] accepted solutions and returns the one of lowest
+/// [`solution_cost`].
+///
+/// # Errors
+/// [`IkFailure::Rejected`] when the pose was reached but every configuration was rejected,
+/// [`IkFailure::JointLimits`] when the best attempt ended pinned on a joint limit,
+/// [`IkFailure::NoConvergence`] (unreachable) otherwise; [`IkFailure::NonFinite`] on bad input.
+pub fn solve_ik_best(
+    index: &ArmIndex,
+    scratch: &mut SimData<'_>,
+    target: &Iso3,
+    reference: &[f64; DOF],
+    settings: &IkSettings,
+    accept: &mut dyn FnMut(&[f64; DOF]) -> Result<(), (IkReason, String)>,
+) -> Result<IkSolution, IkFailure> {
+    let finite = target.translation.vector.iter().all(|v| v.is_finite())
+        && target.rotation.coords.iter().all(|v| v.is_finite())
+        && reference.iter().all(|v| v.is_finite());
+    if !finite {
+        return Err(IkFailure::NonFinite);
+    }
+    let within = |q: &[f64; DOF]| (0..DOF).all(|i| q[i] >= index.lower[i] && q[i] <= index.upper[i]);
+    let mut seeds = vec![index.clamp(reference)];
+    seeds.extend(branch_twins(reference).into_iter().filter(|q| within(q)));
+    let mut rng = ChaCha8Rng::seed_from_u64(settings.seed);
+    for _ in 0..settings.restarts {
+        seeds.push(std::array::from_fn(|i| {
+            let mid = 0.5 * (index.lower[i] + index.upper[i]);
+            let half = 0.5 * (index.upper[i] - index.lower[i]) * settings.restart_range_fraction;
+            mid + rng.random_range(-1.0..=1.0) * half
+        }));
+    }
+    let single = IkSettings {
+        restarts: 0,
+        ..settings.clone()
+    };
+    let mut best: Option<(f64, IkSolution)> = None;
+    let mut accepted = 0;
+    let mut rejected: Option<(IkReason, String)> = None;
+    let mut reached = 0;
+    let mut closest = (f64::INFINITY, f64::INFINITY, None::<String>);
+    for (attempt, seed) in seeds.iter().enumerate() {
+        match descend(index, scratch, target, seed, &single) {
+            Ok(mut sol) => {
+                sol.attempt = attempt;
+                reached += 1;
+                match accept(&sol.q) {
+                    Ok(()) => {
+                        let cost = solution_cost(&sol.q, reference, &index.lower, &index.upper, settings.reference_weight);
+                        if best.as_ref().is_none_or(|(c, _)| cost < *c) {
+                            best = Some((cost, sol));
+                        }
+                        accepted += 1;
+                        if accepted >= settings.accepted_solutions.max(1) {
+                            break;
+                        }
+                    }
+                    Err(why) => {
+                        // Self-collision is named before a scene collision: it is the arm's own fault.
+                        let replace = match &rejected {
+                            None => true,
+                            Some((r, _)) => *r != IkReason::SelfCollision && why.0 == IkReason::SelfCollision,
+                        };
+                        if replace {
+                            rejected = Some(why);
+                        }
+                    }
+                }
+            }
+            Err((q, p, r)) => {
+                if p < closest.0 {
+                    let pinned = (0..DOF)
+                        .find(|&i| q[i] <= index.lower[i] + 1e-6 || q[i] >= index.upper[i] - 1e-6)
+                        .map(|i| format!("arm_j{}", i + 1));
+                    closest = (p, r, pinned);
+                }
+            }
+        }
+    }
+    if let Some((_, sol)) = best {
+        return Ok(sol);
+    }
+    if let Some((reason, detail)) = rejected {
+        return Err(IkFailure::Rejected {
+            reason,
+            solutions: reached,
+            detail,
+        });
+    }
+    match closest.2 {
+        Some(joint) => Err(IkFailure::JointLimits {
+            attempts: seeds.len(),
+            joint,
+            best_position_error_m: closest.0,
+            best_orientation_error_rad: closest.1,
+        }),
+        None => Err(IkFailure::NoConvergence {
+            attempts: seeds.len(),
+            best_position_error_m: closest.0,
+            best_orientation_error_rad: closest.1,
+        }),
+    }
+}
+
+/// One damped-least-squares descent from `q0`; `Err((q, position error, orientation error))` of
+/// where it stopped when it did not reach the tolerance.
+fn descend(
+    index: &ArmIndex,
+    scratch: &mut SimData<'_>,
+    target: &Iso3,
+    q0: &[f64; DOF],
+    settings: &IkSettings,
+) -> Result<IkSolution, ([f64; DOF], f64, f64)> {
+    let fine_p = settings.position_tolerance_m * 1e-2;
+    let fine_r = settings.orientation_tolerance_rad * 1e-2;
+    let mut q = index.clamp(q0);
+    let mut errors = (f64::INFINITY, f64::INFINITY);
+    let mut iterations = 0;
+    for it in 0..=settings.max_iterations {
+        index.write_q(scratch, &q);
+        scratch.kinematics();
+        let e = pose_error(&index.tcp_pose(scratch), target);
+        errors = (e.fixed_rows::<3>(0).norm(), e.fixed_rows::<3>(3).norm());
+        iterations = it;
+        if (errors.0 < fine_p && errors.1 < fine_r) || it == settings.max_iterations {
+            break;
+        }
+        scratch.com_pos();
+        let j = index.tcp_jacobian(scratch);
+        let dq = dls_step(&j, &e, &q, &index.lower, &index.upper, settings);
+        q = index.clamp(&std::array::from_fn(|i| q[i] + dq[i]));
+    }
+    if errors.0 <= settings.position_tolerance_m && errors.1 <= settings.orientation_tolerance_rad {
+        Ok(IkSolution {
+            q,
+            position_error_m: errors.0,
+            orientation_error_rad: errors.1,
+            iterations,
+            attempt: 0,
+        })
+    } else {
+        Err((q, errors.0, errors.1))
+    }
 }
 
 #[cfg(test)]

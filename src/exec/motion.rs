@@ -158,14 +158,28 @@ impl RobotIndex {
 
     /// The first penetrating contact that involves a robot geom in `data`'s contact list.
     pub fn robot_contact(&self, data: &SimData<'_>) -> Option<(usize, usize)> {
+        self.robot_contact_ignoring(data, None)
+    }
+
+    /// [`RobotIndex::robot_contact`], skipping contacts with a geom marked in `ignore` (per geom id).
+    pub fn robot_contact_ignoring(&self, data: &SimData<'_>, ignore: Option<&[bool]>) -> Option<(usize, usize)> {
         data.contact().iter().find_map(|c| {
             let (g1, g2) = (c.geom[0], c.geom[1]);
             if g1 < 0 || g2 < 0 || c.exclude != 0 || c.dist >= 0.0 {
                 return None;
             }
             let (g1, g2) = (g1 as usize, g2 as usize);
+            if ignore.is_some_and(|m| m.get(g1).copied().unwrap_or(false) || m.get(g2).copied().unwrap_or(false)) {
+                return None;
+            }
             (self.robot_geom[g1] || self.robot_geom[g2]).then_some((g1, g2))
         })
+    }
+
+    /// True when both geoms of a contact are the robot's (a self-collision), false when one is the
+    /// table or an object.
+    pub fn is_self_contact(&self, pair: (usize, usize)) -> bool {
+        self.robot_geom[pair.0] && self.robot_geom[pair.1]
     }
 }
 
@@ -277,15 +291,16 @@ pub fn interpolate_poses(from: &Iso3, to: &Iso3, spacing: f64) -> Vec<Iso3> {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum MotionFailure {
     /// No IK solution for a pose of the motion.
-    #[error("IK failed for the {stage}: {reason}")]
+    #[error("ik: {stage}: {reason}")]
     Ik {
         /// Which pose ("pre-grasp", "approach waypoint 3", ...).
         stage: String,
         /// Why.
         reason: String,
     },
-    /// No collision-free transit path.
-    #[error("path blocked: {0}")]
+    /// No collision-free path: the message starts with the stage (`transit`, `approach`, `close`,
+    /// `lift`) and names the geom pair.
+    #[error("{0}")]
     Blocked(String),
 }
 
@@ -334,6 +349,47 @@ pub fn cartesian_chain(
     Ok(chain)
 }
 
+/// Checks a joint chain (consecutive configurations joined by straight segments) for collisions
+/// before any simulation step: every segment at [`PlannerSettings::check_step_rad`], the pads
+/// `opening` apart, contacts with `ignore`d geoms skipped.
+///
+/// # Errors
+/// [`MotionFailure::Blocked`] naming `stage`, the waypoint and the geom pair (and whether it is a
+/// self-collision).
+pub fn check_chain(
+    checker: &mut CollisionChecker<'_>,
+    chain: &[JointVec],
+    opening: f64,
+    ignore: Option<&[bool]>,
+    step: f64,
+    stage: &str,
+) -> Result<(), MotionFailure> {
+    if let Some(first) = chain.first()
+        && let Some(pair) = checker.collision_ignoring(first, opening, ignore)
+    {
+        return Err(blocked(checker, stage, 0, pair));
+    }
+    for (k, w) in chain.windows(2).enumerate() {
+        if let Some((_, pair)) = checker.segment_collision(&w[0], &w[1], (opening, opening), step, ignore) {
+            return Err(blocked(checker, stage, k + 1, pair));
+        }
+    }
+    Ok(())
+}
+
+/// The `path_blocked` failure of a contact found at waypoint `k` of `stage`.
+pub fn blocked(checker: &CollisionChecker<'_>, stage: &str, k: usize, pair: (usize, usize)) -> MotionFailure {
+    let kind = if checker.robot().is_self_contact(pair) {
+        "self_collision"
+    } else {
+        "collides_with_scene"
+    };
+    MotionFailure::Blocked(format!(
+        "{stage}: {kind} {} at waypoint {k}",
+        geom_pair_names(checker.model(), pair)
+    ))
+}
+
 /// Collision checks of robot configurations against a frozen world state.
 pub struct CollisionChecker<'m> {
     data: MjData<&'m MjModel>,
@@ -357,12 +413,47 @@ impl<'m> CollisionChecker<'m> {
 
     /// The first robot contact in configuration `q` with the pads `opening` apart.
     pub fn collision(&mut self, q: &JointVec, opening: f64) -> Option<(usize, usize)> {
+        self.collision_ignoring(q, opening, None)
+    }
+
+    /// [`CollisionChecker::collision`] skipping contacts with the geoms marked in `ignore` (the
+    /// target once it is held).
+    pub fn collision_ignoring(&mut self, q: &JointVec, opening: f64, ignore: Option<&[bool]>) -> Option<(usize, usize)> {
         self.checks += 1;
         self.robot.arm.write_q(&mut self.data, q);
         self.robot.write_opening(&mut self.data, opening);
         self.data.kinematics();
         self.data.collision();
-        self.robot.robot_contact(&self.data)
+        self.robot.robot_contact_ignoring(&self.data, ignore)
+    }
+
+    /// The first contact along the straight joint segment `a → b` (opening interpolated from
+    /// `opening.0` to `opening.1`), checked at steps of at most `step` radians per joint and
+    /// 5 mm of opening; `a` itself is not checked, `b` is. Returns the step's fraction and the pair.
+    pub fn segment_collision(
+        &mut self,
+        a: &JointVec,
+        b: &JointVec,
+        opening: (f64, f64),
+        step: f64,
+        ignore: Option<&[bool]>,
+    ) -> Option<(f64, (usize, usize))> {
+        let longest = a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
+        let n = (longest / step.max(1e-6))
+            .max((opening.1 - opening.0).abs() / 0.005)
+            .ceil()
+            .max(1.0) as usize;
+        (1..=n).find_map(|k| {
+            let t = k as f64 / n as f64;
+            let q: JointVec = std::array::from_fn(|i| a[i] + (b[i] - a[i]) * t);
+            let o = opening.0 + (opening.1 - opening.0) * t;
+            self.collision_ignoring(&q, o, ignore).map(|pair| (t, pair))
+        })
+    }
+
+    /// The robot's index.
+    pub fn robot(&self) -> &RobotIndex {
+        &self.robot
     }
 
     /// True when `q` is collision-free.
@@ -504,13 +595,13 @@ pub fn plan_path(
 ) -> Result<JointPath, MotionFailure> {
     if let Some(pair) = checker.collision(start, opening) {
         return Err(MotionFailure::Blocked(format!(
-            "start in collision ({})",
+            "transit: start in collision ({})",
             geom_pair_names(checker.model(), pair)
         )));
     }
     if let Some(pair) = checker.collision(goal, opening) {
         return Err(MotionFailure::Blocked(format!(
-            "pre-grasp configuration in collision ({})",
+            "transit: pre-grasp configuration in collision ({})",
             geom_pair_names(checker.model(), pair)
         )));
     }
@@ -555,7 +646,7 @@ pub fn plan_path(
         a_is_start = !a_is_start;
     }
     Err(MotionFailure::Blocked(format!(
-        "no collision-free path after {} RRT-Connect iterations ({} collision checks)",
+        "transit: no collision-free path after {} RRT-Connect iterations ({} collision checks)",
         s.rrt_max_iterations, checker.checks
     )))
 }

@@ -28,10 +28,11 @@
 //! finger tunnelled through the object) end the trial as `sim_unstable`, and the wall-clock and
 //! simulated-time limits as `time_limit`.
 
-use crate::exec::ik::{DOF, SimData, site_pose};
+use crate::exec::ik::{DOF, IkReason, SimData, site_pose, solve_ik_best};
 use crate::exec::motion::{
     CollisionChecker, JointVec, MotionFailure, MotionSettings, PathKind, RobotIndex, Trajectory,
-    cartesian_chain, geom_mask, geom_pair_names, plan_path, pre_grasp_pose, subtree_mask,
+    blocked, cartesian_chain, check_chain, geom_mask, geom_pair_names, plan_path, pre_grasp_pose,
+    subtree_mask,
 };
 use crate::exec::outcome::Outcome;
 use crate::grasp::gripper::GripperSpec;
@@ -254,15 +255,24 @@ struct GraspState {
     z: f64,
 }
 
-/// The hand-made plan turned into motion: everything computed before the first step.
-struct Motion {
-    transit: Vec<JointVec>,
-    kind: PathKind,
-    approach: Vec<JointVec>,
-    lift: Vec<JointVec>,
-    flipped: bool,
-    approach_length: f64,
-    lift_length: f64,
+/// The grasp plan turned into motion: everything computed (and collision-checked) before the
+/// first simulation step.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Motion {
+    /// Home to pre-grasp, joint waypoints (radians).
+    pub transit: Vec<JointVec>,
+    /// How the transit was found.
+    pub kind: PathKind,
+    /// Pre-grasp to grasp, one configuration per Cartesian waypoint.
+    pub approach: Vec<JointVec>,
+    /// Grasp to lifted, one configuration per Cartesian waypoint.
+    pub lift: Vec<JointVec>,
+    /// True for the hand turned 180° about its approach axis.
+    pub flipped: bool,
+    /// Length of the approach, metres.
+    pub approach_length: f64,
+    /// Height of the lift, metres.
+    pub lift_length: f64,
 }
 
 struct Run<'m, 'a> {
@@ -488,12 +498,12 @@ impl HoldWatch {
     }
 }
 
-/// The hand poses to try, in order: the planned pose, then (when `try_free_range`) the other rolls
+/// The hand poses (tcp, world frame) to try, in order, with whether each is the flipped hand: the planned pose, then (when `try_free_range`) the other rolls
 /// of the planner's collision-free range about the grasp axis (hand y), nearest first, in the
 /// planner's step; each also turned 180° about the approach axis when `try_flipped_hand` (the
 /// calliper is symmetric). The planner does not know the arm, as in the paper, where a path
 /// planner brought the hand to the pose: the first pose the arm can reach on a free path is taken.
-fn hand_variants(grasp: &Grasp, s: &TrialSettings) -> Vec<(Iso3, bool)> {
+pub fn hand_variants(grasp: &Grasp, s: &TrialSettings) -> Vec<(Iso3, bool)> {
     let mut rolls = vec![0.0f64];
     if s.try_free_range
         && let Some((lo, hi)) = grasp.free_range_deg
@@ -564,31 +574,77 @@ fn infeasible_outcome(grasp: &Grasp, gripper: &GripperSpec) -> Option<(Outcome, 
     None
 }
 
-/// Plans IK and the transit for one hand orientation.
-fn plan_variant(
+/// The pad opening while the hand approaches, metres: the planned width plus the gripper's
+/// approach clearance, at most its maximum opening. The one place the approach opening is decided.
+pub fn approach_opening(grasp: &Grasp, gripper: &GripperSpec) -> f64 {
+    (grasp.width_m + gripper.approach_clearance_m).min(gripper.max_opening_m)
+}
+
+/// The stage names of `detail` (`<stage>: <reason>`), in trial order.
+pub const STAGES: [&str; 7] = ["plan", "ik", "transit", "approach", "close", "lift", "hold"];
+
+/// The stage name of a simulated phase, as used at the start of `detail`.
+pub fn phase_stage(phase: Phase) -> &'static str {
+    match phase {
+        Phase::Plan => "plan",
+        Phase::Transit => "transit",
+        Phase::Approach => "approach",
+        Phase::Close => "close",
+        Phase::Lift => "lift",
+        Phase::Hold => "hold",
+    }
+}
+
+/// Plans the whole motion for one hand orientation before any simulation step: IK for the
+/// pre-grasp pose (several seeds, collision-checked, the cheapest by
+/// [`crate::exec::ik::solution_cost`]), the straight approach and lift chains, and the transit from
+/// home; the approach (hand open at `opening`), the close (pads from `opening` to the planned
+/// `width`, the target ignored), the lift (pads at `width`, target ignored: it moves with the
+/// hand) and the transit are all collision-checked against the scene, the table and the robot.
+#[allow(clippy::too_many_arguments)]
+pub fn plan_variant(
     robot: &RobotIndex,
     scratch: &mut SimData<'_>,
     checker: &mut CollisionChecker<'_>,
     tcp: &Iso3,
     opening: f64,
+    width: f64,
+    target_geom: &[bool],
     s: &TrialSettings,
 ) -> Result<Motion, MotionFailure> {
     let m = &s.motion;
+    let step = m.planner.check_step_rad;
     let pre = pre_grasp_pose(tcp, m.pre_grasp_distance_m);
-    let sol =
-        crate::exec::ik::solve_ik_indexed(&robot.arm, scratch, &pre, &s.home_q, &m.ik).map_err(|e| {
-            MotionFailure::Ik {
-                stage: "pre-grasp".into(),
-                reason: e.to_string(),
+    let sol = {
+        let mut accept = |q: &JointVec| match checker.collision(q, opening) {
+            None => Ok(()),
+            Some(pair) => {
+                let reason = if checker.robot().is_self_contact(pair) {
+                    IkReason::SelfCollision
+                } else {
+                    IkReason::CollidesWithScene
+                };
+                Err((reason, geom_pair_names(checker.model(), pair)))
             }
-        })?;
+        };
+        solve_ik_best(&robot.arm, scratch, &pre, &s.home_q, &m.ik, &mut accept).map_err(|e| MotionFailure::Ik {
+            stage: "pre-grasp".into(),
+            reason: e.to_string(),
+        })?
+    };
     let approach = cartesian_chain(&robot.arm, scratch, &sol.q, &pre, tcp, m, "approach")?;
+    check_chain(checker, &approach, opening, None, step, "approach")?;
     let q_grasp = approach[approach.len() - 1];
+    let closed = width.min(opening);
+    if let Some((_, pair)) = checker.segment_collision(&q_grasp, &q_grasp, (opening, closed), step, Some(target_geom)) {
+        return Err(blocked(checker, "close", 0, pair));
+    }
     let lifted = Iso3::from_parts(
         (tcp.translation.vector + Vector3::z() * m.lift_height_m).into(),
         tcp.rotation,
     );
     let lift = cartesian_chain(&robot.arm, scratch, &q_grasp, tcp, &lifted, m, "lift")?;
+    check_chain(checker, &lift, closed, Some(target_geom), step, "lift")?;
     let path = plan_path(
         checker,
         &s.home_q,
@@ -705,13 +761,13 @@ fn run_trial(
             &[],
         );
     }
-    let opening = (grasp.width_m + gripper.approach_clearance_m).min(gripper.max_opening_m);
+    let opening = approach_opening(grasp, gripper);
     // Start state: arm at home, hand open, at rest.
     robot.arm.write_q(&mut data, &robot.arm.clamp(&s.home_q));
     robot.write_opening(&mut data, opening);
     data.forward();
     if let Some((outcome, detail)) = infeasible_outcome(grasp, gripper) {
-        return bare_result(outcome, detail, started, data.qpos(), data.qvel());
+        return bare_result(outcome, format!("plan: {detail}"), started, data.qpos(), data.qvel());
     }
     let target_geom = geom_mask(model, &subtree_mask(model, target));
     if !target_geom.iter().any(|&g| g) {
@@ -731,7 +787,16 @@ fn run_trial(
     let mut failures = Vec::new();
     let mut motion = None;
     for (tcp, flipped) in &variants {
-        match plan_variant(&robot, &mut scratch, &mut checker, tcp, opening, s) {
+        match plan_variant(
+            &robot,
+            &mut scratch,
+            &mut checker,
+            tcp,
+            opening,
+            grasp.width_m,
+            &target_geom,
+            s,
+        ) {
             Ok(mut m) => {
                 m.flipped = *flipped;
                 motion = Some(m);
@@ -743,17 +808,7 @@ fn run_trial(
     let plan_ms = started.elapsed().as_secs_f64() * 1e3;
     let collision_checks = checker.checks;
     let Some(motion) = motion else {
-        let blocked = failures.iter().any(|f| matches!(f, MotionFailure::Blocked(_)));
-        let outcome = if blocked {
-            Outcome::PathBlocked
-        } else {
-            Outcome::IkFailed
-        };
-        let detail = failures
-            .iter()
-            .map(|f| f.to_string())
-            .collect::<Vec<_>>()
-            .join("; ");
+        let (outcome, detail) = planning_failure(&failures);
         let mut r = bare_result(outcome, detail, started, data.qpos(), data.qvel());
         r.approach_opening_m = opening;
         r.plan_ms = plan_ms;
@@ -790,7 +845,7 @@ fn run_trial(
     );
     let (outcome, detail) = match outcome {
         Ok(detail) => (Outcome::Success, detail),
-        Err(st) => (st.outcome, st.detail),
+        Err(st) => (st.outcome, format!("{}: {}", phase_stage(run.phase), st.detail)),
     };
     run.end_phase();
     TrialResult {
@@ -812,6 +867,24 @@ fn run_trial(
         pre_lift_qpos,
         final_qpos: run.data.qpos().to_vec(),
         final_qvel: run.data.qvel().to_vec(),
+    }
+}
+
+/// The outcome and `detail` when no hand pose could be planned: `path_blocked` when some pose got
+/// past IK (its first blocked failure named), else `ik_failed` (the planned pose's failure named),
+/// with the count of poses tried.
+fn planning_failure(failures: &[MotionFailure]) -> (Outcome, String) {
+    let blocked: Vec<&MotionFailure> = failures
+        .iter()
+        .filter(|f| matches!(f, MotionFailure::Blocked(_)))
+        .collect();
+    let n = failures.len();
+    let ik = n - blocked.len();
+    let tally = format!("{n} hand poses tried: {ik} ik_failed, {} path_blocked", blocked.len());
+    match (blocked.first(), failures.first()) {
+        (Some(b), _) => (Outcome::PathBlocked, format!("{b} ({tally})")),
+        (None, Some(f)) => (Outcome::IkFailed, format!("{f} ({tally})")),
+        (None, None) => (Outcome::IkFailed, "ik: no hand pose to try".into()),
     }
 }
 
