@@ -274,3 +274,36 @@ pub fn check(dir: &Path, baseline: &Path) -> Result<std::process::ExitCode> {
         std::process::ExitCode::from(1)
     })
 }
+
+/// `graspsim reach`: the reachability map of the placement region into `out` (reach.json,
+/// figures/reach.png), a one-line summary printed.
+///
+/// # Errors
+/// A cell count of zero, or the map or its files could not be made.
+pub fn reach(models: &graspsim::world::Models, out: &Path, cells: Option<&[usize]>) -> Result<()> {
+    let mut settings = graspsim::exec::reach::ReachSettings::default();
+    if let Some(c) = cells {
+        if c.len() != 2 || c.contains(&0) {
+            anyhow::bail!("--cells: expected two counts of at least 1, got {c:?}");
+        }
+        settings.cells = [c[0], c[1]];
+    }
+    let trial = graspsim::exec::trial::TrialSettings::for_arm(&models.arm);
+    let map = graspsim::exec::reach::reach_map(models, &settings, &trial)?;
+    graspsim::exec::reach::write_reach(out, &map)?;
+    println!(
+        "reach: base at {:?} yaw {} deg; {} cells, min {:.0} %, mean {:.0} % of {} directions; arm at home in view: laser {}, left {}, right {} of {} points; wrote {}",
+        map.base_position_m,
+        map.base_yaw_deg,
+        map.cells.len(),
+        100.0 * map.min_fraction,
+        100.0 * map.mean_fraction,
+        map.cells.first().map_or(0, |c| c.total),
+        map.view.laser,
+        map.view.left_camera,
+        map.view.right_camera,
+        map.view.sampled,
+        out.display()
+    );
+    Ok(())
+}

@@ -1,4 +1,4 @@
-//! The `graspsim` command line: campaign, scene, scan, plan, report, check.
+//! The `graspsim` command line: campaign, scene, scan, plan, reach, report, check.
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
@@ -89,6 +89,17 @@ enum Command {
         #[arg(long, default_value = "paper")]
         planner: String,
     },
+    /// Map where the arm reaches: figures/reach.png and reach.json (per cell of the placement
+    /// region, the fraction of approach directions the trial's planner plans collision-free), and
+    /// whether the arm at home stays out of the sensors' view.
+    Reach {
+        /// Output directory.
+        #[arg(long, default_value = "results/reach")]
+        out: PathBuf,
+        /// Cells along x and y (default 8 9).
+        #[arg(long, num_args = 2, value_names = ["NX", "NY"])]
+        cells: Option<Vec<usize>>,
+    },
     /// Rebuild report.md, summary.json and figures/ of a results directory from its trials.csv.
     Report {
         /// Results directory.
@@ -161,6 +172,11 @@ fn run(args: Args) -> Result<ExitCode> {
             // models live as long as the process.
             let models: &'static graspsim::world::Models = Box::leak(Box::new(models));
             cli::campaign(models, &campaign, out, threads, seed, resume, timeout)?;
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Reach { out, cells } => {
+            let models = graspsim::world::Models::load(&models_dir).context("loading the models")?;
+            cli::reach(&models, &out, cells.as_deref())?;
             Ok(ExitCode::SUCCESS)
         }
         Command::Report { dir } => {
