@@ -280,7 +280,12 @@ pub fn check(dir: &Path, baseline: &Path) -> Result<std::process::ExitCode> {
 ///
 /// # Errors
 /// A cell count of zero, or the map or its files could not be made.
-pub fn reach(models: &graspsim::world::Models, out: &Path, cells: Option<&[usize]>) -> Result<()> {
+pub fn reach(
+    models: &graspsim::world::Models,
+    out: &Path,
+    cells: Option<&[usize]>,
+    home: Option<&[f64]>,
+) -> Result<()> {
     let mut settings = graspsim::exec::reach::ReachSettings::default();
     if let Some(c) = cells {
         if c.len() != 2 || c.contains(&0) {
@@ -288,7 +293,13 @@ pub fn reach(models: &graspsim::world::Models, out: &Path, cells: Option<&[usize
         }
         settings.cells = [c[0], c[1]];
     }
-    let trial = graspsim::exec::trial::TrialSettings::for_arm(&models.arm);
+    let mut trial = graspsim::exec::trial::TrialSettings::for_arm(&models.arm);
+    if let Some(h) = home {
+        if h.len() != 7 || !h.iter().all(|v| v.is_finite()) {
+            anyhow::bail!("--home: expected seven finite angles in radians, got {h:?}");
+        }
+        trial.home_q = std::array::from_fn(|i| h[i]);
+    }
     let map = graspsim::exec::reach::reach_map(models, &settings, &trial)?;
     graspsim::exec::reach::write_reach(out, &map)?;
     println!(

@@ -99,6 +99,9 @@ enum Command {
         /// Cells along x and y (default 8 9).
         #[arg(long, num_args = 2, value_names = ["NX", "NY"])]
         cells: Option<Vec<usize>>,
+        /// Home configuration of the arm, seven angles in radians (default: the trial's home).
+        #[arg(long, num_args = 7, allow_negative_numbers = true)]
+        home: Option<Vec<f64>>,
     },
     /// Rebuild report.md, summary.json and figures/ of a results directory from its trials.csv.
     Report {
@@ -174,9 +177,9 @@ fn run(args: Args) -> Result<ExitCode> {
             cli::campaign(models, &campaign, out, threads, seed, resume, timeout)?;
             Ok(ExitCode::SUCCESS)
         }
-        Command::Reach { out, cells } => {
+        Command::Reach { out, cells, home } => {
             let models = graspsim::world::Models::load(&models_dir).context("loading the models")?;
-            cli::reach(&models, &out, cells.as_deref())?;
+            cli::reach(&models, &out, cells.as_deref(), home.as_deref())?;
             Ok(ExitCode::SUCCESS)
         }
         Command::Report { dir } => {

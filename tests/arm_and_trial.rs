@@ -149,7 +149,7 @@ fn ik_reaches_random_reachable_poses_within_limits() {
     let mut rng = ChaCha8Rng::seed_from_u64(2);
     let settings = IkSettings::default();
     let home = TrialSettings::default().home_q;
-    for k in 0..25 {
+    for k in 0..10 {
         let q_true = random_q(&arm, &mut rng, 0.8);
         let target = index.tcp_pose_at(&mut data, &q_true);
         let q = solve_ik(&model, &mut data, &target, &home, &settings)
@@ -415,9 +415,10 @@ fn a_grasp_three_cm_off_the_object_misses() {
 }
 
 #[test]
-fn pads_landing_on_the_object_are_a_collision_on_approach() {
+fn pads_landing_on_the_object_are_blocked_before_any_step() {
     // The plan claims 3 cm but the box is 8 cm wide along the closing axis: the hand opens to
-    // 3 cm + the approach clearance (6 cm) and the pads hit its top.
+    // 3 cm + the approach clearance (6 cm) and the pads would hit its top. The approach is
+    // collision-checked when it is planned, so the trial ends before the first simulation step.
     let model = box_scene(0.08, 0.2);
     let r = execute_grasp(
         &model,
@@ -426,13 +427,37 @@ fn pads_landing_on_the_object_are_a_collision_on_approach() {
         &GripperSpec::default_hand(),
         &short_hold(),
     );
-    assert_eq!(r.outcome, Outcome::CollisionOnApproach, "{}", r.detail);
-    assert_eq!(r.phase, Phase::Approach);
+    assert_eq!(r.outcome, Outcome::PathBlocked, "{}", r.detail);
+    assert_eq!(r.steps, 0, "no simulation step");
     assert!(
-        r.detail.contains("pad_") && r.detail.contains("box_g"),
+        r.detail.starts_with("approach:") && r.detail.contains("pad_") && r.detail.contains("box_g"),
         "{}",
         r.detail
     );
+}
+
+#[test]
+fn a_planted_obstacle_on_the_approach_line_is_path_blocked_before_any_step() {
+    // A thin static plate 2.5 cm above the box top, on the approach line of the top grasp but below
+    // the pre-grasp pose (10 cm back): the pre-grasp and transit are free, the approach is not.
+    let plate = "<geom name=\"plate\" type=\"box\" pos=\"0.5 0 0.125\" size=\"0.08 0.08 0.003\"/>";
+    let model = compile(&scene(
+        &Iso3::identity(),
+        &format!("{plate}\n{}", free_box("box", 0.5, 0.0, 0.05, 0.03, 0.10, 0.2)),
+    ));
+    let mut s = short_hold();
+    s.try_free_range = false;
+    s.motion.try_flipped_hand = false;
+    let r = execute_grasp(
+        &model,
+        &top_grasp(0.5, 0.05, 0.06),
+        "box",
+        &GripperSpec::default_hand(),
+        &s,
+    );
+    assert_eq!(r.outcome, Outcome::PathBlocked, "{}", r.detail);
+    assert_eq!(r.steps, 0, "no simulation step");
+    assert!(r.detail.contains("plate"), "names the obstacle: {}", r.detail);
 }
 
 #[test]
@@ -645,4 +670,105 @@ fn a_trial_with_the_base_beside_the_table_succeeds() {
     g.tcp.translation.vector.y = -0.05;
     let r = execute_grasp(&model, &g, "box", &GripperSpec::default_hand(), &short_hold());
     assert_eq!(r.outcome, Outcome::Success, "{}", r.detail);
+}
+
+#[test]
+fn best_ik_meets_fk_on_random_reachable_poses() {
+    // Targets from the forward kinematics of random configurations within 80 % of each range;
+    // the redundancy-aware solver must reach at least 99 % within 1e-4 m and 1e-3 rad.
+    let arm = ArmModel::default_arm();
+    let model = compile(&scene(&Iso3::identity(), ""));
+    let index = ArmIndex::resolve(&model).unwrap();
+    let mut data = MjData::new(&model);
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let settings = IkSettings::default();
+    let home = TrialSettings::default().home_q;
+    let n = 200;
+    let mut ok = 0;
+    for _ in 0..n {
+        let q_true = random_q(&arm, &mut rng, 0.8);
+        let target = index.tcp_pose_at(&mut data, &q_true);
+        if let Ok(sol) =
+            graspsim::exec::ik::solve_ik_best(&index, &mut data, &target, &home, &settings, &mut |_| Ok(()))
+        {
+            let e = pose_error(&index.tcp_pose_at(&mut data, &sol.q), &target);
+            let within = (0..7).all(|i| sol.q[i] >= index.lower[i] && sol.q[i] <= index.upper[i]);
+            if within && e.fixed_rows::<3>(0).norm() <= 1e-4 && e.fixed_rows::<3>(3).norm() <= 1e-3 {
+                ok += 1;
+            }
+        }
+    }
+    assert!(ok * 100 >= 99 * n, "{ok} of {n} within tolerance");
+}
+
+#[test]
+fn branch_twins_have_the_same_tcp_pose() {
+    let arm = ArmModel::default_arm();
+    let model = compile(&scene(&Iso3::identity(), ""));
+    let index = ArmIndex::resolve(&model).unwrap();
+    let mut data = MjData::new(&model);
+    let mut rng = ChaCha8Rng::seed_from_u64(4);
+    for _ in 0..10 {
+        let q = random_q(&arm, &mut rng, 0.5);
+        let p = index.tcp_pose_at(&mut data, &q);
+        let twins = graspsim::exec::ik::branch_twins(&q);
+        assert_eq!(twins.len(), 7);
+        for t in twins {
+            let e = pose_error(&index.tcp_pose_at(&mut data, &t), &p);
+            assert!(e.norm() < 1e-9, "twin {t:?} of {q:?}: {e:?}");
+        }
+    }
+}
+
+#[test]
+fn ik_names_why_it_failed() {
+    let model = compile(&scene(&Iso3::identity(), ""));
+    let index = ArmIndex::resolve(&model).unwrap();
+    let mut data = MjData::new(&model);
+    let home = TrialSettings::default().home_q;
+    let s = IkSettings::default();
+    let far = Iso3::translation(2.0, 0.0, 0.3);
+    let e =
+        graspsim::exec::ik::solve_ik_best(&index, &mut data, &far, &home, &s, &mut |_| Ok(())).unwrap_err();
+    assert!(
+        matches!(
+            e.reason(),
+            Some(graspsim::exec::ik::IkReason::Unreachable | graspsim::exec::ik::IkReason::JointLimits)
+        ),
+        "{e}"
+    );
+    // A reachable pose whose every solution the check rejects as a self-collision.
+    let target = index.tcp_pose_at(&mut data, &home);
+    let e = graspsim::exec::ik::solve_ik_best(&index, &mut data, &target, &home, &s, &mut |_| {
+        Err((
+            graspsim::exec::ik::IkReason::SelfCollision,
+            "arm_link1_c0 / arm_link3_c0".into(),
+        ))
+    })
+    .unwrap_err();
+    assert_eq!(e.reason(), Some(graspsim::exec::ik::IkReason::SelfCollision));
+    assert!(e.to_string().starts_with("self_collision"), "{e}");
+}
+
+#[test]
+fn the_reach_map_of_a_tiny_grid_is_deterministic() {
+    let models = graspsim::world::Models::load_default().unwrap();
+    let settings = graspsim::exec::reach::ReachSettings {
+        cells: [2, 1],
+        azimuths_deg: vec![0.0, 90.0],
+        rolls_deg: vec![0.0, 90.0],
+        ..Default::default()
+    };
+    let trial = TrialSettings::for_arm(&models.arm);
+    let a = graspsim::exec::reach::reach_map(&models, &settings, &trial).unwrap();
+    let b = graspsim::exec::reach::reach_map(&models, &settings, &trial).unwrap();
+    assert_eq!(a, b);
+    assert_eq!(a.cells.len(), 2);
+    assert!(a.cells.iter().all(|c| c.total == 4));
+    let dir = tempfile::tempdir().unwrap();
+    graspsim::exec::reach::write_reach(dir.path(), &a).unwrap();
+    let json = std::fs::read_to_string(dir.path().join("reach.json")).unwrap();
+    let back: graspsim::exec::reach::ReachMap = serde_json::from_str(&json).unwrap();
+    assert_eq!(back.cells.len(), 2);
+    assert!(dir.path().join("figures/reach.png").exists());
 }

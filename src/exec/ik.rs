@@ -456,7 +456,13 @@ pub fn solve_ik_indexed(
 /// of joint i's range and `w` is [`IkSettings::reference_weight`] per rad². The quartic limit
 /// term is flat near the centres and steep near the limits (room for the approach and lift that
 /// follow); the reference term keeps the transit from the reference (home) short.
-pub fn solution_cost(q: &[f64; DOF], reference: &[f64; DOF], lower: &[f64; DOF], upper: &[f64; DOF], w: f64) -> f64 {
+pub fn solution_cost(
+    q: &[f64; DOF],
+    reference: &[f64; DOF],
+    lower: &[f64; DOF],
+    upper: &[f64; DOF],
+    w: f64,
+) -> f64 {
     (0..DOF)
         .map(|i| {
             let mid = 0.5 * (lower[i] + upper[i]);
@@ -553,7 +559,13 @@ pub fn solve_ik_best(
                 reached += 1;
                 match accept(&sol.q) {
                     Ok(()) => {
-                        let cost = solution_cost(&sol.q, reference, &index.lower, &index.upper, settings.reference_weight);
+                        let cost = solution_cost(
+                            &sol.q,
+                            reference,
+                            &index.lower,
+                            &index.upper,
+                            settings.reference_weight,
+                        );
                         if best.as_ref().is_none_or(|(c, _)| cost < *c) {
                             best = Some((cost, sol));
                         }

@@ -162,14 +162,20 @@ impl RobotIndex {
     }
 
     /// [`RobotIndex::robot_contact`], skipping contacts with a geom marked in `ignore` (per geom id).
-    pub fn robot_contact_ignoring(&self, data: &SimData<'_>, ignore: Option<&[bool]>) -> Option<(usize, usize)> {
+    pub fn robot_contact_ignoring(
+        &self,
+        data: &SimData<'_>,
+        ignore: Option<&[bool]>,
+    ) -> Option<(usize, usize)> {
         data.contact().iter().find_map(|c| {
             let (g1, g2) = (c.geom[0], c.geom[1]);
             if g1 < 0 || g2 < 0 || c.exclude != 0 || c.dist >= 0.0 {
                 return None;
             }
             let (g1, g2) = (g1 as usize, g2 as usize);
-            if ignore.is_some_and(|m| m.get(g1).copied().unwrap_or(false) || m.get(g2).copied().unwrap_or(false)) {
+            if ignore
+                .is_some_and(|m| m.get(g1).copied().unwrap_or(false) || m.get(g2).copied().unwrap_or(false))
+            {
                 return None;
             }
             (self.robot_geom[g1] || self.robot_geom[g2]).then_some((g1, g2))
@@ -297,6 +303,9 @@ pub enum MotionFailure {
         stage: String,
         /// Why.
         reason: String,
+        /// True when the pose was reached but every configuration collides (a blocked pose,
+        /// reported as `path_blocked`).
+        collision: bool,
     },
     /// No collision-free path: the message starts with the stage (`transit`, `approach`, `close`,
     /// `lift`) and names the geom pair.
@@ -328,6 +337,7 @@ pub fn cartesian_chain(
         let sol = solve_ik_indexed(arm, scratch, pose, &prev, &ik).map_err(|e| MotionFailure::Ik {
             stage: format!("{stage} waypoint {k}"),
             reason: e.to_string(),
+            collision: false,
         })?;
         let jump = sol
             .q
@@ -342,6 +352,7 @@ pub fn cartesian_chain(
                     "joint jump {jump:.3} rad exceeds {:.3} rad",
                     settings.max_joint_jump_rad
                 ),
+                collision: false,
             });
         }
         chain.push(sol.q);
@@ -418,7 +429,12 @@ impl<'m> CollisionChecker<'m> {
 
     /// [`CollisionChecker::collision`] skipping contacts with the geoms marked in `ignore` (the
     /// target once it is held).
-    pub fn collision_ignoring(&mut self, q: &JointVec, opening: f64, ignore: Option<&[bool]>) -> Option<(usize, usize)> {
+    pub fn collision_ignoring(
+        &mut self,
+        q: &JointVec,
+        opening: f64,
+        ignore: Option<&[bool]>,
+    ) -> Option<(usize, usize)> {
         self.checks += 1;
         self.robot.arm.write_q(&mut self.data, q);
         self.robot.write_opening(&mut self.data, opening);

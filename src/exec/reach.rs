@@ -181,7 +181,11 @@ pub fn reach_map(models: &Models, settings: &ReachSettings, trial: &TrialSetting
                 y_m: y,
                 reachable,
                 total,
-                fraction: if total > 0 { reachable as f64 / total as f64 } else { 0.0 },
+                fraction: if total > 0 {
+                    reachable as f64 / total as f64
+                } else {
+                    0.0
+                },
                 ok,
             });
         }
@@ -194,7 +198,11 @@ pub fn reach_map(models: &Models, settings: &ReachSettings, trial: &TrialSetting
         base_yaw_deg: models.world.arm.base_yaw_deg,
         settings: settings.clone(),
         cells,
-        min_fraction: if min_fraction.is_finite() { min_fraction } else { 0.0 },
+        min_fraction: if min_fraction.is_finite() {
+            min_fraction
+        } else {
+            0.0
+        },
         mean_fraction,
         view,
     })
@@ -262,12 +270,18 @@ pub fn robot_surface_points(model: &MjModel, data: &MjData<&MjModel>, robot: &Ro
 ///
 /// # Errors
 /// An unusable sensor rig in `world.toml`.
-pub fn arm_in_view(models: &Models, model: &MjModel, robot: &RobotIndex, home: &[f64; 7]) -> Result<ViewCheck> {
+pub fn arm_in_view(
+    models: &Models,
+    model: &MjModel,
+    robot: &RobotIndex,
+    home: &[f64; 7],
+) -> Result<ViewCheck> {
     let mut data = MjData::new(model);
     robot.arm.write_q(&mut data, &robot.arm.clamp(home));
     data.kinematics();
     let points = robot_surface_points(model, &data, robot);
-    let laser = crate::sensor::acquire::lab_laser(models, &crate::sensor::acquire::SensorSettings::default())?;
+    let laser =
+        crate::sensor::acquire::lab_laser(models, &crate::sensor::acquire::SensorSettings::default())?;
     let rig = models.stereo_rig()?;
     let inv_laser = laser.pose.inverse();
     let (pan, tilt) = (laser.pan_range_deg, laser.tilt_range_deg);
@@ -301,7 +315,8 @@ pub fn write_reach(out: &Path, map: &ReachMap) -> Result<()> {
     let figures = out.join("figures");
     std::fs::create_dir_all(&figures).map_err(|e| Error::io(&figures, e))?;
     let json_path = out.join("reach.json");
-    let json = serde_json::to_string_pretty(map).map_err(|e| Error::io(&json_path, std::io::Error::other(e)))?;
+    let json =
+        serde_json::to_string_pretty(map).map_err(|e| Error::io(&json_path, std::io::Error::other(e)))?;
     std::fs::write(&json_path, json).map_err(|e| Error::io(&json_path, e))?;
     draw_reach(&figures.join("reach.png"), map)
 }
@@ -318,12 +333,17 @@ fn draw_reach(path: &Path, map: &ReachMap) -> Result<()> {
         let xs: Vec<f64> = map.cells.iter().map(|c| c.x_m).collect();
         let ys: Vec<f64> = map.cells.iter().map(|c| c.y_m).collect();
         let [nx, ny] = map.settings.cells;
-        let dx = if nx > 1 { (xs[ny.max(1)] - xs[0]).abs() } else { 0.05 };
+        let dx = if nx > 1 {
+            (xs[ny.max(1)] - xs[0]).abs()
+        } else {
+            0.05
+        };
         let dy = if ny > 1 { (ys[1] - ys[0]).abs() } else { 0.05 };
         let lo_x = xs.iter().copied().fold(f64::INFINITY, f64::min) - dx;
         let hi_x = xs.iter().copied().fold(f64::NEG_INFINITY, f64::max) + dx;
         let lo_y = ys.iter().copied().fold(f64::INFINITY, f64::min) - dy;
-        let hi_y = (ys.iter().copied().fold(f64::NEG_INFINITY, f64::max) + dy).max(map.base_position_m[1] + 0.1);
+        let hi_y =
+            (ys.iter().copied().fold(f64::NEG_INFINITY, f64::max) + dy).max(map.base_position_m[1] + 0.1);
         let family = crate::report::figures::FAMILY;
         let title = format!(
             "Reach: fraction of {} approach directions planned (tcp {:.2} m above the table); min {:.0} %, mean {:.0} %",
@@ -351,7 +371,10 @@ fn draw_reach(path: &Path, map: &ReachMap) -> Result<()> {
             let colour = RGBColor((255.0 * (1.0 - f)) as u8, (200.0 * f + 40.0) as u8, 60);
             chart
                 .draw_series(std::iter::once(Rectangle::new(
-                    [(c.y_m - dy / 2.0, c.x_m - dx / 2.0), (c.y_m + dy / 2.0, c.x_m + dx / 2.0)],
+                    [
+                        (c.y_m - dy / 2.0, c.x_m - dx / 2.0),
+                        (c.y_m + dy / 2.0, c.x_m + dx / 2.0),
+                    ],
                     colour.filled(),
                 )))
                 .map_err(|e| fail(e.to_string()))?;
@@ -402,8 +425,14 @@ mod tests {
         let side = direction_pose(p, a, std::f64::consts::FRAC_PI_2);
         let approach = side.rotation * Vector3::z();
         assert!(approach.z.abs() < 1e-12, "horizontal approach: {approach:?}");
-        assert!(approach.dot(&axis).abs() < 1e-12, "perpendicular to the grasp axis");
-        assert!((side.rotation * Vector3::y() - axis).norm() < 1e-12, "closing axis kept");
+        assert!(
+            approach.dot(&axis).abs() < 1e-12,
+            "perpendicular to the grasp axis"
+        );
+        assert!(
+            (side.rotation * Vector3::y() - axis).norm() < 1e-12,
+            "closing axis kept"
+        );
         assert_eq!(side.translation.vector, p.coords);
     }
 }

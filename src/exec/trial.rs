@@ -30,9 +30,8 @@
 
 use crate::exec::ik::{DOF, IkReason, SimData, site_pose, solve_ik_best};
 use crate::exec::motion::{
-    CollisionChecker, JointVec, MotionFailure, MotionSettings, PathKind, RobotIndex, Trajectory,
-    blocked, cartesian_chain, check_chain, geom_mask, geom_pair_names, plan_path, pre_grasp_pose,
-    subtree_mask,
+    CollisionChecker, JointVec, MotionFailure, MotionSettings, PathKind, RobotIndex, Trajectory, blocked,
+    cartesian_chain, check_chain, geom_mask, geom_pair_names, plan_path, pre_grasp_pose, subtree_mask,
 };
 use crate::exec::outcome::Outcome;
 use crate::grasp::gripper::GripperSpec;
@@ -47,7 +46,9 @@ use std::time::{Duration, Instant};
 #[serde(default)]
 pub struct TrialSettings {
     /// Start configuration of the arm, radians. Default (0, 0.3, 0, 1.3, 0, 1.5, 0): elbow up,
-    /// hand pointing down about 0.3 m above the base plane and 0.38 m in front of the base.
+    /// hand pointing down about 0.3 m above the base plane and 0.38 m in front of the base. The
+    /// scans are taken with the arm here; [`crate::exec::reach::arm_in_view`] counts what of it the
+    /// sensors' view volumes contain.
     pub home_q: [f64; DOF],
     /// Also try the other rolls of the planner's collision-free range when the planned pose is
     /// out of the arm's reach or its path is blocked. Default true.
@@ -627,16 +628,24 @@ pub fn plan_variant(
                 Err((reason, geom_pair_names(checker.model(), pair)))
             }
         };
-        solve_ik_best(&robot.arm, scratch, &pre, &s.home_q, &m.ik, &mut accept).map_err(|e| MotionFailure::Ik {
-            stage: "pre-grasp".into(),
-            reason: e.to_string(),
+        solve_ik_best(&robot.arm, scratch, &pre, &s.home_q, &m.ik, &mut accept).map_err(|e| {
+            MotionFailure::Ik {
+                stage: "pre-grasp".into(),
+                collision: matches!(
+                    e.reason(),
+                    Some(IkReason::SelfCollision | IkReason::CollidesWithScene)
+                ),
+                reason: e.to_string(),
+            }
         })?
     };
     let approach = cartesian_chain(&robot.arm, scratch, &sol.q, &pre, tcp, m, "approach")?;
     check_chain(checker, &approach, opening, None, step, "approach")?;
     let q_grasp = approach[approach.len() - 1];
     let closed = width.min(opening);
-    if let Some((_, pair)) = checker.segment_collision(&q_grasp, &q_grasp, (opening, closed), step, Some(target_geom)) {
+    if let Some((_, pair)) =
+        checker.segment_collision(&q_grasp, &q_grasp, (opening, closed), step, Some(target_geom))
+    {
         return Err(blocked(checker, "close", 0, pair));
     }
     let lifted = Iso3::from_parts(
@@ -767,7 +776,13 @@ fn run_trial(
     robot.write_opening(&mut data, opening);
     data.forward();
     if let Some((outcome, detail)) = infeasible_outcome(grasp, gripper) {
-        return bare_result(outcome, format!("plan: {detail}"), started, data.qpos(), data.qvel());
+        return bare_result(
+            outcome,
+            format!("plan: {detail}"),
+            started,
+            data.qpos(),
+            data.qvel(),
+        );
     }
     let target_geom = geom_mask(model, &subtree_mask(model, target));
     if !target_geom.iter().any(|&g| g) {
@@ -870,17 +885,25 @@ fn run_trial(
     }
 }
 
-/// The outcome and `detail` when no hand pose could be planned: `path_blocked` when some pose got
-/// past IK (its first blocked failure named), else `ik_failed` (the planned pose's failure named),
-/// with the count of poses tried.
+/// The outcome and `detail` when no hand pose could be planned: `path_blocked` when some pose was
+/// reached but collides or its motion is blocked (its first such failure named), else `ik_failed`
+/// (the planned pose's failure named), with the count of poses tried.
 fn planning_failure(failures: &[MotionFailure]) -> (Outcome, String) {
     let blocked: Vec<&MotionFailure> = failures
         .iter()
-        .filter(|f| matches!(f, MotionFailure::Blocked(_)))
+        .filter(|f| {
+            matches!(
+                f,
+                MotionFailure::Blocked(_) | MotionFailure::Ik { collision: true, .. }
+            )
+        })
         .collect();
     let n = failures.len();
     let ik = n - blocked.len();
-    let tally = format!("{n} hand poses tried: {ik} ik_failed, {} path_blocked", blocked.len());
+    let tally = format!(
+        "{n} hand poses tried: {ik} ik_failed, {} path_blocked",
+        blocked.len()
+    );
     match (blocked.first(), failures.first()) {
         (Some(b), _) => (Outcome::PathBlocked, format!("{b} ({tally})")),
         (None, Some(f)) => (Outcome::IkFailed, format!("{f} ({tally})")),
