@@ -28,7 +28,8 @@ pub type SimData<'m> = MjData<&'m MjModel>;
 pub struct IkSettings {
     /// Iterations per attempt. Default 200.
     pub max_iterations: usize,
-    /// Random restarts after the attempt from the start configuration. Default 12.
+    /// Random restarts after the attempt from the start configuration (and, in [`solve_ik_best`],
+    /// its branch twins). Default 6.
     pub restarts: usize,
     /// Damping λ of the least squares, in the units of the error (m, rad). Default 0.02.
     pub damping: f64,
@@ -61,7 +62,7 @@ impl Default for IkSettings {
     fn default() -> Self {
         IkSettings {
             max_iterations: 200,
-            restarts: 12,
+            restarts: 6,
             damping: 0.02,
             position_tolerance_m: 1e-4,
             orientation_tolerance_rad: 1e-3,
@@ -451,6 +452,10 @@ pub fn solve_ik_indexed(
     })
 }
 
+/// The check [`solve_ik_best`] applies to each converged configuration: `Err((reason, message))`
+/// rejects it (a collision, with the geom pair).
+pub type IkCheck<'a> = dyn FnMut(&[f64; DOF]) -> Result<(), (IkReason, String)> + 'a;
+
 /// The cost by which [`solve_ik_best`] ranks solutions (dimensionless, lower is better):
 /// `Σᵢ ((qᵢ − midᵢ) / halfᵢ)⁴ + w · Σᵢ (qᵢ − refᵢ)²`, where mid/half are the centre and half width
 /// of joint i's range and `w` is [`IkSettings::reference_weight`] per rad². The quartic limit
@@ -524,7 +529,7 @@ pub fn solve_ik_best(
     target: &Iso3,
     reference: &[f64; DOF],
     settings: &IkSettings,
-    accept: &mut dyn FnMut(&[f64; DOF]) -> Result<(), (IkReason, String)>,
+    accept: &mut IkCheck<'_>,
 ) -> Result<IkSolution, IkFailure> {
     let finite = target.translation.vector.iter().all(|v| v.is_finite())
         && target.rotation.coords.iter().all(|v| v.is_finite())
