@@ -772,3 +772,27 @@ fn the_reach_map_of_a_tiny_grid_is_deterministic() {
     assert_eq!(back.cells.len(), 2);
     assert!(dir.path().join("figures/reach.png").exists());
 }
+
+#[test]
+fn the_view_check_sees_an_arm_on_the_table_and_not_one_far_away() {
+    let home = TrialSettings::default().home_q;
+    let view_at = |x: f64, y: f64| {
+        let mut models = graspsim::world::Models::load_default().unwrap();
+        models.world.arm.base_position_m = [x, y, 0.0];
+        let scene = graspsim::world::Scene {
+            name: "view".into(),
+            objects: Vec::new(),
+        };
+        let compiled = models.compile(&scene).unwrap();
+        let robot = RobotIndex::resolve(&compiled.model).unwrap();
+        graspsim::exec::reach::arm_in_view(&models, &compiled.model, &robot, &home).unwrap()
+    };
+    let centre = view_at(0.03, 0.0);
+    assert!(
+        centre.laser > 0 && centre.left_camera > 0 && centre.right_camera > 0,
+        "{centre:?}"
+    );
+    let far = view_at(3.0, 3.0);
+    assert!(far.clear(), "{far:?}");
+    assert_eq!(far.sampled, centre.sampled);
+}

@@ -280,9 +280,27 @@ impl<'a> TrialRunner<'a> {
         };
         let result = self.execute(&compiled, object, spec);
         let Some(q) = &result.pre_lift_qpos else {
+            // The arm at the moment the trial ended (at home when it ended in planning), seen
+            // through the same figure camera, named `<stem>_failure.png`.
+            if result.final_qpos.len() == data.qpos().len() {
+                data.qpos_mut().copy_from_slice(&result.final_qpos);
+                data.qvel_mut().fill(0.0);
+                data.forward();
+                let failure_path = dir.join(format!("{stem}_failure.png"));
+                render_with_grasps(
+                    &mut data,
+                    crate::world::FIGURE_CAMERA,
+                    w,
+                    h,
+                    &[object],
+                    &failure_path,
+                )?;
+                figures.written.push(failure_path);
+            }
             figures.skipped = Some(format!(
-                "no pre-lift picture: the trial ended in `{}` before the fingers closed",
-                result.outcome
+                "no pre-lift picture: the trial ended in `{}` before the fingers closed ({}); the arm \
+                 when it ended is in {stem}_failure.png",
+                result.outcome, result.detail
             ));
             return Ok(figures);
         };

@@ -173,6 +173,7 @@ pub fn render_markdown(
     table3(&mut md, summary);
     planner_comparison(&mut md, summary);
     outcome_breakdown(&mut md, records);
+    failure_stages(&mut md, records);
     disagreement_section(&mut md, summary, explanations);
     figures(&mut md);
     reproduction(&mut md, summary, meta);
@@ -369,6 +370,72 @@ fn outcome_breakdown(md: &mut String, records: &[TrialRecord]) {
     }
 }
 
+/// The stage of a robot trial's failure: the `<stage>:` that starts its `detail` (see
+/// [`crate::exec::trial::STAGES`]), or `plan` when the detail names none (the plan was refused or
+/// no object was found).
+pub fn failure_stage(detail: &str) -> &'static str {
+    let head = detail.split(':').next().unwrap_or("").trim();
+    crate::exec::trial::STAGES
+        .iter()
+        .copied()
+        .find(|s| *s == head)
+        .unwrap_or("plan")
+}
+
+/// Robot trials that did not succeed, per stage (plan, IK, transit, approach, close, lift, hold)
+/// and planner: the count per outcome and the first trial of each (stage, outcome) with its detail.
+fn failure_stages(md: &mut String, records: &[TrialRecord]) {
+    let failed: Vec<&TrialRecord> = records
+        .iter()
+        .filter(|r| r.kind == TrialKind::Robot && r.outcome != Outcome::Success)
+        .collect();
+    if failed.is_empty() {
+        return;
+    }
+    let _ = writeln!(
+        md,
+        "## Robot failures per stage
+"
+    );
+    let _ = writeln!(
+        md,
+        "Each robot trial's `detail` starts with the stage it ended in. Per stage, planner and \
+         outcome: the number of trials and the first one's detail.\n"
+    );
+    let _ = writeln!(
+        md,
+        "| Stage | Planner | Outcome | Trials | First trial | Its detail |"
+    );
+    let _ = writeln!(md, "|---|---|---|---:|---:|---|");
+    let mut groups: BTreeMap<(usize, String, Outcome), Vec<&TrialRecord>> = BTreeMap::new();
+    for r in failed {
+        let stage = failure_stage(&r.detail);
+        let order = crate::exec::trial::STAGES
+            .iter()
+            .position(|s| *s == stage)
+            .unwrap_or(0);
+        groups
+            .entry((order, r.planner.clone(), r.outcome))
+            .or_default()
+            .push(r);
+    }
+    for ((order, planner, outcome), rs) in &groups {
+        let first = rs.iter().min_by_key(|r| r.trial).expect("non-empty group");
+        let mut detail: String = first.detail.replace('|', "/").chars().take(200).collect();
+        if first.detail.chars().count() > 200 {
+            detail.push('…');
+        }
+        let _ = writeln!(
+            md,
+            "| {} | `{planner}` | {outcome} | {} | {} | {detail} |",
+            crate::exec::trial::STAGES[*order],
+            rs.len(),
+            first.trial
+        );
+    }
+    let _ = writeln!(md);
+}
+
 fn disagreement_section(md: &mut String, s: &Summary, explanations: &BTreeMap<String, String>) {
     let _ = writeln!(md, "## Where the simulation disagrees with the paper\n");
     let list = disagreements(s);
@@ -449,6 +516,23 @@ fn reproduction(md: &mut String, s: &Summary, meta: &RunMeta) {
         "The same seed gives the same `trials.csv` for any thread count, apart from the `*_ms` timing \
          columns. `graspsim report DIR` rebuilds this report from `trials.csv` (and `run.json`)."
     );
+}
+
+#[cfg(test)]
+mod stage_tests {
+    use super::failure_stage;
+
+    #[test]
+    fn stages_are_read_from_the_start_of_the_detail() {
+        assert_eq!(
+            failure_stage("approach: collides_with_scene pad_index / obj_A"),
+            "approach"
+        );
+        assert_eq!(failure_stage("ik: pre-grasp: joint_limits: ..."), "ik");
+        assert_eq!(failure_stage("hold: object sank"), "hold");
+        assert_eq!(failure_stage("no object near the target"), "plan");
+        assert_eq!(failure_stage(""), "plan");
+    }
 }
 
 #[cfg(test)]
