@@ -1,4 +1,4 @@
-//! The `graspsim` command line: campaign, scene, scan, plan, report, check.
+//! The `graspsim` command line: campaign, scene, scan, plan, reach, report, check.
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
@@ -95,6 +95,20 @@ enum Command {
         #[arg(long, default_value = "paper")]
         planner: String,
     },
+    /// Map where the arm reaches: figures/reach.png and reach.json (per cell of the placement
+    /// region, the fraction of approach directions the trial's planner plans collision-free), and
+    /// whether the arm at home stays out of the sensors' view.
+    Reach {
+        /// Output directory.
+        #[arg(long, default_value = "results/reach")]
+        out: PathBuf,
+        /// Cells along x and y (default 8 9).
+        #[arg(long, num_args = 2, value_names = ["NX", "NY"])]
+        cells: Option<Vec<usize>>,
+        /// Home configuration of the arm, seven angles in radians (default: the trial's home).
+        #[arg(long, num_args = 7, allow_negative_numbers = true)]
+        home: Option<Vec<f64>>,
+    },
     /// Rebuild report.md, summary.json and figures/ of a results directory from its trials.csv.
     Report {
         /// Results directory.
@@ -174,6 +188,11 @@ fn run(args: Args) -> Result<ExitCode> {
             // The models are leaked once per run inside: the workers may outlive the campaign
             // call (a hung trial is left behind), so the models live as long as the process.
             cli::campaign(&campaign, &args)?;
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Reach { out, cells, home } => {
+            let models = graspsim::world::Models::load(&models_dir).context("loading the models")?;
+            cli::reach(&models, &out, cells.as_deref(), home.as_deref())?;
             Ok(ExitCode::SUCCESS)
         }
         Command::Report { dir } => {
