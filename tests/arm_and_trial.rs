@@ -317,6 +317,22 @@ fn gripper_closes_on_boxes_and_stops_at_contact() {
     }
 }
 
+/// The robot approaches with the opening the planner decided (fully open here), and a value the
+/// planner could not have decided (narrower than width + clearance) falls back to the narrowest.
+#[test]
+fn the_approach_opens_as_the_plan_says() {
+    let gripper = GripperSpec::default_hand();
+    let model = box_scene(0.05, 0.2);
+    let mut g = top_grasp(0.5, 0.05, 0.06);
+    g.approach_opening_m = gripper.max_opening_m;
+    let r = execute_grasp(&model, &g, "box", &gripper, &short_hold());
+    assert_eq!(r.outcome, Outcome::Success, "{}", r.detail);
+    assert!((r.approach_opening_m - gripper.max_opening_m).abs() < 1e-12);
+    g.approach_opening_m = 0.051;
+    let r = execute_grasp(&model, &g, "box", &gripper, &short_hold());
+    assert!((r.approach_opening_m - (0.05 + gripper.approach_clearance_m)).abs() < 1e-12);
+}
+
 #[test]
 fn a_box_wider_than_the_hand_is_refused_before_any_motion() {
     let gripper = GripperSpec::default_hand();

@@ -575,10 +575,20 @@ fn infeasible_outcome(grasp: &Grasp, gripper: &GripperSpec) -> Option<(Outcome, 
     None
 }
 
-/// The pad opening while the hand approaches, metres: the planned width plus the gripper's
-/// approach clearance, at most its maximum opening. The one place the approach opening is decided.
+/// The pad opening while the hand approaches, metres: the plan's `approach_opening_m` (fully
+/// open unless the planner's collision model found no room), or, when that is not a usable value,
+/// the planned width plus the gripper's approach clearance (at most its maximum opening). The one
+/// place the approach opening is decided.
 pub fn approach_opening(grasp: &Grasp, gripper: &GripperSpec) -> f64 {
-    (grasp.width_m + gripper.approach_clearance_m).min(gripper.max_opening_m)
+    let narrowest = (grasp.width_m + gripper.approach_clearance_m).min(gripper.max_opening_m);
+    let planned = grasp.approach_opening_m;
+    // The planner's opening (fully open unless the neighbours leave no room); a value that is not
+    // finite or outside [narrowest, max] is not one the planner's collision model decided.
+    if planned.is_finite() && planned >= narrowest - 1e-9 && planned <= gripper.max_opening_m + 1e-9 {
+        planned.min(gripper.max_opening_m)
+    } else {
+        narrowest
+    }
 }
 
 /// The stage names of `detail` (`<stage>: <reason>`), in trial order.
