@@ -81,6 +81,7 @@ fn optics(model: &MjModel) -> Vec<SurfaceOptics> {
         specularity: 0.0,
         specular_lobe_deg: 0.0,
         transparency: 0.0,
+        label: None,
     };
     set(&mut o, "box", matte);
     set(

@@ -10,7 +10,7 @@ use graspsim::sensor::stereo::render::{
     RenderError, RenderedView, ViewRenderer, camera_id, gpu_fingerprint, render_views,
     thread_renderer_contexts,
 };
-use graspsim::world::optics::SurfaceOptics;
+use graspsim::world::optics::{LabelBand, LaserReturnModel, SurfaceOptics};
 use mujoco_rs::prelude::{MjData, MjModel, MjtObjBase};
 
 const MATTE_RED: SurfaceOptics = SurfaceOptics {
@@ -18,18 +18,21 @@ const MATTE_RED: SurfaceOptics = SurfaceOptics {
     specularity: 0.0,
     specular_lobe_deg: 0.0,
     transparency: 0.0,
+    label: None,
 };
 const MATTE_WHITE: SurfaceOptics = SurfaceOptics {
     red_reflectance: 0.8,
     specularity: 0.0,
     specular_lobe_deg: 0.0,
     transparency: 0.0,
+    label: None,
 };
 const GLOSSY: SurfaceOptics = SurfaceOptics {
     red_reflectance: 0.7,
     specularity: 0.9,
     specular_lobe_deg: 10.0,
     transparency: 0.0,
+    label: None,
 };
 
 /// A scene: the blue table (top at z = 0, group 0), optional extra world geoms, and one free box
@@ -79,10 +82,15 @@ fn optics(model: &MjModel, named: &[(&str, SurfaceOptics)]) -> Vec<SurfaceOptics
     o
 }
 
-/// A scanner without noise, outliers or mixed pixels, aimed at the table from the default pose,
-/// at `step_deg` over the window that covers `points`.
+/// A scanner without noise, outliers or mixed pixels, with the hard-threshold limit of the
+/// detection model (spread 0), aimed at the table from the default pose, at `step_deg` over the
+/// window that covers `points`.
 fn exact_scanner(points: &[Point3], step_deg: f64) -> LaserScanner {
     let mut s = LaserScanner {
+        return_model: LaserReturnModel {
+            detection_spread_ln: 0.0,
+            ..Default::default()
+        },
         pan_step_deg: step_deg,
         tilt_step_deg: step_deg,
         range_noise_sigma_m: 0.0,
@@ -164,15 +172,17 @@ fn laser_sees_the_box_and_not_the_blue_table() {
     for (i, p) in s.cloud.points.iter().enumerate() {
         let (distance, normal) = box_surface(p);
         assert!(distance < 1e-6, "point {p} is {distance} m off the box");
-        // MuJoCo's normal, through the intensity, equals the analytic face normal.
+        // MuJoCo's normal, through the intensity, equals the analytic face normal; the
+        // intensity falls with the square of the range.
         let d = (p - origin).normalize();
-        let expected = 0.7 * d.dot(&normal).abs();
+        let range_gain = (scanner.return_model.reference_range_m / (p - origin).norm()).powi(2);
+        let expected = 0.7 * d.dot(&normal).abs() * range_gain;
         assert!(
             (f64::from(s.intensity[i]) - expected).abs() < 1e-5,
             "intensity {} vs {expected}",
             s.intensity[i]
         );
-        assert!(f64::from(s.intensity[i]) >= scanner.min_return);
+        assert!(f64::from(s.intensity[i]) >= scanner.return_model.detection_threshold * (1.0 - 1e-6));
     }
     // The organised grid: ray indices are increasing and each names the ray through its point.
     assert!(s.ray_index.windows(2).all(|w| w[0] < w[1]));
@@ -272,20 +282,24 @@ fn glossy_surfaces_return_only_near_normal_incidence() {
         "the glint near normal incidence is seen: {} points",
         glossy.len()
     );
+    // The lobe falls smoothly: 0.9·exp(−ln 2·tan²θ/tan²10°) plus the 0.07·cos θ diffuse part
+    // reaches the threshold (0.08 at 1 m; the sphere's near side is 0.93-1.0 m away) at 22-26°:
+    // beyond the lobe's half-width, not at it.
     let worst = glossy.iter().cloned().fold(0.0, f64::max);
     assert!(
-        worst < GLOSSY.specular_lobe_deg + 1e-6,
-        "a glossy return at {worst}° incidence"
+        worst < 28.0 && worst > 1.5 * GLOSSY.specular_lobe_deg,
+        "the last glossy return at {worst}° incidence"
     );
     assert!(
-        glossy_stats.dropped_specular > 10 * glossy.len(),
+        glossy_stats.dropped_specular > 3 * glossy.len(),
         "most of the sphere is mirrored away"
     );
 
     let (matte, matte_stats) = incidences(0.2, matte_id);
-    // Seen up to about 84° incidence, against 10° for the glint: about 30 times the points.
+    // Seen up to about 84° incidence, against about 25° for the glint: sin²84° / sin²25° ≈ 5.5
+    // times the points.
     assert!(
-        matte.len() > 20 * glossy.len(),
+        matte.len() > 4 * glossy.len(),
         "the matte sphere is seen nearly whole: {} vs {} points",
         matte.len(),
         glossy.len()
@@ -324,7 +338,8 @@ fn mesh_normals_are_the_face_normals() {
             continue;
         }
         let d = (p - scanner.origin()).normalize();
-        let measured = f64::from(*i) / 0.8;
+        let range_gain = (scanner.return_model.reference_range_m / (p - scanner.origin()).norm()).powi(2);
+        let measured = f64::from(*i) / (0.8 * range_gain);
         let face = faces
             .iter()
             .position(|n| (d.dot(n).abs() - measured).abs() < 1e-5);
@@ -356,6 +371,7 @@ fn scans_are_deterministic_in_the_seed() {
     assert_eq!(a, b);
     assert!(a.stats.outliers > 0 && a.stats.mixed_pixels > 0, "{:?}", a.stats);
     assert_ne!(a.cloud.points, c.cloud.points);
+    assert_ne!(a.ray_index, c.ray_index, "the detection draws follow the seed");
     // Outliers lie in front of the surface their ray hit.
     let exact = scan(
         &mut data,
@@ -540,6 +556,168 @@ fn bad_scan_input_is_an_error() {
             ..
         })
     ));
+}
+
+/// Rays of `scanner` that meet the top face (z = `BOX_POS.z + BOX_HALF.z`) of the box from above,
+/// with their range and cos(incidence), found analytically.
+fn rays_on_box_top(scanner: &LaserScanner) -> Vec<(usize, f64, f64)> {
+    let top = BOX_POS[2] + BOX_HALF[2];
+    let origin = scanner.origin();
+    let inverse = box_pose().inverse();
+    let mut out = Vec::new();
+    for (i, d) in scanner.ray_directions().iter().enumerate() {
+        if d[2] >= 0.0 {
+            continue;
+        }
+        let t = (top - origin.z) / d[2];
+        let hit = origin + Vector3::from(*d) * t;
+        let l = inverse * hit;
+        // Keep clear of the edges, where the ray may meet a side face first.
+        if l.x.abs() < BOX_HALF[0] - 0.002 && l.y.abs() < BOX_HALF[1] - 0.002 {
+            out.push((i, t, -d[2]));
+        }
+    }
+    out
+}
+
+#[test]
+fn a_surface_near_the_threshold_is_lost_gradually_not_at_once() {
+    // A dark box whose top, seen at about 56° incidence, returns about the threshold power: under
+    // the smooth model some of its rays return, as many as the per-ray probabilities add up to.
+    let model = load(&box_scene(""));
+    let mut data = MjData::new(&model);
+    data.forward();
+    let mut scanner = exact_scanner(&table_corners(), 0.1);
+    scanner.return_model = LaserReturnModel::default();
+    let top_rays = rays_on_box_top(&scanner);
+    let returns = scanner.return_model;
+    let cos_mean = top_rays.iter().map(|r| r.2).sum::<f64>() / top_rays.len() as f64;
+    let range_mean = top_rays.iter().map(|r| r.1).sum::<f64>() / top_rays.len() as f64;
+    // ρ chosen so that the top's mean received power is the threshold.
+    let rho = returns.detection_threshold / (cos_mean * returns.range_gain(range_mean));
+    let dark = SurfaceOptics {
+        red_reflectance: rho,
+        ..MATTE_RED
+    };
+    let optics = optics(&model, &[("box", dark)]);
+    let expected: f64 = top_rays
+        .iter()
+        .map(|&(_, t, c)| returns.detection_probability(rho * c * returns.range_gain(t)))
+        .sum();
+    let variance: f64 = top_rays
+        .iter()
+        .map(|&(_, t, c)| {
+            let p = returns.detection_probability(rho * c * returns.range_gain(t));
+            p * (1.0 - p)
+        })
+        .sum();
+    let box_id = geom(&model, "box");
+    let mut counts = Vec::new();
+    for seed in [1, 2] {
+        let s = scan(&mut data, &optics, &scanner, &RayFilter::default(), seed).unwrap();
+        let on_top = top_rays
+            .iter()
+            .filter(|(i, ..)| s.ray_index.binary_search(i).is_ok_and(|k| s.geom[k] == box_id))
+            .count() as f64;
+        assert!(
+            (on_top - expected).abs() < 4.0 * variance.sqrt() + 1.0,
+            "{on_top} top returns, expected {expected:.1} ± {:.1}",
+            variance.sqrt()
+        );
+        counts.push(on_top);
+    }
+    let n = top_rays.len() as f64;
+    assert!(n > 200.0, "{n} rays on the top");
+    assert!(
+        counts.iter().all(|&c| c > 0.2 * n && c < 0.8 * n),
+        "{counts:?} of {n}: partly seen"
+    );
+    // The hard threshold, for comparison, keeps all or nothing of rays of one power.
+    let hard = exact_scanner(&table_corners(), 0.1);
+    let bright = optics_with_box(&model, rho * 1.5);
+    let s = scan(&mut data, &bright, &hard, &RayFilter::default(), 1).unwrap();
+    let on_top = top_rays
+        .iter()
+        .filter(|(i, ..)| s.ray_index.binary_search(i).is_ok())
+        .count();
+    assert_eq!(
+        on_top,
+        top_rays.len(),
+        "1.5 x the threshold: all of it under the hard limit"
+    );
+}
+
+fn optics_with_box(model: &MjModel, rho: f64) -> Vec<SurfaceOptics> {
+    optics(
+        model,
+        &[(
+            "box",
+            SurfaceOptics {
+                red_reflectance: rho,
+                ..MATTE_RED
+            },
+        )],
+    )
+}
+
+#[test]
+fn a_clear_bottle_is_seen_on_its_label_band_only() {
+    // A clear upright cylinder (radius 33 mm, 165 mm tall) with a label from 45 to 115 mm, its body
+    // frame at the bottom (as the world builds objects), the geom centred above it. The body is
+    // lifted 0.2 m and turned, so the band's heights must be read in the body frame.
+    let xml = box_scene(
+        r#"<body name="bottle" pos="-0.1 -0.15 0.2" euler="0 0 40"><geom name="bottle" type="cylinder" size="0.033 0.0825" pos="0 0 0.0825" group="2"/></body>"#,
+    );
+    let model = load(&xml);
+    let mut data = MjData::new(&model);
+    data.forward();
+    let band = LabelBand {
+        z_range_m: [0.045, 0.115],
+        red_reflectance: 0.6,
+        specularity: 0.2,
+        specular_lobe_deg: 10.0,
+        transparency: 0.0,
+    };
+    let bottle = SurfaceOptics {
+        red_reflectance: 0.0,
+        specularity: 1.0,
+        specular_lobe_deg: 3.0,
+        transparency: 0.9,
+        label: Some(band),
+    };
+    let optics = optics(&model, &[("bottle", bottle)]);
+    let around: Vec<Point3> = [(-0.15, -0.2), (-0.05, -0.2), (-0.15, -0.1), (-0.05, -0.1)]
+        .iter()
+        .flat_map(|&(x, y)| [Point3::new(x, y, 0.19), Point3::new(x, y, 0.38)])
+        .collect();
+    let mut scanner = exact_scanner(&around, 0.1);
+    scanner.return_model = LaserReturnModel::default();
+    let s = scan(&mut data, &optics, &scanner, &RayFilter::default(), 9).unwrap();
+    let id = geom(&model, "bottle");
+    let heights: Vec<f64> = s
+        .cloud
+        .points
+        .iter()
+        .zip(&s.geom)
+        .filter(|(_, g)| **g == id)
+        .map(|(p, _)| p.z - 0.2)
+        .collect();
+    let on_band = heights.iter().filter(|&&z| (0.045..=0.115).contains(&z)).count();
+    assert!(on_band > 300, "the label returns: {on_band} points");
+    assert!(
+        heights.len() - on_band <= on_band / 50,
+        "the clear body hardly returns: {} points off the band, {on_band} on it",
+        heights.len() - on_band
+    );
+    // The same bottle without its label: the clear body alone is (almost) invisible.
+    let bare = SurfaceOptics {
+        label: None,
+        ..bottle
+    };
+    let plain = self::optics(&model, &[("bottle", bare)]);
+    let b = scan(&mut data, &plain, &scanner, &RayFilter::default(), 9).unwrap();
+    let seen = b.geom.iter().filter(|&&g| g == id).count();
+    assert!(seen <= on_band / 50, "{seen} points on the bare clear bottle");
 }
 
 // ---------------------------------------------------------------------------------------------

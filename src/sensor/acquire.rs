@@ -113,14 +113,15 @@ pub struct Acquisition {
     pub sense_ms: f64,
 }
 
-/// The laser scanner of the lab: pose from `models/world.toml`, window fitted over the table
-/// region the objects may stand in (at the table and at 25 cm above it), ray steps chosen for about
-/// `settings.laser_rays` rays.
+/// The laser scanner of the lab: pose and detection model from `models/world.toml`, window fitted
+/// over the table region the objects may stand in (at the table and at 25 cm above it), ray steps
+/// chosen for about `settings.laser_rays` rays.
 pub fn lab_laser(models: &Models, settings: &SensorSettings) -> Result<LaserScanner> {
     let w = &models.world;
     let origin = Point3::from(w.laser.position_m);
     let target = Point3::from(w.laser.look_at_m);
     let mut scanner = settings.laser.clone();
+    scanner.return_model = w.laser.return_model();
     scanner.pose = LaserScanner::look_at(origin, target).ok_or_else(|| {
         Error::invalid(
             models.dir.join("world.toml"),

@@ -9,12 +9,18 @@
 //!    `mj_multiRay` call from the scanner origin (MuJoCo gives the geom id, the distance and the
 //!    surface normal of each hit). Geoms are filtered by group ([`RayFilter`]): the world puts
 //!    the robot in group 1, which the scanner does not see.
-//! 2. **Return model** ([`EchoModel`]): the light a surface sends back is a Lambertian part
-//!    `red_reflectance·(1−transparency)·(1−specularity)·cos(incidence)` plus a mirror part
-//!    `(1−transparency)·specularity` that comes back only while the incidence angle is below
-//!    the surface's `specular_lobe_deg`. A ray returns when the sum reaches
-//!    [`LaserScanner::min_return`]. The ray stops at the first surface it meets, transparent or
-//!    not (no see-through).
+//! 2. **Return model** ([`EchoModel`], [`LaserReturnModel`]): the light a surface sends back is
+//!    a Lambertian part `ρ·(1−transparency)·(1−specularity)·cos θ` plus a mirror part
+//!    `(1−transparency)·specularity·exp(−ln 2·tan²θ/tan²θ_lobe)` that falls smoothly away from
+//!    normal incidence (half at the surface's `specular_lobe_deg`), times the inverse-square
+//!    range factor `(R_ref/R)²`; `ρ` is the red reflectance times the lab's
+//!    `reflectance_scale`. The ray returns with probability `Φ(ln(P/P₅₀)/σ)` of that received
+//!    power `P` (a threshold detector whose signal fluctuates log-normally), drawn from a
+//!    uniform number seeded by the scan seed and the ray's grid index alone, so each ray's fate
+//!    does not depend on any other ray or on the order of evaluation. A surface may have a
+//!    label band ([`crate::world::optics::LabelBand`]): where the hit lies between the band's
+//!    heights in the geom's body frame, the band's optics apply. The ray stops at the first
+//!    surface it meets, transparent or not (no see-through).
 //! 3. **Mixed pixels** ([`mix_edges`]): at depth edges the beam footprint straddles a near and a
 //!    far surface and real scanners report a range in between, a "veil" of points in mid-air.
 //! 4. **Outliers**: a small fraction of returns report a spurious range in front of the surface.
@@ -42,7 +48,7 @@ use serde::{Deserialize, Serialize};
 use crate::cloud::{PointCloud, PointSource};
 use crate::math::{Iso3, Point3, Vector3};
 use crate::sensor::noise;
-use crate::world::optics::SurfaceOptics;
+use crate::world::optics::{LaserReturnModel, SurfaceOptics};
 
 /// The largest number of rays one scan may cast (2^24, far above any useful grid).
 pub const MAX_RAYS: usize = 1 << 24;
@@ -103,10 +109,10 @@ pub struct LaserScanner {
     /// Part of the range noise σ that grows with range, metres per metre. Default 0.0005
     /// (σ = 1 mm at 1 m).
     pub range_noise_per_m: f64,
-    /// Detection threshold on the returned intensity (fraction of the emitted light, see
-    /// [`EchoModel`]), ≥ 0. Default 0.08: the blue table (0.02) and dark surfaces (< 0.08) return
-    /// nothing; matte cardboard (0.7) returns up to about 83° incidence.
-    pub min_return: f64,
+    /// How received power becomes a detection (threshold, spread, reference range, reflectance
+    /// scale); the lab sets it from models/world.toml `[laser]`. Default
+    /// [`LaserReturnModel::default`].
+    pub return_model: LaserReturnModel,
     /// Farthest range measured, metres, > 0; farther hits are no return. Default 4.0.
     pub max_range_m: f64,
     /// Probability that a returned ray reports a spurious range (dust, multipath), uniformly
@@ -129,7 +135,7 @@ impl Default for LaserScanner {
             tilt_step_deg: 0.1,
             range_noise_sigma_m: 0.0005,
             range_noise_per_m: 0.0005,
-            min_return: 0.08,
+            return_model: LaserReturnModel::default(),
             max_range_m: 4.0,
             outlier_fraction: 0.0005,
             mixed_pixel: MixedPixelSettings::default(),
@@ -289,10 +295,18 @@ impl LaserScanner {
                 format!("at most {MAX_RAYS} rays in all, the grid has {rays}"),
             ));
         }
+        if let Err((field, expected)) = self.return_model.check() {
+            let dotted = match field {
+                "detection_threshold" => "return_model.detection_threshold",
+                "detection_spread_ln" => "return_model.detection_spread_ln",
+                "reference_range_m" => "return_model.reference_range_m",
+                _ => "return_model.reflectance_scale",
+            };
+            return Err(invalid(dotted, expected));
+        }
         let non_negative = [
             ("range_noise_sigma_m", self.range_noise_sigma_m),
             ("range_noise_per_m", self.range_noise_per_m),
-            ("min_return", self.min_return),
         ];
         for (field, v) in non_negative {
             if !(v.is_finite() && v >= 0.0) {
@@ -432,12 +446,13 @@ impl LaserScanner {
     }
 }
 
-/// The light a surface returns to the scanner, as fractions of the emitted light.
+/// The light a surface returns to the scanner at the reference range, as fractions of the
+/// emitted light.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Echo {
     /// Lambertian part.
     pub diffuse: f64,
-    /// Mirror part (non-zero only inside the specular lobe).
+    /// Mirror part (largest at normal incidence, falling smoothly with the incidence angle).
     pub specular: f64,
 }
 
@@ -451,32 +466,43 @@ impl Echo {
 /// The return model of one surface, prepared for fast evaluation (see the module docs).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct EchoModel {
-    /// `red_reflectance·(1−transparency)·(1−specularity)`: the diffuse return at normal incidence.
+    /// `ρ·(1−transparency)·(1−specularity)` with `ρ` the red reflectance times the reflectance
+    /// scale (clamped to 0..1): the diffuse return at normal incidence and the reference range.
     pub diffuse_gain: f64,
-    /// `(1−transparency)·specularity`: the mirror return inside the lobe.
+    /// `(1−transparency)·specularity`: the mirror return at normal incidence.
     pub specular_gain: f64,
-    /// Cosine of the lobe half-width; the mirror part returns when cos(incidence) exceeds it.
-    pub cos_lobe: f64,
+    /// `ln 2 / tan²(lobe)`: the mirror part is `specular_gain·exp(−tan²θ·lobe_rate)`; infinite
+    /// for a zero lobe (no mirror return).
+    pub lobe_rate: f64,
 }
 
 impl EchoModel {
-    /// The model of a surface with these optics (assumed to pass [`SurfaceOptics::check`]).
-    pub fn new(optics: &SurfaceOptics) -> Self {
+    /// The model of a surface with these optics (assumed to pass [`SurfaceOptics::check`]; a
+    /// label band is not looked at: pass [`SurfaceOptics::at_height`]'s result for a hit) under
+    /// the lab's return model (its reflectance scale).
+    pub fn new(optics: &SurfaceOptics, returns: &LaserReturnModel) -> Self {
         let kept = 1.0 - optics.transparency;
+        let tan_lobe = optics.specular_lobe_deg.to_radians().tan();
         EchoModel {
-            diffuse_gain: optics.red_reflectance * kept * (1.0 - optics.specularity),
+            diffuse_gain: returns.scaled_reflectance(optics.red_reflectance)
+                * kept
+                * (1.0 - optics.specularity),
             specular_gain: kept * optics.specularity,
-            // A zero lobe never returns the mirror part: strictly above cos 0° = 1 is impossible.
-            cos_lobe: optics.specular_lobe_deg.to_radians().cos(),
+            lobe_rate: if tan_lobe > 0.0 {
+                std::f64::consts::LN_2 / (tan_lobe * tan_lobe)
+            } else {
+                f64::INFINITY
+            },
         }
     }
 
-    /// The echo at an incidence whose cosine (between the ray and the surface normal, sign
-    /// ignored) is `cos_incidence`.
+    /// The echo at the reference range at an incidence whose cosine (between the ray and the
+    /// surface normal, sign ignored) is `cos_incidence`.
     pub fn echo(&self, cos_incidence: f64) -> Echo {
         let c = cos_incidence.abs().min(1.0);
-        let specular = if c > self.cos_lobe {
-            self.specular_gain
+        let specular = if self.specular_gain > 0.0 && c > 0.0 && self.lobe_rate.is_finite() {
+            let tan2 = (1.0 - c * c).max(0.0) / (c * c);
+            self.specular_gain * (-tan2 * self.lobe_rate).exp()
         } else {
             0.0
         };
@@ -486,17 +512,49 @@ impl EchoModel {
         }
     }
 
-    /// What the scanner makes of this echo given its detection threshold.
-    pub fn outcome(&self, cos_incidence: f64, min_return: f64) -> RayOutcome {
-        if self.echo(cos_incidence).total() >= min_return {
+    /// Received power (fraction of the emitted power, relative to a target at the reference
+    /// range) at incidence cosine `cos_incidence` and range `range_m` (metres).
+    pub fn received_power(&self, cos_incidence: f64, range_m: f64, returns: &LaserReturnModel) -> f64 {
+        self.echo(cos_incidence).total() * returns.range_gain(range_m)
+    }
+
+    /// Probability that the ray is detected, 0..1.
+    pub fn detection_probability(&self, cos_incidence: f64, range_m: f64, returns: &LaserReturnModel) -> f64 {
+        returns.detection_probability(self.received_power(cos_incidence, range_m, returns))
+    }
+
+    /// What the scanner makes of this echo for a ray whose uniform draw (0..1) is `draw`: it
+    /// returns when `draw` is below the detection probability. A lost ray is counted as lost to
+    /// the mirror (`DroppedSpecular`) when the surface's mirror part would have been detected at
+    /// least half the time at normal incidence at this range, and as lost dark otherwise.
+    pub fn outcome(
+        &self,
+        cos_incidence: f64,
+        range_m: f64,
+        draw: f64,
+        returns: &LaserReturnModel,
+    ) -> RayOutcome {
+        if draw < self.detection_probability(cos_incidence, range_m, returns) {
             RayOutcome::Returned
-        } else if self.specular_gain >= min_return {
+        } else if self.specular_gain * returns.range_gain(range_m) >= returns.detection_threshold {
             RayOutcome::DroppedSpecular
         } else {
             RayOutcome::DroppedDark
         }
     }
 }
+
+/// The uniform number (0..1) that decides whether ray `ray` of a scan with seed `seed` is
+/// detected: a hash of the two alone (SplitMix64 finaliser, see [`noise::derive_seed`]), so a
+/// ray's fate depends on nothing else: not on other rays, the order of evaluation or threads.
+pub fn detection_draw(seed: u64, ray: usize) -> f64 {
+    let bits = noise::derive_seed(noise::derive_seed(seed, DETECTION_TAG), ray as u64);
+    (bits >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
+}
+
+/// Tag of the detection draws in [`noise::derive_seed`] (ASCII "laserdet"), apart from the
+/// sequential streams of [`noise`].
+const DETECTION_TAG: u64 = 0x6c61_7365_7264_6574;
 
 /// What became of one ray.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -506,10 +564,11 @@ pub enum RayOutcome {
     NoHit,
     /// Came back: the ray is a point of the cloud.
     Returned,
-    /// Hit a surface that absorbs or transmits too much red light (blue, black, clear).
+    /// Hit a surface that absorbs or transmits too much red light (blue, black, clear) and was
+    /// not detected.
     DroppedDark,
     /// Hit a glossy surface whose mirror return would have been seen near normal incidence but
-    /// was mirrored away at this incidence, and whose diffuse part is too weak.
+    /// was mirrored away at this incidence, and was not detected.
     DroppedSpecular,
 }
 
@@ -559,7 +618,8 @@ pub struct LaserScan {
     pub cloud: PointCloud,
     /// Grid cell of each point.
     pub ray_index: Vec<usize>,
-    /// Returned intensity of each point (fraction of the emitted light, see [`EchoModel`]).
+    /// Received power of each point's ray (fraction of the emitted light relative to a target at
+    /// the reference range, inverse-square law applied; see [`EchoModel::received_power`]).
     pub intensity: Vec<f32>,
     /// Ground truth: the MuJoCo geom id each point's ray hit.
     pub geom: Vec<usize>,
@@ -690,7 +750,25 @@ pub fn scan<M: ModelType>(
     {
         return Err(LaserError::BodyOutOfRange { body, nbody });
     }
-    let echo_models: Vec<EchoModel> = optics[..ngeom].iter().map(EchoModel::new).collect();
+    let returns = &scanner.return_model;
+    let echo_models: Vec<EchoModel> = optics[..ngeom]
+        .iter()
+        .map(|o| EchoModel::new(o, returns))
+        .collect();
+    // Geoms with a label band: the band's model and the geom's body, whose frame is the object
+    // frame the band's heights are given in.
+    let labels: Vec<Option<(EchoModel, usize)>> = {
+        let model = data.model();
+        let body_of = model.geom_bodyid();
+        optics[..ngeom]
+            .iter()
+            .enumerate()
+            .map(|(g, o)| {
+                o.label
+                    .map(|band| (EchoModel::new(&band.surface(), returns), body_of[g] as usize))
+            })
+            .collect()
+    };
 
     let (width, height) = scanner.grid_shape();
     let nray = width * height;
@@ -732,6 +810,8 @@ pub fn scan<M: ModelType>(
         rays: nray,
         ..Default::default()
     };
+    // The received power of each ray that returned (the points' intensity).
+    let mut power = vec![0.0f32; nray];
     for i in 0..nray {
         let (g, dist) = (geom[i], range[i]);
         range[i] = f64::NAN;
@@ -740,9 +820,28 @@ pub fn scan<M: ModelType>(
             continue;
         }
         stats.hits += 1;
-        let model = &echo_models[g as usize];
-        match model.outcome(cos_incidence(&directions[i], &normals[i]), scanner.min_return) {
-            RayOutcome::Returned => range[i] = dist,
+        let g = g as usize;
+        let model = match &labels[g] {
+            Some((band, body)) => {
+                let d = &directions[i];
+                let hit = origin + Vector3::new(d[0], d[1], d[2]) * dist;
+                if optics[g]
+                    .label
+                    .is_some_and(|l| l.contains(height_in_body(data, *body, &hit)))
+                {
+                    band
+                } else {
+                    &echo_models[g]
+                }
+            }
+            None => &echo_models[g],
+        };
+        let cos = cos_incidence(&directions[i], &normals[i]);
+        match model.outcome(cos, dist, detection_draw(rng_seed, i), returns) {
+            RayOutcome::Returned => {
+                range[i] = dist;
+                power[i] = model.received_power(cos, dist, returns) as f32;
+            }
             RayOutcome::DroppedSpecular => stats.dropped_specular += 1,
             _ => stats.dropped_dark += 1,
         }
@@ -787,7 +886,7 @@ pub fn scan<M: ModelType>(
         let g = geom[i] as usize;
         points.push(origin + Vector3::new(d[0], d[1], d[2]) * measured);
         ray_index.push(i);
-        intensity.push(echo_models[g].echo(cos_incidence(&d, &normals[i])).total() as f32);
+        intensity.push(power[i]);
         point_geom.push(g);
         truth.push(kind);
     }
@@ -814,6 +913,16 @@ pub fn scan<M: ModelType>(
     })
 }
 
+/// Height of the world point `p` in the frame of body `body` (its z coordinate there, metres), from
+/// the body's current pose in `data`.
+fn height_in_body<M: ModelType>(data: &MjData<M>, body: usize, p: &Point3) -> f64 {
+    let x = data.xpos()[body];
+    let m = data.xmat()[body];
+    // xmat is row-major body → world; the body z axis in the world is its third column.
+    let v = [p.x - x[0], p.y - x[1], p.z - x[2]];
+    m[2] * v[0] + m[5] * v[1] + m[8] * v[2]
+}
+
 /// Cosine of the incidence angle between a unit ray direction and a surface normal (sign
 /// ignored). MuJoCo reports a normal for every geom type; should one be missing (zero), the ray
 /// counts as meeting the surface head-on rather than being lost.
@@ -838,6 +947,7 @@ mod tests {
             specularity: s,
             specular_lobe_deg: lobe,
             transparency: t,
+            label: None,
         }
     }
 
@@ -912,10 +1022,13 @@ mod tests {
         );
         assert_eq!(
             field_of(LaserScanner {
-                min_return: f64::NAN,
+                return_model: LaserReturnModel {
+                    detection_spread_ln: f64::NAN,
+                    ..Default::default()
+                },
                 ..Default::default()
             }),
-            "min_return"
+            "return_model.detection_spread_ln"
         );
         assert_eq!(
             field_of(LaserScanner {
@@ -950,20 +1063,25 @@ mod tests {
             "mixed_pixel.probability"
         );
         let e = LaserError::InvalidSetting {
-            field: "min_return",
+            field: "outlier_fraction",
             expected: "x".into(),
         };
         let msg = e.into_error(Path::new("scene.toml"), "laser").to_string();
         assert!(
-            msg.contains("scene.toml") && msg.contains("laser.min_return"),
+            msg.contains("scene.toml") && msg.contains("laser.outlier_fraction"),
             "{msg}"
         );
     }
 
     #[test]
     fn partial_config_loads_and_round_trips() {
-        let s: LaserScanner = toml::from_str("min_return = 0.2\n[mixed_pixel]\nenabled = false\n").unwrap();
-        assert_eq!(s.min_return, 0.2);
+        let s: LaserScanner = toml::from_str("outlier_fraction = 0.2\n[mixed_pixel]\nenabled = false\n[return_model]\nreflectance_scale = 1.3\n").unwrap();
+        assert_eq!(s.outlier_fraction, 0.2);
+        assert_eq!(s.return_model.reflectance_scale, 1.3);
+        assert_eq!(
+            s.return_model.detection_threshold,
+            LaserReturnModel::default().detection_threshold
+        );
         assert!(!s.mixed_pixel.enabled);
         assert_eq!(s.mixed_pixel.jump_m, MixedPixelSettings::default().jump_m);
         assert_eq!(s.pan_step_deg, LaserScanner::default().pan_step_deg);
@@ -978,36 +1096,100 @@ mod tests {
         );
     }
 
+    /// The hard-threshold limit (spread 0) at the reference range: the former model's cases.
+    fn hard() -> LaserReturnModel {
+        LaserReturnModel {
+            detection_spread_ln: 0.0,
+            ..Default::default()
+        }
+    }
+
     #[test]
     fn echo_model_matches_the_formula() {
-        let matte = EchoModel::new(&optics(0.7, 0.0, 0.0, 0.0));
+        let r = LaserReturnModel::default();
+        let at_ref = r.reference_range_m;
+        let matte = EchoModel::new(&optics(0.7, 0.0, 0.0, 0.0), &r);
         assert!((matte.echo(1.0).total() - 0.7).abs() < 1e-12);
         assert!((matte.echo(0.5).total() - 0.35).abs() < 1e-12);
         assert!(
             (matte.echo(-0.5).total() - 0.35).abs() < 1e-12,
             "the normal's sign does not matter"
         );
-        assert_eq!(matte.outcome(0.5, 0.08), RayOutcome::Returned);
-        assert_eq!(matte.outcome(0.1, 0.08), RayOutcome::DroppedDark);
+        // Inverse-square range law.
+        assert!((matte.received_power(0.5, 2.0 * at_ref, &r) - 0.35 / 4.0).abs() < 1e-12);
+        assert_eq!(matte.outcome(0.5, at_ref, 0.999, &hard()), RayOutcome::Returned);
+        assert_eq!(matte.outcome(0.1, at_ref, 0.0, &hard()), RayOutcome::DroppedDark);
 
-        let blue = EchoModel::new(&SurfaceOptics::INVISIBLE_TO_LASER);
-        assert_eq!(blue.outcome(1.0, 0.08), RayOutcome::DroppedDark);
+        let blue = EchoModel::new(&SurfaceOptics::INVISIBLE_TO_LASER, &r);
+        assert_eq!(blue.outcome(1.0, at_ref, 0.0, &hard()), RayOutcome::DroppedDark);
+        assert!(
+            blue.detection_probability(1.0, at_ref, &r) < 1e-4,
+            "the blue table is ~4σ below"
+        );
 
-        let glossy = EchoModel::new(&optics(0.7, 0.9, 10.0, 0.0));
+        let glossy = EchoModel::new(&optics(0.7, 0.9, 10.0, 0.0), &r);
         assert!((glossy.diffuse_gain - 0.07).abs() < 1e-12);
-        let inside = 5f64.to_radians().cos();
-        let outside = 15f64.to_radians().cos();
-        assert!((glossy.echo(inside).specular - 0.9).abs() < 1e-12);
-        assert_eq!(glossy.echo(outside).specular, 0.0);
-        assert_eq!(glossy.outcome(inside, 0.08), RayOutcome::Returned);
-        assert_eq!(glossy.outcome(outside, 0.08), RayOutcome::DroppedSpecular);
+        // The lobe: full at normal incidence, half at its half-width, smoothly less beyond.
+        assert!((glossy.echo(1.0).specular - 0.9).abs() < 1e-12);
+        let at = |deg: f64| glossy.echo(deg.to_radians().cos()).specular;
+        assert!((at(10.0) - 0.45).abs() < 1e-9, "{}", at(10.0));
+        assert!(at(5.0) > 0.45 && at(15.0) < 0.45 && at(15.0) > 0.0);
+        assert!(at(40.0) < 1e-6 && at(60.0) < 1e-20);
+        assert_eq!(glossy.outcome(1.0, at_ref, 0.999, &hard()), RayOutcome::Returned);
+        assert_eq!(
+            glossy.outcome(30f64.to_radians().cos(), at_ref, 0.0, &hard()),
+            RayOutcome::DroppedSpecular
+        );
 
-        let clear = EchoModel::new(&optics(0.8, 0.0, 0.0, 0.95));
+        let clear = EchoModel::new(&optics(0.8, 0.0, 0.0, 0.95), &r);
         assert!((clear.echo(1.0).total() - 0.04).abs() < 1e-12);
-        assert_eq!(clear.outcome(1.0, 0.08), RayOutcome::DroppedDark);
+        assert_eq!(clear.outcome(1.0, at_ref, 0.0, &hard()), RayOutcome::DroppedDark);
 
-        let no_lobe = EchoModel::new(&optics(0.0, 1.0, 0.0, 0.0));
+        let no_lobe = EchoModel::new(&optics(0.0, 1.0, 0.0, 0.0), &r);
         assert_eq!(no_lobe.echo(1.0).specular, 0.0, "a zero lobe never mirrors back");
+
+        // The reflectance scale multiplies the red reflectance, clamped to 1.
+        let scaled = LaserReturnModel {
+            reflectance_scale: 1.3,
+            ..r
+        };
+        assert!((EchoModel::new(&optics(0.5, 0.0, 0.0, 0.0), &scaled).diffuse_gain - 0.65).abs() < 1e-12);
+        assert_eq!(
+            EchoModel::new(&optics(0.9, 0.0, 0.0, 0.0), &scaled).diffuse_gain,
+            1.0
+        );
+    }
+
+    #[test]
+    fn detection_draws_are_uniform_and_per_ray() {
+        let draws: Vec<f64> = (0..20_000).map(|i| detection_draw(7, i)).collect();
+        assert!(draws.iter().all(|u| (0.0..1.0).contains(u)));
+        let mean = draws.iter().sum::<f64>() / draws.len() as f64;
+        assert!((mean - 0.5).abs() < 0.01, "mean {mean}");
+        let below = draws.iter().filter(|&&u| u < 0.1).count() as f64 / draws.len() as f64;
+        assert!((below - 0.1).abs() < 0.01, "{below}");
+        assert_eq!(
+            detection_draw(7, 123),
+            draws[123],
+            "a pure function of seed and ray"
+        );
+        assert_ne!(detection_draw(8, 123), draws[123]);
+    }
+
+    proptest! {
+        /// The return probability of a surface falls smoothly with incidence and range: it never
+        /// rises when the ray turns away from the normal or the range grows.
+        #[test]
+        fn detection_never_rises_with_incidence_or_range(
+            rho in 0.0f64..1.0, spec in 0.0f64..1.0, lobe in 0.0f64..30.0, t in 0.0f64..1.0,
+            c in 0.0f64..1.0, dc in 0.0f64..0.1, range in 0.2f64..3.0, dr in 0.0f64..0.5,
+        ) {
+            let r = LaserReturnModel::default();
+            let m = EchoModel::new(&optics(rho, spec, lobe, t), &r);
+            let here = m.detection_probability((c + dc).min(1.0), range, &r);
+            prop_assert!(m.detection_probability(c, range, &r) <= here + 1e-12);
+            prop_assert!(m.detection_probability((c + dc).min(1.0), range + dr, &r) <= here + 1e-12);
+        }
     }
 
     #[test]

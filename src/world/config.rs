@@ -2,6 +2,7 @@
 
 use crate::error::{Error, Result};
 use crate::math::{Iso3, Point3, UnitQuat, Vector3};
+use crate::world::optics::LaserReturnModel;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -49,7 +50,7 @@ pub struct ArmPlacement {
     pub base_yaw_deg: f64,
 }
 
-/// The laser scanner's origin and its central ray.
+/// The laser scanner's origin, its central ray and its detection model.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct LaserConfig {
@@ -57,6 +58,27 @@ pub struct LaserConfig {
     pub position_m: [f64; 3],
     /// Point the 0/0 pan/tilt ray goes through, world, metres.
     pub look_at_m: [f64; 3],
+    /// Received power (fraction of the emitted power at `reference_range_m`) detected half the
+    /// time, > 0 (see [`LaserReturnModel`]).
+    pub detection_threshold: f64,
+    /// Standard deviation of the natural log of the received power from spot to spot, ≥ 0.
+    pub detection_spread_ln: f64,
+    /// Range at which the received power of a surface is `ρ·cos θ`, metres, > 0.
+    pub reference_range_m: f64,
+    /// Factor on every surface's red reflectance (clamped to 0..1), ≥ 0; 1 = the object files'.
+    pub reflectance_scale: f64,
+}
+
+impl LaserConfig {
+    /// The laser's detection model from these settings.
+    pub fn return_model(&self) -> LaserReturnModel {
+        LaserReturnModel {
+            detection_threshold: self.detection_threshold,
+            detection_spread_ln: self.detection_spread_ln,
+            reference_range_m: self.reference_range_m,
+            reflectance_scale: self.reflectance_scale,
+        }
+    }
 }
 
 /// The stereo camera.
@@ -211,6 +233,9 @@ impl WorldConfig {
                 "figure_camera.look_at_m",
                 "a point away from figure_camera.position_m and not straight above or below it".to_string(),
             ));
+        }
+        if let Err((field, expected)) = self.laser.return_model().check() {
+            return Err(Error::invalid(path, format!("laser.{field}"), expected));
         }
         let p = &self.placement;
         let (hx, hy) = (t.size_m[0] / 2.0, t.size_m[1] / 2.0);

@@ -226,7 +226,7 @@ pub struct ObjectSpec {
     pub contact: ContactSpec,
     /// Camera appearance.
     pub appearance: Appearance,
-    /// Laser optics.
+    /// Laser optics (with an optional label band, `[optics.label]`, heights in the object frame).
     pub optics: SurfaceOptics,
     /// Ground-truth optimal grasp.
     pub optimal_grasp: OptimalGraspSpec,
@@ -321,6 +321,19 @@ impl ObjectSpec {
         }
         if let Err((field, expected)) = self.optics.check() {
             return Err(Error::invalid(path, format!("optics.{field}"), expected));
+        }
+        if let Some(band) = &self.optics.label {
+            let h = self.shape.height();
+            if !(band.z_range_m[0] >= 0.0 && band.z_range_m[1] <= h) {
+                return Err(Error::invalid(
+                    path,
+                    "optics.label.z_range_m",
+                    format!(
+                        "heights within the object (0..{h} m above its bottom), found {:?}",
+                        band.z_range_m
+                    ),
+                ));
+            }
         }
         let g = &self.optimal_grasp;
         if !(g.height_m.is_finite() && g.height_m > 0.0 && g.height_m < self.shape.height()) {
