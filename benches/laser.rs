@@ -1,5 +1,6 @@
-//! Sensor speed: one laser scan of ~300k rays, the rendering of the stereo pair at 640x480, the
-//! cost of a new renderer (why renderers are cached per thread), and the image noise.
+//! Sensor speed: one laser scan of ~300k rays (on a synthetic scene and on paper scene s12, whose
+//! Cappy has a label band), the rendering of the stereo pair at 640x480, the cost of a new
+//! renderer (why renderers are cached per thread), and the image noise.
 //!
 //! Targets (one core): a scan ≤ 50 ms; the stereo step (render two views + noise + grey +
 //! matching) ≤ 150 ms.
@@ -12,11 +13,14 @@
 
 use criterion::measurement::{Measurement, ValueFormatter};
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+use graspsim::exec::settle::settled_data;
 use graspsim::math::Point3;
+use graspsim::sensor::acquire::{SensorSettings, lab_laser};
 use graspsim::sensor::laser::{LaserScanner, RayFilter, scan};
 use graspsim::sensor::noise::add_image_noise;
 use graspsim::sensor::stereo::render::{ViewRenderer, render_views, to_gray};
 use graspsim::world::optics::SurfaceOptics;
+use graspsim::world::{Models, Scene, default_models_dir};
 use mujoco_rs::prelude::{MjData, MjModel, MjtObjBase};
 
 /// Two objects (a box and a cylinder) on the blue table, a robot arm of eight capsules in
@@ -193,10 +197,29 @@ fn benches<M: Measurement>(c: &mut Criterion<M>, name: &str) {
     let s = scan(&mut data, &optics, &scanner, &filter, 1).expect("scan");
     println!("{name}: laser stats {:?}", s.stats);
 
+    // Paper scene s12 (Cappy, with its label band, beside Manner) as the lab scans it: the
+    // shipped models, the objects settled, the lab's scanner and detection model.
+    let models = Models::load(&default_models_dir()).expect("shipped models");
+    let scene_path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/paper/s12.toml");
+    let paper = Scene::load(&scene_path, &models.library, &models.world).expect("paper scene");
+    let compiled = models.compile(&paper).expect("paper scene compiles");
+    let home = graspsim::exec::trial::TrialSettings::default().home_q;
+    let mut paper_data = settled_data(&compiled.model, &home, 0.3).expect("settles");
+    let lab = lab_laser(&models, &SensorSettings::default()).expect("lab scanner");
+    let p = scan(&mut paper_data, &compiled.optics, &lab, &filter, 1).expect("scan");
+    println!(
+        "{name}: paper scene s12: {} rays, laser stats {:?}",
+        lab.ray_count(),
+        p.stats
+    );
+
     let mut group = c.benchmark_group(name);
     group.sample_size(20);
     group.bench_function(format!("laser_scan_{rays}_rays"), |b| {
         b.iter(|| scan(&mut data, &optics, &scanner, &filter, 1).expect("scan"))
+    });
+    group.bench_function(format!("laser_scan_paper_s12_{}_rays", lab.ray_count()), |b| {
+        b.iter(|| scan(&mut paper_data, &compiled.optics, &lab, &filter, 1).expect("scan"))
     });
 
     let cams = ["stereo_left", "stereo_right"];

@@ -238,7 +238,7 @@ impl LaserReturnModel {
     /// inverse-square law applied) is detected, 0..1: continuous and non-decreasing in `power`,
     /// 0 for no power, ½ at `detection_threshold`.
     pub fn detection_probability(&self, power: f64) -> f64 {
-        if !(power > 0.0) {
+        if power.is_nan() || power <= 0.0 {
             return 0.0;
         }
         let log_ratio = (power / self.detection_threshold).ln();
