@@ -52,12 +52,16 @@ pub fn scan(
     let mut data =
         graspsim::exec::settle::settled_data(&compiled.model, &home, 0.3).map_err(|e| anyhow::anyhow!(e))?;
     let mut stereo = lab_stereo(models, &settings)?;
+    // The calibration error a campaign with seed `seed` draws for this scene's repetition 0.
+    let calibration_seed = graspsim::campaign::seed::calibration_seed(seed, &scene.name, 0);
+    let calibration = models.world.draw_calibration_error(calibration_seed);
     let acq = acquire(
         models,
         &compiled,
         &mut data,
         modality,
         seed,
+        &calibration,
         &settings,
         &mut stereo,
         images.is_some(),
@@ -87,6 +91,20 @@ pub fn scan(
             "n_points": s.n_points,
         });
     }
+    if let (Some(c), Some(a)) = (&acq.calibration, &acq.stereo_frame_error) {
+        meta["calibration"] = serde_json::json!({
+            "seed": calibration_seed,
+            "component": c.component,
+            "translation_mm": c.translation_mm,
+            "rotation_deg": c.rotation_deg,
+            "error_mm": c.translation_norm_mm(),
+            "error_deg": c.rotation_angle_deg(),
+            "shift_mm": a.translation.vector.norm() * 1e3,
+            "frame": "rig frame (E: triangulation believes the rig at T·E); shift_mm: |A·0| at the table centre, A = T·E·T⁻¹",
+        });
+        meta["stereo_frame_error"] = frame_json(a);
+    }
+    meta["cloud_frame_error"] = frame_json(&acq.cloud_frame_error);
     if let Some(i) = &acq.icp {
         meta["icp"] = serde_json::to_value(i)?;
     }
@@ -103,6 +121,16 @@ pub fn scan(
         json_path.display()
     );
     Ok(())
+}
+
+/// A world-frame rigid motion as JSON: translation (mm) and rotation vector (degrees).
+fn frame_json(f: &graspsim::math::Iso3) -> serde_json::Value {
+    let t = f.translation.vector * 1e3;
+    let r = f.rotation.scaled_axis().map(f64::to_degrees);
+    serde_json::json!({
+        "translation_mm": [t.x, t.y, t.z],
+        "rotation_vector_deg": [r.x, r.y, r.z],
+    })
 }
 
 /// `graspsim plan CLOUD [--gripper G] [--out PLAN.json] [--figure PLAN.png] [--planner P]`.

@@ -454,6 +454,7 @@ fn rec(
         repetition: 0,
         seed: trial as u64,
         exec_seed: 0,
+        calibration_seed: 0,
     };
     let mut r = TrialRecord::new(&spec, outcome);
     r.points_ok = ok;

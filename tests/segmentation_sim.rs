@@ -55,7 +55,7 @@ impl Truth {
     }
 }
 
-/// Senses `scene` (seed 1) with every modality, as `graspsim scan` does.
+/// Senses `scene` (seed 1) with every modality, as `graspsim scan --seed 1` does.
 fn sense(models: &Models, scene: &str) -> (Vec<Truth>, Vec<(Modality, PointCloud)>) {
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("scenes/paper")
@@ -65,6 +65,9 @@ fn sense(models: &Models, scene: &str) -> (Vec<Truth>, Vec<(Modality, PointCloud
     let settings = SensorSettings::default();
     let home = TrialSettings::default().home_q;
     let mut stereo = lab_stereo(models, &settings).expect("stereo pipeline");
+    let calibration = models
+        .world
+        .draw_calibration_error(graspsim::campaign::seed::calibration_seed(1, &scene.name, 0));
     let mut truths = Vec::new();
     let mut clouds = Vec::new();
     for modality in Modality::ALL {
@@ -92,6 +95,7 @@ fn sense(models: &Models, scene: &str) -> (Vec<Truth>, Vec<(Modality, PointCloud
             &mut data,
             modality,
             1,
+            &calibration,
             &settings,
             &mut stereo,
             false,

@@ -3,7 +3,10 @@
 //! Columns, in order ([`COLUMNS`]): the identity (`trial, kind, scene, object, modality, planner,
 //! repetition, seed`), the result (`outcome, points_ok, centre_error_mm, axis_error_deg`, the
 //! contact points `p1_x … p2_z` in metres in the world frame, `width_m, roll_deg, feasible,
-//! reason, lift_height_m, sim_time_s, detail`), then the timings, all named `*_ms`
+//! reason, lift_height_m, sim_time_s, detail`), the lab's calibration and ICP's correction of it
+//! ([`CALIBRATION_COLUMNS`]: `calibration_error_mm, calibration_error_deg, calibration_component,
+//! calibration_shift_mm, icp_status, icp_reason, icp_residual_mm, icp_residual_deg`), then the
+//! timings, all named `*_ms`
 //! (milliseconds). An empty cell means "does not apply" (no grasp, no robot run, a stage that did
 //! not run); no cell is ever NaN. The timing columns are the only ones that may differ between two
 //! runs with the same seed.
@@ -18,7 +21,7 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 
 /// The column names of `trials.csv`, in order.
-pub const COLUMNS: [&str; 36] = [
+pub const COLUMNS: [&str; 44] = [
     "trial",
     "kind",
     "scene",
@@ -44,6 +47,14 @@ pub const COLUMNS: [&str; 36] = [
     "lift_height_m",
     "sim_time_s",
     "detail",
+    "calibration_error_mm",
+    "calibration_error_deg",
+    "calibration_component",
+    "calibration_shift_mm",
+    "icp_status",
+    "icp_reason",
+    "icp_residual_mm",
+    "icp_residual_deg",
     "filter_ms",
     "smooth_ms",
     "mesh_ms",
@@ -55,6 +66,19 @@ pub const COLUMNS: [&str; 36] = [
     "exec_ms",
     "mj_step_ms",
     "trial_ms",
+];
+
+/// The columns added with the drawn calibration error: a `trials.csv` written before them (the
+/// same header without these) still reads, with these cells empty.
+pub const CALIBRATION_COLUMNS: [&str; 8] = [
+    "calibration_error_mm",
+    "calibration_error_deg",
+    "calibration_component",
+    "calibration_shift_mm",
+    "icp_status",
+    "icp_reason",
+    "icp_residual_mm",
+    "icp_residual_deg",
 ];
 
 /// The identity columns: a row belongs to a trial when all of them match.
@@ -129,6 +153,31 @@ pub struct TrialRecord {
     pub sim_time_s: Option<f64>,
     /// Short text for failures (one line, at most [`DETAIL_MAX_CHARS`] characters).
     pub detail: String,
+    /// Stereo and both: the drawn calibration error's translation, rig frame, mm (|E.t|).
+    #[serde(default)]
+    pub calibration_error_mm: Option<f64>,
+    /// Stereo and both: the drawn calibration error's rotation angle, degrees.
+    #[serde(default)]
+    pub calibration_error_deg: Option<f64>,
+    /// Stereo and both: the mixture component it was drawn from (`good` or `bad`).
+    #[serde(default)]
+    pub calibration_component: Option<crate::world::CalibrationComponent>,
+    /// Stereo and both: how far the calibration error moves the table centre in the stereo
+    /// cloud, mm (|A·0|, `A = T·E·T⁻¹`; compare with `icp_residual_mm`).
+    #[serde(default)]
+    pub calibration_shift_mm: Option<f64>,
+    /// Both: whether ICP's correction was applied (`accepted`, `partial`, `rejected`, `failed`).
+    #[serde(default)]
+    pub icp_status: Option<crate::sensor::acquire::IcpStatus>,
+    /// Both: why ICP's correction was not (fully) applied (one line); empty when accepted.
+    #[serde(default)]
+    pub icp_reason: String,
+    /// Both: how far the stereo part still moves the table centre after ICP, mm (|X·A·0|).
+    #[serde(default)]
+    pub icp_residual_mm: Option<f64>,
+    /// Both: the residual rotation angle after ICP, degrees.
+    #[serde(default)]
+    pub icp_residual_deg: Option<f64>,
     /// Planner: geometric filter, ms.
     pub filter_ms: Option<f64>,
     /// Planner: smoothing, ms.
@@ -247,6 +296,14 @@ impl TrialRecord {
             lift_height_m: None,
             sim_time_s: None,
             detail: String::new(),
+            calibration_error_mm: None,
+            calibration_error_deg: None,
+            calibration_component: None,
+            calibration_shift_mm: None,
+            icp_status: None,
+            icp_reason: String::new(),
+            icp_residual_mm: None,
+            icp_residual_deg: None,
             filter_ms: None,
             smooth_ms: None,
             mesh_ms: None,
@@ -300,6 +357,24 @@ impl TrialRecord {
         self.grasp_points_ms = Some(t.grasp_points);
         self.grasp_angle_ms = Some(t.grasp_angle);
         self.plan_ms = Some(t.overall);
+        self
+    }
+
+    /// Fills the calibration and ICP columns from an acquisition (empty for a laser cloud; the
+    /// ICP columns only for `both`).
+    pub fn with_sensing(mut self, acquisition: &crate::sensor::acquire::Acquisition) -> Self {
+        if let (Some(c), Some(a)) = (&acquisition.calibration, &acquisition.stereo_frame_error) {
+            self.calibration_error_mm = Some(c.translation_norm_mm());
+            self.calibration_error_deg = Some(c.rotation_angle_deg());
+            self.calibration_component = Some(c.component);
+            self.calibration_shift_mm = Some(a.translation.vector.norm() * 1e3);
+        }
+        if let Some(i) = &acquisition.icp {
+            self.icp_status = Some(i.status);
+            self.icp_reason = short_detail(&i.reason);
+            self.icp_residual_mm = Some(i.residual_mm);
+            self.icp_residual_deg = Some(i.residual_deg);
+        }
         self
     }
 
@@ -365,6 +440,11 @@ impl TrialRecord {
             &mut self.roll_deg,
             &mut self.lift_height_m,
             &mut self.sim_time_s,
+            &mut self.calibration_error_mm,
+            &mut self.calibration_error_deg,
+            &mut self.calibration_shift_mm,
+            &mut self.icp_residual_mm,
+            &mut self.icp_residual_deg,
             &mut self.filter_ms,
             &mut self.smooth_ms,
             &mut self.mesh_ms,
@@ -382,8 +462,14 @@ impl TrialRecord {
             self.trial_ms = 0.0;
         }
         self.detail = short_detail(&self.detail);
+        self.icp_reason = short_detail(&self.icp_reason);
         self
     }
+}
+
+/// The header of a `trials.csv` written before [`CALIBRATION_COLUMNS`] existed.
+fn legacy_columns() -> impl Iterator<Item = &'static str> {
+    COLUMNS.into_iter().filter(|c| !CALIBRATION_COLUMNS.contains(c))
 }
 
 /// `text` on one line (control characters and runs of whitespace become one space), trimmed,
@@ -420,8 +506,9 @@ pub struct TrialsFile {
 /// mid-write leaves it) is dropped, every complete line must be a valid row.
 ///
 /// # Errors
-/// [`Error::Invalid`] naming `path` and the header or line when the header is not [`COLUMNS`] or
-/// a row does not parse.
+/// [`Error::Invalid`] naming `path` and the header or line when the header is neither
+/// [`COLUMNS`] nor the older header without [`CALIBRATION_COLUMNS`] (whose rows read with those
+/// cells empty), or a row does not parse.
 pub fn parse_trials(path: &Path, text: &str) -> Result<TrialsFile> {
     let complete = match text.rfind('\n') {
         Some(i) => &text[..=i],
@@ -441,7 +528,7 @@ pub fn parse_trials(path: &Path, text: &str) -> Result<TrialsFile> {
         .headers()
         .map_err(|e| Error::invalid(path, "header", e.to_string()))?
         .clone();
-    if header.iter().ne(COLUMNS.iter().copied()) {
+    if header.iter().ne(COLUMNS.iter().copied()) && header.iter().ne(legacy_columns()) {
         return Err(Error::invalid(
             path,
             "header",
@@ -544,6 +631,7 @@ mod tests {
             repetition: 0,
             seed: 42,
             exec_seed: 7,
+            calibration_seed: 11,
         }
     }
 

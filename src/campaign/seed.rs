@@ -24,6 +24,8 @@
 //!   grasp-points trial on the same data.
 //! * [`execution_seed`] (the trial's `exec_seed`, for randomness during execution) uses the
 //!   scene, the object, the modality, the repetition and the kind, again not the planner.
+//! * [`calibration_seed`] (the stereo rig's calibration error) uses the scene and the
+//!   repetition only: not the modality, so stereo and both see the same calibration.
 //! * [`placement_seed`] and [`neighbour_seed`] make a random scene from the target object and
 //!   the placement number.
 
@@ -88,6 +90,14 @@ pub fn execution_seed(
         campaign_seed,
         &["exec", scene, object, modality, &repetition.to_string(), kind],
     )
+}
+
+/// The seed of the stereo rig's calibration error in one scene and repetition: from (scene,
+/// repetition) only, so the stereo-only and the fused cloud of a repetition, every object, planner
+/// and trial kind see the same lab calibration (the paper recorded each scene once and used the
+/// laser cloud, the stereo cloud and both from the same recording).
+pub fn calibration_seed(campaign_seed: u64, scene: &str, repetition: u32) -> u64 {
+    derive(campaign_seed, &["calibration", scene, &repetition.to_string()])
 }
 
 /// The seed a random scene's placement is drawn from: from (target object, placement number).

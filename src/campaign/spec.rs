@@ -303,6 +303,10 @@ pub struct TrialSpec {
     pub seed: u64,
     /// Execution seed, shared by every planner: see [`seed::execution_seed`].
     pub exec_seed: u64,
+    /// Seed of the stereo calibration error, shared by every modality, object, planner and kind
+    /// of (scene, repetition): see [`seed::calibration_seed`].
+    #[serde(default)]
+    pub calibration_seed: u64,
 }
 
 /// One scene instance before it is crossed with modalities, planners and repetitions.
@@ -365,6 +369,11 @@ pub fn expand(
                                     modality.as_str(),
                                     repetition,
                                     kind.as_str(),
+                                ),
+                                calibration_seed: seed::calibration_seed(
+                                    spec.seed,
+                                    &instance.scene_name,
+                                    repetition,
                                 ),
                             });
                         }

@@ -148,6 +148,7 @@ impl<'a> TrialRunner<'a> {
                     &mut data,
                     spec.modality,
                     spec.seed,
+                    &self.models.world.draw_calibration_error(spec.calibration_seed),
                     &self.sensor,
                     stereo,
                     false,
@@ -345,6 +346,7 @@ impl<'a> TrialRunner<'a> {
         let mut record = TrialRecord::new(spec, grasp_points_outcome(found.map(|o| &o.grasp)))
             .with_plan_timings(&plan.timings_ms);
         record.sense_ms = Some(sensed.sense_ms);
+        record = record.with_sensing(&sensed.acquisition);
         let Some(object) = found else {
             return Ok(record.with_detail(&format!(
                 "{} segments, none at {}",

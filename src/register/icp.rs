@@ -133,6 +133,62 @@ pub struct IcpSettings {
     pub approximate_coarse: bool,
     /// Normal estimation for the target in [`register`] (when the target has no normals).
     pub normals: NormalSettings,
+    /// What to do when the correspondences leave some motion unconstrained (a single plane seen,
+    /// for example): `false` (default) fails with [`IcpError::Degenerate`]; `true` solves each
+    /// step only along the constrained directions, leaves the others as they were (the initial
+    /// transform's), and lists them in [`IcpResult::unobservable`].
+    pub constrain_degenerate: bool,
+    /// With `constrain_degenerate`: an eigen-direction of the normalised 6x6 normal equations
+    /// whose eigenvalue is below this fraction of the largest counts as unobservable. A plane
+    /// whose noisy normals scatter by θ constrains sliding along it with a ratio of about θ²/2
+    /// (0.004 for 5°): below 0.01 a direction rests on noise, not on structure. Default 0.01.
+    pub observability_ratio: f64,
+    /// Surfaces known in the target frame besides the target cloud (for the lab: the table top,
+    /// which the laser does not see but the lab is calibrated to). A source sample pairs with
+    /// the nearest of its nearest target point and these planes, within the correspondence
+    /// distance. Default none.
+    pub reference_planes: Vec<ReferencePlane>,
+}
+
+/// An infinite plane `normal · p = offset` known in the target frame (metres).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ReferencePlane {
+    /// Unit normal, target frame.
+    pub normal: Vector3,
+    /// Offset along the normal, metres.
+    pub offset: f64,
+}
+
+/// A rigid motion the correspondences did not constrain (an eigen-direction of the normal
+/// equations below [`IcpSettings::observability_ratio`]), in the target frame: the unit 6-vector
+/// `(rotation · r, translation)` split in its parts, `r` the samples' RMS radius about their
+/// centroid (so that both parts are lengths).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Unobservable {
+    /// Rotation part (radians per unit motion, times the RMS radius), target frame.
+    pub rotation: Vector3,
+    /// Translation part (metres per unit motion), target frame.
+    pub translation: Vector3,
+    /// Its eigenvalue over the largest, in [0, observability_ratio).
+    pub ratio: f64,
+}
+
+impl Unobservable {
+    /// "translation along (x, y, z)" or "rotation about (x, y, z)", whichever part dominates,
+    /// the direction normalised and its sign fixed (largest component positive).
+    pub fn describe(&self) -> String {
+        let (what, v) = if self.rotation.norm() >= self.translation.norm() {
+            ("rotation about", self.rotation)
+        } else {
+            ("translation along", self.translation)
+        };
+        let mut d = v.normalize();
+        let largest = d.iter().copied().fold(0.0f64, |m, x| if x.abs() > m.abs() { x } else { m });
+        if largest < 0.0 {
+            d = -d;
+        }
+        format!("{what} ({:.2}, {:.2}, {:.2})", d.x, d.y, d.z)
+    }
 }
 
 impl Default for IcpSettings {
@@ -152,6 +208,9 @@ impl Default for IcpSettings {
             seed: 0,
             approximate_coarse: true,
             normals: NormalSettings::default(),
+            constrain_degenerate: false,
+            observability_ratio: 0.01,
+            reference_planes: Vec::new(),
         }
     }
 }
@@ -178,6 +237,9 @@ pub struct IcpResult {
     /// in (0, 1]: near 0, some motion (for example sliding along a single plane) is barely
     /// constrained by the scene.
     pub conditioning: f64,
+    /// With [`IcpSettings::constrain_degenerate`]: the motions the last iteration could not
+    /// constrain and left as they were; empty when all six were constrained.
+    pub unobservable: Vec<Unobservable>,
 }
 
 /// Why ICP could not run or finish. Never a panic.
@@ -406,7 +468,16 @@ where
     for iteration in 1..=settings.max_iterations {
         let at_final = distance <= settings.final_correspondence_m;
         let exact = at_final || !settings.approximate_coarse;
-        let pairs = find_pairs(&samples, &mut tracks, &transform, index, &plane, distance, exact);
+        let pairs = find_pairs(
+            &samples,
+            &mut tracks,
+            &transform,
+            index,
+            &plane,
+            &settings.reference_planes,
+            distance,
+            exact,
+        );
         let too_few = |found| IcpError::TooFewCorrespondences {
             iteration,
             found,
@@ -428,7 +499,8 @@ where
             return Err(too_few(inliers));
         }
         let rmse_m = (residuals.iter().map(|r| r * r).sum::<f64>() / residuals.len() as f64).sqrt();
-        let step = solve_step(&pairs, &residuals, &weights).map_err(|conditioning| IcpError::Degenerate {
+        let constrain = settings.constrain_degenerate.then_some(settings.observability_ratio);
+        let step = solve_step(&pairs, &residuals, &weights, constrain).map_err(|conditioning| IcpError::Degenerate {
             iteration,
             conditioning,
         })?;
@@ -445,6 +517,7 @@ where
             inlier_fraction: inliers as f64 / samples.len() as f64,
             correspondences: inliers,
             conditioning: step.conditioning,
+            unobservable: step.unobservable,
         });
         if converged {
             break;
@@ -488,16 +561,19 @@ impl Track {
 }
 
 /// Nearest-neighbour pairs of the source `samples` (source frame) mapped by `transform`, within
-/// `distance`, whose target normal is non-zero, in sample order;
+/// `distance`, whose target normal is non-zero, in sample order (a reference plane replaces the
+/// nearest target point when it is nearer);
 /// approximate nearest neighbours unless `exact`. `tracks` (one per sample) bound each exact
 /// search: the point found last time is at most `bound + |moved|` away, so the search radius
 /// shrinks to that without changing the result; they are updated for the next call.
+#[allow(clippy::too_many_arguments)]
 fn find_pairs<F>(
     samples: &[Point3],
     tracks: &mut [Track],
     transform: &Iso3,
     index: &PointIndex,
     plane: &F,
+    references: &[ReferencePlane],
     distance: f64,
     exact: bool,
 ) -> Vec<Pair>
@@ -520,9 +596,29 @@ where
                 position: p,
                 bound: hit.map_or(f64::INFINITY, |(_, d2)| d2.sqrt()),
             };
-            let (j, dist2) = hit.filter(|&(_, d2)| d2 <= distance * distance)?;
-            let (q, n) = plane(j);
-            (n != Vector3::zeros()).then_some(Pair { p, q, n, dist2 })
+            let from_cloud = hit
+                .filter(|&(_, d2)| d2 <= distance * distance)
+                .and_then(|(j, dist2)| {
+                    let (q, n) = plane(j);
+                    (n != Vector3::zeros()).then_some(Pair { p, q, n, dist2 })
+                });
+            let from_reference = references
+                .iter()
+                .map(|r| {
+                    let d = r.normal.dot(&p.coords) - r.offset;
+                    Pair {
+                        p,
+                        q: p - r.normal * d,
+                        n: r.normal,
+                        dist2: d * d,
+                    }
+                })
+                .filter(|c| c.dist2 <= distance * distance)
+                .min_by(|a, b| a.dist2.total_cmp(&b.dist2));
+            match (from_cloud, from_reference) {
+                (Some(c), Some(r)) => Some(if r.dist2 < c.dist2 { r } else { c }),
+                (c, r) => c.or(r),
+            }
         })
         .collect();
     found.into_iter().flatten().collect()
@@ -561,13 +657,23 @@ struct Step {
     rotation_rad: f64,
     /// Conditioning of the normalised normal equations.
     conditioning: f64,
+    /// The directions left out (only when constraining degenerate problems).
+    unobservable: Vec<Unobservable>,
 }
 
 /// Solves the weighted, linearised point-to-plane problem about the pairs' centroid `c`:
 /// `p' = c + R(ω)(p - c) + t`, residual `r + ((p - c) × n) · ω + n · t`, with `ω` scaled by the
 /// pairs' RMS radius so the 6x6 system is dimensionless. Err carries the conditioning when the
-/// system is degenerate.
-fn solve_step(pairs: &[Pair], residuals: &[f64], weights: &[f64]) -> Result<Step, f64> {
+/// system is degenerate. With `constrain = Some(ratio)`, a degenerate system is solved in the
+/// span of the eigen-directions whose eigenvalue is at least `ratio` times the largest (the
+/// minimum-norm step: nothing moves along the others, which are returned), and only a system
+/// with no constrained direction at all is an error.
+fn solve_step(
+    pairs: &[Pair],
+    residuals: &[f64],
+    weights: &[f64],
+    constrain: Option<f64>,
+) -> Result<Step, f64> {
     let count = pairs.len() as f64;
     let centroid = pairs.iter().fold(Vector3::zeros(), |acc, c| acc + c.p.coords) / count;
     let radius2 = pairs
@@ -600,7 +706,8 @@ fn solve_step(pairs: &[Pair], residuals: &[f64], weights: &[f64]) -> Result<Step
         .fold((Matrix6::zeros(), Vector6::zeros()), |(sa, sb), (a, b)| {
             (sa + a, sb + b)
         });
-    let eigenvalues = SymmetricEigen::new(a).eigenvalues;
+    let eigen = SymmetricEigen::new(a);
+    let eigenvalues = eigen.eigenvalues;
     let (lo, hi) = eigenvalues
         .iter()
         .fold((f64::INFINITY, 0.0f64), |(lo, hi), &e| (lo.min(e), hi.max(e)));
@@ -609,10 +716,34 @@ fn solve_step(pairs: &[Pair], residuals: &[f64], weights: &[f64]) -> Result<Step
     } else {
         0.0
     };
-    if conditioning.is_nan() || conditioning < DEGENERATE_RATIO {
-        return Err(conditioning);
-    }
-    let x = a.cholesky().ok_or(conditioning)?.solve(&(-b));
+    let mut unobservable = Vec::new();
+    let x = match constrain {
+        Some(ratio) if conditioning.is_nan() || conditioning < ratio => {
+            if !(hi > 0.0 && hi.is_finite()) {
+                return Err(conditioning);
+            }
+            let mut x = Vector6::zeros();
+            for (i, &e) in eigenvalues.iter().enumerate() {
+                let v = eigen.eigenvectors.column(i);
+                if e >= ratio * hi {
+                    x += v * (v.dot(&(-b)) / e);
+                } else {
+                    unobservable.push(Unobservable {
+                        rotation: Vector3::new(v[0], v[1], v[2]),
+                        translation: Vector3::new(v[3], v[4], v[5]),
+                        ratio: (e / hi).max(0.0),
+                    });
+                }
+            }
+            x
+        }
+        _ => {
+            if conditioning.is_nan() || conditioning < DEGENERATE_RATIO {
+                return Err(conditioning);
+            }
+            a.cholesky().ok_or(conditioning)?.solve(&(-b))
+        }
+    };
     let omega = Vector3::new(x[0], x[1], x[2]) / length;
     let t = Vector3::new(x[3], x[4], x[5]);
     let rotation = UnitQuat::from_scaled_axis(omega);
@@ -623,6 +754,7 @@ fn solve_step(pairs: &[Pair], residuals: &[f64], weights: &[f64]) -> Result<Step
         translation_m: t.norm(),
         rotation_rad: omega.norm(),
         conditioning,
+        unobservable,
     })
 }
 
@@ -750,6 +882,15 @@ fn validate_settings(s: &IcpSettings) -> Result<(), IcpError> {
     if !(s.rotation_tolerance_rad.is_finite() && s.rotation_tolerance_rad >= 0.0) {
         return bad("rotation_tolerance_rad", "a finite angle >= 0");
     }
+    if !(s.observability_ratio.is_finite() && (0.0..1.0).contains(&s.observability_ratio)) {
+        return bad("observability_ratio", "a fraction in [0, 1)");
+    }
+    let plane_ok = |r: &ReferencePlane| {
+        r.offset.is_finite() && r.normal.iter().all(|v| v.is_finite()) && (r.normal.norm() - 1.0).abs() < 1e-6
+    };
+    if !s.reference_planes.iter().all(plane_ok) {
+        return bad("reference_planes", "unit normals and finite offsets");
+    }
     Ok(())
 }
 
@@ -821,9 +962,9 @@ mod tests {
         for step in 0..6 {
             // The first pass is approximate, as in the coarse phase; its bounds must still hold.
             let exact = step > 0;
-            let tracked = find_pairs(&samples, &mut tracks, &motion, &index, &plane, 0.01, exact);
+            let tracked = find_pairs(&samples, &mut tracks, &motion, &index, &plane, &[], 0.01, exact);
             let mut unknown = vec![Track::UNKNOWN; samples.len()];
-            let fresh = find_pairs(&samples, &mut unknown, &motion, &index, &plane, 0.01, exact);
+            let fresh = find_pairs(&samples, &mut unknown, &motion, &index, &plane, &[], 0.01, exact);
             assert_eq!(tracked.len(), fresh.len());
             // Every sample is within 1 cm of the corner; the approximate pass misses some.
             assert!(tracked.len() == samples.len() || !exact && tracked.len() > samples.len() / 4);

@@ -2,12 +2,21 @@
 //! ICP (the stereo cloud registered onto the laser cloud, as in the paper's Fig. 4).
 //!
 //! The stereo cloud is triangulated with the *calibrated* rig pose, which differs from the true
-//! pose by the lab's calibration error; ICP recovers that error when both sensors are used.
+//! pose by the lab's calibration error (drawn per scene and repetition, see
+//! [`crate::world::CalibrationErrorModel`]); ICP recovers that error when both sensors are used,
+//! along the motions the two clouds (and the table plane the lab is calibrated to) constrain.
+//!
+//! # Frames
+//! Every cloud is in the world frame *as the lab believes it*. [`Acquisition::cloud_frame_error`]
+//! is the rigid motion `F` that takes a true world point to where the cloud puts it: identity for
+//! the laser (the reference of the lab), `A = T·E·T⁻¹` for stereo (true rig pose `T`, calibration
+//! error `E`), and for `both` the stereo part's residual `X·A` after ICP's applied correction `X`
+//! (the laser part of the fused cloud stays exact).
 
 use crate::cloud::PointCloud;
 use crate::error::{Error, Result};
 use crate::math::{Iso3, Point3};
-use crate::register::icp::{IcpSettings, pose_error, register};
+use crate::register::icp::{IcpSettings, ReferencePlane, pose_error, register};
 use crate::sensor::Modality;
 use crate::sensor::laser::{LaserScanner, LaserStats, RayFilter, scan};
 use crate::sensor::noise::add_image_noise;
@@ -15,7 +24,7 @@ use crate::sensor::stereo::render::{RenderedView, render_views};
 use crate::sensor::stereo::{
     DisparityMap, SgmSettings, StereoPipeline, StereoQuality, StereoRectification, stereo_quality,
 };
-use crate::world::{CompiledScene, Models};
+use crate::world::{CalibrationError, CompiledScene, Models};
 use mujoco_rs::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::time::Instant;
@@ -34,12 +43,19 @@ pub struct SensorSettings {
     pub sgm: SgmSettings,
     /// Nearest and farthest depth the stereo matcher searches, metres.
     pub stereo_depth_range_m: (f64, f64),
-    /// Stereo registration onto the laser cloud.
+    /// Stereo registration onto the laser cloud (degenerate motions constrained, not rejected:
+    /// see [`IcpSettings::constrain_degenerate`]).
     pub icp: IcpSettings,
-    /// Largest correction ICP may make to the calibration, millimetres and degrees: a larger one
-    /// means the clouds did not constrain the registration (for example a laser that sees a single
-    /// flat face) and is rejected; the clouds are then superimposed as calibrated.
+    /// Largest correction ICP may make to the calibration, millimetres (at the table centre) and
+    /// degrees, at `calibration_error_scale` 1 (the limit grows with a larger scale): a larger
+    /// one means the clouds did not constrain the registration and is rejected; the clouds are
+    /// then superimposed as calibrated.
     pub icp_max_correction: (f64, f64),
+    /// Register against the table top (z = 0, the plane the lab's laser frame is calibrated to,
+    /// which the planner of laser clouds is given too) besides the laser cloud: the stereo
+    /// camera sees the table, the laser does not, and without it a scene whose laser cloud shows
+    /// one face leaves three motions free. Default true.
+    pub icp_table_reference: bool,
 }
 
 impl Default for SensorSettings {
@@ -50,8 +66,12 @@ impl Default for SensorSettings {
             image_noise_grey: 1.5,
             sgm: SgmSettings::default(),
             stereo_depth_range_m: (0.45, 1.3),
-            icp: IcpSettings::default(),
+            icp: IcpSettings {
+                constrain_degenerate: true,
+                ..IcpSettings::default()
+            },
             icp_max_correction: (20.0, 2.0),
+            icp_table_reference: true,
         }
     }
 }
@@ -65,8 +85,35 @@ pub struct StereoReport {
     pub n_points: usize,
 }
 
+/// Whether ICP's correction was applied.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum IcpStatus {
+    /// Applied; every motion was constrained.
+    Accepted,
+    /// Applied along the constrained motions; the others (listed in the reason) kept the
+    /// calibration as it was.
+    Partial,
+    /// Computed but implausibly large: not applied.
+    Rejected,
+    /// ICP could not run or finish (too few points or correspondences): not applied.
+    Failed,
+}
+
+impl IcpStatus {
+    /// The lowercase name (`accepted`, `partial`, `rejected`, `failed`).
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            IcpStatus::Accepted => "accepted",
+            IcpStatus::Partial => "partial",
+            IcpStatus::Rejected => "rejected",
+            IcpStatus::Failed => "failed",
+        }
+    }
+}
+
 /// What ICP found, against the simulated truth.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct IcpReport {
     /// Distance between the recovered and the true calibration correction, mm.
     pub translation_error_mm: f64,
@@ -80,8 +127,23 @@ pub struct IcpReport {
     pub initial_error_deg: f64,
     /// Iterations run.
     pub iterations: usize,
-    /// False when the correction was implausibly large and not applied.
+    /// True when a correction was applied (status accepted or partial).
     pub accepted: bool,
+    /// Whether and how the correction was applied.
+    pub status: IcpStatus,
+    /// Why not (fully) applied: the unobservable motions, the size of a rejected correction, or
+    /// ICP's error; empty when accepted.
+    pub reason: String,
+    /// How far the stereo part of the fused cloud is still off after the applied correction: the
+    /// displacement of the table centre (world origin) by the residual `X·A`, mm.
+    pub residual_mm: f64,
+    /// The residual's rotation angle, degrees.
+    pub residual_deg: f64,
+    /// How far the calibration error alone moves the table centre, `|A·0|`, mm (compare with
+    /// `residual_mm`).
+    pub calibration_shift_mm: f64,
+    /// Smallest over largest eigenvalue of ICP's last normal equations (0 when ICP failed).
+    pub conditioning: f64,
 }
 
 /// The images of a stereo acquisition (for `--images`).
@@ -107,6 +169,15 @@ pub struct Acquisition {
     pub stereo: Option<StereoReport>,
     /// Registration, for `both`.
     pub icp: Option<IcpReport>,
+    /// The calibration error the stereo cloud was triangulated with, when the camera was used.
+    pub calibration: Option<CalibrationError>,
+    /// The rigid motion taking true world points to where the stereo cloud (before any ICP) puts
+    /// them, `A = T·E·T⁻¹`, when the camera was used.
+    pub stereo_frame_error: Option<Iso3>,
+    /// The rigid motion taking true world points to where this acquisition's cloud puts them
+    /// (see the module docs): identity for laser, `A` for stereo, the residual `X·A` of the
+    /// stereo part for `both`.
+    pub cloud_frame_error: Iso3,
     /// Images, when the camera was used and `keep_images` was asked for.
     pub images: Option<StereoImages>,
     /// Wall time of the acquisition, milliseconds.
@@ -165,7 +236,9 @@ pub fn lab_stereo(models: &Models, settings: &SensorSettings) -> Result<StereoPi
 
 /// Senses the scene in `data` (call after the objects have settled).
 ///
-/// `seed` drives every noise source; the same seed gives the same cloud.
+/// `seed` drives every noise source; the same seed gives the same cloud. `calibration` is the
+/// stereo rig's calibration error for this scene (see
+/// [`crate::world::WorldConfig::draw_calibration_error`]; unused without the camera).
 ///
 /// # Errors
 /// A broken harness (rendering unavailable, inconsistent settings). A scene where a sensor sees
@@ -177,6 +250,7 @@ pub fn acquire(
     data: &mut MjData<&MjModel>,
     modality: Modality,
     seed: u64,
+    calibration: &CalibrationError,
     settings: &SensorSettings,
     stereo: &mut StereoPipeline,
     keep_images: bool,
@@ -212,7 +286,7 @@ pub fn acquire(
                 seed.wrapping_add(i as u64 + 1),
             );
         }
-        let calibrated = models.world.stereo_calibrated_pose();
+        let calibrated = models.world.stereo_calibrated_pose(calibration);
         let (near, far) = settings.stereo_depth_range_m;
         let frame = stereo
             .process(&views[0].rgb, &views[1].rgb, &calibrated, far.max(near))
@@ -235,41 +309,20 @@ pub fn acquire(
         }
         stereo_cloud = Some(frame.cloud);
     }
+    let stereo_frame_error = want_stereo.then(|| models.world.stereo_world_error(calibration));
     let mut icp = None;
+    let mut cloud_frame_error = stereo_frame_error.unwrap_or_else(Iso3::identity);
     let cloud = match (laser.as_ref(), stereo_cloud) {
         (Some(l), None) => l.cloud.clone(),
         (None, Some(s)) => s,
         (Some(l), Some(mut s)) => {
-            // The stereo cloud is off by A = T E T⁻¹ (true pose T, calibration error E); ICP should
-            // find A⁻¹.
-            let t = models.world.stereo_rig_pose();
-            let c = models.world.stereo_calibrated_pose();
-            let correction_truth: Iso3 = t * c.inverse();
-            let (e0_t, e0_r) = pose_error(&Iso3::identity(), &correction_truth);
+            let a = stereo_frame_error.unwrap_or_else(Iso3::identity);
+            let scale = models.world.stereo.calibration_error_scale;
+            let (report, applied) = fuse_registration(&s, &l.cloud, &a, scale, settings);
+            s.transform(&applied);
+            cloud_frame_error = applied * a;
+            icp = Some(report);
             let mut merged = l.cloud.clone();
-            // On failure (too little overlap, for example a laser that sees almost nothing) the
-            // clouds are superimposed with the calibration as it is, as the paper's system would.
-            if let Ok(result) = register(&s, &l.cloud, &Iso3::identity(), &settings.icp) {
-                let (ct, cr) = pose_error(&Iso3::identity(), &result.transform);
-                let (max_mm, max_deg) = settings.icp_max_correction;
-                let accepted = ct * 1000.0 <= max_mm && cr.to_degrees() <= max_deg;
-                let applied = if accepted {
-                    result.transform
-                } else {
-                    Iso3::identity()
-                };
-                s.transform(&applied);
-                let (et, er) = pose_error(&applied, &correction_truth);
-                icp = Some(IcpReport {
-                    translation_error_mm: et * 1000.0,
-                    rotation_error_deg: er.to_degrees(),
-                    rmse_mm: result.rmse_m * 1000.0,
-                    initial_error_mm: e0_t * 1000.0,
-                    initial_error_deg: e0_r.to_degrees(),
-                    iterations: result.iterations,
-                    accepted,
-                });
-            }
             merged.append(&s);
             merged.viewpoint = l.cloud.viewpoint;
             merged
@@ -282,8 +335,99 @@ pub fn acquire(
         stereo: stereo_report,
         icp,
         images,
+        calibration: want_stereo.then_some(*calibration),
+        stereo_frame_error,
+        cloud_frame_error,
         sense_ms: start.elapsed().as_secs_f64() * 1000.0,
     })
+}
+
+/// Registers the stereo cloud onto the laser cloud (and the table plane when
+/// `icp_table_reference`) and decides what to apply. `a` is the stereo cloud's true frame error
+/// (for the report only; ICP never sees it), `scale` the calibration error scale (widens the
+/// plausibility limit). Returns the report and the correction applied (identity when rejected
+/// or failed). On failure the clouds are superimposed with the calibration as it is, as the
+/// paper's system would.
+pub fn fuse_registration(
+    stereo: &PointCloud,
+    laser: &PointCloud,
+    a: &Iso3,
+    scale: f64,
+    settings: &SensorSettings,
+) -> (IcpReport, Iso3) {
+    // The stereo cloud is off by A; ICP should find A⁻¹.
+    let correction_truth = a.inverse();
+    let (e0_t, e0_r) = pose_error(&Iso3::identity(), &correction_truth);
+    let mut icp_settings = settings.icp.clone();
+    if settings.icp_table_reference {
+        icp_settings.reference_planes.push(ReferencePlane {
+            normal: crate::math::Vector3::z(),
+            offset: 0.0,
+        });
+    }
+    let outcome = register(stereo, laser, &Iso3::identity(), &icp_settings);
+    let (applied, status, reason, rmse_mm, iterations, conditioning) = match outcome {
+        Err(e) => (
+            Iso3::identity(),
+            IcpStatus::Failed,
+            e.to_string(),
+            f64::NAN,
+            0,
+            0.0,
+        ),
+        Ok(result) => {
+            let (ct, cr) = pose_error(&Iso3::identity(), &result.transform);
+            let (max_mm, max_deg) = settings.icp_max_correction;
+            let widen = scale.max(1.0);
+            let (ct_mm, cr_deg) = (ct * 1000.0, cr.to_degrees());
+            let (applied, status, reason) = if ct_mm > max_mm * widen || cr_deg > max_deg * widen {
+                (
+                    Iso3::identity(),
+                    IcpStatus::Rejected,
+                    format!(
+                        "correction {ct_mm:.1} mm / {cr_deg:.2} deg exceeds the plausible {:.1} mm / {:.2} deg",
+                        max_mm * widen,
+                        max_deg * widen
+                    ),
+                )
+            } else if result.unobservable.is_empty() {
+                (result.transform, IcpStatus::Accepted, String::new())
+            } else {
+                let free: Vec<String> = result.unobservable.iter().map(|u| u.describe()).collect();
+                (
+                    result.transform,
+                    IcpStatus::Partial,
+                    format!("unobservable, left as calibrated: {}", free.join("; ")),
+                )
+            };
+            (
+                applied,
+                status,
+                reason,
+                result.rmse_m * 1000.0,
+                result.iterations,
+                result.conditioning,
+            )
+        }
+    };
+    let (et, er) = pose_error(&applied, &correction_truth);
+    let residual = applied * a;
+    let report = IcpReport {
+        translation_error_mm: et * 1000.0,
+        rotation_error_deg: er.to_degrees(),
+        rmse_mm,
+        initial_error_mm: e0_t * 1000.0,
+        initial_error_deg: e0_r.to_degrees(),
+        iterations,
+        accepted: matches!(status, IcpStatus::Accepted | IcpStatus::Partial),
+        status,
+        reason,
+        residual_mm: residual.translation.vector.norm() * 1000.0,
+        residual_deg: residual.rotation.angle().to_degrees(),
+        calibration_shift_mm: a.translation.vector.norm() * 1000.0,
+        conditioning,
+    };
+    (report, applied)
 }
 
 /// Pixels of the (unrectified) left image that show an object: their true surface point (from

@@ -77,10 +77,148 @@ pub struct StereoConfig {
     pub height: usize,
     /// Vertical field of view, degrees.
     pub fovy_deg: f64,
-    /// Calibration error (rig frame translation), millimetres.
-    pub calibration_error_mm: [f64; 3],
-    /// Calibration error (rig frame rotation vector), degrees.
-    pub calibration_error_deg: [f64; 3],
+    /// Factor on every sigma of [`StereoConfig::calibration_error`] (1 as calibrated; the
+    /// sensitivity study varies it; 0 gives a perfect calibration). Default 1.
+    #[serde(default = "one")]
+    pub calibration_error_scale: f64,
+    /// The distribution the calibration error is drawn from, per scene and repetition.
+    pub calibration_error: CalibrationErrorModel,
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+/// The stereo rig's calibration error as a two-component mixture (Sec. 2 of the paper: good
+/// "most of the time", misaligned "in some cases", Fig. 3). A draw picks the bad component with
+/// probability `bad_probability`, then draws the three rig-frame translation components and the
+/// three rotation-vector components independently from N(0, σ²) with that component's σ (times
+/// the scale).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CalibrationErrorModel {
+    /// σ per translation axis of the good component, millimetres.
+    pub good_translation_sigma_mm: f64,
+    /// σ per rotation-vector axis of the good component, degrees.
+    pub good_rotation_sigma_deg: f64,
+    /// Probability of the bad component, in [0, 1].
+    pub bad_probability: f64,
+    /// σ per translation axis of the bad component, millimetres.
+    pub bad_translation_sigma_mm: f64,
+    /// σ per rotation-vector axis of the bad component, degrees.
+    pub bad_rotation_sigma_deg: f64,
+}
+
+/// Which component of [`CalibrationErrorModel`] a calibration error was drawn from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum CalibrationComponent {
+    /// The calibration's usual accuracy.
+    Good,
+    /// A misaligned calibration (Fig. 3).
+    Bad,
+}
+
+/// One drawn calibration error `E` of the stereo rig: the triangulation believes the rig is at
+/// `T·E` when it is at `T` (rig frame, computer-vision convention).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct CalibrationError {
+    /// Translation of `E`, rig frame, millimetres.
+    pub translation_mm: [f64; 3],
+    /// Rotation vector of `E`, rig frame, degrees.
+    pub rotation_deg: [f64; 3],
+    /// The mixture component it was drawn from.
+    pub component: CalibrationComponent,
+}
+
+impl CalibrationError {
+    /// No error (a perfect calibration), labelled good.
+    pub const NONE: CalibrationError = CalibrationError {
+        translation_mm: [0.0; 3],
+        rotation_deg: [0.0; 3],
+        component: CalibrationComponent::Good,
+    };
+
+    /// `E` as a rigid transform (metres, radians).
+    pub fn iso(&self) -> Iso3 {
+        Iso3::new(
+            Vector3::from(self.translation_mm) / 1000.0,
+            Vector3::from(self.rotation_deg).map(f64::to_radians),
+        )
+    }
+
+    /// Length of the translation, millimetres.
+    pub fn translation_norm_mm(&self) -> f64 {
+        Vector3::from(self.translation_mm).norm()
+    }
+
+    /// Rotation angle, degrees.
+    pub fn rotation_angle_deg(&self) -> f64 {
+        Vector3::from(self.rotation_deg).norm()
+    }
+}
+
+impl CalibrationErrorModel {
+    /// Checks that every σ is finite and >= 0 and the probability lies in [0, 1]; `prefix` is
+    /// the TOML path of the section (for the error's field name).
+    ///
+    /// # Errors
+    /// [`Error::Invalid`] naming `path` and the field.
+    pub fn validate(&self, path: &Path, prefix: &str) -> Result<()> {
+        for (field, v) in [
+            ("good_translation_sigma_mm", self.good_translation_sigma_mm),
+            ("good_rotation_sigma_deg", self.good_rotation_sigma_deg),
+            ("bad_translation_sigma_mm", self.bad_translation_sigma_mm),
+            ("bad_rotation_sigma_deg", self.bad_rotation_sigma_deg),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(Error::invalid(
+                    path,
+                    format!("{prefix}.{field}"),
+                    format!("a standard deviation >= 0, found {v}"),
+                ));
+            }
+        }
+        if !(0.0..=1.0).contains(&self.bad_probability) {
+            return Err(Error::invalid(
+                path,
+                format!("{prefix}.bad_probability"),
+                format!("a probability in [0, 1], found {}", self.bad_probability),
+            ));
+        }
+        Ok(())
+    }
+
+    /// Draws one calibration error from the mixture with every σ times `scale`, from `seed`
+    /// alone (ChaCha8: the same seed gives the same error on any machine and thread).
+    pub fn sample(&self, scale: f64, seed: u64) -> CalibrationError {
+        use rand::{Rng, SeedableRng};
+        use rand_distr::{Distribution, StandardNormal};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let bad = rng.random::<f64>() < self.bad_probability;
+        let (sigma_t, sigma_r) = if bad {
+            (self.bad_translation_sigma_mm, self.bad_rotation_sigma_deg)
+        } else {
+            (self.good_translation_sigma_mm, self.good_rotation_sigma_deg)
+        };
+        let mut draw = |sigma: f64| -> [f64; 3] {
+            std::array::from_fn(|_| {
+                let z: f64 = StandardNormal.sample(&mut rng);
+                z * sigma * scale
+            })
+        };
+        let translation_mm = draw(sigma_t);
+        let rotation_deg = draw(sigma_r);
+        CalibrationError {
+            translation_mm,
+            rotation_deg,
+            component: if bad {
+                CalibrationComponent::Bad
+            } else {
+                CalibrationComponent::Good
+            },
+        }
+    }
 }
 
 /// The whole fixed lab.
@@ -246,6 +384,14 @@ impl WorldConfig {
         if !(0.0..=30.0).contains(&s.toe_in_deg) {
             return Err(Error::invalid(path, "stereo.toe_in_deg", "degrees in 0..30"));
         }
+        if !(s.calibration_error_scale.is_finite() && s.calibration_error_scale >= 0.0) {
+            return Err(Error::invalid(
+                path,
+                "stereo.calibration_error_scale",
+                format!("a factor >= 0, found {}", s.calibration_error_scale),
+            ));
+        }
+        s.calibration_error.validate(path, "stereo.calibration_error")?;
         Ok(())
     }
 
@@ -266,13 +412,26 @@ impl WorldConfig {
         )
     }
 
-    /// The rig pose the stereo triangulation believes (true pose composed with the calibration
-    /// error, applied in the rig frame).
-    pub fn stereo_calibrated_pose(&self) -> Iso3 {
-        let e = &self.stereo;
-        let t = Vector3::from(e.calibration_error_mm) / 1000.0;
-        let r = Vector3::from(e.calibration_error_deg).map(f64::to_radians);
-        self.stereo_rig_pose() * Iso3::new(t, r)
+    /// The rig pose the stereo triangulation believes under the calibration error `error`: the
+    /// true pose `T` composed with `E` in the rig frame, `T·E`.
+    pub fn stereo_calibrated_pose(&self, error: &CalibrationError) -> Iso3 {
+        self.stereo_rig_pose() * error.iso()
+    }
+
+    /// Where the calibration error `error` moves true world points in the stereo cloud:
+    /// `A = T·E·T⁻¹` (a stereo point that truly is at `p` appears at `A·p`).
+    pub fn stereo_world_error(&self, error: &CalibrationError) -> Iso3 {
+        let t = self.stereo_rig_pose();
+        t * error.iso() * t.inverse()
+    }
+
+    /// The calibration error of one scene and repetition, drawn from
+    /// [`StereoConfig::calibration_error`] with [`StereoConfig::calibration_error_scale`] from
+    /// `seed` (see [`crate::campaign::seed::calibration_seed`]).
+    pub fn draw_calibration_error(&self, seed: u64) -> CalibrationError {
+        self.stereo
+            .calibration_error
+            .sample(self.stereo.calibration_error_scale, seed)
     }
 
     /// The arm base pose in the world.

@@ -23,7 +23,7 @@ use std::path::{Path, PathBuf};
 /// Name of the MJCF camera that only the figures use ([`config::FigureCameraConfig`]).
 pub const FIGURE_CAMERA: &str = "figure_view";
 
-pub use config::WorldConfig;
+pub use config::{CalibrationComponent, CalibrationError, CalibrationErrorModel, WorldConfig};
 pub use objects::{ObjectLibrary, ObjectSpec, Shape};
 pub use optics::SurfaceOptics;
 pub use scene::{PlacedObject, Scene};
