@@ -523,3 +523,130 @@ mod tests {
         }
     }
 }
+
+/// The lab's situation: the reference ("laser") cloud does not see the table, the stereo cloud
+/// does, and the table plane z = 0 is known; and degenerate scenes reported as such.
+mod lab {
+    use super::scene::tabletop;
+    use graspsim::cloud::PointCloud;
+    use graspsim::math::{Iso3, Point3, Vector3, deg};
+    use graspsim::register::icp::{IcpError, IcpSettings, ReferencePlane, pose_error, register};
+    use graspsim::sensor::acquire::{IcpStatus, SensorSettings, fuse_registration};
+
+    fn table() -> ReferencePlane {
+        ReferencePlane {
+            normal: Vector3::z(),
+            offset: 0.0,
+        }
+    }
+
+    fn lab_settings() -> IcpSettings {
+        IcpSettings {
+            constrain_degenerate: true,
+            reference_planes: vec![table()],
+            ..IcpSettings::default()
+        }
+    }
+
+    #[test]
+    fn recovers_a_planted_error_on_boxes_with_the_table_as_reference() {
+        let views = tabletop(160, 100, 5);
+        // The laser misses the table (its points within 2 mm of z = 0 dropped); the stereo cloud
+        // keeps it, and the table plane is given instead.
+        let laser: Vec<Point3> = views.target.iter().copied().filter(|p| p.z > 0.002).collect();
+        let mut target = PointCloud::from_points(laser);
+        target.viewpoint = Some(views.target_viewpoint);
+        let source = PointCloud::from_points(views.source.clone());
+        let result = register(&source, &target, &Iso3::identity(), &lab_settings()).unwrap();
+        let (dt, dr) = pose_error(&result.transform, &views.truth);
+        assert!(result.unobservable.is_empty(), "{:?}", result.unobservable);
+        assert!(dt < 0.001, "translation error {} mm", dt * 1e3);
+        assert!(dr < deg(0.1), "rotation error {}°", dr.to_degrees());
+    }
+
+    /// A face 10 cm wide standing on the table at x = 0.1 (normal −x), and the table around it:
+    /// the laser sees the face only, the stereo camera both.
+    fn one_face() -> (Vec<Point3>, Vec<Point3>) {
+        let face: Vec<Point3> = (0..40 * 30)
+            .map(|i| Point3::new(0.1, -0.05 + (i % 40) as f64 * 0.0025, 0.005 + (i / 40) as f64 * 0.0025))
+            .collect();
+        let mut seen = face.clone();
+        for i in 0..60 {
+            for j in 0..60 {
+                let p = Point3::new(-0.05 + i as f64 * 0.0025, -0.075 + j as f64 * 0.0025, 0.0);
+                if p.x < 0.1 {
+                    seen.push(p);
+                }
+            }
+        }
+        (face, seen)
+    }
+
+    /// The planted error: 3, 4, −2 mm and 0.3° about a skew axis.
+    fn planted() -> Iso3 {
+        Iso3::new(
+            Vector3::new(0.003, 0.004, -0.002),
+            Vector3::new(0.5, -0.3, 0.8).normalize() * deg(0.3),
+        )
+    }
+
+    #[test]
+    fn one_face_and_the_table_leave_sliding_along_both_unobservable_and_say_so() {
+        let (face, seen) = one_face();
+        let truth = planted();
+        let source: Vec<Point3> = seen.iter().map(|p| truth.inverse_transform_point(p)).collect();
+        let target = PointCloud::from_points(face);
+        let source = PointCloud::from_points(source);
+        let settings = IcpSettings {
+            source_sample: 0,
+            trim_fraction: 1.0,
+            ..lab_settings()
+        };
+        // Without constraining, the degenerate problem is an error, as before.
+        let strict = IcpSettings {
+            constrain_degenerate: false,
+            ..settings.clone()
+        };
+        assert!(matches!(
+            register(&source, &target, &Iso3::identity(), &strict),
+            Err(IcpError::Degenerate { .. })
+        ));
+        let result = register(&source, &target, &Iso3::identity(), &settings).unwrap();
+        let free: Vec<String> = result.unobservable.iter().map(|u| u.describe()).collect();
+        assert_eq!(free, vec!["translation along (0.00, 1.00, 0.00)".to_string()]);
+        // The residual: nothing along x and z, no rotation; y keeps (about) the planted 4 mm.
+        let residual = truth * result.transform.inverse();
+        let centre = Point3::new(0.05, 0.0, 0.03);
+        let moved = residual * centre - centre;
+        assert!(moved.x.abs() < 2e-4 && moved.z.abs() < 2e-4, "{moved:?}");
+        assert!((moved.y - 0.004).abs() < 1e-3, "{moved:?}");
+        assert!(residual.rotation.angle() < deg(0.01), "{}", residual.rotation.angle());
+    }
+
+    #[test]
+    fn the_fused_acquisition_reports_partial_and_failed_corrections() {
+        let (face, seen) = one_face();
+        // The stereo cloud is off by A in the world; the laser cloud is exact.
+        let a = planted();
+        let stereo = PointCloud::from_points(seen.iter().map(|p| a * p).collect());
+        let laser = PointCloud::from_points(face);
+        let settings = SensorSettings::default();
+        let (report, applied) = fuse_registration(&stereo, &laser, &a, 1.0, &settings);
+        assert_eq!(report.status, IcpStatus::Partial, "{report:?}");
+        assert!(report.accepted);
+        assert!(report.reason.contains("translation along (0.00, 1.00, 0.00)"), "{}", report.reason);
+        assert!((report.calibration_shift_mm - a.translation.vector.norm() * 1e3).abs() < 1e-9);
+        // What is left is (about) the unobservable 4 mm along y, less than the error itself.
+        assert!(report.residual_mm < report.calibration_shift_mm, "{report:?}");
+        assert!((report.residual_mm - 4.0).abs() < 1.5, "{report:?}");
+        let residual = applied * a;
+        assert!((residual.translation.vector.norm() * 1e3 - report.residual_mm).abs() < 1e-9);
+        // A laser that sees (almost) nothing: the calibration is kept as it is, and said why.
+        let few = PointCloud::from_points(laser.points[..20].to_vec());
+        let (report, applied) = fuse_registration(&stereo, &few, &a, 1.0, &settings);
+        assert_eq!(report.status, IcpStatus::Failed);
+        assert!(!report.accepted && report.reason.contains("points"), "{}", report.reason);
+        assert_eq!(applied, Iso3::identity());
+        assert!((report.residual_mm - report.calibration_shift_mm).abs() < 1e-9);
+    }
+}

@@ -661,6 +661,34 @@ mod tests {
     }
 
     #[test]
+    fn files_without_the_calibration_columns_still_read() {
+        let path = Path::new("t.csv");
+        let mut r = TrialRecord::new(&spec(), Outcome::Success);
+        r.calibration_error_mm = Some(1.5);
+        r.icp_status = Some(crate::sensor::acquire::IcpStatus::Partial);
+        r.icp_reason = "unobservable".into();
+        let text = String::from_utf8(to_csv(path, std::slice::from_ref(&r)).unwrap()).unwrap();
+        assert!(text.contains("partial"), "{text}");
+        assert_eq!(parse_trials(path, &text).unwrap().records, vec![r.clone()]);
+        // The same row as the older header wrote it: the new cells drop out and read back empty.
+        let mut old = csv::WriterBuilder::new().from_writer(Vec::new());
+        let header: Vec<&str> = legacy_columns().collect();
+        old.write_record(&header).unwrap();
+        let mut new = csv::ReaderBuilder::new().from_reader(text.as_bytes());
+        let row = new.records().next().unwrap().unwrap();
+        let keep: Vec<&str> = COLUMNS
+            .iter()
+            .zip(row.iter())
+            .filter(|(c, _)| !CALIBRATION_COLUMNS.contains(c))
+            .map(|(_, v)| v)
+            .collect();
+        old.write_record(&keep).unwrap();
+        let old_text = String::from_utf8(old.into_inner().unwrap()).unwrap();
+        let back = parse_trials(path, &old_text).unwrap().records;
+        assert_eq!(back, vec![TrialRecord::new(&spec(), Outcome::Success)]);
+    }
+
+    #[test]
     fn truncated_last_line_is_dropped() {
         let path = Path::new("t.csv");
         let records = [

@@ -443,6 +443,8 @@ struct Pair {
     n: Vector3,
     /// Squared distance |p - q|², m².
     dist2: f64,
+    /// Paired with a reference plane rather than a target point.
+    reference: bool,
 }
 
 /// The ICP loop; `plane(j)` gives a point on and the normal of the plane of target point `j`.
@@ -487,13 +489,38 @@ where
         if pairs.len() < needed {
             return Err(too_few(pairs.len()));
         }
-        let pairs = trim(pairs, settings.trim_fraction);
+        // Pairs with the target cloud and with reference planes are trimmed apart (the planes'
+        // pairs are near by construction and would crowd out the cloud's), and the planes' total
+        // weight is capped at the cloud's, so that a large seen table cannot drown the objects'
+        // constraints (sliding, turning) in its own.
+        let (cloud, references): (Vec<Pair>, Vec<Pair>) = pairs.into_iter().partition(|c| !c.reference);
+        let mut pairs = trim(cloud, settings.trim_fraction);
+        if !references.is_empty() {
+            pairs.extend(trim(references, settings.trim_fraction));
+        }
         let residuals: Vec<f64> = pairs.iter().map(|c| (c.p - c.q).dot(&c.n)).collect();
         let scale = robust_scale(&residuals).max(settings.min_kernel_scale_m);
-        let weights: Vec<f64> = residuals
+        let mut weights: Vec<f64> = residuals
             .iter()
             .map(|r| settings.kernel.weight(r.abs() / scale))
             .collect();
+        let total = |reference: bool| -> f64 {
+            pairs
+                .iter()
+                .zip(&weights)
+                .filter(|(c, _)| c.reference == reference)
+                .map(|(_, w)| w)
+                .sum()
+        };
+        let (w_cloud, w_reference) = (total(false), total(true));
+        if w_reference > w_cloud {
+            let factor = w_cloud / w_reference;
+            for (c, w) in pairs.iter().zip(weights.iter_mut()) {
+                if c.reference {
+                    *w *= factor;
+                }
+            }
+        }
         let inliers = weights.iter().filter(|&&w| w > 0.0).count();
         if inliers < needed {
             return Err(too_few(inliers));
@@ -600,7 +627,13 @@ where
                 .filter(|&(_, d2)| d2 <= distance * distance)
                 .and_then(|(j, dist2)| {
                     let (q, n) = plane(j);
-                    (n != Vector3::zeros()).then_some(Pair { p, q, n, dist2 })
+                    (n != Vector3::zeros()).then_some(Pair {
+                        p,
+                        q,
+                        n,
+                        dist2,
+                        reference: false,
+                    })
                 });
             let from_reference = references
                 .iter()
@@ -611,6 +644,7 @@ where
                         q: p - r.normal * d,
                         n: r.normal,
                         dist2: d * d,
+                        reference: true,
                     }
                 })
                 .filter(|c| c.dist2 <= distance * distance)
@@ -1005,6 +1039,7 @@ mod tests {
             q: Point3::origin(),
             n: Vector3::z(),
             dist2: d,
+            reference: false,
         };
         let pairs: Vec<Pair> = [5.0, 1.0, 4.0, 2.0, 3.0].into_iter().map(pair).collect();
         let kept: Vec<f64> = trim(pairs.clone(), 0.6).iter().map(|c| c.dist2).collect();

@@ -466,6 +466,96 @@ mod tests {
         assert!(straight_down.cv_pose().is_none());
     }
 
+    fn model() -> CalibrationErrorModel {
+        CalibrationErrorModel {
+            good_translation_sigma_mm: 1.0,
+            good_rotation_sigma_deg: 0.1,
+            bad_probability: 0.2,
+            bad_translation_sigma_mm: 3.5,
+            bad_rotation_sigma_deg: 0.35,
+        }
+    }
+
+    #[test]
+    fn calibration_draws_are_deterministic_and_scale_exactly() {
+        let m = model();
+        for seed in 0..50 {
+            let a = m.sample(1.0, seed);
+            assert_eq!(a, m.sample(1.0, seed));
+            // The scale multiplies every σ, so the same stream gives an exactly scaled draw.
+            let b = m.sample(2.0, seed);
+            assert_eq!(a.component, b.component);
+            for k in 0..3 {
+                assert_eq!(b.translation_mm[k], 2.0 * a.translation_mm[k]);
+                assert_eq!(b.rotation_deg[k], 2.0 * a.rotation_deg[k]);
+            }
+            let none = m.sample(0.0, seed);
+            assert_eq!(none.translation_norm_mm(), 0.0);
+            assert_eq!(none.rotation_angle_deg(), 0.0);
+        }
+        assert_ne!(m.sample(1.0, 1), m.sample(1.0, 2));
+    }
+
+    #[test]
+    fn calibration_draws_have_the_stated_component_frequency_and_sigmas() {
+        let m = model();
+        let n = 20_000u64;
+        let draws: Vec<CalibrationError> = (0..n).map(|seed| m.sample(1.0, seed)).collect();
+        let bad: Vec<&CalibrationError> = draws
+            .iter()
+            .filter(|d| d.component == CalibrationComponent::Bad)
+            .collect();
+        let good: Vec<&CalibrationError> = draws
+            .iter()
+            .filter(|d| d.component == CalibrationComponent::Good)
+            .collect();
+        // Binomial(20000, 0.2): σ = 57 draws; five σ either side.
+        let expected = 0.2 * n as f64;
+        assert!((bad.len() as f64 - expected).abs() < 5.0 * 56.6, "{} bad draws", bad.len());
+        // The per-axis spread of each component (RMS over its draws and axes) within 3 %.
+        let rms = |set: &[&CalibrationError], f: fn(&CalibrationError) -> [f64; 3]| -> f64 {
+            let sum: f64 = set.iter().flat_map(|d| f(d)).map(|v| v * v).sum();
+            (sum / (3 * set.len()) as f64).sqrt()
+        };
+        for (set, sigma_t, sigma_r) in [(&good, 1.0, 0.1), (&bad, 3.5, 0.35)] {
+            let t = rms(set, |d| d.translation_mm);
+            let r = rms(set, |d| d.rotation_deg);
+            assert!((t / sigma_t - 1.0).abs() < 0.03, "translation rms {t} vs σ {sigma_t}");
+            assert!((r / sigma_r - 1.0).abs() < 0.03, "rotation rms {r} vs σ {sigma_r}");
+        }
+    }
+
+    #[test]
+    fn bad_calibration_models_name_their_field() {
+        let path = Path::new("world.toml");
+        let mut m = model();
+        m.bad_probability = 1.5;
+        let err = m.validate(path, "stereo.calibration_error").unwrap_err().to_string();
+        assert!(err.contains("world.toml") && err.contains("stereo.calibration_error.bad_probability"), "{err}");
+        let mut m = model();
+        m.good_rotation_sigma_deg = -0.1;
+        let err = m.validate(path, "stereo.calibration_error").unwrap_err().to_string();
+        assert!(err.contains("good_rotation_sigma_deg"), "{err}");
+    }
+
+    #[test]
+    fn the_stereo_world_error_conjugates_the_rig_frame_error() {
+        let text = std::fs::read_to_string(
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("models/world.toml"),
+        )
+        .unwrap();
+        let world: WorldConfig = toml::from_str(&text).unwrap();
+        world.validate(Path::new("world.toml")).unwrap();
+        assert_eq!(world.stereo.calibration_error_scale, 1.0);
+        let e = world.draw_calibration_error(7);
+        let a = world.stereo_world_error(&e);
+        // A point seen in the rig frame lands at T·E·p; its true place is T·p; A maps one to the other.
+        let p_rig = Point3::new(0.02, -0.03, 0.7);
+        let truth = world.stereo_rig_pose() * p_rig;
+        let believed = world.stereo_calibrated_pose(&e) * p_rig;
+        assert!((a * truth - believed).norm() < 1e-12);
+    }
+
     #[test]
     fn look_at_frames_point_where_asked() {
         let p = Point3::new(-0.7, 0.0, 0.6);
