@@ -42,7 +42,17 @@ fn main() -> anyhow::Result<()> {
         for (label, error) in [("fixed", fixed), ("drawn", drawn)] {
             let mut sense = |modality| -> anyhow::Result<_> {
                 let mut data = settled_data(&compiled.model, &home, 0.3).map_err(|e| anyhow::anyhow!(e))?;
-                Ok(acquire(&models, &compiled, &mut data, modality, 1, &error, &new, &mut stereo, false)?)
+                Ok(acquire(
+                    &models,
+                    &compiled,
+                    &mut data,
+                    modality,
+                    1,
+                    &error,
+                    &new,
+                    &mut stereo,
+                    false,
+                )?)
             };
             let laser = sense(Modality::Laser)?;
             let cam = sense(Modality::Stereo)?;

@@ -568,7 +568,13 @@ mod lab {
     /// the laser sees the face only, the stereo camera both.
     fn one_face() -> (Vec<Point3>, Vec<Point3>) {
         let face: Vec<Point3> = (0..40 * 30)
-            .map(|i| Point3::new(0.1, -0.05 + (i % 40) as f64 * 0.0025, 0.005 + (i / 40) as f64 * 0.0025))
+            .map(|i| {
+                Point3::new(
+                    0.1,
+                    -0.05 + (i % 40) as f64 * 0.0025,
+                    0.005 + (i / 40) as f64 * 0.0025,
+                )
+            })
             .collect();
         let mut seen = face.clone();
         for i in 0..60 {
@@ -620,7 +626,11 @@ mod lab {
         let moved = residual * centre - centre;
         assert!(moved.x.abs() < 2e-4 && moved.z.abs() < 2e-4, "{moved:?}");
         assert!((moved.y - 0.004).abs() < 1e-3, "{moved:?}");
-        assert!(residual.rotation.angle() < deg(0.01), "{}", residual.rotation.angle());
+        assert!(
+            residual.rotation.angle() < deg(0.01),
+            "{}",
+            residual.rotation.angle()
+        );
     }
 
     #[test]
@@ -634,7 +644,11 @@ mod lab {
         let (report, applied) = fuse_registration(&stereo, &laser, &a, 1.0, &settings);
         assert_eq!(report.status, IcpStatus::Partial, "{report:?}");
         assert!(report.accepted);
-        assert!(report.reason.contains("translation along (0.00, 1.00, 0.00)"), "{}", report.reason);
+        assert!(
+            report.reason.contains("translation along (0.00, 1.00, 0.00)"),
+            "{}",
+            report.reason
+        );
         assert!((report.calibration_shift_mm - a.translation.vector.norm() * 1e3).abs() < 1e-9);
         // What is left is (about) the unobservable 4 mm along y, less than the error itself.
         assert!(report.residual_mm < report.calibration_shift_mm, "{report:?}");
@@ -645,7 +659,11 @@ mod lab {
         let few = PointCloud::from_points(laser.points[..20].to_vec());
         let (report, applied) = fuse_registration(&stereo, &few, &a, 1.0, &settings);
         assert_eq!(report.status, IcpStatus::Failed);
-        assert!(!report.accepted && report.reason.contains("points"), "{}", report.reason);
+        assert!(
+            !report.accepted && report.reason.contains("points"),
+            "{}",
+            report.reason
+        );
         assert_eq!(applied, Iso3::identity());
         assert!((report.residual_mm - report.calibration_shift_mm).abs() < 1e-9);
     }

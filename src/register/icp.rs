@@ -183,11 +183,16 @@ impl Unobservable {
             ("translation along", self.translation)
         };
         let mut d = v.normalize();
-        let largest = d.iter().copied().fold(0.0f64, |m, x| if x.abs() > m.abs() { x } else { m });
+        let largest = d
+            .iter()
+            .copied()
+            .fold(0.0f64, |m, x| if x.abs() > m.abs() { x } else { m });
         if largest < 0.0 {
             d = -d;
         }
-        format!("{what} ({:.2}, {:.2}, {:.2})", d.x, d.y, d.z)
+        // Components that print as zero are written without a sign.
+        let c = |v: f64| if v.abs() < 0.005 { 0.0 } else { v };
+        format!("{what} ({:.2}, {:.2}, {:.2})", c(d.x), c(d.y), c(d.z))
     }
 }
 
@@ -526,10 +531,14 @@ where
             return Err(too_few(inliers));
         }
         let rmse_m = (residuals.iter().map(|r| r * r).sum::<f64>() / residuals.len() as f64).sqrt();
-        let constrain = settings.constrain_degenerate.then_some(settings.observability_ratio);
-        let step = solve_step(&pairs, &residuals, &weights, constrain).map_err(|conditioning| IcpError::Degenerate {
-            iteration,
-            conditioning,
+        let constrain = settings
+            .constrain_degenerate
+            .then_some(settings.observability_ratio);
+        let step = solve_step(&pairs, &residuals, &weights, constrain).map_err(|conditioning| {
+            IcpError::Degenerate {
+                iteration,
+                conditioning,
+            }
         })?;
         transform = step.motion * transform;
         transform.rotation.renormalize();

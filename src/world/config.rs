@@ -511,7 +511,11 @@ mod tests {
             .collect();
         // Binomial(20000, 0.2): σ = 57 draws; five σ either side.
         let expected = 0.2 * n as f64;
-        assert!((bad.len() as f64 - expected).abs() < 5.0 * 56.6, "{} bad draws", bad.len());
+        assert!(
+            (bad.len() as f64 - expected).abs() < 5.0 * 56.6,
+            "{} bad draws",
+            bad.len()
+        );
         // The per-axis spread of each component (RMS over its draws and axes) within 3 %.
         let rms = |set: &[&CalibrationError], f: fn(&CalibrationError) -> [f64; 3]| -> f64 {
             let sum: f64 = set.iter().flat_map(|d| f(d)).map(|v| v * v).sum();
@@ -520,8 +524,14 @@ mod tests {
         for (set, sigma_t, sigma_r) in [(&good, 1.0, 0.1), (&bad, 3.5, 0.35)] {
             let t = rms(set, |d| d.translation_mm);
             let r = rms(set, |d| d.rotation_deg);
-            assert!((t / sigma_t - 1.0).abs() < 0.03, "translation rms {t} vs σ {sigma_t}");
-            assert!((r / sigma_r - 1.0).abs() < 0.03, "rotation rms {r} vs σ {sigma_r}");
+            assert!(
+                (t / sigma_t - 1.0).abs() < 0.03,
+                "translation rms {t} vs σ {sigma_t}"
+            );
+            assert!(
+                (r / sigma_r - 1.0).abs() < 0.03,
+                "rotation rms {r} vs σ {sigma_r}"
+            );
         }
     }
 
@@ -530,11 +540,20 @@ mod tests {
         let path = Path::new("world.toml");
         let mut m = model();
         m.bad_probability = 1.5;
-        let err = m.validate(path, "stereo.calibration_error").unwrap_err().to_string();
-        assert!(err.contains("world.toml") && err.contains("stereo.calibration_error.bad_probability"), "{err}");
+        let err = m
+            .validate(path, "stereo.calibration_error")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("world.toml") && err.contains("stereo.calibration_error.bad_probability"),
+            "{err}"
+        );
         let mut m = model();
         m.good_rotation_sigma_deg = -0.1;
-        let err = m.validate(path, "stereo.calibration_error").unwrap_err().to_string();
+        let err = m
+            .validate(path, "stereo.calibration_error")
+            .unwrap_err()
+            .to_string();
         assert!(err.contains("good_rotation_sigma_deg"), "{err}");
     }
 
