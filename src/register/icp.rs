@@ -471,7 +471,8 @@ where
     let needed = settings.min_correspondences;
     let mut transform = *initial;
     let mut distance = settings.max_correspondence_m.max(settings.final_correspondence_m);
-    let mut result = None;
+    let mut result: Option<IcpResult> = None;
+    let mut last_frame = (Vector3::zeros(), 1.0);
     for iteration in 1..=settings.max_iterations {
         let at_final = distance <= settings.final_correspondence_m;
         let exact = at_final || !settings.approximate_coarse;
@@ -542,6 +543,7 @@ where
         })?;
         transform = step.motion * transform;
         transform.rotation.renormalize();
+        last_frame = (step.centroid, step.length);
         let small = step.translation_m < settings.translation_tolerance_m
             && step.rotation_rad < settings.rotation_tolerance_rad;
         let converged = small && at_final;
@@ -560,11 +562,54 @@ where
         }
         distance = (distance * settings.correspondence_shrink).max(settings.final_correspondence_m);
     }
+    // Earlier, coarser iterations may have moved along a motion the final correspondences do
+    // not constrain: take that part back out, so that it really stays as `initial` had it.
+    if let Some(r) = result.as_mut()
+        && !r.unobservable.is_empty()
+    {
+        r.transform = without_motions(&r.transform, initial, &r.unobservable, last_frame);
+    }
     // max_iterations >= 1 is validated, so at least one iteration ran.
     result.ok_or(IcpError::InvalidSettings {
         field: "max_iterations",
         expected: "at least 1",
     })
+}
+
+/// `transform` with the components of its motion relative to `initial` along the `free`
+/// (orthonormal, normalised) directions removed, to first order: the relative motion about
+/// `centroid` is written as the 6-vector `(ω · length, t)`, projected, and rebuilt.
+fn without_motions(
+    transform: &Iso3,
+    initial: &Iso3,
+    free: &[Unobservable],
+    (centroid, length): (Vector3, f64),
+) -> Iso3 {
+    let relative = transform * initial.inverse();
+    let c = Point3::from(centroid);
+    let omega = relative.rotation.scaled_axis() * length;
+    let t = relative * c - c;
+    let mut delta = Vector6::new(omega.x, omega.y, omega.z, t.x, t.y, t.z);
+    for u in free {
+        let v = Vector6::new(
+            u.rotation.x,
+            u.rotation.y,
+            u.rotation.z,
+            u.translation.x,
+            u.translation.y,
+            u.translation.z,
+        );
+        delta -= v * v.dot(&delta);
+    }
+    let rotation = UnitQuat::from_scaled_axis(Vector3::new(delta[0], delta[1], delta[2]) / length);
+    let shift = Vector3::new(delta[3], delta[4], delta[5]);
+    let motion = Iso3::from_parts(
+        Translation3::from(c.coords + shift - rotation * c.coords),
+        rotation,
+    );
+    let mut out = motion * initial;
+    out.rotation.renormalize();
+    out
 }
 
 /// Sorted indices of `min(sample, n)` distinct source points drawn with a seeded RNG (all when
@@ -702,6 +747,10 @@ struct Step {
     conditioning: f64,
     /// The directions left out (only when constraining degenerate problems).
     unobservable: Vec<Unobservable>,
+    /// The pairs' centroid the step was solved about, target frame.
+    centroid: Vector3,
+    /// The pairs' RMS radius about it (the rotation scale), metres.
+    length: f64,
 }
 
 /// Solves the weighted, linearised point-to-plane problem about the pairs' centroid `c`:
@@ -798,6 +847,8 @@ fn solve_step(
         rotation_rad: omega.norm(),
         conditioning,
         unobservable,
+        centroid,
+        length,
     })
 }
 
