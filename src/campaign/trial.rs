@@ -212,6 +212,7 @@ impl<'a> TrialRunner<'a> {
                     &mut data,
                     spec.modality,
                     spec.seed,
+                    &self.models.world.draw_calibration_error(spec.calibration_seed),
                     &self.sensor,
                     stereo,
                     false,
@@ -427,6 +428,7 @@ impl<'a> TrialRunner<'a> {
         let mut record = TrialRecord::new(spec, grasp_points_outcome(found.map(|o| &o.grasp)))
             .with_plan_timings(&plan.timings_ms);
         record.sense_ms = Some(sensed.sense_ms);
+        record = record.with_sensing(&sensed.acquisition);
         let Some(object) = found else {
             return Ok(record.with_detail(&format!(
                 "{} segments, none at {}",
@@ -438,10 +440,10 @@ impl<'a> TrialRunner<'a> {
         // Table 2 judges what the point detection found: the object as this modality's cloud places
         // it (the stereo cloud carries the lab's calibration error, a property of the lab, not of
         // the grasp-point detection). The robot (Table 3) acts in the true world, uncorrected.
+        // The fused cloud lies in the laser's frame (the stereo part registered onto it), so `both`
+        // is judged there; the stereo cloud in its own calibrated frame.
         let frame = match spec.modality {
-            Modality::Stereo => {
-                self.models.world.stereo_calibrated_pose() * self.models.world.stereo_rig_pose().inverse()
-            }
+            Modality::Stereo => sensed.acquisition.cloud_frame_error,
             Modality::Laser | Modality::Both => Iso3::identity(),
         };
         let optimal = self.optimal_grasp(&compiled, target, &spec.object, &frame)?;
