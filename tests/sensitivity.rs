@@ -65,7 +65,7 @@ fn overrides_change_the_loaded_models() {
     assert_eq!(m.library.objects["Dextro"].optics.red_reflectance, 0.5);
     // Everything not overridden is as read.
     assert_eq!(m.world.stereo, base.world.stereo);
-    assert_eq!(m.gripper.palm_half, base.gripper.palm_half);
+    assert_eq!(m.gripper.tcp_to_palm_m, base.gripper.tcp_to_palm_m);
 }
 
 #[test]

@@ -22,7 +22,6 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 
 /// The column names of `trials.csv`, in order.
-
 pub const COLUMNS: [&str; 46] = [
     "trial",
     "kind",

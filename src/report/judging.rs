@@ -51,6 +51,32 @@ fn cell(v: Option<f64>, digits: usize) -> String {
     v.map(|x| format!("{x:.digits$}")).unwrap_or_else(|| "–".into())
 }
 
+/// `mm / ° (component)` of the trial's stereo calibration error, `–` when it has none.
+fn calibration_cell(r: &TrialRecord) -> String {
+    match (r.calibration_error_mm, r.calibration_error_deg) {
+        (Some(mm), Some(deg)) => {
+            let component = r
+                .calibration_component
+                .map(|c| match c {
+                    crate::world::CalibrationComponent::Good => " (good)",
+                    crate::world::CalibrationComponent::Bad => " (bad)",
+                })
+                .unwrap_or("");
+            format!("{mm:.1} mm / {deg:.2}°{component}")
+        }
+        _ => "–".into(),
+    }
+}
+
+/// `status: mm / °` of what ICP left of the calibration error (`both` trials), `–` otherwise.
+fn icp_cell(r: &TrialRecord) -> String {
+    match (r.icp_status, r.icp_residual_mm, r.icp_residual_deg) {
+        (Some(status), Some(mm), Some(deg)) => format!("{}: {mm:.1} mm / {deg:.2}°", status.as_str()),
+        (Some(status), _, _) => status.as_str().to_string(),
+        _ => "–".into(),
+    }
+}
+
 /// Appends the trial-by-trial list of `planner`'s grasp-points trials: the judge's distances
 /// (centre error, midpoint height and face offset from the optimal centre, axis error).
 pub fn trial_judgements_section(md: &mut String, records: &[TrialRecord], planner: &str) {
@@ -65,17 +91,19 @@ pub fn trial_judgements_section(md: &mut String, records: &[TrialRecord], planne
     let _ = writeln!(
         md,
         "Centre error: what is left of the midpoint's offset outside the free range; height and face: \
-         the midpoint's signed offset from the optimal centre (up; along the faces).\n"
+         the midpoint's signed offset from the optimal centre (up; along the faces). Calibration: the \
+         scene's drawn stereo calibration error (translation mm / rotation °, its component), and for \
+         `both` what ICP left of it.\n"
     );
     let _ = writeln!(
         md,
-        "| Trial | Scene | Object | Modality | Outcome | On the optimal grasp | Centre error [mm] | Height offset [mm] | Face offset [mm] | Axis error [°] |"
+        "| Trial | Scene | Object | Modality | Outcome | On the optimal grasp | Centre error [mm] | Height offset [mm] | Face offset [mm] | Axis error [°] | Calibration error | ICP left |"
     );
-    let _ = writeln!(md, "|---:|---|---|---|---|---|---:|---:|---:|---:|");
+    let _ = writeln!(md, "|---:|---|---|---|---|---|---:|---:|---:|---:|---|---|");
     for r in rows {
         let _ = writeln!(
             md,
-            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
             r.trial,
             r.scene,
             r.object,
@@ -85,7 +113,9 @@ pub fn trial_judgements_section(md: &mut String, records: &[TrialRecord], planne
             cell(r.centre_error_mm, 1),
             cell(r.height_offset_mm, 1),
             cell(r.face_offset_mm, 1),
-            cell(r.axis_error_deg, 1)
+            cell(r.axis_error_deg, 1),
+            calibration_cell(r),
+            icp_cell(r)
         );
     }
     let _ = writeln!(md);
