@@ -317,6 +317,28 @@ fn gripper_closes_on_boxes_and_stops_at_contact() {
     }
 }
 
+/// A calliper grasp and its mirror (the hand turned 180° about the approach axis, thumb and index
+/// swapped: the same grasp) both succeed, with and without the trial trying the flipped hand
+/// itself (the arm's wrist twin reaches the other).
+#[test]
+fn a_grasp_and_its_mirror_both_succeed() {
+    let gripper = GripperSpec::default_hand();
+    let model = box_scene(0.05, 0.2);
+    let planned = top_grasp(0.5, 0.05, 0.06);
+    let mut mirror = planned.clone();
+    mirror.tcp = planned.tcp * UnitQuat::from_axis_angle(&Vector3::z_axis(), std::f64::consts::PI);
+    std::mem::swap(&mut mirror.p1, &mut mirror.p2);
+    mirror.axis = -planned.axis;
+    for try_flipped in [true, false] {
+        let mut settings = short_hold();
+        settings.motion.try_flipped_hand = try_flipped;
+        for g in [&planned, &mirror] {
+            let r = execute_grasp(&model, g, "box", &gripper, &settings);
+            assert_eq!(r.outcome, Outcome::Success, "flipped tried: {try_flipped}: {}", r.detail);
+        }
+    }
+}
+
 /// The robot approaches with the opening the planner decided (fully open here), and a value the
 /// planner could not have decided (narrower than width + clearance) falls back to the narrowest.
 #[test]
