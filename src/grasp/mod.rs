@@ -1,7 +1,9 @@
 //! Grasp points (the paper's convex-hull method, Sec. 4), grasp pose (the rotation sweep, Sec. 5),
-//! the gripper model and its collision checks, the planners, and the plan they produce.
+//! the gripper model and its collision checks, the planners (built in, or external processes
+//! spoken to in JSON lines), and the plan they produce.
 
 pub mod collision;
+pub mod external;
 pub mod gripper;
 pub mod hull;
 pub mod plan;

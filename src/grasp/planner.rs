@@ -41,6 +41,10 @@ pub enum PlanError {
     /// The segmentation failed.
     #[error("segmentation: {0}")]
     Segment(#[from] SegmentError),
+    /// An external planner process failed (see [`crate::grasp::external`]): the reason and the
+    /// first lines of its stderr.
+    #[error("external planner: {0}")]
+    External(String),
 }
 
 /// A grasp planner: a cloud and a gripper in, a plan out.
@@ -175,7 +179,7 @@ fn record(p: &Plane) -> PlaneRecord {
 
 /// Puts the objects in a deterministic order — by distance of the centre to the cloud's viewpoint
 /// when known, else by x, then y, then z — and numbers them 0, 1, ….
-fn order_objects(mut objects: Vec<ObjectPlan>, viewpoint: Option<Point3>) -> Vec<ObjectPlan> {
+pub(crate) fn order_objects(mut objects: Vec<ObjectPlan>, viewpoint: Option<Point3>) -> Vec<ObjectPlan> {
     let key = |o: &ObjectPlan| match viewpoint {
         Some(v) => [(o.centre - v).norm(), o.centre.x, o.centre.y, o.centre.z],
         None => [o.centre.x, o.centre.y, o.centre.z, 0.0],
@@ -549,12 +553,6 @@ fn quat_wxyz(q: &nalgebra::UnitQuaternion<f64>) -> serde_json::Value {
     xyz(&[q.w, q.i, q.j, q.k])
 }
 
-/// The plan as `PLAN.json`: points and vectors as `[x, y, z]` arrays, poses as
-/// `{"position": [x, y, z], "quaternion_wxyz": [w, x, y, z], "rotation_matrix": [[row], ...]}`
-/// (nalgebra's own serde writes quaternions as `[x, y, z, w]`, which MuJoCo users misread), angles
-/// in degrees, lengths in metres. Keys: `objects[{id, n_points, centre, bbox, top_plane, hull,
-/// grasp{p1, p2, axis, tcp, roll_deg, width_m, approach_opening_m, approach, free_range_deg, centre_shift_m, feasible,
-/// reason}}]`, `table{normal, offset}` (or null), `timings_ms{filter, smooth, mesh, segmentation,
 /// The names of the planners shipped with graspsim (as used in campaign files and `graspsim plan`).
 pub const PLANNER_NAMES: [&str; 2] = ["paper", "centroid_axis"];
 
@@ -568,6 +566,12 @@ pub fn planner_by_name(name: &str, settings: PlannerSettings) -> Option<Box<dyn 
     }
 }
 
+/// The plan as `PLAN.json`: points and vectors as `[x, y, z]` arrays, poses as
+/// `{"position": [x, y, z], "quaternion_wxyz": [w, x, y, z], "rotation_matrix": [[row], ...]}`
+/// (nalgebra's own serde writes quaternions as `[x, y, z, w]`, which MuJoCo users misread), angles
+/// in degrees, lengths in metres. Keys: `objects[{id, n_points, centre, bbox, top_plane, hull,
+/// grasp{p1, p2, axis, tcp, roll_deg, width_m, approach_opening_m, approach, free_range_deg, centre_shift_m, feasible,
+/// reason}}]`, `table{normal, offset}` (or null), `timings_ms{filter, smooth, mesh, segmentation,
 /// grasp_points, grasp_angle, overall}`.
 pub fn plan_to_json(plan: &GraspPlan) -> serde_json::Value {
     use serde_json::json;
