@@ -133,29 +133,48 @@ fn frame_json(f: &graspsim::math::Iso3) -> serde_json::Value {
     })
 }
 
-/// `graspsim plan CLOUD [--gripper G] [--out PLAN.json] [--figure PLAN.png] [--planner P]`.
+/// `graspsim plan CLOUD [--gripper G] [--out PLAN.json] [--figure PLAN.png] [--planner P]`;
+/// `P` is a built-in planner's name or `exec:PROGRAM ARGS...`, an external planner run once
+/// through the protocol of `docs/planner-protocol.md` (each reply waited for `timeout_s`).
 pub fn plan(
     cloud_path: &Path,
     gripper_path: &Path,
     out: Option<&Path>,
     figure: Option<&Path>,
     planner: &str,
+    timeout_s: f64,
 ) -> Result<()> {
+    use graspsim::grasp::external::{ExternalPlanner, ExternalSpec, PlanContext, exec_command};
     use graspsim::grasp::planner::{PLANNER_NAMES, PlannerSettings, plan_to_json, planner_by_name};
     let gripper = graspsim::grasp::GripperSpec::load(gripper_path)?;
     let options = graspsim::io::ReadOptions {
         drop_non_finite: true,
     };
     let cloud = graspsim::io::read_cloud_with(cloud_path, &options)?;
-    let Some(planner) = planner_by_name(planner, PlannerSettings::default()) else {
-        anyhow::bail!(
-            "--planner: expected one of {}, found `{planner}`",
-            PLANNER_NAMES.join(", ")
-        );
+    let plan = if let Some(command) = exec_command(planner) {
+        let spec = ExternalSpec {
+            command,
+            timeout_s,
+            env: Default::default(),
+        };
+        if let Some((field, expected)) = spec.check() {
+            anyhow::bail!("--planner exec:...: {field}: {expected}");
+        }
+        let external = ExternalPlanner::new("exec", spec)?;
+        external
+            .plan_in(&cloud, &gripper, &PlanContext::default())
+            .with_context(|| format!("external planner `{}` on {}", &planner[5..], cloud_path.display()))?
+    } else {
+        let Some(planner) = planner_by_name(planner, PlannerSettings::default()) else {
+            anyhow::bail!(
+                "--planner: expected one of {} or exec:PROGRAM ARGS..., found `{planner}`",
+                PLANNER_NAMES.join(", ")
+            );
+        };
+        planner
+            .plan(&cloud, &gripper)
+            .with_context(|| format!("planning on {}", cloud_path.display()))?
     };
-    let plan = planner
-        .plan(&cloud, &gripper)
-        .with_context(|| format!("planning on {}", cloud_path.display()))?;
     let json = serde_json::to_string_pretty(&plan_to_json(&plan))?;
     match out {
         Some(path) => {
@@ -325,7 +344,11 @@ fn run_once(
     } else {
         threads
     };
-    let runner = std::sync::Arc::new(TrialRunner::new(models, &trials).with_judge(spec.judge.clone()));
+    let runner = std::sync::Arc::new(
+        TrialRunner::new(models, &trials)
+            .with_judge(spec.judge.clone())
+            .with_external_planners(spec.external_planners(campaign_path))?,
+    );
     let run_trial = {
         let runner = runner.clone();
         std::sync::Arc::new(move |t: &graspsim::campaign::TrialSpec| runner.run(t))

@@ -91,9 +91,15 @@ enum Command {
         /// Also draw the plan (PNG) like the paper's Fig. 6-8.
         #[arg(long)]
         figure: Option<PathBuf>,
-        /// Planner: paper (the paper's method) or centroid_axis (simple baseline).
-        #[arg(long, default_value = "paper")]
-        planner: String,
+        /// Planner: paper (the paper's method), centroid_axis (simple baseline), or
+        /// `exec:PROGRAM ARGS...` to run an external planner once through the JSON-lines protocol
+        /// (docs/planner-protocol.md), e.g. `--planner exec:python3 examples/planners/centroid.py`
+        /// (quote it when an argument starts with `-`).
+        #[arg(long, default_value = "paper", num_args = 1..)]
+        planner: Vec<String>,
+        /// Seconds an `exec:` planner may take to reply.
+        #[arg(long, default_value_t = graspsim::grasp::external::DEFAULT_TIMEOUT_S)]
+        planner_timeout_s: f64,
     },
     /// Map where the arm reaches: figures/reach.png and reach.json (per cell of the placement
     /// region, the fraction of approach directions the trial's planner plans collision-free), and
@@ -162,9 +168,17 @@ fn run(args: Args) -> Result<ExitCode> {
             out,
             figure,
             planner,
+            planner_timeout_s,
         } => {
             let gripper_path = gripper.unwrap_or_else(|| models_dir.join("gripper.toml"));
-            cli::plan(&cloud, &gripper_path, out.as_deref(), figure.as_deref(), &planner)?;
+            cli::plan(
+                &cloud,
+                &gripper_path,
+                out.as_deref(),
+                figure.as_deref(),
+                &planner.join(" "),
+                planner_timeout_s,
+            )?;
             Ok(ExitCode::SUCCESS)
         }
         Command::Campaign {

@@ -22,13 +22,23 @@
 //!
 //! [notes]           # optional: why the simulation differs from the paper, per object
 //! Yippi = "strongly curved surface"
+//!
+//! [planners.centroid_py]   # optional: an external planner (docs/planner-protocol.md), used by
+//! command = ["python3", "../examples/planners/centroid.py"]   # name in `planners = [...]`
+//! timeout_s = 30           # seconds per reply (default 30)
+//! env = { CENTROID_MIN_POINTS = "30" }   # extra environment (default none)
 //! ```
+//!
+//! A relative argument of an external planner's `command` that contains a `/` is resolved
+//! against the campaign file's folder (see [`CampaignSpec::external_planners`]).
 //!
 //! Every object of an explicit scene file is a target (one trial per object); a random scene has
 //! one target and `neighbours` other objects beside it.
 
 use crate::campaign::seed;
 use crate::error::{Error, Result, parse_toml, read_text};
+use crate::grasp::external::ExternalSpec;
+use crate::grasp::planner::PLANNER_NAMES;
 use crate::overrides::{Overrides, Target};
 use rand::SeedableRng;
 use rand::seq::SliceRandom;
@@ -74,7 +84,8 @@ impl std::fmt::Display for TrialKind {
 pub struct SectionSpec {
     /// Sensor modalities to run (default: `["both"]`).
     pub modalities: Vec<Modality>,
-    /// Planner names (default: `["paper"]`); the trial closure resolves them.
+    /// Planner names (default: `["paper"]`): built-in ones ([`PLANNER_NAMES`]) or those the
+    /// campaign's `[planners.NAME]` tables define.
     pub planners: Vec<String>,
     /// Repetitions of each (scene, object, modality, planner), each with its own sensing seed
     /// (default 1).
@@ -218,6 +229,9 @@ pub struct CampaignSpec {
     /// Parameters to rerun the campaign with at a low and a high value, if any.
     #[serde(default)]
     pub sensitivity: Option<SensitivitySpec>,
+    /// External planners by name (`[planners.NAME]`), usable in the sections' `planners`.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub planners: BTreeMap<String, ExternalSpec>,
 }
 
 impl CampaignSpec {
@@ -243,9 +257,20 @@ impl CampaignSpec {
         overrides.load(path, |t| *t == Target::Campaign, CampaignSpec::validate)
     }
 
+    /// The external planners with their commands resolved against the folder of `spec_path`
+    /// (the campaign file).
+    pub fn external_planners(&self, spec_path: &Path) -> BTreeMap<String, ExternalSpec> {
+        let base = spec_path.parent().unwrap_or_else(|| Path::new(""));
+        self.planners
+            .iter()
+            .map(|(name, spec)| (name.clone(), spec.resolved_against(base)))
+            .collect()
+    }
+
     /// Checks what serde cannot: a non-empty name, at least one section with modalities,
-    /// planners and repetitions, at least one scene source, no duplicate entries, and a random
-    /// section whose neighbours can be drawn.
+    /// planners and repetitions, at least one scene source, no duplicate entries, every planner
+    /// built in or defined under `[planners]` (and none defined twice), and a random section
+    /// whose neighbours can be drawn.
     ///
     /// # Errors
     /// [`Error::Invalid`] naming `path` and the offending field.
@@ -297,8 +322,41 @@ impl CampaignSpec {
                     format!("`{p}` listed twice"),
                 ));
             }
+            if let Some(p) = section
+                .planners
+                .iter()
+                .find(|p| !PLANNER_NAMES.contains(&p.as_str()) && !self.planners.contains_key(*p))
+            {
+                return Err(Error::invalid(
+                    path,
+                    format!("{field}.planners"),
+                    format!(
+                        "a built-in planner ({}) or one defined as [planners.{p}], found `{p}`",
+                        PLANNER_NAMES.join(", ")
+                    ),
+                ));
+            }
             if section.repetitions == 0 {
                 return Err(Error::invalid(path, format!("{field}.repetitions"), "at least 1"));
+            }
+        }
+        for (name, external) in &self.planners {
+            if PLANNER_NAMES.contains(&name.as_str()) {
+                return Err(Error::invalid(
+                    path,
+                    format!("planners.{name}"),
+                    "a name other than a built-in planner's",
+                ));
+            }
+            if name.trim().is_empty() || name.contains([',', '"', '\n']) {
+                return Err(Error::invalid(
+                    path,
+                    format!("planners.{name}"),
+                    "a planner name without commas, quotes or line breaks",
+                ));
+            }
+            if let Some((field, expected)) = external.check() {
+                return Err(Error::invalid(path, format!("planners.{name}.{field}"), expected));
             }
         }
         if !(self.judge.range_scale.is_finite() && self.judge.range_scale > 0.0) {
@@ -637,7 +695,7 @@ mod tests {
     #[test]
     fn partial_sections_take_defaults() {
         let spec =
-            parse("name = \"x\"\nseed = 1\nscenes = [\"a.toml\"]\n[robot]\nplanners = [\"p\"]\n").unwrap();
+            parse("name = \"x\"\nseed = 1\nscenes = [\"a.toml\"]\n[robot]\nplanners = [\"centroid_axis\"]\n").unwrap();
         let robot = spec.robot.unwrap();
         assert_eq!(robot.modalities, vec![Modality::Both]);
         assert_eq!(robot.repetitions, 1);
@@ -737,6 +795,40 @@ mod tests {
             let err = parse(&text).unwrap_err().to_string();
             assert!(err.contains(&format!("`{field}`")), "{text:?}: {err}");
         }
+    }
+
+    #[test]
+    fn external_planners_are_declared_checked_and_resolved() {
+        let head = "name = \"x\"\nseed = 1\nscenes = [\"a\"]\n[points]\nplanners = [\"paper\", \"py\"]\n";
+        let spec = parse(&format!(
+            "{head}[planners.py]\ncommand = [\"python3\", \"planners/p.py\"]\nenv = {{ MODE = \"fast\" }}\n"
+        ))
+        .unwrap();
+        let py = &spec.planners["py"];
+        assert_eq!(py.timeout_s, crate::grasp::external::DEFAULT_TIMEOUT_S);
+        assert_eq!(py.env["MODE"], "fast");
+        let resolved = spec.external_planners(Path::new("/camp/c.toml"));
+        assert_eq!(resolved["py"].command, vec!["python3", "/camp/planners/p.py"]);
+        let cases = [
+            (head.to_string(), "points.planners"),
+            (format!("{head}[planners.py]\ncommand = []\n"), "planners.py.command"),
+            (
+                format!("{head}[planners.py]\ncommand = [\"x\"]\ntimeout_s = -1\n"),
+                "planners.py.timeout_s",
+            ),
+            (
+                format!("{head}[planners.py]\ncommand = [\"x\"]\n[planners.paper]\ncommand = [\"x\"]\n"),
+                "planners.paper",
+            ),
+        ];
+        for (text, field) in cases {
+            let err = parse(&text).unwrap_err().to_string();
+            assert!(err.contains(&format!("`{field}`")), "{text:?}: {err}");
+        }
+        let err = parse(&format!("{head}[planners.py]\ncomand = [\"x\"]\n"))
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("comand"), "{err}");
     }
 
     #[test]

@@ -13,7 +13,8 @@ use crate::campaign::spec::{JudgeSpec, SceneRef, TrialKind, TrialSpec};
 use crate::cloud::PointCloud;
 use crate::exec::Outcome;
 use crate::exec::trial::{TrialSettings, execute_grasp};
-use crate::grasp::plan::{GraspPlan, ObjectPlan};
+use crate::grasp::external::{ExternalPlanner, ExternalSpec, PlanContext};
+use crate::grasp::plan::{GraspPlan, ObjectPlan, PlaneRecord};
 use crate::grasp::planner::{GraspPlanner, PLANNER_NAMES, PlannerSettings, planner_by_name};
 use crate::math::{Iso3, Point3, Vector3};
 use crate::segment::TableModel;
@@ -58,6 +59,14 @@ pub struct Sensed {
 
 type Shared<T> = OnceLock<Result<Arc<T>, String>>;
 
+/// Why a trial has no plan: the harness failed (a bug, `crashed`), or an external planner did
+/// (`planner_error`).
+#[derive(Debug, Clone, PartialEq, Eq)]
+enum PlanFailure {
+    Harness(String),
+    Planner(String),
+}
+
 thread_local! {
     /// One stereo pipeline per worker thread (its buffers are reused between frames).
     static STEREO: RefCell<Option<StereoPipeline>> = const { RefCell::new(None) };
@@ -70,8 +79,9 @@ pub struct TrialRunner<'a> {
     exec: TrialSettings,
     scenes: BTreeMap<String, Shared<CompiledScene>>,
     sensed: BTreeMap<(String, Modality, u32), Shared<Sensed>>,
-    plans: BTreeMap<(String, Modality, u32, String), Shared<GraspPlan>>,
+    plans: BTreeMap<(String, Modality, u32, String), OnceLock<Result<Arc<GraspPlan>, PlanFailure>>>,
     judge: JudgeSpec,
+    external: BTreeMap<String, ExternalPlanner>,
 }
 
 impl<'a> TrialRunner<'a> {
@@ -97,7 +107,25 @@ impl<'a> TrialRunner<'a> {
             sensed,
             plans,
             judge: JudgeSpec::default(),
+            external: BTreeMap::new(),
         }
+    }
+
+    /// The same runner with the campaign's external planners (by name, commands resolved, see
+    /// [`crate::campaign::CampaignSpec::external_planners`]); each keeps a pool of processes, one
+    /// per thread that plans at the same time, stopped when the runner drops.
+    ///
+    /// # Errors
+    /// A spec that fails its check, or no temporary folder for the cloud files.
+    pub fn with_external_planners(
+        mut self,
+        planners: BTreeMap<String, ExternalSpec>,
+    ) -> Result<Self, crate::grasp::planner::PlanError> {
+        for (name, spec) in planners {
+            let planner = ExternalPlanner::new(&name, spec)?;
+            self.external.insert(name, planner);
+        }
+        Ok(self)
     }
 
     /// The same runner judging with the campaign's `[judge]` section: every object's judge range
@@ -228,28 +256,51 @@ impl<'a> TrialRunner<'a> {
         .clone()
     }
 
-    fn plan(&self, spec: &TrialSpec, sensed: &Sensed) -> Result<Arc<GraspPlan>, String> {
+    fn plan(&self, spec: &TrialSpec, sensed: &Sensed) -> Result<Arc<GraspPlan>, PlanFailure> {
         let key = (
             spec.scene_name.clone(),
             spec.modality,
             spec.repetition,
             spec.planner.clone(),
         );
-        let cell = self.plans.get(&key).ok_or("trial not known to this runner")?;
+        let cell = self
+            .plans
+            .get(&key)
+            .ok_or_else(|| PlanFailure::Harness("trial not known to this runner".into()))?;
         cell.get_or_init(|| {
+            if let Some(external) = self.external.get(&spec.planner) {
+                // What the built-in planners are told: the laser's table is known (z = 0).
+                let context = PlanContext {
+                    table: (spec.modality == Modality::Laser).then_some(PlaneRecord {
+                        normal: Vector3::z(),
+                        offset: 0.0,
+                    }),
+                };
+                return external
+                    .plan_in(&sensed.cloud, &self.models.gripper, &context)
+                    .map(Arc::new)
+                    .map_err(|e| PlanFailure::Planner(e.to_string()));
+            }
             let planner = planner_for(&spec.planner, spec.modality).ok_or_else(|| {
-                format!(
+                PlanFailure::Harness(format!(
                     "unknown planner `{}` (known: {})",
                     spec.planner,
                     PLANNER_NAMES.join(", ")
-                )
+                ))
             })?;
             planner
                 .plan(&sensed.cloud, &self.models.gripper)
                 .map(Arc::new)
-                .map_err(|e| e.to_string())
+                .map_err(|e| PlanFailure::Harness(e.to_string()))
         })
         .clone()
+    }
+
+    /// The plan of a trial, any failure as a message (for the figures).
+    fn plan_or_message(&self, spec: &TrialSpec, sensed: &Sensed) -> Result<Arc<GraspPlan>, String> {
+        self.plan(spec, sensed).map_err(|e| match e {
+            PlanFailure::Harness(m) | PlanFailure::Planner(m) => m,
+        })
     }
 
     /// Senses and plans everything `trials` need, in parallel over distinct scenes, modalities and
@@ -320,7 +371,7 @@ impl<'a> TrialRunner<'a> {
     ) -> Result<TrialFigures, String> {
         let compiled = self.scene(spec)?;
         let sensed = self.sensed(spec, &compiled)?;
-        let plan = self.plan(spec, &sensed)?;
+        let plan = self.plan_or_message(spec, &sensed)?;
         std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
         let mut figures = TrialFigures::default();
         let plan_path = dir.join(format!("{stem}_plan.png"));
@@ -419,7 +470,15 @@ impl<'a> TrialRunner<'a> {
     fn try_run(&self, spec: &TrialSpec) -> Result<TrialRecord, String> {
         let compiled = self.scene(spec)?;
         let sensed = self.sensed(spec, &compiled)?;
-        let plan = self.plan(spec, &sensed)?;
+        let plan = match self.plan(spec, &sensed) {
+            Ok(plan) => plan,
+            Err(PlanFailure::Harness(message)) => return Err(message),
+            Err(PlanFailure::Planner(message)) => {
+                let mut record = TrialRecord::new(spec, Outcome::PlannerError).with_sensing(&sensed.acquisition);
+                record.sense_ms = Some(sensed.sense_ms);
+                return Ok(record.with_detail(&message));
+            }
+        };
         let target = compiled
             .scene
             .object(&spec.object)

@@ -30,6 +30,9 @@ pub enum Outcome {
     SimUnstable,
     /// The trial ran past its wall-clock or simulated-time limit.
     TimeLimit,
+    /// An external planner failed (exit, timeout, malformed or out-of-range reply, wrong protocol
+    /// version); the reason and its first stderr lines are in the trial's `detail`.
+    PlannerError,
     /// The harness itself failed inside the trial (a panic, a broken model): a bug to report,
     /// kept as an outcome so that the campaign goes on.
     Crashed,
@@ -37,7 +40,7 @@ pub enum Outcome {
 
 impl Outcome {
     /// Every outcome, in report order.
-    pub const ALL: [Outcome; 13] = [
+    pub const ALL: [Outcome; 14] = [
         Outcome::Success,
         Outcome::NoObjectFound,
         Outcome::NoFeasibleGrasp,
@@ -50,6 +53,7 @@ impl Outcome {
         Outcome::DroppedWhileHolding,
         Outcome::SimUnstable,
         Outcome::TimeLimit,
+        Outcome::PlannerError,
         Outcome::Crashed,
     ];
 
@@ -68,6 +72,7 @@ impl Outcome {
             Outcome::DroppedWhileHolding => "dropped_while_holding",
             Outcome::SimUnstable => "sim_unstable",
             Outcome::TimeLimit => "time_limit",
+            Outcome::PlannerError => "planner_error",
             Outcome::Crashed => "crashed",
         }
     }

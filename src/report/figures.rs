@@ -76,6 +76,7 @@ fn outcome_colour(o: Outcome) -> RGBColor {
         Outcome::DroppedWhileHolding => RGBColor(158, 218, 229),
         Outcome::SimUnstable => RGBColor(140, 86, 75),
         Outcome::TimeLimit => RGBColor(227, 119, 194),
+        Outcome::PlannerError => RGBColor(255, 187, 120),
         Outcome::Crashed => RGBColor(0, 0, 0),
     }
 }
