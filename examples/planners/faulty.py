@@ -25,6 +25,8 @@ import time
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import centroid  # noqa: E402  (the example beside this file)
 
+centroid.log = lambda *args: None  # so that stderr holds only this script's own lines
+
 MODES = ("exit", "hang", "garbage", "nan", "version", "range", "error", "ok")
 
 

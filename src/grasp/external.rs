@@ -523,9 +523,14 @@ fn parse_reply(
     gripper: &GripperSpec,
     context: &PlanContext,
 ) -> Result<Vec<ObjectPlan>, String> {
-    let shown: String = line.chars().take(120).collect();
+    let shown: String = line.chars().take(60).collect();
     let value: serde_json::Value = serde_json::from_str(line).map_err(|e| {
-        format!("malformed JSON reply ({e}; NaN and Infinity are not JSON numbers): {shown:?}")
+        let hint = if line.contains("NaN") || line.contains("Infinity") {
+            "; NaN and Infinity are not JSON numbers"
+        } else {
+            ""
+        };
+        format!("malformed JSON reply ({e}{hint}): {shown:?}")
     })?;
     match value.get("protocol") {
         Some(p) if p.as_u64() == Some(PROTOCOL_VERSION) => {}
