@@ -94,7 +94,7 @@ fn every_failure_mode_is_an_error_and_the_next_request_is_answered() {
     let cloud = box_on_table();
     let cases = [
         ("exit", "closed its stdout"),
-        ("hang", "no reply within 1 s"),
+        ("hang", "no reply within 3 s"),
         ("garbage", "malformed JSON"),
         ("nan", "NaN"),
         ("version", "protocol 2"),
@@ -104,7 +104,8 @@ fn every_failure_mode_is_an_error_and_the_next_request_is_answered() {
     for (mode, reason) in cases {
         // Each process answers its first request and fails the second; a fresh process answers
         // the third.
-        let planner = faulty(mode, 1, 1.0);
+        // Short enough for the hang, long enough for Python's start on a busy machine.
+        let planner = faulty(mode, 1, if mode == "hang" { 3.0 } else { 30.0 });
         assert_eq!(planner.plan_in(&cloud, &g, &table()).unwrap().objects.len(), 1, "{mode}");
         let e = planner.plan_in(&cloud, &g, &table()).unwrap_err();
         assert!(e.reason.contains(reason), "{mode}: {e}");
@@ -164,7 +165,8 @@ fn campaign_with_python_and_faulty_planners_beside_paper() {
     );
     for mode in ["exit", "hang", "garbage", "nan", "version"] {
         spec += &format!(
-            "[planners.{mode}]\ncommand = [\"python3\", \"{faulty_py}\"]\ntimeout_s = 1\nenv = {{ FAULTY_MODE = \"{mode}\" }}\n"
+            "[planners.{mode}]\ncommand = [\"python3\", \"{faulty_py}\"]\ntimeout_s = {}\nenv = {{ FAULTY_MODE = \"{mode}\" }}\n",
+            if mode == "hang" { 3 } else { 30 }
         );
     }
     // The relative command resolves against the campaign file's folder.
@@ -184,7 +186,7 @@ fn campaign_with_python_and_faulty_planners_beside_paper() {
         match planner {
             "exit" | "hang" | "garbage" | "nan" | "version" => {
                 assert_eq!(r["outcome"], "planner_error", "{r:?}");
-                assert!(r["detail"].contains("failing request"), "stderr in detail: {r:?}");
+                assert!(r["detail"].contains("stderr: faulty.py: failing"), "stderr in detail: {r:?}");
             }
             "centroid_py" => {
                 assert_ne!(r["outcome"], "planner_error", "{r:?}");
@@ -229,10 +231,48 @@ fn plan_command_runs_an_exec_planner_and_reports_its_failure() {
     // The unquoted form: the planner's words as separate arguments.
     let faulty_py = example("faulty.py");
     let o = graspsim(
-        &["plan", "c.pcd", "--planner-timeout-s", "1", "--planner", "exec:python3", &faulty_py, "hang"],
+        &["plan", "c.pcd", "--planner-timeout-s", "3", "--planner", "exec:python3", &faulty_py, "hang"],
         d,
     );
     assert_eq!(o.status.code(), Some(2));
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(err.contains("no reply within 1 s") && err.contains("failing request 1"), "{err}");
+    assert!(err.contains("no reply within 3 s") && err.contains("failing request 1"), "{err}");
+}
+
+#[test]
+fn schema_names_every_key_graspsim_sends() {
+    let schema: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(root().join("docs/planner-protocol.schema.json")).unwrap(),
+    )
+    .unwrap();
+    let keys = |v: &serde_json::Value| -> Vec<String> {
+        let mut k: Vec<String> = v.as_object().unwrap().keys().cloned().collect();
+        k.sort();
+        k
+    };
+    let required = |v: &serde_json::Value| -> Vec<String> {
+        let mut k: Vec<String> =
+            v["required"].as_array().unwrap().iter().map(|s| s.as_str().unwrap().to_string()).collect();
+        k.sort();
+        k
+    };
+    let request = graspsim::grasp::external::request_json(
+        1,
+        Path::new("/tmp/c.pcd"),
+        Some(Point3::new(0.0, -0.5, 0.5)),
+        None,
+        &GripperSpec::default_hand(),
+    );
+    let def = &schema["$defs"]["request"];
+    assert_eq!(keys(&request), required(def));
+    assert_eq!(keys(&def["properties"]), required(def));
+    let gripper = &def["properties"]["gripper"];
+    assert_eq!(keys(&request["gripper"]), required(gripper));
+    for shape in request["gripper"]["shapes_open"].as_array().unwrap() {
+        for k in keys(shape) {
+            assert!(gripper["properties"]["shapes_open"]["items"]["properties"][&k].is_object(), "{k}");
+        }
+    }
+    let object = &schema["$defs"]["object"]["properties"];
+    assert_eq!(keys(object), ["approach", "centre", "p1", "p2", "roll_deg", "score"]);
 }

@@ -40,9 +40,11 @@ def main():
     for line in sys.stdin:
         request = json.loads(line)
         rid = request.get("id")
-        reply = {"protocol": 1, "id": rid, "objects": centroid.plan(request)}
-        if answered >= good and mode != "ok":
+        failing = answered >= good and mode != "ok"
+        if failing:
             print(f"faulty.py: failing request {rid} on purpose ({mode})", file=sys.stderr, flush=True)
+        reply = {"protocol": 1, "id": rid, "objects": centroid.plan(request)}
+        if failing:
             if mode == "exit":
                 sys.exit(3)
             if mode == "hang":

@@ -530,7 +530,9 @@ fn parse_reply(
         } else {
             ""
         };
-        format!("malformed JSON reply ({e}{hint}): {shown:?}")
+        // The text around the column serde_json stopped at (the whole line may be long).
+        let near: String = line.chars().skip(e.column().saturating_sub(8)).take(24).collect();
+        format!("malformed JSON reply ({e}{hint}) near `{near}`")
     })?;
     match value.get("protocol") {
         Some(p) if p.as_u64() == Some(PROTOCOL_VERSION) => {}
