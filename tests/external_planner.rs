@@ -33,7 +33,11 @@ fn box_on_table() -> PointCloud {
     }
     for i in 0..=8 {
         for j in 0..=12 {
-            pts.push(Point3::new(0.03 + i as f64 * 0.005, -0.03 + j as f64 * 0.005, 0.08));
+            pts.push(Point3::new(
+                0.03 + i as f64 * 0.005,
+                -0.03 + j as f64 * 0.005,
+                0.08,
+            ));
         }
         for k in 1..16 {
             pts.push(Point3::new(0.03 + i as f64 * 0.005, -0.03, k as f64 * 0.005));
@@ -79,7 +83,11 @@ fn centroid_example_grasps_the_box_across_its_narrow_side() {
         let grasp = &o.grasp;
         assert!((grasp.width_m - 0.04).abs() < 1e-6, "{}", grasp.width_m);
         assert!(grasp.axis.x.abs() > 0.999, "{:?}", grasp.axis);
-        assert!((o.centre - Point3::new(0.05, 0.0, 0.04)).norm() < 0.006, "{:?}", o.centre);
+        assert!(
+            (o.centre - Point3::new(0.05, 0.0, 0.04)).norm() < 0.006,
+            "{:?}",
+            o.centre
+        );
         assert!((grasp.approach - Vector3::new(0.0, 0.0, -1.0)).norm() < 1e-9);
         assert!(grasp.feasible);
         let clearance = (grasp.width_m + g.approach_clearance_m).min(g.max_opening_m);
@@ -106,15 +114,25 @@ fn every_failure_mode_is_an_error_and_the_next_request_is_answered() {
         // the third.
         // Short enough for the hang, long enough for Python's start on a busy machine.
         let planner = faulty(mode, 1, if mode == "hang" { 3.0 } else { 30.0 });
-        assert_eq!(planner.plan_in(&cloud, &g, &table()).unwrap().objects.len(), 1, "{mode}");
+        assert_eq!(
+            planner.plan_in(&cloud, &g, &table()).unwrap().objects.len(),
+            1,
+            "{mode}"
+        );
         let e = planner.plan_in(&cloud, &g, &table()).unwrap_err();
         assert!(e.reason.contains(reason), "{mode}: {e}");
         assert!(
-            e.stderr.iter().any(|l| l.contains("failing request 2 on purpose")),
+            e.stderr
+                .iter()
+                .any(|l| l.contains("failing request 2 on purpose")),
             "{mode}: the planner's stderr is kept: {e}"
         );
         let again = planner.plan_in(&cloud, &g, &table());
-        assert_eq!(again.unwrap().objects.len(), 1, "{mode}: restarted after the failure");
+        assert_eq!(
+            again.unwrap().objects.len(),
+            1,
+            "{mode}: restarted after the failure"
+        );
     }
 }
 
@@ -123,7 +141,11 @@ fn a_missing_program_is_an_error_not_a_panic() {
     let spec = ExternalSpec::new(vec!["/nonexistent/planner".into()]);
     let planner = ExternalPlanner::new("x", spec).unwrap();
     let e = planner
-        .plan_in(&box_on_table(), &GripperSpec::default_hand(), &PlanContext::default())
+        .plan_in(
+            &box_on_table(),
+            &GripperSpec::default_hand(),
+            &PlanContext::default(),
+        )
         .unwrap_err();
     assert!(e.reason.contains("could not start"), "{e}");
 }
@@ -174,19 +196,30 @@ fn campaign_with_python_and_faulty_planners_beside_paper() {
     std::fs::copy(example("centroid.py"), d.join("planners/centroid.py")).unwrap();
     std::fs::write(d.join("ext.toml"), spec).unwrap();
     let o = graspsim(
-        &["campaign", "--campaign", "ext.toml", "--out", "res", "--threads", "2"],
+        &[
+            "campaign",
+            "--campaign",
+            "ext.toml",
+            "--out",
+            "res",
+            "--threads",
+            "2",
+        ],
         d,
     );
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let rows = csv_rows(&d.join("res/trials.csv"));
     // Two objects × seven planners (points) + two objects × centroid_py (robot): no trial lost.
     assert_eq!(rows.len(), 2 * 7 + 2);
-    for r in &rows {
+    for r in rows.iter() {
         let planner = r["planner"].as_str();
         match planner {
             "exit" | "hang" | "garbage" | "nan" | "version" => {
                 assert_eq!(r["outcome"], "planner_error", "{r:?}");
-                assert!(r["detail"].contains("stderr: faulty.py: failing"), "stderr in detail: {r:?}");
+                assert!(
+                    r["detail"].contains("stderr: faulty.py: failing"),
+                    "stderr in detail: {r:?}"
+                );
             }
             "centroid_py" => {
                 assert_ne!(r["outcome"], "planner_error", "{r:?}");
@@ -196,25 +229,62 @@ fn campaign_with_python_and_faulty_planners_beside_paper() {
                     assert_eq!(r["outcome"], "success", "both objects found and grasped: {r:?}");
                 }
             }
-            "paper" => assert!(!["planner_error", "crashed"].contains(&r["outcome"].as_str()), "{r:?}"),
+            "paper" => assert!(
+                !["planner_error", "crashed"].contains(&r["outcome"].as_str()),
+                "{r:?}"
+            ),
             other => panic!("unexpected planner {other}"),
         }
     }
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(d.join("res/summary.json")).unwrap()).unwrap();
-    assert!(summary["planners"]["centroid_py"].is_object(), "{}", summary["planners"]);
+    assert!(
+        summary["planners"]["centroid_py"].is_object(),
+        "{}",
+        summary["planners"]
+    );
     assert_eq!(
         summary["outcomes"]["grasp_points"]["exit"]["planner_error"], 2,
         "{}",
         summary["outcomes"]
     );
     let report = std::fs::read_to_string(d.join("res/report.md")).unwrap();
-    let comparison = &report[report.find("## Planner comparison").expect("a planner comparison")..];
+    let comparison = &report[report
+        .find("## Planner comparison")
+        .expect("a planner comparison")..];
     assert!(comparison.contains("centroid_py") && comparison.contains("paper"));
+    // One thread gives the same rows (timing columns aside): the Python planner is deterministic
+    // and every failure is the same failure.
+    let o = graspsim(
+        &[
+            "campaign",
+            "--campaign",
+            "ext.toml",
+            "--out",
+            "res1",
+            "--threads",
+            "1",
+        ],
+        d,
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let strip = |rows: Vec<BTreeMap<String, String>>| -> Vec<BTreeMap<String, String>> {
+        rows.into_iter()
+            .map(|r| {
+                r.into_iter()
+                    .filter(|(k, _)| !graspsim::campaign::record::is_timing_column(k))
+                    .collect()
+            })
+            .collect()
+    };
+    assert_eq!(strip(csv_rows(&d.join("res1/trials.csv"))), strip(rows));
     // No cloud file is left behind in the user's folders.
-    let mut left: Vec<_> = std::fs::read_dir(d).unwrap().map(|e| e.unwrap().file_name()).collect();
+    let mut left: Vec<_> = std::fs::read_dir(d)
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
     left.sort();
-    assert_eq!(left, ["ext.toml", "planners", "res"]);
+    assert_eq!(left, ["ext.toml", "planners", "res", "res1"]);
 }
 
 #[test]
@@ -231,12 +301,24 @@ fn plan_command_runs_an_exec_planner_and_reports_its_failure() {
     // The unquoted form: the planner's words as separate arguments.
     let faulty_py = example("faulty.py");
     let o = graspsim(
-        &["plan", "c.pcd", "--planner-timeout-s", "3", "--planner", "exec:python3", &faulty_py, "hang"],
+        &[
+            "plan",
+            "c.pcd",
+            "--planner-timeout-s",
+            "3",
+            "--planner",
+            "exec:python3",
+            &faulty_py,
+            "hang",
+        ],
         d,
     );
     assert_eq!(o.status.code(), Some(2));
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(err.contains("no reply within 3 s") && err.contains("failing request 1"), "{err}");
+    assert!(
+        err.contains("no reply within 3 s") && err.contains("failing request 1"),
+        "{err}"
+    );
 }
 
 #[test]
@@ -251,8 +333,12 @@ fn schema_names_every_key_graspsim_sends() {
         k
     };
     let required = |v: &serde_json::Value| -> Vec<String> {
-        let mut k: Vec<String> =
-            v["required"].as_array().unwrap().iter().map(|s| s.as_str().unwrap().to_string()).collect();
+        let mut k: Vec<String> = v["required"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|s| s.as_str().unwrap().to_string())
+            .collect();
         k.sort();
         k
     };
@@ -270,9 +356,15 @@ fn schema_names_every_key_graspsim_sends() {
     assert_eq!(keys(&request["gripper"]), required(gripper));
     for shape in request["gripper"]["shapes_open"].as_array().unwrap() {
         for k in keys(shape) {
-            assert!(gripper["properties"]["shapes_open"]["items"]["properties"][&k].is_object(), "{k}");
+            assert!(
+                gripper["properties"]["shapes_open"]["items"]["properties"][&k].is_object(),
+                "{k}"
+            );
         }
     }
     let object = &schema["$defs"]["object"]["properties"];
-    assert_eq!(keys(object), ["approach", "centre", "p1", "p2", "roll_deg", "score"]);
+    assert_eq!(
+        keys(object),
+        ["approach", "centre", "p1", "p2", "roll_deg", "score"]
+    );
 }

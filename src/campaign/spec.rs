@@ -695,7 +695,8 @@ mod tests {
     #[test]
     fn partial_sections_take_defaults() {
         let spec =
-            parse("name = \"x\"\nseed = 1\nscenes = [\"a.toml\"]\n[robot]\nplanners = [\"centroid_axis\"]\n").unwrap();
+            parse("name = \"x\"\nseed = 1\nscenes = [\"a.toml\"]\n[robot]\nplanners = [\"centroid_axis\"]\n")
+                .unwrap();
         let robot = spec.robot.unwrap();
         assert_eq!(robot.modalities, vec![Modality::Both]);
         assert_eq!(robot.repetitions, 1);
@@ -811,7 +812,10 @@ mod tests {
         assert_eq!(resolved["py"].command, vec!["python3", "/camp/planners/p.py"]);
         let cases = [
             (head.to_string(), "points.planners"),
-            (format!("{head}[planners.py]\ncommand = []\n"), "planners.py.command"),
+            (
+                format!("{head}[planners.py]\ncommand = []\n"),
+                "planners.py.command",
+            ),
             (
                 format!("{head}[planners.py]\ncommand = [\"x\"]\ntimeout_s = -1\n"),
                 "planners.py.timeout_s",

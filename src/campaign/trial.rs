@@ -59,6 +59,9 @@ pub struct Sensed {
 
 type Shared<T> = OnceLock<Result<Arc<T>, String>>;
 
+/// A plan's identity: scene, modality, repetition, planner.
+type PlanKey = (String, Modality, u32, String);
+
 /// Why a trial has no plan: the harness failed (a bug, `crashed`), or an external planner did
 /// (`planner_error`).
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -79,7 +82,7 @@ pub struct TrialRunner<'a> {
     exec: TrialSettings,
     scenes: BTreeMap<String, Shared<CompiledScene>>,
     sensed: BTreeMap<(String, Modality, u32), Shared<Sensed>>,
-    plans: BTreeMap<(String, Modality, u32, String), OnceLock<Result<Arc<GraspPlan>, PlanFailure>>>,
+    plans: BTreeMap<PlanKey, OnceLock<Result<Arc<GraspPlan>, PlanFailure>>>,
     judge: JudgeSpec,
     external: BTreeMap<String, ExternalPlanner>,
 }
@@ -474,7 +477,8 @@ impl<'a> TrialRunner<'a> {
             Ok(plan) => plan,
             Err(PlanFailure::Harness(message)) => return Err(message),
             Err(PlanFailure::Planner(message)) => {
-                let mut record = TrialRecord::new(spec, Outcome::PlannerError).with_sensing(&sensed.acquisition);
+                let mut record =
+                    TrialRecord::new(spec, Outcome::PlannerError).with_sensing(&sensed.acquisition);
                 record.sense_ms = Some(sensed.sense_ms);
                 return Ok(record.with_detail(&message));
             }

@@ -16,7 +16,9 @@
 
 use crate::cloud::PointCloud;
 use crate::grasp::gripper::{GripperSpec, HandPart, HandShape};
-use crate::grasp::plan::{BoundingBox, Grasp, GraspPlan, InfeasibleReason, ObjectPlan, PlaneRecord, StageTimings};
+use crate::grasp::plan::{
+    BoundingBox, Grasp, GraspPlan, InfeasibleReason, ObjectPlan, PlaneRecord, StageTimings,
+};
 use crate::grasp::planner::{GraspPlanner, PlanError, order_objects};
 use crate::grasp::pose::AxisFrame;
 use crate::math::{Iso3, Point3, Vector3};
@@ -89,7 +91,10 @@ impl ExternalSpec {
     /// What is wrong with the spec, as (field, expected), if anything.
     pub fn check(&self) -> Option<(&'static str, String)> {
         if self.command.is_empty() || self.command[0].trim().is_empty() {
-            return Some(("command", "a program and its arguments, e.g. [\"python3\", \"planner.py\"]".into()));
+            return Some((
+                "command",
+                "a program and its arguments, e.g. [\"python3\", \"planner.py\"]".into(),
+            ));
         }
         if !(self.timeout_s.is_finite() && self.timeout_s > 0.0) {
             return Some((
@@ -229,7 +234,11 @@ impl Worker {
     }
 
     fn clear_stderr(&self) {
-        self.stderr.lock().unwrap_or_else(|p| p.into_inner()).lines.clear();
+        self.stderr
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .lines
+            .clear();
     }
 
     /// Kills the process and returns what it wrote to stderr during the request (waiting a moment
@@ -243,8 +252,7 @@ impl Worker {
                 std::thread::sleep(Duration::from_millis(5));
             }
         }
-        let lines = std::mem::take(&mut self.stderr.lock().unwrap_or_else(|p| p.into_inner()).lines);
-        lines
+        std::mem::take(&mut self.stderr.lock().unwrap_or_else(|p| p.into_inner()).lines)
     }
 
     /// Sends one request line and waits up to `timeout` for one reply line.
@@ -263,8 +271,14 @@ impl Worker {
                 timeout.as_secs_f64()
             )),
             Err(RecvTimeoutError::Disconnected) => {
-                let status = self.child.wait().map(|s| s.to_string()).unwrap_or_else(|e| e.to_string());
-                Err(format!("the process closed its stdout without a reply ({status})"))
+                let status = self
+                    .child
+                    .wait()
+                    .map(|s| s.to_string())
+                    .unwrap_or_else(|e| e.to_string());
+                Err(format!(
+                    "the process closed its stdout without a reply ({status})"
+                ))
             }
         }
     }
@@ -451,16 +465,17 @@ pub fn gripper_json(g: &GripperSpec) -> serde_json::Value {
     };
     let pose = |iso: &Iso3| {
         let q = iso.rotation;
-        (
-            xyz(iso.translation.vector.as_slice()),
-            xyz(&[q.w, q.i, q.j, q.k]),
-        )
+        (xyz(iso.translation.vector.as_slice()), xyz(&[q.w, q.i, q.j, q.k]))
     };
     let shapes: Vec<serde_json::Value> = g
         .shapes(g.max_opening_m)
         .iter()
         .map(|s| match s {
-            HandShape::Box { part: p, pose: iso, half } => {
+            HandShape::Box {
+                part: p,
+                pose: iso,
+                half,
+            } => {
                 let (centre, q) = pose(iso);
                 json!({"part": part(*p), "shape": "box", "centre": centre, "quaternion_wxyz": q,
                        "half_extents": xyz(half.as_slice())})
@@ -536,14 +551,25 @@ fn parse_reply(
     })?;
     match value.get("protocol") {
         Some(p) if p.as_u64() == Some(PROTOCOL_VERSION) => {}
-        Some(p) => return Err(format!("reply speaks protocol {p}, graspsim speaks {PROTOCOL_VERSION}")),
-        None => return Err(format!("reply has no \"protocol\" key (expected {PROTOCOL_VERSION}): {shown:?}")),
+        Some(p) => {
+            return Err(format!(
+                "reply speaks protocol {p}, graspsim speaks {PROTOCOL_VERSION}"
+            ));
+        }
+        None => {
+            return Err(format!(
+                "reply has no \"protocol\" key (expected {PROTOCOL_VERSION}): {shown:?}"
+            ));
+        }
     }
-    let reply: Reply =
-        serde_json::from_value(value).map_err(|e| format!("reply does not match protocol {PROTOCOL_VERSION}: {e}"))?;
+    let reply: Reply = serde_json::from_value(value)
+        .map_err(|e| format!("reply does not match protocol {PROTOCOL_VERSION}: {e}"))?;
     let _ = &reply.protocol;
     if reply.id.as_u64() != Some(id) {
-        return Err(format!("reply id {} answers no request (expected {id})", reply.id));
+        return Err(format!(
+            "reply id {} answers no request (expected {id})",
+            reply.id
+        ));
     }
     if let Some(message) = reply.error {
         return Err(format!("the planner reported an error: {message}"));
@@ -568,7 +594,10 @@ fn parse_reply(
 
 /// The axis-aligned bounds of the cloud's finite points, if any.
 fn cloud_bounds(cloud: &PointCloud) -> Option<(Point3, Point3)> {
-    let mut it = cloud.points.iter().filter(|p| p.coords.iter().all(|v| v.is_finite()));
+    let mut it = cloud
+        .points
+        .iter()
+        .filter(|p| p.coords.iter().all(|v| v.is_finite()));
     let first = *it.next()?;
     Some(it.fold((first, first), |(lo, hi), p| (lo.inf(p), hi.sup(p))))
 }
@@ -688,7 +717,10 @@ mod tests {
 
     #[test]
     fn roll_and_approach_give_the_same_pose() {
-        let by_roll = parse(&reply("{\"p1\": [0.05, 0.03, 0.05], \"p2\": [0.05, 0.07, 0.05], \"roll_deg\": 30}")).unwrap();
+        let by_roll = parse(&reply(
+            "{\"p1\": [0.05, 0.03, 0.05], \"p2\": [0.05, 0.07, 0.05], \"roll_deg\": 30}",
+        ))
+        .unwrap();
         let g = &by_roll[0].grasp;
         assert!((g.width_m - 0.04).abs() < 1e-12 && g.feasible);
         let a = g.approach;
@@ -699,7 +731,10 @@ mod tests {
         .unwrap();
         assert!((by_dir[0].grasp.roll_deg - 30.0).abs() < 1e-9);
         // Roll 0 approaches straight down for a horizontal axis.
-        let down = parse(&reply("{\"p1\": [0.05, 0.03, 0.05], \"p2\": [0.05, 0.07, 0.05], \"roll_deg\": 0}")).unwrap();
+        let down = parse(&reply(
+            "{\"p1\": [0.05, 0.03, 0.05], \"p2\": [0.05, 0.07, 0.05], \"roll_deg\": 0}",
+        ))
+        .unwrap();
         assert!((down[0].grasp.approach - Vector3::new(0.0, 0.0, -1.0)).norm() < 1e-12);
         assert!((down[0].centre - Point3::new(0.05, 0.05, 0.05)).norm() < 1e-12);
     }
@@ -719,20 +754,47 @@ mod tests {
     #[test]
     fn bad_replies_name_what_is_wrong() {
         let cases = [
-            ("{\"protocol\": 1, \"id\": 7, \"objects\": [{\"p1\": [NaN, 0, 0]}]}", "malformed JSON"),
+            (
+                "{\"protocol\": 1, \"id\": 7, \"objects\": [{\"p1\": [NaN, 0, 0]}]}",
+                "malformed JSON",
+            ),
             ("not json", "malformed JSON"),
             ("{\"protocol\": 2, \"id\": 7, \"objects\": []}", "protocol 2"),
             ("{\"id\": 7, \"objects\": []}", "no \"protocol\""),
             ("{\"protocol\": 1, \"id\": 8, \"objects\": []}", "expected 7"),
             ("{\"protocol\": 1, \"id\": 7}", "neither"),
-            ("{\"protocol\": 1, \"id\": 7, \"error\": \"no model\"}", "no model"),
-            (&reply("{\"p1\": [0, 0, 0], \"p2\": [0, 0, 0], \"roll_deg\": 0}"), "objects[0].p2"),
-            (&reply("{\"p1\": [0, 0, 0], \"p2\": [50, 0, 0], \"roll_deg\": 0}"), "outside the cloud"),
-            (&reply("{\"p1\": [0, 0, 0], \"p2\": [0.01, 0, 0]}"), "objects[0].approach"),
-            (&reply("{\"p1\": [0, 0, 0], \"p2\": [0.01, 0, 0], \"approach\": [1, 0, 0]}"), "across"),
-            (&reply("{\"p1\": [0, 0, 0], \"p2\": [0.01, 0, 0], \"roll_deg\": 1000}"), "roll_deg"),
-            (&reply("{\"p1\": [0, 0, 0], \"p2\": [0.01, 0, 0], \"roll_deg\": 0, \"aproach\": 1}"), "aproach"),
-            (&reply("{\"p1\": [0, 0, 0], \"p2\": [0.01, 0, 0], \"roll_deg\": 0, \"score\": 1e999}"), "malformed"),
+            (
+                "{\"protocol\": 1, \"id\": 7, \"error\": \"no model\"}",
+                "no model",
+            ),
+            (
+                &reply("{\"p1\": [0, 0, 0], \"p2\": [0, 0, 0], \"roll_deg\": 0}"),
+                "objects[0].p2",
+            ),
+            (
+                &reply("{\"p1\": [0, 0, 0], \"p2\": [50, 0, 0], \"roll_deg\": 0}"),
+                "outside the cloud",
+            ),
+            (
+                &reply("{\"p1\": [0, 0, 0], \"p2\": [0.01, 0, 0]}"),
+                "objects[0].approach",
+            ),
+            (
+                &reply("{\"p1\": [0, 0, 0], \"p2\": [0.01, 0, 0], \"approach\": [1, 0, 0]}"),
+                "across",
+            ),
+            (
+                &reply("{\"p1\": [0, 0, 0], \"p2\": [0.01, 0, 0], \"roll_deg\": 1000}"),
+                "roll_deg",
+            ),
+            (
+                &reply("{\"p1\": [0, 0, 0], \"p2\": [0.01, 0, 0], \"roll_deg\": 0, \"aproach\": 1}"),
+                "aproach",
+            ),
+            (
+                &reply("{\"p1\": [0, 0, 0], \"p2\": [0.01, 0, 0], \"roll_deg\": 0, \"score\": 1e999}"),
+                "malformed",
+            ),
         ];
         for (line, expected) in cases {
             let e = parse(line).unwrap_err();
@@ -774,7 +836,7 @@ mod tests {
 
     #[test]
     fn long_lines_are_refused() {
-        let data = vec![b'x'; 100];
+        let data = [b'x'; 100];
         let mut r = BufReader::new(&data[..]);
         assert!(read_line_capped(&mut r, 10).is_err());
         let mut ok = BufReader::new(&b"ab\ncd"[..]);
