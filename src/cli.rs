@@ -194,6 +194,9 @@ pub struct CampaignArgs {
     pub seed: Option<u64>,
     /// `--resume`.
     pub resume: bool,
+    /// `--force`: replace the results of an earlier campaign in `--out` (without it, and without
+    /// `--resume`, an existing `trials.csv` there is an error).
+    pub force: bool,
     /// `--trial-timeout-s` as a duration (none: no limit).
     pub trial_timeout: Option<std::time::Duration>,
     /// `--set` overrides, in order.
@@ -240,6 +243,17 @@ pub fn campaign(campaign_path: &Path, args: &CampaignArgs) -> Result<()> {
         .out
         .clone()
         .unwrap_or_else(|| std::path::PathBuf::from("results").join(&base.spec.name));
+    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+    // One writer per results directory, for the whole run (sensitivity runs included).
+    let _lock = graspsim::campaign::runner::DirLock::acquire(&out)?;
+    let existing = graspsim::campaign::trials_path(&out);
+    if existing.exists() && !args.resume && !args.force {
+        anyhow::bail!(
+            "{}: a campaign's results are already there: pass --resume to complete that campaign, \
+             or --force to replace its results",
+            existing.display()
+        );
+    }
     let stale = out.join(SENSITIVITY_JSON);
     if stale.exists() {
         // A study's results belong to the run that wrote them; this run replaces that one.
@@ -319,12 +333,8 @@ fn run_once(
         Ok(scene.objects.iter().map(|o| o.spec.name.clone()).collect())
     };
     let trials = expand(spec, campaign_path, &scene_objects)?;
-    let threads = args.threads.unwrap_or(0);
-    let used_threads = if threads == 0 {
-        std::thread::available_parallelism().map_or(1, |n| n.get())
-    } else {
-        threads
-    };
+    let used_threads = graspsim::campaign::runner::worker_threads(args.threads.unwrap_or(0), trials.len());
+    let threads = used_threads;
     let runner = std::sync::Arc::new(TrialRunner::new(models, &trials).with_judge(spec.judge.clone()));
     let run_trial = {
         let runner = runner.clone();
@@ -383,6 +393,10 @@ fn run_once(
 
 /// `graspsim report DIR`.
 pub fn report(dir: &Path) -> Result<()> {
+    if !dir.is_dir() {
+        anyhow::bail!("{}: expected a results directory (holding trials.csv)", dir.display());
+    }
+    let _lock = graspsim::campaign::runner::DirLock::acquire(dir)?;
     let summary = graspsim::report::rebuild_report(dir)?;
     eprintln!(
         "rebuilt {}/report.md from {} trials",

@@ -54,9 +54,111 @@ impl Error {
 /// The crate's result type.
 pub type Result<T, E = Error> = std::result::Result<T, E>;
 
-/// Reads a whole text file, naming it in the error.
+/// The default largest input file graspsim reads: 2 GiB. The largest real input, a PCD of a full
+/// 1280 × 960 stereo view with colour and normals, is under 40 MB; 2 GiB leaves fifty times that
+/// while keeping a runaway input (`/dev/zero` behind a link, a wrong file) from exhausting memory.
+pub const DEFAULT_MAX_INPUT_BYTES: u64 = 2 << 30;
+
+/// The environment variable that replaces [`DEFAULT_MAX_INPUT_BYTES`] (a whole number of bytes).
+pub const MAX_INPUT_BYTES_ENV: &str = "GRASPSIM_MAX_INPUT_BYTES";
+
+/// The largest input file graspsim reads, in bytes: `GRASPSIM_MAX_INPUT_BYTES` when set, else
+/// [`DEFAULT_MAX_INPUT_BYTES`].
+///
+/// # Errors
+/// [`Error::Invalid`] naming the variable when it is set but not a whole number of bytes above 0.
+pub fn max_input_bytes() -> Result<u64> {
+    match std::env::var(MAX_INPUT_BYTES_ENV) {
+        Err(_) => Ok(DEFAULT_MAX_INPUT_BYTES),
+        Ok(text) => text
+            .trim()
+            .parse::<u64>()
+            .ok()
+            .filter(|&n| n > 0)
+            .ok_or_else(|| {
+                Error::invalid(
+                    format!("${MAX_INPUT_BYTES_ENV}"),
+                    MAX_INPUT_BYTES_ENV,
+                    format!("a whole number of bytes above 0, found `{text}`"),
+                )
+            }),
+    }
+}
+
+/// What kind of file system entry `meta` describes, for an error message.
+fn kind_of(meta: &std::fs::Metadata) -> &'static str {
+    use std::os::unix::fs::FileTypeExt;
+    let t = meta.file_type();
+    if t.is_dir() {
+        "a directory"
+    } else if t.is_fifo() {
+        "a FIFO (named pipe)"
+    } else if t.is_char_device() {
+        "a character device"
+    } else if t.is_block_device() {
+        "a block device"
+    } else if t.is_socket() {
+        "a socket"
+    } else {
+        "not a regular file"
+    }
+}
+
+/// Reads a whole input file, naming it in the error. Only a regular file (or a link to one) is
+/// read: a directory, FIFO, device or socket is refused before it is opened, so reading can never
+/// block or run without end; a file larger than [`max_input_bytes`] is refused with its size
+/// (and a file that grows past the limit while it is read is refused too).
+///
+/// # Errors
+/// [`Error::Io`] when the file cannot be opened or read; [`Error::Invalid`] when it is not a
+/// regular file or is too large.
+pub fn read_bytes(path: &std::path::Path) -> Result<Vec<u8>> {
+    use std::io::Read;
+    let limit = max_input_bytes()?;
+    let meta = std::fs::metadata(path).map_err(|e| Error::io(path, e))?;
+    if !meta.is_file() {
+        return Err(Error::invalid(
+            path,
+            "file",
+            format!("a regular file, found {}", kind_of(&meta)),
+        ));
+    }
+    let too_large = |size: u64| {
+        Error::invalid(
+            path,
+            "file size",
+            format!(
+                "at most {limit} bytes (set ${MAX_INPUT_BYTES_ENV} to read larger inputs), found {size} bytes"
+            ),
+        )
+    };
+    if meta.len() > limit {
+        return Err(too_large(meta.len()));
+    }
+    let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+    let mut bytes = Vec::with_capacity(usize::try_from(meta.len()).unwrap_or(0));
+    file.take(limit.saturating_add(1))
+        .read_to_end(&mut bytes)
+        .map_err(|e| Error::io(path, e))?;
+    if bytes.len() as u64 > limit {
+        return Err(too_large(bytes.len() as u64));
+    }
+    Ok(bytes)
+}
+
+/// Reads a whole text file (UTF-8) through [`read_bytes`], naming it in the error.
 pub fn read_text(path: &std::path::Path) -> Result<String> {
-    std::fs::read_to_string(path).map_err(|e| Error::io(path, e))
+    let bytes = read_bytes(path)?;
+    String::from_utf8(bytes).map_err(|e| {
+        Error::invalid(
+            path,
+            "text",
+            format!(
+                "UTF-8 text, found a non-text byte at byte {}",
+                e.utf8_error().valid_up_to()
+            ),
+        )
+    })
 }
 
 /// Parses TOML into `T`, turning serde's message into an [`Error::Invalid`] that names the file

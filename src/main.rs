@@ -40,6 +40,10 @@ enum Command {
         /// Complete an interrupted campaign in --out without repeating or losing a trial.
         #[arg(long)]
         resume: bool,
+        /// Replace the results of an earlier campaign in --out (without it, and without --resume,
+        /// an existing trials.csv there is an error).
+        #[arg(long, conflicts_with = "resume")]
+        force: bool,
         /// Wall-clock seconds after which a still-running trial is recorded as `time_limit` and
         /// left behind (0: no limit).
         #[arg(long, default_value_t = 300.0)]
@@ -173,6 +177,7 @@ fn run(args: Args) -> Result<ExitCode> {
             threads,
             seed,
             resume,
+            force,
             trial_timeout_s,
             set,
         } => {
@@ -182,6 +187,7 @@ fn run(args: Args) -> Result<ExitCode> {
                 threads,
                 seed,
                 resume,
+                force,
                 trial_timeout: cli::trial_timeout(trial_timeout_s)?,
                 overrides: graspsim::overrides::Overrides::parse(&set)?,
             };

@@ -580,6 +580,29 @@ pub fn parse_trials(path: &Path, text: &str) -> Result<TrialsFile> {
     })
 }
 
+/// Checks that no trial appears twice in `file` (a row appended twice, two runs into one file).
+///
+/// # Errors
+/// [`Error::Invalid`] naming `path`, the line of the second row and the line of the first.
+pub fn check_unique_trials(path: &Path, file: &TrialsFile) -> Result<()> {
+    let mut first = std::collections::HashMap::new();
+    for (row, record) in file.records.iter().enumerate() {
+        // Row k of the records is line k + 2 (line 1 is the header; cells never hold a newline).
+        if let Some(line) = first.insert(record.trial, row + 2) {
+            return Err(Error::invalid(
+                path,
+                format!("line {}", row + 2),
+                format!(
+                    "one row per trial, found trial {} again (first at line {line}): the file holds \
+                     rows of two runs; keep one of them",
+                    record.trial
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
 /// Reads a `trials.csv` (see [`parse_trials`]).
 ///
 /// # Errors
@@ -608,7 +631,7 @@ pub fn to_csv(path: &Path, records: &[TrialRecord]) -> Result<Vec<u8>> {
     writer.into_inner().map_err(|e| Error::io(path, e.into_error()))
 }
 
-/// Writes `records` to `path` atomically: into `<path>.tmp` in the same folder, flushed and
+/// Writes `records` to `path` atomically: into `<path>.<pid>.tmp` in the same folder, flushed and
 /// synced, then renamed over `path`.
 ///
 /// # Errors
@@ -631,10 +654,11 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e))
 }
 
-/// `<path>.tmp`.
+/// `<path>.<pid>.tmp`: the process id keeps two processes writing the same file from sharing a
+/// temporary file.
 fn temp_path(path: &Path) -> PathBuf {
     let mut name = path.file_name().map(|n| n.to_os_string()).unwrap_or_default();
-    name.push(".tmp");
+    name.push(format!(".{}.tmp", std::process::id()));
     path.with_file_name(name)
 }
 

@@ -36,10 +36,90 @@ use std::time::{Duration, Instant};
 /// The file name of the trial table inside the output folder.
 pub const TRIALS_FILE: &str = "trials.csv";
 
+/// The most worker threads a campaign (or its sensing stage) starts, whatever `--threads` asks:
+/// a trial holds a MuJoCo model and data (tens of MB) and 256 is well above the cores of any one
+/// machine this runs on, while 100 000 threads would take minutes only to start.
+pub const MAX_THREADS: usize = 256;
+
+/// The worker threads to use for `work` items when `requested` were asked for (0: one per
+/// logical CPU): never more than the work, never more than [`MAX_THREADS`], at least 1.
+pub fn worker_threads(requested: usize, work: usize) -> usize {
+    let wanted = match requested {
+        0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
+        n => n,
+    };
+    wanted.min(work).min(MAX_THREADS).max(1)
+}
+
+/// The lock file a run holds in its results directory (see [`DirLock`]).
+pub const LOCK_FILE: &str = ".graspsim.lock";
+
+/// An advisory lock on a results directory: one writer at a time. It is an exclusive `flock` on
+/// `<dir>/.graspsim.lock`, which holds the process id of its holder; the lock lasts as long as
+/// this value (and ends with the process, however it ends, so a killed run leaves no stale lock).
+/// `graspsim campaign` (also with `--resume`) and `graspsim report` hold it for their whole run.
+#[derive(Debug)]
+pub struct DirLock {
+    /// The open lock file; closing it releases the lock.
+    _file: File,
+    /// The lock file's path.
+    pub path: PathBuf,
+}
+
+impl DirLock {
+    /// Takes the lock on `dir` (which must exist), without waiting.
+    ///
+    /// # Errors
+    /// [`Error::Invalid`] naming the lock file and the holder's process id when another process
+    /// (or another [`DirLock`] of this one) holds it; [`Error::Io`] when the lock file cannot be
+    /// opened or written.
+    pub fn acquire(dir: &Path) -> Result<DirLock> {
+        use std::io::{Read, Seek, Write};
+        use std::os::fd::AsRawFd;
+        let path = dir.join(LOCK_FILE);
+        let mut file = OpenOptions::new()
+            .read(true)
+            .write(true)
+            .create(true)
+            .truncate(false)
+            .open(&path)
+            .map_err(|e| Error::io(&path, e))?;
+        // SAFETY: flock on a file descriptor this function owns; no memory is shared.
+        let rc = unsafe { libc::flock(file.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) };
+        if rc != 0 {
+            let err = std::io::Error::last_os_error();
+            if err.raw_os_error() != Some(libc::EWOULDBLOCK) {
+                return Err(Error::io(&path, err));
+            }
+            let mut holder = String::new();
+            let _ = file.read_to_string(&mut holder);
+            let holder = match holder.trim().parse::<u32>() {
+                Ok(pid) => format!("process {pid}"),
+                Err(_) => "another process".to_string(),
+            };
+            return Err(Error::invalid(
+                &path,
+                "lock",
+                format!(
+                    "no other graspsim writing into {}, but {holder} holds it (wait for it to end, or \
+                     use another --out)",
+                    dir.display()
+                ),
+            ));
+        }
+        file.set_len(0).map_err(|e| Error::io(&path, e))?;
+        file.seek(std::io::SeekFrom::Start(0)).map_err(|e| Error::io(&path, e))?;
+        writeln!(file, "{}", std::process::id()).map_err(|e| Error::io(&path, e))?;
+        file.flush().map_err(|e| Error::io(&path, e))?;
+        Ok(DirLock { _file: file, path })
+    }
+}
+
 /// How to run a campaign.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct RunOptions {
-    /// Worker threads; 0 means one per logical CPU. Default 0.
+    /// Worker threads; 0 means one per logical CPU. Default 0. Capped at the trials to run and at
+    /// [`MAX_THREADS`] (see [`worker_threads`]).
     pub threads: usize,
     /// Keep the rows of an existing `trials.csv` and run only the missing trials. Default false:
     /// an existing file is replaced.
@@ -124,11 +204,7 @@ pub fn run_campaign(
         (true, false) => bar.println(line),
     };
 
-    let threads = match opts.threads {
-        0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
-        n => n,
-    }
-    .min(todo.len().max(1));
+    let threads = worker_threads(opts.threads, todo.len());
     let pool = WorkerPool::start(
         Arc::new(todo.iter().map(|&i| trials[i].clone()).collect()),
         run_trial,

@@ -98,7 +98,7 @@ pub fn read_cloud(path: &Path) -> Result<PointCloud> {
 /// Reads a PLY or PCD cloud (format from the extension) with the given options.
 pub fn read_cloud_with(path: &Path, options: &ReadOptions) -> Result<PointCloud> {
     let format = CloudFormat::from_path(path)?;
-    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    let bytes = crate::error::read_bytes(path)?;
     match format {
         CloudFormat::Ply => ply::parse_ply_with(&bytes, path, options),
         CloudFormat::Pcd => pcd::parse_pcd_with(&bytes, path, options),

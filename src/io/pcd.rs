@@ -625,6 +625,18 @@ fn read_binary(data: &[u8], h: &Header, path: &Path) -> Result<PointCloud> {
             ),
         ));
     }
+    if need < data.len() {
+        return Err(size_error(
+            path,
+            h.data,
+            format!(
+                "POINTS × point size = {} × {stride} = {need} bytes after the header, found {} more \
+                 (trailing data: more points than declared?)",
+                h.points,
+                data.len() - need
+            ),
+        ));
+    }
     let mut offsets = Vec::with_capacity(h.fields.len());
     let mut off = 0;
     for f in &h.fields {
@@ -670,6 +682,16 @@ fn read_compressed(data: &[u8], h: &Header, path: &Path) -> Result<PointCloud> {
             format!(
                 "{compressed} bytes of LZF data, the file has {} after the sizes (truncated?)",
                 data.len() - 8
+            ),
+        ));
+    }
+    if compressed < data.len() - 8 {
+        return Err(size_error(
+            path,
+            kind,
+            format!(
+                "{compressed} bytes of LZF data after the sizes, found {} more (trailing data)",
+                data.len() - 8 - compressed
             ),
         ));
     }

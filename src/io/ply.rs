@@ -497,6 +497,7 @@ fn walk_record(
 
 fn read_binary(bytes: &[u8], header: &Header, big: bool, path: &Path) -> Result<PointCloud> {
     let mut pos = header.data_start;
+    let mut cloud = None;
     for el in &header.elements {
         let field = || format!("element {}", el.name);
         let have = bytes.len() - pos;
@@ -526,7 +527,20 @@ fn read_binary(bytes: &[u8], header: &Header, big: bool, path: &Path) -> Result<
             }
             continue;
         }
-        // The vertices: everything after them is not needed.
+        // The vertices (the first `vertex` element; the elements after it are walked over).
+        if cloud.is_some() {
+            match el.fixed_size() {
+                Some(size) => pos += el.count * size,
+                None => {
+                    let mut starts = vec![0; el.props.len()];
+                    for i in 0..el.count {
+                        let f = || format!("element {} entry {i}", el.name);
+                        pos = walk_record(bytes, pos, el, big, &mut starts, &f, path)?;
+                    }
+                }
+            }
+            continue;
+        }
         let roles = vertex_roles(el, path)?;
         let types: Vec<Scalar> = el.props.iter().map(prop_scalar).collect();
         let mut out = Vertices::with_capacity(el.count, &roles);
@@ -544,6 +558,7 @@ fn read_binary(bytes: &[u8], header: &Header, big: bool, path: &Path) -> Result<
                 {
                     out.push(&roles, |k| types[k].read(&rec[offsets[k]..], big), |k| types[k]);
                 }
+                pos += el.count * size;
             }
             None => {
                 let mut starts = vec![0; el.props.len()];
@@ -554,9 +569,21 @@ fn read_binary(bytes: &[u8], header: &Header, big: bool, path: &Path) -> Result<
                 }
             }
         }
-        return Ok(out.into_cloud());
+        cloud = Some(out.into_cloud());
     }
-    Err(Error::invalid(path, "element vertex", "a `vertex` element"))
+    let cloud = cloud.ok_or_else(|| Error::invalid(path, "element vertex", "a `vertex` element"))?;
+    if pos != bytes.len() {
+        return Err(Error::invalid(
+            path,
+            "data (binary)",
+            format!(
+                "the elements the header declares, found {} more bytes after them (trailing data: more \
+                 records than declared?)",
+                bytes.len() - pos
+            ),
+        ));
+    }
+    Ok(cloud)
 }
 
 fn read_ascii(bytes: &[u8], header: &Header, path: &Path) -> Result<PointCloud> {
@@ -572,8 +599,9 @@ fn read_ascii(bytes: &[u8], header: &Header, path: &Path) -> Result<PointCloud> 
         )
     })?;
     let mut lines = text.lines().filter(|l| !l.trim_ascii().is_empty());
+    let mut cloud = None;
     for el in &header.elements {
-        let is_vertex = el.name == "vertex";
+        let is_vertex = el.name == "vertex" && cloud.is_none();
         let roles = if is_vertex {
             Some(vertex_roles(el, path)?)
         } else {
@@ -656,10 +684,23 @@ fn read_ascii(bytes: &[u8], header: &Header, path: &Path) -> Result<PointCloud> 
             }
         }
         if let Some(out) = out {
-            return Ok(out.into_cloud());
+            cloud = Some(out.into_cloud());
         }
     }
-    Err(Error::invalid(path, "element vertex", "a `vertex` element"))
+    let cloud = cloud.ok_or_else(|| Error::invalid(path, "element vertex", "a `vertex` element"))?;
+    if let Some(extra) = lines.next() {
+        let more = 1 + lines.count();
+        return Err(Error::invalid(
+            path,
+            "data (ascii)",
+            format!(
+                "the entries the header declares, found {more} more lines after them (trailing data: \
+                 more vertices than declared?), the first `{}`",
+                crate::campaign::record::short_detail(extra)
+            ),
+        ));
+    }
+    Ok(cloud)
 }
 
 #[cfg(test)]

@@ -81,13 +81,25 @@ pub fn read_run_meta(dir: &Path) -> Result<RunMeta> {
 
 /// Rebuilds `summary.json`, `report.md` and the figures of `dir` from its `trials.csv` (and
 /// `run.json` when present): what `graspsim report DIR` does. An incomplete last line of
-/// `trials.csv` (a killed run) is ignored. Returns the summary.
+/// `trials.csv` (a killed run) is left out and said on stderr; a trial with two rows is an
+/// error. Returns the summary.
 ///
 /// # Errors
 /// [`Error::Io`] when `trials.csv` is missing or a file cannot be written; [`Error::Invalid`] when
 /// `trials.csv` or `run.json` does not parse.
 pub fn rebuild_report(dir: &Path) -> Result<Summary> {
-    let trials = record::read_trials(&crate::campaign::trials_path(dir))?;
+    let path = crate::campaign::trials_path(dir);
+    let trials = record::read_trials(&path)?;
+    record::check_unique_trials(&path, &trials)?;
+    if trials.dropped_bytes > 0 {
+        // Said where the user sees it: the report leaves out a trial that was being written.
+        eprintln!(
+            "{}: dropped an incomplete last line ({} bytes, no final newline: a run killed while \
+             writing it); its trial is not in the report",
+            path.display(),
+            trials.dropped_bytes
+        );
+    }
     let meta = read_run_meta(dir)?;
     write_report(dir, &trials.records, &meta)
 }
