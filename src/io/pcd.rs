@@ -20,6 +20,10 @@
 //! (u32 LE) and LZF data; uncompressed, the fields are stored one after another (all x, then all y,
 //! ...); padding fields named `_` are not stored there, as in PCL.
 //!
+//! The data must hold exactly what the header declares: a line or byte after the last point is an
+//! error (trailing data, e.g. more points than POINTS), except zero bytes after the LZF data of
+//! `binary_compressed`, which older PCL wrote as padding.
+//!
 //! Write (header in PCL's order VERSION FIELDS SIZE TYPE COUNT WIDTH HEIGHT VIEWPOINT POINTS DATA):
 //! `x y z` as `F 4`; colour as one `rgb` field of SIZE 4 holding the bits `0xFFRRGGBB` (PCL's packing,
 //! opaque), declared exactly as PCL 1.13 writes it: TYPE F in binary files (PCL's `PointXYZRGB`
@@ -685,12 +689,16 @@ fn read_compressed(data: &[u8], h: &Header, path: &Path) -> Result<PointCloud> {
             ),
         ));
     }
-    if compressed < data.len() - 8 {
+    // PCL before 1.8 sized a `binary_compressed` file for the worst case and left the rest zero
+    // (the haf_grasping scans in shared/data end in 3911 zero bytes); zeros after the LZF data
+    // are that padding, anything else is trailing data.
+    if compressed < data.len() - 8 && data[8 + compressed..].iter().any(|&b| b != 0) {
         return Err(size_error(
             path,
             kind,
             format!(
-                "{compressed} bytes of LZF data after the sizes, found {} more (trailing data)",
+                "{compressed} bytes of LZF data after the sizes (and at most zero padding), found {} \
+                 more, not all zero (trailing data)",
                 data.len() - 8 - compressed
             ),
         ));
@@ -1061,6 +1069,16 @@ mod tests {
         assert_eq!(
             c.points,
             vec![Point3::new(1.0, 3.0, 5.0), Point3::new(2.0, 4.0, 6.0)]
+        );
+        // Bytes after the LZF data are trailing data, not ignored.
+        let mut trailing = b.clone();
+        trailing.extend_from_slice(&[0, 0, 0, 0]);
+        assert_eq!(parse_pcd(&trailing, p()).unwrap(), c, "PCL's zero padding");
+        trailing.push(1);
+        let e = err(&trailing);
+        assert!(
+            e.contains("data (binary_compressed)") && e.contains("5 more, not all zero (trailing data)"),
+            "{e}"
         );
 
         // A 4 GB uncompressed size from a few bytes is refused before allocating.
