@@ -131,6 +131,8 @@ enum Command {
 
 fn main() -> ExitCode {
     graspsim::heap::keep_freed_memory();
+    // MuJoCo's warnings to stderr (never MUJOCO_LOG.TXT), before any thread uses MuJoCo.
+    graspsim::world::mjlog::install();
     let args = Args::parse();
     match run(args) {
         Ok(code) => code,

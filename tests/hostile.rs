@@ -250,3 +250,24 @@ fn every_real_cloud_in_shared_data_still_reads() {
     }
     assert!(read > 0, "found no cloud");
 }
+
+#[test]
+fn mujoco_warnings_reach_the_caller_and_no_log_file_is_written() {
+    let log = root().join("MUJOCO_LOG.TXT");
+    let existed = log.exists();
+    graspsim::world::mjlog::install();
+    let _ = graspsim::world::mjlog::take_warnings();
+    let scene = graspsim::world::mjcf::MjcfScene {
+        xml: r#"<mujoco><worldbody><body pos="0 0 nan"><freejoint/><geom type="sphere" size="0.1"/></body></worldbody></mujoco>"#
+            .into(),
+        assets: Vec::new(),
+    };
+    let model = graspsim::world::load_mjcf(&scene);
+    let warnings = graspsim::world::mjlog::take_warnings();
+    assert!(
+        warnings.iter().any(|w| w.to_lowercase().contains("nan")),
+        "loaded: {:?}, warnings {warnings:?}",
+        model.is_ok()
+    );
+    assert!(existed || !log.exists(), "MuJoCo wrote {}", log.display());
+}

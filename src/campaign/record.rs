@@ -22,7 +22,7 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 
 /// The column names of `trials.csv`, in order.
-pub const COLUMNS: [&str; 46] = [
+pub const COLUMNS: [&str; 47] = [
     "trial",
     "kind",
     "scene",
@@ -58,6 +58,7 @@ pub const COLUMNS: [&str; 46] = [
     "icp_reason",
     "icp_residual_mm",
     "icp_residual_deg",
+    "mj_warnings",
     "filter_ms",
     "smooth_ms",
     "mesh_ms",
@@ -187,6 +188,11 @@ pub struct TrialRecord {
     /// Both: the residual rotation angle after ICP, degrees.
     #[serde(default)]
     pub icp_residual_deg: Option<f64>,
+    /// How many warnings MuJoCo gave on the trial's thread while it ran (see
+    /// [`crate::world::mjlog`]; their text is in `detail`). Empty in files written before the
+    /// column existed.
+    #[serde(default)]
+    pub mj_warnings: Option<u32>,
     /// Planner: geometric filter, ms.
     pub filter_ms: Option<f64>,
     /// Planner: smoothing, ms.
@@ -315,6 +321,7 @@ impl TrialRecord {
             icp_reason: String::new(),
             icp_residual_mm: None,
             icp_residual_deg: None,
+            mj_warnings: None,
             filter_ms: None,
             smooth_ms: None,
             mesh_ms: None,
@@ -487,7 +494,15 @@ pub const JUDGE_OFFSET_COLUMNS: [&str; 2] = ["height_offset_mm", "face_offset_mm
 
 /// Whether `column` was added after the legacy header (it reads back empty from an old file).
 fn is_new_column(column: &str) -> bool {
-    CALIBRATION_COLUMNS.contains(&column) || JUDGE_OFFSET_COLUMNS.contains(&column)
+    CALIBRATION_COLUMNS.contains(&column) || JUDGE_OFFSET_COLUMNS.contains(&column) || column == MJ_WARNINGS_COLUMN
+}
+
+/// The count of MuJoCo warnings per trial, added after [`CALIBRATION_COLUMNS`].
+pub const MJ_WARNINGS_COLUMN: &str = "mj_warnings";
+
+/// The header of a `trials.csv` written before [`MJ_WARNINGS_COLUMN`] existed.
+fn columns_before_mj_warnings() -> impl Iterator<Item = &'static str> {
+    COLUMNS.into_iter().filter(|c| *c != MJ_WARNINGS_COLUMN)
 }
 
 /// The header of a `trials.csv` written before [`CALIBRATION_COLUMNS`] and
@@ -552,7 +567,10 @@ pub fn parse_trials(path: &Path, text: &str) -> Result<TrialsFile> {
         .headers()
         .map_err(|e| Error::invalid(path, "header", e.to_string()))?
         .clone();
-    if header.iter().ne(COLUMNS.iter().copied()) && header.iter().ne(legacy_columns()) {
+    if header.iter().ne(COLUMNS.iter().copied())
+        && header.iter().ne(columns_before_mj_warnings())
+        && header.iter().ne(legacy_columns())
+    {
         return Err(Error::invalid(
             path,
             "header",

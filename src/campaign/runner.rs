@@ -438,7 +438,9 @@ fn run_one(spec: &TrialSpec, run_trial: &TrialFn) -> TrialRecord {
     LAST_PANIC.with(|l| l.borrow_mut().take());
     let start = Instant::now();
     IN_TRIAL.with(|f| f.set(true));
+    let _ = crate::world::mjlog::take_warnings();
     let result = catch_unwind(AssertUnwindSafe(|| run_trial(spec)));
+    let warnings = crate::world::mjlog::take_warnings();
     IN_TRIAL.with(|f| f.set(false));
     let elapsed_ms = start.elapsed().as_secs_f64() * 1e3;
     let mut record = match result {
@@ -451,6 +453,15 @@ fn run_one(spec: &TrialSpec, run_trial: &TrialFn) -> TrialRecord {
         }
     };
     record.set_identity(spec);
+    record.mj_warnings = Some(u32::try_from(warnings.len()).unwrap_or(u32::MAX));
+    if let Some(first) = warnings.first() {
+        let more = match warnings.len() {
+            1 => String::new(),
+            n => format!(" (and {} more)", n - 1),
+        };
+        let sep = if record.detail.is_empty() { "" } else { "; " };
+        record.detail = format!("{}{sep}MuJoCo warning: {first}{more}", record.detail);
+    }
     // Whole microseconds: more digits are noise.
     record.trial_ms = (elapsed_ms * 1e3).round() / 1e3;
     record.sanitized()

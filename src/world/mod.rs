@@ -8,6 +8,7 @@ pub mod arm;
 pub mod config;
 pub mod mesh;
 pub mod mjcf;
+pub mod mjlog;
 pub mod objects;
 pub mod optics;
 pub mod scene;
@@ -218,6 +219,7 @@ impl Models {
 
 /// Loads generated MJCF (with its assets) through a MuJoCo virtual file system.
 pub fn load_mjcf(mjcf: &mjcf::MjcfScene) -> Result<MjModel> {
+    mjlog::install();
     let mut vfs = mujoco_rs::wrappers::mj_auxiliary::MjVfs::new();
     vfs.add_from_buffer("scene.xml", mjcf.xml.as_bytes())
         .map_err(|e| Error::Mujoco(format!("vfs: {e:?}")))?;
