@@ -394,7 +394,10 @@ fn run_once(
 /// `graspsim report DIR`.
 pub fn report(dir: &Path) -> Result<()> {
     if !dir.is_dir() {
-        anyhow::bail!("{}: expected a results directory (holding trials.csv)", dir.display());
+        anyhow::bail!(
+            "{}: expected a results directory (holding trials.csv)",
+            dir.display()
+        );
     }
     let _lock = graspsim::campaign::runner::DirLock::acquire(dir)?;
     let summary = graspsim::report::rebuild_report(dir)?;

@@ -70,18 +70,13 @@ pub const MAX_INPUT_BYTES_ENV: &str = "GRASPSIM_MAX_INPUT_BYTES";
 pub fn max_input_bytes() -> Result<u64> {
     match std::env::var(MAX_INPUT_BYTES_ENV) {
         Err(_) => Ok(DEFAULT_MAX_INPUT_BYTES),
-        Ok(text) => text
-            .trim()
-            .parse::<u64>()
-            .ok()
-            .filter(|&n| n > 0)
-            .ok_or_else(|| {
-                Error::invalid(
-                    format!("${MAX_INPUT_BYTES_ENV}"),
-                    MAX_INPUT_BYTES_ENV,
-                    format!("a whole number of bytes above 0, found `{text}`"),
-                )
-            }),
+        Ok(text) => text.trim().parse::<u64>().ok().filter(|&n| n > 0).ok_or_else(|| {
+            Error::invalid(
+                format!("${MAX_INPUT_BYTES_ENV}"),
+                MAX_INPUT_BYTES_ENV,
+                format!("a whole number of bytes above 0, found `{text}`"),
+            )
+        }),
     }
 }
 

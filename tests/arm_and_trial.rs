@@ -334,7 +334,12 @@ fn a_grasp_and_its_mirror_both_succeed() {
         settings.motion.try_flipped_hand = try_flipped;
         for g in [&planned, &mirror] {
             let r = execute_grasp(&model, g, "box", &gripper, &settings);
-            assert_eq!(r.outcome, Outcome::Success, "flipped tried: {try_flipped}: {}", r.detail);
+            assert_eq!(
+                r.outcome,
+                Outcome::Success,
+                "flipped tried: {try_flipped}: {}",
+                r.detail
+            );
         }
     }
 }

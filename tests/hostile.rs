@@ -59,11 +59,7 @@ fn refused(o: &Output, words: &[&str]) {
 }
 
 fn cloud(n: usize) -> PointCloud {
-    PointCloud::from_points(
-        (0..n)
-            .map(|i| Point3::new(i as f64 * 0.01, 0.0, 0.5))
-            .collect(),
-    )
+    PointCloud::from_points((0..n).map(|i| Point3::new(i as f64 * 0.01, 0.0, 0.5)).collect())
 }
 
 #[test]
@@ -100,7 +96,10 @@ fn an_input_over_the_size_limit_is_refused_with_its_size() {
         Duration::from_secs(20),
     )
     .expect("no hang");
-    refused(&o, &["c.pcd", "at most 10000 bytes", &format!("found {size} bytes")]);
+    refused(
+        &o,
+        &["c.pcd", "at most 10000 bytes", &format!("found {size} bytes")],
+    );
     let o = graspsim_within(
         &["plan", "c.pcd"],
         d,
@@ -157,7 +156,15 @@ fn a_hundred_thousand_threads_on_two_trials_start_only_two() {
     let d = dir.path();
     two_trial_campaign(d);
     let o = graspsim_within(
-        &["campaign", "--campaign", "two.toml", "--out", "res", "--threads", "100000"],
+        &[
+            "campaign",
+            "--campaign",
+            "two.toml",
+            "--out",
+            "res",
+            "--threads",
+            "100000",
+        ],
         d,
         &[],
         Duration::from_secs(120),
@@ -165,7 +172,10 @@ fn a_hundred_thousand_threads_on_two_trials_start_only_two() {
     .expect("campaign --threads 100000 on 2 trials still running after 120 s");
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(stderr(&o).contains("on 2 threads"), "{}", stderr(&o));
-    assert_eq!(graspsim::campaign::runner::worker_threads(100_000, 1_000_000), 256);
+    assert_eq!(
+        graspsim::campaign::runner::worker_threads(100_000, 1_000_000),
+        256
+    );
     assert_eq!(graspsim::campaign::runner::worker_threads(3, 0), 1);
 }
 
@@ -196,14 +206,32 @@ fn existing_results_need_resume_or_force_and_report_refuses_duplicates() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     two_trial_campaign(d);
-    let o = graspsim(&["campaign", "--campaign", "two.toml", "--out", "res", "--threads", "2"], d);
+    let o = graspsim(
+        &[
+            "campaign",
+            "--campaign",
+            "two.toml",
+            "--out",
+            "res",
+            "--threads",
+            "2",
+        ],
+        d,
+    );
     assert!(o.status.success(), "{}", stderr(&o));
     let trials = d.join("res/trials.csv");
     let before = std::fs::read_to_string(&trials).unwrap();
     let o = graspsim(&["campaign", "--campaign", "two.toml", "--out", "res"], d);
     refused(&o, &["trials.csv", "--resume", "--force"]);
-    assert_eq!(std::fs::read_to_string(&trials).unwrap(), before, "left as it was");
-    let o = graspsim(&["campaign", "--campaign", "two.toml", "--out", "res", "--force"], d);
+    assert_eq!(
+        std::fs::read_to_string(&trials).unwrap(),
+        before,
+        "left as it was"
+    );
+    let o = graspsim(
+        &["campaign", "--campaign", "two.toml", "--out", "res", "--force"],
+        d,
+    );
     assert!(o.status.success(), "{}", stderr(&o));
     let no_tmp = std::fs::read_dir(d.join("res"))
         .unwrap()
@@ -226,7 +254,11 @@ fn existing_results_need_resume_or_force_and_report_refuses_duplicates() {
 #[test]
 fn every_real_cloud_in_shared_data_still_reads() {
     let data = root().join("../shared/data");
-    let data = if data.exists() { data } else { PathBuf::from("/work/shared/data") };
+    let data = if data.exists() {
+        data
+    } else {
+        PathBuf::from("/work/shared/data")
+    };
     if !data.exists() {
         eprintln!("no shared/data beside the crate: nothing to read");
         return;
@@ -270,4 +302,56 @@ fn mujoco_warnings_reach_the_caller_and_no_log_file_is_written() {
         model.is_ok()
     );
     assert!(existed || !log.exists(), "MuJoCo wrote {}", log.display());
+}
+
+/// Copies the directory tree `from` into `to`.
+fn copy_tree(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for entry in std::fs::read_dir(from).unwrap() {
+        let path = entry.unwrap().path();
+        let target = to.join(path.file_name().unwrap());
+        if path.is_dir() {
+            copy_tree(&path, &target);
+        } else {
+            std::fs::copy(&path, &target).unwrap();
+        }
+    }
+}
+
+#[test]
+fn a_scene_with_a_nan_gives_mujocos_warning_on_stderr_and_no_log_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    copy_tree(&root().join("models"), &d.join("models"));
+    let world = d.join("models/world.toml");
+    let text = std::fs::read_to_string(&world).unwrap();
+    let nan = text.replacen(
+        "position_m = [-0.55, 0.02, 0.52]",
+        "position_m = [-0.55, 0.02, nan]",
+        1,
+    );
+    assert_ne!(nan, text, "models/world.toml has its laser position line");
+    std::fs::write(&world, nan).unwrap();
+    let scene = root().join("scenes/paper/s06.toml");
+    let o = graspsim_within(
+        &[
+            "--models",
+            "models",
+            "scene",
+            scene.to_str().unwrap(),
+            "--mjcf",
+            "out/s.xml",
+        ],
+        d,
+        &[],
+        Duration::from_secs(60),
+    )
+    .expect("no hang");
+    let e = stderr(&o);
+    assert!(
+        e.contains("MuJoCo warning") && e.to_lowercase().contains("nan"),
+        "{e}"
+    );
+    assert!(!d.join("MUJOCO_LOG.TXT").exists(), "MuJoCo wrote its log file");
+    assert!(!e.contains("panicked"), "{e}");
 }

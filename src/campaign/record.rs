@@ -494,7 +494,9 @@ pub const JUDGE_OFFSET_COLUMNS: [&str; 2] = ["height_offset_mm", "face_offset_mm
 
 /// Whether `column` was added after the legacy header (it reads back empty from an old file).
 fn is_new_column(column: &str) -> bool {
-    CALIBRATION_COLUMNS.contains(&column) || JUDGE_OFFSET_COLUMNS.contains(&column) || column == MJ_WARNINGS_COLUMN
+    CALIBRATION_COLUMNS.contains(&column)
+        || JUDGE_OFFSET_COLUMNS.contains(&column)
+        || column == MJ_WARNINGS_COLUMN
 }
 
 /// The count of MuJoCo warnings per trial, added after [`CALIBRATION_COLUMNS`].

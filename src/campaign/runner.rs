@@ -48,7 +48,7 @@ pub fn worker_threads(requested: usize, work: usize) -> usize {
         0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
         n => n,
     };
-    wanted.min(work).min(MAX_THREADS).max(1)
+    wanted.min(work).clamp(1, MAX_THREADS)
 }
 
 /// The lock file a run holds in its results directory (see [`DirLock`]).
@@ -108,7 +108,8 @@ impl DirLock {
             ));
         }
         file.set_len(0).map_err(|e| Error::io(&path, e))?;
-        file.seek(std::io::SeekFrom::Start(0)).map_err(|e| Error::io(&path, e))?;
+        file.seek(std::io::SeekFrom::Start(0))
+            .map_err(|e| Error::io(&path, e))?;
         writeln!(file, "{}", std::process::id()).map_err(|e| Error::io(&path, e))?;
         file.flush().map_err(|e| Error::io(&path, e))?;
         Ok(DirLock { _file: file, path })
