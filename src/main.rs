@@ -40,6 +40,10 @@ enum Command {
         /// Complete an interrupted campaign in --out without repeating or losing a trial.
         #[arg(long)]
         resume: bool,
+        /// Replace the results of an earlier campaign in --out (without it, and without --resume,
+        /// an existing trials.csv there is an error).
+        #[arg(long, conflicts_with = "resume")]
+        force: bool,
         /// Wall-clock seconds after which a still-running trial is recorded as `time_limit` and
         /// left behind (0: no limit).
         #[arg(long, default_value_t = 300.0)]
@@ -133,6 +137,8 @@ enum Command {
 
 fn main() -> ExitCode {
     graspsim::heap::keep_freed_memory();
+    // MuJoCo's warnings to stderr (never MUJOCO_LOG.TXT), before any thread uses MuJoCo.
+    graspsim::world::mjlog::install();
     let args = Args::parse();
     match run(args) {
         Ok(code) => code,
@@ -187,6 +193,7 @@ fn run(args: Args) -> Result<ExitCode> {
             threads,
             seed,
             resume,
+            force,
             trial_timeout_s,
             set,
         } => {
@@ -196,6 +203,7 @@ fn run(args: Args) -> Result<ExitCode> {
                 threads,
                 seed,
                 resume,
+                force,
                 trial_timeout: cli::trial_timeout(trial_timeout_s)?,
                 overrides: graspsim::overrides::Overrides::parse(&set)?,
             };

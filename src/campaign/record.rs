@@ -22,7 +22,7 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 
 /// The column names of `trials.csv`, in order.
-pub const COLUMNS: [&str; 46] = [
+pub const COLUMNS: [&str; 47] = [
     "trial",
     "kind",
     "scene",
@@ -58,6 +58,7 @@ pub const COLUMNS: [&str; 46] = [
     "icp_reason",
     "icp_residual_mm",
     "icp_residual_deg",
+    "mj_warnings",
     "filter_ms",
     "smooth_ms",
     "mesh_ms",
@@ -187,6 +188,11 @@ pub struct TrialRecord {
     /// Both: the residual rotation angle after ICP, degrees.
     #[serde(default)]
     pub icp_residual_deg: Option<f64>,
+    /// How many warnings MuJoCo gave on the trial's thread while it ran (see
+    /// [`crate::world::mjlog`]; their text is in `detail`). Empty in files written before the
+    /// column existed.
+    #[serde(default)]
+    pub mj_warnings: Option<u32>,
     /// Planner: geometric filter, ms.
     pub filter_ms: Option<f64>,
     /// Planner: smoothing, ms.
@@ -315,6 +321,7 @@ impl TrialRecord {
             icp_reason: String::new(),
             icp_residual_mm: None,
             icp_residual_deg: None,
+            mj_warnings: None,
             filter_ms: None,
             smooth_ms: None,
             mesh_ms: None,
@@ -487,7 +494,17 @@ pub const JUDGE_OFFSET_COLUMNS: [&str; 2] = ["height_offset_mm", "face_offset_mm
 
 /// Whether `column` was added after the legacy header (it reads back empty from an old file).
 fn is_new_column(column: &str) -> bool {
-    CALIBRATION_COLUMNS.contains(&column) || JUDGE_OFFSET_COLUMNS.contains(&column)
+    CALIBRATION_COLUMNS.contains(&column)
+        || JUDGE_OFFSET_COLUMNS.contains(&column)
+        || column == MJ_WARNINGS_COLUMN
+}
+
+/// The count of MuJoCo warnings per trial, added after [`CALIBRATION_COLUMNS`].
+pub const MJ_WARNINGS_COLUMN: &str = "mj_warnings";
+
+/// The header of a `trials.csv` written before [`MJ_WARNINGS_COLUMN`] existed.
+fn columns_before_mj_warnings() -> impl Iterator<Item = &'static str> {
+    COLUMNS.into_iter().filter(|c| *c != MJ_WARNINGS_COLUMN)
 }
 
 /// The header of a `trials.csv` written before [`CALIBRATION_COLUMNS`] and
@@ -552,7 +569,10 @@ pub fn parse_trials(path: &Path, text: &str) -> Result<TrialsFile> {
         .headers()
         .map_err(|e| Error::invalid(path, "header", e.to_string()))?
         .clone();
-    if header.iter().ne(COLUMNS.iter().copied()) && header.iter().ne(legacy_columns()) {
+    if header.iter().ne(COLUMNS.iter().copied())
+        && header.iter().ne(columns_before_mj_warnings())
+        && header.iter().ne(legacy_columns())
+    {
         return Err(Error::invalid(
             path,
             "header",
@@ -578,6 +598,29 @@ pub fn parse_trials(path: &Path, text: &str) -> Result<TrialsFile> {
         records,
         dropped_bytes,
     })
+}
+
+/// Checks that no trial appears twice in `file` (a row appended twice, two runs into one file).
+///
+/// # Errors
+/// [`Error::Invalid`] naming `path`, the line of the second row and the line of the first.
+pub fn check_unique_trials(path: &Path, file: &TrialsFile) -> Result<()> {
+    let mut first = std::collections::HashMap::new();
+    for (row, record) in file.records.iter().enumerate() {
+        // Row k of the records is line k + 2 (line 1 is the header; cells never hold a newline).
+        if let Some(line) = first.insert(record.trial, row + 2) {
+            return Err(Error::invalid(
+                path,
+                format!("line {}", row + 2),
+                format!(
+                    "one row per trial, found trial {} again (first at line {line}): the file holds \
+                     rows of two runs; keep one of them",
+                    record.trial
+                ),
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// Reads a `trials.csv` (see [`parse_trials`]).
@@ -608,7 +651,7 @@ pub fn to_csv(path: &Path, records: &[TrialRecord]) -> Result<Vec<u8>> {
     writer.into_inner().map_err(|e| Error::io(path, e.into_error()))
 }
 
-/// Writes `records` to `path` atomically: into `<path>.tmp` in the same folder, flushed and
+/// Writes `records` to `path` atomically: into `<path>.<pid>.tmp` in the same folder, flushed and
 /// synced, then renamed over `path`.
 ///
 /// # Errors
@@ -631,10 +674,11 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e))
 }
 
-/// `<path>.tmp`.
+/// `<path>.<pid>.tmp`: the process id keeps two processes writing the same file from sharing a
+/// temporary file.
 fn temp_path(path: &Path) -> PathBuf {
     let mut name = path.file_name().map(|n| n.to_os_string()).unwrap_or_default();
-    name.push(".tmp");
+    name.push(format!(".{}.tmp", std::process::id()));
     path.with_file_name(name)
 }
 
