@@ -353,6 +353,10 @@ fn run_once(
     meta.explanations = spec.notes.clone();
     meta.judge_ranges = runner.judge_ranges();
     meta.overrides = run.overrides.texts();
+    let campaign_text =
+        std::fs::read(campaign_path).with_context(|| format!("reading {}", campaign_path.display()))?;
+    meta.campaign_hash = Some(graspsim::report::campaign_hash(&campaign_text, &meta.overrides));
+    meta.trial_count = Some(trials.len() as u64);
     let summary = graspsim::report::write_report(out, &records, &meta)?;
     // Pictures people want to see, for the first robot trial of each of the first scenes.
     let mut drawn = std::collections::BTreeSet::new();
@@ -392,32 +396,67 @@ pub fn report(dir: &Path) -> Result<()> {
     Ok(())
 }
 
-/// `graspsim check DIR --baseline SUMMARY.json`: exit 1 on a regression.
-pub fn check(dir: &Path, baseline: &Path) -> Result<std::process::ExitCode> {
-    use graspsim::report::{Summary, check};
-    let current = Summary::load(&dir.join("summary.json"))?;
-    let base = Summary::load(baseline)?;
-    let result = check(&current, &base);
-    for r in &result.regressions {
-        match r.current {
-            Some(c) => println!(
-                "REGRESSION {}: {:.3} (n = {}) below baseline {:.3} beyond tolerance {:.3}",
-                r.key, c, r.n, r.baseline, r.tolerance
-            ),
-            None => println!("REGRESSION {}: missing (baseline {:.3})", r.key, r.baseline),
-        }
-    }
-    println!(
-        "{} rates compared, {} skipped, {} regressions",
-        result.compared,
-        result.skipped.len(),
-        result.regressions.len()
-    );
+/// `graspsim check DIR --baseline BASE [--exact]`: BASE is a results directory or its
+/// summary.json. Prints the changed trials and every rate's comparison; exit 1 when a rate fails.
+pub fn check(dir: &Path, baseline: &Path, exact: bool) -> Result<std::process::ExitCode> {
+    use graspsim::report::check::{Mode, Run, check, render_text};
+    let current = Run::load(dir)?;
+    let base = Run::load(baseline)?;
+    let mode = if exact { Mode::Exact } else { Mode::Default };
+    let result = check(&current, &base, mode)?;
+    print!("{}", render_text(&result));
     Ok(if result.passed() {
         std::process::ExitCode::SUCCESS
     } else {
         std::process::ExitCode::from(1)
     })
+}
+
+/// `graspsim baseline DIR --reason TEXT [--out results/baseline]`: accepts the run in DIR as the
+/// baseline on purpose: copies its trials.csv, summary.json, report.md and figures/ into `out` and
+/// writes its run.json there with `baseline_reason` set. Other files in `out` are left as they are.
+pub fn baseline(dir: &Path, reason: &str, out: &Path) -> Result<()> {
+    if reason.trim().is_empty() {
+        anyhow::bail!("--reason: expected why this run becomes the baseline, found an empty text");
+    }
+    // Only a consistent run becomes a baseline.
+    let run = graspsim::report::check::Run::load(dir)?;
+    graspsim::report::check::validate(&run.summary, &run.summary_path)?;
+    if run.records.is_none() {
+        anyhow::bail!("{}: a results directory with trials.csv", dir.display());
+    }
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    for name in ["trials.csv", "summary.json", "report.md"] {
+        let from = dir.join(name);
+        if from.exists() {
+            std::fs::copy(&from, out.join(name)).with_context(|| format!("copying {}", from.display()))?;
+        }
+    }
+    let figures = dir.join(graspsim::report::FIGURES_DIR);
+    if figures.is_dir() {
+        let to = out.join(graspsim::report::FIGURES_DIR);
+        std::fs::create_dir_all(&to).with_context(|| format!("creating {}", to.display()))?;
+        for entry in std::fs::read_dir(&figures).with_context(|| format!("reading {}", figures.display()))? {
+            let path = entry?.path();
+            if path.is_file()
+                && let Some(name) = path.file_name()
+            {
+                std::fs::copy(&path, to.join(name)).with_context(|| format!("copying {}", path.display()))?;
+            }
+        }
+    }
+    let mut meta = run.meta;
+    meta.baseline_reason = Some(reason.to_string());
+    let run_path = out.join(graspsim::report::RUN_FILE);
+    std::fs::write(&run_path, serde_json::to_string_pretty(&meta)?)
+        .with_context(|| format!("writing {}", run_path.display()))?;
+    eprintln!(
+        "accepted {} as the baseline in {} ({} trials): {reason}",
+        dir.display(),
+        out.display(),
+        run.summary.trials
+    );
+    Ok(())
 }
 
 /// `graspsim reach`: the reachability map of the placement region into `out` (reach.json,

@@ -1,4 +1,4 @@
-//! The `graspsim` command line: campaign, scene, scan, plan, reach, report, check.
+//! The `graspsim` command line: campaign, scene, scan, plan, reach, report, check, baseline.
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
@@ -114,14 +114,30 @@ enum Command {
         /// Results directory.
         dir: PathBuf,
     },
-    /// Compare a results directory with a baseline summary; exit 1 when a rate fell below the
-    /// baseline by more than its statistical tolerance.
+    /// Compare a results directory with a baseline: trial by trial (exact McNemar) when both ran
+    /// the same campaign, seed and trials, else by counts (Fisher's exact); exit 1 when a rate
+    /// regressed, 2 when a summary is malformed.
     Check {
         /// Results directory.
         dir: PathBuf,
-        /// Baseline summary.json.
+        /// Baseline results directory (or its summary.json).
         #[arg(long)]
         baseline: PathBuf,
+        /// Fail on any success lost (paired) or any lower rate (unpaired).
+        #[arg(long)]
+        exact: bool,
+    },
+    /// Accept a run as the baseline on purpose: copy its trials.csv, summary.json, report.md,
+    /// figures/ and run.json (with the reason) into --out.
+    Baseline {
+        /// Results directory of the run to accept.
+        dir: PathBuf,
+        /// Why (recorded as `baseline_reason` in run.json).
+        #[arg(long)]
+        reason: String,
+        /// Baseline directory.
+        #[arg(long, default_value = "results/baseline")]
+        out: PathBuf,
     },
 }
 
@@ -199,6 +215,10 @@ fn run(args: Args) -> Result<ExitCode> {
             cli::report(&dir)?;
             Ok(ExitCode::SUCCESS)
         }
-        Command::Check { dir, baseline } => cli::check(&dir, &baseline),
+        Command::Check { dir, baseline, exact } => cli::check(&dir, &baseline, exact),
+        Command::Baseline { dir, reason, out } => {
+            cli::baseline(&dir, &reason, &out)?;
+            Ok(ExitCode::SUCCESS)
+        }
     }
 }

@@ -6,7 +6,8 @@ use graspsim::campaign::{
     trials_path,
 };
 use graspsim::exec::Outcome;
-use graspsim::report::{self, Count, RunMeta, Summary, check, wilson};
+use graspsim::report::check::{Comparison, Mode, Run, check, render_text};
+use graspsim::report::{self, Count, RunMeta, Summary, wilson};
 use graspsim::{Error, Result};
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
@@ -582,55 +583,131 @@ fn wilson_interval_of_8_out_of_10() {
     );
 }
 
+/// A check side made of hand-made rows: its summary, a run.json naming campaign `hash`, the rows.
+fn side(records: Vec<TrialRecord>, hash: &str) -> Run {
+    let mut m = meta();
+    m.campaign_hash = Some(hash.into());
+    Run {
+        summary: Summary::from_records(&records, &m),
+        summary_path: PathBuf::from("summary.json"),
+        meta: m,
+        records: Some(records),
+    }
+}
+
+fn lose(records: &mut [TrialRecord], object: &str, modality: Modality, how_many: usize) {
+    for r in records
+        .iter_mut()
+        .filter(|r| r.object == object && r.modality == modality && r.kind == TrialKind::GraspPoints && r.points_ok)
+        .take(how_many)
+    {
+        r.points_ok = false;
+    }
+}
+
 #[test]
-fn check_flags_a_clear_regression_and_passes_an_equal_summary() {
-    let baseline = Summary::from_records(&hand_made(), &meta());
-    let same = check(&baseline, &baseline);
-    assert!(same.passed(), "{:?}", same.regressions);
-    assert!(same.compared > 10);
-    assert!(
-        same.skipped
-            .contains(&"table2.per_object.Manner.laser".to_string())
-    );
+fn paired_check_lists_lost_trials_and_fails_exact_and_small_n() {
+    let base = side(hand_made(), "h");
+    let same = check(&base, &base, Mode::Exact).unwrap();
+    assert_eq!(same.comparison, Comparison::Paired);
+    assert!(same.passed() && same.changes.is_empty());
+    assert!(same.rates.iter().all(|r| r.discordant == Some((0, 0))));
+    // Rates with n = 0 are not compared.
+    assert!(!same.rates.iter().any(|r| r.key == "table2.per_object.Manner.laser"));
 
-    // Dextro's points from stereo drop from 4/4 to 0/4 (Wilson upper bound 0.49 < 1).
+    // One Dextro laser success lost (3/4 → 2/4): n = 4 ≤ 10, so both modes fail; the trial is listed.
     let mut worse = hand_made();
-    for r in worse
-        .iter_mut()
-        .filter(|r| r.object == "Dextro" && r.modality == Modality::Stereo)
-    {
-        r.points_ok = false;
+    lose(&mut worse, "Dextro", Modality::Laser, 1);
+    let current = side(worse, "h");
+    for mode in [Mode::Exact, Mode::Default] {
+        let r = check(&current, &base, mode).unwrap();
+        assert!(!r.passed(), "{mode:?}");
+        let dextro = r.rates.iter().find(|x| x.key == "table2.per_object.Dextro.laser").unwrap();
+        assert_eq!(dextro.discordant, Some((1, 0)));
+        assert!((dextro.p - 0.5).abs() < 1e-12 && dextro.fails);
+        assert_eq!(r.changes.len(), 1);
+        assert!(r.changes[0].lost && r.changes[0].object == "Dextro");
+        assert!(render_text(&r).contains("LOST"));
     }
-    let current = Summary::from_records(&worse, &meta());
-    let result = check(&current, &baseline);
-    let keys: Vec<&str> = result.regressions.iter().map(|r| r.key.as_str()).collect();
-    assert!(keys.contains(&"table2.per_object.Dextro.stereo"), "{keys:?}");
-    assert!(keys.contains(&"table2.overall.stereo"), "{keys:?}");
-    let r = result
-        .regressions
-        .iter()
-        .find(|r| r.key == "table2.per_object.Dextro.stereo")
-        .unwrap();
-    assert_eq!((r.baseline, r.current, r.n), (1.0, Some(0.0), 4));
-    assert!((r.tolerance - 0.490).abs() < 1e-3);
 
-    // A small drop within the tolerance passes: Dextro laser 3/4 → 2/4.
+    // Gains never fail, and are listed after losses.
+    let mut mixed = hand_made();
+    lose(&mut mixed, "Dextro", Modality::Laser, 1);
+    if let Some(r) = mixed
+        .iter_mut()
+        .find(|r| r.kind == TrialKind::GraspPoints && !r.points_ok && r.object != "Dextro")
+    {
+        r.points_ok = true;
+    }
+    let r = check(&side(mixed, "h"), &base, Mode::Exact).unwrap();
+    assert!(r.changes.len() == 2 && r.changes[0].lost && !r.changes[1].lost);
+    let mut better = hand_made();
+    for r in better.iter_mut().filter(|r| r.kind == TrialKind::GraspPoints) {
+        r.points_ok = true;
+    }
+    let r = check(&side(better, "h"), &base, Mode::Exact).unwrap();
+    assert!(r.passed() && !r.changes.is_empty() && r.changes.iter().all(|c| !c.lost));
+}
+
+#[test]
+fn another_campaign_falls_back_to_fishers_test() {
+    let base = side(hand_made(), "h");
+    let mut worse = hand_made();
+    lose(&mut worse, "Dextro", Modality::Stereo, 4);
+    let r = check(&side(worse.clone(), "other"), &base, Mode::Default).unwrap();
+    assert!(matches!(r.comparison, Comparison::Unpaired(ref why) if why.contains("campaign")));
+    // 4/4 → 0/4: Fisher p = 1/70 < 0.025.
+    let d = r.rates.iter().find(|x| x.key == "table2.per_object.Dextro.stereo").unwrap();
+    assert!((d.p - 1.0 / 70.0).abs() < 1e-12 && d.fails && d.discordant.is_none());
+    // 3/4 → 2/4 is not significant unpaired, but the exact mode fails on any lower rate.
     let mut slightly = hand_made();
-    if let Some(r) = slightly
-        .iter_mut()
-        .find(|r| r.object == "Dextro" && r.modality == Modality::Laser && r.points_ok)
-    {
-        r.points_ok = false;
-    }
-    assert!(check(&Summary::from_records(&slightly, &meta()), &baseline).passed());
+    lose(&mut slightly, "Dextro", Modality::Laser, 1);
+    assert!(check(&side(slightly.clone(), "other"), &base, Mode::Default).unwrap().passed());
+    assert!(!check(&side(slightly, "other"), &base, Mode::Exact).unwrap().passed());
+    // Another seed is not the same trials either.
+    let mut other_seed = side(hand_made(), "h");
+    other_seed.meta.seed = Some(1);
+    assert!(matches!(
+        check(&other_seed, &base, Mode::Exact).unwrap().comparison,
+        Comparison::Unpaired(_)
+    ));
+}
 
-    // Keys missing from the current summary are regressions.
-    let mut missing = baseline.clone();
-    missing.counts.remove("table3.overall");
-    let result = check(&missing, &baseline);
-    assert_eq!(result.regressions.len(), 1);
-    assert_eq!(result.regressions[0].key, "table3.overall");
-    assert_eq!(result.regressions[0].current, None);
+#[test]
+fn a_malformed_baseline_is_an_error_naming_the_key() {
+    let base = side(hand_made(), "h");
+    let current = side(hand_made(), "h");
+    let bad = |edit: &dyn Fn(&mut Summary)| {
+        let mut b = base.clone();
+        edit(&mut b.summary);
+        check(&current, &b, Mode::Default).unwrap_err().to_string()
+    };
+    // A documented rate raised to 100 % disagrees with its count.
+    let e = bad(&|s| s.table3.overall = Some(1.0));
+    assert!(e.contains("table3.overall") && e.contains("k/n"), "{e}");
+    let e = bad(&|s| s.table2.overall.laser = Some(1.5));
+    assert!(e.contains("table2.overall.laser") && e.contains("[0, 1]"), "{e}");
+    let e = bad(&|s| {
+        s.counts.insert("table3.per_object.Dextro".into(), Count { k: 5, n: 4 });
+    });
+    assert!(e.contains("counts.table3.per_object.Dextro") && e.contains("k ≤ n"), "{e}");
+    let e = bad(&|s| {
+        s.counts.remove("table3.overall");
+    });
+    assert!(e.contains("table3.overall") && e.contains("count"), "{e}");
+    // Counts that trials.csv does not give.
+    let e = bad(&|s| {
+        s.counts.insert("table3.overall".into(), Count { k: 4, n: 8 });
+        s.table3.overall = Some(0.5);
+    });
+    assert!(e.contains("counts.table3.overall") && e.contains("trials.csv"), "{e}");
+    // A key missing from the current run fails.
+    let mut missing = side(hand_made(), "other");
+    missing.summary.counts.remove("table3.per_object.Dextro");
+    missing.summary.table3.per_object.remove("Dextro");
+    let r = check(&missing, &base, Mode::Default).unwrap();
+    let d = r.rates.iter().find(|x| x.key == "table3.per_object.Dextro").unwrap();
+    assert!(d.fails && d.current.is_none());
 }
 
 fn is_png(path: &Path) -> (u32, u32) {

@@ -58,6 +58,10 @@ pub struct Sensed {
 
 type Shared<T> = OnceLock<Result<Arc<T>, String>>;
 
+/// Makes the planner of a trial from its planner name and modality (what [`planner_for`] does by
+/// default); `None` for an unknown name. See [`TrialRunner::with_planner_factory`].
+pub type PlannerFactory = dyn Fn(&str, Modality) -> Option<Box<dyn GraspPlanner>> + Send + Sync;
+
 thread_local! {
     /// One stereo pipeline per worker thread (its buffers are reused between frames).
     static STEREO: RefCell<Option<StereoPipeline>> = const { RefCell::new(None) };
@@ -72,6 +76,7 @@ pub struct TrialRunner<'a> {
     sensed: BTreeMap<(String, Modality, u32), Shared<Sensed>>,
     plans: BTreeMap<(String, Modality, u32, String), Shared<GraspPlan>>,
     judge: JudgeSpec,
+    factory: Option<Arc<PlannerFactory>>,
 }
 
 impl<'a> TrialRunner<'a> {
@@ -97,7 +102,15 @@ impl<'a> TrialRunner<'a> {
             sensed,
             plans,
             judge: JudgeSpec::default(),
+            factory: None,
         }
+    }
+
+    /// The same runner making each trial's planner with `factory` instead of [`planner_for`]
+    /// (e.g. a test wrapping the paper planner in a deliberately degraded one).
+    pub fn with_planner_factory(mut self, factory: Arc<PlannerFactory>) -> Self {
+        self.factory = Some(factory);
+        self
     }
 
     /// The same runner judging with the campaign's `[judge]` section: every object's judge range
@@ -237,7 +250,11 @@ impl<'a> TrialRunner<'a> {
         );
         let cell = self.plans.get(&key).ok_or("trial not known to this runner")?;
         cell.get_or_init(|| {
-            let planner = planner_for(&spec.planner, spec.modality).ok_or_else(|| {
+            let made = match &self.factory {
+                Some(f) => f(&spec.planner, spec.modality),
+                None => planner_for(&spec.planner, spec.modality),
+            };
+            let planner = made.ok_or_else(|| {
                 format!(
                     "unknown planner `{}` (known: {})",
                     spec.planner,

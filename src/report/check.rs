@@ -1,118 +1,676 @@
-//! `graspsim check`: has a rate fallen below the baseline beyond its statistical tolerance?
+//! `graspsim check`: did a run lose successes against a baseline?
 //!
-//! Every rate of the baseline's `counts` (Tables 2 and 3 per object and overall, and the planner
-//! comparison) is compared with the same key of the current summary.
+//! # What is compared
+//! The documented rates of `summary.json` (`table2.*`, `table3.*` and `planners.*`, see
+//! [`documented_rates`]), each with the `{k, n}` beside it in `counts`. Both summaries are first
+//! validated ([`validate`]): every rate in [0, 1], k ≤ n, each documented rate equal to its k/n;
+//! a malformed summary is an error naming the key (the CLI exits 2).
 //!
-//! # The test
-//! A one-sided score test at level α = 0.025 of H₀: "the current success probability is at least
-//! the baseline rate p₀", with p₀ = k₀/n₀ taken as known. With the current count k out of n, the
-//! rate *regresses* when the upper end of the current rate's Wilson 95 % score interval (two-sided
-//! 95 %, z = 1.95996) lies strictly below p₀. That is the same as the score statistic
-//! (p̂ − p₀)/√(p₀(1 − p₀)/n) falling below −z, so a true rate equal to the baseline is flagged
-//! with probability at most 2.5 % per key (not corrected for the number of keys).
-//! The reported `tolerance` is that upper bound minus p̂: how far below the baseline the current
-//! estimate may lie before it regresses.
+//! # Paired (the same trials)
+//! When both runs hold `trials.csv` of the same campaign (same [`RunMeta::campaign_hash`], seed
+//! and trial identities), the trials are compared one by one ([`Comparison::Paired`]). A trial that
+//! was a success in the baseline and is not now is *lost*, the reverse *gained* (success as
+//! [`counts_as_success`] defines it). Per rate the discordant counts give an exact one-sided
+//! McNemar p-value: P(X ≥ lost) for X ~ Bin(lost + gained, ½) ([`mcnemar_p`]).
+//! * [`Mode::Exact`] fails on any lost success (the campaign is deterministic, so any change is
+//!   real).
+//! * [`Mode::Default`] fails when a rate's p < [`ALPHA`], or when a rate with n ≤
+//!   [`SMALL_N`] lost any success (too few trials for the test to ever reach p < α).
 //!
-//! Skipped: keys whose baseline or current count has n = 0. A key of the baseline that is missing
-//! from the current summary is a regression.
+//! # Unpaired (other campaign or seed)
+//! Each rate is tested with Fisher's exact one-sided test on the two counts ([`fisher_lower_p`]):
+//! the probability, given both margins, of the current count being this low or lower. Default:
+//! fail at p < α; exact: fail on any rate below its baseline rate.
+//!
+//! # Power
+//! [`paired_detectable`] and [`unpaired_detectable`]: the smallest drop each comparison detects at
+//! the rate's n, so that a user knows how many repetitions a claim needs.
+//!
+//! Improvements never fail. A baseline rate missing from the current run fails.
 
-use crate::report::summary::{Count, Summary, wilson};
+use crate::campaign::record::TrialRecord;
+use crate::error::{Error, Result};
+use crate::report::summary::{Count, ModalityRates, RunMeta, Summary, counts_as_success, rate_members};
 use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::Path;
 
-/// One rate that fell below the baseline.
+/// One-sided significance level of the default check.
+pub const ALPHA: f64 = 0.025;
+/// Rates with at most this many trials fail the default check on any lost success (paired).
+pub const SMALL_N: u64 = 10;
+/// Largest difference allowed between a documented rate and its k/n (JSON round trip).
+const RATE_EPS: f64 = 1e-9;
+
+/// How strict the check is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Mode {
+    /// Any lost success (paired) or any lower rate (unpaired) fails.
+    Exact,
+    /// Statistical: p < [`ALPHA`], or (paired) any lost success in a rate with n ≤ [`SMALL_N`].
+    Default,
+}
+
+/// Every documented rate of `s` by its dotted key (the same keys as `counts`), null when no trial ran.
+pub fn documented_rates(s: &Summary) -> Vec<(String, Option<f64>)> {
+    let mut out = Vec::new();
+    let modal = |out: &mut Vec<(String, Option<f64>)>, prefix: &str, r: &ModalityRates| {
+        for m in crate::sensor::Modality::ALL {
+            out.push((format!("{prefix}.{m}"), r.get(m)));
+        }
+    };
+    for (object, r) in &s.table2.per_object {
+        modal(&mut out, &format!("table2.per_object.{object}"), r);
+    }
+    modal(&mut out, "table2.overall", &s.table2.overall);
+    for (object, r) in &s.table3.per_object {
+        out.push((format!("table3.per_object.{object}"), *r));
+    }
+    out.push(("table3.overall".into(), s.table3.overall));
+    out.push((
+        "table3.overall_without_too_large".into(),
+        s.table3.overall_without_too_large,
+    ));
+    for (name, p) in &s.planners {
+        modal(&mut out, &format!("planners.{name}.table2_overall"), &p.table2_overall);
+        out.push((format!("planners.{name}.table3_overall"), p.table3_overall));
+        out.push((
+            format!("planners.{name}.table3_overall_without_too_large"),
+            p.table3_overall_without_too_large,
+        ));
+    }
+    out
+}
+
+/// The documented rates of `s` with their counts, after checking that they agree.
+///
+/// # Errors
+/// [`Error::Invalid`] naming `path` and the key when a rate is outside [0, 1] or not finite, a
+/// count has k > n, a documented rate has no count, or a rate differs from its k/n (or is null
+/// with n > 0, or set with n = 0).
+pub fn validate(s: &Summary, path: &Path) -> Result<BTreeMap<String, Count>> {
+    for (key, c) in &s.counts {
+        if c.k > c.n {
+            return Err(Error::invalid(
+                path,
+                format!("counts.{key}"),
+                format!("k ≤ n, found k = {} > n = {}", c.k, c.n),
+            ));
+        }
+    }
+    let mut rates = BTreeMap::new();
+    for (key, rate) in documented_rates(s) {
+        let count = s.counts.get(&key).copied().ok_or_else(|| {
+            Error::invalid(path, &key, "a count beside the rate (counts.<key>), found none")
+        })?;
+        match (rate, count.rate()) {
+            (Some(r), _) if !(r.is_finite() && (0.0..=1.0).contains(&r)) => {
+                return Err(Error::invalid(path, &key, format!("a rate in [0, 1], found {r}")));
+            }
+            (Some(r), Some(q)) if (r - q).abs() > RATE_EPS => {
+                return Err(Error::invalid(
+                    path,
+                    &key,
+                    format!("the rate k/n = {}/{} = {q:.6} of its count, found {r}", count.k, count.n),
+                ));
+            }
+            (Some(r), None) => {
+                return Err(Error::invalid(
+                    path,
+                    &key,
+                    format!("null (its count has n = 0), found {r}"),
+                ));
+            }
+            (None, Some(q)) => {
+                return Err(Error::invalid(
+                    path,
+                    &key,
+                    format!("the rate {q:.6} of its count {}/{}, found null", count.k, count.n),
+                ));
+            }
+            _ => {}
+        }
+        rates.insert(key, count);
+    }
+    Ok(rates)
+}
+
+/// ln C(n, k).
+fn ln_choose(n: u64, k: u64) -> f64 {
+    let k = k.min(n - k);
+    (0..k).map(|i| ((n - i) as f64).ln() - ((i + 1) as f64).ln()).sum()
+}
+
+/// P(X ≥ b) for X ~ Bin(n, ½): 1 when b = 0, 0 when b > n.
+pub fn binomial_half_tail(b: u64, n: u64) -> f64 {
+    if b == 0 {
+        return 1.0;
+    }
+    let ln_half = -(n as f64) * std::f64::consts::LN_2;
+    (b..=n).map(|i| (ln_choose(n, i) + ln_half).exp()).sum::<f64>().min(1.0)
+}
+
+/// Exact one-sided McNemar p-value for `lost` successes and `gained` ones on the same trials:
+/// P(X ≥ lost), X ~ Bin(lost + gained, ½) (1 when nothing was lost).
+pub fn mcnemar_p(lost: u64, gained: u64) -> f64 {
+    binomial_half_tail(lost, lost + gained)
+}
+
+/// Fisher's exact one-sided p-value that `current` is lower than `baseline`: with both margins
+/// fixed, P(current successes ≤ current.k) under the hypergeometric law. 1 when either n is 0.
+pub fn fisher_lower_p(current: Count, baseline: Count) -> f64 {
+    if current.n == 0 || baseline.n == 0 {
+        return 1.0;
+    }
+    let total = current.n + baseline.n;
+    let successes = current.k + baseline.k;
+    let lo = successes.saturating_sub(baseline.n);
+    let ln_denom = ln_choose(total, current.n);
+    (lo..=current.k.min(successes))
+        .map(|x| (ln_choose(successes, x) + ln_choose(total - successes, current.n - x) - ln_denom).exp())
+        .sum::<f64>()
+        .min(1.0)
+}
+
+/// The smallest number of lost successes, with none gained, that the paired default check fails
+/// on for a rate of `n` trials of which `k` were baseline successes: 1 when n ≤ [`SMALL_N`], else
+/// the smallest b with ½ᵇ < [`ALPHA`] (6); `None` when the baseline has fewer successes to lose.
+pub fn paired_detectable(k: u64, n: u64) -> Option<u64> {
+    let need = if n <= SMALL_N {
+        1
+    } else {
+        (1..=n).find(|&b| mcnemar_p(b, 0) < ALPHA)?
+    };
+    (need <= k).then_some(need)
+}
+
+/// The smallest drop in k at the same n that Fisher's test flags at p < [`ALPHA`] against
+/// `baseline`; `None` when even k = 0 would not be flagged.
+pub fn unpaired_detectable(baseline: Count) -> Option<u64> {
+    (1..=baseline.k).find(|&d| {
+        let current = Count {
+            k: baseline.k - d,
+            n: baseline.n,
+        };
+        fisher_lower_p(current, baseline) < ALPHA
+    })
+}
+
+/// One trial whose success changed between the baseline and the current run.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Regression {
-    /// The rate's dotted key (`table3.per_object.Dextro`).
+pub struct TrialChange {
+    /// Trial index.
+    pub trial: usize,
+    /// `grasp_points` or `robot`.
+    pub kind: String,
+    /// Scene name.
+    pub scene: String,
+    /// Target object.
+    pub object: String,
+    /// Sensor modality.
+    pub modality: String,
+    /// Planner.
+    pub planner: String,
+    /// Repetition.
+    pub repetition: u32,
+    /// True when a success was lost (a regression), false when one was gained.
+    pub lost: bool,
+    /// The baseline's outcome (and `points_ok`).
+    pub old_outcome: String,
+    /// The current outcome (and `points_ok`).
+    pub new_outcome: String,
+    /// Centre error against the optimal grasp, mm: baseline, current.
+    pub centre_error_mm: (Option<f64>, Option<f64>),
+    /// Axis error against the optimal grasp, degrees: baseline, current.
+    pub axis_error_deg: (Option<f64>, Option<f64>),
+}
+
+fn describe(r: &TrialRecord) -> String {
+    format!("{} (points_ok {})", r.outcome.as_str(), r.points_ok)
+}
+
+/// One rate compared.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RateCheck {
+    /// The rate's dotted key.
     pub key: String,
-    /// The baseline rate, 0..1.
-    pub baseline: f64,
-    /// The current rate, 0..1 (`None` when the key is missing from the current summary).
-    pub current: Option<f64>,
-    /// Trials behind the current rate (0 when missing).
-    pub n: u64,
-    /// Wilson 95 % upper bound of the current rate minus the current rate (0 when missing).
-    pub tolerance: f64,
+    /// The baseline count.
+    pub baseline: Count,
+    /// The current count (`None`: the key is missing from the current run).
+    pub current: Option<Count>,
+    /// Paired: successes lost and gained on the same trials (`None` unpaired).
+    pub discordant: Option<(u64, u64)>,
+    /// One-sided p-value (McNemar paired, Fisher unpaired).
+    pub p: f64,
+    /// The smallest drop this comparison detects at this n (lost successes paired, drop in k
+    /// unpaired); `None`: no drop is detectable.
+    pub detectable: Option<u64>,
+    /// Whether this rate fails the check.
+    pub fails: bool,
+}
+
+/// Whether the trials could be paired.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum Comparison {
+    /// Same campaign, seed and trials: compared trial by trial.
+    Paired,
+    /// Not the same trials (the reason): compared by counts.
+    Unpaired(String),
 }
 
 /// The result of a check.
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct CheckResult {
-    /// The rates that regressed, in key order.
-    pub regressions: Vec<Regression>,
-    /// How many keys were compared.
-    pub compared: usize,
-    /// Keys skipped because a count had n = 0.
-    pub skipped: Vec<String>,
+    /// How the runs were compared.
+    pub comparison: Comparison,
+    /// The mode used.
+    pub mode: Mode,
+    /// Every rate with n > 0 in the baseline, in key order.
+    pub rates: Vec<RateCheck>,
+    /// Paired: the trials that changed, lost successes first (then by trial).
+    pub changes: Vec<TrialChange>,
 }
 
 impl CheckResult {
-    /// True when nothing regressed.
+    /// True when no rate fails.
     pub fn passed(&self) -> bool {
-        self.regressions.is_empty()
+        !self.rates.iter().any(|r| r.fails)
     }
 }
 
-/// Whether `current` regresses against the baseline rate `baseline` (see the module docs):
-/// `Some((rate, tolerance))` of the current count when it does, `None` when it does not or when
-/// `current.n` is 0.
-pub fn regresses(current: Count, baseline: f64) -> Option<(f64, f64)> {
-    let rate = current.rate()?;
-    let (_, upper) = wilson(current.k, current.n)?;
-    (upper < baseline).then_some((rate, upper - rate))
+/// One side of a comparison: a summary and, when present, its run meta and trial rows.
+#[derive(Debug, Clone)]
+pub struct Run {
+    /// `summary.json`.
+    pub summary: Summary,
+    /// Where it was read from (for errors).
+    pub summary_path: std::path::PathBuf,
+    /// `run.json` (empty when absent).
+    pub meta: RunMeta,
+    /// `trials.csv` rows, when the file exists.
+    pub records: Option<Vec<TrialRecord>>,
 }
 
-/// Compares every rate of `baseline` with `current`.
-pub fn check(current: &Summary, baseline: &Summary) -> CheckResult {
-    let mut result = CheckResult::default();
-    for (key, base) in &baseline.counts {
-        let Some(base_rate) = base.rate() else {
-            result.skipped.push(key.clone());
-            continue;
+impl Run {
+    /// Reads a results directory, or a `summary.json` with its directory's `run.json` and
+    /// `trials.csv` when they exist.
+    ///
+    /// # Errors
+    /// A file that exists but cannot be read or parsed.
+    pub fn load(path: &Path) -> Result<Run> {
+        let (dir, summary_path) = if path.is_dir() {
+            (path.to_path_buf(), path.join(crate::report::SUMMARY_FILE))
+        } else {
+            let dir = path.parent().filter(|p| !p.as_os_str().is_empty());
+            (dir.unwrap_or(Path::new(".")).to_path_buf(), path.to_path_buf())
         };
-        let Some(cur) = current.counts.get(key) else {
-            result.regressions.push(Regression {
+        let summary = Summary::load(&summary_path)?;
+        let meta = crate::report::read_run_meta(&dir)?;
+        let trials = crate::campaign::trials_path(&dir);
+        let records = if trials.exists() {
+            Some(crate::campaign::record::read_trials(&trials)?.records)
+        } else {
+            None
+        };
+        Ok(Run {
+            summary,
+            summary_path,
+            meta,
+            records,
+        })
+    }
+}
+
+/// Why `base` and `current` cannot be paired trial by trial, or `None` when they can.
+pub fn unpairable(base: &Run, current: &Run) -> Option<String> {
+    let (Some(b), Some(c)) = (&base.records, &current.records) else {
+        return Some("one side has no trials.csv".into());
+    };
+    match (&base.meta.campaign_hash, &current.meta.campaign_hash) {
+        (Some(x), Some(y)) if x == y => {}
+        (Some(_), Some(_)) => return Some("the campaign files (after overrides) differ".into()),
+        _ => return Some("a run.json records no campaign hash".into()),
+    }
+    if base.meta.seed != current.meta.seed {
+        return Some(format!(
+            "the seeds differ ({:?} and {:?})",
+            base.meta.seed, current.meta.seed
+        ));
+    }
+    if b.len() != c.len() {
+        return Some(format!("{} and {} trials", b.len(), c.len()));
+    }
+    b.iter()
+        .zip(c)
+        .find(|(x, y)| x.identity() != y.identity())
+        .map(|(x, y)| format!("trial identities differ: {} and {}", x.identity(), y.identity()))
+}
+
+/// Compares `current` with `base` (see the module docs).
+///
+/// # Errors
+/// [`Error::Invalid`] when either summary fails [`validate`], or when paired trials disagree with
+/// their own summary's counts (naming the summary and the key).
+pub fn check(current: &Run, base: &Run, mode: Mode) -> Result<CheckResult> {
+    let base_rates = validate(&base.summary, &base.summary_path)?;
+    let cur_rates = validate(&current.summary, &current.summary_path)?;
+    match unpairable(base, current) {
+        Some(reason) => Ok(check_unpaired(&cur_rates, &base_rates, mode, reason)),
+        None => {
+            let (b, c) = (
+                base.records.as_deref().unwrap_or_default(),
+                current.records.as_deref().unwrap_or_default(),
+            );
+            let base_members = members_matching(b, &base_rates, &base.summary_path)?;
+            let cur_members = members_matching(c, &cur_rates, &current.summary_path)?;
+            Ok(check_paired(b, c, &base_members, &cur_members, &base_rates, &cur_rates, mode))
+        }
+    }
+}
+
+type Members = BTreeMap<String, Vec<(usize, bool)>>;
+
+/// The rate members of `records`, checked against the summary's counts.
+fn members_matching(records: &[TrialRecord], rates: &BTreeMap<String, Count>, path: &Path) -> Result<Members> {
+    let members = rate_members(records);
+    for (key, count) in rates {
+        let m = members.get(key).map_or(&[][..], Vec::as_slice);
+        let k = m.iter().filter(|(_, s)| *s).count() as u64;
+        if (k, m.len() as u64) != (count.k, count.n) {
+            return Err(Error::invalid(
+                path,
+                format!("counts.{key}"),
+                format!(
+                    "the count of the trials.csv beside it ({k}/{}), found {}/{}",
+                    m.len(),
+                    count.k,
+                    count.n
+                ),
+            ));
+        }
+    }
+    Ok(members)
+}
+
+fn check_unpaired(
+    cur: &BTreeMap<String, Count>,
+    base: &BTreeMap<String, Count>,
+    mode: Mode,
+    reason: String,
+) -> CheckResult {
+    let rates = base
+        .iter()
+        .filter(|(_, b)| b.n > 0)
+        .map(|(key, &b)| {
+            let current = cur.get(key).copied().filter(|c| c.n > 0);
+            let (p, fails) = match current {
+                None => (0.0, true),
+                Some(c) => {
+                    let p = fisher_lower_p(c, b);
+                    let lower = (c.k as u128) * (b.n as u128) < (b.k as u128) * (c.n as u128);
+                    (p, if mode == Mode::Exact { lower } else { p < ALPHA })
+                }
+            };
+            RateCheck {
                 key: key.clone(),
-                baseline: base_rate,
+                baseline: b,
+                current,
+                discordant: None,
+                p,
+                detectable: unpaired_detectable(b),
+                fails,
+            }
+        })
+        .collect();
+    CheckResult {
+        comparison: Comparison::Unpaired(reason),
+        mode,
+        rates,
+        changes: Vec::new(),
+    }
+}
+
+fn check_paired(
+    b: &[TrialRecord],
+    c: &[TrialRecord],
+    base_members: &Members,
+    cur_members: &Members,
+    base_rates: &BTreeMap<String, Count>,
+    cur_rates: &BTreeMap<String, Count>,
+    mode: Mode,
+) -> CheckResult {
+    let mut rates = Vec::new();
+    for (key, &bc) in base_rates.iter().filter(|(_, c)| c.n > 0) {
+        let current = cur_rates.get(key).copied().filter(|c| c.n > 0);
+        let Some(cc) = current else {
+            rates.push(RateCheck {
+                key: key.clone(),
+                baseline: bc,
                 current: None,
-                n: 0,
-                tolerance: 0.0,
+                discordant: None,
+                p: 0.0,
+                detectable: paired_detectable(bc.k, bc.n),
+                fails: true,
             });
-            result.compared += 1;
             continue;
         };
-        if cur.n == 0 {
-            result.skipped.push(key.clone());
-            continue;
+        // Trials in the rate on both sides (a too-large object may enter or leave a rate).
+        let now: BTreeMap<usize, bool> = cur_members.get(key).into_iter().flatten().copied().collect();
+        let (mut lost, mut gained) = (0, 0);
+        for (trial, was) in base_members.get(key).into_iter().flatten() {
+            match now.get(trial) {
+                Some(&is) if *was && !is => lost += 1,
+                Some(&is) if !*was && is => gained += 1,
+                _ => {}
+            }
         }
-        result.compared += 1;
-        if let Some((rate, tolerance)) = regresses(*cur, base_rate) {
-            result.regressions.push(Regression {
-                key: key.clone(),
-                baseline: base_rate,
-                current: Some(rate),
-                n: cur.n,
-                tolerance,
-            });
+        let p = mcnemar_p(lost, gained);
+        let fails = match mode {
+            Mode::Exact => lost > 0,
+            Mode::Default => p < ALPHA || (lost > 0 && bc.n <= SMALL_N),
+        };
+        rates.push(RateCheck {
+            key: key.clone(),
+            baseline: bc,
+            current: Some(cc),
+            discordant: Some((lost, gained)),
+            p,
+            detectable: paired_detectable(bc.k, bc.n),
+            fails,
+        });
+    }
+    let mut changes: Vec<TrialChange> = b
+        .iter()
+        .zip(c)
+        .filter(|(x, y)| counts_as_success(x) != counts_as_success(y))
+        .map(|(x, y)| TrialChange {
+            trial: x.trial,
+            kind: x.kind.as_str().into(),
+            scene: x.scene.clone(),
+            object: x.object.clone(),
+            modality: x.modality.to_string(),
+            planner: x.planner.clone(),
+            repetition: x.repetition,
+            lost: counts_as_success(x),
+            old_outcome: describe(x),
+            new_outcome: describe(y),
+            centre_error_mm: (x.centre_error_mm, y.centre_error_mm),
+            axis_error_deg: (x.axis_error_deg, y.axis_error_deg),
+        })
+        .collect();
+    changes.sort_by_key(|t| (!t.lost, t.trial));
+    CheckResult {
+        comparison: Comparison::Paired,
+        mode,
+        rates,
+        changes,
+    }
+}
+
+fn opt(v: Option<f64>, unit: &str) -> String {
+    v.map_or_else(|| "-".into(), |x| format!("{x:.1} {unit}"))
+}
+
+/// The check as text: the changed trials (regressions first), then one line per rate with its
+/// counts, discordant pairs, p-value and smallest detectable drop, then the verdict.
+pub fn render_text(r: &CheckResult) -> String {
+    use std::fmt::Write;
+    let mut t = String::new();
+    match &r.comparison {
+        Comparison::Paired => {
+            let _ = writeln!(t, "paired comparison: same campaign, seed and trials");
+        }
+        Comparison::Unpaired(why) => {
+            let _ = writeln!(
+                t,
+                "NOT the same trials ({why}): unpaired comparison by counts (Fisher's exact, one-sided)"
+            );
         }
     }
-    result
+    for c in &r.changes {
+        let _ = writeln!(
+            t,
+            "{} trial {} {} {} {} {} {} rep {}: {} -> {}; centre error {} -> {}, axis error {} -> {}",
+            if c.lost { "LOST  " } else { "GAINED" },
+            c.trial,
+            c.kind,
+            c.object,
+            c.scene,
+            c.modality,
+            c.planner,
+            c.repetition,
+            c.old_outcome,
+            c.new_outcome,
+            opt(c.centre_error_mm.0, "mm"),
+            opt(c.centre_error_mm.1, "mm"),
+            opt(c.axis_error_deg.0, "deg"),
+            opt(c.axis_error_deg.1, "deg"),
+        );
+    }
+    for rate in &r.rates {
+        let cur = rate
+            .current
+            .map_or_else(|| "missing".into(), |c| format!("{}/{}", c.k, c.n));
+        let disc = rate
+            .discordant
+            .map_or_else(String::new, |(l, g)| format!(", lost {l} gained {g}"));
+        let det = rate.detectable.map_or_else(
+            || "no drop detectable at this n".into(),
+            |d| format!("detects a drop of {d}"),
+        );
+        let _ = writeln!(
+            t,
+            "{} {}: baseline {}/{}, now {cur}{disc}, p = {:.4}; {det}",
+            if rate.fails { "FAIL" } else { "ok  " },
+            rate.key,
+            rate.baseline.k,
+            rate.baseline.n,
+            rate.p
+        );
+    }
+    let failed = r.rates.iter().filter(|x| x.fails).count();
+    let lost = r.changes.iter().filter(|c| c.lost).count();
+    let _ = writeln!(
+        t,
+        "{} rates compared ({:?} mode), {failed} failed; {lost} trials lost a success, {} gained one",
+        r.rates.len(),
+        r.mode,
+        r.changes.len() - lost
+    );
+    t
+}
+
+/// The report's section on power: per documented rate of `s` with trials, the smallest drop a
+/// paired check (same trials) and an unpaired one (Fisher, same n) would detect.
+pub fn render_power_markdown(s: &Summary) -> String {
+    use std::fmt::Write;
+    let mut md = String::new();
+    let _ = writeln!(md, "## What the regression check can detect\n");
+    let _ = writeln!(
+        md,
+        "Per rate, the smallest drop `graspsim check` flags at this n (one-sided, α = {ALPHA}). \
+         Paired (the same trials re-run): lost successes with none gained (any loss when n ≤ {SMALL_N}). \
+         Unpaired (another seed or campaign, Fisher's exact test at the same n): successes fewer. \
+         More n comes from `[points] repetitions`, `[robot] repetitions` or scenes/random.toml.\n"
+    );
+    let _ = writeln!(md, "| rate | k/n | paired | unpaired |\n|---|---|---|---|");
+    let show = |d: Option<u64>| d.map_or_else(|| "none".into(), |d| d.to_string());
+    for (key, _) in documented_rates(s) {
+        let Some(c) = s.counts.get(&key).copied().filter(|c| c.n > 0) else {
+            continue;
+        };
+        let _ = writeln!(
+            md,
+            "| {key} | {}/{} | {} | {} |",
+            c.k,
+            c.n,
+            show(paired_detectable(c.k, c.n)),
+            show(unpaired_detectable(c))
+        );
+    }
+    md.push('\n');
+    md
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
 
+    fn count(k: u64, n: u64) -> Count {
+        Count { k, n }
+    }
+
     #[test]
-    fn regression_needs_the_upper_bound_below_the_baseline() {
-        // 2/10: Wilson upper bound ≈ 0.510.
-        assert!(regresses(Count { k: 2, n: 10 }, 0.9).is_some());
-        assert!(regresses(Count { k: 2, n: 10 }, 0.5).is_none());
-        // The same 20 % with 100 trials: upper ≈ 0.289, so 0.5 now regresses.
-        let (rate, tol) = regresses(Count { k: 20, n: 100 }, 0.5).unwrap();
-        assert!((rate - 0.2).abs() < 1e-12 && (tol - 0.0888).abs() < 1e-3, "{tol}");
-        // Never below a baseline of 0, never with an equal rate.
-        assert!(regresses(Count { k: 0, n: 100 }, 0.0).is_none());
-        assert!(regresses(Count { k: 90, n: 100 }, 0.9).is_none());
-        assert!(regresses(Count { k: 0, n: 0 }, 1.0).is_none());
+    fn binomial_tail_matches_hand_values() {
+        assert_eq!(binomial_half_tail(0, 5), 1.0);
+        assert!((binomial_half_tail(5, 5) - 1.0 / 32.0).abs() < 1e-12);
+        assert!((binomial_half_tail(4, 5) - 6.0 / 32.0).abs() < 1e-12);
+        assert!((binomial_half_tail(1, 1) - 0.5).abs() < 1e-12);
+        assert_eq!(binomial_half_tail(3, 2), 0.0);
+        assert!((mcnemar_p(6, 0) - 1.0 / 64.0).abs() < 1e-12);
+        // 7 lost, 1 gained: (C(8,7) + C(8,8)) / 256 = 9/256.
+        assert!((mcnemar_p(7, 1) - 9.0 / 256.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn fisher_matches_hand_values() {
+        // 0/4 against 4/4: one table of C(8,4) = 70 is this extreme.
+        assert!((fisher_lower_p(count(0, 4), count(4, 4)) - 1.0 / 70.0).abs() < 1e-12);
+        // 1/4 against 4/4: (C(5,1)C(3,3) + C(5,0)C(3,4)=0 ...) tables x ≤ 1 of 5 successes in 4 draws:
+        // x = 1: C(5,1)C(3,3) = 5 → 5/70 (x = 0 impossible, 5 successes > 4 baseline draws).
+        assert!((fisher_lower_p(count(1, 4), count(4, 4)) - 5.0 / 70.0).abs() < 1e-12);
+        // Equal rates are never significant; higher is p near 1.
+        assert!(fisher_lower_p(count(17, 40), count(17, 40)) > 0.5);
+        assert_eq!(fisher_lower_p(count(0, 0), count(3, 4)), 1.0);
+    }
+
+    #[test]
+    fn detectable_drops_follow_the_tests() {
+        assert_eq!(paired_detectable(3, 4), Some(1));
+        assert_eq!(paired_detectable(0, 4), None);
+        assert_eq!(paired_detectable(17, 40), Some(6));
+        assert_eq!(paired_detectable(5, 40), None);
+        // 4/4 needs 0/4 (p = 1/70); 3/4 can never be flagged (0/4 gives p = C(4,0)C(4,3)... ≥ α).
+        assert_eq!(unpaired_detectable(count(4, 4)), Some(4));
+        let d = unpaired_detectable(count(17, 40)).unwrap();
+        let flagged = fisher_lower_p(count(17 - d, 40), count(17, 40));
+        let not = fisher_lower_p(count(17 - d + 1, 40), count(17, 40));
+        assert!(flagged < ALPHA && not >= ALPHA, "{d} {flagged} {not}");
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn fisher_is_monotone_in_the_current_count(n in 1u64..60, k0 in 0u64..60, k in 0u64..59) {
+            let (k0, k) = (k0.min(n), k.min(n - 1));
+            let b = count(k0, n);
+            let lower = fisher_lower_p(count(k, n), b);
+            let higher = fisher_lower_p(count(k + 1, n), b);
+            proptest::prop_assert!(lower <= higher + 1e-12 && (0.0..=1.0 + 1e-12).contains(&lower));
+        }
+
+        #[test]
+        fn mcnemar_falls_with_more_lost(lost in 0u64..40, gained in 0u64..40) {
+            proptest::prop_assert!(mcnemar_p(lost + 1, gained) <= mcnemar_p(lost, gained) + 1e-12);
+        }
     }
 }

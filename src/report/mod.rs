@@ -15,8 +15,8 @@ pub mod sensitivity;
 pub mod summary;
 pub mod tables;
 
-pub use check::{CheckResult, Regression, check};
-pub use summary::{Count, RunMeta, Summary, machine_description, wilson};
+pub use check::{CheckResult, Mode, check};
+pub use summary::{Count, RunMeta, Summary, campaign_hash, machine_description, wilson};
 
 use crate::campaign::record::{self, TrialRecord, write_atomic};
 use crate::error::{Error, Result};
@@ -48,6 +48,10 @@ pub fn write_report(dir: &Path, records: &[TrialRecord], meta: &RunMeta) -> Resu
     write_atomic(&summary_path, summary.to_json(&summary_path)?.as_bytes())?;
     figures::write_figures(&dir.join(FIGURES_DIR), &summary, records)?;
     let mut md = tables::render_markdown(&summary, records, meta, &meta.explanations);
+    // What the regression check can detect at these n, before the reproduction section.
+    let power = check::render_power_markdown(&summary);
+    let at = md.find("## Reproduction").unwrap_or(md.len());
+    md.insert_str(at, &power);
     if let Some(study) = sensitivity::Sensitivity::read(dir)? {
         // The study's section goes before the reproduction section.
         let mut section = String::new();

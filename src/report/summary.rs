@@ -206,6 +206,27 @@ pub struct RunMeta {
     pub judge_ranges: BTreeMap<String, crate::campaign::judge::JudgeRange>,
     /// The `--set` overrides the run used, as written, in the order applied (empty: none).
     pub overrides: Vec<String>,
+    /// SHA-256 (hex) of the campaign file's bytes followed by every override text (see
+    /// [`campaign_hash`]): two runs with the same hash and seed ran the same trials (null: unknown,
+    /// an older run.json).
+    pub campaign_hash: Option<String>,
+    /// Number of trials the campaign expanded to (null when unknown).
+    pub trial_count: Option<u64>,
+    /// Why this run was accepted as the baseline (`graspsim baseline --reason`); null otherwise.
+    pub baseline_reason: Option<String>,
+}
+
+/// The campaign hash of [`RunMeta::campaign_hash`]: SHA-256 of the campaign file's bytes, then for
+/// each `--set` override (in order) a newline, `--set ` and its text; lower-case hex.
+pub fn campaign_hash(campaign_file: &[u8], overrides: &[String]) -> String {
+    use sha2::{Digest, Sha256};
+    let mut h = Sha256::new();
+    h.update(campaign_file);
+    for o in overrides {
+        h.update(b"\n--set ");
+        h.update(o.as_bytes());
+    }
+    h.finalize().iter().map(|b| format!("{b:02x}")).collect()
 }
 
 impl RunMeta {
@@ -220,6 +241,9 @@ impl RunMeta {
             explanations: BTreeMap::new(),
             judge_ranges: BTreeMap::new(),
             overrides: Vec::new(),
+            campaign_hash: None,
+            trial_count: None,
+            baseline_reason: None,
         }
     }
 }
@@ -283,6 +307,58 @@ pub struct Summary {
     pub counts: BTreeMap<String, Count>,
 }
 
+/// Whether a trial counts as a success in the rates it belongs to: grasp-points trials (Table 2)
+/// count `points_ok`, robot trials (Table 3) count outcome `success`.
+pub fn counts_as_success(r: &TrialRecord) -> bool {
+    match r.kind {
+        TrialKind::GraspPoints => r.points_ok,
+        TrialKind::Robot => r.outcome == Outcome::Success,
+    }
+}
+
+/// Which trials lie behind each rate of [`Summary::counts`]: rate key → (trial index, success),
+/// by the same rules (and the same too-large objects) as [`Summary::from_records`]. Keys whose
+/// count has n = 0 are absent.
+pub fn rate_members(records: &[TrialRecord]) -> BTreeMap<String, Vec<(usize, bool)>> {
+    let mut members: BTreeMap<String, Vec<(usize, bool)>> = BTreeMap::new();
+    let planner_names: BTreeSet<&str> = records.iter().map(|r| r.planner.as_str()).collect();
+    for name in planner_names {
+        let too_large = PlannerCounts::of(records, name).too_large();
+        let paper = name == PAPER_PLANNER;
+        for r in records.iter().filter(|r| r.planner == name) {
+            let mut keys = Vec::new();
+            match r.kind {
+                TrialKind::GraspPoints => {
+                    keys.push(format!("planners.{name}.table2_overall.{}", r.modality));
+                    if paper {
+                        keys.push(format!("table2.per_object.{}.{}", r.object, r.modality));
+                        keys.push(format!("table2.overall.{}", r.modality));
+                    }
+                }
+                TrialKind::Robot if r.modality == Modality::Both => {
+                    let small = !too_large.contains(&r.object);
+                    keys.push(format!("planners.{name}.table3_overall"));
+                    if small {
+                        keys.push(format!("planners.{name}.table3_overall_without_too_large"));
+                    }
+                    if paper {
+                        keys.push(format!("table3.per_object.{}", r.object));
+                        keys.push("table3.overall".into());
+                        if small {
+                            keys.push("table3.overall_without_too_large".into());
+                        }
+                    }
+                }
+                TrialKind::Robot => {}
+            }
+            for k in keys {
+                members.entry(k).or_default().push((r.trial, counts_as_success(r)));
+            }
+        }
+    }
+    members
+}
+
 /// Per-object counts of one planner.
 #[derive(Debug, Clone, Default)]
 struct PlannerCounts {
@@ -305,13 +381,13 @@ impl PlannerCounts {
                         .or_default()
                         .entry(r.modality)
                         .or_default()
-                        .add(r.points_ok);
+                        .add(counts_as_success(r));
                 }
                 TrialKind::Robot if r.modality == Modality::Both => {
                     c.robot
                         .entry(r.object.clone())
                         .or_default()
-                        .add(r.outcome == Outcome::Success);
+                        .add(counts_as_success(r));
                     if r.outcome != Outcome::TooWide {
                         c.robot_not_all_too_wide.insert(r.object.clone());
                     }
