@@ -635,7 +635,7 @@ fn paired_check_lists_lost_trials_and_fails_exact_and_small_n() {
     lose(&mut mixed, "Dextro", Modality::Laser, 1);
     if let Some(r) = mixed
         .iter_mut()
-        .find(|r| r.kind == TrialKind::GraspPoints && !r.points_ok && r.object != "Dextro")
+        .find(|r| r.kind == TrialKind::GraspPoints && !r.points_ok && r.modality == Modality::Both)
     {
         r.points_ok = true;
     }

@@ -30,6 +30,11 @@ use std::sync::{Arc, OnceLock};
 /// table, so its planner is given the table plane the lab is calibrated to (z = 0, as the paper's
 /// system knew its table); stereo and fused clouds see the table and find it by RANSAC.
 pub fn planner_for(name: &str, modality: Modality) -> Option<Box<dyn GraspPlanner>> {
+    planner_by_name(name, planner_settings_for(modality))
+}
+
+/// The planner settings [`planner_for`] uses for `modality` (see there).
+pub fn planner_settings_for(modality: Modality) -> PlannerSettings {
     let mut settings = PlannerSettings::default();
     settings.segment.up_hint = Some(Vector3::z());
     // The arm stands beside the table at +y: of two equally good side grasps, take the one the arm
@@ -42,7 +47,7 @@ pub fn planner_for(name: &str, modality: Modality) -> Option<Box<dyn GraspPlanne
         }),
         Modality::Stereo | Modality::Both => TableModel::Detect,
     };
-    planner_by_name(name, settings)
+    settings
 }
 
 /// What one acquisition left for the planners.

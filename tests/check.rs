@@ -1,0 +1,221 @@
+//! The regression gate, proven on deliberately degraded planners: a subset of the paper campaign
+//! (four scenes, planner `paper`) runs with the paper planner and with three degraded versions of
+//! it (grasp points moved 20 mm; the rotation sweep replaced by roll 0; the opening check removed),
+//! and `graspsim check` (exact and default) must fail each degraded run against the unchanged one
+//! and pass the unchanged planner run again. `graspsim baseline` accepts a run with its reason.
+
+use graspsim::campaign::trial::{PlannerFactory, TrialRunner, planner_settings_for};
+use graspsim::campaign::{CampaignSpec, RunOptions, expand, run_campaign};
+use graspsim::cloud::PointCloud;
+use graspsim::grasp::GripperSpec;
+use graspsim::grasp::plan::GraspPlan;
+use graspsim::grasp::planner::{GraspPlanner, PlanError, planner_by_name};
+use graspsim::math::Vector3;
+use graspsim::report::check::{Comparison, Mode, Run, check};
+use graspsim::sensor::Modality;
+use graspsim::world::{Models, Scene};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::sync::Arc;
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// How a degraded planner differs from the paper planner.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Degradation {
+    /// Both grasp points (and the hand) moved 20 mm horizontally, across the grasp axis.
+    Shift20mm,
+    /// The rotation sweep replaced by roll 0 (approach from above only).
+    Roll0,
+    /// The gripper's opening check removed: planned as if the hand opened 0.5 m (the largest
+    /// opening a gripper file may state), executed by the real hand.
+    NoOpeningCheck,
+}
+
+/// The paper planner, degraded.
+struct Degraded {
+    inner: Box<dyn GraspPlanner>,
+    how: Degradation,
+}
+
+impl GraspPlanner for Degraded {
+    fn name(&self) -> &str {
+        "paper"
+    }
+
+    fn plan(&self, cloud: &PointCloud, gripper: &GripperSpec) -> Result<GraspPlan, PlanError> {
+        match self.how {
+            Degradation::NoOpeningCheck => {
+                let mut wide = gripper.clone();
+                wide.max_opening_m = 0.5;
+                self.inner.plan(cloud, &wide)
+            }
+            Degradation::Roll0 => self.inner.plan(cloud, gripper),
+            Degradation::Shift20mm => {
+                let mut plan = self.inner.plan(cloud, gripper)?;
+                for o in &mut plan.objects {
+                    let g = &mut o.grasp;
+                    let across = g.axis.cross(&Vector3::z());
+                    let dir = if across.norm() > 1e-6 {
+                        across.normalize()
+                    } else {
+                        Vector3::x()
+                    };
+                    let d = 0.020 * dir;
+                    g.p1 += d;
+                    g.p2 += d;
+                    g.tcp.translation.vector += d;
+                }
+                Ok(plan)
+            }
+        }
+    }
+}
+
+/// The planner factory of a run: the campaign's own (`None`) or the paper planner degraded.
+fn factory(how: Option<Degradation>) -> Arc<PlannerFactory> {
+    Arc::new(move |name: &str, modality: Modality| {
+        let mut settings = planner_settings_for(modality);
+        if how == Some(Degradation::Roll0) {
+            settings.pose.roll_min_deg = 0.0;
+            settings.pose.roll_max_deg = 0.0;
+        }
+        let inner = planner_by_name(name, settings)?;
+        Some(match how {
+            None => inner,
+            Some(how) => Box::new(Degraded { inner, how }) as Box<dyn GraspPlanner>,
+        })
+    })
+}
+
+/// Runs the campaign file `campaign` with `how` into `out` and writes its report (run.json with
+/// the campaign hash, as `graspsim campaign` writes it).
+fn run(models: &'static Models, campaign: &Path, how: Option<Degradation>, out: &Path) {
+    let spec = CampaignSpec::load(campaign).unwrap();
+    let scene_objects = |path: &Path| -> graspsim::Result<Vec<String>> {
+        let scene = Scene::load(path, &models.library, &models.world)?;
+        Ok(scene.objects.iter().map(|o| o.spec.name.clone()).collect())
+    };
+    let trials = expand(&spec, campaign, &scene_objects).unwrap();
+    let runner = Arc::new(
+        TrialRunner::new(models, &trials)
+            .with_judge(spec.judge.clone())
+            .with_planner_factory(factory(how)),
+    );
+    runner.prepare(&trials, 2);
+    let run_trial = {
+        let runner = runner.clone();
+        Arc::new(move |t: &graspsim::campaign::TrialSpec| runner.run(t))
+    };
+    let opts = RunOptions {
+        threads: 2,
+        ..RunOptions::default()
+    };
+    let records = run_campaign(&trials, run_trial, out, &opts).unwrap();
+    let mut meta = graspsim::report::RunMeta::new(&spec.name, spec.seed, 2, &format!("test {how:?}"));
+    meta.campaign_hash = Some(graspsim::report::campaign_hash(
+        &std::fs::read(campaign).unwrap(),
+        &[],
+    ));
+    meta.trial_count = Some(trials.len() as u64);
+    graspsim::report::write_report(out, &records, &meta).unwrap();
+}
+
+fn graspsim(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_graspsim"))
+        .args(args)
+        .current_dir(root())
+        .output()
+        .expect("runs")
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+#[test]
+fn the_gate_fails_degraded_planners_and_passes_the_unchanged_one() {
+    let dir = tempfile::tempdir().unwrap();
+    // Four scenes of the paper campaign, each object a target, the paper planner only. s01, s14
+    // and s19 are where, run once over all 20 scenes (robot trials), roll 0 (s19 Koala) and the
+    // removed opening check (s01 Yippi, s14 Maroni; also s10 Maroni) lose a lift; s02 is a scene
+    // whose six grasp-points trials all succeed.
+    let scenes = ["s01", "s02", "s14", "s19"]
+        .map(|n| format!("\"{}\"", root().join(format!("scenes/paper/{n}.toml")).display()));
+    let campaign = dir.path().join("gate.toml");
+    std::fs::write(
+        &campaign,
+        format!(
+            "name = \"gate\"\nseed = 2009\nscenes = [{}]\n[points]\nmodalities = [\"laser\", \"stereo\", \"both\"]\nplanners = [\"paper\"]\n[robot]\nmodalities = [\"both\"]\nplanners = [\"paper\"]\n",
+            scenes.join(", ")
+        ),
+    )
+    .unwrap();
+    let models: &'static Models =
+        Box::leak(Box::new(Models::load(&graspsim::world::default_models_dir()).unwrap()));
+
+    let base = dir.path().join("base");
+    run(models, &campaign, None, &base);
+    let again = dir.path().join("again");
+    run(models, &campaign, None, &again);
+    let base_run = Run::load(&base).unwrap();
+    for mode in [Mode::Exact, Mode::Default] {
+        let r = check(&Run::load(&again).unwrap(), &base_run, mode).unwrap();
+        assert_eq!(r.comparison, Comparison::Paired);
+        assert!(r.passed() && r.changes.is_empty(), "{mode:?}: {r:?}");
+    }
+    let o = graspsim(&["check", s(&again), "--baseline", s(&base), "--exact"]);
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stdout));
+
+    let mut report = String::new();
+    for how in [Degradation::Shift20mm, Degradation::Roll0, Degradation::NoOpeningCheck] {
+        let out = dir.path().join(format!("{how:?}"));
+        run(models, &campaign, Some(how), &out);
+        let current = Run::load(&out).unwrap();
+        let exact = check(&current, &base_run, Mode::Exact).unwrap();
+        let default = check(&current, &base_run, Mode::Default).unwrap();
+        assert_eq!(exact.comparison, Comparison::Paired);
+        let lost = exact.changes.iter().filter(|c| c.lost).count();
+        report.push_str(&format!(
+            "{how:?}: {lost} successes lost, exact {}, default {}\n",
+            if exact.passed() { "passes" } else { "fails" },
+            if default.passed() { "passes" } else { "fails" }
+        ));
+        assert!(!exact.passed(), "{how:?} passes --exact");
+        assert!(!default.passed(), "{how:?} passes the default check");
+        // The CLI prints the trials that changed and exits 1.
+        let o = graspsim(&["check", s(&out), "--baseline", s(&base.join("summary.json")), "--exact"]);
+        let text = String::from_utf8_lossy(&o.stdout);
+        assert_eq!(o.status.code(), Some(1), "{how:?}: {text}");
+        assert!(text.contains("paired comparison") && text.contains("LOST"), "{text}");
+    }
+    eprintln!("{report}");
+
+    // Accepting a run on purpose: its files and the reason land in the baseline directory.
+    let accepted = dir.path().join("accepted");
+    let o = graspsim(&[
+        "baseline",
+        s(&again),
+        "--reason",
+        "the test's own run",
+        "--out",
+        s(&accepted),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let meta = graspsim::report::read_run_meta(&accepted).unwrap();
+    assert_eq!(meta.baseline_reason.as_deref(), Some("the test's own run"));
+    assert!(meta.campaign_hash.is_some() && accepted.join("trials.csv").exists());
+    let o = graspsim(&["check", s(&base), "--baseline", s(&accepted), "--exact"]);
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stdout));
+    // A malformed baseline: exit 2 naming the key.
+    let mut summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(accepted.join("summary.json")).unwrap()).unwrap();
+    summary["table3"]["overall"] = serde_json::json!(1.0);
+    std::fs::write(accepted.join("summary.json"), summary.to_string()).unwrap();
+    let o = graspsim(&["check", s(&base), "--baseline", s(&accepted)]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("table3.overall"), "{err}");
+}
