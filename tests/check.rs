@@ -212,7 +212,9 @@ fn the_gate_fails_degraded_planners_and_passes_the_unchanged_one() {
     // A malformed baseline: exit 2 naming the key.
     let mut summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(accepted.join("summary.json")).unwrap()).unwrap();
-    summary["table3"]["overall"] = serde_json::json!(1.0);
+    // A documented rate that is not its k/n (raised to 100 %, or dropped to 0 where it is 100 %).
+    let rate = summary["table3"]["overall"].as_f64().unwrap();
+    summary["table3"]["overall"] = serde_json::json!(if rate < 1.0 { 1.0 } else { 0.0 });
     std::fs::write(accepted.join("summary.json"), summary.to_string()).unwrap();
     let o = graspsim(&["check", s(&base), "--baseline", s(&accepted)]);
     let err = String::from_utf8_lossy(&o.stderr);
