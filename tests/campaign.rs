@@ -598,7 +598,9 @@ fn side(records: Vec<TrialRecord>, hash: &str) -> Run {
 fn lose(records: &mut [TrialRecord], object: &str, modality: Modality, how_many: usize) {
     for r in records
         .iter_mut()
-        .filter(|r| r.object == object && r.modality == modality && r.kind == TrialKind::GraspPoints && r.points_ok)
+        .filter(|r| {
+            r.object == object && r.modality == modality && r.kind == TrialKind::GraspPoints && r.points_ok
+        })
         .take(how_many)
     {
         r.points_ok = false;
@@ -613,7 +615,12 @@ fn paired_check_lists_lost_trials_and_fails_exact_and_small_n() {
     assert!(same.passed() && same.changes.is_empty());
     assert!(same.rates.iter().all(|r| r.discordant == Some((0, 0))));
     // Rates with n = 0 are not compared.
-    assert!(!same.rates.iter().any(|r| r.key == "table2.per_object.Manner.laser"));
+    assert!(
+        !same
+            .rates
+            .iter()
+            .any(|r| r.key == "table2.per_object.Manner.laser")
+    );
 
     // One Dextro laser success lost (3/4 → 2/4): n = 4 ≤ 10, so both modes fail; the trial is listed.
     let mut worse = hand_made();
@@ -622,7 +629,11 @@ fn paired_check_lists_lost_trials_and_fails_exact_and_small_n() {
     for mode in [Mode::Exact, Mode::Default] {
         let r = check(&current, &base, mode).unwrap();
         assert!(!r.passed(), "{mode:?}");
-        let dextro = r.rates.iter().find(|x| x.key == "table2.per_object.Dextro.laser").unwrap();
+        let dextro = r
+            .rates
+            .iter()
+            .find(|x| x.key == "table2.per_object.Dextro.laser")
+            .unwrap();
         assert_eq!(dextro.discordant, Some((1, 0)));
         assert!((dextro.p - 0.5).abs() < 1e-12 && dextro.fails);
         assert_eq!(r.changes.len(), 1);
@@ -657,13 +668,25 @@ fn another_campaign_falls_back_to_fishers_test() {
     let r = check(&side(worse.clone(), "other"), &base, Mode::Default).unwrap();
     assert!(matches!(r.comparison, Comparison::Unpaired(ref why) if why.contains("campaign")));
     // 4/4 → 0/4: Fisher p = 1/70 < 0.025.
-    let d = r.rates.iter().find(|x| x.key == "table2.per_object.Dextro.stereo").unwrap();
+    let d = r
+        .rates
+        .iter()
+        .find(|x| x.key == "table2.per_object.Dextro.stereo")
+        .unwrap();
     assert!((d.p - 1.0 / 70.0).abs() < 1e-12 && d.fails && d.discordant.is_none());
     // 3/4 → 2/4 is not significant unpaired, but the exact mode fails on any lower rate.
     let mut slightly = hand_made();
     lose(&mut slightly, "Dextro", Modality::Laser, 1);
-    assert!(check(&side(slightly.clone(), "other"), &base, Mode::Default).unwrap().passed());
-    assert!(!check(&side(slightly, "other"), &base, Mode::Exact).unwrap().passed());
+    assert!(
+        check(&side(slightly.clone(), "other"), &base, Mode::Default)
+            .unwrap()
+            .passed()
+    );
+    assert!(
+        !check(&side(slightly, "other"), &base, Mode::Exact)
+            .unwrap()
+            .passed()
+    );
     // Another seed is not the same trials either.
     let mut other_seed = side(hand_made(), "h");
     other_seed.meta.seed = Some(1);
@@ -688,9 +711,13 @@ fn a_malformed_baseline_is_an_error_naming_the_key() {
     let e = bad(&|s| s.table2.overall.laser = Some(1.5));
     assert!(e.contains("table2.overall.laser") && e.contains("[0, 1]"), "{e}");
     let e = bad(&|s| {
-        s.counts.insert("table3.per_object.Dextro".into(), Count { k: 5, n: 4 });
+        s.counts
+            .insert("table3.per_object.Dextro".into(), Count { k: 5, n: 4 });
     });
-    assert!(e.contains("counts.table3.per_object.Dextro") && e.contains("k ≤ n"), "{e}");
+    assert!(
+        e.contains("counts.table3.per_object.Dextro") && e.contains("k ≤ n"),
+        "{e}"
+    );
     let e = bad(&|s| {
         s.counts.remove("table3.overall");
     });
@@ -700,13 +727,20 @@ fn a_malformed_baseline_is_an_error_naming_the_key() {
         s.counts.insert("table3.overall".into(), Count { k: 4, n: 8 });
         s.table3.overall = Some(0.5);
     });
-    assert!(e.contains("counts.table3.overall") && e.contains("trials.csv"), "{e}");
+    assert!(
+        e.contains("counts.table3.overall") && e.contains("trials.csv"),
+        "{e}"
+    );
     // A key missing from the current run fails.
     let mut missing = side(hand_made(), "other");
     missing.summary.counts.remove("table3.per_object.Dextro");
     missing.summary.table3.per_object.remove("Dextro");
     let r = check(&missing, &base, Mode::Default).unwrap();
-    let d = r.rates.iter().find(|x| x.key == "table3.per_object.Dextro").unwrap();
+    let d = r
+        .rates
+        .iter()
+        .find(|x| x.key == "table3.per_object.Dextro")
+        .unwrap();
     assert!(d.fails && d.current.is_none());
 }
 

@@ -153,8 +153,9 @@ fn the_gate_fails_degraded_planners_and_passes_the_unchanged_one() {
         ),
     )
     .unwrap();
-    let models: &'static Models =
-        Box::leak(Box::new(Models::load(&graspsim::world::default_models_dir()).unwrap()));
+    let models: &'static Models = Box::leak(Box::new(
+        Models::load(&graspsim::world::default_models_dir()).unwrap(),
+    ));
 
     let base = dir.path().join("base");
     run(models, &campaign, None, &base);
@@ -170,7 +171,11 @@ fn the_gate_fails_degraded_planners_and_passes_the_unchanged_one() {
     assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stdout));
 
     let mut report = String::new();
-    for how in [Degradation::Shift20mm, Degradation::Roll0, Degradation::NoOpeningCheck] {
+    for how in [
+        Degradation::Shift20mm,
+        Degradation::Roll0,
+        Degradation::NoOpeningCheck,
+    ] {
         let out = dir.path().join(format!("{how:?}"));
         run(models, &campaign, Some(how), &out);
         let current = Run::load(&out).unwrap();
@@ -186,10 +191,19 @@ fn the_gate_fails_degraded_planners_and_passes_the_unchanged_one() {
         assert!(!exact.passed(), "{how:?} passes --exact");
         assert!(!default.passed(), "{how:?} passes the default check");
         // The CLI prints the trials that changed and exits 1.
-        let o = graspsim(&["check", s(&out), "--baseline", s(&base.join("summary.json")), "--exact"]);
+        let o = graspsim(&[
+            "check",
+            s(&out),
+            "--baseline",
+            s(&base.join("summary.json")),
+            "--exact",
+        ]);
         let text = String::from_utf8_lossy(&o.stdout);
         assert_eq!(o.status.code(), Some(1), "{how:?}: {text}");
-        assert!(text.contains("paired comparison") && text.contains("LOST"), "{text}");
+        assert!(
+            text.contains("paired comparison") && text.contains("LOST"),
+            "{text}"
+        );
     }
     eprintln!("{report}");
 

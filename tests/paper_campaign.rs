@@ -1,5 +1,6 @@
-//! CI's regression gate: the paper's campaign (scenes/paper.toml) runs and its rates are checked
-//! against the committed baseline (results/baseline/summary.json) with `graspsim check`; and the
+//! CI's regression gate: the paper's campaign (scenes/paper.toml) runs and is checked trial by
+//! trial against the committed baseline (results/baseline/) with `graspsim check --exact`: any
+//! success lost fails, and the trials that changed are printed; and the
 //! same seed gives the same trials.csv whatever the thread count; the campaign draws its figures.
 
 use std::path::{Path, PathBuf};
@@ -67,22 +68,27 @@ fn the_paper_campaign_does_not_regress_against_the_baseline() {
     assert_eq!(kinds.get("_plan.png"), Some(&4), "{kinds:?}");
     assert_eq!(kinds.get("_camera.png"), Some(&4), "{kinds:?}");
     assert!(kinds.get("_pre_lift.png").is_some_and(|&n| n >= 2), "{kinds:?}");
-    let baseline = root().join("results/baseline/summary.json");
+    let baseline = root().join("results/baseline");
     let o = graspsim(
         &[
             "check",
             out.to_str().unwrap(),
             "--baseline",
             baseline.to_str().unwrap(),
+            "--exact",
         ],
         &root(),
     );
+    let text = String::from_utf8_lossy(&o.stdout);
     assert_eq!(
         o.status.code(),
         Some(0),
-        "regression against the baseline:\n{}",
-        String::from_utf8_lossy(&o.stdout)
+        "regression against the baseline (accept a change on purpose with `graspsim baseline DIR \
+         --reason ...`):\n{text}{}",
+        String::from_utf8_lossy(&o.stderr)
     );
+    // The committed baseline is the same campaign: the comparison is paired, trial by trial.
+    assert!(text.starts_with("paired comparison"), "{text}");
 }
 
 #[test]

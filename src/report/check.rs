@@ -72,7 +72,11 @@ pub fn documented_rates(s: &Summary) -> Vec<(String, Option<f64>)> {
         s.table3.overall_without_too_large,
     ));
     for (name, p) in &s.planners {
-        modal(&mut out, &format!("planners.{name}.table2_overall"), &p.table2_overall);
+        modal(
+            &mut out,
+            &format!("planners.{name}.table2_overall"),
+            &p.table2_overall,
+        );
         out.push((format!("planners.{name}.table3_overall"), p.table3_overall));
         out.push((
             format!("planners.{name}.table3_overall_without_too_large"),
@@ -111,7 +115,10 @@ pub fn validate(s: &Summary, path: &Path) -> Result<BTreeMap<String, Count>> {
                 return Err(Error::invalid(
                     path,
                     &key,
-                    format!("the rate k/n = {}/{} = {q:.6} of its count, found {r}", count.k, count.n),
+                    format!(
+                        "the rate k/n = {}/{} = {q:.6} of its count, found {r}",
+                        count.k, count.n
+                    ),
                 ));
             }
             (Some(r), None) => {
@@ -138,7 +145,9 @@ pub fn validate(s: &Summary, path: &Path) -> Result<BTreeMap<String, Count>> {
 /// ln C(n, k).
 fn ln_choose(n: u64, k: u64) -> f64 {
     let k = k.min(n - k);
-    (0..k).map(|i| ((n - i) as f64).ln() - ((i + 1) as f64).ln()).sum()
+    (0..k)
+        .map(|i| ((n - i) as f64).ln() - ((i + 1) as f64).ln())
+        .sum()
 }
 
 /// P(X ≥ b) for X ~ Bin(n, ½): 1 when b = 0, 0 when b > n.
@@ -147,7 +156,10 @@ pub fn binomial_half_tail(b: u64, n: u64) -> f64 {
         return 1.0;
     }
     let ln_half = -(n as f64) * std::f64::consts::LN_2;
-    (b..=n).map(|i| (ln_choose(n, i) + ln_half).exp()).sum::<f64>().min(1.0)
+    (b..=n)
+        .map(|i| (ln_choose(n, i) + ln_half).exp())
+        .sum::<f64>()
+        .min(1.0)
 }
 
 /// Exact one-sided McNemar p-value for `lost` successes and `gained` ones on the same trials:
@@ -363,7 +375,15 @@ pub fn check(current: &Run, base: &Run, mode: Mode) -> Result<CheckResult> {
             );
             let base_members = members_matching(b, &base_rates, &base.summary_path)?;
             let cur_members = members_matching(c, &cur_rates, &current.summary_path)?;
-            Ok(check_paired(b, c, &base_members, &cur_members, &base_rates, &cur_rates, mode))
+            Ok(check_paired(
+                b,
+                c,
+                &base_members,
+                &cur_members,
+                &base_rates,
+                &cur_rates,
+                mode,
+            ))
         }
     }
 }
@@ -371,7 +391,11 @@ pub fn check(current: &Run, base: &Run, mode: Mode) -> Result<CheckResult> {
 type Members = BTreeMap<String, Vec<(usize, bool)>>;
 
 /// The rate members of `records`, checked against the summary's counts.
-fn members_matching(records: &[TrialRecord], rates: &BTreeMap<String, Count>, path: &Path) -> Result<Members> {
+fn members_matching(
+    records: &[TrialRecord],
+    rates: &BTreeMap<String, Count>,
+    path: &Path,
+) -> Result<Members> {
     let members = rate_members(records);
     for (key, count) in rates {
         let m = members.get(key).map_or(&[][..], Vec::as_slice);

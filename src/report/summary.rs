@@ -352,7 +352,10 @@ pub fn rate_members(records: &[TrialRecord]) -> BTreeMap<String, Vec<(usize, boo
                 TrialKind::Robot => {}
             }
             for k in keys {
-                members.entry(k).or_default().push((r.trial, counts_as_success(r)));
+                members
+                    .entry(k)
+                    .or_default()
+                    .push((r.trial, counts_as_success(r)));
             }
         }
     }
