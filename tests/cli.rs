@@ -173,7 +173,8 @@ fn campaign_report_and_check() {
             .contains("Table 3")
     );
 
-    let o = graspsim(&["check", "res", "--baseline", "res/summary.json"], d);
+    let o = graspsim(&["check", "res", "--baseline", "res/summary.json", "--exact"], d);
+    assert!(String::from_utf8_lossy(&o.stdout).starts_with("paired comparison"));
     assert_eq!(
         o.status.code(),
         Some(0),
@@ -188,13 +189,19 @@ fn campaign_report_and_check() {
         *v = serde_json::json!(1.0);
     }
     perfect["table3"]["overall"] = serde_json::json!(1.0);
+    if !perfect["table3"]["overall_without_too_large"].is_null() {
+        perfect["table3"]["overall_without_too_large"] = serde_json::json!(1.0);
+    }
     for (key, count) in perfect["counts"].as_object_mut().unwrap() {
         if key.starts_with("table3") {
             count["k"] = count["n"].clone();
         }
     }
     std::fs::write(d.join("perfect.json"), serde_json::to_string(&perfect).unwrap()).unwrap();
-    let o = graspsim(&["check", "res", "--baseline", "perfect.json"], d);
+    // Beside perfect.json there is no trials.csv: an unpaired comparison, whose --exact mode fails
+    // on any lower rate.
+    let o = graspsim(&["check", "res", "--baseline", "perfect.json", "--exact"], d);
+    assert!(String::from_utf8_lossy(&o.stdout).contains("NOT the same trials"));
     if !all_success {
         assert_eq!(o.status.code(), Some(1), "{}", String::from_utf8_lossy(&o.stdout));
     }
