@@ -846,3 +846,29 @@ fn campaign_to_report_end_to_end_with_fake_trials() {
         .to_string();
     assert!(err.contains("trials.csv"), "{err}");
 }
+
+#[test]
+fn planners_are_compared_with_paper_on_the_same_trials() {
+    // Each round of hand_made() (8 rows) is one scene, so the planners' rows pair up.
+    let mut records = hand_made();
+    for (i, r) in records.iter_mut().enumerate() {
+        r.scene = format!("x{}", i / 8);
+    }
+    let rows = graspsim::report::check::planner_pairs(&records);
+    assert_eq!(rows.len(), 2, "{rows:?}");
+    let t2 = rows.iter().find(|r| r.family == "table2_overall.both").unwrap();
+    // Dextro both: paper right in rounds 2, 3; centroid_axis in round 0.
+    assert_eq!(
+        (t2.planner.as_str(), t2.n, t2.only_paper, t2.only_other),
+        ("centroid_axis", 4, 2, 1)
+    );
+    assert!((t2.p_worse - 0.5).abs() < 1e-12 && (t2.p_better - 0.875).abs() < 1e-12);
+    let t3 = rows.iter().find(|r| r.family == "table3_overall").unwrap();
+    assert_eq!((t3.n, t3.only_paper, t3.only_other), (4, 2, 0));
+    assert!((t3.p_worse - 0.25).abs() < 1e-12 && t3.p_better == 1.0);
+    let md = graspsim::report::check::render_planner_pairs_markdown(&records);
+    assert!(
+        md.contains("| centroid_axis | table3_overall | 4 | 2 | 0 | 0.2500 | 1.0000 |"),
+        "{md}"
+    );
+}

@@ -636,6 +636,98 @@ pub fn render_power_markdown(s: &Summary) -> String {
     md
 }
 
+/// Paired comparison of each planner with planner `paper` on the same trials (same kind, scene,
+/// object, modality and repetition): per rate family (Table 2 per modality, Table 3), the trials
+/// only `paper` got right (`a`), those only the other planner got right (`b`), and the exact
+/// one-sided McNemar p-values of "the other planner is worse" (P(X ≥ a), X ~ Bin(a + b, ½)) and
+/// "better" (P(X ≥ b)). One row per planner and family with at least one paired trial.
+pub fn planner_pairs(records: &[TrialRecord]) -> Vec<PlannerPair> {
+    use crate::campaign::spec::TrialKind;
+    use crate::report::summary::PAPER_PLANNER;
+    type Key<'r> = (TrialKind, &'r str, &'r str, crate::sensor::Modality, u32);
+    fn key(r: &TrialRecord) -> Key<'_> {
+        (
+            r.kind,
+            r.scene.as_str(),
+            r.object.as_str(),
+            r.modality,
+            r.repetition,
+        )
+    }
+    let paper: BTreeMap<Key<'_>, bool> = records
+        .iter()
+        .filter(|r| r.planner == PAPER_PLANNER)
+        .map(|r| (key(r), counts_as_success(r)))
+        .collect();
+    let mut rows: BTreeMap<(String, String), (u64, u64, u64)> = BTreeMap::new();
+    for r in records.iter().filter(|r| r.planner != PAPER_PLANNER) {
+        let Some(&p) = paper.get(&key(r)) else { continue };
+        let family = match r.kind {
+            TrialKind::GraspPoints => format!("table2_overall.{}", r.modality),
+            TrialKind::Robot if r.modality == crate::sensor::Modality::Both => "table3_overall".into(),
+            TrialKind::Robot => continue,
+        };
+        let o = counts_as_success(r);
+        let e = rows.entry((r.planner.clone(), family)).or_default();
+        e.0 += u64::from(p && !o);
+        e.1 += u64::from(!p && o);
+        e.2 += 1;
+    }
+    rows.into_iter()
+        .map(|((planner, family), (a, b, n))| PlannerPair {
+            planner,
+            family,
+            n,
+            only_paper: a,
+            only_other: b,
+            p_worse: mcnemar_p(a, b),
+            p_better: mcnemar_p(b, a),
+        })
+        .collect()
+}
+
+/// One row of [`planner_pairs`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PlannerPair {
+    /// The planner compared with `paper`.
+    pub planner: String,
+    /// The rate family (`table2_overall.<modality>` or `table3_overall`).
+    pub family: String,
+    /// Paired trials.
+    pub n: u64,
+    /// Trials only `paper` got right.
+    pub only_paper: u64,
+    /// Trials only this planner got right.
+    pub only_other: u64,
+    /// One-sided McNemar p that this planner is worse than `paper`.
+    pub p_worse: f64,
+    /// One-sided McNemar p that this planner is better than `paper`.
+    pub p_better: f64,
+}
+
+/// [`planner_pairs`] as a markdown section (empty when only `paper` ran).
+pub fn render_planner_pairs_markdown(records: &[TrialRecord]) -> String {
+    use std::fmt::Write;
+    let rows = planner_pairs(records);
+    if rows.is_empty() {
+        return String::new();
+    }
+    let mut md = String::from(
+        "### Planners against `paper` on the same trials (paired, exact McNemar)\n\n\
+         | planner | rate | paired trials | only paper | only planner | p (worse) | p (better) |\n\
+         |---|---|---|---|---|---|---|\n",
+    );
+    for r in rows {
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {} | {} | {:.4} | {:.4} |",
+            r.planner, r.family, r.n, r.only_paper, r.only_other, r.p_worse, r.p_better
+        );
+    }
+    md.push('\n');
+    md
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

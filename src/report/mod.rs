@@ -49,7 +49,8 @@ pub fn write_report(dir: &Path, records: &[TrialRecord], meta: &RunMeta) -> Resu
     figures::write_figures(&dir.join(FIGURES_DIR), &summary, records)?;
     let mut md = tables::render_markdown(&summary, records, meta, &meta.explanations);
     // What the regression check can detect at these n, before the reproduction section.
-    let power = check::render_power_markdown(&summary);
+    let mut power = check::render_power_markdown(&summary);
+    power.push_str(&check::render_planner_pairs_markdown(records));
     let at = md.find("## Reproduction").unwrap_or(md.len());
     md.insert_str(at, &power);
     if let Some(study) = sensitivity::Sensitivity::read(dir)? {
