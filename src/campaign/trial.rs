@@ -31,6 +31,11 @@ use std::sync::{Arc, OnceLock};
 /// table, so its planner is given the table plane the lab is calibrated to (z = 0, as the paper's
 /// system knew its table); stereo and fused clouds see the table and find it by RANSAC.
 pub fn planner_for(name: &str, modality: Modality) -> Option<Box<dyn GraspPlanner>> {
+    planner_by_name(name, planner_settings_for(modality))
+}
+
+/// The planner settings [`planner_for`] uses for `modality` (see there).
+pub fn planner_settings_for(modality: Modality) -> PlannerSettings {
     let mut settings = PlannerSettings::default();
     settings.segment.up_hint = Some(Vector3::z());
     // The arm stands beside the table at +y: of two equally good side grasps, take the one the arm
@@ -43,7 +48,7 @@ pub fn planner_for(name: &str, modality: Modality) -> Option<Box<dyn GraspPlanne
         }),
         Modality::Stereo | Modality::Both => TableModel::Detect,
     };
-    planner_by_name(name, settings)
+    settings
 }
 
 /// What one acquisition left for the planners.
@@ -69,6 +74,9 @@ enum PlanFailure {
     Harness(String),
     Planner(String),
 }
+/// Makes the planner of a trial from its planner name and modality (what [`planner_for`] does by
+/// default); `None` for an unknown name. See [`TrialRunner::with_planner_factory`].
+pub type PlannerFactory = dyn Fn(&str, Modality) -> Option<Box<dyn GraspPlanner>> + Send + Sync;
 
 thread_local! {
     /// One stereo pipeline per worker thread (its buffers are reused between frames).
@@ -85,6 +93,7 @@ pub struct TrialRunner<'a> {
     plans: BTreeMap<PlanKey, OnceLock<Result<Arc<GraspPlan>, PlanFailure>>>,
     judge: JudgeSpec,
     external: BTreeMap<String, ExternalPlanner>,
+    factory: Option<Arc<PlannerFactory>>,
 }
 
 impl<'a> TrialRunner<'a> {
@@ -111,6 +120,7 @@ impl<'a> TrialRunner<'a> {
             plans,
             judge: JudgeSpec::default(),
             external: BTreeMap::new(),
+            factory: None,
         }
     }
 
@@ -129,6 +139,13 @@ impl<'a> TrialRunner<'a> {
             self.external.insert(name, planner);
         }
         Ok(self)
+    }
+
+    /// The same runner making each trial's planner with `factory` instead of [`planner_for`]
+    /// (e.g. a test wrapping the paper planner in a deliberately degraded one).
+    pub fn with_planner_factory(mut self, factory: Arc<PlannerFactory>) -> Self {
+        self.factory = Some(factory);
+        self
     }
 
     /// The same runner judging with the campaign's `[judge]` section: every object's judge range
@@ -284,7 +301,11 @@ impl<'a> TrialRunner<'a> {
                     .map(Arc::new)
                     .map_err(|e| PlanFailure::Planner(e.to_string()));
             }
-            let planner = planner_for(&spec.planner, spec.modality).ok_or_else(|| {
+            let made = match &self.factory {
+                Some(f) => f(&spec.planner, spec.modality),
+                None => planner_for(&spec.planner, spec.modality),
+            };
+            let planner = made.ok_or_else(|| {
                 PlanFailure::Harness(format!(
                     "unknown planner `{}` (known: {})",
                     spec.planner,
