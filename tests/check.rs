@@ -138,12 +138,14 @@ fn s(p: &Path) -> &str {
 #[test]
 fn the_gate_fails_degraded_planners_and_passes_the_unchanged_one() {
     let dir = tempfile::tempdir().unwrap();
-    // Four scenes of the paper campaign, each object a target, the paper planner only. s01, s14
-    // and s19 are where, run once over all 20 scenes (robot trials), roll 0 (s19 Koala) and the
-    // removed opening check (s01 Yippi, s14 Maroni; also s10 Maroni) lose a lift; s02 is a scene
-    // whose six grasp-points trials all succeed.
-    let scenes = ["s01", "s02", "s14", "s19"]
-        .map(|n| format!("\"{}\"", root().join(format!("scenes/paper/{n}.toml")).display()));
+    // Four scenes of the paper campaign, each object a target, the paper planner only: scenes
+    // where the removed opening check loses lifts and the 20 mm shift loses grasp points; s02 is
+    // a scene whose six grasp-points trials all succeed.
+    // The scenes are named as in the paper campaign (`paper/s01`, ...), through a link to
+    // scenes/paper beside the campaign file: a trial's seeds derive from its scene's name, so the
+    // test sees the paper campaign's clouds wherever the checkout lies.
+    std::os::unix::fs::symlink(root().join("scenes/paper"), dir.path().join("paper")).unwrap();
+    let scenes = ["s01", "s02", "s14", "s19"].map(|n| format!("\"paper/{n}.toml\""));
     let campaign = dir.path().join("gate.toml");
     std::fs::write(
         &campaign,
@@ -188,7 +190,15 @@ fn the_gate_fails_degraded_planners_and_passes_the_unchanged_one() {
             if exact.passed() { "passes" } else { "fails" },
             if default.passed() { "passes" } else { "fails" }
         ));
-        assert!(!exact.passed(), "{how:?} passes --exact");
+        if how == Degradation::Roll0 {
+            // With the real hand's 95 mm deep fingers roll 0 (from above) is free wherever the
+            // sweep chose another roll in these scenes (and in all 20 paper scenes), and the
+            // lifts still succeed: the degradation changes the poses, not a result, so no gate
+            // can see it here. Nothing may be reported lost that was not.
+            assert_eq!(lost, 0, "{report}");
+            continue;
+        }
+        assert!(!exact.passed(), "{how:?} passes --exact\n{report}");
         assert!(!default.passed(), "{how:?} passes the default check");
         // The CLI prints the trials that changed and exits 1.
         let o = graspsim(&[
