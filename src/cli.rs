@@ -525,7 +525,7 @@ pub fn reach(
         trial.home_q = std::array::from_fn(|i| h[i]);
     }
     let map = graspsim::exec::reach::reach_map(models, &settings, &trial)?;
-    graspsim::exec::reach::write_reach(out, &map)?;
+    graspsim::report::reach_figure::write_reach(out, &map)?;
     println!(
         "reach: base at {:?} yaw {} deg; {} cells, min {:.0} %, mean {:.0} % of {} directions; arm at home in view: laser {}, left {}, right {} of {} points; wrote {}",
         map.base_position_m,

@@ -810,7 +810,7 @@ fn the_reach_map_of_a_tiny_grid_is_deterministic() {
     assert_eq!(a.cells.len(), 2);
     assert!(a.cells.iter().all(|c| c.total == 4));
     let dir = tempfile::tempdir().unwrap();
-    graspsim::exec::reach::write_reach(dir.path(), &a).unwrap();
+    graspsim::report::reach_figure::write_reach(dir.path(), &a).unwrap();
     let json = std::fs::read_to_string(dir.path().join("reach.json")).unwrap();
     let back: graspsim::exec::reach::ReachMap = serde_json::from_str(&json).unwrap();
     assert_eq!(back.cells.len(), 2);

@@ -403,12 +403,10 @@ pub fn solve_ik_indexed(
         return Err(IkFailure::NonFinite);
     }
     let mut rng = ChaCha8Rng::seed_from_u64(settings.seed);
-    let fine_p = settings.position_tolerance_m * 1e-2;
-    let fine_r = settings.orientation_tolerance_rad * 1e-2;
     let mut best = (f64::INFINITY, f64::INFINITY);
     for attempt in 0..=settings.restarts {
-        let mut q = if attempt == 0 {
-            index.clamp(q_start)
+        let seed = if attempt == 0 {
+            *q_start
         } else {
             std::array::from_fn(|i| {
                 let mid = 0.5 * (index.lower[i] + index.upper[i]);
@@ -416,33 +414,13 @@ pub fn solve_ik_indexed(
                 mid + rng.random_range(-1.0..=1.0) * half
             })
         };
-        let mut errors = (f64::INFINITY, f64::INFINITY);
-        let mut iterations = 0;
-        for it in 0..=settings.max_iterations {
-            index.write_q(scratch, &q);
-            scratch.kinematics();
-            let e = pose_error(&index.tcp_pose(scratch), target);
-            errors = (e.fixed_rows::<3>(0).norm(), e.fixed_rows::<3>(3).norm());
-            iterations = it;
-            if (errors.0 < fine_p && errors.1 < fine_r) || it == settings.max_iterations {
-                break;
+        match descend(index, scratch, target, &seed, settings) {
+            Ok(solution) => return Ok(IkSolution { attempt, ..solution }),
+            Err((_, p, r)) => {
+                if p < best.0 {
+                    best = (p, r);
+                }
             }
-            scratch.com_pos();
-            let j = index.tcp_jacobian(scratch);
-            let dq = dls_step(&j, &e, &q, &index.lower, &index.upper, settings);
-            q = index.clamp(&std::array::from_fn(|i| q[i] + dq[i]));
-        }
-        if errors.0 <= settings.position_tolerance_m && errors.1 <= settings.orientation_tolerance_rad {
-            return Ok(IkSolution {
-                q,
-                position_error_m: errors.0,
-                orientation_error_rad: errors.1,
-                iterations,
-                attempt,
-            });
-        }
-        if errors.0 < best.0 {
-            best = errors;
         }
     }
     Err(IkFailure::NoConvergence {

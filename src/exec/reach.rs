@@ -22,7 +22,6 @@ use mujoco_rs::prelude::{MjData, MjModel};
 use mujoco_rs::wrappers::mj_model::MjtGeomBase as MjtGeom;
 use nalgebra::Rotation3;
 use serde::{Deserialize, Serialize};
-use std::path::Path;
 
 /// The grid and directions of a reachability map.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -304,111 +303,6 @@ pub fn arm_in_view(
         left_camera: points.iter().filter(|p| in_camera(&left, p)).count(),
         right_camera: points.iter().filter(|p| in_camera(&right, p)).count(),
     })
-}
-
-/// Writes `figures/reach.png` (cells coloured by their reachable fraction, the arm base marked)
-/// and `reach.json` into `out`.
-///
-/// # Errors
-/// A file that cannot be written.
-pub fn write_reach(out: &Path, map: &ReachMap) -> Result<()> {
-    let figures = out.join("figures");
-    std::fs::create_dir_all(&figures).map_err(|e| Error::io(&figures, e))?;
-    let json_path = out.join("reach.json");
-    let json =
-        serde_json::to_string_pretty(map).map_err(|e| Error::io(&json_path, std::io::Error::other(e)))?;
-    std::fs::write(&json_path, json).map_err(|e| Error::io(&json_path, e))?;
-    draw_reach(&figures.join("reach.png"), map)
-}
-
-fn draw_reach(path: &Path, map: &ReachMap) -> Result<()> {
-    use plotters::prelude::*;
-    let fail = |e: String| Error::io(path, std::io::Error::other(e));
-    crate::report::figures::ensure_font().map_err(fail)?;
-    let (w, h) = (900u32, 800u32);
-    let mut buffer = vec![255u8; (w * h * 3) as usize];
-    {
-        let root = BitMapBackend::with_buffer(&mut buffer, (w, h)).into_drawing_area();
-        root.fill(&WHITE).map_err(|e| fail(e.to_string()))?;
-        let xs: Vec<f64> = map.cells.iter().map(|c| c.x_m).collect();
-        let ys: Vec<f64> = map.cells.iter().map(|c| c.y_m).collect();
-        let [nx, ny] = map.settings.cells;
-        let dx = if nx > 1 {
-            (xs[ny.max(1)] - xs[0]).abs()
-        } else {
-            0.05
-        };
-        let dy = if ny > 1 { (ys[1] - ys[0]).abs() } else { 0.05 };
-        let lo_x = xs.iter().copied().fold(f64::INFINITY, f64::min) - dx;
-        let hi_x = xs.iter().copied().fold(f64::NEG_INFINITY, f64::max) + dx;
-        let lo_y = ys.iter().copied().fold(f64::INFINITY, f64::min) - dy;
-        let hi_y =
-            (ys.iter().copied().fold(f64::NEG_INFINITY, f64::max) + dy).max(map.base_position_m[1] + 0.1);
-        let family = crate::report::figures::FAMILY;
-        let title = format!(
-            "Reach: fraction of {} approach directions planned (tcp {:.2} m above the table); min {:.0} %, mean {:.0} %",
-            map.cells.first().map_or(0, |c| c.total),
-            map.settings.grasp_height_m,
-            100.0 * map.min_fraction,
-            100.0 * map.mean_fraction
-        );
-        let mut chart = ChartBuilder::on(&root)
-            .caption(title, (family, 16))
-            .margin(20)
-            .x_label_area_size(40)
-            .y_label_area_size(50)
-            .build_cartesian_2d(lo_y..hi_y, lo_x..hi_x)
-            .map_err(|e| fail(e.to_string()))?;
-        chart
-            .configure_mesh()
-            .x_desc("world y [m] (arm side to the right)")
-            .y_desc("world x [m] (sensors below)")
-            .label_style((family, 12))
-            .draw()
-            .map_err(|e| fail(e.to_string()))?;
-        for c in &map.cells {
-            let f = c.fraction.clamp(0.0, 1.0);
-            let colour = RGBColor((255.0 * (1.0 - f)) as u8, (200.0 * f + 40.0) as u8, 60);
-            chart
-                .draw_series(std::iter::once(Rectangle::new(
-                    [
-                        (c.y_m - dy / 2.0, c.x_m - dx / 2.0),
-                        (c.y_m + dy / 2.0, c.x_m + dx / 2.0),
-                    ],
-                    colour.filled(),
-                )))
-                .map_err(|e| fail(e.to_string()))?;
-            chart
-                .draw_series(std::iter::once(Text::new(
-                    format!("{:.0}", 100.0 * f),
-                    (c.y_m - dy / 4.0, c.x_m),
-                    (family, 14).into_font().color(&BLACK),
-                )))
-                .map_err(|e| fail(e.to_string()))?;
-        }
-        let b = map.base_position_m;
-        chart
-            .draw_series(std::iter::once(Circle::new((b[1], b[0]), 10, BLACK.filled())))
-            .map_err(|e| fail(e.to_string()))?;
-        chart
-            .draw_series(std::iter::once(Text::new(
-                "arm base",
-                (b[1] - 0.03, b[0] + 0.03),
-                (family, 14).into_font(),
-            )))
-            .map_err(|e| fail(e.to_string()))?;
-        root.present().map_err(|e| fail(e.to_string()))?;
-    }
-    let mut png = Vec::new();
-    image::ImageEncoder::write_image(
-        image::codecs::png::PngEncoder::new(&mut png),
-        &buffer,
-        w,
-        h,
-        image::ExtendedColorType::Rgb8,
-    )
-    .map_err(|e| Error::io(path, std::io::Error::other(e)))?;
-    std::fs::write(path, png).map_err(|e| Error::io(path, e))
 }
 
 #[cfg(test)]

@@ -10,6 +10,7 @@ pub mod figures;
 pub mod judging;
 pub mod paper;
 pub mod plan_figure;
+pub mod reach_figure;
 pub mod scan_images;
 pub mod sensitivity;
 pub mod summary;
