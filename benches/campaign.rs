@@ -21,7 +21,7 @@ fn main() {
         Ok(Scene::load(p, &models.library, &models.world)?
             .objects
             .iter()
-            .map(|o| o.spec.name.clone())
+            .map(|o| o.instance.clone())
             .collect())
     };
     let trials = expand(&spec, &spec_path, &names).expect("expand");

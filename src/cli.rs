@@ -29,7 +29,7 @@ pub fn scene(models: &Models, file: &Path, mjcf_out: &Path) -> Result<()> {
     Ok(())
 }
 
-/// `graspsim scan SCENE --sensor S --out CLOUD [--images DIR] [--seed S]`.
+/// `graspsim scan SCENE --sensor S --out CLOUD [--images DIR] [--seed S] [--labels LABELS.pcd]`.
 pub fn scan(
     models: &Models,
     file: &Path,
@@ -37,6 +37,7 @@ pub fn scan(
     out: &Path,
     images: Option<&Path>,
     seed: u64,
+    labels: Option<&Path>,
 ) -> Result<()> {
     use graspsim::sensor::Modality;
     use graspsim::sensor::acquire::{SensorSettings, acquire, lab_stereo};
@@ -45,6 +46,13 @@ pub fn scan(
     // Fail on a bad output name before the work.
     let encoding = graspsim::io::Encoding::Binary;
     graspsim::io::CloudFormat::from_path(out)?;
+    if let Some(path) = labels
+        && graspsim::io::CloudFormat::from_path(path)? != graspsim::io::CloudFormat::Pcd
+    {
+        return Err(
+            graspsim::Error::invalid(path, "--labels", "a .pcd file (PCD carries the label field)").into(),
+        );
+    }
     let scene = Scene::load(file, &models.library, &models.world)?;
     let compiled = models.compile(&scene)?;
     let settings = SensorSettings::default();
@@ -70,6 +78,21 @@ pub fn scan(
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     }
     graspsim::io::write_cloud(out, &acq.cloud, encoding)?;
+    if let Some(path) = labels {
+        let intrinsics = models.stereo_rig()?.intrinsics;
+        let point_labels = graspsim::sensor::labels::point_labels(&acq, &compiled, &mut data, &intrinsics)
+            .map_err(|e| anyhow::anyhow!("ground-truth labels: {e}"))?;
+        if let Some(dir) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        }
+        graspsim::io::pcd::write_pcd_labelled(path, &acq.cloud, &point_labels)?;
+        eprintln!(
+            "wrote {} (labels: 0 nothing, 1 table, 2..{} the objects {})",
+            path.display(),
+            1 + scene.objects.len(),
+            scene.instance_names().join(", ")
+        );
+    }
     let mut meta = serde_json::json!({
         "sensor": modality.as_str(),
         "n_points": acq.cloud.len(),
@@ -349,7 +372,7 @@ fn run_once(
     let (models, spec) = (run.models, &run.spec);
     let scene_objects = |path: &Path| -> graspsim::Result<Vec<String>> {
         let scene = Scene::load(path, &models.library, &models.world)?;
-        Ok(scene.objects.iter().map(|o| o.spec.name.clone()).collect())
+        Ok(scene.objects.iter().map(|o| o.instance.clone()).collect())
     };
     let trials = expand(spec, campaign_path, &scene_objects)?;
     let used_threads = graspsim::campaign::runner::worker_threads(args.threads.unwrap_or(0), trials.len());

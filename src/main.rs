@@ -81,6 +81,11 @@ enum Command {
         /// Seed of the sensor noise.
         #[arg(long, default_value_t = 1)]
         seed: u64,
+        /// Also write the cloud with the simulator's ground-truth label of each point (binary PCD,
+        /// FIELDS x y z label; 0 nothing/invalid/robot, 1 table, 2.. the scene's objects in scene
+        /// order).
+        #[arg(long)]
+        labels: Option<PathBuf>,
     },
     /// Plan grasps on a point cloud file and write PLAN.json (and a figure).
     Plan {
@@ -179,9 +184,18 @@ fn run(args: Args) -> Result<ExitCode> {
             out,
             images,
             seed,
+            labels,
         } => {
             let models = graspsim::world::Models::load(&models_dir).context("loading the models")?;
-            cli::scan(&models, &file, &sensor, &out, images.as_deref(), seed)?;
+            cli::scan(
+                &models,
+                &file,
+                &sensor,
+                &out,
+                images.as_deref(),
+                seed,
+                labels.as_deref(),
+            )?;
             Ok(ExitCode::SUCCESS)
         }
         Command::Plan {

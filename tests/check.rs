@@ -96,7 +96,7 @@ fn run(models: &'static Models, campaign: &Path, how: Option<Degradation>, out: 
     let spec = CampaignSpec::load(campaign).unwrap();
     let scene_objects = |path: &Path| -> graspsim::Result<Vec<String>> {
         let scene = Scene::load(path, &models.library, &models.world)?;
-        Ok(scene.objects.iter().map(|o| o.spec.name.clone()).collect())
+        Ok(scene.objects.iter().map(|o| o.instance.clone()).collect())
     };
     let trials = expand(&spec, campaign, &scene_objects).unwrap();
     let runner = Arc::new(

@@ -567,7 +567,7 @@ pub fn match_object<'p>(objects: &'p [ObjectPlan], scene: &Scene, name: &str) ->
     let nearest_other = scene
         .objects
         .iter()
-        .filter(|o| o.spec.name != name)
+        .filter(|o| o.instance != name)
         .map(|o| (flat(&best.0.centre) - truth(o)).norm())
         .fold(f64::INFINITY, f64::min);
     (best.1 <= nearest_other).then_some(best.0)

@@ -31,7 +31,7 @@ pub fn judge_ranges_section(md: &mut String, ranges: &BTreeMap<String, JudgeRang
     );
     let _ = writeln!(md, "|---|---:|---:|---:|---:|---:|");
     for name in objects {
-        if let Some(r) = ranges.get(name) {
+        if let Some(r) = ranges.get(crate::world::scene::object_kind(name)) {
             let _ = writeln!(
                 md,
                 "| {name} | {:.1} | {:.1} – {:.1} | ± {:.1} | {:.0} | {:.0} |",

@@ -16,11 +16,15 @@
 //! * `outcomes.<kind>.<planner>.<outcome>`: trial counts.
 //! * `counts.<key>`: `{k, n}` behind every rate above (key = the rate's dotted path), so that
 //!   `graspsim check` can compute tolerances.
+//!
+//! `<Name>` is the library object: the copies of one object in a scene (`Dextro`, `Dextro#2`,
+//! see [`crate::world::scene`]) are pooled in its per-object rates.
 
 use crate::campaign::record::TrialRecord;
 use crate::campaign::spec::{Modality, TrialKind};
 use crate::error::{Error, Result};
 use crate::exec::Outcome;
+use crate::world::scene::object_kind;
 use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
@@ -331,18 +335,22 @@ pub fn rate_members(records: &[TrialRecord]) -> BTreeMap<String, Vec<(usize, boo
                 TrialKind::GraspPoints => {
                     keys.push(format!("planners.{name}.table2_overall.{}", r.modality));
                     if paper {
-                        keys.push(format!("table2.per_object.{}.{}", r.object, r.modality));
+                        keys.push(format!(
+                            "table2.per_object.{}.{}",
+                            object_kind(&r.object),
+                            r.modality
+                        ));
                         keys.push(format!("table2.overall.{}", r.modality));
                     }
                 }
                 TrialKind::Robot if r.modality == Modality::Both => {
-                    let small = !too_large.contains(&r.object);
+                    let small = !too_large.iter().any(|o| o == object_kind(&r.object));
                     keys.push(format!("planners.{name}.table3_overall"));
                     if small {
                         keys.push(format!("planners.{name}.table3_overall_without_too_large"));
                     }
                     if paper {
-                        keys.push(format!("table3.per_object.{}", r.object));
+                        keys.push(format!("table3.per_object.{}", object_kind(&r.object)));
                         keys.push("table3.overall".into());
                         if small {
                             keys.push("table3.overall_without_too_large".into());
@@ -380,7 +388,7 @@ impl PlannerCounts {
             match r.kind {
                 TrialKind::GraspPoints => {
                     c.points
-                        .entry(r.object.clone())
+                        .entry(object_kind(&r.object).to_string())
                         .or_default()
                         .entry(r.modality)
                         .or_default()
@@ -388,11 +396,12 @@ impl PlannerCounts {
                 }
                 TrialKind::Robot if r.modality == Modality::Both => {
                     c.robot
-                        .entry(r.object.clone())
+                        .entry(object_kind(&r.object).to_string())
                         .or_default()
                         .add(counts_as_success(r));
                     if r.outcome != Outcome::TooWide {
-                        c.robot_not_all_too_wide.insert(r.object.clone());
+                        c.robot_not_all_too_wide
+                            .insert(object_kind(&r.object).to_string());
                     }
                 }
                 TrialKind::Robot => {}

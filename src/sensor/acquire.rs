@@ -18,11 +18,12 @@ use crate::error::{Error, Result};
 use crate::math::{Iso3, Point3};
 use crate::register::icp::{IcpSettings, ReferencePlane, pose_error, register};
 use crate::sensor::Modality;
-use crate::sensor::laser::{LaserScanner, LaserStats, RayFilter, scan};
+use crate::sensor::laser::{LaserScanner, LaserStats, PointTruth, RayFilter, scan};
 use crate::sensor::noise::add_image_noise;
 use crate::sensor::stereo::render::{RenderedView, render_views};
 use crate::sensor::stereo::{
     DisparityMap, SgmSettings, StereoPipeline, StereoQuality, StereoRectification, stereo_quality,
+    triangulated_source_pixels,
 };
 use crate::world::{CalibrationError, CompiledScene, Models};
 use mujoco_rs::prelude::*;
@@ -182,6 +183,15 @@ pub struct Acquisition {
     pub images: Option<StereoImages>,
     /// Wall time of the acquisition, milliseconds.
     pub sense_ms: f64,
+    /// Ground truth of the laser part of the cloud (its first points, in cloud order), when the
+    /// laser was used: the geom id each point's ray hit, `None` for mixed pixels and spurious
+    /// outliers (they lie on no surface). See [`crate::sensor::labels`].
+    pub laser_geoms: Option<Vec<Option<usize>>>,
+    /// The stereo part of the cloud (after the laser part, in cloud order), when the camera was
+    /// used: each point's source pixel in the left image (see
+    /// [`crate::sensor::stereo::triangulated_source_pixels`]) and the true left camera frame
+    /// (computer-vision convention, world) that rendered it.
+    pub stereo_pixels: Option<(Vec<Option<usize>>, Iso3)>,
 }
 
 /// The laser scanner of the lab: pose and detection model from `models/world.toml`, window fitted
@@ -276,6 +286,7 @@ pub fn acquire(
     let mut images = None;
     let mut stereo_cloud = None;
     let mut stereo_report = None;
+    let mut stereo_pixels = None;
     if want_stereo {
         let (w, h) = (models.world.stereo.width, models.world.stereo.height);
         let mut views = render_views(data, &["stereo_left", "stereo_right"], w, h)
@@ -292,6 +303,10 @@ pub fn acquire(
         let frame = stereo
             .process(&views[0].rgb, &views[1].rgb, &calibrated, far.max(near))
             .map_err(|e| Error::Mujoco(format!("stereo matching: {e}")))?;
+        stereo_pixels = Some((
+            triangulated_source_pixels(&frame.disparity, stereo.rectification(), far.max(near)),
+            crate::sensor::stereo::mujoco_camera_frame(&views[0].camera_pose),
+        ));
         let true_depth = &views[0].depth_m;
         let mask = object_pixel_mask(&views[0], &stereo.rig().intrinsics);
         let quality = stereo_quality(&frame.disparity, stereo.rectification(), true_depth, &mask)
@@ -313,6 +328,13 @@ pub fn acquire(
     let stereo_frame_error = want_stereo.then(|| models.world.stereo_world_error(calibration));
     let mut icp = None;
     let mut cloud_frame_error = stereo_frame_error.unwrap_or_else(Iso3::identity);
+    let laser_geoms = laser.as_ref().map(|l| {
+        l.geom
+            .iter()
+            .zip(&l.truth)
+            .map(|(&g, t)| (*t == PointTruth::Surface).then_some(g))
+            .collect()
+    });
     let cloud = match (laser.as_ref(), stereo_cloud) {
         (Some(l), None) => l.cloud.clone(),
         (None, Some(s)) => s,
@@ -340,6 +362,8 @@ pub fn acquire(
         stereo_frame_error,
         cloud_frame_error,
         sense_ms: start.elapsed().as_secs_f64() * 1000.0,
+        laser_geoms,
+        stereo_pixels,
     })
 }
 

@@ -7,6 +7,7 @@ pub mod noise;
 pub mod stereo;
 
 pub mod acquire;
+pub mod labels;
 
 pub use acquire::{Acquisition, SensorSettings, acquire};
 pub use laser::{LaserScan, LaserScanner, LaserStats, RayFilter, scan};

@@ -1,8 +1,12 @@
 //! Writes a whole scene — arm, gripper, table, objects, lights, cameras, textures — as MuJoCo XML.
 //!
 //! Naming (relied on by the sensors, the executor and the tests):
-//! * table geoms `table_top`, `table_leg_<i>` (group 2), object bodies `obj_<Name>` with a free
-//!   joint `obj_<Name>_free` and geoms `obj_<Name>` or `obj_<Name>_<i>` (group 0),
+//! * table geoms `table_top`, `table_leg_<i>` (group 2), object bodies `obj_<Instance>` with a
+//!   free joint `obj_<Instance>_free` and geoms `obj_<Instance>` or `obj_<Instance>_<i>` (group 0),
+//!   where `<Instance>` is the object's instance name in the scene (`Dextro`, `Dextro#2`: see
+//!   [`crate::world::scene`]); the assets of an object kind (texture `tex_<Name>` from
+//!   `<Name>.png`, material `mat_<Name>`, meshes `mesh_<Name>[_<i>]`) are written once per library
+//!   object and shared by all its copies,
 //! * robot geoms in group 1 (the laser ignores group 1), names given by [`crate::world::arm`],
 //! * cameras `stereo_left`, `stereo_right` (the sensors) and `figure_view` (figures only), site
 //!   `laser_origin`.
@@ -10,7 +14,7 @@
 use crate::math::{Iso3, UnitQuat, Vector3};
 use crate::world::config::WorldConfig;
 use crate::world::mesh::{revolved_frusta, superellipsoid};
-use crate::world::objects::Shape;
+use crate::world::objects::{ObjectSpec, Shape};
 use crate::world::scene::{PlacedObject, Scene};
 use crate::world::texture::{name_seed, print_texture};
 use std::fmt::Write;
@@ -144,13 +148,17 @@ pub fn scene_mjcf(
         );
     }
 
-    // Objects.
+    // Objects: the assets once per library object, a body per instance.
+    let mut kinds_written = std::collections::BTreeSet::new();
     for obj in &scene.objects {
-        object_xml(obj, &mut asset_xml, &mut body_xml, &mut assets);
+        if kinds_written.insert(obj.spec.name.as_str()) {
+            object_assets(&obj.spec, &mut asset_xml, &mut assets);
+        }
+        object_body(obj, &mut body_xml);
     }
 
     let mut xml = String::new();
-    let _ = writeln!(xml, r#"<mujoco model="graspsim_{}">"#, scene.name);
+    let _ = writeln!(xml, r#"<mujoco model="graspsim_{}">"#, xml_attribute(&scene.name));
     let _ = writeln!(xml, r#"  <compiler angle="radian" autolimits="true"/>"#);
     let _ = writeln!(xml, "  {}", physics_option.trim());
     let _ = writeln!(xml, "  <visual>");
@@ -189,13 +197,26 @@ pub fn scene_mjcf(
     MjcfScene { xml, assets }
 }
 
-fn object_xml(
-    obj: &PlacedObject,
-    asset_xml: &mut String,
-    body_xml: &mut String,
-    assets: &mut Vec<(String, Vec<u8>)>,
-) {
-    let s = &obj.spec;
+/// `text` escaped for a double-quoted XML attribute value (`&`, `<`, `>`, `"` and `'` as entities,
+/// control characters as spaces, which XML 1.0 cannot carry).
+pub fn xml_attribute(text: &str) -> String {
+    let mut out = String::with_capacity(text.len());
+    for c in text.chars() {
+        match c {
+            '&' => out.push_str("&amp;"),
+            '<' => out.push_str("&lt;"),
+            '>' => out.push_str("&gt;"),
+            '"' => out.push_str("&quot;"),
+            '\'' => out.push_str("&apos;"),
+            c if c.is_control() => out.push(' '),
+            c => out.push(c),
+        }
+    }
+    out
+}
+
+/// The texture, material and meshes of one library object (shared by all its copies).
+fn object_assets(s: &ObjectSpec, asset_xml: &mut String, assets: &mut Vec<(String, Vec<u8>)>) {
     let name = &s.name;
     let extent_mm = s.shape.half_extents().max() * 2000.0;
     let png = print_texture(&s.appearance, extent_mm, 256, name_seed(name)).to_png();
@@ -210,6 +231,35 @@ fn object_xml(
         s.appearance.specular,
         0.2 + 0.7 * s.appearance.specular
     );
+    match &s.shape {
+        Shape::Box { .. } | Shape::Cylinder { .. } => {}
+        Shape::Superellipsoid { size_m, exponent } => {
+            let mesh = superellipsoid(*size_m, *exponent, 48, 24);
+            let _ = writeln!(
+                asset_xml,
+                r#"    <mesh name="mesh_{name}" vertex="{}" face="{}"/>"#,
+                mesh.vertex_attr(),
+                mesh.face_attr()
+            );
+        }
+        Shape::Revolved { profile } => {
+            for (i, mesh) in revolved_frusta(profile, 40).iter().enumerate() {
+                let _ = writeln!(
+                    asset_xml,
+                    r#"    <mesh name="mesh_{name}_{i}" vertex="{}" face="{}"/>"#,
+                    mesh.vertex_attr(),
+                    mesh.face_attr()
+                );
+            }
+        }
+    }
+}
+
+/// The body of one placed object (its assets written by [`object_assets`]).
+fn object_body(obj: &PlacedObject, body_xml: &mut String) {
+    let s = &obj.spec;
+    let name = &s.name;
+    let instance = xml_attribute(&obj.instance);
     let c = &s.contact;
     let common = format!(
         r#"group="{OBJECT_GROUP}" material="mat_{name}" friction="{:.3} 0.005 0.0001" solref="{:.4} {:.3}" solimp="{:.3} {:.3} {:.4}" condim="4""#,
@@ -218,18 +268,18 @@ fn object_xml(
     let t = obj.pose.translation.vector;
     let _ = writeln!(
         body_xml,
-        r#"    <body name="obj_{name}" pos="{:.6} {:.6} 0" quat="{}">"#,
+        r#"    <body name="obj_{instance}" pos="{:.6} {:.6} 0" quat="{}">"#,
         t.x,
         t.y,
         quat(&obj.pose.rotation)
     );
-    let _ = writeln!(body_xml, r#"      <freejoint name="obj_{name}_free"/>"#);
+    let _ = writeln!(body_xml, r#"      <freejoint name="obj_{instance}_free"/>"#);
     // Mass is given for the whole object: with several geoms, shared by volume via density.
     match &s.shape {
         Shape::Box { size_m } => {
             let _ = writeln!(
                 body_xml,
-                r#"      <geom name="obj_{name}" type="box" pos="0 0 {:.6}" size="{:.6} {:.6} {:.6}" mass="{:.6}" {common}/>"#,
+                r#"      <geom name="obj_{instance}" type="box" pos="0 0 {:.6}" size="{:.6} {:.6} {:.6}" mass="{:.6}" {common}/>"#,
                 size_m[2] / 2.0,
                 size_m[0] / 2.0,
                 size_m[1] / 2.0,
@@ -240,29 +290,21 @@ fn object_xml(
         Shape::Cylinder { diameter_m, height_m } => {
             let _ = writeln!(
                 body_xml,
-                r#"      <geom name="obj_{name}" type="cylinder" pos="0 0 {:.6}" size="{:.6} {:.6}" mass="{:.6}" {common}/>"#,
+                r#"      <geom name="obj_{instance}" type="cylinder" pos="0 0 {:.6}" size="{:.6} {:.6}" mass="{:.6}" {common}/>"#,
                 height_m / 2.0,
                 diameter_m / 2.0,
                 height_m / 2.0,
                 s.mass_kg
             );
         }
-        Shape::Superellipsoid { size_m, exponent } => {
-            let mesh = superellipsoid(*size_m, *exponent, 48, 24);
-            let _ = writeln!(
-                asset_xml,
-                r#"    <mesh name="mesh_{name}" vertex="{}" face="{}"/>"#,
-                mesh.vertex_attr(),
-                mesh.face_attr()
-            );
+        Shape::Superellipsoid { .. } => {
             let _ = writeln!(
                 body_xml,
-                r#"      <geom name="obj_{name}" type="mesh" mesh="mesh_{name}" mass="{:.6}" {common}/>"#,
+                r#"      <geom name="obj_{instance}" type="mesh" mesh="mesh_{name}" mass="{:.6}" {common}/>"#,
                 s.mass_kg
             );
         }
         Shape::Revolved { profile } => {
-            let frusta = revolved_frusta(profile, 40);
             let volumes: Vec<f64> = profile
                 .windows(2)
                 .map(|w| {
@@ -271,17 +313,11 @@ fn object_xml(
                 })
                 .collect();
             let total: f64 = volumes.iter().sum();
-            for (i, mesh) in frusta.iter().enumerate() {
-                let _ = writeln!(
-                    asset_xml,
-                    r#"    <mesh name="mesh_{name}_{i}" vertex="{}" face="{}"/>"#,
-                    mesh.vertex_attr(),
-                    mesh.face_attr()
-                );
+            for (i, volume) in volumes.iter().enumerate() {
                 let _ = writeln!(
                     body_xml,
-                    r#"      <geom name="obj_{name}_{i}" type="mesh" mesh="mesh_{name}_{i}" mass="{:.6}" {common}/>"#,
-                    s.mass_kg * volumes[i] / total
+                    r#"      <geom name="obj_{instance}_{i}" type="mesh" mesh="mesh_{name}_{i}" mass="{:.6}" {common}/>"#,
+                    s.mass_kg * volume / total
                 );
             }
         }

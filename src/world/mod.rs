@@ -195,18 +195,18 @@ impl Models {
     pub fn compile(&self, scene: &Scene) -> Result<CompiledScene> {
         let mjcf = self.scene_mjcf(scene)?;
         let model = load_mjcf(&mjcf)?;
-        let optics = geom_optics(&model, scene);
         let mut objects = Vec::new();
         for obj in &scene.objects {
-            let name = format!("obj_{}", obj.spec.name);
+            let name = format!("obj_{}", obj.instance);
             let body = model
                 .name_to_id(MjtObjBase::mjOBJ_BODY, &name)
                 .ok_or_else(|| Error::Mujoco(format!("compiled scene lacks body {name}")))?;
             objects.push(ObjectBody {
-                name: obj.spec.name.clone(),
+                name: obj.instance.clone(),
                 body,
             });
         }
+        let optics = geom_optics(&model, scene, &objects);
         Ok(CompiledScene {
             scene: scene.clone(),
             model,
@@ -233,7 +233,7 @@ pub fn load_mjcf(mjcf: &mjcf::MjcfScene) -> Result<MjModel> {
 /// An object's body in the compiled model.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct ObjectBody {
-    /// Library name.
+    /// Instance name in the scene (`Dextro`, `Dextro#2`; see [`scene`]).
     pub name: String,
     /// MuJoCo body id.
     pub body: usize,
@@ -255,7 +255,8 @@ pub struct CompiledScene {
 }
 
 impl CompiledScene {
-    /// The object's optimal grasp in the world at its placed pose: centre, optional fixed axis.
+    /// The optimal grasp of the object of that instance name in the world at its placed pose:
+    /// centre, optional fixed axis.
     pub fn optimal_grasp_world(&self, name: &str) -> Option<(Point3, Option<Vector3>, f64)> {
         let obj = self.scene.object(name)?;
         let local = obj.spec.optimal_grasp_local();
@@ -264,6 +265,17 @@ impl CompiledScene {
             local.axis.map(|a| obj.pose.rotation * a),
             local.width_m,
         ))
+    }
+
+    /// The role of every geom id (table, object `i`, other).
+    pub fn geom_roles(&self) -> Vec<GeomRole> {
+        geom_roles(&self.model, &self.objects)
+    }
+
+    /// The point label of every geom id (see [`GeomRole::label`]): 0 robot and other, 1 table,
+    /// 2.. the scene's objects in scene order.
+    pub fn geom_labels(&self) -> Vec<u32> {
+        self.geom_roles().into_iter().map(GeomRole::label).collect()
     }
 
     /// The body pose of an object in `data` (after stepping).
@@ -277,25 +289,65 @@ impl CompiledScene {
     }
 }
 
-/// Optics of every geom: objects from their library entry, the table blue (invisible to the red
-/// laser), robot parts grey.
-fn geom_optics(model: &MjModel, scene: &Scene) -> Vec<SurfaceOptics> {
-    let ngeom = model.ngeom() as usize;
-    let mut out = vec![SurfaceOptics::ROBOT; ngeom];
-    for (id, slot) in out.iter_mut().enumerate() {
-        let Some(name) = geom_name(model, id) else {
-            continue;
-        };
-        if name.starts_with("table") {
-            *slot = SurfaceOptics::INVISIBLE_TO_LASER;
-        } else if let Some(rest) = name.strip_prefix("obj_") {
-            let obj_name = rest.split('_').next().unwrap_or(rest);
-            if let Some(o) = scene.object(obj_name) {
-                *slot = o.spec.optics;
-            }
+/// What a geom of a compiled scene is, for the sensors' ground truth.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum GeomRole {
+    /// The table (top and legs).
+    Table,
+    /// The scene's object of this index (scene order).
+    Object(usize),
+    /// Anything else: the robot, sensor sites.
+    Other,
+}
+
+/// Label of "nothing": no surface, an invalid point, the robot (PCL's convention: 0 = unlabelled).
+pub const LABEL_NONE: u32 = 0;
+/// Label of the table.
+pub const LABEL_TABLE: u32 = 1;
+/// Label of the scene's first object; object `i` (scene order) has `LABEL_FIRST_OBJECT + i`.
+pub const LABEL_FIRST_OBJECT: u32 = 2;
+
+impl GeomRole {
+    /// The point label of a geom of this role: [`LABEL_NONE`], [`LABEL_TABLE`] or
+    /// [`LABEL_FIRST_OBJECT`] + the object's index in the scene.
+    pub fn label(self) -> u32 {
+        match self {
+            GeomRole::Table => LABEL_TABLE,
+            GeomRole::Object(i) => LABEL_FIRST_OBJECT + u32::try_from(i).unwrap_or(u32::MAX - 2),
+            GeomRole::Other => LABEL_NONE,
         }
     }
-    out
+}
+
+/// The role of every geom id: table geoms by name (`table_*`), object geoms by their body (one
+/// body per placed object), the rest [`GeomRole::Other`].
+fn geom_roles(model: &MjModel, objects: &[ObjectBody]) -> Vec<GeomRole> {
+    let body_of = model.geom_bodyid();
+    (0..model.ngeom() as usize)
+        .map(|id| {
+            let body = body_of[id] as usize;
+            if let Some(i) = objects.iter().position(|o| o.body == body) {
+                GeomRole::Object(i)
+            } else if geom_name(model, id).is_some_and(|n| n.starts_with("table")) {
+                GeomRole::Table
+            } else {
+                GeomRole::Other
+            }
+        })
+        .collect()
+}
+
+/// Optics of every geom: objects from their library entry, the table blue (invisible to the red
+/// laser), robot parts grey.
+fn geom_optics(model: &MjModel, scene: &Scene, objects: &[ObjectBody]) -> Vec<SurfaceOptics> {
+    geom_roles(model, objects)
+        .into_iter()
+        .map(|role| match role {
+            GeomRole::Table => SurfaceOptics::INVISIBLE_TO_LASER,
+            GeomRole::Object(i) => scene.objects[i].spec.optics,
+            GeomRole::Other => SurfaceOptics::ROBOT,
+        })
+        .collect()
 }
 
 /// The name of a geom, if it has one.

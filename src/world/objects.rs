@@ -271,6 +271,22 @@ impl ObjectSpec {
         if self.name.trim().is_empty() {
             return Err(Error::invalid(path, "name", "a non-empty name"));
         }
+        // The name goes into MJCF names and attributes, asset file names, CSV cells and instance
+        // names (`Dextro#2`, see crate::world::scene): restricted so that none needs escaping.
+        if !self
+            .name
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-')
+        {
+            return Err(Error::invalid(
+                path,
+                "name",
+                format!(
+                    "a name of ASCII letters, digits, `_` and `-` only, found {:?}",
+                    self.name
+                ),
+            ));
+        }
         if !(self.mass_kg.is_finite() && self.mass_kg > 0.0 && self.mass_kg < 20.0) {
             return Err(Error::invalid(
                 path,

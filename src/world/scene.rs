@@ -19,6 +19,17 @@
 //! objects = ["Dextro", "Yippi"]
 //! seed = 7
 //! ```
+//!
+//! # Several copies of one object
+//!
+//! A scene may hold any number of copies of a library object. Each placed object has an
+//! *instance name*, unique in the scene, that names it in the MJCF (`obj_<instance>`), in trials
+//! (`trials.csv`'s `object`, and so in the seeds derived from it) and in labels: the first copy of
+//! an object (in file order) is named as the library object (`Dextro`), the k-th copy `Dextro#k`
+//! (`Dextro#2`, `Dextro#3`, ...). A scene with one copy of each object therefore names its objects
+//! exactly as before. `#` cannot occur in a library name (see
+//! [`crate::world::objects::ObjectSpec::validate`]), so instance names never collide;
+//! [`object_kind`] maps an instance name back to its library name.
 
 use crate::error::{Error, Result};
 use crate::math::{Iso3, Vector3};
@@ -71,9 +82,45 @@ pub struct SceneFile {
     pub random: Option<RandomPlacement>,
 }
 
+/// The separator between a library name and the copy number in an instance name (`Dextro#2`).
+pub const INSTANCE_SEPARATOR: char = '#';
+
+/// The instance name of the `copy`-th copy (1-based, in scene order) of library object `name`:
+/// `name` for the first, `name#<copy>` for the others (see the module docs).
+pub fn instance_name(name: &str, copy: usize) -> String {
+    if copy <= 1 {
+        name.to_string()
+    } else {
+        format!("{name}{INSTANCE_SEPARATOR}{copy}")
+    }
+}
+
+/// The library name of an instance name: the text before the first `#` (the whole name when there
+/// is none), so `object_kind("Dextro#2") == "Dextro"` and `object_kind("Dextro") == "Dextro"`.
+pub fn object_kind(instance: &str) -> &str {
+    instance
+        .split_once(INSTANCE_SEPARATOR)
+        .map_or(instance, |(kind, _)| kind)
+}
+
+/// Instance names for library names in scene order (see [`instance_name`]).
+pub fn instance_names<'a>(names: impl IntoIterator<Item = &'a str>) -> Vec<String> {
+    let mut seen: std::collections::BTreeMap<&str, usize> = std::collections::BTreeMap::new();
+    names
+        .into_iter()
+        .map(|n| {
+            let copy = seen.entry(n).or_insert(0);
+            *copy += 1;
+            instance_name(n, *copy)
+        })
+        .collect()
+}
+
 /// An object standing on the table.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PlacedObject {
+    /// Instance name, unique in the scene (`Dextro`, `Dextro#2`; see the module docs).
+    pub instance: String,
     /// Library entry.
     pub spec: ObjectSpec,
     /// Object frame (bottom centre, z up) in the world.
@@ -135,7 +182,8 @@ impl Scene {
             (None, false) => file.objects.clone(),
         };
         let mut objects = Vec::with_capacity(placements.len());
-        for (i, p) in placements.iter().enumerate() {
+        let instances = instance_names(placements.iter().map(|p| p.name.as_str()));
+        for ((i, p), instance) in placements.iter().enumerate().zip(instances) {
             let spec = library.get(&p.name).ok_or_else(|| {
                 Error::invalid(
                     path,
@@ -158,6 +206,7 @@ impl Scene {
             }
             let yaw = p.yaw_deg.to_radians();
             objects.push(PlacedObject {
+                instance,
                 spec: spec.clone(),
                 pose: Iso3::new(Vector3::new(p.x_m, p.y_m, 0.0), Vector3::z() * yaw),
                 yaw,
@@ -186,9 +235,14 @@ impl Scene {
         Scene::from_file(&file, name, Path::new(name), library, world)
     }
 
-    /// The object of that name, if present.
-    pub fn object(&self, name: &str) -> Option<&PlacedObject> {
-        self.objects.iter().find(|o| o.spec.name == name)
+    /// The object of that instance name (`Dextro`, `Dextro#2`), if present.
+    pub fn object(&self, instance: &str) -> Option<&PlacedObject> {
+        self.objects.iter().find(|o| o.instance == instance)
+    }
+
+    /// The instance names, in scene order.
+    pub fn instance_names(&self) -> Vec<String> {
+        self.objects.iter().map(|o| o.instance.clone()).collect()
     }
 }
 
@@ -266,7 +320,7 @@ fn validate_layout(objects: &[PlacedObject], path: &Path, world: &WorldConfig) -
     let region = &world.placement;
     let footprints: Vec<Vec<[f64; 2]>> = objects.iter().map(world_footprint).collect();
     for (i, fp) in footprints.iter().enumerate() {
-        let name = &objects[i].spec.name;
+        let name = &objects[i].instance;
         if fp.iter().any(|p| p[0].abs() > hx || p[1].abs() > hy) {
             return Err(Error::invalid(
                 path,
@@ -298,7 +352,7 @@ fn validate_layout(objects: &[PlacedObject], path: &Path, world: &WorldConfig) -
                     format!("objects[{j}]"),
                     format!(
                         "`{}` at least {} m away from `{}` (objects must not touch), found a gap of {:.4} m",
-                        objects[j].spec.name, region.min_gap_m, objects[i].spec.name, gap
+                        objects[j].instance, region.min_gap_m, objects[i].instance, gap
                     ),
                 ));
             }
@@ -321,7 +375,8 @@ fn random_placements(
     let region = &world.placement;
     let mut placed: Vec<PlacedObject> = Vec::new();
     let mut out = Vec::new();
-    for (i, name) in r.objects.iter().enumerate() {
+    let instances = instance_names(r.objects.iter().map(String::as_str));
+    for ((i, name), instance) in r.objects.iter().enumerate().zip(instances) {
         let spec = library.get(name).ok_or_else(|| {
             Error::invalid(
                 path,
@@ -342,6 +397,7 @@ fn random_placements(
             };
             let yaw = p.yaw_deg.to_radians();
             let cand = PlacedObject {
+                instance: instance.clone(),
                 spec: spec.clone(),
                 pose: Iso3::new(Vector3::new(p.x_m, p.y_m, 0.0), Vector3::z() * yaw),
                 yaw,
@@ -375,5 +431,17 @@ mod tests {
         let sq = |x: f64| vec![[x, 0.0], [x + 1.0, 0.0], [x + 1.0, 1.0], [x, 1.0]];
         assert_eq!(polygon_gap(&sq(0.0), &sq(0.5)), 0.0);
         assert!((polygon_gap(&sq(0.0), &sq(1.25)) - 0.25).abs() < 1e-12);
+    }
+
+    #[test]
+    fn instance_names_number_the_copies_in_scene_order() {
+        let names = instance_names(["Dextro", "Yippi", "Dextro", "Dextro", "Yippi"]);
+        assert_eq!(names, ["Dextro", "Yippi", "Dextro#2", "Dextro#3", "Yippi#2"]);
+        for n in &names {
+            assert_eq!(object_kind(n), n.split('#').next().unwrap());
+        }
+        assert_eq!(object_kind("Dextro#12"), "Dextro");
+        // One copy of each object: the library names themselves.
+        assert_eq!(instance_names(["A", "B", "C"]), ["A", "B", "C"]);
     }
 }

@@ -251,6 +251,32 @@ pub fn triangulate_organised(
     })
 }
 
+/// The source (unrectified, as rendered) left-image pixel of each point of [`triangulate`]'s cloud,
+/// in the cloud's order: `Some(v·width + u)` of the source pixel nearest to where the point's
+/// rectified pixel samples the source image (where its colour comes from), `None` when that
+/// position lies outside the source image. A point is in the cloud exactly when its disparity
+/// gives a finite depth no deeper than `max_depth_m`, whatever the rig pose, so this needs only
+/// the rectification.
+pub fn triangulated_source_pixels(
+    disparity: &DisparityMap,
+    rect: &StereoRectification,
+    max_depth_m: f64,
+) -> Vec<Option<usize>> {
+    let w = disparity.width;
+    let (sw, sh) = (rect.source.width, rect.source.height);
+    disparity
+        .data
+        .iter()
+        .enumerate()
+        .filter(|&(i, &d)| pixel_point(rect, &Iso3::identity(), i % w, i / w, d, max_depth_m).is_some())
+        .map(|(i, _)| {
+            let s = rect.left_source_pixel((i % w) as f64, (i / w) as f64)?;
+            let (x, y) = (s.x.round(), s.y.round());
+            (x >= 0.0 && y >= 0.0 && x < sw as f64 && y < sh as f64).then(|| y as usize * sw + x as usize)
+        })
+        .collect()
+}
+
 /// Triangulates a disparity map into a world-frame cloud of the valid pixels only (unorganised:
 /// `height == 1`, points in row-major order of their rectified left pixels). Frames, colours and
 /// attributes as in [`triangulate_organised`], whose cloud with the non-finite points dropped is
