@@ -245,3 +245,41 @@ fn the_gate_fails_degraded_planners_and_passes_the_unchanged_one() {
     assert_eq!(o.status.code(), Some(2), "{err}");
     assert!(err.contains("table3.overall"), "{err}");
 }
+
+#[test]
+fn the_gate_catches_roll_0_in_clutter() {
+    // The paper's scenes cannot show the roll-0 degradation (see above); the clutter campaign
+    // (scenes/clutter.toml: two rows of objects 40 mm apart) can: there a neighbour stands within
+    // the palm's reach and the rotation sweep turns the hand away from it. The committed
+    // results/clutter is the baseline, as CI's `check --exact` uses results/baseline.
+    let campaign = root().join("scenes/clutter.toml");
+    let baseline = root().join("results/clutter");
+    let models: &'static Models = Box::leak(Box::new(
+        Models::load(&graspsim::world::default_models_dir()).unwrap(),
+    ));
+    let dir = tempfile::tempdir().unwrap();
+    let base_run = Run::load(&baseline).unwrap();
+
+    let same = dir.path().join("same");
+    run(models, &campaign, None, &same);
+    let r = check(&Run::load(&same).unwrap(), &base_run, Mode::Exact).unwrap();
+    assert_eq!(r.comparison, Comparison::Paired);
+    assert!(r.passed() && r.changes.is_empty(), "{r:?}");
+
+    let roll0 = dir.path().join("roll0");
+    run(models, &campaign, Some(Degradation::Roll0), &roll0);
+    let exact = check(&Run::load(&roll0).unwrap(), &base_run, Mode::Exact).unwrap();
+    assert_eq!(exact.comparison, Comparison::Paired);
+    let lost: Vec<_> = exact.changes.iter().filter(|c| c.lost).collect();
+    eprintln!("roll 0 in clutter: {} successes lost: {lost:?}", lost.len());
+    assert!(!exact.passed() && !lost.is_empty(), "{exact:?}");
+    let o = graspsim(&["check", s(&roll0), "--baseline", s(&baseline), "--exact"]);
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert_eq!(o.status.code(), Some(1), "{text}");
+    assert!(
+        text.contains("paired comparison") && text.contains("LOST"),
+        "{text}"
+    );
+    let o = graspsim(&["check", s(&same), "--baseline", s(&baseline), "--exact"]);
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stdout));
+}
