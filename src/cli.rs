@@ -78,6 +78,7 @@ pub fn scan(
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     }
     graspsim::io::write_cloud(out, &acq.cloud, encoding)?;
+    let mut labels_meta = None;
     if let Some(path) = labels {
         let intrinsics = models.stereo_rig()?.intrinsics;
         let point_labels = graspsim::sensor::labels::point_labels(&acq, &compiled, &mut data, &intrinsics)
@@ -86,6 +87,16 @@ pub fn scan(
             std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
         }
         graspsim::io::pcd::write_pcd_labelled(path, &acq.cloud, &point_labels)?;
+        let mut points_per_label = std::collections::BTreeMap::<u32, usize>::new();
+        for &l in &point_labels {
+            *points_per_label.entry(l).or_default() += 1;
+        }
+        labels_meta = Some(serde_json::json!({
+            "file": path.display().to_string(),
+            "convention": "0 nothing (no surface, laser mixed pixel or outlier, robot), 1 table, 2.. the objects in scene order",
+            "objects": scene.instance_names(),
+            "points_per_label": points_per_label,
+        }));
         eprintln!(
             "wrote {} (labels: 0 nothing, 1 table, 2..{} the objects {})",
             path.display(),
@@ -128,6 +139,9 @@ pub fn scan(
         meta["stereo_frame_error"] = frame_json(a);
     }
     meta["cloud_frame_error"] = frame_json(&acq.cloud_frame_error);
+    if let Some(l) = labels_meta {
+        meta["labels"] = l;
+    }
     if let Some(i) = &acq.icp {
         meta["icp"] = serde_json::to_value(i)?;
     }

@@ -130,6 +130,9 @@ fn scan_labels_every_point_with_its_instance() {
             s(&labels),
         ]);
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let meta: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(cloud.with_extension("json")).unwrap()).unwrap();
+        assert_eq!(meta["labels"]["objects"][11], "Exotic#4", "{meta}");
         let (points, labels) = read_labelled(&labels);
         let plain = graspsim::io::read_cloud(&cloud).unwrap();
         assert_eq!(points.len(), plain.len());
