@@ -228,6 +228,8 @@ struct PreparedRun {
     models: &'static graspsim::world::Models,
     spec: graspsim::campaign::CampaignSpec,
     overrides: graspsim::overrides::Overrides,
+    /// The trials, expanded and checked against the models before any trial runs.
+    trials: Vec<graspsim::campaign::TrialSpec>,
 }
 
 /// Loads the models and the campaign file with `overrides` applied (and `--seed`).
@@ -243,10 +245,12 @@ fn prepare_run(
     if let Some(s) = args.seed {
         spec.seed = s;
     }
+    let trials = graspsim::campaign::expand_checked(&spec, campaign_path, models)?;
     Ok(PreparedRun {
         models,
         spec,
         overrides,
+        trials,
     })
 }
 
@@ -345,17 +349,12 @@ fn run_once(
     trial_figures: bool,
 ) -> Result<graspsim::report::Summary> {
     use graspsim::campaign::trial::TrialRunner;
-    use graspsim::campaign::{RunOptions, expand, run_campaign};
-    let (models, spec) = (run.models, &run.spec);
-    let scene_objects = |path: &Path| -> graspsim::Result<Vec<String>> {
-        let scene = Scene::load(path, &models.library, &models.world)?;
-        Ok(scene.objects.iter().map(|o| o.spec.name.clone()).collect())
-    };
-    let trials = expand(spec, campaign_path, &scene_objects)?;
+    use graspsim::campaign::{RunOptions, run_campaign};
+    let (models, spec, trials) = (run.models, &run.spec, &run.trials);
     let used_threads = graspsim::campaign::runner::worker_threads(args.threads.unwrap_or(0), trials.len());
     let threads = used_threads;
     let runner = std::sync::Arc::new(
-        TrialRunner::new(models, &trials)
+        TrialRunner::new(models, trials)
             .with_judge(spec.judge.clone())
             .with_external_planners(spec.external_planners(campaign_path))?,
     );
@@ -368,9 +367,9 @@ fn run_once(
         "sensing and planning {} trials' scenes on {used_threads} threads",
         trials.len()
     );
-    runner.prepare(&trials, used_threads);
+    runner.prepare(trials, used_threads);
     let records = run_campaign(
-        &trials,
+        trials,
         run_trial,
         out,
         &RunOptions {

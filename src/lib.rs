@@ -4,7 +4,8 @@
 //! Modules in pipeline order: [`world`] (scenes → MuJoCo), [`sensor`] (laser, stereo),
 //! [`register`] (ICP), [`cloud`] / [`segment`] / [`grasp`] (the planner, pure Rust),
 //! [`exec`] (IK, motion, lift-and-hold trials), [`campaign`] and [`report`]; [`io`] reads and
-//! writes point-cloud files. Conventions (frames, units) are in [`math`].
+//! writes point-cloud files. Conventions (frames, units) are in [`math`]; every loader checks its
+//! numbers and names through [`validate`].
 
 pub mod campaign;
 pub mod cloud;
@@ -20,6 +21,7 @@ pub mod register;
 pub mod report;
 pub mod segment;
 pub mod sensor;
+pub mod validate;
 pub mod world;
 
 pub use error::{Error, Result};

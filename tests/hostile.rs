@@ -304,50 +304,56 @@ fn mujoco_warnings_reach_the_caller_and_no_log_file_is_written() {
     assert!(existed || !log.exists(), "MuJoCo wrote {}", log.display());
 }
 
-/// Copies the directory tree `from` into `to`.
-fn copy_tree(from: &Path, to: &Path) {
-    std::fs::create_dir_all(to).unwrap();
-    for entry in std::fs::read_dir(from).unwrap() {
-        let path = entry.unwrap().path();
-        let target = to.join(path.file_name().unwrap());
-        if path.is_dir() {
-            copy_tree(&path, &target);
-        } else {
-            std::fs::copy(&path, &target).unwrap();
-        }
-    }
+/// The child half of the next test: the MJCF of a real scene (s06 with the shipped models) with a
+/// NaN put into the laser's origin, loaded through graspsim's MuJoCo handler. No models or scene
+/// file can carry that NaN any more (validation refuses it up front, tests/validation.rs), so it
+/// goes straight into the MJCF, which is the last place graspsim hands to MuJoCo. Run by that test
+/// as a child process in an empty folder; ignored otherwise.
+#[test]
+#[ignore = "run as a child process by a_scene_with_a_nan_gives_mujocos_warning_on_stderr_and_no_log_file"]
+fn nan_scene_child() {
+    let models = graspsim::world::Models::load_default().unwrap();
+    let scene =
+        graspsim::world::Scene::load(&root().join("scenes/paper/s06.toml"), &models.library, &models.world)
+            .unwrap();
+    let mut mjcf = models.scene_mjcf(&scene).unwrap();
+    let site = "<site name=\"laser_origin\" pos=\"";
+    let at = mjcf.xml.find(site).expect("the scene has the laser's origin site") + site.len();
+    let end = at + mjcf.xml[at..].find('"').unwrap();
+    let mut pos: Vec<String> = mjcf.xml[at..end].split(' ').map(str::to_string).collect();
+    pos[2] = "nan".into();
+    mjcf.xml.replace_range(at..end, &pos.join(" "));
+    let _ = graspsim::world::load_mjcf(&mjcf);
 }
 
 #[test]
 fn a_scene_with_a_nan_gives_mujocos_warning_on_stderr_and_no_log_file() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
-    copy_tree(&root().join("models"), &d.join("models"));
-    let world = d.join("models/world.toml");
-    let text = std::fs::read_to_string(&world).unwrap();
-    let nan = text.replacen(
-        "position_m = [-0.55, 0.02, 0.52]",
-        "position_m = [-0.55, 0.02, nan]",
-        1,
-    );
-    assert_ne!(nan, text, "models/world.toml has its laser position line");
-    std::fs::write(&world, nan).unwrap();
-    let scene = root().join("scenes/paper/s06.toml");
-    let o = graspsim_within(
-        &[
-            "--models",
-            "models",
-            "scene",
-            scene.to_str().unwrap(),
-            "--mjcf",
-            "out/s.xml",
-        ],
-        d,
-        &[],
-        Duration::from_secs(60),
-    )
-    .expect("no hang");
+    let mut child = Command::new(std::env::current_exe().unwrap())
+        .args(["nan_scene_child", "--exact", "--ignored", "--nocapture", "--test-threads=1"])
+        .current_dir(d)
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("starts");
+    let start = Instant::now();
+    while child.try_wait().expect("waits").is_none() {
+        if start.elapsed() > Duration::from_secs(60) {
+            let _ = child.kill();
+            panic!("the child still ran after 60 s");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let o = child.wait_with_output().expect("output");
     let e = stderr(&o);
+    assert!(o.status.success(), "{e}\n{}", String::from_utf8_lossy(&o.stdout));
+    assert!(
+        String::from_utf8_lossy(&o.stdout).contains("1 passed"),
+        "the child ran: {}",
+        String::from_utf8_lossy(&o.stdout)
+    );
     assert!(
         e.contains("MuJoCo warning") && e.to_lowercase().contains("nan"),
         "{e}"

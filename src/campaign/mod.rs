@@ -17,5 +17,5 @@ pub use record::{TrialIdentity, TrialRecord, TrialsFile, grasp_points_outcome, r
 pub use runner::{RunOptions, TRIALS_FILE, run_campaign, trials_path};
 pub use spec::{
     CampaignSpec, JudgeSpec, Modality, OverrideTexts, RandomSpec, SceneRef, SectionSpec,
-    SensitivityParameter, SensitivitySpec, TrialKind, TrialSpec, expand,
+    MAX_TRIALS, SensitivityParameter, SensitivitySpec, TrialKind, TrialSpec, expand, expand_checked,
 };

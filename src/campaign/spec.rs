@@ -40,6 +40,9 @@ use crate::error::{Error, Result, parse_toml, read_text};
 use crate::grasp::external::ExternalSpec;
 use crate::grasp::planner::PLANNER_NAMES;
 use crate::overrides::{Overrides, Target};
+use crate::validate::Check;
+use crate::world::objects::{ObjectLibrary, check_object_name};
+use crate::world::{Models, Scene};
 use rand::SeedableRng;
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
@@ -267,17 +270,20 @@ impl CampaignSpec {
             .collect()
     }
 
-    /// Checks what serde cannot: a non-empty name, at least one section with modalities,
-    /// planners and repetitions, at least one scene source, no duplicate entries, every planner
-    /// built in or defined under `[planners]` (and none defined twice), and a random section
-    /// whose neighbours can be drawn.
+    /// Checks what serde cannot: a name that is a plain file name (see
+    /// [`Check::plain_name`]), at least one section with modalities, planners and repetitions, at
+    /// least one scene source, no duplicate entries, every planner built in or defined under
+    /// `[planners]` (and none defined twice, each with a command), object names in `[random]` and
+    /// `[notes]` that can be object names, a random section whose neighbours can be drawn, and
+    /// counts whose product stays within [`MAX_TRIALS`]. Whether the objects exist is
+    /// [`CampaignSpec::check_objects`]'s question (it needs the models).
     ///
     /// # Errors
     /// [`Error::Invalid`] naming `path` and the offending field.
     pub fn validate(&self, path: &Path) -> Result<()> {
-        if self.name.trim().is_empty() {
-            return Err(Error::invalid(path, "name", "a non-empty campaign name"));
-        }
+        let c = Check::new(path);
+        // The default output folder is `results/<name>`: the name must not lead elsewhere.
+        c.plain_name("name", &self.name)?;
         if self.points.is_none() && self.robot.is_none() {
             return Err(Error::invalid(
                 path,
@@ -336,9 +342,12 @@ impl CampaignSpec {
                     ),
                 ));
             }
-            if section.repetitions == 0 {
-                return Err(Error::invalid(path, format!("{field}.repetitions"), "at least 1"));
-            }
+            c.count(
+                &format!("{field}.repetitions"),
+                u64::from(section.repetitions),
+                1,
+                MAX_TRIALS,
+            )?;
         }
         for (name, external) in &self.planners {
             if PLANNER_NAMES.contains(&name.as_str()) {
@@ -359,13 +368,7 @@ impl CampaignSpec {
                 return Err(Error::invalid(path, format!("planners.{name}.{field}"), expected));
             }
         }
-        if !(self.judge.range_scale.is_finite() && self.judge.range_scale > 0.0) {
-            return Err(Error::invalid(
-                path,
-                "judge.range_scale",
-                format!("a finite multiplier > 0, found {}", self.judge.range_scale),
-            ));
-        }
+        c.at("judge").positive("range_scale", self.judge.range_scale)?;
         if let Some(sensitivity) = &self.sensitivity {
             validate_sensitivity(sensitivity, path)?;
         }
@@ -392,8 +395,16 @@ impl CampaignSpec {
                         format!("`{o}` listed twice"),
                     ));
                 }
-                if !random.objects.is_empty() && random.placements_per_object == 0 {
-                    return Err(Error::invalid(path, "random.placements_per_object", "at least 1"));
+                for (i, o) in random.objects.iter().enumerate() {
+                    check_object_name(&c, &format!("random.objects[{i}]"), o)?;
+                }
+                if !random.objects.is_empty() {
+                    c.count(
+                        "random.placements_per_object",
+                        u64::from(random.placements_per_object),
+                        1,
+                        MAX_TRIALS,
+                    )?;
                 }
                 if !random.objects.is_empty() && random.neighbours >= random.objects.len() {
                     return Err(Error::invalid(
@@ -409,8 +420,138 @@ impl CampaignSpec {
                 }
             }
         }
+        for name in self.notes.keys() {
+            check_object_name(&c, &format!("notes.{name}"), name)?;
+        }
+        let least = self.least_trials();
+        if least > u128::from(MAX_TRIALS) {
+            let field = if self.random.as_ref().is_some_and(|r| !r.objects.is_empty()) {
+                "random.placements_per_object"
+            } else {
+                "scenes"
+            };
+            return Err(c.fail(
+                field,
+                format!(
+                    "a campaign of at most {MAX_TRIALS} trials (the whole trial list is made before the \
+                     first trial runs), found at least {least}: scene targets x modalities x planners x \
+                     repetitions per section"
+                ),
+            ));
+        }
         Ok(())
     }
+
+    /// The fewest trials the campaign can expand to, from the file alone: every scene file has at
+    /// least one target (the exact count is known once the scenes are read, see [`expand`]).
+    /// Computed without overflow for any counts a file can hold.
+    pub fn least_trials(&self) -> u128 {
+        let random = self
+            .random
+            .as_ref()
+            .map_or(0, |r| r.objects.len() as u128 * u128::from(r.placements_per_object));
+        self.trials_for_targets(self.scenes.len() as u128 + random)
+    }
+
+    /// The trials of `targets` (scene, target object) pairs crossed with each section's
+    /// modalities, planners and repetitions.
+    fn trials_for_targets(&self, targets: u128) -> u128 {
+        [&self.points, &self.robot]
+            .into_iter()
+            .flatten()
+            .map(|s| {
+                targets
+                    * s.modalities.len() as u128
+                    * s.planners.len() as u128
+                    * u128::from(s.repetitions)
+            })
+            .sum()
+    }
+
+    /// Checks the campaign against the object library: every object of `[random] objects` and
+    /// every object named in `[notes]` is one of the library's (scene files are checked when
+    /// they are read, by [`Scene::load`]).
+    ///
+    /// # Errors
+    /// [`Error::Invalid`] naming `path`, the field and the library's objects.
+    pub fn check_objects(&self, path: &Path, library: &ObjectLibrary) -> Result<()> {
+        let unknown = |field: String, name: &str| {
+            Error::invalid(
+                path,
+                field,
+                format!(
+                    "one of the library's objects ({}; {}), found `{name}`",
+                    library.names_by_number().join(", "),
+                    library.dir.display()
+                ),
+            )
+        };
+        if let Some(random) = &self.random {
+            for (i, o) in random.objects.iter().enumerate() {
+                if library.get(o).is_none() {
+                    return Err(unknown(format!("random.objects[{i}]"), o));
+                }
+            }
+        }
+        for name in self.notes.keys() {
+            if library.get(name).is_none() {
+                return Err(unknown(format!("notes.{name}"), name));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The most trials a campaign may expand to: one million. The whole trial list is made before
+/// the first trial runs (so every scene is read and checked up front and the rows come out in a
+/// stable order); at a few hundred bytes a trial this bounds the list to a few hundred MB, and at
+/// a second or more a trial a million trials is already weeks of computing on one machine.
+pub const MAX_TRIALS: u64 = 1_000_000;
+
+/// Checks a campaign whole against the models and expands it: [`CampaignSpec::check_objects`],
+/// then [`expand`] with every scene file read by [`Scene::load`] (unknown objects, overlaps and
+/// placements outside the region are errors), then every random placement drawn once (a target
+/// and neighbours that do not fit in the placement region are an error). Nothing is left to be
+/// found out by a trial.
+///
+/// # Errors
+/// [`Error::Invalid`] naming the campaign or scene file and the field.
+pub fn expand_checked(spec: &CampaignSpec, spec_path: &Path, models: &Models) -> Result<Vec<TrialSpec>> {
+    spec.validate(spec_path)?;
+    spec.check_objects(spec_path, &models.library)?;
+    let scene_objects = |path: &Path| -> Result<Vec<String>> {
+        let scene = Scene::load(path, &models.library, &models.world)?;
+        Ok(scene.objects.iter().map(|o| o.spec.name.clone()).collect())
+    };
+    let trials = expand(spec, spec_path, &scene_objects)?;
+    let mut drawn = BTreeSet::new();
+    for t in &trials {
+        if let SceneRef::Random {
+            target,
+            neighbours,
+            placement_seed,
+        } = &t.scene
+        {
+            if !drawn.insert(t.scene_name.as_str()) {
+                continue;
+            }
+            let mut names = vec![target.clone()];
+            names.extend(neighbours.iter().cloned());
+            Scene::random(&t.scene_name, &names, *placement_seed, &models.library, &models.world).map_err(
+                |e| {
+                    Error::invalid(
+                        spec_path,
+                        "random",
+                        format!(
+                            "placements that fit in the placement region; {}: {e}",
+                            t.scene_name
+                        ),
+                    )
+                },
+            )?;
+        }
+    }
+    Ok(trials)
 }
 
 /// At least one parameter; labels non-empty with distinct slugs; every override parses.
@@ -543,7 +684,19 @@ pub fn expand(
 ) -> Result<Vec<TrialSpec>> {
     spec.validate(spec_path)?;
     let instances = scene_instances(spec, spec_path, scene_objects)?;
-    let mut trials = Vec::new();
+    let targets: u128 = instances.iter().map(|i| i.targets.len() as u128).sum();
+    let total = spec.trials_for_targets(targets);
+    if total > u128::from(MAX_TRIALS) {
+        return Err(Error::invalid(
+            spec_path,
+            "scenes",
+            format!(
+                "a campaign of at most {MAX_TRIALS} trials, found {total} ({targets} scene targets x \
+                 modalities x planners x repetitions per section)"
+            ),
+        ));
+    }
+    let mut trials = Vec::with_capacity(total as usize);
     for kind in TrialKind::ALL {
         let section = match kind {
             TrialKind::GraspPoints => &spec.points,
@@ -601,8 +754,25 @@ fn scene_instances(
 ) -> Result<Vec<SceneInstance>> {
     let base = spec_path.parent().unwrap_or_else(|| Path::new(""));
     let mut instances = Vec::new();
+    let mut seen: BTreeMap<PathBuf, usize> = BTreeMap::new();
     for (i, rel) in spec.scenes.iter().enumerate() {
         let path = base.join(rel);
+        // Two spellings of one file (`a/../s.toml`, `./s.toml`, a link) are one scene: refused,
+        // as it would run twice under two names. A file that does not exist is left to
+        // `scene_objects` to report.
+        let key = std::fs::canonicalize(&path).unwrap_or_else(|_| lexically_normal(&path));
+        if let Some(first) = seen.insert(key.clone(), i) {
+            return Err(Error::invalid(
+                spec_path,
+                format!("scenes[{i}]"),
+                format!(
+                    "each scene file listed once; `{}` is the same file as scenes[{first}] `{}` ({})",
+                    rel.display(),
+                    spec.scenes[first].display(),
+                    key.display()
+                ),
+            ));
+        }
         let targets = scene_objects(&path)?;
         if targets.is_empty() {
             return Err(Error::invalid(&path, "objects", "at least one object (a target)"));
@@ -650,6 +820,27 @@ fn scene_instances(
         }
     }
     Ok(instances)
+}
+
+/// `path` with `.` components dropped and each `..` taking back the component before it (where
+/// there is one), without touching the file system.
+fn lexically_normal(path: &Path) -> PathBuf {
+    use std::path::Component;
+    let mut out = PathBuf::new();
+    for c in path.components() {
+        match c {
+            Component::CurDir => {}
+            Component::ParentDir => {
+                if matches!(out.components().next_back(), Some(Component::Normal(_))) {
+                    out.pop();
+                } else {
+                    out.push("..");
+                }
+            }
+            other => out.push(other.as_os_str()),
+        }
+    }
+    out
 }
 
 /// A scene file's name: its path as written in the campaign, `/`-separated, without `.toml`.

@@ -6,6 +6,7 @@
 
 use crate::error::{Error, Result};
 use crate::math::{Iso3, Vector3};
+use crate::validate::Check;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -110,46 +111,33 @@ impl GripperSpec {
         spec
     }
 
-    /// Checks every number: finite, positive where a size, force limits ordered.
+    /// Checks every number through [`Check`]: finite, > 0 where a size, mass, force or friction,
+    /// >= 0 where a length may vanish, force limits ordered, the hand no larger than half a metre.
+    ///
+    /// # Errors
+    /// [`Error::Invalid`] naming `path` and the field.
     pub fn validate(&self, path: &Path) -> Result<()> {
-        let positive = [
-            ("max_opening_m", self.max_opening_m),
-            ("grip_force_n", self.grip_force_n),
-            ("max_grip_force_n", self.max_grip_force_n),
-            ("min_grip_force_n", self.min_grip_force_n),
-            ("finger_friction", self.finger_friction),
-            ("finger_mass_kg", self.finger_mass_kg),
-            ("palm_mass_kg", self.palm_mass_kg),
-            ("finger_width_m", self.finger_width_m),
-            ("finger_thickness_m", self.finger_thickness_m),
-            ("tcp_to_palm_m", self.tcp_to_palm_m),
-            ("palm_half[0]", self.palm_half[0]),
-            ("palm_half[1]", self.palm_half[1]),
-            ("palm_half[2]", self.palm_half[2]),
-            ("wrist_radius_m", self.wrist_radius_m),
-            ("wrist_half_length_m", self.wrist_half_length_m),
-        ];
-        for (field, v) in positive {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(Error::invalid(
-                    path,
-                    field,
-                    format!("a positive finite number, found {v}"),
-                ));
-            }
+        let c = Check::new(path);
+        if self.name.trim().is_empty() {
+            return Err(c.fail("name", "a non-empty name for reports"));
         }
-        for (field, v) in [
-            ("approach_clearance_m", self.approach_clearance_m),
-            ("tip_beyond_tcp_m", self.tip_beyond_tcp_m),
-        ] {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err(Error::invalid(
-                    path,
-                    field,
-                    format!("a non-negative finite number, found {v}"),
-                ));
-            }
-        }
+        c.positive("max_opening_m", self.max_opening_m)?;
+        c.in_range("max_opening_m", self.max_opening_m, 0.0, 0.5)?; // a hand, not a crane
+        c.positive("grip_force_n", self.grip_force_n)?;
+        c.positive("max_grip_force_n", self.max_grip_force_n)?;
+        c.positive("min_grip_force_n", self.min_grip_force_n)?;
+        c.positive("finger_friction", self.finger_friction)?;
+        c.positive("finger_mass_kg", self.finger_mass_kg)?;
+        c.positive("palm_mass_kg", self.palm_mass_kg)?;
+        c.non_negative("approach_clearance_m", self.approach_clearance_m)?;
+        c.positive("finger_width_m", self.finger_width_m)?;
+        c.positive("finger_thickness_m", self.finger_thickness_m)?;
+        c.non_negative("tip_beyond_tcp_m", self.tip_beyond_tcp_m)?;
+        c.positive("tcp_to_palm_m", self.tcp_to_palm_m)?;
+        c.in_range("tcp_to_palm_m", self.tcp_to_palm_m, 0.0, 0.5)?; // a hand, not a crane
+        c.positive_all("palm_half", &self.palm_half)?;
+        c.positive("wrist_radius_m", self.wrist_radius_m)?;
+        c.positive("wrist_half_length_m", self.wrist_half_length_m)?;
         if !(self.min_grip_force_n <= self.grip_force_n && self.grip_force_n <= self.max_grip_force_n) {
             return Err(Error::invalid(
                 path,
@@ -159,12 +147,6 @@ impl GripperSpec {
                     self.min_grip_force_n, self.grip_force_n, self.max_grip_force_n
                 ),
             ));
-        }
-        if self.tcp_to_palm_m > 0.5 {
-            return Err(Error::invalid(path, "tcp_to_palm_m", "at most 0.5 m for a hand"));
-        }
-        if self.max_opening_m > 0.5 {
-            return Err(Error::invalid(path, "max_opening_m", "at most 0.5 m for a hand"));
         }
         Ok(())
     }

@@ -29,6 +29,7 @@ use crate::error::{Error, Result};
 use crate::exec::physics::PadContact;
 use crate::grasp::gripper::{GripperSpec, HandPart, HandShape};
 use crate::math::{Iso3, Matrix3, UnitQuat, Vector3};
+use crate::validate::Check;
 use nalgebra::{Translation3, Unit};
 use std::collections::{HashMap, HashSet};
 use std::fmt::Write as _;
@@ -288,12 +289,12 @@ fn urdf_pose(p: &urdf_rs::Pose) -> Iso3 {
     Iso3::from_parts(Translation3::new(x, y, z), UnitQuat::from_euler_angles(r, pi, ya))
 }
 
+/// The pose of a URDF `<origin>` named `field`, with every number of `xyz` and `rpy` finite.
 fn finite_pose(path: &Path, field: &str, p: &urdf_rs::Pose) -> Result<Iso3> {
-    if p.xyz.0.iter().chain(p.rpy.0.iter()).all(|v| v.is_finite()) {
-        Ok(urdf_pose(p))
-    } else {
-        Err(Error::invalid(path, field, "finite xyz and rpy"))
-    }
+    let c = Check::new(path).at(field);
+    c.finite_all("xyz", &p.xyz.0)?;
+    c.finite_all("rpy", &p.rpy.0)?;
+    Ok(urdf_pose(p))
 }
 
 fn convert_inertial(path: &Path, link: &str, inertial: &urdf_rs::Inertial) -> Result<LinkInertial> {

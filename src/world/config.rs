@@ -1,7 +1,8 @@
 //! The fixed lab: table, arm base, sensor rig (`models/world.toml`).
 
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::math::{Iso3, Point3, UnitQuat, Vector3};
+use crate::validate::Check;
 use crate::world::optics::LaserReturnModel;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -185,29 +186,14 @@ impl CalibrationErrorModel {
     /// the TOML path of the section (for the error's field name).
     ///
     /// # Errors
-    /// [`Error::Invalid`] naming `path` and the field.
+    /// [`crate::Error::Invalid`] naming `path` and the field.
     pub fn validate(&self, path: &Path, prefix: &str) -> Result<()> {
-        for (field, v) in [
-            ("good_translation_sigma_mm", self.good_translation_sigma_mm),
-            ("good_rotation_sigma_deg", self.good_rotation_sigma_deg),
-            ("bad_translation_sigma_mm", self.bad_translation_sigma_mm),
-            ("bad_rotation_sigma_deg", self.bad_rotation_sigma_deg),
-        ] {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err(Error::invalid(
-                    path,
-                    format!("{prefix}.{field}"),
-                    format!("a standard deviation >= 0, found {v}"),
-                ));
-            }
-        }
-        if !(0.0..=1.0).contains(&self.bad_probability) {
-            return Err(Error::invalid(
-                path,
-                format!("{prefix}.bad_probability"),
-                format!("a probability in [0, 1], found {}", self.bad_probability),
-            ));
-        }
+        let c = Check::new(path).at(prefix);
+        c.non_negative("good_translation_sigma_mm", self.good_translation_sigma_mm)?;
+        c.non_negative("good_rotation_sigma_deg", self.good_rotation_sigma_deg)?;
+        c.fraction("bad_probability", self.bad_probability)?;
+        c.non_negative("bad_translation_sigma_mm", self.bad_translation_sigma_mm)?;
+        c.non_negative("bad_rotation_sigma_deg", self.bad_rotation_sigma_deg)?;
         Ok(())
     }
 
@@ -305,6 +291,26 @@ impl FigureCameraConfig {
     }
 }
 
+/// Checks a sensor's `position_m` and `look_at_m` (in the section of `c`): finite, and the
+/// direction from one to the other long enough to normalise and not vertical, so that
+/// [`look_at_x_forward`] and [`look_at_cv`] give a frame.
+fn aimed(c: &Check<'_>, position: [f64; 3], look_at: [f64; 3]) -> Result<()> {
+    c.finite_all("position_m", &position)?;
+    c.finite_all("look_at_m", &look_at)?;
+    let d = Vector3::from(look_at) - Vector3::from(position);
+    let horizontal = d.x.hypot(d.y);
+    if !(horizontal > 1e-6 * d.norm().max(1e-9) && d.norm() > 1e-6) {
+        return Err(c.fail(
+            "look_at_m",
+            format!(
+                "a point at least 1 µm from position_m and not straight above or below it, found {look_at:?} \
+                 from {position:?}"
+            ),
+        ));
+    }
+    Ok(())
+}
+
 /// A pose at `position` whose +x axis points at `target` with +z as close to world up as possible
 /// (the frame of a scanner or of a computer-vision rig turned so that its forward axis is x).
 pub fn look_at_x_forward(position: Point3, target: Point3) -> Iso3 {
@@ -329,7 +335,7 @@ impl WorldConfig {
     /// Reads and validates the world file.
     ///
     /// # Errors
-    /// [`Error::Io`] or [`Error::Invalid`] naming the file and the field.
+    /// [`crate::Error::Io`] or [`crate::Error::Invalid`] naming the file and the field.
     pub fn load(path: &Path) -> Result<WorldConfig> {
         let text = crate::error::read_text(path)?;
         let cfg: WorldConfig = crate::error::parse_toml(path, &text)?;
@@ -337,86 +343,80 @@ impl WorldConfig {
         Ok(cfg)
     }
 
-    /// Checks sizes, ranges and that the placement region lies on the table.
+    /// Checks every number of the file through [`Check`]: finite everywhere; sizes, frictions and
+    /// the stereo baseline > 0; colours, contrasts and gloss in [0, 1]; fields of view in
+    /// (0, 180) degrees; the placement region an increasing range on the table; each sensor aimed
+    /// at a point away from itself and not straight up or down; the calibration error model's
+    /// σ >= 0 and probability in [0, 1].
+    ///
+    /// # Errors
+    /// [`crate::Error::Invalid`] naming `path` and the dotted field.
     pub fn validate(&self, path: &Path) -> Result<()> {
+        let c = Check::new(path);
         let t = &self.table;
-        for (field, v) in [
-            ("table.size_m[0]", t.size_m[0]),
-            ("table.size_m[1]", t.size_m[1]),
-            ("table.thickness_m", t.thickness_m),
-            ("table.leg_height_m", t.leg_height_m),
-            ("table.friction", t.friction),
-            ("stereo.baseline_m", self.stereo.baseline_m),
-            ("stereo.fovy_deg", self.stereo.fovy_deg),
-            ("figure_camera.fovy_deg", self.figure_camera.fovy_deg),
-        ] {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(Error::invalid(
-                    path,
-                    field,
-                    format!("a positive number, found {v}"),
-                ));
-            }
-        }
-        if self.figure_camera.fovy_deg >= 180.0 {
-            return Err(Error::invalid(
-                path,
-                "figure_camera.fovy_deg",
-                format!("less than 180 degrees, found {}", self.figure_camera.fovy_deg),
-            ));
-        }
-        if self.figure_camera.cv_pose().is_none() {
-            return Err(Error::invalid(
-                path,
-                "figure_camera.look_at_m",
-                "a point away from figure_camera.position_m and not straight above or below it".to_string(),
-            ));
-        }
-        if let Err((field, expected)) = self.laser.return_model().check() {
-            return Err(Error::invalid(path, format!("laser.{field}"), expected));
-        }
+        let table = c.at("table");
+        table.positive_all("size_m", &t.size_m)?;
+        table.positive("thickness_m", t.thickness_m)?;
+        table.positive("leg_height_m", t.leg_height_m)?;
+        table.colour("rgb", &t.rgb)?;
+        table.positive("friction", t.friction)?;
+        table.fraction("texture_contrast", t.texture_contrast)?;
+        table.fraction("specular", t.specular)?;
+
         let p = &self.placement;
+        let placement = c.at("placement");
+        placement.finite_all("x_m", &p.x_m)?;
+        placement.finite_all("y_m", &p.y_m)?;
+        placement.non_negative("min_gap_m", p.min_gap_m)?;
         let (hx, hy) = (t.size_m[0] / 2.0, t.size_m[1] / 2.0);
         if !(p.x_m[0] < p.x_m[1] && p.x_m[0] >= -hx && p.x_m[1] <= hx) {
-            return Err(Error::invalid(
-                path,
-                "placement.x_m",
-                format!("an increasing range within the table [{}, {hx}]", -hx),
+            return Err(placement.fail(
+                "x_m",
+                format!("an increasing range within the table [{}, {hx}], found {:?}", -hx, p.x_m),
             ));
         }
         if !(p.y_m[0] < p.y_m[1] && p.y_m[0] >= -hy && p.y_m[1] <= hy) {
-            return Err(Error::invalid(
-                path,
-                "placement.y_m",
-                format!("an increasing range within the table [{}, {hy}]", -hy),
+            return Err(placement.fail(
+                "y_m",
+                format!("an increasing range within the table [{}, {hy}], found {:?}", -hy, p.y_m),
             ));
         }
-        if !(p.min_gap_m.is_finite() && p.min_gap_m >= 0.0) {
-            return Err(Error::invalid(
-                path,
-                "placement.min_gap_m",
-                "a gap >= 0 in metres",
-            ));
+
+        let arm = c.at("arm");
+        if self.arm.urdf.trim().is_empty() {
+            return Err(arm.fail("urdf", "a URDF file name relative to the models directory"));
         }
+        arm.finite_all("base_position_m", &self.arm.base_position_m)?;
+        arm.in_range("base_yaw_deg", self.arm.base_yaw_deg, -360.0, 360.0)?;
+
+        let laser = c.at("laser");
+        aimed(&laser, self.laser.position_m, self.laser.look_at_m)?;
+        if let Err((field, expected)) = self.laser.return_model().check() {
+            return Err(laser.fail(field, format!("expected {expected}")));
+        }
+
         let s = &self.stereo;
-        if !(16..=4096).contains(&s.width) || !(16..=4096).contains(&s.height) {
-            return Err(Error::invalid(
-                path,
-                "stereo.width",
-                "image size in 16..4096 pixels",
-            ));
-        }
-        if !(0.0..=30.0).contains(&s.toe_in_deg) {
-            return Err(Error::invalid(path, "stereo.toe_in_deg", "degrees in 0..30"));
-        }
-        if !(s.calibration_error_scale.is_finite() && s.calibration_error_scale >= 0.0) {
-            return Err(Error::invalid(
-                path,
-                "stereo.calibration_error_scale",
-                format!("a factor >= 0, found {}", s.calibration_error_scale),
-            ));
-        }
+        let stereo = c.at("stereo");
+        aimed(&stereo, s.position_m, s.look_at_m)?;
+        stereo.positive("baseline_m", s.baseline_m)?;
+        stereo.in_range("toe_in_deg", s.toe_in_deg, 0.0, 30.0)?;
+        stereo.count("width", s.width as u64, 16, 4096)?;
+        stereo.count("height", s.height as u64, 16, 4096)?;
+        stereo.inside("fovy_deg", s.fovy_deg, 0.0, 180.0)?;
+        stereo.non_negative("calibration_error_scale", s.calibration_error_scale)?;
         s.calibration_error.validate(path, "stereo.calibration_error")?;
+
+        let f = &self.figure_camera;
+        let figure = c.at("figure_camera");
+        figure.finite_all("position_m", &f.position_m)?;
+        figure.finite_all("look_at_m", &f.look_at_m)?;
+        figure.inside("fovy_deg", f.fovy_deg, 0.0, 180.0)?;
+        if f.cv_pose().is_none() {
+            return Err(figure.fail(
+                "look_at_m",
+                "a point away from figure_camera.position_m and not straight above or below it",
+            ));
+        }
         Ok(())
     }
 

@@ -4,6 +4,7 @@
 
 use crate::error::{Error, Result};
 use crate::math::{Point3, Vector3};
+use crate::validate::Check;
 use crate::world::optics::SurfaceOptics;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -93,70 +94,34 @@ impl Shape {
     }
 
     fn validate(&self, path: &Path) -> Result<()> {
-        let positive = |field: &str, v: f64| {
-            if v.is_finite() && v > 0.0 {
-                Ok(())
-            } else {
-                Err(Error::invalid(
-                    path,
-                    field,
-                    format!("a positive size in metres, found {v}"),
-                ))
-            }
-        };
+        let c = Check::new(path).at("shape");
         match self {
-            Shape::Box { size_m } => {
-                for (i, v) in size_m.iter().enumerate() {
-                    positive(&format!("shape.size_m[{i}]"), *v)?;
-                }
-            }
+            Shape::Box { size_m } => c.positive_all("size_m", size_m)?,
             Shape::Superellipsoid { size_m, exponent } => {
-                for (i, v) in size_m.iter().enumerate() {
-                    positive(&format!("shape.size_m[{i}]"), *v)?;
-                }
-                if !(exponent.is_finite() && *exponent >= 2.0 && *exponent <= 10.0) {
-                    return Err(Error::invalid(
-                        path,
-                        "shape.exponent",
-                        format!("an exponent in 2..10 (convex), found {exponent}"),
-                    ));
-                }
+                c.positive_all("size_m", size_m)?;
+                // 2 = an ellipsoid; below 2 the solid is not convex, above 10 it is a box.
+                c.in_range("exponent", *exponent, 2.0, 10.0)?;
             }
             Shape::Cylinder { diameter_m, height_m } => {
-                positive("shape.diameter_m", *diameter_m)?;
-                positive("shape.height_m", *height_m)?;
+                c.positive("diameter_m", *diameter_m)?;
+                c.positive("height_m", *height_m)?;
             }
             Shape::Revolved { profile } => {
                 if profile.len() < 2 {
-                    return Err(Error::invalid(
-                        path,
-                        "shape.profile",
-                        "at least two [height, radius] pairs",
-                    ));
+                    return Err(c.fail("profile", "at least two [height, radius] pairs"));
                 }
                 for (i, p) in profile.iter().enumerate() {
-                    if !(p[0].is_finite() && p[0] >= 0.0) {
-                        return Err(Error::invalid(
-                            path,
-                            format!("shape.profile[{i}][0]"),
-                            format!("a height >= 0 in metres, found {}", p[0]),
-                        ));
-                    }
-                    positive(&format!("shape.profile[{i}][1]"), p[1])?;
+                    c.non_negative(&format!("profile[{i}][0]"), p[0])?;
+                    c.positive(&format!("profile[{i}][1]"), p[1])?;
                     if i > 0 && p[0] <= profile[i - 1][0] {
-                        return Err(Error::invalid(
-                            path,
-                            format!("shape.profile[{i}][0]"),
+                        return Err(c.fail(
+                            &format!("profile[{i}][0]"),
                             "heights strictly increasing from bottom to top",
                         ));
                     }
                 }
                 if profile[0][0] != 0.0 {
-                    return Err(Error::invalid(
-                        path,
-                        "shape.profile[0][0]",
-                        "the profile starts at height 0",
-                    ));
+                    return Err(c.fail("profile[0][0]", "the profile starts at height 0"));
                 }
             }
         }
@@ -266,69 +231,43 @@ impl ObjectSpec {
         Ok(spec)
     }
 
-    /// Checks every value: sizes positive, fractions in 0..1, grasp height inside the object.
+    /// Checks every value through [`Check`]: a name usable as a file name and an MJCF name, sizes
+    /// positive, fractions and colours in [0, 1], contact parameters MuJoCo accepts, the grasp
+    /// height and the judge's range inside the object.
+    ///
+    /// # Errors
+    /// [`Error::Invalid`] naming `path` and the dotted field.
     pub fn validate(&self, path: &Path) -> Result<()> {
-        if self.name.trim().is_empty() {
-            return Err(Error::invalid(path, "name", "a non-empty name"));
-        }
+        let c = Check::new(path);
+        check_object_name(&c, "name", &self.name)?;
         if !(self.mass_kg.is_finite() && self.mass_kg > 0.0 && self.mass_kg < 20.0) {
-            return Err(Error::invalid(
-                path,
+            return Err(c.fail(
                 "mass_kg",
-                format!("a mass in (0, 20) kg, found {}", self.mass_kg),
+                format!("expected a mass in (0, 20) kg, found {}", self.mass_kg),
             ));
         }
         self.shape.validate(path)?;
-        let c = &self.contact;
-        if !(c.friction.is_finite() && c.friction > 0.0 && c.friction <= 3.0) {
-            return Err(Error::invalid(
-                path,
-                "contact.friction",
-                format!("a coefficient in (0, 3], found {}", c.friction),
-            ));
+        let contact = c.at("contact");
+        let k = &self.contact;
+        contact.in_range("friction", k.friction, 0.0, 3.0)?;
+        if k.friction == 0.0 {
+            return Err(contact.fail("friction", "expected a coefficient in (0, 3], found 0"));
         }
-        if !(c.solref[0].is_finite() && c.solref[0] > 0.0 && c.solref[1].is_finite() && c.solref[1] > 0.0) {
-            return Err(Error::invalid(
-                path,
-                "contact.solref",
-                "positive time constant and damping ratio",
-            ));
-        }
-        if !(c.solimp.iter().all(|v| v.is_finite() && *v > 0.0)
-            && c.solimp[0] <= c.solimp[1]
-            && c.solimp[1] < 1.0)
-        {
-            return Err(Error::invalid(
-                path,
-                "contact.solimp",
-                "0 < dmin <= dmax < 1 and width > 0",
+        contact.positive_all("solref", &k.solref)?;
+        contact.positive_all("solimp", &k.solimp)?;
+        if !(k.solimp[0] <= k.solimp[1] && k.solimp[1] < 1.0) {
+            return Err(contact.fail(
+                "solimp",
+                format!("0 < dmin <= dmax < 1 and width > 0, found {:?}", k.solimp),
             ));
         }
         let a = &self.appearance;
-        for (field, rgb) in [("appearance.rgb", a.rgb), ("appearance.ink_rgb", a.ink_rgb)] {
-            if !rgb.iter().all(|v| v.is_finite() && (0.0..=1.0).contains(v)) {
-                return Err(Error::invalid(path, field, "three numbers in 0..1"));
-            }
-        }
-        for (field, v) in [
-            ("appearance.texture_contrast", a.texture_contrast),
-            ("appearance.specular", a.specular),
-        ] {
-            if !(v.is_finite() && (0.0..=1.0).contains(&v)) {
-                return Err(Error::invalid(
-                    path,
-                    field,
-                    format!("a number in 0..1, found {v}"),
-                ));
-            }
-        }
-        if !(a.texture_scale_mm.is_finite() && a.texture_scale_mm > 0.0) {
-            return Err(Error::invalid(
-                path,
-                "appearance.texture_scale_mm",
-                "a positive size in mm",
-            ));
-        }
+        let look = c.at("appearance");
+        look.colour("rgb", &a.rgb)?;
+        look.colour("ink_rgb", &a.ink_rgb)?;
+        look.fraction("texture_contrast", a.texture_contrast)?;
+        look.positive("texture_scale_mm", a.texture_scale_mm)?;
+        look.fraction("specular", a.specular)?;
         if let Err((field, expected)) = self.optics.check() {
             return Err(Error::invalid(path, format!("optics.{field}"), expected));
         }
@@ -346,6 +285,9 @@ impl ObjectSpec {
             }
         }
         let g = &self.optimal_grasp;
+        if let Some(range) = &g.height_range_m {
+            c.at("optimal_grasp").finite_all("height_range_m", range)?;
+        }
         if !(g.height_m.is_finite() && g.height_m > 0.0 && g.height_m < self.shape.height()) {
             return Err(Error::invalid(
                 path,
@@ -383,18 +325,9 @@ impl ObjectSpec {
                 format!("a non-negative length in metres, found {face_half}"),
             ));
         }
-        for (field, v) in [
-            ("optimal_grasp.centre_tol_mm", g.centre_tol_mm),
-            ("optimal_grasp.axis_tol_deg", g.axis_tol_deg),
-        ] {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(Error::invalid(
-                    path,
-                    field,
-                    format!("a positive tolerance, found {v}"),
-                ));
-            }
-        }
+        let grasp = c.at("optimal_grasp");
+        grasp.positive("centre_tol_mm", g.centre_tol_mm)?;
+        grasp.inside("axis_tol_deg", g.axis_tol_deg, 0.0, 180.0)?;
         Ok(())
     }
 
@@ -461,6 +394,29 @@ impl ObjectSpec {
                 }
             }
         }
+    }
+}
+
+/// The rule for an object's name: it names the MJCF bodies, geoms and texture files of the object
+/// and is written into `trials.csv`, so it is ASCII letters, digits, `_` and `-`, starting with a
+/// letter, at most 64 characters (every name of the paper's objects is one such word).
+///
+/// # Errors
+/// [`Error::Invalid`] naming the file and `field`.
+pub fn check_object_name(c: &Check<'_>, field: &str, name: &str) -> Result<()> {
+    let ok = name.len() <= 64
+        && name.chars().next().is_some_and(|f| f.is_ascii_alphabetic())
+        && name.chars().all(|ch| ch.is_ascii_alphanumeric() || ch == '_' || ch == '-');
+    if ok {
+        Ok(())
+    } else {
+        Err(c.fail(
+            field,
+            format!(
+                "expected an object name of ASCII letters, digits, `_` and `-` starting with a letter \
+                 (at most 64), found {name:?}"
+            ),
+        ))
     }
 }
 

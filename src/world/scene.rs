@@ -22,6 +22,7 @@
 
 use crate::error::{Error, Result};
 use crate::math::{Iso3, Vector3};
+use crate::validate::Check;
 use crate::world::config::WorldConfig;
 use crate::world::objects::{ObjectLibrary, ObjectSpec};
 use rand::{Rng, SeedableRng};
@@ -104,6 +105,10 @@ impl Scene {
             .file_stem()
             .map(|s| s.to_string_lossy().into_owned())
             .unwrap_or_default();
+        // The name names the MJCF model and, in `scan`, seeds the calibration error: a plain name.
+        if let Some(name) = &file.name {
+            Check::new(path).plain_name("name", name)?;
+        }
         Scene::from_file(&file, &default_name, path, library, world)
     }
 
@@ -115,6 +120,7 @@ impl Scene {
         library: &ObjectLibrary,
         world: &WorldConfig,
     ) -> Result<Scene> {
+        let c = Check::new(path);
         let name = file.name.clone().unwrap_or_else(|| default_name.to_string());
         let placements = match (&file.random, file.objects.is_empty()) {
             (Some(_), false) => {
@@ -147,15 +153,10 @@ impl Scene {
                     ),
                 )
             })?;
-            for (field, v) in [("x_m", p.x_m), ("y_m", p.y_m), ("yaw_deg", p.yaw_deg)] {
-                if !v.is_finite() {
-                    return Err(Error::invalid(
-                        path,
-                        format!("objects[{i}].{field}"),
-                        "a finite number",
-                    ));
-                }
-            }
+            let at = c.at(&format!("objects[{i}]"));
+            at.finite("x_m", p.x_m)?;
+            at.finite("y_m", p.y_m)?;
+            at.in_range("yaw_deg", p.yaw_deg, -3600.0, 3600.0)?;
             let yaw = p.yaw_deg.to_radians();
             objects.push(PlacedObject {
                 spec: spec.clone(),
