@@ -75,8 +75,13 @@ fn campaign_refused(dir: &Path, models: Option<&Path>, campaign: &str, extra: &[
 
 /// A campaign of the real scene s06 (two objects), grasp points from the laser, followed by `more`.
 fn s06_campaign(name: &str, more: &str) -> String {
+    s06_campaign_toml(&format!("{name:?}"), more)
+}
+
+/// As [`s06_campaign`] with the name written as the TOML string `name`.
+fn s06_campaign_toml(name: &str, more: &str) -> String {
     format!(
-        "name = {name:?}\nseed = 3\nscenes = [{:?}]\n[points]\nmodalities = [\"laser\"]\n{more}",
+        "name = {name}\nseed = 3\nscenes = [{:?}]\n[points]\nmodalities = [\"laser\"]\n{more}",
         root().join("scenes/paper/s06.toml").display().to_string()
     )
 }
@@ -129,8 +134,16 @@ fn a_campaign_name_is_a_plain_file_name() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path().join("a/b");
     std::fs::create_dir_all(&d).unwrap();
-    for name in ["../../x", "/tmp/graspsim-validation-abs", "a/b", "", "..", "x\u{0}y"] {
-        let spec = s06_campaign(name, "");
+    for name in [
+        "\"../../x\"",
+        "\"/tmp/graspsim-validation-abs\"",
+        "\"a/b\"",
+        "\"\"",
+        "\"..\"",
+        "\"x\\u0000y\"",
+        "\"x\\ty\"",
+    ] {
+        let spec = s06_campaign_toml(name, "");
         let path = d.join("c.toml");
         std::fs::write(&path, &spec).unwrap();
         // Without --out, so the default `results/<name>` would be used.

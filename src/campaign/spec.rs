@@ -223,7 +223,8 @@ pub struct CampaignSpec {
     /// Random placements, if any.
     #[serde(default)]
     pub random: Option<RandomSpec>,
-    /// Per-object notes for the report's "where the simulation disagrees" section.
+    /// Per-object notes for the report's "where the simulation disagrees" section, by object
+    /// name (every key an object of the library, or [`NOTES_OVERALL`] for the overall rows).
     #[serde(default)]
     pub notes: BTreeMap<String, String>,
     /// How grasp points are judged (default: every object's own range).
@@ -469,7 +470,7 @@ impl CampaignSpec {
     }
 
     /// Checks the campaign against the object library: every object of `[random] objects` and
-    /// every object named in `[notes]` is one of the library's (scene files are checked when
+    /// every object named in `[notes]` (but [`NOTES_OVERALL`]) is one of the library's (scene files are checked when
     /// they are read, by [`Scene::load`]).
     ///
     /// # Errors
@@ -494,13 +495,16 @@ impl CampaignSpec {
             }
         }
         for name in self.notes.keys() {
-            if library.get(name).is_none() {
+            if name != NOTES_OVERALL && library.get(name).is_none() {
                 return Err(unknown(format!("notes.{name}"), name));
             }
         }
         Ok(())
     }
 }
+
+/// The `[notes]` key of the note on the overall rows of the report (not an object).
+pub const NOTES_OVERALL: &str = "Overall";
 
 /// The most trials a campaign may expand to: one million. The whole trial list is made before
 /// the first trial runs (so every scene is read and checked up front and the rows come out in a
@@ -1024,6 +1028,56 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(err.contains("comand"), "{err}");
+    }
+
+    #[test]
+    fn counts_are_bounded_without_overflow() {
+        let head = "name = \"x\"\nseed = 1\nscenes = [\"a\", \"b\"]\n";
+        let spec = parse(&format!("{head}[points]\nmodalities = [\"laser\", \"both\"]\nrepetitions = 3\n[robot]\n"))
+            .unwrap();
+        // 2 scenes x (2 modalities x 1 planner x 3 repetitions + 1 x 1 x 1).
+        assert_eq!(spec.least_trials(), 14);
+        let max = u32::MAX;
+        for (text, field) in [
+            (format!("{head}[points]\nrepetitions = {max}\n"), "points.repetitions"),
+            (
+                format!("{head}[points]\nrepetitions = {MAX_TRIALS}\n"),
+                "scenes",
+            ),
+            (
+                format!(
+                    "{head}[robot]\nrepetitions = 1000\n[random]\nobjects = [\"A\", \"B\"]\nplacements_per_object = 1000\n"
+                ),
+                "random.placements_per_object",
+            ),
+        ] {
+            let err = parse(&text).unwrap_err().to_string();
+            assert!(err.contains(&format!("`{field}`")), "{text:?}: {err}");
+        }
+        let mut spec = spec;
+        if let Some(p) = spec.points.as_mut() {
+            p.repetitions = max;
+        }
+        spec.random = Some(RandomSpec {
+            objects: vec!["A".into(), "B".into()],
+            placements_per_object: max,
+            neighbours: 1,
+        });
+        assert!(spec.least_trials() > u128::from(u64::MAX / 4));
+    }
+
+    #[test]
+    fn names_are_plain_file_names() {
+        for name in ["../../x", "/abs", "a/b", "..", " "] {
+            let err = parse(&format!("name = {name:?}\nseed = 1\nscenes = [\"a\"]\n[points]\n"))
+                .unwrap_err()
+                .to_string();
+            assert!(err.contains("`name`") && err.contains("plain file name"), "{name}: {err}");
+        }
+        let err = parse("name = \"x\"\nseed = 1\nscenes = [\"a\"]\n[points]\n[notes]\n\"a/b\" = \"x\"\n")
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("`notes.a/b`"), "{err}");
     }
 
     #[test]

@@ -26,7 +26,7 @@ pub struct Disagreement {
 }
 
 /// The key used for the overall rows in [`disagreements`] and in the explanations map.
-pub const OVERALL: &str = "Overall";
+pub const OVERALL: &str = crate::campaign::spec::NOTES_OVERALL;
 
 /// Every rate of `summary` (planner `paper`) whose paper value lies outside its Wilson 95 %
 /// interval: Table 2 per object and modality, Table 3 per object, then the overall rows.
