@@ -92,7 +92,10 @@ impl<'a> Check<'a> {
         if v.is_finite() && v > 0.0 {
             Ok(v)
         } else {
-            Err(self.fail(field, format!("expected a finite number > 0, found {v}")))
+            Err(self.fail(
+                field,
+                format!("expected a positive finite number (> 0), found {v}"),
+            ))
         }
     }
 
@@ -241,9 +244,15 @@ mod tests {
         let c = check();
         assert_eq!(c.field("seed"), "seed");
         let s = c.at("stereo").at("calibration_error");
-        assert_eq!(s.field("bad_probability"), "stereo.calibration_error.bad_probability");
+        assert_eq!(
+            s.field("bad_probability"),
+            "stereo.calibration_error.bad_probability"
+        );
         assert_eq!(s.field(""), "stereo.calibration_error");
-        let e = s.non_negative("bad_translation_sigma_mm", f64::NAN).unwrap_err().to_string();
+        let e = s
+            .non_negative("bad_translation_sigma_mm", f64::NAN)
+            .unwrap_err()
+            .to_string();
         assert_eq!(
             e,
             "models/world.toml: field `stereo.calibration_error.bad_translation_sigma_mm`: \
@@ -279,7 +288,10 @@ mod tests {
         assert!(c.inside("x", 180.0, 0.0, 180.0).is_err());
         assert!(c.inside("x", 179.9, 0.0, 180.0).is_ok());
         assert!(c.count("n", 0, 1, 10).is_err() && c.count("n", 10, 1, 10).is_ok());
-        let e = c.finite_all("position_m", &[0.0, 1.0, f64::INFINITY]).unwrap_err().to_string();
+        let e = c
+            .finite_all("position_m", &[0.0, 1.0, f64::INFINITY])
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("`position_m[2]`") && e.contains("found inf"), "{e}");
     }
 
@@ -293,7 +305,10 @@ mod tests {
             "", " ", ".", "..", "../../x", "/tmp/x", "a/b", "a\\b", "a\0b", "a\nb", " x", "x ", "a\"b", "<x>",
         ] {
             let e = c.plain_name("name", bad).unwrap_err().to_string();
-            assert!(e.contains("`name`") && e.contains("plain file name"), "{bad:?}: {e}");
+            assert!(
+                e.contains("`name`") && e.contains("plain file name"),
+                "{bad:?}: {e}"
+            );
         }
         assert!(c.plain_name("name", &"x".repeat(MAX_NAME_BYTES + 1)).is_err());
     }

@@ -313,12 +313,19 @@ fn mujoco_warnings_reach_the_caller_and_no_log_file_is_written() {
 #[ignore = "run as a child process by a_scene_with_a_nan_gives_mujocos_warning_on_stderr_and_no_log_file"]
 fn nan_scene_child() {
     let models = graspsim::world::Models::load_default().unwrap();
-    let scene =
-        graspsim::world::Scene::load(&root().join("scenes/paper/s06.toml"), &models.library, &models.world)
-            .unwrap();
+    let scene = graspsim::world::Scene::load(
+        &root().join("scenes/paper/s06.toml"),
+        &models.library,
+        &models.world,
+    )
+    .unwrap();
     let mut mjcf = models.scene_mjcf(&scene).unwrap();
     let site = "<site name=\"laser_origin\" pos=\"";
-    let at = mjcf.xml.find(site).expect("the scene has the laser's origin site") + site.len();
+    let at = mjcf
+        .xml
+        .find(site)
+        .expect("the scene has the laser's origin site")
+        + site.len();
     let end = at + mjcf.xml[at..].find('"').unwrap();
     let mut pos: Vec<String> = mjcf.xml[at..end].split(' ').map(str::to_string).collect();
     pos[2] = "nan".into();
@@ -331,7 +338,13 @@ fn a_scene_with_a_nan_gives_mujocos_warning_on_stderr_and_no_log_file() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     let mut child = Command::new(std::env::current_exe().unwrap())
-        .args(["nan_scene_child", "--exact", "--ignored", "--nocapture", "--test-threads=1"])
+        .args([
+            "nan_scene_child",
+            "--exact",
+            "--ignored",
+            "--nocapture",
+            "--test-threads=1",
+        ])
         .current_dir(d)
         .stdin(Stdio::null())
         .stdout(Stdio::piped())

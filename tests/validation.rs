@@ -50,7 +50,13 @@ fn refused(o: &Output, words: &[&str]) -> String {
 
 /// `graspsim [--models MODELS] campaign --campaign CAMPAIGN --out DIR/out [extra...]`, refused
 /// with `words` in a few seconds and without writing a trial.
-fn campaign_refused(dir: &Path, models: Option<&Path>, campaign: &str, extra: &[&str], words: &[&str]) -> String {
+fn campaign_refused(
+    dir: &Path,
+    models: Option<&Path>,
+    campaign: &str,
+    extra: &[&str],
+    words: &[&str],
+) -> String {
     let path = dir.join("c.toml");
     std::fs::write(&path, campaign).unwrap();
     let out = dir.join("out");
@@ -180,7 +186,13 @@ fn one_scene_file_under_two_spellings_is_refused() {
             s06.display().to_string(),
             second.display().to_string()
         );
-        campaign_refused(d, None, &spec, &[], &["c.toml", "`scenes[1]`", "same file as scenes[0]"]);
+        campaign_refused(
+            d,
+            None,
+            &spec,
+            &[],
+            &["c.toml", "`scenes[1]`", "same file as scenes[0]"],
+        );
     }
 }
 
@@ -441,10 +453,26 @@ fn scene_files_are_checked_when_the_campaign_is_read() {
     let d = dir.path();
     let text = std::fs::read_to_string(root().join("scenes/paper/s06.toml")).unwrap();
     for (old, new, words) in [
-        ("x_m = 0.060", "x_m = nan", &["bad.toml", "`objects[0].x_m`", "NaN"][..]),
-        ("yaw_deg = 100.0", "yaw_deg = inf", &["`objects[1].yaw_deg`", "inf"][..]),
-        ("name = \"s06\"", "name = \"../s06\"", &["bad.toml", "`name`", "plain file name"][..]),
-        ("name = \"Snickers\"", "name = \"Nope\"", &["`objects[1].name`", "`Nope`"][..]),
+        (
+            "x_m = 0.060",
+            "x_m = nan",
+            &["bad.toml", "`objects[0].x_m`", "NaN"][..],
+        ),
+        (
+            "yaw_deg = 100.0",
+            "yaw_deg = inf",
+            &["`objects[1].yaw_deg`", "inf"][..],
+        ),
+        (
+            "name = \"s06\"",
+            "name = \"../s06\"",
+            &["bad.toml", "`name`", "plain file name"][..],
+        ),
+        (
+            "name = \"Snickers\"",
+            "name = \"Nope\"",
+            &["`objects[1].name`", "`Nope`"][..],
+        ),
     ] {
         let bad = text.replacen(old, new, 1);
         assert_ne!(bad, text);
@@ -471,7 +499,12 @@ fn overrides_are_validated_after_they_are_applied() {
         None,
         &spec,
         &["--set", "world.table.rgb=[2,0,0]"],
-        &["world.toml", "`table.rgb[0]`", "found 2", "after --set world.table.rgb=[2,0,0]"],
+        &[
+            "world.toml",
+            "`table.rgb[0]`",
+            "found 2",
+            "after --set world.table.rgb=[2,0,0]",
+        ],
     );
     campaign_refused(
         d,

@@ -16,6 +16,6 @@ pub use judge::{JudgeError, JudgeTolerances, Judgement, OptimalAxis, OptimalGras
 pub use record::{TrialIdentity, TrialRecord, TrialsFile, grasp_points_outcome, read_trials};
 pub use runner::{RunOptions, TRIALS_FILE, run_campaign, trials_path};
 pub use spec::{
-    CampaignSpec, JudgeSpec, Modality, OverrideTexts, RandomSpec, SceneRef, SectionSpec,
-    MAX_TRIALS, SensitivityParameter, SensitivitySpec, TrialKind, TrialSpec, expand, expand_checked,
+    CampaignSpec, JudgeSpec, MAX_TRIALS, Modality, OverrideTexts, RandomSpec, SceneRef, SectionSpec,
+    SensitivityParameter, SensitivitySpec, TrialKind, TrialSpec, expand, expand_checked,
 };

@@ -447,10 +447,9 @@ impl CampaignSpec {
     /// least one target (the exact count is known once the scenes are read, see [`expand`]).
     /// Computed without overflow for any counts a file can hold.
     pub fn least_trials(&self) -> u128 {
-        let random = self
-            .random
-            .as_ref()
-            .map_or(0, |r| r.objects.len() as u128 * u128::from(r.placements_per_object));
+        let random = self.random.as_ref().map_or(0, |r| {
+            r.objects.len() as u128 * u128::from(r.placements_per_object)
+        });
         self.trials_for_targets(self.scenes.len() as u128 + random)
     }
 
@@ -461,10 +460,7 @@ impl CampaignSpec {
             .into_iter()
             .flatten()
             .map(|s| {
-                targets
-                    * s.modalities.len() as u128
-                    * s.planners.len() as u128
-                    * u128::from(s.repetitions)
+                targets * s.modalities.len() as u128 * s.planners.len() as u128 * u128::from(s.repetitions)
             })
             .sum()
     }
@@ -541,18 +537,23 @@ pub fn expand_checked(spec: &CampaignSpec, spec_path: &Path, models: &Models) ->
             }
             let mut names = vec![target.clone()];
             names.extend(neighbours.iter().cloned());
-            Scene::random(&t.scene_name, &names, *placement_seed, &models.library, &models.world).map_err(
-                |e| {
-                    Error::invalid(
-                        spec_path,
-                        "random",
-                        format!(
-                            "placements that fit in the placement region; {}: {e}",
-                            t.scene_name
-                        ),
-                    )
-                },
-            )?;
+            Scene::random(
+                &t.scene_name,
+                &names,
+                *placement_seed,
+                &models.library,
+                &models.world,
+            )
+            .map_err(|e| {
+                Error::invalid(
+                    spec_path,
+                    "random",
+                    format!(
+                        "placements that fit in the placement region; {}: {e}",
+                        t.scene_name
+                    ),
+                )
+            })?;
         }
     }
     Ok(trials)
@@ -1033,17 +1034,19 @@ mod tests {
     #[test]
     fn counts_are_bounded_without_overflow() {
         let head = "name = \"x\"\nseed = 1\nscenes = [\"a\", \"b\"]\n";
-        let spec = parse(&format!("{head}[points]\nmodalities = [\"laser\", \"both\"]\nrepetitions = 3\n[robot]\n"))
-            .unwrap();
+        let spec = parse(&format!(
+            "{head}[points]\nmodalities = [\"laser\", \"both\"]\nrepetitions = 3\n[robot]\n"
+        ))
+        .unwrap();
         // 2 scenes x (2 modalities x 1 planner x 3 repetitions + 1 x 1 x 1).
         assert_eq!(spec.least_trials(), 14);
         let max = u32::MAX;
         for (text, field) in [
-            (format!("{head}[points]\nrepetitions = {max}\n"), "points.repetitions"),
             (
-                format!("{head}[points]\nrepetitions = {MAX_TRIALS}\n"),
-                "scenes",
+                format!("{head}[points]\nrepetitions = {max}\n"),
+                "points.repetitions",
             ),
+            (format!("{head}[points]\nrepetitions = {MAX_TRIALS}\n"), "scenes"),
             (
                 format!(
                     "{head}[robot]\nrepetitions = 1000\n[random]\nobjects = [\"A\", \"B\"]\nplacements_per_object = 1000\n"
@@ -1069,10 +1072,15 @@ mod tests {
     #[test]
     fn names_are_plain_file_names() {
         for name in ["../../x", "/abs", "a/b", "..", " "] {
-            let err = parse(&format!("name = {name:?}\nseed = 1\nscenes = [\"a\"]\n[points]\n"))
-                .unwrap_err()
-                .to_string();
-            assert!(err.contains("`name`") && err.contains("plain file name"), "{name}: {err}");
+            let err = parse(&format!(
+                "name = {name:?}\nseed = 1\nscenes = [\"a\"]\n[points]\n"
+            ))
+            .unwrap_err()
+            .to_string();
+            assert!(
+                err.contains("`name`") && err.contains("plain file name"),
+                "{name}: {err}"
+            );
         }
         let err = parse("name = \"x\"\nseed = 1\nscenes = [\"a\"]\n[points]\n[notes]\n\"a/b\" = \"x\"\n")
             .unwrap_err()

@@ -372,13 +372,19 @@ impl WorldConfig {
         if !(p.x_m[0] < p.x_m[1] && p.x_m[0] >= -hx && p.x_m[1] <= hx) {
             return Err(placement.fail(
                 "x_m",
-                format!("an increasing range within the table [{}, {hx}], found {:?}", -hx, p.x_m),
+                format!(
+                    "an increasing range within the table [{}, {hx}], found {:?}",
+                    -hx, p.x_m
+                ),
             ));
         }
         if !(p.y_m[0] < p.y_m[1] && p.y_m[0] >= -hy && p.y_m[1] <= hy) {
             return Err(placement.fail(
                 "y_m",
-                format!("an increasing range within the table [{}, {hy}], found {:?}", -hy, p.y_m),
+                format!(
+                    "an increasing range within the table [{}, {hy}], found {:?}",
+                    -hy, p.y_m
+                ),
             ));
         }
 

@@ -406,7 +406,9 @@ impl ObjectSpec {
 pub fn check_object_name(c: &Check<'_>, field: &str, name: &str) -> Result<()> {
     let ok = name.len() <= 64
         && name.chars().next().is_some_and(|f| f.is_ascii_alphabetic())
-        && name.chars().all(|ch| ch.is_ascii_alphanumeric() || ch == '_' || ch == '-');
+        && name
+            .chars()
+            .all(|ch| ch.is_ascii_alphanumeric() || ch == '_' || ch == '-');
     if ok {
         Ok(())
     } else {
