@@ -105,6 +105,59 @@ pub fn read_cloud_with(path: &Path, options: &ReadOptions) -> Result<PointCloud>
     }
 }
 
+/// Reads a PLY or PCD cloud (format from the extension) as stored: every point, non-finite
+/// coordinates included and in their place (an organised cloud keeps its pixels), so that per-point
+/// results can be written back one per point of the file. [`PointCloud::drop_non_finite`] then
+/// gives what [`read_cloud_with`] gives with `drop_non_finite: true`.
+pub fn read_cloud_as_stored(path: &Path) -> Result<PointCloud> {
+    let format = CloudFormat::from_path(path)?;
+    let bytes = crate::error::read_bytes(path)?;
+    match format {
+        CloudFormat::Ply => ply::parse_ply_as_stored(&bytes, path),
+        CloudFormat::Pcd => pcd::parse_pcd_as_stored(&bytes, path),
+    }
+}
+
+/// Reads a PCD cloud with a per-point `label` field (see [`pcd::parse_pcd_labelled`]): every point
+/// as stored and one label per point. Any other extension is an error naming the file.
+pub fn read_labelled_cloud(path: &Path) -> Result<(PointCloud, Vec<u32>)> {
+    if CloudFormat::from_path(path)? != CloudFormat::Pcd {
+        return Err(Error::invalid(
+            path,
+            "file extension",
+            "`.pcd` (labels are read from a PCD `label` field)",
+        ));
+    }
+    let bytes = crate::error::read_bytes(path)?;
+    pcd::parse_pcd_labelled(&bytes, path)
+}
+
+/// Writes `cloud` with one label per point as a binary PCD (see [`pcd::write_labelled`]),
+/// replacing any existing file. A path not ending in `.pcd`, a label count other than the point
+/// count or an inconsistent cloud is an error and no file is created.
+pub fn write_labelled_cloud(path: &Path, cloud: &PointCloud, labels: &[u32]) -> Result<()> {
+    if CloudFormat::from_path(path)? != CloudFormat::Pcd {
+        return Err(Error::invalid(
+            path,
+            "file extension",
+            "`.pcd` (labels are written as a PCD `label` field)",
+        ));
+    }
+    check_consistent(cloud).map_err(|(field, expected)| Error::invalid(path, field, expected))?;
+    if labels.len() != cloud.len() {
+        return Err(Error::invalid(
+            path,
+            "labels",
+            format!("one label per point ({} points), found {}", cloud.len(), labels.len()),
+        ));
+    }
+    let file = std::fs::File::create(path).map_err(|e| Error::io(path, e))?;
+    let mut w = std::io::BufWriter::new(file);
+    pcd::write_labelled(&mut w, cloud, labels)
+        .and_then(|()| w.flush())
+        .map_err(|e| Error::io(path, e))
+}
+
 /// Writes `cloud` as PLY or PCD (format from the extension), replacing any existing file.
 ///
 /// The cloud must be consistent (colours and normals, when present, one per point; the viewpoint,

@@ -31,6 +31,10 @@
 //! files, where the bits are written as an unsigned integer (a float's text would not keep them);
 //! normals as `normal_x normal_y normal_z` `F 4`. An organised cloud keeps WIDTH/HEIGHT; others are written with
 //! HEIGHT 1. A viewpoint is written as `x y z 1 0 0 0`, none as the default `0 0 0 1 0 0 0`.
+//!
+//! Labels: [`parse_pcd_labelled`] reads an integer `label` field (PCL's `PointXYZL`,
+//! `PointXYZRGBL`) with every point as stored, and [`write_labelled`] writes `x y z label`
+//! (`F F F U`, SIZE 4) in binary: one uint32 per point, as `graspsim plan --labels` writes them.
 
 use std::io::{self, Write};
 use std::path::Path;
@@ -48,9 +52,16 @@ pub fn parse_pcd(bytes: &[u8], path: &Path) -> Result<PointCloud> {
 
 /// Parses a PCD file's bytes with the given options; `path` only names the file in errors.
 pub fn parse_pcd_with(bytes: &[u8], path: &Path, options: &ReadOptions) -> Result<PointCloud> {
+    let (cloud, _) = parse_pcd_raw(bytes, path)?;
+    finish(cloud, path, options)
+}
+
+/// Every point as stored (non-finite coordinates kept, organisation kept) and, when the file has a
+/// `label` field, its values.
+fn parse_pcd_raw(bytes: &[u8], path: &Path) -> Result<(PointCloud, Option<Vec<f64>>)> {
     let header = parse_header(bytes, path)?;
     let data = &bytes[header.data_start..];
-    let mut cloud = match header.data {
+    let (mut cloud, labels) = match header.data {
         DataKind::Ascii => read_ascii(data, &header, path)?,
         DataKind::Binary => read_binary(data, &header, path)?,
         DataKind::BinaryCompressed => read_compressed(data, &header, path)?,
@@ -60,7 +71,92 @@ pub fn parse_pcd_with(bytes: &[u8], path: &Path, options: &ReadOptions) -> Resul
         cloud.height = header.height;
     }
     cloud.viewpoint = header.viewpoint;
-    finish(cloud, path, options)
+    Ok((cloud, labels))
+}
+
+/// Parses a PCD file's bytes as stored: every point, non-finite coordinates included (a pixel
+/// without depth of an organised cloud stays in its place), so that per-point data of the file
+/// lines up with the points. `path` only names the file in errors.
+pub fn parse_pcd_as_stored(bytes: &[u8], path: &Path) -> Result<PointCloud> {
+    parse_pcd_raw(bytes, path).map(|(cloud, _)| cloud)
+}
+
+/// Parses a PCD file with a `label` field (PCL's `PointXYZL` / `PointXYZRGBL` convention: an
+/// unsigned or signed integer of any size, COUNT 1): every point as stored (see
+/// [`parse_pcd_as_stored`]) and one label per point. A missing `label` field, a label of TYPE F
+/// or a value that is negative or above `u32::MAX` is an error naming the file and the field or
+/// point.
+pub fn parse_pcd_labelled(bytes: &[u8], path: &Path) -> Result<(PointCloud, Vec<u32>)> {
+    let (cloud, labels) = parse_pcd_raw(bytes, path)?;
+    let labels = labels.ok_or_else(|| {
+        Error::invalid(
+            path,
+            "header (FIELDS)",
+            "a `label` field of TYPE U or I with COUNT 1 (PCL's per-point label)",
+        )
+    })?;
+    let labels = labels
+        .iter()
+        .enumerate()
+        .map(|(i, &v)| {
+            if v.fract() == 0.0 && (0.0..=f64::from(u32::MAX)).contains(&v) {
+                Ok(v as u32)
+            } else {
+                Err(Error::invalid(
+                    path,
+                    format!("point {i} (label)"),
+                    format!("a label in 0..=4294967295, found {v}"),
+                ))
+            }
+        })
+        .collect::<Result<Vec<u32>>>()?;
+    Ok((cloud, labels))
+}
+
+/// Writes `cloud` with one label per point as a binary PCD v0.7 (`FIELDS x y z label`,
+/// `SIZE 4 4 4 4`, `TYPE F F F U`, `COUNT 1 1 1 1`: PCL's `PointXYZL`, which PCL's and Open3D's
+/// readers load). Organisation and viewpoint are written as [`write_pcd`] writes them; non-finite
+/// coordinates are written as they are (PCL's NaN for a pixel without depth). Colours and normals
+/// are not written.
+///
+/// `labels.len() != cloud.len()` or an inconsistent cloud is an `InvalidInput` error and nothing is
+/// written.
+pub fn write_labelled<W: Write>(mut w: W, cloud: &PointCloud, labels: &[u32]) -> io::Result<()> {
+    check_consistent_io(cloud)?;
+    if labels.len() != cloud.points.len() {
+        return Err(io::Error::new(
+            io::ErrorKind::InvalidInput,
+            format!(
+                "labels: one per point ({} points), found {}",
+                cloud.points.len(),
+                labels.len()
+            ),
+        ));
+    }
+    let n = cloud.points.len();
+    let (width, height) = if cloud.is_organised() {
+        (cloud.width, cloud.height)
+    } else {
+        (n, 1)
+    };
+    let vp = cloud.viewpoint.map_or("0 0 0".to_string(), |v| {
+        format!("{} {} {}", Text(v.x), Text(v.y), Text(v.z))
+    });
+    write!(
+        w,
+        "# .PCD v0.7 - Point Cloud Data file format\nVERSION 0.7\nFIELDS x y z label\nSIZE 4 4 4 4\n\
+         TYPE F F F U\nCOUNT 1 1 1 1\nWIDTH {width}\nHEIGHT {height}\nVIEWPOINT {vp} 1 0 0 0\n\
+         POINTS {n}\nDATA binary\n"
+    )?;
+    let mut rec = [0u8; 16];
+    for (p, &l) in cloud.points.iter().zip(labels) {
+        for (k, v) in [p.x, p.y, p.z].into_iter().enumerate() {
+            rec[4 * k..4 * k + 4].copy_from_slice(&(v as f32).to_le_bytes());
+        }
+        rec[12..].copy_from_slice(&l.to_le_bytes());
+        w.write_all(&rec)?;
+    }
+    Ok(())
 }
 
 /// Writes `cloud` as PCD v0.7 (`DATA ascii` or `DATA binary`) to `w`.
@@ -221,6 +317,8 @@ struct Roles {
     xyz: [usize; 3],
     rgb: Option<usize>,
     normal: Option<[usize; 3]>,
+    /// An integer `label` field of COUNT 1 (read only by [`parse_pcd_labelled`]).
+    label: Option<usize>,
 }
 
 /// Header lines seen so far: (line number, values) per keyword.
@@ -509,7 +607,13 @@ fn find_roles(fields: &[Field], seen: &Lines<'_>, path: &Path) -> Result<Roles> 
         (Some(a), Some(b), Some(c)) => Some([single(a)?, single(b)?, single(c)?]),
         _ => None,
     };
-    Ok(Roles { xyz, rgb, normal })
+    let label = find("label").filter(|&k| fields[k].scalar.is_integer() && fields[k].count == 1);
+    Ok(Roles {
+        xyz,
+        rgb,
+        normal,
+        label,
+    })
 }
 
 /// WIDTH, HEIGHT and POINTS, checked against each other.
@@ -608,7 +712,7 @@ fn size_error(path: &Path, kind: DataKind, expected: String) -> Error {
     Error::invalid(path, format!("data ({})", kind.name()), expected)
 }
 
-fn read_binary(data: &[u8], h: &Header, path: &Path) -> Result<PointCloud> {
+fn read_binary(data: &[u8], h: &Header, path: &Path) -> Result<(PointCloud, Option<Vec<f64>>)> {
     let stride = point_size(h.fields.iter());
     let need = stride.and_then(|s| s.checked_mul(h.points));
     let (Some(stride), Some(need)) = (stride, need) else {
@@ -653,19 +757,28 @@ fn read_binary(data: &[u8], h: &Header, path: &Path) -> Result<PointCloud> {
         scalar: h.fields[k].scalar,
     };
     let r = h.roles;
-    Ok(extract(
-        data,
-        h.points,
-        r.xyz.map(col),
-        r.rgb.map(col),
-        r.normal.map(|n| n.map(col)),
+    let labels = r.label.map(|k| label_values(data, h.points, col(k)));
+    Ok((
+        extract(
+            data,
+            h.points,
+            r.xyz.map(col),
+            r.rgb.map(col),
+            r.normal.map(|n| n.map(col)),
+        ),
+        labels,
     ))
+}
+
+/// The `n` values of a label column.
+fn label_values(buf: &[u8], n: usize, c: Column) -> Vec<f64> {
+    (0..n).map(|i| c.get(buf, i)).collect()
 }
 
 /// The most bytes one LZF input byte can turn into: a 3-byte back-reference copies up to 264 bytes.
 const LZF_MAX_EXPANSION: usize = 88;
 
-fn read_compressed(data: &[u8], h: &Header, path: &Path) -> Result<PointCloud> {
+fn read_compressed(data: &[u8], h: &Header, path: &Path) -> Result<(PointCloud, Option<Vec<f64>>)> {
     let kind = h.data;
     if data.len() < 8 {
         return Err(size_error(
@@ -742,12 +855,16 @@ fn read_compressed(data: &[u8], h: &Header, path: &Path) -> Result<PointCloud> {
         }
     };
     let r = h.roles;
-    Ok(extract(
-        &buf,
-        h.points,
-        r.xyz.map(col),
-        r.rgb.map(col),
-        r.normal.map(|n| n.map(col)),
+    let labels = r.label.map(|k| label_values(&buf, h.points, col(k)));
+    Ok((
+        extract(
+            &buf,
+            h.points,
+            r.xyz.map(col),
+            r.rgb.map(col),
+            r.normal.map(|n| n.map(col)),
+        ),
+        labels,
     ))
 }
 
@@ -820,6 +937,7 @@ enum Role {
     Coord(usize),
     Rgb,
     Normal(usize),
+    Label,
 }
 
 /// Parses a packed colour written as text (see the module docs for the TYPE F cases).
@@ -833,7 +951,7 @@ fn parse_rgb_text(scalar: Scalar, tok: &str) -> Option<u32> {
     }
 }
 
-fn read_ascii(data: &[u8], h: &Header, path: &Path) -> Result<PointCloud> {
+fn read_ascii(data: &[u8], h: &Header, path: &Path) -> Result<(PointCloud, Option<Vec<f64>>)> {
     let text = std::str::from_utf8(data).map_err(|e| {
         Error::invalid(
             path,
@@ -866,11 +984,15 @@ fn read_ascii(data: &[u8], h: &Header, path: &Path) -> Result<PointCloud> {
             roles.push((first[k], Role::Normal(j), h.fields[k].scalar));
         }
     }
+    if let Some(k) = r.label {
+        roles.push((first[k], Role::Label, h.fields[k].scalar));
+    }
     // A point needs at least one character and one separator per value.
     let cap = super::text_capacity(h.points, text.len(), total.saturating_mul(2));
     let mut points = Vec::with_capacity(cap);
     let mut colors = r.rgb.map(|_| Vec::with_capacity(cap));
     let mut normals = r.normal.map(|_| Vec::with_capacity(cap));
+    let mut labels = r.label.map(|_| Vec::with_capacity(cap));
     let mut toks: Vec<&str> = Vec::new();
     let mut lines = text.lines().filter(|l| !l.trim_ascii().is_empty());
     for i in 0..h.points {
@@ -890,7 +1012,7 @@ fn read_ascii(data: &[u8], h: &Header, path: &Path) -> Result<PointCloud> {
                 format!("{total} values (one per field and COUNT), found {}", toks.len()),
             ));
         }
-        let (mut xyz, mut n, mut rgb) = ([0.0; 3], [0.0; 3], 0u32);
+        let (mut xyz, mut n, mut rgb, mut label) = ([0.0; 3], [0.0; 3], 0u32, 0.0);
         for &(t, role, scalar) in &roles {
             let tok = toks[t];
             let bad = || {
@@ -904,6 +1026,7 @@ fn read_ascii(data: &[u8], h: &Header, path: &Path) -> Result<PointCloud> {
                 Role::Coord(j) => xyz[j] = scalar.parse_text(tok).ok_or_else(bad)?,
                 Role::Normal(j) => n[j] = scalar.parse_text(tok).ok_or_else(bad)?,
                 Role::Rgb => rgb = parse_rgb_text(scalar, tok).ok_or_else(bad)?,
+                Role::Label => label = scalar.parse_text(tok).ok_or_else(bad)?,
             }
         }
         points.push(Point3::from(xyz));
@@ -912,6 +1035,9 @@ fn read_ascii(data: &[u8], h: &Header, path: &Path) -> Result<PointCloud> {
         }
         if let Some(v) = normals.as_mut() {
             v.push(Vector3::from(n));
+        }
+        if let Some(v) = labels.as_mut() {
+            v.push(label);
         }
     }
     if lines.next().is_some() {
@@ -922,7 +1048,7 @@ fn read_ascii(data: &[u8], h: &Header, path: &Path) -> Result<PointCloud> {
         ));
     }
     let n = points.len();
-    Ok(PointCloud {
+    let cloud = PointCloud {
         points,
         colors,
         normals,
@@ -930,7 +1056,8 @@ fn read_ascii(data: &[u8], h: &Header, path: &Path) -> Result<PointCloud> {
         width: n,
         height: 1,
         viewpoint: None,
-    })
+    };
+    Ok((cloud, labels))
 }
 
 #[cfg(test)]
@@ -1243,4 +1370,50 @@ mod tests {
         );
         assert!(out.is_empty());
     }
+
+    #[test]
+    fn labels_round_trip_with_organisation_and_nan() {
+        let mut cloud = PointCloud::from_points(vec![
+            Point3::new(0.1, 0.2, 0.3),
+            Point3::new(f64::NAN, f64::NAN, f64::NAN),
+            Point3::new(-1.0, 2.0, 0.5),
+            Point3::new(0.0, 0.0, 1.0),
+        ]);
+        cloud.width = 2;
+        cloud.height = 2;
+        cloud.viewpoint = Some(Point3::new(0.0, 0.0, 1.5));
+        let labels = [1u32, 0, 2, 4_000_000_000];
+        let mut bytes = Vec::new();
+        write_labelled(&mut bytes, &cloud, &labels).unwrap();
+        let text = String::from_utf8_lossy(&bytes[..200]).to_string();
+        assert!(text.contains("FIELDS x y z label\nSIZE 4 4 4 4\nTYPE F F F U\n"), "{text}");
+        let (back, l) = parse_pcd_labelled(&bytes, p()).unwrap();
+        assert_eq!(l, labels);
+        assert_eq!((back.width, back.height), (2, 2));
+        assert_eq!(back.viewpoint, cloud.viewpoint);
+        assert!(back.points[1].x.is_nan());
+        assert!((back.points[2] - cloud.points[2]).norm() < 1e-6);
+        // The ordinary reader skips the label and drops the NaN point when asked.
+        let plain = parse_pcd_with(&bytes, p(), &ReadOptions { drop_non_finite: true }).unwrap();
+        assert_eq!(plain.len(), 3);
+        assert!(parse_pcd(&bytes, p()).unwrap_err().to_string().contains("point 1"));
+    }
+
+    #[test]
+    fn labels_in_text_and_compressed_files_and_their_errors() {
+        let text = b"FIELDS x y z label\nSIZE 4 4 4 2\nTYPE F F F U\nWIDTH 2\nDATA ascii\n1 2 3 7\n4 5 6 21\n";
+        let (_, l) = parse_pcd_labelled(text, p()).unwrap();
+        assert_eq!(l, [7, 21]);
+        let neg = b"FIELDS x y z label\nSIZE 4 4 4 4\nTYPE F F F I\nWIDTH 1\nDATA ascii\n1 2 3 -1\n";
+        let e = parse_pcd_labelled(neg, p()).unwrap_err().to_string();
+        assert!(e.contains("point 0 (label)"), "{e}");
+        let none = b"FIELDS x y z\nSIZE 4 4 4\nWIDTH 1\nDATA ascii\n1 2 3\n";
+        let e = parse_pcd_labelled(none, p()).unwrap_err().to_string();
+        assert!(e.contains("`label` field"), "{e}");
+        let float = b"FIELDS x y z label\nSIZE 4 4 4 4\nTYPE F F F F\nWIDTH 1\nDATA ascii\n1 2 3 1.5\n";
+        assert!(parse_pcd_labelled(float, p()).is_err());
+        let cloud = PointCloud::from_points(vec![Point3::origin()]);
+        assert!(write_labelled(Vec::new(), &cloud, &[1, 2]).is_err());
+    }
+
 }

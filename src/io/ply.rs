@@ -28,13 +28,18 @@ pub fn parse_ply(bytes: &[u8], path: &Path) -> Result<PointCloud> {
 
 /// Parses a PLY file's bytes with the given options; `path` only names the file in errors.
 pub fn parse_ply_with(bytes: &[u8], path: &Path, options: &ReadOptions) -> Result<PointCloud> {
+    finish(parse_ply_as_stored(bytes, path)?, path, options)
+}
+
+/// Parses a PLY file's bytes as stored: every vertex, non-finite coordinates included; `path` only
+/// names the file in errors.
+pub fn parse_ply_as_stored(bytes: &[u8], path: &Path) -> Result<PointCloud> {
     let header = parse_header(bytes, path)?;
-    let cloud = match header.format {
+    Ok(match header.format {
         PlyFormat::Ascii => read_ascii(bytes, &header, path)?,
         PlyFormat::BinaryLe => read_binary(bytes, &header, false, path)?,
         PlyFormat::BinaryBe => read_binary(bytes, &header, true, path)?,
-    };
-    finish(cloud, path, options)
+    })
 }
 
 /// Writes `cloud` as PLY (`ascii 1.0` or `binary_little_endian 1.0`) to `w`.
