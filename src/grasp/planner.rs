@@ -9,7 +9,7 @@
 
 use crate::cloud::PointCloud;
 use crate::cloud::filter::FilterSettings;
-use crate::cloud::preprocess::preprocess;
+use crate::cloud::preprocess::preprocess_full;
 use crate::cloud::smooth::SmoothSettings;
 use crate::grasp::collision::{HandModel, ObstacleSet, approach_openings, hand_collides};
 use crate::grasp::gripper::GripperSpec;
@@ -57,6 +57,82 @@ pub trait GraspPlanner: Send + Sync {
     /// # Errors
     /// [`PlanError`] for invalid settings or gripper, or a failed segmentation.
     fn plan(&self, cloud: &PointCloud, gripper: &GripperSpec) -> Result<GraspPlan, PlanError>;
+
+    /// [`GraspPlanner::plan`] and, for planners whose segmentation is known (the built-in ones),
+    /// what it segmented ([`PlanSegments`], from which [`PlanSegments::labels`] gives per-point
+    /// labels). The plan is the one `plan` gives. The default (external planners) gives `None`.
+    ///
+    /// # Errors
+    /// As [`GraspPlanner::plan`].
+    fn plan_with_segments(
+        &self,
+        cloud: &PointCloud,
+        gripper: &GripperSpec,
+    ) -> Result<(GraspPlan, Option<PlanSegments>), PlanError> {
+        Ok((self.plan(cloud, gripper)?, None))
+    }
+}
+
+/// What a built-in planner segmented: the pre-processed cloud of its front end and, in the plan's
+/// object order, each object's points in it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlanSegments {
+    /// The pre-processed cloud (filtered, down-sampled, smoothed) the segmentation ran on.
+    pub processed: PointCloud,
+    /// For each processed point, the index of the input point it came from (the voxel filter
+    /// keeps original points; smoothing then moves them).
+    pub kept: Vec<usize>,
+    /// `objects[k]`: indices into `processed` of the points of the plan's object `k`
+    /// (`GraspPlan::objects[k]`), ascending.
+    pub objects: Vec<Vec<usize>>,
+    /// The table plane (cloud frame, normal up) when found or given.
+    pub table: Option<Plane>,
+    /// The segmentation's table margin (points this close to the table are table), metres.
+    pub table_margin_m: f64,
+    /// The radius within which an input point takes the label of its nearest processed object
+    /// point, metres: the voxel's diagonal `√3 · voxel_size_m` (every input point lies within it
+    /// of its own voxel's survivor), or without a voxel filter half the mesh's edge cut
+    /// `max_edge_m / 2` (the points are then the input's own, moved only by the smoothing).
+    pub label_radius_m: f64,
+}
+
+impl PlanSegments {
+    /// One label per point of `input` (the cloud given to the planner, or the same cloud with its
+    /// non-finite points still in place): 0 removed or invalid, 1 the table, 2 + k the plan's
+    /// object k (see [`crate::segment::labels`] for how processed labels reach the input points).
+    pub fn labels(&self, input: &PointCloud) -> Vec<u32> {
+        use crate::segment::labels::{TableLabelling, object_labels, transfer_labels};
+        // The input positions of the processed points: the labels are carried from the points the
+        // voxel filter kept, where they were before smoothing moved them.
+        let reference: Vec<Point3> = self
+            .kept
+            .iter()
+            .zip(&self.processed.points)
+            .map(|(&i, p)| input.points.get(i).copied().unwrap_or(*p))
+            .collect();
+        let labels = object_labels(reference.len(), &self.objects);
+        let table = self.table.map(|plane| TableLabelling {
+            plane,
+            margin_m: self.table_margin_m,
+        });
+        transfer_labels(
+            &input.points,
+            &reference,
+            &labels,
+            table.as_ref(),
+            self.label_radius_m,
+        )
+    }
+}
+
+/// The label transfer radius of [`PlanSegments::label_radius_m`] for these settings.
+fn label_radius(settings: &PlannerSettings) -> f64 {
+    let v = settings.filter.voxel_size_m;
+    if v.is_finite() && v > 0.0 {
+        v * 3f64.sqrt()
+    } else {
+        settings.segment.max_edge_m / 2.0
+    }
 }
 
 /// Settings of the whole planner; every part has documented defaults and a partial file loads.
@@ -100,6 +176,7 @@ impl PlannerSettings {
 /// The front end shared by the planners: stages 1-2 with their times.
 struct FrontEnd {
     cloud: PointCloud,
+    kept: Vec<usize>,
     segmentation: Option<Segmentation>,
     objects: Vec<Vec<Point3>>,
     timings: StageTimings,
@@ -115,6 +192,25 @@ impl FrontEnd {
         };
         (table, up.try_normalize(1e-12).unwrap_or_else(Vector3::z))
     }
+
+    /// What was segmented, with the objects in the order `order` (`order[k]`: the front end's
+    /// object that became the plan's object k).
+    fn into_segments(self, order: &[usize], settings: &PlannerSettings) -> PlanSegments {
+        let (table, _) = self.table_and_up();
+        let mut found = self.segmentation.map(|s| s.objects).unwrap_or_default();
+        let objects = order
+            .iter()
+            .map(|&j| found.get_mut(j).map(std::mem::take).unwrap_or_default())
+            .collect();
+        PlanSegments {
+            processed: self.cloud,
+            kept: self.kept,
+            objects,
+            table,
+            table_margin_m: settings.segment.table_margin_m,
+            label_radius_m: label_radius(settings),
+        }
+    }
 }
 
 fn ms_since(t: Instant) -> f64 {
@@ -128,15 +224,17 @@ fn front_end(
     gripper: &GripperSpec,
 ) -> Result<FrontEnd, PlanError> {
     check_inputs(settings, gripper)?;
-    let (pre, filter_ms, smooth_ms) = preprocess(cloud, &settings.filter, &settings.smooth);
+    let p = preprocess_full(cloud, &settings.filter, &settings.smooth);
+    let (pre, kept) = (p.cloud, p.kept);
     let mut timings = StageTimings {
-        filter: filter_ms,
-        smooth: smooth_ms,
+        filter: p.filter_ms,
+        smooth: p.smooth_ms,
         ..Default::default()
     };
     if !pre.points.iter().any(|p| p.coords.iter().all(|v| v.is_finite())) {
         return Ok(FrontEnd {
             cloud: pre,
+            kept,
             segmentation: None,
             objects: Vec::new(),
             timings,
@@ -157,6 +255,7 @@ fn front_end(
         .collect();
     Ok(FrontEnd {
         cloud: pre,
+        kept,
         segmentation: Some(seg),
         objects,
         timings,
@@ -179,23 +278,43 @@ fn record(p: &Plane) -> PlaneRecord {
 
 /// Puts the objects in a deterministic order — by distance of the centre to the cloud's viewpoint
 /// when known, else by x, then y, then z — and numbers them 0, 1, ….
-pub(crate) fn order_objects(mut objects: Vec<ObjectPlan>, viewpoint: Option<Point3>) -> Vec<ObjectPlan> {
+pub(crate) fn order_objects(objects: Vec<ObjectPlan>, viewpoint: Option<Point3>) -> Vec<ObjectPlan> {
+    let order = object_order(&objects, viewpoint);
+    apply_order(objects, &order)
+}
+
+/// The order of [`order_objects`]: `order[k]` is the index in `objects` of the object that comes
+/// k-th (a stable sort, so ties keep their input order).
+fn object_order(objects: &[ObjectPlan], viewpoint: Option<Point3>) -> Vec<usize> {
     let key = |o: &ObjectPlan| match viewpoint {
         Some(v) => [(o.centre - v).norm(), o.centre.x, o.centre.y, o.centre.z],
         None => [o.centre.x, o.centre.y, o.centre.z, 0.0],
     };
-    objects.sort_by(|a, b| {
-        let (ka, kb) = (key(a), key(b));
-        ka.iter()
-            .zip(kb.iter())
+    let keys: Vec<[f64; 4]> = objects.iter().map(key).collect();
+    let mut order: Vec<usize> = (0..objects.len()).collect();
+    order.sort_by(|&a, &b| {
+        keys[a]
+            .iter()
+            .zip(keys[b].iter())
             .map(|(x, y)| x.total_cmp(y))
             .find(|o| o.is_ne())
             .unwrap_or(std::cmp::Ordering::Equal)
     });
-    for (i, o) in objects.iter_mut().enumerate() {
-        o.id = i;
-    }
-    objects
+    order
+}
+
+/// `objects` in `order` (from [`object_order`]), numbered 0, 1, ….
+fn apply_order(objects: Vec<ObjectPlan>, order: &[usize]) -> Vec<ObjectPlan> {
+    let mut slots: Vec<Option<ObjectPlan>> = objects.into_iter().map(Some).collect();
+    order
+        .iter()
+        .filter_map(|&j| slots[j].take())
+        .enumerate()
+        .map(|(i, mut o)| {
+            o.id = i;
+            o
+        })
+        .collect()
 }
 
 /// The paper's planner (Richtsfeld & Vincze): stages 1-4, each timed into [`StageTimings`]:
@@ -304,6 +423,14 @@ impl GraspPlanner for PaperPlanner {
     }
 
     fn plan(&self, cloud: &PointCloud, gripper: &GripperSpec) -> Result<GraspPlan, PlanError> {
+        self.plan_with_segments(cloud, gripper).map(|(plan, _)| plan)
+    }
+
+    fn plan_with_segments(
+        &self,
+        cloud: &PointCloud,
+        gripper: &GripperSpec,
+    ) -> Result<(GraspPlan, Option<PlanSegments>), PlanError> {
         let start = Instant::now();
         // Inside rayon's current pool, so the serial parts run on a worker and each parallel loop
         // starts on the thread that reaches it (from outside, every loop would be handed to the
@@ -393,13 +520,15 @@ impl GraspPlanner for PaperPlanner {
                     grasp: grasp_from(gp, sw.as_ref(), &up, gripper),
                 })
                 .collect();
-            let objects = order_objects(objects, fe.cloud.viewpoint.or(cloud.viewpoint));
+            let order = object_order(&objects, fe.cloud.viewpoint.or(cloud.viewpoint));
+            let objects = apply_order(objects, &order);
             timings.overall = ms_since(start);
-            Ok(GraspPlan {
+            let plan = GraspPlan {
                 objects,
                 table: table.as_ref().map(record),
                 timings_ms: timings,
-            })
+            };
+            Ok((plan, Some(fe.into_segments(&order, s))))
         })
     }
 }
@@ -458,6 +587,14 @@ impl GraspPlanner for CentroidAxisPlanner {
     }
 
     fn plan(&self, cloud: &PointCloud, gripper: &GripperSpec) -> Result<GraspPlan, PlanError> {
+        self.plan_with_segments(cloud, gripper).map(|(plan, _)| plan)
+    }
+
+    fn plan_with_segments(
+        &self,
+        cloud: &PointCloud,
+        gripper: &GripperSpec,
+    ) -> Result<(GraspPlan, Option<PlanSegments>), PlanError> {
         let start = Instant::now();
         // In the pool, as the paper's planner.
         crate::pool::with_workers_awake(|| {
@@ -484,6 +621,8 @@ impl GraspPlanner for CentroidAxisPlanner {
 
             let t4 = Instant::now();
             let mut objects = Vec::with_capacity(fe.objects.len());
+            // The front end's object of each planned object (objects without a box are skipped).
+            let mut source = Vec::with_capacity(fe.objects.len());
             for (j, (pts, c)) in fe.objects.iter().zip(&contacts).enumerate() {
                 let Some(bbox) = table_aligned_bbox(pts, &up, table.as_ref(), &s.points) else {
                     continue;
@@ -510,6 +649,7 @@ impl GraspPlanner for CentroidAxisPlanner {
                 let axis = frame
                     .map(|f| f.axis)
                     .unwrap_or_else(|| tcp.rotation * Vector3::y());
+                source.push(j);
                 objects.push(ObjectPlan {
                     id: 0,
                     n_points: pts.len(),
@@ -534,13 +674,16 @@ impl GraspPlanner for CentroidAxisPlanner {
                 });
             }
             timings.grasp_angle = ms_since(t4);
-            let objects = order_objects(objects, fe.cloud.viewpoint.or(cloud.viewpoint));
+            let order = object_order(&objects, fe.cloud.viewpoint.or(cloud.viewpoint));
+            let objects = apply_order(objects, &order);
             timings.overall = ms_since(start);
-            Ok(GraspPlan {
+            let plan = GraspPlan {
                 objects,
                 table: table.as_ref().map(record),
                 timings_ms: timings,
-            })
+            };
+            let order: Vec<usize> = order.iter().map(|&k| source[k]).collect();
+            Ok((plan, Some(fe.into_segments(&order, s))))
         })
     }
 }

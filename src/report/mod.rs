@@ -12,6 +12,7 @@ pub mod paper;
 pub mod plan_figure;
 pub mod reach_figure;
 pub mod scan_images;
+pub mod segscore;
 pub mod sensitivity;
 pub mod summary;
 pub mod tables;

@@ -30,7 +30,9 @@
 
 pub mod components;
 pub mod delaunay;
+pub mod baseline;
 pub mod footprint;
+pub mod labels;
 pub mod plane;
 
 pub use components::connected_components;
