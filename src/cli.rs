@@ -133,9 +133,11 @@ fn frame_json(f: &graspsim::math::Iso3) -> serde_json::Value {
     })
 }
 
-/// `graspsim plan CLOUD [--gripper G] [--out PLAN.json] [--figure PLAN.png] [--planner P]`;
-/// `P` is a built-in planner's name or `exec:PROGRAM ARGS...`, an external planner run once
-/// through the protocol of `docs/planner-protocol.md` (each reply waited for `timeout_s`).
+/// `graspsim plan CLOUD [--gripper G] [--out PLAN.json] [--figure PLAN.png] [--planner P]
+/// [--labels LABELS.pcd]`; `P` is a built-in planner's name or `exec:PROGRAM ARGS...`, an external
+/// planner run once through the protocol of `docs/planner-protocol.md` (each reply waited for
+/// `timeout_s`). `--labels` (built-in planners only) writes one label per point of CLOUD as
+/// stored (0 removed or invalid, 1 table, 2.. the plan's objects in order).
 pub fn plan(
     cloud_path: &Path,
     gripper_path: &Path,
@@ -143,14 +145,42 @@ pub fn plan(
     figure: Option<&Path>,
     planner: &str,
     timeout_s: f64,
+    labels: Option<&Path>,
 ) -> Result<()> {
     use graspsim::grasp::external::{ExternalPlanner, ExternalSpec, PlanContext, exec_command};
     use graspsim::grasp::planner::{PLANNER_NAMES, PlannerSettings, plan_to_json, planner_by_name};
     let gripper = graspsim::grasp::GripperSpec::load(gripper_path)?;
-    let options = graspsim::io::ReadOptions {
-        drop_non_finite: true,
+    if let Some(path) = labels {
+        if exec_command(planner).is_some() {
+            anyhow::bail!("--labels: an external planner (exec:) does not report its segmentation");
+        }
+        // Fail on a bad output name before the work.
+        if graspsim::io::CloudFormat::from_path(path)? != graspsim::io::CloudFormat::Pcd {
+            anyhow::bail!(
+                "--labels {}: expected a .pcd file (a PCD `label` field)",
+                path.display()
+            );
+        }
+    }
+    // With --labels every point of the file is kept in place for the labels file; the planner
+    // gets the finite points, as without it.
+    let stored = match labels {
+        Some(_) => Some(graspsim::io::read_cloud_as_stored(cloud_path)?),
+        None => None,
     };
-    let cloud = graspsim::io::read_cloud_with(cloud_path, &options)?;
+    let cloud = match &stored {
+        Some(s) => {
+            let mut c = s.clone();
+            c.drop_non_finite();
+            c
+        }
+        None => graspsim::io::read_cloud_with(
+            cloud_path,
+            &graspsim::io::ReadOptions {
+                drop_non_finite: true,
+            },
+        )?,
+    };
     let plan = if let Some(command) = exec_command(planner) {
         let spec = ExternalSpec {
             command,
@@ -171,9 +201,17 @@ pub fn plan(
                 PLANNER_NAMES.join(", ")
             );
         };
-        planner
-            .plan(&cloud, &gripper)
-            .with_context(|| format!("planning on {}", cloud_path.display()))?
+        let (plan, segments) = planner
+            .plan_with_segments(&cloud, &gripper)
+            .with_context(|| format!("planning on {}", cloud_path.display()))?;
+        if let (Some(path), Some(stored)) = (labels, &stored) {
+            let segments = segments.context("--labels: the planner gave no segmentation")?;
+            let finite = segments.labels(&cloud);
+            let all = graspsim::segment::labels::expand_to_stored(&stored.points, &finite);
+            graspsim::io::write_labelled_cloud(path, stored, &all)?;
+            eprintln!("wrote {} ({} labelled points)", path.display(), all.len());
+        }
+        plan
     };
     let json = serde_json::to_string_pretty(&plan_to_json(&plan))?;
     match out {
@@ -540,5 +578,164 @@ pub fn reach(
         map.view.sampled,
         out.display()
     );
+    Ok(())
+}
+
+/// `graspsim segscore TRUTH... [--pred LABELS.pcd] [--segmenter S]... [--truth-labels C]
+/// [--out SCORE.json] [--labels-dir DIR]`: scores per-point labels against ground truth
+/// (`graspsim::report::segscore`). With `--pred`, the one TRUTH file's labels against those of
+/// LABELS.pcd (the same points in the same order); otherwise each segmenter (`paper`: the
+/// paper planner's segmentation as `plan --labels` writes it; `baseline`: RANSAC plane +
+/// Euclidean clustering as PCL's tutorial) is run on each TRUTH cloud and scored.
+pub struct SegscoreArgs<'a> {
+    /// Clouds with a ground-truth `label` field.
+    pub truth: &'a [std::path::PathBuf],
+    /// Predicted labels to score instead of running segmenters.
+    pub pred: Option<&'a Path>,
+    /// Segmenters to run.
+    pub segmenters: &'a [String],
+    /// `graspsim` or `osd`.
+    pub convention: &'a str,
+    /// The gripper the planner is given.
+    pub gripper: &'a Path,
+    /// Scores as JSON.
+    pub out: Option<&'a Path>,
+    /// Where each run's labels go (`<scene>.<segmenter>.pcd`).
+    pub labels_dir: Option<&'a Path>,
+    /// The sensor origin in the clouds' frame for files that do not state one (VIEWPOINT unset).
+    pub viewpoint: Option<graspsim::math::Point3>,
+}
+
+/// The predicted labels of `segmenter` on `stored` (every point of the file, non-finite in place).
+fn segment_labels(
+    segmenter: &str,
+    stored: &graspsim::cloud::PointCloud,
+    gripper: &graspsim::grasp::GripperSpec,
+) -> Result<Vec<u32>> {
+    use graspsim::grasp::planner::{PlannerSettings, planner_by_name};
+    use graspsim::segment::baseline::{BaselineSettings, baseline_segment};
+    let mut cloud = stored.clone();
+    cloud.drop_non_finite();
+    let finite = match segmenter {
+        "baseline" => baseline_segment(&cloud, &BaselineSettings::default()).labels,
+        name => {
+            let planner = planner_by_name(name, PlannerSettings::default()).with_context(|| {
+                format!("--segmenter: expected paper, centroid_axis or baseline, found `{name}`")
+            })?;
+            let (_, segments) = planner.plan_with_segments(&cloud, gripper)?;
+            segments
+                .context("the planner gave no segmentation")?
+                .labels(&cloud)
+        }
+    };
+    Ok(graspsim::segment::labels::expand_to_stored(
+        &stored.points,
+        &finite,
+    ))
+}
+
+/// `graspsim segscore`: see [`SegscoreArgs`].
+pub fn segscore(args: &SegscoreArgs<'_>) -> Result<()> {
+    use graspsim::report::segscore::{ScoreSettings, ScoreSummary, osd_truth, score_labels};
+    let settings = ScoreSettings::default();
+    let truth_of = |path: &Path| -> Result<(graspsim::cloud::PointCloud, Vec<u32>)> {
+        let (mut cloud, raw) = graspsim::io::read_labelled_cloud(path)?;
+        cloud.viewpoint = cloud.viewpoint.or(args.viewpoint);
+        let truth = match args.convention {
+            "osd" => osd_truth(&raw).map_err(|e| graspsim::Error::invalid(path, "label", e.to_string()))?,
+            _ => raw,
+        };
+        Ok((cloud, truth))
+    };
+    if args.truth.is_empty() {
+        anyhow::bail!("segscore: expected at least one ground-truth cloud (PCD with a `label` field)");
+    }
+    let mut runs: Vec<(String, String, graspsim::report::segscore::SceneScore)> = Vec::new();
+    if let Some(pred) = args.pred {
+        if args.truth.len() != 1 {
+            anyhow::bail!(
+                "--pred: expected one ground-truth cloud, found {}",
+                args.truth.len()
+            );
+        }
+        let (_, truth) = truth_of(&args.truth[0])?;
+        let (_, predicted) = graspsim::io::read_labelled_cloud(pred)?;
+        let score = score_labels(&predicted, &truth, &settings)
+            .map_err(|e| graspsim::Error::invalid(pred, "label", e.to_string()))?;
+        runs.push((
+            args.truth[0].display().to_string(),
+            pred.display().to_string(),
+            score,
+        ));
+    } else {
+        let gripper = graspsim::grasp::GripperSpec::load(args.gripper)?;
+        for path in args.truth {
+            let (cloud, truth) = truth_of(path)?;
+            for seg in args.segmenters {
+                let predicted = segment_labels(seg, &cloud, &gripper)
+                    .with_context(|| format!("segmenting {}", path.display()))?;
+                if let Some(dir) = args.labels_dir {
+                    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+                    let stem = path.file_stem().map_or("cloud".into(), |s| s.to_string_lossy());
+                    graspsim::io::write_labelled_cloud(
+                        &dir.join(format!("{stem}.{seg}.pcd")),
+                        &cloud,
+                        &predicted,
+                    )?;
+                }
+                let score = score_labels(&predicted, &truth, &settings)?;
+                runs.push((path.display().to_string(), seg.clone(), score));
+            }
+        }
+    }
+    println!("scene\tsegmenter\tobjects\tsegments\tmean_f1\tover\tunder\tweighted_overlap");
+    for (scene, seg, s) in &runs {
+        println!(
+            "{scene}\t{seg}\t{}\t{}\t{:.3}\t{}\t{}\t{:.3}",
+            s.objects.len(),
+            s.segments,
+            s.mean_f1,
+            s.over_segmented,
+            s.under_segmented,
+            s.weighted_overlap
+        );
+    }
+    let mut names: Vec<&String> = runs.iter().map(|r| &r.1).collect();
+    names.dedup();
+    names.sort();
+    names.dedup();
+    let mut summaries = serde_json::Map::new();
+    for name in names {
+        let scenes: Vec<_> = runs
+            .iter()
+            .filter(|r| &r.1 == name)
+            .map(|r| r.2.clone())
+            .collect();
+        let sum = ScoreSummary::of(&scenes);
+        println!(
+            "all ({} scenes)\t{name}\t{}\t-\t{:.3}\t{}\t{}\t{:.3}",
+            sum.scenes,
+            sum.objects,
+            sum.mean_f1,
+            sum.over_segmented,
+            sum.under_segmented,
+            sum.weighted_overlap
+        );
+        summaries.insert(name.clone(), serde_json::to_value(sum)?);
+    }
+    if let Some(out) = args.out {
+        let json = serde_json::json!({
+            "settings": settings,
+            "viewpoint": args.viewpoint.map(|v| [v.x, v.y, v.z]),
+            "truth_labels": args.convention,
+            "runs": runs.iter().map(|(scene, seg, s)| serde_json::json!({
+                "scene": scene, "segmenter": seg, "score": s,
+            })).collect::<Vec<_>>(),
+            "summary": summaries,
+        });
+        std::fs::write(out, serde_json::to_string_pretty(&json)?)
+            .with_context(|| format!("writing {}", out.display()))?;
+        eprintln!("wrote {}", out.display());
+    }
     Ok(())
 }

@@ -1,4 +1,4 @@
-//! The `graspsim` command line: campaign, scene, scan, plan, reach, report, check, baseline.
+//! The `graspsim` command line: campaign, scene, scan, plan, segscore, reach, report, check, baseline.
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
@@ -104,6 +104,45 @@ enum Command {
         /// Seconds an `exec:` planner may take to reply.
         #[arg(long, default_value_t = graspsim::grasp::external::DEFAULT_TIMEOUT_S)]
         planner_timeout_s: f64,
+        /// Also write the cloud with a per-point `label` field (binary PCD, x y z label, uint32;
+        /// one point per point of CLOUD as stored): 0 removed or invalid, 1 table, 2.. the plan's
+        /// objects in PLAN.json order. Built-in planners only.
+        #[arg(long)]
+        labels: Option<PathBuf>,
+    },
+    /// Score per-point segmentation labels against ground truth: per object precision, recall,
+    /// F1 and IoU, per scene over-/under-segmentation, weighted overlap (docs/segmentation.md).
+    /// Without --pred, runs each --segmenter on each TRUTH cloud and scores it.
+    Segscore {
+        /// Clouds with a ground-truth `label` field (PCD).
+        #[arg(required = true)]
+        truth: Vec<PathBuf>,
+        /// Predicted labels (PCD with a `label` field, e.g. from `plan --labels`) of the one TRUTH
+        /// cloud's points, in the same order.
+        #[arg(long)]
+        pred: Option<PathBuf>,
+        /// Segmenters to run: paper (the planner's segmentation), centroid_axis (the same front
+        /// end), baseline (RANSAC plane + Euclidean clustering, PCL's tutorial). Repeatable.
+        #[arg(long, default_values = ["paper", "baseline"])]
+        segmenter: Vec<String>,
+        /// Ground-truth label convention: graspsim (0 invalid, 1 table, 2.. objects) or osd
+        /// (0 invalid, 1-9 table, 20-29 first object, 30-39 second, ...).
+        #[arg(long, default_value = "graspsim", value_parser = ["graspsim", "osd"])]
+        truth_labels: String,
+        /// Gripper file given to the planner (default: models/gripper.toml).
+        #[arg(long)]
+        gripper: Option<PathBuf>,
+        /// Write all scores (per object, per scene, summary) as JSON.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Write each run's predicted labels as DIR/<scene>.<segmenter>.pcd.
+        #[arg(long)]
+        labels_dir: Option<PathBuf>,
+        /// The sensor origin X Y Z in the clouds' frame, metres, for files whose VIEWPOINT is
+        /// unset (PCL's default means unknown): the paper's segmentation triangulates in the
+        /// sensor's view. The OSD clouds are in the camera's optical frame: `--viewpoint 0 0 0`.
+        #[arg(long, num_args = 3, value_names = ["X", "Y", "Z"], allow_negative_numbers = true)]
+        viewpoint: Option<Vec<f64>>,
     },
     /// Map where the arm reaches: figures/reach.png and reach.json (per cell of the placement
     /// region, the fraction of approach directions the trial's planner plans collision-free), and
@@ -191,6 +230,7 @@ fn run(args: Args) -> Result<ExitCode> {
             figure,
             planner,
             planner_timeout_s,
+            labels,
         } => {
             let gripper_path = gripper.unwrap_or_else(|| models_dir.join("gripper.toml"));
             cli::plan(
@@ -200,7 +240,38 @@ fn run(args: Args) -> Result<ExitCode> {
                 figure.as_deref(),
                 &planner.join(" "),
                 planner_timeout_s,
+                labels.as_deref(),
             )?;
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Segscore {
+            truth,
+            pred,
+            segmenter,
+            truth_labels,
+            gripper,
+            out,
+            labels_dir,
+            viewpoint,
+        } => {
+            let gripper_path = gripper.unwrap_or_else(|| models_dir.join("gripper.toml"));
+            let viewpoint = match viewpoint.as_deref() {
+                None => None,
+                Some([x, y, z]) if [x, y, z].iter().all(|c| c.is_finite()) => {
+                    Some(graspsim::math::Point3::new(*x, *y, *z))
+                }
+                Some(v) => anyhow::bail!("--viewpoint: expected three finite numbers X Y Z, found {v:?}"),
+            };
+            cli::segscore(&cli::SegscoreArgs {
+                truth: &truth,
+                pred: pred.as_deref(),
+                segmenters: &segmenter,
+                convention: &truth_labels,
+                gripper: &gripper_path,
+                out: out.as_deref(),
+                labels_dir: labels_dir.as_deref(),
+                viewpoint,
+            })?;
             Ok(ExitCode::SUCCESS)
         }
         Command::Campaign {

@@ -131,6 +131,86 @@ fn plan_works_on_a_real_cloud() {
 }
 
 #[test]
+fn plan_writes_labels_that_read_back_and_score() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let osd = root().join("../shared/data/real/osd/learn0.pcd");
+    let osd = if osd.exists() {
+        osd
+    } else {
+        PathBuf::from("/work/shared/data/real/osd/learn0.pcd")
+    };
+    let o = graspsim(
+        &[
+            "plan",
+            osd.to_str().unwrap(),
+            "--out",
+            "p.json",
+            "--labels",
+            "l.pcd",
+        ],
+        d,
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let plan = json(&d.join("p.json"));
+    let n_objects = plan["objects"].as_array().unwrap().len() as u32;
+    let (cloud, labels) = graspsim::io::read_labelled_cloud(&d.join("l.pcd")).unwrap();
+    // One label per point of the file (640 x 480, NaN pixels in place, labelled 0).
+    assert_eq!((cloud.width, cloud.height, labels.len()), (640, 480, 307_200));
+    assert!(labels.iter().all(|&l| l <= 1 + n_objects));
+    for (p, &l) in cloud.points.iter().zip(&labels) {
+        assert!(p.x.is_finite() || l == 0);
+    }
+    assert!(labels.contains(&1), "the table is labelled");
+    for k in 0..n_objects {
+        let n = labels.iter().filter(|&&l| l == 2 + k).count();
+        assert!(n > 0, "object {k} has labelled points");
+    }
+    // The labels score against the file's own ground truth.
+    let o = graspsim(
+        &[
+            "segscore",
+            osd.to_str().unwrap(),
+            "--pred",
+            "l.pcd",
+            "--truth-labels",
+            "osd",
+            "--out",
+            "s.json",
+        ],
+        d,
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let s = json(&d.join("s.json"));
+    let f1 = s["runs"][0]["score"]["mean_f1"].as_f64().unwrap();
+    assert!((0.0..=1.0).contains(&f1), "{f1}");
+    // A labels file that is not PCD, and an external planner, are refused before the work.
+    let o = graspsim(&["plan", osd.to_str().unwrap(), "--labels", "l.ply"], d);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("l.ply"), "{}", stderr(&o));
+    let o = graspsim(
+        &[
+            "plan",
+            osd.to_str().unwrap(),
+            "--labels",
+            "l.pcd",
+            "--planner",
+            "exec:true",
+        ],
+        d,
+    );
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("--labels"), "{}", stderr(&o));
+    // Ground truth without a label field is a clear error.
+    let real = root().join("../shared/data/real/haf_grasping/pcd1.pcd");
+    if real.exists() {
+        let o = graspsim(&["segscore", real.to_str().unwrap(), "--pred", "l.pcd"], d);
+        assert_eq!(o.status.code(), Some(2));
+        assert!(stderr(&o).contains("label"), "{}", stderr(&o));
+    }
+}
+
+#[test]
 fn campaign_report_and_check() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();

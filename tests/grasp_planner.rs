@@ -641,6 +641,77 @@ fn plans_do_not_depend_on_the_thread_count() {
 }
 
 #[test]
+fn two_boxes_get_labels_one_two_and_three_in_plan_order() {
+    let a = Solid::Box {
+        x: -0.08,
+        y: 0.0,
+        yaw: 0.0,
+        half: Vector3::new(0.03, 0.04, 0.05),
+    };
+    let b = Solid::Box {
+        x: 0.09,
+        y: 0.03,
+        yaw: 0.4,
+        half: Vector3::new(0.025, 0.05, 0.04),
+    };
+    let cloud = scene(&[a, b], viewpoint(), 0.2, 0.001, 0.0, 7);
+    let planner = PaperPlanner::default();
+    let g = GripperSpec::default_hand();
+    let (plan, segments) = planner.plan_with_segments(&cloud, &g).unwrap();
+    let plain = planner.plan(&cloud, &g).unwrap();
+    assert_eq!((&plan.objects, &plan.table), (&plain.objects, &plain.table));
+    assert_eq!(plan.objects.len(), 2);
+    let segments = segments.expect("the paper planner reports its segmentation");
+    let labels = segments.labels(&cloud);
+    assert_eq!(labels.len(), cloud.len());
+    // The label of each box is 2 + the index of its object in the plan.
+    let label_of = |s: &Solid| {
+        let o = object_at(&plan, s.centre_xy());
+        2 + o.id as u32
+    };
+    let (la, lb) = (label_of(&a), label_of(&b));
+    assert_eq!([la.min(lb), la.max(lb)], [2, 3]);
+    // Ground truth from the geometry: which solid each point lies on (within 3 mm), else table.
+    let on = |s: &Solid, p: &Point3| {
+        let d = (Point2::new(p.x, p.y) - s.centre_xy()).norm();
+        let r = match *s {
+            Solid::Box { half, .. } => half.x.hypot(half.y),
+            Solid::Cylinder { r, .. } => r,
+        };
+        p.z > 0.012 && d <= r + 0.003
+    };
+    let (mut right, mut total) = ([0usize; 3], [0usize; 3]);
+    for (p, &l) in cloud.points.iter().zip(&labels) {
+        let (k, want) = if on(&a, p) {
+            (0, la)
+        } else if on(&b, p) {
+            (1, lb)
+        } else if p.z.abs() < 0.004 {
+            (2, 1)
+        } else {
+            continue;
+        };
+        total[k] += 1;
+        right[k] += usize::from(l == want);
+        // Never another part's label: the other box's, or the table's on a box (the table band is
+        // the 6 mm margin), or an object's on the table.
+        let other = if k == 2 { l >= 2 } else { l >= 1 && l != want };
+        assert!(!other, "part {k}: label {l} at {p:?} (expected {want} or 0)");
+    }
+    // A face seen nearly edge-on is cut off its box by the long-edge filter (the planner's own
+    // result, label 0): most of each box still carries its label, the table nearly all.
+    for (k, min) in [(0, 0.85), (1, 0.85), (2, 0.95)] {
+        let share = right[k] as f64 / total[k] as f64;
+        assert!(
+            share > min,
+            "part {k}: {} of {} labelled right",
+            right[k],
+            total[k]
+        );
+    }
+}
+
+#[test]
 fn plan_json_has_the_documented_shape() {
     let solid = Solid::Box {
         x: 0.0,

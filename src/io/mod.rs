@@ -148,7 +148,11 @@ pub fn write_labelled_cloud(path: &Path, cloud: &PointCloud, labels: &[u32]) -> 
         return Err(Error::invalid(
             path,
             "labels",
-            format!("one label per point ({} points), found {}", cloud.len(), labels.len()),
+            format!(
+                "one label per point ({} points), found {}",
+                cloud.len(),
+                labels.len()
+            ),
         ));
     }
     let file = std::fs::File::create(path).map_err(|e| Error::io(path, e))?;

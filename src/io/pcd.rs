@@ -1386,7 +1386,10 @@ mod tests {
         let mut bytes = Vec::new();
         write_labelled(&mut bytes, &cloud, &labels).unwrap();
         let text = String::from_utf8_lossy(&bytes[..200]).to_string();
-        assert!(text.contains("FIELDS x y z label\nSIZE 4 4 4 4\nTYPE F F F U\n"), "{text}");
+        assert!(
+            text.contains("FIELDS x y z label\nSIZE 4 4 4 4\nTYPE F F F U\n"),
+            "{text}"
+        );
         let (back, l) = parse_pcd_labelled(&bytes, p()).unwrap();
         assert_eq!(l, labels);
         assert_eq!((back.width, back.height), (2, 2));
@@ -1394,14 +1397,27 @@ mod tests {
         assert!(back.points[1].x.is_nan());
         assert!((back.points[2] - cloud.points[2]).norm() < 1e-6);
         // The ordinary reader skips the label and drops the NaN point when asked.
-        let plain = parse_pcd_with(&bytes, p(), &ReadOptions { drop_non_finite: true }).unwrap();
+        let plain = parse_pcd_with(
+            &bytes,
+            p(),
+            &ReadOptions {
+                drop_non_finite: true,
+            },
+        )
+        .unwrap();
         assert_eq!(plain.len(), 3);
-        assert!(parse_pcd(&bytes, p()).unwrap_err().to_string().contains("point 1"));
+        assert!(
+            parse_pcd(&bytes, p())
+                .unwrap_err()
+                .to_string()
+                .contains("point 1")
+        );
     }
 
     #[test]
     fn labels_in_text_and_compressed_files_and_their_errors() {
-        let text = b"FIELDS x y z label\nSIZE 4 4 4 2\nTYPE F F F U\nWIDTH 2\nDATA ascii\n1 2 3 7\n4 5 6 21\n";
+        let text =
+            b"FIELDS x y z label\nSIZE 4 4 4 2\nTYPE F F F U\nWIDTH 2\nDATA ascii\n1 2 3 7\n4 5 6 21\n";
         let (_, l) = parse_pcd_labelled(text, p()).unwrap();
         assert_eq!(l, [7, 21]);
         let neg = b"FIELDS x y z label\nSIZE 4 4 4 4\nTYPE F F F I\nWIDTH 1\nDATA ascii\n1 2 3 -1\n";
@@ -1415,5 +1431,4 @@ mod tests {
         let cloud = PointCloud::from_points(vec![Point3::origin()]);
         assert!(write_labelled(Vec::new(), &cloud, &[1, 2]).is_err());
     }
-
 }

@@ -138,7 +138,11 @@ fn f1(p: f64, r: f64) -> f64 {
 ///
 /// # Errors
 /// [`ScoreError::LengthMismatch`] when the lengths differ.
-pub fn score_labels(predicted: &[u32], truth: &[u32], settings: &ScoreSettings) -> Result<SceneScore, ScoreError> {
+pub fn score_labels(
+    predicted: &[u32],
+    truth: &[u32],
+    settings: &ScoreSettings,
+) -> Result<SceneScore, ScoreError> {
     use std::collections::BTreeMap;
     if predicted.len() != truth.len() {
         return Err(ScoreError::LengthMismatch {
@@ -297,7 +301,11 @@ mod tests {
         let s = score(&p, &t);
         assert_eq!(s.objects.len(), 2);
         for o in &s.objects {
-            assert_eq!((o.precision, o.recall, o.f1, o.iou), (1.0, 1.0, 1.0, 1.0), "{o:?}");
+            assert_eq!(
+                (o.precision, o.recall, o.f1, o.iou),
+                (1.0, 1.0, 1.0, 1.0),
+                "{o:?}"
+            );
         }
         assert_eq!((s.over_segmented, s.under_segmented), (0, 0));
         assert_eq!(s.weighted_overlap, 1.0);
@@ -362,7 +370,13 @@ mod tests {
 
     #[test]
     fn osd_labels_convert_by_decade() {
-        assert_eq!(osd_truth(&[0, 1, 9, 20, 27, 30, 41]).unwrap(), [0, 1, 1, 2, 2, 3, 4]);
-        assert!(matches!(osd_truth(&[0, 15]), Err(ScoreError::OsdLabel { index: 1, label: 15 })));
+        assert_eq!(
+            osd_truth(&[0, 1, 9, 20, 27, 30, 41]).unwrap(),
+            [0, 1, 1, 2, 2, 3, 4]
+        );
+        assert!(matches!(
+            osd_truth(&[0, 15]),
+            Err(ScoreError::OsdLabel { index: 1, label: 15 })
+        ));
     }
 }

@@ -145,7 +145,11 @@ pub fn baseline_segment(cloud: &PointCloud, settings: &BaselineSettings) -> Base
 /// Euclidean clusters of `points[indices]` (indices into `points`): connected sets under "closer
 /// than `cluster_tolerance_m`", sized within the settings' bounds, largest first (ties: smallest
 /// index first); each cluster's indices ascending.
-pub fn euclidean_clusters(points: &[Point3], indices: &[usize], settings: &BaselineSettings) -> Vec<Vec<usize>> {
+pub fn euclidean_clusters(
+    points: &[Point3],
+    indices: &[usize],
+    settings: &BaselineSettings,
+) -> Vec<Vec<usize>> {
     let members: Vec<usize> = indices
         .iter()
         .copied()
@@ -162,7 +166,11 @@ pub fn euclidean_clusters(points: &[Point3], indices: &[usize], settings: &Basel
         return Vec::new();
     };
     let tol = settings.cluster_tolerance_m;
-    let r2 = if tol.is_finite() && tol > 0.0 { tol * tol } else { 0.0 };
+    let r2 = if tol.is_finite() && tol > 0.0 {
+        tol * tol
+    } else {
+        0.0
+    };
     let mut seen = vec![false; members.len()];
     let mut clusters = Vec::new();
     let mut queue = Vec::new();
@@ -240,11 +248,7 @@ mod tests {
         let first = seg.labels[22_500];
         let second = seg.labels[22_500 + 2 * 400];
         assert!(first >= 2 && second >= 2 && first != second);
-        assert!(
-            seg.labels[22_500..22_500 + 800]
-                .iter()
-                .all(|&l| l == first)
-        );
+        assert!(seg.labels[22_500..22_500 + 800].iter().all(|&l| l == first));
     }
 
     #[test]
@@ -261,7 +265,10 @@ mod tests {
             ..Default::default()
         };
         // The 10-point run is above the largest size: only the 5-point run is kept.
-        assert_eq!(euclidean_clusters(&pts, &idx, &s), vec![(10..15).collect::<Vec<_>>()]);
+        assert_eq!(
+            euclidean_clusters(&pts, &idx, &s),
+            vec![(10..15).collect::<Vec<_>>()]
+        );
         let s = BaselineSettings {
             max_cluster_points: 100,
             ..s

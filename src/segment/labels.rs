@@ -73,7 +73,11 @@ pub fn transfer_labels(
     let finite = |p: &Point3| p.coords.iter().all(|v| v.is_finite());
     let band = table.map(|t| {
         let view = TopView::new(t.plane);
-        let margin = if t.margin_m.is_finite() { t.margin_m.max(0.0) } else { 0.0 };
+        let margin = if t.margin_m.is_finite() {
+            t.margin_m.max(0.0)
+        } else {
+            0.0
+        };
         let xy: Vec<[f64; 2]> = reference
             .iter()
             .filter(|p| finite(p) && view.height(p).abs() <= margin)
@@ -112,10 +116,34 @@ pub fn transfer_labels(
         .collect()
 }
 
+/// Labels of a cloud's finite points (in order, as a segmenter given the cloud without its
+/// non-finite points labelled them) spread back over all of `stored`'s points: each finite point
+/// takes the next label, each non-finite point [`LABEL_REMOVED`]. Missing labels count as removed.
+pub fn expand_to_stored(stored: &[Point3], finite_labels: &[u32]) -> Vec<u32> {
+    let mut next = finite_labels.iter();
+    stored
+        .iter()
+        .map(|p| {
+            if p.coords.iter().all(|v| v.is_finite()) {
+                next.next().copied().unwrap_or(LABEL_REMOVED)
+            } else {
+                LABEL_REMOVED
+            }
+        })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::math::Vector3;
+
+    #[test]
+    fn expanded_labels_skip_non_finite_points() {
+        let nan = Point3::new(f64::NAN, 0.0, 0.0);
+        let stored = [Point3::origin(), nan, Point3::origin(), nan];
+        assert_eq!(expand_to_stored(&stored, &[5, 6]), [5, 0, 6, 0]);
+    }
 
     #[test]
     fn object_labels_number_objects_from_two() {
@@ -137,12 +165,12 @@ mod tests {
         let mut labels = vec![LABEL_REMOVED; reference.len()];
         *labels.last_mut().unwrap() = FIRST_OBJECT_LABEL;
         let input = [
-            Point3::new(0.5, 0.5, 0.052),   // next to the object point: object
-            Point3::new(0.5, 0.5, 0.07),    // 2 cm away: beyond the 1 cm radius
-            Point3::new(0.3, 0.3, 0.004),   // in the band, inside the hull: table
-            Point3::new(0.3, 0.3, -0.004),  // below, within the band: table
-            Point3::new(1.5, 0.3, 0.0),     // coplanar beyond the table: removed
-            Point3::new(0.3, 0.3, -0.2),    // far below: removed
+            Point3::new(0.5, 0.5, 0.052),    // next to the object point: object
+            Point3::new(0.5, 0.5, 0.07),     // 2 cm away: beyond the 1 cm radius
+            Point3::new(0.3, 0.3, 0.004),    // in the band, inside the hull: table
+            Point3::new(0.3, 0.3, -0.004),   // below, within the band: table
+            Point3::new(1.5, 0.3, 0.0),      // coplanar beyond the table: removed
+            Point3::new(0.3, 0.3, -0.2),     // far below: removed
             Point3::new(f64::NAN, 0.0, 0.0), // invalid
         ];
         let l = transfer_labels(&input, &reference, &labels, Some(&table), 0.01);

@@ -28,9 +28,9 @@
 //! frame (a camera frame with z forward and a tilted table included): no axis is assumed unless
 //! given as `up_hint`.
 
+pub mod baseline;
 pub mod components;
 pub mod delaunay;
-pub mod baseline;
 pub mod footprint;
 pub mod labels;
 pub mod plane;
