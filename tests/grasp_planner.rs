@@ -662,6 +662,29 @@ fn two_boxes_get_labels_one_two_and_three_in_plan_order() {
     assert_eq!((&plan.objects, &plan.table), (&plain.objects, &plain.table));
     assert_eq!(plan.objects.len(), 2);
     let segments = segments.expect("the paper planner reports its segmentation");
+    // The baseline planner shares the front end: the same objects' points, in its plan's order.
+    let (cplan, csegments) = CentroidAxisPlanner::default()
+        .plan_with_segments(&cloud, &g)
+        .unwrap();
+    let csegments = csegments.expect("the centroid planner reports its segmentation");
+    let (mut mine, mut theirs) = (segments.objects.clone(), csegments.objects.clone());
+    for (k, o) in cplan.objects.iter().enumerate() {
+        assert_eq!(
+            o.n_points,
+            theirs[k].len(),
+            "object {k} in the centroid plan's order"
+        );
+    }
+    mine.sort();
+    theirs.sort();
+    assert_eq!(mine, theirs);
+    for (k, o) in plan.objects.iter().enumerate() {
+        assert_eq!(
+            o.n_points,
+            segments.objects[k].len(),
+            "object {k} in the plan's order"
+        );
+    }
     let labels = segments.labels(&cloud);
     assert_eq!(labels.len(), cloud.len());
     // The label of each box is 2 + the index of its object in the plan.

@@ -97,9 +97,11 @@ pub struct PlanSegments {
 }
 
 impl PlanSegments {
-    /// One label per point of `input` (the cloud given to the planner, or the same cloud with its
-    /// non-finite points still in place): 0 removed or invalid, 1 the table, 2 + k the plan's
-    /// object k (see [`crate::segment::labels`] for how processed labels reach the input points).
+    /// One label per point of `input`, which must be the cloud given to the planner (`kept`
+    /// indexes it): 0 removed or invalid, 1 the table, 2 + k the plan's object k (see
+    /// [`crate::segment::labels`] for how processed labels reach the input points). For a file
+    /// read with its non-finite points in place, spread these over its points with
+    /// [`crate::segment::labels::expand_to_stored`].
     pub fn labels(&self, input: &PointCloud) -> Vec<u32> {
         use crate::segment::labels::{TableLabelling, object_labels, transfer_labels};
         // The input positions of the processed points: the labels are carried from the points the
