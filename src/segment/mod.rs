@@ -28,9 +28,11 @@
 //! frame (a camera frame with z forward and a tilted table included): no axis is assumed unless
 //! given as `up_hint`.
 
+pub mod baseline;
 pub mod components;
 pub mod delaunay;
 pub mod footprint;
+pub mod labels;
 pub mod plane;
 
 pub use components::connected_components;
