@@ -86,7 +86,7 @@ pub fn scan(
         if let Some(dir) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
             std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
         }
-        graspsim::io::pcd::write_pcd_labelled(path, &acq.cloud, &point_labels)?;
+        graspsim::io::write_labelled_cloud(path, &acq.cloud, &point_labels)?;
         let mut points_per_label = std::collections::BTreeMap::<u32, usize>::new();
         for &l in &point_labels {
             *points_per_label.entry(l).or_default() += 1;

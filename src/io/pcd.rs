@@ -260,53 +260,6 @@ pub fn write_pcd<W: Write>(mut w: W, cloud: &PointCloud, encoding: Encoding) -> 
     Ok(())
 }
 
-/// Writes `cloud` with one label per point as a binary PCD v0.7 file at `path` (replacing it):
-/// `FIELDS x y z label`, `SIZE 4 4 4 4`, `TYPE F F F U` (PCL's `PointXYZL` layout; Open3D reads
-/// the `label` field as a uint32 attribute), WIDTH/HEIGHT and VIEWPOINT as [`write_pcd`] writes
-/// them. Colours and normals are not written. `labels[i]` is point `i`'s label (the convention of
-/// the caller: graspsim's is 0 nothing, 1 table, 2.. objects; see [`crate::sensor::labels`]).
-///
-/// # Errors
-/// [`Error::Invalid`] naming `path` when `labels` is not one per point or the viewpoint is not
-/// finite (nothing is written); [`Error::Io`] when the file cannot be written.
-pub fn write_pcd_labelled(path: &Path, cloud: &PointCloud, labels: &[u32]) -> Result<()> {
-    let n = cloud.points.len();
-    if labels.len() != n {
-        return Err(Error::invalid(
-            path,
-            "label",
-            format!("one label per point ({n} points), found {}", labels.len()),
-        ));
-    }
-    if let Some(v) = cloud.viewpoint
-        && !v.coords.iter().all(|c| c.is_finite())
-    {
-        return Err(Error::invalid(path, "viewpoint", "finite x y z"));
-    }
-    let (width, height) = if cloud.is_organised() {
-        (cloud.width, cloud.height)
-    } else {
-        (n, 1)
-    };
-    let vp = cloud.viewpoint.map_or("0 0 0".to_string(), |v| {
-        format!("{} {} {}", Text(v.x), Text(v.y), Text(v.z))
-    });
-    let mut bytes = format!(
-        "# .PCD v0.7 - Point Cloud Data file format\nVERSION 0.7\nFIELDS x y z label\nSIZE 4 4 4 4\n\
-         TYPE F F F U\nCOUNT 1 1 1 1\nWIDTH {width}\nHEIGHT {height}\nVIEWPOINT {vp} 1 0 0 0\n\
-         POINTS {n}\nDATA binary\n"
-    )
-    .into_bytes();
-    bytes.reserve(16 * n);
-    for (p, l) in cloud.points.iter().zip(labels) {
-        for v in [p.x, p.y, p.z] {
-            bytes.extend_from_slice(&(v as f32).to_le_bytes());
-        }
-        bytes.extend_from_slice(&l.to_le_bytes());
-    }
-    std::fs::write(path, bytes).map_err(|e| Error::io(path, e))
-}
-
 /// How the point data is stored.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum DataKind {
@@ -1139,7 +1092,7 @@ mod tests {
         let mut cloud =
             PointCloud::from_points(vec![Point3::new(0.5, -0.25, 0.125), Point3::new(1.0, 2.0, 3.0)]);
         cloud.viewpoint = Some(Point3::new(-0.5, 0.0, 0.5));
-        write_pcd_labelled(&path, &cloud, &[1, 0xdead_beef]).unwrap();
+        crate::io::write_labelled_cloud(&path, &cloud, &[1, 0xdead_beef]).unwrap();
         let bytes = std::fs::read(&path).unwrap();
         let text = String::from_utf8_lossy(&bytes);
         assert!(text.contains("FIELDS x y z label\nSIZE 4 4 4 4\nTYPE F F F U\nCOUNT 1 1 1 1\n"));
@@ -1151,8 +1104,10 @@ mod tests {
         let back = parse_pcd(&bytes, &path).unwrap();
         assert_eq!(back.points, cloud.points);
         assert_eq!(back.viewpoint, cloud.viewpoint);
-        let e = write_pcd_labelled(&path, &cloud, &[1]).unwrap_err().to_string();
-        assert!(e.contains("label") && e.contains("one label per point"), "{e}");
+        let e = crate::io::write_labelled_cloud(&path, &cloud, &[1])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("labels") && e.contains("one label per point"), "{e}");
     }
 
     #[test]

@@ -1,7 +1,7 @@
 //! Per-point labels of a segmentation, one `u32` per point of the cloud the user gave (PCL's label
-//! convention, as `graspsim plan --labels` writes them): [`LABEL_REMOVED`] (0) for a point removed
+//! convention, as `graspsim plan --labels` writes them): [`LABEL_NONE`] (0) for a point removed
 //! or invalid (non-finite, filtered out, below the table, beyond the objects), [`LABEL_TABLE`] (1)
-//! for the supporting table, and [`FIRST_OBJECT_LABEL`] + k (2, 3, …) for the k-th object.
+//! for the supporting table, and [`LABEL_FIRST_OBJECT`] + k (2, 3, …) for the k-th object.
 //!
 //! Segmenters work on a pre-processed cloud (filtered, voxelised, smoothed), so the labels of its
 //! points are carried back to the input ([`transfer_labels`]):
@@ -22,13 +22,14 @@ use crate::segment::footprint::{TopView, convex_hull, in_convex};
 use crate::segment::plane::Plane;
 use rayon::prelude::*;
 
-/// The label of a point removed by the segmentation or invalid.
-pub const LABEL_REMOVED: u32 = 0;
+/// The label of a point removed by the segmentation, invalid, or (in a simulated scan's ground
+/// truth) on no object or table (PCL's convention: 0 = unlabelled).
+pub const LABEL_NONE: u32 = 0;
 /// The label of the supporting table.
 pub const LABEL_TABLE: u32 = 1;
 /// The label of the first object; object `k` (0-based, in the segmenter's output order) is
-/// `FIRST_OBJECT_LABEL + k`.
-pub const FIRST_OBJECT_LABEL: u32 = 2;
+/// `LABEL_FIRST_OBJECT + k`.
+pub const LABEL_FIRST_OBJECT: u32 = 2;
 
 /// How the table is labelled in [`transfer_labels`].
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -40,13 +41,13 @@ pub struct TableLabelling {
     pub margin_m: f64,
 }
 
-/// The object label of every reference point: `FIRST_OBJECT_LABEL + k` for the points listed in
+/// The object label of every reference point: `LABEL_FIRST_OBJECT + k` for the points listed in
 /// `objects[k]` (indices into a cloud of `n` points; out-of-range indices are ignored),
-/// [`LABEL_REMOVED`] for the others. A point listed in two objects keeps the first.
+/// [`LABEL_NONE`] for the others. A point listed in two objects keeps the first.
 pub fn object_labels(n: usize, objects: &[Vec<usize>]) -> Vec<u32> {
-    let mut labels = vec![LABEL_REMOVED; n];
+    let mut labels = vec![LABEL_NONE; n];
     for (k, members) in objects.iter().enumerate().rev() {
-        let label = FIRST_OBJECT_LABEL.saturating_add(u32::try_from(k).unwrap_or(u32::MAX));
+        let label = LABEL_FIRST_OBJECT.saturating_add(u32::try_from(k).unwrap_or(u32::MAX));
         for &i in members {
             if let Some(l) = labels.get_mut(i) {
                 *l = label;
@@ -59,8 +60,8 @@ pub fn object_labels(n: usize, objects: &[Vec<usize>]) -> Vec<u32> {
 /// Labels of the `input` points from the labels of the `reference` points (see the module docs):
 /// the table band inside the table's region is [`LABEL_TABLE`] (when `table` is given); other
 /// finite points take `reference_labels` of their nearest reference point within `radius_m`
-/// (metres, inclusive) when that label is an object's, else [`LABEL_REMOVED`]; non-finite points
-/// are [`LABEL_REMOVED`]. `reference_labels` has one entry per reference point (missing entries
+/// (metres, inclusive) when that label is an object's, else [`LABEL_NONE`]; non-finite points
+/// are [`LABEL_NONE`]. `reference_labels` has one entry per reference point (missing entries
 /// count as removed). Parallel over the input on rayon's current pool; the result does not depend
 /// on the thread count.
 pub fn transfer_labels(
@@ -88,7 +89,7 @@ pub fn transfer_labels(
     // The objects' points only: a point near the table next to an object takes the object's label
     // only when it is above the band.
     let members: Vec<usize> = (0..reference.len())
-        .filter(|&i| reference_labels.get(i).is_some_and(|&l| l >= FIRST_OBJECT_LABEL))
+        .filter(|&i| reference_labels.get(i).is_some_and(|&l| l >= LABEL_FIRST_OBJECT))
         .collect();
     let member_points: Vec<Point3> = members.iter().map(|&i| reference[i]).collect();
     let index = PointIndex::new(&member_points).ok();
@@ -97,7 +98,7 @@ pub fn transfer_labels(
         .with_min_len(4096)
         .map(|p| {
             if !finite(p) {
-                return LABEL_REMOVED;
+                return LABEL_NONE;
             }
             if let Some((view, margin, hull)) = &band
                 && view.height(p).abs() <= *margin
@@ -105,29 +106,29 @@ pub fn transfer_labels(
                 return if in_convex(hull, view.xy(p), 0.0) {
                     LABEL_TABLE
                 } else {
-                    LABEL_REMOVED
+                    LABEL_NONE
                 };
             }
             index
                 .as_ref()
                 .and_then(|ix| ix.nearest_within_radius(p, radius_m))
-                .map_or(LABEL_REMOVED, |(j, _)| reference_labels[members[j]])
+                .map_or(LABEL_NONE, |(j, _)| reference_labels[members[j]])
         })
         .collect()
 }
 
 /// Labels of a cloud's finite points (in order, as a segmenter given the cloud without its
 /// non-finite points labelled them) spread back over all of `stored`'s points: each finite point
-/// takes the next label, each non-finite point [`LABEL_REMOVED`]. Missing labels count as removed.
+/// takes the next label, each non-finite point [`LABEL_NONE`]. Missing labels count as removed.
 pub fn expand_to_stored(stored: &[Point3], finite_labels: &[u32]) -> Vec<u32> {
     let mut next = finite_labels.iter();
     stored
         .iter()
         .map(|p| {
             if p.coords.iter().all(|v| v.is_finite()) {
-                next.next().copied().unwrap_or(LABEL_REMOVED)
+                next.next().copied().unwrap_or(LABEL_NONE)
             } else {
-                LABEL_REMOVED
+                LABEL_NONE
             }
         })
         .collect()
@@ -162,8 +163,8 @@ mod tests {
             .flat_map(|i| (0..11).map(move |j| Point3::new(i as f64 * 0.1, j as f64 * 0.1, 0.0)))
             .collect();
         reference.push(Point3::new(0.5, 0.5, 0.05));
-        let mut labels = vec![LABEL_REMOVED; reference.len()];
-        *labels.last_mut().unwrap() = FIRST_OBJECT_LABEL;
+        let mut labels = vec![LABEL_NONE; reference.len()];
+        *labels.last_mut().unwrap() = LABEL_FIRST_OBJECT;
         let input = [
             Point3::new(0.5, 0.5, 0.052),    // next to the object point: object
             Point3::new(0.5, 0.5, 0.07),     // 2 cm away: beyond the 1 cm radius

@@ -300,12 +300,8 @@ pub enum GeomRole {
     Other,
 }
 
-/// Label of "nothing": no surface, an invalid point, the robot (PCL's convention: 0 = unlabelled).
-pub const LABEL_NONE: u32 = 0;
-/// Label of the table.
-pub const LABEL_TABLE: u32 = 1;
-/// Label of the scene's first object; object `i` (scene order) has `LABEL_FIRST_OBJECT + i`.
-pub const LABEL_FIRST_OBJECT: u32 = 2;
+/// The point labels of a scan's ground truth: the same convention as the planner's labels.
+pub use crate::segment::labels::{LABEL_FIRST_OBJECT, LABEL_NONE, LABEL_TABLE};
 
 impl GeomRole {
     /// The point label of a geom of this role: [`LABEL_NONE`], [`LABEL_TABLE`] or
