@@ -7,6 +7,7 @@ pub mod normals;
 pub mod point_cloud;
 pub mod preprocess;
 pub mod smooth;
+pub mod spacing;
 pub mod synthetic;
 
 pub use point_cloud::{PointCloud, PointSource};

@@ -34,9 +34,23 @@ pub fn preprocess_full(
     let mut out = cloud.select(&kept);
     let filter_ms = t0.elapsed().as_secs_f64() * 1e3;
     let t1 = Instant::now();
+    smooth_cloud(&mut out, smooth, cloud.viewpoint);
+    let smooth_ms = t1.elapsed().as_secs_f64() * 1e3;
+    Preprocessed {
+        cloud: out,
+        kept,
+        filter_ms,
+        smooth_ms,
+    }
+}
+
+/// The smoothing step of [`preprocess_full`] on a filtered cloud, in place: positions smoothed and
+/// normals set as [`Preprocessed::cloud`] says (`viewpoint`: the input cloud's). Does nothing when
+/// `smooth` is off.
+pub fn smooth_cloud(out: &mut PointCloud, smooth: &SmoothSettings, viewpoint: Option<crate::math::Point3>) {
     if smooth.enabled() {
-        let (points, mut normals) = mls_smooth_with_normals(&out.points, smooth, cloud.viewpoint);
-        if cloud.viewpoint.is_none()
+        let (points, mut normals) = mls_smooth_with_normals(&out.points, smooth, viewpoint);
+        if viewpoint.is_none()
             && let Some(old) = &out.normals
         {
             for (n, o) in normals.iter_mut().zip(old) {
@@ -47,13 +61,6 @@ pub fn preprocess_full(
         }
         out.points = points;
         out.normals = Some(normals);
-    }
-    let smooth_ms = t1.elapsed().as_secs_f64() * 1e3;
-    Preprocessed {
-        cloud: out,
-        kept,
-        filter_ms,
-        smooth_ms,
     }
 }
 

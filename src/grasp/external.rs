@@ -403,6 +403,7 @@ impl ExternalPlanner {
                         overall,
                         ..Default::default()
                     },
+                    front_end: Default::default(),
                 })
             }
             Err(reason) => Err(ExternalError {

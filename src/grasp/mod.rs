@@ -12,4 +12,6 @@ pub mod points;
 pub mod pose;
 
 pub use gripper::{GripperSpec, HandPart, HandShape};
-pub use plan::{BoundingBox, Grasp, GraspPlan, InfeasibleReason, ObjectPlan, PlaneRecord, StageTimings};
+pub use plan::{
+    BoundingBox, FrontEndReport, Grasp, GraspPlan, InfeasibleReason, ObjectPlan, PlaneRecord, StageTimings,
+};

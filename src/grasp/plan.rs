@@ -131,4 +131,45 @@ pub struct GraspPlan {
     pub table: Option<PlaneRecord>,
     /// Stage timings, milliseconds.
     pub timings_ms: StageTimings,
+    /// What the front end measured, derived and removed, and its warnings (empty for plans that
+    /// did not come from graspsim's front end, e.g. an external planner's).
+    #[serde(default)]
+    pub front_end: FrontEndReport,
+}
+
+/// The front end's account of a plan (stages 1-2): the cloud's measured point spacing and the
+/// lengths derived from it (see [`crate::grasp::planner::DensitySettings`]), what was removed and
+/// why, and warnings.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct FrontEndReport {
+    /// Points of the input cloud.
+    pub points_in: usize,
+    /// Points after the geometric filter (the points segmented).
+    pub points_filtered: usize,
+    /// Median nearest-neighbour distance of the filtered cloud, metres; `None` when it could not
+    /// be measured (fewer than two points with a neighbour within 10 cm).
+    pub spacing_m: Option<f64>,
+    /// The factor the spacing-tied lengths were scaled by (1 for clouds at most as coarse as the
+    /// reference spacing).
+    pub scale: f64,
+    /// Voxel edge of the filter, metres (as set; not scaled).
+    pub voxel_size_m: f64,
+    /// Smoothing radius used, metres.
+    pub smooth_radius_m: f64,
+    /// Delaunay edge cut used, metres.
+    pub max_edge_m: f64,
+    /// Top-view radius of the support rule used, metres.
+    pub support_radius_m: f64,
+    /// Cell of the table's occupied region used, metres.
+    pub table_cell_m: f64,
+    /// Smallest object used, points.
+    pub min_object_points: usize,
+    /// Table candidates found (planes that passed the size tests).
+    pub table_candidates: usize,
+    /// Points of the filtered cloud that are in no object, by reason.
+    pub removed: crate::segment::RemovedCounts,
+    /// `code: sentence` strings saying why the plan may not be what was wanted (codes:
+    /// `no_points`, `no_spacing`, `too_sparse`, `too_dense`, `no_support_plane`,
+    /// `nothing_on_table`); empty when all went as expected.
+    pub warnings: Vec<String>,
 }

@@ -9,11 +9,15 @@
 
 use crate::cloud::PointCloud;
 use crate::cloud::filter::FilterSettings;
-use crate::cloud::preprocess::preprocess;
+use crate::cloud::filter::filter;
+use crate::cloud::preprocess::smooth_cloud;
+use crate::cloud::spacing::median_spacing;
 use crate::cloud::smooth::SmoothSettings;
 use crate::grasp::collision::{HandModel, ObstacleSet, approach_openings, hand_collides};
 use crate::grasp::gripper::GripperSpec;
-use crate::grasp::plan::{Grasp, GraspPlan, InfeasibleReason, ObjectPlan, PlaneRecord, StageTimings};
+use crate::grasp::plan::{
+    FrontEndReport, Grasp, GraspPlan, InfeasibleReason, ObjectPlan, PlaneRecord, StageTimings,
+};
 use crate::grasp::points::{GraspPoints, ObjectSlabs, PointsSettings, table_aligned_bbox};
 use crate::grasp::pose::{AxisFrame, PlannerHands, PoseSettings, SweepResult, sweep, widest_free_opening};
 use crate::math::{Iso3, Matrix3, Point3, Vector2, Vector3, any_orthogonal};
@@ -73,6 +77,126 @@ pub struct PlannerSettings {
     pub points: PointsSettings,
     /// Stage 4: rotation sweep (its `collision` part is used by stage 3's check too).
     pub pose: PoseSettings,
+    /// Stages 1-2: how the neighbourhood lengths follow the cloud's point spacing.
+    pub density: DensitySettings,
+}
+
+/// How the front end follows the cloud's point spacing.
+///
+/// The defaults of [`SmoothSettings`] and [`SegmentSettings`] suit clouds voxelised at 4 mm (the
+/// filter's default voxel), whose points lie 4-7 mm apart. After the filter the front end measures
+/// the median nearest-neighbour distance `s` ([`median_spacing`], on a deterministic sample); when
+/// `s` exceeds `reference_spacing_m` (a cloud coarser than the voxel, which the voxel filter
+/// cannot thin to the reference), the lengths tied to the sample spacing grow by
+/// `k = min(s, max_spacing_m) / reference_spacing_m`: the smoothing radius, the Delaunay edge cut
+/// (`segment.max_edge_m`), the support rule's top-view radius (`segment.support_radius_m`) and
+/// the table's occupied-region cell (`segment.table_cell_m`); the smallest object
+/// (`segment.min_object_points`, a count over an area) shrinks by `k²` (at least 8 points).
+/// Clouds at most as coarse as the reference (every cloud the voxel filter thins, the paper's
+/// simulated clouds among them) keep the settings exactly as given. Noise-tied lengths (table
+/// margins, RANSAC threshold, support height) do not change. Spacings outside
+/// `[min_spacing_m, max_spacing_m]` (1 mm to 1 cm) are outside what the planner is meant for and
+/// give a warning in the plan (`too_dense`, `too_sparse`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct DensitySettings {
+    /// Scale the lengths with the measured spacing. Default true.
+    pub adapt: bool,
+    /// The spacing the other settings' defaults are meant for, metres. Default 0.004 (the voxel).
+    pub reference_spacing_m: f64,
+    /// Below this spacing the plan warns `too_dense`, metres. Default 0.001.
+    pub min_spacing_m: f64,
+    /// Above this spacing the plan warns `too_sparse` and lengths are scaled as for this spacing,
+    /// metres. Default 0.01.
+    pub max_spacing_m: f64,
+    /// Points sampled for the spacing (0: all). Default 2000.
+    pub samples: usize,
+}
+
+impl Default for DensitySettings {
+    fn default() -> Self {
+        DensitySettings {
+            adapt: true,
+            reference_spacing_m: 0.004,
+            min_spacing_m: 0.001,
+            max_spacing_m: 0.01,
+            samples: 2000,
+        }
+    }
+}
+
+impl DensitySettings {
+    /// Checks the lengths; names the bad field.
+    fn validate(&self) -> Result<(), (&'static str, String)> {
+        for (field, v) in [
+            ("reference_spacing_m", self.reference_spacing_m),
+            ("min_spacing_m", self.min_spacing_m),
+            ("max_spacing_m", self.max_spacing_m),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err((field, format!("a positive length in metres, found {v}")));
+            }
+        }
+        if self.min_spacing_m > self.max_spacing_m {
+            return Err((
+                "max_spacing_m",
+                format!(
+                    "at least min_spacing_m ({}), found {}",
+                    self.min_spacing_m, self.max_spacing_m
+                ),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// The settings `settings` gives for a cloud of measured `spacing` (see [`DensitySettings`]):
+/// the smoothing and segmentation settings to use, the scale and the warnings.
+pub fn density_scaled(
+    settings: &PlannerSettings,
+    spacing: Option<f64>,
+) -> (SmoothSettings, SegmentSettings, f64, Vec<String>) {
+    let d = &settings.density;
+    let (mut smooth, mut seg) = (settings.smooth, settings.segment);
+    let mut warnings = Vec::new();
+    let mm = |v: f64| v * 1e3;
+    match spacing {
+        None => warnings.push(
+            "no_spacing: the point spacing could not be measured (fewer than two points with a \
+             neighbour within 10 cm); the settings are used as given"
+                .to_string(),
+        ),
+        Some(s) if s > d.max_spacing_m => warnings.push(format!(
+            "too_sparse: the median point spacing is {:.1} mm, beyond the {:.0} mm the planner is \
+             meant for; lengths were scaled as for {:.0} mm and objects may break up or be missed",
+            mm(s),
+            mm(d.max_spacing_m),
+            mm(d.max_spacing_m)
+        )),
+        Some(s) if s < d.min_spacing_m => warnings.push(format!(
+            "too_dense: the median point spacing after the filter is {:.2} mm, below the {:.0} mm \
+             the planner is meant for (is the voxel filter off?); the settings are used as given",
+            mm(s),
+            mm(d.min_spacing_m)
+        )),
+        _ => {}
+    }
+    let k = match spacing {
+        Some(s) if d.adapt => (s.min(d.max_spacing_m) / d.reference_spacing_m).max(1.0),
+        _ => 1.0,
+    };
+    if k > 1.0 {
+        if smooth.enabled() {
+            smooth.radius_m *= k;
+        }
+        seg.max_edge_m *= k;
+        seg.support_radius_m *= k;
+        seg.table_cell_m *= k;
+        seg.min_object_points = ((seg.min_object_points as f64 / (k * k)).ceil() as usize)
+            .max(8)
+            .min(seg.min_object_points);
+    }
+    (smooth, seg, k, warnings)
 }
 
 impl PlannerSettings {
@@ -86,6 +210,7 @@ impl PlannerSettings {
             expected,
         };
         self.points.validate().map_err(|e| wrap("points", e))?;
+        self.density.validate().map_err(|e| wrap("density", e))?;
         self.pose.validate().map_err(|e| {
             let prefix = if self.pose.collision.validate().is_err() {
                 "pose.collision"
@@ -103,6 +228,7 @@ struct FrontEnd {
     segmentation: Option<Segmentation>,
     objects: Vec<Vec<Point3>>,
     timings: StageTimings,
+    report: FrontEndReport,
 }
 
 impl FrontEnd {
@@ -128,23 +254,53 @@ fn front_end(
     gripper: &GripperSpec,
 ) -> Result<FrontEnd, PlanError> {
     check_inputs(settings, gripper)?;
-    let (pre, filter_ms, smooth_ms) = preprocess(cloud, &settings.filter, &settings.smooth);
+    let t0 = Instant::now();
+    let kept = filter(cloud, &settings.filter);
+    let mut pre = cloud.select(&kept);
+    let spacing = median_spacing(&pre.points, settings.density.samples);
+    let filter_ms = ms_since(t0);
+    let (smooth, seg_settings, scale, mut warnings) = density_scaled(settings, spacing);
+    let t1 = Instant::now();
+    smooth_cloud(&mut pre, &smooth, cloud.viewpoint);
     let mut timings = StageTimings {
         filter: filter_ms,
-        smooth: smooth_ms,
+        smooth: ms_since(t1),
+        ..Default::default()
+    };
+    let mut report = FrontEndReport {
+        points_in: cloud.points.len(),
+        points_filtered: pre.points.len(),
+        spacing_m: spacing,
+        scale,
+        voxel_size_m: settings.filter.voxel_size_m,
+        smooth_radius_m: smooth.radius_m,
+        max_edge_m: seg_settings.max_edge_m,
+        support_radius_m: seg_settings.support_radius_m,
+        table_cell_m: seg_settings.table_cell_m,
+        min_object_points: seg_settings.min_object_points,
         ..Default::default()
     };
     if !pre.points.iter().any(|p| p.coords.iter().all(|v| v.is_finite())) {
+        report.removed.non_finite = pre.points.len();
+        report.warnings = vec![format!(
+            "no_points: none of the cloud's {} points is finite and survived the filter",
+            cloud.points.len()
+        )];
         return Ok(FrontEnd {
             cloud: pre,
             segmentation: None,
             objects: Vec::new(),
             timings,
+            report,
         });
     }
-    let seg = segment(&pre, &settings.segment)?;
+    let seg = segment(&pre, &seg_settings)?;
     timings.mesh = seg.mesh_ms;
     timings.segmentation = seg.segmentation_ms;
+    report.table_candidates = seg.table_candidates;
+    report.removed = seg.removed;
+    warnings.extend(seg.warnings.iter().cloned());
+    report.warnings = warnings;
     let objects = seg
         .objects
         .iter()
@@ -160,6 +316,7 @@ fn front_end(
         segmentation: Some(seg),
         objects,
         timings,
+        report,
     })
 }
 
@@ -399,6 +556,7 @@ impl GraspPlanner for PaperPlanner {
                 objects,
                 table: table.as_ref().map(record),
                 timings_ms: timings,
+                front_end: fe.report,
             })
         })
     }
@@ -540,6 +698,7 @@ impl GraspPlanner for CentroidAxisPlanner {
                 objects,
                 table: table.as_ref().map(record),
                 timings_ms: timings,
+                front_end: fe.report,
             })
         })
     }
@@ -572,7 +731,14 @@ pub fn planner_by_name(name: &str, settings: PlannerSettings) -> Option<Box<dyn 
 /// in degrees, lengths in metres. Keys: `objects[{id, n_points, centre, bbox, top_plane, hull,
 /// grasp{p1, p2, axis, tcp, roll_deg, width_m, approach_opening_m, approach, free_range_deg, centre_shift_m, feasible,
 /// reason}}]`, `table{normal, offset}` (or null), `timings_ms{filter, smooth, mesh, segmentation,
-/// grasp_points, grasp_angle, overall}`.
+/// grasp_points, grasp_angle, overall}`; from the front end ([`FrontEndReport`]):
+/// `density{spacing_m (or null), scale, voxel_size_m, smooth_radius_m, max_edge_m,
+/// support_radius_m, table_cell_m, min_object_points}`, `points{input, filtered}`,
+/// `table_candidates`, `removed{filter, non_finite, below_table, table, other_planes, unsupported,
+/// outside_footprint, small_components}` (point counts: `filter` of the input, the others of the
+/// filtered cloud) and `warnings` (an array of `"code: sentence"` strings, empty when all went as
+/// expected; codes `no_points`, `no_spacing`, `too_sparse`, `too_dense`, `no_support_plane`,
+/// `nothing_on_table`).
 pub fn plan_to_json(plan: &GraspPlan) -> serde_json::Value {
     use serde_json::json;
     let pose = |iso: &Iso3| {
@@ -619,7 +785,10 @@ pub fn plan_to_json(plan: &GraspPlan) -> serde_json::Value {
         })
         .collect();
     let t = &plan.timings_ms;
+    let f = &plan.front_end;
+    let r = &f.removed;
     json!({
+        "warnings": f.warnings,
         "objects": objects,
         "table": plan.table.as_ref().map(plane),
         "timings_ms": {
@@ -630,6 +799,28 @@ pub fn plan_to_json(plan: &GraspPlan) -> serde_json::Value {
             "grasp_points": t.grasp_points,
             "grasp_angle": t.grasp_angle,
             "overall": t.overall,
+        },
+        "density": {
+            "spacing_m": f.spacing_m,
+            "scale": f.scale,
+            "voxel_size_m": f.voxel_size_m,
+            "smooth_radius_m": f.smooth_radius_m,
+            "max_edge_m": f.max_edge_m,
+            "support_radius_m": f.support_radius_m,
+            "table_cell_m": f.table_cell_m,
+            "min_object_points": f.min_object_points,
+        },
+        "points": { "input": f.points_in, "filtered": f.points_filtered },
+        "table_candidates": f.table_candidates,
+        "removed": {
+            "filter": f.points_in.saturating_sub(f.points_filtered),
+            "non_finite": r.non_finite,
+            "below_table": r.below_table,
+            "table": r.table,
+            "other_planes": r.other_planes,
+            "unsupported": r.unsupported,
+            "outside_footprint": r.outside_footprint,
+            "small_components": r.small_components,
         },
     })
 }
@@ -684,6 +875,7 @@ mod tests {
             objects: vec![],
             table: None,
             timings_ms: StageTimings::default(),
+            front_end: FrontEndReport::default(),
         };
         let v = plan_to_json(&plan);
         for k in [
@@ -699,5 +891,42 @@ mod tests {
         }
         assert!(v["objects"].as_array().unwrap().is_empty());
         assert!(v["table"].is_null());
+        assert!(v["warnings"].as_array().unwrap().is_empty());
+        for k in ["below_table", "table", "other_planes", "outside_footprint", "filter"] {
+            assert!(v["removed"][k].is_number(), "{k}");
+        }
+        assert!(v["density"]["spacing_m"].is_null() && v["density"]["max_edge_m"].is_number());
+    }
+
+    #[test]
+    fn density_scaling_is_a_no_op_up_to_the_reference_and_warns_outside_the_range() {
+        let s = PlannerSettings::default();
+        for spacing in [0.0015, 0.003, 0.004] {
+            let (smooth, seg, k, w) = density_scaled(&s, Some(spacing));
+            assert_eq!((smooth, seg, k), (s.smooth, s.segment, 1.0));
+            assert!(w.is_empty(), "{w:?}");
+        }
+        let (smooth, seg, k, w) = density_scaled(&s, Some(0.008));
+        assert!((k - 2.0).abs() < 1e-12 && w.is_empty());
+        assert!((seg.max_edge_m - 0.02).abs() < 1e-12);
+        assert!((smooth.radius_m - 0.016).abs() < 1e-12);
+        assert!((seg.support_radius_m - 0.01).abs() < 1e-12);
+        assert_eq!(seg.min_object_points, 10);
+        let (_, seg, k, w) = density_scaled(&s, Some(0.03));
+        assert!((k - 2.5).abs() < 1e-12 && (seg.max_edge_m - 0.025).abs() < 1e-12);
+        assert!(w[0].starts_with("too_sparse:"), "{w:?}");
+        assert!(density_scaled(&s, Some(0.0005)).3[0].starts_with("too_dense:"));
+        assert!(density_scaled(&s, None).3[0].starts_with("no_spacing:"));
+        let off = PlannerSettings {
+            density: DensitySettings {
+                adapt: false,
+                ..Default::default()
+            },
+            ..Default::default()
+        };
+        assert_eq!(density_scaled(&off, Some(0.008)).2, 1.0);
+        let mut bad = PlannerSettings::default();
+        bad.density.max_spacing_m = 0.0005;
+        assert!(bad.validate().unwrap_err().to_string().contains("density.max_spacing_m"));
     }
 }

@@ -355,6 +355,7 @@ mod tests {
             objects: vec![],
             table: None,
             timings_ms: Default::default(),
+            front_end: Default::default(),
         };
         draw_plan_figure(&PointCloud::default(), &plan, &GripperSpec::default_hand(), &path).unwrap();
         assert!(std::fs::metadata(&path).unwrap().len() > 1000);

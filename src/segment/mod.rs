@@ -122,22 +122,28 @@ pub struct SegmentSettings {
     /// the table) is a few centimetres to 15 cm, and a strip of a cylinder is narrower still.
     /// Default 0.15.
     pub table_min_extent_m: f64,
-    /// The side test of a table candidate counts only points farther than this from it, metres:
+    /// The support test of a table candidate counts only points farther than this from it, metres:
     /// far enough that the noise tails of the table itself (stereo: a few millimetres, up to a
     /// centimetre at the far end) do not count, near enough that the faces of a box whose top or
     /// front face is the candidate do. Default 0.015.
     pub table_side_margin_m: f64,
-    /// Of the points farther than `table_side_margin_m` from a table candidate, at least this
-    /// fraction must lie on its upper side (the viewpoint's, else the up hint's, else the
-    /// majority). Default 0.95.
-    pub table_side_fraction: f64,
-    /// A candidate is also accepted when the points on its lower side (beyond the side margin) are
-    /// at most this fraction of its inliers: a few mismatches below a large table (which hides
-    /// what is under it) are sensor errors, even with few objects on it. Default 0.01.
+    /// A candidate is rejected when more of the points inside its footprint lie below it (beyond
+    /// the side margin) than above it and they are more than this fraction of its inliers: a few
+    /// mismatches below a large table (which hides what is under it) are sensor errors, while a
+    /// box top with the box's front face below it is no table. Default 0.01.
     pub table_stray_fraction: f64,
-    /// Planes tried as the table before giving up (each rejected plane's inliers are set aside
-    /// before the next search). Default 3.
+    /// Planes tried as the table (each plane's inliers are set aside before the next search; the
+    /// search stops at the first plane smaller than `table_min_fraction`, or at 32 candidates).
+    /// Default 4: the table, the floor, a wall or two.
     pub table_attempts: usize,
+    /// Cell of the table's occupied region, metres: the candidate's inliers are binned into cells
+    /// of this side in its plane, and its footprint is the convex hull of the inliers of the
+    /// largest 8-connected set of occupied cells, so that points far away that happen to lie on
+    /// the same plane (the floor seen at the far end of a room, a patch of noise, another table)
+    /// do not widen it. It must exceed the gaps in a seen table (the spacing of its samples and
+    /// the shadows of thin objects) and stay below the gaps between a table and what lies beyond
+    /// it. Default 0.02.
+    pub table_cell_m: f64,
 }
 
 impl Default for SegmentSettings {
@@ -157,9 +163,9 @@ impl Default for SegmentSettings {
             table_min_fraction: 0.15,
             table_min_extent_m: 0.15,
             table_side_margin_m: 0.015,
-            table_side_fraction: 0.95,
             table_stray_fraction: 0.01,
-            table_attempts: 3,
+            table_attempts: 4,
+            table_cell_m: 0.02,
         }
     }
 }
@@ -182,6 +188,39 @@ pub struct Segmentation {
     pub mesh_ms: f64,
     /// Time of everything else (table, components), milliseconds.
     pub segmentation_ms: f64,
+    /// What was removed and why (points of the segmented cloud).
+    pub removed: RemovedCounts,
+    /// Why the result may not be what was wanted: `code: sentence` strings (codes
+    /// `no_support_plane`, `nothing_on_table`); empty when all went as expected.
+    pub warnings: Vec<String>,
+    /// Planes of [`TableModel::Detect`]'s search that passed the size tests (0 for the other
+    /// table models).
+    pub table_candidates: usize,
+    /// The detected table's footprint: the convex hull of its occupied region in
+    /// `TopView::new(table)` coordinates, metres; `None` for the other table models.
+    pub footprint: Option<Vec<[f64; 2]>>,
+}
+
+/// Points of the segmented cloud that are not part of an object, by reason; every point is
+/// counted once, in this order of precedence, and the counts and the objects' points add up to
+/// the cloud's size.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct RemovedCounts {
+    /// Non-finite points.
+    pub non_finite: usize,
+    /// More than `table_margin_m` below the table: the floor, what is under the table, strays.
+    pub below_table: usize,
+    /// Within `table_margin_m` of the table plane (the table itself, anywhere on its plane).
+    pub table: usize,
+    /// Above the table, inliers of another large plane steeper than `table_max_tilt_rad` to it
+    /// (a wall).
+    pub other_planes: usize,
+    /// Low points with no higher point near them in the top view (the support rule).
+    pub unsupported: usize,
+    /// In components wholly beyond the table's footprint (walls, people, far-range clutter).
+    pub outside_footprint: usize,
+    /// In no triangle of the mesh, or in components smaller than `min_object_points`.
+    pub small_components: usize,
 }
 
 /// Why [`segment`] could not run.
@@ -225,8 +264,14 @@ pub fn segment(cloud: &PointCloud, settings: &SegmentSettings) -> Result<Segment
         .filter(|&i| is_finite_point(&points[i]))
         .collect();
 
-    let (table, table_inliers) = match settings.table {
-        TableModel::None => (None, Vec::new()),
+    let mut removed = RemovedCounts {
+        non_finite: points.len() - finite.len(),
+        ..Default::default()
+    };
+    let mut warnings = Vec::new();
+    let mut table_candidates = 0;
+    let (table, footprint, structure) = match settings.table {
+        TableModel::None => (None, None, Vec::new()),
         TableModel::Known(p) => {
             let p = Plane::new(p.normal, p.offset).ok_or_else(|| {
                 invalid(
@@ -239,15 +284,31 @@ pub fn segment(cloud: &PointCloud, settings: &SegmentSettings) -> Result<Segment
                 (None, Some(u)) if p.normal.dot(&u) < 0.0 => p.flipped(),
                 _ => p,
             };
-            (Some(p), Vec::new())
+            (Some(p), None, Vec::new())
         }
-        TableModel::Detect => match detect_table(points, &finite, settings, viewpoint, up_hint) {
-            Some((p, inliers)) => (Some(p), inliers),
-            None => (None, Vec::new()),
-        },
+        TableModel::Detect => {
+            let search = detect_table(points, &finite, settings, viewpoint, up_hint);
+            table_candidates = search.candidates;
+            match search.table {
+                Some((p, hull)) => (Some(p), Some(hull), search.structure),
+                None => {
+                    if !finite.is_empty() {
+                        warnings.push(format!(
+                            "no_support_plane: no plane holding {:.0} % of the points, {:.2} m across in \
+                             every direction and with (almost) nothing below it inside its footprint \
+                             was found ({} candidate planes); every point was taken as an object point",
+                            100.0 * settings.table_min_fraction,
+                            settings.table_min_extent_m,
+                            search.candidates
+                        ));
+                    }
+                    (None, None, Vec::new())
+                }
+            }
+        }
     };
     let candidates: Vec<usize> = match &table {
-        Some(t) => objects_on_table(points, &finite, t, settings),
+        Some(t) => objects_on_table(points, &finite, t, &structure, settings, &mut removed),
         None => finite.clone(),
     };
     let up = table.map(|t| t.normal).or(up_hint).unwrap_or_else(|| {
@@ -262,16 +323,7 @@ pub fn segment(cloud: &PointCloud, settings: &SegmentSettings) -> Result<Segment
     let mesh_start = Instant::now();
     let cand_points: Vec<Point3> = crate::cloud::point_cloud::gather(points, &candidates);
     let projection = view_projection(&cand_points, viewpoint, Some(up));
-    // The table's region in the top view (for the last step) does not depend on the mesh: it is
-    // computed beside it, on a thread the mesh leaves idle.
-    let (local, region) = rayon::join(
-        || short_triangles(&cand_points, &projection, settings.max_edge_m),
-        || {
-            table
-                .as_ref()
-                .and_then(|t| table_region(points, &TopView::new(*t), &table_inliers, settings))
-        },
-    );
+    let local = short_triangles(&cand_points, &projection, settings.max_edge_m);
     let mesh_ms = ms_since(mesh_start);
 
     let comp_start = Instant::now();
@@ -291,8 +343,10 @@ pub fn segment(cloud: &PointCloud, settings: &SegmentSettings) -> Result<Segment
             settings.stacked_overlap_fraction,
             settings.support_radius_m,
         );
-        if let Some((hull, margin)) = region {
-            components.retain(|c| c.iter().any(|&j| in_convex(&hull, xy[j], margin)));
+        if let (Some(hull), Some(margin)) = (&footprint, settings.table_region_margin_m) {
+            let before: usize = components.iter().map(Vec::len).sum();
+            components.retain(|c| c.iter().any(|&j| in_convex(hull, xy[j], margin)));
+            removed.outside_footprint = before - components.iter().map(Vec::len).sum::<usize>();
         }
     }
     let objects: Vec<Vec<usize>> = components
@@ -300,6 +354,21 @@ pub fn segment(cloud: &PointCloud, settings: &SegmentSettings) -> Result<Segment
         .filter(|c| c.len() >= settings.min_object_points.max(1))
         .map(|c| c.into_iter().map(|j| candidates[j]).collect())
         .collect();
+    let n_objects: usize = objects.iter().map(Vec::len).sum();
+    // Candidates in no triangle and those of components below the size limit.
+    removed.small_components = cand_points.len() - n_objects - removed.outside_footprint;
+    if table.is_some() && objects.is_empty() && !finite.is_empty() {
+        warnings.push(format!(
+            "nothing_on_table: a table was found but no object of at least {} points stands on it \
+             inside its footprint ({} points above it were removed: {} outside the footprint, {} \
+             too low to be supported, {} in small fragments)",
+            settings.min_object_points.max(1),
+            candidates.len() + removed.unsupported + removed.other_planes,
+            removed.outside_footprint,
+            removed.unsupported,
+            removed.small_components
+        ));
+    }
     let triangles = local
         .iter()
         .map(|t| [candidates[t[0]], candidates[t[1]], candidates[t[2]]])
@@ -312,6 +381,10 @@ pub fn segment(cloud: &PointCloud, settings: &SegmentSettings) -> Result<Segment
         triangles,
         mesh_ms,
         segmentation_ms,
+        removed,
+        warnings,
+        table_candidates,
+        footprint,
     })
 }
 
@@ -340,13 +413,16 @@ fn validate(settings: &SegmentSettings) -> Result<(), SegmentError> {
 }
 
 /// The candidate object points on `table` (indices into `points`, ascending): the finite points
-/// more than `table_margin_m` above it that are supported by higher points (see
-/// [`footprint::supported_by_higher`]).
+/// more than `table_margin_m` above it that are no inlier of a wall (`structure`, ascending) and
+/// are supported by higher points (see [`footprint::supported_by_higher`]). The others are
+/// counted into `removed`.
 fn objects_on_table(
     points: &[Point3],
     finite: &[usize],
     table: &Plane,
+    structure: &[usize],
     settings: &SegmentSettings,
+    removed: &mut RemovedCounts,
 ) -> Vec<usize> {
     let view = TopView::new(*table);
     // Point by point, so in parallel (rayon keeps the order).
@@ -356,35 +432,37 @@ fn objects_on_table(
         .copied()
         .filter(|&i| view.height(&points[i]) > settings.table_margin_m)
         .collect();
+    removed.below_table = finite
+        .par_iter()
+        .with_min_len(8192)
+        .filter(|&&i| view.height(&points[i]) < -settings.table_margin_m)
+        .count();
+    removed.table = finite.len() - above.len() - removed.below_table;
+    let above: Vec<usize> = if structure.is_empty() {
+        above
+    } else {
+        let kept: Vec<usize> = above
+            .par_iter()
+            .with_min_len(8192)
+            .copied()
+            .filter(|i| structure.binary_search(i).is_err())
+            .collect();
+        removed.other_planes = above.len() - kept.len();
+        kept
+    };
     let (xy, height): (Vec<[f64; 2]>, Vec<f64>) = above
         .par_iter()
         .with_min_len(8192)
         .map(|&i| (view.xy(&points[i]), view.height(&points[i])))
         .unzip();
     let keep = supported_by_higher(&xy, &height, settings.support_height_m, settings.support_radius_m);
-    above
+    let out: Vec<usize> = above
         .into_iter()
         .zip(keep)
         .filter_map(|(i, k)| k.then_some(i))
-        .collect()
-}
-
-/// The top-view region of a detected table: the convex hull of its inliers, approximated with rows
-/// of 5 mm (at most 5 mm smaller than the exact hull, for a pass over the inliers instead of a
-/// sort), and the margin of `table_region_margin_m`; `None` when that is unset or there are fewer
-/// than three inliers.
-fn table_region(
-    points: &[Point3],
-    view: &TopView,
-    inliers: &[usize],
-    settings: &SegmentSettings,
-) -> Option<(Vec<[f64; 2]>, f64)> {
-    let margin = settings.table_region_margin_m?;
-    if inliers.len() < 3 {
-        return None;
-    }
-    let xy: Vec<[f64; 2]> = inliers.iter().map(|&i| view.xy(&points[i])).collect();
-    Some((convex_hull_of_rows(&xy, 0.005), margin))
+        .collect();
+    removed.unsupported = xy.len() - out.len();
+    out
 }
 
 /// Merges every component with fewer than `small_limit` points into each other component that
@@ -477,15 +555,58 @@ fn centroid_of(points: &[Point3], indices: &[usize]) -> Option<Point3> {
     Some(first + sum / indices.len() as f64)
 }
 
-/// The table plane, oriented up, and its inliers (indices into `points`, ascending), or `None`
-/// (see the module docs).
+/// What [`detect_table`] found.
+struct TableSearch {
+    /// The table (oriented up) and its footprint hull in `TopView::new(table)`.
+    table: Option<(Plane, Vec<[f64; 2]>)>,
+    /// Inliers of the other accepted candidates steeper than `table_max_tilt_rad` to the table
+    /// (walls), ascending.
+    structure: Vec<usize>,
+    /// Planes that passed the size tests.
+    candidates: usize,
+}
+
+/// A plane that passed the size tests of [`detect_table`].
+struct Candidate {
+    /// As RANSAC gave it (normal sign arbitrary).
+    plane: Plane,
+    view: TopView,
+    inliers: Vec<usize>,
+    /// The inliers of the largest connected occupied region.
+    region: Vec<usize>,
+    /// Convex hull of `region` in `view`.
+    hull: Vec<[f64; 2]>,
+    /// Bounding box of `hull` grown by the margin: `[x0, x1, y0, y1]`.
+    bounds: [f64; 4],
+}
+
+impl Candidate {
+    /// The height of `p` above the (unoriented) plane when `p` lies inside the footprint
+    /// (within `margin`), else `None`.
+    #[inline]
+    fn height_inside(&self, p: &Point3, margin: f64) -> Option<f64> {
+        let [x, y] = self.view.xy(p);
+        let b = &self.bounds;
+        (x >= b[0] && x <= b[1] && y >= b[2] && y <= b[3] && in_convex(&self.hull, [x, y], margin))
+            .then(|| self.view.height(p))
+    }
+}
+
+/// The supporting table, found by the support rule of the module docs: RANSAC planes (up to
+/// `table_attempts`) that hold `table_min_fraction` of the points and spread `table_min_extent_m`
+/// in every direction are candidates; each is oriented (toward the viewpoint, else the up hint,
+/// else toward the side with more points inside its footprint) and rejected when more points lie
+/// below it than above it inside its footprint (beyond the strays); every other point inside an
+/// accepted candidate's footprint and above it is evidence for the nearest such candidate beneath
+/// it; the table is the accepted candidate with the most evidence (ties: the one found first, the
+/// larger).
 fn detect_table(
     points: &[Point3],
     finite: &[usize],
     settings: &SegmentSettings,
     viewpoint: Option<Point3>,
     up_hint: Option<Vector3>,
-) -> Option<(Plane, Vec<usize>)> {
+) -> TableSearch {
     let mut ransac = settings.ransac;
     if ransac.normal_constraint.is_none()
         && let Some(u) = up_hint
@@ -500,42 +621,241 @@ fn detect_table(
     } else {
         settings.table_margin_m
     };
+    let region_margin = settings.table_region_margin_m.unwrap_or(0.0);
     let mut pool = finite.to_vec();
+    let mut cands: Vec<Candidate> = Vec::new();
     for attempt in 0..settings.table_attempts {
+        if pool.len() < min_size || cands.len() == 32 {
+            break;
+        }
         ransac.seed = settings.ransac.seed.wrapping_add(attempt as u64);
-        let fit = fit_plane_ransac_subset(points, &pool, &ransac)?;
-        if fit.inliers.len() < min_size {
-            return None;
-        }
-        let plane = fit.plane;
-        if in_plane_extent(points, &fit.inliers, &plane) < settings.table_min_extent_m {
-            let inliers = fit.inliers;
-            pool.retain(|i| inliers.binary_search(i).is_err());
-            continue;
-        }
-        // Counts: exact in any order, so in parallel.
-        let (above, below) = finite
-            .par_iter()
-            .with_min_len(8192)
-            .map(|&i| {
-                let d = plane.signed_distance(&points[i]);
-                ((d > margin) as usize, (d < -margin) as usize)
-            })
-            .reduce(|| (0, 0), |a, b| (a.0 + b.0, a.1 + b.1));
-        // The side that must hold (almost) all off-plane points: the viewpoint's, else the up
-        // hint's, else the majority side.
-        let up_side = match (viewpoint, up_hint) {
-            (Some(v), _) => plane.signed_distance(&v) >= 0.0,
-            (None, Some(u)) => plane.normal.dot(&u) >= 0.0,
-            (None, None) => above >= below,
+        let Some(fit) = fit_plane_ransac_subset(points, &pool, &ransac) else {
+            break;
         };
-        if side_test_passes(up_side, above, below, fit.inliers.len(), settings) {
-            return Some((if up_side { plane } else { plane.flipped() }, fit.inliers));
+        if fit.inliers.len() < min_size {
+            break;
         }
         let inliers = fit.inliers;
         pool.retain(|i| inliers.binary_search(i).is_err());
+        if in_plane_extent(points, &inliers, &fit.plane) < settings.table_min_extent_m {
+            continue;
+        }
+        let view = TopView::new(fit.plane);
+        let region = occupied_region(points, &view, &inliers, settings.table_cell_m);
+        let hull = region_hull(points, &view, &region);
+        let bounds = hull.iter().fold(
+            [f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY],
+            |b, p| {
+                [
+                    b[0].min(p[0] - region_margin),
+                    b[1].max(p[0] + region_margin),
+                    b[2].min(p[1] - region_margin),
+                    b[3].max(p[1] + region_margin),
+                ]
+            },
+        );
+        cands.push(Candidate {
+            plane: fit.plane,
+            view,
+            inliers,
+            region,
+            hull,
+            bounds,
+        });
     }
-    None
+    let n = cands.len();
+    if n == 0 {
+        return TableSearch {
+            table: None,
+            structure: Vec::new(),
+            candidates: 0,
+        };
+    }
+    // Which candidates each point is an inlier of (bit k: candidate k; at most 32 candidates).
+    let mut inlier_of = vec![0u32; points.len()];
+    for (k, c) in cands.iter().enumerate() {
+        for &i in &c.inliers {
+            inlier_of[i] |= 1 << k;
+        }
+    }
+    // Pass 1: per candidate, the points strictly inside its footprint (no margin: the floor seen
+    // beyond a table's edge lies outside it) on either side beyond the side margin, its own inliers
+    // left out. Counts are exact in any order, so in parallel.
+    let sides: Vec<[usize; 2]> = finite
+        .par_iter()
+        .with_min_len(4096)
+        .fold(
+            || vec![[0usize; 2]; n],
+            |mut acc, &i| {
+                for (k, c) in cands.iter().enumerate() {
+                    if inlier_of[i] & (1 << k) != 0 {
+                        continue;
+                    }
+                    if let Some(h) = c.height_inside(&points[i], 0.0) {
+                        acc[k][0] += (h > margin) as usize;
+                        acc[k][1] += (h < -margin) as usize;
+                    }
+                }
+                acc
+            },
+        )
+        .reduce(
+            || vec![[0usize; 2]; n],
+            |mut a, b| {
+                for (x, y) in a.iter_mut().zip(b) {
+                    x[0] += y[0];
+                    x[1] += y[1];
+                }
+                a
+            },
+        );
+    // The points that are evidence: those of no candidate.
+    let others: Vec<usize> = finite.iter().copied().filter(|&i| inlier_of[i] == 0).collect();
+    // Orientation (+1: the normal as fitted is up) and acceptance.
+    let sign: Vec<f64> = cands
+        .iter()
+        .zip(&sides)
+        .map(|(c, s)| {
+            let up = match (viewpoint, up_hint) {
+                (Some(v), _) => c.plane.signed_distance(&v) >= 0.0,
+                (None, Some(u)) => c.plane.normal.dot(&u) >= 0.0,
+                (None, None) => s[0] >= s[1],
+            };
+            if up { 1.0 } else { -1.0 }
+        })
+        .collect();
+    let accepted: Vec<bool> = (0..n)
+        .map(|k| {
+            let (above, below) = if sign[k] > 0.0 {
+                (sides[k][0], sides[k][1])
+            } else {
+                (sides[k][1], sides[k][0])
+            };
+            below <= above || below as f64 <= settings.table_stray_fraction * cands[k].inliers.len() as f64
+        })
+        .collect();
+    // Pass 2: each point above an accepted candidate inside its footprint is evidence for the
+    // nearest such candidate beneath it.
+    let evidence: Vec<usize> = others
+        .par_iter()
+        .with_min_len(4096)
+        .fold(
+            || vec![0usize; n],
+            |mut acc, &i| {
+                let mut best: Option<(usize, f64)> = None;
+                for (k, c) in cands.iter().enumerate().filter(|(k, _)| accepted[*k]) {
+                    if let Some(h) = c.height_inside(&points[i], region_margin).map(|h| h * sign[k])
+                        && h > margin
+                        && best.is_none_or(|(_, b)| h < b)
+                    {
+                        best = Some((k, h));
+                    }
+                }
+                if let Some((k, _)) = best {
+                    acc[k] += 1;
+                }
+                acc
+            },
+        )
+        .reduce(
+            || vec![0usize; n],
+            |mut a, b| {
+                for (x, y) in a.iter_mut().zip(b) {
+                    *x += y;
+                }
+                a
+            },
+        );
+    // The most evidence; ties to the candidate found first.
+    let Some(best) = (0..n)
+        .filter(|&k| accepted[k])
+        .fold(None, |b: Option<usize>, k| match b {
+            Some(j) if evidence[j] >= evidence[k] => Some(j),
+            _ => Some(k),
+        })
+    else {
+        return TableSearch {
+            table: None,
+            structure: Vec::new(),
+            candidates: n,
+        };
+    };
+    let table = if sign[best] > 0.0 {
+        cands[best].plane
+    } else {
+        cands[best].plane.flipped()
+    };
+    let cos_tilt = settings.table_max_tilt_rad.clamp(0.0, std::f64::consts::FRAC_PI_2).cos();
+    let mut structure: Vec<usize> = (0..n)
+        .filter(|&k| k != best && accepted[k] && cands[k].plane.normal.dot(&table.normal).abs() < cos_tilt)
+        .flat_map(|k| cands[k].inliers.iter().copied())
+        .collect();
+    structure.sort_unstable();
+    structure.dedup();
+    let hull = region_hull(points, &TopView::new(table), &cands[best].region);
+    TableSearch {
+        table: Some((table, hull)),
+        structure,
+        candidates: n,
+    }
+}
+
+/// The inliers (ascending) of the largest 8-connected set of occupied cells of side `cell_m` in
+/// the plane of `view` (ties: the set holding the smallest index). A non-positive or non-finite
+/// cell keeps all inliers.
+fn occupied_region(points: &[Point3], view: &TopView, inliers: &[usize], cell_m: f64) -> Vec<usize> {
+    if !(cell_m.is_finite() && cell_m > 0.0) || inliers.is_empty() {
+        return inliers.to_vec();
+    }
+    let key = |i: usize| {
+        let [x, y] = view.xy(&points[i]);
+        ((x / cell_m).floor() as i64, (y / cell_m).floor() as i64)
+    };
+    let keys: Vec<(i64, i64)> = inliers.par_iter().with_min_len(8192).map(|&i| key(i)).collect();
+    let mut cells = keys.clone();
+    cells.sort_unstable();
+    cells.dedup();
+    let mut groups = components::UnionFind::new(cells.len());
+    for (a, &(cx, cy)) in cells.iter().enumerate() {
+        // The four neighbours after this cell in sorted order (the others union from their side).
+        for (dx, dy) in [(0, 1), (1, -1), (1, 0), (1, 1)] {
+            if let Ok(b) = cells.binary_search(&(cx + dx, cy + dy)) {
+                groups.union(a as u32, b as u32);
+            }
+        }
+    }
+    let cell_of: Vec<u32> = keys
+        .iter()
+        .map(|k| cells.binary_search(k).unwrap_or(0) as u32)
+        .collect();
+    let root: Vec<u32> = (0..cells.len() as u32).map(|c| groups.find(c)).collect();
+    let mut count = vec![0usize; cells.len()];
+    for &c in &cell_of {
+        count[root[c as usize] as usize] += 1;
+    }
+    // The largest set; ties to the one whose first inlier comes first.
+    let mut best: Option<u32> = None;
+    for &c in &cell_of {
+        let r = root[c as usize];
+        if best.is_none_or(|b| count[r as usize] > count[b as usize]) {
+            best = Some(r);
+        }
+    }
+    let best = best.unwrap_or(0);
+    inliers
+        .iter()
+        .zip(&cell_of)
+        .filter(|(_, c)| root[**c as usize] == best)
+        .map(|(&i, _)| i)
+        .collect()
+}
+
+/// The footprint of a table region in `view`: the convex hull of its points, approximated with
+/// rows of 5 mm (at most 5 mm smaller than the exact hull, for a pass over the points instead of
+/// a sort).
+fn region_hull(points: &[Point3], view: &TopView, region: &[usize]) -> Vec<[f64; 2]> {
+    let xy: Vec<[f64; 2]> = region.iter().map(|&i| view.xy(&points[i])).collect();
+    convex_hull_of_rows(&xy, 0.005)
 }
 
 /// The smallest spread of `points[i]`, `i` in `indices`, within `plane`: `sqrt(12 λ_min)` of their
@@ -562,23 +882,6 @@ fn in_plane_extent(points: &[Point3], indices: &[usize], plane: &Plane) -> f64 {
     let (a, b, c) = (sxx / n - mx * mx, sxy / n - mx * my, syy / n - my * my);
     let lambda_min = (a + c) / 2.0 - (((a - c) / 2.0).powi(2) + b * b).sqrt();
     (12.0 * lambda_min.max(0.0)).sqrt()
-}
-
-/// The side test of a table candidate with `above` / `below` points beyond the side margin on the
-/// normal's / the other side and `n_inliers` inliers: (almost) all off-plane points on the upper
-/// side, or so few on the lower one that they are strays.
-fn side_test_passes(
-    up_side: bool,
-    above: usize,
-    below: usize,
-    n_inliers: usize,
-    settings: &SegmentSettings,
-) -> bool {
-    let (on_side, off_side) = if up_side { (above, below) } else { (below, above) };
-    let total = on_side + off_side;
-    total == 0
-        || on_side as f64 >= settings.table_side_fraction * total as f64
-        || (off_side as f64) <= settings.table_stray_fraction * n_inliers as f64
 }
 
 #[cfg(test)]
@@ -990,17 +1293,54 @@ mod tests {
     }
 
     #[test]
-    fn side_test_accepts_strays_below_a_large_table_only() {
+    fn the_occupied_region_leaves_out_far_coplanar_patches() {
+        // A 40 x 40 cm table and a 10 x 10 cm patch on its plane 1 m away: the footprint is the
+        // table's alone; a gap of less than a cell does not split it.
+        let mut pts = flat_grid(100, 100, 0.004, 0.0);
+        let n_table = pts.len();
+        pts.extend(
+            flat_grid(25, 25, 0.004, 0.0)
+                .into_iter()
+                .map(|p| p + Vector3::new(1.4, 0.0, 0.0)),
+        );
+        let view = TopView::new(Plane {
+            normal: Vector3::z(),
+            offset: 0.0,
+        });
+        let all: Vec<usize> = (0..pts.len()).collect();
+        assert_eq!(occupied_region(&pts, &view, &all, 0.02), (0..n_table).collect::<Vec<_>>());
+        let with_gap: Vec<usize> = (0..n_table).filter(|&i| (pts[i].x - 0.2).abs() > 0.006).collect();
+        assert_eq!(occupied_region(&pts, &view, &with_gap, 0.02), with_gap);
+        assert_eq!(occupied_region(&pts, &view, &all, 0.0), all);
+    }
+
+    #[test]
+    fn a_box_top_with_its_front_below_it_is_no_table_but_a_bare_table_is() {
+        // A 20 x 20 cm box top (wide enough for the extent test) with its front face below it,
+        // seen from above: rejected. The same top alone (a bare table) is accepted.
+        let top = flat_grid(51, 51, 0.004, 0.2);
+        let mut pts = top.clone();
+        for j in 0..51 {
+            for k in 0..45 {
+                pts.push(Point3::new(-0.001, j as f64 * 0.004, 0.02 + k as f64 * 0.004));
+            }
+        }
+        let vp = Some(Point3::new(-0.5, 0.1, 0.8));
         let s = SegmentSettings::default();
-        // Mostly above: accepted on either rule.
-        assert!(side_test_passes(true, 1000, 10, 20_000, &s));
-        // Half below, but they are few against the inliers (strays): accepted.
-        assert!(side_test_passes(true, 100, 100, 20_000, &s));
-        // Half below and many (a box top with its front face below it): rejected.
-        assert!(!side_test_passes(true, 100, 100, 1_000, &s));
-        // The normal's side is the wrong one: the roles swap.
-        assert!(side_test_passes(false, 10, 1000, 1_000, &s));
-        assert!(side_test_passes(true, 0, 0, 0, &s));
+        let boxed = PointCloud {
+            viewpoint: vp,
+            ..PointCloud::from_points(pts)
+        };
+        let seg = segment(&boxed, &s).unwrap();
+        assert!(seg.table.is_none(), "{:?}", seg.table);
+        assert!(seg.warnings.iter().any(|w| w.starts_with("no_support_plane:")));
+        let bare = PointCloud {
+            viewpoint: vp,
+            ..PointCloud::from_points(top)
+        };
+        let seg = segment(&bare, &s).unwrap();
+        assert!(seg.table.is_some());
+        assert!(seg.warnings.iter().any(|w| w.starts_with("nothing_on_table:")));
     }
 
     #[test]
