@@ -229,7 +229,11 @@ struct ScanFrame {
 
 impl ScanFrame {
     fn new(origin: Point3) -> Self {
-        let forward = (Point3::origin() - origin)
+        ScanFrame::toward(origin, Point3::origin())
+    }
+
+    fn toward(origin: Point3, target: Point3) -> Self {
+        let forward = (target - origin)
             .try_normalize(1e-12)
             .unwrap_or(-Vector3::z());
         let right = forward
@@ -396,6 +400,152 @@ pub fn synthetic_scene(
     cloud.width = n;
     cloud.height = 1;
     cloud
+}
+
+/// A room around a synthetic table scene, for the planner's tests on clouds that see more than
+/// the table: an organised scan (`width` x `height` rays, row-major, non-finite points where a ray
+/// hits nothing) from `viewpoint` toward `target`, of the objects, the table top (a rectangle at
+/// z = 0 centred on the origin), and optionally the floor, a wall and floating patches. World
+/// frame, z up, metres.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct RoomSettings {
+    /// Sensor origin, metres. Default (0, -1.1, 0.75).
+    pub viewpoint: Point3,
+    /// Where the sensor looks, metres. Default (0, 0.1, 0).
+    pub target: Point3,
+    /// Horizontal and vertical field of view, radians. Default (1.0, 0.78) (a Kinect's 57° x 43°
+    /// and a little more).
+    pub fov_rad: [f64; 2],
+    /// Rays across and down. Default 640 x 480.
+    pub width: usize,
+    /// Rows of rays. Default 480.
+    pub height: usize,
+    /// Half size of the table top along x and y, metres. Default (0.8, 0.5) (a 1.6 x 1.0 m table).
+    pub table_half_extents: [f64; 2],
+    /// Height of the floor (z), metres, or none. Default `Some(-0.75)`.
+    pub floor_z: Option<f64>,
+    /// A wall `y = wall_y` facing the sensor (from the floor, or 1 m below the table, to 1.5 m
+    /// above the table), or none. Default `None`.
+    pub wall_y: Option<f64>,
+    /// Horizontal square patches `(centre, half side)`, metres: another surface far away, or
+    /// clumps of far-range noise. Default none.
+    pub patches: Vec<(Point3, f64)>,
+    /// Standard deviation of the Gaussian range noise along each ray, metres. Default 0.001.
+    pub range_noise_m: f64,
+    /// Rays farther than this return nothing, metres. Default 4.
+    pub max_range_m: f64,
+}
+
+impl Default for RoomSettings {
+    fn default() -> Self {
+        RoomSettings {
+            viewpoint: Point3::new(0.0, -1.1, 0.75),
+            target: Point3::new(0.0, 0.1, 0.0),
+            fov_rad: [1.0, 0.78],
+            width: 640,
+            height: 480,
+            table_half_extents: [0.8, 0.5],
+            floor_z: Some(-0.75),
+            wall_y: None,
+            patches: Vec::new(),
+            range_noise_m: 0.001,
+            max_range_m: 4.0,
+        }
+    }
+}
+
+/// The rotation from the world frame to the sensor's optical frame of [`synthetic_room_scan`]
+/// (x right, y down, z forward), as a map of world vectors to optical coordinates.
+pub fn room_camera_rotation(settings: &RoomSettings) -> nalgebra::Rotation3<f64> {
+    let frame = ScanFrame::toward(settings.viewpoint, settings.target);
+    // Rows of the matrix: the optical axes in world coordinates.
+    nalgebra::Rotation3::from_matrix_unchecked(nalgebra::Matrix3::from_rows(&[
+        frame.right.transpose(),
+        (-frame.up).transpose(),
+        frame.forward.transpose(),
+    ]))
+}
+
+/// `world` (a scan of [`synthetic_room_scan`]) in the sensor's optical frame (x right, y down,
+/// z forward; see [`room_camera_rotation`]), organised as scanned; with the sensor at the origin
+/// as its viewpoint, or without a viewpoint (as a camera-frame PCD file with PCL's default
+/// VIEWPOINT reads).
+pub fn room_camera_cloud(world: &PointCloud, settings: &RoomSettings, keep_viewpoint: bool) -> PointCloud {
+    let r = room_camera_rotation(settings);
+    PointCloud {
+        points: world
+            .points
+            .iter()
+            .map(|p| Point3::from(r * (p - settings.viewpoint)))
+            .collect(),
+        viewpoint: keep_viewpoint.then(Point3::origin),
+        ..world.clone()
+    }
+}
+
+/// Scans `objects` in the room of `settings` (see [`RoomSettings`]); the cloud is organised
+/// (`width` x `height`), in the world frame, with its viewpoint set. Deterministic for equal
+/// arguments.
+pub fn synthetic_room_scan(objects: &[SyntheticObject], settings: &RoomSettings, seed: u64) -> PointCloud {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let noise = Normal::new(0.0, settings.range_noise_m.max(0.0)).unwrap_or(Normal::new(0.0, 0.0).unwrap());
+    let frame = ScanFrame::toward(settings.viewpoint, settings.target);
+    let (w, h) = (settings.width.max(1), settings.height.max(1));
+    let o = settings.viewpoint;
+    let mut points = Vec::with_capacity(w * h);
+    for r in 0..h {
+        for c in 0..w {
+            // A pinhole: pixel centres on the image plane at unit distance.
+            let u = ((c as f64 + 0.5) / w as f64 - 0.5) * 2.0 * (settings.fov_rad[0] / 2.0).tan();
+            let v = (0.5 - (r as f64 + 0.5) / h as f64) * 2.0 * (settings.fov_rad[1] / 2.0).tan();
+            let dir = (frame.forward + frame.right * u + frame.up * v).normalize();
+            let mut best = f64::INFINITY;
+            for ob in objects {
+                if let Some(t) = ob.ray_hit(&o, &dir) {
+                    best = best.min(t);
+                }
+            }
+            let mut plane_z = |z: f64, inside: &dyn Fn(&Point3) -> bool| {
+                if dir.z.abs() > 1e-12 {
+                    let t = (z - o.z) / dir.z;
+                    if t > 0.0 && inside(&(o + dir * t)) {
+                        best = best.min(t);
+                    }
+                }
+            };
+            let [hx, hy] = settings.table_half_extents;
+            plane_z(0.0, &|p| p.x.abs() <= hx && p.y.abs() <= hy);
+            if let Some(fz) = settings.floor_z {
+                plane_z(fz, &|_| true);
+            }
+            for (centre, half) in &settings.patches {
+                plane_z(centre.z, &|p| (p.x - centre.x).abs() <= *half && (p.y - centre.y).abs() <= *half);
+            }
+            if let Some(wy) = settings.wall_y
+                && dir.y.abs() > 1e-12
+            {
+                let t = (wy - o.y) / dir.y;
+                let low = settings.floor_z.unwrap_or(-1.0);
+                let p = o + dir * t;
+                if t > 0.0 && p.z >= low && p.z <= 1.5 {
+                    best = best.min(t);
+                }
+            }
+            let e = noise.sample(&mut rng);
+            points.push(if best <= settings.max_range_m {
+                o + dir * (best + e)
+            } else {
+                Point3::new(f64::NAN, f64::NAN, f64::NAN)
+            });
+        }
+    }
+    PointCloud {
+        width: w,
+        height: h,
+        viewpoint: Some(o),
+        ..PointCloud::from_points(points)
+    }
 }
 
 #[cfg(test)]

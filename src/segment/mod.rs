@@ -19,14 +19,38 @@
 //! The table: the paper's laser could not see the blue table, and its system knew the table plane
 //! from calibration; the simulation likewise knows its table (z = 0 in the world frame) and passes
 //! it as [`TableModel::Known`]. Clouds that see the table (stereo, real scans) use
-//! [`TableModel::Detect`]: RANSAC finds the dominant plane ([`plane`]), which is accepted as the
-//! table only when it is large (a fraction of the points, and spread over at least
-//! `table_min_extent_m` in every direction, which no object face is) and the points clearly off
-//! it (beyond `table_side_margin_m`, outside the table's own noise) lie on one side of it — the
-//! viewpoint's side when the viewpoint is known — or the few on the other side are strays next to
-//! its many inliers. A box face with other faces behind it does not pass. Everything works in any
-//! frame (a camera frame with z forward and a tilted table included): no axis is assumed unless
-//! given as `up_hint`.
+//! [`TableModel::Detect`], which finds the plane that supports the objects — one rule for every
+//! cloud, in any frame (world z-up, a robot frame, a camera's optical frame with z forward and
+//! y down), with or without a viewpoint, with or without `up_hint`:
+//! 1. **Candidates.** RANSAC ([`plane`]) finds up to `table_attempts` planes, each one's inliers
+//!    set aside before the next. A plane is a candidate when it holds `table_min_fraction` of
+//!    the finite points and its inliers spread at least `table_min_extent_m` in every direction
+//!    (no object face does; a table, a floor and a wall do). With an up hint only planes within
+//!    `table_max_tilt_rad` of it are sought.
+//! 2. **Footprint.** A candidate's footprint is the convex hull, in its own plane, of the inliers
+//!    of its largest 8-connected set of occupied `table_cell_m` cells, so coplanar points far
+//!    away (another surface at the table's height, noise) do not widen it.
+//! 3. **Up.** A candidate's normal points to the viewpoint when known, else along the up hint,
+//!    else to the side holding more of the points inside its footprint (the points of no
+//!    candidate first, so that a floor seen under the table does not turn it over).
+//! 4. **Rejection.** A candidate is rejected when the points inside its footprint and less than
+//!    `table_min_extent_m` below it outnumber those above and exceed `table_below_fraction` of
+//!    its inliers: the top of a large box, with its front face below it. Points outside the
+//!    footprint (the floor beyond the table's edge, a wall behind it) and points deeper below
+//!    (the floor seen under the table) are no evidence against a candidate.
+//! 5. **Support.** Every point of no candidate that lies above an accepted candidate, inside its
+//!    footprint (within `table_region_margin_m`) and beyond `table_side_margin_m`, is evidence for
+//!    the nearest such candidate beneath it: objects stand on the table, not on the floor
+//!    0.75 m further down, nor on a wall they are in front of. **The table is the accepted
+//!    candidate with the most evidence** (ties: the one found first, the larger).
+//!
+//! With the table found, the objects are what stands on it inside its footprint: points more
+//! than `table_margin_m` below it (the floor) are removed, as are its own plane's points, the
+//! inliers of the other accepted candidates that are steeper than `table_max_tilt_rad` to it
+//! (walls), low points the support rule rejects, and components wholly beyond the footprint
+//! (far-range clutter, what stands beyond the table); [`Segmentation::removed`] counts each
+//! ([`RemovedCounts`]), and [`Segmentation::warnings`] says when no table was found or nothing
+//! stands on it.
 
 pub mod components;
 pub mod delaunay;
@@ -127,11 +151,12 @@ pub struct SegmentSettings {
     /// centimetre at the far end) do not count, near enough that the faces of a box whose top or
     /// front face is the candidate do. Default 0.015.
     pub table_side_margin_m: f64,
-    /// A candidate is rejected when more of the points inside its footprint lie below it (beyond
-    /// the side margin) than above it and they are more than this fraction of its inliers: a few
-    /// mismatches below a large table (which hides what is under it) are sensor errors, while a
-    /// box top with the box's front face below it is no table. Default 0.01.
-    pub table_stray_fraction: f64,
+    /// A candidate is rejected when the points inside its footprint and less than
+    /// `table_min_extent_m` below it (beyond the side margin) outnumber the points above it and
+    /// exceed this fraction of its inliers: the faces of a box below its top are about as large as
+    /// the top, while what a sensor sees just under a table's edge (its apron, mismatches) is small
+    /// against the table, and the floor seen under a table lies deeper. Default 0.25.
+    pub table_below_fraction: f64,
     /// Planes tried as the table (each plane's inliers are set aside before the next search; the
     /// search stops at the first plane smaller than `table_min_fraction`, or at 32 candidates).
     /// Default 4: the table, the floor, a wall or two.
@@ -163,7 +188,7 @@ impl Default for SegmentSettings {
             table_min_fraction: 0.15,
             table_min_extent_m: 0.15,
             table_side_margin_m: 0.015,
-            table_stray_fraction: 0.01,
+            table_below_fraction: 0.25,
             table_attempts: 4,
             table_cell_m: 0.02,
         }
@@ -595,8 +620,9 @@ impl Candidate {
 /// The supporting table, found by the support rule of the module docs: RANSAC planes (up to
 /// `table_attempts`) that hold `table_min_fraction` of the points and spread `table_min_extent_m`
 /// in every direction are candidates; each is oriented (toward the viewpoint, else the up hint,
-/// else toward the side with more points inside its footprint) and rejected when more points lie
-/// below it than above it inside its footprint (beyond the strays); every other point inside an
+/// else toward the side with more points inside its footprint) and rejected when what lies just
+/// below it inside its footprint outnumbers what lies above and is large against it
+/// (`table_below_fraction`); every other point inside an
 /// accepted candidate's footprint and above it is evidence for the nearest such candidate beneath
 /// it; the table is the accepted candidate with the most evidence (ties: the one found first, the
 /// larger).
@@ -679,32 +705,42 @@ fn detect_table(
         }
     }
     // Pass 1: per candidate, the points strictly inside its footprint (no margin: the floor seen
-    // beyond a table's edge lies outside it) on either side beyond the side margin, its own inliers
-    // left out. Counts are exact in any order, so in parallel.
-    let sides: Vec<[usize; 2]> = finite
+    // beyond a table's edge lies outside it) on either side beyond the side margin and less than
+    // the band deep (the floor seen under a table is deeper), its own inliers left out; the same
+    // for the points of no candidate (the orientation's first choice, unaffected by the floor
+    // or a wall). Counts are exact in any order, so in parallel.
+    let band = settings.table_min_extent_m.max(margin);
+    let sides: Vec<[usize; 4]> = finite
         .par_iter()
         .with_min_len(4096)
         .fold(
-            || vec![[0usize; 2]; n],
+            || vec![[0usize; 4]; n],
             |mut acc, &i| {
                 for (k, c) in cands.iter().enumerate() {
                     if inlier_of[i] & (1 << k) != 0 {
                         continue;
                     }
-                    if let Some(h) = c.height_inside(&points[i], 0.0) {
-                        acc[k][0] += (h > margin) as usize;
-                        acc[k][1] += (h < -margin) as usize;
+                    if let Some(h) = c.height_inside(&points[i], 0.0)
+                        && h.abs() > margin
+                        && h.abs() < band
+                    {
+                        let side = (h < 0.0) as usize;
+                        acc[k][side] += 1;
+                        if inlier_of[i] == 0 {
+                            acc[k][2 + side] += 1;
+                        }
                     }
                 }
                 acc
             },
         )
         .reduce(
-            || vec![[0usize; 2]; n],
+            || vec![[0usize; 4]; n],
             |mut a, b| {
                 for (x, y) in a.iter_mut().zip(b) {
-                    x[0] += y[0];
-                    x[1] += y[1];
+                    for (u, v) in x.iter_mut().zip(y) {
+                        *u += v;
+                    }
                 }
                 a
             },
@@ -719,6 +755,8 @@ fn detect_table(
             let up = match (viewpoint, up_hint) {
                 (Some(v), _) => c.plane.signed_distance(&v) >= 0.0,
                 (None, Some(u)) => c.plane.normal.dot(&u) >= 0.0,
+                // The majority of the points of no candidate, else of all points.
+                (None, None) if s[2] != s[3] => s[2] > s[3],
                 (None, None) => s[0] >= s[1],
             };
             if up { 1.0 } else { -1.0 }
@@ -731,7 +769,7 @@ fn detect_table(
             } else {
                 (sides[k][1], sides[k][0])
             };
-            below <= above || below as f64 <= settings.table_stray_fraction * cands[k].inliers.len() as f64
+            below <= above || below as f64 <= settings.table_below_fraction * cands[k].inliers.len() as f64
         })
         .collect();
     // Pass 2: each point above an accepted candidate inside its footprint is evidence for the
@@ -1316,12 +1354,12 @@ mod tests {
 
     #[test]
     fn a_box_top_with_its_front_below_it_is_no_table_but_a_bare_table_is() {
-        // A 20 x 20 cm box top (wide enough for the extent test) with its front face below it,
-        // seen from above: rejected. The same top alone (a bare table) is accepted.
-        let top = flat_grid(51, 51, 0.004, 0.2);
+        // A 20 x 20 cm box top (wide enough for the extent test) 10 cm high, with its front face
+        // below it, seen from above: rejected. The same top alone (a bare table) is accepted.
+        let top = flat_grid(51, 51, 0.004, 0.1);
         let mut pts = top.clone();
         for j in 0..51 {
-            for k in 0..45 {
+            for k in 0..20 {
                 pts.push(Point3::new(-0.001, j as f64 * 0.004, 0.02 + k as f64 * 0.004));
             }
         }
