@@ -23,9 +23,9 @@ use graspsim::cloud::synthetic::{
     synthetic_room_scan, synthetic_scene, synthetic_table_scene,
 };
 use graspsim::grasp::GripperSpec;
-use graspsim::math::{Point3, Vector3};
 use graspsim::grasp::planner::{GraspPlanner, PaperPlanner};
 use graspsim::io::{ReadOptions, read_cloud_with};
+use graspsim::math::{Point3, Vector3};
 
 const DEFAULT_CLOUD: &str = "../shared/data/real/haf_grasping/table1_mult_obj_rcs_1428580506606673.pcd";
 
@@ -88,7 +88,11 @@ fn main() {
     }
     if rooms {
         for (name, cloud) in room_clouds() {
-            let finite = cloud.points.iter().filter(|p| p.coords.iter().all(|v| v.is_finite())).count();
+            let finite = cloud
+                .points
+                .iter()
+                .filter(|p| p.coords.iter().all(|v| v.is_finite()))
+                .count();
             let (reference, _) = synthetic_table_scene(finite, 1);
             clouds.push((name.clone(), cloud));
             clouds.push((format!("table scene, {finite} points (for {name})"), reference));
@@ -172,7 +176,10 @@ fn room_clouds() -> Vec<(String, PointCloud)> {
     let mut patches = vec![(Point3::new(0.1, 1.9, 0.0), 0.2)];
     for k in 0..6 {
         let k = k as f64;
-        patches.push((Point3::new(-0.5 + 0.2 * k, 1.1 + 0.1 * k, 0.05 + 0.02 * (k % 3.0)), 0.08));
+        patches.push((
+            Point3::new(-0.5 + 0.2 * k, 1.1 + 0.1 * k, 0.05 + 0.02 * (k % 3.0)),
+            0.08,
+        ));
     }
     let far = RoomSettings {
         viewpoint: Point3::new(0.0, -0.9, 0.6),

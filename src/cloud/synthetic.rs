@@ -233,9 +233,7 @@ impl ScanFrame {
     }
 
     fn toward(origin: Point3, target: Point3) -> Self {
-        let forward = (target - origin)
-            .try_normalize(1e-12)
-            .unwrap_or(-Vector3::z());
+        let forward = (target - origin).try_normalize(1e-12).unwrap_or(-Vector3::z());
         let right = forward
             .cross(&Vector3::z())
             .try_normalize(1e-9)
@@ -520,7 +518,9 @@ pub fn synthetic_room_scan(objects: &[SyntheticObject], settings: &RoomSettings,
                 plane_z(fz, &|_| true);
             }
             for (centre, half) in &settings.patches {
-                plane_z(centre.z, &|p| (p.x - centre.x).abs() <= *half && (p.y - centre.y).abs() <= *half);
+                plane_z(centre.z, &|p| {
+                    (p.x - centre.x).abs() <= *half && (p.y - centre.y).abs() <= *half
+                });
             }
             if let Some(wy) = settings.wall_y
                 && dir.y.abs() > 1e-12

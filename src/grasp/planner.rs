@@ -11,8 +11,8 @@ use crate::cloud::PointCloud;
 use crate::cloud::filter::FilterSettings;
 use crate::cloud::filter::filter;
 use crate::cloud::preprocess::smooth_cloud;
-use crate::cloud::spacing::median_spacing;
 use crate::cloud::smooth::SmoothSettings;
+use crate::cloud::spacing::median_spacing;
 use crate::grasp::collision::{HandModel, ObstacleSet, approach_openings, hand_collides};
 use crate::grasp::gripper::GripperSpec;
 use crate::grasp::plan::{
@@ -892,7 +892,13 @@ mod tests {
         assert!(v["objects"].as_array().unwrap().is_empty());
         assert!(v["table"].is_null());
         assert!(v["warnings"].as_array().unwrap().is_empty());
-        for k in ["below_table", "table", "other_planes", "outside_footprint", "filter"] {
+        for k in [
+            "below_table",
+            "table",
+            "other_planes",
+            "outside_footprint",
+            "filter",
+        ] {
             assert!(v["removed"][k].is_number(), "{k}");
         }
         assert!(v["density"]["spacing_m"].is_null() && v["density"]["max_edge_m"].is_number());
@@ -927,6 +933,11 @@ mod tests {
         assert_eq!(density_scaled(&off, Some(0.008)).2, 1.0);
         let mut bad = PlannerSettings::default();
         bad.density.max_spacing_m = 0.0005;
-        assert!(bad.validate().unwrap_err().to_string().contains("density.max_spacing_m"));
+        assert!(
+            bad.validate()
+                .unwrap_err()
+                .to_string()
+                .contains("density.max_spacing_m")
+        );
     }
 }

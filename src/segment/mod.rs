@@ -33,7 +33,8 @@
 //! 3. **Up.** A candidate's normal points to the viewpoint when known, else along the up hint,
 //!    else to the side holding more of the points inside its footprint (the points of no
 //!    candidate first, so that a floor seen under the table does not turn it over).
-//! 4. **Rejection.** A candidate is rejected when the points inside its footprint and less than
+//! 4. **Rejection.** A candidate is rejected when the points inside its footprint (within
+//!    `table_region_margin_m`) and less than
 //!    `table_min_extent_m` below it outnumber those above and exceed `table_below_fraction` of
 //!    its inliers: the top of a large box, with its front face below it. Points outside the
 //!    footprint (the floor beyond the table's edge, a wall behind it) and points deeper below
@@ -46,8 +47,9 @@
 //!
 //! With the table found, the objects are what stands on it inside its footprint: points more
 //! than `table_margin_m` below it (the floor) are removed, as are its own plane's points, the
-//! inliers of the other accepted candidates that are steeper than `table_max_tilt_rad` to it
-//! (walls), low points the support rule rejects, and components wholly beyond the footprint
+//! inliers of the other accepted candidates that are steeper than `table_max_tilt_rad` to it and
+//! lie mostly at its footprint's edge or beyond (walls; a large face of an object standing on the
+//! table lies inside), low points the support rule rejects, and components wholly beyond the footprint
 //! (far-range clutter, what stands beyond the table); [`Segmentation::removed`] counts each
 //! ([`RemovedCounts`]), and [`Segmentation::warnings`] says when no table was found or nothing
 //! stands on it.
@@ -237,8 +239,8 @@ pub struct RemovedCounts {
     pub below_table: usize,
     /// Within `table_margin_m` of the table plane (the table itself, anywhere on its plane).
     pub table: usize,
-    /// Above the table, inliers of another large plane steeper than `table_max_tilt_rad` to it
-    /// (a wall).
+    /// Above the table, inliers of another large plane steeper than `table_max_tilt_rad` to it,
+    /// most of whose inliers lie at the table's edge or beyond (a wall).
     pub other_planes: usize,
     /// Low points with no higher point near them in the top view (the support rule).
     pub unsupported: usize,
@@ -704,9 +706,10 @@ fn detect_table(
             inlier_of[i] |= 1 << k;
         }
     }
-    // Pass 1: per candidate, the points strictly inside its footprint (no margin: the floor seen
-    // beyond a table's edge lies outside it) on either side beyond the side margin and less than
-    // the band deep (the floor seen under a table is deeper), its own inliers left out; the same
+    // Pass 1: per candidate, the points inside its footprint (within the margin: a box's front
+    // face lies on its top's edge in the top view) on either side beyond the side margin and less
+    // than the band deep (the floor seen beyond or under a table lies deeper), its own inliers
+    // left out; the same
     // for the points of no candidate (the orientation's first choice, unaffected by the floor
     // or a wall). Counts are exact in any order, so in parallel.
     let band = settings.table_min_extent_m.max(margin);
@@ -720,7 +723,7 @@ fn detect_table(
                     if inlier_of[i] & (1 << k) != 0 {
                         continue;
                     }
-                    if let Some(h) = c.height_inside(&points[i], 0.0)
+                    if let Some(h) = c.height_inside(&points[i], region_margin)
                         && h.abs() > margin
                         && h.abs() < band
                     {
@@ -823,14 +826,29 @@ fn detect_table(
     } else {
         cands[best].plane.flipped()
     };
-    let cos_tilt = settings.table_max_tilt_rad.clamp(0.0, std::f64::consts::FRAC_PI_2).cos();
+    let view = TopView::new(table);
+    let hull = region_hull(points, &view, &cands[best].region);
+    // Walls: the other accepted candidates steeper than the tilt limit to the table whose inliers
+    // mostly lie at its edge or beyond (not `region_margin` inside its footprint); a large face
+    // of an object standing on the table lies inside.
+    let cos_tilt = settings
+        .table_max_tilt_rad
+        .clamp(0.0, std::f64::consts::FRAC_PI_2)
+        .cos();
     let mut structure: Vec<usize> = (0..n)
         .filter(|&k| k != best && accepted[k] && cands[k].plane.normal.dot(&table.normal).abs() < cos_tilt)
+        .filter(|&k| {
+            let inside = cands[k]
+                .inliers
+                .iter()
+                .filter(|&&i| in_convex(&hull, view.xy(&points[i]), -region_margin))
+                .count();
+            2 * inside < cands[k].inliers.len()
+        })
         .flat_map(|k| cands[k].inliers.iter().copied())
         .collect();
     structure.sort_unstable();
     structure.dedup();
-    let hull = region_hull(points, &TopView::new(table), &cands[best].region);
     TableSearch {
         table: Some((table, hull)),
         structure,
@@ -1346,7 +1364,10 @@ mod tests {
             offset: 0.0,
         });
         let all: Vec<usize> = (0..pts.len()).collect();
-        assert_eq!(occupied_region(&pts, &view, &all, 0.02), (0..n_table).collect::<Vec<_>>());
+        assert_eq!(
+            occupied_region(&pts, &view, &all, 0.02),
+            (0..n_table).collect::<Vec<_>>()
+        );
         let with_gap: Vec<usize> = (0..n_table).filter(|&i| (pts[i].x - 0.2).abs() > 0.006).collect();
         assert_eq!(occupied_region(&pts, &view, &with_gap, 0.02), with_gap);
         assert_eq!(occupied_region(&pts, &view, &all, 0.0), all);
