@@ -385,8 +385,9 @@ fn nearest(points: &[Point3], q: &Point3) -> f64 {
 /// Every grasp contact on the seen side (p1) lies within 1 cm of the cloud. Issue 16 asked for
 /// 5 mm, which the paper's contact rule does not meet on every real object: p1 is the foot of the
 /// centre on the nearest edge of the convex hull of the cutting slab's points, a chord between two
-/// of them, which on a sparse or curved slab runs a few millimetres off the surface (6.9 mm on
-/// object 3 of the haf table scene, 5.3 mm on learn0's object 0; the others 0.4-4 mm, printed).
+/// of them, which on a sparse or curved slab runs a few millimetres off the surface (measured:
+/// 6.9 mm on object 3 of the haf table scene, 6.7 mm on plastic_mug2's smaller fragment, 5.3 mm on
+/// learn0's object 0; the other 37 contacts 0.3-5.0 mm; printed with --nocapture).
 fn assert_contacts_on_cloud(plan: &GraspPlan, cloud: &PointCloud, what: &str) {
     for o in &plan.objects {
         let d = nearest(&cloud.points, &o.grasp.p1);
