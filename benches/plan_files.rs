@@ -100,7 +100,7 @@ fn main() {
     }
     for (file, cloud) in &clouds {
         let plan_once = || {
-            planner.plan(&cloud, &gripper).unwrap_or_else(|e| {
+            planner.plan(cloud, &gripper).unwrap_or_else(|e| {
                 eprintln!("plan_files: planning on {file}: {e}");
                 std::process::exit(1)
             })

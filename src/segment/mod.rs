@@ -582,6 +582,9 @@ fn centroid_of(points: &[Point3], indices: &[usize]) -> Option<Point3> {
     Some(first + sum / indices.len() as f64)
 }
 
+/// Points the support passes of [`detect_table`] test at most (a deterministic sample).
+const SUPPORT_SAMPLE: usize = 16_384;
+
 /// What [`detect_table`] found.
 struct TableSearch {
     /// The table (oriented up) and its footprint hull in `TopView::new(table)`.
@@ -713,7 +716,12 @@ fn detect_table(
     // for the points of no candidate (the orientation's first choice, unaffected by the floor
     // or a wall). Counts are exact in any order, so in parallel.
     let band = settings.table_min_extent_m.max(margin);
-    let sides: Vec<[usize; 4]> = finite
+    // The passes test a deterministic sample of the points (every `stride`-th, at most
+    // `SUPPORT_SAMPLE` of them): the counts are compared with each other and with the inliers
+    // scaled by the stride, which a sample of this size decides as the whole cloud does.
+    let stride = finite.len().div_ceil(SUPPORT_SAMPLE).max(1);
+    let sample: Vec<usize> = finite.iter().copied().step_by(stride).collect();
+    let sides: Vec<[usize; 4]> = sample
         .par_iter()
         .with_min_len(4096)
         .fold(
@@ -749,7 +757,7 @@ fn detect_table(
             },
         );
     // The points that are evidence: those of no candidate.
-    let others: Vec<usize> = finite.iter().copied().filter(|&i| inlier_of[i] == 0).collect();
+    let others: Vec<usize> = sample.iter().copied().filter(|&i| inlier_of[i] == 0).collect();
     // Orientation (+1: the normal as fitted is up) and acceptance.
     let sign: Vec<f64> = cands
         .iter()
@@ -772,41 +780,49 @@ fn detect_table(
             } else {
                 (sides[k][1], sides[k][0])
             };
-            below <= above || below as f64 <= settings.table_below_fraction * cands[k].inliers.len() as f64
+            below <= above
+                || (below * stride) as f64 <= settings.table_below_fraction * cands[k].inliers.len() as f64
         })
         .collect();
     // Pass 2: each point above an accepted candidate inside its footprint is evidence for the
     // nearest such candidate beneath it.
-    let evidence: Vec<usize> = others
-        .par_iter()
-        .with_min_len(4096)
-        .fold(
-            || vec![0usize; n],
-            |mut acc, &i| {
-                let mut best: Option<(usize, f64)> = None;
-                for (k, c) in cands.iter().enumerate().filter(|(k, _)| accepted[*k]) {
-                    if let Some(h) = c.height_inside(&points[i], region_margin).map(|h| h * sign[k])
-                        && h > margin
-                        && best.is_none_or(|(_, b)| h < b)
-                    {
-                        best = Some((k, h));
+    // With one accepted candidate the evidence decides nothing: not counted.
+    let n_accepted = accepted.iter().filter(|&&a| a).count();
+    let evidence: Vec<usize> = if n_accepted < 2 {
+        vec![0; n]
+    } else {
+        others
+            .par_iter()
+            .with_min_len(4096)
+            .fold(
+                || vec![0usize; n],
+                |mut acc, &i| {
+                    let mut best: Option<(usize, f64)> = None;
+                    for (k, c) in cands.iter().enumerate().filter(|(k, _)| accepted[*k]) {
+                        if let Some(h) = c.height_inside(&points[i], region_margin).map(|h| h * sign[k])
+                            && h > margin
+                            && best.is_none_or(|(_, b)| h < b)
+                        {
+                            best = Some((k, h));
+                        }
                     }
-                }
-                if let Some((k, _)) = best {
-                    acc[k] += 1;
-                }
-                acc
-            },
-        )
-        .reduce(
-            || vec![0usize; n],
-            |mut a, b| {
-                for (x, y) in a.iter_mut().zip(b) {
-                    *x += y;
-                }
-                a
-            },
-        );
+                    if let Some((k, _)) = best {
+                        acc[k] += 1;
+                    }
+                    acc
+                },
+            )
+            .reduce(
+                || vec![0usize; n],
+                |mut a, b| {
+                    for (x, y) in a.iter_mut().zip(b) {
+                        *x += y;
+                    }
+                    a
+                },
+            )
+    };
+
     // The most evidence; ties to the candidate found first.
     let Some(best) = (0..n)
         .filter(|&k| accepted[k])
@@ -827,7 +843,12 @@ fn detect_table(
         cands[best].plane.flipped()
     };
     let view = TopView::new(table);
-    let hull = region_hull(points, &view, &cands[best].region);
+    // The candidate's hull is in its own view: the table's when the normal was kept.
+    let hull = if sign[best] > 0.0 {
+        std::mem::take(&mut cands[best].hull)
+    } else {
+        region_hull(points, &view, &cands[best].region)
+    };
     // Walls: the other accepted candidates steeper than the tilt limit to the table whose inliers
     // mostly lie at its edge or beyond (not `region_margin` inside its footprint); a large face
     // of an object standing on the table lies inside.
