@@ -242,7 +242,16 @@ impl CampaignSpec {
     /// when it does not parse or fails [`CampaignSpec::validate`].
     pub fn load(path: &Path) -> Result<CampaignSpec> {
         let text = read_text(path)?;
-        let spec: CampaignSpec = parse_toml(path, &text)?;
+        CampaignSpec::from_toml_str(path, &text)
+    }
+
+    /// Parses and validates a campaign file's text; `path` only names the file in errors.
+    /// [`CampaignSpec::load`] is this on the file's contents.
+    ///
+    /// # Errors
+    /// As [`CampaignSpec::load`], less the I/O errors.
+    pub fn from_toml_str(path: &Path, text: &str) -> Result<CampaignSpec> {
+        let spec: CampaignSpec = parse_toml(path, text)?;
         spec.validate(path)?;
         Ok(spec)
     }

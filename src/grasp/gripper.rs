@@ -96,7 +96,16 @@ impl GripperSpec {
     /// is missing, unknown, non-finite or out of range.
     pub fn load(path: &Path) -> Result<Self> {
         let text = crate::error::read_text(path)?;
-        let spec: GripperSpec = crate::error::parse_toml(path, &text)?;
+        Self::from_toml_str(path, &text)
+    }
+
+    /// Parses and validates the file's text; `path` only names the file in errors. [`Self::load`] is this
+    /// on the file's contents.
+    ///
+    /// # Errors
+    /// As [`Self::load`], less the I/O errors.
+    pub fn from_toml_str(path: &Path, text: &str) -> Result<Self> {
+        let spec: GripperSpec = crate::error::parse_toml(path, text)?;
         spec.validate(path)?;
         Ok(spec)
     }

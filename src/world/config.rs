@@ -332,7 +332,16 @@ impl WorldConfig {
     /// [`Error::Io`] or [`Error::Invalid`] naming the file and the field.
     pub fn load(path: &Path) -> Result<WorldConfig> {
         let text = crate::error::read_text(path)?;
-        let cfg: WorldConfig = crate::error::parse_toml(path, &text)?;
+        Self::from_toml_str(path, &text)
+    }
+
+    /// Parses and validates the file's text; `path` only names the file in errors. [`Self::load`] is this
+    /// on the file's contents.
+    ///
+    /// # Errors
+    /// As [`Self::load`], less the I/O errors.
+    pub fn from_toml_str(path: &Path, text: &str) -> Result<WorldConfig> {
+        let cfg: WorldConfig = crate::error::parse_toml(path, text)?;
         cfg.validate(path)?;
         Ok(cfg)
     }

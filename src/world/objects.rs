@@ -261,7 +261,16 @@ impl ObjectSpec {
     /// [`Error::Io`] or [`Error::Invalid`] naming the file and the field.
     pub fn load(path: &Path) -> Result<ObjectSpec> {
         let text = crate::error::read_text(path)?;
-        let spec: ObjectSpec = crate::error::parse_toml(path, &text)?;
+        Self::from_toml_str(path, &text)
+    }
+
+    /// Parses and validates the file's text; `path` only names the file in errors. [`Self::load`] is this
+    /// on the file's contents.
+    ///
+    /// # Errors
+    /// As [`Self::load`], less the I/O errors.
+    pub fn from_toml_str(path: &Path, text: &str) -> Result<ObjectSpec> {
+        let spec: ObjectSpec = crate::error::parse_toml(path, text)?;
         spec.validate(path)?;
         Ok(spec)
     }

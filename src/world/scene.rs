@@ -99,7 +99,21 @@ impl Scene {
     /// overlapping objects: an [`Error::Invalid`] naming the file and the field.
     pub fn load(path: &Path, library: &ObjectLibrary, world: &WorldConfig) -> Result<Scene> {
         let text = crate::error::read_text(path)?;
-        let file: SceneFile = crate::error::parse_toml(path, &text)?;
+        Scene::from_toml_str(path, &text, library, world)
+    }
+
+    /// Parses, resolves and validates a scene file's text; `path` names the file in errors and
+    /// gives the default scene name (its stem). [`Scene::load`] is this on the file's contents.
+    ///
+    /// # Errors
+    /// As [`Scene::load`], less the I/O errors.
+    pub fn from_toml_str(
+        path: &Path,
+        text: &str,
+        library: &ObjectLibrary,
+        world: &WorldConfig,
+    ) -> Result<Scene> {
+        let file: SceneFile = crate::error::parse_toml(path, text)?;
         let default_name = path
             .file_stem()
             .map(|s| s.to_string_lossy().into_owned())

@@ -1,0 +1,102 @@
+#!/usr/bin/env bash
+# Coverage-guided fuzzing of graspsim's readers with cargo-afl + AFL++ on stable Rust.
+#
+#   fuzz/run.sh setup                  install afl++ (Debian) and cargo-afl, build AFL++'s Rust runtime
+#   fuzz/run.sh build                  build the six harnesses (instrumented) into fuzz/target/
+#   fuzz/run.sh fuzz SECONDS [T...]    fuzz each target T (default: all six) for SECONDS, all at
+#                                      once at nice 19; output in fuzz/out/<T>/ (not committed)
+#   fuzz/run.sh stats [T...]           print execs_done, corpus_count, bitmap_cvg, crashes, hangs
+#   fuzz/run.sh cmin [T...]            minimise the queue into fuzz/corpus/<T>/ (committed)
+#
+# Inputs: fuzz/seeds/<T>/ (written by fuzz/seeds.py from ../shared/data/real, scenes/ and models/)
+# plus the committed fuzz/corpus/<T>/ and fuzz/crashes/<T>/. Crash and hang inputs land in
+# fuzz/out/<T>/default/{crashes,hangs}/; a fixed one is copied to fuzz/crashes/<T>/, where
+# tests/fuzz_corpus.rs runs it (with the whole corpus) on every `cargo test`.
+set -euo pipefail
+cd "$(dirname "$0")"
+ALL="pcd ply scene campaign models urdf"
+
+dict_of() {
+    case "$1" in
+        pcd | ply | urdf) echo "dict/$1.dict" ;;
+        *) echo "dict/toml.dict" ;;
+    esac
+}
+
+cmd=${1:-}
+shift || true
+case "$cmd" in
+    setup)
+        apt-get install -y afl++
+        cargo install cargo-afl --version 0.18.2 --locked
+        cargo afl config --build --force
+        ;;
+    build)
+        # `cargo afl build` would instrument and rebuild all ~250 dependencies with one codegen unit
+        # each (an hour on two cores); rustc-afl.sh instruments only the crates that parse the
+        # fuzzed bytes, and the uninstrumented rest is reused from graspsim's own release build.
+        v=$(rustc -V)
+        rt="$HOME/.local/share/afl.rs/rustc-$(echo "$v" | awk '{print $2}')-$(echo "$v" | awk '{print substr($3, 2, 7)}')"
+        rt=$(ls "$rt"/afl.rs-*/afl-llvm/afl-compiler-rt.o | tail -1)
+        if [ ! -d target/release ] && [ -d ../target/release ]; then
+            mkdir -p target
+            cp -a ../target/release target/release
+            # The instrumented crates' reused artifacts must be rebuilt.
+            rm -rf target/release/.fingerprint/{toml,toml_parser,toml_datetime,serde_spanned,winnow,urdf-rs,quick-xml,serde-xml-rs,xml-rs,RustyXML}-*
+        fi
+        AFL_RT="$rt" RUSTC_WRAPPER="$PWD/rustc-afl.sh" cargo build --release
+        ;;
+    fuzz)
+        seconds=${1:?seconds}
+        shift
+        targets=${*:-$ALL}
+        python3 seeds.py
+        mkdir -p out
+        for t in $targets; do
+            rm -rf "out/in/$t" "out/$t"
+            mkdir -p "out/in/$t"
+            cp seeds/"$t"/* "out/in/$t/"
+            cp corpus/"$t"/* crashes/"$t"/* "out/in/$t/" 2>/dev/null || true
+            # -t 5000+: a run over 5 s is a hang (seeds that slow are skipped); -m 2048: an
+            # allocation past 2 GiB is a crash. AFL_NO_AFFINITY: more fuzzers than cores.
+            AFL_NO_UI=1 AFL_NO_AFFINITY=1 AFL_SKIP_CPUFREQ=1 AFL_I_DONT_CARE_ABOUT_MISSING_CRASHES=1 \
+                nice -n 19 cargo afl fuzz -V "$seconds" -t 5000+ -m 2048 -x "$(dict_of "$t")" \
+                -i "out/in/$t" -o "out/$t" -- "target/release/$t" >"out/$t.log" 2>&1 &
+        done
+        wait
+        "$0" stats $targets
+        ;;
+    stats)
+        targets=${*:-$ALL}
+        printf '%-9s %8s %10s %8s %8s %11s %8s %6s\n' target run_s execs_done execs/s corpus bitmap_cvg crashes hangs
+        for t in $targets; do
+            f="out/$t/default/fuzzer_stats"
+            [ -f "$f" ] || { echo "$t: no $f"; continue; }
+            v() { awk -F' *: *' -v k="$1" '$1 == k { print $2 }' "$f"; }
+            run=$(($(v last_update) - $(v start_time)))
+            printf '%-9s %8s %10s %8s %8s %11s %8s %6s\n' "$t" "$run" "$(v execs_done)" \
+                "$(v execs_per_sec)" "$(v corpus_count)" "$(v bitmap_cvg)" "$(v saved_crashes)" "$(v saved_hangs)"
+        done
+        ;;
+    cmin)
+        targets=${*:-$ALL}
+        for t in $targets; do
+            rm -rf "out/cmin/$t"
+            mkdir -p "out/cmin"
+            AFL_NO_AFFINITY=1 nice -n 19 cargo afl cmin -t 5000 -m 2048 -i "out/$t/default/queue" \
+                -o "out/cmin/$t" -- "target/release/$t"
+            rm -rf "corpus/$t"
+            mkdir -p "corpus/$t"
+            i=0
+            for f in out/cmin/"$t"/*; do
+                cp "$f" "corpus/$t/$(printf '%04d' "$i")-$(sha256sum "$f" | cut -c1-12)"
+                i=$((i + 1))
+            done
+            echo "$t: $(ls "corpus/$t" | wc -l) files, $(du -sb "corpus/$t" | cut -f1) bytes"
+        done
+        ;;
+    *)
+        sed -n '2,15p' "$0"
+        exit 2
+        ;;
+esac
