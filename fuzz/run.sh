@@ -6,7 +6,7 @@
 #   fuzz/run.sh fuzz SECONDS [T...]    fuzz each target T (default: all six) for SECONDS, all at
 #                                      once at nice 19; output in fuzz/out/<T>/ (not committed)
 #   fuzz/run.sh stats [T...]           print execs_done, corpus_count, bitmap_cvg, crashes, hangs
-#   fuzz/run.sh cmin [T...]            minimise the queue into fuzz/corpus/<T>/ (committed)
+#   fuzz/run.sh cmin [T...]            minimise the queue into fuzz/corpus/<T>/ (committed; cover.py)
 #
 # Inputs: fuzz/seeds/<T>/ (written by fuzz/seeds.py from ../shared/data/real, scenes/ and models/)
 # plus the committed fuzz/corpus/<T>/ and fuzz/crashes/<T>/. Crash and hang inputs land in
@@ -79,18 +79,27 @@ case "$cmd" in
         done
         ;;
     cmin)
+        # afl-cmin -e (edges, not hit counts), then cover.py keeps the inputs that reach the most
+        # edges: at most 150 (pcd, ply: small files) or 60 per target. AFL++'s own tools first
+        # on PATH: Debian's afl-showmap (4.04c) lacks options the bundled afl-cmin passes.
         targets=${*:-$ALL}
+        v=$(rustc -V)
+        bin="$HOME/.local/share/afl.rs/rustc-$(echo "$v" | awk '{print $2}')-$(echo "$v" | awk '{print substr($3, 2, 7)}')"
+        bin=$(dirname "$(ls "$bin"/afl.rs-*/afl/bin/afl-fuzz | tail -1)")
         for t in $targets; do
-            rm -rf "out/cmin/$t"
-            mkdir -p "out/cmin"
-            AFL_NO_AFFINITY=1 nice -n 19 cargo afl cmin -t 5000 -m 2048 -i "out/$t/default/queue" \
-                -o "out/cmin/$t" -- "target/release/$t"
+            rm -rf "out/cmin/$t" "out/traces/$t" "out/cover/$t"
+            mkdir -p out/cmin out/traces out/cover
+            PATH="$bin:$PATH" AFL_NO_AFFINITY=1 nice -n 19 "$bin/afl-cmin.bash" -e -t 5000 -m 2048 \
+                -i "out/$t/default/queue" -o "out/cmin/$t" -- "target/release/$t" >"out/cmin-$t.log" 2>&1
+            PATH="$bin:$PATH" AFL_NO_AFFINITY=1 nice -n 19 "$bin/afl-showmap" -e -q -t 5000 -m 2048 \
+                -i "out/cmin/$t" -o "out/traces/$t" -- "target/release/$t" >/dev/null 2>&1 || true
+            case "$t" in pcd | ply) cap=150 ;; *) cap=60 ;; esac
+            echo "$t: afl-cmin -e kept $(ls "out/cmin/$t" | wc -l);" \
+                "$(python3 cover.py "out/traces/$t" "out/cmin/$t" "out/cover/$t" "$cap")"
             rm -rf "corpus/$t"
             mkdir -p "corpus/$t"
-            i=0
-            for f in out/cmin/"$t"/*; do
-                cp "$f" "corpus/$t/$(printf '%04d' "$i")-$(sha256sum "$f" | cut -c1-12)"
-                i=$((i + 1))
+            for f in out/cover/"$t"/*; do
+                cp "$f" "corpus/$t/$(sha256sum "$f" | cut -c1-16)"
             done
             echo "$t: $(ls "corpus/$t" | wc -l) files, $(du -sb "corpus/$t" | cut -f1) bytes"
         done
