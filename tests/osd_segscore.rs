@@ -41,7 +41,7 @@ fn osd_scenes_score_for_both_segmenters_and_labels_round_trip() {
     let (mut paper, mut baseline) = (Vec::new(), Vec::new());
     for name in SCENES {
         let path = dir.join(format!("{name}.pcd"));
-        let (mut stored, raw) = graspsim::io::read_labelled_cloud(&path).unwrap();
+        let (stored, raw) = graspsim::io::read_labelled_cloud(&path).unwrap();
         assert_eq!(
             (stored.width, stored.height, raw.len()),
             (640, 480, 307_200),
@@ -49,8 +49,9 @@ fn osd_scenes_score_for_both_segmenters_and_labels_round_trip() {
         );
         let truth = osd_truth(&raw).unwrap();
         assert!(truth.iter().any(|&t| t >= 2), "{name} has labelled objects");
-        // The camera's optical frame: the sensor is at the origin (the files leave VIEWPOINT unset).
-        stored.viewpoint = Some(Point3::origin());
+        // Organised, in the camera's optical frame, with PCL's default VIEWPOINT: read with the
+        // sensor at the frame's origin (PointCloud::sensor_origin).
+        assert_eq!(stored.viewpoint, Some(Point3::origin()), "{name}");
         let cloud = finite(&stored);
         let (plan, segments) = PaperPlanner::default()
             .plan_with_segments(&cloud, &gripper)
@@ -100,5 +101,23 @@ fn osd_scenes_score_for_both_segmenters_and_labels_round_trip() {
     }
     let (sp, sb) = (ScoreSummary::of(&paper), ScoreSummary::of(&baseline));
     assert_eq!((sp.objects, sb.objects), (20, 20));
+    // Issue 16's bar, per category (two scenes each, in SCENES order): the paper's segmentation
+    // at least the baseline's mean per-object F1 everywhere, and at least 0.9 on the boxes and
+    // the cylinders (stacked and occluded scenes merge touching objects in both; README).
+    for (k, category) in ["boxes", "stacked", "occluded", "cylinders"].iter().enumerate() {
+        let (p, b) = (
+            ScoreSummary::of(&paper[2 * k..2 * k + 2]),
+            ScoreSummary::of(&baseline[2 * k..2 * k + 2]),
+        );
+        assert!(
+            p.mean_f1 >= b.mean_f1,
+            "{category}: paper {} < baseline {}",
+            p.mean_f1,
+            b.mean_f1
+        );
+        if matches!(*category, "boxes" | "cylinders") {
+            assert!(p.mean_f1 >= 0.9, "{category}: paper F1 {}", p.mean_f1);
+        }
+    }
     eprintln!("paper {sp:?}\nbaseline {sb:?}");
 }

@@ -80,6 +80,17 @@ impl PointCloud {
         self.height > 1 && self.width * self.height == self.points.len()
     }
 
+    /// Where the cloud's sensor was (cloud frame, metres): [`PointCloud::viewpoint`] when set;
+    /// else, for an organised cloud of at least 2 x 2 pixels, the origin of its frame — an
+    /// organised cloud is its sensor's range image in the sensor's frame, and PCL's
+    /// `sensor_origin_` is the origin unless set (a Kinect cloud saved by PCL carries the default
+    /// `VIEWPOINT 0 0 0 1 0 0 0`); else `None` (an unorganised cloud in a robot or world frame says
+    /// nothing about where its sensor was).
+    pub fn sensor_origin(&self) -> Option<Point3> {
+        self.viewpoint
+            .or_else(|| (self.width > 1 && self.is_organised()).then(Point3::origin))
+    }
+
     /// The sub-cloud of the given indices (attributes follow; the result is unorganised).
     /// Indices out of range are a programming error and panic.
     pub fn select(&self, indices: &[usize]) -> PointCloud {

@@ -146,6 +146,11 @@ pub struct FrontEndReport {
     pub points_in: usize,
     /// Points after the geometric filter (the points segmented).
     pub points_filtered: usize,
+    /// The viewpoint the planner used (cloud frame, metres): the cloud's own, or for an organised
+    /// cloud without one the frame's origin (see [`crate::cloud::PointCloud::sensor_origin`]);
+    /// `None` when neither.
+    #[serde(default)]
+    pub viewpoint: Option<crate::math::Point3>,
     /// Median nearest-neighbour distance of the filtered cloud, metres; `None` when it could not
     /// be measured (fewer than two points with a neighbour within 10 cm).
     pub spacing_m: Option<f64>,

@@ -355,11 +355,13 @@ fn front_end(
     let t0 = Instant::now();
     let kept = filter(cloud, &settings.filter);
     let mut pre = cloud.select(&kept);
+    let viewpoint = cloud.sensor_origin();
+    pre.viewpoint = viewpoint;
     let spacing = median_spacing(&pre.points, settings.density.samples);
     let filter_ms = ms_since(t0);
     let (smooth, seg_settings, scale, mut warnings) = density_scaled(settings, spacing);
     let t1 = Instant::now();
-    smooth_cloud(&mut pre, &smooth, cloud.viewpoint);
+    smooth_cloud(&mut pre, &smooth, viewpoint);
     let mut timings = StageTimings {
         filter: filter_ms,
         smooth: ms_since(t1),
@@ -368,6 +370,7 @@ fn front_end(
     let mut report = FrontEndReport {
         points_in: cloud.points.len(),
         points_filtered: pre.points.len(),
+        viewpoint,
         spacing_m: spacing,
         scale,
         voxel_size_m: settings.filter.voxel_size_m,
@@ -678,7 +681,7 @@ impl GraspPlanner for PaperPlanner {
                     grasp: grasp_from(gp, sw.as_ref(), &up, gripper),
                 })
                 .collect();
-            let order = object_order(&objects, fe.cloud.viewpoint.or(cloud.viewpoint));
+            let order = object_order(&objects, fe.cloud.viewpoint);
             let objects = apply_order(objects, &order);
             timings.overall = ms_since(start);
             let plan = GraspPlan {
@@ -833,7 +836,7 @@ impl GraspPlanner for CentroidAxisPlanner {
                 });
             }
             timings.grasp_angle = ms_since(t4);
-            let order = object_order(&objects, fe.cloud.viewpoint.or(cloud.viewpoint));
+            let order = object_order(&objects, fe.cloud.viewpoint);
             let objects = apply_order(objects, &order);
             timings.overall = ms_since(start);
             let plan = GraspPlan {

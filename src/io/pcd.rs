@@ -13,7 +13,9 @@
 //! missing when POINTS is given; POINTS must equal WIDTH × HEIGHT; DATA ends the header.
 //!
 //! VIEWPOINT `tx ty tz qw qx qy qz`: [`PointCloud::viewpoint`] is `Some(translation)` unless the line
-//! is PCL's default `0 0 0 1 0 0 0` (or missing), which means "unknown" and gives `None`. The
+//! is PCL's default `0 0 0 1 0 0 0` (or missing). The default means "unknown" and gives `None` for
+//! an unorganised cloud, and the frame's origin for an organised one (WIDTH and HEIGHT > 1: a
+//! sensor's range image in the sensor's frame; see [`PointCloud::sensor_origin`]). The
 //! orientation is not kept (a point cloud has no field for it; a viewpoint is a position).
 //!
 //! `binary_compressed`: after the header come the compressed size (u32 LE), the uncompressed size
@@ -66,11 +68,13 @@ fn parse_pcd_raw(bytes: &[u8], path: &Path) -> Result<(PointCloud, Option<Vec<f6
         DataKind::Binary => read_binary(data, &header, path)?,
         DataKind::BinaryCompressed => read_compressed(data, &header, path)?,
     };
+    cloud.viewpoint = header.viewpoint;
     if header.height > 1 {
         cloud.width = header.width;
         cloud.height = header.height;
+        // Organised: the sensor's image in its own frame (before non-finite pixels are dropped).
+        cloud.viewpoint = cloud.sensor_origin();
     }
-    cloud.viewpoint = header.viewpoint;
     Ok((cloud, labels))
 }
 
@@ -1198,7 +1202,8 @@ mod tests {
         let c = parse_pcd(&b, p()).unwrap();
         assert_eq!(c.points[3], Point3::new(3.0, 0.5, -1.0));
         assert_eq!(c.colors.as_ref().unwrap()[2], [2, 0, 7]);
-        assert_eq!((c.width, c.height, c.viewpoint), (2, 2, None));
+        // Organised with the default VIEWPOINT: the sensor at the frame's origin.
+        assert_eq!((c.width, c.height, c.viewpoint), (2, 2, Some(Point3::origin())));
         assert!(c.is_organised());
         let e = err(&b[..b.len() - 1]);
         assert!(e.contains("data (binary)") && e.contains("truncated"), "{e}");
