@@ -222,10 +222,13 @@ fn far_range_patches_beyond_the_table_are_not_objects() {
         |q| room.viewpoint + r.inverse() * q.coords,
         "far patches",
     );
+    // The patches are removed, not planned: as components outside the table's footprint, or (the
+    // organised camera-frame cloud has its sensor at the origin, so the mesh is cut in the sensor's
+    // view) as small components of their own.
+    let removed = &p.front_end.removed;
     assert!(
-        p.front_end.removed.outside_footprint > 100,
-        "{:?}",
-        p.front_end.removed
+        removed.outside_footprint + removed.small_components > 100,
+        "{removed:?}"
     );
 }
 

@@ -81,14 +81,52 @@ impl PointCloud {
     }
 
     /// Where the cloud's sensor was (cloud frame, metres): [`PointCloud::viewpoint`] when set;
-    /// else, for an organised cloud of at least 2 x 2 pixels, the origin of its frame — an
-    /// organised cloud is its sensor's range image in the sensor's frame, and PCL's
-    /// `sensor_origin_` is the origin unless set (a Kinect cloud saved by PCL carries the default
-    /// `VIEWPOINT 0 0 0 1 0 0 0`); else `None` (an unorganised cloud in a robot or world frame says
-    /// nothing about where its sensor was).
+    /// else, for an organised cloud of at least 2 x 2 pixels whose pixel order is a projection
+    /// from the frame's origin ([`PointCloud::is_projection_from`]), the origin — a range image
+    /// saved in its sensor's frame, as PCL leaves `sensor_origin_` at the origin unless set (a
+    /// Kinect cloud saved by PCL carries the default `VIEWPOINT 0 0 0 1 0 0 0`); else `None` (an
+    /// unorganised cloud, or an organised one moved into a robot or world frame, says nothing
+    /// about where its sensor was).
     pub fn sensor_origin(&self) -> Option<Point3> {
-        self.viewpoint
-            .or_else(|| (self.width > 1 && self.is_organised()).then(Point3::origin))
+        self.viewpoint.or_else(|| {
+            (self.width > 1 && self.is_organised() && self.is_projection_from(&Point3::origin()))
+                .then(Point3::origin)
+        })
+    }
+
+    /// True when the organised cloud's pixel order is what a projective sensor at `o` gives: along
+    /// each row, the direction from `o` to each finite point turns the same way from one point to
+    /// the next (a sensor's ray directions turn steadily across its image and its range noise lies
+    /// along the ray, so no pair turns back). Seen from any other point, the pixels on two sides
+    /// of a depth edge turn back. Every fourth row is tested; the cloud passes when fewer than
+    /// 0.5 % of the tested pairs of neighbouring finite points turn against the rows' common turn,
+    /// and at least 100 pairs were tested. False for an unorganised cloud.
+    pub fn is_projection_from(&self, o: &Point3) -> bool {
+        if !(self.width > 1 && self.is_organised()) {
+            return false;
+        }
+        let dir = |p: &Point3| {
+            let d = p - o;
+            (p.coords.iter().all(|v| v.is_finite()) && d.norm() > 1e-9).then(|| d.normalize())
+        };
+        let mut turns: Vec<Vector3> = Vec::new();
+        for row in self.points.chunks(self.width).step_by(4) {
+            let mut last: Option<Vector3> = None;
+            for p in row {
+                if let Some(d) = dir(p) {
+                    if let Some(l) = last {
+                        turns.push(l.cross(&d));
+                    }
+                    last = Some(d);
+                }
+            }
+        }
+        if turns.len() < 100 {
+            return false;
+        }
+        let common = turns.iter().fold(Vector3::zeros(), |a, t| a + t);
+        let against = turns.iter().filter(|t| t.dot(&common) < 0.0).count();
+        (against as f64) < 0.005 * turns.len() as f64
     }
 
     /// The sub-cloud of the given indices (attributes follow; the result is unorganised).
@@ -161,6 +199,50 @@ impl PointCloud {
 
 #[cfg(test)]
 mod tests {
+    /// A pinhole image (40 x 30 pixels) of a box 0.5 m in front of a wall 1 m away, taken at the
+    /// origin of its frame.
+    fn pinhole_image() -> PointCloud {
+        let (w, h) = (40usize, 30usize);
+        let mut points = Vec::new();
+        for v in 0..h {
+            for u in 0..w {
+                let d = Vector3::new((u as f64 - 20.0) / 40.0, (v as f64 - 15.0) / 40.0, 1.0);
+                let z = if (15..25).contains(&u) && (10..20).contains(&v) {
+                    0.5
+                } else {
+                    1.0
+                };
+                points.push(Point3::from(d * z));
+            }
+        }
+        let mut c = PointCloud::from_points(points);
+        (c.width, c.height) = (w, h);
+        c
+    }
+
+    #[test]
+    fn an_organised_image_has_its_sensor_at_the_origin_only_when_seen_from_there() {
+        let image = pinhole_image();
+        assert!(image.is_projection_from(&Point3::origin()));
+        assert_eq!(image.sensor_origin(), Some(Point3::origin()));
+        // A set viewpoint wins.
+        let mut set = image.clone();
+        set.viewpoint = Some(Point3::new(0.0, 0.0, -1.0));
+        assert_eq!(set.sensor_origin(), set.viewpoint);
+        // The same image moved into another frame (sensor 0.3 m to the side and 0.4 m back of
+        // that frame's origin): the box's edges turn back seen from the origin.
+        let mut moved = image.clone();
+        for p in &mut moved.points {
+            *p += Vector3::new(0.3, -0.2, 0.4);
+        }
+        assert!(!moved.is_projection_from(&Point3::origin()));
+        assert_eq!(moved.sensor_origin(), None);
+        // Unorganised, or one row: no sensor assumed.
+        let mut flat = image.clone();
+        (flat.width, flat.height) = (flat.points.len(), 1);
+        assert_eq!(flat.sensor_origin(), None);
+    }
+
     use super::*;
 
     #[test]

@@ -881,7 +881,7 @@ pub fn planner_by_name(name: &str, settings: PlannerSettings) -> Option<Box<dyn 
 /// grasp_points, grasp_angle, overall}`; from the front end ([`FrontEndReport`]):
 /// `density{spacing_m (or null), scale, voxel_size_m, smooth_radius_m, max_edge_m,
 /// support_radius_m, table_cell_m, min_object_points}`, `points{input, filtered}`,
-/// `table_candidates`, `removed{filter, non_finite, below_table, table, other_planes, unsupported,
+/// `viewpoint` (the sensor position used, [`PointCloud::sensor_origin`]), `table_candidates`, `removed{filter, non_finite, below_table, table, other_planes, unsupported,
 /// outside_footprint, small_components}` (point counts: `filter` of the input, the others of the
 /// filtered cloud) and `warnings` (an array of `"code: sentence"` strings, empty when all went as
 /// expected; codes `no_points`, `no_spacing`, `too_sparse`, `too_dense`, `no_support_plane`,
@@ -958,6 +958,7 @@ pub fn plan_to_json(plan: &GraspPlan) -> serde_json::Value {
             "min_object_points": f.min_object_points,
         },
         "points": { "input": f.points_in, "filtered": f.points_filtered },
+        "viewpoint": f.viewpoint.map(|v| [v.x, v.y, v.z]),
         "table_candidates": f.table_candidates,
         "removed": {
             "filter": f.points_in.saturating_sub(f.points_filtered),
