@@ -1202,8 +1202,9 @@ mod tests {
         let c = parse_pcd(&b, p()).unwrap();
         assert_eq!(c.points[3], Point3::new(3.0, 0.5, -1.0));
         assert_eq!(c.colors.as_ref().unwrap()[2], [2, 0, 7]);
-        // Organised with the default VIEWPOINT: the sensor at the frame's origin.
-        assert_eq!((c.width, c.height, c.viewpoint), (2, 2, Some(Point3::origin())));
+        // Organised with the default VIEWPOINT, but too few pixels to show a projection from the
+        // origin (PointCloud::sensor_origin): no viewpoint.
+        assert_eq!((c.width, c.height, c.viewpoint), (2, 2, None));
         assert!(c.is_organised());
         let e = err(&b[..b.len() - 1]);
         assert!(e.contains("data (binary)") && e.contains("truncated"), "{e}");
