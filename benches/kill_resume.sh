@@ -59,7 +59,8 @@ for k in $(seq 1 "$KILLS"); do
   sleep "$delay"
   kill -9 "$pid" 2>/dev/null
   wait "$pid" 2>/dev/null
-  rows_at_kill=$(($(wc -l <"$d/trials.csv" 2>/dev/null || echo 1) - 1))
+  rows_at_kill=0
+  [[ -f "$d/trials.csv" ]] && rows_at_kill=$(($(wc -l <"$d/trials.csv") - 1))
   # The second half also kills the first resume, halfway through what is left.
   if ((k > KILLS / 2)); then
     $BIN campaign --campaign "$CAMPAIGN" --out "$d" --threads 2 --resume >/dev/null 2>&1 &
@@ -94,7 +95,8 @@ for k in $(seq 1 "$PAIRS"); do
   d="$WORK/pair$k"
   $BIN campaign --campaign "$CAMPAIGN" --out "$d" --threads 2 >/dev/null 2>&1 &
   pid=$!
-  sleep "$(python3 -c "print(round($REF_S * $k / ($PAIRS + 2), 2))")"
+  # Killed in the second half of the run, when trials.csv has rows (sensing comes first).
+  sleep "$(python3 -c "print(round($REF_S * (0.55 + 0.4 * $k / $PAIRS), 2))")"
   kill -9 "$pid" 2>/dev/null
   wait "$pid" 2>/dev/null
   [[ -f "$d/trials.csv" ]] || { echo "pair $k: killed before the first row, skipped"; continue; }
