@@ -5,9 +5,11 @@
 use graspsim::cloud::PointCloud;
 use graspsim::io::{Encoding, pcd, ply};
 use graspsim::math::Point3;
+mod common;
+
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
-use std::time::{Duration, Instant};
+use std::process::{Command, Output};
+use std::time::Duration;
 
 fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -15,27 +17,13 @@ fn root() -> PathBuf {
 
 /// Runs graspsim in `cwd` with `env`, killed after `limit`; `None` when it had to be killed.
 fn graspsim_within(args: &[&str], cwd: &Path, env: &[(&str, &str)], limit: Duration) -> Option<Output> {
-    let mut child = Command::new(env!("CARGO_BIN_EXE_graspsim"))
-        .args(args)
-        .current_dir(cwd)
-        .envs(env.iter().copied())
-        .stdin(Stdio::null())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("starts");
-    let start = Instant::now();
-    loop {
-        if child.try_wait().expect("waits").is_some() {
-            return Some(child.wait_with_output().expect("output"));
-        }
-        if start.elapsed() > limit {
-            let _ = child.kill();
-            let _ = child.wait();
-            return None;
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
+    common::output_within(
+        Command::new(env!("CARGO_BIN_EXE_graspsim"))
+            .args(args)
+            .current_dir(cwd)
+            .envs(env.iter().copied()),
+        limit,
+    )
 }
 
 /// [`graspsim_within`] with 60 s, failing the test when it hangs.
@@ -337,29 +325,19 @@ fn nan_scene_child() {
 fn a_scene_with_a_nan_gives_mujocos_warning_on_stderr_and_no_log_file() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
-    let mut child = Command::new(std::env::current_exe().unwrap())
-        .args([
-            "nan_scene_child",
-            "--exact",
-            "--ignored",
-            "--nocapture",
-            "--test-threads=1",
-        ])
-        .current_dir(d)
-        .stdin(Stdio::null())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("starts");
-    let start = Instant::now();
-    while child.try_wait().expect("waits").is_none() {
-        if start.elapsed() > Duration::from_secs(60) {
-            let _ = child.kill();
-            panic!("the child still ran after 60 s");
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    let o = child.wait_with_output().expect("output");
+    let o = common::output_within(
+        Command::new(std::env::current_exe().unwrap())
+            .args([
+                "nan_scene_child",
+                "--exact",
+                "--ignored",
+                "--nocapture",
+                "--test-threads=1",
+            ])
+            .current_dir(d),
+        Duration::from_secs(60),
+    )
+    .expect("the child ends within 60 s");
     let e = stderr(&o);
     assert!(o.status.success(), "{e}\n{}", String::from_utf8_lossy(&o.stdout));
     assert!(

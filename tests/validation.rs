@@ -4,11 +4,13 @@
 //! Every command runs as a child process killed after a bound, so a regression (a campaign that
 //! expands a billion trials, a hang) fails instead of blocking the suite.
 
+mod common;
+
 use graspsim::campaign::{CampaignSpec, MAX_TRIALS, SceneRef, expand, expand_checked};
 use graspsim::world::Models;
 use graspsim::{Error, Result};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
+use std::process::{Command, Output};
 use std::time::{Duration, Instant};
 
 fn root() -> PathBuf {
@@ -17,24 +19,13 @@ fn root() -> PathBuf {
 
 /// Runs graspsim in `cwd`, failing the test when it still runs after `limit`.
 fn graspsim_within(args: &[&str], cwd: &Path, limit: Duration) -> Output {
-    let mut child = Command::new(env!("CARGO_BIN_EXE_graspsim"))
-        .args(args)
-        .current_dir(cwd)
-        .stdin(Stdio::null())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("starts");
-    let start = Instant::now();
-    while child.try_wait().expect("waits").is_none() {
-        if start.elapsed() > limit {
-            let _ = child.kill();
-            let _ = child.wait();
-            panic!("graspsim {args:?} still running after {limit:?}");
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    child.wait_with_output().expect("output")
+    common::output_within(
+        Command::new(env!("CARGO_BIN_EXE_graspsim"))
+            .args(args)
+            .current_dir(cwd),
+        limit,
+    )
+    .unwrap_or_else(|| panic!("graspsim {args:?} still running after {limit:?}"))
 }
 
 /// Asserts a clear refusal: exit 2, every one of `words` in stderr, no panic, no crashed trial.

@@ -519,21 +519,9 @@ fn read_binary(bytes: &[u8], header: &Header, big: bool, path: &Path) -> Result<
                 ),
             ));
         }
-        if el.name != "vertex" {
-            match el.fixed_size() {
-                Some(size) => pos += el.count * size,
-                None => {
-                    let mut starts = vec![0; el.props.len()];
-                    for i in 0..el.count {
-                        let f = || format!("element {} entry {i}", el.name);
-                        pos = walk_record(bytes, pos, el, big, &mut starts, &f, path)?;
-                    }
-                }
-            }
-            continue;
-        }
-        // The vertices (the first `vertex` element; the elements after it are walked over).
-        if cloud.is_some() {
+        // The vertices are the first `vertex` element; every other element, and any `vertex`
+        // element after it, is walked over.
+        if el.name != "vertex" || cloud.is_some() {
             match el.fixed_size() {
                 Some(size) => pos += el.count * size,
                 None => {

@@ -22,6 +22,7 @@
 
 use crate::math::Vector3;
 use crate::sensor::acquire::Acquisition;
+use crate::sensor::laser::{RayFilter, multi_ray};
 use crate::sensor::stereo::PinholeIntrinsics;
 use crate::world::{CompiledScene, LABEL_NONE};
 use mujoco_rs::prelude::MjData;
@@ -105,36 +106,13 @@ fn pixel_geoms<M: ModelType>(
         let d: Vector3 = (camera.rotation * intrinsics.ray((p % w) as f64, (p / w) as f64)).normalize();
         directions.push([d.x, d.y, d.z]);
     }
-    let n = directions.len();
-    let mut geom = vec![-1i32; n];
-    let mut dist = vec![-1.0f64; n];
-    let mut normals = vec![[0.0f64; 3]; n];
     let o = camera.translation.vector;
-    let pnt = [o.x, o.y, o.z];
-    if n > 0 {
-        let model_ptr: *const mujoco_rs::mujoco_c::mjModel = data.model().ffi();
-        // SAFETY: as in `sensor::laser::scan`: MuJoCo gets its own model and data pointers (the
-        // data only for its scratch stack); `directions` and `normals` hold `n` rows of 3 numbers,
-        // `geom` and `dist` `n` entries; `n` is at most the image's pixel count, far below
-        // i32::MAX; `geomgroup` has mjNGROUP = 6 entries.
-        unsafe {
-            let data_ptr: *mut mujoco_rs::mujoco_c::mjData = data.ffi_mut();
-            mujoco_rs::mujoco_c::mj_multiRay(
-                model_ptr,
-                data_ptr,
-                &pnt,
-                directions.as_ptr().cast::<f64>(),
-                CAMERA_GEOMGROUP.as_ptr(),
-                true,
-                -1,
-                geom.as_mut_ptr(),
-                dist.as_mut_ptr(),
-                normals.as_mut_ptr().cast::<f64>(),
-                n as i32,
-                CAMERA_CUTOFF_M,
-            );
-        }
-    }
+    let filter = RayFilter {
+        geomgroup: CAMERA_GEOMGROUP,
+        include_static: true,
+        body_exclude: None,
+    };
+    let geom = multi_ray(data, [o.x, o.y, o.z], &directions, &filter, CAMERA_CUTOFF_M).geom;
     let mut hits = geom.into_iter().map(|g| usize::try_from(g).ok());
     Ok(pixels
         .iter()

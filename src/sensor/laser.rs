@@ -775,34 +775,12 @@ pub fn scan<M: ModelType>(
     let origin = scanner.origin();
     // Per-ray buffers, laid out as mj_multiRay reads and writes them.
     let directions = scanner.ray_directions();
-    let mut normals = vec![[0.0f64; 3]; nray];
-    let mut geom = vec![-1i32; nray];
-    let mut range = vec![-1.0f64; nray];
     let pnt = [origin.x, origin.y, origin.z];
-    let model_ptr: *const mujoco_rs::mujoco_c::mjModel = data.model().ffi();
-    // SAFETY: `data.ffi_mut()` is only used to hand MuJoCo its own data pointer; mj_multiRay
-    // touches nothing but its scratch stack there. The model pointer comes from the same `data`
-    // and stays valid while `data` is borrowed. `directions` and `normals` hold `nray` rows of 3
-    // numbers, `geom` and `range` `nray` entries, as mj_multiRay reads and writes; `nray` is at
-    // most MAX_RAYS (checked by `validate`), far below i32::MAX; `body_exclude` is below nbody;
-    // `geomgroup` has mjNGROUP = 6 entries.
-    unsafe {
-        let data_ptr: *mut mujoco_rs::mujoco_c::mjData = data.ffi_mut();
-        mujoco_rs::mujoco_c::mj_multiRay(
-            model_ptr,
-            data_ptr,
-            &pnt,
-            directions.as_ptr().cast::<f64>(),
-            filter.geomgroup.as_ptr(),
-            filter.include_static,
-            filter.body_exclude.map_or(-1, |b| b as i32),
-            geom.as_mut_ptr(),
-            range.as_mut_ptr(),
-            normals.as_mut_ptr().cast::<f64>(),
-            nray as i32,
-            scanner.max_range_m,
-        );
-    }
+    let RayHits {
+        geom,
+        distance: mut range,
+        normals,
+    } = multi_ray(data, pnt, &directions, filter, scanner.max_range_m);
 
     // Classify every ray; afterwards `range` holds the true range of the rays that returned and
     // NaN elsewhere.
@@ -933,6 +911,64 @@ fn cos_incidence(d: &[f64; 3], n: &[f64; 3]) -> f64 {
     } else {
         1.0
     }
+}
+
+/// What [`multi_ray`] found for each ray: the geom hit (-1 for none), the distance along the unit
+/// direction (metres, -1 for none) and the surface normal at the hit (world frame).
+pub(crate) struct RayHits {
+    pub geom: Vec<i32>,
+    pub distance: Vec<f64>,
+    pub normals: Vec<[f64; 3]>,
+}
+
+/// Casts one ray per unit direction (world frame) from `origin` with MuJoCo's `mj_multiRay`, up
+/// to `cutoff_m` metres, seeing what `filter` lets through. The one place graspsim calls
+/// `mj_multiRay` (the laser scan and the stereo ground-truth labels).
+///
+/// # Panics
+/// When there are more than [`MAX_RAYS`] directions (callers bound their ray counts first).
+pub(crate) fn multi_ray<M: ModelType>(
+    data: &mut MjData<M>,
+    origin: [f64; 3],
+    directions: &[[f64; 3]],
+    filter: &RayFilter,
+    cutoff_m: f64,
+) -> RayHits {
+    let n = directions.len();
+    assert!(n <= MAX_RAYS, "multi_ray: {n} rays, at most {MAX_RAYS}");
+    let mut hits = RayHits {
+        geom: vec![-1; n],
+        distance: vec![-1.0; n],
+        normals: vec![[0.0; 3]; n],
+    };
+    if n == 0 {
+        return hits;
+    }
+    let model_ptr: *const mujoco_rs::mujoco_c::mjModel = data.model().ffi();
+    // SAFETY: `data.ffi_mut()` is only used to hand MuJoCo its own data pointer; mj_multiRay
+    // touches nothing but its scratch stack there. The model pointer comes from the same `data`
+    // and stays valid while `data` is borrowed. `directions` and `normals` hold `n` rows of 3
+    // numbers, `geom` and `distance` `n` entries, as mj_multiRay reads and writes; `n` is at most
+    // MAX_RAYS (asserted), far below i32::MAX; `body_exclude` is below nbody (RayFilter's
+    // contract); `geomgroup` has mjNGROUP = 6 entries.
+    unsafe {
+        let data_ptr: *mut mujoco_rs::mujoco_c::mjData = data.ffi_mut();
+        mujoco_rs::mujoco_c::mj_multiRay(
+            model_ptr,
+            data_ptr,
+            &origin,
+            directions.as_ptr().cast::<f64>(),
+            filter.geomgroup.as_ptr(),
+            filter.include_static,
+            filter.body_exclude.map_or(-1, |b| b as i32),
+            hits.geom.as_mut_ptr(),
+            hits.distance.as_mut_ptr(),
+            hits.normals.as_mut_ptr().cast::<f64>(),
+            n as i32,
+            cutoff_m,
+        );
+    }
+    hits
 }
 
 #[cfg(test)]
