@@ -110,6 +110,54 @@ pub fn in_convex(hull: &[[f64; 2]], p: [f64; 2], margin_m: f64) -> bool {
     }
 }
 
+/// A convex polygon (counter-clockwise, as from [`convex_hull`]) with its edge lengths computed
+/// once, for testing many points against it: [`Self::contains`] gives exactly what
+/// [`in_convex`] gives (the same arithmetic), without a square root per edge and point.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct ConvexRegion {
+    hull: Vec<[f64; 2]>,
+    /// `|hull[i + 1] - hull[i]|` (cyclic), metres.
+    edge_len: Vec<f64>,
+}
+
+impl ConvexRegion {
+    /// The region of `hull` (counter-clockwise, as from [`convex_hull`]).
+    pub(crate) fn new(hull: Vec<[f64; 2]>) -> ConvexRegion {
+        let n = hull.len();
+        let edge_len = (0..n)
+            .map(|i| {
+                let (a, b) = (hull[i], hull[(i + 1) % n]);
+                (b[0] - a[0]).hypot(b[1] - a[1])
+            })
+            .collect();
+        ConvexRegion { hull, edge_len }
+    }
+
+    /// The polygon's vertices.
+    pub(crate) fn hull(&self) -> &[[f64; 2]] {
+        &self.hull
+    }
+
+    /// The polygon's vertices, taken out.
+    pub(crate) fn into_hull(self) -> Vec<[f64; 2]> {
+        self.hull
+    }
+
+    /// [`in_convex`]`(hull, p, margin_m)`.
+    #[inline]
+    pub(crate) fn contains(&self, p: [f64; 2], margin_m: f64) -> bool {
+        let hull = &self.hull;
+        match hull.len() {
+            0..=2 => in_convex(hull, p, margin_m),
+            n => (0..n).all(|i| {
+                let (a, b) = (hull[i], hull[(i + 1) % n]);
+                let len = self.edge_len[i];
+                len == 0.0 || cross(a, b, p) >= -margin_m * len
+            }),
+        }
+    }
+}
+
 fn segment_distance(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
     let d = [b[0] - a[0], b[1] - a[1]];
     let len2 = d[0] * d[0] + d[1] * d[1];
@@ -229,6 +277,22 @@ pub fn merge_stacked(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    proptest::proptest! {
+        #[test]
+        fn a_convex_region_contains_what_in_convex_contains(
+            pts in proptest::collection::vec((-1.0f64..1.0, -1.0f64..1.0), 1..40),
+            queries in proptest::collection::vec((-1.5f64..1.5, -1.5f64..1.5), 1..40),
+            margin in -0.2f64..0.2,
+        ) {
+            let xy: Vec<[f64; 2]> = pts.iter().map(|&(x, y)| [x, y]).collect();
+            let hull = convex_hull(&xy);
+            let region = ConvexRegion::new(hull.clone());
+            for &(x, y) in queries.iter().chain(&pts) {
+                proptest::prop_assert_eq!(region.contains([x, y], margin), in_convex(&hull, [x, y], margin));
+            }
+        }
+    }
     use proptest::prelude::*;
 
     #[test]

@@ -74,6 +74,7 @@ pub use plane::{Plane, PlaneFit, RansacSettings, fit_plane_ransac, fit_plane_ran
 use crate::cloud::PointCloud;
 use crate::cloud::grid::is_finite_point;
 use crate::math::{Point3, Vector3};
+use footprint::ConvexRegion;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::time::Instant;
@@ -607,7 +608,7 @@ struct Candidate {
     /// The inliers of the largest connected occupied region.
     region: Vec<usize>,
     /// Convex hull of `region` in `view`.
-    hull: Vec<[f64; 2]>,
+    hull: ConvexRegion,
     /// Bounding box of `hull` grown by the margin: `[x0, x1, y0, y1]`.
     bounds: [f64; 4],
 }
@@ -619,7 +620,7 @@ impl Candidate {
     fn height_inside(&self, p: &Point3, margin: f64) -> Option<f64> {
         let [x, y] = self.view.xy(p);
         let b = &self.bounds;
-        (x >= b[0] && x <= b[1] && y >= b[2] && y <= b[3] && in_convex(&self.hull, [x, y], margin))
+        (x >= b[0] && x <= b[1] && y >= b[2] && y <= b[3] && self.hull.contains([x, y], margin))
             .then(|| self.view.height(p))
     }
 }
@@ -669,14 +670,14 @@ fn detect_table(
             break;
         }
         let inliers = fit.inliers;
-        pool.retain(|i| inliers.binary_search(i).is_err());
+        pool = without_sorted(&pool, &inliers);
         if in_plane_extent(points, &inliers, &fit.plane) < settings.table_min_extent_m {
             continue;
         }
         let view = TopView::new(fit.plane);
         let region = occupied_region(points, &view, &inliers, settings.table_cell_m);
-        let hull = region_hull(points, &view, &region);
-        let bounds = hull.iter().fold(
+        let hull = ConvexRegion::new(region_hull(points, &view, &region));
+        let bounds = hull.hull().iter().fold(
             [f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY],
             |b, p| {
                 [
@@ -847,7 +848,7 @@ fn detect_table(
     let view = TopView::new(table);
     // The candidate's hull is in its own view: the table's when the normal was kept.
     let hull = if sign[best] > 0.0 {
-        std::mem::take(&mut cands[best].hull)
+        std::mem::replace(&mut cands[best].hull, ConvexRegion::new(Vec::new())).into_hull()
     } else {
         region_hull(points, &view, &cands[best].region)
     };
@@ -879,19 +880,117 @@ fn detect_table(
     }
 }
 
+/// `sorted` without the entries of `remove` (both ascending), in one merge pass.
+fn without_sorted(sorted: &[usize], remove: &[usize]) -> Vec<usize> {
+    let mut out = Vec::with_capacity(sorted.len().saturating_sub(remove.len()));
+    let mut r = remove.iter().peekable();
+    for &i in sorted {
+        while r.next_if(|&&j| j < i).is_some() {}
+        if r.peek() != Some(&&i) {
+            out.push(i);
+        }
+    }
+    out
+}
+
 /// The inliers (ascending) of the largest 8-connected set of occupied cells of side `cell_m` in
 /// the plane of `view` (ties: the set holding the smallest index). A non-positive or non-finite
 /// cell keeps all inliers.
+///
+/// The cells are labelled on a dense raster of the inliers' bounding box when it holds at most a
+/// few cells per inlier (a table or a floor seen by one sensor: its samples fill their box), else
+/// on the sorted list of occupied cells ([`occupied_region_sparse`], the reference the tests
+/// compare against); both give the same set.
 fn occupied_region(points: &[Point3], view: &TopView, inliers: &[usize], cell_m: f64) -> Vec<usize> {
     if !(cell_m.is_finite() && cell_m > 0.0) || inliers.is_empty() {
         return inliers.to_vec();
     }
-    let key = |i: usize| {
-        let [x, y] = view.xy(&points[i]);
-        ((x / cell_m).floor() as i64, (y / cell_m).floor() as i64)
-    };
-    let keys: Vec<(i64, i64)> = inliers.par_iter().with_min_len(8192).map(|&i| key(i)).collect();
-    let mut cells = keys.clone();
+    let keys = cell_keys(points, view, inliers, cell_m);
+    let (mut x0, mut x1, mut y0, mut y1) = (i64::MAX, i64::MIN, i64::MAX, i64::MIN);
+    for &(x, y) in &keys {
+        (x0, x1, y0, y1) = (x0.min(x), x1.max(x), y0.min(y), y1.max(y));
+    }
+    let width = (x1 - x0 + 1) as u128;
+    let cells = width * (y1 - y0 + 1) as u128;
+    if cells > (DENSE_CELLS_PER_INLIER * inliers.len()) as u128 + 4096 {
+        return occupied_region_sparse(inliers, &keys);
+    }
+    let (w, n) = (width as usize, cells as usize);
+    let at = |&(x, y): &(i64, i64)| (y - y0) as usize * w + (x - x0) as usize;
+    // 0: empty; u32::MAX: occupied, not yet labelled; else the set's label (1, 2, ...).
+    const OCCUPIED: u32 = u32::MAX;
+    let mut label = vec![0u32; n];
+    for k in &keys {
+        label[at(k)] = OCCUPIED;
+    }
+    let h = n / w;
+    let mut next = 0u32;
+    let mut stack = Vec::new();
+    for start in 0..n {
+        if label[start] != OCCUPIED {
+            continue;
+        }
+        next += 1;
+        label[start] = next;
+        stack.push(start);
+        while let Some(c) = stack.pop() {
+            let (cx, cy) = (c % w, c / w);
+            for ny in cy.saturating_sub(1)..=(cy + 1).min(h - 1) {
+                for nx in cx.saturating_sub(1)..=(cx + 1).min(w - 1) {
+                    let m = ny * w + nx;
+                    if label[m] == OCCUPIED {
+                        label[m] = next;
+                        stack.push(m);
+                    }
+                }
+            }
+        }
+    }
+    let cell_set: Vec<u32> = keys.iter().map(|k| label[at(k)]).collect();
+    let best = largest_set(&cell_set, next as usize + 1);
+    inliers
+        .iter()
+        .zip(&cell_set)
+        .filter(|&(_, &c)| c == best)
+        .map(|(&i, _)| i)
+        .collect()
+}
+
+/// A dense raster of [`occupied_region`] may hold this many cells per inlier (plus a constant);
+/// beyond it the sparse labelling is cheaper.
+const DENSE_CELLS_PER_INLIER: usize = 8;
+
+/// The cell of each inlier in the plane of `view`.
+fn cell_keys(points: &[Point3], view: &TopView, inliers: &[usize], cell_m: f64) -> Vec<(i64, i64)> {
+    inliers
+        .par_iter()
+        .with_min_len(8192)
+        .map(|&i| {
+            let [x, y] = view.xy(&points[i]);
+            ((x / cell_m).floor() as i64, (y / cell_m).floor() as i64)
+        })
+        .collect()
+}
+
+/// The set (of `sets` labels, `set_of[k]` for the k-th inlier) holding the most inliers; ties: the
+/// set whose first inlier comes first.
+fn largest_set(set_of: &[u32], sets: usize) -> u32 {
+    let mut count = vec![0usize; sets];
+    for &c in set_of {
+        count[c as usize] += 1;
+    }
+    let mut best: Option<u32> = None;
+    for &c in set_of {
+        if best.is_none_or(|b| count[c as usize] > count[b as usize]) {
+            best = Some(c);
+        }
+    }
+    best.unwrap_or(0)
+}
+
+/// [`occupied_region`] on the sorted list of occupied cells (`keys`: the cell of each inlier).
+fn occupied_region_sparse(inliers: &[usize], keys: &[(i64, i64)]) -> Vec<usize> {
+    let mut cells = keys.to_vec();
     cells.sort_unstable();
     cells.dedup();
     let mut groups = components::UnionFind::new(cells.len());
@@ -903,28 +1002,16 @@ fn occupied_region(points: &[Point3], view: &TopView, inliers: &[usize], cell_m:
             }
         }
     }
-    let cell_of: Vec<u32> = keys
-        .iter()
-        .map(|k| cells.binary_search(k).unwrap_or(0) as u32)
-        .collect();
     let root: Vec<u32> = (0..cells.len() as u32).map(|c| groups.find(c)).collect();
-    let mut count = vec![0usize; cells.len()];
-    for &c in &cell_of {
-        count[root[c as usize] as usize] += 1;
-    }
-    // The largest set; ties to the one whose first inlier comes first.
-    let mut best: Option<u32> = None;
-    for &c in &cell_of {
-        let r = root[c as usize];
-        if best.is_none_or(|b| count[r as usize] > count[b as usize]) {
-            best = Some(r);
-        }
-    }
-    let best = best.unwrap_or(0);
+    let set_of: Vec<u32> = keys
+        .iter()
+        .map(|k| root[cells.binary_search(k).unwrap_or(0)])
+        .collect();
+    let best = largest_set(&set_of, cells.len());
     inliers
         .iter()
-        .zip(&cell_of)
-        .filter(|(_, c)| root[**c as usize] == best)
+        .zip(&set_of)
+        .filter(|&(_, &c)| c == best)
         .map(|(&i, _)| i)
         .collect()
 }
@@ -1369,6 +1456,31 @@ mod tests {
             ..Default::default()
         };
         assert_eq!(segment(&cloud, &no_table).unwrap().objects.len(), 2);
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(64))]
+        #[test]
+        fn the_dense_occupied_region_equals_the_sparse_one(
+            pts in proptest::collection::vec((-0.5f64..0.5, -0.5f64..0.5), 1..400),
+            cell in proptest::sample::select(vec![0.01, 0.02, 0.05, 0.2]),
+        ) {
+            let points: Vec<Point3> = pts.iter().map(|&(x, y)| Point3::new(x, y, 0.0)).collect();
+            let view = TopView::new(Plane::new(Vector3::z(), 0.0).unwrap());
+            let inliers: Vec<usize> = (0..points.len()).collect();
+            let keys = cell_keys(&points, &view, &inliers, cell);
+            proptest::prop_assert_eq!(
+                occupied_region(&points, &view, &inliers, cell),
+                occupied_region_sparse(&inliers, &keys)
+            );
+        }
+    }
+
+    #[test]
+    fn removing_sorted_indices() {
+        assert_eq!(without_sorted(&[1, 3, 4, 7, 9], &[0, 3, 7, 8, 10]), vec![1, 4, 9]);
+        assert_eq!(without_sorted(&[], &[1]), Vec::<usize>::new());
+        assert_eq!(without_sorted(&[2, 5], &[]), vec![2, 5]);
     }
 
     #[test]
