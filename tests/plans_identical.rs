@@ -19,20 +19,23 @@
 //! `table.normal`, `labels`, ...) and over the whole plan. On a mismatch the test names each plan
 //! that changed and its first differing field group (with the new value).
 //!
+//! Cost: about 42 CPU seconds in all (sensing 60 clouds dominates; each paper plan is made twice,
+//! by `plan` and by `plan_with_segments`), about 25 s on two idle cores; 107-203 s measured on
+//! two cores shared with five other builds.
+//!
+//! Only `mod paper` needs the simulator (world, sensor, campaign); where those sit behind a cargo
+//! feature, that module and its one call are what to gate. Regenerating keeps the sections that
+//! were not computed.
+//!
 //! Regenerate the golden file (only on purpose, saying why in the commit):
 //! `UPDATE_PLAN_DIGESTS=1 cargo test --release --test plans_identical`.
 
-use graspsim::campaign::trial::{TrialRunner, planner_for};
-use graspsim::campaign::{CampaignSpec, Modality, expand_checked};
-use graspsim::cloud::PointCloud;
 use graspsim::grasp::GripperSpec;
 use graspsim::grasp::plan::GraspPlan;
-use graspsim::grasp::planner::{GraspPlanner, PlanError, planner_by_name};
-use graspsim::world::{Models, default_models_dir};
+use graspsim::grasp::planner::planner_by_name;
 use serde_json::Value;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use std::sync::{Arc, Mutex};
 
 /// Field group → FNV-1a digest (hex) of its leaves.
 type Fields = BTreeMap<String, String>;
@@ -43,6 +46,17 @@ fn root() -> PathBuf {
 
 fn golden_path() -> PathBuf {
     root().join("tests/data/plan_digests.json")
+}
+
+/// The golden file: section → plan name → `{digest, fields}`.
+fn read_golden() -> Result<BTreeMap<String, BTreeMap<String, Value>>, String> {
+    let text =
+        std::fs::read_to_string(golden_path()).map_err(|e| format!("{}: {e}", golden_path().display()))?;
+    serde_json::from_str(&text).map_err(|e| format!("{}: {e}", golden_path().display()))
+}
+
+fn models_dir() -> PathBuf {
+    root().join("models")
 }
 
 /// 64-bit FNV-1a.
@@ -149,10 +163,10 @@ fn entry(fields: Fields) -> Value {
 }
 
 /// The golden file's text: a section per kind of plan, one line per plan (short diffs).
-fn golden_text(sections: &BTreeMap<&str, BTreeMap<String, Value>>) -> String {
+fn golden_text(sections: &BTreeMap<String, BTreeMap<String, Value>>) -> String {
     let mut text = String::from("{\n");
     for (i, (section, plans)) in sections.iter().enumerate() {
-        text.push_str(&format!("  {}: {{\n", Value::from(*section)));
+        text.push_str(&format!("  {}: {{\n", Value::from(section.as_str())));
         for (j, (name, plan)) in plans.iter().enumerate() {
             let comma = if j + 1 < plans.len() { "," } else { "" };
             text.push_str(&format!("    {}: {plan}{comma}\n", Value::from(name.as_str())));
@@ -190,82 +204,6 @@ fn first_difference(golden: &Value, now: &Value) -> Option<String> {
     (golden["digest"] != now["digest"]).then(|| "the overall digest".to_string())
 }
 
-/// A planner that plans as `inner` does and records each plan and its labels under its modality
-/// and name (one scene per runner, so the key names the plan).
-struct Recording {
-    inner: Box<dyn GraspPlanner>,
-    key: String,
-    out: Arc<Mutex<BTreeMap<String, Fields>>>,
-}
-
-impl GraspPlanner for Recording {
-    fn name(&self) -> &str {
-        self.inner.name()
-    }
-
-    fn plan(&self, cloud: &PointCloud, gripper: &GripperSpec) -> Result<GraspPlan, PlanError> {
-        // The plan the campaign makes (`plan`), and the labels from `plan_with_segments`, whose
-        // plan must be the same (a panic here would be swallowed by `prepare`, so a difference
-        // becomes a field that the golden plan lacks).
-        let plan = self.inner.plan(cloud, gripper)?;
-        let (again, segments) = self.inner.plan_with_segments(cloud, gripper)?;
-        let labels = segments.map(|s| s.labels(cloud));
-        let mut fields = plan_fields(&plan, labels.as_deref());
-        if let Some(d) = first_difference(
-            &entry(plan_fields(&plan, None)),
-            &entry(plan_fields(&again, None)),
-        ) {
-            fields.insert("plan_with_segments differs from plan".into(), d);
-        }
-        self.out.lock().unwrap().insert(self.key.clone(), fields);
-        Ok(plan)
-    }
-}
-
-/// The paper campaign's plans, `scene/modality/planner` → fields.
-fn paper_plans(models: &Models) -> BTreeMap<String, Fields> {
-    let campaign = root().join("scenes/paper.toml");
-    let spec = CampaignSpec::load(&campaign).unwrap();
-    let trials = expand_checked(&spec, &campaign, models).unwrap();
-    let threads = std::thread::available_parallelism().map_or(2, |n| n.get());
-    let mut plans = BTreeMap::new();
-    let mut scenes: Vec<String> = trials.iter().map(|t| t.scene_name.clone()).collect();
-    scenes.dedup();
-    for scene in scenes {
-        let of_scene: Vec<_> = trials
-            .iter()
-            .filter(|t| t.scene_name == scene && t.repetition == 0)
-            .cloned()
-            .collect();
-        let out = Arc::new(Mutex::new(BTreeMap::new()));
-        let sink = out.clone();
-        let prefix = scene.clone();
-        let runner = TrialRunner::new(models, &of_scene).with_planner_factory(Arc::new(
-            move |name: &str, modality: Modality| {
-                let inner = planner_for(name, modality)?;
-                Some(Box::new(Recording {
-                    inner,
-                    key: format!("{prefix}/{}/{name}", modality.as_str()),
-                    out: sink.clone(),
-                }) as Box<dyn GraspPlanner>)
-            },
-        ));
-        runner.prepare(&of_scene, threads);
-        let mut recorded = out.lock().unwrap();
-        // Every (modality, planner) the campaign plans for this scene was planned.
-        let mut expected: Vec<String> = of_scene
-            .iter()
-            .map(|t| format!("{scene}/{}/{}", t.modality.as_str(), t.planner))
-            .collect();
-        expected.sort();
-        expected.dedup();
-        let got: Vec<String> = recorded.keys().cloned().collect();
-        assert_eq!(got, expected, "plans of {scene}");
-        plans.append(&mut recorded);
-    }
-    plans
-}
-
 /// The real HAF clouds' plans as `graspsim plan` makes them, file name → fields.
 fn haf_plans(gripper: &GripperSpec) -> BTreeMap<String, Fields> {
     let dir = root().join("../shared/data/real/haf_grasping");
@@ -297,13 +235,105 @@ fn haf_plan(path: &Path, gripper: &GripperSpec) -> Fields {
     plan_fields(&plan, labels.as_deref())
 }
 
+/// The part that needs the simulator (MuJoCo): the paper campaign's clouds.
+mod paper {
+    use super::{Fields, entry, first_difference, plan_fields, root};
+    use graspsim::campaign::trial::{TrialRunner, planner_for};
+    use graspsim::campaign::{CampaignSpec, Modality, expand_checked};
+    use graspsim::cloud::PointCloud;
+    use graspsim::grasp::GripperSpec;
+    use graspsim::grasp::plan::GraspPlan;
+    use graspsim::grasp::planner::{GraspPlanner, PlanError};
+    use graspsim::world::{Models, default_models_dir};
+    use std::collections::BTreeMap;
+    use std::sync::{Arc, Mutex};
+
+    /// A planner that plans as `inner` does and records each plan and its labels under its modality
+    /// and name (one scene per runner, so the key names the plan).
+    struct Recording {
+        inner: Box<dyn GraspPlanner>,
+        key: String,
+        out: Arc<Mutex<BTreeMap<String, Fields>>>,
+    }
+
+    impl GraspPlanner for Recording {
+        fn name(&self) -> &str {
+            self.inner.name()
+        }
+
+        fn plan(&self, cloud: &PointCloud, gripper: &GripperSpec) -> Result<GraspPlan, PlanError> {
+            // The plan the campaign makes (`plan`), and the labels from `plan_with_segments`, whose
+            // plan must be the same (a panic here would be swallowed by `prepare`, so a difference
+            // becomes a field that the golden plan lacks).
+            let plan = self.inner.plan(cloud, gripper)?;
+            let (again, segments) = self.inner.plan_with_segments(cloud, gripper)?;
+            let labels = segments.map(|s| s.labels(cloud));
+            let mut fields = plan_fields(&plan, labels.as_deref());
+            if let Some(d) = first_difference(
+                &entry(plan_fields(&plan, None)),
+                &entry(plan_fields(&again, None)),
+            ) {
+                fields.insert("plan_with_segments differs from plan".into(), d);
+            }
+            self.out.lock().unwrap().insert(self.key.clone(), fields);
+            Ok(plan)
+        }
+    }
+
+    /// The paper campaign's plans, `scene/modality/planner` → fields.
+    pub fn plans() -> BTreeMap<String, Fields> {
+        let models = Models::load(&default_models_dir()).unwrap();
+        let models = &models;
+        let campaign = root().join("scenes/paper.toml");
+        let spec = CampaignSpec::load(&campaign).unwrap();
+        let trials = expand_checked(&spec, &campaign, models).unwrap();
+        let threads = std::thread::available_parallelism().map_or(2, |n| n.get());
+        let mut plans = BTreeMap::new();
+        let scenes: std::collections::BTreeSet<String> =
+            trials.iter().map(|t| t.scene_name.clone()).collect();
+        for scene in scenes {
+            let of_scene: Vec<_> = trials
+                .iter()
+                .filter(|t| t.scene_name == scene && t.repetition == 0)
+                .cloned()
+                .collect();
+            let out = Arc::new(Mutex::new(BTreeMap::new()));
+            let sink = out.clone();
+            let prefix = scene.clone();
+            let runner = TrialRunner::new(models, &of_scene).with_planner_factory(Arc::new(
+                move |name: &str, modality: Modality| {
+                    let inner = planner_for(name, modality)?;
+                    Some(Box::new(Recording {
+                        inner,
+                        key: format!("{prefix}/{}/{name}", modality.as_str()),
+                        out: sink.clone(),
+                    }) as Box<dyn GraspPlanner>)
+                },
+            ));
+            runner.prepare(&of_scene, threads);
+            let mut recorded = out.lock().unwrap();
+            // Every (modality, planner) the campaign plans for this scene was planned.
+            let mut expected: Vec<String> = of_scene
+                .iter()
+                .map(|t| format!("{scene}/{}/{}", t.modality.as_str(), t.planner))
+                .collect();
+            expected.sort();
+            expected.dedup();
+            let got: Vec<String> = recorded.keys().cloned().collect();
+            assert_eq!(got, expected, "plans of {scene}");
+            plans.append(&mut recorded);
+        }
+        plans
+    }
+}
+
 #[test]
 fn plans_are_bit_identical_to_the_golden_digests() {
     let started = std::time::Instant::now();
-    let models = Models::load(&default_models_dir()).unwrap();
+    let gripper = GripperSpec::load(&models_dir().join("gripper.toml")).unwrap();
     let mut now = BTreeMap::new();
-    now.insert("haf", haf_plans(&models.gripper));
-    now.insert("paper", paper_plans(&models));
+    now.insert("haf", haf_plans(&gripper));
+    now.insert("paper", paper::plans());
     let now: BTreeMap<&str, BTreeMap<String, Value>> = now
         .into_iter()
         .map(|(section, plans)| (section, plans.into_iter().map(|(k, f)| (k, entry(f))).collect()))
@@ -311,12 +341,16 @@ fn plans_are_bit_identical_to_the_golden_digests() {
     let count: usize = now.values().map(BTreeMap::len).sum();
     eprintln!("{count} plans in {:.1} s", started.elapsed().as_secs_f64());
     if std::env::var_os("UPDATE_PLAN_DIGESTS").is_some() {
-        std::fs::write(golden_path(), golden_text(&now)).unwrap();
+        // Sections not computed in this build are kept as they were.
+        let mut sections = read_golden().unwrap_or_default();
+        for (section, plans) in now {
+            sections.insert(section.to_string(), plans);
+        }
+        std::fs::write(golden_path(), golden_text(&sections)).unwrap();
         eprintln!("wrote {}", golden_path().display());
         return;
     }
-    let text = std::fs::read_to_string(golden_path()).unwrap();
-    let golden: BTreeMap<String, BTreeMap<String, Value>> = serde_json::from_str(&text).unwrap();
+    let golden = read_golden().unwrap();
     let mut changed = Vec::new();
     for (section, plans) in &now {
         let Some(old) = golden.get(*section) else {
@@ -351,7 +385,7 @@ fn plans_are_bit_identical_to_the_golden_digests() {
 /// one ulp) or one label changes the digest, and the first differing field is named.
 #[test]
 fn a_one_ulp_change_changes_the_digest_and_is_named() {
-    let gripper = GripperSpec::load(&default_models_dir().join("gripper.toml")).unwrap();
+    let gripper = GripperSpec::load(&models_dir().join("gripper.toml")).unwrap();
     let path = root().join("../shared/data/real/haf_grasping/pcd1.pcd");
     let cloud = graspsim::io::read_cloud_with(
         &path,
