@@ -101,8 +101,16 @@ fn a_table_scan_with_the_floor_visible_beyond_the_table_edge() {
         assert!(angle_deg(&t.normal, &Vector3::z()) < 0.5, "{what}: {t:?}");
         assert!(t.normal.z > 0.0 && t.offset.abs() < 0.003, "{what}: {t:?}");
         assert_objects_match(&p, &objects, |q| *q, what);
+        // The floor is set aside before the outlier filter (the table's neighbourhood), or
+        // removed below the table.
         assert!(
-            p.front_end.removed.below_table > 5_000,
+            p.front_end.points_away_from_table > 20_000,
+            "{what}: {} away, {:?}",
+            p.front_end.points_away_from_table,
+            p.front_end.removed
+        );
+        assert!(
+            p.front_end.points_away_from_table + p.front_end.removed.below_table > 5_000,
             "{what}: {:?}",
             p.front_end.removed
         );

@@ -360,11 +360,17 @@ fn smallest_sorted<const N: usize>(values: &[f32]) -> [f32; N] {
 
 /// The whole geometric filter: finite points, then [`crop_indices`] (when `crop` is set), then
 /// [`voxel_downsample_indices`], then [`statistical_outlier_indices`]. Returns indices into
-/// `cloud.points` of the survivors, ascending.
+/// `cloud.points` of the survivors, ascending. The same as [`remove_outliers`] after
+/// [`crop_and_downsample`] (the planner runs the two halves with a step between them).
 pub fn filter(cloud: &PointCloud, settings: &FilterSettings) -> Vec<usize> {
-    let points = &cloud.points;
+    let kept = crop_and_downsample(&cloud.points, settings);
+    remove_outliers(&cloud.points, kept, settings)
+}
+
+/// The first half of [`filter`]: the finite points, cropped and voxel down-sampled as `settings`
+/// say; indices into `points`, ascending.
+pub fn crop_and_downsample(points: &[Point3], settings: &FilterSettings) -> Vec<usize> {
     let voxel = settings.voxel_size_m > 0.0 && settings.voxel_size_m.is_finite();
-    let subset = |kept: &[usize]| -> Vec<Point3> { crate::cloud::point_cloud::gather(points, kept) };
     let mut kept: Vec<usize> = match &settings.crop {
         Some(aabb) => crop_indices(points, aabb),
         // The voxel filter drops non-finite points itself: no separate pass over the cloud.
@@ -375,15 +381,22 @@ pub fn filter(cloud: &PointCloud, settings: &FilterSettings) -> Vec<usize> {
         kept = if settings.crop.is_none() || kept.len() == points.len() {
             voxel_downsample_indices(points, settings.voxel_size_m)
         } else {
-            let sub = subset(&kept);
+            let sub = crate::cloud::point_cloud::gather(points, &kept);
             voxel_downsample_indices(&sub, settings.voxel_size_m)
                 .into_iter()
                 .map(|j| kept[j])
                 .collect()
         };
     }
+    kept
+}
+
+/// The second half of [`filter`]: statistical outlier removal (`settings.outlier_k`,
+/// `outlier_std_ratio`) over the points `kept` (finite, indices into `points`, ascending), its
+/// grid sized from the voxel; the survivors, ascending.
+pub fn remove_outliers(points: &[Point3], mut kept: Vec<usize>, settings: &FilterSettings) -> Vec<usize> {
     if settings.outlier_k > 0 && settings.outlier_std_ratio.is_finite() && kept.len() > settings.outlier_k {
-        let sub = subset(&kept);
+        let sub = crate::cloud::point_cloud::gather(points, &kept);
         let k = settings.outlier_k;
         // After voxel down-sampling the spacing is known: surfaces hold about (cell / voxel)² × 1.5
         // points per cell (noise spreads a surface over more than one voxel layer), so the grid

@@ -9,7 +9,7 @@
 
 use crate::cloud::PointCloud;
 use crate::cloud::filter::FilterSettings;
-use crate::cloud::filter::filter;
+use crate::cloud::filter::{crop_and_downsample, remove_outliers};
 use crate::cloud::preprocess::smooth_cloud;
 use crate::cloud::smooth::SmoothSettings;
 use crate::cloud::spacing::median_spacing;
@@ -23,7 +23,7 @@ use crate::grasp::pose::{AxisFrame, PlannerHands, PoseSettings, SweepResult, swe
 use crate::math::{Iso3, Matrix3, Point3, Vector2, Vector3, any_orthogonal};
 use crate::pool::map_costliest_first;
 use crate::segment::plane::Plane;
-use crate::segment::{SegmentError, SegmentSettings, Segmentation, segment};
+use crate::segment::{SegmentError, SegmentSettings, Segmentation, segment, table_neighbourhood};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 use std::time::Instant;
@@ -353,9 +353,23 @@ fn front_end(
 ) -> Result<FrontEnd, PlanError> {
     check_inputs(settings, gripper)?;
     let t0 = Instant::now();
-    let kept = filter(cloud, &settings.filter);
-    let mut pre = cloud.select(&kept);
     let viewpoint = cloud.sensor_origin();
+    let voxels = crop_and_downsample(&cloud.points, &settings.filter);
+    // A room's floor and walls are set aside before the outlier filter (see
+    // `SegmentSettings::neighbourhood_crop_fraction`); a table scene keeps every voxel.
+    let voxels_in = voxels.len();
+    let voxels = match table_neighbourhood(
+        &crate::cloud::point_cloud::gather(&cloud.points, &voxels),
+        viewpoint,
+        settings.filter.voxel_size_m,
+        &settings.segment,
+    ) {
+        Some(near) => near.into_iter().map(|j| voxels[j]).collect(),
+        None => voxels,
+    };
+    let away_from_table = voxels_in - voxels.len();
+    let kept = remove_outliers(&cloud.points, voxels, &settings.filter);
+    let mut pre = cloud.select(&kept);
     pre.viewpoint = viewpoint;
     let spacing = median_spacing(&pre.points, settings.density.samples);
     let filter_ms = ms_since(t0);
@@ -370,6 +384,7 @@ fn front_end(
     let mut report = FrontEndReport {
         points_in: cloud.points.len(),
         points_filtered: pre.points.len(),
+        points_away_from_table: away_from_table,
         viewpoint,
         spacing_m: spacing,
         scale,
@@ -881,9 +896,10 @@ pub fn planner_by_name(name: &str, settings: PlannerSettings) -> Option<Box<dyn 
 /// grasp_points, grasp_angle, overall}`; from the front end ([`FrontEndReport`]):
 /// `density{spacing_m (or null), scale, voxel_size_m, smooth_radius_m, max_edge_m,
 /// support_radius_m, table_cell_m, min_object_points}`, `points{input, filtered}`,
-/// `viewpoint` (the sensor position used, [`PointCloud::sensor_origin`]), `table_candidates`, `removed{filter, non_finite, below_table, table, other_planes, unsupported,
-/// outside_footprint, small_components}` (point counts: `filter` of the input, the others of the
-/// filtered cloud) and `warnings` (an array of `"code: sentence"` strings, empty when all went as
+/// `viewpoint` (the sensor position used, [`PointCloud::sensor_origin`]), `table_candidates`, `removed{filter, away_from_table, non_finite, below_table, table, other_planes, unsupported,
+/// outside_footprint, small_components}` (point counts: `filter` and `away_from_table` (a room's
+/// floor and walls set aside before the outlier filter) of the input, the others of the filtered
+/// cloud) and `warnings` (an array of `"code: sentence"` strings, empty when all went as
 /// expected; codes `no_points`, `no_spacing`, `too_sparse`, `too_dense`, `no_support_plane`,
 /// `nothing_on_table`).
 pub fn plan_to_json(plan: &GraspPlan) -> serde_json::Value {
@@ -961,7 +977,8 @@ pub fn plan_to_json(plan: &GraspPlan) -> serde_json::Value {
         "viewpoint": f.viewpoint.map(|v| [v.x, v.y, v.z]),
         "table_candidates": f.table_candidates,
         "removed": {
-            "filter": f.points_in.saturating_sub(f.points_filtered),
+            "filter": f.points_in.saturating_sub(f.points_filtered + f.points_away_from_table),
+            "away_from_table": f.points_away_from_table,
             "non_finite": r.non_finite,
             "below_table": r.below_table,
             "table": r.table,

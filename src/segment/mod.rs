@@ -174,6 +174,21 @@ pub struct SegmentSettings {
     /// the shadows of thin objects) and stay below the gaps between a table and what lies beyond
     /// it. Default 0.02.
     pub table_cell_m: f64,
+    /// Before the outlier filter, the planner looks for the table on a sample of the cloud
+    /// ([`NEIGHBOURHOOD_SAMPLE`] points) and, when at least this fraction of the points lies
+    /// away from it (beyond `neighbourhood_margin_m` of its footprint, or deeper than
+    /// `table_min_extent_m` below it: the floor of a room, walls, far-range clutter), keeps only
+    /// the table's neighbourhood ([`table_neighbourhood`]), so that the filter, the smoothing and
+    /// the segmentation work on the table and what stands on it. A value outside (0, 1] turns the
+    /// crop off. Default 0.25: a scene of a table seen from above (the paper's) keeps nearly all
+    /// its points near the table and is never cropped.
+    pub neighbourhood_crop_fraction: f64,
+    /// How far beyond the coarse table's footprint (top view) the neighbourhood reaches, metres.
+    /// An object standing at the far edge of the seen table hides the table behind it, so it
+    /// reaches beyond the footprint by up to its own depth: the hand (100 mm opening) holds objects
+    /// at most 10 cm across their grasp axis, and 0.3 m covers their length along it with room to
+    /// spare (the paper's objects are at most about 25 cm long). Default 0.3.
+    pub neighbourhood_margin_m: f64,
 }
 
 impl Default for SegmentSettings {
@@ -196,6 +211,8 @@ impl Default for SegmentSettings {
             table_below_fraction: 0.25,
             table_attempts: 4,
             table_cell_m: 0.02,
+            neighbourhood_crop_fraction: 0.25,
+            neighbourhood_margin_m: 0.3,
         }
     }
 }
@@ -284,10 +301,7 @@ pub fn segment(cloud: &PointCloud, settings: &SegmentSettings) -> Result<Segment
     validate(settings)?;
     let points = &cloud.points;
     let viewpoint = cloud.viewpoint.filter(is_finite_point);
-    let up_hint = settings
-        .up_hint
-        .and_then(|u| u.try_normalize(1e-12))
-        .filter(|u| u.iter().all(|x| x.is_finite()));
+    let up_hint = unit_up_hint(settings);
     let finite: Vec<usize> = (0..points.len())
         .into_par_iter()
         .with_min_len(8192)
@@ -418,6 +432,88 @@ pub fn segment(cloud: &PointCloud, settings: &SegmentSettings) -> Result<Segment
     })
 }
 
+/// The settings' up hint as a unit vector, when it is finite and not zero.
+fn unit_up_hint(settings: &SegmentSettings) -> Option<Vector3> {
+    settings
+        .up_hint
+        .and_then(|u| u.try_normalize(1e-12))
+        .filter(|u| u.iter().all(|x| x.is_finite()))
+}
+
+/// The points near the supporting table (indices into `points`, ascending) when at least
+/// `settings.neighbourhood_crop_fraction` of the finite points lie away from it; `None` when they
+/// do not, when no table is found, or for a table model other than [`TableModel::Detect`].
+///
+/// The table is searched by [`segment`]'s support rule on a sample of the cloud (every k-th finite
+/// point, at most [`NEIGHBOURHOOD_SAMPLE`]; after the voxel filter the points are spread evenly
+/// over the seen surfaces, and so is the sample), with the occupied-region cell at least twice
+/// the sample's spacing (`spacing_m × sqrt(k)` for a cloud of point spacing `spacing_m`, the voxel
+/// edge after the voxel filter; the sample's measured median spacing when `spacing_m` is not
+/// positive). The table's neighbourhood is every finite point within
+/// `neighbourhood_margin_m` of its footprint in the top view and at most `table_min_extent_m`
+/// below it (the depth of the support test's band: the faces of a box below its top and a table's
+/// apron stay, the floor of a room goes). Whether enough lies away is decided on the sample, so a
+/// table scene costs the search on the sample only. `viewpoint`: the sensor position, if known
+/// (orients the table as in [`segment`]).
+///
+/// The planner calls it before the outlier filter, whose statistics and neighbour searches would
+/// otherwise run over the floor and walls of a room; the segmentation then runs on the cropped
+/// cloud as on any other.
+pub fn table_neighbourhood(
+    points: &[Point3],
+    viewpoint: Option<Point3>,
+    spacing_m: f64,
+    settings: &SegmentSettings,
+) -> Option<Vec<usize>> {
+    let fraction = settings.neighbourhood_crop_fraction;
+    let margin = settings.neighbourhood_margin_m;
+    if settings.table != TableModel::Detect
+        || !(fraction > 0.0 && fraction <= 1.0)
+        || !(margin.is_finite() && margin >= 0.0)
+    {
+        return None;
+    }
+    let finite: Vec<usize> = (0..points.len())
+        .into_par_iter()
+        .with_min_len(8192)
+        .filter(|&i| is_finite_point(&points[i]))
+        .collect();
+    let stride = finite.len().div_ceil(NEIGHBOURHOOD_SAMPLE).max(1);
+    let sample: Vec<Point3> = finite.iter().step_by(stride).map(|&i| points[i]).collect();
+    let spacing = if spacing_m.is_finite() && spacing_m > 0.0 {
+        spacing_m * (stride as f64).sqrt()
+    } else {
+        crate::cloud::spacing::median_spacing(&sample, 0)?
+    };
+    let mut sample_settings = *settings;
+    sample_settings.table_cell_m = settings.table_cell_m.max(2.0 * spacing);
+    let all: Vec<usize> = (0..sample.len()).collect();
+    let viewpoint = viewpoint.filter(is_finite_point);
+    let search = detect_table(&sample, &all, &sample_settings, viewpoint, unit_up_hint(settings));
+    let (table, hull) = search.table?;
+    let view = TopView::new(table);
+    let region = ConvexRegion::new(hull);
+    let depth = settings.table_min_extent_m.max(0.0);
+    let near = |p: &Point3| view.height(p) >= -depth && region.contains(view.xy(p), margin);
+    let away = sample.iter().filter(|p| !near(p)).count();
+    if (away as f64) < fraction * sample.len() as f64 {
+        return None;
+    }
+    Some(
+        finite
+            .into_par_iter()
+            .with_min_len(8192)
+            .filter(|&i| near(&points[i]))
+            .collect(),
+    )
+}
+
+/// Points of the sample on which [`table_neighbourhood`] looks for the table: a 1 m² table filling
+/// the view keeps a sample about every 2 cm (one in 5 cm²), which finds its footprint to a few
+/// centimetres against a margin of 30 cm, and the search on so few points costs a fraction of a
+/// millisecond.
+pub const NEIGHBOURHOOD_SAMPLE: usize = 2048;
+
 fn validate(settings: &SegmentSettings) -> Result<(), SegmentError> {
     if !(settings.max_edge_m.is_finite() && settings.max_edge_m > 0.0) {
         return Err(invalid(
@@ -433,6 +529,7 @@ fn validate(settings: &SegmentSettings) -> Result<(), SegmentError> {
             "table_region_margin_m",
             settings.table_region_margin_m.unwrap_or(0.0),
         ),
+        ("neighbourhood_margin_m", settings.neighbourhood_margin_m),
     ];
     for (field, v) in lengths {
         if !(v.is_finite() && v >= 0.0) {
