@@ -7,6 +7,8 @@
 //! object per file goes to stdout: the median of each Table 1 stage and of `overall`
 //! (milliseconds, the planner's own `timings_ms`), the fastest run of the main stages (`best`, less
 //! sensitive to other load on the machine), the number of objects, points and threads.
+//! `KEEP_AWAKE=1` plans with `workers.keep_awake` on (the pool's idle workers spin for the plan;
+//! `KEEP_AWAKE_IDLE_US` sets `workers.idle_us`), for docs/performance-spin.md.
 //! Without files it plans the real haf_grasping table scene from ../shared/data when present.
 //!
 //! `cargo bench --bench plan_files -- rooms` plans instead the synthetic rooms of
@@ -23,7 +25,7 @@ use graspsim::cloud::synthetic::{
     synthetic_room_scan, synthetic_scene, synthetic_table_scene,
 };
 use graspsim::grasp::GripperSpec;
-use graspsim::grasp::planner::{GraspPlanner, PaperPlanner};
+use graspsim::grasp::planner::{GraspPlanner, PaperPlanner, PlannerSettings};
 use graspsim::io::{ReadOptions, read_cloud_with};
 use graspsim::math::{Point3, Vector3};
 
@@ -72,7 +74,15 @@ fn main() {
         eprintln!("plan_files: {e}");
         std::process::exit(1)
     });
-    let planner = PaperPlanner::default();
+    let mut settings = PlannerSettings::default();
+    settings.workers.keep_awake = std::env::var("KEEP_AWAKE").is_ok_and(|v| v == "1");
+    if let Ok(v) = std::env::var("KEEP_AWAKE_IDLE_US") {
+        settings.workers.idle_us = v.parse().unwrap_or_else(|_| {
+            eprintln!("plan_files: KEEP_AWAKE_IDLE_US: expected microseconds, found `{v}`");
+            std::process::exit(2)
+        });
+    }
+    let planner = PaperPlanner::new(settings.clone());
     let options = ReadOptions {
         drop_non_finite: true,
     };
@@ -118,6 +128,8 @@ fn main() {
         };
         let row = serde_json::json!({
             "cloud": file,
+            "keep_awake": settings.workers.keep_awake,
+            "idle_us": settings.workers.idle_us,
             "points": cloud.points.len(),
             "objects": warm.objects.len(),
             "warnings": warm.front_end.warnings,

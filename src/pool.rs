@@ -1,56 +1,99 @@
-//! Scheduling helpers for the planner's short parallel steps on rayon's current pool: keeping the
-//! pool's workers awake between the loops of one plan, and running a few items of very different
-//! sizes largest first.
+//! Scheduling helpers for the planner's short parallel steps on rayon's current pool: entering the
+//! pool for a whole plan, optionally keeping the pool's workers awake between the loops of one
+//! plan, and running a few items of very different sizes largest first.
 //!
 //! A plan is a chain of short parallel loops (chunks of grid cells, objects, centre shifts) with
-//! short serial steps between them. Rayon parks an idle worker after a few dozen rounds of
-//! looking for work, and the next loop must wake it (a futex call; on a virtual machine the idle
-//! virtual CPU must also be scheduled again by the host): on the real HAF cloud on two cores the
-//! second worker was parked and woken about 19 times per plan, and a
-//! plan's time varied with how fast the host gave the CPU back. OpenMP runtimes spin between
-//! parallel regions by default for the same reason.
+//! short serial steps between them. [`in_pool`] runs the whole plan on one of the pool's workers,
+//! so each loop starts on the thread that reaches it. Between the loops rayon parks an idle worker
+//! after a few dozen rounds of looking for work (on its own condition variable, using no CPU), and
+//! the next loop must wake it (a futex call; on a virtual machine the idle virtual CPU must also
+//! be scheduled again by the host): on the real HAF cloud on two cores the second worker was
+//! parked and woken about 19 times per plan. That is the default, and costs no CPU on idle cores.
 //!
-//! [`with_workers_awake`] keeps every other worker of the current pool looking for work (stealing
-//! and running the computation's jobs as soon as they appear) until the computation returns. The
-//! result does not depend on it: the jobs and their order of results are the same; only who
+//! [`with_workers_awake`] (opt-in: the planner's `workers.keep_awake` setting) keeps every other
+//! worker of the current pool looking for work (stealing and running the computation's jobs as
+//! soon as they appear) while the computation runs, as OpenMP runtimes spin between parallel
+//! regions. It burns those cores while it lasts, so each keeper is bounded twice: a keeper that
+//! has found no job for [`KeepAwake::idle`] returns to rayon, whose own sleep parks the worker
+//! (no spinning) until rayon wakes it for new work; and none runs longer than [`KeepAwake::max`].
+//! The result does not depend on it: the jobs and their order of results are the same; only who
 //! runs them, and how soon, changes.
 //!
 //! A keeper may also be taken up by a worker that waits inside a parallel loop for its other
 //! half (rayon's workers look for any job while they wait); the waiting loop then resumes only
 //! when the keeper returns. So a keeper never spins on a thread with a body in progress, and never
-//! for longer than [`KEEPER_MAX`]: two plans side by side (a campaign) whose loops each wait under
+//! for longer than its bounds: two plans side by side (a campaign) whose loops each wait under
 //! the other's keeper are held up for at most that long instead of for ever.
 
 use std::cell::Cell;
 use std::sync::OnceLock;
 use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
 
-/// The longest a keeper spins: several plans' worth on two cores (a plan of 150k points takes
-/// about 12 ms); a longer body runs on without keepers.
+/// The longest a keeper spins by default ([`KeepAwake::max`]): several plans' worth on two cores
+/// (a plan of 150k points takes about 12 ms); a longer body runs on without keepers.
 pub const KEEPER_MAX: std::time::Duration = std::time::Duration::from_millis(25);
+
+/// How long by default a keeper looks for work without finding any before it returns to rayon's
+/// own sleep ([`KeepAwake::idle`]): a few of a plan's serial steps between two loops (most take
+/// well under a millisecond on two cores), and a hundredth of the longest plan.
+pub const KEEPER_IDLE: std::time::Duration = std::time::Duration::from_millis(1);
+
+/// The bounds of [`with_workers_awake`]'s keepers.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct KeepAwake {
+    /// A keeper that has found no job for this long returns (rayon then parks the worker until it
+    /// has work for it).
+    pub idle: std::time::Duration,
+    /// No keeper runs longer than this.
+    pub max: std::time::Duration,
+}
+
+impl Default for KeepAwake {
+    fn default() -> Self {
+        KeepAwake {
+            idle: KEEPER_IDLE,
+            max: KEEPER_MAX,
+        }
+    }
+}
 
 thread_local! {
     /// How many [`with_workers_awake`] bodies are in progress on this thread (nested ones count).
     static BODIES_HERE: Cell<u32> = const { Cell::new(0) };
 }
 
+/// Runs `body` on one of rayon's current pool's workers (as `rayon::scope` does: from outside a
+/// pool, on the global pool, the caller blocked until it returns) and, with `keep` given, while
+/// the pool's other workers are kept awake ([`with_workers_awake`]). Without `keep` no thread
+/// waits by spinning beyond rayon's own short search for work before it sleeps.
+pub fn in_pool<R: Send>(keep: Option<KeepAwake>, body: impl FnOnce() -> R + Send) -> R {
+    match keep {
+        Some(k) => with_workers_awake(k, body),
+        None => rayon::scope(|_| body()),
+    }
+}
+
 /// Runs `body` inside rayon's current pool (as `rayon::scope` does) while the pool's other
-/// workers, one keeper job each, spin looking for work instead of parking; they return when
-/// `body` has returned, or after [`KEEPER_MAX`]. With one thread it is `rayon::scope` alone.
+/// workers, one keeper job each (a broadcast), spin looking for work instead of parking; a keeper returns when
+/// `body` has returned, when it has found no job for `keep.idle`, or after `keep.max`. With one
+/// thread it is `rayon::scope` alone.
 ///
-/// The keepers burn the other cores for the duration of `body`: meant for computations of
-/// milliseconds that are made of many parallel loops (a plan), not for long ones.
-pub fn with_workers_awake<R: Send>(body: impl FnOnce() -> R + Send) -> R {
-    with_keepers_marked(&AtomicU64::new(0), body)
+/// The keepers burn the other cores while they run: meant for computations of milliseconds that
+/// are made of many parallel loops (a plan), not for long ones.
+pub fn with_workers_awake<R: Send>(keep: KeepAwake, body: impl FnOnce() -> R + Send) -> R {
+    with_keepers_marked(&AtomicU64::new(0), keep, body)
 }
 
 /// [`with_workers_awake`], with bit i of `kept` set while worker i runs one of its keepers (at
 /// most one per worker; workers 64 and up get none).
-fn with_keepers_marked<R: Send>(kept: &AtomicU64, body: impl FnOnce() -> R + Send) -> R {
+fn with_keepers_marked<R: Send>(kept: &AtomicU64, keep: KeepAwake, body: impl FnOnce() -> R + Send) -> R {
     let done = AtomicBool::new(false);
     rayon::scope(|s| {
-        for _ in 1..rayon::current_num_threads().min(64) {
-            s.spawn(|_| keep_looking(&done, kept));
+        if rayon::current_num_threads() > 1 {
+            // One keeper on every worker (a broadcast job is run by its own worker only, so one
+            // spinning keeper cannot use up the others'); the body's own thread returns from its
+            // keeper at once.
+            s.spawn_broadcast(|_, _| keep_looking(&done, kept, keep));
         }
         let _end = BodyInProgress::start(&done);
         body()
@@ -114,11 +157,12 @@ impl Drop for BodyInProgress<'_> {
     }
 }
 
-/// A keeper: runs other jobs of the pool, or spins, until `done` or for [`KEEPER_MAX`]. Returns at
-/// once on a worker that already runs a keeper, and on a thread with a body in progress (its own
-/// body's thread, which would otherwise wait here for its own end; and any other: two bodies
-/// each under the other's keeper would wait for each other).
-fn keep_looking(done: &AtomicBool, kept: &AtomicU64) {
+/// A keeper: runs other jobs of the pool, or spins, until `done`, until it has found no job for
+/// `keep.idle`, or for `keep.max`. Returns at once on a worker that already runs a keeper, and on
+/// a thread with a body in progress (its own body's thread, which would otherwise wait here for
+/// its own end; and any other: two bodies each under the other's keeper would wait for each
+/// other). Once it returns the worker is rayon's again, which parks it when it finds no work.
+fn keep_looking(done: &AtomicBool, kept: &AtomicU64, keep: KeepAwake) {
     let Some(me) = rayon::current_thread_index() else {
         return;
     };
@@ -130,14 +174,24 @@ fn keep_looking(done: &AtomicBool, kept: &AtomicU64) {
         return;
     }
     let start = std::time::Instant::now();
+    let mut last_job = start;
     let mut rounds = 0u32;
+    let mut ran_one = false;
     while !done.load(Ordering::Acquire) {
-        if rayon::yield_now() != Some(rayon::Yield::Executed) {
+        if rayon::yield_now() == Some(rayon::Yield::Executed) {
+            ran_one = true;
+        } else {
             std::hint::spin_loop();
         }
         rounds = rounds.wrapping_add(1);
-        if rounds.is_multiple_of(256) && start.elapsed() > KEEPER_MAX {
-            break;
+        if rounds.is_multiple_of(256) {
+            let now = std::time::Instant::now();
+            if std::mem::take(&mut ran_one) {
+                last_job = now;
+            }
+            if now - start > keep.max || now - last_job > keep.idle {
+                break;
+            }
         }
     }
     kept.fetch_and(!bit, Ordering::AcqRel);
@@ -175,9 +229,14 @@ mod tests {
     #[test]
     fn returns_the_body_result_on_any_pool_and_outside_one() {
         let expected = work(100_000);
-        assert_eq!(with_workers_awake(|| work(100_000)), expected);
+        assert_eq!(
+            with_workers_awake(KeepAwake::default(), || work(100_000)),
+            expected
+        );
         for threads in [1, 2, 3, 8] {
-            let got = within_a_minute(move || pool(threads).install(|| with_workers_awake(|| work(100_000))));
+            let got = within_a_minute(move || {
+                pool(threads).install(|| with_workers_awake(KeepAwake::default(), || work(100_000)))
+            });
             assert_eq!(got, expected, "{threads} threads");
         }
     }
@@ -193,7 +252,11 @@ mod tests {
             what()
         };
         let (started, stopped_early) = pool(2).install(|| {
-            with_keepers_marked(&kept, || {
+            let keep = KeepAwake {
+                idle: KEEPER_MAX,
+                max: KEEPER_MAX,
+            };
+            with_keepers_marked(&kept, keep, || {
                 // The other worker takes up its keeper, which then stops on its own although this
                 // body is still running.
                 let started = wait_for(&|| kept.load(Ordering::Acquire) != 0, Duration::from_secs(5));
@@ -206,11 +269,55 @@ mod tests {
     }
 
     #[test]
+    fn a_keeper_that_finds_no_work_returns_before_its_longest_spin() {
+        // The body runs no parallel loop, so the keeper finds no job: it returns after `idle`,
+        // long before `max` (a body of 30 s would otherwise hold it that long).
+        let kept = AtomicU64::new(0);
+        let keep = KeepAwake {
+            idle: Duration::from_millis(2),
+            max: Duration::from_secs(30),
+        };
+        let (started, stopped) = within_a_minute(move || {
+            pool(2).install(|| {
+                with_keepers_marked(&kept, keep, || {
+                    let t = std::time::Instant::now();
+                    let mut started = false;
+                    while t.elapsed() < Duration::from_secs(20) {
+                        let k = kept.load(Ordering::Acquire);
+                        started |= k != 0;
+                        if started && k == 0 {
+                            return (true, true);
+                        }
+                        std::thread::sleep(Duration::from_micros(200));
+                    }
+                    (started, false)
+                })
+            })
+        });
+        assert!(started, "a keeper ran");
+        assert!(stopped, "the idle keeper returned while the body ran on");
+    }
+
+    #[test]
+    fn in_pool_returns_the_body_result_with_and_without_keepers() {
+        for threads in [1, 2, 4] {
+            for keep in [None, Some(KeepAwake::default())] {
+                let got = within_a_minute(move || pool(threads).install(|| in_pool(keep, || work(50_000))));
+                assert_eq!(got, work(50_000), "{threads} threads, {keep:?}");
+            }
+        }
+        assert_eq!(in_pool(None, || work(1_000)), work(1_000));
+    }
+
+    #[test]
     fn keepers_stop_and_leave_no_marks() {
         within_a_minute(|| {
             pool(4).install(|| {
                 for _ in 0..20 {
-                    assert_eq!(with_workers_awake(|| work(10_000)), work(10_000));
+                    assert_eq!(
+                        with_workers_awake(KeepAwake::default(), || work(10_000)),
+                        work(10_000)
+                    );
                 }
                 // Every worker is free again: a job on each of them finishes.
                 let seen: Vec<usize> = rayon::broadcast(|ctx| {
@@ -232,7 +339,11 @@ mod tests {
                 pool(threads).install(|| {
                     (0..bodies)
                         .into_par_iter()
-                        .map(|i| with_workers_awake(|| work(2_000 + i) + with_workers_awake(|| work(500))))
+                        .map(|i| {
+                            with_workers_awake(KeepAwake::default(), || {
+                                work(2_000 + i) + with_workers_awake(KeepAwake::default(), || work(500))
+                            })
+                        })
                         .collect::<Vec<_>>()
                 })
             });
@@ -250,7 +361,7 @@ mod tests {
         for threads in [1, 2, 4, 16] {
             let got = within_a_minute(move || {
                 pool(threads).install(|| {
-                    with_workers_awake(|| {
+                    with_workers_awake(KeepAwake::default(), || {
                         map_costliest_first(&costs, |i| work(1_000 + 100 * i as u64) + i as u64)
                     })
                 })
@@ -284,7 +395,7 @@ mod tests {
         let outcome = within_a_minute(|| {
             pool(3).install(|| {
                 std::panic::catch_unwind(|| {
-                    with_workers_awake(|| {
+                    with_workers_awake(KeepAwake::default(), || {
                         work(1_000);
                         panic!("body failed");
                     })
@@ -295,7 +406,7 @@ mod tests {
         assert!(outcome, "the panic propagates");
         // The pool still works afterwards.
         assert_eq!(
-            within_a_minute(|| pool(3).install(|| with_workers_awake(|| work(1_000)))),
+            within_a_minute(|| pool(3).install(|| with_workers_awake(KeepAwake::default(), || work(1_000)))),
             work(1_000)
         );
     }

@@ -58,6 +58,12 @@ pub trait GraspPlanner: Send + Sync {
 
     /// Plans a grasp for every object found in `cloud` (any frame; the plan is in the same frame).
     ///
+    /// Threads: the built-in planners run the whole plan on rayon's current pool (the pool of the
+    /// `ThreadPool::install` the call is in, else rayon's global pool, the caller blocked until
+    /// the plan returns) and use no other threads. They never busy-wait: a worker with nothing to
+    /// do for the plan is parked by rayon, unless the caller asks for the idle workers to be kept
+    /// spinning ([`WorkerSettings::keep_awake`], off by default).
+    ///
     /// # Errors
     /// [`PlanError`] for invalid settings or gripper, or a failed segmentation.
     fn plan(&self, cloud: &PointCloud, gripper: &GripperSpec) -> Result<GraspPlan, PlanError>;
@@ -157,6 +163,76 @@ pub struct PlannerSettings {
     pub pose: PoseSettings,
     /// Stages 1-2: how the neighbourhood lengths follow the cloud's point spacing.
     pub density: DensitySettings,
+    /// Scheduling only: whether the pool's idle workers are kept spinning during a plan (off by
+    /// default; the plan is the same either way).
+    pub workers: WorkerSettings,
+}
+
+/// How a plan treats the workers of rayon's current pool that have no work at a given moment.
+/// Scheduling only: the plan is bit-identical with any of these settings.
+///
+/// By default (`keep_awake` false) nothing spins: between the plan's parallel loops rayon parks
+/// the idle workers on its own condition variable and wakes them for the next loop, so a core
+/// that does no work for the plan uses no CPU (tests/no_spin.rs checks it with the threads' CPU
+/// clocks). With `keep_awake` the plan runs one keeper job per other worker of the pool (at most
+/// 63) that spins looking for the plan's work instead (`pool::with_workers_awake`), which saves
+/// the wake-ups between the loops. Cost and gain measured on a 2-core VM (docs/performance-spin.md,
+/// `cargo bench --bench plan_files`, medians of the plan's `overall`): on it burns every other
+/// core of the pool while the plan runs (an 8-thread pool on 2 cores: about 4x the plan's own CPU
+/// time) and may hold up the application's own rayon jobs on those workers by up to `max_ms`;
+/// the gain is a few tenths of a millisecond per plan or less (see the measurements there). Worth
+/// it only for a pool that belongs to the planner alone, on cores that have nothing else to do.
+///
+/// A keeper never spins long: one that has found no job for `idle_us` returns to rayon, whose own
+/// sleep parks the worker (no spinning) until rayon has work for it, and none runs longer than
+/// `max_ms`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct WorkerSettings {
+    /// Keep the pool's other workers spinning for the plan's work. Default false.
+    pub keep_awake: bool,
+    /// A keeper that has found no job for this long returns and its worker parks, microseconds,
+    /// 1 to 25 000. Default 1000 (`pool::KEEPER_IDLE`).
+    pub idle_us: u64,
+    /// The longest a keeper runs, milliseconds, 1 to 1000. Default 25 (`pool::KEEPER_MAX`).
+    pub max_ms: u64,
+}
+
+impl Default for WorkerSettings {
+    fn default() -> Self {
+        WorkerSettings {
+            keep_awake: false,
+            idle_us: crate::pool::KEEPER_IDLE.as_micros() as u64,
+            max_ms: crate::pool::KEEPER_MAX.as_millis() as u64,
+        }
+    }
+}
+
+impl WorkerSettings {
+    /// Checks the bounds; names the bad field.
+    fn validate(&self) -> Result<(), (&'static str, String)> {
+        if !(1..=25_000).contains(&self.idle_us) {
+            return Err((
+                "idle_us",
+                format!("microseconds from 1 to 25000, found {}", self.idle_us),
+            ));
+        }
+        if !(1..=1000).contains(&self.max_ms) {
+            return Err((
+                "max_ms",
+                format!("milliseconds from 1 to 1000, found {}", self.max_ms),
+            ));
+        }
+        Ok(())
+    }
+
+    /// The keepers' bounds when `keep_awake` is on, `None` when off.
+    fn keep(&self) -> Option<crate::pool::KeepAwake> {
+        self.keep_awake.then(|| crate::pool::KeepAwake {
+            idle: std::time::Duration::from_micros(self.idle_us),
+            max: std::time::Duration::from_millis(self.max_ms),
+        })
+    }
 }
 
 /// How the front end follows the cloud's point spacing.
@@ -289,6 +365,7 @@ impl PlannerSettings {
         };
         self.points.validate().map_err(|e| wrap("points", e))?;
         self.density.validate().map_err(|e| wrap("density", e))?;
+        self.workers.validate().map_err(|e| wrap("workers", e))?;
         self.pose.validate().map_err(|e| {
             let prefix = if self.pose.collision.validate().is_err() {
                 "pose.collision"
@@ -483,7 +560,8 @@ fn apply_order(objects: Vec<ObjectPlan>, order: &[usize]) -> Vec<ObjectPlan> {
 /// all objects' stage 3 (including building the voxel obstacle set both stages share);
 /// `grasp_angle` for all sweeps; `overall` for the whole call. Runs on rayon's current pool
 /// (pre-processing by chunks of cells, stages 3-4 by object); the plan does not depend on the
-/// number of threads.
+/// number of threads. No thread spins for it unless `settings.workers.keep_awake` is set
+/// ([`WorkerSettings`]): idle workers are parked by rayon between the plan's parallel loops.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct PaperPlanner {
     /// All settings.
@@ -595,9 +673,9 @@ impl GraspPlanner for PaperPlanner {
         let start = Instant::now();
         // Inside rayon's current pool, so the serial parts run on a worker and each parallel loop
         // starts on the thread that reaches it (from outside, every loop would be handed to the
-        // pool and this thread woken again after it); the pool's other workers are kept looking
-        // for work meanwhile instead of parked between the loops (`pool::with_workers_awake`).
-        crate::pool::with_workers_awake(|| {
+        // pool and this thread woken again after it); only when asked (`workers.keep_awake`) are
+        // the pool's other workers kept looking for work instead of parked between the loops.
+        crate::pool::in_pool(self.settings.workers.keep(), || {
             let s = &self.settings;
             let fe = front_end(cloud, s, gripper)?;
             let mut timings = fe.timings;
@@ -699,6 +777,8 @@ impl GraspPlanner for PaperPlanner {
 /// closing axis perpendicular to the principal axis of the top view (the narrow way), approach from
 /// above (roll 0), the width the points' extent along the closing axis. The same too-wide rule; the
 /// collision check (table, the object, the other objects) at that one pose decides feasibility.
+/// Threads as for [`PaperPlanner`]: rayon's current pool, no spinning unless
+/// `settings.workers.keep_awake`.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct CentroidAxisPlanner {
     /// All settings (stages 1-2 as for the paper's planner; `points` gives the bounding box options,
@@ -759,7 +839,7 @@ impl GraspPlanner for CentroidAxisPlanner {
     ) -> Result<(GraspPlan, Option<PlanSegments>), PlanError> {
         let start = Instant::now();
         // In the pool, as the paper's planner.
-        crate::pool::with_workers_awake(|| {
+        crate::pool::in_pool(self.settings.workers.keep(), || {
             let s = &self.settings;
             let fe = front_end(cloud, s, gripper)?;
             let mut timings = fe.timings;
@@ -1005,6 +1085,55 @@ mod tests {
             .plan(&PointCloud::default(), &g)
             .unwrap_err();
         assert!(matches!(e, PlanError::InvalidGripper(_)), "{e}");
+    }
+
+    #[test]
+    fn worker_settings_default_off_load_partially_and_are_checked() {
+        let w = WorkerSettings::default();
+        assert!(!w.keep_awake && w.keep().is_none());
+        let s: PlannerSettings = toml::from_str("[workers]\nkeep_awake = true\n").unwrap();
+        assert!(s.workers.keep_awake);
+        assert_eq!((s.workers.idle_us, s.workers.max_ms), (w.idle_us, w.max_ms));
+        assert_eq!(s.workers.keep(), Some(crate::pool::KeepAwake::default()));
+        for (idle_us, max_ms, field) in [
+            (0, 25, "workers.idle_us"),
+            (1000, 0, "workers.max_ms"),
+            (1000, 5000, "workers.max_ms"),
+        ] {
+            let mut bad = PlannerSettings::default();
+            bad.workers = WorkerSettings {
+                keep_awake: true,
+                idle_us,
+                max_ms,
+            };
+            let e = PaperPlanner::new(bad)
+                .plan(&PointCloud::default(), &GripperSpec::default_hand())
+                .unwrap_err();
+            assert!(e.to_string().contains(field), "{e}");
+        }
+    }
+
+    #[test]
+    fn keeping_workers_awake_does_not_change_the_plan() {
+        let (cloud, _) = crate::cloud::synthetic::synthetic_table_scene(20_000, 3);
+        let g = GripperSpec::default_hand();
+        let mut on = PlannerSettings::default();
+        on.workers.keep_awake = true;
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(3).build().unwrap();
+        for name in PLANNER_NAMES {
+            let plan = |s: &PlannerSettings| {
+                let p = planner_by_name(name, s.clone()).unwrap();
+                let (mut plan, seg) = pool.install(|| p.plan_with_segments(&cloud, &g)).unwrap();
+                plan.timings_ms = StageTimings::default();
+                (plan, seg)
+            };
+            let (off_plan, off_seg) = plan(&PlannerSettings::default());
+            assert!(!off_plan.objects.is_empty(), "{name}");
+            let (on_plan, on_seg) = plan(&on);
+            // Debug prints every f64 exactly (shortest round-trip form), so this is bit for bit.
+            assert_eq!(format!("{off_plan:?}"), format!("{on_plan:?}"), "{name}");
+            assert_eq!(format!("{off_seg:?}"), format!("{on_seg:?}"), "{name}");
+        }
     }
 
     #[test]
