@@ -176,12 +176,15 @@ pub struct PlannerSettings {
 /// that does no work for the plan uses no CPU (tests/no_spin.rs checks it with the threads' CPU
 /// clocks). With `keep_awake` the plan runs one keeper job per other worker of the pool (at most
 /// 63) that spins looking for the plan's work instead (`pool::with_workers_awake`), which saves
-/// the wake-ups between the loops. Cost and gain measured on a 2-core VM (docs/performance-spin.md,
-/// `cargo bench --bench plan_files`, medians of the plan's `overall`): on it burns every other
-/// core of the pool while the plan runs (an 8-thread pool on 2 cores: about 4x the plan's own CPU
-/// time) and may hold up the application's own rayon jobs on those workers by up to `max_ms`;
-/// the gain is a few tenths of a millisecond per plan or less (see the measurements there). Worth
-/// it only for a pool that belongs to the planner alone, on cores that have nothing else to do.
+/// the wake-ups between the loops. Measured on a 2-core VM (docs/performance-spin.md): the cost
+/// is every other core of the pool busy while the plan runs (20 plans on an 8-thread pool, kept
+/// awake: 2.99x the CPU the same plans need on one thread, against 1.18x by default, and with
+/// more threads than cores the plans took 4x as long) and the application's own rayon
+/// jobs on those workers held up by up to `max_ms`; the gain (`cargo bench --bench plan_files`,
+/// median `overall`) was within the noise of a shared VM (HAF 73 vs 62 ms, stereo s01 80 vs 90
+/// ms, off vs on), formerly up to a quarter of a HAF plan on a busy host whose idle virtual CPUs
+/// were slow to come back. Worth it only for a pool that belongs to the planner alone, on cores
+/// that have nothing else to do.
 ///
 /// A keeper never spins long: one that has found no job for `idle_us` returns to rayon, whose own
 /// sleep parks the worker (no spinning) until rayon has work for it, and none runs longer than
@@ -1100,11 +1103,13 @@ mod tests {
             (1000, 0, "workers.max_ms"),
             (1000, 5000, "workers.max_ms"),
         ] {
-            let mut bad = PlannerSettings::default();
-            bad.workers = WorkerSettings {
-                keep_awake: true,
-                idle_us,
-                max_ms,
+            let bad = PlannerSettings {
+                workers: WorkerSettings {
+                    keep_awake: true,
+                    idle_us,
+                    max_ms,
+                },
+                ..Default::default()
             };
             let e = PaperPlanner::new(bad)
                 .plan(&PointCloud::default(), &GripperSpec::default_hand())
