@@ -4,7 +4,7 @@
 use graspsim::Error;
 use graspsim::exec::Outcome;
 use graspsim::exec::ik::{ArmIndex, IkFailure, IkSettings, SimData, pose_error, solve_ik, solve_ik_indexed};
-use graspsim::exec::motion::{CollisionChecker, PathKind, PlannerSettings, RobotIndex, plan_path};
+use graspsim::exec::motion::{CollisionChecker, PathKind, PathPlannerSettings, RobotIndex, plan_path};
 use graspsim::exec::physics::{ObjectContact, PhysicsSettings};
 use graspsim::exec::trial::{Phase, TrialResult, TrialSettings, execute_grasp};
 use graspsim::grasp::gripper::GripperSpec;
@@ -554,7 +554,7 @@ fn rrt_connect_finds_a_checked_path_around_a_pillar() {
     let mut checker = CollisionChecker::new(&model, &robot, data.qpos());
     let start = [-1.0, 1.0, 0.0, 0.8, 0.0, 0.6, 0.0];
     let goal = [1.0, 1.0, 0.0, 0.8, 0.0, 0.6, 0.0];
-    let settings = PlannerSettings::default();
+    let settings = PathPlannerSettings::default();
     assert!(
         !checker.segment_free(&start, &goal, 0.05, settings.check_step_rad),
         "the straight swing hits the pillar"

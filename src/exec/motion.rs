@@ -5,7 +5,7 @@
 //!   [`MotionSettings::pre_grasp_distance_m`].
 //! * Transit: the straight joint-space segment from home to the pre-grasp configuration, checked
 //!   for collisions in MuJoCo (`mj_kinematics` + `mj_collision` on a scratch `MjData`) at steps of
-//!   at most [`PlannerSettings::check_step_rad`] per joint; when it collides, RRT-Connect in joint
+//!   at most [`PathPlannerSettings::check_step_rad`] per joint; when it collides, RRT-Connect in joint
 //!   space (seeded, bounded iterations) and random shortcut smoothing.
 //! * Approach and lift: IK at Cartesian waypoints [`MotionSettings::waypoint_spacing_m`] apart,
 //!   each seeded with the previous solution and no restarts, so the joint path stays on one
@@ -199,10 +199,11 @@ pub fn geom_pair_names(model: &MjModel, pair: (usize, usize)) -> String {
     format!("{} / {}", name(pair.0), name(pair.1))
 }
 
-/// Path planning settings.
+/// Settings of the transit path planner (straight segment, else RRT-Connect in joint space, then
+/// shortcuts), not the grasp planner's ([`crate::grasp::planner::PlannerSettings`]).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
-pub struct PlannerSettings {
+pub struct PathPlannerSettings {
     /// Largest joint change between collision checks along a segment, radians. Default 0.01
     /// (≈ 1 cm at the hand for the arm's 1.2 m reach).
     pub check_step_rad: f64,
@@ -212,13 +213,13 @@ pub struct PlannerSettings {
     pub rrt_step_rad: f64,
     /// Shortcut attempts after a path is found. Default 80.
     pub shortcut_iterations: usize,
-    /// Seed of the planner. Default 11.
+    /// Seed of the path planner's random draws. Default 11.
     pub seed: u64,
 }
 
-impl Default for PlannerSettings {
+impl Default for PathPlannerSettings {
     fn default() -> Self {
-        PlannerSettings {
+        PathPlannerSettings {
             check_step_rad: 0.01,
             rrt_max_iterations: 2000,
             rrt_step_rad: 0.2,
@@ -246,7 +247,7 @@ pub struct MotionSettings {
     /// IK for the pre-grasp pose.
     pub ik: IkSettings,
     /// Transit path planning.
-    pub planner: PlannerSettings,
+    pub path_planner: PathPlannerSettings,
 }
 
 impl Default for MotionSettings {
@@ -258,7 +259,7 @@ impl Default for MotionSettings {
             max_joint_jump_rad: 0.25,
             try_flipped_hand: true,
             ik: IkSettings::default(),
-            planner: PlannerSettings::default(),
+            path_planner: PathPlannerSettings::default(),
         }
     }
 }
@@ -361,7 +362,7 @@ pub fn cartesian_chain(
 }
 
 /// Checks a joint chain (consecutive configurations joined by straight segments) for collisions
-/// before any simulation step: every segment at [`PlannerSettings::check_step_rad`], the pads
+/// before any simulation step: every segment at [`PathPlannerSettings::check_step_rad`], the pads
 /// `opening` apart, contacts with `ignore`d geoms skipped.
 ///
 /// # Errors
@@ -570,7 +571,7 @@ fn extend(
     q: &JointVec,
     checker: &mut CollisionChecker<'_>,
     opening: f64,
-    s: &PlannerSettings,
+    s: &PathPlannerSettings,
 ) -> Extend {
     let near = tree.nearest(q);
     let from = tree.nodes[near];
@@ -607,7 +608,7 @@ pub fn plan_path(
     opening: f64,
     lower: &JointVec,
     upper: &JointVec,
-    s: &PlannerSettings,
+    s: &PathPlannerSettings,
 ) -> Result<JointPath, MotionFailure> {
     if let Some(pair) = checker.collision(start, opening) {
         return Err(MotionFailure::Blocked(format!(
@@ -673,7 +674,7 @@ fn shortcut(
     checker: &mut CollisionChecker<'_>,
     mut path: Vec<JointVec>,
     opening: f64,
-    s: &PlannerSettings,
+    s: &PathPlannerSettings,
     rng: &mut ChaCha8Rng,
 ) -> Vec<JointVec> {
     for _ in 0..s.shortcut_iterations {

@@ -624,7 +624,7 @@ pub fn plan_variant(
     s: &TrialSettings,
 ) -> Result<Motion, MotionFailure> {
     let m = &s.motion;
-    let step = m.planner.check_step_rad;
+    let step = m.path_planner.check_step_rad;
     let pre = pre_grasp_pose(tcp, m.pre_grasp_distance_m);
     let sol = {
         let mut accept = |q: &JointVec| match checker.collision(q, opening) {
@@ -671,7 +671,7 @@ pub fn plan_variant(
         opening,
         &robot.arm.lower,
         &robot.arm.upper,
-        &m.planner,
+        &m.path_planner,
     )?;
     Ok(Motion {
         transit: path.waypoints,
