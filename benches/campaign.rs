@@ -6,7 +6,7 @@
 //!
 //! `cargo bench --bench campaign` (a plain `main`, no criterion: one run takes tens of seconds).
 
-use graspsim::campaign::trial::TrialRunner;
+use graspsim::campaign::trial_runner::TrialRunner;
 use graspsim::campaign::{CampaignSpec, RunOptions, TrialKind, expand, run_campaign};
 use graspsim::world::{Models, Scene};
 use std::path::PathBuf;

@@ -7,7 +7,7 @@
 use criterion::{Criterion, criterion_group, criterion_main};
 use graspsim::exec::Outcome;
 use graspsim::exec::physics::{ObjectContact, PhysicsSettings};
-use graspsim::exec::trial::{TrialSettings, execute_grasp};
+use graspsim::exec::robot_trial::{TrialSettings, execute_grasp};
 use graspsim::grasp::gripper::GripperSpec;
 use graspsim::grasp::plan::Grasp;
 use graspsim::math::{Iso3, Matrix3, Point3, UnitQuat, Vector3};

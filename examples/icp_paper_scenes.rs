@@ -11,8 +11,8 @@
 //! `cargo run --release --example icp_paper_scenes`
 
 use graspsim::campaign::seed::calibration_seed;
+use graspsim::exec::robot_trial::TrialSettings;
 use graspsim::exec::settle::settled_data;
-use graspsim::exec::trial::TrialSettings;
 use graspsim::sensor::Modality;
 use graspsim::sensor::acquire::{SensorSettings, acquire, fuse_registration, lab_stereo};
 use graspsim::world::{CalibrationComponent, CalibrationError, Models, Scene};

@@ -56,7 +56,7 @@ pub fn scan(
     let scene = Scene::load(file, &models.library, &models.world)?;
     let compiled = models.compile(&scene)?;
     let settings = SensorSettings::default();
-    let home = graspsim::exec::trial::TrialSettings::default().home_q;
+    let home = graspsim::exec::robot_trial::TrialSettings::default().home_q;
     let mut data =
         graspsim::exec::settle::settled_data(&compiled.model, &home, 0.3).map_err(|e| anyhow::anyhow!(e))?;
     let mut stereo = lab_stereo(models, &settings)?;
@@ -423,7 +423,7 @@ fn run_once(
     args: &CampaignArgs,
     trial_figures: bool,
 ) -> Result<graspsim::report::Summary> {
-    use graspsim::campaign::trial::TrialRunner;
+    use graspsim::campaign::trial_runner::TrialRunner;
     use graspsim::campaign::{RunOptions, run_campaign};
     let (models, spec, trials) = (run.models, &run.spec, &run.trials);
     let used_threads = graspsim::campaign::runner::worker_threads(args.threads.unwrap_or(0), trials.len());
@@ -591,7 +591,7 @@ pub fn reach(
         }
         settings.cells = [c[0], c[1]];
     }
-    let mut trial = graspsim::exec::trial::TrialSettings::for_arm(&models.arm);
+    let mut trial = graspsim::exec::robot_trial::TrialSettings::for_arm(&models.arm);
     if let Some(h) = home {
         if h.len() != 7 || !h.iter().all(|v| v.is_finite()) {
             anyhow::bail!("--home: expected seven finite angles in radians, got {h:?}");

@@ -6,7 +6,7 @@ use graspsim::exec::Outcome;
 use graspsim::exec::ik::{ArmIndex, IkFailure, IkSettings, SimData, pose_error, solve_ik, solve_ik_indexed};
 use graspsim::exec::motion::{CollisionChecker, PathKind, PathPlannerSettings, RobotIndex, plan_path};
 use graspsim::exec::physics::{ObjectContact, PhysicsSettings};
-use graspsim::exec::trial::{Phase, TrialResult, TrialSettings, execute_grasp};
+use graspsim::exec::robot_trial::{Phase, TrialResult, TrialSettings, execute_grasp};
 use graspsim::grasp::gripper::GripperSpec;
 use graspsim::grasp::plan::{Grasp, InfeasibleReason};
 use graspsim::math::{Iso3, Matrix3, Point3, UnitQuat, Vector3};

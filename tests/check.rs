@@ -4,7 +4,7 @@
 //! and `graspsim check` (exact and default) must fail each degraded run against the unchanged one
 //! and pass the unchanged planner run again. `graspsim baseline` accepts a run with its reason.
 
-use graspsim::campaign::trial::{PlannerFactory, TrialRunner, planner_settings_for};
+use graspsim::campaign::trial_runner::{PlannerFactory, TrialRunner, planner_settings_for};
 use graspsim::campaign::{CampaignSpec, RunOptions, expand, run_campaign};
 use graspsim::cloud::PointCloud;
 use graspsim::grasp::GripperSpec;

@@ -9,11 +9,11 @@
 //! background points; and the campaign's planner (`planner_for`) plans on the same objects, with
 //! each centre c on its object's footprint.
 
-use graspsim::campaign::trial::planner_for;
+use graspsim::campaign::trial_runner::planner_for;
 use graspsim::cloud::PointCloud;
 use graspsim::cloud::preprocess::preprocess_full;
+use graspsim::exec::robot_trial::TrialSettings;
 use graspsim::exec::settle::settled_data;
-use graspsim::exec::trial::TrialSettings;
 use graspsim::grasp::planner::PlannerSettings;
 use graspsim::math::{Point3, Vector3};
 use graspsim::segment::{Plane, TableModel, segment};

@@ -1,8 +1,8 @@
 //! The simulated world in MuJoCo: every paper scene compiles, its objects settle on the table and
 //! stay put while the arm holds its home pose; the generated MJCF opens from disk with its assets.
 
+use graspsim::exec::robot_trial::TrialSettings;
 use graspsim::exec::settle::settled_data;
-use graspsim::exec::trial::TrialSettings;
 use graspsim::world::{Models, Scene};
 use std::path::PathBuf;
 

@@ -10,7 +10,7 @@ pub mod record;
 pub mod runner;
 pub mod seed;
 pub mod spec;
-pub mod trial;
+pub mod trial_runner;
 
 pub use judge::{JudgeError, JudgeTolerances, Judgement, OptimalAxis, OptimalGrasp, judge, try_judge};
 pub use record::{TrialIdentity, TrialRecord, TrialsFile, grasp_points_outcome, read_trials};

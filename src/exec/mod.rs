@@ -5,7 +5,7 @@ pub mod motion;
 pub mod outcome;
 pub mod physics;
 pub mod reach;
+pub mod robot_trial;
 pub mod settle;
-pub mod trial;
 
 pub use outcome::Outcome;

@@ -5,7 +5,7 @@
 //! a roll about it in −90..90° (roll 0: the hand comes from above; ±90°: from the side), and the
 //! execution may also turn the hand 180° about its approach axis (the same calliper grasp). A
 //! direction is one (axis azimuth, roll) pair of [`ReachSettings`]; it counts as reachable in a
-//! cell when the trial's own planner ([`crate::exec::trial::plan_variant`]: collision-checked IK
+//! cell when the trial's own planner ([`crate::exec::robot_trial::plan_variant`]: collision-checked IK
 //! for the pre-grasp pose, approach, close, lift and transit from home) plans it for the hand as
 //! given or flipped, on the empty table, at the cell's centre and [`ReachSettings::grasp_height_m`].
 //!
@@ -15,7 +15,7 @@
 
 use crate::error::{Error, Result};
 use crate::exec::motion::{CollisionChecker, RobotIndex};
-use crate::exec::trial::{TrialSettings, plan_variant};
+use crate::exec::robot_trial::{TrialSettings, plan_variant};
 use crate::math::{Iso3, Matrix3, Point3, UnitQuat, Vector3};
 use crate::world::{Models, Scene};
 use mujoco_rs::prelude::{MjData, MjModel};

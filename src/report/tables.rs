@@ -377,11 +377,11 @@ fn outcome_breakdown(md: &mut String, records: &[TrialRecord]) {
 }
 
 /// The stage of a robot trial's failure: the `<stage>:` that starts its `detail` (see
-/// [`crate::exec::trial::STAGES`]), or `plan` when the detail names none (the plan was refused or
+/// [`crate::exec::robot_trial::STAGES`]), or `plan` when the detail names none (the plan was refused or
 /// no object was found).
 pub fn failure_stage(detail: &str) -> &'static str {
     let head = detail.split(':').next().unwrap_or("").trim();
-    crate::exec::trial::STAGES
+    crate::exec::robot_trial::STAGES
         .iter()
         .copied()
         .find(|s| *s == head)
@@ -416,7 +416,7 @@ fn failure_stages(md: &mut String, records: &[TrialRecord]) {
     let mut groups: BTreeMap<(usize, String, Outcome), Vec<&TrialRecord>> = BTreeMap::new();
     for r in failed {
         let stage = failure_stage(&r.detail);
-        let order = crate::exec::trial::STAGES
+        let order = crate::exec::robot_trial::STAGES
             .iter()
             .position(|s| *s == stage)
             .unwrap_or(0);
@@ -434,7 +434,7 @@ fn failure_stages(md: &mut String, records: &[TrialRecord]) {
         let _ = writeln!(
             md,
             "| {} | `{planner}` | {outcome} | {} | {} | {detail} |",
-            crate::exec::trial::STAGES[*order],
+            crate::exec::robot_trial::STAGES[*order],
             rs.len(),
             first.trial
         );

@@ -12,7 +12,7 @@ use crate::campaign::record::{TrialRecord, grasp_points_outcome};
 use crate::campaign::spec::{JudgeSpec, SceneRef, TrialKind, TrialSpec};
 use crate::cloud::PointCloud;
 use crate::exec::Outcome;
-use crate::exec::trial::{TrialSettings, execute_grasp};
+use crate::exec::robot_trial::{TrialSettings, execute_grasp};
 use crate::grasp::external::{ExternalPlanner, ExternalSpec, PlanContext};
 use crate::grasp::plan::{GraspPlan, ObjectPlan, PlaneRecord};
 use crate::grasp::planner::{GraspPlanner, PLANNER_NAMES, PlannerSettings, planner_by_name};
@@ -473,7 +473,7 @@ impl<'a> TrialRunner<'a> {
         compiled: &CompiledScene,
         object: &ObjectPlan,
         spec: &TrialSpec,
-    ) -> crate::exec::trial::TrialResult {
+    ) -> crate::exec::robot_trial::TrialResult {
         execute_grasp(
             &compiled.model,
             &object.grasp,
