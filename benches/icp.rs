@@ -15,7 +15,7 @@ use graspsim::cloud::PointCloud;
 use graspsim::cloud::normals::{NormalSettings, estimate_local_planes, estimate_normals};
 use graspsim::math::Iso3;
 use graspsim::register::icp::{
-    IcpResult, IcpSettings, icp_point_to_local_planes, icp_point_to_plane, pose_error, register,
+    IcpResult, IcpSettings, icp_point_to_local_planes, icp_point_to_plane, pose_distance, register,
 };
 
 // The scene generator shared with the integration tests (their `#[test]` functions compile away
@@ -37,7 +37,7 @@ fn pool(threads: usize) -> rayon::ThreadPool {
 }
 
 fn report(name: &str, views: &Views, result: &IcpResult) {
-    let (dt, dr) = pose_error(&result.transform, &views.truth);
+    let (dt, dr) = pose_distance(&result.transform, &views.truth);
     eprintln!(
         "{name}: error {:.3} mm, {:.4}°; {} iterations, converged {}, rmse {:.3} mm, inliers {:.1} %",
         dt * 1e3,

@@ -3,7 +3,9 @@
 
 use graspsim::Error;
 use graspsim::exec::Outcome;
-use graspsim::exec::ik::{ArmIndex, IkFailure, IkSettings, SimData, pose_error, solve_ik, solve_ik_indexed};
+use graspsim::exec::ik::{
+    ArmIndex, IkFailure, IkSettings, SimData, pose_error_vector, solve_ik, solve_ik_indexed,
+};
 use graspsim::exec::motion::{CollisionChecker, PathKind, PathPlannerSettings, RobotIndex, plan_path};
 use graspsim::exec::physics::{ObjectContact, PhysicsSettings};
 use graspsim::exec::robot_trial::{Phase, TrialResult, TrialSettings, execute_grasp};
@@ -161,7 +163,7 @@ fn ik_reaches_random_reachable_poses_within_limits() {
                 "pose {k}: joint {i} outside its limits"
             );
         }
-        let e = pose_error(&index.tcp_pose_at(&mut data, &q), &target);
+        let e = pose_error_vector(&index.tcp_pose_at(&mut data, &q), &target);
         assert!(
             e.fixed_rows::<3>(0).norm() <= 1e-3,
             "pose {k}: position error {}",
@@ -735,7 +737,7 @@ fn best_ik_meets_fk_on_random_reachable_poses() {
         if let Ok(sol) =
             graspsim::exec::ik::solve_ik_best(&index, &mut data, &target, &home, &settings, &mut |_| Ok(()))
         {
-            let e = pose_error(&index.tcp_pose_at(&mut data, &sol.q), &target);
+            let e = pose_error_vector(&index.tcp_pose_at(&mut data, &sol.q), &target);
             let within = (0..7).all(|i| sol.q[i] >= index.lower[i] && sol.q[i] <= index.upper[i]);
             if within && e.fixed_rows::<3>(0).norm() <= 1e-4 && e.fixed_rows::<3>(3).norm() <= 1e-3 {
                 ok += 1;
@@ -758,7 +760,7 @@ fn branch_twins_have_the_same_tcp_pose() {
         let twins = graspsim::exec::ik::branch_twins(&q);
         assert_eq!(twins.len(), 7);
         for t in twins {
-            let e = pose_error(&index.tcp_pose_at(&mut data, &t), &p);
+            let e = pose_error_vector(&index.tcp_pose_at(&mut data, &t), &p);
             assert!(e.norm() < 1e-9, "twin {t:?} of {q:?}: {e:?}");
         }
     }

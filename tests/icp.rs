@@ -244,7 +244,8 @@ mod tests {
     use graspsim::cloud::normals::{NormalSettings, estimate_local_planes, estimate_normals};
     use graspsim::math::{Iso3, Point3, Vector3};
     use graspsim::register::icp::{
-        IcpError, IcpResult, IcpSettings, icp_point_to_local_planes, icp_point_to_plane, pose_error, register,
+        IcpError, IcpResult, IcpSettings, icp_point_to_local_planes, icp_point_to_plane, pose_distance,
+        register,
     };
     use proptest::prelude::*;
 
@@ -273,7 +274,7 @@ mod tests {
 
     /// The accuracy the brief asks for, and plausible fit statistics.
     fn check_recovery(views: &Views, result: &IcpResult) {
-        let (dt, dr) = pose_error(&result.transform, &views.truth);
+        let (dt, dr) = pose_distance(&result.transform, &views.truth);
         assert!(result.converged, "{result:?}");
         assert!(dt < 0.001, "translation error {} mm ({result:?})", dt * 1e3);
         assert!(
@@ -301,7 +302,7 @@ mod tests {
     fn recovers_1cm_2deg_within_1mm_and_a_tenth_of_a_degree() {
         let views = tabletop(240, 160, 1);
         assert!(views.target.len() > 35_000 && views.source.len() > 35_000);
-        let (dt0, dr0) = pose_error(&Iso3::identity(), &views.truth);
+        let (dt0, dr0) = pose_distance(&Iso3::identity(), &views.truth);
         assert!((dt0 - 0.01).abs() < 1e-12 && (dr0.to_degrees() - 2.0).abs() < 1e-9);
         let (_, result) = solve(&views, &IcpSettings::default());
         check_recovery(&views, &result.expect("ICP runs"));
@@ -339,7 +340,7 @@ mod tests {
         };
         let (_, result) = solve(&views, &tight);
         let result = result.expect("ICP runs");
-        let (dt, dr) = pose_error(&result.transform, &views.truth);
+        let (dt, dr) = pose_distance(&result.transform, &views.truth);
         assert!(
             dt < 5e-5 && dr < 0.005f64.to_radians(),
             "{} mm, {}°",
@@ -530,7 +531,7 @@ mod lab {
     use super::scene::tabletop;
     use graspsim::cloud::PointCloud;
     use graspsim::math::{Iso3, Point3, Vector3, deg};
-    use graspsim::register::icp::{IcpError, IcpSettings, ReferencePlane, pose_error, register};
+    use graspsim::register::icp::{IcpError, IcpSettings, ReferencePlane, pose_distance, register};
     use graspsim::sensor::acquire::{IcpStatus, SensorSettings, fuse_registration};
 
     fn table() -> ReferencePlane {
@@ -558,7 +559,7 @@ mod lab {
         target.viewpoint = Some(views.target_viewpoint);
         let source = PointCloud::from_points(views.source.clone());
         let result = register(&source, &target, &Iso3::identity(), &lab_settings()).unwrap();
-        let (dt, dr) = pose_error(&result.transform, &views.truth);
+        let (dt, dr) = pose_distance(&result.transform, &views.truth);
         assert!(result.unobservable.is_empty(), "{:?}", result.unobservable);
         assert!(dt < 0.001, "translation error {} mm", dt * 1e3);
         assert!(dr < deg(0.1), "rotation error {}°", dr.to_degrees());

@@ -283,9 +283,10 @@ pub fn site_pose(data: &SimData<'_>, site: usize) -> Iso3 {
     )
 }
 
-/// The 6-vector error from `current` to `target`: position difference (m) and the rotation
-/// vector of `target.rotation * current.rotation⁻¹` (rad), both in the world frame.
-pub fn pose_error(current: &Iso3, target: &Iso3) -> SVector<f64, 6> {
+/// The 6-vector error from `current` to `target` that IK drives to zero: position difference (m)
+/// and the rotation vector of `target.rotation * current.rotation⁻¹` (rad), both in the world
+/// frame (for the two scalar distances see [`crate::register::icp::pose_distance`]).
+pub fn pose_error_vector(current: &Iso3, target: &Iso3) -> SVector<f64, 6> {
     let dp = target.translation.vector - current.translation.vector;
     let dr = (target.rotation * current.rotation.inverse()).scaled_axis();
     SVector::<f64, 6>::new(dp.x, dp.y, dp.z, dr.x, dr.y, dr.z)
@@ -621,7 +622,7 @@ fn descend(
     for it in 0..=settings.max_iterations {
         index.write_q(scratch, &q);
         scratch.kinematics();
-        let e = pose_error(&index.tcp_pose(scratch), target);
+        let e = pose_error_vector(&index.tcp_pose(scratch), target);
         errors = (e.fixed_rows::<3>(0).norm(), e.fixed_rows::<3>(3).norm());
         iterations = it;
         if (errors.0 < fine_p && errors.1 < fine_r) || it == settings.max_iterations {
@@ -650,14 +651,14 @@ mod tests {
     use super::*;
 
     #[test]
-    fn pose_error_is_zero_at_target_and_signed() {
+    fn pose_error_vector_is_zero_at_target_and_signed() {
         let a = Iso3::translation(0.1, 0.2, 0.3) * UnitQuat::from_euler_angles(0.1, -0.2, 0.3);
-        assert!(pose_error(&a, &a).norm() < 1e-12);
+        assert!(pose_error_vector(&a, &a).norm() < 1e-12);
         let b = Iso3::from_parts(
             (a.translation.vector + Vector3::new(0.01, 0.0, 0.0)).into(),
             UnitQuat::from_axis_angle(&Vector3::z_axis(), 0.05) * a.rotation,
         );
-        let e = pose_error(&a, &b);
+        let e = pose_error_vector(&a, &b);
         assert!((e[0] - 0.01).abs() < 1e-12);
         assert!((e[5] - 0.05).abs() < 1e-9 && e[3].abs() < 1e-9 && e[4].abs() < 1e-9);
     }

@@ -428,9 +428,9 @@ pub fn register(
     }
 }
 
-/// Translation (metres) and rotation (radians, in [0, π]) between an estimated pose and the
-/// true one: `|t_est - t_true|` and the angle of `R_est R_trueᵀ`.
-pub fn pose_error(estimated: &Iso3, truth: &Iso3) -> (f64, f64) {
+/// The two scalar distances between an estimated pose and the true one: translation (metres,
+/// `|t_est - t_true|`) and rotation (radians in [0, π], the angle of `R_est R_trueᵀ`).
+pub fn pose_distance(estimated: &Iso3, truth: &Iso3) -> (f64, f64) {
     let translation = (estimated.translation.vector - truth.translation.vector).norm();
     let rotation = estimated.rotation.angle_to(&truth.rotation);
     (translation, rotation)
@@ -1026,7 +1026,7 @@ mod tests {
             ..Default::default()
         };
         let result = icp_point_to_plane(&source, &target, &normals, &Iso3::identity(), &settings).unwrap();
-        let (dt, dr) = pose_error(&result.transform, &truth);
+        let (dt, dr) = pose_distance(&result.transform, &truth);
         assert!(result.converged);
         assert!(
             dt < 1e-6 && dr < 1e-6,
@@ -1070,13 +1070,13 @@ mod tests {
     }
 
     #[test]
-    fn pose_error_is_analytic() {
+    fn pose_distance_is_analytic() {
         let a = Iso3::new(Vector3::new(1.0, 2.0, 3.0), Vector3::z() * 0.3);
         let b = Iso3::new(Vector3::new(1.0, 2.0, 3.5), Vector3::z() * 0.1);
-        let (t, r) = pose_error(&a, &b);
+        let (t, r) = pose_distance(&a, &b);
         assert!((t - 0.5).abs() < 1e-12);
         assert!((r - 0.2).abs() < 1e-12);
-        assert_eq!(pose_error(&a, &a), (0.0, 0.0));
+        assert_eq!(pose_distance(&a, &a), (0.0, 0.0));
     }
 
     #[test]

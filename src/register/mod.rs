@@ -5,5 +5,5 @@ pub mod icp;
 
 pub use icp::{
     IcpError, IcpResult, IcpSettings, RobustKernel, icp_point_to_local_planes, icp_point_to_plane,
-    pose_error, register,
+    pose_distance, register,
 };

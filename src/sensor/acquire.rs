@@ -16,7 +16,7 @@
 use crate::cloud::PointCloud;
 use crate::error::{Error, Result};
 use crate::math::{Iso3, Point3};
-use crate::register::icp::{IcpSettings, ReferencePlane, pose_error, register};
+use crate::register::icp::{IcpSettings, ReferencePlane, pose_distance, register};
 use crate::sensor::Modality;
 use crate::sensor::laser::{LaserScanner, LaserStats, PointTruth, RayFilter, scan};
 use crate::sensor::noise::add_image_noise;
@@ -382,7 +382,7 @@ pub fn fuse_registration(
 ) -> (IcpReport, Iso3) {
     // The stereo cloud is off by A; ICP should find A⁻¹.
     let correction_truth = a.inverse();
-    let (e0_t, e0_r) = pose_error(&Iso3::identity(), &correction_truth);
+    let (e0_t, e0_r) = pose_distance(&Iso3::identity(), &correction_truth);
     let mut icp_settings = settings.icp.clone();
     if settings.icp_table_reference {
         icp_settings.reference_planes.push(ReferencePlane {
@@ -401,7 +401,7 @@ pub fn fuse_registration(
             0.0,
         ),
         Ok(result) => {
-            let (ct, cr) = pose_error(&Iso3::identity(), &result.transform);
+            let (ct, cr) = pose_distance(&Iso3::identity(), &result.transform);
             let (max_mm, max_deg) = settings.icp_max_correction;
             let widen = scale.max(1.0);
             let (ct_mm, cr_deg) = (ct * 1000.0, cr.to_degrees());
@@ -435,7 +435,7 @@ pub fn fuse_registration(
             )
         }
     };
-    let (et, er) = pose_error(&applied, &correction_truth);
+    let (et, er) = pose_distance(&applied, &correction_truth);
     let residual = applied * a;
     let report = IcpReport {
         translation_error_mm: et * 1000.0,
