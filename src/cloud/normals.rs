@@ -340,15 +340,19 @@ pub fn pca_plane<'a>(neighbours: impl Iterator<Item = &'a Point3> + Clone) -> Op
         let d = p.coords - mean;
         cov += d * d.transpose();
     }
-    smallest_eigenvector(&cov).map(|normal| LocalPlane {
+    pca_normal(&cov).map(|normal| LocalPlane {
         normal,
         centroid: Point3::from(mean),
     })
 }
 
-/// Unit eigenvector of the smallest eigenvalue of a symmetric positive semi-definite 3x3 matrix,
-/// or `None` when the matrix is (numerically) of rank below 2 or not finite.
-fn smallest_eigenvector(cov: &Matrix3) -> Option<Vector3> {
+/// The PCA normal of a neighbourhood from its covariance `cov`: the unit eigenvector of the
+/// smallest eigenvalue (nalgebra's symmetric eigen-decomposition), or `None` when `cov` is not
+/// finite or (numerically) of rank below 2, i.e. the points are collinear. Not
+/// [`crate::cloud::smooth::smallest_eigenvector`], the smoothing's closed-form solver on a packed
+/// matrix, which refuses a smallest eigenvalue that is not unique instead: the two differ in which
+/// neighbourhoods they refuse and in the last bits, so each stage keeps its own.
+fn pca_normal(cov: &Matrix3) -> Option<Vector3> {
     if !cov.iter().all(|v| v.is_finite()) {
         return None;
     }
