@@ -38,7 +38,9 @@ pub const FIGURES: [(&str, &str); 3] = [
     ("outcomes.png", "Outcomes per object and planner"),
 ];
 
-/// Registers [`FONT`] as [`FAMILY`] with plotters (once per process).
+/// Registers [`FONT`] as [`FAMILY`] with plotters (once per process); every figure the crate draws
+/// (these, the plan figure, the reach and sensitivity charts) calls this, the one place the font
+/// is embedded and registered.
 ///
 /// # Errors
 /// A message when the compiled-in font does not parse (it always does for the shipped file).

@@ -15,10 +15,10 @@ use crate::grasp::gripper::{GripperSpec, HandPart};
 use crate::grasp::hull::convex_hull_2d;
 use crate::grasp::plan::GraspPlan;
 use crate::math::{Point2, Point3, Vector3, any_orthogonal};
+use crate::report::figures::{FAMILY, ensure_font};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::Path;
-use std::sync::OnceLock;
 
 /// Width of the PNG, pixels.
 const WIDTH: u32 = 1600;
@@ -26,19 +26,6 @@ const WIDTH: u32 = 1600;
 const HEIGHT: u32 = 800;
 /// At most this many cloud points are drawn (an even subsample beyond).
 const MAX_DRAWN_POINTS: usize = 300_000;
-
-fn ensure_font() -> Result<(), String> {
-    static FONT: OnceLock<Result<(), String>> = OnceLock::new();
-    FONT.get_or_init(|| {
-        plotters::style::register_font(
-            "sans-serif",
-            FontStyle::Normal,
-            include_bytes!("../../assets/fonts/DejaVuSans.ttf"),
-        )
-        .map_err(|_| "the shipped DejaVuSans.ttf is not a valid font".to_string())
-    })
-    .clone()
-}
 
 /// The frame of the views: up and two horizontal unit axes (e1 → image right, e2 → image up in
 /// the top view), and the table's height along up.
@@ -237,7 +224,7 @@ fn draw_panel(
         View::Side => "side view (height above the table)",
     };
     let mut chart = ChartBuilder::on(area)
-        .caption(title, ("sans-serif", 22))
+        .caption(title, (FAMILY, 22))
         .margin(10)
         .x_label_area_size(35)
         .y_label_area_size(55)
@@ -247,8 +234,8 @@ fn draw_panel(
         .disable_mesh()
         .x_desc("m")
         .y_desc("m")
-        .label_style(("sans-serif", 13))
-        .axis_desc_style(("sans-serif", 15))
+        .label_style((FAMILY, 13))
+        .axis_desc_style((FAMILY, 15))
         .draw()?;
 
     // Cloud points, coloured when the cloud has colour, else grey.
@@ -325,11 +312,7 @@ fn draw_panel(
                 c.0 + 0.01,
                 c.1 + o.bbox.half_extents.y.max(o.bbox.half_extents.x) + 0.02,
             );
-            chart.draw_series(std::iter::once(Text::new(
-                label,
-                at,
-                ("sans-serif", 15).into_font(),
-            )))?;
+            chart.draw_series(std::iter::once(Text::new(label, at, (FAMILY, 15).into_font())))?;
         }
     }
     Ok(())
