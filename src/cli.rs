@@ -81,8 +81,9 @@ pub fn scan(
     let mut labels_meta = None;
     if let Some(path) = labels {
         let intrinsics = models.stereo_rig()?.intrinsics;
-        let point_labels = graspsim::sensor::labels::point_labels(&acq, &compiled, &mut data, &intrinsics)
-            .map_err(|e| anyhow::anyhow!("ground-truth labels: {e}"))?;
+        let point_labels =
+            graspsim::sensor::ground_truth::point_labels(&acq, &compiled, &mut data, &intrinsics)
+                .map_err(|e| anyhow::anyhow!("ground-truth labels: {e}"))?;
         if let Some(dir) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
             std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
         }

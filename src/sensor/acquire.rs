@@ -185,7 +185,7 @@ pub struct Acquisition {
     pub sense_ms: f64,
     /// Ground truth of the laser part of the cloud (its first points, in cloud order), when the
     /// laser was used: the geom id each point's ray hit, `None` for mixed pixels and spurious
-    /// outliers (they lie on no surface). See [`crate::sensor::labels`].
+    /// outliers (they lie on no surface). See [`crate::sensor::ground_truth`].
     pub laser_geoms: Option<Vec<Option<usize>>>,
     /// The stereo part of the cloud (after the laser part, in cloud order), when the camera was
     /// used: each point's source pixel in the left image (see

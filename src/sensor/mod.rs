@@ -7,7 +7,7 @@ pub mod noise;
 pub mod stereo;
 
 pub mod acquire;
-pub mod labels;
+pub mod ground_truth;
 
 pub use acquire::{Acquisition, SensorSettings, acquire};
 pub use laser::{LaserScan, LaserScanner, LaserStats, RayFilter, scan};
