@@ -20,8 +20,8 @@ pub use rectify::{RectifiedImage, RectifyMap, StereoRectification, homography, r
 pub use render::{RenderError, RenderedView, ViewRenderer, render_views, to_gray};
 pub use rig::{PinholeIntrinsics, StereoRig, mujoco_camera_frame};
 pub use triangulate::{
-    StereoFrame, StereoPipeline, StereoQuality, depth_from_disparity, disparity_from_depth, stereo_quality,
-    triangulate, triangulate_organised, triangulated_source_pixels,
+    StereoFrame, StereoPipeline, StereoQuality, depth_map_from_disparity, disparity_map_from_source_depth,
+    stereo_quality, triangulate, triangulate_organised, triangulated_source_pixels,
 };
 
 /// What can go wrong in the stereo processing: inconsistent buffers or bad settings (a programming

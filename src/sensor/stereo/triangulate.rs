@@ -33,13 +33,14 @@ fn check_map(disparity: &DisparityMap, rect: &StereoRectification) -> Result<(),
     Ok(())
 }
 
-/// The depth map (metres along the rectified left optical axis, row-major in rectified left
-/// pixels, NaN where the disparity is invalid or implies a point at or beyond infinity).
+/// The depth map of a disparity map, pixel by pixel [`StereoRectification::depth_from_disparity`]
+/// (metres along the rectified left optical axis, row-major in rectified left pixels, NaN where
+/// the disparity is invalid or implies a point at or beyond infinity).
 ///
 /// # Errors
 /// [`StereoError::Dimensions`] / [`StereoError::BufferSize`] when the map does not match the
 /// rectification's image size.
-pub fn depth_from_disparity(
+pub fn depth_map_from_disparity(
     disparity: &DisparityMap,
     rect: &StereoRectification,
 ) -> Result<Vec<f32>, StereoError> {
@@ -61,7 +62,10 @@ pub fn depth_from_disparity(
 ///
 /// # Errors
 /// [`StereoError::BufferSize`] when `depth` is not `width * height` long.
-pub fn disparity_from_depth(depth: &[f32], rect: &StereoRectification) -> Result<DisparityMap, StereoError> {
+pub fn disparity_map_from_source_depth(
+    depth: &[f32],
+    rect: &StereoRectification,
+) -> Result<DisparityMap, StereoError> {
     let src = rect.source;
     if depth.len() != src.pixel_count() {
         return Err(StereoError::BufferSize {
@@ -572,7 +576,7 @@ mod tests {
         );
         // Too deep is dropped.
         assert_eq!(triangulate(&map, None, &rig, &pose, 1.0).unwrap().len(), 0);
-        let depth = depth_from_disparity(&map, &rect).unwrap();
+        let depth = depth_map_from_disparity(&map, &rect).unwrap();
         assert!(depth[0].is_nan() && (depth[1] - 1.25).abs() < 1e-5);
     }
 
@@ -621,7 +625,7 @@ mod tests {
                 t as f32
             })
             .collect();
-        let truth = disparity_from_depth(&depth, &rect).unwrap();
+        let truth = disparity_map_from_source_depth(&depth, &rect).unwrap();
         let expected = rect.disparity_from_depth(1.1) as f32;
         let valid: Vec<f32> = truth.data.iter().copied().filter(|d| !d.is_nan()).collect();
         assert!(valid.len() > k.pixel_count() * 9 / 10);
@@ -639,6 +643,6 @@ mod tests {
         assert_eq!(none.valid_fraction, 0.0);
         assert!(none.depth_error_mm_median.is_nan());
         assert!(stereo_quality(&truth, &rect, &depth[1..], &mask).is_err());
-        assert!(disparity_from_depth(&depth[1..], &rect).is_err());
+        assert!(disparity_map_from_source_depth(&depth[1..], &rect).is_err());
     }
 }
