@@ -202,8 +202,10 @@ pub struct ArmMjcf {
 
 impl ArmMjcf {
     /// A complete MJCF document: the arm plus `extra_worldbody` (table, objects, lights) with the
-    /// given `<option>` element (e.g. [`crate::exec::physics::PhysicsSettings::option_mjcf`]).
+    /// given `<option>` element (e.g. [`crate::exec::physics::PhysicsSettings::option_mjcf`]);
+    /// `model_name` is any text (escaped here), `option` and `extra_worldbody` are MJCF as is.
     pub fn document(&self, model_name: &str, option: &str, extra_worldbody: &str) -> String {
+        let model_name = crate::world::mjcf::xml_attribute(model_name);
         format!(
             "<mujoco model=\"{model_name}\">\n{compiler}\n{option}\n<default>\n{defaults}</default>\n\
              <worldbody>\n{extra_worldbody}\n{arm}</worldbody>\n<contact>\n{excl}</contact>\n\

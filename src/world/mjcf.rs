@@ -10,6 +10,11 @@
 //! * robot geoms in group 1 (the laser ignores group 1), names given by [`crate::world::arm`],
 //! * cameras `stereo_left`, `stereo_right` (the sensors) and `figure_view` (figures only), site
 //!   `laser_origin`.
+//!
+//! Every name that comes from outside (the scene's name, library and instance names, camera names)
+//! goes into the XML through [`xml_attribute`], so MuJoCo's loader reads back exactly the name
+//! given, whatever characters it holds; asset file names stay unescaped, as the loader looks them
+//! up.
 
 use crate::math::{Iso3, UnitQuat, Vector3};
 use crate::world::config::WorldConfig;
@@ -141,7 +146,7 @@ pub fn scene_mjcf(
         let _ = writeln!(
             body_xml,
             r#"    <camera name="{}" pos="{}" quat="{}" fovy="{:.6}"/>"#,
-            cam.name,
+            xml_attribute(&cam.name),
             v3(&mj.translation.vector),
             quat(&mj.rotation),
             cam.fovy_deg
@@ -197,8 +202,10 @@ pub fn scene_mjcf(
     MjcfScene { xml, assets }
 }
 
-/// `text` escaped for a double-quoted XML attribute value (`&`, `<`, `>`, `"` and `'` as entities,
-/// control characters as spaces, which XML 1.0 cannot carry).
+/// `text` escaped for a double-quoted XML attribute value, so a parser reads `text` back: `&`, `<`,
+/// `>`, `"` and `'` as entities; tab, line feed and carriage return as character references (a
+/// parser would turn them into spaces as they stand); the characters XML 1.0 cannot carry at all
+/// (the other C0 controls, U+FFFE, U+FFFF) as spaces.
 pub fn xml_attribute(text: &str) -> String {
     let mut out = String::with_capacity(text.len());
     for c in text.chars() {
@@ -208,7 +215,10 @@ pub fn xml_attribute(text: &str) -> String {
             '>' => out.push_str("&gt;"),
             '"' => out.push_str("&quot;"),
             '\'' => out.push_str("&apos;"),
-            c if c.is_control() => out.push(' '),
+            '\t' => out.push_str("&#9;"),
+            '\n' => out.push_str("&#10;"),
+            '\r' => out.push_str("&#13;"),
+            '\u{0}'..='\u{1f}' | '\u{fffe}' | '\u{ffff}' => out.push(' '),
             c => out.push(c),
         }
     }
@@ -217,10 +227,11 @@ pub fn xml_attribute(text: &str) -> String {
 
 /// The texture, material and meshes of one library object (shared by all its copies).
 fn object_assets(s: &ObjectSpec, asset_xml: &mut String, assets: &mut Vec<(String, Vec<u8>)>) {
-    let name = &s.name;
     let extent_mm = s.shape.half_extents().max() * 2000.0;
-    let png = print_texture(&s.appearance, extent_mm, 256, name_seed(name)).to_png();
-    assets.push((format!("{name}.png"), png));
+    let png = print_texture(&s.appearance, extent_mm, 256, name_seed(&s.name)).to_png();
+    // The asset's file name as it is; in the XML, escaped (the loader unescapes it to this).
+    assets.push((format!("{}.png", s.name), png));
+    let name = xml_attribute(&s.name);
     let _ = writeln!(
         asset_xml,
         r#"    <texture name="tex_{name}" type="cube" file="{name}.png"/>"#
@@ -258,7 +269,7 @@ fn object_assets(s: &ObjectSpec, asset_xml: &mut String, assets: &mut Vec<(Strin
 /// The body of one placed object (its assets written by [`object_assets`]).
 fn object_body(obj: &PlacedObject, body_xml: &mut String) {
     let s = &obj.spec;
-    let name = &s.name;
+    let name = xml_attribute(&s.name);
     let instance = xml_attribute(&obj.instance);
     let c = &s.contact;
     let common = format!(
@@ -329,3 +340,56 @@ fn object_body(obj: &PlacedObject, body_xml: &mut String) {
 /// trials use).
 pub const DEFAULT_OPTION: &str =
     r#"<option timestep="0.002" integrator="implicitfast" solver="Newton" cone="elliptic" impratio="10"/>"#;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use mujoco_rs::prelude::{MjModel, MjtObjBase};
+    use proptest::prelude::*;
+
+    /// The model's name: MuJoCo keeps it first in the names blob.
+    fn model_name(model: &MjModel) -> String {
+        let names: Vec<u8> = model.names().iter().map(|&c| c as u8).collect();
+        let end = names.iter().position(|&c| c == 0).unwrap_or(names.len());
+        String::from_utf8(names[..end].to_vec()).unwrap()
+    }
+
+    /// A one-body model whose model, body and geom names are `name` (escaped).
+    fn named_model(name: &str) -> MjModel {
+        let n = xml_attribute(name);
+        let xml = format!(
+            r#"<mujoco model="{n}"><worldbody><body name="{n}"><geom name="{n}" size="0.1"/></body></worldbody></mujoco>"#
+        );
+        MjModel::from_xml_string(&xml).unwrap_or_else(|e| panic!("{e:?}\n{xml}"))
+    }
+
+    #[test]
+    fn xml_attribute_escapes_the_five_markup_characters() {
+        assert_eq!(xml_attribute("a&b<c>d\"e'f"), "a&amp;b&lt;c&gt;d&quot;e&apos;f");
+        assert_eq!(xml_attribute("&amp;"), "&amp;amp;");
+        assert_eq!(xml_attribute("Dextro#2 é"), "Dextro#2 é");
+        assert_eq!(xml_attribute("a\tb\nc\rd"), "a&#9;b&#10;c&#13;d");
+        assert_eq!(xml_attribute("a\u{1}b\u{0}c\u{ffff}"), "a b c ");
+    }
+
+    #[test]
+    fn a_name_with_markup_characters_round_trips_through_mujocos_loader() {
+        let name = r#"<b>&"it's"</b>"#;
+        let model = named_model(name);
+        assert_eq!(model_name(&model), name);
+        assert_eq!(model.name_to_id(MjtObjBase::mjOBJ_BODY, name), Some(1));
+        assert_eq!(model.id_to_name(MjtObjBase::mjOBJ_GEOM, 0), Some(name));
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(48))]
+        /// Any name XML can carry reads back from MuJoCo exactly as given.
+        #[test]
+        fn escaped_names_read_back_unchanged(name in "[a-zA-Z0-9 <>&\"'#;=/é\t\n\r]{1,24}") {
+            let model = named_model(&name);
+            prop_assert_eq!(model_name(&model), name.clone());
+            prop_assert_eq!(model.id_to_name(MjtObjBase::mjOBJ_BODY, 1), Some(name.as_str()));
+            prop_assert_eq!(model.name_to_id(MjtObjBase::mjOBJ_GEOM, &name), Some(0));
+        }
+    }
+}
