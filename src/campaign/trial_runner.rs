@@ -62,7 +62,8 @@ pub struct Sensed {
     pub acquisition: Acquisition,
 }
 
-type Shared<T> = OnceLock<Result<Arc<T>, String>>;
+/// A cache slot: computed once by whichever worker needs it first, then shared (or its error).
+type Cached<T> = OnceLock<Result<Arc<T>, String>>;
 
 /// A plan's identity: scene, modality, repetition, planner.
 type PlanKey = (String, Modality, u32, String);
@@ -88,8 +89,8 @@ pub struct TrialRunner<'a> {
     models: &'a Models,
     sensor: SensorSettings,
     exec: TrialSettings,
-    scenes: BTreeMap<String, Shared<CompiledScene>>,
-    sensed: BTreeMap<(String, Modality, u32), Shared<Sensed>>,
+    scenes: BTreeMap<String, Cached<CompiledScene>>,
+    sensed: BTreeMap<(String, Modality, u32), Cached<Sensed>>,
     plans: BTreeMap<PlanKey, OnceLock<Result<Arc<GraspPlan>, PlanFailure>>>,
     judge: JudgeSpec,
     external: BTreeMap<String, ExternalPlanner>,
