@@ -1,6 +1,6 @@
 //! Campaigns: a campaign file ([`spec`]) expands into trials with stable seeds ([`seed`]); the
 //! [`runner`] runs them in parallel, ordered and resumable, into `trials.csv` ([`record`]);
-//! [`judge`] compares grasp points with an object's optimal grasp (Table 2).
+//! [`judge`](mod@judge) compares grasp points with an object's optimal grasp (Table 2).
 //!
 //! The per-trial work (scene, sensing, planning, execution) is a closure passed to
 //! [`run_campaign`], so this module never touches MuJoCo or the planner.

@@ -1,6 +1,6 @@
 //! Reports: `summary.json` ([`summary`]), `report.md` ([`tables`]), `figures/*.png`
 //! ([`figures`]) from the rows of `trials.csv`, the paper's published numbers ([`paper`]), and
-//! the baseline check ([`check`]).
+//! the baseline check ([`check`](mod@check)).
 //!
 //! A report folder holds `trials.csv` (written by [`crate::campaign::run_campaign`]), `run.json`
 //! ([`RunMeta`]: what the rows do not hold), `summary.json`, `report.md` and `figures/`.
