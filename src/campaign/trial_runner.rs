@@ -12,7 +12,7 @@ use crate::campaign::record::{TrialRecord, grasp_points_outcome};
 use crate::campaign::spec::{JudgeSpec, SceneRef, TrialKind, TrialSpec};
 use crate::cloud::PointCloud;
 use crate::exec::Outcome;
-use crate::exec::trial::{TrialSettings, execute_grasp};
+use crate::exec::robot_trial::{TrialSettings, execute_grasp};
 use crate::grasp::external::{ExternalPlanner, ExternalSpec, PlanContext};
 use crate::grasp::plan::{GraspPlan, ObjectPlan, PlaneRecord};
 use crate::grasp::planner::{GraspPlanner, PLANNER_NAMES, PlannerSettings, planner_by_name};
@@ -62,7 +62,8 @@ pub struct Sensed {
     pub acquisition: Acquisition,
 }
 
-type Shared<T> = OnceLock<Result<Arc<T>, String>>;
+/// A cache slot: computed once by whichever worker needs it first, then shared (or its error).
+type Cached<T> = OnceLock<Result<Arc<T>, String>>;
 
 /// A plan's identity: scene, modality, repetition, planner.
 type PlanKey = (String, Modality, u32, String);
@@ -88,8 +89,8 @@ pub struct TrialRunner<'a> {
     models: &'a Models,
     sensor: SensorSettings,
     exec: TrialSettings,
-    scenes: BTreeMap<String, Shared<CompiledScene>>,
-    sensed: BTreeMap<(String, Modality, u32), Shared<Sensed>>,
+    scenes: BTreeMap<String, Cached<CompiledScene>>,
+    sensed: BTreeMap<(String, Modality, u32), Cached<Sensed>>,
     plans: BTreeMap<PlanKey, OnceLock<Result<Arc<GraspPlan>, PlanFailure>>>,
     judge: JudgeSpec,
     external: BTreeMap<String, ExternalPlanner>,
@@ -473,7 +474,7 @@ impl<'a> TrialRunner<'a> {
         compiled: &CompiledScene,
         object: &ObjectPlan,
         spec: &TrialSpec,
-    ) -> crate::exec::trial::TrialResult {
+    ) -> crate::exec::robot_trial::TrialResult {
         execute_grasp(
             &compiled.model,
             &object.grasp,
