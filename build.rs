@@ -6,6 +6,8 @@
 //! unpacks it into `vendor-mujoco/lib/`, which the committed `vendor-mujoco/mujoco.pc` points at
 //! (found by mujoco-rs through `PKG_CONFIG_PATH` from `.cargo/config.toml`). An rpath to that
 //! directory is added to every binary, test and benchmark, so nothing needs `LD_LIBRARY_PATH`.
+//! Only with the `sim` feature (the default): the planner library built with
+//! `--no-default-features` needs no MuJoCo, and this script then does nothing.
 
 use std::env;
 use std::fs;
@@ -22,7 +24,8 @@ fn main() {
     println!("cargo::rerun-if-changed=build.rs");
     println!("cargo::rerun-if-env-changed=MUJOCO_DYNAMIC_LINK_DIR");
     println!("cargo::rerun-if-env-changed=GRASPSIM_MUJOCO_CACHE");
-    if env::var("DOCS_RS").is_ok() {
+    // Without the `sim` feature nothing links MuJoCo: no download, no rpath.
+    if env::var("DOCS_RS").is_ok() || env::var_os("CARGO_FEATURE_SIM").is_none() {
         return;
     }
     if let Ok(dir) = env::var("MUJOCO_DYNAMIC_LINK_DIR") {

@@ -6,12 +6,12 @@
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use graspsim::exec::Outcome;
-use graspsim::exec::physics::{ObjectContact, PhysicsSettings};
 use graspsim::exec::trial::{TrialSettings, execute_grasp};
 use graspsim::grasp::gripper::GripperSpec;
 use graspsim::grasp::plan::Grasp;
 use graspsim::math::{Iso3, Matrix3, Point3, UnitQuat, Vector3};
 use graspsim::world::arm::{ArmModel, arm_mjcf};
+use graspsim::world::physics::{ObjectContact, PhysicsSettings};
 use mujoco_rs::prelude::MjModel;
 use nalgebra::Rotation3;
 use std::hint::black_box;

@@ -259,7 +259,7 @@ pub fn plan(
         None => println!("{json}"),
     }
     if let Some(fig) = figure {
-        graspsim::report::plan_figure::draw_plan_figure(&cloud, &plan, &gripper, fig)?;
+        graspsim::plan_figure::draw_plan_figure(&cloud, &plan, &gripper, fig)?;
     }
     Ok(())
 }

@@ -1,6 +1,6 @@
 //! The crate's error type for a broken harness (bad file, bad config, bad model).
 //!
-//! What can happen *inside* a trial is not an error but an [`crate::exec::Outcome`].
+//! What can happen *inside* a trial is not an error but an `Outcome` (`exec::Outcome`, with the `sim` feature).
 //! Every variant names the file and, where one applies, the field and what was expected.
 
 use std::path::PathBuf;
@@ -169,4 +169,24 @@ pub fn parse_toml<T: serde::de::DeserializeOwned>(path: &std::path::Path, text: 
             .unwrap_or_else(|| "document".into());
         Error::invalid(path, field, e.message().to_string())
     })
+}
+
+/// Longest text [`short_detail`] keeps, in characters (the `detail` column of `trials.csv`, error
+/// messages quoting input).
+pub const DETAIL_MAX_CHARS: usize = 200;
+
+/// `text` on one line (control characters and runs of whitespace become one space), trimmed,
+/// at most [`DETAIL_MAX_CHARS`] characters (an ellipsis marks a cut).
+pub fn short_detail(text: &str) -> String {
+    let one_line = text
+        .split(|c: char| c.is_whitespace() || c.is_control())
+        .filter(|w| !w.is_empty());
+    let joined = one_line.collect::<Vec<_>>().join(" ");
+    if joined.chars().count() <= DETAIL_MAX_CHARS {
+        joined
+    } else {
+        let mut cut: String = joined.chars().take(DETAIL_MAX_CHARS - 1).collect();
+        cut.push('…');
+        cut
+    }
 }

@@ -1,16 +1,17 @@
 //! The arm (URDF → kinematics → MJCF), IK, motion planning and whole grasp trials in MuJoCo on
 //! scenes assembled here: the arm fragment + a table box with its top at z = 0 + free boxes.
+#![cfg(feature = "sim")] // needs the simulator (MuJoCo) or the graspsim binary
 
 use graspsim::Error;
 use graspsim::exec::Outcome;
 use graspsim::exec::ik::{ArmIndex, IkFailure, IkSettings, SimData, pose_error, solve_ik, solve_ik_indexed};
 use graspsim::exec::motion::{CollisionChecker, PathKind, PlannerSettings, RobotIndex, plan_path};
-use graspsim::exec::physics::{ObjectContact, PhysicsSettings};
 use graspsim::exec::trial::{Phase, TrialResult, TrialSettings, execute_grasp};
 use graspsim::grasp::gripper::GripperSpec;
 use graspsim::grasp::plan::{Grasp, InfeasibleReason};
 use graspsim::math::{Iso3, Matrix3, Point3, UnitQuat, Vector3};
 use graspsim::world::arm::{ArmModel, arm_mjcf};
+use graspsim::world::physics::{ObjectContact, PhysicsSettings};
 use mujoco_rs::prelude::{MjData, MjModel, MjtObjBase};
 use nalgebra::Rotation3;
 use rand::{Rng, SeedableRng};

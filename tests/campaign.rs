@@ -1,5 +1,6 @@
 //! Campaigns and reports without MuJoCo: expansion, seeds, the parallel resumable runner with
 //! fake trials, summaries, the baseline check and the report files.
+#![cfg(feature = "sim")] // needs the simulator (MuJoCo) or the graspsim binary
 
 use graspsim::campaign::{
     CampaignSpec, Modality, RunOptions, SceneRef, TrialKind, TrialRecord, TrialSpec, expand, run_campaign,

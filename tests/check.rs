@@ -3,6 +3,7 @@
 //! it (grasp points moved 20 mm; the rotation sweep replaced by roll 0; the opening check removed),
 //! and `graspsim check` (exact and default) must fail each degraded run against the unchanged one
 //! and pass the unchanged planner run again. `graspsim baseline` accepts a run with its reason.
+#![cfg(feature = "sim")] // needs the simulator (MuJoCo) or the graspsim binary
 
 use graspsim::campaign::trial::{PlannerFactory, TrialRunner, planner_settings_for};
 use graspsim::campaign::{CampaignSpec, RunOptions, expand, run_campaign};

@@ -1,4 +1,5 @@
 //! The command line end to end: every subcommand on small inputs, and bad input.
+#![cfg(feature = "sim")] // needs the simulator (MuJoCo) or the graspsim binary
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};

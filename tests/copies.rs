@@ -2,6 +2,7 @@
 //! (`graspsim scan --labels`, issue 16 item 3): twelve objects, four copies each of three library
 //! objects, through `graspsim scene`, `graspsim scan` and a small campaign; and the paper
 //! campaign's trial identities and seeds unchanged by instance naming.
+#![cfg(feature = "sim")] // needs the simulator (MuJoCo) or the graspsim binary
 
 use graspsim::campaign::{CampaignSpec, expand};
 use graspsim::world::{Models, ObjectSpec, Scene};

@@ -1,6 +1,7 @@
 //! External planners (docs/planner-protocol.md): the Python examples through the protocol, every
 //! failure mode becoming an error (then `planner_error` in a campaign) with the process restarted,
 //! and a one-scene campaign with the Python planner beside `paper`.
+#![cfg(feature = "sim")] // needs the simulator (MuJoCo) or the graspsim binary
 
 use graspsim::cloud::PointCloud;
 use graspsim::grasp::GripperSpec;

@@ -3,6 +3,7 @@
 //! hung a reader (`fuzz/crashes/<target>/`) goes through the same entry functions the AFL
 //! harnesses call (`fuzz/src/lib.rs`, included here), and must come back (accepted or refused
 //! with an error) without a panic, each within a bound, so a hang fails instead of blocking.
+#![cfg(feature = "sim")] // the harnesses read models and campaigns too (world, campaign)
 
 #[path = "../fuzz/src/lib.rs"]
 mod entries;

@@ -6,8 +6,8 @@
 mod common;
 
 use graspsim::cloud::PointCloud;
+use graspsim::geometry::hull::{convex_hull_2d, cross2};
 use graspsim::grasp::collision::CollisionSettings;
-use graspsim::grasp::hull::{convex_hull_2d, cross2};
 use graspsim::grasp::planner::{
     CentroidAxisPlanner, GraspPlanner, PaperPlanner, PlannerSettings, plan_to_json,
 };
@@ -827,7 +827,7 @@ fn plan_figure_shows_hull_centre_and_grasp_points() {
     );
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("plan.png");
-    graspsim::report::plan_figure::draw_plan_figure(&cloud, &p, &GripperSpec::default_hand(), &path).unwrap();
+    graspsim::plan_figure::draw_plan_figure(&cloud, &p, &GripperSpec::default_hand(), &path).unwrap();
     let img = image::open(&path).unwrap().to_rgb8();
     assert_eq!(img.dimensions(), (1600, 800));
     let count = |rgb: [u8; 3]| img.pixels().filter(|px| px.0 == rgb).count();
@@ -882,6 +882,7 @@ proptest! {
 
 /// Points every `step` metres on the closed surface of an upright cylinder (radius `r`, height
 /// `h`) standing on the table at (x, y).
+#[cfg(feature = "sim")]
 fn cylinder_surface(x: f64, y: f64, r: f64, h: f64, step: f64) -> Vec<Point3> {
     let mut out = Vec::new();
     let rings = (h / step).ceil() as usize;
@@ -911,6 +912,7 @@ fn cylinder_surface(x: f64, y: f64, r: f64, h: f64, step: f64) -> Vec<Point3> {
 /// angle away from the neighbour (the paper's sign convention is not stated). The hand of the
 /// earlier model (TCP 48 mm in front of the palm) collides at Cappy's angle.
 #[test]
+#[cfg(feature = "sim")] // the scene file is read by the world layer
 fn fig9_angles_are_collision_free_with_the_shipped_hand() {
     use graspsim::grasp::collision::ObstacleSet;
     use graspsim::grasp::pose::{AxisFrame, OpeningsChecker, PlannerHands};

@@ -1,6 +1,7 @@
 //! Hostile but fair use (issue 17): inputs that must not hang, exhaust memory or be accepted
 //! wrongly, and two processes on one results directory. Every case that could hang is run as a
 //! child process killed after a bound, so a regression fails instead of blocking the suite.
+#![cfg(feature = "sim")] // needs the simulator (MuJoCo) or the graspsim binary
 
 use graspsim::cloud::PointCloud;
 use graspsim::io::{Encoding, pcd, ply};

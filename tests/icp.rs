@@ -531,6 +531,7 @@ mod lab {
     use graspsim::cloud::PointCloud;
     use graspsim::math::{Iso3, Point3, Vector3, deg};
     use graspsim::register::icp::{IcpError, IcpSettings, ReferencePlane, pose_error, register};
+    #[cfg(feature = "sim")]
     use graspsim::sensor::acquire::{IcpStatus, SensorSettings, fuse_registration};
 
     fn table() -> ReferencePlane {
@@ -634,6 +635,7 @@ mod lab {
     }
 
     #[test]
+    #[cfg(feature = "sim")] // the fusion is the sensor layer's
     fn the_fused_acquisition_reports_partial_and_failed_corrections() {
         let (face, seen) = one_face();
         // The stereo cloud is off by A in the world; the laser cloud is exact.

@@ -2,6 +2,7 @@
 //! trial against the committed baseline (results/baseline/) with `graspsim check --exact`: any
 //! success lost fails, and the trials that changed are printed; and the
 //! same seed gives the same trials.csv whatever the thread count; the campaign draws its figures.
+#![cfg(feature = "sim")] // needs the simulator (MuJoCo) or the graspsim binary
 
 use std::path::{Path, PathBuf};
 use std::process::Command;

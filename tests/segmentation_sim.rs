@@ -8,6 +8,7 @@
 //! on its object's true footprint and spans most of its seen side; no segment is made of table or
 //! background points; and the campaign's planner (`planner_for`) plans on the same objects, with
 //! each centre c on its object's footprint.
+#![cfg(feature = "sim")] // needs the simulator (MuJoCo) or the graspsim binary
 
 use graspsim::campaign::trial::planner_for;
 use graspsim::cloud::PointCloud;

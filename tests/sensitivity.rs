@@ -1,4 +1,5 @@
 //! `--set` overrides and `[sensitivity]` studies, end to end.
+#![cfg(feature = "sim")] // needs the simulator (MuJoCo) or the graspsim binary
 
 use graspsim::campaign::CampaignSpec;
 use graspsim::overrides::Overrides;

@@ -3,6 +3,7 @@
 //!
 //! The render tests need EGL (CI installs libegl1 libegl-mesa0 libgl1-mesa-dri); without it they
 //! fail with a message that says so.
+#![cfg(feature = "sim")] // needs the simulator (MuJoCo) or the graspsim binary
 
 use graspsim::math::{Iso3, Point3, Vector3};
 use graspsim::sensor::laser::{LaserError, LaserScanner, MixedPixelSettings, PointTruth, RayFilter, scan};

@@ -1,6 +1,7 @@
 //! End-to-end dense stereo on synthetic pairs: analytic scenes are ray-cast here (no MuJoCo) into
 //! the two verged cameras of the default rig (640x480, fovy 45°, baseline 0.12 m, toe-in ±4°),
 //! then rectified, matched by SGM and triangulated, and compared with the analytic truth.
+#![cfg(feature = "sim")] // needs the simulator (MuJoCo) or the graspsim binary
 
 use graspsim::math::{Iso3, Point3, Vector3};
 use graspsim::sensor::stereo::{

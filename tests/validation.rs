@@ -3,6 +3,7 @@
 //! and what was expected, and leaves no `trials.csv` behind; nothing is found out by a crashed row.
 //! Every command runs as a child process killed after a bound, so a regression (a campaign that
 //! expands a billion trials, a hang) fails instead of blocking the suite.
+#![cfg(feature = "sim")] // needs the simulator (MuJoCo) or the graspsim binary
 
 mod common;
 

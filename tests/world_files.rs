@@ -1,5 +1,6 @@
 //! Scene and model files: the shipped ones load, bad ones give clear errors that name the file,
 //! the field and what was expected — never a panic.
+#![cfg(feature = "sim")] // needs the simulator (MuJoCo) or the graspsim binary
 
 use graspsim::world::config::WorldConfig;
 use graspsim::world::objects::{ObjectLibrary, ObjectSpec};

@@ -1,5 +1,6 @@
 //! The simulated world in MuJoCo: every paper scene compiles, its objects settle on the table and
 //! stay put while the arm holds its home pose; the generated MJCF opens from disk with its assets.
+#![cfg(feature = "sim")] // needs the simulator (MuJoCo) or the graspsim binary
 
 use graspsim::exec::settle::settled_data;
 use graspsim::exec::trial::TrialSettings;

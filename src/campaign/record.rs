@@ -14,12 +14,12 @@
 
 use crate::campaign::judge::Judgement;
 use crate::campaign::spec::{Modality, TrialKind, TrialSpec};
-use crate::error::{Error, Result};
+use crate::error::{Error, Result, short_detail};
 use crate::exec::Outcome;
 use crate::grasp::{Grasp, InfeasibleReason, StageTimings};
+use crate::io::write_atomic;
 use serde::{Deserialize, Serialize};
-use std::io::Write;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 /// The column names of `trials.csv`, in order.
 pub const COLUMNS: [&str; 47] = [
@@ -97,9 +97,6 @@ pub const IDENTITY_COLUMNS: [&str; 8] = [
     "seed",
 ];
 
-/// Longest `detail` text kept, in characters.
-pub const DETAIL_MAX_CHARS: usize = 200;
-
 /// One trial's result: one row of `trials.csv`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TrialRecord {
@@ -161,7 +158,7 @@ pub struct TrialRecord {
     pub lift_height_m: Option<f64>,
     /// Robot trials: simulated time, seconds.
     pub sim_time_s: Option<f64>,
-    /// Short text for failures (one line, at most [`DETAIL_MAX_CHARS`] characters).
+    /// Short text for failures (one line, at most [`crate::error::DETAIL_MAX_CHARS`] characters).
     pub detail: String,
     /// Stereo and both: the drawn calibration error's translation, rig frame, mm (|E.t|).
     #[serde(default)]
@@ -398,7 +395,7 @@ impl TrialRecord {
         self
     }
 
-    /// Sets `detail` (shortened to one line of at most [`DETAIL_MAX_CHARS`] characters).
+    /// Sets `detail` (shortened to one line of at most [`crate::error::DETAIL_MAX_CHARS`] characters).
     pub fn with_detail(mut self, detail: &str) -> Self {
         self.detail = short_detail(detail);
         self
@@ -511,22 +508,6 @@ fn columns_before_mj_warnings() -> impl Iterator<Item = &'static str> {
 /// [`JUDGE_OFFSET_COLUMNS`] existed.
 fn legacy_columns() -> impl Iterator<Item = &'static str> {
     COLUMNS.into_iter().filter(|c| !is_new_column(c))
-}
-
-/// `text` on one line (control characters and runs of whitespace become one space), trimmed,
-/// at most [`DETAIL_MAX_CHARS`] characters (an ellipsis marks a cut).
-pub fn short_detail(text: &str) -> String {
-    let one_line = text
-        .split(|c: char| c.is_whitespace() || c.is_control())
-        .filter(|w| !w.is_empty());
-    let joined = one_line.collect::<Vec<_>>().join(" ");
-    if joined.chars().count() <= DETAIL_MAX_CHARS {
-        joined
-    } else {
-        let mut cut: String = joined.chars().take(DETAIL_MAX_CHARS - 1).collect();
-        cut.push('…');
-        cut
-    }
 }
 
 /// Whether a column holds a timing (`*_ms`): the only columns that may differ between runs.
@@ -661,27 +642,6 @@ pub fn write_trials_atomic(path: &Path, records: &[TrialRecord]) -> Result<()> {
     write_atomic(path, &bytes)
 }
 
-/// Writes `bytes` to `path` through a temporary file and a rename.
-///
-/// # Errors
-/// [`Error::Io`] naming the file.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    let tmp = temp_path(path);
-    let mut file = std::fs::File::create(&tmp).map_err(|e| Error::io(&tmp, e))?;
-    file.write_all(bytes).map_err(|e| Error::io(&tmp, e))?;
-    file.sync_all().map_err(|e| Error::io(&tmp, e))?;
-    drop(file);
-    std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e))
-}
-
-/// `<path>.<pid>.tmp`: the process id keeps two processes writing the same file from sharing a
-/// temporary file.
-fn temp_path(path: &Path) -> PathBuf {
-    let mut name = path.file_name().map(|n| n.to_os_string()).unwrap_or_default();
-    name.push(format!(".{}.tmp", std::process::id()));
-    path.with_file_name(name)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -792,7 +752,7 @@ mod tests {
         r.detail = "x".repeat(500);
         let r = r.sanitized();
         assert_eq!((r.width_m, r.plan_ms, r.trial_ms), (None, None, 0.0));
-        assert_eq!(r.detail.chars().count(), DETAIL_MAX_CHARS);
+        assert_eq!(r.detail.chars().count(), crate::error::DETAIL_MAX_CHARS);
     }
 
     #[test]

@@ -399,7 +399,7 @@ impl<'a> TrialRunner<'a> {
         std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
         let mut figures = TrialFigures::default();
         let plan_path = dir.join(format!("{stem}_plan.png"));
-        crate::report::plan_figure::draw_plan_figure(&sensed.cloud, &plan, &self.models.gripper, &plan_path)
+        crate::plan_figure::draw_plan_figure(&sensed.cloud, &plan, &self.models.gripper, &plan_path)
             .map_err(|e| e.to_string())?;
         figures.written.push(plan_path);
         let mut data = crate::exec::settle::settled_data(&compiled.model, &self.exec.home_q, 0.3)?;

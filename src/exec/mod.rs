@@ -3,7 +3,6 @@
 pub mod ik;
 pub mod motion;
 pub mod outcome;
-pub mod physics;
 pub mod reach;
 pub mod settle;
 pub mod trial;

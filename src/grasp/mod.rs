@@ -5,7 +5,6 @@
 pub mod collision;
 pub mod external;
 pub mod gripper;
-pub mod hull;
 pub mod plan;
 pub mod planner;
 pub mod points;

@@ -30,9 +30,9 @@
 //! A width beyond the gripper's maximum opening gives `TooWide` with the points still reported (the
 //! paper's object 6, Manner). Frames: everything is in the cloud frame, metres.
 
+use crate::geometry::hull::{convex_hull_2d, cross2, min_area_rectangle};
 use crate::grasp::collision::{CollisionSettings, ObstacleSet};
 use crate::grasp::gripper::GripperSpec;
-use crate::grasp::hull::{convex_hull_2d, cross2, min_area_rectangle};
 use crate::grasp::plan::{BoundingBox, InfeasibleReason};
 use crate::grasp::pose::{AxisFrame, OpeningsChecker, PlannerHands};
 use crate::math::{Matrix3, Point2, Point3, UnitQuat, Vector2, Vector3, any_orthogonal};

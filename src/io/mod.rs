@@ -22,7 +22,7 @@ pub mod ply;
 
 use std::fmt;
 use std::io::Write;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use crate::cloud::PointCloud;
 use crate::error::{Error, Result};
@@ -177,6 +177,27 @@ pub fn write_cloud(path: &Path, cloud: &PointCloud, encoding: Encoding) -> Resul
     }
     .and_then(|()| w.flush())
     .map_err(|e| Error::io(path, e))
+}
+
+/// Writes `bytes` to `path` through a temporary file and a rename.
+///
+/// # Errors
+/// [`Error::Io`] naming the file.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    let tmp = temp_path(path);
+    let mut file = std::fs::File::create(&tmp).map_err(|e| Error::io(&tmp, e))?;
+    file.write_all(bytes).map_err(|e| Error::io(&tmp, e))?;
+    file.sync_all().map_err(|e| Error::io(&tmp, e))?;
+    drop(file);
+    std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e))
+}
+
+/// `<path>.<pid>.tmp`: the process id keeps two processes writing the same file from sharing a
+/// temporary file.
+fn temp_path(path: &Path) -> PathBuf {
+    let mut name = path.file_name().map(|n| n.to_os_string()).unwrap_or_default();
+    name.push(format!(".{}.tmp", std::process::id()));
+    path.with_file_name(name)
 }
 
 /// Checks that per-point attributes have one entry per point and that a viewpoint is finite; on

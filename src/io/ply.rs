@@ -689,7 +689,7 @@ fn read_ascii(bytes: &[u8], header: &Header, path: &Path) -> Result<PointCloud> 
             format!(
                 "the entries the header declares, found {more} more lines after them (trailing data: \
                  more vertices than declared?), the first `{}`",
-                crate::campaign::record::short_detail(extra)
+                crate::error::short_detail(extra)
             ),
         ));
     }

@@ -1,36 +1,55 @@
 //! Reports: `summary.json` ([`summary`]), `report.md` ([`tables`]), `figures/*.png`
 //! ([`figures`]) from the rows of `trials.csv`, the paper's published numbers ([`paper`]), and
-//! the baseline check ([`check`]).
+//! the baseline check ([`check`]); these need the `sim` feature. [`segscore`] (labels against
+//! ground truth) and [`paper`] are pure and always built.
 //!
 //! A report folder holds `trials.csv` (written by [`crate::campaign::run_campaign`]), `run.json`
 //! ([`RunMeta`]: what the rows do not hold), `summary.json`, `report.md` and `figures/`.
 
+#[cfg(feature = "sim")]
 pub mod check;
+#[cfg(feature = "sim")]
 pub mod figures;
+#[cfg(feature = "sim")]
 pub mod judging;
 pub mod paper;
-pub mod plan_figure;
+#[cfg(feature = "sim")]
 pub mod reach_figure;
+#[cfg(feature = "sim")]
 pub mod scan_images;
 pub mod segscore;
+#[cfg(feature = "sim")]
 pub mod sensitivity;
+#[cfg(feature = "sim")]
 pub mod summary;
+#[cfg(feature = "sim")]
 pub mod tables;
 
+#[cfg(feature = "sim")]
 pub use check::{CheckResult, Mode, check};
+#[cfg(feature = "sim")]
 pub use summary::{Count, RunMeta, Summary, campaign_hash, machine_description, wilson};
 
-use crate::campaign::record::{self, TrialRecord, write_atomic};
+#[cfg(feature = "sim")]
+use crate::campaign::record::{self, TrialRecord};
+#[cfg(feature = "sim")]
 use crate::error::{Error, Result};
+#[cfg(feature = "sim")]
+use crate::io::write_atomic;
+#[cfg(feature = "sim")]
 use std::path::Path;
 
 /// The summary file name in a report folder.
+#[cfg(feature = "sim")]
 pub const SUMMARY_FILE: &str = "summary.json";
 /// The report file name in a report folder.
+#[cfg(feature = "sim")]
 pub const REPORT_FILE: &str = "report.md";
 /// The run description file name in a report folder.
+#[cfg(feature = "sim")]
 pub const RUN_FILE: &str = "run.json";
 /// The figures folder name in a report folder.
+#[cfg(feature = "sim")]
 pub const FIGURES_DIR: &str = "figures";
 
 /// Writes `run.json`, `summary.json`, `report.md` and `figures/*.png` for `records` into `dir`
@@ -39,6 +58,7 @@ pub const FIGURES_DIR: &str = "figures";
 ///
 /// # Errors
 /// [`Error::Io`] naming the file that could not be written.
+#[cfg(feature = "sim")]
 pub fn write_report(dir: &Path, records: &[TrialRecord], meta: &RunMeta) -> Result<Summary> {
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
     let run_path = dir.join(RUN_FILE);
@@ -71,6 +91,7 @@ pub fn write_report(dir: &Path, records: &[TrialRecord], meta: &RunMeta) -> Resu
 ///
 /// # Errors
 /// [`Error::Io`] when it exists but cannot be read, [`Error::Invalid`] when it does not parse.
+#[cfg(feature = "sim")]
 pub fn read_run_meta(dir: &Path) -> Result<RunMeta> {
     let path = dir.join(RUN_FILE);
     if !path.exists() {
@@ -94,6 +115,7 @@ pub fn read_run_meta(dir: &Path) -> Result<RunMeta> {
 /// # Errors
 /// [`Error::Io`] when `trials.csv` is missing or a file cannot be written; [`Error::Invalid`] when
 /// `trials.csv` or `run.json` does not parse.
+#[cfg(feature = "sim")]
 pub fn rebuild_report(dir: &Path) -> Result<Summary> {
     let path = crate::campaign::trials_path(dir);
     let trials = record::read_trials(&path)?;

@@ -256,6 +256,18 @@ pub fn object_number(object: &str) -> Option<u32> {
     OBJECTS.iter().position(|o| *o == object).map(|i| i as u32 + 1)
 }
 
+/// Object names in the paper's order first, then the others alphabetically, without repeats.
+pub fn ordered_objects<'a>(names: impl Iterator<Item = &'a String>) -> Vec<String> {
+    let set: std::collections::BTreeSet<&String> = names.collect();
+    let mut ordered: Vec<String> = OBJECTS
+        .iter()
+        .filter(|o| set.iter().any(|s| s.as_str() == **o))
+        .map(|o| o.to_string())
+        .collect();
+    ordered.extend(set.into_iter().filter(|s| object_number(s).is_none()).cloned());
+    ordered
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

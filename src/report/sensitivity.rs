@@ -7,8 +7,8 @@
 //! A parameter's swing in a rate is the largest |change| of its two runs; tables and chart panels
 //! list parameters by falling swing (ties in file order).
 
-use crate::campaign::record::write_atomic;
 use crate::error::{Error, Result};
+use crate::io::write_atomic;
 use crate::report::figures::{FAMILY, render_png};
 use crate::report::summary::{Count, Summary};
 use crate::report::tables::rate_cell;

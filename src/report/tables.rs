@@ -5,7 +5,7 @@
 use crate::campaign::record::TrialRecord;
 use crate::campaign::spec::{Modality, TrialKind};
 use crate::exec::Outcome;
-use crate::report::paper;
+use crate::report::paper::{self, ordered_objects};
 use crate::report::summary::{Count, PAPER_PLANNER, RunMeta, Summary};
 use std::collections::{BTreeMap, BTreeSet};
 use std::fmt::Write;
@@ -97,22 +97,6 @@ pub fn disagreements(summary: &Summary) -> Vec<Disagreement> {
         paper::TABLE3_OVERALL_WITHOUT_TOO_LARGE,
     );
     out
-}
-
-/// Object names in the paper's order first, then the others alphabetically, without repeats.
-pub fn ordered_objects<'a>(names: impl Iterator<Item = &'a String>) -> Vec<String> {
-    let set: BTreeSet<&String> = names.collect();
-    let mut ordered: Vec<String> = paper::OBJECTS
-        .iter()
-        .filter(|o| set.iter().any(|s| s.as_str() == **o))
-        .map(|o| o.to_string())
-        .collect();
-    ordered.extend(
-        set.into_iter()
-            .filter(|s| paper::object_number(s).is_none())
-            .cloned(),
-    );
-    ordered
 }
 
 /// A fraction as a percentage: `82.5 %`, `75 %`.

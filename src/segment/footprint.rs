@@ -9,7 +9,7 @@
 //! missing data ([`merge_stacked`]).
 
 use crate::cloud::grid::PointGrid;
-use crate::grasp::hull::convex_hull_2d;
+use crate::geometry::hull::convex_hull_2d;
 use crate::math::{Point2, Point3, Vector3, any_orthogonal};
 use crate::segment::plane::Plane;
 use rayon::prelude::*;
@@ -54,7 +54,7 @@ fn cross(o: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
 }
 
 /// The convex hull of the finite points, counter-clockwise from the vertex with the smallest x
-/// (then y), without collinear vertices: [`crate::grasp::hull::convex_hull_2d`]'s vertices (Andrew's
+/// (then y), without collinear vertices: [`crate::geometry::hull::convex_hull_2d`]'s vertices (Andrew's
 /// monotone chain after dropping the points clearly inside the extreme octagon, O(n log n)).
 /// Fewer than three distinct points give the distinct points (0–2); collinear input gives its two
 /// end points.

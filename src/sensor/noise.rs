@@ -6,6 +6,7 @@
 //! does not change the range noise of the other rays, so two scans that differ only in that
 //! switch can be compared ray by ray.
 
+use crate::math::normal_cdf;
 use rand::{Rng, RngCore, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
@@ -120,26 +121,6 @@ impl RoundedGaussian {
     }
 }
 
-/// The standard normal CDF Φ(x). Neither std nor the allowed crates offer it; this uses the
-/// Abramowitz & Stegun 7.1.26 approximation of erf (absolute error below 1.5e-7, a hundred times
-/// finer than the 1/65536 steps of [`RoundedGaussian`]).
-pub fn normal_cdf(x: f64) -> f64 {
-    if x.is_nan() {
-        return f64::NAN;
-    }
-    let z = x.abs() / std::f64::consts::SQRT_2;
-    let t = 1.0 / (1.0 + 0.327_591_1 * z);
-    let poly = t
-        * (0.254_829_592
-            + t * (-0.284_496_736 + t * (1.421_413_741 + t * (-1.453_152_027 + t * 1.061_405_429))));
-    let erf = 1.0 - poly * (-z * z).exp();
-    if x >= 0.0 {
-        0.5 * (1.0 + erf)
-    } else {
-        0.5 * (1.0 - erf)
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -200,15 +181,6 @@ mod tests {
         let mut odd = vec![128u8; 7];
         add_image_noise(&mut odd, 30.0, 1);
         assert!(odd[4..].iter().any(|&v| v != 128));
-    }
-
-    #[test]
-    fn normal_cdf_matches_known_values() {
-        assert!((normal_cdf(0.0) - 0.5).abs() < 1e-7);
-        assert!((normal_cdf(1.0) - 0.841_344_746).abs() < 2e-7);
-        assert!((normal_cdf(-1.96) - 0.024_997_895).abs() < 2e-7);
-        assert!((normal_cdf(3.0) - 0.998_650_102).abs() < 2e-7);
-        assert!(normal_cdf(-40.0) >= 0.0 && normal_cdf(40.0) <= 1.0);
     }
 
     #[test]

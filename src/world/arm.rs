@@ -26,10 +26,10 @@
 //!   written as quaternions, joint ranges in radians.
 
 use crate::error::{Error, Result};
-use crate::exec::physics::PadContact;
 use crate::grasp::gripper::{GripperSpec, HandPart, HandShape};
 use crate::math::{Iso3, Matrix3, UnitQuat, Vector3};
 use crate::validate::Check;
+use crate::world::physics::PadContact;
 use nalgebra::{Translation3, Unit};
 use std::collections::{HashMap, HashSet};
 use std::fmt::Write as _;
@@ -147,7 +147,7 @@ pub struct ArmModel {
 /// Drive parameters that the URDF does not carry, per joint (index 0 = `arm_j1`).
 ///
 /// Defaults: reflected rotor inertia (`armature`) of the PowerCube harmonic drives, and position
-/// gains tuned for the 2 ms step of [`crate::exec::physics::PhysicsSettings`] with implicit
+/// gains tuned for the 2 ms step of [`crate::world::physics::PhysicsSettings`] with implicit
 /// damping: `kp` (N m/rad) sets a stiffness whose natural frequency stays below ~80 rad/s
 /// (ω·dt < 0.2) for the smallest joint inertia; `kv` (N m s/rad) gives roughly critical damping
 /// at the typical inertia of each joint.
@@ -202,7 +202,7 @@ pub struct ArmMjcf {
 
 impl ArmMjcf {
     /// A complete MJCF document: the arm plus `extra_worldbody` (table, objects, lights) with the
-    /// given `<option>` element (e.g. [`crate::exec::physics::PhysicsSettings::option_mjcf`]).
+    /// given `<option>` element (e.g. [`crate::world::physics::PhysicsSettings::option_mjcf`]).
     pub fn document(&self, model_name: &str, option: &str, extra_worldbody: &str) -> String {
         format!(
             "<mujoco model=\"{model_name}\">\n{compiler}\n{option}\n<default>\n{defaults}</default>\n\

@@ -71,7 +71,7 @@ fn quat(q: &UnitQuat) -> String {
 
 /// Builds the scene's MJCF.
 ///
-/// `physics_option` is the `<option>` element (see [`crate::exec::physics`]), `robot` the arm and
+/// `physics_option` is the `<option>` element (see [`crate::world::physics`]), `robot` the arm and
 /// hand, `cameras` the stereo pair. Texture PNGs are returned as assets.
 pub fn scene_mjcf(
     scene: &Scene,
@@ -137,7 +137,7 @@ pub fn scene_mjcf(
         quat(&laser.rotation)
     );
     for cam in cameras {
-        let mj = crate::sensor::stereo::mujoco_camera_frame(&cam.cv_pose);
+        let mj = crate::geometry::camera::mujoco_camera_frame(&cam.cv_pose);
         let _ = writeln!(
             body_xml,
             r#"    <camera name="{}" pos="{}" quat="{}" fovy="{:.6}"/>"#,
@@ -325,7 +325,7 @@ fn object_body(obj: &PlacedObject, body_xml: &mut String) {
     let _ = writeln!(body_xml, "    </body>");
 }
 
-/// The physics `<option>` used when none is given (see [`crate::exec::physics`] for the one the
+/// The physics `<option>` used when none is given (see [`crate::world::physics`] for the one the
 /// trials use).
 pub const DEFAULT_OPTION: &str =
     r#"<option timestep="0.002" integrator="implicitfast" solver="Newton" cone="elliptic" impratio="10"/>"#;

@@ -46,7 +46,7 @@ fn text(message: &MjLogMessage) -> String {
     if let Some(b) = message.body().filter(|b| !b.is_empty()) {
         parts.push(b.to_string());
     }
-    crate::campaign::record::short_detail(&parts.join(" "))
+    crate::error::short_detail(&parts.join(" "))
 }
 
 fn handler(message: &MjLogMessage) {

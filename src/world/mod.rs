@@ -11,14 +11,15 @@ pub mod mjcf;
 pub mod mjlog;
 pub mod objects;
 pub mod optics;
+pub mod physics;
 pub mod scene;
 pub mod texture;
 
 use crate::error::{Error, Result};
+use crate::geometry::camera::StereoRig;
 use crate::grasp::gripper::GripperSpec;
 use crate::math::{Iso3, Point3, Vector3};
 use crate::overrides::Overrides;
-use crate::sensor::stereo::StereoRig;
 use mujoco_rs::prelude::*;
 use std::path::{Path, PathBuf};
 
@@ -46,6 +47,9 @@ pub struct Models {
     pub gripper: GripperSpec,
     /// The 7-DOF arm (from its URDF).
     pub arm: arm::ArmModel,
+    /// The MJCF `<option>` of every compiled scene ([`physics::PhysicsSettings::default`] when
+    /// loaded; a caller may change it before compiling).
+    pub physics: physics::PhysicsSettings,
     /// Where they were read from.
     pub dir: PathBuf,
 }
@@ -65,6 +69,7 @@ impl Models {
             world,
             gripper,
             arm,
+            physics: physics::PhysicsSettings::default(),
             dir: dir.to_path_buf(),
         })
     }
@@ -109,6 +114,7 @@ impl Models {
             world,
             gripper,
             arm,
+            physics: physics::PhysicsSettings::default(),
             dir: dir.to_path_buf(),
         })
     }
@@ -125,7 +131,7 @@ impl Models {
     pub fn stereo_rig(&self) -> Result<StereoRig> {
         let s = &self.world.stereo;
         let path = self.dir.join("world.toml");
-        let intrinsics = crate::sensor::stereo::PinholeIntrinsics::from_fovy(s.width, s.height, s.fovy_deg)
+        let intrinsics = crate::geometry::camera::PinholeIntrinsics::from_fovy(s.width, s.height, s.fovy_deg)
             .map_err(|e| Error::invalid(&path, "stereo", e.to_string()))?;
         let rig = StereoRig {
             intrinsics,
@@ -178,7 +184,7 @@ impl Models {
                 fovy_deg: self.world.figure_camera.fovy_deg,
             },
         ];
-        let option = crate::exec::physics::PhysicsSettings::default().option_mjcf();
+        let option = self.physics.option_mjcf();
         Ok(mjcf::scene_mjcf(
             scene,
             &self.world,

@@ -245,7 +245,7 @@ impl LaserReturnModel {
         if self.detection_spread_ln <= 0.0 {
             return if log_ratio >= 0.0 { 1.0 } else { 0.0 };
         }
-        crate::sensor::noise::normal_cdf(log_ratio / self.detection_spread_ln).clamp(0.0, 1.0)
+        crate::math::normal_cdf(log_ratio / self.detection_spread_ln).clamp(0.0, 1.0)
     }
 }
 

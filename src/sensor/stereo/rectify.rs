@@ -20,7 +20,7 @@
 //! matcher ignores them.
 
 use super::StereoError;
-use super::rig::{PinholeIntrinsics, StereoRig};
+use crate::geometry::camera::{PinholeIntrinsics, StereoRig};
 use crate::math::{Iso3, Matrix3, Point2, Point3, Vector3};
 
 /// The rectified geometry of a [`StereoRig`]: intrinsics and rotations of the two rectified

@@ -57,7 +57,7 @@ pub struct RenderedView {
     /// Camera frame → world at render time (MuJoCo convention: x right, y up, looking along −z).
     /// The computer-vision pose (x right, y down, looking along +z) is
     /// `camera_pose * Iso3::rotation(Vector3::x() * π)`, the same half turn that
-    /// `stereo::rig::mujoco_camera_frame` applies (it is its own inverse).
+    /// `geometry::camera::mujoco_camera_frame` applies (it is its own inverse).
     pub camera_pose: Iso3,
     /// Vertical field of view, radians.
     pub fovy_rad: f64,

@@ -10,8 +10,8 @@
 use super::StereoError;
 use super::matching::{DisparityMap, SgmMatcher, SgmSettings};
 use super::rectify::{RectifiedImage, RectifyMap, StereoRectification, rgb_to_gray};
-use super::rig::StereoRig;
 use crate::cloud::{PointCloud, PointSource};
+use crate::geometry::camera::StereoRig;
 use crate::math::{Iso3, Point3};
 
 fn check_map(disparity: &DisparityMap, rect: &StereoRectification) -> Result<(), StereoError> {

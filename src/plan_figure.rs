@@ -10,9 +10,9 @@
 
 use crate::cloud::PointCloud;
 use crate::error::{Error, Result};
+use crate::geometry::hull::convex_hull_2d;
 use crate::grasp::collision::{HandModel, PrimitiveShape};
 use crate::grasp::gripper::{GripperSpec, HandPart};
-use crate::grasp::hull::convex_hull_2d;
 use crate::grasp::plan::GraspPlan;
 use crate::math::{Point2, Point3, Vector3, any_orthogonal};
 use plotters::coord::Shift;
@@ -33,7 +33,7 @@ fn ensure_font() -> Result<(), String> {
         plotters::style::register_font(
             "sans-serif",
             FontStyle::Normal,
-            include_bytes!("../../assets/fonts/DejaVuSans.ttf"),
+            include_bytes!("../assets/fonts/DejaVuSans.ttf"),
         )
         .map_err(|_| "the shipped DejaVuSans.ttf is not a valid font".to_string())
     })

@@ -19,9 +19,52 @@
 //! * **MuJoCo cameras** look along their −z axis with +y up: [`mujoco_camera_frame`] converts a
 //!   CV camera pose into the pose a MuJoCo camera must have to see the same image.
 
-use super::StereoError;
 use crate::math::{Iso3, Matrix3, Point2, Point3, UnitQuat, Vector3};
 use serde::{Deserialize, Serialize};
+
+/// What can go wrong in the stereo processing: inconsistent buffers or bad settings (a programming
+/// or configuration error, never a property of the scene).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum StereoError {
+    /// An image or mask buffer has the wrong length.
+    #[error("{what}: expected {expected} elements, found {found}")]
+    BufferSize {
+        /// Which buffer.
+        what: &'static str,
+        /// Expected length.
+        expected: usize,
+        /// Actual length.
+        found: usize,
+    },
+    /// Image dimensions that cannot be processed.
+    #[error("image of {width}x{height} pixels: {reason}")]
+    Dimensions {
+        /// Width, pixels.
+        width: usize,
+        /// Height, pixels.
+        height: usize,
+        /// Why.
+        reason: String,
+    },
+    /// A setting (rig, intrinsics, matcher) out of its range.
+    #[error("setting `{field}`: expected {expected}")]
+    Setting {
+        /// The field.
+        field: &'static str,
+        /// What was expected, and what was found.
+        expected: String,
+    },
+}
+
+impl StereoError {
+    /// Shorthand for [`StereoError::Setting`].
+    pub fn setting(field: &'static str, expected: impl Into<String>) -> Self {
+        StereoError::Setting {
+            field,
+            expected: expected.into(),
+        }
+    }
+}
 
 /// Pinhole intrinsics of an undistorted camera, in pixels (see the module docs for the pixel
 /// convention: pixel centres at integer coordinates, row 0 at the top).
