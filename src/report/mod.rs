@@ -1,10 +1,10 @@
-//! Reports: `summary.json` ([`summary`]), `report.md` ([`tables`]), `figures/*.png`
-//! ([`figures`]) from the rows of `trials.csv`, the paper's published numbers ([`paper`]), and
-//! the baseline check ([`check`]); these need the `sim` feature. [`segscore`] (labels against
-//! ground truth) and [`paper`] are pure and always built.
+//! Reports: `summary.json` (`summary`), `report.md` (`tables`), `figures/*.png` (`figures`) from
+//! the rows of `trials.csv`, and the baseline check (`check`): these need the `sim` feature.
+//! [`segscore`] (segmentation labels against ground truth) and [`paper`] (the paper's published
+//! numbers) are pure and always built.
 //!
-//! A report folder holds `trials.csv` (written by [`crate::campaign::run_campaign`]), `run.json`
-//! ([`RunMeta`]: what the rows do not hold), `summary.json`, `report.md` and `figures/`.
+//! A report folder holds `trials.csv` (written by `campaign::run_campaign`), `run.json`
+//! (`RunMeta`: what the rows do not hold), `summary.json`, `report.md` and `figures/`.
 
 #[cfg(feature = "sim")]
 pub mod check;
