@@ -1,5 +1,6 @@
 //! The arm (URDF → kinematics → MJCF), IK, motion planning and whole grasp trials in MuJoCo on
 //! scenes assembled here: the arm fragment + a table box with its top at z = 0 + free boxes.
+#![cfg(feature = "sim")] // needs the simulator (MuJoCo) or the graspsim binary
 
 use graspsim::Error;
 use graspsim::exec::Outcome;
@@ -7,12 +8,12 @@ use graspsim::exec::ik::{
     ArmIndex, IkFailure, IkSettings, SimData, pose_error_vector, solve_ik, solve_ik_indexed,
 };
 use graspsim::exec::motion::{CollisionChecker, PathKind, PathPlannerSettings, RobotIndex, plan_path};
-use graspsim::exec::physics::{ObjectContact, PhysicsSettings};
 use graspsim::exec::robot_trial::{Phase, TrialResult, TrialSettings, execute_grasp};
 use graspsim::grasp::gripper::GripperSpec;
 use graspsim::grasp::plan::{Grasp, InfeasibleReason};
 use graspsim::math::{Iso3, Matrix3, Point3, UnitQuat, Vector3};
 use graspsim::world::arm::{ArmModel, arm_mjcf};
+use graspsim::world::physics::{ObjectContact, PhysicsSettings};
 use mujoco_rs::prelude::{MjData, MjModel, MjtObjBase};
 use nalgebra::Rotation3;
 use rand::{Rng, SeedableRng};

@@ -23,9 +23,9 @@
 //! by `plan` and by `plan_with_segments`), about 25 s on two idle cores; 107-203 s measured on
 //! two cores shared with five other builds.
 //!
-//! Only `mod paper` needs the simulator (world, sensor, campaign); where those sit behind a cargo
-//! feature, that module and its one call are what to gate. Regenerating keeps the sections that
-//! were not computed.
+//! Only `mod paper` needs the simulator (world, sensor, campaign): it and its one call are built
+//! with the `sim` feature; without it the HAF plans are compared. Regenerating keeps the sections
+//! that were not computed.
 //!
 //! Regenerate the golden file (only on purpose, saying why in the commit):
 //! `UPDATE_PLAN_DIGESTS=1 cargo test --release --test plans_identical`.
@@ -236,9 +236,10 @@ fn haf_plan(path: &Path, gripper: &GripperSpec) -> Fields {
 }
 
 /// The part that needs the simulator (MuJoCo): the paper campaign's clouds.
+#[cfg(feature = "sim")]
 mod paper {
     use super::{Fields, entry, first_difference, plan_fields, root};
-    use graspsim::campaign::trial::{TrialRunner, planner_for};
+    use graspsim::campaign::trial_runner::{TrialRunner, planner_for};
     use graspsim::campaign::{CampaignSpec, Modality, expand_checked};
     use graspsim::cloud::PointCloud;
     use graspsim::grasp::GripperSpec;
@@ -333,6 +334,7 @@ fn plans_are_bit_identical_to_the_golden_digests() {
     let gripper = GripperSpec::load(&models_dir().join("gripper.toml")).unwrap();
     let mut now = BTreeMap::new();
     now.insert("haf", haf_plans(&gripper));
+    #[cfg(feature = "sim")]
     now.insert("paper", paper::plans());
     let now: BTreeMap<&str, BTreeMap<String, Value>> = now
         .into_iter()

@@ -1,6 +1,7 @@
 //! The simulated world in MuJoCo: every paper scene compiles, its objects settle on the table and
 //! stay put while the arm holds its home pose; the generated MJCF opens from disk with its assets;
 //! names with XML's markup characters reach MuJoCo exactly as given.
+#![cfg(feature = "sim")] // needs the simulator (MuJoCo) or the graspsim binary
 
 use graspsim::exec::robot_trial::TrialSettings;
 use graspsim::exec::settle::settled_data;

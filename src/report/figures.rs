@@ -3,27 +3,22 @@
 //! breakdown as stacked bars.
 //!
 //! Pixels are drawn into a buffer and encoded with `image`, so every failure is an error naming
-//! the file. Text uses only the font compiled into the binary ([`FONT`]), never system fonts.
+//! the file. Text uses only the font compiled into the binary ([`crate::plan_figure::FONT`]), never
+//! system fonts.
 
 use crate::campaign::record::TrialRecord;
 use crate::campaign::spec::{Modality, TrialKind};
 use crate::error::{Error, Result};
 use crate::exec::Outcome;
+use crate::plan_figure::{FAMILY, ensure_font};
 use crate::report::paper;
+use crate::report::paper::ordered_objects;
 use crate::report::summary::{Count, Summary};
-use crate::report::tables::ordered_objects;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
-use std::sync::OnceLock;
-
-/// DejaVu Sans (see `assets/fonts/DejaVu-LICENSE`), compiled in.
-pub const FONT: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
-
-/// The font family name the figures use; [`ensure_font`] registers [`FONT`] under it.
-pub const FAMILY: &str = "sans-serif";
 
 /// The figures written by [`write_figures`]: file name in `figures/` and caption.
 pub const FIGURES: [(&str, &str); 3] = [
@@ -37,22 +32,6 @@ pub const FIGURES: [(&str, &str); 3] = [
     ),
     ("outcomes.png", "Outcomes per object and planner"),
 ];
-
-/// Registers [`FONT`] as [`FAMILY`] with plotters (once per process); every figure the crate draws
-/// (these, the plan figure, the reach and sensitivity charts) calls this, the one place the font
-/// is embedded and registered.
-///
-/// # Errors
-/// A message when the compiled-in font does not parse (it always does for the shipped file).
-pub fn ensure_font() -> std::result::Result<(), String> {
-    static REGISTERED: OnceLock<std::result::Result<(), String>> = OnceLock::new();
-    REGISTERED
-        .get_or_init(|| {
-            plotters::style::register_font(FAMILY, FontStyle::Normal, FONT)
-                .map_err(|_| "the compiled-in DejaVu Sans does not parse".to_string())
-        })
-        .clone()
-}
 
 /// Colour of each modality.
 fn modality_colour(m: Modality) -> RGBColor {
@@ -494,6 +473,6 @@ mod tests {
     #[test]
     fn the_shipped_font_registers() {
         assert!(ensure_font().is_ok());
-        assert!(FONT.len() > 100_000);
+        assert!(crate::plan_figure::FONT.len() > 100_000);
     }
 }

@@ -3,7 +3,8 @@
 
 use crate::error::{Error, Result};
 use crate::exec::reach::ReachMap;
-use crate::report::figures::{FAMILY, render_png};
+use crate::plan_figure::FAMILY;
+use crate::report::figures::render_png;
 use plotters::prelude::*;
 use std::path::Path;
 

@@ -10,15 +10,15 @@
 
 use crate::cloud::PointCloud;
 use crate::error::{Error, Result};
+use crate::geometry::hull::convex_hull_2d;
 use crate::grasp::collision::{HandModel, PrimitiveShape};
 use crate::grasp::gripper::{GripperSpec, HandPart};
-use crate::grasp::hull::convex_hull_2d;
 use crate::grasp::plan::GraspPlan;
 use crate::math::{Point2, Point3, Vector3, any_orthogonal};
-use crate::report::figures::{FAMILY, ensure_font};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::Path;
+use std::sync::OnceLock;
 
 /// Width of the PNG, pixels.
 const WIDTH: u32 = 1600;
@@ -26,6 +26,28 @@ const WIDTH: u32 = 1600;
 const HEIGHT: u32 = 800;
 /// At most this many cloud points are drawn (an even subsample beyond).
 const MAX_DRAWN_POINTS: usize = 300_000;
+
+/// DejaVu Sans (see `assets/fonts/DejaVu-LICENSE`), compiled in.
+pub const FONT: &[u8] = include_bytes!("../assets/fonts/DejaVuSans.ttf");
+
+/// The font family name the figures use; [`ensure_font`] registers [`FONT`] under it.
+pub const FAMILY: &str = "sans-serif";
+
+/// Registers [`FONT`] as [`FAMILY`] with plotters (once per process); every figure the crate draws
+/// (these, the plan figure, the reach and sensitivity charts) calls this, the one place the font
+/// is embedded and registered.
+///
+/// # Errors
+/// A message when the compiled-in font does not parse (it always does for the shipped file).
+pub fn ensure_font() -> std::result::Result<(), String> {
+    static REGISTERED: OnceLock<std::result::Result<(), String>> = OnceLock::new();
+    REGISTERED
+        .get_or_init(|| {
+            plotters::style::register_font(FAMILY, FontStyle::Normal, FONT)
+                .map_err(|_| "the compiled-in DejaVu Sans does not parse".to_string())
+        })
+        .clone()
+}
 
 /// The frame of the views: up and two horizontal unit axes (e1 → image right, e2 → image up in
 /// the top view), and the table's height along up.
