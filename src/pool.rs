@@ -271,10 +271,12 @@ mod tests {
     #[test]
     fn a_keeper_that_finds_no_work_returns_before_its_longest_spin() {
         // The body runs no parallel loop, so the keeper finds no job: it returns after `idle`,
-        // long before `max` (a body of 30 s would otherwise hold it that long).
+        // long before `max` (a body of 30 s would otherwise hold it that long). `idle` is long
+        // enough that the body's polling sees the keeper even when the machine is loaded (a
+        // sleep of 200 µs can last milliseconds there).
         let kept = AtomicU64::new(0);
         let keep = KeepAwake {
-            idle: Duration::from_millis(2),
+            idle: Duration::from_millis(250),
             max: Duration::from_secs(30),
         };
         let (started, stopped) = within_a_minute(move || {
