@@ -8,7 +8,7 @@
 //! (milliseconds, the planner's own `timings_ms`), the fastest run of the main stages (`best`, less
 //! sensitive to other load on the machine), the number of objects, points and threads.
 //! `KEEP_AWAKE=1` plans with `workers.keep_awake` on (the pool's idle workers spin for the plan;
-//! `KEEP_AWAKE_IDLE_US` sets `workers.idle_us`), for docs/performance-spin.md.
+//! `KEEP_AWAKE_IDLE_US` sets `workers.idle_us`), for docs/performance.md ("Keeping workers awake").
 //! Without files it plans the real haf_grasping table scene from ../shared/data when present.
 //!
 //! `cargo bench --bench plan_files -- rooms` plans instead the synthetic rooms of
