@@ -239,7 +239,7 @@ pub fn filter_long_edges(points: &[Point3], triangles: &[[usize; 3]], max_edge_m
 /// order), computed in parallel per group of points whose images lie apart.
 ///
 /// The images are grouped by the connected occupied cells of a 2D grid whose cell is a gap
-/// ([`image_gap`]) that no short edge spans, so points of different groups share no short
+/// (`image_gap`) that no short edge spans, so points of different groups share no short
 /// triangle. A short triangle of the whole set has an empty circumcircle, so it is a Delaunay
 /// triangle of its group too. Conversely a short triangle of a group's triangulation belongs to the
 /// whole set's exactly when no point of another group lies in its circumcircle: certain when the

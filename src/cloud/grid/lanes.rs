@@ -199,7 +199,7 @@ impl PointGrid {
     ///
     /// Ranges are short (a row of three cells, a dozen points): each is copied in whole chunks of
     /// [`BLOCK_LANES`] values, the last one running past the range's end into the next range's
-    /// place (overwritten by it) or into the padding (overwritten with [`FAR_AWAY`]). The grid's
+    /// place (overwritten by it) or into the padding (overwritten with `FAR_AWAY`). The grid's
     /// coordinate arrays carry [`BLOCK_LANES`] spare entries at their end for the source side.
     /// A call of `copy_from_slice` per range and axis, as before, spent more time in the calls
     /// than in the copying.
