@@ -17,6 +17,8 @@
 //! lift-and-hold trials), `campaign` and [`report`] (whose [`report::segscore`] and
 //! [`report::paper`] need no simulator).
 
+#![warn(missing_docs)]
+
 pub mod math;
 
 pub mod error;
