@@ -57,17 +57,17 @@ pub type Result<T, E = Error> = std::result::Result<T, E>;
 /// The default largest input file graspsim reads: 2 GiB. The largest real input, a PCD of a full
 /// 1280 × 960 stereo view with colour and normals, is under 40 MB; 2 GiB leaves fifty times that
 /// while keeping a runaway input (`/dev/zero` behind a link, a wrong file) from exhausting memory.
-pub const DEFAULT_MAX_INPUT_BYTES: u64 = 2 << 30;
+pub(crate) const DEFAULT_MAX_INPUT_BYTES: u64 = 2 << 30;
 
 /// The environment variable that replaces [`DEFAULT_MAX_INPUT_BYTES`] (a whole number of bytes).
-pub const MAX_INPUT_BYTES_ENV: &str = "GRASPSIM_MAX_INPUT_BYTES";
+pub(crate) const MAX_INPUT_BYTES_ENV: &str = "GRASPSIM_MAX_INPUT_BYTES";
 
 /// The largest input file graspsim reads, in bytes: `GRASPSIM_MAX_INPUT_BYTES` when set, else
 /// [`DEFAULT_MAX_INPUT_BYTES`].
 ///
 /// # Errors
 /// [`Error::Invalid`] naming the variable when it is set but not a whole number of bytes above 0.
-pub fn max_input_bytes() -> Result<u64> {
+pub(crate) fn max_input_bytes() -> Result<u64> {
     match std::env::var(MAX_INPUT_BYTES_ENV) {
         Err(_) => Ok(DEFAULT_MAX_INPUT_BYTES),
         Ok(text) => text.trim().parse::<u64>().ok().filter(|&n| n > 0).ok_or_else(|| {
@@ -107,7 +107,7 @@ fn kind_of(meta: &std::fs::Metadata) -> &'static str {
 /// # Errors
 /// [`Error::Io`] when the file cannot be opened or read; [`Error::Invalid`] when it is not a
 /// regular file or is too large.
-pub fn read_bytes(path: &std::path::Path) -> Result<Vec<u8>> {
+pub(crate) fn read_bytes(path: &std::path::Path) -> Result<Vec<u8>> {
     use std::io::Read;
     let limit = max_input_bytes()?;
     let meta = std::fs::metadata(path).map_err(|e| Error::io(path, e))?;
@@ -142,7 +142,7 @@ pub fn read_bytes(path: &std::path::Path) -> Result<Vec<u8>> {
 }
 
 /// Reads a whole text file (UTF-8) through [`read_bytes`], naming it in the error.
-pub fn read_text(path: &std::path::Path) -> Result<String> {
+pub(crate) fn read_text(path: &std::path::Path) -> Result<String> {
     let bytes = read_bytes(path)?;
     String::from_utf8(bytes).map_err(|e| {
         Error::invalid(
@@ -158,7 +158,7 @@ pub fn read_text(path: &std::path::Path) -> Result<String> {
 
 /// Parses TOML into `T`, turning serde's message into an [`Error::Invalid`] that names the file
 /// and the field serde complained about.
-pub fn parse_toml<T: serde::de::DeserializeOwned>(path: &std::path::Path, text: &str) -> Result<T> {
+pub(crate) fn parse_toml<T: serde::de::DeserializeOwned>(path: &std::path::Path, text: &str) -> Result<T> {
     toml::from_str(text).map_err(|e: toml::de::Error| {
         let field = e
             .span()
@@ -173,11 +173,11 @@ pub fn parse_toml<T: serde::de::DeserializeOwned>(path: &std::path::Path, text: 
 
 /// Longest text [`short_detail`] keeps, in characters (the `detail` column of `trials.csv`, error
 /// messages quoting input).
-pub const DETAIL_MAX_CHARS: usize = 200;
+pub(crate) const DETAIL_MAX_CHARS: usize = 200;
 
 /// `text` on one line (control characters and runs of whitespace become one space), trimmed,
 /// at most [`DETAIL_MAX_CHARS`] characters (an ellipsis marks a cut).
-pub fn short_detail(text: &str) -> String {
+pub(crate) fn short_detail(text: &str) -> String {
     let one_line = text
         .split(|c: char| c.is_whitespace() || c.is_control())
         .filter(|w| !w.is_empty());

@@ -27,7 +27,7 @@ pub mod validate;
 pub mod overrides;
 
 pub mod heap;
-pub mod pool;
+pub(crate) mod pool;
 
 pub mod geometry;
 

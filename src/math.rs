@@ -31,7 +31,7 @@ pub fn deg(d: f64) -> f64 {
 }
 
 /// Any unit vector orthogonal to `n` (which need not be normalised but must be non-zero).
-pub fn any_orthogonal(n: &Vector3) -> Vector3 {
+pub(crate) fn any_orthogonal(n: &Vector3) -> Vector3 {
     let a = if n.x.abs() < 0.9 {
         Vector3::x()
     } else {
@@ -43,7 +43,8 @@ pub fn any_orthogonal(n: &Vector3) -> Vector3 {
 /// The standard normal CDF Φ(x). Neither std nor the allowed crates offer it; this uses the
 /// Abramowitz & Stegun 7.1.26 approximation of erf (absolute error below 1.5e-7, a hundred times
 /// finer than the 1/65536 steps of `sensor::noise::RoundedGaussian`).
-pub fn normal_cdf(x: f64) -> f64 {
+#[cfg(any(test, feature = "sim"))]
+pub(crate) fn normal_cdf(x: f64) -> f64 {
     if x.is_nan() {
         return f64::NAN;
     }

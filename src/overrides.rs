@@ -23,7 +23,7 @@ use serde::de::DeserializeOwned;
 use std::path::Path;
 
 /// The pseudo-file named in errors about the `--set` text itself.
-pub const SET_FLAG: &str = "--set";
+pub(crate) const SET_FLAG: &str = "--set";
 
 /// What an override does to the value at its key.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -139,7 +139,7 @@ impl Override {
     /// Parses `KEY=VALUE`, `KEY*=FACTOR` or `KEY+=DELTA`.
     ///
     /// # Errors
-    /// [`Error::Invalid`] naming [`SET_FLAG`] and the key: no `=`, an operator other than `=`,
+    /// [`Error::Invalid`] naming `SET_FLAG` and the key: no `=`, an operator other than `=`,
     /// `*=` and `+=`, an empty or malformed key, a key outside `gripper.`, `world.`,
     /// `objects.<Name>.` and `campaign.`, a missing or non-finite value, a factor or delta that
     /// is not a number.
@@ -234,7 +234,12 @@ impl Override {
     /// [`Error::Invalid`] naming `file` and the key: a section on the way is not a table, a value
     /// of another type than the file's, a number to scale or shift that is absent, an integer
     /// field that would become fractional, a non-finite result.
-    pub fn apply(&self, doc: &mut toml::Table, defaults: Option<&toml::Table>, file: &Path) -> Result<()> {
+    pub(crate) fn apply(
+        &self,
+        doc: &mut toml::Table,
+        defaults: Option<&toml::Table>,
+        file: &Path,
+    ) -> Result<()> {
         let err = |msg: String| Error::invalid(file, &self.key, format!("{msg} (--set {})", self.text));
         let (last, sections) = self.path.split_last().ok_or_else(|| err("a field".into()))?;
         let mut table = &mut *doc;
@@ -378,10 +383,10 @@ impl Overrides {
     }
 
     /// Reads `path` into `T` with the overrides whose target `pick` accepts applied, then runs
-    /// `validate` on the result (see [`load_toml_with`]).
+    /// `validate` on the result (see `load_toml_with`).
     ///
     /// # Errors
-    /// As [`load_toml_with`].
+    /// As `load_toml_with`.
     pub fn load<T: DeserializeOwned + Serialize>(
         &self,
         path: &Path,
@@ -396,7 +401,8 @@ impl Overrides {
     ///
     /// # Errors
     /// [`Error::Invalid`] naming `dir` and the key, with the known names.
-    pub fn check_object_names<'a>(
+    #[cfg(feature = "sim")]
+    pub(crate) fn check_object_names<'a>(
         &self,
         dir: &Path,
         names: impl Iterator<Item = &'a String> + Clone,
@@ -431,7 +437,7 @@ impl Overrides {
 /// # Errors
 /// [`Error::Io`] when the file cannot be read; [`Error::Invalid`] naming the file and the field
 /// (the override's key where an override is to blame).
-pub fn load_toml_with<T: DeserializeOwned + Serialize>(
+pub(crate) fn load_toml_with<T: DeserializeOwned + Serialize>(
     path: &Path,
     overrides: &[&Override],
     validate: impl Fn(&T, &Path) -> Result<()>,
@@ -476,7 +482,8 @@ fn note_overrides(e: Error, overrides: &[&Override]) -> Error {
 
 /// The `name` field of an object file, for matching `objects.<Name>.` keys (None when the file
 /// does not parse or has no string `name`: its own loading then reports that).
-pub fn object_file_name(path: &Path) -> Option<String> {
+#[cfg(feature = "sim")]
+pub(crate) fn object_file_name(path: &Path) -> Option<String> {
     let text = read_text(path).ok()?;
     let doc: toml::Table = toml::from_str(&text).ok()?;
     doc.get("name")?.as_str().map(str::to_string)

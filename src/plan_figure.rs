@@ -28,10 +28,10 @@ const HEIGHT: u32 = 800;
 const MAX_DRAWN_POINTS: usize = 300_000;
 
 /// DejaVu Sans (see `assets/fonts/DejaVu-LICENSE`), compiled in.
-pub const FONT: &[u8] = include_bytes!("../assets/fonts/DejaVuSans.ttf");
+pub(crate) const FONT: &[u8] = include_bytes!("../assets/fonts/DejaVuSans.ttf");
 
 /// The font family name the figures use; [`ensure_font`] registers [`FONT`] under it.
-pub const FAMILY: &str = "sans-serif";
+pub(crate) const FAMILY: &str = "sans-serif";
 
 /// Registers [`FONT`] as [`FAMILY`] with plotters (once per process); every figure the crate draws
 /// (these, the plan figure, the reach and sensitivity charts) calls this, the one place the font
@@ -39,7 +39,7 @@ pub const FAMILY: &str = "sans-serif";
 ///
 /// # Errors
 /// A message when the compiled-in font does not parse (it always does for the shipped file).
-pub fn ensure_font() -> std::result::Result<(), String> {
+pub(crate) fn ensure_font() -> std::result::Result<(), String> {
     static REGISTERED: OnceLock<std::result::Result<(), String>> = OnceLock::new();
     REGISTERED
         .get_or_init(|| {

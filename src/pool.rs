@@ -31,16 +31,16 @@ use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
 
 /// The longest a keeper spins by default ([`KeepAwake::max`]): several plans' worth on two cores
 /// (a plan of 150k points takes about 12 ms); a longer body runs on without keepers.
-pub const KEEPER_MAX: std::time::Duration = std::time::Duration::from_millis(25);
+pub(crate) const KEEPER_MAX: std::time::Duration = std::time::Duration::from_millis(25);
 
 /// How long by default a keeper looks for work without finding any before it returns to rayon's
 /// own sleep ([`KeepAwake::idle`]): a few of a plan's serial steps between two loops (most take
 /// well under a millisecond on two cores), and a hundredth of the longest plan.
-pub const KEEPER_IDLE: std::time::Duration = std::time::Duration::from_millis(1);
+pub(crate) const KEEPER_IDLE: std::time::Duration = std::time::Duration::from_millis(1);
 
 /// The bounds of [`with_workers_awake`]'s keepers.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct KeepAwake {
+pub(crate) struct KeepAwake {
     /// A keeper that has found no job for this long returns (rayon then parks the worker until it
     /// has work for it).
     pub idle: std::time::Duration,
@@ -66,7 +66,7 @@ thread_local! {
 /// pool, on the global pool, the caller blocked until it returns) and, with `keep` given, while
 /// the pool's other workers are kept awake ([`with_workers_awake`]). Without `keep` no thread
 /// waits by spinning beyond rayon's own short search for work before it sleeps.
-pub fn in_pool<R: Send>(keep: Option<KeepAwake>, body: impl FnOnce() -> R + Send) -> R {
+pub(crate) fn in_pool<R: Send>(keep: Option<KeepAwake>, body: impl FnOnce() -> R + Send) -> R {
     match keep {
         Some(k) => with_workers_awake(k, body),
         None => rayon::scope(|_| body()),
@@ -80,7 +80,7 @@ pub fn in_pool<R: Send>(keep: Option<KeepAwake>, body: impl FnOnce() -> R + Send
 ///
 /// The keepers burn the other cores while they run: meant for computations of milliseconds that
 /// are made of many parallel loops (a plan), not for long ones.
-pub fn with_workers_awake<R: Send>(keep: KeepAwake, body: impl FnOnce() -> R + Send) -> R {
+pub(crate) fn with_workers_awake<R: Send>(keep: KeepAwake, body: impl FnOnce() -> R + Send) -> R {
     with_keepers_marked(&AtomicU64::new(0), keep, body)
 }
 
@@ -109,7 +109,7 @@ fn with_keepers_marked<R: Send>(kept: &AtomicU64, keep: KeepAwake, body: impl Fn
 /// start last on one worker while the other has run out; taking the items from one shared list,
 /// largest first, is the classic longest-processing-time rule (within 4/3 of the best schedule).
 /// The results do not depend on which worker ran which item.
-pub fn map_costliest_first<T: Send + Sync>(costs: &[usize], f: impl Fn(usize) -> T + Sync) -> Vec<T> {
+pub(crate) fn map_costliest_first<T: Send + Sync>(costs: &[usize], f: impl Fn(usize) -> T + Sync) -> Vec<T> {
     let n = costs.len();
     let mut order: Vec<usize> = (0..n).collect();
     order.sort_by_key(|&i| std::cmp::Reverse(costs[i]));

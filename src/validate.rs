@@ -22,7 +22,8 @@ use crate::error::{Error, Result};
 use std::path::Path;
 
 /// The longest name [`Check::plain_name`] accepts, in bytes (the usual file-name limit).
-pub const MAX_NAME_BYTES: usize = 255;
+#[cfg(any(test, feature = "sim"))]
+pub(crate) const MAX_NAME_BYTES: usize = 255;
 
 /// Checks values of one file; `prefix` is the dotted path of the section being checked (empty at
 /// the top of the file). Every method returns the value when it is acceptable, else an
@@ -68,7 +69,7 @@ impl<'a> Check<'a> {
 
     /// An [`Error::Invalid`] for `field` of this section: `expected` says what was expected (and
     /// what was found).
-    pub fn fail(&self, field: &str, expected: impl Into<String>) -> Error {
+    pub(crate) fn fail(&self, field: &str, expected: impl Into<String>) -> Error {
         Error::invalid(self.path, self.field(field), expected)
     }
 
@@ -103,7 +104,7 @@ impl<'a> Check<'a> {
     ///
     /// # Errors
     /// Non-finite or < 0.
-    pub fn non_negative(&self, field: &str, v: f64) -> Result<f64> {
+    pub(crate) fn non_negative(&self, field: &str, v: f64) -> Result<f64> {
         if v.is_finite() && v >= 0.0 {
             Ok(v)
         } else {
@@ -115,7 +116,7 @@ impl<'a> Check<'a> {
     ///
     /// # Errors
     /// Non-finite or outside the range.
-    pub fn in_range(&self, field: &str, v: f64, lo: f64, hi: f64) -> Result<f64> {
+    pub(crate) fn in_range(&self, field: &str, v: f64, lo: f64, hi: f64) -> Result<f64> {
         if v.is_finite() && (lo..=hi).contains(&v) {
             Ok(v)
         } else {
@@ -153,7 +154,8 @@ impl<'a> Check<'a> {
     ///
     /// # Errors
     /// The first non-finite element.
-    pub fn finite_all(&self, field: &str, values: &[f64]) -> Result<()> {
+    #[cfg(any(test, feature = "sim"))]
+    pub(crate) fn finite_all(&self, field: &str, values: &[f64]) -> Result<()> {
         for (i, v) in values.iter().enumerate() {
             self.finite(&format!("{field}[{i}]"), *v)?;
         }
@@ -164,7 +166,7 @@ impl<'a> Check<'a> {
     ///
     /// # Errors
     /// The first element that is not.
-    pub fn positive_all(&self, field: &str, values: &[f64]) -> Result<()> {
+    pub(crate) fn positive_all(&self, field: &str, values: &[f64]) -> Result<()> {
         for (i, v) in values.iter().enumerate() {
             self.positive(&format!("{field}[{i}]"), *v)?;
         }
@@ -204,7 +206,8 @@ impl<'a> Check<'a> {
     ///
     /// # Errors
     /// A name that breaks one of those rules (the message says which).
-    pub fn plain_name(&self, field: &str, name: &str) -> Result<()> {
+    #[cfg(any(test, feature = "sim"))]
+    pub(crate) fn plain_name(&self, field: &str, name: &str) -> Result<()> {
         let why = if name.trim().is_empty() {
             Some("it is empty".to_string())
         } else if name.len() > MAX_NAME_BYTES {

@@ -34,7 +34,7 @@ use serde::{Deserialize, Serialize};
 /// Which grasp axes are optimal.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
-pub enum OptimalAxis {
+pub(crate) enum OptimalAxis {
     /// One optimal line direction (need not be unit; sign-free), world frame.
     Fixed(Vector3),
     /// Any line through the body's axis (through `centre` along `axis_dir`) and perpendicular to
@@ -47,7 +47,7 @@ pub enum OptimalAxis {
 
 /// An object's optimal grasp and how far a grasp may be from it.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct OptimalGrasp {
+pub(crate) struct OptimalGrasp {
     /// Centre of the optimal grasp (the object's centre at the optimal grasp height), metres.
     pub centre: Point3,
     /// Which axes are optimal.
@@ -69,7 +69,7 @@ pub struct OptimalGrasp {
 /// [`OptimalGrasp`] with [`JudgeTolerances::optimal`].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
-pub struct JudgeTolerances {
+pub(crate) struct JudgeTolerances {
     /// Largest accepted centre error, metres (default 0.015).
     pub centre_tol_m: f64,
     /// Largest accepted axis error, degrees (default 15).
@@ -95,7 +95,7 @@ impl Default for JudgeTolerances {
 impl JudgeTolerances {
     /// The optimal grasp at `centre` with axes `axis_kind` (band direction `up` for a fixed axis)
     /// under these tolerances.
-    pub fn optimal(&self, centre: Point3, axis_kind: OptimalAxis, up: Vector3) -> OptimalGrasp {
+    pub(crate) fn optimal(&self, centre: Point3, axis_kind: OptimalAxis, up: Vector3) -> OptimalGrasp {
         OptimalGrasp {
             centre,
             axis_kind,
@@ -109,7 +109,7 @@ impl JudgeTolerances {
 
     /// These tolerances with the free ranges (band and faces) scaled by `factor` about the centre
     /// (the sensitivity study's judge range); tolerances unchanged.
-    pub fn with_range_scale(&self, factor: f64) -> JudgeTolerances {
+    pub(crate) fn with_range_scale(&self, factor: f64) -> JudgeTolerances {
         JudgeTolerances {
             band_m: [self.band_m[0] * factor, self.band_m[1] * factor],
             face_half_m: self.face_half_m * factor,
@@ -136,7 +136,7 @@ pub struct JudgeRange {
 
 /// How far a grasp is from the optimal one.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct Judgement {
+pub(crate) struct Judgement {
     /// Centre error (see the module docs), metres, ≥ 0.
     pub centre_error_m: f64,
     /// Signed offset of the midpoint from the centre along the band direction (height), metres.
@@ -151,7 +151,7 @@ pub struct Judgement {
 
 /// Why a grasp could not be judged.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
-pub enum JudgeError {
+pub(crate) enum JudgeError {
     /// A contact point is not finite.
     #[error("grasp point is not finite")]
     NonFinitePoint,
@@ -176,7 +176,7 @@ fn unit(v: &Vector3) -> Option<Vector3> {
 ///
 /// # Errors
 /// [`JudgeError`] when a point is not finite, the points coincide or `optimal` is malformed.
-pub fn try_judge(p1: &Point3, p2: &Point3, optimal: &OptimalGrasp) -> Result<Judgement, JudgeError> {
+pub(crate) fn try_judge(p1: &Point3, p2: &Point3, optimal: &OptimalGrasp) -> Result<Judgement, JudgeError> {
     if !(p1.coords.iter().chain(p2.coords.iter()).all(|c| c.is_finite())) {
         return Err(JudgeError::NonFinitePoint);
     }

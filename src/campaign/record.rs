@@ -1,11 +1,11 @@
 //! One row of `trials.csv`, and reading/writing the file.
 //!
-//! Columns, in order ([`COLUMNS`]): the identity (`trial, kind, scene, object, modality, planner,
+//! Columns, in order (`COLUMNS`): the identity (`trial, kind, scene, object, modality, planner,
 //! repetition, seed`), the result (`outcome, points_ok, centre_error_mm, axis_error_deg,
 //! height_offset_mm, face_offset_mm`, the
 //! contact points `p1_x … p2_z` in metres in the world frame, `width_m, roll_deg, feasible,
 //! reason, lift_height_m, sim_time_s, detail`), the lab's calibration and ICP's correction of it
-//! ([`CALIBRATION_COLUMNS`]: `calibration_error_mm, calibration_error_deg, calibration_component,
+//! (`CALIBRATION_COLUMNS`: `calibration_error_mm, calibration_error_deg, calibration_component,
 //! calibration_shift_mm, icp_status, icp_reason, icp_residual_mm, icp_residual_deg`), then the
 //! timings, all named `*_ms`
 //! (milliseconds). An empty cell means "does not apply" (no grasp, no robot run, a stage that did
@@ -22,7 +22,7 @@ use serde::{Deserialize, Serialize};
 use std::path::Path;
 
 /// The column names of `trials.csv`, in order.
-pub const COLUMNS: [&str; 47] = [
+pub(crate) const COLUMNS: [&str; 47] = [
     "trial",
     "kind",
     "scene",
@@ -74,7 +74,7 @@ pub const COLUMNS: [&str; 47] = [
 
 /// The columns added with the drawn calibration error: a `trials.csv` written before them (the
 /// same header without these) still reads, with these cells empty.
-pub const CALIBRATION_COLUMNS: [&str; 8] = [
+pub(crate) const CALIBRATION_COLUMNS: [&str; 8] = [
     "calibration_error_mm",
     "calibration_error_deg",
     "calibration_component",
@@ -83,18 +83,6 @@ pub const CALIBRATION_COLUMNS: [&str; 8] = [
     "icp_reason",
     "icp_residual_mm",
     "icp_residual_deg",
-];
-
-/// The identity columns: a row belongs to a trial when all of them match.
-pub const IDENTITY_COLUMNS: [&str; 8] = [
-    "trial",
-    "kind",
-    "scene",
-    "object",
-    "modality",
-    "planner",
-    "repetition",
-    "seed",
 ];
 
 /// One trial's result: one row of `trials.csv`.
@@ -118,7 +106,7 @@ pub struct TrialRecord {
     pub seed: u64,
     /// Robot trials: what happened on the robot. Grasp-points trials: the planning outcome,
     /// `success` when a feasible or a too-wide grasp was produced, else `no_object_found`,
-    /// `no_feasible_grasp` or `crashed` (see [`grasp_points_outcome`]).
+    /// `no_feasible_grasp` or `crashed` (see `grasp_points_outcome`).
     pub outcome: Outcome,
     /// The grasp points lie within tolerance of the object's optimal grasp (Table 2). Judged on
     /// the points alone, so a too-wide grasp (Manner) counts when its points are right, as in the
@@ -158,7 +146,7 @@ pub struct TrialRecord {
     pub lift_height_m: Option<f64>,
     /// Robot trials: simulated time, seconds.
     pub sim_time_s: Option<f64>,
-    /// Short text for failures (one line, at most [`crate::error::DETAIL_MAX_CHARS`] characters).
+    /// Short text for failures (one line, at most `crate::error::DETAIL_MAX_CHARS` characters).
     pub detail: String,
     /// Stereo and both: the drawn calibration error's translation, rig frame, mm (|E.t|).
     #[serde(default)]
@@ -237,7 +225,7 @@ pub struct TrialIdentity {
 
 impl TrialIdentity {
     /// The identity of a trial spec.
-    pub fn of_spec(spec: &TrialSpec) -> Self {
+    pub(crate) fn of_spec(spec: &TrialSpec) -> Self {
         TrialIdentity {
             trial: spec.trial,
             kind: spec.kind,
@@ -271,7 +259,7 @@ impl std::fmt::Display for TrialIdentity {
 /// The outcome of a grasp-points trial from the planner's grasp for the target: `success` for a
 /// feasible or a too-wide grasp (its points can still be judged), `no_feasible_grasp` for any
 /// other infeasible grasp, `no_object_found` when the planner found no object for the target.
-pub fn grasp_points_outcome(grasp: Option<&Grasp>) -> Outcome {
+pub(crate) fn grasp_points_outcome(grasp: Option<&Grasp>) -> Outcome {
     match grasp {
         None => Outcome::NoObjectFound,
         Some(g) if g.feasible || g.reason == Some(InfeasibleReason::TooWide) => Outcome::Success,
@@ -341,7 +329,7 @@ impl TrialRecord {
     }
 
     /// Fills the contact points, width, roll, feasibility and reason from `grasp`.
-    pub fn with_grasp(mut self, grasp: &Grasp) -> Self {
+    pub(crate) fn with_grasp(mut self, grasp: &Grasp) -> Self {
         self.p1_x = Some(grasp.p1.x);
         self.p1_y = Some(grasp.p1.y);
         self.p1_z = Some(grasp.p1.z);
@@ -356,7 +344,7 @@ impl TrialRecord {
     }
 
     /// Fills `points_ok`, `centre_error_mm` and `axis_error_deg` from a judgement.
-    pub fn with_judgement(mut self, judgement: &Judgement) -> Self {
+    pub(crate) fn with_judgement(mut self, judgement: &Judgement) -> Self {
         self.points_ok = judgement.ok;
         self.centre_error_mm = Some(judgement.centre_error_m * 1e3);
         self.axis_error_deg = Some(judgement.axis_error_rad.to_degrees());
@@ -366,7 +354,7 @@ impl TrialRecord {
     }
 
     /// Fills the planner's stage timings (`plan_ms` from `overall`).
-    pub fn with_plan_timings(mut self, t: &StageTimings) -> Self {
+    pub(crate) fn with_plan_timings(mut self, t: &StageTimings) -> Self {
         self.filter_ms = Some(t.filter);
         self.smooth_ms = Some(t.smooth);
         self.mesh_ms = Some(t.mesh);
@@ -379,7 +367,7 @@ impl TrialRecord {
 
     /// Fills the calibration and ICP columns from an acquisition (empty for a laser cloud; the
     /// ICP columns only for `both`).
-    pub fn with_sensing(mut self, acquisition: &crate::sensor::acquire::Acquisition) -> Self {
+    pub(crate) fn with_sensing(mut self, acquisition: &crate::sensor::acquire::Acquisition) -> Self {
         if let (Some(c), Some(a)) = (&acquisition.calibration, &acquisition.stereo_frame_error) {
             self.calibration_error_mm = Some(c.translation_norm_mm());
             self.calibration_error_deg = Some(c.rotation_angle_deg());
@@ -396,7 +384,7 @@ impl TrialRecord {
     }
 
     /// Sets `detail` (shortened to one line of at most [`crate::error::DETAIL_MAX_CHARS`] characters).
-    pub fn with_detail(mut self, detail: &str) -> Self {
+    pub(crate) fn with_detail(mut self, detail: &str) -> Self {
         self.detail = short_detail(detail);
         self
     }
@@ -416,7 +404,7 @@ impl TrialRecord {
     }
 
     /// Overwrites the identity columns with `spec`'s.
-    pub fn set_identity(&mut self, spec: &TrialSpec) {
+    pub(crate) fn set_identity(&mut self, spec: &TrialSpec) {
         self.trial = spec.trial;
         self.kind = spec.kind;
         self.scene.clone_from(&spec.scene_name);
@@ -438,7 +426,7 @@ impl TrialRecord {
 
     /// The row with every non-finite number emptied (the timing `trial_ms` set to 0) and
     /// `detail` shortened to one line: what the runner writes.
-    pub fn sanitized(mut self) -> Self {
+    pub(crate) fn sanitized(mut self) -> Self {
         let finite = |v: &mut Option<f64>| {
             if v.is_some_and(|x| !x.is_finite()) {
                 *v = None;
@@ -487,7 +475,7 @@ impl TrialRecord {
 }
 
 /// The judge's offset columns, added with the judge's range (with [`CALIBRATION_COLUMNS`]).
-pub const JUDGE_OFFSET_COLUMNS: [&str; 2] = ["height_offset_mm", "face_offset_mm"];
+pub(crate) const JUDGE_OFFSET_COLUMNS: [&str; 2] = ["height_offset_mm", "face_offset_mm"];
 
 /// Whether `column` was added after the legacy header (it reads back empty from an old file).
 fn is_new_column(column: &str) -> bool {
@@ -497,7 +485,7 @@ fn is_new_column(column: &str) -> bool {
 }
 
 /// The count of MuJoCo warnings per trial, added after [`CALIBRATION_COLUMNS`].
-pub const MJ_WARNINGS_COLUMN: &str = "mj_warnings";
+pub(crate) const MJ_WARNINGS_COLUMN: &str = "mj_warnings";
 
 /// The header of a `trials.csv` written before [`MJ_WARNINGS_COLUMN`] existed.
 fn columns_before_mj_warnings() -> impl Iterator<Item = &'static str> {
@@ -517,7 +505,7 @@ pub fn is_timing_column(name: &str) -> bool {
 
 /// `trials.csv` rows read back.
 #[derive(Debug, Clone, PartialEq)]
-pub struct TrialsFile {
+pub(crate) struct TrialsFile {
     /// The complete rows, in file order.
     pub records: Vec<TrialRecord>,
     /// Bytes of an incomplete last line (a killed run) that were dropped; 0 when none.
@@ -531,7 +519,7 @@ pub struct TrialsFile {
 /// [`Error::Invalid`] naming `path` and the header or line when the header is neither
 /// [`COLUMNS`] nor the older header without [`CALIBRATION_COLUMNS`] (whose rows read with those
 /// cells empty), or a row does not parse.
-pub fn parse_trials(path: &Path, text: &str) -> Result<TrialsFile> {
+pub(crate) fn parse_trials(path: &Path, text: &str) -> Result<TrialsFile> {
     let complete = match text.rfind('\n') {
         Some(i) => &text[..=i],
         None => "",
@@ -585,7 +573,7 @@ pub fn parse_trials(path: &Path, text: &str) -> Result<TrialsFile> {
 ///
 /// # Errors
 /// [`Error::Invalid`] naming `path`, the line of the second row and the line of the first.
-pub fn check_unique_trials(path: &Path, file: &TrialsFile) -> Result<()> {
+pub(crate) fn check_unique_trials(path: &Path, file: &TrialsFile) -> Result<()> {
     let mut first = std::collections::HashMap::new();
     for (row, record) in file.records.iter().enumerate() {
         // Row k of the records is line k + 2 (line 1 is the header; cells never hold a newline).
@@ -608,7 +596,7 @@ pub fn check_unique_trials(path: &Path, file: &TrialsFile) -> Result<()> {
 ///
 /// # Errors
 /// [`Error::Io`] when it cannot be read, else as [`parse_trials`].
-pub fn read_trials(path: &Path) -> Result<TrialsFile> {
+pub(crate) fn read_trials(path: &Path) -> Result<TrialsFile> {
     let text = crate::error::read_text(path)?;
     parse_trials(path, &text)
 }
@@ -617,7 +605,7 @@ pub fn read_trials(path: &Path) -> Result<TrialsFile> {
 ///
 /// # Errors
 /// [`Error::Invalid`] (naming `path`) if a row cannot be serialised.
-pub fn to_csv(path: &Path, records: &[TrialRecord]) -> Result<Vec<u8>> {
+pub(crate) fn to_csv(path: &Path, records: &[TrialRecord]) -> Result<Vec<u8>> {
     let mut writer = csv::WriterBuilder::new()
         .has_headers(false)
         .from_writer(Vec::new());

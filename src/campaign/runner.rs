@@ -34,15 +34,15 @@ use std::sync::{Arc, Mutex, Once, mpsc};
 use std::time::{Duration, Instant};
 
 /// The file name of the trial table inside the output folder.
-pub const TRIALS_FILE: &str = "trials.csv";
+pub(crate) const TRIALS_FILE: &str = "trials.csv";
 
 /// The most worker threads a campaign (or its sensing stage) starts, whatever `--threads` asks:
 /// a trial holds a MuJoCo model and data (tens of MB) and 256 is well above the cores of any one
 /// machine this runs on, while 100 000 threads would take minutes only to start.
-pub const MAX_THREADS: usize = 256;
+pub(crate) const MAX_THREADS: usize = 256;
 
 /// The worker threads to use for `work` items when `requested` were asked for (0: one per
-/// logical CPU): never more than the work, never more than [`MAX_THREADS`], at least 1.
+/// logical CPU): never more than the work, never more than `MAX_THREADS`, at least 1.
 pub fn worker_threads(requested: usize, work: usize) -> usize {
     let wanted = match requested {
         0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
@@ -52,7 +52,7 @@ pub fn worker_threads(requested: usize, work: usize) -> usize {
 }
 
 /// The lock file a run holds in its results directory (see [`DirLock`]).
-pub const LOCK_FILE: &str = ".graspsim.lock";
+pub(crate) const LOCK_FILE: &str = ".graspsim.lock";
 
 /// An advisory lock on a results directory: one writer at a time. It is an exclusive `flock` on
 /// `<dir>/.graspsim.lock`, which holds the process id of its holder; the lock lasts as long as
@@ -120,7 +120,7 @@ impl DirLock {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct RunOptions {
     /// Worker threads; 0 means one per logical CPU. Default 0. Capped at the trials to run and at
-    /// [`MAX_THREADS`] (see [`worker_threads`]).
+    /// `MAX_THREADS` (see [`worker_threads`]).
     pub threads: usize,
     /// Keep the rows of an existing `trials.csv` and run only the missing trials. Default false:
     /// an existing file is replaced.
@@ -147,7 +147,7 @@ impl Default for RunOptions {
 
 /// The per-trial work of a campaign: a trial in, its record out. Shared with the worker threads,
 /// which may outlive [`run_campaign`] when a trial hangs, hence `'static`.
-pub type TrialFn = dyn Fn(&TrialSpec) -> TrialRecord + Send + Sync + 'static;
+pub(crate) type TrialFn = dyn Fn(&TrialSpec) -> TrialRecord + Send + Sync + 'static;
 
 /// The path of `trials.csv` in `out_dir`.
 pub fn trials_path(out_dir: &Path) -> PathBuf {

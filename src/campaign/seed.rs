@@ -16,17 +16,17 @@
 //!
 //! # Which identity goes into which seed
 //!
-//! * [`sensing_seed`] (the trial's `seed`, used for sensor noise and anything else that shapes
+//! * `sensing_seed` (the trial's `seed`, used for sensor noise and anything else that shapes
 //!   the point cloud) uses the scene, the modality and the repetition only: not the planner, not
 //!   the object and not the trial kind. Every planner, every target object of the scene and both
 //!   trial kinds (grasp points and robot) of one repetition therefore see the *same* cloud, which
 //!   makes the planner comparison paired and fair, and lets a robot trial be compared with the
 //!   grasp-points trial on the same data.
-//! * [`execution_seed`] (the trial's `exec_seed`, for randomness during execution) uses the
+//! * `execution_seed` (the trial's `exec_seed`, for randomness during execution) uses the
 //!   scene, the object, the modality, the repetition and the kind, again not the planner.
 //! * [`calibration_seed`] (the stereo rig's calibration error) uses the scene and the
 //!   repetition only: not the modality, so stereo and both see the same calibration.
-//! * [`placement_seed`] and [`neighbour_seed`] make a random scene from the target object and
+//! * [`placement_seed`] and `neighbour_seed` make a random scene from the target object and
 //!   the placement number.
 
 /// FNV-1a 64-bit offset basis.
@@ -39,7 +39,8 @@ const GOLDEN_GAMMA: u64 = 0x9e37_79b9_7f4a_7c15;
 const SEPARATOR: u8 = 0x1f;
 
 /// 64-bit FNV-1a hash of `bytes`.
-pub fn fnv1a64(bytes: &[u8]) -> u64 {
+#[cfg(test)]
+pub(crate) fn fnv1a64(bytes: &[u8]) -> u64 {
     bytes
         .iter()
         .fold(FNV_OFFSET, |h, &b| (h ^ u64::from(b)).wrapping_mul(FNV_PRIME))
@@ -54,7 +55,7 @@ pub fn splitmix64(x: u64) -> u64 {
 }
 
 /// FNV-1a of the fields, each followed by the separator byte `0x1F`.
-pub fn key_hash(fields: &[&str]) -> u64 {
+pub(crate) fn key_hash(fields: &[&str]) -> u64 {
     let mut h = FNV_OFFSET;
     for field in fields {
         for &b in field.as_bytes().iter().chain(std::iter::once(&SEPARATOR)) {
@@ -70,7 +71,7 @@ pub fn derive(campaign_seed: u64, fields: &[&str]) -> u64 {
 }
 
 /// The sensing seed of a trial: from (scene, modality, repetition) only; see the module docs.
-pub fn sensing_seed(campaign_seed: u64, scene: &str, modality: &str, repetition: u32) -> u64 {
+pub(crate) fn sensing_seed(campaign_seed: u64, scene: &str, modality: &str, repetition: u32) -> u64 {
     derive(
         campaign_seed,
         &["sense", scene, modality, &repetition.to_string()],
@@ -78,7 +79,7 @@ pub fn sensing_seed(campaign_seed: u64, scene: &str, modality: &str, repetition:
 }
 
 /// The execution seed of a trial: from (scene, object, modality, repetition, kind), not the planner.
-pub fn execution_seed(
+pub(crate) fn execution_seed(
     campaign_seed: u64,
     scene: &str,
     object: &str,
@@ -106,7 +107,7 @@ pub fn placement_seed(campaign_seed: u64, target: &str, placement: u32) -> u64 {
 }
 
 /// The seed the neighbours of a random scene are chosen with: from (target object, placement number).
-pub fn neighbour_seed(campaign_seed: u64, target: &str, placement: u32) -> u64 {
+pub(crate) fn neighbour_seed(campaign_seed: u64, target: &str, placement: u32) -> u64 {
     derive(campaign_seed, &["neighbours", target, &placement.to_string()])
 }
 

@@ -224,7 +224,7 @@ pub struct CampaignSpec {
     #[serde(default)]
     pub random: Option<RandomSpec>,
     /// Per-object notes for the report's "where the simulation disagrees" section, by object
-    /// name (every key an object of the library, or [`NOTES_OVERALL`] for the overall rows).
+    /// name (every key an object of the library, or `NOTES_OVERALL` for the overall rows).
     #[serde(default)]
     pub notes: BTreeMap<String, String>,
     /// How grasp points are judged (default: every object's own range).
@@ -281,12 +281,12 @@ impl CampaignSpec {
     }
 
     /// Checks what serde cannot: a name that is a plain file name (see
-    /// [`Check::plain_name`]), at least one section with modalities, planners and repetitions, at
+    /// `Check::plain_name`), at least one section with modalities, planners and repetitions, at
     /// least one scene source, no duplicate entries, every planner built in or defined under
     /// `[planners]` (and none defined twice, each with a command), object names in `[random]` and
     /// `[notes]` that can be object names, a random section whose neighbours can be drawn, and
     /// counts whose product stays within [`MAX_TRIALS`]. Whether the objects exist is
-    /// [`CampaignSpec::check_objects`]'s question (it needs the models).
+    /// `CampaignSpec::check_objects`'s question (it needs the models).
     ///
     /// # Errors
     /// [`Error::Invalid`] naming `path` and the offending field.
@@ -480,7 +480,7 @@ impl CampaignSpec {
     ///
     /// # Errors
     /// [`Error::Invalid`] naming `path`, the field and the library's objects.
-    pub fn check_objects(&self, path: &Path, library: &ObjectLibrary) -> Result<()> {
+    pub(crate) fn check_objects(&self, path: &Path, library: &ObjectLibrary) -> Result<()> {
         let unknown = |field: String, name: &str| {
             Error::invalid(
                 path,
@@ -509,7 +509,7 @@ impl CampaignSpec {
 }
 
 /// The `[notes]` key of the note on the overall rows of the report (not an object).
-pub const NOTES_OVERALL: &str = "Overall";
+pub(crate) const NOTES_OVERALL: &str = "Overall";
 
 /// The most trials a campaign may expand to: one million. The whole trial list is made before
 /// the first trial runs (so every scene is read and checked up front and the rows come out in a
@@ -517,7 +517,7 @@ pub const NOTES_OVERALL: &str = "Overall";
 /// a second or more a trial a million trials is already weeks of computing on one machine.
 pub const MAX_TRIALS: u64 = 1_000_000;
 
-/// Checks a campaign whole against the models and expands it: [`CampaignSpec::check_objects`],
+/// Checks a campaign whole against the models and expands it: `CampaignSpec::check_objects`,
 /// then [`expand`] with every scene file read by [`Scene::load`] (unknown objects, overlaps and
 /// placements outside the region are errors), then every random placement drawn once (a target
 /// and neighbours that do not fit in the placement region are an error). Nothing is left to be
@@ -662,9 +662,9 @@ pub struct TrialSpec {
     /// Repetition number, 0-based.
     pub repetition: u32,
     /// Sensing seed, shared by every planner, object and kind of (scene, modality, repetition):
-    /// see [`seed::sensing_seed`].
+    /// see `seed::sensing_seed`.
     pub seed: u64,
-    /// Execution seed, shared by every planner: see [`seed::execution_seed`].
+    /// Execution seed, shared by every planner: see `seed::execution_seed`.
     pub exec_seed: u64,
     /// Seed of the stereo calibration error, shared by every modality, object, planner and kind
     /// of (scene, repetition): see [`seed::calibration_seed`].
@@ -858,7 +858,7 @@ fn lexically_normal(path: &Path) -> PathBuf {
 }
 
 /// A scene file's name: its path as written in the campaign, `/`-separated, without `.toml`.
-pub fn scene_file_name(rel: &Path) -> String {
+pub(crate) fn scene_file_name(rel: &Path) -> String {
     let joined = rel
         .components()
         .filter_map(|c| match c {
@@ -872,13 +872,13 @@ pub fn scene_file_name(rel: &Path) -> String {
 }
 
 /// A random scene's name: `random/<target>/p<NN>` (placement number, two digits at least).
-pub fn random_scene_name(target: &str, placement: u32) -> String {
+pub(crate) fn random_scene_name(target: &str, placement: u32) -> String {
     format!("random/{target}/p{placement:02}")
 }
 
 /// `count` distinct neighbours for `target`, drawn from `objects` without the target by a
 /// partial shuffle with ChaCha8 seeded from `seed` (deterministic for a seed).
-pub fn choose_neighbours(objects: &[String], target: &str, count: usize, seed: u64) -> Vec<String> {
+pub(crate) fn choose_neighbours(objects: &[String], target: &str, count: usize, seed: u64) -> Vec<String> {
     let mut pool: Vec<&String> = objects.iter().filter(|o| o.as_str() != target).collect();
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let take = count.min(pool.len());

@@ -53,7 +53,7 @@ pub fn planner_settings_for(modality: Modality) -> PlannerSettings {
 
 /// What one acquisition left for the planners.
 #[derive(Debug)]
-pub struct Sensed {
+pub(crate) struct Sensed {
     /// The cloud, world frame.
     pub cloud: PointCloud,
     /// Wall time of sensing, ms.
@@ -553,7 +553,11 @@ impl<'a> TrialRunner<'a> {
 /// The segment that is the named object: the plan object whose bounding-box centre is nearest
 /// (in the table plane) to the object's true footprint centre, provided it is nearer to it than
 /// to any other object of the scene and within the object's own size plus 3 cm.
-pub fn match_object<'p>(objects: &'p [ObjectPlan], scene: &Scene, name: &str) -> Option<&'p ObjectPlan> {
+pub(crate) fn match_object<'p>(
+    objects: &'p [ObjectPlan],
+    scene: &Scene,
+    name: &str,
+) -> Option<&'p ObjectPlan> {
     let target = scene.object(name)?;
     let flat = |p: &Point3| Vector3::new(p.x, p.y, 0.0);
     let truth = |o: &crate::world::PlacedObject| flat(&Point3::from(o.pose.translation.vector));

@@ -2,7 +2,7 @@
 //! pre-processed with a geometrical filter ... to reduce noise and outliers").
 //!
 //! Filters return the indices of the surviving points, ascending, in the style of PCL; extracting
-//! them is a separate step ([`crate::cloud::PointCloud::select`]), so one can trace which points
+//! them is a separate step (`crate::cloud::PointCloud::select`), so one can trace which points
 //! survived. Non-finite points never survive. [`filter`] composes, in this order: drop non-finite
 //! points, crop to a box, voxel down-sampling, statistical outlier removal. Voxel down-sampling
 //! comes before outlier removal because it is O(n) and shrinks a 200k-point scan to a few ten
@@ -69,14 +69,14 @@ impl Default for FilterSettings {
 }
 
 /// Indices of the finite points, ascending.
-pub fn finite_indices(points: &[Point3]) -> Vec<usize> {
+pub(crate) fn finite_indices(points: &[Point3]) -> Vec<usize> {
     (0..points.len())
         .filter(|&i| is_finite_point(&points[i]))
         .collect()
 }
 
 /// Indices of the finite points inside `aabb` (boundary included), ascending.
-pub fn crop_indices(points: &[Point3], aabb: &Aabb) -> Vec<usize> {
+pub(crate) fn crop_indices(points: &[Point3], aabb: &Aabb) -> Vec<usize> {
     (0..points.len()).filter(|&i| aabb.contains(&points[i])).collect()
 }
 
@@ -178,7 +178,8 @@ fn voxel_representative(points: &[Point3], group: &[u32]) -> u32 {
 /// counts as exactly that far, which keeps a few far outliers from inflating the standard
 /// deviation (PCL's uncapped version lets them). `k == 0`, a non-finite `std_ratio`, or at most `k`
 /// finite points turn the filter off (all finite points survive).
-pub fn statistical_outlier_indices(points: &[Point3], k: usize, std_ratio: f64) -> Vec<usize> {
+#[cfg(test)]
+pub(crate) fn statistical_outlier_indices(points: &[Point3], k: usize, std_ratio: f64) -> Vec<usize> {
     let finite = finite_indices(points);
     if k == 0 || !std_ratio.is_finite() || finite.len() <= k {
         return finite;
@@ -358,10 +359,10 @@ fn smallest_sorted<const N: usize>(values: &[f32]) -> [f32; N] {
     best
 }
 
-/// The whole geometric filter: finite points, then [`crop_indices`] (when `crop` is set), then
-/// [`voxel_downsample_indices`], then [`statistical_outlier_indices`]. Returns indices into
-/// `cloud.points` of the survivors, ascending. The same as [`remove_outliers`] after
-/// [`crop_and_downsample`] (the planner runs the two halves with a step between them).
+/// The whole geometric filter: finite points, then `crop_indices` (when `crop` is set), then
+/// [`voxel_downsample_indices`], then `statistical_outlier_indices`. Returns indices into
+/// `cloud.points` of the survivors, ascending. The same as `remove_outliers` after
+/// `crop_and_downsample` (the planner runs the two halves with a step between them).
 pub fn filter(cloud: &PointCloud, settings: &FilterSettings) -> Vec<usize> {
     let kept = crop_and_downsample(&cloud.points, settings);
     remove_outliers(&cloud.points, kept, settings)
@@ -369,7 +370,7 @@ pub fn filter(cloud: &PointCloud, settings: &FilterSettings) -> Vec<usize> {
 
 /// The first half of [`filter`]: the finite points, cropped and voxel down-sampled as `settings`
 /// say; indices into `points`, ascending.
-pub fn crop_and_downsample(points: &[Point3], settings: &FilterSettings) -> Vec<usize> {
+pub(crate) fn crop_and_downsample(points: &[Point3], settings: &FilterSettings) -> Vec<usize> {
     let voxel = settings.voxel_size_m > 0.0 && settings.voxel_size_m.is_finite();
     let mut kept: Vec<usize> = match &settings.crop {
         Some(aabb) => crop_indices(points, aabb),
@@ -394,7 +395,11 @@ pub fn crop_and_downsample(points: &[Point3], settings: &FilterSettings) -> Vec<
 /// The second half of [`filter`]: statistical outlier removal (`settings.outlier_k`,
 /// `outlier_std_ratio`) over the points `kept` (finite, indices into `points`, ascending), its
 /// grid sized from the voxel; the survivors, ascending.
-pub fn remove_outliers(points: &[Point3], mut kept: Vec<usize>, settings: &FilterSettings) -> Vec<usize> {
+pub(crate) fn remove_outliers(
+    points: &[Point3],
+    mut kept: Vec<usize>,
+    settings: &FilterSettings,
+) -> Vec<usize> {
     if settings.outlier_k > 0 && settings.outlier_std_ratio.is_finite() && kept.len() > settings.outlier_k {
         let sub = crate::cloud::point_cloud::gather(points, &kept);
         let k = settings.outlier_k;

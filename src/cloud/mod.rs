@@ -2,12 +2,12 @@
 //! the spatial grid they share, and a synthetic table-scene generator for tests and benchmarks.
 
 pub mod filter;
-pub mod grid;
+pub(crate) mod grid;
 pub mod normals;
-pub mod point_cloud;
+pub(crate) mod point_cloud;
 pub mod preprocess;
 pub mod smooth;
-pub mod spacing;
+pub(crate) mod spacing;
 pub mod synthetic;
 
 pub use point_cloud::{PointCloud, PointSource};

@@ -1,12 +1,12 @@
 //! Surface normals by principal component analysis of each point's k nearest neighbours, and
-//! [`PointIndex`], the kd-tree over a cloud that normal estimation and ICP share.
+//! `PointIndex`, the kd-tree over a cloud that normal estimation and ICP share.
 //!
 //! The normal of a point is the eigenvector of the smallest eigenvalue of the covariance of its
 //! neighbourhood (the point itself plus up to `k - 1` others within `max_radius_m`). Normals are
 //! unit vectors in the cloud's frame.
 //!
 //! **Fallback:** a point whose normal is undefined gets the zero vector. That happens when the
-//! point is not finite, when fewer than [`MIN_NEIGHBOURS`] points lie in its neighbourhood, or
+//! point is not finite, when fewer than `MIN_NEIGHBOURS` points lie in its neighbourhood, or
 //! when the neighbourhood is collinear or coincident (the two smallest eigenvalues vanish next to
 //! the largest). Consumers (the grasp planner, ICP) must skip zero normals.
 //!
@@ -27,7 +27,7 @@ use rayon::prelude::*;
 use crate::math::{Matrix3, Point3, UnitQuat, Vector3};
 
 /// Fewest points (the query point included) from which a normal is estimated.
-pub const MIN_NEIGHBOURS: usize = 3;
+pub(crate) const MIN_NEIGHBOURS: usize = 3;
 
 /// Subtrees at least this large are built in parallel (kiddo builds the same tree either way).
 const PARALLEL_BUILD_MIN_POINTS: usize = 8192;
@@ -41,7 +41,7 @@ const COLLINEAR_RATIO: f64 = 1e-12;
 #[serde(default)]
 pub struct NormalSettings {
     /// Neighbourhood size, the point itself included. Default 16. Values below
-    /// [`MIN_NEIGHBOURS`] give zero normals everywhere.
+    /// `MIN_NEIGHBOURS` give zero normals everywhere.
     pub k: usize,
     /// Neighbours farther than this are ignored, metres. Default 0.02 (2 cm). A negative or NaN
     /// radius finds no neighbours (all normals zero).
@@ -57,7 +57,7 @@ impl Default for NormalSettings {
     }
 }
 
-/// Why a [`PointIndex`] could not be built.
+/// Why a `PointIndex` could not be built.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum IndexError {
     /// The kd-tree stores `u32` item indices.
@@ -83,7 +83,7 @@ pub enum IndexError {
 /// thinnest principal direction lies along the cell diagonal (1, 1, 1)/√3, where every split cuts
 /// the surface. On the table-top scenes of the tests this makes nearest-neighbour queries 2-4x
 /// faster.
-pub struct PointIndex {
+pub(crate) struct PointIndex {
     /// `None` when the slice has no finite point.
     tree: Option<ImmutableKdTree<f64, 3>>,
     /// Tree item → index in the original slice.
@@ -141,13 +141,9 @@ impl PointIndex {
         self.original.len()
     }
 
-    /// True when no point is indexed.
-    pub fn is_empty(&self) -> bool {
-        self.original.is_empty()
-    }
-
     /// The nearest indexed point to `query`: `(index in the original slice, squared distance m²)`,
     /// or `None` when the index is empty or `query` is not finite.
+    #[cfg(test)]
     pub fn nearest(&self, query: &Point3) -> Option<(usize, f64)> {
         let tree = self.tree.as_ref()?;
         if !is_finite(query) {
@@ -164,7 +160,7 @@ impl PointIndex {
     /// that `query` falls in, `(index in the original slice, squared distance m²)`; `None` when
     /// the index is empty or `query` is not finite. Never closer than [`Self::nearest`], often
     /// the same, several times cheaper.
-    pub fn approx_nearest(&self, query: &Point3) -> Option<(usize, f64)> {
+    pub(crate) fn approx_nearest(&self, query: &Point3) -> Option<(usize, f64)> {
         let tree = self.tree.as_ref()?;
         if !is_finite(query) {
             return None;
@@ -180,7 +176,7 @@ impl PointIndex {
     /// The nearest indexed point to `query` if one lies within `radius_m` (inclusive):
     /// `(index in the original slice, squared distance m²)`. Cheaper than [`Self::nearest`] for
     /// queries far from every point, whose search the radius cuts short.
-    pub fn nearest_within_radius(&self, query: &Point3, radius_m: f64) -> Option<(usize, f64)> {
+    pub(crate) fn nearest_within_radius(&self, query: &Point3, radius_m: f64) -> Option<(usize, f64)> {
         let tree = self.tree.as_ref()?;
         if !is_finite(query) || radius_m.is_nan() || radius_m < 0.0 {
             return None;
@@ -196,7 +192,7 @@ impl PointIndex {
 
     /// Clears `out` and fills it with the original indices of up to `k` indexed points within
     /// `radius_m` of `query` (inclusive), nearest first. Nothing is found for a non-finite query.
-    pub fn nearest_within(&self, query: &Point3, k: usize, radius_m: f64, out: &mut Vec<usize>) {
+    pub(crate) fn nearest_within(&self, query: &Point3, k: usize, radius_m: f64, out: &mut Vec<usize>) {
         out.clear();
         let (Some(tree), Some(k)) = (self.tree.as_ref(), NonZeroUsize::new(k)) else {
             return;
@@ -240,20 +236,6 @@ pub fn estimate_normals(
         .collect()
 }
 
-/// [`estimate_normals`] with a prebuilt index of the same `points` (so a caller that needs the
-/// kd-tree for something else, such as ICP, builds it once).
-pub fn estimate_normals_indexed(
-    points: &[Point3],
-    index: &PointIndex,
-    settings: &NormalSettings,
-    viewpoint: Option<Point3>,
-) -> Vec<Vector3> {
-    estimate_local_planes_indexed(points, index, settings, viewpoint)
-        .into_iter()
-        .map(|p| p.normal)
-        .collect()
-}
-
 /// The local plane (normal and neighbourhood centroid) of every point, same order as `points`;
 /// normals exactly as [`estimate_normals`] gives them.
 pub fn estimate_local_planes(
@@ -275,7 +257,7 @@ pub fn estimate_local_planes(
 }
 
 /// [`estimate_local_planes`] with a prebuilt index of the same `points`.
-pub fn estimate_local_planes_indexed(
+pub(crate) fn estimate_local_planes_indexed(
     points: &[Point3],
     index: &PointIndex,
     settings: &NormalSettings,
@@ -296,7 +278,7 @@ pub fn estimate_local_planes_indexed(
 ///
 /// # Panics
 /// When `i` is out of range (a programming error).
-pub fn local_plane_at(
+pub(crate) fn local_plane_at(
     points: &[Point3],
     index: &PointIndex,
     i: usize,
@@ -324,7 +306,7 @@ pub fn local_plane_at(
 
 /// The PCA plane (unit normal of arbitrary sign, centroid) of a neighbourhood, or `None` when it
 /// has fewer than [`MIN_NEIGHBOURS`] points or is collinear/coincident.
-pub fn pca_plane<'a>(neighbours: impl Iterator<Item = &'a Point3> + Clone) -> Option<LocalPlane> {
+pub(crate) fn pca_plane<'a>(neighbours: impl Iterator<Item = &'a Point3> + Clone) -> Option<LocalPlane> {
     let mut n = 0usize;
     let mut sum = Vector3::zeros();
     for p in neighbours.clone() {

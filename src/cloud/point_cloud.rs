@@ -76,7 +76,7 @@ impl PointCloud {
     }
 
     /// True when the cloud is organised (height > 1 and width*height == len).
-    pub fn is_organised(&self) -> bool {
+    pub(crate) fn is_organised(&self) -> bool {
         self.height > 1 && self.width * self.height == self.points.len()
     }
 
@@ -87,7 +87,7 @@ impl PointCloud {
     /// Kinect cloud saved by PCL carries the default `VIEWPOINT 0 0 0 1 0 0 0`); else `None` (an
     /// unorganised cloud, or an organised one moved into a robot or world frame, says nothing
     /// about where its sensor was).
-    pub fn sensor_origin(&self) -> Option<Point3> {
+    pub(crate) fn sensor_origin(&self) -> Option<Point3> {
         self.viewpoint.or_else(|| {
             (self.width > 1 && self.is_organised() && self.is_projection_from(&Point3::origin()))
                 .then(Point3::origin)
@@ -101,7 +101,7 @@ impl PointCloud {
     /// of a depth edge turn back. Every fourth row is tested; the cloud passes when fewer than
     /// 0.5 % of the tested pairs of neighbouring finite points turn against the rows' common turn,
     /// and at least 100 pairs were tested. False for an unorganised cloud.
-    pub fn is_projection_from(&self, o: &Point3) -> bool {
+    pub(crate) fn is_projection_from(&self, o: &Point3) -> bool {
         if !(self.width > 1 && self.is_organised()) {
             return false;
         }
@@ -131,7 +131,7 @@ impl PointCloud {
 
     /// The sub-cloud of the given indices (attributes follow; the result is unorganised).
     /// Indices out of range are a programming error and panic.
-    pub fn select(&self, indices: &[usize]) -> PointCloud {
+    pub(crate) fn select(&self, indices: &[usize]) -> PointCloud {
         let points: Vec<Point3> = gather(&self.points, indices);
         let n = points.len();
         PointCloud {

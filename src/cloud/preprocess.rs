@@ -47,7 +47,11 @@ pub fn preprocess_full(
 /// The smoothing step of [`preprocess_full`] on a filtered cloud, in place: positions smoothed and
 /// normals set as [`Preprocessed::cloud`] says (`viewpoint`: the input cloud's). Does nothing when
 /// `smooth` is off.
-pub fn smooth_cloud(out: &mut PointCloud, smooth: &SmoothSettings, viewpoint: Option<crate::math::Point3>) {
+pub(crate) fn smooth_cloud(
+    out: &mut PointCloud,
+    smooth: &SmoothSettings,
+    viewpoint: Option<crate::math::Point3>,
+) {
     if smooth.enabled() {
         let (points, mut normals) = mls_smooth_with_normals(&out.points, smooth, viewpoint);
         if viewpoint.is_none()

@@ -15,8 +15,8 @@
 //!
 //! Points are unchanged where fewer than `min_neighbours` points (the point included) lie within
 //! the radius. Output has one entry per input point, in input order; non-finite points are passed
-//! through unchanged. Neighbours come from a [`PointGrid`] with cells of `radius_m`, processed cell
-//! by cell (the cell's 3×3×3 block gathered once into a [`GatheredBlock`], scanned per point); the
+//! through unchanged. Neighbours come from a `PointGrid` with cells of `radius_m`, processed cell
+//! by cell (the cell's 3×3×3 block gathered once into a `GatheredBlock`, scanned per point); the
 //! moment sums run in eight `f32` lanes (AVX2 when the CPU has it), and the planes' normals
 //! (smallest eigenvectors) are solved sixteen at a time with their Newton iterations side by side;
 //! no allocation happens per point. Chunks of cells run in parallel on
@@ -82,7 +82,7 @@ pub fn mls_smooth(points: &[Point3], settings: &SmoothSettings) -> Vec<Point3> {
 /// gets the unit direction toward the viewpoint as its normal, or +z of the cloud frame without one.
 /// With smoothing off ([`SmoothSettings::enabled`] false) positions are copied and normals are
 /// fitted with the default radius.
-pub fn mls_smooth_with_normals(
+pub(crate) fn mls_smooth_with_normals(
     points: &[Point3],
     settings: &SmoothSettings,
     viewpoint: Option<Point3>,
@@ -437,7 +437,7 @@ fn quadratic_fit(nb: &Neighbourhood, n: &Vector3, origin: &Vector3) -> Option<Lo
 /// (monotone for a cubic with real non-negative roots, quadratic once close), the two larger
 /// roots follow from the quadratic that remains, and the eigenvector is the largest cross
 /// product of two rows of A − λI.
-pub fn smallest_eigenvector(a: &[f64; 6]) -> Option<Vector3> {
+pub(crate) fn smallest_eigenvector(a: &[f64; 6]) -> Option<Vector3> {
     let (b, c0, c1) = unit_trace_characteristic(a)?;
     eigenvector_of_root(&b, c1, smallest_root(c0, c1))
 }

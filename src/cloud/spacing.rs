@@ -8,7 +8,7 @@ use rayon::prelude::*;
 
 /// Nearest neighbours farther than this are not looked for, metres: a point with none within it
 /// is isolated (an outlier), not a sample of a surface, and does not count.
-pub const SPACING_SEARCH_RADIUS_M: f64 = 0.1;
+pub(crate) const SPACING_SEARCH_RADIUS_M: f64 = 0.1;
 
 /// The median nearest-neighbour distance of the finite points, metres, over a sample of at most
 /// `max_samples` of them (every `k`-th finite point in index order, so the same cloud always gives
@@ -21,7 +21,7 @@ pub const SPACING_SEARCH_RADIUS_M: f64 = 0.1;
 /// ([`PointGrid::block_radius`]); only the others (no neighbour within about a centimetre) are
 /// looked up ring by ring ([`PointGrid::nearest_k`]). The distances are the same f64 values a
 /// 2-nearest query per point gives (the tests compare the two), at a fraction of the lookups.
-pub fn median_spacing(points: &[Point3], max_samples: usize) -> Option<f64> {
+pub(crate) fn median_spacing(points: &[Point3], max_samples: usize) -> Option<f64> {
     let finite: Vec<usize> = (0..points.len())
         .filter(|&i| is_finite_point(&points[i]))
         .collect();

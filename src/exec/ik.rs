@@ -14,10 +14,10 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 /// Number of arm joints.
-pub const DOF: usize = 7;
+pub(crate) const DOF: usize = 7;
 
 /// A 6×7 Jacobian (rows: linear x, y, z, angular x, y, z; world frame).
-pub type Jacobian = SMatrix<f64, 6, DOF>;
+pub(crate) type Jacobian = SMatrix<f64, 6, DOF>;
 
 /// The MuJoCo data type used for trials and scratch work.
 pub type SimData<'m> = MjData<&'m MjModel>;
@@ -53,7 +53,7 @@ pub struct IkSettings {
     /// [`solve_ik_best`] stops after this many accepted solutions and returns the cheapest.
     /// Default 3.
     pub accepted_solutions: usize,
-    /// Weight of the distance to the reference configuration in the cost of [`solution_cost`]
+    /// Weight of the distance to the reference configuration in the cost of `solution_cost`
     /// (per rad², against 1 per squared half range of the limit-centre term). Default 0.5.
     pub reference_weight: f64,
 }
@@ -232,7 +232,7 @@ impl ArmIndex {
     }
 
     /// Writes the arm angles into `data.qpos` (other coordinates untouched).
-    pub fn write_q(&self, data: &mut SimData<'_>, q: &[f64; DOF]) {
+    pub(crate) fn write_q(&self, data: &mut SimData<'_>, q: &[f64; DOF]) {
         let qpos = data.qpos_mut();
         for i in 0..DOF {
             qpos[self.qpos[i]] = q[i];
@@ -240,13 +240,13 @@ impl ArmIndex {
     }
 
     /// Reads the arm angles from `data.qpos`.
-    pub fn read_q(&self, data: &SimData<'_>) -> [f64; DOF] {
+    pub(crate) fn read_q(&self, data: &SimData<'_>) -> [f64; DOF] {
         let qpos = data.qpos();
         std::array::from_fn(|i| qpos[self.qpos[i]])
     }
 
     /// Pose of the `tcp` site in the world as computed by the last kinematics pass on `data`.
-    pub fn tcp_pose(&self, data: &SimData<'_>) -> Iso3 {
+    pub(crate) fn tcp_pose(&self, data: &SimData<'_>) -> Iso3 {
         site_pose(data, self.tcp_site)
     }
 
@@ -259,7 +259,7 @@ impl ArmIndex {
 
     /// The 6×7 Jacobian of the tcp site with respect to the arm joints; needs `mj_kinematics` and
     /// `mj_comPos` to have run on `data` for the current state.
-    pub fn tcp_jacobian(&self, data: &SimData<'_>) -> Jacobian {
+    pub(crate) fn tcp_jacobian(&self, data: &SimData<'_>) -> Jacobian {
         let nv = data.model().ffi().nv as usize;
         let (jp, jr) = data.jac_site(true, true, self.tcp_site);
         Jacobian::from_fn(|r, c| {
@@ -299,7 +299,7 @@ pub fn pose_error_vector(current: &Iso3, target: &Iso3) -> SVector<f64, 6> {
 /// down to 0.01 for a joint within `limit_margin_rad` of a limit that the plain step would push
 /// further toward it, `J⁺ = W Jᵀ (J W Jᵀ + λ² I)⁻¹` and `z` pulls each joint toward the middle of
 /// its range. The step is scaled so that no joint moves more than `max_step_rad`.
-pub fn dls_step(
+pub(crate) fn dls_step(
     j: &Jacobian,
     e: &SVector<f64, 6>,
     q: &[f64; DOF],
@@ -433,14 +433,14 @@ pub fn solve_ik_indexed(
 
 /// The check [`solve_ik_best`] applies to each converged configuration: `Err((reason, message))`
 /// rejects it (a collision, with the geom pair).
-pub type IkCheck<'a> = dyn FnMut(&[f64; DOF]) -> Result<(), (IkReason, String)> + 'a;
+pub(crate) type IkCheck<'a> = dyn FnMut(&[f64; DOF]) -> Result<(), (IkReason, String)> + 'a;
 
 /// The cost by which [`solve_ik_best`] ranks solutions (dimensionless, lower is better):
 /// `Σᵢ ((qᵢ − midᵢ) / halfᵢ)⁴ + w · Σᵢ (qᵢ − refᵢ)²`, where mid/half are the centre and half width
 /// of joint i's range and `w` is [`IkSettings::reference_weight`] per rad². The quartic limit
 /// term is flat near the centres and steep near the limits (room for the approach and lift that
 /// follow); the reference term keeps the transit from the reference (home) short.
-pub fn solution_cost(
+pub(crate) fn solution_cost(
     q: &[f64; DOF],
     reference: &[f64; DOF],
     lower: &[f64; DOF],
@@ -491,12 +491,12 @@ pub fn branch_twins(q: &[f64; DOF]) -> Vec<[f64; DOF]> {
 }
 
 /// Redundancy-aware IK: damped least squares (with the null-space pull toward the joint-limit
-/// centres of [`dls_step`]) from several seeds — `reference`, its [`branch_twins`] within the
+/// centres of `dls_step`) from several seeds — `reference`, its [`branch_twins`] within the
 /// limits, then [`IkSettings::restarts`] seeded random configurations — each converged solution
 /// checked by `accept` (joint limits are kept by clamping; `accept` is where the collision check
 /// goes and returns the reason and a message when it rejects). Stops after
 /// [`IkSettings::accepted_solutions`] accepted solutions and returns the one of lowest
-/// [`solution_cost`].
+/// `solution_cost`.
 ///
 /// # Errors
 /// [`IkFailure::Rejected`] when the pose was reached but every configuration was rejected,

@@ -2,7 +2,7 @@
 
 pub mod ik;
 pub mod motion;
-pub mod outcome;
+pub(crate) mod outcome;
 pub mod reach;
 pub mod robot_trial;
 pub mod settle;

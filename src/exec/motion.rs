@@ -22,7 +22,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 /// A joint configuration of the arm, radians.
-pub type JointVec = [f64; DOF];
+pub(crate) type JointVec = [f64; DOF];
 
 /// Where the whole robot (arm, hand, fingers, actuators) lives in a compiled model.
 #[derive(Debug, Clone, PartialEq)]
@@ -48,7 +48,7 @@ pub struct RobotIndex {
 }
 
 /// Ids of all bodies in the subtree rooted at `root` (including it), as a per-body mask.
-pub fn subtree_mask(model: &MjModel, root: usize) -> Vec<bool> {
+pub(crate) fn subtree_mask(model: &MjModel, root: usize) -> Vec<bool> {
     let parent = model.body_parentid();
     (0..parent.len())
         .map(|b| {
@@ -67,7 +67,7 @@ pub fn subtree_mask(model: &MjModel, root: usize) -> Vec<bool> {
 }
 
 /// Per geom: true when the geom's body is in `bodies`.
-pub fn geom_mask(model: &MjModel, bodies: &[bool]) -> Vec<bool> {
+pub(crate) fn geom_mask(model: &MjModel, bodies: &[bool]) -> Vec<bool> {
     model.geom_bodyid().iter().map(|&b| bodies[b as usize]).collect()
 }
 
@@ -117,7 +117,7 @@ impl RobotIndex {
     }
 
     /// Writes the finger coordinates for a pad opening (metres, split evenly).
-    pub fn write_opening(&self, data: &mut SimData<'_>, opening: f64) {
+    pub(crate) fn write_opening(&self, data: &mut SimData<'_>, opening: f64) {
         let qpos = data.qpos_mut();
         for &a in &self.finger_qpos {
             qpos[a] = 0.5 * opening;
@@ -132,7 +132,7 @@ impl RobotIndex {
 
     /// The robot joint furthest beyond its range and by how much (radians for the arm, metres for
     /// the fingers), when any is beyond it by more than `tolerance`.
-    pub fn limit_violation(&self, data: &SimData<'_>, tolerance: f64) -> Option<(String, f64)> {
+    pub(crate) fn limit_violation(&self, data: &SimData<'_>, tolerance: f64) -> Option<(String, f64)> {
         let qpos = data.qpos();
         let arm = (0..DOF).map(|i| {
             (
@@ -162,7 +162,7 @@ impl RobotIndex {
     }
 
     /// [`RobotIndex::robot_contact`], skipping contacts with a geom marked in `ignore` (per geom id).
-    pub fn robot_contact_ignoring(
+    pub(crate) fn robot_contact_ignoring(
         &self,
         data: &SimData<'_>,
         ignore: Option<&[bool]>,
@@ -184,13 +184,13 @@ impl RobotIndex {
 
     /// True when both geoms of a contact are the robot's (a self-collision), false when one is the
     /// table or an object.
-    pub fn is_self_contact(&self, pair: (usize, usize)) -> bool {
+    pub(crate) fn is_self_contact(&self, pair: (usize, usize)) -> bool {
         self.robot_geom[pair.0] && self.robot_geom[pair.1]
     }
 }
 
 /// Names of a geom pair, for messages.
-pub fn geom_pair_names(model: &MjModel, pair: (usize, usize)) -> String {
+pub(crate) fn geom_pair_names(model: &MjModel, pair: (usize, usize)) -> String {
     let name = |g: usize| {
         model
             .id_to_name(MjtObjBase::mjOBJ_GEOM, g)
@@ -265,7 +265,7 @@ impl Default for MotionSettings {
 }
 
 /// The pre-grasp pose: `tcp` moved back by `distance` along its approach axis (hand +z).
-pub fn pre_grasp_pose(tcp: &Iso3, distance: f64) -> Iso3 {
+pub(crate) fn pre_grasp_pose(tcp: &Iso3, distance: f64) -> Iso3 {
     let approach = tcp.rotation * Vector3::z();
     Iso3::from_parts(
         (tcp.translation.vector - approach * distance).into(),
@@ -275,7 +275,7 @@ pub fn pre_grasp_pose(tcp: &Iso3, distance: f64) -> Iso3 {
 
 /// Poses from `from` to `to` (inclusive) at most `spacing` apart: linear in position, slerp in
 /// orientation.
-pub fn interpolate_poses(from: &Iso3, to: &Iso3, spacing: f64) -> Vec<Iso3> {
+pub(crate) fn interpolate_poses(from: &Iso3, to: &Iso3, spacing: f64) -> Vec<Iso3> {
     let dist = (to.translation.vector - from.translation.vector).norm();
     let angle = (to.rotation * from.rotation.inverse()).angle();
     // 0.1 rad of hand rotation counts like 1 cm.
@@ -318,7 +318,7 @@ pub enum MotionFailure {
 ///
 /// # Errors
 /// [`MotionFailure::Ik`] when a waypoint has no solution or the chain jumps.
-pub fn cartesian_chain(
+pub(crate) fn cartesian_chain(
     arm: &ArmIndex,
     scratch: &mut SimData<'_>,
     q_from: &JointVec,
@@ -368,7 +368,7 @@ pub fn cartesian_chain(
 /// # Errors
 /// [`MotionFailure::Blocked`] naming `stage`, the waypoint and the geom pair (and whether it is a
 /// self-collision).
-pub fn check_chain(
+pub(crate) fn check_chain(
     checker: &mut CollisionChecker<'_>,
     chain: &[JointVec],
     opening: f64,
@@ -430,7 +430,7 @@ impl<'m> CollisionChecker<'m> {
 
     /// [`CollisionChecker::collision`] skipping contacts with the geoms marked in `ignore` (the
     /// target once it is held).
-    pub fn collision_ignoring(
+    pub(crate) fn collision_ignoring(
         &mut self,
         q: &JointVec,
         opening: f64,
@@ -447,7 +447,7 @@ impl<'m> CollisionChecker<'m> {
     /// The first contact along the straight joint segment `a → b` (opening interpolated from
     /// `opening.0` to `opening.1`), checked at steps of at most `step` radians per joint and
     /// 5 mm of opening; `a` itself is not checked, `b` is. Returns the step's fraction and the pair.
-    pub fn segment_collision(
+    pub(crate) fn segment_collision(
         &mut self,
         a: &JointVec,
         b: &JointVec,
@@ -691,14 +691,14 @@ fn shortcut(
 }
 
 /// Quintic ease 10τ³ − 15τ⁴ + 6τ⁵ (zero velocity and acceleration at both ends); peak slope 1.875.
-pub fn ease(tau: f64) -> f64 {
+pub(crate) fn ease(tau: f64) -> f64 {
     let t = tau.clamp(0.0, 1.0);
     t * t * t * (10.0 + t * (-15.0 + 6.0 * t))
 }
 
 /// How a [`Trajectory`] passes its knots.
 #[derive(Debug, Clone, PartialEq)]
-pub enum Timing {
+pub(crate) enum Timing {
     /// Stop at every knot; entry `k` is the end time of segment `k` (knot k → k+1), seconds.
     StopAtKnots(Vec<f64>),
     /// One ease over the whole polyline in this many seconds (constant spacing of the knots along
@@ -709,7 +709,7 @@ pub enum Timing {
 /// Joint setpoints over time. The constructors expect at least one knot; `sample` and `end` panic
 /// on a trajectory without knots (the planner never makes one).
 #[derive(Debug, Clone, PartialEq)]
-pub struct Trajectory {
+pub(crate) struct Trajectory {
     /// Knots, radians.
     pub knots: Vec<JointVec>,
     /// Their timing.
@@ -719,7 +719,7 @@ pub struct Trajectory {
 impl Trajectory {
     /// A trajectory that rests at each knot, each segment an ease whose peak joint speed is at most
     /// `speed_fraction` of `vmax` (rad/s), and at least `min_segment_s` long.
-    pub fn stop_at_knots(
+    pub(crate) fn stop_at_knots(
         knots: Vec<JointVec>,
         vmax: &JointVec,
         speed_fraction: f64,
@@ -741,7 +741,12 @@ impl Trajectory {
 
     /// A trajectory through all knots with one ease of `duration` seconds (made longer when a
     /// joint would exceed `speed_fraction` of `vmax`).
-    pub fn through_knots(knots: Vec<JointVec>, duration: f64, vmax: &JointVec, speed_fraction: f64) -> Self {
+    pub(crate) fn through_knots(
+        knots: Vec<JointVec>,
+        duration: f64,
+        vmax: &JointVec,
+        speed_fraction: f64,
+    ) -> Self {
         let joint_time: f64 = knots
             .windows(2)
             .map(|w| segment_time(&w[0], &w[1], vmax, speed_fraction))
@@ -753,7 +758,7 @@ impl Trajectory {
     }
 
     /// Total duration, seconds.
-    pub fn duration(&self) -> f64 {
+    pub(crate) fn duration(&self) -> f64 {
         match &self.timing {
             Timing::StopAtKnots(ends) => ends.last().copied().unwrap_or(0.0),
             Timing::Through(d) => *d,

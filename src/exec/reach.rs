@@ -5,7 +5,7 @@
 //! a roll about it in −90..90° (roll 0: the hand comes from above; ±90°: from the side), and the
 //! execution may also turn the hand 180° about its approach axis (the same calliper grasp). A
 //! direction is one (axis azimuth, roll) pair of [`ReachSettings`]; it counts as reachable in a
-//! cell when the trial's own planner ([`crate::exec::robot_trial::plan_variant`]: collision-checked IK
+//! cell when the trial's own planner (`crate::exec::robot_trial::plan_variant`: collision-checked IK
 //! for the pre-grasp pose, approach, close, lift and transit from home) plans it for the hand as
 //! given or flipped, on the empty table, at the cell's centre and [`ReachSettings::grasp_height_m`].
 //!
@@ -114,7 +114,7 @@ pub struct ReachMap {
 /// The tcp pose (world frame) of a grasp at `p` whose closing axis (hand y) is horizontal at
 /// `azimuth` (radians from world x) and whose approach (hand z) is straight down turned by `roll`
 /// (radians) about that axis: roll 0 from above, ±π/2 horizontal.
-pub fn direction_pose(p: Point3, azimuth: f64, roll: f64) -> Iso3 {
+pub(crate) fn direction_pose(p: Point3, azimuth: f64, roll: f64) -> Iso3 {
     let y = Vector3::new(azimuth.cos(), azimuth.sin(), 0.0);
     let z = -Vector3::z();
     let x = y.cross(&z);
@@ -210,7 +210,11 @@ pub fn reach_map(models: &Models, settings: &ReachSettings, trial: &TrialSetting
 /// Surface points of every robot geom (cylinders, boxes, spheres, capsules) in `data`'s current
 /// kinematics, world frame: rings of 16 points at 5 heights on cylinders and capsules, the 26
 /// boundary points of a 3 × 3 × 3 grid on boxes, 14 points on spheres.
-pub fn robot_surface_points(model: &MjModel, data: &MjData<&MjModel>, robot: &RobotIndex) -> Vec<Point3> {
+pub(crate) fn robot_surface_points(
+    model: &MjModel,
+    data: &MjData<&MjModel>,
+    robot: &RobotIndex,
+) -> Vec<Point3> {
     let mut out = Vec::new();
     let types = model.geom_type();
     let sizes = model.geom_size();

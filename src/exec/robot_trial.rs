@@ -259,7 +259,7 @@ struct GraspState {
 /// The grasp plan turned into motion: everything computed (and collision-checked) before the
 /// first simulation step.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Motion {
+pub(crate) struct Motion {
     /// Home to pre-grasp, joint waypoints (radians).
     pub transit: Vec<JointVec>,
     /// How the transit was found.
@@ -504,7 +504,7 @@ impl HoldWatch {
 /// planner's step; each also turned 180° about the approach axis when `try_flipped_hand` (the
 /// calliper is symmetric). The planner does not know the arm, as in the paper, where a path
 /// planner brought the hand to the pose: the first pose the arm can reach on a free path is taken.
-pub fn hand_variants(grasp: &Grasp, s: &TrialSettings) -> Vec<(Iso3, bool)> {
+pub(crate) fn hand_variants(grasp: &Grasp, s: &TrialSettings) -> Vec<(Iso3, bool)> {
     let mut rolls = vec![0.0f64];
     if s.try_free_range
         && let Some((lo, hi)) = grasp.free_range_deg
@@ -579,7 +579,7 @@ fn infeasible_outcome(grasp: &Grasp, gripper: &GripperSpec) -> Option<(Outcome, 
 /// open unless the planner's collision model found no room), or, when that is not a usable value,
 /// the planned width plus the gripper's approach clearance (at most its maximum opening). The one
 /// place the approach opening is decided.
-pub fn approach_opening(grasp: &Grasp, gripper: &GripperSpec) -> f64 {
+pub(crate) fn approach_opening(grasp: &Grasp, gripper: &GripperSpec) -> f64 {
     let narrowest = (grasp.width_m + gripper.approach_clearance_m).min(gripper.max_opening_m);
     let planned = grasp.approach_opening_m;
     // The planner's opening (fully open unless the neighbours leave no room); a value that is not
@@ -592,10 +592,10 @@ pub fn approach_opening(grasp: &Grasp, gripper: &GripperSpec) -> f64 {
 }
 
 /// The stage names of `detail` (`<stage>: <reason>`), in trial order.
-pub const STAGES: [&str; 7] = ["plan", "ik", "transit", "approach", "close", "lift", "hold"];
+pub(crate) const STAGES: [&str; 7] = ["plan", "ik", "transit", "approach", "close", "lift", "hold"];
 
 /// The stage name of a simulated phase, as used at the start of `detail`.
-pub fn phase_stage(phase: Phase) -> &'static str {
+pub(crate) fn phase_stage(phase: Phase) -> &'static str {
     match phase {
         Phase::Plan => "plan",
         Phase::Transit => "transit",
@@ -613,7 +613,7 @@ pub fn phase_stage(phase: Phase) -> &'static str {
 /// `width`, the target ignored), the lift (pads at `width`, target ignored: it moves with the
 /// hand) and the transit are all collision-checked against the scene, the table and the robot.
 #[allow(clippy::too_many_arguments)]
-pub fn plan_variant(
+pub(crate) fn plan_variant(
     robot: &RobotIndex,
     scratch: &mut SimData<'_>,
     checker: &mut CollisionChecker<'_>,

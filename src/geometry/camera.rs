@@ -58,7 +58,7 @@ pub enum StereoError {
 
 impl StereoError {
     /// Shorthand for [`StereoError::Setting`].
-    pub fn setting(field: &'static str, expected: impl Into<String>) -> Self {
+    pub(crate) fn setting(field: &'static str, expected: impl Into<String>) -> Self {
         StereoError::Setting {
             field,
             expected: expected.into(),
@@ -149,13 +149,13 @@ impl PinholeIntrinsics {
     }
 
     /// The camera matrix `K` (maps camera-frame directions to homogeneous pixel coordinates).
-    pub fn matrix(&self) -> Matrix3 {
+    pub(crate) fn matrix(&self) -> Matrix3 {
         Matrix3::new(self.fx, 0.0, self.cx, 0.0, self.fy, self.cy, 0.0, 0.0, 1.0)
     }
 
     /// Projects a camera-frame point (metres) to continuous pixel coordinates; `None` when the
     /// point is not in front of the camera (`z <= 0`). The result may lie outside the image.
-    pub fn project(&self, p: &Point3) -> Option<Point2> {
+    pub(crate) fn project(&self, p: &Point3) -> Option<Point2> {
         (p.z > 0.0).then(|| Point2::new(self.fx * p.x / p.z + self.cx, self.fy * p.y / p.z + self.cy))
     }
 
@@ -224,13 +224,13 @@ impl StereoRig {
     }
 
     /// The toe-in angle, radians.
-    pub fn toe_in(&self) -> f64 {
+    pub(crate) fn toe_in(&self) -> f64 {
         self.toe_in_deg.to_radians()
     }
 
     /// Left camera frame → rig frame: centre `(-b/2, 0, 0)`, turned by `+toe_in` about the rig's
     /// y axis (its optical axis leans toward +x, i.e. toward the right camera).
-    pub fn left_in_rig(&self) -> Iso3 {
+    pub(crate) fn left_in_rig(&self) -> Iso3 {
         Iso3::from_parts(
             Vector3::new(-self.baseline_m / 2.0, 0.0, 0.0).into(),
             UnitQuat::from_axis_angle(&Vector3::y_axis(), self.toe_in()),
@@ -238,7 +238,7 @@ impl StereoRig {
     }
 
     /// Right camera frame → rig frame: centre `(+b/2, 0, 0)`, turned by `-toe_in` about y.
-    pub fn right_in_rig(&self) -> Iso3 {
+    pub(crate) fn right_in_rig(&self) -> Iso3 {
         Iso3::from_parts(
             Vector3::new(self.baseline_m / 2.0, 0.0, 0.0).into(),
             UnitQuat::from_axis_angle(&Vector3::y_axis(), -self.toe_in()),
@@ -257,7 +257,8 @@ impl StereoRig {
 
     /// The distance in front of the rig (rig z, metres) where the two optical axes cross;
     /// infinite for a parallel rig.
-    pub fn convergence_distance_m(&self) -> f64 {
+    #[cfg(test)]
+    pub(crate) fn convergence_distance_m(&self) -> f64 {
         let t = self.toe_in().tan();
         if t > 0.0 {
             self.baseline_m / 2.0 / t
@@ -270,7 +271,7 @@ impl StereoRig {
 /// Converts a camera → world pose in the CV convention (x right, y down, looking along +z) into
 /// the pose of a MuJoCo camera that renders the same image (x right, y up, looking along −z):
 /// a rotation by 180° about the camera's x axis, `cv_pose * Rx(π)`. The camera centre is kept.
-pub fn mujoco_camera_frame(cv_pose: &Iso3) -> Iso3 {
+pub(crate) fn mujoco_camera_frame(cv_pose: &Iso3) -> Iso3 {
     cv_pose * Iso3::rotation(Vector3::x() * std::f64::consts::PI)
 }
 

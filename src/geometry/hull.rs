@@ -128,7 +128,7 @@ fn monotone_chain(points: &[Point2], mut order: Vec<usize>) -> Vec<usize> {
 /// A rectangle in the plane: centre, unit direction `u` of its first side, half lengths along `u`
 /// and along `v = perp(u)` (u rotated +90°), metres.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Rect2 {
+pub(crate) struct Rect2 {
     /// Centre.
     pub centre: Point2,
     /// Unit direction of the first side.
@@ -146,7 +146,8 @@ impl Rect2 {
     }
 
     /// Area, square metres.
-    pub fn area(&self) -> f64 {
+    #[cfg(test)]
+    pub(crate) fn area(&self) -> f64 {
         4.0 * self.half_u * self.half_v
     }
 }
@@ -157,7 +158,7 @@ impl Rect2 {
 /// `hull` is the polygon's vertices in order (as from [`convex_hull_2d`]). The returned `u` is the
 /// longer side (`half_u ≥ half_v`). One vertex gives a zero-size rectangle along x; two give a
 /// zero-width rectangle along the segment; no vertex gives `None`.
-pub fn min_area_rectangle(hull: &[Point2]) -> Option<Rect2> {
+pub(crate) fn min_area_rectangle(hull: &[Point2]) -> Option<Rect2> {
     match hull.len() {
         0 => return None,
         1 => {

@@ -275,7 +275,7 @@ impl HandModel {
 
     /// The hand the planner checks with, in both the gripper check of stage 3 and the sweep of
     /// stage 4 (one collision model for both): point margin and contact tolerance from `settings`.
-    pub fn for_checks(gripper: &GripperSpec, opening: f64, settings: &CollisionSettings) -> Self {
+    pub(crate) fn for_checks(gripper: &GripperSpec, opening: f64, settings: &CollisionSettings) -> Self {
         let mut hand = Self::new(gripper, opening, settings.point_margin_m);
         hand.contact_tolerance_m = if settings.contact_tolerance_m.is_finite() {
             settings.contact_tolerance_m.max(0.0)
@@ -289,7 +289,7 @@ impl HandModel {
     /// (except a point of the grasped object within the contact tolerance of a pad's inner face),
     /// or, when `foreign` (not of the grasped object), inside the closing region.
     #[inline]
-    pub fn point_collides(&self, p_hand: &Point3, foreign: bool) -> bool {
+    pub(crate) fn point_collides(&self, p_hand: &Point3, foreign: bool) -> bool {
         if !in_box(p_hand, &self.aabb_min, &self.aabb_max) {
             return false;
         }
@@ -309,7 +309,7 @@ impl HandModel {
     /// sweep. Exact: each part's inflated box, turned about the axis, sweeps the band of radii
     /// between its nearest and farthest xz-corner; the pads never hold the grasped object's points
     /// within the contact tolerance, as in [`Self::point_collides`].
-    pub fn roll_bands(&self) -> RollBands {
+    pub(crate) fn roll_bands(&self) -> RollBands {
         let band = |s: &HandPrimitive, kind: BandKind| {
             let dx = s.aabb_min.x.max(-s.aabb_max.x).max(0.0);
             let dz = s.aabb_min.z.max(-s.aabb_max.z).max(0.0);
@@ -339,7 +339,7 @@ impl HandModel {
     /// True when the hand at `tcp` (hand frame → cloud frame) reaches below `table` raised by
     /// `clearance` metres, i.e. intersects (or touches) the solid half-space under the table.
     /// `table.normal` points up, away from the solid.
-    pub fn hits_table(&self, tcp: &Iso3, table: &Plane, clearance: f64) -> bool {
+    pub(crate) fn hits_table(&self, tcp: &Iso3, table: &Plane, clearance: f64) -> bool {
         let n = table.normal;
         let n_hand = tcp.rotation.inverse_transform_vector(&n);
         n.dot(&tcp.translation.vector) + self.lowest_along(&n_hand) <= table.offset + clearance
@@ -351,7 +351,7 @@ impl HandModel {
     /// Written out (the support function of each box and cylinder) rather than asked of parry's
     /// half-space test, because the sweeps ask it for every roll of every check and parry's query
     /// builds poses and dispatches on shapes each time; a test checks it against parry.
-    pub fn lowest_along(&self, n: &Vector3) -> f64 {
+    pub(crate) fn lowest_along(&self, n: &Vector3) -> f64 {
         self.solids
             .iter()
             .map(|s| {
@@ -378,7 +378,7 @@ impl HandModel {
 /// narrowest approach (`width + approach_clearance_m`). A roll is collision-free when the hand
 /// fits at one of them; both planner stages use this rule. Empty when `width` exceeds the
 /// maximum opening or is not finite.
-pub fn approach_openings(gripper: &GripperSpec, width: f64) -> Vec<f64> {
+pub(crate) fn approach_openings(gripper: &GripperSpec, width: f64) -> Vec<f64> {
     if !(width.is_finite() && width <= gripper.max_opening_m) {
         return Vec::new();
     }
@@ -413,7 +413,7 @@ struct RollBand {
 
 /// The hand as bands about its y axis (see [`HandModel::roll_bands`]).
 #[derive(Debug, Clone, PartialEq)]
-pub struct RollBands {
+pub(crate) struct RollBands {
     bands: Vec<RollBand>,
     pressed_half_width: f64,
 }
@@ -423,7 +423,7 @@ impl RollBands {
     /// hand's y axis collides with the hand at no roll (see
     /// [`HandModel::roll_bands`]); `foreign` as in [`HandModel::point_collides`].
     #[inline]
-    pub fn may_collide(&self, y: f64, rho2: f64, foreign: bool) -> bool {
+    pub(crate) fn may_collide(&self, y: f64, rho2: f64, foreign: bool) -> bool {
         let pressed = !foreign && y.abs() <= self.pressed_half_width;
         self.bands.iter().any(|b| {
             let counts = match b.kind {
@@ -472,7 +472,7 @@ fn floor_i32(t: f64) -> i32 {
 
 /// Averages `points` into voxels of edge `voxel_m` (non-finite points are skipped). Voxels come
 /// out in a deterministic order (sorted by voxel index).
-pub fn voxel_downsample(points: &[Point3], voxel_m: f64) -> Vec<Point3> {
+pub(crate) fn voxel_downsample(points: &[Point3], voxel_m: f64) -> Vec<Point3> {
     // Sorted (voxel, index) pairs instead of a hash map: each voxel's points are summed in input
     // order all the same, without hashing every point.
     let mut keyed: Vec<([i32; 3], u32)> = points
@@ -608,7 +608,7 @@ impl ObstacleSet {
     }
 
     /// Calls `f(index)` for every point within `radius` metres of `centre`.
-    pub fn for_each_within(&self, centre: &Point3, radius: f64, mut f: impl FnMut(usize)) {
+    pub(crate) fn for_each_within(&self, centre: &Point3, radius: f64, mut f: impl FnMut(usize)) {
         if self.points.is_empty()
             || radius.is_nan()
             || radius < 0.0
@@ -658,7 +658,7 @@ impl ObstacleSet {
 
 /// Counts points in the hand and decides whether they amount to a collision.
 #[derive(Debug, Clone, Copy)]
-pub struct HitCounter {
+pub(crate) struct HitCounter {
     own: usize,
     foreign: usize,
     max_own: usize,
@@ -688,25 +688,9 @@ impl HitCounter {
     }
 
     /// True when more points than tolerated are in the hand.
-    pub fn collided(&self) -> bool {
+    pub(crate) fn collided(&self) -> bool {
         self.own > self.max_own || self.foreign > self.max_foreign
     }
-}
-
-/// True when the hand at `tcp` (hand frame → cloud frame) holds more of `points` (cloud frame,
-/// each flagged foreign or not) than `settings` tolerate. Stops at the first hit too many; no
-/// table, no lookup grid (for small point sets checked at one pose).
-pub fn points_collide(
-    hand: &HandModel,
-    tcp: &Iso3,
-    points: impl IntoIterator<Item = (Point3, bool)>,
-    settings: &CollisionSettings,
-) -> bool {
-    let inv = tcp.inverse();
-    let mut hits = HitCounter::new(settings);
-    points
-        .into_iter()
-        .any(|(p, foreign)| hand.point_collides(&(inv * p), foreign) && hits.hit(foreign))
 }
 
 /// True when the hand at `tcp` (hand frame → cloud frame) collides with the table (if any) or
@@ -714,7 +698,7 @@ pub fn points_collide(
 /// object) are allowed between the pads.
 /// This is the general single-pose check; the rotation sweep uses the faster
 /// [`crate::grasp::pose::RollChecker`].
-pub fn hand_collides(
+pub(crate) fn hand_collides(
     hand: &HandModel,
     tcp: &Iso3,
     obstacles: &ObstacleSet,

@@ -26,7 +26,7 @@ use serde::{Deserialize, Serialize};
 use serde_json::json;
 use std::collections::BTreeMap;
 use std::io::{BufRead, BufReader, Read, Write};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Child, ChildStdin, Command, Stdio};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::mpsc::{Receiver, RecvTimeoutError, channel};
@@ -35,14 +35,14 @@ use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 /// The protocol version graspsim speaks; every message carries it as `"protocol"`.
-pub const PROTOCOL_VERSION: u64 = 1;
+pub(crate) const PROTOCOL_VERSION: u64 = 1;
 
 /// Default time a planner may take for one reply, seconds (the paper's planner needs well under
 /// one second per scene; 30 s leaves room for slow interpreters and model loading).
 pub const DEFAULT_TIMEOUT_S: f64 = 30.0;
 
 /// How many stderr lines of a failed request are kept for the trial's `detail`.
-pub const STDERR_LINES: usize = 5;
+pub(crate) const STDERR_LINES: usize = 5;
 
 /// Longest reply line accepted, bytes (a reply lists a few objects; 16 MiB is far beyond any
 /// honest reply and bounds what a runaway process can make graspsim hold).
@@ -107,7 +107,8 @@ impl ExternalSpec {
 
     /// The spec with relative arguments that contain a `/` joined to `base` (a campaign file's
     /// folder).
-    pub fn resolved_against(&self, base: &Path) -> Self {
+    #[cfg(any(test, feature = "sim"))]
+    pub(crate) fn resolved_against(&self, base: &Path) -> Self {
         let command = self
             .command
             .iter()
@@ -132,7 +133,7 @@ impl ExternalSpec {
 pub struct ExternalError {
     /// What went wrong (`timed out after 2 s`, `malformed JSON reply: ...`).
     pub reason: String,
-    /// The first lines the process wrote to stderr during the request (at most [`STDERR_LINES`]).
+    /// The first lines the process wrote to stderr during the request (at most `STDERR_LINES`).
     pub stderr: Vec<String>,
 }
 
@@ -457,7 +458,7 @@ pub fn request_json(
 
 /// The gripper as the protocol describes it: its opening limits and the hand's collision shapes
 /// in the hand frame, fully open.
-pub fn gripper_json(g: &GripperSpec) -> serde_json::Value {
+pub(crate) fn gripper_json(g: &GripperSpec) -> serde_json::Value {
     let part = |p: HandPart| match p {
         HandPart::Thumb => "thumb",
         HandPart::Index => "index",
@@ -689,11 +690,6 @@ fn object_plan(
 pub fn exec_command(name: &str) -> Option<Vec<String>> {
     name.strip_prefix("exec:")
         .map(|rest| rest.split_whitespace().map(str::to_string).collect())
-}
-
-/// The folder of `path` (for resolving a campaign's planner commands).
-pub fn folder_of(path: &Path) -> PathBuf {
-    path.parent().map(Path::to_path_buf).unwrap_or_default()
 }
 
 #[cfg(test)]

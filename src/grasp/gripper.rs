@@ -32,7 +32,7 @@ pub struct GripperSpec {
     pub palm_mass_kg: f64,
     /// The narrowest approach: the smallest extra opening beyond the planned width, metres. The
     /// planner checks the hand fully open and, where the neighbours leave no room for that, at
-    /// width + this (see [`crate::grasp::collision::approach_openings`]).
+    /// width + this (see `crate::grasp::collision::approach_openings`).
     pub approach_clearance_m: f64,
     /// Width of a finger (hand x), metres.
     pub finger_width_m: f64,
@@ -162,7 +162,7 @@ impl GripperSpec {
 
     /// Half extents of one finger box (x, y = thickness, z = length from the palm to the tip),
     /// metres.
-    pub fn finger_half(&self) -> Vector3 {
+    pub(crate) fn finger_half(&self) -> Vector3 {
         Vector3::new(
             self.finger_width_m / 2.0,
             self.finger_thickness_m / 2.0,
@@ -171,22 +171,23 @@ impl GripperSpec {
     }
 
     /// Centre of a finger along z in the hand frame, metres.
-    pub fn pad_centre_z(&self) -> f64 {
+    pub(crate) fn pad_centre_z(&self) -> f64 {
         (self.tip_beyond_tcp_m - self.tcp_to_palm_m) / 2.0
     }
 
     /// Centre of the palm along z in the hand frame, metres: its front face at −`tcp_to_palm_m`.
-    pub fn palm_centre_z(&self) -> f64 {
+    pub(crate) fn palm_centre_z(&self) -> f64 {
         -self.tcp_to_palm_m - self.palm_half[2]
     }
 
     /// Centre of the wrist cylinder along z in the hand frame.
-    pub fn wrist_centre_z(&self) -> f64 {
+    pub(crate) fn wrist_centre_z(&self) -> f64 {
         self.palm_centre_z() - self.palm_half[2] - self.wrist_half_length_m
     }
 
     /// Length of the hand from the pads' front faces to the back of the wrist, metres.
-    pub fn hand_length(&self) -> f64 {
+    #[cfg(test)]
+    pub(crate) fn hand_length(&self) -> f64 {
         self.tip_beyond_tcp_m - (self.wrist_centre_z() - self.wrist_half_length_m)
     }
 

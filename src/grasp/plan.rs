@@ -147,12 +147,12 @@ pub struct FrontEndReport {
     /// Points after the geometric filter (the points segmented).
     pub points_filtered: usize,
     /// Down-sampled points set aside before the outlier filter as away from the table (a room's
-    /// floor and walls; see [`crate::segment::table_neighbourhood`]); 0 when the cloud was not
+    /// floor and walls; see `crate::segment::table_neighbourhood`); 0 when the cloud was not
     /// cropped. Part of `points_in - points_filtered`.
     #[serde(default)]
     pub points_away_from_table: usize,
     /// The viewpoint the planner used (cloud frame, metres): the cloud's own, or for an organised
-    /// cloud without one the frame's origin (see [`crate::cloud::PointCloud::sensor_origin`]);
+    /// cloud without one the frame's origin (see `crate::cloud::PointCloud::sensor_origin`);
     /// `None` when neither.
     #[serde(default)]
     pub viewpoint: Option<crate::math::Point3>,

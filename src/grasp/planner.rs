@@ -242,7 +242,7 @@ impl WorkerSettings {
 ///
 /// The defaults of [`SmoothSettings`] and [`SegmentSettings`] suit clouds voxelised at 4 mm (the
 /// filter's default voxel), whose points lie 4-7 mm apart. After the filter the front end measures
-/// the median nearest-neighbour distance `s` ([`median_spacing`], on a deterministic sample); when
+/// the median nearest-neighbour distance `s` (`median_spacing`, on a deterministic sample); when
 /// `s` exceeds `reference_spacing_m` (a cloud coarser than the voxel, which the voxel filter
 /// cannot thin to the reference), the lengths tied to the sample spacing grow by
 /// `k = min(s, max_spacing_m) / reference_spacing_m`: the smoothing radius, the Delaunay edge cut
@@ -309,7 +309,7 @@ impl DensitySettings {
 
 /// The settings `settings` gives for a cloud of measured `spacing` (see [`DensitySettings`]):
 /// the smoothing and segmentation settings to use, the scale and the warnings.
-pub fn density_scaled(
+pub(crate) fn density_scaled(
     settings: &PlannerSettings,
     spacing: Option<f64>,
 ) -> (SmoothSettings, SegmentSettings, f64, Vec<String>) {
@@ -813,7 +813,7 @@ impl CentroidAxisPlanner {
 
 /// The baseline's contacts for one object: (p1, p2) symmetric about the centroid along the top
 /// view's minor principal direction, `None` for no points. Cloud frame, metres.
-pub fn centroid_axis_contacts(points: &[Point3], up: &Vector3) -> Option<(Point3, Point3)> {
+pub(crate) fn centroid_axis_contacts(points: &[Point3], up: &Vector3) -> Option<(Point3, Point3)> {
     if points.is_empty() {
         return None;
     }
@@ -979,7 +979,7 @@ pub fn planner_by_name(name: &str, settings: PlannerSettings) -> Option<Box<dyn 
 /// grasp_points, grasp_angle, overall}`; from the front end ([`FrontEndReport`]):
 /// `density{spacing_m (or null), scale, voxel_size_m, smooth_radius_m, max_edge_m,
 /// support_radius_m, table_cell_m, min_object_points}`, `points{input, filtered}`,
-/// `viewpoint` (the sensor position used, [`PointCloud::sensor_origin`]), `table_candidates`, `removed{filter, away_from_table, non_finite, below_table, table, other_planes, unsupported,
+/// `viewpoint` (the sensor position used, `PointCloud::sensor_origin`), `table_candidates`, `removed{filter, away_from_table, non_finite, below_table, table, other_planes, unsupported,
 /// outside_footprint, small_components}` (point counts: `filter` and `away_from_table` (a room's
 /// floor and walls set aside before the outlier filter) of the input, the others of the filtered
 /// cloud) and `warnings` (an array of `"code: sentence"` strings, empty when all went as

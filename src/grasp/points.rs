@@ -21,9 +21,9 @@
 //! only counts when it lies on seen surface ([`PointsSettings::require_supported_edges`]; the hull
 //! of the visible half of a box, an L in the slab, or of a cylinder, an arc, closes with a chord
 //! across the unseen side that runs through or near c, and would always win); an edge whose foot
-//! of the perpendicular falls outside it is as far as its nearer end ([`pick_edge`]); the top plane
+//! of the perpendicular falls outside it is as far as its nearer end (`pick_edge`); the top plane
 //! is refitted on a thin band ([`PointsSettings::top_refine_band_m`]); and stray extreme points do
-//! not stretch the box ([`trimmed_range`]). The gripper check uses the same collision model and the
+//! not stretch the box (`trimmed_range`). The gripper check uses the same collision model and the
 //! same openings as the sweep of stage 4 ([`crate::grasp::pose::PlannerHands`]), so the two stages
 //! agree on every pose.
 //!
@@ -73,7 +73,7 @@ pub struct PointsSettings {
     pub seed: u64,
     /// A slab with fewer points gives no hull at this height (default 5).
     pub min_slab_points: usize,
-    /// Only hull edges lying on seen surface count (default true; see [`edge_is_supported`]).
+    /// Only hull edges lying on seen surface count (default true; see `edge_is_supported`).
     pub require_supported_edges: bool,
     /// Points within this distance of an edge's line support it, metres (default 0.003) ...
     pub edge_support_tol_m: f64,
@@ -239,7 +239,7 @@ pub struct GraspPoints {
 
 /// The hull edge chosen by [`pick_edge`].
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct EdgePick {
+pub(crate) struct EdgePick {
     /// Index of the edge's first vertex in the hull (the edge runs to the next vertex).
     pub edge: usize,
     /// Distance of the centre from the edge (Equ. 2's altitude when the foot lies on it), metres.
@@ -258,7 +258,7 @@ fn plane_basis(n: &Vector3) -> (Vector3, Vector3) {
 /// dropped, namely all those before the innermost gap wider than `gap` among the outermost
 /// `max_trim + 1` values. A surface's extreme samples lie close together (noise is a millimetre);
 /// a stray point stands apart. Returns (min, max) of what is left; (inf, -inf) for no value.
-pub fn trimmed_range(mut values: Vec<f64>, max_trim: usize, gap: f64) -> (f64, f64) {
+pub(crate) fn trimmed_range(mut values: Vec<f64>, max_trim: usize, gap: f64) -> (f64, f64) {
     values.retain(|v| v.is_finite());
     let n = values.len();
     if n == 0 {
@@ -296,7 +296,7 @@ pub fn trimmed_range(mut values: Vec<f64>, max_trim: usize, gap: f64) -> (f64, f
 /// `settings.bbox_outlier_gap_m` apart from the rest are ignored (see [`trimmed_range`]). With `settings.extend_bbox_to_table` and a table, the
 /// bottom goes down to the table when the lowest point is within `settings.bbox_table_gap_max_m`
 /// of it. `None` when no point is finite.
-pub fn table_aligned_bbox(
+pub(crate) fn table_aligned_bbox(
     points: &[Point3],
     up: &Vector3,
     table: Option<&Plane>,
@@ -366,7 +366,7 @@ pub fn table_aligned_bbox(
 /// The top surface: a RANSAC plane among the points within `settings.top_band_m` of the highest
 /// one (along `up`) whose normal is within `settings.top_max_angle_deg` of up, with enough inliers,
 /// refitted to the points within `settings.top_refine_band_m` of it. The normal points along up.
-pub fn fit_top_plane(points: &[Point3], up: &Vector3, settings: &PointsSettings) -> Option<Plane> {
+pub(crate) fn fit_top_plane(points: &[Point3], up: &Vector3, settings: &PointsSettings) -> Option<Plane> {
     let up = up.try_normalize(1e-12)?;
     let zmax = points.iter().map(|p| up.dot(&p.coords)).fold(f64::MIN, f64::max);
     let upper: Vec<Point3> = points
@@ -424,7 +424,7 @@ pub fn fit_top_plane(points: &[Point3], up: &Vector3, settings: &PointsSettings)
 /// within `tol` of its line, projected on the edge, leave no gap longer
 /// than `max_gap` or `gap_fraction` of the edge's length, whichever is longer (the edge's ends
 /// count as covered by its own vertices).
-pub fn edge_is_supported(
+pub(crate) fn edge_is_supported(
     a: &Point2,
     b: &Point2,
     support: &[Point2],
@@ -465,7 +465,7 @@ pub fn edge_is_supported(
 /// their inner side; then supported edges; then (or always, when `require_supported_edges` is
 /// false) edges with the centre on their inner side; then all edges. `None` when the hull has
 /// fewer than two distinct vertices. `EdgePick::d` is the distance used.
-pub fn pick_edge(hull: &[Point2], support: &[Point2], settings: &PointsSettings) -> Option<EdgePick> {
+pub(crate) fn pick_edge(hull: &[Point2], support: &[Point2], settings: &PointsSettings) -> Option<EdgePick> {
     if hull.len() < 2 {
         return None;
     }
@@ -570,7 +570,7 @@ impl Checker<'_> {
 
 /// Stage 3 for one object whose points are also in `obstacles` under the label `own` (as the
 /// planner does it: one obstacle set for the whole scene). See the module docs for the method.
-/// The same as [`ObjectSlabs::new`] then [`ObjectSlabs::grasp_points`].
+/// The same as `ObjectSlabs::new` then `ObjectSlabs::grasp_points`.
 #[allow(clippy::too_many_arguments)]
 pub fn grasp_points_with(
     points: &[Point3],
@@ -592,7 +592,7 @@ pub fn grasp_points_with(
 /// and the points ordered by height over the centre for the slabs of step 3), so that the planner
 /// can compute it while the scene's obstacle set is built.
 #[derive(Debug, Clone)]
-pub struct ObjectSlabs {
+pub(crate) struct ObjectSlabs {
     /// Up, unit length (cloud frame).
     up: Vector3,
     bbox: BoundingBox,

@@ -128,7 +128,7 @@ impl AxisFrame {
     }
 
     /// The hand pose (hand frame → cloud frame) at `roll` radians.
-    pub fn hand_pose(&self, roll: f64) -> Iso3 {
+    pub(crate) fn hand_pose(&self, roll: f64) -> Iso3 {
         let (s, c) = roll.sin_cos();
         let x = self.x0 * c - self.z0 * s;
         let z = self.x0 * s + self.z0 * c;
@@ -143,9 +143,8 @@ impl AxisFrame {
 /// Fast collision checks of one hand at many rolls about one axis: the nearby obstacle points are
 /// expressed once in the axis frame, so each roll costs one 2D rotation per point.
 #[derive(Debug, Clone)]
-pub struct RollChecker<'h> {
+pub(crate) struct RollChecker<'h> {
     hand: &'h HandModel,
-    frame: AxisFrame,
     /// x0·q, axis·q and z0·q of each candidate point q − tcp (structure of arrays, so the box
     /// test of a roll runs four points at a time), and whether it is foreign.
     local_x: Vec<f64>,
@@ -180,7 +179,7 @@ impl<'h> RollChecker<'h> {
     }
 
     /// As [`RollChecker::new`], keeping only the points whose label passes `keep`.
-    pub fn new_filtered(
+    pub(crate) fn new_filtered(
         hand: &'h HandModel,
         frame: AxisFrame,
         obstacles: &ObstacleSet,
@@ -257,7 +256,6 @@ impl<'h> RollChecker<'h> {
         }
         RollChecker {
             hand,
-            frame,
             local_x,
             local_y,
             local_z,
@@ -280,11 +278,6 @@ impl<'h> RollChecker<'h> {
         self.foreign.len()
     }
 
-    /// The axis frame.
-    pub fn frame(&self) -> &AxisFrame {
-        &self.frame
-    }
-
     /// True when the hand at `roll` radians collides with the table or a candidate point.
     pub fn collides(&self, roll: f64) -> bool {
         self.collides_hinted(roll, &mut Vec::new())
@@ -294,7 +287,7 @@ impl<'h> RollChecker<'h> {
     /// in the hand at the previous roll (filled by this call; start with an empty vector) and is
     /// tested first, since neighbouring rolls mostly hit the same points. The answer is the same
     /// as without the hint: a collision is a count of points in the hand, whatever their order.
-    pub fn collides_hinted(&self, roll: f64, recent: &mut Vec<u32>) -> bool {
+    pub(crate) fn collides_hinted(&self, roll: f64, recent: &mut Vec<u32>) -> bool {
         let (s, c) = roll.sin_cos();
         if let Some(t) = &self.table {
             // The table normal in the hand frame at this roll (as HandModel::hits_table).
@@ -353,13 +346,13 @@ impl<'h> RollChecker<'h> {
 }
 
 /// The planner's hand for one grasp at each of its approach openings (see
-/// [`approach_openings`]), widest first. Stage 3's gripper check and stage 4's sweep both check a
+/// `approach_openings`), widest first. Stage 3's gripper check and stage 4's sweep both check a
 /// roll with these hands: the roll is collision-free when the hand fits at one of the openings.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PlannerHands {
     /// The openings, metres, widest first.
     pub openings: Vec<f64>,
-    /// The hand at each opening (the collision model of [`HandModel::for_checks`]).
+    /// The hand at each opening (the collision model of `HandModel::for_checks`).
     pub hands: Vec<HandModel>,
 }
 
@@ -375,7 +368,7 @@ impl PlannerHands {
     }
 }
 
-/// [`RollChecker`]s of the same points for every hand of a [`PlannerHands`].
+/// `RollChecker`s of the same points for every hand of a [`PlannerHands`].
 #[derive(Debug, Clone)]
 pub struct OpeningsChecker<'h> {
     checkers: Vec<RollChecker<'h>>,
@@ -420,7 +413,7 @@ impl<'h> OpeningsChecker<'h> {
     /// The index (into the hands' openings) of the widest opening at which the hand at `roll`
     /// radians is collision-free, `None` when it collides at every one. `recent` holds one hint
     /// vector per opening (see [`RollChecker::collides_hinted`]; resized as needed).
-    pub fn fit_hinted(&self, roll: f64, recent: &mut Vec<Vec<u32>>) -> Option<usize> {
+    pub(crate) fn fit_hinted(&self, roll: f64, recent: &mut Vec<Vec<u32>>) -> Option<usize> {
         recent.resize_with(self.checkers.len(), Vec::new);
         self.checkers
             .iter()
@@ -428,7 +421,7 @@ impl<'h> OpeningsChecker<'h> {
             .position(|(c, r)| !c.collides_hinted(roll, r))
     }
 
-    /// [`OpeningsChecker::fit_hinted`] without hints.
+    /// `OpeningsChecker::fit_hinted` without hints.
     pub fn fit(&self, roll: f64) -> Option<usize> {
         self.checkers.iter().position(|c| !c.collides(roll))
     }
@@ -444,7 +437,7 @@ impl<'h> OpeningsChecker<'h> {
 /// `own` foreign) and `table`; `lo` when none is. The approach opening of a planned grasp: fully
 /// open unless the neighbours leave no room.
 #[allow(clippy::too_many_arguments)]
-pub fn widest_free_opening(
+pub(crate) fn widest_free_opening(
     gripper: &GripperSpec,
     collision: &CollisionSettings,
     frame: &AxisFrame,
@@ -472,7 +465,7 @@ pub fn widest_free_opening(
 
 /// The largest run of `true` in `free` as inclusive indices (first, last). Ties go to the run whose
 /// middle is nearest the middle of the slice (roll 0 in the default sweep), then to the first.
-pub fn largest_free_range(free: &[bool]) -> Option<(usize, usize)> {
+pub(crate) fn largest_free_range(free: &[bool]) -> Option<(usize, usize)> {
     let mid2 = free.len().saturating_sub(1) as i64; // twice the middle index
     let mut best: Option<(usize, usize)> = None;
     let mut i = 0;
@@ -505,7 +498,7 @@ pub fn largest_free_range(free: &[bool]) -> Option<(usize, usize)> {
 
 /// Like [`largest_free_range`], but among the runs within one step of the largest length the one
 /// whose middle roll's approach direction has the largest component along `preferred` wins.
-pub fn preferred_free_range(
+pub(crate) fn preferred_free_range(
     free: &[bool],
     rolls_deg: &[f64],
     frame: &AxisFrame,

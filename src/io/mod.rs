@@ -22,7 +22,7 @@ pub mod ply;
 
 use std::fmt;
 use std::io::Write;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use crate::cloud::PointCloud;
 use crate::error::{Error, Result};
@@ -118,7 +118,7 @@ pub fn read_cloud_as_stored(path: &Path) -> Result<PointCloud> {
     }
 }
 
-/// Reads a PCD cloud with a per-point `label` field (see [`pcd::parse_pcd_labelled`]): every point
+/// Reads a PCD cloud with a per-point `label` field (see `pcd::parse_pcd_labelled`): every point
 /// as stored and one label per point. Any other extension is an error naming the file.
 pub fn read_labelled_cloud(path: &Path) -> Result<(PointCloud, Vec<u32>)> {
     if CloudFormat::from_path(path)? != CloudFormat::Pcd {
@@ -132,7 +132,7 @@ pub fn read_labelled_cloud(path: &Path) -> Result<(PointCloud, Vec<u32>)> {
     pcd::parse_pcd_labelled(&bytes, path)
 }
 
-/// Writes `cloud` with one label per point as a binary PCD (see [`pcd::write_labelled`]),
+/// Writes `cloud` with one label per point as a binary PCD (see `pcd::write_labelled`),
 /// replacing any existing file. A path not ending in `.pcd`, a label count other than the point
 /// count or an inconsistent cloud is an error and no file is created.
 pub fn write_labelled_cloud(path: &Path, cloud: &PointCloud, labels: &[u32]) -> Result<()> {
@@ -183,7 +183,8 @@ pub fn write_cloud(path: &Path, cloud: &PointCloud, encoding: Encoding) -> Resul
 ///
 /// # Errors
 /// [`Error::Io`] naming the file.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+#[cfg(feature = "sim")]
+pub(crate) fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     let tmp = temp_path(path);
     let mut file = std::fs::File::create(&tmp).map_err(|e| Error::io(&tmp, e))?;
     file.write_all(bytes).map_err(|e| Error::io(&tmp, e))?;
@@ -194,7 +195,8 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
 
 /// `<path>.<pid>.tmp`: the process id keeps two processes writing the same file from sharing a
 /// temporary file.
-fn temp_path(path: &Path) -> PathBuf {
+#[cfg(feature = "sim")]
+fn temp_path(path: &Path) -> std::path::PathBuf {
     let mut name = path.file_name().map(|n| n.to_os_string()).unwrap_or_default();
     name.push(format!(".{}.tmp", std::process::id()));
     path.with_file_name(name)

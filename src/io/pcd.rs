@@ -15,7 +15,7 @@
 //! VIEWPOINT `tx ty tz qw qx qy qz`: [`PointCloud::viewpoint`] is `Some(translation)` unless the line
 //! is PCL's default `0 0 0 1 0 0 0` (or missing). The default means "unknown" and gives `None` for
 //! an unorganised cloud, and the frame's origin for an organised one (WIDTH and HEIGHT > 1: a
-//! sensor's range image in the sensor's frame; see [`PointCloud::sensor_origin`]). The
+//! sensor's range image in the sensor's frame; see `PointCloud::sensor_origin`). The
 //! orientation is not kept (a point cloud has no field for it; a viewpoint is a position).
 //!
 //! `binary_compressed`: after the header come the compressed size (u32 LE), the uncompressed size
@@ -34,8 +34,8 @@
 //! normals as `normal_x normal_y normal_z` `F 4`. An organised cloud keeps WIDTH/HEIGHT; others are written with
 //! HEIGHT 1. A viewpoint is written as `x y z 1 0 0 0`, none as the default `0 0 0 1 0 0 0`.
 //!
-//! Labels: [`parse_pcd_labelled`] reads an integer `label` field (PCL's `PointXYZL`,
-//! `PointXYZRGBL`) with every point as stored, and [`write_labelled`] writes `x y z label`
+//! Labels: `parse_pcd_labelled` reads an integer `label` field (PCL's `PointXYZL`,
+//! `PointXYZRGBL`) with every point as stored, and `write_labelled` writes `x y z label`
 //! (`F F F U`, SIZE 4) in binary: one uint32 per point, as `graspsim plan --labels` writes them.
 
 use std::io::{self, Write};
@@ -81,7 +81,7 @@ fn parse_pcd_raw(bytes: &[u8], path: &Path) -> Result<(PointCloud, Option<Vec<f6
 /// Parses a PCD file's bytes as stored: every point, non-finite coordinates included (a pixel
 /// without depth of an organised cloud stays in its place), so that per-point data of the file
 /// lines up with the points. `path` only names the file in errors.
-pub fn parse_pcd_as_stored(bytes: &[u8], path: &Path) -> Result<PointCloud> {
+pub(crate) fn parse_pcd_as_stored(bytes: &[u8], path: &Path) -> Result<PointCloud> {
     parse_pcd_raw(bytes, path).map(|(cloud, _)| cloud)
 }
 
@@ -90,7 +90,7 @@ pub fn parse_pcd_as_stored(bytes: &[u8], path: &Path) -> Result<PointCloud> {
 /// [`parse_pcd_as_stored`]) and one label per point. A missing `label` field, a label of TYPE F
 /// or a value that is negative or above `u32::MAX` is an error naming the file and the field or
 /// point.
-pub fn parse_pcd_labelled(bytes: &[u8], path: &Path) -> Result<(PointCloud, Vec<u32>)> {
+pub(crate) fn parse_pcd_labelled(bytes: &[u8], path: &Path) -> Result<(PointCloud, Vec<u32>)> {
     let (cloud, labels) = parse_pcd_raw(bytes, path)?;
     let labels = labels.ok_or_else(|| {
         Error::invalid(
@@ -125,7 +125,7 @@ pub fn parse_pcd_labelled(bytes: &[u8], path: &Path) -> Result<(PointCloud, Vec<
 ///
 /// `labels.len() != cloud.len()` or an inconsistent cloud is an `InvalidInput` error and nothing is
 /// written.
-pub fn write_labelled<W: Write>(mut w: W, cloud: &PointCloud, labels: &[u32]) -> io::Result<()> {
+pub(crate) fn write_labelled<W: Write>(mut w: W, cloud: &PointCloud, labels: &[u32]) -> io::Result<()> {
     check_consistent_io(cloud)?;
     if labels.len() != cloud.points.len() {
         return Err(io::Error::new(

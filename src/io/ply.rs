@@ -33,7 +33,7 @@ pub fn parse_ply_with(bytes: &[u8], path: &Path, options: &ReadOptions) -> Resul
 
 /// Parses a PLY file's bytes as stored: every vertex, non-finite coordinates included; `path` only
 /// names the file in errors.
-pub fn parse_ply_as_stored(bytes: &[u8], path: &Path) -> Result<PointCloud> {
+pub(crate) fn parse_ply_as_stored(bytes: &[u8], path: &Path) -> Result<PointCloud> {
     let header = parse_header(bytes, path)?;
     Ok(match header.format {
         PlyFormat::Ascii => read_ascii(bytes, &header, path)?,

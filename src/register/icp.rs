@@ -71,7 +71,7 @@ impl Default for RobustKernel {
 
 impl RobustKernel {
     /// The weight of a residual of `u` robust scales (`u >= 0`), in `[0, 1]`.
-    pub fn weight(&self, u: f64) -> f64 {
+    pub(crate) fn weight(&self, u: f64) -> f64 {
         match *self {
             RobustKernel::None => 1.0,
             RobustKernel::Huber { k } => {

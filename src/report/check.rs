@@ -2,7 +2,7 @@
 //!
 //! # What is compared
 //! The documented rates of `summary.json` (`table2.*`, `table3.*` and `planners.*`, see
-//! [`documented_rates`]), each with the `{k, n}` beside it in `counts`. Both summaries are first
+//! `documented_rates`), each with the `{k, n}` beside it in `counts`. Both summaries are first
 //! validated ([`validate`]): every rate in [0, 1], k ≤ n, each documented rate equal to its k/n;
 //! a malformed summary is an error naming the key (the CLI exits 2).
 //!
@@ -10,20 +10,20 @@
 //! When both runs hold `trials.csv` of the same campaign (same [`RunMeta::campaign_hash`], seed
 //! and trial identities), the trials are compared one by one ([`Comparison::Paired`]). A trial that
 //! was a success in the baseline and is not now is *lost*, the reverse *gained* (success as
-//! [`counts_as_success`] defines it). Per rate the discordant counts give an exact one-sided
-//! McNemar p-value: P(X ≥ lost) for X ~ Bin(lost + gained, ½) ([`mcnemar_p`]).
+//! `counts_as_success` defines it). Per rate the discordant counts give an exact one-sided
+//! McNemar p-value: P(X ≥ lost) for X ~ Bin(lost + gained, ½) (`mcnemar_p`).
 //! * [`Mode::Exact`] fails on any lost success (the campaign is deterministic, so any change is
 //!   real).
-//! * [`Mode::Default`] fails when a rate's p < [`ALPHA`], or when a rate with n ≤
-//!   [`SMALL_N`] lost any success (too few trials for the test to ever reach p < α).
+//! * [`Mode::Default`] fails when a rate's p < `ALPHA`, or when a rate with n ≤
+//!   `SMALL_N` lost any success (too few trials for the test to ever reach p < α).
 //!
 //! # Unpaired (other campaign or seed)
-//! Each rate is tested with Fisher's exact one-sided test on the two counts ([`fisher_lower_p`]):
+//! Each rate is tested with Fisher's exact one-sided test on the two counts (`fisher_lower_p`):
 //! the probability, given both margins, of the current count being this low or lower. Default:
 //! fail at p < α; exact: fail on any rate below its baseline rate.
 //!
 //! # Power
-//! [`paired_detectable`] and [`unpaired_detectable`]: the smallest drop each comparison detects at
+//! `paired_detectable` and `unpaired_detectable`: the smallest drop each comparison detects at
 //! the rate's n, so that a user knows how many repetitions a claim needs.
 //!
 //! Improvements never fail. A baseline rate missing from the current run fails.
@@ -36,9 +36,9 @@ use std::collections::BTreeMap;
 use std::path::Path;
 
 /// One-sided significance level of the default check.
-pub const ALPHA: f64 = 0.025;
+pub(crate) const ALPHA: f64 = 0.025;
 /// Rates with at most this many trials fail the default check on any lost success (paired).
-pub const SMALL_N: u64 = 10;
+pub(crate) const SMALL_N: u64 = 10;
 /// Largest difference allowed between a documented rate and its k/n (JSON round trip).
 const RATE_EPS: f64 = 1e-9;
 
@@ -47,12 +47,12 @@ const RATE_EPS: f64 = 1e-9;
 pub enum Mode {
     /// Any lost success (paired) or any lower rate (unpaired) fails.
     Exact,
-    /// Statistical: p < [`ALPHA`], or (paired) any lost success in a rate with n ≤ [`SMALL_N`].
+    /// Statistical: p < `ALPHA`, or (paired) any lost success in a rate with n ≤ `SMALL_N`.
     Default,
 }
 
 /// Every documented rate of `s` by its dotted key (the same keys as `counts`), null when no trial ran.
-pub fn documented_rates(s: &Summary) -> Vec<(String, Option<f64>)> {
+pub(crate) fn documented_rates(s: &Summary) -> Vec<(String, Option<f64>)> {
     let mut out = Vec::new();
     let modal = |out: &mut Vec<(String, Option<f64>)>, prefix: &str, r: &ModalityRates| {
         for m in crate::sensor::Modality::ALL {
@@ -151,7 +151,7 @@ fn ln_choose(n: u64, k: u64) -> f64 {
 }
 
 /// P(X ≥ b) for X ~ Bin(n, ½): 1 when b = 0, 0 when b > n.
-pub fn binomial_half_tail(b: u64, n: u64) -> f64 {
+pub(crate) fn binomial_half_tail(b: u64, n: u64) -> f64 {
     if b == 0 {
         return 1.0;
     }
@@ -164,13 +164,13 @@ pub fn binomial_half_tail(b: u64, n: u64) -> f64 {
 
 /// Exact one-sided McNemar p-value for `lost` successes and `gained` ones on the same trials:
 /// P(X ≥ lost), X ~ Bin(lost + gained, ½) (1 when nothing was lost).
-pub fn mcnemar_p(lost: u64, gained: u64) -> f64 {
+pub(crate) fn mcnemar_p(lost: u64, gained: u64) -> f64 {
     binomial_half_tail(lost, lost + gained)
 }
 
 /// Fisher's exact one-sided p-value that `current` is lower than `baseline`: with both margins
 /// fixed, P(current successes ≤ current.k) under the hypergeometric law. 1 when either n is 0.
-pub fn fisher_lower_p(current: Count, baseline: Count) -> f64 {
+pub(crate) fn fisher_lower_p(current: Count, baseline: Count) -> f64 {
     if current.n == 0 || baseline.n == 0 {
         return 1.0;
     }
@@ -187,7 +187,7 @@ pub fn fisher_lower_p(current: Count, baseline: Count) -> f64 {
 /// The smallest number of lost successes, with none gained, that the paired default check fails
 /// on for a rate of `n` trials of which `k` were baseline successes: 1 when n ≤ [`SMALL_N`], else
 /// the smallest b with ½ᵇ < [`ALPHA`] (6); `None` when the baseline has fewer successes to lose.
-pub fn paired_detectable(k: u64, n: u64) -> Option<u64> {
+pub(crate) fn paired_detectable(k: u64, n: u64) -> Option<u64> {
     let need = if n <= SMALL_N {
         1
     } else {
@@ -198,7 +198,7 @@ pub fn paired_detectable(k: u64, n: u64) -> Option<u64> {
 
 /// The smallest drop in k at the same n that Fisher's test flags at p < [`ALPHA`] against
 /// `baseline`; `None` when even k = 0 would not be flagged.
-pub fn unpaired_detectable(baseline: Count) -> Option<u64> {
+pub(crate) fn unpaired_detectable(baseline: Count) -> Option<u64> {
     (1..=baseline.k).find(|&d| {
         let current = Count {
             k: baseline.k - d,
@@ -334,7 +334,7 @@ impl Run {
 }
 
 /// Why `base` and `current` cannot be paired trial by trial, or `None` when they can.
-pub fn unpairable(base: &Run, current: &Run) -> Option<String> {
+pub(crate) fn unpairable(base: &Run, current: &Run) -> Option<String> {
     let (Some(b), Some(c)) = (&base.records, &current.records) else {
         return Some("one side has no trials.csv".into());
     };
@@ -606,7 +606,7 @@ pub fn render_text(r: &CheckResult) -> String {
 
 /// The report's section on power: per documented rate of `s` with trials, the smallest drop a
 /// paired check (same trials) and an unpaired one (Fisher, same n) would detect.
-pub fn render_power_markdown(s: &Summary) -> String {
+pub(crate) fn render_power_markdown(s: &Summary) -> String {
     use std::fmt::Write;
     let mut md = String::new();
     let _ = writeln!(md, "## What the regression check can detect\n");

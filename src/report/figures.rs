@@ -3,7 +3,7 @@
 //! breakdown as stacked bars.
 //!
 //! Pixels are drawn into a buffer and encoded with `image`, so every failure is an error naming
-//! the file. Text uses only the font compiled into the binary ([`crate::plan_figure::FONT`]), never
+//! the file. Text uses only the font compiled into the binary (`crate::plan_figure::FONT`), never
 //! system fonts.
 
 use crate::campaign::record::TrialRecord;
@@ -20,7 +20,7 @@ use plotters::style::text_anchor::{HPos, Pos, VPos};
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 
-/// The figures written by [`write_figures`]: file name in `figures/` and caption.
+/// The figures written by `write_figures`: file name in `figures/` and caption.
 pub const FIGURES: [(&str, &str); 3] = [
     (
         "table2.png",
@@ -219,7 +219,7 @@ fn sim_and_paper_styles(colour: RGBColor) -> (ShapeStyle, ShapeStyle) {
 }
 
 /// Table 2: per object, laser/stereo/both, simulation (with Wilson interval) beside the paper.
-pub fn table2_figure(path: &Path, summary: &Summary) -> Result<()> {
+pub(crate) fn table2_figure(path: &Path, summary: &Summary) -> Result<()> {
     let mut groups = ordered_objects(summary.table2.per_object.keys());
     groups.push("Overall".into());
     let mut bars = Vec::new();
@@ -296,7 +296,7 @@ fn ratio(c: &Count) -> f64 {
 }
 
 /// Table 3: per object, simulation (with Wilson interval) beside the paper.
-pub fn table3_figure(path: &Path, summary: &Summary) -> Result<()> {
+pub(crate) fn table3_figure(path: &Path, summary: &Summary) -> Result<()> {
     let mut groups = ordered_objects(summary.table3.per_object.keys());
     groups.push("Overall".into());
     let colour = modality_colour(Modality::Both);
@@ -351,7 +351,7 @@ pub fn table3_figure(path: &Path, summary: &Summary) -> Result<()> {
 }
 
 /// Outcome breakdown: one panel per (kind, planner), stacked trial counts per object.
-pub fn outcomes_figure(path: &Path, records: &[TrialRecord]) -> Result<()> {
+pub(crate) fn outcomes_figure(path: &Path, records: &[TrialRecord]) -> Result<()> {
     let mut panels: BTreeMap<(TrialKind, String), Vec<&TrialRecord>> = BTreeMap::new();
     for r in records {
         panels.entry((r.kind, r.planner.clone())).or_default().push(r);
@@ -459,7 +459,7 @@ pub fn outcomes_figure(path: &Path, records: &[TrialRecord]) -> Result<()> {
 ///
 /// # Errors
 /// [`Error::Io`] naming the folder or the figure that could not be written.
-pub fn write_figures(dir: &Path, summary: &Summary, records: &[TrialRecord]) -> Result<()> {
+pub(crate) fn write_figures(dir: &Path, summary: &Summary, records: &[TrialRecord]) -> Result<()> {
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
     table2_figure(&dir.join(FIGURES[0].0), summary)?;
     table3_figure(&dir.join(FIGURES[1].0), summary)?;

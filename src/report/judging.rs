@@ -10,7 +10,11 @@ use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
 /// Appends the per-object judge ranges (nothing when `ranges` is empty, e.g. an old run.json).
-pub fn judge_ranges_section(md: &mut String, ranges: &BTreeMap<String, JudgeRange>, objects: &[String]) {
+pub(crate) fn judge_ranges_section(
+    md: &mut String,
+    ranges: &BTreeMap<String, JudgeRange>,
+    objects: &[String],
+) {
     if ranges.is_empty() {
         return;
     }
@@ -79,7 +83,7 @@ fn icp_cell(r: &TrialRecord) -> String {
 
 /// Appends the trial-by-trial list of `planner`'s grasp-points trials: the judge's distances
 /// (centre error, midpoint height and face offset from the optimal centre, axis error).
-pub fn trial_judgements_section(md: &mut String, records: &[TrialRecord], planner: &str) {
+pub(crate) fn trial_judgements_section(md: &mut String, records: &[TrialRecord], planner: &str) {
     let rows: Vec<&TrialRecord> = records
         .iter()
         .filter(|r| r.kind == TrialKind::GraspPoints && r.planner == planner)

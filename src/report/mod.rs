@@ -11,7 +11,7 @@ pub mod check;
 #[cfg(feature = "sim")]
 pub mod figures;
 #[cfg(feature = "sim")]
-pub mod judging;
+pub(crate) mod judging;
 pub mod paper;
 #[cfg(feature = "sim")]
 pub mod reach_figure;
@@ -23,12 +23,12 @@ pub mod sensitivity;
 #[cfg(feature = "sim")]
 pub mod summary;
 #[cfg(feature = "sim")]
-pub mod tables;
+pub(crate) mod tables;
 
 #[cfg(feature = "sim")]
 pub use check::{CheckResult, Mode, check};
 #[cfg(feature = "sim")]
-pub use summary::{Count, RunMeta, Summary, campaign_hash, machine_description, wilson};
+pub use summary::{Count, RunMeta, Summary, campaign_hash, wilson};
 
 #[cfg(feature = "sim")]
 use crate::campaign::record::{self, TrialRecord};
@@ -41,10 +41,10 @@ use std::path::Path;
 
 /// The summary file name in a report folder.
 #[cfg(feature = "sim")]
-pub const SUMMARY_FILE: &str = "summary.json";
+pub(crate) const SUMMARY_FILE: &str = "summary.json";
 /// The report file name in a report folder.
 #[cfg(feature = "sim")]
-pub const REPORT_FILE: &str = "report.md";
+pub(crate) const REPORT_FILE: &str = "report.md";
 /// The run description file name in a report folder.
 #[cfg(feature = "sim")]
 pub const RUN_FILE: &str = "run.json";

@@ -2,7 +2,7 @@
 //! `report.md` and `figures/sensitivity.png` (a tornado chart), built from the base run's and
 //! each parameter's low and high runs' [`Summary`].
 //!
-//! The rates are the campaign's overall rates ([`OVERALL_RATES`], planner `paper`, exactly as in
+//! The rates are the campaign's overall rates (`OVERALL_RATES`, planner `paper`, exactly as in
 //! `summary.json`); a change is in percentage points (the run's rate minus the base rate, × 100).
 //! A parameter's swing in a rate is the largest |change| of its two runs; tables and chart panels
 //! list parameters by falling swing (ties in file order).
@@ -23,12 +23,12 @@ use std::path::Path;
 /// The results file in the out dir.
 pub const SENSITIVITY_JSON: &str = "sensitivity.json";
 /// The same results as one row per (parameter, side, rate).
-pub const SENSITIVITY_CSV: &str = "sensitivity.csv";
+pub(crate) const SENSITIVITY_CSV: &str = "sensitivity.csv";
 /// The tornado chart in `figures/`.
-pub const SENSITIVITY_FIGURE: &str = "sensitivity.png";
+pub(crate) const SENSITIVITY_FIGURE: &str = "sensitivity.png";
 
 /// The overall rates a study reports: the `summary.json` count key and a label.
-pub const OVERALL_RATES: [(&str, &str); 5] = [
+pub(crate) const OVERALL_RATES: [(&str, &str); 5] = [
     ("table2.overall.laser", "Table 2 laser"),
     ("table2.overall.stereo", "Table 2 stereo"),
     ("table2.overall.both", "Table 2 both"),
@@ -43,7 +43,7 @@ pub struct RunRates {
     pub dir: String,
     /// The `--set` overrides of the run, in order (the base's own ones included).
     pub overrides: Vec<String>,
-    /// k and n of each rate of [`OVERALL_RATES`] that has trials, by key.
+    /// k and n of each rate of `OVERALL_RATES` that has trials, by key.
     pub rates: BTreeMap<String, Count>,
 }
 
@@ -113,7 +113,7 @@ pub struct Sensitivity {
 }
 
 impl Sensitivity {
-    /// The rates of [`OVERALL_RATES`] that the base run has (key, label).
+    /// The rates of `OVERALL_RATES` that the base run has (key, label).
     pub fn rates(&self) -> Vec<(&'static str, &'static str)> {
         OVERALL_RATES
             .iter()
@@ -123,7 +123,7 @@ impl Sensitivity {
     }
 
     /// The parameters by falling swing in rate `key` (stable: ties keep file order).
-    pub fn by_swing(&self, key: &str) -> Vec<&ParameterResult> {
+    pub(crate) fn by_swing(&self, key: &str) -> Vec<&ParameterResult> {
         let mut v: Vec<&ParameterResult> = self.parameters.iter().collect();
         v.sort_by(|a, b| b.swing(&self.base, key).total_cmp(&a.swing(&self.base, key)));
         v
@@ -170,7 +170,7 @@ impl Sensitivity {
     ///
     /// # Errors
     /// [`Error::Invalid`] naming `path` if the CSV writer fails.
-    pub fn to_csv(&self, path: &Path) -> Result<Vec<u8>> {
+    pub(crate) fn to_csv(&self, path: &Path) -> Result<Vec<u8>> {
         let err = |e: csv::Error| Error::invalid(path, "csv", e.to_string());
         let mut w = csv::Writer::from_writer(Vec::new());
         w.write_record([
@@ -230,7 +230,7 @@ impl Sensitivity {
 
     /// The `## Sensitivity` section of `report.md`: per overall rate, a table of every parameter
     /// (by falling swing) with the base, low and high rates and the changes in points.
-    pub fn render_markdown(&self, md: &mut String) {
+    pub(crate) fn render_markdown(&self, md: &mut String) {
         let _ = writeln!(md, "## Sensitivity\n");
         let _ = writeln!(
             md,
@@ -295,7 +295,7 @@ const HIGH_COLOUR: RGBColor = RGBColor(214, 39, 40);
 ///
 /// # Errors
 /// [`Error::Io`] naming `path` when drawing or writing fails.
-pub fn tornado_figure(path: &Path, study: &Sensitivity) -> Result<()> {
+pub(crate) fn tornado_figure(path: &Path, study: &Sensitivity) -> Result<()> {
     let rates = study.rates();
     let rows = study.parameters.len().max(1);
     let panel_h = 90 + 34 * rows as u32;

@@ -30,14 +30,14 @@ use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 
 /// The planner whose rates fill Tables 2 and 3.
-pub const PAPER_PLANNER: &str = "paper";
+pub(crate) const PAPER_PLANNER: &str = "paper";
 
 /// The standard normal quantile for a two-sided 95 % interval (Φ⁻¹(0.975)).
-pub const Z95: f64 = 1.959_963_984_540_054;
+pub(crate) const Z95: f64 = 1.959_963_984_540_054;
 
 /// Wilson score interval for k successes in n trials at normal quantile `z`: (low, high), both
 /// in [0, 1]; `None` when n = 0 or k > n.
-pub fn wilson_z(k: u64, n: u64, z: f64) -> Option<(f64, f64)> {
+pub(crate) fn wilson_z(k: u64, n: u64, z: f64) -> Option<(f64, f64)> {
     if n == 0 || k > n {
         return None;
     }
@@ -50,7 +50,7 @@ pub fn wilson_z(k: u64, n: u64, z: f64) -> Option<(f64, f64)> {
     Some(((centre - half).max(0.0), (centre + half).min(1.0)))
 }
 
-/// Wilson score 95 % interval for k successes in n trials (see [`wilson_z`]).
+/// Wilson score 95 % interval for k successes in n trials (see `wilson_z`).
 pub fn wilson(k: u64, n: u64) -> Option<(f64, f64)> {
     wilson_z(k, n, Z95)
 }
@@ -77,7 +77,7 @@ impl Count {
     }
 
     /// Wilson 95 % interval, or `None` when n = 0.
-    pub fn interval(&self) -> Option<(f64, f64)> {
+    pub(crate) fn interval(&self) -> Option<(f64, f64)> {
         wilson(self.k, self.n)
     }
 
@@ -200,7 +200,7 @@ pub struct RunMeta {
     pub seed: Option<u64>,
     /// Worker threads used (null when unknown).
     pub threads: Option<usize>,
-    /// The machine that ran it (see [`machine_description`]).
+    /// The machine that ran it (see `machine_description`).
     pub machine: String,
     /// The exact command that ran it.
     pub command: String,
@@ -255,7 +255,7 @@ impl RunMeta {
 /// This machine: the CPU model name and logical core count from `/proc/cpuinfo`, with the
 /// architecture and OS, e.g. `Intel(R) Xeon(R) CPU @ 2.20GHz, 2 logical cores (x86_64 linux)`.
 /// Without `/proc/cpuinfo` the model is `unknown CPU` and the count comes from the OS.
-pub fn machine_description() -> String {
+pub(crate) fn machine_description() -> String {
     let cpuinfo = std::fs::read_to_string("/proc/cpuinfo").unwrap_or_default();
     let (model, cores) = parse_cpuinfo(&cpuinfo);
     let cores = cores
@@ -270,7 +270,7 @@ pub fn machine_description() -> String {
 }
 
 /// The first `model name` and the number of `processor` entries of a `/proc/cpuinfo` text.
-pub fn parse_cpuinfo(text: &str) -> (Option<String>, Option<usize>) {
+pub(crate) fn parse_cpuinfo(text: &str) -> (Option<String>, Option<usize>) {
     let field = |line: &str, name: &str| {
         let (key, value) = line.split_once(':')?;
         (key.trim() == name).then(|| value.trim().to_string())
@@ -313,7 +313,7 @@ pub struct Summary {
 
 /// Whether a trial counts as a success in the rates it belongs to: grasp-points trials (Table 2)
 /// count `points_ok`, robot trials (Table 3) count outcome `success`.
-pub fn counts_as_success(r: &TrialRecord) -> bool {
+pub(crate) fn counts_as_success(r: &TrialRecord) -> bool {
     match r.kind {
         TrialKind::GraspPoints => r.points_ok,
         TrialKind::Robot => r.outcome == Outcome::Success,
@@ -323,7 +323,7 @@ pub fn counts_as_success(r: &TrialRecord) -> bool {
 /// Which trials lie behind each rate of [`Summary::counts`]: rate key → (trial index, success),
 /// by the same rules (and the same too-large objects) as [`Summary::from_records`]. Keys whose
 /// count has n = 0 are absent.
-pub fn rate_members(records: &[TrialRecord]) -> BTreeMap<String, Vec<(usize, bool)>> {
+pub(crate) fn rate_members(records: &[TrialRecord]) -> BTreeMap<String, Vec<(usize, bool)>> {
     let mut members: BTreeMap<String, Vec<(usize, bool)>> = BTreeMap::new();
     let planner_names: BTreeSet<&str> = records.iter().map(|r| r.planner.as_str()).collect();
     for name in planner_names {
@@ -557,7 +557,7 @@ impl Summary {
     ///
     /// # Errors
     /// [`Error::Invalid`] naming `path` if serialisation fails.
-    pub fn to_json(&self, path: &Path) -> Result<String> {
+    pub(crate) fn to_json(&self, path: &Path) -> Result<String> {
         serde_json::to_string_pretty(self).map_err(|e| Error::invalid(path, "summary", e.to_string()))
     }
 

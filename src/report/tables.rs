@@ -12,7 +12,7 @@ use std::fmt::Write;
 
 /// A rate whose paper value lies outside the simulation's Wilson 95 % interval.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Disagreement {
+pub(crate) struct Disagreement {
     /// Object name, or `Overall`.
     pub object: String,
     /// Which cell: `Table 2, laser`, `Table 3`, ...
@@ -26,11 +26,11 @@ pub struct Disagreement {
 }
 
 /// The key used for the overall rows in [`disagreements`] and in the explanations map.
-pub const OVERALL: &str = crate::campaign::spec::NOTES_OVERALL;
+pub(crate) const OVERALL: &str = crate::campaign::spec::NOTES_OVERALL;
 
 /// Every rate of `summary` (planner `paper`) whose paper value lies outside its Wilson 95 %
 /// interval: Table 2 per object and modality, Table 3 per object, then the overall rows.
-pub fn disagreements(summary: &Summary) -> Vec<Disagreement> {
+pub(crate) fn disagreements(summary: &Summary) -> Vec<Disagreement> {
     let mut out = Vec::new();
     let mut push = |object: &str, what: String, key: String, paper_rate: f64| {
         let Some(c) = summary.counts.get(&key) else { return };
@@ -100,7 +100,7 @@ pub fn disagreements(summary: &Summary) -> Vec<Disagreement> {
 }
 
 /// A fraction as a percentage: `82.5 %`, `75 %`.
-pub fn percent(x: f64) -> String {
+pub(crate) fn percent(x: f64) -> String {
     let p = x * 100.0;
     if (p - p.round()).abs() < 0.05 {
         format!("{:.0} %", p.round())
@@ -110,7 +110,7 @@ pub fn percent(x: f64) -> String {
 }
 
 /// A rate cell: `75 % [30, 95] (3/4)`, or `–` when no trial ran.
-pub fn rate_cell(c: Option<&Count>) -> String {
+pub(crate) fn rate_cell(c: Option<&Count>) -> String {
     match c.and_then(|c| Some((c, c.rate()?, c.interval()?))) {
         Some((c, rate, (lo, hi))) => {
             format!(
@@ -132,7 +132,7 @@ fn paper_cell(rate: Option<f64>) -> String {
 
 /// Writes the whole `report.md`. `explanations` maps an object name (or [`OVERALL`]) to the text
 /// that explains why the simulation differs from the paper there.
-pub fn render_markdown(
+pub(crate) fn render_markdown(
     summary: &Summary,
     records: &[TrialRecord],
     meta: &RunMeta,
@@ -363,7 +363,7 @@ fn outcome_breakdown(md: &mut String, records: &[TrialRecord]) {
 /// The stage of a robot trial's failure: the `<stage>:` that starts its `detail` (see
 /// [`crate::exec::robot_trial::STAGES`]), or `plan` when the detail names none (the plan was refused or
 /// no object was found).
-pub fn failure_stage(detail: &str) -> &'static str {
+pub(crate) fn failure_stage(detail: &str) -> &'static str {
     let head = detail.split(':').next().unwrap_or("").trim();
     crate::exec::robot_trial::STAGES
         .iter()

@@ -18,7 +18,7 @@
 //!    → 8 mm) are in one cluster (kd-tree radius search, breadth first, as PCL's
 //!    `extractEuclideanClusters`); clusters of 100-25000 points (tutorial, also the defaults of
 //!    `pcl_cluster_extraction`) → 625-156250 voxels are kept, largest first (PCL's order).
-//! 4. Labels: as the planner's ([`crate::segment::labels::transfer_labels`]): the table band
+//! 4. Labels: as the planner's (`crate::segment::labels::transfer_labels`): the table band
 //!    (within the plane threshold) inside the table's seen region is 1, other input points take
 //!    the cluster of their nearest voxel within the voxel diagonal.
 
@@ -145,7 +145,7 @@ pub fn baseline_segment(cloud: &PointCloud, settings: &BaselineSettings) -> Base
 /// Euclidean clusters of `points[indices]` (indices into `points`): connected sets under "closer
 /// than `cluster_tolerance_m`", sized within the settings' bounds, largest first (ties: smallest
 /// index first); each cluster's indices ascending.
-pub fn euclidean_clusters(
+pub(crate) fn euclidean_clusters(
     points: &[Point3],
     indices: &[usize],
     settings: &BaselineSettings,

@@ -4,7 +4,7 @@
 /// Disjoint-set forest with path halving and union by size (over mesh vertices here, and over
 /// components where the segmentation merges parts of one object).
 #[derive(Debug, Clone)]
-pub struct UnionFind {
+pub(crate) struct UnionFind {
     parent: Vec<u32>,
     size: Vec<u32>,
 }
@@ -29,7 +29,7 @@ impl UnionFind {
     }
 
     /// Joins the sets of `a` and `b`.
-    pub fn union(&mut self, a: u32, b: u32) {
+    pub(crate) fn union(&mut self, a: u32, b: u32) {
         let (mut ra, mut rb) = (self.find(a), self.find(b));
         if ra == rb {
             return;
@@ -44,7 +44,7 @@ impl UnionFind {
     /// Concatenates the index lists of each set (`components` has one list per element): every
     /// list sorted ascending, the lists ordered by their smallest index, empty ones dropped — so the
     /// result does not depend on which element became a root.
-    pub fn merge(mut self, components: Vec<Vec<usize>>) -> Vec<Vec<usize>> {
+    pub(crate) fn merge(mut self, components: Vec<Vec<usize>>) -> Vec<Vec<usize>> {
         let mut merged: Vec<Vec<usize>> = vec![Vec::new(); self.parent.len()];
         for (c, comp) in components.into_iter().enumerate() {
             let r = self.find(c as u32) as usize;
@@ -63,7 +63,7 @@ impl UnionFind {
 /// are connected when they share a triangle, and transitively). Points in no triangle belong to no
 /// component. Each component lists its points ascending; components are ordered by their smallest
 /// point index. Triangles with an index `>= n_points` are ignored. Runs in near-linear time.
-pub fn connected_components(n_points: usize, triangles: &[[usize; 3]]) -> Vec<Vec<usize>> {
+pub(crate) fn connected_components(n_points: usize, triangles: &[[usize; 3]]) -> Vec<Vec<usize>> {
     let n = n_points.min(u32::MAX as usize);
     let mut uf = UnionFind::new(n);
     let mut used = vec![false; n];

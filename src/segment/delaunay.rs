@@ -52,7 +52,7 @@ pub enum ViewProjection {
 impl ViewProjection {
     /// The 2D image of `p`; `None` for non-finite points or points at the viewpoint.
     #[inline]
-    pub fn project(&self, p: &Point3) -> Option<[f64; 2]> {
+    pub(crate) fn project(&self, p: &Point3) -> Option<[f64; 2]> {
         if !is_finite_point(p) {
             return None;
         }
@@ -93,7 +93,7 @@ fn principal_normal(points: &[Point3]) -> Option<Vector3> {
 /// mean viewing direction when `viewpoint` is known, else perpendicular to `up_hint`, else to the
 /// points' smallest principal axis, else the xy plane. `u`, `v` are unit and orthogonal, and
 /// `u × v` points back toward the viewer (or along the up hint / principal axis).
-pub fn view_plane_basis(
+pub(crate) fn view_plane_basis(
     points: &[Point3],
     viewpoint: Option<Point3>,
     up_hint: Option<Vector3>,
@@ -116,7 +116,7 @@ pub fn view_plane_basis(
 
 /// The projection used by [`crate::segment::segment`]: [`ViewProjection::Spherical`] around the
 /// viewpoint when it is known (image x roughly horizontal when `up_hint` is given), else
-/// [`ViewProjection::Plane`] from [`view_plane_basis`].
+/// [`ViewProjection::Plane`] from `view_plane_basis`.
 pub fn view_projection(
     points: &[Point3],
     viewpoint: Option<Point3>,
@@ -157,7 +157,7 @@ impl HasPosition for Vertex {
 }
 
 /// Delaunay triangles (indices into `points`) of all points, triangulated in `projection`.
-/// See [`triangulate_indices`].
+/// See `triangulate_indices`.
 pub fn triangulate(points: &[Point3], projection: &ViewProjection) -> Vec<[usize; 3]> {
     let all: Vec<usize> = (0..points.len()).collect();
     triangulate_indices(points, &all, projection)
@@ -168,7 +168,7 @@ pub fn triangulate(points: &[Point3], projection: &ViewProjection) -> Vec<[usize
 /// projected (non-finite, at the viewpoint, out-of-range indices) are left out. Points with the
 /// same 2D image are merged (one of them is kept and the others are in no triangle). Fewer than
 /// three points or all points on one line give no triangles.
-pub fn triangulate_indices(
+pub(crate) fn triangulate_indices(
     points: &[Point3],
     indices: &[usize],
     projection: &ViewProjection,

@@ -17,7 +17,7 @@ use rayon::prelude::*;
 /// Top-view coordinates: `xy` in the table plane (metres, along two orthonormal axes of the plane)
 /// and `height` above it (signed distance, metres).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct TopView {
+pub(crate) struct TopView {
     /// The table plane (unit normal pointing up).
     pub plane: Plane,
     /// First in-plane axis (unit).
@@ -58,7 +58,7 @@ fn cross(o: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
 /// monotone chain after dropping the points clearly inside the extreme octagon, O(n log n)).
 /// Fewer than three distinct points give the distinct points (0–2); collinear input gives its two
 /// end points.
-pub fn convex_hull(points: &[[f64; 2]]) -> Vec<[f64; 2]> {
+pub(crate) fn convex_hull(points: &[[f64; 2]]) -> Vec<[f64; 2]> {
     let pts: Vec<Point2> = points.iter().map(|p| Point2::new(p[0], p[1])).collect();
     convex_hull_2d(&pts).into_iter().map(|i| points[i]).collect()
 }
@@ -68,7 +68,7 @@ pub fn convex_hull(points: &[[f64; 2]]) -> Vec<[f64; 2]> {
 /// leftmost and rightmost point. Every input point lies within `row_m` of the result (a point that
 /// is not extreme in its row lies between two that are, at most one row height away from the
 /// segment joining them). A non-positive or non-finite `row_m` gives the exact hull.
-pub fn convex_hull_of_rows(points: &[[f64; 2]], row_m: f64) -> Vec<[f64; 2]> {
+pub(crate) fn convex_hull_of_rows(points: &[[f64; 2]], row_m: f64) -> Vec<[f64; 2]> {
     let finite = |p: &&[f64; 2]| p[0].is_finite() && p[1].is_finite();
     let Some(y0) = points.iter().filter(finite).map(|p| p[1]).min_by(f64::total_cmp) else {
         return Vec::new();
@@ -97,7 +97,7 @@ pub fn convex_hull_of_rows(points: &[[f64; 2]], row_m: f64) -> Vec<[f64; 2]> {
 /// [`convex_hull`]) or within `margin_m` outside of each of its edge lines. Hulls of one or two
 /// points are treated as a point or a segment with the margin as radius; an empty hull contains
 /// nothing.
-pub fn in_convex(hull: &[[f64; 2]], p: [f64; 2], margin_m: f64) -> bool {
+pub(crate) fn in_convex(hull: &[[f64; 2]], p: [f64; 2], margin_m: f64) -> bool {
     match hull.len() {
         0 => false,
         1 => (p[0] - hull[0][0]).hypot(p[1] - hull[0][1]) <= margin_m,
@@ -177,7 +177,7 @@ fn segment_distance(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
 /// This is the support rule of [`crate::segment::segment`]: noise and mismatches of a sensor that
 /// sees the table leave patches a centimetre or two above it, and smoothing and matching smear
 /// table points up an object's base; neither has an object rising above it.
-pub fn supported_by_higher(
+pub(crate) fn supported_by_higher(
     xy: &[[f64; 2]],
     height: &[f64],
     support_height_m: f64,
@@ -221,7 +221,7 @@ pub fn supported_by_higher(
 /// Objects on a table do not stand on one another in the scenes this planner is for, so two such
 /// components are one object whose middle the sensor missed (a glossy band of a bottle, a label
 /// the laser does not return): together they give the object's true height and centre.
-pub fn merge_stacked(
+pub(crate) fn merge_stacked(
     xy: &[[f64; 2]],
     components: Vec<Vec<usize>>,
     overlap_fraction: f64,

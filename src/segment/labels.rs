@@ -1,10 +1,10 @@
 //! Per-point labels of a segmentation, one `u32` per point of the cloud the user gave (PCL's label
-//! convention, as `graspsim plan --labels` writes them): [`LABEL_NONE`] (0) for a point removed
-//! or invalid (non-finite, filtered out, below the table, beyond the objects), [`LABEL_TABLE`] (1)
-//! for the supporting table, and [`LABEL_FIRST_OBJECT`] + k (2, 3, …) for the k-th object.
+//! convention, as `graspsim plan --labels` writes them): `LABEL_NONE` (0) for a point removed
+//! or invalid (non-finite, filtered out, below the table, beyond the objects), `LABEL_TABLE` (1)
+//! for the supporting table, and `LABEL_FIRST_OBJECT` + k (2, 3, …) for the k-th object.
 //!
 //! Segmenters work on a pre-processed cloud (filtered, voxelised, smoothed), so the labels of its
-//! points are carried back to the input ([`transfer_labels`]):
+//! points are carried back to the input (`transfer_labels`):
 //! - an input point within the table margin of the table plane (either side), whose top view lies
 //!   inside the table's region, is table: that is the band the planner removes as table;
 //! - any other finite input point takes the object label of its nearest processed point when that
@@ -13,7 +13,7 @@
 //!   diagonal) reaches every input point from its own voxel's survivor.
 //!
 //! The table's region is the top-view convex hull of the processed points in the table band
-//! (within [`TableLabelling::margin_m`] of the plane): coplanar points beyond what was seen of the
+//! (within `TableLabelling::margin_m` of the plane): coplanar points beyond what was seen of the
 //! table are not table.
 
 use crate::cloud::normals::PointIndex;
@@ -24,16 +24,16 @@ use rayon::prelude::*;
 
 /// The label of a point removed by the segmentation, invalid, or (in a simulated scan's ground
 /// truth) on no object or table (PCL's convention: 0 = unlabelled).
-pub const LABEL_NONE: u32 = 0;
+pub(crate) const LABEL_NONE: u32 = 0;
 /// The label of the supporting table.
-pub const LABEL_TABLE: u32 = 1;
+pub(crate) const LABEL_TABLE: u32 = 1;
 /// The label of the first object; object `k` (0-based, in the segmenter's output order) is
 /// `LABEL_FIRST_OBJECT + k`.
-pub const LABEL_FIRST_OBJECT: u32 = 2;
+pub(crate) const LABEL_FIRST_OBJECT: u32 = 2;
 
 /// How the table is labelled in [`transfer_labels`].
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct TableLabelling {
+pub(crate) struct TableLabelling {
     /// The table plane, normal up (cloud frame).
     pub plane: Plane,
     /// Points within this distance of the plane (either side) are in the table band, metres: the
@@ -44,7 +44,7 @@ pub struct TableLabelling {
 /// The object label of every reference point: `LABEL_FIRST_OBJECT + k` for the points listed in
 /// `objects[k]` (indices into a cloud of `n` points; out-of-range indices are ignored),
 /// [`LABEL_NONE`] for the others. A point listed in two objects keeps the first.
-pub fn object_labels(n: usize, objects: &[Vec<usize>]) -> Vec<u32> {
+pub(crate) fn object_labels(n: usize, objects: &[Vec<usize>]) -> Vec<u32> {
     let mut labels = vec![LABEL_NONE; n];
     for (k, members) in objects.iter().enumerate().rev() {
         let label = LABEL_FIRST_OBJECT.saturating_add(u32::try_from(k).unwrap_or(u32::MAX));
@@ -64,7 +64,7 @@ pub fn object_labels(n: usize, objects: &[Vec<usize>]) -> Vec<u32> {
 /// are [`LABEL_NONE`]. `reference_labels` has one entry per reference point (missing entries
 /// count as removed). Parallel over the input on rayon's current pool; the result does not depend
 /// on the thread count.
-pub fn transfer_labels(
+pub(crate) fn transfer_labels(
     input: &[Point3],
     reference: &[Point3],
     reference_labels: &[u32],
@@ -119,7 +119,7 @@ pub fn transfer_labels(
 
 /// Labels of a cloud's finite points (in order, as a segmenter given the cloud without its
 /// non-finite points labelled them) spread back over all of `stored`'s points: each finite point
-/// takes the next label, each non-finite point [`LABEL_NONE`]. Missing labels count as removed.
+/// takes the next label, each non-finite point `LABEL_NONE`. Missing labels count as removed.
 pub fn expand_to_stored(stored: &[Point3], finite_labels: &[u32]) -> Vec<u32> {
     let mut next = finite_labels.iter();
     stored

@@ -1,19 +1,19 @@
 //! Stage 2 of the planner: range image segmentation (paper, Section 4).
 //!
 //! [`segment`] removes the supporting table, triangulates the remaining points in the sensor's
-//! view ([`delaunay`]), drops triangles with long 3D edges (depth jumps between objects) and
-//! returns each connected set of triangles ([`components`]) as one object. Steps beyond the paper,
+//! view (`delaunay`), drops triangles with long 3D edges (depth jumps between objects) and
+//! returns each connected set of triangles (`components`) as one object. Steps beyond the paper,
 //! for the clouds real sensors give:
 //! - Small components (fewer than ten times `min_object_points`) that come within `max_edge_m` of
 //!   another component in 3D are joined to it: a face seen at a grazing angle is compressed in the
 //!   image, so its image-space triangles can be too long in 3D although its points are close to
 //!   the rest of its object.
 //! - Points just above the table belong to an object only where the object rises above them
-//!   ([`footprint::supported_by_higher`]): stereo noise and mismatches leave patches a centimetre
+//!   (`footprint::supported_by_higher`): stereo noise and mismatches leave patches a centimetre
 //!   or two above the table, and matching and smoothing smear table points up an object's base,
 //!   which would widen its bounding box and move its centre.
 //! - With a table, components one above the other in the top view are one object whose middle the
-//!   sensor missed ([`footprint::merge_stacked`]), and components wholly beyond the table's seen
+//!   sensor missed (`footprint::merge_stacked`), and components wholly beyond the table's seen
 //!   region are not on it.
 //!
 //! The table: the paper's laser could not see the blue table, and its system knew the table plane
@@ -55,21 +55,18 @@
 //! stands on it.
 
 pub mod baseline;
-pub mod components;
-pub mod delaunay;
-pub mod footprint;
+pub(crate) mod components;
+pub(crate) mod delaunay;
+pub(crate) mod footprint;
 pub mod labels;
 pub mod plane;
 
-pub use components::connected_components;
-pub use delaunay::{
-    ViewProjection, filter_long_edges, short_triangles, triangulate, triangulate_indices, view_plane_basis,
-    view_projection,
-};
-pub use footprint::{
-    TopView, convex_hull, convex_hull_of_rows, in_convex, merge_stacked, supported_by_higher,
-};
-pub use plane::{Plane, PlaneFit, RansacSettings, fit_plane_ransac, fit_plane_ransac_subset};
+pub(crate) use components::connected_components;
+pub use delaunay::{ViewProjection, filter_long_edges, short_triangles, triangulate, view_projection};
+
+pub(crate) use footprint::{TopView, convex_hull_of_rows, in_convex, merge_stacked, supported_by_higher};
+pub(crate) use plane::fit_plane_ransac_subset;
+pub use plane::{Plane, RansacSettings};
 
 use crate::cloud::PointCloud;
 use crate::cloud::grid::is_finite_point;
@@ -109,7 +106,7 @@ pub struct SegmentSettings {
     pub table_margin_m: f64,
     /// Points lower than this above the table are kept only when the object rises above them: some
     /// point at least this high must lie within `support_radius_m` of them in the top view (see
-    /// [`footprint::supported_by_higher`]). This removes the patches that stereo noise and
+    /// `footprint::supported_by_higher`). This removes the patches that stereo noise and
     /// mismatches leave a centimetre or two above the table, and table points that matching and
     /// smoothing smear up an object's base; objects must therefore rise at least this high.
     /// 0 turns the rule off. Metres; default 0.015.
@@ -132,7 +129,7 @@ pub struct SegmentSettings {
     /// Components with fewer points are dropped (noise, stray table patches). Default 40.
     pub min_object_points: usize,
     /// With a table, two components one above the other in the top view are one object (see
-    /// [`footprint::merge_stacked`]): they merge when at least this fraction of the smaller one's
+    /// `footprint::merge_stacked`): they merge when at least this fraction of the smaller one's
     /// points lie inside the larger one's top-view hull (within `support_radius_m`). A value
     /// outside (0, 1] turns merging off. Default 0.5.
     pub stacked_overlap_fraction: f64,
@@ -175,10 +172,10 @@ pub struct SegmentSettings {
     /// it. Default 0.02.
     pub table_cell_m: f64,
     /// Before the outlier filter, the planner looks for the table on a sample of the cloud
-    /// ([`NEIGHBOURHOOD_SAMPLE`] points) and, when at least this fraction of the points lies
+    /// (`NEIGHBOURHOOD_SAMPLE` points) and, when at least this fraction of the points lies
     /// away from it (beyond `neighbourhood_margin_m` of its footprint, or deeper than
     /// `table_min_extent_m` below it: the floor of a room, walls, far-range clutter), keeps only
-    /// the table's neighbourhood ([`table_neighbourhood`]), so that the filter, the smoothing and
+    /// the table's neighbourhood (`table_neighbourhood`), so that the filter, the smoothing and
     /// the segmentation work on the table and what stands on it. A value outside (0, 1] turns the
     /// crop off. Default 0.25: a scene of a table seen from above (the paper's) keeps nearly all
     /// its points near the table and is never cropped.
@@ -459,7 +456,7 @@ fn unit_up_hint(settings: &SegmentSettings) -> Option<Vector3> {
 /// The planner calls it before the outlier filter, whose statistics and neighbour searches would
 /// otherwise run over the floor and walls of a room; the segmentation then runs on the cropped
 /// cloud as on any other.
-pub fn table_neighbourhood(
+pub(crate) fn table_neighbourhood(
     points: &[Point3],
     viewpoint: Option<Point3>,
     spacing_m: f64,
@@ -512,7 +509,7 @@ pub fn table_neighbourhood(
 /// the view keeps a sample about every 2 cm (one in 5 cm²), which finds its footprint to a few
 /// centimetres against a margin of 30 cm, and the search on so few points costs a fraction of a
 /// millisecond.
-pub const NEIGHBOURHOOD_SAMPLE: usize = 2048;
+pub(crate) const NEIGHBOURHOOD_SAMPLE: usize = 2048;
 
 fn validate(settings: &SegmentSettings) -> Result<(), SegmentError> {
     if !(settings.max_edge_m.is_finite() && settings.max_edge_m > 0.0) {

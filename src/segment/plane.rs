@@ -29,14 +29,14 @@ impl Plane {
     }
 
     /// The plane through `point` with the given normal (normalised); `None` when degenerate.
-    pub fn from_point_normal(point: &Point3, normal: &Vector3) -> Option<Plane> {
+    pub(crate) fn from_point_normal(point: &Point3, normal: &Vector3) -> Option<Plane> {
         let n = normal.try_normalize(1e-12)?;
         Plane::new(n, n.dot(&point.coords))
     }
 
     /// The plane through three points (normal along `(b - a) × (c - a)`); `None` when they are
     /// (nearly) collinear.
-    pub fn from_three_points(a: &Point3, b: &Point3, c: &Point3) -> Option<Plane> {
+    pub(crate) fn from_three_points(a: &Point3, b: &Point3, c: &Point3) -> Option<Plane> {
         let n = (b - a).cross(&(c - a));
         let scale = (b - a).norm_squared().max((c - a).norm_squared());
         let area2 = n.norm_squared();
@@ -53,7 +53,8 @@ impl Plane {
     }
 
     /// The orthogonal projection of `p` onto the plane.
-    pub fn project(&self, p: &Point3) -> Point3 {
+    #[cfg(test)]
+    pub(crate) fn project(&self, p: &Point3) -> Point3 {
         p - self.normal * self.signed_distance(p)
     }
 
@@ -66,7 +67,7 @@ impl Plane {
     }
 
     /// The plane with its normal turned toward `p` (unchanged when `p` lies on it).
-    pub fn facing(&self, p: &Point3) -> Plane {
+    pub(crate) fn facing(&self, p: &Point3) -> Plane {
         if self.signed_distance(p) < 0.0 {
             self.flipped()
         } else {
@@ -124,7 +125,7 @@ fn least_squares<'a>(iter: impl Iterator<Item = &'a Point3> + Clone) -> Option<P
     Plane::from_point_normal(&centroid, &normal)
 }
 
-/// Settings of [`fit_plane_ransac`].
+/// Settings of `fit_plane_ransac`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct RansacSettings {
@@ -165,7 +166,7 @@ impl Default for RansacSettings {
 
 /// A plane found by RANSAC and its inliers.
 #[derive(Debug, Clone, PartialEq)]
-pub struct PlaneFit {
+pub(crate) struct PlaneFit {
     /// The plane, refined by least squares on the inliers (normal sign arbitrary).
     pub plane: Plane,
     /// Indices (into the input slice) of the points within the distance threshold, ascending.
@@ -176,14 +177,14 @@ pub struct PlaneFit {
 /// fixed sample, refined twice by least squares on the inliers. `None` when no plane with
 /// `min_inliers` inliers (and within the normal constraint) was found, or the input has fewer than
 /// three finite points or a non-positive threshold.
-pub fn fit_plane_ransac(points: &[Point3], settings: &RansacSettings) -> Option<PlaneFit> {
+pub(crate) fn fit_plane_ransac(points: &[Point3], settings: &RansacSettings) -> Option<PlaneFit> {
     let all: Vec<usize> = (0..points.len()).collect();
     fit_plane_ransac_subset(points, &all, settings)
 }
 
 /// [`fit_plane_ransac`] restricted to `points[i]` for `i` in `indices` (out-of-range indices are
 /// ignored); the inliers index into `points`.
-pub fn fit_plane_ransac_subset(
+pub(crate) fn fit_plane_ransac_subset(
     points: &[Point3],
     indices: &[usize],
     settings: &RansacSettings,

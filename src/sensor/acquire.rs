@@ -189,7 +189,7 @@ pub struct Acquisition {
     pub laser_geoms: Option<Vec<Option<usize>>>,
     /// The stereo part of the cloud (after the laser part, in cloud order), when the camera was
     /// used: each point's source pixel in the left image (see
-    /// [`crate::sensor::stereo::triangulated_source_pixels`]) and the true left camera frame
+    /// `crate::sensor::stereo::triangulated_source_pixels`) and the true left camera frame
     /// (computer-vision convention, world) that rendered it.
     pub stereo_pixels: Option<(Vec<Option<usize>>, Iso3)>,
 }
@@ -458,7 +458,7 @@ pub fn fuse_registration(
 /// Pixels of the (unrectified) left image that show an object: their true surface point (from
 /// MuJoCo's exact depth along the optical axis) lies more than 3 mm above the table top and over
 /// the table.
-pub fn object_pixel_mask(
+pub(crate) fn object_pixel_mask(
     view: &RenderedView,
     intrinsics: &crate::sensor::stereo::PinholeIntrinsics,
 ) -> Vec<bool> {

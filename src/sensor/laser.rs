@@ -9,7 +9,7 @@
 //!    `mj_multiRay` call from the scanner origin (MuJoCo gives the geom id, the distance and the
 //!    surface normal of each hit). Geoms are filtered by group ([`RayFilter`]): the world puts
 //!    the robot in group 1, which the scanner does not see.
-//! 2. **Return model** ([`EchoModel`], [`LaserReturnModel`]): the light a surface sends back is
+//! 2. **Return model** (`EchoModel`, [`LaserReturnModel`]): the light a surface sends back is
 //!    a Lambertian part `ρ·(1−transparency)·(1−specularity)·cos θ` plus a mirror part
 //!    `(1−transparency)·specularity·exp(−ln 2·tan²θ/tan²θ_lobe)` that falls smoothly away from
 //!    normal incidence (half at the surface's `specular_lobe_deg`), times the inverse-square
@@ -21,7 +21,7 @@
 //!    label band ([`crate::world::optics::LabelBand`]): where the hit lies between the band's
 //!    heights in the geom's body frame, the band's optics apply. The ray stops at the first
 //!    surface it meets, transparent or not (no see-through).
-//! 3. **Mixed pixels** ([`mix_edges`]): at depth edges the beam footprint straddles a near and a
+//! 3. **Mixed pixels** (`mix_edges`): at depth edges the beam footprint straddles a near and a
 //!    far surface and real scanners report a range in between, a "veil" of points in mid-air.
 //! 4. **Outliers**: a small fraction of returns report a spurious range in front of the surface.
 //! 5. **Range noise**: Gaussian along the ray, σ = `range_noise_sigma_m + range_noise_per_m·range`.
@@ -38,8 +38,6 @@
 //! All randomness is seeded ([`crate::sensor::noise`]); a scan is a pure function of the MuJoCo
 //! state, the settings and the seed.
 
-use std::path::Path;
-
 use mujoco_rs::prelude::MjData;
 use mujoco_rs::wrappers::mj_model::traits::ModelType;
 use rand::Rng;
@@ -51,7 +49,7 @@ use crate::sensor::noise;
 use crate::world::optics::{LaserReturnModel, SurfaceOptics};
 
 /// The largest number of rays one scan may cast (2^24, far above any useful grid).
-pub const MAX_RAYS: usize = 1 << 24;
+pub(crate) const MAX_RAYS: usize = 1 << 24;
 
 /// Mixed-pixel ("veil") settings: what the scanner reports where its beam straddles a depth edge.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -218,7 +216,7 @@ pub enum LaserError {
     /// [`LaserScanner::fit_window`] got no points.
     #[error("laser window: no points to cover")]
     NoPoints,
-    /// A grid given to [`mix_edges`] does not have `width·height` cells.
+    /// A grid given to `mix_edges` does not have `width·height` cells.
     #[error("range grid: {cells} cells for a {width}x{height} grid")]
     GridMismatch {
         /// Cells given.
@@ -233,7 +231,8 @@ pub enum LaserError {
 impl LaserError {
     /// The crate error for a scanner configured in the file `path` whose settings sit under the
     /// table `section` (for example `"laser"`): a bad setting names `section.field`.
-    pub fn into_error(self, path: &Path, section: &str) -> crate::Error {
+    #[cfg(test)]
+    pub(crate) fn into_error(self, path: &std::path::Path, section: &str) -> crate::Error {
         match self {
             LaserError::InvalidSetting { field, expected } => {
                 crate::Error::invalid(path, format!("{section}.{field}"), expected)
@@ -358,14 +357,15 @@ impl LaserScanner {
     }
 
     /// Pan and tilt of grid cell (`row`, `col`), radians (see the grid convention above).
-    pub fn ray_angles(&self, row: usize, col: usize) -> (f64, f64) {
+    pub(crate) fn ray_angles(&self, row: usize, col: usize) -> (f64, f64) {
         let pan = self.pan_range_deg.1 - col as f64 * self.pan_step_deg;
         let tilt = self.tilt_range_deg.1 - row as f64 * self.tilt_step_deg;
         (pan.to_radians(), tilt.to_radians())
     }
 
     /// Unit direction of the ray at `pan`, `tilt` (radians) in the scanner frame.
-    pub fn direction_local(pan: f64, tilt: f64) -> Vector3 {
+    #[cfg(test)]
+    pub(crate) fn direction_local(pan: f64, tilt: f64) -> Vector3 {
         let (sp, cp) = pan.sin_cos();
         let (st, ct) = tilt.sin_cos();
         Vector3::new(ct * cp, ct * sp, st)
@@ -449,7 +449,7 @@ impl LaserScanner {
 /// The light a surface returns to the scanner at the reference range, as fractions of the
 /// emitted light.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Echo {
+pub(crate) struct Echo {
     /// Lambertian part.
     pub diffuse: f64,
     /// Mirror part (largest at normal incidence, falling smoothly with the incidence angle).
@@ -465,7 +465,7 @@ impl Echo {
 
 /// The return model of one surface, prepared for fast evaluation (see the module docs).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct EchoModel {
+pub(crate) struct EchoModel {
     /// `ρ·(1−transparency)·(1−specularity)` with `ρ` the red reflectance times the reflectance
     /// scale (clamped to 0..1): the diffuse return at normal incidence and the reference range.
     pub diffuse_gain: f64,
@@ -498,7 +498,7 @@ impl EchoModel {
 
     /// The echo at the reference range at an incidence whose cosine (between the ray and the
     /// surface normal, sign ignored) is `cos_incidence`.
-    pub fn echo(&self, cos_incidence: f64) -> Echo {
+    pub(crate) fn echo(&self, cos_incidence: f64) -> Echo {
         let c = cos_incidence.abs().min(1.0);
         let specular = if self.specular_gain > 0.0 && c > 0.0 && self.lobe_rate.is_finite() {
             let tan2 = (1.0 - c * c).max(0.0) / (c * c);
@@ -514,7 +514,7 @@ impl EchoModel {
 
     /// Received power (fraction of the emitted power, relative to a target at the reference
     /// range) at incidence cosine `cos_incidence` and range `range_m` (metres).
-    pub fn received_power(&self, cos_incidence: f64, range_m: f64, returns: &LaserReturnModel) -> f64 {
+    pub(crate) fn received_power(&self, cos_incidence: f64, range_m: f64, returns: &LaserReturnModel) -> f64 {
         self.echo(cos_incidence).total() * returns.range_gain(range_m)
     }
 
@@ -547,7 +547,7 @@ impl EchoModel {
 /// The uniform number (0..1) that decides whether ray `ray` of a scan with seed `seed` is
 /// detected: a hash of the two alone (SplitMix64 finaliser, see [`noise::derive_seed`]), so a
 /// ray's fate depends on nothing else: not on other rays, the order of evaluation or threads.
-pub fn detection_draw(seed: u64, ray: usize) -> f64 {
+pub(crate) fn detection_draw(seed: u64, ray: usize) -> f64 {
     let bits = noise::derive_seed(noise::derive_seed(seed, DETECTION_TAG), ray as u64);
     (bits >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
 }
@@ -559,7 +559,7 @@ const DETECTION_TAG: u64 = 0x6c61_7365_7264_6574;
 /// What became of one ray.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
-pub enum RayOutcome {
+pub(crate) enum RayOutcome {
     /// Hit nothing the scanner sees within range.
     NoHit,
     /// Came back: the ray is a point of the cloud.
@@ -619,7 +619,7 @@ pub struct LaserScan {
     /// Grid cell of each point.
     pub ray_index: Vec<usize>,
     /// Received power of each point's ray (fraction of the emitted light relative to a target at
-    /// the reference range, inverse-square law applied; see [`EchoModel::received_power`]).
+    /// the reference range, inverse-square law applied; see `EchoModel::received_power`).
     pub intensity: Vec<f32>,
     /// Ground truth: the MuJoCo geom id each point's ray hit.
     pub geom: Vec<usize>,
@@ -647,7 +647,7 @@ pub struct LaserScan {
 ///
 /// # Errors
 /// [`LaserError::GridMismatch`] when `ranges.len() != width·height`.
-pub fn mix_edges<R: Rng + ?Sized>(
+pub(crate) fn mix_edges<R: Rng + ?Sized>(
     ranges: &mut [f64],
     width: usize,
     height: usize,
@@ -976,6 +976,7 @@ mod tests {
     use super::*;
     use proptest::prelude::*;
     use rand::SeedableRng;
+    use std::path::Path;
 
     fn optics(r: f64, s: f64, lobe: f64, t: f64) -> SurfaceOptics {
         SurfaceOptics {

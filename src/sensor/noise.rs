@@ -1,6 +1,6 @@
 //! Seeded noise shared by the simulated sensors.
 //!
-//! Every random draw in the sensors goes through a [`ChaCha8Rng`] made by [`seeded_rng`] from the
+//! Every random draw in the sensors goes through a [`ChaCha8Rng`] made by `seeded_rng` from the
 //! caller's seed and a fixed *stream* number per purpose (range noise, mixed pixels, outliers,
 //! image noise, ...). Separate streams keep purposes independent: switching mixed pixels off
 //! does not change the range noise of the other rays, so two scans that differ only in that
@@ -12,17 +12,17 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
 
 /// Stream of the laser's Gaussian range noise.
-pub const STREAM_LASER_RANGE: u64 = 1;
+pub(crate) const STREAM_LASER_RANGE: u64 = 1;
 /// Stream of the laser's mixed-pixel ("veil") decisions.
-pub const STREAM_LASER_MIXED: u64 = 2;
+pub(crate) const STREAM_LASER_MIXED: u64 = 2;
 /// Stream of the laser's spurious returns (outliers).
-pub const STREAM_LASER_OUTLIER: u64 = 3;
+pub(crate) const STREAM_LASER_OUTLIER: u64 = 3;
 /// Stream of the camera's pixel noise.
-pub const STREAM_IMAGE: u64 = 4;
+pub(crate) const STREAM_IMAGE: u64 = 4;
 
 /// A ChaCha8 generator for `seed` on the given `stream` (one of the `STREAM_*` constants).
 /// The same `(seed, stream)` always gives the same sequence, on every platform.
-pub fn seeded_rng(seed: u64, stream: u64) -> ChaCha8Rng {
+pub(crate) fn seeded_rng(seed: u64, stream: u64) -> ChaCha8Rng {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     rng.set_stream(stream);
     rng
@@ -31,7 +31,7 @@ pub fn seeded_rng(seed: u64, stream: u64) -> ChaCha8Rng {
 /// A new seed derived from `seed` and a `tag` (for example the camera index), so that the two
 /// images of a stereo pair get independent noise from one trial seed. SplitMix64 finaliser:
 /// different `(seed, tag)` pairs give well-mixed, distinct results.
-pub fn derive_seed(seed: u64, tag: u64) -> u64 {
+pub(crate) fn derive_seed(seed: u64, tag: u64) -> u64 {
     let mut z = seed ^ tag.wrapping_add(1).wrapping_mul(0x9E37_79B9_7F4A_7C15);
     z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
     z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
@@ -41,12 +41,12 @@ pub fn derive_seed(seed: u64, tag: u64) -> u64 {
 /// Standard deviation of a range measurement, metres: `sigma0_m + per_m * range_m`
 /// (a constant part plus a part growing with distance, as for triangulation and
 /// time-of-flight scanners). Negative inputs are treated as 0.
-pub fn range_sigma(sigma0_m: f64, per_m: f64, range_m: f64) -> f64 {
+pub(crate) fn range_sigma(sigma0_m: f64, per_m: f64, range_m: f64) -> f64 {
     sigma0_m.max(0.0) + per_m.max(0.0) * range_m.max(0.0)
 }
 
 /// One draw of a zero-mean Gaussian with standard deviation `sigma` (0 gives exactly 0).
-pub fn gaussian<R: Rng + ?Sized>(rng: &mut R, sigma: f64) -> f64 {
+pub(crate) fn gaussian<R: Rng + ?Sized>(rng: &mut R, sigma: f64) -> f64 {
     if sigma > 0.0 {
         let z: f64 = rng.sample(StandardNormal);
         sigma * z
@@ -61,7 +61,7 @@ pub fn gaussian<R: Rng + ?Sized>(rng: &mut R, sigma: f64) -> f64 {
 /// image unchanged. Deterministic for a given `seed`.
 ///
 /// For an integer grey level `v`, `round(v + σz) = v + round(σz)`, so the noise is drawn directly
-/// as the integer `round(σz)` from a [`RoundedGaussian`] table: the same distribution as rounding
+/// as the integer `round(σz)` from a `RoundedGaussian` table: the same distribution as rounding
 /// continuous Gaussian noise, about five times faster than sampling a Gaussian per byte.
 pub fn add_image_noise(image: &mut [u8], sigma_grey: f64, seed: u64) {
     if sigma_grey.is_nan() || sigma_grey <= 0.0 {
@@ -86,7 +86,7 @@ pub fn add_image_noise(image: &mut [u8], sigma_grey: f64, seed: u64) {
 /// offsets rarer than that (beyond about 4.2σ) are not drawn. Offsets are limited to ±256,
 /// which is all an 8-bit image can show.
 #[derive(Debug, Clone)]
-pub struct RoundedGaussian {
+pub(crate) struct RoundedGaussian {
     table: Vec<i16>,
 }
 

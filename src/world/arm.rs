@@ -36,7 +36,7 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 /// Number of arm joints.
-pub const ARM_DOF: usize = 7;
+pub(crate) const ARM_DOF: usize = 7;
 
 /// Mass properties of a link, from the URDF's `<inertial>`.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -51,7 +51,7 @@ pub struct LinkInertial {
 
 impl LinkInertial {
     /// The inertia tensor expressed in the link frame's axes (still about the centre of mass).
-    pub fn inertia_in_link_axes(&self) -> Matrix3 {
+    pub(crate) fn inertia_in_link_axes(&self) -> Matrix3 {
         let r = self.frame.rotation.to_rotation_matrix();
         r.matrix() * self.inertia * r.matrix().transpose()
     }
@@ -153,7 +153,7 @@ pub struct ArmModel {
 /// at the typical inertia of each joint.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(default)]
-pub struct ArmDrive {
+pub(crate) struct ArmDrive {
     /// Reflected rotor inertia, kg m². Default 0.4, 0.4, 0.2, 0.2, 0.08, 0.08, 0.04.
     pub armature: [f64; ARM_DOF],
     /// Position gain, N m/rad. Default 2500, 2500, 1500, 1500, 400, 400, 150.
@@ -252,23 +252,13 @@ impl ArmModel {
         build_arm(path, &robot)
     }
 
-    /// Lower joint limits, radians.
-    pub fn lower_limits(&self) -> [f64; ARM_DOF] {
-        std::array::from_fn(|i| self.links[i].lower)
-    }
-
-    /// Upper joint limits, radians.
-    pub fn upper_limits(&self) -> [f64; ARM_DOF] {
-        std::array::from_fn(|i| self.links[i].upper)
-    }
-
     /// Rated joint speeds, rad/s.
-    pub fn velocity_limits(&self) -> [f64; ARM_DOF] {
+    pub(crate) fn velocity_limits(&self) -> [f64; ARM_DOF] {
         std::array::from_fn(|i| self.links[i].velocity)
     }
 
     /// Poses of the seven link frames in the base frame for joint angles `q` (radians).
-    pub fn link_poses(&self, q: &[f64; ARM_DOF]) -> [Iso3; ARM_DOF] {
+    pub(crate) fn link_poses(&self, q: &[f64; ARM_DOF]) -> [Iso3; ARM_DOF] {
         let mut pose = Iso3::identity();
         std::array::from_fn(|i| {
             let link = &self.links[i];
@@ -773,13 +763,13 @@ fn hand_geom_xml(out: &mut String, indent: &str, name: &str, class: &str, shape:
 }
 
 /// The arm with the hand as MJCF, the base fixed at `base` (world frame), with the default drive
-/// parameters ([`ArmDrive::default`]) and pad contact ([`PadContact::default`]).
+/// parameters (`ArmDrive::default`) and pad contact (`PadContact::default`).
 pub fn arm_mjcf(arm: &ArmModel, gripper: &GripperSpec, base: &Iso3) -> ArmMjcf {
     arm_mjcf_with(arm, gripper, base, &ArmDrive::default(), &PadContact::default())
 }
 
 /// [`arm_mjcf`] with explicit drive and pad contact parameters.
-pub fn arm_mjcf_with(
+pub(crate) fn arm_mjcf_with(
     arm: &ArmModel,
     gripper: &GripperSpec,
     base: &Iso3,

@@ -155,15 +155,8 @@ pub struct CalibrationError {
 }
 
 impl CalibrationError {
-    /// No error (a perfect calibration), labelled good.
-    pub const NONE: CalibrationError = CalibrationError {
-        translation_mm: [0.0; 3],
-        rotation_deg: [0.0; 3],
-        component: CalibrationComponent::Good,
-    };
-
     /// `E` as a rigid transform (metres, radians).
-    pub fn iso(&self) -> Iso3 {
+    pub(crate) fn iso(&self) -> Iso3 {
         Iso3::new(
             Vector3::from(self.translation_mm) / 1000.0,
             Vector3::from(self.rotation_deg).map(f64::to_radians),
@@ -276,7 +269,7 @@ impl FigureCameraConfig {
     /// The camera frame in the world, computer-vision convention (x right, y down, z forward along
     /// the optical axis, x horizontal); `None` when the camera looks straight up or down or at
     /// its own position.
-    pub fn cv_pose(&self) -> Option<Iso3> {
+    pub(crate) fn cv_pose(&self) -> Option<Iso3> {
         let position = Point3::from(self.position_m);
         let forward = (Point3::from(self.look_at_m) - position).try_normalize(1e-9)?;
         let right = forward.cross(&Vector3::z()).try_normalize(1e-9)?;
@@ -313,7 +306,7 @@ fn aimed(c: &Check<'_>, position: [f64; 3], look_at: [f64; 3]) -> Result<()> {
 
 /// A pose at `position` whose +x axis points at `target` with +z as close to world up as possible
 /// (the frame of a scanner or of a computer-vision rig turned so that its forward axis is x).
-pub fn look_at_x_forward(position: Point3, target: Point3) -> Iso3 {
+pub(crate) fn look_at_x_forward(position: Point3, target: Point3) -> Iso3 {
     let x = (target - position).normalize();
     let y = Vector3::z().cross(&x).normalize();
     let z = x.cross(&y);
@@ -323,7 +316,7 @@ pub fn look_at_x_forward(position: Point3, target: Point3) -> Iso3 {
 
 /// A computer-vision camera/rig pose at `position` looking at `target`: +z forward, +x right,
 /// +y down (image rows), with the horizon level.
-pub fn look_at_cv(position: Point3, target: Point3) -> Iso3 {
+pub(crate) fn look_at_cv(position: Point3, target: Point3) -> Iso3 {
     let z = (target - position).normalize();
     let x = z.cross(&Vector3::z()).normalize();
     let y = z.cross(&x);
@@ -436,7 +429,7 @@ impl WorldConfig {
     }
 
     /// The laser scanner's frame in the world: origin at the scanner, +x the 0/0 ray, +z up-ish.
-    pub fn laser_pose(&self) -> Iso3 {
+    pub(crate) fn laser_pose(&self) -> Iso3 {
         look_at_x_forward(
             Point3::from(self.laser.position_m),
             Point3::from(self.laser.look_at_m),
@@ -445,7 +438,7 @@ impl WorldConfig {
 
     /// The stereo rig's true frame in the world (computer-vision convention: +z forward,
     /// +x toward the right camera, +y down).
-    pub fn stereo_rig_pose(&self) -> Iso3 {
+    pub(crate) fn stereo_rig_pose(&self) -> Iso3 {
         look_at_cv(
             Point3::from(self.stereo.position_m),
             Point3::from(self.stereo.look_at_m),
@@ -454,13 +447,13 @@ impl WorldConfig {
 
     /// The rig pose the stereo triangulation believes under the calibration error `error`: the
     /// true pose `T` composed with `E` in the rig frame, `T·E`.
-    pub fn stereo_calibrated_pose(&self, error: &CalibrationError) -> Iso3 {
+    pub(crate) fn stereo_calibrated_pose(&self, error: &CalibrationError) -> Iso3 {
         self.stereo_rig_pose() * error.iso()
     }
 
     /// Where the calibration error `error` moves true world points in the stereo cloud:
     /// `A = T·E·T⁻¹` (a stereo point that truly is at `p` appears at `A·p`).
-    pub fn stereo_world_error(&self, error: &CalibrationError) -> Iso3 {
+    pub(crate) fn stereo_world_error(&self, error: &CalibrationError) -> Iso3 {
         let t = self.stereo_rig_pose();
         t * error.iso() * t.inverse()
     }
@@ -475,7 +468,7 @@ impl WorldConfig {
     }
 
     /// The arm base pose in the world.
-    pub fn arm_base_pose(&self) -> Iso3 {
+    pub(crate) fn arm_base_pose(&self) -> Iso3 {
         let a = &self.arm;
         Iso3::new(
             Vector3::from(a.base_position_m),

@@ -5,7 +5,7 @@ use crate::math::Point3;
 
 /// A closed triangle mesh (counter-clockwise faces seen from outside), metres, object frame.
 #[derive(Debug, Clone, PartialEq, Default)]
-pub struct TriMesh {
+pub(crate) struct TriMesh {
     /// Vertices.
     pub vertices: Vec<Point3>,
     /// Faces as vertex index triples.
@@ -14,7 +14,7 @@ pub struct TriMesh {
 
 impl TriMesh {
     /// The MJCF `vertex` attribute (space-separated coordinates).
-    pub fn vertex_attr(&self) -> String {
+    pub(crate) fn vertex_attr(&self) -> String {
         let mut s = String::with_capacity(self.vertices.len() * 30);
         for v in &self.vertices {
             s.push_str(&format!("{:.6} {:.6} {:.6} ", v.x, v.y, v.z));
@@ -23,7 +23,7 @@ impl TriMesh {
     }
 
     /// The MJCF `face` attribute.
-    pub fn face_attr(&self) -> String {
+    pub(crate) fn face_attr(&self) -> String {
         self.faces
             .iter()
             .map(|f| format!("{} {} {}", f[0], f[1], f[2]))
@@ -33,7 +33,7 @@ impl TriMesh {
 }
 
 /// One closed convex frustum between two rings of a revolved profile (z0 < z1), `segments` around.
-pub fn frustum(z0: f64, r0: f64, z1: f64, r1: f64, segments: usize) -> TriMesh {
+pub(crate) fn frustum(z0: f64, r0: f64, z1: f64, r1: f64, segments: usize) -> TriMesh {
     let n = segments.max(3);
     let mut vertices = Vec::with_capacity(2 * n + 2);
     for (z, r) in [(z0, r0), (z1, r1)] {
@@ -58,7 +58,7 @@ pub fn frustum(z0: f64, r0: f64, z1: f64, r1: f64, segments: usize) -> TriMesh {
 }
 
 /// The convex frusta of a revolved profile, bottom to top.
-pub fn revolved_frusta(profile: &[[f64; 2]], segments: usize) -> Vec<TriMesh> {
+pub(crate) fn revolved_frusta(profile: &[[f64; 2]], segments: usize) -> Vec<TriMesh> {
     profile
         .windows(2)
         .map(|w| frustum(w[0][0], w[0][1], w[1][0], w[1][1], segments))
@@ -67,7 +67,7 @@ pub fn revolved_frusta(profile: &[[f64; 2]], segments: usize) -> Vec<TriMesh> {
 
 /// A superellipsoid with full extents `size` and exponent `e`, bottom at z = 0, as a UV sphere
 /// with `nu` segments around and `nv` rings.
-pub fn superellipsoid(size: [f64; 3], e: f64, nu: usize, nv: usize) -> TriMesh {
+pub(crate) fn superellipsoid(size: [f64; 3], e: f64, nu: usize, nv: usize) -> TriMesh {
     let (a, b, c) = (size[0] / 2.0, size[1] / 2.0, size[2] / 2.0);
     let p = 2.0 / e;
     let sp = |v: f64, k: f64| v.signum() * v.abs().powf(k);

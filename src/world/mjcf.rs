@@ -12,7 +12,7 @@
 //!   `laser_origin`.
 //!
 //! Every name that comes from outside (the scene's name, library and instance names, camera names)
-//! goes into the XML through [`xml_attribute`], so MuJoCo's loader reads back exactly the name
+//! goes into the XML through `xml_attribute`, so MuJoCo's loader reads back exactly the name
 //! given, whatever characters it holds; asset file names stay unescaped, as the loader looks them
 //! up.
 
@@ -25,11 +25,9 @@ use crate::world::texture::{name_seed, print_texture};
 use std::fmt::Write;
 
 /// Geom group of scene geoms (objects).
-pub const OBJECT_GROUP: u8 = 0;
-/// Geom group of robot geoms (arm, hand): invisible to the laser's ray casts.
-pub const ROBOT_GROUP: u8 = 1;
+pub(crate) const OBJECT_GROUP: u8 = 0;
 /// Geom group of the table.
-pub const TABLE_GROUP: u8 = 2;
+pub(crate) const TABLE_GROUP: u8 = 2;
 
 /// The robot's part of the MJCF (from [`crate::world::arm`]): pieces placed into the right sections.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -206,7 +204,7 @@ pub fn scene_mjcf(
 /// `>`, `"` and `'` as entities; tab, line feed and carriage return as character references (a
 /// parser would turn them into spaces as they stand); the characters XML 1.0 cannot carry at all
 /// (the other C0 controls, U+FFFE, U+FFFF) as spaces.
-pub fn xml_attribute(text: &str) -> String {
+pub(crate) fn xml_attribute(text: &str) -> String {
     let mut out = String::with_capacity(text.len());
     for c in text.chars() {
         match c {
@@ -335,11 +333,6 @@ fn object_body(obj: &PlacedObject, body_xml: &mut String) {
     }
     let _ = writeln!(body_xml, "    </body>");
 }
-
-/// The physics `<option>` used when none is given (see [`crate::world::physics`] for the one the
-/// trials use).
-pub const DEFAULT_OPTION: &str =
-    r#"<option timestep="0.002" integrator="implicitfast" solver="Newton" cone="elliptic" impratio="10"/>"#;
 
 #[cfg(test)]
 mod tests {

@@ -6,14 +6,14 @@
 
 pub mod arm;
 pub mod config;
-pub mod mesh;
+pub(crate) mod mesh;
 pub mod mjcf;
 pub mod mjlog;
 pub mod objects;
 pub mod optics;
 pub mod physics;
 pub mod scene;
-pub mod texture;
+pub(crate) mod texture;
 
 use crate::error::{Error, Result};
 use crate::geometry::camera::StereoRig;
@@ -24,7 +24,7 @@ use mujoco_rs::prelude::*;
 use std::path::{Path, PathBuf};
 
 /// Name of the MJCF camera that only the figures use ([`config::FigureCameraConfig`]).
-pub const FIGURE_CAMERA: &str = "figure_view";
+pub(crate) const FIGURE_CAMERA: &str = "figure_view";
 
 pub use config::{CalibrationComponent, CalibrationError, CalibrationErrorModel, WorldConfig};
 pub use objects::{ObjectLibrary, ObjectSpec, Shape};
@@ -263,7 +263,7 @@ pub struct CompiledScene {
 impl CompiledScene {
     /// The optimal grasp of the object of that instance name in the world at its placed pose:
     /// centre, optional fixed axis.
-    pub fn optimal_grasp_world(&self, name: &str) -> Option<(Point3, Option<Vector3>, f64)> {
+    pub(crate) fn optimal_grasp_world(&self, name: &str) -> Option<(Point3, Option<Vector3>, f64)> {
         let obj = self.scene.object(name)?;
         let local = obj.spec.optimal_grasp_local();
         Some((
@@ -280,7 +280,7 @@ impl CompiledScene {
 
     /// The point label of every geom id (see [`GeomRole::label`]): 0 robot and other, 1 table,
     /// 2.. the scene's objects in scene order.
-    pub fn geom_labels(&self) -> Vec<u32> {
+    pub(crate) fn geom_labels(&self) -> Vec<u32> {
         self.geom_roles().into_iter().map(GeomRole::label).collect()
     }
 
@@ -307,11 +307,11 @@ pub enum GeomRole {
 }
 
 /// The point labels of a scan's ground truth: the same convention as the planner's labels.
-pub use crate::segment::labels::{LABEL_FIRST_OBJECT, LABEL_NONE, LABEL_TABLE};
+pub(crate) use crate::segment::labels::{LABEL_FIRST_OBJECT, LABEL_NONE, LABEL_TABLE};
 
 impl GeomRole {
-    /// The point label of a geom of this role: [`LABEL_NONE`], [`LABEL_TABLE`] or
-    /// [`LABEL_FIRST_OBJECT`] + the object's index in the scene.
+    /// The point label of a geom of this role: `LABEL_NONE`, `LABEL_TABLE` or
+    /// `LABEL_FIRST_OBJECT` + the object's index in the scene.
     pub fn label(self) -> u32 {
         match self {
             GeomRole::Table => LABEL_TABLE,
@@ -353,7 +353,7 @@ fn geom_optics(model: &MjModel, scene: &Scene, objects: &[ObjectBody]) -> Vec<Su
 }
 
 /// The name of a geom, if it has one.
-pub fn geom_name(model: &MjModel, id: usize) -> Option<String> {
+pub(crate) fn geom_name(model: &MjModel, id: usize) -> Option<String> {
     model
         .id_to_name(MjtObjBase::mjOBJ_GEOM, id)
         .filter(|s| !s.is_empty())

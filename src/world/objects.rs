@@ -65,12 +65,6 @@ impl Shape {
         }
     }
 
-    /// True when the shape is round in the top view (any horizontal axis through its centre is a
-    /// grasp axis).
-    pub fn is_round(&self) -> bool {
-        matches!(self, Shape::Cylinder { .. } | Shape::Revolved { .. })
-    }
-
     /// The top-view footprint as a convex polygon in the object frame (counter-clockwise, metres).
     pub fn footprint(&self) -> Vec<[f64; 2]> {
         match self {
@@ -362,7 +356,7 @@ impl ObjectSpec {
 
     /// The judge's range: the file's `height_range_m` and `face_half_range_m` where given, else
     /// [`ObjectSpec::judge_range_rule`]. ([low, high] heights in the object frame, face half), m.
-    pub fn judge_range(&self) -> ([f64; 2], f64) {
+    pub(crate) fn judge_range(&self) -> ([f64; 2], f64) {
         let (rule_range, rule_face) = self.judge_range_rule();
         (
             self.optimal_grasp.height_range_m.unwrap_or(rule_range),
@@ -412,7 +406,7 @@ impl ObjectSpec {
 ///
 /// # Errors
 /// [`Error::Invalid`] naming the file and `field`.
-pub fn check_object_name(c: &Check<'_>, field: &str, name: &str) -> Result<()> {
+pub(crate) fn check_object_name(c: &Check<'_>, field: &str, name: &str) -> Result<()> {
     let ok = name.len() <= 64
         && name.chars().next().is_some_and(|f| f.is_ascii_alphabetic())
         && name
@@ -432,7 +426,7 @@ pub fn check_object_name(c: &Check<'_>, field: &str, name: &str) -> Result<()> {
 }
 
 /// Radius of a revolved profile at height `h` (linear between profile points).
-pub fn radius_at(profile: &[[f64; 2]], h: f64) -> f64 {
+pub(crate) fn radius_at(profile: &[[f64; 2]], h: f64) -> f64 {
     for w in profile.windows(2) {
         if h >= w[0][0] && h <= w[1][0] {
             let t = (h - w[0][0]) / (w[1][0] - w[0][0]);
@@ -465,7 +459,10 @@ impl ObjectLibrary {
     ///
     /// # Errors
     /// The first file that `load` rejects, or a duplicate name.
-    pub fn load_dir_with(dir: &Path, load: &dyn Fn(&Path) -> Result<ObjectSpec>) -> Result<ObjectLibrary> {
+    pub(crate) fn load_dir_with(
+        dir: &Path,
+        load: &dyn Fn(&Path) -> Result<ObjectSpec>,
+    ) -> Result<ObjectLibrary> {
         let entries = std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))?;
         let mut paths: Vec<PathBuf> = entries
             .filter_map(|e| e.ok().map(|e| e.path()))

@@ -94,7 +94,8 @@ impl SurfaceOptics {
 
     /// The optics at height `z` of the object frame (metres): the label band's where `z` lies in
     /// it, the body's elsewhere.
-    pub fn at_height(&self, z: f64) -> SurfaceOptics {
+    #[cfg(test)]
+    pub(crate) fn at_height(&self, z: f64) -> SurfaceOptics {
         match &self.label {
             Some(band) if band.contains(z) => band.surface(),
             _ => SurfaceOptics { label: None, ..*self },
@@ -223,7 +224,7 @@ impl LaserReturnModel {
 
     /// The red reflectance the laser works with: `red_reflectance · reflectance_scale`, clamped
     /// to 0..1.
-    pub fn scaled_reflectance(&self, red_reflectance: f64) -> f64 {
+    pub(crate) fn scaled_reflectance(&self, red_reflectance: f64) -> f64 {
         (red_reflectance * self.reflectance_scale).clamp(0.0, 1.0)
     }
 

@@ -17,7 +17,7 @@
 //! * **noslip_iterations 0**: with impratio 10 and condim 4 pads the held objects do not creep
 //!   measurably in 5 s (the hold test checks the final height), so the noslip post-processor,
 //!   which costs time and can inject energy, is left off; raise it only when objects creep.
-//! * **pads** ([`PadContact`]): condim 4 (sliding plus torsional friction, so an object pinched
+//! * **pads** (`PadContact`): condim 4 (sliding plus torsional friction, so an object pinched
 //!   between two pads does not spin about the grasp axis), priority 1 so the pad's friction
 //!   (`GripperSpec::finger_friction`) and softness govern pad contacts, solref 5 ms / damping
 //!   ratio 1 and solimp 0.95..0.99 over 1 mm: a rubber-like pad that yields about 0.1 mm under
@@ -148,7 +148,7 @@ impl PhysicsSettings {
 /// Contact parameters of the fingertip pads (used by [`crate::world::arm::arm_mjcf`]).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
-pub struct PadContact {
+pub(crate) struct PadContact {
     /// Contact dimensionality (3: sliding friction, 4: plus torsional). Default 4.
     pub condim: u32,
     /// Torsional friction coefficient, metres (lever arm). Default 0.005.

@@ -43,7 +43,7 @@ use std::path::Path;
 /// One object placed by hand.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct ObjectPlacement {
+pub(crate) struct ObjectPlacement {
     /// Library name.
     pub name: String,
     /// Footprint centre x, world, metres.
@@ -58,7 +58,7 @@ pub struct ObjectPlacement {
 /// Seeded random placement of the named objects.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct RandomPlacement {
+pub(crate) struct RandomPlacement {
     /// Library names.
     pub objects: Vec<String>,
     /// Seed of the placement.
@@ -68,7 +68,7 @@ pub struct RandomPlacement {
 /// A scene file as written.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct SceneFile {
+pub(crate) struct SceneFile {
     /// Scene name (defaults to the file stem).
     #[serde(default)]
     pub name: Option<String>,
@@ -84,11 +84,11 @@ pub struct SceneFile {
 }
 
 /// The separator between a library name and the copy number in an instance name (`Dextro#2`).
-pub const INSTANCE_SEPARATOR: char = '#';
+pub(crate) const INSTANCE_SEPARATOR: char = '#';
 
 /// The instance name of the `copy`-th copy (1-based, in scene order) of library object `name`:
 /// `name` for the first, `name#<copy>` for the others (see the module docs).
-pub fn instance_name(name: &str, copy: usize) -> String {
+pub(crate) fn instance_name(name: &str, copy: usize) -> String {
     if copy <= 1 {
         name.to_string()
     } else {
@@ -104,7 +104,7 @@ pub fn object_kind(instance: &str) -> &str {
         .map_or(instance, |(kind, _)| kind)
 }
 
-/// Instance names for library names in scene order (see [`instance_name`]).
+/// Instance names for library names in scene order (see `instance_name`).
 pub fn instance_names<'a>(names: impl IntoIterator<Item = &'a str>) -> Vec<String> {
     let mut seen: std::collections::BTreeMap<&str, usize> = std::collections::BTreeMap::new();
     names
@@ -174,7 +174,7 @@ impl Scene {
     }
 
     /// Resolves a parsed scene file (`path` is used in error messages).
-    pub fn from_file(
+    pub(crate) fn from_file(
         file: &SceneFile,
         default_name: &str,
         path: &Path,

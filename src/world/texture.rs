@@ -10,7 +10,7 @@ use rand::{Rng, SeedableRng};
 
 /// An RGB image, row-major, 3 bytes per pixel.
 #[derive(Debug, Clone, PartialEq)]
-pub struct RgbImage {
+pub(crate) struct RgbImage {
     /// Width, pixels.
     pub width: usize,
     /// Height, pixels.
@@ -21,7 +21,7 @@ pub struct RgbImage {
 
 impl RgbImage {
     /// Encodes as PNG.
-    pub fn to_png(&self) -> Vec<u8> {
+    pub(crate) fn to_png(&self) -> Vec<u8> {
         let mut out = Vec::new();
         let encoder = image::codecs::png::PngEncoder::new(&mut out);
         image::ImageEncoder::write_image(
@@ -37,7 +37,7 @@ impl RgbImage {
 }
 
 /// Renders a print of `size_px` x `size_px` pixels that covers `extent_mm` millimetres of package.
-pub fn print_texture(appearance: &Appearance, extent_mm: f64, size_px: usize, seed: u64) -> RgbImage {
+pub(crate) fn print_texture(appearance: &Appearance, extent_mm: f64, size_px: usize, seed: u64) -> RgbImage {
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
     let px_per_mm = size_px as f64 / extent_mm.max(1.0);
     let feature_px = (appearance.texture_scale_mm * px_per_mm).max(1.5);
@@ -95,7 +95,7 @@ pub fn print_texture(appearance: &Appearance, extent_mm: f64, size_px: usize, se
 }
 
 /// A stable seed from a name (FNV-1a), so each object's print is the same in every run.
-pub fn name_seed(name: &str) -> u64 {
+pub(crate) fn name_seed(name: &str) -> u64 {
     name.bytes().fold(0xcbf29ce484222325u64, |h, b| {
         (h ^ b as u64).wrapping_mul(0x100000001b3)
     })

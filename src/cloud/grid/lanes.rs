@@ -13,7 +13,7 @@ impl PointGrid {
     /// the frame of the grid's single-precision copy of the positions, which [`Self::gather`]
     /// copies into blocks. Offsets within a metre of that corner are exact to about 0.1 µm.
     #[inline]
-    pub fn offset_of(&self, p: &[f64; 3]) -> [f32; 3] {
+    pub(crate) fn offset_of(&self, p: &[f64; 3]) -> [f32; 3] {
         let o = self.origin;
         [(p[0] - o[0]) as f32, (p[1] - o[1]) as f32, (p[2] - o[2]) as f32]
     }
@@ -27,7 +27,7 @@ fn range_len(ranges: &[Range<usize>]) -> usize {
 /// Output of [`GatheredBlock::offsets_within`]: offsets (metres) and squared distances (m²) in
 /// structure-of-arrays form; only the first `count` entries (its return value) are meaningful.
 #[derive(Debug, Clone, Default)]
-pub struct OffsetsWithin {
+pub(crate) struct OffsetsWithin {
     /// x offsets from the query, metres.
     pub x: Vec<f32>,
     /// y offsets from the query, metres.
@@ -43,7 +43,7 @@ pub struct OffsetsWithin {
 /// [`BLOCK_LANES`]), so that the queries of all the points of one cell scan it without per-cell-row
 /// overhead. The entries keep the order of the slot ranges they were gathered from.
 #[derive(Debug, Clone, Default)]
-pub struct GatheredBlock {
+pub(crate) struct GatheredBlock {
     /// Coordinates; the first `padded` entries are the block, the rest (at least
     /// [`BLOCK_LANES`] more) scratch for the gather's whole-chunk copies.
     x: Vec<f32>,
@@ -60,20 +60,16 @@ pub(super) const FAR_AWAY: f32 = 1.0e15;
 
 /// Width of the chunks in which the block scans run (eight `f32` lanes: one AVX register, two SSE
 /// ones); a gathered block is padded to a multiple of it.
-pub const BLOCK_LANES: usize = 8;
+pub(crate) const BLOCK_LANES: usize = 8;
 
 /// One chunk of a block scan: a value per lane.
-pub type Lanes = [f32; BLOCK_LANES];
+pub(crate) type Lanes = [f32; BLOCK_LANES];
 
 impl GatheredBlock {
     /// Number of gathered points (padding excluded).
+    #[cfg(test)]
     pub fn len(&self) -> usize {
         self.n
-    }
-
-    /// True when nothing was gathered.
-    pub fn is_empty(&self) -> bool {
-        self.n == 0
     }
 
     /// The gathered points [`BLOCK_LANES`] at a time as offsets from `q` (an offset as from
@@ -81,7 +77,7 @@ impl GatheredBlock {
     /// padding lies far away (finite, beyond any bound). The one distance loop of the three scans
     /// over a block (these two and the smoothing's one-pass moments).
     #[inline(always)]
-    pub fn lane_chunks(&self, q: [f32; 3]) -> impl Iterator<Item = [Lanes; 4]> + '_ {
+    pub(crate) fn lane_chunks(&self, q: [f32; 3]) -> impl Iterator<Item = [Lanes; 4]> + '_ {
         let (x, _) = self.x[..self.padded].as_chunks::<BLOCK_LANES>();
         let (y, _) = self.y[..self.padded].as_chunks::<BLOCK_LANES>();
         let (z, _) = self.z[..self.padded].as_chunks::<BLOCK_LANES>();
@@ -103,7 +99,7 @@ impl GatheredBlock {
     /// metres, in gathered order, and returns their number. Each output is resized to at least the
     /// gathered length + [`BLOCK_LANES`] (entries past the count are scratch). Within a chunk the
     /// compaction has no branches; chunks with no point inside are skipped.
-    pub fn offsets_within(&self, q: [f32; 3], bound2: f32, out: &mut OffsetsWithin) -> usize {
+    pub(crate) fn offsets_within(&self, q: [f32; 3], bound2: f32, out: &mut OffsetsWithin) -> usize {
         let cap = self.padded + BLOCK_LANES;
         for v in [&mut out.x, &mut out.y, &mut out.z, &mut out.d2] {
             if v.len() < cap {
@@ -115,7 +111,7 @@ impl GatheredBlock {
 
     /// Like [`Self::offsets_within`] but only the squared distances (m²) that are at most
     /// `bound2`, into `out`, in gathered order; returns their number.
-    pub fn distances_within(&self, q: [f32; 3], bound2: f32, out: &mut Vec<f32>) -> usize {
+    pub(crate) fn distances_within(&self, q: [f32; 3], bound2: f32, out: &mut Vec<f32>) -> usize {
         let cap = self.padded + BLOCK_LANES;
         if out.len() < cap {
             out.resize(cap, 0.0);
@@ -203,7 +199,7 @@ impl PointGrid {
     /// coordinate arrays carry [`BLOCK_LANES`] spare entries at their end for the source side.
     /// A call of `copy_from_slice` per range and axis, as before, spent more time in the calls
     /// than in the copying.
-    pub fn gather(&self, ranges: &[Range<usize>], block: &mut GatheredBlock) {
+    pub(crate) fn gather(&self, ranges: &[Range<usize>], block: &mut GatheredBlock) {
         let n = range_len(ranges);
         let padded = n.div_ceil(BLOCK_LANES) * BLOCK_LANES;
         for v in [&mut block.x, &mut block.y, &mut block.z] {

@@ -56,7 +56,7 @@ impl PointGrid {
     /// moves forward: nine cursors into the sorted cell keys replace the per-row lookups (whose
     /// random accesses into the lookup table were the largest cost of the neighbour loops when
     /// cells hold few points). A grid with shared cells falls back to [`Self::cell_block`].
-    pub fn for_each_block(&self, cells: Range<usize>, mut f: impl FnMut(usize, &[Range<usize>])) {
+    pub(crate) fn for_each_block(&self, cells: Range<usize>, mut f: impl FnMut(usize, &[Range<usize>])) {
         let mut ranges = Vec::with_capacity(9);
         let Some(frame) = self.frame.filter(|fr| fr.exact) else {
             for c in cells {
@@ -184,7 +184,7 @@ impl PointGrid {
     /// Clears `out` and fills it with the slot ranges of the occupied cells within Chebyshev
     /// distance `reach` (cells) of occupied cell `cell` (including itself). For reach 1 these are
     /// the points that can lie within `cell_m` of any point of the cell.
-    pub fn cell_block(&self, cell: usize, reach: usize, out: &mut Vec<Range<usize>>) {
+    pub(crate) fn cell_block(&self, cell: usize, reach: usize, out: &mut Vec<Range<usize>>) {
         out.clear();
         if let Some(frame) = &self.frame {
             let r = frame.decode(self.cell_keys[cell]);
@@ -197,7 +197,7 @@ impl PointGrid {
     /// face of its own cell, less 1 µm for the single-precision offsets. One cell when cells are
     /// shared (a cloud wider than the key range), where the faces are not known.
     #[inline]
-    pub fn block_radius(&self, q: [f32; 3]) -> f64 {
+    pub(crate) fn block_radius(&self, q: [f32; 3]) -> f64 {
         let cell = self.cell_m;
         if !self.frame.is_some_and(|f| f.exact) {
             return cell;
@@ -214,7 +214,7 @@ impl PointGrid {
     /// True when some stored point lies within `radius_m` metres of `query` (boundary included);
     /// false for a non-finite query or radius. Stops at the first such point; `ranges` is scratch
     /// space for the cells' slot ranges, so repeated queries allocate nothing.
-    pub fn any_within(&self, query: &Point3, radius_m: f64, ranges: &mut Vec<Range<usize>>) -> bool {
+    pub(crate) fn any_within(&self, query: &Point3, radius_m: f64, ranges: &mut Vec<Range<usize>>) -> bool {
         let Some(frame) = &self.frame else {
             return false;
         };
@@ -236,7 +236,7 @@ impl PointGrid {
     /// as `(squared distance m², index into the input slice)` sorted by distance (ties by index).
     /// Exact: rings of cells are searched until the k-th distance is certified or the radius is
     /// exhausted. A non-finite query finds nothing.
-    pub fn nearest_k(&self, query: &Point3, k: usize, max_radius_m: f64, out: &mut Vec<(f64, usize)>) {
+    pub(crate) fn nearest_k(&self, query: &Point3, k: usize, max_radius_m: f64, out: &mut Vec<(f64, usize)>) {
         out.clear();
         let Some(frame) = &self.frame else {
             return;

@@ -40,7 +40,7 @@ mod raw;
 mod sort;
 
 pub(crate) use group::{CellMember, for_each_cell_group, map_cell_groups};
-pub use lanes::{BLOCK_LANES, GatheredBlock, Lanes, OffsetsWithin};
+pub(crate) use lanes::{BLOCK_LANES, GatheredBlock, Lanes, OffsetsWithin};
 pub(crate) use raw::with_wide_vectors;
 pub(crate) use sort::radix_sort;
 
@@ -56,7 +56,7 @@ use std::ops::Range;
 const EMPTY: u32 = u32::MAX;
 /// Points per parallel task of the neighbour loops over [`PointGrid::cell_chunks`] (enough work
 /// to pay for a task, small enough to balance two to sixteen threads on a table scene).
-pub const POINTS_PER_TASK: usize = 512;
+pub(crate) const POINTS_PER_TASK: usize = 512;
 /// Slots per parallel task of the gathers that build a grid.
 const GATHER_PER_TASK: usize = 8192;
 /// Most points a grid holds (indices are stored as `u32`); further points are ignored.
@@ -64,13 +64,13 @@ const MAX_POINTS: usize = (u32::MAX - 1) as usize;
 
 /// True when all three coordinates are finite.
 #[inline]
-pub fn is_finite_point(p: &Point3) -> bool {
+pub(crate) fn is_finite_point(p: &Point3) -> bool {
     p.x.is_finite() && p.y.is_finite() && p.z.is_finite()
 }
 
 /// A uniform grid over the finite points of a slice (see the module docs).
 #[derive(Debug, Clone)]
-pub struct PointGrid {
+pub(crate) struct PointGrid {
     /// The cell frame of the finite points; `None` when there are none.
     frame: Option<CellFrame>,
     /// Cell side, metres.
@@ -193,7 +193,7 @@ impl PointGrid {
     /// `target_per_cell` points on average (two passes: a first grid sized from the bounding box,
     /// then one rescaled assuming a surface-like cloud, where occupancy grows with the square of the
     /// cell size). Returns `None` when `target_per_cell` is not positive and finite.
-    pub fn with_occupancy(points: &[Point3], target_per_cell: f64) -> Option<PointGrid> {
+    pub(crate) fn with_occupancy(points: &[Point3], target_per_cell: f64) -> Option<PointGrid> {
         if !(target_per_cell.is_finite() && target_per_cell > 0.0) {
             return None;
         }
@@ -221,18 +221,19 @@ impl PointGrid {
     }
 
     /// True when no point is stored.
+    #[cfg(test)]
     pub fn is_empty(&self) -> bool {
         self.slot_index.is_empty()
     }
 
     /// Number of occupied cells.
-    pub fn num_cells(&self) -> usize {
+    pub(crate) fn num_cells(&self) -> usize {
         self.cell_keys.len()
     }
 
     /// The slots (positions in [`Self::slot_positions`]) of the points of occupied cell `cell`
     /// (`cell < num_cells()`).
-    pub fn cell_slots(&self, cell: usize) -> Range<usize> {
+    pub(crate) fn cell_slots(&self, cell: usize) -> Range<usize> {
         self.cell_start[cell] as usize..self.cell_start[cell + 1] as usize
     }
 
@@ -242,7 +243,7 @@ impl PointGrid {
     ///
     /// # Panics
     /// When `per_slot` is shorter than the grid.
-    pub fn chunk_parts<'a, T>(
+    pub(crate) fn chunk_parts<'a, T>(
         &self,
         per_slot: &'a mut [T],
         points_per_chunk: usize,
@@ -263,7 +264,7 @@ impl PointGrid {
     /// last run may hold fewer), covering every cell once, in cell order: the units of work of the
     /// parallel neighbour loops. Each run's slots are contiguous, so results gathered per run in
     /// slot order and concatenated are in slot order.
-    pub fn cell_chunks(&self, points_per_chunk: usize) -> Vec<Range<usize>> {
+    pub(crate) fn cell_chunks(&self, points_per_chunk: usize) -> Vec<Range<usize>> {
         let target = points_per_chunk.max(1);
         let mut chunks = Vec::with_capacity(self.len() / target + 1);
         let mut start = 0;
@@ -280,12 +281,12 @@ impl PointGrid {
     }
 
     /// Point positions in slot order (cell by cell), metres.
-    pub fn slot_positions(&self) -> &[[f64; 3]] {
+    pub(crate) fn slot_positions(&self) -> &[[f64; 3]] {
         &self.slot_pos
     }
 
     /// Index into the input slice of the point in each slot.
-    pub fn slot_indices(&self) -> &[u32] {
+    pub(crate) fn slot_indices(&self) -> &[u32] {
         &self.slot_index
     }
 
@@ -296,7 +297,7 @@ impl PointGrid {
     /// # Panics
     /// When `out` is shorter than the input the grid was built on (checked before anything is
     /// written), or when `value` panics.
-    pub fn scatter_to_input<T: Send>(&self, out: &mut [T], value: impl Fn(usize) -> T + Sync) {
+    pub(crate) fn scatter_to_input<T: Send>(&self, out: &mut [T], value: impl Fn(usize) -> T + Sync) {
         assert!(
             out.len() >= self.input_len,
             "scatter_to_input: `out` holds {} values, the grid's input {}",

@@ -68,7 +68,7 @@ pub enum Subpixel {
 pub struct SgmSettings {
     /// Smallest disparity searched, pixels (default -40: with `num_disparities` 64 this covers
     /// depths 0.67–1.71 m for the default rig, whose rectified disparities are offset by 81 px;
-    /// see [`super::StereoRectification::disparity_search_range`]).
+    /// see `super::StereoRectification::disparity_search_range`).
     pub min_disparity: i32,
     /// Number of disparities searched, `min_disparity .. min_disparity + num_disparities`
     /// (default 64; 1..=1024).
@@ -230,7 +230,7 @@ impl DisparityMap {
 
 /// The census transform of an image (see the module docs for the bit layout).
 #[derive(Debug, Clone, PartialEq)]
-pub struct Census {
+pub(crate) struct Census {
     /// Width, pixels.
     pub width: usize,
     /// Height, pixels.
@@ -267,7 +267,8 @@ fn check_image(what: &'static str, len: usize, width: usize, height: usize) -> R
 /// # Errors
 /// [`StereoError::Dimensions`] / [`StereoError::BufferSize`] for inconsistent sizes,
 /// [`StereoError::Setting`] for a bad window.
-pub fn census_transform(
+#[cfg(test)]
+pub(crate) fn census_transform(
     image: &[u8],
     width: usize,
     height: usize,
@@ -765,7 +766,12 @@ fn lr_consistent(
 ///
 /// # Errors
 /// [`StereoError::BufferSize`] when `map.data` is not `width * height` long.
-pub fn remove_speckles(map: &mut DisparityMap, max_size: usize, max_diff: f32) -> Result<usize, StereoError> {
+#[cfg(test)]
+pub(crate) fn remove_speckles(
+    map: &mut DisparityMap,
+    max_size: usize,
+    max_diff: f32,
+) -> Result<usize, StereoError> {
     if map.data.len() != map.width * map.height {
         return Err(StereoError::BufferSize {
             what: "disparity map",
@@ -841,7 +847,7 @@ fn remove_speckles_with(
 /// A semi-global matcher holding its settings and reusable buffers (about
 /// `3 * width * height * num_disparities` bytes), so that repeated frames allocate nothing.
 #[derive(Debug, Clone)]
-pub struct SgmMatcher {
+pub(crate) struct SgmMatcher {
     settings: SgmSettings,
     left: Census,
     right: Census,
@@ -882,17 +888,12 @@ impl SgmMatcher {
         })
     }
 
-    /// The settings in use.
-    pub fn settings(&self) -> &SgmSettings {
-        &self.settings
-    }
-
     /// Disparities of a rectified grey pair (`width * height` bytes each, row 0 at the top), all
     /// pixels valid.
     ///
     /// # Errors
     /// [`StereoError::Dimensions`] / [`StereoError::BufferSize`] for inconsistent sizes.
-    pub fn compute(
+    pub(crate) fn compute(
         &mut self,
         left: &[u8],
         right: &[u8],
@@ -908,7 +909,7 @@ impl SgmMatcher {
     ///
     /// # Errors
     /// [`StereoError::Dimensions`] / [`StereoError::BufferSize`] for inconsistent sizes.
-    pub fn compute_masked(
+    pub(crate) fn compute_masked(
         &mut self,
         left: &[u8],
         right: &[u8],
@@ -1037,7 +1038,7 @@ impl SgmMatcher {
     }
 }
 
-/// One-shot [`SgmMatcher::compute`]: disparities of a rectified grey pair, all pixels valid.
+/// One-shot `SgmMatcher::compute`: disparities of a rectified grey pair, all pixels valid.
 ///
 /// # Errors
 /// [`StereoError`] for bad settings or inconsistent sizes.
@@ -1055,7 +1056,8 @@ pub fn compute_disparity(
 ///
 /// # Errors
 /// [`StereoError`] for bad settings or inconsistent sizes.
-pub fn compute_disparity_masked(
+#[cfg(test)]
+pub(crate) fn compute_disparity_masked(
     left: &[u8],
     right: &[u8],
     left_valid: Option<&[bool]>,

@@ -82,7 +82,7 @@ impl StereoRectification {
 
     /// The constant added to a rectified disparity before triangulating, pixels
     /// (`cx'_right - cx'_left = 2·fx·tan(toe_in)`; 81.0 px for the default rig).
-    pub fn disparity_offset_px(&self) -> f64 {
+    pub(crate) fn disparity_offset_px(&self) -> f64 {
         self.right.cx - self.left.cx
     }
 
@@ -113,7 +113,11 @@ impl StereoRectification {
     ///
     /// # Errors
     /// [`StereoError::Setting`] unless `0 < z_near_m < z_far_m` (`z_far_m` may be infinite).
-    pub fn disparity_search_range(&self, z_near_m: f64, z_far_m: f64) -> Result<(i32, usize), StereoError> {
+    pub(crate) fn disparity_search_range(
+        &self,
+        z_near_m: f64,
+        z_far_m: f64,
+    ) -> Result<(i32, usize), StereoError> {
         if !(z_near_m.is_finite() && z_near_m > 0.0 && z_far_m > z_near_m) {
             return Err(StereoError::setting(
                 "depth range",
@@ -135,24 +139,25 @@ impl StereoRectification {
     }
 
     /// Rectified right camera frame → rig frame (identity rotation, centre `(+b/2, 0, 0)`).
-    pub fn right_rect_in_rig(&self) -> Iso3 {
+    #[cfg(test)]
+    pub(crate) fn right_rect_in_rig(&self) -> Iso3 {
         Iso3::translation(self.baseline_m / 2.0, 0.0, 0.0)
     }
 
     /// The source-image position (continuous pixels, possibly outside the image) seen by the
     /// rectified left pixel `(u, v)`.
-    pub fn left_source_pixel(&self, u: f64, v: f64) -> Option<Point2> {
+    pub(crate) fn left_source_pixel(&self, u: f64, v: f64) -> Option<Point2> {
         map_pixel(&self.source, &self.left, &self.left_rect_to_cam, u, v)
     }
 
     /// The rectified-left position (continuous pixels, possibly outside the image) of the source
     /// left pixel `(u, v)`.
-    pub fn left_rectified_pixel(&self, u: f64, v: f64) -> Option<Point2> {
+    pub(crate) fn left_rectified_pixel(&self, u: f64, v: f64) -> Option<Point2> {
         map_pixel(&self.left, &self.source, &self.left_rect_to_cam.transpose(), u, v)
     }
 
     /// Converts a point from the source left camera frame to the rectified left camera frame.
-    pub fn left_cam_to_rect(&self, p: &Point3) -> Point3 {
+    pub(crate) fn left_cam_to_rect(&self, p: &Point3) -> Point3 {
         Point3::from(self.left_rect_to_cam.transpose() * p.coords)
     }
 
@@ -160,7 +165,7 @@ impl StereoRectification {
     ///
     /// # Errors
     /// See [`RectifyMap::new`].
-    pub fn left_map(&self) -> Result<RectifyMap, StereoError> {
+    pub(crate) fn left_map(&self) -> Result<RectifyMap, StereoError> {
         RectifyMap::new(&self.source, &self.left, &self.left_rect_to_cam)
     }
 
@@ -168,7 +173,7 @@ impl StereoRectification {
     ///
     /// # Errors
     /// See [`RectifyMap::new`].
-    pub fn right_map(&self) -> Result<RectifyMap, StereoError> {
+    pub(crate) fn right_map(&self) -> Result<RectifyMap, StereoError> {
         RectifyMap::new(&self.source, &self.right, &self.right_rect_to_cam)
     }
 }
@@ -176,7 +181,7 @@ impl StereoRectification {
 /// The homography `H = K_source · R · K_target⁻¹` mapping homogeneous target pixels to source
 /// pixels, for a target camera whose frame is rotated by `target_to_source` relative to the source
 /// camera (same centre).
-pub fn homography(
+pub(crate) fn homography(
     source: &PinholeIntrinsics,
     target: &PinholeIntrinsics,
     target_to_source: &Matrix3,
@@ -229,7 +234,7 @@ const WEIGHT_ONE: u32 = 256;
 /// A precomputed bilinear resampling map (one entry per target pixel): compute it once per rig and
 /// apply it to every frame ([`Self::apply_gray`], [`Self::apply_rgb`]).
 #[derive(Debug, Clone, PartialEq)]
-pub struct RectifyMap {
+pub(crate) struct RectifyMap {
     width: usize,
     height: usize,
     source_width: usize,
@@ -302,18 +307,8 @@ impl RectifyMap {
         })
     }
 
-    /// Target (output) width, pixels.
-    pub fn width(&self) -> usize {
-        self.width
-    }
-
-    /// Target (output) height, pixels.
-    pub fn height(&self) -> usize {
-        self.height
-    }
-
     /// The validity mask of the target image (true where the source position is inside).
-    pub fn valid_mask(&self) -> Vec<bool> {
+    pub(crate) fn valid_mask(&self) -> Vec<bool> {
         self.index.iter().map(|&i| i != INVALID_INDEX).collect()
     }
 
@@ -321,7 +316,7 @@ impl RectifyMap {
     ///
     /// # Errors
     /// [`StereoError::BufferSize`] when the buffer has the wrong length.
-    pub fn apply_gray(&self, source: &[u8]) -> Result<RectifiedImage, StereoError> {
+    pub(crate) fn apply_gray(&self, source: &[u8]) -> Result<RectifiedImage, StereoError> {
         self.apply::<1>(source)
     }
 
@@ -329,7 +324,8 @@ impl RectifyMap {
     ///
     /// # Errors
     /// [`StereoError::BufferSize`] when the buffer has the wrong length.
-    pub fn apply_rgb(&self, source: &[u8]) -> Result<RectifiedImage, StereoError> {
+    #[cfg(test)]
+    pub(crate) fn apply_rgb(&self, source: &[u8]) -> Result<RectifiedImage, StereoError> {
         self.apply::<3>(source)
     }
 
@@ -378,7 +374,8 @@ impl RectifyMap {
 /// # Errors
 /// [`StereoError::Setting`] for invalid intrinsics or channel count, [`StereoError::BufferSize`]
 /// when the image buffer does not match `source`.
-pub fn rectify(
+#[cfg(test)]
+pub(crate) fn rectify(
     image: &[u8],
     channels: usize,
     source: &PinholeIntrinsics,
@@ -401,7 +398,7 @@ pub fn rectify(
 ///
 /// # Errors
 /// [`StereoError::BufferSize`] when the buffer has the wrong length.
-pub fn rgb_to_gray(rgb: &[u8], width: usize, height: usize) -> Result<Vec<u8>, StereoError> {
+pub(crate) fn rgb_to_gray(rgb: &[u8], width: usize, height: usize) -> Result<Vec<u8>, StereoError> {
     let expected = width * height * 3;
     if rgb.len() != expected {
         return Err(StereoError::BufferSize {

@@ -21,7 +21,7 @@
 //! [`render_views`] keeps one `ViewRenderer` per thread (thread-local). `MjRenderer` is not
 //! `Send`: a renderer lives and dies in the thread that made it, which is exactly what the
 //! thread-local cache does (its GL context is freed when the thread ends, or by
-//! [`release_thread_renderer`]). Mesa's llvmpipe renders with its own worker threads; set
+//! `release_thread_renderer`). Mesa's llvmpipe renders with its own worker threads; set
 //! `LP_NUM_THREADS=1` to keep rendering on the calling thread.
 //!
 //! # What the MJCF must provide
@@ -285,12 +285,6 @@ impl ViewRenderer {
         self.height
     }
 
-    /// Chooses the geom groups drawn (non-zero = drawn), for example `[1, 0, 1, 0, 0, 0]` to
-    /// leave the robot (group 1) out of the picture.
-    pub fn set_geomgroup(&mut self, geomgroup: [u8; 6]) {
-        self.geomgroup = geomgroup;
-    }
-
     /// How many OpenGL contexts this renderer has made so far (1 after the first render while
     /// the model's GPU content stays the same).
     pub fn contexts_created(&self) -> usize {
@@ -458,12 +452,6 @@ pub fn render_views<M: ModelType>(
 /// callers and tests check that [`render_views`] reuses its context.
 pub fn thread_renderer_contexts() -> usize {
     THREAD_RENDERER.with_borrow(|slot| slot.as_ref().map_or(0, ViewRenderer::contexts_created))
-}
-
-/// Frees this thread's cached renderer and its OpenGL context now (it is freed anyway when the
-/// thread ends).
-pub fn release_thread_renderer() {
-    THREAD_RENDERER.with_borrow_mut(|slot| *slot = None);
 }
 
 #[cfg(test)]

@@ -3,7 +3,7 @@
 //!
 //! Depth is along the optical axis of the *rectified* left camera (parallel to the rig's z axis,
 //! centre at the left camera centre): `z = fx·b / (d + disparity_offset_px)`
-//! (see [`mod@super::rectify`]). World points go through a *calibrated* rig pose that the caller
+//! (see `super::rectify`). World points go through a *calibrated* rig pose that the caller
 //! passes (the pose the system believes, which may differ from the true rig pose by a calibration
 //! error); the rig's internal geometry (baseline, toe-in, intrinsics) is taken as known.
 
@@ -40,7 +40,8 @@ fn check_map(disparity: &DisparityMap, rect: &StereoRectification) -> Result<(),
 /// # Errors
 /// [`StereoError::Dimensions`] / [`StereoError::BufferSize`] when the map does not match the
 /// rectification's image size.
-pub fn depth_map_from_disparity(
+#[cfg(test)]
+pub(crate) fn depth_map_from_disparity(
     disparity: &DisparityMap,
     rect: &StereoRectification,
 ) -> Result<Vec<f32>, StereoError> {
@@ -62,7 +63,8 @@ pub fn depth_map_from_disparity(
 ///
 /// # Errors
 /// [`StereoError::BufferSize`] when `depth` is not `width * height` long.
-pub fn disparity_map_from_source_depth(
+#[cfg(test)]
+pub(crate) fn disparity_map_from_source_depth(
     depth: &[f32],
     rect: &StereoRectification,
 ) -> Result<DisparityMap, StereoError> {
@@ -95,6 +97,7 @@ pub fn disparity_map_from_source_depth(
 
 /// A depth image sampled at a continuous position: bilinear in inverse depth where the four neighbours are
 /// surfaces within 1 % of each other, else the nearest pixel; `None` outside or without surface.
+#[cfg(test)]
 fn sample_depth(depth: &[f32], width: usize, height: usize, x: f64, y: f64) -> Option<f64> {
     if !(x > -0.5 && y > -0.5 && x < width as f64 - 0.5 && y < height as f64 - 0.5) {
         return None;
@@ -223,7 +226,8 @@ fn for_each_pixel(
 ///
 /// # Errors
 /// [`StereoError`] for an invalid rig, mismatched sizes or a non-positive `max_depth_m`.
-pub fn triangulate_organised(
+#[cfg(test)]
+pub(crate) fn triangulate_organised(
     disparity: &DisparityMap,
     rgb_left: Option<&[u8]>,
     rig: &StereoRig,
@@ -261,7 +265,7 @@ pub fn triangulate_organised(
 /// position lies outside the source image. A point is in the cloud exactly when its disparity
 /// gives a finite depth no deeper than `max_depth_m`, whatever the rig pose, so this needs only
 /// the rectification.
-pub fn triangulated_source_pixels(
+pub(crate) fn triangulated_source_pixels(
     disparity: &DisparityMap,
     rect: &StereoRectification,
     max_depth_m: f64,
@@ -283,7 +287,7 @@ pub fn triangulated_source_pixels(
 
 /// Triangulates a disparity map into a world-frame cloud of the valid pixels only (unorganised:
 /// `height == 1`, points in row-major order of their rectified left pixels). Frames, colours and
-/// attributes as in [`triangulate_organised`], whose cloud with the non-finite points dropped is
+/// attributes as in `triangulate_organised`, whose cloud with the non-finite points dropped is
 /// this one.
 ///
 /// # Errors
