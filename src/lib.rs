@@ -17,7 +17,7 @@
 //! lift-and-hold trials), `campaign` and [`report`] (whose [`report::segscore`] and
 //! [`report::paper`] need no simulator).
 
-#![warn(missing_docs)]
+#![warn(missing_docs, unreachable_pub)]
 
 pub mod math;
 

@@ -236,7 +236,7 @@ pub(crate) fn try_judge(p1: &Point3, p2: &Point3, optimal: &OptimalGrasp) -> Res
 /// is judged not ok, with axis error π/2 (the largest possible) and as centre error the distance
 /// of the nearer finite contact point from `optimal.centre` (`f64::MAX` when neither is finite),
 /// so that results stay NaN-free.
-pub fn judge(p1: &Point3, p2: &Point3, optimal: &OptimalGrasp) -> Judgement {
+pub(crate) fn judge(p1: &Point3, p2: &Point3, optimal: &OptimalGrasp) -> Judgement {
     match try_judge(p1, p2, optimal) {
         Ok(j) => j,
         Err(_) => {

@@ -104,7 +104,7 @@ impl PointIndex {
     /// # Errors
     /// [`IndexError::TooManyPoints`] beyond `u32::MAX` points; [`IndexError::Construction`] if the
     /// kd-tree library fails.
-    pub fn new(points: &[Point3]) -> Result<PointIndex, IndexError> {
+    pub(crate) fn new(points: &[Point3]) -> Result<PointIndex, IndexError> {
         if points.len() > u32::MAX as usize {
             return Err(IndexError::TooManyPoints {
                 found: points.len(),
@@ -137,14 +137,14 @@ impl PointIndex {
     }
 
     /// Number of indexed (finite) points.
-    pub fn len(&self) -> usize {
+    pub(crate) fn len(&self) -> usize {
         self.original.len()
     }
 
     /// The nearest indexed point to `query`: `(index in the original slice, squared distance m²)`,
     /// or `None` when the index is empty or `query` is not finite.
     #[cfg(test)]
-    pub fn nearest(&self, query: &Point3) -> Option<(usize, f64)> {
+    pub(crate) fn nearest(&self, query: &Point3) -> Option<(usize, f64)> {
         let tree = self.tree.as_ref()?;
         if !is_finite(query) {
             return None;

@@ -766,12 +766,12 @@ impl Trajectory {
     }
 
     /// The last knot.
-    pub fn end(&self) -> JointVec {
+    pub(crate) fn end(&self) -> JointVec {
         self.knots[self.knots.len() - 1]
     }
 
     /// The setpoint at time `t` seconds (clamped to the ends).
-    pub fn sample(&self, t: f64) -> JointVec {
+    pub(crate) fn sample(&self, t: f64) -> JointVec {
         let n = self.knots.len();
         if n == 1 || t <= 0.0 {
             return self.knots[0];

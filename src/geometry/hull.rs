@@ -141,7 +141,7 @@ pub(crate) struct Rect2 {
 
 impl Rect2 {
     /// The second side's unit direction, `u` rotated by +90°.
-    pub fn v(&self) -> Vector2 {
+    pub(crate) fn v(&self) -> Vector2 {
         Vector2::new(-self.u.y, self.u.x)
     }
 

@@ -667,7 +667,7 @@ pub(crate) struct HitCounter {
 
 impl HitCounter {
     /// A counter with the tolerances of `settings`.
-    pub fn new(settings: &CollisionSettings) -> Self {
+    pub(crate) fn new(settings: &CollisionSettings) -> Self {
         HitCounter {
             own: 0,
             foreign: 0,
@@ -678,7 +678,7 @@ impl HitCounter {
 
     /// Records one point in the hand; returns true once the hits amount to a collision.
     #[inline]
-    pub fn hit(&mut self, foreign: bool) -> bool {
+    pub(crate) fn hit(&mut self, foreign: bool) -> bool {
         if foreign {
             self.foreign += 1;
         } else {

@@ -614,7 +614,7 @@ impl ObjectSlabs {
     /// Steps 1 and 2 for `points` (cloud frame, metres) with `up` (any length; +z when zero or not
     /// finite). `Err` holds the degenerate result when the points have no bounding box (none
     /// finite).
-    pub fn new(
+    pub(crate) fn new(
         points: &[Point3],
         up: &Vector3,
         table: Option<&Plane>,
@@ -672,7 +672,7 @@ impl ObjectSlabs {
     /// Steps 3 to 5 (the slabs, their hulls and edges, the gripper checks and the centre shifts)
     /// for the object, whose points are also in `obstacles` under the label `own`; `table` and
     /// `settings` as given to [`ObjectSlabs::new`].
-    pub fn grasp_points(
+    pub(crate) fn grasp_points(
         &self,
         table: Option<&Plane>,
         gripper: &GripperSpec,

@@ -167,7 +167,7 @@ struct TableInAxisFrame {
 impl<'h> RollChecker<'h> {
     /// Collects the points of `obstacles` that the hand can reach about `frame` (labels other than
     /// `own` are foreign: forbidden between the pads too) and remembers the table.
-    pub fn new(
+    pub(crate) fn new(
         hand: &'h HandModel,
         frame: AxisFrame,
         obstacles: &ObstacleSet,
@@ -200,7 +200,7 @@ impl<'h> RollChecker<'h> {
 
     /// A checker over explicit points (cloud frame), each flagged foreign (not of the grasped
     /// object) or not.
-    pub fn from_points(
+    pub(crate) fn from_points(
         hand: &'h HandModel,
         frame: AxisFrame,
         points: impl IntoIterator<Item = (Point3, bool)>,
@@ -274,12 +274,12 @@ impl<'h> RollChecker<'h> {
     }
 
     /// Number of candidate points kept.
-    pub fn n_candidates(&self) -> usize {
+    pub(crate) fn n_candidates(&self) -> usize {
         self.foreign.len()
     }
 
     /// True when the hand at `roll` radians collides with the table or a candidate point.
-    pub fn collides(&self, roll: f64) -> bool {
+    pub(crate) fn collides(&self, roll: f64) -> bool {
         self.collides_hinted(roll, &mut Vec::new())
     }
 

@@ -28,7 +28,7 @@ pub(crate) struct TopView {
 
 impl TopView {
     /// The top view of `plane` (its normal taken as up).
-    pub fn new(plane: Plane) -> TopView {
+    pub(crate) fn new(plane: Plane) -> TopView {
         let e1 = any_orthogonal(&plane.normal);
         let e2 = plane.normal.cross(&e1);
         TopView { plane, e1, e2 }
@@ -36,13 +36,13 @@ impl TopView {
 
     /// In-plane coordinates of `p`, metres.
     #[inline]
-    pub fn xy(&self, p: &Point3) -> [f64; 2] {
+    pub(crate) fn xy(&self, p: &Point3) -> [f64; 2] {
         [self.e1.dot(&p.coords), self.e2.dot(&p.coords)]
     }
 
     /// Height of `p` above the plane, metres (negative below).
     #[inline]
-    pub fn height(&self, p: &Point3) -> f64 {
+    pub(crate) fn height(&self, p: &Point3) -> f64 {
         self.plane.signed_distance(p)
     }
 }

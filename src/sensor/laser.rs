@@ -458,7 +458,7 @@ pub(crate) struct Echo {
 
 impl Echo {
     /// Total returned intensity.
-    pub fn total(&self) -> f64 {
+    pub(crate) fn total(&self) -> f64 {
         self.diffuse + self.specular
     }
 }
@@ -480,7 +480,7 @@ impl EchoModel {
     /// The model of a surface with these optics (assumed to pass [`SurfaceOptics::check`]; a
     /// label band is not looked at: pass [`SurfaceOptics::at_height`]'s result for a hit) under
     /// the lab's return model (its reflectance scale).
-    pub fn new(optics: &SurfaceOptics, returns: &LaserReturnModel) -> Self {
+    pub(crate) fn new(optics: &SurfaceOptics, returns: &LaserReturnModel) -> Self {
         let kept = 1.0 - optics.transparency;
         let tan_lobe = optics.specular_lobe_deg.to_radians().tan();
         EchoModel {
@@ -519,7 +519,12 @@ impl EchoModel {
     }
 
     /// Probability that the ray is detected, 0..1.
-    pub fn detection_probability(&self, cos_incidence: f64, range_m: f64, returns: &LaserReturnModel) -> f64 {
+    pub(crate) fn detection_probability(
+        &self,
+        cos_incidence: f64,
+        range_m: f64,
+        returns: &LaserReturnModel,
+    ) -> f64 {
         returns.detection_probability(self.received_power(cos_incidence, range_m, returns))
     }
 
@@ -527,7 +532,7 @@ impl EchoModel {
     /// returns when `draw` is below the detection probability. A lost ray is counted as lost to
     /// the mirror (`DroppedSpecular`) when the surface's mirror part would have been detected at
     /// least half the time at normal incidence at this range, and as lost dark otherwise.
-    pub fn outcome(
+    pub(crate) fn outcome(
         &self,
         cos_incidence: f64,
         range_m: f64,

@@ -92,7 +92,7 @@ pub(crate) struct RoundedGaussian {
 
 impl RoundedGaussian {
     /// The table for standard deviation `sigma` (> 0; smaller values give the zero offset).
-    pub fn new(sigma: f64) -> Self {
+    pub(crate) fn new(sigma: f64) -> Self {
         const LIMIT: i32 = 256;
         // cdf[j] = P(offset ≤ j − LIMIT).
         let cdf: Vec<f64> = (-LIMIT..=LIMIT)
@@ -111,12 +111,12 @@ impl RoundedGaussian {
     }
 
     /// The offset for the uniform 16-bit number `u`.
-    pub fn offset(&self, u: u16) -> i32 {
+    pub(crate) fn offset(&self, u: u16) -> i32 {
         i32::from(self.table[usize::from(u)])
     }
 
     /// `v` plus the offset for `u`, clamped to 0..=255.
-    pub fn add(&self, v: u8, u: u16) -> u8 {
+    pub(crate) fn add(&self, v: u8, u: u16) -> u8 {
         (i32::from(v) + self.offset(u)).clamp(0, 255) as u8
     }
 }

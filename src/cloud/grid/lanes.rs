@@ -68,7 +68,7 @@ pub(crate) type Lanes = [f32; BLOCK_LANES];
 impl GatheredBlock {
     /// Number of gathered points (padding excluded).
     #[cfg(test)]
-    pub fn len(&self) -> usize {
+    pub(crate) fn len(&self) -> usize {
         self.n
     }
 

@@ -100,7 +100,7 @@ impl PointGrid {
     /// Builds a grid of cubic cells of side `cell_m` metres over the finite points of `points`
     /// (at most 2³² − 2 of them; further points are ignored). Returns `None` when `cell_m` is not
     /// a positive finite number. An input without finite points gives an empty grid.
-    pub fn new(points: &[Point3], cell_m: f64) -> Option<PointGrid> {
+    pub(crate) fn new(points: &[Point3], cell_m: f64) -> Option<PointGrid> {
         if !(cell_m.is_finite() && cell_m > 0.0) {
             return None;
         }
@@ -211,18 +211,18 @@ impl PointGrid {
     }
 
     /// Cell side, metres.
-    pub fn cell_m(&self) -> f64 {
+    pub(crate) fn cell_m(&self) -> f64 {
         self.cell_m
     }
 
     /// Number of points stored (the finite ones).
-    pub fn len(&self) -> usize {
+    pub(crate) fn len(&self) -> usize {
         self.slot_index.len()
     }
 
     /// True when no point is stored.
     #[cfg(test)]
-    pub fn is_empty(&self) -> bool {
+    pub(crate) fn is_empty(&self) -> bool {
         self.slot_index.is_empty()
     }
 

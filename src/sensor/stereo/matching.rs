@@ -865,7 +865,7 @@ impl SgmMatcher {
     ///
     /// # Errors
     /// [`StereoError::Setting`] when the settings are invalid ([`SgmSettings::validate`]).
-    pub fn new(settings: SgmSettings) -> Result<Self, StereoError> {
+    pub(crate) fn new(settings: SgmSettings) -> Result<Self, StereoError> {
         settings.validate()?;
         let empty = Census {
             width: 0,

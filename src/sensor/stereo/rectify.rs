@@ -253,7 +253,7 @@ impl RectifyMap {
     /// # Errors
     /// [`StereoError::Setting`] when either intrinsics is invalid or the source is smaller than
     /// 2x2 pixels.
-    pub fn new(
+    pub(crate) fn new(
         source: &PinholeIntrinsics,
         target: &PinholeIntrinsics,
         target_to_source: &Matrix3,
