@@ -17,6 +17,8 @@
 //! lift-and-hold trials), `campaign` and [`report`] (whose [`report::segscore`] and
 //! [`report::paper`] need no simulator).
 
+#![warn(missing_docs, unreachable_pub)]
+
 pub mod math;
 
 pub mod error;
@@ -25,7 +27,7 @@ pub mod validate;
 pub mod overrides;
 
 pub mod heap;
-pub mod pool;
+pub(crate) mod pool;
 
 pub mod geometry;
 
