@@ -176,7 +176,7 @@ pub struct PlannerSettings {
 /// that does no work for the plan uses no CPU (tests/no_spin.rs checks it with the threads' CPU
 /// clocks). With `keep_awake` the plan runs one keeper job per other worker of the pool (at most
 /// 63) that spins looking for the plan's work instead (`pool::with_workers_awake`), which saves
-/// the wake-ups between the loops. Measured on a 2-core VM (docs/performance-spin.md): the cost
+/// the wake-ups between the loops. Measured on a 2-core VM (docs/performance.md, "Keeping workers awake"): the cost
 /// is every other core of the pool busy while the plan runs (20 plans on an 8-thread pool, kept
 /// awake: 2.99x the CPU the same plans need on one thread, against 1.18x by default, and with
 /// more threads than cores the plans took 4x as long) and the application's own rayon
