@@ -22,19 +22,9 @@ pub(crate) const SPACING_SEARCH_RADIUS_M: f64 = 0.1;
 /// looked up ring by ring ([`PointGrid::nearest_k`]). The distances are the same f64 values a
 /// 2-nearest query per point gives (the tests compare the two), at a fraction of the lookups.
 pub(crate) fn median_spacing(points: &[Point3], max_samples: usize) -> Option<f64> {
-    let finite: Vec<usize> = (0..points.len())
-        .filter(|&i| is_finite_point(&points[i]))
-        .collect();
-    if finite.len() < 2 {
-        return None;
-    }
-    let stride = if max_samples == 0 {
-        1
-    } else {
-        finite.len().div_ceil(max_samples).max(1)
-    };
+    let (sample, stride) = spacing_sample(points, max_samples)?;
     let mut sampled = vec![false; points.len()];
-    for &i in finite.iter().step_by(stride) {
+    for &i in &sample {
         sampled[i] = true;
     }
     let grid = PointGrid::new(points, 0.01)?;
@@ -77,6 +67,28 @@ pub(crate) fn median_spacing(points: &[Point3], max_samples: usize) -> Option<f6
             out
         })
         .collect();
+    median_of(&mut d)
+}
+
+/// The sample of [`median_spacing`]: every `k`-th finite point in index order, at most
+/// `max_samples` of them (0: all), and `k`; `None` for fewer than two finite points.
+fn spacing_sample(points: &[Point3], max_samples: usize) -> Option<(Vec<usize>, usize)> {
+    let finite: Vec<usize> = (0..points.len())
+        .filter(|&i| is_finite_point(&points[i]))
+        .collect();
+    if finite.len() < 2 {
+        return None;
+    }
+    let stride = if max_samples == 0 {
+        1
+    } else {
+        finite.len().div_ceil(max_samples).max(1)
+    };
+    Some((finite.into_iter().step_by(stride).collect(), stride))
+}
+
+/// The median of `d` (the upper one of an even count; reorders `d`); `None` for fewer than two.
+fn median_of(d: &mut [f64]) -> Option<f64> {
     if d.len() < 2 {
         return None;
     }
@@ -102,22 +114,11 @@ mod tests {
 
     /// The direct method: one 2-nearest query per sampled point.
     fn median_spacing_reference(points: &[Point3], max_samples: usize) -> Option<f64> {
-        let finite: Vec<usize> = (0..points.len())
-            .filter(|&i| is_finite_point(&points[i]))
-            .collect();
-        if finite.len() < 2 {
-            return None;
-        }
-        let stride = if max_samples == 0 {
-            1
-        } else {
-            finite.len().div_ceil(max_samples).max(1)
-        };
+        let (sample, _) = spacing_sample(points, max_samples)?;
         let grid = PointGrid::new(points, 0.01)?;
         let mut out = Vec::new();
-        let mut d: Vec<f64> = finite
+        let mut d: Vec<f64> = sample
             .iter()
-            .step_by(stride)
             .filter_map(|&i| {
                 grid.nearest_k(&points[i], 2, SPACING_SEARCH_RADIUS_M, &mut out);
                 out.iter()
@@ -125,12 +126,7 @@ mod tests {
                     .map(|&(d2, _)| d2.max(0.0).sqrt())
             })
             .collect();
-        if d.len() < 2 {
-            return None;
-        }
-        let mid = d.len() / 2;
-        let (_, m, _) = d.select_nth_unstable_by(mid, f64::total_cmp);
-        Some(*m)
+        median_of(&mut d)
     }
 
     proptest! {
