@@ -116,12 +116,8 @@ fn scene_scan_and_plan() {
 #[test]
 fn plan_works_on_a_real_cloud() {
     let dir = tempfile::tempdir().unwrap();
-    let real = root().join("../shared/data/real/haf_grasping/table1_mult_obj_rcs_1428580506606673.pcd");
-    let real = if real.exists() {
-        real
-    } else {
-        PathBuf::from("/work/shared/data/real/haf_grasping/table1_mult_obj_rcs_1428580506606673.pcd")
-    };
+    let real = root().join("tests/data/real/haf_grasping/table1_mult_obj_rcs_1428580506606673.pcd");
+    assert!(real.exists(), "{} is shipped", real.display());
     let o = graspsim(&["plan", real.to_str().unwrap(), "--out", "p.json"], dir.path());
     assert!(o.status.success(), "{}", stderr(&o));
     let plan = json(&dir.path().join("p.json"));
@@ -135,12 +131,8 @@ fn plan_works_on_a_real_cloud() {
 fn plan_writes_labels_that_read_back_and_score() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
-    let osd = root().join("../shared/data/real/osd/learn0.pcd");
-    let osd = if osd.exists() {
-        osd
-    } else {
-        PathBuf::from("/work/shared/data/real/osd/learn0.pcd")
-    };
+    let osd = root().join("tests/data/real/osd/learn0.pcd");
+    assert!(osd.exists(), "{} is shipped", osd.display());
     let o = graspsim(
         &[
             "plan",
@@ -203,12 +195,11 @@ fn plan_writes_labels_that_read_back_and_score() {
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("--labels"), "{}", stderr(&o));
     // Ground truth without a label field is a clear error.
-    let real = root().join("../shared/data/real/haf_grasping/pcd1.pcd");
-    if real.exists() {
-        let o = graspsim(&["segscore", real.to_str().unwrap(), "--pred", "l.pcd"], d);
-        assert_eq!(o.status.code(), Some(2));
-        assert!(stderr(&o).contains("label"), "{}", stderr(&o));
-    }
+    let real = root().join("tests/data/real/haf_grasping/pcd1.pcd");
+    assert!(real.exists(), "{} is shipped", real.display());
+    let o = graspsim(&["segscore", real.to_str().unwrap(), "--pred", "l.pcd"], d);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("label"), "{}", stderr(&o));
 }
 
 #[test]

@@ -241,17 +241,8 @@ fn existing_results_need_resume_or_force_and_report_refuses_duplicates() {
 }
 
 #[test]
-fn every_real_cloud_in_shared_data_still_reads() {
-    let data = root().join("../shared/data");
-    let data = if data.exists() {
-        data
-    } else {
-        PathBuf::from("/work/shared/data")
-    };
-    if !data.exists() {
-        eprintln!("no shared/data beside the crate: nothing to read");
-        return;
-    }
+fn every_real_cloud_in_the_test_data_still_reads() {
+    let data = common::real_data("");
     let mut stack = vec![data];
     let mut read = 0;
     while let Some(dir) = stack.pop() {
@@ -269,7 +260,7 @@ fn every_real_cloud_in_shared_data_still_reads() {
             }
         }
     }
-    assert!(read > 0, "found no cloud");
+    assert_eq!(read, 13, "the 5 HAF and 8 OSD clouds of tests/data/real");
 }
 
 #[test]

@@ -1,4 +1,4 @@
-//! Point-cloud files: the real clouds in shared/data/real read correctly, written files read back
+//! Point-cloud files: the real clouds in tests/data/real read correctly, written files read back
 //! (proptest over clouds, both formats, both encodings), and damaged files give errors, never panics.
 
 use std::path::{Path, PathBuf};
@@ -13,19 +13,12 @@ use graspsim::{Error, Result};
 use proptest::prelude::*;
 use proptest::test_runner::RngSeed;
 
-/// The real clouds. The main crate's manifest directory has `shared/` beside it (in the work tree and
-/// in CI's clone), so `<manifest>/../shared/data/real` is tried first; a scratch crate that builds
-/// these tests from elsewhere falls back to the work tree's absolute `/work/shared/data/real`.
+/// The real clouds shipped in tests/data/real (see its README); missing data fails the test.
 fn real_data() -> PathBuf {
-    let beside = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/real");
-    let dir = if beside.is_dir() {
-        beside
-    } else {
-        PathBuf::from("/work/shared/data/real")
-    };
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/real");
     assert!(
         dir.is_dir(),
-        "real clouds not found at {} (is shared/ beside the crate?)",
+        "real clouds not found at {} (the repository ships them)",
         dir.display()
     );
     dir

@@ -1,4 +1,4 @@
-//! The segmentation score on the eight labelled OSD scenes of ../shared/data/real/osd (Object
+//! The segmentation score on the eight labelled OSD scenes of tests/data/real/osd (Object
 //! Segmentation Database, TU Wien ACIN; Richtsfeld et al., IROS 2012): for the paper planner's
 //! segmentation and the classic baseline, the labels are one per point of the file, survive a
 //! write/read round trip, and score within range. The README's table comes from
@@ -17,11 +17,15 @@ const SCENES: [&str; 8] = [
     "learn0", "learn8", "learn17", "learn20", "learn25", "learn29", "learn33", "learn40",
 ];
 
-fn osd_dir() -> Option<PathBuf> {
-    let here = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/data/real/osd");
-    [here, PathBuf::from("/work/shared/data/real/osd")]
-        .into_iter()
-        .find(|d| d.join("learn0.pcd").exists())
+/// The eight labelled scenes shipped in tests/data/real/osd (missing data fails the test).
+fn osd_dir() -> PathBuf {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/data/real/osd");
+    assert!(
+        dir.join("learn0.pcd").exists(),
+        "{} is missing: the repository ships its test data",
+        dir.display()
+    );
+    dir
 }
 
 fn finite(stored: &PointCloud) -> PointCloud {
@@ -32,10 +36,7 @@ fn finite(stored: &PointCloud) -> PointCloud {
 
 #[test]
 fn osd_scenes_score_for_both_segmenters_and_labels_round_trip() {
-    let Some(dir) = osd_dir() else {
-        eprintln!("skipped: ../shared/data/real/osd not found");
-        return;
-    };
+    let dir = osd_dir();
     let gripper = GripperSpec::default_hand();
     let settings = ScoreSettings::default();
     let (mut paper, mut baseline) = (Vec::new(), Vec::new());

@@ -7,7 +7,7 @@
 //!   both × the campaign's planners (`paper`, `centroid_axis`): the clouds are the campaign's own
 //!   (its [`TrialRunner`] senses them with the campaign's seeds) and the planner settings are the
 //!   campaign's per modality ([`planner_for`]); 120 plans.
-//! - **haf**: every real cloud of ../shared/data/real/haf_grasping (5 PCD files), planned as
+//! - **haf**: every real cloud of tests/data/real/haf_grasping (5 PCD files), planned as
 //!   `graspsim plan` plans it (non-finite points dropped, default planner settings, the shipped
 //!   gripper); 5 plans.
 //!
@@ -206,7 +206,7 @@ fn first_difference(golden: &Value, now: &Value) -> Option<String> {
 
 /// The real HAF clouds' plans as `graspsim plan` makes them, file name → fields.
 fn haf_plans(gripper: &GripperSpec) -> BTreeMap<String, Fields> {
-    let dir = root().join("../shared/data/real/haf_grasping");
+    let dir = root().join("tests/data/real/haf_grasping");
     let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)
         .unwrap_or_else(|e| panic!("{}: {e}", dir.display()))
         .map(|e| e.unwrap().path())
@@ -388,7 +388,7 @@ fn plans_are_bit_identical_to_the_golden_digests() {
 #[test]
 fn a_one_ulp_change_changes_the_digest_and_is_named() {
     let gripper = GripperSpec::load(&models_dir().join("gripper.toml")).unwrap();
-    let path = root().join("../shared/data/real/haf_grasping/pcd1.pcd");
+    let path = root().join("tests/data/real/haf_grasping/pcd1.pcd");
     let cloud = graspsim::io::read_cloud_with(
         &path,
         &graspsim::io::ReadOptions {

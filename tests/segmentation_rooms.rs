@@ -1,6 +1,6 @@
 //! The planner on the clouds people have (issue 16): rooms with a floor or a wall in view, camera
 //! frames, far-range clutter, coarse clouds — rebuilt from synthetic scans — and every real cloud
-//! in ../shared/data/real (table normal against the osd ground-truth labels, objects within the
+//! in tests/data/real (table normal against the osd ground-truth labels, objects within the
 //! expected range, grasp contacts on the cloud).
 
 use graspsim::cloud::PointCloud;
@@ -311,7 +311,7 @@ fn empty_results_say_why() {
 // The real clouds.
 
 fn real_dir() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/data/real")
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/data/real")
 }
 
 /// The `label` field of an osd scene (`FIELDS label x y z rgba`, all 4 bytes, `DATA
@@ -431,10 +431,7 @@ fn the_osd_scenes_give_the_labelled_table_and_their_objects() {
         "learn0", "learn8", "learn17", "learn20", "learn25", "learn29", "learn33", "learn40",
     ] {
         let path = dir.join(format!("{name}.pcd"));
-        if !path.exists() {
-            eprintln!("skipping {name}: {} not found", path.display());
-            continue;
-        }
+        assert!(path.exists(), "{} is shipped", path.display());
         scenes += 1;
         let cloud = read(&path);
         let labels = osd_labels(&path);
@@ -497,10 +494,7 @@ fn the_haf_grasping_clouds_plan_within_the_expected_range() {
     ];
     for (file, lo, hi, table) in cases {
         let path = dir.join(file);
-        if !path.exists() {
-            eprintln!("skipping {file}: not found");
-            continue;
-        }
+        assert!(path.exists(), "{} is shipped", path.display());
         let cloud = read(&path);
         let p = plan(&cloud);
         assert!(

@@ -3,25 +3,33 @@
 use graspsim::cloud::PointCloud;
 use std::path::{Path, PathBuf};
 
+/// A file of the real test data in `tests/data/real/` (see its README for origin and licence).
+/// Missing data fails the test that asked for it: the repository ships every file its tests read.
+#[allow(dead_code)] // Not every test binary that declares `mod common;` reads real data.
+pub fn real_data(relative: &str) -> PathBuf {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/data/real")
+        .join(relative);
+    assert!(
+        path.exists(),
+        "{} is missing: the repository ships its test data in tests/data/real",
+        path.display()
+    );
+    path
+}
+
 /// The real haf_grasping table scene with several objects (robot frame, table near z = 0), read
-/// with its non-finite points dropped. `shared/` lies beside the crate in the work tree and in CI's
-/// clone; a scratch crate that builds these tests from elsewhere falls back to `/work/shared`.
+/// with its non-finite points dropped.
 #[allow(dead_code)] // Not every test binary that declares `mod common;` reads it.
 pub fn real_table_cloud() -> PointCloud {
-    let name = "data/real/haf_grasping/table1_mult_obj_rcs_1428580506606673.pcd";
-    let beside = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared").join(name);
-    let path = if beside.exists() {
-        beside
-    } else {
-        PathBuf::from("/work/shared").join(name)
-    };
+    let path = real_data("haf_grasping/table1_mult_obj_rcs_1428580506606673.pcd");
     graspsim::io::read_cloud_with(
         &path,
         &graspsim::io::ReadOptions {
             drop_non_finite: true,
         },
     )
-    .expect("the real haf_grasping cloud in ../shared/data")
+    .expect("the real haf_grasping cloud in tests/data/real")
 }
 
 /// Runs `cmd` (stdin closed, stdout and stderr captured) and returns its output, or `None` when it
