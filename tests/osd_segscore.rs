@@ -1,7 +1,7 @@
 //! The segmentation score on the eight labelled OSD scenes of tests/data/real/osd (Object
 //! Segmentation Database, TU Wien ACIN; Richtsfeld et al., IROS 2012): for the paper planner's
 //! segmentation and the classic baseline, the labels are one per point of the file, survive a
-//! write/read round trip, and score within range. The README's table comes from
+//! write/read round trip, and score within range. docs/segmentation.md's table comes from
 //! `graspsim segscore` on the same files (docs/segmentation.md).
 
 use graspsim::cloud::PointCloud;
@@ -104,7 +104,7 @@ fn osd_scenes_score_for_both_segmenters_and_labels_round_trip() {
     assert_eq!((sp.objects, sb.objects), (20, 20));
     // Issue 16's bar, per category (two scenes each, in SCENES order): the paper's segmentation
     // at least the baseline's mean per-object F1 everywhere, and at least 0.9 on the boxes and
-    // the cylinders (stacked and occluded scenes merge touching objects in both; README).
+    // the cylinders (stacked and occluded scenes merge touching objects in both; docs/segmentation.md).
     for (k, category) in ["boxes", "stacked", "occluded", "cylinders"].iter().enumerate() {
         let (p, b) = (
             ScoreSummary::of(&paper[2 * k..2 * k + 2]),
