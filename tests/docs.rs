@@ -40,14 +40,20 @@ fn links_resolve(relative: &str) {
         .iter()
         .filter(|t| !base.join(Path::new(t)).exists())
         .collect();
-    assert!(missing.is_empty(), "{relative} links to missing files: {missing:?}");
+    assert!(
+        missing.is_empty(),
+        "{relative} links to missing files: {missing:?}"
+    );
 }
 
 #[test]
 fn the_readme_is_a_front_page_whose_links_resolve() {
     let readme = read("README.md");
     let lines = readme.lines().count();
-    assert!(lines <= 200, "README.md has {lines} lines (a front page: at most 200)");
+    assert!(
+        lines <= 200,
+        "README.md has {lines} lines (a front page: at most 200)"
+    );
     assert!(
         readme.contains("cargo test --release && cargo test --release --no-default-features"),
         "the test command"
@@ -146,7 +152,10 @@ mod cli_reference {
         let everywhere = help_options(&help(&[]));
         assert!(everywhere.contains("models"), "{everywhere:?}");
         for option in &everywhere {
-            assert!(preamble.contains(&format!("`--{option}")), "--{option} in the preamble");
+            assert!(
+                preamble.contains(&format!("`--{option}")),
+                "--{option} in the preamble"
+            );
         }
         let names = commands(&help(&[]));
         assert!(names.len() >= 9, "{names:?}");
@@ -168,7 +177,9 @@ mod cli_reference {
                 .collect::<Vec<_>>()
                 .join("\n");
             for option in long_options(&table).difference(&listed) {
-                problems.push(format!("graspsim {name}: --{option} is described but not in --help"));
+                problems.push(format!(
+                    "graspsim {name}: --{option} is described but not in --help"
+                ));
             }
         }
         assert!(problems.is_empty(), "docs/cli.md:\n{}", problems.join("\n"));
