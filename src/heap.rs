@@ -4,10 +4,10 @@
 //! voxel filter's sorted records, the grids of the outlier filter and the smoothing). glibc's
 //! malloc gives such blocks back to the kernel when they are freed (above its dynamic mmap and
 //! trim thresholds), so the next plan gets fresh pages that the kernel must fault in and zero
-//! again: about 1500 page faults per plan of the peer benchmark's s01 cloud (`perf stat`), and
-//! its voxel step took 7.4 ms on one core instead of 4.5 ms with the memory kept. Programs that plan many clouds in one process (the CLI's campaign,
-//! the benchmarks) call [`keep_freed_memory`] once at start; the library never changes the heap by
-//! itself.
+//! again: on every plan, a large part of the voxel step's time (the page faults and the time with
+//! and without: docs/performance.md, appendix, 2026-12-13). Programs that plan many clouds in one
+//! process (the CLI's campaign, the benchmarks) call [`keep_freed_memory`] once at start; the
+//! library never changes the heap by itself.
 
 /// Keeps freed heap memory in the process for reuse instead of returning it to the kernel
 /// (glibc: blocks up to 32 MiB come from the heap and the heap is not trimmed). Costs the memory

@@ -29,8 +29,9 @@ use std::cell::Cell;
 use std::sync::OnceLock;
 use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
 
-/// The longest a keeper spins by default ([`KeepAwake::max`]): several plans' worth on two cores
-/// (a plan of 150k points takes about 12 ms); a longer body runs on without keepers.
+/// The longest a keeper spins by default ([`KeepAwake::max`]): a few plans' worth of a
+/// paper-sized cloud on two cores (docs/performance.md, "The planner on both cores"); a longer
+/// body runs on without keepers.
 pub(crate) const KEEPER_MAX: std::time::Duration = std::time::Duration::from_millis(25);
 
 /// How long by default a keeper looks for work without finding any before it returns to rayon's

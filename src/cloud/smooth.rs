@@ -8,10 +8,10 @@
 //!
 //! Edges stay sharp to about a third of the Gaussian scale: on a 90° box edge sampled every
 //! 2–4 mm the default radius moves no point more than 1.5 mm off the true surface (the corner
-//! line itself moves by about 1.4 mm, the faces a few millimetres away not measurably). A robust
-//! re-fit (down-weighting neighbours far from a first plane) was tried and removed: it cannot
-//! break the symmetry at the corner line, where the rounding is largest, and gained 0.05 mm for
-//! a third more time.
+//! line itself moves by about 1.4 mm, the faces a few millimetres away not measurably). There is
+//! no robust re-fit (down-weighting neighbours far from a first plane): it cannot break the
+//! symmetry at the corner line, where the rounding is largest, and gains too little accuracy
+//! for its time (docs/performance.md, appendix, 2026-12-13).
 //!
 //! Points are unchanged where fewer than `min_neighbours` points (the point included) lie within
 //! the radius. Output has one entry per input point, in input order; non-finite points are passed
@@ -462,8 +462,8 @@ fn smallest_eigenvectors(a: &[[f64; 6]; EIGEN_LANES]) -> [Option<Vector3>; EIGEN
 }
 
 /// Matrices per call of [`smallest_eigenvectors`]: four AVX registers of `f64` per value, enough
-/// independent chains to hide the divisions' latency (measured: 4, 8 and 16 lanes took the
-/// smoothing from 7.4 ms to 5.9, 5.4 and 5.2 ms on one core, s05 scene).
+/// independent chains to hide the divisions' latency; fewer lanes leave the smoothing measurably
+/// slower (its times with 1, 4, 8 and 16: docs/performance.md, appendix, 2026-12-13).
 const EIGEN_LANES: usize = 16;
 
 /// The matrix `a` (packed as in [`smallest_eigenvector`]) scaled to unit trace, `b`, with the

@@ -37,8 +37,9 @@ const RECORDS_PER_PARTITION: usize = 1024;
 /// each chunk's records of one partition are contiguous and in index order); then every partition
 /// gathers its records from the chunks in chunk order and groups them by cell with a small
 /// open-addressing table, stably, so each cell's members come out in index order. Every cell lies
-/// in exactly one partition. (The radix sort of all records this replaces ran on one thread and
-/// was the largest serial part of the planner on two cores.)
+/// in exactly one partition. No step runs on one thread: a sort of all records would, and it
+/// would be the largest serial part of a plan on two cores (docs/performance.md, appendix,
+/// 2026-12-13).
 pub(crate) fn map_cell_groups<R: Send>(
     points: &[Point3],
     cell_m: f64,

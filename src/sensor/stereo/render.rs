@@ -12,17 +12,15 @@
 //!   looks along −z; the pinhole has square pixels and the vertical field of view `fovy_rad`.
 //!
 //! # Cost and reuse
-//! Creating a renderer opens an EGL context and uploads the model. Measured on the shared 2-core
-//! x86_64 container with Mesa llvmpipe (`benches/laser.rs`): the first one in a process takes
-//! 0.5–2 s (driver loading), every later one about 40 ms wall / 60 ms CPU including its first
-//! 640x480 view, while rendering the two 640x480 views of the stereo pair into an existing
-//! renderer costs about 3–6 ms CPU. So renderers are reused: [`ViewRenderer`] keeps one and
-//! rebuilds it only when what it holds of the model changes ([`gpu_fingerprint`]), and
-//! [`render_views`] keeps one `ViewRenderer` per thread (thread-local). `MjRenderer` is not
-//! `Send`: a renderer lives and dies in the thread that made it, which is exactly what the
-//! thread-local cache does (its GL context is freed when the thread ends, or by
-//! `release_thread_renderer`). Mesa's llvmpipe renders with its own worker threads; set
-//! `LP_NUM_THREADS=1` to keep rendering on the calling thread.
+//! Creating a renderer opens an EGL context and uploads the model (the first one in a process also
+//! loads the driver), which costs several stereo pairs' worth of rendering into an existing
+//! renderer (`benches/laser.rs` times both; figures in docs/performance.md, "Sensors"). So
+//! renderers are reused: [`ViewRenderer`] keeps one and rebuilds it only when what it holds of the
+//! model changes ([`gpu_fingerprint`]), and [`render_views`] keeps one `ViewRenderer` per thread
+//! (thread-local). `MjRenderer` is not `Send`: a renderer lives and dies in the thread that made
+//! it, which is exactly what the thread-local cache does (its GL context is freed when the thread
+//! ends, or by `release_thread_renderer`). Mesa's llvmpipe renders with its own worker threads;
+//! set `LP_NUM_THREADS=1` to keep rendering on the calling thread.
 //!
 //! # What the MJCF must provide
 //! `<visual><global offwidth=".." offheight=".."/></visual>` at least the image size;
