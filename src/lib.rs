@@ -8,6 +8,46 @@
 #![doc = include_str!("../examples/plan_file.rs")]
 //! ```
 //!
+//! # Examples
+//!
+//! Plan grasps on a real table-top scan (the haf_grasping repository's, shipped in
+//! `tests/data/real/`: robot frame, z up, metres, the table near z = 0) with the paper's planner
+//! and the shipped hand:
+//!
+//! ```
+//! use graspsim::grasp::GripperSpec;
+//! use graspsim::grasp::planner::{GraspPlanner, PaperPlanner};
+//! use std::path::Path;
+//!
+//! # fn main() -> Result<(), Box<dyn std::error::Error>> {
+//! let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+//!     .join("tests/data/real/haf_grasping/table1_mult_obj_rcs_1428580506606673.pcd");
+//! let cloud = graspsim::io::read_cloud(&path)?;
+//! let gripper = GripperSpec::default_hand();
+//! let plan = PaperPlanner::default().plan(&cloud, &gripper)?;
+//!
+//! // The table was found (normal up) and several objects stand on it, each with two contact
+//! // points in the cloud's frame and the opening they need.
+//! assert!(plan.table.expect("a table").normal.z > 0.99);
+//! assert!(plan.objects.len() >= 6, "{} objects", plan.objects.len());
+//! for object in plan.objects.iter().filter(|o| o.grasp.feasible) {
+//!     let g = &object.grasp;
+//!     assert!(g.width_m <= gripper.max_opening_m);
+//!     assert!(g.p1.z > 0.0 && g.p2.z > 0.0); // above the table
+//! }
+//! assert!(plan.objects.iter().any(|o| o.grasp.feasible));
+//! # Ok(())
+//! # }
+//! ```
+//!
+//! The modules hold more, each with its own examples: reading and writing clouds ([`io`]),
+//! building clouds and synthetic scenes ([`cloud`]), the planners and their segmentation
+//! ([`grasp`]), segmentation labels and their scores ([`segment::labels`],
+//! [`report::segscore`]), the plan figure ([`plan_figure`]), `--set` overrides ([`overrides`]),
+//! ICP ([`register`]) and, with the `sim` feature, the scene's MuJoCo model (`world`), the
+//! sensors (`sensor`), one trial and a whole campaign (`campaign`), and their summary
+//! (`report::summary`).
+//!
 //! Modules from the bottom layer up (each imports only the ones before it; `docs/DESIGN.md` has
 //! the order and `tests/layers.rs` checks it): [`math`] (frames, units), [`error`],
 //! [`validate`] (every loader's checks), `overrides`, `heap`, `pool`, [`geometry`] (planar hull,

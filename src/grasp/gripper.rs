@@ -95,6 +95,25 @@ impl GripperSpec {
     /// # Errors
     /// [`Error::Io`] when the file cannot be read, [`Error::Invalid`] naming the field when a value
     /// is missing, unknown, non-finite or out of range.
+    ///
+    /// # Examples
+    ///
+    /// ```
+    /// use graspsim::grasp::GripperSpec;
+    /// use std::path::Path;
+    ///
+    /// # fn main() -> Result<(), Box<dyn std::error::Error>> {
+    /// let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("models/gripper.toml");
+    /// let hand = GripperSpec::load(&path)?;
+    /// assert_eq!(hand, GripperSpec::default_hand()); // the same file, compiled in
+    ///
+    /// // A file with a bad value is refused, naming the file and the field.
+    /// let text = std::fs::read_to_string(&path)?.replace("max_opening_m = 0.100", "max_opening_m = -1");
+    /// let err = GripperSpec::from_toml_str(Path::new("narrow.toml"), &text).unwrap_err();
+    /// assert!(err.to_string().contains("max_opening_m"), "{err}");
+    /// # Ok(())
+    /// # }
+    /// ```
     pub fn load(path: &Path) -> Result<Self> {
         let text = crate::error::read_text(path)?;
         Self::from_toml_str(path, &text)
@@ -112,6 +131,26 @@ impl GripperSpec {
     }
 
     /// The gripper shipped in `models/gripper.toml` (compiled in, so the library works anywhere).
+    ///
+    /// # Examples
+    ///
+    /// ```
+    /// use graspsim::grasp::{GripperSpec, HandPart, HandShape};
+    ///
+    /// let hand = GripperSpec::default_hand();
+    /// assert_eq!(hand.max_opening_m, 0.100); // metres between the fingertip pads
+    /// // The hand's collision shapes at 6 cm opening, in the hand frame (TCP at the origin, +y
+    /// // the closing axis): the thumb pad lies at -y, the index pad at +y, 3 cm from the TCP plus
+    /// // half a finger's thickness.
+    /// let shapes = hand.shapes(0.06);
+    /// let pad_y = |which: HandPart| shapes.iter().find_map(|s| match s {
+    ///     HandShape::Box { part, pose, .. } if *part == which => Some(pose.translation.y),
+    ///     _ => None,
+    /// });
+    /// let half = 0.03 + hand.finger_thickness_m / 2.0;
+    /// assert!((pad_y(HandPart::Thumb).unwrap() + half).abs() < 1e-9);
+    /// assert!((pad_y(HandPart::Index).unwrap() - half).abs() < 1e-9);
+    /// ```
     pub fn default_hand() -> Self {
         let text = include_str!("../../models/gripper.toml");
         let path = Path::new("models/gripper.toml");
