@@ -22,6 +22,41 @@ pub enum PointSource {
 /// an unorganised cloud has `height == 1` and `width == points.len()`.
 /// `viewpoint` is the sensor origin in the cloud's frame when known (used for the view plane
 /// of the 2.5D triangulation and to orient normals).
+///
+/// # Examples
+///
+/// A cloud from your own points (here a 20 cm square patch of table at z = 0 and a 5 cm cube
+/// on it, world frame, metres), with the sensor's position, ready for a planner:
+///
+/// ```
+/// use graspsim::cloud::{PointCloud, PointSource};
+/// use graspsim::math::{Iso3, Point3, Vector3};
+///
+/// let mut points = Vec::new();
+/// for i in 0..=40 {
+///     for j in 0..=40 {
+///         let (x, y) = (-0.1 + 0.005 * i as f64, -0.1 + 0.005 * j as f64);
+///         points.push(Point3::new(x, y, 0.0)); // table
+///         if x.abs() <= 0.025 && y.abs() <= 0.025 {
+///             points.push(Point3::new(x, y, 0.05)); // the cube's top
+///         }
+///     }
+/// }
+/// let mut cloud = PointCloud::from_points(points);
+/// cloud.viewpoint = Some(Point3::new(0.0, -0.6, 0.7));
+/// cloud.sources = Some(vec![PointSource::Laser; cloud.len()]);
+/// assert_eq!((cloud.width, cloud.height), (cloud.len(), 1)); // unorganised
+///
+/// // Moving the cloud moves its viewpoint with it (poses map child to parent frame).
+/// cloud.transform(&Iso3::translation(0.0, 0.0, 0.75)); // the table top 75 cm up
+/// assert_eq!(cloud.viewpoint, Some(Point3::new(0.0, -0.6, 1.45)));
+/// assert!(cloud.points.iter().all(|p| p.z >= 0.75 - 1e-12));
+///
+/// // Points without depth (NaN) can be dropped; the attributes follow.
+/// cloud.points[0] = Point3::from(Vector3::repeat(f64::NAN));
+/// assert_eq!(cloud.drop_non_finite(), 1);
+/// assert_eq!(cloud.sources.as_ref().map(Vec::len), Some(cloud.len()));
+/// ```
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct PointCloud {
     /// Point positions, metres.

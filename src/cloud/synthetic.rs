@@ -213,6 +213,21 @@ pub fn five_objects(seed: u64) -> Vec<SyntheticObject> {
 
 /// The default benchmark scene: [`five_objects`] on a visible table, scanned with
 /// [`SyntheticSettings::default`], exactly `n_points` points (world frame, viewpoint set).
+///
+/// # Examples
+///
+/// ```
+/// use graspsim::cloud::synthetic::synthetic_table_scene;
+///
+/// let (cloud, objects) = synthetic_table_scene(10_000, 42);
+/// assert_eq!(cloud.len(), 10_000);
+/// assert_eq!(objects.len(), 5);
+/// // World frame, metres, z up: the sensor in front of and above the table (z = 0), every
+/// // object standing on it, and the same scene again for the same seed.
+/// assert_eq!(cloud.viewpoint.map(|v| v.z), Some(0.7));
+/// assert!(objects.iter().all(|o| (o.top_z() - 2.0 * o.pose.translation.z).abs() < 1e-9));
+/// assert_eq!(synthetic_table_scene(10_000, 42).0, cloud);
+/// ```
 pub fn synthetic_table_scene(n_points: usize, seed: u64) -> (PointCloud, Vec<SyntheticObject>) {
     let objects = five_objects(seed);
     let cloud = synthetic_scene(n_points, &objects, &SyntheticSettings::default(), seed);
@@ -290,6 +305,31 @@ fn cast(
 /// Scans `objects` (and the table) with `settings`; returns exactly `n_points` points (fewer only
 /// when nothing is in view), surface points in scan order followed by the outliers. Deterministic
 /// for equal arguments.
+///
+/// # Examples
+///
+/// A cylinder of 3 cm radius and 12 cm height on a table the sensor cannot see (as the paper's
+/// red laser could not see its blue table), without noise or outliers:
+///
+/// ```
+/// use graspsim::cloud::synthetic::{SyntheticObject, SyntheticSettings, SyntheticShape, synthetic_scene};
+///
+/// let can = SyntheticShape::Cylinder { radius: 0.03, half_height: 0.06 };
+/// let objects = [SyntheticObject::standing("can", can, 0.05, 0.0, 0.0)];
+/// let settings = SyntheticSettings {
+///     table_visible: false,
+///     range_noise_m: 0.0,
+///     outlier_fraction: 0.0,
+///     ..SyntheticSettings::default()
+/// };
+/// let cloud = synthetic_scene(5_000, &objects, &settings, 1);
+/// assert_eq!(cloud.len(), 5_000);
+/// // Every point lies on the can's surface (metres), between the table and its top.
+/// for p in &cloud.points {
+///     assert!(objects[0].surface_distance(p).abs() < 1e-9);
+///     assert!(p.z > -1e-9 && p.z < 0.12 + 1e-9);
+/// }
+/// ```
 pub fn synthetic_scene(
     n_points: usize,
     objects: &[SyntheticObject],

@@ -16,6 +16,35 @@
 //! `element vertex`, `point 17`, `data (binary_compressed)`) and what was expected; declared sizes are
 //! checked against the file length before anything is allocated, so a lying header cannot make the
 //! reader allocate more than a small multiple of the file size.
+//!
+//! # Examples
+//!
+//! The in-memory forms: a PCD text parsed from bytes with [`pcd::parse_pcd`] (the path only names
+//! it in errors), written again as PLY with [`ply::write_ply`] into a buffer.
+//!
+//! ```
+//! use graspsim::io::{Encoding, pcd, ply};
+//! use std::path::Path;
+//!
+//! # fn main() -> Result<(), Box<dyn std::error::Error>> {
+//! let text = "VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 2\nHEIGHT 1\n\
+//!             VIEWPOINT 0 0 0.5 1 0 0 0\nPOINTS 2\nDATA ascii\n0.1 0.2 0.3\n-0.1 0 0.25\n";
+//! let cloud = pcd::parse_pcd(text.as_bytes(), Path::new("two.pcd"))?;
+//! assert_eq!(cloud.len(), 2);
+//! assert_eq!(cloud.viewpoint.map(|v| v.z), Some(0.5)); // metres, the file's own frame
+//!
+//! let mut bytes = Vec::new();
+//! ply::write_ply(&mut bytes, &cloud, Encoding::Ascii)?;
+//! let back = ply::parse_ply(&bytes, Path::new("two.ply"))?;
+//! assert_eq!(back.len(), 2);
+//! assert!((back.points[1].z - 0.25).abs() < 1e-7);
+//!
+//! // A header that promises more points than the data holds is refused, naming the place.
+//! let lying = text.replace("POINTS 2", "POINTS 3").replace("WIDTH 2", "WIDTH 3");
+//! assert!(pcd::parse_pcd(lying.as_bytes(), Path::new("lying.pcd")).is_err());
+//! # Ok(())
+//! # }
+//! ```
 
 pub mod pcd;
 pub mod ply;
@@ -91,11 +120,52 @@ pub struct ReadOptions {
 }
 
 /// Reads a PLY or PCD cloud (format from the extension), refusing non-finite coordinates.
+///
+/// # Examples
+///
+/// ```
+/// use std::path::Path;
+///
+/// # fn main() -> Result<(), Box<dyn std::error::Error>> {
+/// // A real scan of one object from the haf_grasping repository (ASCII PCD, robot frame, metres).
+/// let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/real/haf_grasping/pcd1.pcd");
+/// let cloud = graspsim::io::read_cloud(&path)?;
+/// assert_eq!(cloud.len(), 2935);
+/// assert_eq!((cloud.width, cloud.height), (2935, 1)); // unorganised
+/// assert!(cloud.points.iter().all(|p| p.coords.norm() < 2.0)); // metres, not millimetres
+///
+/// // A path without a cloud format's extension is an error naming the file.
+/// let err = graspsim::io::read_cloud(Path::new("notes.txt")).unwrap_err();
+/// assert!(err.to_string().contains("notes.txt"), "{err}");
+/// # Ok(())
+/// # }
+/// ```
 pub fn read_cloud(path: &Path) -> Result<PointCloud> {
     read_cloud_with(path, &ReadOptions::default())
 }
 
 /// Reads a PLY or PCD cloud (format from the extension) with the given options.
+///
+/// # Examples
+///
+/// An organised Kinect cloud (640 × 480, camera frame, metres) marks the pixels without depth
+/// with NaN: [`read_cloud`] refuses it, `drop_non_finite` reads what remains.
+///
+/// ```
+/// use graspsim::io::{ReadOptions, read_cloud, read_cloud_with};
+/// use std::path::Path;
+///
+/// # fn main() -> Result<(), Box<dyn std::error::Error>> {
+/// let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/real/osd/learn0.pcd");
+/// let refused = read_cloud(&path).unwrap_err().to_string(); // names the first NaN point
+/// assert!(refused.contains("drop_non_finite"), "{refused}");
+/// let cloud = read_cloud_with(&path, &ReadOptions { drop_non_finite: true })?;
+/// assert_eq!(cloud.len(), 182_292); // of 640 × 480 = 307 200 pixels
+/// assert_eq!(cloud.height, 1); // unorganised once points are dropped
+/// assert!(cloud.points.iter().all(|p| p.z > 0.0)); // in front of the camera (optical z forward)
+/// # Ok(())
+/// # }
+/// ```
 pub fn read_cloud_with(path: &Path, options: &ReadOptions) -> Result<PointCloud> {
     let format = CloudFormat::from_path(path)?;
     let bytes = crate::error::read_bytes(path)?;
@@ -109,6 +179,27 @@ pub fn read_cloud_with(path: &Path, options: &ReadOptions) -> Result<PointCloud>
 /// coordinates included and in their place (an organised cloud keeps its pixels), so that per-point
 /// results can be written back one per point of the file. [`PointCloud::drop_non_finite`] then
 /// gives what [`read_cloud_with`] gives with `drop_non_finite: true`.
+///
+/// # Examples
+///
+/// ```
+/// use graspsim::io::{ReadOptions, read_cloud_as_stored, read_cloud_with};
+/// use std::path::Path;
+///
+/// # fn main() -> Result<(), Box<dyn std::error::Error>> {
+/// // An organised Kinect cloud, camera frame, metres; NaN where a pixel has no depth.
+/// let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/real/osd/learn0.pcd");
+/// let mut stored = read_cloud_as_stored(&path)?;
+/// assert_eq!((stored.width, stored.height, stored.len()), (640, 480, 640 * 480));
+/// let row = 240 * stored.width; // pixel (u, v) is point v * width + u
+/// assert!(stored.points[row..row + stored.width].iter().any(|p| p.z.is_finite()));
+///
+/// let dropped = stored.drop_non_finite();
+/// assert_eq!(stored.len() + dropped, 640 * 480);
+/// assert_eq!(stored, read_cloud_with(&path, &ReadOptions { drop_non_finite: true })?);
+/// # Ok(())
+/// # }
+/// ```
 pub fn read_cloud_as_stored(path: &Path) -> Result<PointCloud> {
     let format = CloudFormat::from_path(path)?;
     let bytes = crate::error::read_bytes(path)?;
@@ -120,6 +211,23 @@ pub fn read_cloud_as_stored(path: &Path) -> Result<PointCloud> {
 
 /// Reads a PCD cloud with a per-point `label` field (see `pcd::parse_pcd_labelled`): every point
 /// as stored and one label per point. Any other extension is an error naming the file.
+///
+/// # Examples
+///
+/// ```
+/// use std::path::Path;
+///
+/// # fn main() -> Result<(), Box<dyn std::error::Error>> {
+/// // An Object Segmentation Database scene: every pixel labelled (0 no depth, 1-9 table, 20.. objects).
+/// let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/real/osd/learn0.pcd");
+/// let (cloud, labels) = graspsim::io::read_labelled_cloud(&path)?;
+/// assert_eq!((cloud.width, cloud.height, labels.len()), (640, 480, 640 * 480));
+/// // Points without depth are kept in their pixel (NaN) and labelled 0.
+/// let invalid = cloud.points.iter().zip(&labels).filter(|(p, _)| p.z.is_nan());
+/// assert!(invalid.clone().count() > 0 && invalid.clone().all(|(_, &l)| l == 0));
+/// # Ok(())
+/// # }
+/// ```
 pub fn read_labelled_cloud(path: &Path) -> Result<(PointCloud, Vec<u32>)> {
     if CloudFormat::from_path(path)? != CloudFormat::Pcd {
         return Err(Error::invalid(
@@ -135,6 +243,33 @@ pub fn read_labelled_cloud(path: &Path) -> Result<(PointCloud, Vec<u32>)> {
 /// Writes `cloud` with one label per point as a binary PCD (see `pcd::write_labelled`),
 /// replacing any existing file. A path not ending in `.pcd`, a label count other than the point
 /// count or an inconsistent cloud is an error and no file is created.
+///
+/// # Examples
+///
+/// ```
+/// use graspsim::cloud::PointCloud;
+/// use graspsim::io::{read_labelled_cloud, write_labelled_cloud};
+/// use graspsim::math::Point3;
+///
+/// # fn main() -> Result<(), Box<dyn std::error::Error>> {
+/// // Two table points (label 1) and one point of the first object (label 2), metres.
+/// let cloud = PointCloud::from_points(vec![
+///     Point3::new(0.0, 0.0, 0.0),
+///     Point3::new(0.1, 0.0, 0.0),
+///     Point3::new(0.05, 0.0, 0.04),
+/// ]);
+/// let dir = tempfile::tempdir()?;
+/// let path = dir.path().join("labels.pcd");
+/// write_labelled_cloud(&path, &cloud, &[1, 1, 2])?;
+/// let (back, labels) = read_labelled_cloud(&path)?;
+/// assert_eq!(labels, [1, 1, 2]);
+/// assert_eq!(back.len(), 3);
+/// // One label per point, or nothing is written.
+/// assert!(write_labelled_cloud(&dir.path().join("short.pcd"), &cloud, &[1]).is_err());
+/// assert!(!dir.path().join("short.pcd").exists());
+/// # Ok(())
+/// # }
+/// ```
 pub fn write_labelled_cloud(path: &Path, cloud: &PointCloud, labels: &[u32]) -> Result<()> {
     if CloudFormat::from_path(path)? != CloudFormat::Pcd {
         return Err(Error::invalid(
@@ -166,6 +301,35 @@ pub fn write_labelled_cloud(path: &Path, cloud: &PointCloud, labels: &[u32]) -> 
 ///
 /// The cloud must be consistent (colours and normals, when present, one per point; the viewpoint,
 /// when present, finite); an inconsistent cloud is an error and no file is created.
+///
+/// # Examples
+///
+/// A round trip through both formats: coordinates come back rounded to `f32`, colours exactly;
+/// PCD also keeps the viewpoint (the sensor's position), PLY has no field for it.
+///
+/// ```
+/// use graspsim::cloud::PointCloud;
+/// use graspsim::io::{Encoding, read_cloud, write_cloud};
+/// use graspsim::math::Point3;
+///
+/// # fn main() -> Result<(), Box<dyn std::error::Error>> {
+/// let mut cloud = PointCloud::from_points(vec![Point3::new(0.1, -0.2, 0.3), Point3::new(0.0, 0.05, 0.01)]);
+/// cloud.colors = Some(vec![[255, 0, 0], [0, 0, 255]]);
+/// cloud.viewpoint = Some(Point3::new(0.0, -0.6, 0.7));
+/// let dir = tempfile::tempdir()?;
+/// for (name, encoding) in [("c.ply", Encoding::Binary), ("c.pcd", Encoding::Ascii)] {
+///     let path = dir.path().join(name);
+///     write_cloud(&path, &cloud, encoding)?;
+///     let back = read_cloud(&path)?;
+///     assert_eq!(back.colors, cloud.colors);
+///     for (a, b) in back.points.iter().zip(&cloud.points) {
+///         assert!((a - b).norm() < 1e-7); // f32 coordinates
+///     }
+///     assert_eq!(back.viewpoint.is_some(), name.ends_with(".pcd"));
+/// }
+/// # Ok(())
+/// # }
+/// ```
 pub fn write_cloud(path: &Path, cloud: &PointCloud, encoding: Encoding) -> Result<()> {
     let format = CloudFormat::from_path(path)?;
     check_consistent(cloud).map_err(|(field, expected)| Error::invalid(path, field, expected))?;
