@@ -16,6 +16,33 @@
 //! uses `deny_unknown_fields`), a value of the wrong type, a non-finite number or a bad operator
 //! is an [`Error::Invalid`] naming the key, the file and what was expected. Operators apply in
 //! the order given, so `a*=2` then `a+=1` gives `2a + 1`.
+//!
+//! # Examples
+//!
+//! The shipped gripper file with two overrides, as `--set` gives them on the command line:
+//!
+//! ```
+//! use graspsim::grasp::GripperSpec;
+//! use graspsim::overrides::{Overrides, Target};
+//! use std::path::Path;
+//!
+//! # fn main() -> Result<(), Box<dyn std::error::Error>> {
+//! let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("models/gripper.toml");
+//! let set = Overrides::parse(&["gripper.max_opening_m=0.08", "gripper.finger_friction*=0.5"])?;
+//! let hand: GripperSpec = set.load(&path, |t| *t == Target::Gripper, GripperSpec::validate)?;
+//! assert_eq!(hand.max_opening_m, 0.08); // metres
+//! assert_eq!(hand.finger_friction, GripperSpec::default_hand().finger_friction * 0.5);
+//!
+//! // The file's own validation runs on the result: a negative opening is refused, naming the key.
+//! let bad = Overrides::parse(&["gripper.max_opening_m+=-1"])?;
+//! let err = bad.load(&path, |t| *t == Target::Gripper, GripperSpec::validate).unwrap_err();
+//! assert!(err.to_string().contains("max_opening_m"), "{err}");
+//! // So is a key the file does not have.
+//! let typo = Overrides::parse(&["gripper.max_openin_m=0.08"])?;
+//! assert!(typo.load(&path, |t| *t == Target::Gripper, GripperSpec::validate).is_err());
+//! # Ok(())
+//! # }
+//! ```
 
 use crate::error::{Error, Result, parse_toml, read_text};
 use serde::Serialize;

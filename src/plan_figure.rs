@@ -180,6 +180,30 @@ enum View {
 ///
 /// # Errors
 /// [`Error::Io`] naming `path` when the file cannot be written or drawing fails.
+///
+/// # Examples
+///
+/// ```
+/// use graspsim::cloud::synthetic::synthetic_table_scene;
+/// use graspsim::grasp::GripperSpec;
+/// use graspsim::grasp::planner::{GraspPlanner, PaperPlanner};
+/// use graspsim::plan_figure::draw_plan_figure;
+///
+/// # fn main() -> Result<(), Box<dyn std::error::Error>> {
+/// let (cloud, _) = synthetic_table_scene(20_000, 4); // world frame, metres
+/// let gripper = GripperSpec::default_hand();
+/// let plan = PaperPlanner::default().plan(&cloud, &gripper)?;
+///
+/// let dir = tempfile::tempdir()?;
+/// let png = dir.path().join("plan.png");
+/// draw_plan_figure(&cloud, &plan, &gripper, &png)?;
+/// let bytes = std::fs::read(&png)?;
+/// assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n");
+/// // 1600 x 800 pixels: the top view beside the side view.
+/// assert_eq!(&bytes[16..24], &[0, 0, 0x06, 0x40, 0, 0, 0x03, 0x20]);
+/// # Ok(())
+/// # }
+/// ```
 pub fn draw_plan_figure(
     cloud: &PointCloud,
     plan: &GraspPlan,

@@ -22,6 +22,37 @@
 //! al.'s notions; the 10 % threshold is this project's choice, stated in the output). The
 //! **weighted overlap** is `Σ_g max_s |g ∩ s| / Σ_g |g|`: each object's recall of its best segment
 //! weighted by its size (pooled over the scenes of a summary).
+//!
+//! # Examples
+//!
+//! Score the paper planner's segmentation of a real Kinect scene of the Object Segmentation
+//! Database against its ground truth, as `graspsim segscore` does:
+//!
+//! ```
+//! use graspsim::grasp::GripperSpec;
+//! use graspsim::grasp::planner::{GraspPlanner, PaperPlanner};
+//! use graspsim::report::segscore::{ScoreSettings, osd_truth, score_labels};
+//! use graspsim::segment::labels::expand_to_stored;
+//! use std::path::Path;
+//!
+//! # fn main() -> Result<(), Box<dyn std::error::Error>> {
+//! // Organised 640 x 480, camera frame (z forward, metres), NaN where there is no depth.
+//! let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/real/osd/learn0.pcd");
+//! let (stored, osd_labels) = graspsim::io::read_labelled_cloud(&path)?;
+//! let truth = osd_truth(&osd_labels)?;
+//! let mut cloud = stored.clone();
+//! cloud.drop_non_finite(); // the planner takes the finite points
+//! let (_, segments) = PaperPlanner::default().plan_with_segments(&cloud, &GripperSpec::default_hand())?;
+//! let predicted = expand_to_stored(&stored.points, &segments.expect("built in").labels(&cloud));
+//!
+//! let score = score_labels(&predicted, &truth, &ScoreSettings::default())?;
+//! // Boxes on a table: each found whole, as its own segment.
+//! assert!(!score.objects.is_empty());
+//! assert!(score.objects.iter().all(|o| o.f1 > 0.9), "{:?}", score.objects);
+//! assert_eq!((score.over_segmented, score.under_segmented), (0, 0));
+//! # Ok(())
+//! # }
+//! ```
 
 use serde::Serialize;
 
@@ -113,6 +144,16 @@ pub enum ScoreError {
 ///
 /// # Errors
 /// [`ScoreError::OsdLabel`] for a label 10-19, which the convention does not use.
+///
+/// # Examples
+///
+/// ```
+/// use graspsim::report::segscore::osd_truth;
+///
+/// // No depth, two table parts, two parts of the first object, the second object.
+/// assert_eq!(osd_truth(&[0, 1, 3, 20, 21, 30]), Ok(vec![0, 1, 1, 2, 2, 3]));
+/// assert!(osd_truth(&[12]).is_err());
+/// ```
 pub fn osd_truth(labels: &[u32]) -> Result<Vec<u32>, ScoreError> {
     labels
         .iter()
@@ -138,6 +179,27 @@ fn f1(p: f64, r: f64) -> f64 {
 ///
 /// # Errors
 /// [`ScoreError::LengthMismatch`] when the lengths differ.
+///
+/// # Examples
+///
+/// ```
+/// use graspsim::report::segscore::{ScoreSettings, score_labels};
+///
+/// # fn main() -> Result<(), Box<dyn std::error::Error>> {
+/// // Ten points: 0 invalid, 1 table, 2 and 3 two objects of four points each. The segmenter
+/// // finds object 2 whole but splits object 3 in halves (segments 3 and 4).
+/// let truth = [0, 1, 2, 2, 2, 2, 3, 3, 3, 3];
+/// let predicted = [0, 1, 2, 2, 2, 2, 3, 3, 4, 4];
+/// let score = score_labels(&predicted, &truth, &ScoreSettings::default())?;
+/// assert_eq!(score.segments, 3);
+/// assert_eq!((score.over_segmented, score.under_segmented), (1, 0));
+/// let (a, b) = (&score.objects[0], &score.objects[1]);
+/// assert_eq!((a.precision, a.recall, a.iou), (1.0, 1.0, 1.0));
+/// assert_eq!((b.precision, b.recall), (1.0, 0.5));
+/// assert_eq!(score.weighted_overlap, 6.0 / 8.0);
+/// # Ok(())
+/// # }
+/// ```
 pub fn score_labels(
     predicted: &[u32],
     truth: &[u32],

@@ -85,6 +85,22 @@ pub struct BaselineSegmentation {
 
 /// Segments `cloud` (any frame, metres) as PCL's tutorial does (see the module docs). Non-finite
 /// points are label 0. Deterministic for a given seed.
+///
+/// # Examples
+///
+/// ```
+/// use graspsim::cloud::synthetic::synthetic_table_scene;
+/// use graspsim::segment::baseline::{BaselineSettings, baseline_segment};
+///
+/// // Five objects on a table, world frame (z up, metres), 60 000 points.
+/// let (cloud, truth) = synthetic_table_scene(60_000, 2);
+/// let found = baseline_segment(&cloud, &BaselineSettings::default());
+/// assert_eq!(found.labels.len(), cloud.len()); // one label per input point
+/// assert_eq!(found.clusters, truth.len()); // label 2 + k: the k-th largest cluster
+/// let table = found.table.expect("the largest plane is the table");
+/// assert!(table.normal.z.abs() > 0.999); // RANSAC's sign: either way up
+/// assert!(found.labels.iter().filter(|&&l| l == 1).count() > cloud.len() / 2);
+/// ```
 pub fn baseline_segment(cloud: &PointCloud, settings: &BaselineSettings) -> BaselineSegmentation {
     let points = &cloud.points;
     let voxels = voxel_downsample_indices(points, settings.leaf_m);

@@ -120,6 +120,31 @@ pub(crate) fn transfer_labels(
 /// Labels of a cloud's finite points (in order, as a segmenter given the cloud without its
 /// non-finite points labelled them) spread back over all of `stored`'s points: each finite point
 /// takes the next label, each non-finite point `LABEL_NONE`. Missing labels count as removed.
+///
+/// # Examples
+///
+/// The labels of a file's points, for a cloud read with its non-finite points in place
+/// ([`crate::io::read_cloud_as_stored`]) and planned on without them:
+///
+/// ```
+/// use graspsim::cloud::PointCloud;
+/// use graspsim::math::Point3;
+/// use graspsim::segment::labels::expand_to_stored;
+///
+/// let nan = Point3::new(f64::NAN, f64::NAN, f64::NAN);
+/// // An organised 2 x 2 range image (metres) with one pixel without depth.
+/// let stored = vec![
+///     Point3::new(0.0, 0.0, 0.8),
+///     nan,
+///     Point3::new(0.01, 0.0, 0.8),
+///     Point3::new(0.0, 0.01, 0.75),
+/// ];
+/// let mut finite = PointCloud::from_points(stored.clone());
+/// finite.drop_non_finite();
+/// let finite_labels = [1, 1, 2]; // what a segmenter said of the 3 finite points
+/// assert_eq!(finite.len(), finite_labels.len());
+/// assert_eq!(expand_to_stored(&stored, &finite_labels), [1, 0, 1, 2]);
+/// ```
 pub fn expand_to_stored(stored: &[Point3], finite_labels: &[u32]) -> Vec<u32> {
     let mut next = finite_labels.iter();
     stored

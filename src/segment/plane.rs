@@ -9,6 +9,28 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 /// The plane `normal · p = offset` (unit normal, offset in metres, in the cloud's frame).
+///
+/// # Examples
+///
+/// ```
+/// use graspsim::math::{Point3, Vector3};
+/// use graspsim::segment::Plane;
+///
+/// // A table top 75 cm above the floor, given with an unnormalised normal: scaled together.
+/// let table = Plane::new(Vector3::new(0.0, 0.0, 2.0), 1.5).unwrap();
+/// assert_eq!((table.normal, table.offset), (Vector3::z(), 0.75));
+/// // Signed distances in metres, positive on the side the normal points to (up).
+/// assert!((table.signed_distance(&Point3::new(0.3, -0.2, 0.80)) - 0.05).abs() < 1e-12);
+/// assert!(table.flipped().signed_distance(&Point3::new(0.0, 0.0, 0.80)) < 0.0);
+///
+/// // The least-squares plane of points on it (the normal's sign is arbitrary).
+/// let points: Vec<Point3> = (0..100)
+///     .map(|i| Point3::new((i % 10) as f64 * 0.02, (i / 10) as f64 * 0.02, 0.75))
+///     .collect();
+/// let fit = Plane::from_points_least_squares(&points).unwrap();
+/// assert!(fit.normal.z.abs() > 1.0 - 1e-9);
+/// assert!(points.iter().all(|p| fit.signed_distance(p).abs() < 1e-9));
+/// ```
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Plane {
     /// Unit normal.
@@ -126,6 +148,31 @@ fn least_squares<'a>(iter: impl Iterator<Item = &'a Point3> + Clone) -> Option<P
 }
 
 /// Settings of `fit_plane_ransac`.
+///
+/// # Examples
+///
+/// The segmentation finds the table with these settings ([`crate::segment::SegmentSettings`]'s
+/// `ransac`, for [`crate::segment::TableModel::Detect`]): here with a 3 mm inlier threshold and
+/// its own seed, on a synthetic scan of five objects on a table (world frame, metres). The table
+/// is the plane z = 0, its normal turned up toward the sensor.
+///
+/// ```
+/// use graspsim::cloud::synthetic::synthetic_table_scene;
+/// use graspsim::segment::{RansacSettings, SegmentSettings, segment};
+///
+/// # fn main() -> Result<(), Box<dyn std::error::Error>> {
+/// let (cloud, truth) = synthetic_table_scene(20_000, 5);
+/// let settings = SegmentSettings {
+///     ransac: RansacSettings { distance_threshold_m: 0.003, seed: 11, ..RansacSettings::default() },
+///     ..SegmentSettings::default()
+/// };
+/// let found = segment(&cloud, &settings)?;
+/// let table = found.table.expect("the table is seen");
+/// assert!(table.normal.z > 0.999 && table.offset.abs() < 0.002);
+/// assert_eq!(found.objects.len(), truth.len());
+/// # Ok(())
+/// # }
+/// ```
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct RansacSettings {
