@@ -254,6 +254,80 @@ pub fn lab_stereo(models: &Models, settings: &SensorSettings) -> Result<StereoPi
 /// # Errors
 /// A broken harness (rendering unavailable, inconsistent settings). A scene where a sensor sees
 /// nothing is not an error: the cloud is just small or empty.
+///
+/// # Examples
+///
+/// Scan scene s01 with the laser (ray casting in MuJoCo, headless) and plan on the cloud, as a
+/// trial does. The laser does not see the blue table, so its planner is told the table plane
+/// (z = 0, [`crate::campaign::trial_runner::planner_for`]).
+///
+/// ```
+/// use graspsim::campaign::trial_runner::planner_for;
+/// use graspsim::exec::robot_trial::TrialSettings;
+/// use graspsim::exec::settle::settled_data;
+/// use graspsim::sensor::Modality;
+/// use graspsim::sensor::acquire::{SensorSettings, acquire, lab_stereo};
+/// use graspsim::world::{Models, Scene};
+/// use std::path::Path;
+///
+/// # fn main() -> Result<(), Box<dyn std::error::Error>> {
+/// let models = Models::load_default()?;
+/// let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/paper/s01.toml");
+/// let scene = Scene::load(&path, &models.library, &models.world)?;
+/// let compiled = models.compile(&scene)?;
+/// let mut data = settled_data(&compiled.model, &TrialSettings::default().home_q, 0.3)?;
+///
+/// let settings = SensorSettings { laser_rays: 100_000, ..SensorSettings::default() };
+/// let mut stereo = lab_stereo(&models, &settings)?; // not used by the laser alone
+/// let calibration = models.world.draw_calibration_error(1); // the stereo rig's; unused here
+/// let seed = 7; // every noise source; the same seed gives the same cloud
+/// let scan = acquire(&models, &compiled, &mut data, Modality::Laser, seed, &calibration,
+///                    &settings, &mut stereo, false)?;
+/// let stats = scan.laser.expect("the laser was used");
+/// assert_eq!(stats.returns, scan.cloud.len());
+/// // World frame, metres: what came back lies on the two objects (the blue table at z = 0
+/// // returns nothing to the red laser), but for a few spurious outliers of the return model.
+/// let off = scan.cloud.points.iter().filter(|p| p.z < -0.001 || p.z > 0.25).count();
+/// assert!(off <= stats.outliers, "{off} points off the objects");
+///
+/// let plan = planner_for("paper", Modality::Laser).expect("shipped").plan(&scan.cloud, &models.gripper)?;
+/// assert_eq!(plan.objects.len(), 2);
+/// # Ok(())
+/// # }
+/// ```
+///
+/// Both sensors, the stereo cloud registered onto the laser cloud by ICP, the images kept.
+/// Stereo renders its two images with MuJoCo's offscreen renderer (EGL), so `cargo test` only
+/// compiles this example.
+///
+/// ```no_run
+/// # use graspsim::exec::robot_trial::TrialSettings;
+/// # use graspsim::exec::settle::settled_data;
+/// # use graspsim::sensor::Modality;
+/// # use graspsim::sensor::acquire::{SensorSettings, acquire, lab_stereo};
+/// # use graspsim::world::{Models, Scene};
+/// # use std::path::Path;
+/// # fn main() -> Result<(), Box<dyn std::error::Error>> {
+/// # let models = Models::load_default()?;
+/// # let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/paper/s01.toml");
+/// # let scene = Scene::load(&path, &models.library, &models.world)?;
+/// # let compiled = models.compile(&scene)?;
+/// # let mut data = settled_data(&compiled.model, &TrialSettings::default().home_q, 0.3)?;
+/// let settings = SensorSettings::default();
+/// let mut stereo = lab_stereo(&models, &settings)?;
+/// // The calibration error a campaign of seed 2009 draws for s01's repetition 0.
+/// let calibration = models.world.draw_calibration_error(
+///     graspsim::campaign::seed::calibration_seed(2009, &scene.name, 0));
+/// let fused = acquire(&models, &compiled, &mut data, Modality::Both, 7, &calibration,
+///                     &settings, &mut stereo, true)?;
+/// let icp = fused.icp.expect("both sensors: ICP ran");
+/// // How far the stereo part is still off at the table centre, against the calibration error's shift.
+/// println!("ICP {:?}: {:.1} of {:.1} mm left", icp.status, icp.residual_mm, icp.calibration_shift_mm);
+/// let images = fused.images.expect("kept");
+/// assert_eq!(images.views.len(), 2); // left and right
+/// # Ok(())
+/// # }
+/// ```
 #[allow(clippy::too_many_arguments)]
 pub fn acquire(
     models: &Models,

@@ -3,6 +3,35 @@
 //! [`Models`] is everything under `models/` (read once); [`CompiledScene`] is one scene as a
 //! MuJoCo model (constant, shared by all trials of that scene) plus what the sensors need to know
 //! about each geom. Trials make their own `MjData` from it.
+//!
+//! # Examples
+//!
+//! Load the shipped models, read a scene of the paper, compile it into a MuJoCo model and let
+//! its objects settle on the table with the arm at home (headless: no renderer needed).
+//!
+//! ```
+//! use graspsim::exec::robot_trial::TrialSettings;
+//! use graspsim::exec::settle::settled_data;
+//! use graspsim::world::{Models, Scene};
+//! use std::path::Path;
+//!
+//! # fn main() -> Result<(), Box<dyn std::error::Error>> {
+//! let models = Models::load_default()?; // models/: objects, world.toml, gripper.toml, the arm
+//! let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/paper/s01.toml");
+//! let scene = Scene::load(&path, &models.library, &models.world)?;
+//! assert_eq!(scene.instance_names(), ["Dextro", "Yippi"]);
+//! // World frame, metres, z up: Dextro's footprint centre at (-0.02, -0.06) on the table (z = 0).
+//! let placed = scene.objects[0].pose.translation.vector;
+//! assert_eq!((placed.x, placed.y, placed.z), (-0.02, -0.06, 0.0));
+//!
+//! let compiled = models.compile(&scene)?;
+//! assert_eq!(compiled.objects.len(), 2); // one MuJoCo body per placed object
+//! let data = settled_data(&compiled.model, &TrialSettings::default().home_q, 0.3)?;
+//! let settled = compiled.body_pose(&data, compiled.objects[0].body).translation.vector;
+//! assert!((settled.xy() - placed.xy()).norm() < 0.001, "Dextro stays where it was put");
+//! # Ok(())
+//! # }
+//! ```
 
 pub mod arm;
 pub mod config;
@@ -148,6 +177,39 @@ impl Models {
     ///
     /// # Errors
     /// An unusable stereo rig in `world.toml`.
+    ///
+    /// # Examples
+    ///
+    /// What `graspsim scene FILE --mjcf OUT.xml` does: the XML with its assets (texture PNGs)
+    /// beside it, which MuJoCo's own tools open.
+    ///
+    /// ```
+    /// use graspsim::world::{Models, Scene};
+    /// use mujoco_rs::prelude::{MjModel, MjtObjBase};
+    /// use std::path::Path;
+    ///
+    /// # fn main() -> Result<(), Box<dyn std::error::Error>> {
+    /// let models = Models::load_default()?;
+    /// let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/paper/s02.toml");
+    /// let scene = Scene::load(&path, &models.library, &models.world)?;
+    /// let mjcf = models.scene_mjcf(&scene)?;
+    ///
+    /// let dir = tempfile::tempdir()?;
+    /// std::fs::write(dir.path().join("scene.xml"), &mjcf.xml)?;
+    /// for (name, bytes) in &mjcf.assets {
+    ///     std::fs::write(dir.path().join(name), bytes)?;
+    /// }
+    /// let model = MjModel::from_xml(dir.path().join("scene.xml"))?;
+    /// for object in &scene.objects {
+    ///     let body = format!("obj_{}", object.instance); // each object's body
+    ///     assert!(model.name_to_id(MjtObjBase::mjOBJ_BODY, &body).is_some(), "{body}");
+    /// }
+    /// for camera in ["stereo_left", "stereo_right"] {
+    ///     assert!(model.name_to_id(MjtObjBase::mjOBJ_CAMERA, camera).is_some());
+    /// }
+    /// # Ok(())
+    /// # }
+    /// ```
     pub fn scene_mjcf(&self, scene: &Scene) -> Result<mjcf::MjcfScene> {
         let robot = arm::arm_mjcf(&self.arm, &self.gripper, &self.world.arm_base_pose());
         let robot_xml = mjcf::RobotXml {

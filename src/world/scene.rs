@@ -155,6 +155,44 @@ impl Scene {
     ///
     /// # Errors
     /// As [`Scene::load`], less the I/O errors.
+    ///
+    /// # Examples
+    ///
+    /// Two copies of one object (instance names `Smoothie` and `Smoothie#2`), then the two
+    /// placed in one spot, which is refused:
+    ///
+    /// ```
+    /// use graspsim::world::{Models, Scene};
+    /// use std::path::Path;
+    ///
+    /// # fn main() -> Result<(), Box<dyn std::error::Error>> {
+    /// let models = Models::load_default()?;
+    /// let (library, world) = (&models.library, &models.world);
+    /// let text = r#"
+    ///     [[objects]]
+    ///     name = "Smoothie"
+    ///     x_m = -0.05          # world frame, metres
+    ///     y_m = -0.08
+    ///     [[objects]]
+    ///     name = "Smoothie"
+    ///     x_m = 0.05
+    ///     y_m = 0.08
+    ///     yaw_deg = 30.0       # about z
+    /// "#;
+    /// let scene = Scene::from_toml_str(Path::new("two_smoothies.toml"), text, library, world)?;
+    /// assert_eq!(scene.name, "two_smoothies"); // the file's stem
+    /// assert_eq!(scene.instance_names(), ["Smoothie", "Smoothie#2"]);
+    /// assert!((scene.objects[1].yaw - 30f64.to_radians()).abs() < 1e-12); // radians in the API
+    ///
+    /// // The second copy moved onto the first: refused, naming the file, the entry and the gap.
+    /// let overlapping = text.replace("x_m = 0.05", "x_m = -0.05").replace("y_m = 0.08", "y_m = -0.08");
+    /// let err = Scene::from_toml_str(Path::new("bad.toml"), &overlapping, library, world).unwrap_err();
+    /// let message = err.to_string();
+    /// assert!(message.contains("bad.toml") && message.contains("objects[1]"), "{message}");
+    /// assert!(message.contains("must not touch"), "{message}");
+    /// # Ok(())
+    /// # }
+    /// ```
     pub fn from_toml_str(
         path: &Path,
         text: &str,
