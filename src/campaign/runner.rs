@@ -161,6 +161,48 @@ pub fn trials_path(out_dir: &Path) -> PathBuf {
 /// [`Error::Invalid`] when the trial numbers are not 0..n, when resuming from a `trials.csv` with
 /// another header, unreadable rows, or rows of another campaign; [`Error::Io`] when the folder or
 /// the file cannot be written or a worker thread cannot start.
+///
+/// # Examples
+///
+/// The paper's campaign (`scenes/paper.toml`) cut down to the laser grasp-point trials of its
+/// first scene (two trials), run the way `graspsim campaign` runs it, with its report:
+///
+/// ```
+/// use graspsim::campaign::trial_runner::TrialRunner;
+/// use graspsim::campaign::{CampaignSpec, Modality, RunOptions, SectionSpec, TrialSpec};
+/// use graspsim::campaign::{expand_checked, run_campaign};
+/// use graspsim::report::{RunMeta, write_report};
+/// use graspsim::world::Models;
+/// use std::path::Path;
+/// use std::sync::Arc;
+///
+/// # fn main() -> Result<(), Box<dyn std::error::Error>> {
+/// let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/paper.toml");
+/// let mut spec = CampaignSpec::load(&path)?;
+/// spec.scenes.truncate(1); // paper/s01.toml: Dextro and Yippi
+/// spec.points = Some(SectionSpec { modalities: vec![Modality::Laser], ..SectionSpec::default() });
+/// spec.robot = None;
+/// // The workers may outlive a hung trial, so the trial closure owns what it uses.
+/// let models: &'static Models = Box::leak(Box::new(Models::load_default()?));
+/// let trials = expand_checked(&spec, &path, models)?;
+/// assert_eq!(trials.len(), 2);
+///
+/// let runner = Arc::new(TrialRunner::new(models, &trials));
+/// let run_trial = Arc::new(move |t: &TrialSpec| runner.run(t));
+/// let out = tempfile::tempdir()?;
+/// let options = RunOptions { threads: 2, ..RunOptions::default() };
+/// let records = run_campaign(&trials, run_trial, out.path(), &options)?;
+/// assert_eq!(records.len(), 2); // in trial order, also written to out/trials.csv
+/// assert!(graspsim::campaign::trials_path(out.path()).exists());
+///
+/// let summary = write_report(out.path(), &records, &RunMeta::new(&spec.name, spec.seed, 2, "doc"))?;
+/// assert_eq!(summary.trials, 2);
+/// let laser = summary.table2.overall.laser.expect("laser trials ran"); // a fraction 0..1
+/// assert_eq!(laser, records.iter().filter(|r| r.points_ok).count() as f64 / 2.0);
+/// assert!(out.path().join("report.md").exists() && out.path().join("summary.json").exists());
+/// # Ok(())
+/// # }
+/// ```
 pub fn run_campaign(
     trials: &[TrialSpec],
     run_trial: Arc<TrialFn>,

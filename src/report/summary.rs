@@ -446,6 +446,44 @@ fn mean(values: impl Iterator<Item = Option<f64>>) -> Option<f64> {
 
 impl Summary {
     /// Builds the summary of `records` (see the module docs for every definition).
+    ///
+    /// # Examples
+    ///
+    /// The rates of four grasp-point trials (two objects, two repetitions, laser), three of
+    /// which put the grasp points on the optimal grasp; no simulator needed:
+    ///
+    /// ```
+    /// use graspsim::campaign::{CampaignSpec, TrialRecord, expand};
+    /// use graspsim::exec::Outcome;
+    /// use graspsim::report::{RunMeta, Summary, wilson};
+    /// use std::path::Path;
+    ///
+    /// # fn main() -> Result<(), Box<dyn std::error::Error>> {
+    /// let text = "name = \"tiny\"\nseed = 1\nscenes = [\"s.toml\"]\n\
+    ///             [points]\nmodalities = [\"laser\"]\nrepetitions = 2\n";
+    /// let path = Path::new("tiny.toml");
+    /// let spec = CampaignSpec::from_toml_str(path, text)?;
+    /// let objects = |_: &Path| Ok(vec!["Dextro".to_string(), "Yippi".to_string()]);
+    /// let trials = expand(&spec, path, &objects)?; // Dextro x 2, then Yippi x 2
+    /// let records: Vec<TrialRecord> = trials
+    ///     .iter()
+    ///     .map(|t| {
+    ///         let mut r = TrialRecord::new(t, Outcome::Success);
+    ///         r.points_ok = !(t.object == "Yippi" && t.repetition == 1);
+    ///         r
+    ///     })
+    ///     .collect();
+    ///
+    /// let summary = Summary::from_records(&records, &RunMeta::new("tiny", 1, 1, "doc"));
+    /// assert_eq!(summary.trials, 4);
+    /// assert_eq!(summary.table2.overall.laser, Some(0.75)); // fractions, not percent
+    /// assert_eq!(summary.table2.per_object["Yippi"].laser, Some(0.5));
+    /// assert_eq!(summary.table2.overall.stereo, None); // no stereo trial ran
+    /// let (low, high) = wilson(3, 4).unwrap(); // the report's 95 % interval
+    /// assert!(low < 0.75 && 0.75 < high);
+    /// # Ok(())
+    /// # }
+    /// ```
     pub fn from_records(records: &[TrialRecord], meta: &RunMeta) -> Summary {
         let mut counts = BTreeMap::new();
 
