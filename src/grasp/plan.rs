@@ -1,9 +1,9 @@
-//! The planner's output: plain data, serialised as `PLAN.json` by `graspsim plan`.
+//! The planner's output: plain data, serialised as `PLAN.json` ([`plan_to_json`]) by `graspsim plan`.
 //!
 //! Points and poses are in the frame of the input cloud (the world frame for simulated clouds),
 //! metres; angles in files are degrees and named `*_deg`.
 
-use crate::math::{Iso3, Point3, Vector3};
+use crate::math::{Iso3, Matrix3, Point3, Vector3};
 use serde::{Deserialize, Serialize};
 
 /// Why a grasp is not feasible.
@@ -182,4 +182,155 @@ pub struct FrontEndReport {
     /// `no_points`, `no_spacing`, `too_sparse`, `too_dense`, `no_support_plane`,
     /// `nothing_on_table`); empty when all went as expected.
     pub warnings: Vec<String>,
+}
+
+fn xyz(p: &[f64]) -> serde_json::Value {
+    serde_json::Value::from(p.to_vec())
+}
+
+fn quat_wxyz(q: &nalgebra::UnitQuaternion<f64>) -> serde_json::Value {
+    xyz(&[q.w, q.i, q.j, q.k])
+}
+
+/// The plan as `PLAN.json`: points and vectors as `[x, y, z]` arrays, poses as
+/// `{"position": [x, y, z], "quaternion_wxyz": [w, x, y, z], "rotation_matrix": [[row], ...]}`
+/// (nalgebra's own serde writes quaternions as `[x, y, z, w]`, which MuJoCo users misread), angles
+/// in degrees, lengths in metres. Keys: `objects[{id, n_points, centre, bbox, top_plane, hull,
+/// grasp{p1, p2, axis, tcp, roll_deg, width_m, approach_opening_m, approach, free_range_deg, centre_shift_m, feasible,
+/// reason}}]`, `table{normal, offset}` (or null), `timings_ms{filter, smooth, mesh, segmentation,
+/// grasp_points, grasp_angle, overall}`; from the front end ([`FrontEndReport`]):
+/// `density{spacing_m (or null), scale, voxel_size_m, smooth_radius_m, max_edge_m,
+/// support_radius_m, table_cell_m, min_object_points}`, `points{input, filtered}`,
+/// `viewpoint` (the sensor position used, `PointCloud::sensor_origin`), `table_candidates`, `removed{filter, away_from_table, non_finite, below_table, table, other_planes, unsupported,
+/// outside_footprint, small_components}` (point counts: `filter` and `away_from_table` (a room's
+/// floor and walls set aside before the outlier filter) of the input, the others of the filtered
+/// cloud) and `warnings` (an array of `"code: sentence"` strings, empty when all went as
+/// expected; codes `no_points`, `no_spacing`, `too_sparse`, `too_dense`, `no_support_plane`,
+/// `nothing_on_table`).
+pub fn plan_to_json(plan: &GraspPlan) -> serde_json::Value {
+    use serde_json::json;
+    let pose = |iso: &Iso3| {
+        let m: Matrix3 = *iso.rotation.to_rotation_matrix().matrix();
+        let rows: Vec<serde_json::Value> = (0..3).map(|r| xyz(&[m[(r, 0)], m[(r, 1)], m[(r, 2)]])).collect();
+        json!({
+            "position": xyz(iso.translation.vector.as_slice()),
+            "quaternion_wxyz": quat_wxyz(&iso.rotation),
+            "rotation_matrix": rows,
+        })
+    };
+    let plane = |p: &PlaneRecord| json!({ "normal": xyz(p.normal.as_slice()), "offset": p.offset });
+    let objects: Vec<serde_json::Value> = plan
+        .objects
+        .iter()
+        .map(|o| {
+            let g = &o.grasp;
+            json!({
+                "id": o.id,
+                "n_points": o.n_points,
+                "centre": xyz(o.centre.coords.as_slice()),
+                "bbox": {
+                    "centre": xyz(o.bbox.centre.coords.as_slice()),
+                    "half_extents": xyz(o.bbox.half_extents.as_slice()),
+                    "quaternion_wxyz": quat_wxyz(&o.bbox.rotation),
+                },
+                "top_plane": o.top_plane.as_ref().map(plane),
+                "hull": o.hull.iter().map(|p| xyz(p.coords.as_slice())).collect::<Vec<_>>(),
+                "grasp": {
+                    "p1": xyz(g.p1.coords.as_slice()),
+                    "p2": xyz(g.p2.coords.as_slice()),
+                    "axis": xyz(g.axis.as_slice()),
+                    "tcp": pose(&g.tcp),
+                    "roll_deg": g.roll_deg,
+                    "width_m": g.width_m,
+                    "approach_opening_m": g.approach_opening_m,
+                    "approach": xyz(g.approach.as_slice()),
+                    "free_range_deg": g.free_range_deg.map(|(a, b)| vec![a, b]),
+                    "centre_shift_m": g.centre_shift_m,
+                    "feasible": g.feasible,
+                    "reason": g.reason.map(|r| r.as_str()),
+                },
+            })
+        })
+        .collect();
+    let t = &plan.timings_ms;
+    let f = &plan.front_end;
+    let r = &f.removed;
+    json!({
+        "warnings": f.warnings,
+        "objects": objects,
+        "table": plan.table.as_ref().map(plane),
+        "timings_ms": {
+            "filter": t.filter,
+            "smooth": t.smooth,
+            "mesh": t.mesh,
+            "segmentation": t.segmentation,
+            "grasp_points": t.grasp_points,
+            "grasp_angle": t.grasp_angle,
+            "overall": t.overall,
+        },
+        "density": {
+            "spacing_m": f.spacing_m,
+            "scale": f.scale,
+            "voxel_size_m": f.voxel_size_m,
+            "smooth_radius_m": f.smooth_radius_m,
+            "max_edge_m": f.max_edge_m,
+            "support_radius_m": f.support_radius_m,
+            "table_cell_m": f.table_cell_m,
+            "min_object_points": f.min_object_points,
+        },
+        "points": { "input": f.points_in, "filtered": f.points_filtered },
+        "viewpoint": f.viewpoint.map(|v| [v.x, v.y, v.z]),
+        "table_candidates": f.table_candidates,
+        "removed": {
+            "filter": f.points_in.saturating_sub(f.points_filtered + f.points_away_from_table),
+            "away_from_table": f.points_away_from_table,
+            "non_finite": r.non_finite,
+            "below_table": r.below_table,
+            "table": r.table,
+            "other_planes": r.other_planes,
+            "unsupported": r.unsupported,
+            "outside_footprint": r.outside_footprint,
+            "small_components": r.small_components,
+        },
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn json_has_the_documented_keys() {
+        let plan = GraspPlan {
+            objects: vec![],
+            table: None,
+            timings_ms: StageTimings::default(),
+            front_end: FrontEndReport::default(),
+        };
+        let v = plan_to_json(&plan);
+        for k in [
+            "filter",
+            "smooth",
+            "mesh",
+            "segmentation",
+            "grasp_points",
+            "grasp_angle",
+            "overall",
+        ] {
+            assert!(v["timings_ms"][k].is_number(), "{k}");
+        }
+        assert!(v["objects"].as_array().unwrap().is_empty());
+        assert!(v["table"].is_null());
+        assert!(v["warnings"].as_array().unwrap().is_empty());
+        for k in [
+            "below_table",
+            "table",
+            "other_planes",
+            "outside_footprint",
+            "filter",
+        ] {
+            assert!(v["removed"][k].is_number(), "{k}");
+        }
+        assert!(v["density"]["spacing_m"].is_null() && v["density"]["max_edge_m"].is_number());
+    }
 }
