@@ -10,6 +10,7 @@ pub mod record;
 pub mod runner;
 pub mod seed;
 pub mod spec;
+mod trial_figures;
 pub mod trial_runner;
 
 pub use record::{TrialIdentity, TrialRecord};
