@@ -641,6 +641,62 @@ pub struct SegscoreArgs<'a> {
     pub labels_dir: Option<&'a Path>,
     /// The sensor origin in the clouds' frame for files that do not state one (VIEWPOINT unset).
     pub viewpoint: Option<graspsim::math::Point3>,
+    /// `NAME=DIR`: labels made elsewhere, `DIR/<scene>.NAME.pcd` for every TRUTH cloud, scored as
+    /// segmenter NAME.
+    pub pred_from: &'a [String],
+    /// `NAME=SCENE,SCENE,...`: the categories of the per-category summary (TRUTH file stems).
+    pub categories: &'a [String],
+}
+
+/// `NAME=VALUE` of a repeatable flag, split at the first `=`; NAME must be a plain name (letters,
+/// digits, `_`, `-`, `.`) and VALUE non-empty.
+fn split_named<'s>(flag: &str, arg: &'s str) -> Result<(&'s str, &'s str)> {
+    let plain = |n: &str| {
+        !n.is_empty()
+            && n.chars()
+                .all(|c| c.is_ascii_alphanumeric() || matches!(c, '_' | '-' | '.'))
+    };
+    match arg.split_once('=') {
+        Some((name, value)) if plain(name) && !value.is_empty() => Ok((name, value)),
+        _ => anyhow::bail!(
+            "{flag}: expected NAME=VALUE with a plain NAME (letters, digits, _ - .), found `{arg}`"
+        ),
+    }
+}
+
+/// The categories of `--category NAME=SCENE,...` (in the order given), each scene a file stem of
+/// `stems` (the TRUTH clouds); an unknown scene, an empty or repeated name is an error.
+fn parse_categories(args: &[String], stems: &[String]) -> Result<Vec<(String, Vec<String>)>> {
+    let mut out: Vec<(String, Vec<String>)> = Vec::new();
+    for arg in args {
+        let (name, list) = split_named("--category", arg)?;
+        if out.iter().any(|(n, _)| n == name) {
+            anyhow::bail!("--category: `{name}` is given twice");
+        }
+        let scenes: Vec<String> = list
+            .split(',')
+            .map(str::trim)
+            .filter(|s| !s.is_empty())
+            .map(String::from)
+            .collect();
+        if scenes.is_empty() {
+            anyhow::bail!("--category {name}: expected at least one scene");
+        }
+        if let Some(missing) = scenes.iter().find(|s| !stems.contains(s)) {
+            anyhow::bail!(
+                "--category {name}: scene `{missing}` is not among the ground-truth clouds (their file stems: {})",
+                stems.join(", ")
+            );
+        }
+        out.push((name.to_string(), scenes));
+    }
+    Ok(out)
+}
+
+/// The file stem of a scene path (`learn0` of `dir/learn0.pcd`).
+fn scene_stem(path: &Path) -> String {
+    path.file_stem()
+        .map_or_else(|| "cloud".to_string(), |s| s.to_string_lossy().into_owned())
 }
 
 /// The predicted labels of `segmenter` on `stored` (every point of the file, non-finite in place).
@@ -687,8 +743,28 @@ pub fn segscore(args: &SegscoreArgs<'_>) -> Result<()> {
     if args.truth.is_empty() {
         anyhow::bail!("segscore: expected at least one ground-truth cloud (PCD with a `label` field)");
     }
+    let stems: Vec<String> = args.truth.iter().map(|p| scene_stem(p)).collect();
+    let categories = parse_categories(args.categories, &stems)?;
+    let pred_from: Vec<(&str, &Path)> = args
+        .pred_from
+        .iter()
+        .map(|a| split_named("--pred-from", a).map(|(n, d)| (n, Path::new(d))))
+        .collect::<Result<_>>()?;
+    if let Some((name, _)) = pred_from
+        .iter()
+        .enumerate()
+        .find(|(k, (n, _))| {
+            args.segmenters.iter().any(|s| s == n) || pred_from[..*k].iter().any(|p| p.0 == *n)
+        })
+        .map(|(_, p)| *p)
+    {
+        anyhow::bail!("--pred-from {name}: the name is already a segmenter's or another --pred-from's");
+    }
     let mut runs: Vec<(String, String, graspsim::report::segscore::SceneScore)> = Vec::new();
     if let Some(pred) = args.pred {
+        if !pred_from.is_empty() {
+            anyhow::bail!("--pred and --pred-from: give one of them");
+        }
         if args.truth.len() != 1 {
             anyhow::bail!(
                 "--pred: expected one ground-truth cloud, found {}",
@@ -722,6 +798,15 @@ pub fn segscore(args: &SegscoreArgs<'_>) -> Result<()> {
                 }
                 let score = score_labels(&predicted, &truth, &settings)?;
                 runs.push((path.display().to_string(), seg.clone(), score));
+            }
+            for (name, dir) in &pred_from {
+                let file = dir.join(format!("{}.{name}.pcd", scene_stem(path)));
+                let (_, predicted) = graspsim::io::read_labelled_cloud(&file).with_context(|| {
+                    format!("--pred-from {name}: reading the labels of {}", path.display())
+                })?;
+                let score = score_labels(&predicted, &truth, &settings)
+                    .map_err(|e| graspsim::Error::invalid(&file, "label", e.to_string()))?;
+                runs.push((path.display().to_string(), name.to_string(), score));
             }
         }
     }
@@ -760,6 +845,42 @@ pub fn segscore(args: &SegscoreArgs<'_>) -> Result<()> {
         );
         summaries.insert(name.clone(), serde_json::to_value(sum)?);
     }
+    let mut by_category = serde_json::Map::new();
+    if !categories.is_empty() {
+        println!();
+        println!(
+            "| category | scenes | objects | segmenter | mean F1 | mean P | mean R | mean IoU | over | under | weighted overlap |"
+        );
+        println!("|---|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|");
+    }
+    for (category, scenes) in &categories {
+        let mut per_segmenter = serde_json::Map::new();
+        for name in summaries.keys() {
+            let picked: Vec<_> = runs
+                .iter()
+                .filter(|r| &r.1 == name && scenes.contains(&scene_stem(Path::new(&r.0))))
+                .map(|r| r.2.clone())
+                .collect();
+            let sum = ScoreSummary::of(&picked);
+            println!(
+                "| {category} | {} | {} | {name} | {:.3} | {:.3} | {:.3} | {:.3} | {} | {} | {:.3} |",
+                sum.scenes,
+                sum.objects,
+                sum.mean_f1,
+                sum.mean_precision,
+                sum.mean_recall,
+                sum.mean_iou,
+                sum.over_segmented,
+                sum.under_segmented,
+                sum.weighted_overlap
+            );
+            per_segmenter.insert(name.clone(), serde_json::to_value(sum)?);
+        }
+        by_category.insert(
+            category.clone(),
+            serde_json::json!({ "scenes": scenes, "summary": per_segmenter }),
+        );
+    }
     if let Some(out) = args.out {
         let json = serde_json::json!({
             "settings": settings,
@@ -769,6 +890,7 @@ pub fn segscore(args: &SegscoreArgs<'_>) -> Result<()> {
                 "scene": scene, "segmenter": seg, "score": s,
             })).collect::<Vec<_>>(),
             "summary": summaries,
+            "categories": by_category,
         });
         std::fs::write(out, serde_json::to_string_pretty(&json)?)
             .with_context(|| format!("writing {}", out.display()))?;

@@ -148,6 +148,14 @@ enum Command {
         /// sensor's view. The OSD clouds are in the camera's optical frame: `--viewpoint 0 0 0`.
         #[arg(long, num_args = 3, value_names = ["X", "Y", "Z"], allow_negative_numbers = true)]
         viewpoint: Option<Vec<f64>>,
+        /// Also score labels made elsewhere: NAME=DIR reads DIR/<scene>.NAME.pcd (the naming of
+        /// --labels-dir) for every TRUTH cloud and scores it as segmenter NAME. Repeatable.
+        #[arg(long, value_name = "NAME=DIR")]
+        pred_from: Vec<String>,
+        /// A category of scenes for the per-category summary: NAME=SCENE,SCENE,... (file stems
+        /// of TRUTH clouds, e.g. boxes=learn0,learn1). Repeatable; a scene may be in several.
+        #[arg(long, value_name = "NAME=SCENES")]
+        category: Vec<String>,
     },
     /// Map where the arm reaches: figures/reach.png and reach.json (per cell of the placement
     /// region, the fraction of approach directions the trial's planner plans collision-free), and
@@ -267,6 +275,8 @@ fn run(args: Args) -> Result<ExitCode> {
             out,
             labels_dir,
             viewpoint,
+            pred_from,
+            category,
         } => {
             let gripper_path = gripper.unwrap_or_else(|| models_dir.join("gripper.toml"));
             let viewpoint = match viewpoint.as_deref() {
@@ -285,6 +295,8 @@ fn run(args: Args) -> Result<ExitCode> {
                 out: out.as_deref(),
                 labels_dir: labels_dir.as_deref(),
                 viewpoint,
+                pred_from: &pred_from,
+                categories: &category,
             })?;
             Ok(ExitCode::SUCCESS)
         }

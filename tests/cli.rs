@@ -203,6 +203,102 @@ fn plan_writes_labels_that_read_back_and_score() {
 }
 
 #[test]
+fn segscore_scores_labels_made_elsewhere_and_summarises_by_category() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let osd = root().join("tests/data/real/osd");
+    let (a, b) = (osd.join("learn0.pcd"), osd.join("learn8.pcd"));
+    assert!(a.exists() && b.exists(), "{} is shipped", osd.display());
+    let (a, b) = (a.to_str().unwrap(), b.to_str().unwrap());
+    // The crate's baseline, its labels kept; then the same labels scored as made elsewhere.
+    let o = graspsim(
+        &[
+            "segscore",
+            a,
+            b,
+            "--truth-labels",
+            "osd",
+            "--segmenter",
+            "baseline",
+            "--labels-dir",
+            "L",
+            "--out",
+            "one.json",
+        ],
+        d,
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    for s in ["learn0", "learn8"] {
+        std::fs::rename(
+            d.join(format!("L/{s}.baseline.pcd")),
+            d.join(format!("L/{s}.elsewhere.pcd")),
+        )
+        .unwrap();
+    }
+    let o = graspsim(
+        &[
+            "segscore",
+            a,
+            b,
+            "--truth-labels",
+            "osd",
+            "--segmenter",
+            "baseline",
+            "--pred-from",
+            "elsewhere=L",
+            "--category",
+            "first=learn0",
+            "--category",
+            "both=learn0,learn8",
+            "--out",
+            "two.json",
+        ],
+        d,
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let (one, two) = (json(&d.join("one.json")), json(&d.join("two.json")));
+    // The labels read back score as the run that wrote them.
+    assert_eq!(two["summary"]["elsewhere"], one["summary"]["baseline"]);
+    assert_eq!(two["summary"]["baseline"], one["summary"]["baseline"]);
+    // A category of all scenes is the pooled summary; one of the first scene is its own score.
+    let both = &two["categories"]["both"]["summary"];
+    assert_eq!(both["baseline"], two["summary"]["baseline"]);
+    let first = &two["categories"]["first"]["summary"]["elsewhere"];
+    let run0 = two["runs"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|r| r["segmenter"] == "elsewhere" && r["scene"].as_str().unwrap().ends_with("learn0.pcd"))
+        .unwrap();
+    assert_eq!(first["scenes"], 1);
+    assert_eq!(first["mean_f1"], run0["score"]["mean_f1"]);
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(stdout.contains("| first | 1 |"), "{stdout}");
+    // Clear errors: an unknown scene, a name given twice, a labels file that is not there.
+    for (args, says) in [
+        (vec!["--category", "x=learn99"], "learn99"),
+        (vec!["--category", "x=learn0", "--category", "x=learn8"], "twice"),
+        (vec!["--category", "=learn0"], "NAME=VALUE"),
+        (vec!["--pred-from", "baseline=L"], "already"),
+        (vec!["--pred-from", "nothing=L"], "nothing"),
+    ] {
+        let mut all = vec![
+            "segscore",
+            a,
+            b,
+            "--truth-labels",
+            "osd",
+            "--segmenter",
+            "baseline",
+        ];
+        all.extend(args);
+        let o = graspsim(&all, d);
+        assert_eq!(o.status.code(), Some(2), "{all:?}");
+        assert!(stderr(&o).contains(says), "{all:?}: {}", stderr(&o));
+    }
+}
+
+#[test]
 fn campaign_report_and_check() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
