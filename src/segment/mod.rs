@@ -59,6 +59,8 @@ pub(crate) mod components;
 pub(crate) mod delaunay;
 pub(crate) mod footprint;
 pub mod labels;
+pub(crate) mod no_table;
+pub(crate) mod outside_footprint;
 pub mod plane;
 
 pub(crate) use components::connected_components;
@@ -235,7 +237,7 @@ pub struct Segmentation {
     /// What was removed and why (points of the segmented cloud).
     pub removed: RemovedCounts,
     /// Why the result may not be what was wanted: `code: sentence` strings (codes
-    /// `no_support_plane`, `nothing_on_table`); empty when all went as expected.
+    /// `no_support_plane`, `nothing_on_table`, `footprint_ignored`); empty when all went as expected.
     pub warnings: Vec<String>,
     /// Planes of [`TableModel::Detect`]'s search that passed the size tests (0 for the other
     /// table models).
@@ -334,13 +336,12 @@ pub fn segment(cloud: &PointCloud, settings: &SegmentSettings) -> Result<Segment
                 Some((p, hull)) => (Some(p), Some(hull), search.structure),
                 None => {
                     if !finite.is_empty() {
-                        warnings.push(format!(
-                            "no_support_plane: no plane holding {:.0} % of the points, {:.2} m across in \
-                             every direction and with (almost) nothing below it inside its footprint \
-                             was found ({} candidate planes); every point was taken as an object point",
-                            100.0 * settings.table_min_fraction,
+                        // Issue 25 rule a (segment::no_table).
+                        warnings.push(no_table::no_table_warning(
+                            settings.table_min_fraction,
                             settings.table_min_extent_m,
-                            search.candidates
+                            search.candidates,
+                            viewpoint.is_some(),
                         ));
                     }
                     (None, None, Vec::new())
@@ -370,6 +371,14 @@ pub fn segment(cloud: &PointCloud, settings: &SegmentSettings) -> Result<Segment
     let comp_start = Instant::now();
     let components = connected_components(cand_points.len(), &local);
     let small = settings.min_object_points.max(1).saturating_mul(10);
+    // Issue 25 rule a (segment::no_table): without a table or a viewpoint, every component and
+    // every point in no triangle joins what lies within the edge in 3D.
+    let small = no_table::close_merge_limit(table.is_some(), viewpoint.is_some(), small);
+    let components = if small == usize::MAX {
+        no_table::with_loose_points(cand_points.len(), components)
+    } else {
+        components
+    };
     let mut components = merge_close_components(&cand_points, components, small, settings.max_edge_m);
     if let Some(t) = &table {
         let view = TopView::new(*t);
@@ -386,8 +395,21 @@ pub fn segment(cloud: &PointCloud, settings: &SegmentSettings) -> Result<Segment
         );
         if let (Some(hull), Some(margin)) = (&footprint, settings.table_region_margin_m) {
             let before: usize = components.iter().map(Vec::len).sum();
-            components.retain(|c| c.iter().any(|&j| in_convex(hull, xy[j], margin)));
-            removed.outside_footprint = before - components.iter().map(Vec::len).sum::<usize>();
+            let (inside, beyond): (Vec<_>, Vec<_>) = components
+                .into_iter()
+                .partition(|c| c.iter().any(|&j| in_convex(hull, xy[j], margin)));
+            // Issue 25 rule b (segment::outside_footprint): not when no object is on the table.
+            let outside: usize = beyond.iter().map(Vec::len).sum();
+            let min_size = settings.min_object_points.max(1);
+            let on_table = inside.iter().filter(|c| c.len() >= min_size).count();
+            if outside_footprint::footprint_rule_holds(on_table, outside) {
+                components = inside;
+                removed.outside_footprint = outside;
+            } else {
+                warnings.push(outside_footprint::footprint_warning(outside, before));
+                components = inside.into_iter().chain(beyond).collect();
+                components.sort_unstable_by_key(|c| c[0]);
+            }
         }
     }
     let objects: Vec<Vec<usize>> = components
