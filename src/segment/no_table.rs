@@ -1,4 +1,4 @@
-//! Clouds with no table in them, or whose table was removed before planning (issue 25, rule a).
+//! Clouds with no table in them, or whose table was removed before planning.
 //!
 //! The paper's mesh separates objects at its long edges: triangulated in the sensor's view, a
 //! triangle whose 3D edge is long spans a depth jump between objects. That needs a view in which

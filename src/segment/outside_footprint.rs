@@ -1,4 +1,4 @@
-//! The footprint rule's guard (issue 25, rule b): what stands beyond a table's seen region is
+//! The footprint rule's guard: what stands beyond a table's seen region is
 //! dropped only while it is the lesser part of the scene.
 //!
 //! [`segment`](super::segment) drops components wholly beyond the detected table's footprint
