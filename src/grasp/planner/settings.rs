@@ -39,14 +39,11 @@ pub struct PlannerSettings {
 /// that does no work for the plan uses no CPU (tests/no_spin.rs checks it with the threads' CPU
 /// clocks). With `keep_awake` the plan runs one keeper job per other worker of the pool (at most
 /// 63) that spins looking for the plan's work instead (`pool::with_workers_awake`), which saves
-/// the wake-ups between the loops. Measured on a 2-core VM (docs/performance.md, "Keeping workers awake"): the cost
-/// is every other core of the pool busy while the plan runs (20 plans on an 8-thread pool, kept
-/// awake: 2.99x the CPU the same plans need on one thread, against 1.18x by default, and with
-/// more threads than cores the plans took 4x as long) and the application's own rayon
-/// jobs on those workers held up by up to `max_ms`; the gain (`cargo bench --bench plan_files`,
-/// median `overall`) was within the noise of a shared VM (HAF 73 vs 62 ms, stereo s01 80 vs 90
-/// ms, off vs on), formerly up to a quarter of a HAF plan on a busy host whose idle virtual CPUs
-/// were slow to come back. Worth it only for a pool that belongs to the planner alone, on cores
+/// the wake-ups between the loops. The cost is every other core of the pool busy while the plan
+/// runs, and the application's own rayon jobs on those workers held up by up to `max_ms`; the
+/// gain is the wake-up latency of idle cores, which is large only on a host whose idle virtual
+/// CPUs are slow to come back (both measured in docs/performance.md, "Keeping workers awake").
+/// Worth it only for a pool that belongs to the planner alone, on cores
 /// that have nothing else to do.
 ///
 /// A keeper never spins long: one that has found no job for `idle_us` returns to rayon, whose own
