@@ -204,7 +204,7 @@ fn benches<M: Measurement>(c: &mut Criterion<M>, name: &str) {
     let paper = Scene::load(&scene_path, &models.library, &models.world).expect("paper scene");
     let compiled = models.compile(&paper).expect("paper scene compiles");
     let home = graspsim::exec::robot_trial::TrialSettings::default().home_q;
-    let mut paper_data = settled_data(&compiled.model, &home, 0.3).expect("settles");
+    let mut paper_data = settled_data(&compiled, &home, 0.3).expect("settles");
     let lab = lab_laser(&models, &SensorSettings::default()).expect("lab scanner");
     let p = scan(&mut paper_data, &compiled.optics, &lab, &filter, 1).expect("scan");
     println!(

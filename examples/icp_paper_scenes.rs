@@ -41,7 +41,7 @@ fn main() -> anyhow::Result<()> {
             .draw_calibration_error(calibration_seed(2009, &format!("paper/{name}"), 0));
         for (label, error) in [("fixed", fixed), ("drawn", drawn)] {
             let mut sense = |modality| -> anyhow::Result<_> {
-                let mut data = settled_data(&compiled.model, &home, 0.3).map_err(|e| anyhow::anyhow!(e))?;
+                let mut data = settled_data(&compiled, &home, 0.3)?;
                 Ok(acquire(
                     &models,
                     &compiled,

@@ -57,8 +57,7 @@ pub fn scan(
     let compiled = models.compile(&scene)?;
     let settings = SensorSettings::default();
     let home = graspsim::exec::robot_trial::TrialSettings::default().home_q;
-    let mut data =
-        graspsim::exec::settle::settled_data(&compiled.model, &home, 0.3).map_err(|e| anyhow::anyhow!(e))?;
+    let mut data = graspsim::exec::settle::settled_data(&compiled, &home, 0.3)?;
     let mut stereo = lab_stereo(models, &settings)?;
     // The calibration error a campaign with seed `seed` draws for this scene's repetition 0.
     let calibration_seed = graspsim::campaign::seed::calibration_seed(seed, &scene.name, 0);

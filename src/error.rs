@@ -30,6 +30,14 @@ pub enum Error {
     /// Anything MuJoCo reports (model compile errors, renderer failures).
     #[error("MuJoCo: {0}")]
     Mujoco(String),
+    /// A failure of a simulator layer that is neither a bad file nor MuJoCo's: that layer's own
+    /// typed error, kept whole (`world::robot_index::RobotIndexError`, `sensor::SensorError`,
+    /// `exec::ExecError`, `campaign::CampaignError`, with the `sim` feature), its message shown
+    /// as it is. Downcast the box to match on it. Each layer's `From` conversion puts a file
+    /// error it carries back into [`Error::Io`] / [`Error::Invalid`], so only the simulator's own
+    /// failures land here.
+    #[error(transparent)]
+    Simulator(Box<dyn std::error::Error + Send + Sync + 'static>),
 }
 
 impl Error {
@@ -48,6 +56,13 @@ impl Error {
             path: path.into(),
             source,
         }
+    }
+}
+
+impl Error {
+    /// Wraps a simulator layer's own error (see [`Error::Simulator`]).
+    pub fn simulator(e: impl std::error::Error + Send + Sync + 'static) -> Self {
+        Error::Simulator(Box::new(e))
     }
 }
 

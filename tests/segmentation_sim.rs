@@ -72,7 +72,7 @@ fn sense(models: &Models, scene: &str) -> (Vec<Truth>, Vec<(Modality, PointCloud
     let mut truths = Vec::new();
     let mut clouds = Vec::new();
     for modality in Modality::ALL {
-        let mut data = settled_data(&compiled.model, &home, 0.3).expect("scene settles");
+        let mut data = settled_data(&compiled, &home, 0.3).expect("scene settles");
         if truths.is_empty() {
             for (o, b) in scene.objects.iter().zip(&compiled.objects) {
                 let pose = compiled.body_pose(&data, b.body);

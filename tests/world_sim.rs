@@ -28,7 +28,7 @@ fn paper_scenes_settle_and_stay_put_while_the_arm_holds_home() {
         let compiled = models
             .compile(&scene)
             .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-        let mut data = settled_data(&compiled.model, &home, 0.5).unwrap();
+        let mut data = settled_data(&compiled, &home, 0.5).unwrap();
         let before: Vec<_> = compiled
             .objects
             .iter()

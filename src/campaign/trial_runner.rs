@@ -12,7 +12,7 @@ use crate::campaign::record::{TrialRecord, grasp_points_outcome};
 use crate::campaign::spec::{JudgeSpec, SceneRef, TrialKind, TrialSpec};
 use crate::cloud::PointCloud;
 use crate::exec::Outcome;
-use crate::exec::robot_trial::{TrialSettings, execute_grasp};
+use crate::exec::robot_trial::{TrialSettings, execute_grasp_indexed};
 use crate::grasp::external::{ExternalPlanner, ExternalSpec, PlanContext};
 use crate::grasp::plan::{GraspPlan, ObjectPlan, PlaneRecord};
 use crate::grasp::planner::{GraspPlanner, PLANNER_NAMES, PlannerSettings, planner_by_name};
@@ -249,7 +249,8 @@ impl<'a> TrialRunner<'a> {
         let key = (spec.scene_name.clone(), spec.modality, spec.repetition);
         let cell = self.sensed.get(&key).ok_or("trial not known to this runner")?;
         cell.get_or_init(|| {
-            let mut data = crate::exec::settle::settled_data(&compiled.model, &self.exec.home_q, 0.3)?;
+            let mut data = crate::exec::settle::settled_data(compiled, &self.exec.home_q, 0.3)
+                .map_err(|e| e.to_string())?;
             let acquisition = STEREO.with_borrow_mut(|slot| {
                 if slot.is_none() {
                     *slot = Some(lab_stereo(self.models, &self.sensor).map_err(|e| e.to_string())?);
@@ -403,7 +404,8 @@ impl<'a> TrialRunner<'a> {
         crate::plan_figure::draw_plan_figure(&sensed.cloud, &plan, &self.models.gripper, &plan_path)
             .map_err(|e| e.to_string())?;
         figures.written.push(plan_path);
-        let mut data = crate::exec::settle::settled_data(&compiled.model, &self.exec.home_q, 0.3)?;
+        let mut data = crate::exec::settle::settled_data(&compiled, &self.exec.home_q, 0.3)
+            .map_err(|e| e.to_string())?;
         let (w, h) = (self.models.world.stereo.width, self.models.world.stereo.height);
         let camera_path = dir.join(format!("{stem}_camera.png"));
         let grasps: Vec<&ObjectPlan> = plan.objects.iter().collect();
@@ -475,8 +477,9 @@ impl<'a> TrialRunner<'a> {
         object: &ObjectPlan,
         spec: &TrialSpec,
     ) -> crate::exec::robot_trial::TrialResult {
-        execute_grasp(
+        execute_grasp_indexed(
             &compiled.model,
+            &compiled.robot,
             &object.grasp,
             &format!("obj_{}", spec.object),
             &self.models.gripper,

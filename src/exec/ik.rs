@@ -7,14 +7,14 @@
 //! `mj_kinematics` + `mj_comPos` (what `mj_jacSite` needs) and takes the 6×7 site Jacobian.
 
 use crate::math::{Iso3, UnitQuat, Vector3};
-use mujoco_rs::prelude::{MjData, MjModel, MjtJoint, MjtObjBase};
+use mujoco_rs::prelude::{MjData, MjModel};
 use nalgebra::{Matrix6, Rotation3, SMatrix, SVector};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-/// Number of arm joints.
-pub(crate) const DOF: usize = 7;
+pub(crate) use crate::world::robot_index::DOF;
+pub use crate::world::robot_index::{ArmIndex, RobotIndexError};
 
 /// A 6×7 Jacobian (rows: linear x, y, z, angular x, y, z; world frame).
 pub(crate) type Jacobian = SMatrix<f64, 6, DOF>;
@@ -125,7 +125,7 @@ pub enum IkFailure {
     NonFinite,
     /// The model lacks a name the arm needs, or a joint has the wrong type.
     #[error("model: {0}")]
-    Model(String),
+    Model(#[from] RobotIndexError),
 }
 
 /// The reason of an IK failure, as written in `detail` (snake_case).
@@ -172,79 +172,7 @@ impl IkFailure {
     }
 }
 
-/// Where the arm lives in a compiled model (resolved once per model).
-#[derive(Debug, Clone, PartialEq)]
-pub struct ArmIndex {
-    /// qpos address of `arm_j1` .. `arm_j7`.
-    pub qpos: [usize; DOF],
-    /// dof address of `arm_j1` .. `arm_j7`.
-    pub dof: [usize; DOF],
-    /// Lower joint limits, radians.
-    pub lower: [f64; DOF],
-    /// Upper joint limits, radians.
-    pub upper: [f64; DOF],
-    /// Id of the `tcp` site.
-    pub tcp_site: usize,
-}
-
 impl ArmIndex {
-    /// Finds `arm_j1` .. `arm_j7` (hinges with limits) and the `tcp` site.
-    ///
-    /// # Errors
-    /// [`IkFailure::Model`] naming what is missing.
-    pub fn resolve(model: &MjModel) -> Result<ArmIndex, IkFailure> {
-        let mut qpos = [0; DOF];
-        let mut dof = [0; DOF];
-        let mut lower = [0.0; DOF];
-        let mut upper = [0.0; DOF];
-        for i in 0..DOF {
-            let name = format!("arm_j{}", i + 1);
-            let id = model
-                .name_to_id(MjtObjBase::mjOBJ_JOINT, &name)
-                .ok_or_else(|| IkFailure::Model(format!("no joint `{name}`")))?;
-            if model.jnt_type()[id] != MjtJoint::mjJNT_HINGE {
-                return Err(IkFailure::Model(format!("joint `{name}` is not a hinge")));
-            }
-            qpos[i] = model.jnt_qposadr()[id] as usize;
-            dof[i] = model.jnt_dofadr()[id] as usize;
-            let [lo, hi] = model.jnt_range()[id];
-            if lo.partial_cmp(&hi) != Some(std::cmp::Ordering::Less) {
-                return Err(IkFailure::Model(format!("joint `{name}` has no range")));
-            }
-            lower[i] = lo;
-            upper[i] = hi;
-        }
-        let tcp_site = model
-            .name_to_id(MjtObjBase::mjOBJ_SITE, "tcp")
-            .ok_or_else(|| IkFailure::Model("no site `tcp`".into()))?;
-        Ok(ArmIndex {
-            qpos,
-            dof,
-            lower,
-            upper,
-            tcp_site,
-        })
-    }
-
-    /// `q` clamped into the joint limits.
-    pub fn clamp(&self, q: &[f64; DOF]) -> [f64; DOF] {
-        std::array::from_fn(|i| q[i].clamp(self.lower[i], self.upper[i]))
-    }
-
-    /// Writes the arm angles into `data.qpos` (other coordinates untouched).
-    pub(crate) fn write_q(&self, data: &mut SimData<'_>, q: &[f64; DOF]) {
-        let qpos = data.qpos_mut();
-        for i in 0..DOF {
-            qpos[self.qpos[i]] = q[i];
-        }
-    }
-
-    /// Reads the arm angles from `data.qpos`.
-    pub(crate) fn read_q(&self, data: &SimData<'_>) -> [f64; DOF] {
-        let qpos = data.qpos();
-        std::array::from_fn(|i| qpos[self.qpos[i]])
-    }
-
     /// Pose of the `tcp` site in the world as computed by the last kinematics pass on `data`.
     pub(crate) fn tcp_pose(&self, data: &SimData<'_>) -> Iso3 {
         site_pose(data, self.tcp_site)

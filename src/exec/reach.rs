@@ -13,7 +13,7 @@
 //! outside the laser's fitted pan/tilt window and outside both stereo images (no occlusion is
 //! assumed: a point in the view volume counts as seen).
 
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::exec::motion::{CollisionChecker, RobotIndex};
 use crate::exec::robot_trial::{TrialSettings, plan_variant};
 use crate::math::{Iso3, Matrix3, Point3, UnitQuat, Vector3};
@@ -135,11 +135,11 @@ pub fn reach_map(models: &Models, settings: &ReachSettings, trial: &TrialSetting
     };
     let compiled = models.compile(&scene)?;
     let model = &compiled.model;
-    let robot = RobotIndex::resolve(model).map_err(Error::Mujoco)?;
+    let robot = &compiled.robot;
     let mut data = MjData::new(model);
     robot.arm.write_q(&mut data, &robot.arm.clamp(&trial.home_q));
     data.forward();
-    let mut checker = CollisionChecker::new(model, &robot, data.qpos());
+    let mut checker = CollisionChecker::new(model, robot, data.qpos());
     let mut scratch = MjData::new(model);
     let no_target = vec![false; model.ffi().ngeom as usize];
     let width = settings.width_m.min(models.gripper.max_opening_m);
@@ -159,7 +159,7 @@ pub fn reach_map(models: &Models, settings: &ReachSettings, trial: &TrialSetting
                     let tcp = direction_pose(at, a.to_radians(), r.to_radians());
                     let planned = [tcp, tcp * flip].iter().any(|t| {
                         plan_variant(
-                            &robot,
+                            robot,
                             &mut scratch,
                             &mut checker,
                             t,
@@ -191,7 +191,7 @@ pub fn reach_map(models: &Models, settings: &ReachSettings, trial: &TrialSetting
     }
     let min_fraction = cells.iter().map(|c| c.fraction).fold(f64::INFINITY, f64::min);
     let mean_fraction = cells.iter().map(|c| c.fraction).sum::<f64>() / cells.len().max(1) as f64;
-    let view = arm_in_view(models, model, &robot, &trial.home_q)?;
+    let view = arm_in_view(models, model, robot, &trial.home_q)?;
     Ok(ReachMap {
         base_position_m: models.world.arm.base_position_m,
         base_yaw_deg: models.world.arm.base_yaw_deg,

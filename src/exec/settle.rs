@@ -1,23 +1,26 @@
 //! The scene at rest before a trial: the arm holds its home pose while the objects settle on the
 //! table. The sensors look at this state.
 
-use crate::exec::ik::{ArmIndex, DOF, SimData};
-use crate::exec::motion::RobotIndex;
+use crate::exec::ExecError;
+use crate::exec::ik::{DOF, SimData};
+use crate::world::CompiledScene;
 use mujoco_rs::prelude::*;
 
-/// A fresh `MjData` with the arm at `home_q` (position servos holding it, hand open) after
-/// `seconds` of simulated settling.
+/// A fresh `MjData` of `scene`'s model with the arm at `home_q` (position servos holding it, hand
+/// open) after `seconds` of simulated settling. The robot's ids come from the scene's index
+/// ([`CompiledScene::robot`], resolved when it was compiled).
 ///
 /// # Errors
-/// The model lacks the arm's names, or the simulation is unstable (MuJoCo warnings or non-finite
-/// state) while settling.
-pub fn settled_data<'m>(
-    model: &'m MjModel,
+/// [`ExecError::SettleNonFinite`] or [`ExecError::SettleWarnings`] when the simulation is
+/// unstable (non-finite state or MuJoCo warnings) while settling.
+pub fn settled_data<'s>(
+    scene: &'s CompiledScene,
     home_q: &[f64; DOF],
     seconds: f64,
-) -> Result<SimData<'m>, String> {
-    let robot = RobotIndex::resolve(model)?;
-    let arm: &ArmIndex = &robot.arm;
+) -> Result<SimData<'s>, ExecError> {
+    let model = &scene.model;
+    let robot = &scene.robot;
+    let arm = &robot.arm;
     let mut data = MjData::new(model);
     let home = arm.clamp(home_q);
     arm.write_q(&mut data, &home);
@@ -39,13 +42,16 @@ pub fn settled_data<'m>(
         .chain(data.qvel().iter())
         .any(|v| !v.is_finite())
     {
-        return Err("simulation unstable while settling (non-finite state)".into());
+        return Err(ExecError::SettleNonFinite {
+            scene: scene.scene.name.clone(),
+        });
     }
     let warnings: i32 = data.warning().iter().map(|w| w.number).sum();
     if warnings > 0 {
-        return Err(format!(
-            "simulation unstable while settling ({warnings} MuJoCo warnings)"
-        ));
+        return Err(ExecError::SettleWarnings {
+            scene: scene.scene.name.clone(),
+            warnings,
+        });
     }
     data.forward();
     Ok(data)

@@ -26,7 +26,7 @@
 //!
 //! let compiled = models.compile(&scene)?;
 //! assert_eq!(compiled.objects.len(), 2); // one MuJoCo body per placed object
-//! let data = settled_data(&compiled.model, &TrialSettings::default().home_q, 0.3)?;
+//! let data = settled_data(&compiled, &TrialSettings::default().home_q, 0.3)?;
 //! let settled = compiled.body_pose(&data, compiled.objects[0].body).translation.vector;
 //! assert!((settled.xy() - placed.xy()).norm() < 0.001, "Dextro stays where it was put");
 //! # Ok(())
@@ -41,6 +41,7 @@ pub mod mjlog;
 pub mod objects;
 pub mod optics;
 pub mod physics;
+pub mod robot_index;
 pub mod scene;
 pub(crate) mod texture;
 
@@ -58,6 +59,7 @@ pub(crate) const FIGURE_CAMERA: &str = "figure_view";
 pub use config::{CalibrationComponent, CalibrationError, CalibrationErrorModel, WorldConfig};
 pub use objects::{ObjectLibrary, ObjectSpec, Shape};
 pub use optics::SurfaceOptics;
+pub use robot_index::{ArmIndex, RobotIndex, RobotIndexError};
 pub use scene::{PlacedObject, Scene};
 
 /// The directory of the shipped models (`models/` beside Cargo.toml).
@@ -259,7 +261,8 @@ impl Models {
     /// Compiles a scene into a MuJoCo model.
     ///
     /// # Errors
-    /// [`Error::Mujoco`] when MuJoCo rejects the generated model (a bug, or a bad model file).
+    /// [`Error::Mujoco`] when MuJoCo rejects the generated model (a bug, or a bad model file);
+    /// [`Error::Simulator`] with a [`RobotIndexError`] when the model lacks a name of the robot.
     pub fn compile(&self, scene: &Scene) -> Result<CompiledScene> {
         let mjcf = self.scene_mjcf(scene)?;
         let model = load_mjcf(&mjcf)?;
@@ -275,8 +278,10 @@ impl Models {
             });
         }
         let optics = geom_optics(&model, scene, &objects);
+        let robot = RobotIndex::resolve(&model)?;
         Ok(CompiledScene {
             scene: scene.clone(),
+            robot,
             model,
             optics,
             objects,
@@ -314,6 +319,8 @@ pub struct CompiledScene {
     pub scene: Scene,
     /// The compiled model (constant; make one `MjData` per trial).
     pub model: MjModel,
+    /// Where the robot lives in `model`, resolved once at compile time.
+    pub robot: RobotIndex,
     /// Optics per geom id.
     pub optics: Vec<SurfaceOptics>,
     /// Object bodies, in scene order.

@@ -148,6 +148,10 @@ pub(crate) fn phase_stage(phase: Phase) -> &'static str {
 /// arm of [`crate::world::arm::arm_mjcf`]). The model is shared; the trial makes its own `MjData`.
 /// Never panics on bad input: a model without the arm or the target ends as
 /// [`Outcome::Crashed`] with the reason in `detail`.
+///
+/// This resolves the robot's names in `model` for the one call; a scene compiled by
+/// [`crate::world::Models::compile`] has them resolved already: use [`execute_grasp_indexed`]
+/// with [`crate::world::CompiledScene::robot`].
 pub fn execute_grasp(
     model: &MjModel,
     plan_grasp: &Grasp,
@@ -155,9 +159,25 @@ pub fn execute_grasp(
     gripper: &GripperSpec,
     settings: &TrialSettings,
 ) -> TrialResult {
+    match RobotIndex::resolve(model) {
+        Ok(robot) => execute_grasp_indexed(model, &robot, plan_grasp, target_body, gripper, settings),
+        Err(e) => bare_result(Outcome::Crashed, format!("model: {e}"), Instant::now(), &[], &[]),
+    }
+}
+
+/// [`execute_grasp`] with the robot already resolved in `model` (`robot` must be `model`'s index,
+/// as [`crate::world::CompiledScene`] holds them).
+pub fn execute_grasp_indexed(
+    model: &MjModel,
+    robot: &RobotIndex,
+    plan_grasp: &Grasp,
+    target_body: &str,
+    gripper: &GripperSpec,
+    settings: &TrialSettings,
+) -> TrialResult {
     let started = Instant::now();
     let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-        run_trial(model, plan_grasp, target_body, gripper, settings, started)
+        run_trial(model, robot, plan_grasp, target_body, gripper, settings, started)
     }));
     match result {
         Ok(r) => r,
@@ -209,16 +229,13 @@ fn bare_result(
 
 fn run_trial(
     model: &MjModel,
+    robot: &RobotIndex,
     grasp: &Grasp,
     target_body: &str,
     gripper: &GripperSpec,
     s: &TrialSettings,
     started: Instant,
 ) -> TrialResult {
-    let robot = match RobotIndex::resolve(model) {
-        Ok(r) => r,
-        Err(e) => return bare_result(Outcome::Crashed, e, started, &[], &[]),
-    };
     let Some(target) = model.name_to_id(MjtObjBase::mjOBJ_BODY, target_body) else {
         return bare_result(
             Outcome::Crashed,
@@ -267,13 +284,13 @@ fn run_trial(
 
     // Plan everything before the first step.
     let mut scratch = MjData::new(model);
-    let mut checker = CollisionChecker::new(model, &robot, data.qpos());
+    let mut checker = CollisionChecker::new(model, robot, data.qpos());
     let variants = hand_variants(grasp, s);
     let mut failures = Vec::new();
     let mut motion = None;
     for (tcp, flipped) in &variants {
         match plan_variant(
-            &robot,
+            robot,
             &mut scratch,
             &mut checker,
             tcp,
@@ -304,7 +321,7 @@ fn run_trial(
     let grip_max = gripper.max_grip_force_n;
     let mut run = Run {
         data,
-        robot: &robot,
+        robot,
         settings: s,
         target_body: target,
         target_geom,
