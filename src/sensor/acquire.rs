@@ -14,10 +14,11 @@
 //! (the laser part of the fused cloud stays exact).
 
 use crate::cloud::PointCloud;
-use crate::error::{Error, Result};
+use crate::error::Error;
 use crate::math::{Iso3, Point3};
 use crate::register::icp::{IcpSettings, ReferencePlane, pose_distance, register};
 use crate::sensor::Modality;
+use crate::sensor::SensorError;
 use crate::sensor::laser::{LaserScanner, LaserStats, PointTruth, RayFilter, scan};
 use crate::sensor::noise::add_image_noise;
 use crate::sensor::stereo::render::{RenderedView, render_views};
@@ -197,7 +198,11 @@ pub struct Acquisition {
 /// The laser scanner of the lab: pose and detection model from `models/world.toml`, window fitted
 /// over the table region the objects may stand in (at the table and at 25 cm above it), ray steps
 /// chosen for about `settings.laser_rays` rays.
-pub fn lab_laser(models: &Models, settings: &SensorSettings) -> Result<LaserScanner> {
+///
+/// # Errors
+/// [`SensorError::Config`] naming the field of `models/world.toml` when the scanner cannot be
+/// aimed at the table or its window cannot cover the placement region.
+pub fn lab_laser(models: &Models, settings: &SensorSettings) -> Result<LaserScanner, SensorError> {
     let w = &models.world;
     let origin = Point3::from(w.laser.position_m);
     let target = Point3::from(w.laser.look_at_m);
@@ -232,17 +237,28 @@ pub fn lab_laser(models: &Models, settings: &SensorSettings) -> Result<LaserScan
 
 /// A stereo pipeline for the lab's rig, its search range set from `stereo_depth_range_m` (at least
 /// 64 disparities, a multiple of 16).
-pub fn lab_stereo(models: &Models, settings: &SensorSettings) -> Result<StereoPipeline> {
+///
+/// # Errors
+/// [`SensorError::Config`] when `models/world.toml`'s rig is invalid, [`SensorError::StereoSetup`]
+/// when it cannot be rectified or the depth range and matcher settings give no search range.
+pub fn lab_stereo(models: &Models, settings: &SensorSettings) -> Result<StereoPipeline, SensorError> {
     let rig = models.stereo_rig()?;
-    let rect = StereoRectification::from_rig(&rig).map_err(|e| Error::Mujoco(format!("stereo rig: {e}")))?;
+    let setup = |stage| {
+        move |source| SensorError::StereoSetup {
+            path: models.dir.join("world.toml"),
+            stage,
+            source,
+        }
+    };
+    let rect = StereoRectification::from_rig(&rig).map_err(setup("rectification"))?;
     let (near, far) = settings.stereo_depth_range_m;
     let (min_d, n) = rect
         .disparity_search_range(near, far)
-        .map_err(|e| Error::Mujoco(format!("stereo range: {e}")))?;
+        .map_err(setup("disparity range"))?;
     let mut sgm = settings.sgm.clone();
     sgm.min_disparity = min_d;
     sgm.num_disparities = n.max(64).div_ceil(16) * 16;
-    StereoPipeline::new(rig, sgm).map_err(|e| Error::Mujoco(format!("stereo pipeline: {e}")))
+    StereoPipeline::new(rig, sgm).map_err(setup("matcher"))
 }
 
 /// Senses the scene in `data` (call after the objects have settled).
@@ -252,8 +268,11 @@ pub fn lab_stereo(models: &Models, settings: &SensorSettings) -> Result<StereoPi
 /// [`crate::world::WorldConfig::draw_calibration_error`]; unused without the camera).
 ///
 /// # Errors
-/// A broken harness (rendering unavailable, inconsistent settings). A scene where a sensor sees
-/// nothing is not an error: the cloud is just small or empty.
+/// A [`SensorError`] for a broken harness: a bad sensor file ([`SensorError::Config`]), laser
+/// settings or optics out of range ([`SensorError::Laser`]), rendering unavailable
+/// ([`SensorError::Render`]), images and stereo settings that disagree
+/// ([`SensorError::Stereo`]). A scene where a sensor sees nothing is not an error: the cloud is
+/// just small or empty.
 ///
 /// # Examples
 ///
@@ -275,7 +294,7 @@ pub fn lab_stereo(models: &Models, settings: &SensorSettings) -> Result<StereoPi
 /// let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/paper/s01.toml");
 /// let scene = Scene::load(&path, &models.library, &models.world)?;
 /// let compiled = models.compile(&scene)?;
-/// let mut data = settled_data(&compiled.model, &TrialSettings::default().home_q, 0.3)?;
+/// let mut data = settled_data(&compiled, &TrialSettings::default().home_q, 0.3)?;
 ///
 /// let settings = SensorSettings { laser_rays: 100_000, ..SensorSettings::default() };
 /// let mut stereo = lab_stereo(&models, &settings)?; // not used by the laser alone
@@ -312,7 +331,7 @@ pub fn lab_stereo(models: &Models, settings: &SensorSettings) -> Result<StereoPi
 /// # let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/paper/s01.toml");
 /// # let scene = Scene::load(&path, &models.library, &models.world)?;
 /// # let compiled = models.compile(&scene)?;
-/// # let mut data = settled_data(&compiled.model, &TrialSettings::default().home_q, 0.3)?;
+/// # let mut data = settled_data(&compiled, &TrialSettings::default().home_q, 0.3)?;
 /// let settings = SensorSettings::default();
 /// let mut stereo = lab_stereo(&models, &settings)?;
 /// // The calibration error a campaign of seed 2009 draws for s01's repetition 0.
@@ -339,7 +358,8 @@ pub fn acquire(
     settings: &SensorSettings,
     stereo: &mut StereoPipeline,
     keep_images: bool,
-) -> Result<Acquisition> {
+) -> Result<Acquisition, SensorError> {
+    let scene = || compiled.scene.name.clone();
     let start = Instant::now();
     let want_laser = matches!(modality, Modality::Laser | Modality::Both);
     let want_stereo = matches!(modality, Modality::Stereo | Modality::Both);
@@ -352,7 +372,10 @@ pub fn acquire(
             &RayFilter::default(),
             seed ^ 0x1a5e,
         )
-        .map_err(|e| Error::Mujoco(format!("laser scan: {e}")))?;
+        .map_err(|source| SensorError::Laser {
+            scene: scene(),
+            source,
+        })?;
         Some(scan)
     } else {
         None
@@ -363,8 +386,12 @@ pub fn acquire(
     let mut stereo_pixels = None;
     if want_stereo {
         let (w, h) = (models.world.stereo.width, models.world.stereo.height);
-        let mut views = render_views(data, &["stereo_left", "stereo_right"], w, h)
-            .map_err(|e| Error::Mujoco(format!("rendering the stereo pair: {e}")))?;
+        let mut views = render_views(data, &["stereo_left", "stereo_right"], w, h).map_err(|source| {
+            SensorError::Render {
+                scene: scene(),
+                source,
+            }
+        })?;
         for (i, v) in views.iter_mut().enumerate() {
             add_image_noise(
                 &mut v.rgb,
@@ -376,15 +403,24 @@ pub fn acquire(
         let (near, far) = settings.stereo_depth_range_m;
         let frame = stereo
             .process(&views[0].rgb, &views[1].rgb, &calibrated, far.max(near))
-            .map_err(|e| Error::Mujoco(format!("stereo matching: {e}")))?;
+            .map_err(|source| SensorError::Stereo {
+                scene: scene(),
+                stage: "matching",
+                source,
+            })?;
         stereo_pixels = Some((
             triangulated_source_pixels(&frame.disparity, stereo.rectification(), far.max(near)),
             crate::sensor::stereo::mujoco_camera_frame(&views[0].camera_pose),
         ));
         let true_depth = &views[0].depth_m;
         let mask = object_pixel_mask(&views[0], &stereo.rig().intrinsics);
-        let quality = stereo_quality(&frame.disparity, stereo.rectification(), true_depth, &mask)
-            .map_err(|e| Error::Mujoco(format!("stereo quality: {e}")))?;
+        let quality = stereo_quality(&frame.disparity, stereo.rectification(), true_depth, &mask).map_err(
+            |source| SensorError::Stereo {
+                scene: scene(),
+                stage: "quality",
+                source,
+            },
+        )?;
         stereo_report = Some(StereoReport {
             quality,
             n_points: frame.cloud.len(),

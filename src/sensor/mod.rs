@@ -7,9 +7,11 @@ pub mod noise;
 pub mod stereo;
 
 pub mod acquire;
+pub(crate) mod error;
 pub mod ground_truth;
 
 pub use acquire::{Acquisition, SensorSettings, acquire};
+pub use error::SensorError;
 pub use laser::{LaserScan, LaserScanner, LaserStats, RayFilter, scan};
 
 use serde::{Deserialize, Serialize};

@@ -169,7 +169,7 @@ impl LaserError {
             LaserError::InvalidSetting { field, expected } => {
                 crate::Error::invalid(path, format!("{section}.{field}"), expected)
             }
-            other => crate::Error::Mujoco(other.to_string()),
+            other => crate::Error::simulator(other),
         }
     }
 }
