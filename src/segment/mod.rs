@@ -59,6 +59,8 @@ pub(crate) mod components;
 pub(crate) mod delaunay;
 pub(crate) mod footprint;
 pub mod labels;
+pub(crate) mod no_table;
+pub(crate) mod outside_footprint;
 mod pipeline;
 pub mod plane;
 mod settings;
