@@ -83,6 +83,7 @@
 //! # }
 //! ```
 
+pub(crate) mod error;
 pub(crate) mod judge;
 pub mod record;
 pub mod runner;
@@ -91,6 +92,7 @@ pub mod spec;
 mod trial_figures;
 pub mod trial_runner;
 
+pub use error::CampaignError;
 pub use record::{TrialIdentity, TrialRecord};
 
 pub use runner::{RunOptions, run_campaign, trials_path};

@@ -3,6 +3,7 @@
 //!
 //! [`TrialRunner::draw_trial_figures`]: crate::campaign::trial_runner::TrialRunner::draw_trial_figures
 
+use crate::campaign::CampaignError;
 use crate::grasp::plan::ObjectPlan;
 use crate::math::Point3;
 
@@ -26,12 +27,16 @@ pub(super) fn render_with_grasps(
     h: usize,
     objects: &[&ObjectPlan],
     path: &std::path::Path,
-) -> Result<(), String> {
-    let views = crate::sensor::stereo::render_views(data, &[camera], w, h).map_err(|e| e.to_string())?;
+) -> Result<(), CampaignError> {
+    let figure = |e: crate::Error| CampaignError::Figure {
+        path: path.to_path_buf(),
+        source: std::sync::Arc::new(e),
+    };
+    let views = crate::sensor::stereo::render_views(data, &[camera], w, h).map_err(|e| figure(e.into()))?;
     let view = &views[0];
     let cv = crate::sensor::stereo::mujoco_camera_frame(&view.camera_pose);
     let intrinsics = crate::sensor::stereo::PinholeIntrinsics::from_fovy(w, h, view.fovy_rad.to_degrees())
-        .map_err(|e| e.to_string())?;
+        .map_err(|e| figure(crate::Error::simulator(e)))?;
     let mut rgb = view.rgb.clone();
     let project = |p: &Point3| intrinsics.project(&(cv.inverse() * p));
     for o in objects {
@@ -61,7 +66,7 @@ pub(super) fn render_with_grasps(
         }
     }
     image::save_buffer(path, &rgb, w as u32, h as u32, image::ExtendedColorType::Rgb8)
-        .map_err(|e| format!("{}: {e}", path.display()))
+        .map_err(|e| figure(crate::Error::invalid(path, "PNG", e.to_string())))
 }
 
 /// Paints a filled square of half-size `r` pixels at (x, y) into an RGB image.

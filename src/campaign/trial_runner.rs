@@ -7,6 +7,7 @@
 //! function of its key and the campaign seed, so the results do not depend on which thread fills
 //! the cache first.
 
+use crate::campaign::CampaignError;
 use crate::campaign::judge::{JudgeRange, JudgeTolerances, OptimalAxis, OptimalGrasp, judge};
 use crate::campaign::record::{TrialRecord, grasp_points_outcome};
 use crate::campaign::spec::{JudgeSpec, SceneRef, TrialKind, TrialSpec};
@@ -66,21 +67,29 @@ pub(crate) struct Sensed {
 }
 
 /// A cache slot: computed once by whichever worker needs it first, then shared (or its error).
-type Cached<T> = OnceLock<Result<Arc<T>, String>>;
+type Cached<T> = OnceLock<Result<Arc<T>, CampaignError>>;
 
 /// A plan's identity: scene, modality, repetition, planner.
 type PlanKey = (String, Modality, u32, String);
 
 /// Why a trial has no plan: the harness failed (a bug, `crashed`), or an external planner did
 /// (`planner_error`).
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Debug, Clone)]
 enum PlanFailure {
-    Harness(String),
+    Harness(CampaignError),
     Planner(String),
 }
 /// Makes the planner of a trial from its planner name and modality (what [`planner_for`] does by
 /// default); `None` for an unknown name. See [`TrialRunner::with_planner_factory`].
 pub type PlannerFactory = dyn Fn(&str, Modality) -> Option<Box<dyn GraspPlanner>> + Send + Sync;
+
+/// The error for a trial the runner's caches were not made for.
+fn unknown(spec: &TrialSpec) -> CampaignError {
+    CampaignError::UnknownTrial {
+        trial: spec.trial,
+        scene: spec.scene_name.clone(),
+    }
+}
 
 thread_local! {
     /// One stereo pipeline per worker thread (its buffers are reused between frames).
@@ -195,8 +204,14 @@ impl<'a> TrialRunner<'a> {
         target: &crate::world::PlacedObject,
         name: &str,
         frame: &Iso3,
-    ) -> Result<OptimalGrasp, String> {
-        let (centre, axis, _width) = compiled.optimal_grasp_world(name).ok_or("no optimal grasp")?;
+    ) -> Result<OptimalGrasp, CampaignError> {
+        let (centre, axis, _width) =
+            compiled
+                .optimal_grasp_world(name)
+                .ok_or_else(|| CampaignError::NoOptimalGrasp {
+                    scene: compiled.scene.name.clone(),
+                    object: name.to_string(),
+                })?;
         let g = &target.spec.optimal_grasp;
         let ([lo, hi], face_half_m) = target.spec.judge_range();
         let tolerances = JudgeTolerances {
@@ -214,13 +229,10 @@ impl<'a> TrialRunner<'a> {
         Ok(tolerances.optimal(frame * centre, kind, up))
     }
 
-    fn scene(&self, spec: &TrialSpec) -> Result<Arc<CompiledScene>, String> {
-        let cell = self
-            .scenes
-            .get(&spec.scene_name)
-            .ok_or("trial not known to this runner")?;
+    fn scene(&self, spec: &TrialSpec) -> Result<Arc<CompiledScene>, CampaignError> {
+        let cell = self.scenes.get(&spec.scene_name).ok_or_else(|| unknown(spec))?;
         cell.get_or_init(|| {
-            let scene = match &spec.scene {
+            let loaded = match &spec.scene {
                 // Expansion already resolved the path against the campaign file's directory.
                 SceneRef::File(path) => Scene::load(path, &self.models.library, &self.models.world),
                 SceneRef::Random {
@@ -238,25 +250,33 @@ impl<'a> TrialRunner<'a> {
                         &self.models.world,
                     )
                 }
-            }
-            .map_err(|e| e.to_string())?;
-            self.models
-                .compile(&scene)
+            };
+            loaded
+                .and_then(|scene| self.models.compile(&scene))
                 .map(Arc::new)
-                .map_err(|e| e.to_string())
+                .map_err(|e| CampaignError::Scene {
+                    scene: spec.scene_name.clone(),
+                    source: Arc::new(e),
+                })
         })
         .clone()
     }
 
-    fn sensed(&self, spec: &TrialSpec, compiled: &CompiledScene) -> Result<Arc<Sensed>, String> {
+    fn sensed(&self, spec: &TrialSpec, compiled: &CompiledScene) -> Result<Arc<Sensed>, CampaignError> {
         let key = (spec.scene_name.clone(), spec.modality, spec.repetition);
-        let cell = self.sensed.get(&key).ok_or("trial not known to this runner")?;
+        let cell = self.sensed.get(&key).ok_or_else(|| unknown(spec))?;
         cell.get_or_init(|| {
             let mut data = crate::exec::settle::settled_data(compiled, &self.exec.home_q, 0.3)
-                .map_err(|e| e.to_string())?;
+                .map_err(|source| CampaignError::Settle { source })?;
+            let sensing = |source| CampaignError::Sensing {
+                scene: spec.scene_name.clone(),
+                modality: spec.modality,
+                repetition: spec.repetition,
+                source: Arc::new(source),
+            };
             let acquisition = STEREO.with_borrow_mut(|slot| {
                 if slot.is_none() {
-                    *slot = Some(lab_stereo(self.models, &self.sensor).map_err(|e| e.to_string())?);
+                    *slot = Some(lab_stereo(self.models, &self.sensor).map_err(sensing)?);
                 }
                 let stereo = slot.as_mut().expect("set above");
                 acquire(
@@ -270,7 +290,7 @@ impl<'a> TrialRunner<'a> {
                     stereo,
                     false,
                 )
-                .map_err(|e| e.to_string())
+                .map_err(sensing)
             })?;
             Ok(Arc::new(Sensed {
                 cloud: acquisition.cloud.clone(),
@@ -291,7 +311,7 @@ impl<'a> TrialRunner<'a> {
         let cell = self
             .plans
             .get(&key)
-            .ok_or_else(|| PlanFailure::Harness("trial not known to this runner".into()))?;
+            .ok_or_else(|| PlanFailure::Harness(unknown(spec)))?;
         cell.get_or_init(|| {
             if let Some(external) = self.external.get(&spec.planner) {
                 // What the built-in planners are told: the laser's table is known (z = 0).
@@ -311,24 +331,32 @@ impl<'a> TrialRunner<'a> {
                 None => planner_for(&spec.planner, spec.modality),
             };
             let planner = made.ok_or_else(|| {
-                PlanFailure::Harness(format!(
-                    "unknown planner `{}` (known: {})",
-                    spec.planner,
-                    PLANNER_NAMES.join(", ")
-                ))
+                PlanFailure::Harness(CampaignError::UnknownPlanner {
+                    planner: spec.planner.clone(),
+                    known: PLANNER_NAMES.join(", "),
+                })
             })?;
             planner
                 .plan(&sensed.cloud, &self.models.gripper)
                 .map(Arc::new)
-                .map_err(|e| PlanFailure::Harness(e.to_string()))
+                .map_err(|e| {
+                    PlanFailure::Harness(CampaignError::Planner {
+                        planner: spec.planner.clone(),
+                        source: Arc::new(e),
+                    })
+                })
         })
         .clone()
     }
 
-    /// The plan of a trial, any failure as a message (for the figures).
-    fn plan_or_message(&self, spec: &TrialSpec, sensed: &Sensed) -> Result<Arc<GraspPlan>, String> {
+    /// The plan of a trial, any failure as an error (for the figures).
+    fn plan_or_error(&self, spec: &TrialSpec, sensed: &Sensed) -> Result<Arc<GraspPlan>, CampaignError> {
         self.plan(spec, sensed).map_err(|e| match e {
-            PlanFailure::Harness(m) | PlanFailure::Planner(m) => m,
+            PlanFailure::Harness(e) => e,
+            PlanFailure::Planner(detail) => CampaignError::PlannerFailed {
+                planner: spec.planner.clone(),
+                detail,
+            },
         })
     }
 
@@ -391,24 +419,29 @@ impl<'a> TrialRunner<'a> {
     /// found, or the trial ended before the close), that reason.
     ///
     /// # Errors
-    /// The trial's harness failed (message), or a file could not be written.
+    /// [`CampaignError`]: the trial's harness failed (scene, sensing, planner), or a figure could
+    /// not be drawn or written.
     pub fn draw_trial_figures(
         &self,
         spec: &TrialSpec,
         dir: &std::path::Path,
         stem: &str,
-    ) -> Result<TrialFigures, String> {
+    ) -> Result<TrialFigures, CampaignError> {
         let compiled = self.scene(spec)?;
         let sensed = self.sensed(spec, &compiled)?;
-        let plan = self.plan_or_message(spec, &sensed)?;
-        std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+        let plan = self.plan_or_error(spec, &sensed)?;
+        let figure = |path: &std::path::Path, e: crate::Error| CampaignError::Figure {
+            path: path.to_path_buf(),
+            source: Arc::new(e),
+        };
+        std::fs::create_dir_all(dir).map_err(|e| figure(dir, crate::Error::io(dir, e)))?;
         let mut figures = TrialFigures::default();
         let plan_path = dir.join(format!("{stem}_plan.png"));
         crate::plan_figure::draw_plan_figure(&sensed.cloud, &plan, &self.models.gripper, &plan_path)
-            .map_err(|e| e.to_string())?;
+            .map_err(|e| figure(&plan_path, e))?;
         figures.written.push(plan_path);
         let mut data = crate::exec::settle::settled_data(&compiled, &self.exec.home_q, 0.3)
-            .map_err(|e| e.to_string())?;
+            .map_err(|source| CampaignError::Settle { source })?;
         let (w, h) = (self.models.world.stereo.width, self.models.world.stereo.height);
         let camera_path = dir.join(format!("{stem}_camera.png"));
         let grasps: Vec<&ObjectPlan> = plan.objects.iter().collect();
@@ -451,11 +484,10 @@ impl<'a> TrialRunner<'a> {
             return Ok(figures);
         };
         if q.len() != data.qpos().len() {
-            return Err(format!(
-                "pre-lift state has {} coordinates, the model {}",
-                q.len(),
-                data.qpos().len()
-            ));
+            return Err(CampaignError::StateSize {
+                found: q.len(),
+                expected: data.qpos().len(),
+            });
         }
         data.qpos_mut().copy_from_slice(q);
         data.qvel_mut().fill(0.0);
@@ -494,16 +526,16 @@ impl<'a> TrialRunner<'a> {
     pub fn run(&self, spec: &TrialSpec) -> TrialRecord {
         match self.try_run(spec) {
             Ok(record) => record,
-            Err(message) => TrialRecord::crashed(spec, &message),
+            Err(e) => TrialRecord::crashed(spec, &e.to_string()),
         }
     }
 
-    fn try_run(&self, spec: &TrialSpec) -> Result<TrialRecord, String> {
+    fn try_run(&self, spec: &TrialSpec) -> Result<TrialRecord, CampaignError> {
         let compiled = self.scene(spec)?;
         let sensed = self.sensed(spec, &compiled)?;
         let plan = match self.plan(spec, &sensed) {
             Ok(plan) => plan,
-            Err(PlanFailure::Harness(message)) => return Err(message),
+            Err(PlanFailure::Harness(e)) => return Err(e),
             Err(PlanFailure::Planner(message)) => {
                 let mut record =
                     TrialRecord::new(spec, Outcome::PlannerError).with_sensing(&sensed.acquisition);
@@ -514,7 +546,10 @@ impl<'a> TrialRunner<'a> {
         let target = compiled
             .scene
             .object(&spec.object)
-            .ok_or_else(|| format!("scene {} has no object {}", spec.scene_name, spec.object))?;
+            .ok_or_else(|| CampaignError::NoObject {
+                scene: spec.scene_name.clone(),
+                object: spec.object.clone(),
+            })?;
         let found = match_object(&plan.objects, &compiled.scene, &spec.object);
         let mut record = TrialRecord::new(spec, grasp_points_outcome(found.map(|o| &o.grasp)))
             .with_plan_timings(&plan.timings_ms);
