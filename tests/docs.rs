@@ -1,7 +1,6 @@
 //! The user documentation stays true: the README is a front page whose links all resolve, and
 //! docs/cli.md describes every command and option that `graspsim --help` lists, and no other.
 
-use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 
 fn root() -> PathBuf {
@@ -82,7 +81,8 @@ fn link_targets_are_found_and_anchors_dropped() {
 
 #[cfg(feature = "sim")]
 mod cli_reference {
-    use super::{BTreeSet, read};
+    use super::read;
+    use std::collections::BTreeSet;
     use std::process::Command;
 
     fn help(args: &[&str]) -> String {
