@@ -3,7 +3,7 @@
 //! up or sideways into a later module.
 //!
 //! Each file of `src/` belongs to its top-level module (`src/cloud/grid.rs` → `cloud`,
-//! `src/math.rs` → `math`; `src/main.rs` and `src/cli.rs`, the binary, → `cli`, whose
+//! `src/math.rs` → `math`; `src/main.rs` and `src/cli/`, the binary, → `cli`, whose
 //! `graspsim::` paths count as `crate::` ones). Every `crate::NAME` in code (in `use` lines,
 //! grouped ones such as `use crate::{math::Point3, io};`, and paths written inline) names a
 //! module the file imports; comments are skipped. A module may import itself and the modules

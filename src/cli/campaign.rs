@@ -1,0 +1,314 @@
+//! The commands of a results folder: `graspsim campaign` (and its sensitivity studies), `report`,
+//! `check` and `baseline`.
+
+use anyhow::{Context, Result};
+use std::path::Path;
+
+/// The campaign's trial time limit from `--trial-timeout-s` (0: none).
+///
+/// # Errors
+/// A negative or non-finite value.
+pub fn trial_timeout(seconds: f64) -> Result<Option<std::time::Duration>> {
+    if !(seconds.is_finite() && seconds >= 0.0) {
+        anyhow::bail!("--trial-timeout-s: expected seconds >= 0 (0: no limit), found {seconds}");
+    }
+    Ok((seconds > 0.0).then(|| std::time::Duration::from_secs_f64(seconds)))
+}
+
+/// What `graspsim campaign` was asked for besides the campaign file.
+#[derive(Debug, Clone)]
+pub struct CampaignArgs {
+    /// `--models`: the models directory.
+    pub models_dir: std::path::PathBuf,
+    /// `--out` (default: `results/<campaign name>`).
+    pub out: Option<std::path::PathBuf>,
+    /// `--threads` (0 or none: all cores).
+    pub threads: Option<usize>,
+    /// `--seed`: replaces the campaign's seed.
+    pub seed: Option<u64>,
+    /// `--resume`.
+    pub resume: bool,
+    /// `--force`: replace the results of an earlier campaign in `--out` (without it, and without
+    /// `--resume`, an existing `trials.csv` there is an error).
+    pub force: bool,
+    /// `--trial-timeout-s` as a duration (none: no limit).
+    pub trial_timeout: Option<std::time::Duration>,
+    /// `--set` overrides, in order.
+    pub overrides: graspsim::overrides::Overrides,
+}
+
+/// One run of a campaign ready to go: its models (leaked once: the workers may outlive the call
+/// when a trial hangs), its spec and its overrides.
+struct PreparedRun {
+    models: &'static graspsim::world::Models,
+    spec: graspsim::campaign::CampaignSpec,
+    overrides: graspsim::overrides::Overrides,
+    /// The trials, expanded and checked against the models before any trial runs.
+    trials: Vec<graspsim::campaign::TrialSpec>,
+}
+
+/// Loads the models and the campaign file with `overrides` applied (and `--seed`).
+fn prepare_run(
+    campaign_path: &Path,
+    args: &CampaignArgs,
+    overrides: graspsim::overrides::Overrides,
+) -> Result<PreparedRun> {
+    let models =
+        graspsim::world::Models::load_with(&args.models_dir, &overrides).context("loading the models")?;
+    let models: &'static graspsim::world::Models = Box::leak(Box::new(models));
+    let mut spec = graspsim::campaign::CampaignSpec::load_with(campaign_path, &overrides)?;
+    if let Some(s) = args.seed {
+        spec.seed = s;
+    }
+    let trials = graspsim::campaign::expand_checked(&spec, campaign_path, models)?;
+    Ok(PreparedRun {
+        models,
+        spec,
+        overrides,
+        trials,
+    })
+}
+
+/// `graspsim campaign [--campaign FILE] [--out DIR] [--threads N] [--seed S] [--resume]
+/// [--trial-timeout-s S] [--set KEY=VALUE ...]`. With a `[sensitivity]` section the campaign
+/// runs once as it is (into the out dir) and once per parameter at its low and its high value
+/// (into `runs/<slug>-low/` and `runs/<slug>-high/`), then writes `sensitivity.json`,
+/// `sensitivity.csv`, `figures/sensitivity.png` and the section of `report.md`.
+pub fn campaign(campaign_path: &Path, args: &CampaignArgs) -> Result<()> {
+    use graspsim::report::sensitivity::{ParameterResult, RunRates, SENSITIVITY_JSON, Sensitivity};
+    let base = prepare_run(campaign_path, args, args.overrides.clone())?;
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| std::path::PathBuf::from("results").join(&base.spec.name));
+    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+    // One writer per results directory, for the whole run (sensitivity runs included).
+    let _lock = graspsim::campaign::runner::DirLock::acquire(&out)?;
+    let existing = graspsim::campaign::trials_path(&out);
+    if existing.exists() && !args.resume && !args.force {
+        anyhow::bail!(
+            "{}: a campaign's results are already there: pass --resume to complete that campaign, \
+             or --force to replace its results",
+            existing.display()
+        );
+    }
+    let stale = out.join(SENSITIVITY_JSON);
+    if stale.exists() {
+        // A study's results belong to the run that wrote them; this run replaces that one.
+        std::fs::remove_file(&stale).with_context(|| format!("removing {}", stale.display()))?;
+    }
+    let Some(study) = base.spec.sensitivity.clone() else {
+        run_once(&base, campaign_path, &out, args, true)?;
+        return Ok(());
+    };
+    // Load every variant first, so a bad override fails before any trial runs.
+    let mut variants = Vec::new();
+    for p in &study.parameters {
+        let mut sides = Vec::new();
+        for (side, texts) in [("low", &p.low), ("high", &p.high)] {
+            let own = graspsim::overrides::Overrides::parse(&texts.texts())?;
+            let run = prepare_run(campaign_path, args, args.overrides.then(&own))
+                .with_context(|| format!("sensitivity parameter {:?} ({side})", p.label))?;
+            sides.push((format!("runs/{}-{side}", p.slug()), run));
+        }
+        variants.push((p, sides));
+    }
+    let total = 1 + 2 * variants.len();
+    eprintln!("sensitivity run 1/{total}: the base campaign");
+    let base_summary = run_once(&base, campaign_path, &out, args, true)?;
+    let mut results = Vec::new();
+    let mut i = 1;
+    for (p, sides) in variants {
+        let mut rates = Vec::new();
+        for (dir, run) in sides {
+            i += 1;
+            eprintln!(
+                "sensitivity run {i}/{total}: {} with {}",
+                p.label,
+                run.overrides.texts().join(", ")
+            );
+            let summary = run_once(&run, campaign_path, &out.join(&dir), args, false)?;
+            rates.push(RunRates::from_summary(&dir, run.overrides.texts(), &summary));
+        }
+        let high = rates.pop().context("a high run")?;
+        let low = rates.pop().context("a low run")?;
+        results.push(ParameterResult {
+            label: p.label.clone(),
+            slug: p.slug(),
+            low,
+            high,
+        });
+    }
+    let sensitivity = Sensitivity {
+        campaign: base.spec.name.clone(),
+        base: RunRates::from_summary(".", base.overrides.texts(), &base_summary),
+        parameters: results,
+    };
+    sensitivity.write(&out)?;
+    // The base report again, now with the study's section.
+    graspsim::report::rebuild_report(&out)?;
+    eprintln!(
+        "wrote {}/{{sensitivity.json, sensitivity.csv, figures/sensitivity.png}} and the sensitivity section of report.md",
+        out.display()
+    );
+    Ok(())
+}
+
+/// Runs one campaign into `out` and writes its report (and, with `trial_figures`, the pictures of
+/// the first robot trials); returns its summary.
+fn run_once(
+    run: &PreparedRun,
+    campaign_path: &Path,
+    out: &Path,
+    args: &CampaignArgs,
+    trial_figures: bool,
+) -> Result<graspsim::report::Summary> {
+    use graspsim::campaign::trial_runner::TrialRunner;
+    use graspsim::campaign::{RunOptions, run_campaign};
+    let (models, spec, trials) = (run.models, &run.spec, &run.trials);
+    let used_threads = graspsim::campaign::runner::worker_threads(args.threads.unwrap_or(0), trials.len());
+    let threads = used_threads;
+    let runner = std::sync::Arc::new(
+        TrialRunner::new(models, trials)
+            .with_judge(spec.judge.clone())
+            .with_external_planners(spec.external_planners(campaign_path))?,
+    );
+    let run_trial = {
+        let runner = runner.clone();
+        std::sync::Arc::new(move |t: &graspsim::campaign::TrialSpec| runner.run(t))
+    };
+    let started = std::time::Instant::now();
+    eprintln!(
+        "sensing and planning {} trials' scenes on {used_threads} threads",
+        trials.len()
+    );
+    runner.prepare(trials, used_threads);
+    let records = run_campaign(
+        trials,
+        run_trial,
+        out,
+        &RunOptions {
+            threads,
+            resume: args.resume,
+            progress: true,
+            trial_timeout: args.trial_timeout,
+        },
+    )?;
+    let wall_s = started.elapsed().as_secs_f64();
+    let command = std::env::args().collect::<Vec<_>>().join(" ");
+    let mut meta = graspsim::report::RunMeta::new(&spec.name, spec.seed, used_threads, &command);
+    meta.explanations = spec.notes.clone();
+    meta.judge_ranges = runner.judge_ranges();
+    meta.overrides = run.overrides.texts();
+    let campaign_text =
+        std::fs::read(campaign_path).with_context(|| format!("reading {}", campaign_path.display()))?;
+    meta.campaign_hash = Some(graspsim::report::campaign_hash(&campaign_text, &meta.overrides));
+    meta.trial_count = Some(trials.len() as u64);
+    let summary = graspsim::report::write_report(out, &records, &meta)?;
+    // Pictures people want to see, for the first robot trial of each of the first scenes.
+    let mut drawn = std::collections::BTreeSet::new();
+    for t in trials
+        .iter()
+        .filter(|t| trial_figures && t.kind == graspsim::campaign::TrialKind::Robot)
+    {
+        if drawn.len() >= 4 || !drawn.insert(t.scene_name.clone()) {
+            continue;
+        }
+        let stem = format!("{}_{}_{}", t.scene_name.replace('/', "_"), t.modality, t.planner);
+        match runner.draw_trial_figures(t, &out.join("figures"), &stem) {
+            Ok(figures) => {
+                if let Some(why) = figures.skipped {
+                    eprintln!("figures of trial {} ({stem}): {why}", t.trial);
+                }
+            }
+            Err(e) => eprintln!("figures of trial {} ({stem}): {e}", t.trial),
+        }
+    }
+    eprintln!(
+        "{} trials in {wall_s:.1} s on {used_threads} threads; wrote {}/{{trials.csv, summary.json, report.md, figures/}}",
+        summary.trials,
+        out.display()
+    );
+    Ok(summary)
+}
+
+/// `graspsim report DIR`.
+pub fn report(dir: &Path) -> Result<()> {
+    if !dir.is_dir() {
+        anyhow::bail!(
+            "{}: expected a results directory (holding trials.csv)",
+            dir.display()
+        );
+    }
+    let _lock = graspsim::campaign::runner::DirLock::acquire(dir)?;
+    let summary = graspsim::report::rebuild_report(dir)?;
+    eprintln!(
+        "rebuilt {}/report.md from {} trials",
+        dir.display(),
+        summary.trials
+    );
+    Ok(())
+}
+
+/// `graspsim check DIR --baseline BASE [--exact]`: BASE is a results directory or its
+/// summary.json. Prints the changed trials and every rate's comparison; exit 1 when a rate fails.
+pub fn check(dir: &Path, baseline: &Path, exact: bool) -> Result<std::process::ExitCode> {
+    use graspsim::report::check::{Mode, Run, check, render_text};
+    let current = Run::load(dir)?;
+    let base = Run::load(baseline)?;
+    let mode = if exact { Mode::Exact } else { Mode::Default };
+    let result = check(&current, &base, mode)?;
+    print!("{}", render_text(&result));
+    Ok(if result.passed() {
+        std::process::ExitCode::SUCCESS
+    } else {
+        std::process::ExitCode::from(1)
+    })
+}
+
+/// `graspsim baseline DIR --reason TEXT [--out results/baseline]`: accepts the run in DIR as the
+/// baseline on purpose: copies its trials.csv, summary.json, report.md and figures/ into `out` and
+/// writes its run.json there with `baseline_reason` set. Other files in `out` are left as they are.
+pub fn baseline(dir: &Path, reason: &str, out: &Path) -> Result<()> {
+    if reason.trim().is_empty() {
+        anyhow::bail!("--reason: expected why this run becomes the baseline, found an empty text");
+    }
+    // Only a consistent run becomes a baseline.
+    let run = graspsim::report::check::Run::load(dir)?;
+    graspsim::report::check::validate(&run.summary, &run.summary_path)?;
+    if run.records.is_none() {
+        anyhow::bail!("{}: a results directory with trials.csv", dir.display());
+    }
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    for name in ["trials.csv", "summary.json", "report.md"] {
+        let from = dir.join(name);
+        if from.exists() {
+            std::fs::copy(&from, out.join(name)).with_context(|| format!("copying {}", from.display()))?;
+        }
+    }
+    let figures = dir.join(graspsim::report::FIGURES_DIR);
+    if figures.is_dir() {
+        let to = out.join(graspsim::report::FIGURES_DIR);
+        std::fs::create_dir_all(&to).with_context(|| format!("creating {}", to.display()))?;
+        for entry in std::fs::read_dir(&figures).with_context(|| format!("reading {}", figures.display()))? {
+            let path = entry?.path();
+            if path.is_file()
+                && let Some(name) = path.file_name()
+            {
+                std::fs::copy(&path, to.join(name)).with_context(|| format!("copying {}", path.display()))?;
+            }
+        }
+    }
+    let mut meta = run.meta;
+    meta.baseline_reason = Some(reason.to_string());
+    let run_path = out.join(graspsim::report::RUN_FILE);
+    std::fs::write(&run_path, serde_json::to_string_pretty(&meta)?)
+        .with_context(|| format!("writing {}", run_path.display()))?;
+    eprintln!(
+        "accepted {} as the baseline in {} ({} trials): {reason}",
+        dir.display(),
+        out.display(),
+        run.summary.trials
+    );
+    Ok(())
+}
