@@ -465,6 +465,7 @@ fn run_once(
         std::fs::read(campaign_path).with_context(|| format!("reading {}", campaign_path.display()))?;
     meta.campaign_hash = Some(graspsim::report::campaign_hash(&campaign_text, &meta.overrides));
     meta.trial_count = Some(trials.len() as u64);
+    meta.placement = spec.random.as_ref().map(|r| r.distribution());
     let summary = graspsim::report::write_report(out, &records, &meta)?;
     // Pictures people want to see, for the first robot trial of each of the first scenes.
     let mut drawn = std::collections::BTreeSet::new();

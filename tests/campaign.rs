@@ -133,6 +133,13 @@ fn paper_campaign_has_the_papers_trial_counts() {
 fn random_campaign_places_every_object_25_times_beside_one_neighbour() {
     let path = scenes_dir().join("random.toml");
     let spec = CampaignSpec::load(&path).unwrap();
+    // The paper's setting, objects facing the sensors, is the default and what the file says.
+    let random = spec.random.as_ref().unwrap();
+    assert_eq!(random.yaw_deg, graspsim::campaign::spec::PAPER_YAW_DEG);
+    assert_eq!(random.yaw_deg, graspsim::campaign::RandomSpec::default().yaw_deg);
+    let any = CampaignSpec::load(&scenes_dir().join("random_any_yaw.toml")).unwrap();
+    assert_eq!(any.random.as_ref().unwrap().yaw_deg, [-90.0, 90.0]);
+    assert_eq!(any.seed, spec.seed);
     let never = |p: &Path| -> Result<Vec<String>> { Err(Error::invalid(p, "objects", "no scene files")) };
     let trials = expand(&spec, &path, &never).unwrap();
     // 10 objects × 25 placements = 250 scenes; points 3 modalities × 2 planners, robot 1 × 2.

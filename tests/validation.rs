@@ -111,6 +111,29 @@ fn unknown_planners_objects_and_notes_are_refused_before_a_trial() {
         &[],
         &["c.toml", "`random.objects[1]`", "`Nope`", "Dextro"],
     );
+    for (bad, words) in [
+        ("yaw_deg = [125.0, 55.0]", "lo <= hi"),
+        ("yaw_deg = [-200.0, 55.0]", "-180"),
+        ("yaw_deg = [nan, 55.0]", "finite"),
+        ("x_m = [0.1, 0.0]", "lo < hi"),
+        ("y_m = [-3.0, 0.1]", "placement region"),
+    ] {
+        let field = if bad.starts_with("yaw") {
+            "`random.yaw_deg`"
+        } else {
+            &format!("`random.{}`", &bad[..3])
+        };
+        campaign_refused(
+            d,
+            None,
+            &format!(
+                "name = \"r\"\nseed = 1\n[points]\nmodalities = [\"laser\"]\n[random]\n\
+                 objects = [\"Dextro\", \"Yippi\"]\nplacements_per_object = 1\n{bad}\n"
+            ),
+            &[],
+            &["c.toml", field, words],
+        );
+    }
     campaign_refused(
         d,
         None,
@@ -517,7 +540,12 @@ fn overrides_are_validated_after_they_are_applied() {
 #[test]
 fn the_shipped_campaigns_pass_the_whole_check_and_expand_as_before() {
     let models = Models::load_default().unwrap();
-    for name in ["paper.toml", "random.toml", "sensitivity.toml"] {
+    for name in [
+        "paper.toml",
+        "random.toml",
+        "random_any_yaw.toml",
+        "sensitivity.toml",
+    ] {
         let path = root().join("scenes").join(name);
         let spec = CampaignSpec::load(&path).unwrap();
         let checked = expand_checked(&spec, &path, &models).unwrap();

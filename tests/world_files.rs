@@ -80,11 +80,56 @@ fn paper_scenes_pair_each_object_four_times_with_different_neighbours() {
 fn random_placement_is_seeded_and_valid() {
     let (lib, w) = (library(), world());
     let names = vec!["Manner".to_string(), "Cappy".to_string()];
-    let a = Scene::random("r", &names, 11, &lib, &w).unwrap();
-    let b = Scene::random("r", &names, 11, &lib, &w).unwrap();
-    let c = Scene::random("r", &names, 12, &lib, &w).unwrap();
+    let any = graspsim::world::scene::PlacementDistribution {
+        yaw_deg: [-90.0, 90.0],
+        x_m: None,
+        y_m: None,
+    };
+    let a = Scene::random("r", &names, 11, &any, &lib, &w).unwrap();
+    let b = Scene::random("r", &names, 11, &any, &lib, &w).unwrap();
+    let c = Scene::random("r", &names, 12, &any, &lib, &w).unwrap();
     assert_eq!(a, b);
     assert_ne!(a, c);
+    // The yaw range and the region are kept; a fixed yaw is that yaw.
+    let narrow = graspsim::world::scene::PlacementDistribution {
+        yaw_deg: [55.0, 125.0],
+        x_m: Some([-0.05, 0.1]),
+        y_m: None,
+    };
+    for seed in 0..20 {
+        let s = Scene::random("r", &names, seed, &narrow, &lib, &w).unwrap();
+        for o in &s.objects {
+            let yaw = o.yaw.to_degrees();
+            assert!((55.0..125.0).contains(&yaw), "{yaw}");
+            let x = o.pose.translation.vector.x;
+            assert!((-0.05..0.1).contains(&x), "{x}");
+        }
+    }
+    let fixed = graspsim::world::scene::PlacementDistribution {
+        yaw_deg: [90.0, 90.0],
+        ..narrow
+    };
+    let s = Scene::random("r", &names, 3, &fixed, &lib, &w).unwrap();
+    assert!(s.objects.iter().all(|o| (o.yaw.to_degrees() - 90.0).abs() < 1e-9));
+    for (bad, field) in [
+        ([100.0, 50.0], "random.yaw_deg"),
+        ([-200.0, 50.0], "random.yaw_deg"),
+        ([f64::NAN, 50.0], "random.yaw_deg"),
+    ] {
+        let d = graspsim::world::scene::PlacementDistribution { yaw_deg: bad, ..any };
+        let err = Scene::random("r", &names, 3, &d, &lib, &w)
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains(&format!("`{field}`")), "{err}");
+    }
+    let d = graspsim::world::scene::PlacementDistribution {
+        x_m: Some([-5.0, 0.1]),
+        ..any
+    };
+    let err = Scene::random("r", &names, 3, &d, &lib, &w)
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("`random.x_m`"), "{err}");
 }
 
 fn expect_error(text: &str, needles: &[&str]) {

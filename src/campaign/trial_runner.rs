@@ -227,6 +227,7 @@ impl<'a> TrialRunner<'a> {
                     target,
                     neighbours,
                     placement_seed,
+                    distribution,
                 } => {
                     let mut names = vec![target.clone()];
                     names.extend(neighbours.iter().cloned());
@@ -234,6 +235,7 @@ impl<'a> TrialRunner<'a> {
                         &spec.scene_name,
                         &names,
                         *placement_seed,
+                        distribution,
                         &self.models.library,
                         &self.models.world,
                     )

@@ -218,6 +218,10 @@ pub struct RunMeta {
     pub trial_count: Option<u64>,
     /// Why this run was accepted as the baseline (`graspsim baseline --reason`); null otherwise.
     pub baseline_reason: Option<String>,
+    /// The distribution the campaign's `[random]` placements were drawn from (null: no
+    /// `[random]` section, or an older run.json).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub placement: Option<crate::world::scene::PlacementDistribution>,
 }
 
 /// The campaign hash of [`RunMeta::campaign_hash`]: SHA-256 of the campaign file's bytes, then for
@@ -248,6 +252,7 @@ impl RunMeta {
             campaign_hash: None,
             trial_count: None,
             baseline_reason: None,
+            placement: None,
         }
     }
 }

@@ -510,6 +510,21 @@ fn reproduction(md: &mut String, s: &Summary, meta: &RunMeta) {
             .join(" ")
     };
     let _ = writeln!(md, "overrides: {overrides}");
+    if let Some(p) = &meta.placement {
+        let range = |r: Option<[f64; 2]>, key: &str| {
+            r.map_or(format!("{key} as models/world.toml [placement]"), |[lo, hi]| {
+                format!("{key} {lo}..{hi} m")
+            })
+        };
+        let _ = writeln!(
+            md,
+            "placements: [random] yaw {}..{} deg (90 faces the sensors), {}, {}",
+            p.yaw_deg[0],
+            p.yaw_deg[1],
+            range(p.x_m, "x"),
+            range(p.y_m, "y")
+        );
+    }
     let _ = writeln!(md, "```\n");
     let _ = writeln!(
         md,

@@ -18,7 +18,11 @@
 //! [random]
 //! objects = ["Dextro", "Yippi"]
 //! seed = 7
+//! yaw_deg = [-90.0, 90.0]   # optional: the yaw range drawn from (this is the default here)
+//! x_m = [-0.1, 0.1]         # optional: a part of models/world.toml's [placement] x_m
+//! y_m = [-0.1, 0.1]         # optional: likewise y_m
 //! ```
+//! (see [`PlacementDistribution`]).
 //!
 //! # Several copies of one object
 //!
@@ -63,6 +67,85 @@ pub(crate) struct RandomPlacement {
     pub objects: Vec<String>,
     /// Seed of the placement.
     pub seed: u64,
+    /// The yaw range drawn from, degrees (default `[-90, 90]`: every direction of a symmetric
+    /// box; see [`PlacementDistribution::yaw_deg`]).
+    #[serde(default = "PlacementDistribution::any_yaw")]
+    pub yaw_deg: [f64; 2],
+    /// The x range of the footprint centres drawn from (default: the world's placement region).
+    #[serde(default)]
+    pub x_m: Option<[f64; 2]>,
+    /// The y range likewise.
+    #[serde(default)]
+    pub y_m: Option<[f64; 2]>,
+}
+
+/// The distribution random placements are drawn from: each object's footprint centre uniform in
+/// `x_m` x `y_m` (by default the world's `[placement]` region, models/world.toml), its yaw uniform
+/// in `yaw_deg`, redrawn (up to 2000 times per object, in scene order) until it lies inside the
+/// world's placement region and keeps `min_gap_m` from the objects already placed.
+///
+/// Yaw is the rotation about the table normal in the scene frame, the frame of scenes/paper/: at
+/// yaw 90 an object's x axis points along +y (its broad face, for the boxes of the library, faces
+/// the sensors). The draws are, in this order per attempt: x, y, yaw (yaw is not drawn when
+/// `yaw_deg` is a single value, `lo == hi`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlacementDistribution {
+    /// `[lo, hi]`, degrees: yaw uniform in `[lo, hi)`; finite, `lo <= hi`, both within ±180.
+    pub yaw_deg: [f64; 2],
+    /// `[lo, hi]`, metres: footprint centre x uniform in `[lo, hi)`; `None`: the world's
+    /// `[placement] x_m`. Finite, `lo < hi`, inside the world's range.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub x_m: Option<[f64; 2]>,
+    /// As `x_m`, for y.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub y_m: Option<[f64; 2]>,
+}
+
+// The values are checked finite before use (`PlacementDistribution::check`), so equality is one.
+impl Eq for PlacementDistribution {}
+
+impl PlacementDistribution {
+    /// Every direction: `[-90, 90]` (what scene files with `[random]` draw by default).
+    pub fn any_yaw() -> [f64; 2] {
+        [-90.0, 90.0]
+    }
+
+    /// Checks the fields under `c` (`yaw_deg`, `x_m`, `y_m`): see the fields; with `world`, the
+    /// ranges must also lie inside the world's placement region.
+    ///
+    /// # Errors
+    /// [`Error::Invalid`] naming the file and the field.
+    pub fn check(&self, c: &Check, world: Option<&WorldConfig>) -> Result<()> {
+        let [lo, hi] = self.yaw_deg;
+        c.in_range("yaw_deg", lo, -180.0, 180.0)?;
+        c.in_range("yaw_deg", hi, -180.0, 180.0)?;
+        if lo > hi {
+            return Err(c.fail("yaw_deg", format!("[lo, hi] with lo <= hi, found [{lo}, {hi}]")));
+        }
+        for (field, range, region) in [
+            ("x_m", self.x_m, world.map(|w| w.placement.x_m)),
+            ("y_m", self.y_m, world.map(|w| w.placement.y_m)),
+        ] {
+            let Some([lo, hi]) = range else { continue };
+            c.finite_all(field, &[lo, hi])?;
+            if lo >= hi {
+                return Err(c.fail(field, format!("[lo, hi] with lo < hi, found [{lo}, {hi}]")));
+            }
+            if let Some([rlo, rhi]) = region
+                && (lo < rlo || hi > rhi)
+            {
+                return Err(c.fail(
+                    field,
+                    format!(
+                        "a range inside the world's placement region [{rlo}, {rhi}] (models/world.toml \
+                         [placement] {field}), found [{lo}, {hi}]"
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    }
 }
 
 /// A scene file as written.
@@ -269,11 +352,13 @@ impl Scene {
         Ok(Scene { name, objects })
     }
 
-    /// Builds a scene in memory (random placement of `names` with `seed`).
+    /// Builds a scene in memory (random placement of `names` with `seed`, drawn from
+    /// `distribution`).
     pub fn random(
         name: &str,
         names: &[String],
         seed: u64,
+        distribution: &PlacementDistribution,
         library: &ObjectLibrary,
         world: &WorldConfig,
     ) -> Result<Scene> {
@@ -282,6 +367,9 @@ impl Scene {
             random: Some(RandomPlacement {
                 objects: names.to_vec(),
                 seed,
+                yaw_deg: distribution.yaw_deg,
+                x_m: distribution.x_m,
+                y_m: distribution.y_m,
             }),
             ..Default::default()
         };
@@ -414,7 +502,8 @@ fn validate_layout(objects: &[PlacedObject], path: &Path, world: &WorldConfig) -
     Ok(())
 }
 
-/// Rejection sampling of poses in the placement region (uniform x, y and yaw), seeded.
+/// Rejection sampling of poses in the placement region (uniform x, y and yaw, see
+/// [`PlacementDistribution`]), seeded.
 fn random_placements(
     r: &RandomPlacement,
     path: &Path,
@@ -424,8 +513,16 @@ fn random_placements(
     if r.objects.is_empty() {
         return Err(Error::invalid(path, "random.objects", "at least one object name"));
     }
+    let distribution = PlacementDistribution {
+        yaw_deg: r.yaw_deg,
+        x_m: r.x_m,
+        y_m: r.y_m,
+    };
+    distribution.check(&Check::new(path).at("random"), Some(world))?;
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(r.seed);
-    let region = &world.placement;
+    let x_m = r.x_m.unwrap_or(world.placement.x_m);
+    let y_m = r.y_m.unwrap_or(world.placement.y_m);
+    let [yaw_lo, yaw_hi] = r.yaw_deg;
     let mut placed: Vec<PlacedObject> = Vec::new();
     let mut out = Vec::new();
     let instances = instance_names(r.objects.iter().map(String::as_str));
@@ -444,9 +541,13 @@ fn random_placements(
         for _ in 0..2000 {
             let p = ObjectPlacement {
                 name: name.clone(),
-                x_m: rng.random_range(region.x_m[0]..region.x_m[1]),
-                y_m: rng.random_range(region.y_m[0]..region.y_m[1]),
-                yaw_deg: rng.random_range(-90.0..90.0),
+                x_m: rng.random_range(x_m[0]..x_m[1]),
+                y_m: rng.random_range(y_m[0]..y_m[1]),
+                yaw_deg: if yaw_lo < yaw_hi {
+                    rng.random_range(yaw_lo..yaw_hi)
+                } else {
+                    yaw_lo
+                },
             };
             let yaw = p.yaw_deg.to_radians();
             let cand = PlacedObject {

@@ -7,6 +7,8 @@ use crate::campaign::spec::file::first_duplicate;
 use crate::campaign::spec::{CampaignSpec, MAX_TRIALS};
 use crate::error::{Error, Result};
 use crate::sensor::Modality;
+use crate::validate::Check;
+use crate::world::scene::PlacementDistribution;
 use crate::world::{Models, Scene};
 use rand::SeedableRng;
 use rand::seq::SliceRandom;
@@ -55,6 +57,11 @@ impl std::fmt::Display for TrialKind {
 pub fn expand_checked(spec: &CampaignSpec, spec_path: &Path, models: &Models) -> Result<Vec<TrialSpec>> {
     spec.validate(spec_path)?;
     spec.check_objects(spec_path, &models.library)?;
+    if let Some(random) = &spec.random {
+        random
+            .distribution()
+            .check(&Check::new(spec_path).at("random"), Some(&models.world))?;
+    }
     let scene_objects = |path: &Path| -> Result<Vec<String>> {
         let scene = Scene::load(path, &models.library, &models.world)?;
         Ok(scene.instance_names())
@@ -66,6 +73,7 @@ pub fn expand_checked(spec: &CampaignSpec, spec_path: &Path, models: &Models) ->
             target,
             neighbours,
             placement_seed,
+            distribution,
         } = &t.scene
         {
             if !drawn.insert(t.scene_name.as_str()) {
@@ -77,6 +85,7 @@ pub fn expand_checked(spec: &CampaignSpec, spec_path: &Path, models: &Models) ->
                 &t.scene_name,
                 &names,
                 *placement_seed,
+                distribution,
                 &models.library,
                 &models.world,
             )
@@ -108,6 +117,8 @@ pub enum SceneRef {
         neighbours: Vec<String>,
         /// Seed of the placement (positions and yaw angles), derived from the campaign seed.
         placement_seed: u64,
+        /// What the placement is drawn from (the campaign's `[random]` yaw range and region).
+        distribution: PlacementDistribution,
     },
 }
 
@@ -296,6 +307,7 @@ fn scene_instances(
                         target: target.clone(),
                         neighbours,
                         placement_seed: seed::placement_seed(spec.seed, target, placement),
+                        distribution: random.distribution(),
                     },
                     scene_name: random_scene_name(target, placement),
                     targets: vec![target.clone()],

@@ -8,6 +8,7 @@ use crate::overrides::{Overrides, Target};
 use crate::sensor::Modality;
 use crate::validate::Check;
 use crate::world::objects::{ObjectLibrary, check_object_name};
+use crate::world::scene::PlacementDistribution;
 use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
@@ -47,7 +48,22 @@ pub struct RandomSpec {
     /// How many other objects (drawn from `objects`, distinct, never the target) stand beside
     /// the target (default 1).
     pub neighbours: usize,
+    /// The yaw range every object's yaw is drawn from, degrees, in the scene frame where yaw 90
+    /// faces the sensors (default [`PAPER_YAW_DEG`], the paper's objects facing the sensors;
+    /// `[-90, 90]` every direction). See [`PlacementDistribution`].
+    pub yaw_deg: [f64; 2],
+    /// The x range of the footprint centres drawn from, metres (default: models/world.toml's
+    /// `[placement] x_m`; an override must lie inside it).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub x_m: Option<[f64; 2]>,
+    /// The y range likewise (default: `[placement] y_m`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub y_m: Option<[f64; 2]>,
 }
+
+/// The default yaw range of `[random]`, degrees: the paper's setting, objects facing the sensors
+/// (scenes/paper/ turns them by up to 35 degrees either way from 90).
+pub const PAPER_YAW_DEG: [f64; 2] = [55.0, 125.0];
 
 impl Default for RandomSpec {
     fn default() -> Self {
@@ -55,6 +71,20 @@ impl Default for RandomSpec {
             objects: Vec::new(),
             placements_per_object: 25,
             neighbours: 1,
+            yaw_deg: PAPER_YAW_DEG,
+            x_m: None,
+            y_m: None,
+        }
+    }
+}
+
+impl RandomSpec {
+    /// The distribution the placements are drawn from.
+    pub fn distribution(&self) -> PlacementDistribution {
+        PlacementDistribution {
+            yaw_deg: self.yaw_deg,
+            x_m: self.x_m,
+            y_m: self.y_m,
         }
     }
 }
@@ -326,6 +356,7 @@ impl CampaignSpec {
             }
             None => {}
             Some(random) => {
+                random.distribution().check(&c.at("random"), None)?;
                 if random.objects.is_empty() && self.scenes.is_empty() {
                     return Err(Error::invalid(path, "random.objects", "at least one object"));
                 }
@@ -696,7 +727,7 @@ mod tests {
         spec.random = Some(RandomSpec {
             objects: vec!["A".into(), "B".into()],
             placements_per_object: max,
-            neighbours: 1,
+            ..RandomSpec::default()
         });
         assert!(spec.least_trials() > u128::from(u64::MAX / 4));
     }
