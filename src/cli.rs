@@ -184,8 +184,31 @@ pub fn plan(
     planner: &str,
     timeout_s: f64,
     labels: Option<&Path>,
+    planner_settings: &[String],
 ) -> Result<()> {
     use graspsim::grasp::external::{ExternalPlanner, ExternalSpec, PlanContext, exec_command};
+    let mut keys = Vec::new();
+    for text in planner_settings {
+        let Some((key, value)) = text.split_once('=') else {
+            anyhow::bail!("--planner-setting: expected KEY=VALUE, found `{text}`");
+        };
+        let value = value.trim();
+        // A TOML value; text that is not one is a string (as `--set`).
+        let value = format!("v = {value}")
+            .parse::<toml::Table>()
+            .ok()
+            .and_then(|t| t.get("v").cloned())
+            .unwrap_or_else(|| toml::Value::String(value.to_string()));
+        keys.push((key.trim().to_string(), value));
+    }
+    if !keys.is_empty() && exec_command(planner).is_some() {
+        anyhow::bail!(
+            "--planner-setting: the settings of a built-in planner; an external planner (exec:) has its own"
+        );
+    }
+    let settings = PlannerSettings::default()
+        .with_dotted(&keys)
+        .map_err(|(key, expected)| anyhow::anyhow!("--planner-setting {key}: expected {expected}"))?;
     use graspsim::grasp::planner::{PLANNER_NAMES, PlannerSettings, plan_to_json, planner_by_name};
     let gripper = graspsim::grasp::GripperSpec::load(gripper_path)?;
     if let Some(path) = labels {
@@ -233,7 +256,7 @@ pub fn plan(
             .plan_in(&cloud, &gripper, &PlanContext::default())
             .with_context(|| format!("external planner `{}` on {}", &planner[5..], cloud_path.display()))?
     } else {
-        let Some(planner) = planner_by_name(planner, PlannerSettings::default()) else {
+        let Some(planner) = planner_by_name(planner, settings) else {
             anyhow::bail!(
                 "--planner: expected one of {} or exec:PROGRAM ARGS..., found `{planner}`",
                 PLANNER_NAMES.join(", ")
@@ -432,6 +455,7 @@ fn run_once(
     let runner = std::sync::Arc::new(
         TrialRunner::new(models, trials)
             .with_judge(spec.judge.clone())
+            .with_planner_variants(spec.planner_variants())
             .with_external_planners(spec.external_planners(campaign_path))?,
     );
     let run_trial = {

@@ -114,6 +114,11 @@ enum Command {
         /// objects in PLAN.json order. Built-in planners only.
         #[arg(long)]
         labels: Option<PathBuf>,
+        /// Set one of the built-in planner's settings, KEY=VALUE: a dotted key into its settings
+        /// (e.g. `points.require_supported_edges=false`; VALUE a TOML value). Repeatable; an
+        /// unknown key is an error.
+        #[arg(long = "planner-setting", value_name = "KEY=VALUE")]
+        planner_setting: Vec<String>,
     },
     /// Score per-point segmentation labels against ground truth: per object precision, recall,
     /// F1 and IoU, per scene over-/under-segmentation, weighted overlap (docs/segmentation.md).
@@ -253,6 +258,7 @@ fn run(args: Args) -> Result<ExitCode> {
             planner,
             planner_timeout_s,
             labels,
+            planner_setting,
         } => {
             let gripper_path = gripper.unwrap_or_else(|| models_dir.join("gripper.toml"));
             cli::plan(
@@ -263,6 +269,7 @@ fn run(args: Args) -> Result<ExitCode> {
                 &planner.join(" "),
                 planner_timeout_s,
                 labels.as_deref(),
+                &planner_setting,
             )?;
             Ok(ExitCode::SUCCESS)
         }

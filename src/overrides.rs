@@ -123,6 +123,24 @@ pub struct Override {
     pub value: toml::Value,
 }
 
+/// A campaign path with the key of a planner variant's settings kept whole:
+/// `planners.NAME.settings.points.require_supported_edges` sets the key
+/// `"points.require_supported_edges"` of the table `planners.NAME.settings`, the key as a campaign
+/// file writes it.
+fn settings_key(path: &[&str]) -> Vec<String> {
+    match path {
+        ["planners", name, "settings", rest @ ..] if rest.len() > 1 => {
+            vec![
+                "planners".into(),
+                name.to_string(),
+                "settings".into(),
+                rest.join("."),
+            ]
+        }
+        _ => path.iter().map(|s| s.to_string()).collect(),
+    }
+}
+
 /// Characters allowed in one segment of a key.
 fn is_key_char(c: char) -> bool {
     c.is_ascii_alphanumeric() || c == '_' || c == '-'
@@ -216,6 +234,8 @@ impl Override {
             ["gripper", rest @ ..] if !rest.is_empty() => (Target::Gripper, rest.to_vec()),
             ["world", rest @ ..] if !rest.is_empty() => (Target::World, rest.to_vec()),
             ["campaign", rest @ ..] if !rest.is_empty() => (Target::Campaign, rest.to_vec()),
+            // `planners.NAME...` is short for `campaign.planners.NAME...`.
+            ["planners", _, ..] => (Target::Campaign, segments.clone()),
             ["objects", name, rest @ ..] if !rest.is_empty() => {
                 let selector = if *name == "*" {
                     ObjectSelector::All
@@ -228,7 +248,7 @@ impl Override {
                 return Err(bad(
                     key,
                     "a key `gripper.<field>`, `world.<section>.<field>`, \
-                     `objects.<Name or *>.<field>` or `campaign.<field>`"
+                     `objects.<Name or *>.<field>`, `campaign.<field>` or `planners.<NAME>.<field>`"
                         .into(),
                 ));
             }
@@ -243,11 +263,16 @@ impl Override {
         if op != Op::Set && !matches!(value, toml::Value::Integer(_) | toml::Value::Float(_)) {
             return Err(bad(key, format!("a number after `{}`, found {rhs}", op.as_str())));
         }
+        let path = if target == Target::Campaign {
+            settings_key(&path)
+        } else {
+            path.into_iter().map(str::to_string).collect()
+        };
         Ok(Override {
             text: text.to_string(),
             key: key.to_string(),
             target,
-            path: path.into_iter().map(str::to_string).collect(),
+            path,
             op,
             value,
         })
@@ -546,6 +571,22 @@ mod tests {
         let o = Override::parse("campaign.name=other").unwrap();
         assert_eq!(o.value, toml::Value::String("other".into()));
         assert_eq!(o.op, Op::Set);
+        // A planner variant's settings key stays one key, with or without `campaign.`.
+        for text in [
+            "planners.v.settings.points.require_supported_edges=false",
+            "campaign.planners.v.settings.points.require_supported_edges=false",
+        ] {
+            let o = Override::parse(text).unwrap();
+            assert_eq!(o.target, Target::Campaign);
+            assert_eq!(
+                o.path,
+                vec!["planners", "v", "settings", "points.require_supported_edges"]
+            );
+        }
+        assert_eq!(
+            Override::parse("planners.v.builtin=paper").unwrap().path,
+            vec!["planners", "v", "builtin"]
+        );
     }
 
     #[test]

@@ -1,6 +1,7 @@
 //! The command line end to end: every subcommand on small inputs, and bad input.
 #![cfg(feature = "sim")] // needs the simulator (MuJoCo) or the graspsim binary
 
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
@@ -412,4 +413,136 @@ fn bad_input_is_a_clear_error_not_a_panic() {
     let o = graspsim(&["check", "nowhere", "--baseline", "none.json"], d);
     assert_eq!(o.status.code(), Some(2));
     assert!(!stderr(&o).contains("panicked"), "{}", stderr(&o));
+}
+
+#[test]
+fn planner_variants_run_beside_the_built_ins_and_their_keys_are_checked() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let scenes = ["s01", "s06"]
+        .map(|s| {
+            format!(
+                "{:?}",
+                root()
+                    .join(format!("scenes/paper/{s}.toml"))
+                    .display()
+                    .to_string()
+            )
+        })
+        .join(", ");
+    // A variant equal to the default (require_supported_edges is on by default), once in the file
+    // and once more through --set: the same trials as the built-in, outcome and grasp.
+    let spec = format!(
+        "name = \"variants\"\nseed = 5\nscenes = [{scenes}]\n[points]\nmodalities = [\"laser\", \"both\"]\n\
+         planners = [\"paper\", \"same\"]\n[planners.same]\nbuiltin = \"paper\"\n\
+         settings = {{ \"points.require_supported_edges\" = true }}\n"
+    );
+    std::fs::write(d.join("v.toml"), &spec).unwrap();
+    let o = graspsim(
+        &[
+            "campaign",
+            "--campaign",
+            "v.toml",
+            "--out",
+            "res",
+            "--set",
+            "planners.same.settings.points.require_supported_edges=true",
+        ],
+        d,
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = std::fs::read_to_string(d.join("res/trials.csv")).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    let (planner, trial) = (col("planner"), col("trial"));
+    let mut rows: BTreeMap<(String, String), Vec<String>> = BTreeMap::new();
+    for line in lines {
+        let cells: Vec<&str> = line.split(',').collect();
+        let kept: Vec<String> = cells
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| *i != planner && *i != trial && !header[*i].ends_with("_ms"))
+            .map(|(_, c)| c.to_string())
+            .collect();
+        rows.insert((cells[planner].to_string(), kept.join(",")), vec![]);
+    }
+    let of = |p: &str| -> Vec<String> {
+        rows.keys()
+            .filter(|(q, _)| q == p)
+            .map(|(_, r)| r.clone())
+            .collect()
+    };
+    assert_eq!(
+        of("paper").len(),
+        2 * 2 * 2,
+        "2 scenes x 2 objects x 2 modalities"
+    );
+    assert_eq!(
+        of("paper"),
+        of("same"),
+        "the variant equal to the default is the built-in"
+    );
+
+    // An unknown key exits 2 naming it, in the file or through --set.
+    let bad = spec.replace(
+        "points.require_supported_edges\" = true",
+        "points.no_such_setting\" = 1",
+    );
+    std::fs::write(d.join("bad.toml"), bad).unwrap();
+    let o = graspsim(&["campaign", "--campaign", "bad.toml", "--out", "bad"], d);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("planners.same.settings.points.no_such_setting"),
+        "{}",
+        stderr(&o)
+    );
+    let o = graspsim(
+        &[
+            "campaign",
+            "--campaign",
+            "v.toml",
+            "--out",
+            "bad2",
+            "--set",
+            "planners.same.settings.pose.no_such_setting=2",
+        ],
+        d,
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("pose.no_such_setting"), "{}", stderr(&o));
+    assert!(!d.join("bad/trials.csv").exists() && !d.join("bad2/trials.csv").exists());
+}
+
+#[test]
+fn plan_planner_setting_changes_the_plan_and_refuses_unknown_keys() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let real = root().join("tests/data/real/haf_grasping/table1_mult_obj_rcs_1428580506606673.pcd");
+    let real = real.to_str().unwrap();
+    let o = graspsim(&["plan", real, "--out", "a.json"], d);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = graspsim(
+        &[
+            "plan",
+            real,
+            "--out",
+            "b.json",
+            "--planner-setting",
+            "points.slab_thickness_m=0.03",
+        ],
+        d,
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let (a, b) = (json(&d.join("a.json")), json(&d.join("b.json")));
+    assert_ne!(
+        a["objects"], b["objects"],
+        "a thicker cutting slab moves the grasp points"
+    );
+    let o = graspsim(
+        &["plan", real, "--planner-setting", "points.slab_thicknes_m=0.03"],
+        d,
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("points.slab_thicknes_m"), "{}", stderr(&o));
 }

@@ -96,6 +96,7 @@ pub use record::{TrialIdentity, TrialRecord};
 pub use runner::{RunOptions, run_campaign, trials_path};
 
 pub use spec::{
-    CampaignSpec, JudgeSpec, MAX_TRIALS, Modality, OverrideTexts, RandomSpec, SceneRef, SectionSpec,
-    SensitivityParameter, SensitivitySpec, TrialKind, TrialSpec, expand, expand_checked,
+    CampaignSpec, JudgeSpec, MAX_TRIALS, Modality, OverrideTexts, PlannerDef, PlannerVariant, RandomSpec,
+    SceneRef, SectionSpec, SensitivityParameter, SensitivitySpec, TrialKind, TrialSpec, expand,
+    expand_checked,
 };

@@ -9,7 +9,7 @@
 
 use crate::campaign::judge::{JudgeRange, JudgeTolerances, OptimalAxis, OptimalGrasp, judge};
 use crate::campaign::record::{TrialRecord, grasp_points_outcome};
-use crate::campaign::spec::{JudgeSpec, SceneRef, TrialKind, TrialSpec};
+use crate::campaign::spec::{JudgeSpec, PlannerVariant, SceneRef, TrialKind, TrialSpec};
 use crate::campaign::trial_figures::render_with_grasps;
 use crate::cloud::PointCloud;
 use crate::exec::Outcome;
@@ -97,6 +97,7 @@ pub struct TrialRunner<'a> {
     plans: BTreeMap<PlanKey, OnceLock<Result<Arc<GraspPlan>, PlanFailure>>>,
     judge: JudgeSpec,
     external: BTreeMap<String, ExternalPlanner>,
+    variants: BTreeMap<String, PlannerVariant>,
     factory: Option<Arc<PlannerFactory>>,
 }
 
@@ -124,6 +125,7 @@ impl<'a> TrialRunner<'a> {
             plans,
             judge: JudgeSpec::default(),
             external: BTreeMap::new(),
+            variants: BTreeMap::new(),
             factory: None,
         }
     }
@@ -143,6 +145,15 @@ impl<'a> TrialRunner<'a> {
             self.external.insert(name, planner);
         }
         Ok(self)
+    }
+
+    /// The same runner with the campaign's variants of built-in planners (by name, see
+    /// [`crate::campaign::CampaignSpec::planner_variants`]): a variant's trial plans with its
+    /// built-in planner and [`planner_settings_for`] the trial's modality with the variant's
+    /// settings set on top.
+    pub fn with_planner_variants(mut self, variants: BTreeMap<String, PlannerVariant>) -> Self {
+        self.variants = variants;
+        self
     }
 
     /// The same runner making each trial's planner with `factory` instead of [`planner_for`]
@@ -307,9 +318,20 @@ impl<'a> TrialRunner<'a> {
                     .map(Arc::new)
                     .map_err(|e| PlanFailure::Planner(e.to_string()));
             }
-            let made = match &self.factory {
-                Some(f) => f(&spec.planner, spec.modality),
-                None => planner_for(&spec.planner, spec.modality),
+            let made = match (&self.factory, self.variants.get(&spec.planner)) {
+                (Some(f), _) => f(&spec.planner, spec.modality),
+                (None, Some(v)) => {
+                    let settings = planner_settings_for(spec.modality)
+                        .with_dotted(&v.keys())
+                        .map_err(|(key, expected)| {
+                            PlanFailure::Harness(format!(
+                                "planner variant `{}`: settings.{key}: expected {expected}",
+                                spec.planner
+                            ))
+                        })?;
+                    planner_by_name(&v.builtin, settings)
+                }
+                (None, None) => planner_for(&spec.planner, spec.modality),
             };
             let planner = made.ok_or_else(|| {
                 PlanFailure::Harness(format!(

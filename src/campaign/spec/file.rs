@@ -161,6 +161,60 @@ pub struct SensitivitySpec {
     pub parameters: Vec<SensitivityParameter>,
 }
 
+/// A built-in planner with some of its settings changed (`[planners.NAME] builtin = "paper"`,
+/// `settings = { "points.require_supported_edges" = false }`): a variant, run beside the
+/// built-ins on identical trials.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlannerVariant {
+    /// The built-in planner it varies (one of [`PLANNER_NAMES`]).
+    pub builtin: String,
+    /// Dotted keys into the planner's settings ([`crate::grasp::planner::PlannerSettings`] as
+    /// TOML) with their values, set on top of the campaign's settings for the trial's modality
+    /// (see [`crate::campaign::trial_runner::planner_settings_for`]); nested tables are read as
+    /// dotted keys (see [`crate::grasp::planner::dotted_settings`]). Default: none (the built-in).
+    #[serde(default)]
+    pub settings: toml::Table,
+}
+
+impl PlannerVariant {
+    /// The settings as (dotted key, value), in order.
+    pub fn keys(&self) -> Vec<(String, toml::Value)> {
+        crate::grasp::planner::dotted_settings(&self.settings)
+    }
+}
+
+/// A `[planners.NAME]` table: a variant of a built-in planner (the table has `builtin`) or an
+/// external planner (otherwise).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(untagged)]
+pub enum PlannerDef {
+    /// `builtin = "paper"` with `settings`.
+    Variant(PlannerVariant),
+    /// `command = [...]`: an external planner (docs/planner-protocol.md).
+    External(ExternalSpec),
+}
+
+impl<'de> Deserialize<'de> for PlannerDef {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
+        use serde::de::Error as _;
+        let table = toml::Table::deserialize(d)?;
+        let variant = table.contains_key("builtin");
+        let value = toml::Value::Table(table);
+        if variant {
+            value
+                .try_into()
+                .map(PlannerDef::Variant)
+                .map_err(|e: toml::de::Error| D::Error::custom(e.message()))
+        } else {
+            value
+                .try_into()
+                .map(PlannerDef::External)
+                .map_err(|e: toml::de::Error| D::Error::custom(e.message()))
+        }
+    }
+}
+
 /// A campaign file.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -194,9 +248,10 @@ pub struct CampaignSpec {
     /// Parameters to rerun the campaign with at a low and a high value, if any.
     #[serde(default)]
     pub sensitivity: Option<SensitivitySpec>,
-    /// External planners by name (`[planners.NAME]`), usable in the sections' `planners`.
+    /// External planners and variants of the built-in ones by name (`[planners.NAME]`), usable
+    /// in the sections' `planners`.
     #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
-    pub planners: BTreeMap<String, ExternalSpec>,
+    pub planners: BTreeMap<String, PlannerDef>,
 }
 
 impl CampaignSpec {
@@ -237,7 +292,21 @@ impl CampaignSpec {
         let base = spec_path.parent().unwrap_or_else(|| Path::new(""));
         self.planners
             .iter()
-            .map(|(name, spec)| (name.clone(), spec.resolved_against(base)))
+            .filter_map(|(name, def)| match def {
+                PlannerDef::External(spec) => Some((name.clone(), spec.resolved_against(base))),
+                PlannerDef::Variant(_) => None,
+            })
+            .collect()
+    }
+
+    /// The variants of built-in planners by name.
+    pub fn planner_variants(&self) -> BTreeMap<String, PlannerVariant> {
+        self.planners
+            .iter()
+            .filter_map(|(name, def)| match def {
+                PlannerDef::Variant(v) => Some((name.clone(), v.clone())),
+                PlannerDef::External(_) => None,
+            })
             .collect()
     }
 
@@ -335,8 +404,33 @@ impl CampaignSpec {
                     "a planner name without commas, quotes or line breaks",
                 ));
             }
-            if let Some((field, expected)) = external.check() {
-                return Err(Error::invalid(path, format!("planners.{name}.{field}"), expected));
+            match external {
+                PlannerDef::External(external) => {
+                    if let Some((field, expected)) = external.check() {
+                        return Err(Error::invalid(path, format!("planners.{name}.{field}"), expected));
+                    }
+                }
+                PlannerDef::Variant(v) => {
+                    if !PLANNER_NAMES.contains(&v.builtin.as_str()) {
+                        return Err(Error::invalid(
+                            path,
+                            format!("planners.{name}.builtin"),
+                            format!(
+                                "a built-in planner ({}), found `{}`",
+                                PLANNER_NAMES.join(", "),
+                                v.builtin
+                            ),
+                        ));
+                    }
+                    // Against the settings of every modality (they differ only in the table model).
+                    for modality in Modality::ALL {
+                        crate::campaign::trial_runner::planner_settings_for(modality)
+                            .with_dotted(&v.keys())
+                            .map_err(|(key, expected)| {
+                                Error::invalid(path, format!("planners.{name}.settings.{key}"), expected)
+                            })?;
+                    }
+                }
             }
         }
         c.at("judge").positive("range_scale", self.judge.range_scale)?;
@@ -664,10 +758,10 @@ mod tests {
             "{head}[planners.py]\ncommand = [\"python3\", \"planners/p.py\"]\nenv = {{ MODE = \"fast\" }}\n"
         ))
         .unwrap();
-        let py = &spec.planners["py"];
+        let resolved = spec.external_planners(Path::new("/camp/c.toml"));
+        let py = &resolved["py"];
         assert_eq!(py.timeout_s, crate::grasp::external::DEFAULT_TIMEOUT_S);
         assert_eq!(py.env["MODE"], "fast");
-        let resolved = spec.external_planners(Path::new("/camp/c.toml"));
         assert_eq!(resolved["py"].command, vec!["python3", "/camp/planners/p.py"]);
         let cases = [
             (head.to_string(), "points.planners"),
@@ -692,6 +786,47 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(err.contains("comand"), "{err}");
+    }
+
+    #[test]
+    fn planner_variants_are_declared_and_their_keys_checked() {
+        let head = "name = \"x\"\nseed = 1\nscenes = [\"a\"]\n[points]\nplanners = [\"paper\", \"v\"]\n";
+        let spec = parse(&format!(
+            "{head}[planners.v]\nbuiltin = \"paper\"\nsettings = {{ \"points.require_supported_edges\" = false }}\n"
+        ))
+        .unwrap();
+        let v = &spec.planner_variants()["v"];
+        assert_eq!(v.builtin, "paper");
+        assert_eq!(v.keys()[0].0, "points.require_supported_edges");
+        assert!(spec.external_planners(Path::new("c.toml")).is_empty());
+        // Nested tables are dotted keys too.
+        let nested = parse(&format!(
+            "{head}[planners.v]\nbuiltin = \"paper\"\n[planners.v.settings.points]\nrequire_supported_edges = false\n"
+        ))
+        .unwrap();
+        assert_eq!(nested.planner_variants()["v"].keys(), v.keys());
+        for (more, field) in [
+            ("builtin = \"nope\"\n", "planners.v.builtin"),
+            (
+                "builtin = \"paper\"\nsettings = { \"points.no_such_key\" = 1 }\n",
+                "planners.v.settings.points.no_such_key",
+            ),
+            (
+                "builtin = \"paper\"\nsettings = { \"points.require_supported_edges\" = \"yes\" }\n",
+                "planners.v.settings.points.require_supported_edges",
+            ),
+        ] {
+            let err = parse(&format!("{head}[planners.v]\n{more}"))
+                .unwrap_err()
+                .to_string();
+            assert!(err.contains(&format!("`{field}`")), "{more:?}: {err}");
+        }
+        let err = parse(&format!(
+            "{head}[planners.v]\nbuiltin = \"paper\"\nsetings = {{}}\n"
+        ))
+        .unwrap_err()
+        .to_string();
+        assert!(err.contains("setings"), "{err}");
     }
 
     #[test]

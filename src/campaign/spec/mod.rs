@@ -42,6 +42,6 @@ pub use crate::sensor::Modality;
 pub use expansion::{SceneRef, TrialKind, TrialSpec, expand, expand_checked};
 pub(crate) use file::NOTES_OVERALL;
 pub use file::{
-    CampaignSpec, JudgeSpec, MAX_TRIALS, OverrideTexts, PAPER_YAW_DEG, RandomSpec, SectionSpec,
-    SensitivityParameter, SensitivitySpec,
+    CampaignSpec, JudgeSpec, MAX_TRIALS, OverrideTexts, PAPER_YAW_DEG, PlannerDef, PlannerVariant,
+    RandomSpec, SectionSpec, SensitivityParameter, SensitivitySpec,
 };

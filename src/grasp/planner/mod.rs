@@ -16,7 +16,7 @@ pub use crate::grasp::plan::plan_to_json;
 pub use centroid_axis::CentroidAxisPlanner;
 pub(crate) use front_end::order_objects;
 pub use paper::PaperPlanner;
-pub use settings::{DensitySettings, PlannerSettings, WorkerSettings};
+pub use settings::{DensitySettings, PlannerSettings, WorkerSettings, dotted_settings};
 
 use crate::cloud::PointCloud;
 use crate::grasp::gripper::GripperSpec;

@@ -219,7 +219,86 @@ pub(crate) fn density_scaled(
     (smooth, seg, k, warnings)
 }
 
+/// The dotted keys of `table`'s values with the values, in the table's order: a key written
+/// dotted (`"points.require_supported_edges" = false`) is kept as written, a nested table
+/// (`points = { require_supported_edges = false }`) is walked into (`points.require_supported_edges`).
+pub fn dotted_settings(table: &toml::Table) -> Vec<(String, toml::Value)> {
+    fn walk(prefix: &str, table: &toml::Table, out: &mut Vec<(String, toml::Value)>) {
+        for (k, v) in table {
+            let key = if prefix.is_empty() {
+                k.clone()
+            } else {
+                format!("{prefix}.{k}")
+            };
+            match v {
+                toml::Value::Table(t) => walk(&key, t, out),
+                other => out.push((key, other.clone())),
+            }
+        }
+    }
+    let mut out = Vec::new();
+    walk("", table, &mut out);
+    out
+}
+
 impl PlannerSettings {
+    /// These settings with `keys` set, in order: each a dotted key into the settings as serde
+    /// writes them (`points.require_supported_edges`, `pose.step_deg`, ...) and a TOML value.
+    /// The settings are written as a TOML table, each value set at its key, and read back.
+    ///
+    /// # Errors
+    /// `(key, expected)`: a key that is not one of the settings' (unknown keys are refused), a
+    /// value of the wrong type, or settings that fail [`PlannerSettings::validate`].
+    pub fn with_dotted(&self, keys: &[(String, toml::Value)]) -> Result<PlannerSettings, (String, String)> {
+        let mut settings = self.clone();
+        for (key, value) in keys {
+            let fail = |m: String| (key.clone(), m);
+            let path: Vec<&str> = key.split('.').collect();
+            if path.iter().any(|s| s.is_empty()) {
+                return Err(fail("a dotted key of the planner's settings".into()));
+            }
+            let mut doc = toml::Table::try_from(&settings).map_err(|e| fail(e.to_string()))?;
+            let (last, sections) = path.split_last().expect("split gives one segment at least");
+            let mut table = &mut doc;
+            for s in sections {
+                let entry = table
+                    .entry(s.to_string())
+                    .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+                table = match entry {
+                    toml::Value::Table(t) => t,
+                    _ => {
+                        return Err(fail(format!(
+                            "a key of the planner's settings (`{s}` is a value, not a section)"
+                        )));
+                    }
+                };
+            }
+            table.insert(last.to_string(), value.clone());
+            let read: PlannerSettings =
+                toml::Value::Table(doc).try_into().map_err(|e: toml::de::Error| {
+                    fail(format!("a value the planner's settings take: {}", e.message()))
+                })?;
+            // A key serde ignored (there is no such setting) is not in the settings written back.
+            let back = toml::Table::try_from(&read).map_err(|e| fail(e.to_string()))?;
+            let mut at: Option<&toml::Value> = None;
+            let mut t = Some(&back);
+            for s in &path {
+                at = t.and_then(|t| t.get(*s));
+                t = at.and_then(toml::Value::as_table);
+            }
+            if at.is_none() {
+                return Err(fail(
+                    "a key of the planner's settings (grasp::planner::PlannerSettings as TOML, e.g. \
+                     `points.require_supported_edges`); there is no such setting"
+                        .into(),
+                ));
+            }
+            read.validate().map_err(|e| fail(e.to_string()))?;
+            settings = read;
+        }
+        Ok(settings)
+    }
+
     /// Checks the planner's own parts (stages 3-4); names the bad field.
     ///
     /// # Errors
