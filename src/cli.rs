@@ -176,6 +176,7 @@ fn frame_json(f: &graspsim::math::Iso3) -> serde_json::Value {
 /// planner run once through the protocol of `docs/planner-protocol.md` (each reply waited for
 /// `timeout_s`). `--labels` (built-in planners only) writes one label per point of CLOUD as
 /// stored (0 removed or invalid, 1 table, 2.. the plan's objects in order).
+#[allow(clippy::too_many_arguments)] // one argument per option of `graspsim plan`
 pub fn plan(
     cloud_path: &Path,
     gripper_path: &Path,
