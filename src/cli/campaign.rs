@@ -171,6 +171,7 @@ fn run_once(
     let runner = std::sync::Arc::new(
         TrialRunner::new(models, trials)
             .with_judge(spec.judge.clone())
+            .with_planner_variants(spec.planner_variants())
             .with_external_planners(spec.external_planners(campaign_path))?,
     );
     let run_trial = {
@@ -204,6 +205,7 @@ fn run_once(
         std::fs::read(campaign_path).with_context(|| format!("reading {}", campaign_path.display()))?;
     meta.campaign_hash = Some(graspsim::report::campaign_hash(&campaign_text, &meta.overrides));
     meta.trial_count = Some(trials.len() as u64);
+    meta.placement = spec.random.as_ref().map(|r| r.distribution());
     let summary = graspsim::report::write_report(out, &records, &meta)?;
     // Pictures people want to see, for the first robot trial of each of the first scenes.
     let mut drawn = std::collections::BTreeSet::new();
