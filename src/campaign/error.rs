@@ -64,6 +64,19 @@ pub enum CampaignError {
         /// The built-in names, comma-separated.
         known: String,
     },
+    /// A planner variant's `settings` do not apply to its built-in planner's settings (checked
+    /// when the campaign file is read; this is the same check at the trial).
+    #[error(
+        "planner variant `{planner}`: settings.{key}: expected {expected}; fix [planners.{planner}] settings"
+    )]
+    PlannerVariant {
+        /// The variant's name.
+        planner: String,
+        /// The dotted settings key.
+        key: String,
+        /// What the key expects.
+        expected: String,
+    },
     /// A built-in planner rejected the cloud (a broken harness: planning failures of the scene
     /// are part of the plan, not errors).
     #[error("planner `{planner}`: {source}")]

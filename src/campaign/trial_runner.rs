@@ -345,10 +345,11 @@ impl<'a> TrialRunner<'a> {
                     let settings = planner_settings_for(spec.modality)
                         .with_dotted(&v.keys())
                         .map_err(|(key, expected)| {
-                            PlanFailure::Harness(format!(
-                                "planner variant `{}`: settings.{key}: expected {expected}",
-                                spec.planner
-                            ))
+                            PlanFailure::Harness(CampaignError::PlannerVariant {
+                                planner: spec.planner.clone(),
+                                key,
+                                expected,
+                            })
                         })?;
                     planner_by_name(&v.builtin, settings)
                 }
