@@ -146,8 +146,10 @@ fn is_key_char(c: char) -> bool {
     c.is_ascii_alphanumeric() || c == '_' || c == '-'
 }
 
-/// Parses a TOML value; text that is not one is taken as a string (so `campaign.name=x` works).
-fn parse_value(text: &str) -> toml::Value {
+/// Parses the VALUE of a `KEY=VALUE` text as a TOML value; text that is not one (or that holds
+/// more than one value) is taken as a string, so `campaign.name=x` works. Used by `--set` and by
+/// `graspsim plan --planner-setting`.
+pub fn parse_value(text: &str) -> toml::Value {
     let wrapped = format!("v = {text}");
     match toml::from_str::<toml::Table>(&wrapped) {
         Ok(mut table) if table.len() == 1 => table

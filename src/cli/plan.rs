@@ -27,14 +27,10 @@ pub fn plan(
         let Some((key, value)) = text.split_once('=') else {
             anyhow::bail!("--planner-setting: expected KEY=VALUE, found `{text}`");
         };
-        let value = value.trim();
-        // A TOML value; text that is not one is a string (as `--set`).
-        let value = format!("v = {value}")
-            .parse::<toml::Table>()
-            .ok()
-            .and_then(|t| t.get("v").cloned())
-            .unwrap_or_else(|| toml::Value::String(value.to_string()));
-        keys.push((key.trim().to_string(), value));
+        keys.push((
+            key.trim().to_string(),
+            graspsim::overrides::parse_value(value.trim()),
+        ));
     }
     if !keys.is_empty() && exec_command(planner).is_some() {
         anyhow::bail!(
