@@ -256,6 +256,19 @@ pub(crate) fn judge(p1: &Point3, p2: &Point3, optimal: &OptimalGrasp) -> Judgeme
     }
 }
 
+/// Judges the grasp p1–p2 against each of an object's equally good optimal grasps (a square
+/// box's two face pairs: [`crate::world::objects::ObjectSpec::optimal_axes_local`]) and keeps the
+/// best judgement: an accepted one before a rejected one, then the smaller axis error, then the
+/// smaller centre error (the first in `optimal`'s order on a tie). `None` when `optimal` is empty.
+pub(crate) fn judge_best(p1: &Point3, p2: &Point3, optimal: &[OptimalGrasp]) -> Option<Judgement> {
+    optimal.iter().map(|o| judge(p1, p2, o)).reduce(|best, j| {
+        let key = |j: &Judgement| (!j.ok, j.axis_error_rad, j.centre_error_m);
+        let (a, b) = (key(&best), key(&j));
+        let better = b.0 < a.0 || (b.0 == a.0 && (b.1, b.2) < (a.1, a.2));
+        if better { j } else { best }
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -467,5 +480,22 @@ mod tests {
             proptest::prop_assert!(j1.axis_error_rad >= 0.0 && j1.axis_error_rad <= FRAC_PI_2 + 1e-12);
             proptest::prop_assert!(j1.centre_error_m >= 0.0 && j1.centre_error_m.is_finite());
         }
+    }
+
+    /// A square box has two optimal face pairs: a grasp across either is accepted, one across
+    /// the diagonal is not (the judge's `judge_best` over both).
+    #[test]
+    fn both_face_pairs_of_a_square_box_are_accepted() {
+        let both = [
+            boxed(p(0.0, 0.0, 0.05), Vector3::x()),
+            boxed(p(0.0, 0.0, 0.05), Vector3::y()),
+        ];
+        let across_x = judge_best(&p(-0.025, 0.0, 0.05), &p(0.025, 0.0, 0.05), &both).unwrap();
+        let across_y = judge_best(&p(0.0, -0.025, 0.05), &p(0.0, 0.025, 0.05), &both).unwrap();
+        assert!(across_x.ok && across_y.ok, "{across_x:?} {across_y:?}");
+        assert!(!judge(&p(0.0, -0.025, 0.05), &p(0.0, 0.025, 0.05), &both[0]).ok);
+        let diagonal = judge_best(&p(-0.02, -0.02, 0.05), &p(0.02, 0.02, 0.05), &both).unwrap();
+        assert!(!diagonal.ok && (diagonal.axis_error_rad.to_degrees() - 45.0).abs() < 1e-9);
+        assert!(judge_best(&p(0.0, 0.0, 0.0), &p(0.1, 0.0, 0.0), &[]).is_none());
     }
 }

@@ -104,9 +104,11 @@ pub struct TrialRecord {
     pub repetition: u32,
     /// Sensing seed ([`TrialSpec::seed`]).
     pub seed: u64,
-    /// Robot trials: what happened on the robot. Grasp-points trials: the planning outcome,
-    /// `success` when a feasible or a too-wide grasp was produced, else `no_object_found`,
-    /// `no_feasible_grasp` or `crashed` (see `grasp_points_outcome`).
+    /// Robot trials: what happened on the robot (`success`: lifted and held). Grasp-points
+    /// trials: `on_optimal_grasp` when `points_ok`, `off_optimal_grasp` when the planner gave
+    /// points (feasible or too wide) off the optimal grasp, else `no_object_found`,
+    /// `no_feasible_grasp`, `planner_error`, `crashed` or `time_limit` (see
+    /// `grasp_points_verdict`).
     pub outcome: Outcome,
     /// The grasp points lie within tolerance of the object's optimal grasp (Table 2). Judged on
     /// the points alone, so a too-wide grasp (Manner) counts when its points are right, as in the
@@ -256,14 +258,30 @@ impl std::fmt::Display for TrialIdentity {
     }
 }
 
-/// The outcome of a grasp-points trial from the planner's grasp for the target: `success` for a
-/// feasible or a too-wide grasp (its points can still be judged), `no_feasible_grasp` for any
-/// other infeasible grasp, `no_object_found` when the planner found no object for the target.
+/// The planning outcome of a trial from the planner's grasp for the target: `success` for a
+/// feasible or a too-wide grasp (its points can still be judged; a grasp-points trial's verdict
+/// then comes from [`grasp_points_verdict`], a robot trial's from the robot),
+/// `no_feasible_grasp` for any other infeasible grasp, `no_object_found` when the planner found
+/// no object for the target.
 pub(crate) fn grasp_points_outcome(grasp: Option<&Grasp>) -> Outcome {
     match grasp {
         None => Outcome::NoObjectFound,
         Some(g) if g.feasible || g.reason == Some(InfeasibleReason::TooWide) => Outcome::Success,
         Some(_) => Outcome::NoFeasibleGrasp,
+    }
+}
+
+/// A grasp-points trial's outcome from its planning outcome and its judgement, one rule:
+/// points on the optimal grasp are `on_optimal_grasp` (what Table 2 counts, whatever the hand
+/// could do with them), points off it that the planner offered as a grasp (`success` of
+/// [`grasp_points_outcome`]) are `off_optimal_grasp`; every other outcome stays (the reason there
+/// is nothing to count). Also reads a `trials.csv` written before these two outcomes existed,
+/// whose grasp-points rows said `success` for both.
+pub(crate) fn grasp_points_verdict(outcome: Outcome, points_ok: bool) -> Outcome {
+    match (outcome, points_ok) {
+        (_, true) => Outcome::OnOptimalGrasp,
+        (Outcome::Success, false) => Outcome::OffOptimalGrasp,
+        (other, false) => other,
     }
 }
 
@@ -561,12 +579,23 @@ pub(crate) fn parse_trials(path: &Path, text: &str) -> Result<TrialsFile> {
                 .unwrap_or_else(|| "row".into());
             Error::invalid(path, line, format!("a trials.csv row: {e}"))
         })?;
-        records.push(record);
+        records.push(upgrade_legacy_outcome(record));
     }
     Ok(TrialsFile {
         records,
         dropped_bytes,
     })
+}
+
+/// A row of a `trials.csv` written before the grasp-points outcomes `on_optimal_grasp` and
+/// `off_optimal_grasp` existed reads in today's words: a grasp-points row with outcome
+/// `success` (or with `points_ok` true) takes its verdict from [`grasp_points_verdict`]; every
+/// other row reads as written (a current file is unchanged by this).
+fn upgrade_legacy_outcome(mut record: TrialRecord) -> TrialRecord {
+    if record.kind == TrialKind::GraspPoints {
+        record.outcome = grasp_points_verdict(record.outcome, record.points_ok);
+    }
+    record
 }
 
 /// Checks that no trial appears twice in `file` (a row appended twice, two runs into one file).
@@ -741,6 +770,52 @@ mod tests {
         let r = r.sanitized();
         assert_eq!((r.width_m, r.plan_ms, r.trial_ms), (None, None, 0.0));
         assert_eq!(r.detail.chars().count(), crate::error::DETAIL_MAX_CHARS);
+    }
+
+    #[test]
+    fn grasp_points_verdicts_follow_the_judge_and_old_files_read_in_todays_words() {
+        assert_eq!(
+            grasp_points_verdict(Outcome::Success, true),
+            Outcome::OnOptimalGrasp
+        );
+        assert_eq!(
+            grasp_points_verdict(Outcome::Success, false),
+            Outcome::OffOptimalGrasp
+        );
+        assert_eq!(
+            grasp_points_verdict(Outcome::NoFeasibleGrasp, true),
+            Outcome::OnOptimalGrasp
+        );
+        assert_eq!(
+            grasp_points_verdict(Outcome::NoFeasibleGrasp, false),
+            Outcome::NoFeasibleGrasp
+        );
+        assert_eq!(
+            grasp_points_verdict(Outcome::NoObjectFound, false),
+            Outcome::NoObjectFound
+        );
+        let path = Path::new("old.csv");
+        let mut points = spec();
+        points.kind = TrialKind::GraspPoints;
+        let mut on = TrialRecord::new(&points, Outcome::Success);
+        on.points_ok = true;
+        let off = TrialRecord::new(&points, Outcome::Success);
+        let robot = TrialRecord::new(&spec(), Outcome::Success);
+        let text = String::from_utf8(to_csv(path, &[on, off, robot]).unwrap()).unwrap();
+        let back: Vec<Outcome> = parse_trials(path, &text)
+            .unwrap()
+            .records
+            .iter()
+            .map(|r| r.outcome)
+            .collect();
+        assert_eq!(
+            back,
+            [
+                Outcome::OnOptimalGrasp,
+                Outcome::OffOptimalGrasp,
+                Outcome::Success
+            ]
+        );
     }
 
     #[test]

@@ -8,8 +8,8 @@
 //! the cache first.
 
 use crate::campaign::CampaignError;
-use crate::campaign::judge::{JudgeRange, JudgeTolerances, OptimalAxis, OptimalGrasp, judge};
-use crate::campaign::record::{TrialRecord, grasp_points_outcome};
+use crate::campaign::judge::{JudgeRange, JudgeTolerances, OptimalAxis, OptimalGrasp, judge_best};
+use crate::campaign::record::{TrialRecord, grasp_points_outcome, grasp_points_verdict};
 use crate::campaign::spec::{JudgeSpec, PlannerVariant, SceneRef, TrialKind, TrialSpec};
 use crate::campaign::trial_figures::render_with_grasps;
 use crate::cloud::PointCloud;
@@ -209,14 +209,16 @@ impl<'a> TrialRunner<'a> {
     /// The optimal grasp of `name` (placed as `target` in the compiled scene), as a cloud whose
     /// frame error is `frame` (true world → cloud frame) places it, with the object file's
     /// tolerances and its judge range scaled by the campaign's range scale.
-    fn optimal_grasp(
+    /// The target's optimal grasps in the judged frame: one per optimal axis (two for a square
+    /// box), or the one of a body of revolution.
+    fn optimal_grasps(
         &self,
         compiled: &CompiledScene,
         target: &crate::world::PlacedObject,
         name: &str,
         frame: &Iso3,
-    ) -> Result<OptimalGrasp, CampaignError> {
-        let (centre, axis, _width) =
+    ) -> Result<Vec<OptimalGrasp>, CampaignError> {
+        let (centre, axes, _width) =
             compiled
                 .optimal_grasp_world(name)
                 .ok_or_else(|| CampaignError::NoOptimalGrasp {
@@ -233,11 +235,17 @@ impl<'a> TrialRunner<'a> {
         }
         .with_range_scale(self.judge.range_scale);
         let up = frame.rotation * (target.pose.rotation * Vector3::z());
-        let kind = match axis {
-            Some(a) => OptimalAxis::Fixed(frame.rotation * a),
-            None => OptimalAxis::AnyHorizontalThroughAxis { axis_dir: up },
+        let kinds: Vec<OptimalAxis> = if axes.is_empty() {
+            vec![OptimalAxis::AnyHorizontalThroughAxis { axis_dir: up }]
+        } else {
+            axes.iter()
+                .map(|a| OptimalAxis::Fixed(frame.rotation * a))
+                .collect()
         };
-        Ok(tolerances.optimal(frame * centre, kind, up))
+        Ok(kinds
+            .into_iter()
+            .map(|kind| tolerances.optimal(frame * centre, kind, up))
+            .collect())
     }
 
     fn scene(&self, spec: &TrialSpec) -> Result<Arc<CompiledScene>, CampaignError> {
@@ -597,10 +605,16 @@ impl<'a> TrialRunner<'a> {
             Modality::Stereo => sensed.acquisition.cloud_frame_error,
             Modality::Laser | Modality::Both => Iso3::identity(),
         };
-        let optimal = self.optimal_grasp(&compiled, target, &spec.object, &frame)?;
-        let judgement = judge(&object.grasp.p1, &object.grasp.p2, &optimal);
+        let optimal = self.optimal_grasps(&compiled, target, &spec.object, &frame)?;
+        let judgement = judge_best(&object.grasp.p1, &object.grasp.p2, &optimal).ok_or_else(|| {
+            CampaignError::NoOptimalGrasp {
+                scene: compiled.scene.name.clone(),
+                object: spec.object.clone(),
+            }
+        })?;
         record = record.with_judgement(&judgement);
         if spec.kind == TrialKind::GraspPoints {
+            record.outcome = grasp_points_verdict(record.outcome, record.points_ok);
             return Ok(record);
         }
         let result = self.execute(&compiled, object, spec);

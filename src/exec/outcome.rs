@@ -1,4 +1,6 @@
-//! The outcome of one trial: exactly one per trial, success or the first failure.
+//! The outcome of one trial: exactly one per trial. A robot trial ends in `success` (lifted and
+//! held) or its first failure; a grasp-points trial in `on_optimal_grasp` / `off_optimal_grasp`
+//! (its points judged against the object's optimal grasp) or the reason it has no points to judge.
 
 use serde::{Deserialize, Serialize};
 
@@ -6,8 +8,14 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Outcome {
-    /// Grasped, lifted 10 cm and held for 5 s.
+    /// Robot trials only: grasped, lifted 10 cm and held for 5 s.
     Success,
+    /// Grasp-points trials only: the grasp points lie within the judge's range of the object's
+    /// optimal grasp (Table 2 counts these).
+    OnOptimalGrasp,
+    /// Grasp-points trials only: the planner gave grasp points for the object (feasible, or too
+    /// wide for the hand) and they are off its optimal grasp.
+    OffOptimalGrasp,
     /// The planner found no object at the target's place.
     NoObjectFound,
     /// The planner found no feasible grasp (no collision-free pose, degenerate object).
@@ -40,8 +48,10 @@ pub enum Outcome {
 
 impl Outcome {
     /// Every outcome, in report order.
-    pub const ALL: [Outcome; 14] = [
+    pub const ALL: [Outcome; 16] = [
         Outcome::Success,
+        Outcome::OnOptimalGrasp,
+        Outcome::OffOptimalGrasp,
         Outcome::NoObjectFound,
         Outcome::NoFeasibleGrasp,
         Outcome::TooWide,
@@ -61,6 +71,8 @@ impl Outcome {
     pub fn as_str(&self) -> &'static str {
         match self {
             Outcome::Success => "success",
+            Outcome::OnOptimalGrasp => "on_optimal_grasp",
+            Outcome::OffOptimalGrasp => "off_optimal_grasp",
             Outcome::NoObjectFound => "no_object_found",
             Outcome::NoFeasibleGrasp => "no_feasible_grasp",
             Outcome::TooWide => "too_wide",

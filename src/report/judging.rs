@@ -97,23 +97,24 @@ pub(crate) fn trial_judgements_section(md: &mut String, records: &[TrialRecord],
         "Centre error: what is left of the midpoint's offset outside the free range; height and face: \
          the midpoint's signed offset from the optimal centre (up; along the faces). Calibration: the \
          scene's drawn stereo calibration error (translation mm / rotation °, its component), and for \
-         `both` what ICP left of it.\n"
+         `both` what ICP left of it. Only this planner's trials are listed: the trial numbers it \
+         skips are other planners' trials of the same scenes (the trials.csv rows of those numbers).\n"
     );
     let _ = writeln!(
         md,
-        "| Trial | Scene | Object | Modality | Outcome | On the optimal grasp | Centre error [mm] | Height offset [mm] | Face offset [mm] | Axis error [°] | Calibration error | ICP left |"
+        "| Trial | Planner | Scene | Object | Modality | Outcome | Centre error [mm] | Height offset [mm] | Face offset [mm] | Axis error [°] | Calibration error | ICP left |"
     );
     let _ = writeln!(md, "|---:|---|---|---|---|---|---:|---:|---:|---:|---|---|");
     for r in rows {
         let _ = writeln!(
             md,
-            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
+            "| {} | `{}` | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
             r.trial,
+            r.planner,
             r.scene,
             r.object,
             r.modality,
             r.outcome,
-            if r.points_ok { "yes" } else { "no" },
             cell(r.centre_error_mm, 1),
             cell(r.height_offset_mm, 1),
             cell(r.face_offset_mm, 1),

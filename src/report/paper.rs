@@ -256,6 +256,13 @@ pub fn object_number(object: &str) -> Option<u32> {
     OBJECTS.iter().position(|o| *o == object).map(|i| i as u32 + 1)
 }
 
+/// Whether `names` are exactly the paper's ten objects (each at least once, no other): only then
+/// is a campaign's overall rate comparable with the paper's overall rates.
+pub fn are_the_papers_objects<'a>(names: impl Iterator<Item = &'a String>) -> bool {
+    let set: std::collections::BTreeSet<&str> = names.map(String::as_str).collect();
+    set.len() == OBJECTS.len() && OBJECTS.iter().all(|o| set.contains(o))
+}
+
 /// Object names in the paper's order first, then the others alphabetically, without repeats.
 pub fn ordered_objects<'a>(names: impl Iterator<Item = &'a String>) -> Vec<String> {
     let set: std::collections::BTreeSet<&String> = names.collect();

@@ -76,13 +76,20 @@ pub(crate) fn disagreements(summary: &Summary) -> Vec<Disagreement> {
         }
     }
     let (l, s, b) = paper::TABLE2_OVERALL;
+    let table2_paper = paper::are_the_papers_objects(summary.table2.per_object.keys());
     for (m, rate) in [(Modality::Laser, l), (Modality::Stereo, s), (Modality::Both, b)] {
+        if !table2_paper {
+            break;
+        }
         push(
             OVERALL,
             format!("Table 2, {m}"),
             format!("table2.overall.{m}"),
             rate,
         );
+    }
+    if !paper::are_the_papers_objects(summary.table3.per_object.keys()) {
+        return out;
     }
     push(
         OVERALL,
@@ -228,16 +235,29 @@ fn table2(md: &mut String, s: &Summary) {
         let _ = writeln!(md);
     }
     let (l, st, b) = paper::TABLE2_OVERALL;
+    let comparable = paper::are_the_papers_objects(s.table2.per_object.keys());
     let _ = write!(md, "| | **Overall** |");
     for (m, p) in [(Modality::Laser, l), (Modality::Stereo, st), (Modality::Both, b)] {
         let _ = write!(
             md,
             " {} | {} |",
             rate_cell(s.counts.get(&format!("table2.overall.{m}"))),
-            percent(p)
+            paper_cell(comparable.then_some(p))
         );
     }
     let _ = writeln!(md, "\n");
+    not_the_papers_objects_note(md, comparable);
+}
+
+/// Under a table whose objects are not the paper's ten: why its Overall row has no paper value.
+fn not_the_papers_objects_note(md: &mut String, comparable: bool) {
+    if !comparable {
+        let _ = writeln!(
+            md,
+            "The paper's columns hold its values only for its own objects, and its Overall only \
+             beside a campaign of exactly its ten objects; this campaign's objects differ.\n"
+        );
+    }
 }
 
 fn table3(md: &mut String, s: &Summary) {
@@ -262,11 +282,12 @@ fn table3(md: &mut String, s: &Summary) {
             paper_cell(paper::table3_rate(&object))
         );
     }
+    let comparable = paper::are_the_papers_objects(s.table3.per_object.keys());
     let _ = writeln!(
         md,
         "| | **Overall** | {} | {} |",
         rate_cell(s.counts.get("table3.overall")),
-        percent(paper::TABLE3_OVERALL)
+        paper_cell(comparable.then_some(paper::TABLE3_OVERALL))
     );
     let too_large = if s.table3.too_large_objects.is_empty() {
         "none".to_string()
@@ -278,8 +299,9 @@ fn table3(md: &mut String, s: &Summary) {
         "| | **Overall without too large objects** (simulation: {too_large}; paper: {}) | {} | {} |\n",
         paper::TOO_LARGE_OBJECT,
         rate_cell(s.counts.get("table3.overall_without_too_large")),
-        percent(paper::TABLE3_OVERALL_WITHOUT_TOO_LARGE)
+        paper_cell(comparable.then_some(paper::TABLE3_OVERALL_WITHOUT_TOO_LARGE))
     );
+    not_the_papers_objects_note(md, comparable);
 }
 
 fn planner_comparison(md: &mut String, s: &Summary) {
@@ -309,35 +331,41 @@ fn planner_comparison(md: &mut String, s: &Summary) {
 }
 
 fn outcome_breakdown(md: &mut String, records: &[TrialRecord]) {
-    let _ = writeln!(md, "## Outcomes per object and planner\n");
+    let _ = writeln!(md, "## Outcomes per object, planner and modality\n");
+    let _ = writeln!(
+        md,
+        "Grasp-points trials end `on_optimal_grasp` (what Table 2 counts), `off_optimal_grasp` or \
+         the reason there were no points to judge; robot trials end `success` (lifted and held, \
+         what Table 3 counts) or their first failure.\n"
+    );
     for kind in TrialKind::ALL {
         let of_kind: Vec<&TrialRecord> = records.iter().filter(|r| r.kind == kind).collect();
         if of_kind.is_empty() {
             continue;
         }
         let label = match kind {
-            TrialKind::GraspPoints => "Grasp-points trials (all modalities)",
-            TrialKind::Robot => "Robot trials (all modalities)",
+            TrialKind::GraspPoints => "Grasp-points trials",
+            TrialKind::Robot => "Robot trials",
         };
         let present: Vec<Outcome> = Outcome::ALL
             .iter()
             .copied()
             .filter(|o| of_kind.iter().any(|r| r.outcome == *o))
             .collect();
-        let mut table: BTreeMap<(String, String), BTreeMap<Outcome, u64>> = BTreeMap::new();
+        let mut table: BTreeMap<(String, String, Modality), BTreeMap<Outcome, u64>> = BTreeMap::new();
         for r in &of_kind {
             *table
-                .entry((r.object.clone(), r.planner.clone()))
+                .entry((r.object.clone(), r.planner.clone(), r.modality))
                 .or_default()
                 .entry(r.outcome)
                 .or_default() += 1;
         }
         let _ = writeln!(md, "### {label}\n");
-        let _ = write!(md, "| Object | Planner | Trials |");
+        let _ = write!(md, "| Object | Planner | Modality | Trials |");
         for o in &present {
             let _ = write!(md, " {o} |");
         }
-        let _ = write!(md, "\n|---|---|---:|");
+        let _ = write!(md, "\n|---|---|---|---:|");
         for _ in &present {
             let _ = write!(md, "---:|");
         }
@@ -345,15 +373,17 @@ fn outcome_breakdown(md: &mut String, records: &[TrialRecord]) {
         let planners: BTreeSet<&String> = of_kind.iter().map(|r| &r.planner).collect();
         for object in ordered_objects(of_kind.iter().map(|r| &r.object)) {
             for planner in &planners {
-                let Some(row) = table.get(&(object.clone(), (*planner).clone())) else {
-                    continue;
-                };
-                let total: u64 = row.values().sum();
-                let _ = write!(md, "| {object} | `{planner}` | {total} |");
-                for o in &present {
-                    let _ = write!(md, " {} |", row.get(o).copied().unwrap_or(0));
+                for modality in Modality::ALL {
+                    let Some(row) = table.get(&(object.clone(), (*planner).clone(), modality)) else {
+                        continue;
+                    };
+                    let total: u64 = row.values().sum();
+                    let _ = write!(md, "| {object} | `{planner}` | {modality} | {total} |");
+                    for o in &present {
+                        let _ = write!(md, " {} |", row.get(o).copied().unwrap_or(0));
+                    }
+                    let _ = writeln!(md);
                 }
-                let _ = writeln!(md);
             }
         }
         let _ = writeln!(md);

@@ -331,13 +331,18 @@ pub struct CompiledScene {
 
 impl CompiledScene {
     /// The optimal grasp of the object of that instance name in the world at its placed pose:
-    /// centre, optional fixed axis.
-    pub(crate) fn optimal_grasp_world(&self, name: &str) -> Option<(Point3, Option<Vector3>, f64)> {
+    /// centre, its optimal axes (empty for a round object: every horizontal axis through its
+    /// centre line), the needed opening (metres).
+    pub(crate) fn optimal_grasp_world(&self, name: &str) -> Option<(Point3, Vec<Vector3>, f64)> {
         let obj = self.scene.object(name)?;
         let local = obj.spec.optimal_grasp_local();
         Some((
             obj.pose * local.centre,
-            local.axis.map(|a| obj.pose.rotation * a),
+            obj.spec
+                .optimal_axes_local()
+                .iter()
+                .map(|a| obj.pose.rotation * a)
+                .collect(),
             local.width_m,
         ))
     }

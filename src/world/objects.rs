@@ -201,6 +201,12 @@ pub struct ObjectSpec {
     pub optimal_grasp: OptimalGraspSpec,
 }
 
+/// How much wider (as a fraction of the narrowest pair's separation) a box's other pair of
+/// parallel faces may be and still be an optimal grasp: 5 %, a few millimetres on a package
+/// (1.2 mm on Dextro's 24 mm, 3 mm on Cafemio's 60 mm), about what a package's nominal size
+/// says about its real one; the paper's ten objects have no second pair within 40 %.
+pub const EQUAL_FACES_TOLERANCE: f64 = 0.05;
+
 /// The optimal grasp in the object frame: a midpoint and the set of optimal axes.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct OptimalGraspLocal {
@@ -362,6 +368,28 @@ impl ObjectSpec {
             self.optimal_grasp.height_range_m.unwrap_or(rule_range),
             self.optimal_grasp.face_half_range_m.unwrap_or(rule_face),
         )
+    }
+
+    /// Every optimal grasp axis in the object frame (unit): for boxes and superellipsoids each
+    /// horizontal face-pair normal (x, y) whose separation is within [`EQUAL_FACES_TOLERANCE`]
+    /// of the narrowest pair's, narrowest first (a square box has two, the paper's ten objects
+    /// one each: their two widths differ by 40 % or more); empty for round objects, whose every
+    /// horizontal axis through the centre line is optimal.
+    pub fn optimal_axes_local(&self) -> Vec<Vector3> {
+        match &self.shape {
+            Shape::Box { size_m } | Shape::Superellipsoid { size_m, .. } => {
+                let best = self.optimal_grasp_local();
+                let narrowest = best.width_m;
+                let mut axes: Vec<Vector3> = best.axis.into_iter().collect();
+                for (axis, width) in [(Vector3::y(), size_m[1]), (Vector3::x(), size_m[0])] {
+                    if Some(axis) != best.axis && width <= narrowest * (1.0 + EQUAL_FACES_TOLERANCE) {
+                        axes.push(axis);
+                    }
+                }
+                axes
+            }
+            Shape::Cylinder { .. } | Shape::Revolved { .. } => Vec::new(),
+        }
     }
 
     /// The optimal grasp in the object frame, derived from the geometry: for boxes and

@@ -131,8 +131,11 @@ pub struct TrialSpec {
     pub kind: TrialKind,
     /// The scene.
     pub scene: SceneRef,
-    /// The scene's name: a scene file's path relative to the campaign file without `.toml`
-    /// (`paper/s01`), or `random/<target>/p<NN>` for a random placement.
+    /// The scene's name, the trial's identity (its seeds derive from it): a scene file's
+    /// canonical path relative to the campaign file's canonical folder, `/`-separated, without
+    /// `.toml` (`paper/s01`, `../other/s02`; the same whether the campaign names the file
+    /// relatively, absolutely or through a link), or `random/<target>/p<NN>` for a random
+    /// placement.
     pub scene_name: String,
     /// The target object's name.
     pub object: String,
@@ -279,7 +282,7 @@ fn scene_instances(
                 format!("distinct object names, `{dup}` occurs twice"),
             ));
         }
-        let scene_name = scene_file_name(rel);
+        let scene_name = scene_file_name(&scene_path_in_campaign(&key, base));
         if scene_name.is_empty() {
             return Err(Error::invalid(
                 spec_path,
@@ -288,7 +291,7 @@ fn scene_instances(
             ));
         }
         instances.push(SceneInstance {
-            scene: SceneRef::File(path),
+            scene: SceneRef::File(key),
             scene_name,
             targets,
         });
@@ -299,7 +302,7 @@ fn scene_instances(
                 let neighbours = choose_neighbours(
                     &random.objects,
                     target,
-                    random.neighbours,
+                    random.neighbour_count(),
                     seed::neighbour_seed(spec.seed, target, placement),
                 );
                 instances.push(SceneInstance {
@@ -339,7 +342,53 @@ fn lexically_normal(path: &Path) -> PathBuf {
     out
 }
 
-/// A scene file's name: its path as written in the campaign, `/`-separated, without `.toml`.
+/// Where a scene file lies seen from the campaign file's folder `base`, whatever spelling the
+/// campaign gave it (relative, absolute, through `.`, `..` or a link): `file` (the scene's
+/// canonical path) relative to `base`'s canonical path, with `..` for each of `base`'s components
+/// it lies outside of. A folder that cannot be canonicalised is taken as written (made absolute
+/// from the working directory, lexically normalised).
+fn scene_path_in_campaign(file: &Path, base: &Path) -> PathBuf {
+    let base = if base.as_os_str().is_empty() {
+        Path::new(".")
+    } else {
+        base
+    };
+    let base = std::fs::canonicalize(base).unwrap_or_else(|_| {
+        lexically_normal(
+            &std::env::current_dir()
+                .map(|d| d.join(base))
+                .unwrap_or_else(|_| base.to_path_buf()),
+        )
+    });
+    let file = if file.is_absolute() {
+        file.to_path_buf()
+    } else {
+        lexically_normal(
+            &std::env::current_dir()
+                .map(|d| d.join(file))
+                .unwrap_or_else(|_| file.to_path_buf()),
+        )
+    };
+    relative_path(&file, &base)
+}
+
+/// `path` relative to `base` (both absolute and normal): the components after their common
+/// prefix, with one `..` per remaining component of `base`.
+fn relative_path(path: &Path, base: &Path) -> PathBuf {
+    let (p, b): (Vec<_>, Vec<_>) = (path.components().collect(), base.components().collect());
+    let common = p.iter().zip(&b).take_while(|(x, y)| x == y).count();
+    let mut out = PathBuf::new();
+    for _ in common..b.len() {
+        out.push("..");
+    }
+    for c in &p[common..] {
+        out.push(c.as_os_str());
+    }
+    out
+}
+
+/// A scene file's name: its path in the campaign's folder (see `scene_path_in_campaign`),
+/// `/`-separated, without `.toml`.
 pub(crate) fn scene_file_name(rel: &Path) -> String {
     let joined = rel
         .components()
@@ -377,6 +426,18 @@ mod tests {
         assert_eq!(scene_file_name(Path::new("paper/s01.toml")), "paper/s01");
         assert_eq!(scene_file_name(Path::new("./x.toml")), "x");
         assert_eq!(random_scene_name("Dextro", 3), "random/Dextro/p03");
+    }
+
+    #[test]
+    fn scene_paths_are_seen_from_the_campaign_folder() {
+        assert_eq!(
+            relative_path(Path::new("/a/b/paper/s01.toml"), Path::new("/a/b")),
+            Path::new("paper/s01.toml")
+        );
+        assert_eq!(
+            relative_path(Path::new("/a/x/s.toml"), Path::new("/a/b/c")),
+            Path::new("../../x/s.toml")
+        );
     }
 
     #[test]

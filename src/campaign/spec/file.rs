@@ -46,8 +46,10 @@ pub struct RandomSpec {
     /// Random placements per target object (default 25).
     pub placements_per_object: u32,
     /// How many other objects (drawn from `objects`, distinct, never the target) stand beside
-    /// the target (default 1).
-    pub neighbours: usize,
+    /// the target, at most the number of other objects (default 1, or 0 when `objects` lists
+    /// one object: [`RandomSpec::neighbour_count`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub neighbours: Option<usize>,
     /// The yaw range every object's yaw is drawn from, degrees, in the scene frame where yaw 90
     /// faces the sensors (default [`PAPER_YAW_DEG`], the paper's objects facing the sensors;
     /// `[-90, 90]` every direction). See [`PlacementDistribution`].
@@ -65,12 +67,21 @@ pub struct RandomSpec {
 /// (scenes/paper/ turns them by up to 35 degrees either way from 90).
 pub const PAPER_YAW_DEG: [f64; 2] = [55.0, 125.0];
 
+impl RandomSpec {
+    /// How many neighbours stand beside each target: `neighbours` where given, else 1, or 0
+    /// when `objects` lists a single object (it has no other object to stand beside).
+    pub fn neighbour_count(&self) -> usize {
+        self.neighbours
+            .unwrap_or(if self.objects.len() == 1 { 0 } else { 1 })
+    }
+}
+
 impl Default for RandomSpec {
     fn default() -> Self {
         RandomSpec {
             objects: Vec::new(),
             placements_per_object: 25,
-            neighbours: 1,
+            neighbours: None,
             yaw_deg: PAPER_YAW_DEG,
             x_m: None,
             y_m: None,
@@ -472,15 +483,16 @@ impl CampaignSpec {
                         MAX_TRIALS,
                     )?;
                 }
-                if !random.objects.is_empty() && random.neighbours >= random.objects.len() {
+                if !random.objects.is_empty() && random.neighbour_count() >= random.objects.len() {
                     return Err(Error::invalid(
                         path,
                         "random.neighbours",
                         format!(
-                            "fewer neighbours than objects ({} objects, so at most {}), found {}",
+                            "fewer neighbours than objects ({} objects, so at most {}; leave it out \
+                             for the default, 1, or 0 with a single object), found {}",
                             random.objects.len(),
                             random.objects.len() - 1,
-                            random.neighbours
+                            random.neighbour_count()
                         ),
                     ));
                 }
@@ -683,7 +695,7 @@ mod tests {
                 "scenes",
             ),
             (
-                "name = \"x\"\nseed = 1\n[robot]\n[random]\nobjects = [\"A\"]\n",
+                "name = \"x\"\nseed = 1\n[robot]\n[random]\nobjects = [\"A\"]\nneighbours = 1\n",
                 "random.neighbours",
             ),
         ];
