@@ -54,6 +54,10 @@ enum Command {
         /// or `campaign.<field>`, e.g. `--set gripper.finger_friction*=0.7`.
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
+        /// Exit 1 when a planner's trials end in planner_error, crashed or time_limit for more
+        /// than 1 in 10 of them (the warning is printed, and heads report.md, either way).
+        #[arg(long)]
+        strict: bool,
     },
     /// Write a scene (arm, gripper, table, objects, lights, cameras, textures) as MuJoCo XML with
     /// its assets beside it.
@@ -119,6 +123,11 @@ enum Command {
         /// unknown key is an error.
         #[arg(long = "planner-setting", value_name = "KEY=VALUE")]
         planner_setting: Vec<String>,
+        /// The sensor origin X Y Z in the cloud's frame, metres, for a file whose VIEWPOINT is
+        /// unset (a PLY, or PCL's default): the paper's segmentation triangulates in the
+        /// sensor's view, so an unorganised cloud segments better with it.
+        #[arg(long, num_args = 3, value_names = ["X", "Y", "Z"], allow_negative_numbers = true)]
+        viewpoint: Option<Vec<f64>>,
     },
     /// Score per-point segmentation labels against ground truth: per object precision, recall,
     /// F1 and IoU, per scene over-/under-segmentation, weighted overlap (docs/segmentation.md).
@@ -239,6 +248,17 @@ fn describe(e: &anyhow::Error) -> String {
     line
 }
 
+/// `--viewpoint X Y Z` as a point (three finite numbers).
+fn parse_viewpoint(viewpoint: Option<&[f64]>) -> Result<Option<graspsim::math::Point3>> {
+    match viewpoint {
+        None => Ok(None),
+        Some([x, y, z]) if [x, y, z].iter().all(|c| c.is_finite()) => {
+            Ok(Some(graspsim::math::Point3::new(*x, *y, *z)))
+        }
+        Some(v) => anyhow::bail!("--viewpoint: expected three finite numbers X Y Z, found {v:?}"),
+    }
+}
+
 fn run(args: Args) -> Result<ExitCode> {
     let models_dir = args.models.unwrap_or_else(graspsim::world::default_models_dir);
     match args.command {
@@ -276,8 +296,10 @@ fn run(args: Args) -> Result<ExitCode> {
             planner_timeout_s,
             labels,
             planner_setting,
+            viewpoint,
         } => {
             let gripper_path = gripper.unwrap_or_else(|| models_dir.join("gripper.toml"));
+            let viewpoint = parse_viewpoint(viewpoint.as_deref())?;
             cli::plan(
                 &cloud,
                 &gripper_path,
@@ -287,6 +309,7 @@ fn run(args: Args) -> Result<ExitCode> {
                 planner_timeout_s,
                 labels.as_deref(),
                 &planner_setting,
+                viewpoint,
             )?;
             Ok(ExitCode::SUCCESS)
         }
@@ -303,13 +326,7 @@ fn run(args: Args) -> Result<ExitCode> {
             category,
         } => {
             let gripper_path = gripper.unwrap_or_else(|| models_dir.join("gripper.toml"));
-            let viewpoint = match viewpoint.as_deref() {
-                None => None,
-                Some([x, y, z]) if [x, y, z].iter().all(|c| c.is_finite()) => {
-                    Some(graspsim::math::Point3::new(*x, *y, *z))
-                }
-                Some(v) => anyhow::bail!("--viewpoint: expected three finite numbers X Y Z, found {v:?}"),
-            };
+            let viewpoint = parse_viewpoint(viewpoint.as_deref())?;
             cli::segscore(&cli::SegscoreArgs {
                 truth: &truth,
                 pred: pred.as_deref(),
@@ -333,6 +350,7 @@ fn run(args: Args) -> Result<ExitCode> {
             force,
             trial_timeout_s,
             set,
+            strict,
         } => {
             let args = cli::CampaignArgs {
                 models_dir,
@@ -343,11 +361,11 @@ fn run(args: Args) -> Result<ExitCode> {
                 force,
                 trial_timeout: cli::trial_timeout(trial_timeout_s)?,
                 overrides: graspsim::overrides::Overrides::parse(&set)?,
+                strict,
             };
             // The models are leaked once per run inside: the workers may outlive the campaign
             // call (a hung trial is left behind), so the models live as long as the process.
-            cli::campaign(&campaign, &args)?;
-            Ok(ExitCode::SUCCESS)
+            cli::campaign(&campaign, &args)
         }
         Command::Reach { out, cells, home } => {
             let models = graspsim::world::Models::load(&models_dir).context("loading the models")?;

@@ -227,7 +227,10 @@ fn campaign_with_python_and_faulty_planners_beside_paper() {
                 assert_ne!(r["outcome"], "crashed", "{r:?}");
                 assert!(!r["p1_x"].is_empty() && !r["centre_error_mm"].is_empty(), "{r:?}");
                 if r["kind"] == "grasp_points" {
-                    assert_eq!(r["outcome"], "success", "both objects found and grasped: {r:?}");
+                    assert!(
+                        ["on_optimal_grasp", "off_optimal_grasp"].contains(&r["outcome"].as_str()),
+                        "both objects found and grasped: {r:?}"
+                    );
                 }
             }
             "paper" => assert!(

@@ -90,6 +90,75 @@ fn the_paper_campaign_does_not_regress_against_the_baseline() {
     );
     // The committed baseline is the same campaign: the comparison is paired, trial by trial.
     assert!(text.starts_with("paired comparison"), "{text}");
+    outcome_tables_agree_with_table_2(&out);
+}
+
+/// The `(k, n)` of a report cell `rate [lo, hi] (k/n)`.
+fn count_of(cell: &str) -> Option<(u64, u64)> {
+    let inner = cell.trim().rsplit_once('(')?.1.strip_suffix(')')?;
+    let (k, n) = inner.split_once('/')?;
+    Some((k.parse().ok()?, n.parse().ok()?))
+}
+
+/// The cells of the table rows (`| ... |` lines) of the report section that starts with `heading`.
+fn section_rows(report: &str, heading: &str) -> Vec<Vec<String>> {
+    let start = report
+        .find(heading)
+        .unwrap_or_else(|| panic!("no section {heading}"));
+    let body = &report[start + heading.len()..];
+    let end = body.find("\n#").unwrap_or(body.len());
+    body[..end]
+        .lines()
+        .filter(|l| l.starts_with('|') && !l.starts_with("|---"))
+        .map(|l| {
+            l.trim_matches('|')
+                .split('|')
+                .map(|c| c.trim().to_string())
+                .collect()
+        })
+        .collect()
+}
+
+/// report.md's grasp-points outcome table and its Table 2 say the same per object and modality
+/// (planner `paper`): `on_optimal_grasp` of the trials is Table 2's k/n; no grasp-points row of
+/// trials.csv says `success`.
+fn outcome_tables_agree_with_table_2(out: &Path) {
+    let report = std::fs::read_to_string(out.join("report.md")).unwrap();
+    let table2 = section_rows(&report, "## Table 2: grasp points");
+    let outcomes = section_rows(&report, "### Grasp-points trials");
+    let header = &outcomes[0];
+    let col = |name: &str| header.iter().position(|h| h == name);
+    let (on, trials) = (
+        col("on_optimal_grasp").expect("an on_optimal_grasp column"),
+        col("Trials").unwrap(),
+    );
+    let mut compared = 0;
+    for row in table2.iter().skip(1).filter(|r| !r[1].contains("Overall")) {
+        for (i, modality) in ["laser", "stereo", "both"].iter().enumerate() {
+            let expected = count_of(&row[2 + 2 * i]).unwrap_or_else(|| panic!("a count in {row:?}"));
+            let line = outcomes
+                .iter()
+                .find(|r| r[0] == row[1] && r[1] == "`paper`" && r[2] == *modality)
+                .unwrap_or_else(|| panic!("an outcome row for {} {modality}", row[1]));
+            let got = (
+                line[on].parse::<u64>().unwrap(),
+                line[trials].parse::<u64>().unwrap(),
+            );
+            assert_eq!(got, expected, "{} {modality}: outcome table vs Table 2", row[1]);
+            compared += 1;
+        }
+    }
+    assert_eq!(compared, 30, "ten objects x three modalities");
+    let mut reader = csv::Reader::from_path(out.join("trials.csv")).unwrap();
+    let header: Vec<String> = reader.headers().unwrap().iter().map(str::to_string).collect();
+    let (kind, outcome) = (
+        header.iter().position(|h| h == "kind").unwrap(),
+        header.iter().position(|h| h == "outcome").unwrap(),
+    );
+    for r in reader.records() {
+        let r = r.unwrap();
+        assert!(!(&r[kind] == "grasp_points" && &r[outcome] == "success"), "{r:?}");
+    }
 }
 
 #[test]

@@ -442,9 +442,11 @@ impl TrialRecord {
         ))
     }
 
-    /// The row with every non-finite number emptied (the timing `trial_ms` set to 0) and
-    /// `detail` shortened to one line: what the runner writes.
+    /// The row with every non-finite number emptied (the timing `trial_ms` set to 0),
+    /// `detail` shortened to one line and a grasp-points outcome in today's words
+    /// ([`grasp_points_verdict`]): what the runner writes.
     pub(crate) fn sanitized(mut self) -> Self {
+        self = upgrade_legacy_outcome(self);
         let finite = |v: &mut Option<f64>| {
             if v.is_some_and(|x| !x.is_finite()) {
                 *v = None;

@@ -35,6 +35,8 @@ pub struct CampaignArgs {
     pub trial_timeout: Option<std::time::Duration>,
     /// `--set` overrides, in order.
     pub overrides: graspsim::overrides::Overrides,
+    /// `--strict`: exit 1 when a planner fails loudly (see `graspsim::report::health`).
+    pub strict: bool,
 }
 
 /// One run of a campaign ready to go: its models (leaked once: the workers may outlive the call
@@ -74,7 +76,19 @@ fn prepare_run(
 /// runs once as it is (into the out dir) and once per parameter at its low and its high value
 /// (into `runs/<slug>-low/` and `runs/<slug>-high/`), then writes `sensitivity.json`,
 /// `sensitivity.csv`, `figures/sensitivity.png` and the section of `report.md`.
-pub fn campaign(campaign_path: &Path, args: &CampaignArgs) -> Result<()> {
+/// Returns exit code 1 under `--strict` when a planner of a run failed loudly, else success.
+pub fn campaign(campaign_path: &Path, args: &CampaignArgs) -> Result<std::process::ExitCode> {
+    let failing = run_campaign_file(campaign_path, args)?;
+    Ok(if args.strict && failing {
+        eprintln!("--strict: a planner failed in more than 1 of 10 of its trials (warning above): exit 1");
+        std::process::ExitCode::from(1)
+    } else {
+        std::process::ExitCode::SUCCESS
+    })
+}
+
+/// [`campaign`]'s work; returns whether a planner of any of its runs failed loudly.
+fn run_campaign_file(campaign_path: &Path, args: &CampaignArgs) -> Result<bool> {
     use graspsim::report::sensitivity::{ParameterResult, RunRates, SENSITIVITY_JSON, Sensitivity};
     let base = prepare_run(campaign_path, args, args.overrides.clone())?;
     let out = args
@@ -98,8 +112,8 @@ pub fn campaign(campaign_path: &Path, args: &CampaignArgs) -> Result<()> {
         std::fs::remove_file(&stale).with_context(|| format!("removing {}", stale.display()))?;
     }
     let Some(study) = base.spec.sensitivity.clone() else {
-        run_once(&base, campaign_path, &out, args, true)?;
-        return Ok(());
+        let (_, failing) = run_once(&base, campaign_path, &out, args, true)?;
+        return Ok(failing);
     };
     // Load every variant first, so a bad override fails before any trial runs.
     let mut variants = Vec::new();
@@ -115,7 +129,7 @@ pub fn campaign(campaign_path: &Path, args: &CampaignArgs) -> Result<()> {
     }
     let total = 1 + 2 * variants.len();
     eprintln!("sensitivity run 1/{total}: the base campaign");
-    let base_summary = run_once(&base, campaign_path, &out, args, true)?;
+    let (base_summary, mut failing) = run_once(&base, campaign_path, &out, args, true)?;
     let mut results = Vec::new();
     let mut i = 1;
     for (p, sides) in variants {
@@ -127,7 +141,8 @@ pub fn campaign(campaign_path: &Path, args: &CampaignArgs) -> Result<()> {
                 p.label,
                 run.overrides.texts().join(", ")
             );
-            let summary = run_once(&run, campaign_path, &out.join(&dir), args, false)?;
+            let (summary, failed) = run_once(&run, campaign_path, &out.join(&dir), args, false)?;
+            failing |= failed;
             rates.push(RunRates::from_summary(&dir, run.overrides.texts(), &summary));
         }
         let high = rates.pop().context("a high run")?;
@@ -151,18 +166,19 @@ pub fn campaign(campaign_path: &Path, args: &CampaignArgs) -> Result<()> {
         "wrote {}/{{sensitivity.json, sensitivity.csv, figures/sensitivity.png}} and the sensitivity section of report.md",
         out.display()
     );
-    Ok(())
+    Ok(failing)
 }
 
 /// Runs one campaign into `out` and writes its report (and, with `trial_figures`, the pictures of
-/// the first robot trials); returns its summary.
+/// the first robot trials); prints each planner's outcomes and the warnings of failing planners
+/// on stderr; returns its summary and whether a planner failed loudly.
 fn run_once(
     run: &PreparedRun,
     campaign_path: &Path,
     out: &Path,
     args: &CampaignArgs,
     trial_figures: bool,
-) -> Result<graspsim::report::Summary> {
+) -> Result<(graspsim::report::Summary, bool)> {
     use graspsim::campaign::trial_runner::TrialRunner;
     use graspsim::campaign::{RunOptions, run_campaign};
     let (models, spec, trials) = (run.models, &run.spec, &run.trials);
@@ -231,7 +247,24 @@ fn run_once(
         summary.trials,
         out.display()
     );
-    Ok(summary)
+    let failing = print_planner_health(&records);
+    Ok((summary, failing))
+}
+
+/// Each planner's outcomes on stderr, then a `warning:` line per failing planner; whether one
+/// failed.
+fn print_planner_health(records: &[graspsim::campaign::TrialRecord]) -> bool {
+    use graspsim::report::health::planner_health;
+    let health = planner_health(records);
+    for h in &health {
+        eprintln!("{}", h.summary_line());
+    }
+    let mut failing = false;
+    for w in health.iter().filter_map(|h| h.warning()) {
+        eprintln!("warning: {w}");
+        failing = true;
+    }
+    failing
 }
 
 /// `graspsim report DIR`.

@@ -9,7 +9,8 @@ use std::path::Path;
 /// `timeout_s`). `--labels` (built-in planners only) writes one label per point of CLOUD as
 /// stored (0 removed or invalid, 1 table, 2.. the plan's objects in order).
 /// `planner_settings` are `--planner-setting KEY=VALUE` texts: dotted keys into the built-in
-/// planner's settings.
+/// planner's settings. `viewpoint` (`--viewpoint X Y Z`, the cloud's frame, metres) is the
+/// sensor origin for a cloud whose file sets none (a PLY, a PCD with PCL's default VIEWPOINT).
 #[allow(clippy::too_many_arguments)] // one argument per option of `graspsim plan`
 pub fn plan(
     cloud_path: &Path,
@@ -20,6 +21,7 @@ pub fn plan(
     timeout_s: f64,
     labels: Option<&Path>,
     planner_settings: &[String],
+    viewpoint: Option<graspsim::math::Point3>,
 ) -> Result<()> {
     use graspsim::grasp::external::{ExternalPlanner, ExternalSpec, PlanContext, exec_command};
     let mut keys = Vec::new();
@@ -60,7 +62,7 @@ pub fn plan(
         Some(_) => Some(graspsim::io::read_cloud_as_stored(cloud_path)?),
         None => None,
     };
-    let cloud = match &stored {
+    let mut cloud = match &stored {
         Some(s) => {
             let mut c = s.clone();
             c.drop_non_finite();
@@ -73,6 +75,7 @@ pub fn plan(
             },
         )?,
     };
+    cloud.viewpoint = cloud.viewpoint.or(viewpoint);
     let plan = if let Some(command) = exec_command(planner) {
         let spec = ExternalSpec {
             command,

@@ -63,8 +63,10 @@ const MIN_PERPENDICULAR: f64 = 0.1;
 #[serde(deny_unknown_fields)]
 pub struct ExternalSpec {
     /// The program and its arguments (`["python3", "examples/planners/centroid.py"]`). In a
-    /// campaign file, a relative argument that contains a `/` is resolved against the campaign
-    /// file's folder; a bare program name is looked up on `PATH`.
+    /// campaign file, a relative argument that contains a `/` or names a file beside the
+    /// campaign file is resolved against the campaign file's folder (`["python3", "planner.py"]`
+    /// runs the planner.py beside it); any other argument is passed as written, and a bare
+    /// program name is looked up on `PATH`.
     pub command: Vec<String>,
     /// Seconds the planner may take for one reply (default [`DEFAULT_TIMEOUT_S`]); finite, > 0.
     #[serde(default = "default_timeout")]
@@ -105,8 +107,11 @@ impl ExternalSpec {
         None
     }
 
-    /// The spec with relative arguments that contain a `/` joined to `base` (a campaign file's
-    /// folder).
+    /// The spec with its relative file arguments joined to `base` (a campaign file's folder),
+    /// by one rule for every argument, the program included: a relative argument that contains
+    /// a `/` or that names a file existing in `base` is taken relative to `base`; any other
+    /// argument is passed as written (a bare program name such as `python3` is looked up on
+    /// `PATH`, an option such as `--fast` stays an option).
     #[cfg(any(test, feature = "sim"))]
     pub(crate) fn resolved_against(&self, base: &Path) -> Self {
         let command = self
@@ -114,7 +119,8 @@ impl ExternalSpec {
             .iter()
             .map(|a| {
                 let p = Path::new(a);
-                if a.contains('/') && p.is_relative() {
+                let beside = !a.is_empty() && base.join(p).is_file();
+                if p.is_relative() && (a.contains('/') || beside) {
                     base.join(p).to_string_lossy().into_owned()
                 } else {
                     a.clone()

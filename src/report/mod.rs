@@ -11,6 +11,8 @@ pub mod check;
 #[cfg(feature = "sim")]
 pub mod figures;
 #[cfg(feature = "sim")]
+pub mod health;
+#[cfg(feature = "sim")]
 pub(crate) mod judging;
 pub mod paper;
 #[cfg(feature = "sim")]

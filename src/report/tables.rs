@@ -159,6 +159,7 @@ pub(crate) fn render_markdown(
         summary.trials,
         paper::CITATION
     );
+    md.push_str(&crate::report::health::warnings_markdown(records));
     table1(&mut md, summary);
     table2(&mut md, summary);
     crate::report::judging::judge_ranges_section(

@@ -29,8 +29,9 @@
 //! env = { CENTROID_MIN_POINTS = "30" }   # extra environment (default none)
 //! ```
 //!
-//! A relative argument of an external planner's `command` that contains a `/` is resolved
-//! against the campaign file's folder (see [`CampaignSpec::external_planners`]).
+//! A relative argument of an external planner's `command` that contains a `/` or names a file
+//! beside the campaign file is resolved against the campaign file's folder (see
+//! [`CampaignSpec::external_planners`]); other arguments are passed as written.
 //!
 //! Every object of an explicit scene file is a target (one trial per object); a random scene has
 //! one target and `neighbours` other objects beside it.
