@@ -1,8 +1,13 @@
 //! The plan figure (like the paper's Fig. 6-8): a top view of the cloud projected on the table
-//! plane with each object's cutting-plane hull (black points joined by red lines), the centre c
-//! (yellow), the shifted centre (red) when the gripper check moved it, the two grasp points
-//! (green) and the gripper's outline (pads, palm, wrist) at the chosen pose; beside it a side view
-//! (height above the table against the same horizontal axis).
+//! plane with each object's cutting-plane hull (black corners joined by lines in the object's
+//! colour), the centre c (yellow), the shifted centre (red) when the gripper check moved it, the
+//! two grasp points (green), the gripper's outline (pads dark, palm and wrist light, in the
+//! object's colour) at the chosen pose and, where a campaign trial knows it, the judge's optimal
+//! grasp (magenta); beside it a side view (height above the table against the same horizontal
+//! axis). Every object is named (the scene's instance names where the caller knows them, else
+//! `object 1..n`, object k being PLAN.json's `objects[k-1]`) and has its own colour; a legend
+//! under the views explains every mark. With more than [`MAX_OBJECTS_IN_ONE_VIEW`] objects a row
+//! of zoomed top views, one per object (small multiples), follows the two views.
 //!
 //! The views use the table's frame: up = the table normal (or the cloud's +z without a table),
 //! the horizontal axes the cloud's x and y made perpendicular to up. Metres on both axes, equal
@@ -19,6 +24,48 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::Path;
 use std::sync::OnceLock;
+
+mod legend;
+
+/// More objects than this get one zoomed top view each under the two views (small multiples).
+pub const MAX_OBJECTS_IN_ONE_VIEW: usize = 4;
+/// Zoomed views per row.
+const GRID_COLUMNS: usize = 4;
+/// Height of a row of zoomed views, pixels.
+const GRID_ROW_HEIGHT: u32 = 400;
+
+/// What a plan figure says beyond the plan: the objects' names and the judge's optimal grasps.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct FigureLabels {
+    /// The name of each plan object in the plan's order (PLAN.json's `objects[k]`); a missing or
+    /// empty name is drawn as `object k+1`.
+    pub names: Vec<String>,
+    /// The optimal grasps to draw, each with the index of the plan object it belongs to.
+    pub optimal: Vec<(usize, OptimalMark)>,
+}
+
+/// An optimal grasp to draw, in the cloud's frame: a centre, its optimal axes (unit; empty for
+/// a body of revolution, whose every horizontal axis through the centre is optimal) and the
+/// opening across them, metres.
+#[derive(Debug, Clone, PartialEq)]
+pub struct OptimalMark {
+    /// Midpoint of the optimal grasp, cloud frame, metres.
+    pub centre: Point3,
+    /// The optimal axes (unit, cloud frame); empty: every horizontal axis.
+    pub axes: Vec<Vector3>,
+    /// The object's width across the axis, metres.
+    pub width_m: f64,
+}
+
+/// The name of every plan object: `labels.names[k]` where given and not empty, else `object k+1`.
+fn object_names(plan: &GraspPlan, labels: &FigureLabels) -> Vec<String> {
+    (0..plan.objects.len())
+        .map(|k| match labels.names.get(k) {
+            Some(n) if !n.is_empty() => n.clone(),
+            _ => format!("object {}", k + 1),
+        })
+        .collect()
+}
 
 /// Width of the PNG, pixels.
 const WIDTH: u32 = 1600;
@@ -175,8 +222,8 @@ enum View {
     Side,
 }
 
-/// Draws the plan figure of `plan` over `cloud` as a PNG at `path` (see the module docs).
-/// `gripper` gives the hand outline at each grasp's pose.
+/// Draws the plan figure of `plan` over `cloud` as a PNG at `path` (see the module docs), its
+/// objects named `object 1..n`. `gripper` gives the hand outline at each grasp's pose.
 ///
 /// # Errors
 /// [`Error::Io`] naming `path` when the file cannot be written or drawing fails.
@@ -199,8 +246,10 @@ enum View {
 /// draw_plan_figure(&cloud, &plan, &gripper, &png)?;
 /// let bytes = std::fs::read(&png)?;
 /// assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n");
-/// // 1600 x 800 pixels: the top view beside the side view.
-/// assert_eq!(&bytes[16..24], &[0, 0, 0x06, 0x40, 0, 0, 0x03, 0x20]);
+/// // 1600 pixels wide: the top view beside the side view; the legend (and, with more than four
+/// // objects, a row of zoomed views) below them.
+/// assert_eq!(&bytes[16..20], &[0, 0, 0x06, 0x40]);
+/// assert!(u32::from_be_bytes(bytes[20..24].try_into()?) > 800);
 /// # Ok(())
 /// # }
 /// ```
@@ -210,15 +259,125 @@ pub fn draw_plan_figure(
     gripper: &GripperSpec,
     path: &Path,
 ) -> Result<()> {
+    draw_plan_figure_with(cloud, plan, gripper, &FigureLabels::default(), path)
+}
+
+/// [`draw_plan_figure`] with the objects' names and the judge's optimal grasps of `labels`.
+///
+/// # Errors
+/// As [`draw_plan_figure`].
+pub fn draw_plan_figure_with(
+    cloud: &PointCloud,
+    plan: &GraspPlan,
+    gripper: &GripperSpec,
+    labels: &FigureLabels,
+    path: &Path,
+) -> Result<()> {
     ensure_font().map_err(|e| plot_err(path, e))?;
-    let root = BitMapBackend::new(path, (WIDTH, HEIGHT)).into_drawing_area();
+    let names = object_names(plan, labels);
+    let n = plan.objects.len();
+    let grid_rows = if n > MAX_OBJECTS_IN_ONE_VIEW {
+        n.div_ceil(GRID_COLUMNS) as u32
+    } else {
+        0
+    };
+    let key_height = legend::height(n);
+    let total = HEIGHT + grid_rows * GRID_ROW_HEIGHT + key_height;
+    let root = BitMapBackend::new(path, (WIDTH, total)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| plot_err(path, e))?;
-    let (left, right) = root.split_horizontally(WIDTH / 2);
+    let (views, rest) = root.split_vertically(HEIGHT);
+    let (left, right) = views.split_horizontally(WIDTH / 2);
     let frame = ViewFrame::new(plan);
-    draw_panel(&left, View::Top, cloud, plan, gripper, &frame).map_err(|e| plot_err(path, e))?;
-    draw_panel(&right, View::Side, cloud, plan, gripper, &frame).map_err(|e| plot_err(path, e))?;
+    let overview = Panel {
+        focus: None,
+        names: &names,
+        optimal: &labels.optimal,
+        detailed: n <= MAX_OBJECTS_IN_ONE_VIEW,
+    };
+    draw_panel(&left, View::Top, cloud, plan, gripper, &frame, &overview).map_err(|e| plot_err(path, e))?;
+    draw_panel(&right, View::Side, cloud, plan, gripper, &frame, &overview).map_err(|e| plot_err(path, e))?;
+    let key = if grid_rows > 0 {
+        let (grid, key) = rest.split_vertically(grid_rows * GRID_ROW_HEIGHT);
+        for (i, cell) in grid
+            .split_evenly((grid_rows as usize, GRID_COLUMNS))
+            .iter()
+            .enumerate()
+            .take(n)
+        {
+            let zoomed = Panel {
+                focus: Some(i),
+                ..overview
+            };
+            draw_panel(cell, View::Top, cloud, plan, gripper, &frame, &zoomed)
+                .map_err(|e| plot_err(path, e))?;
+        }
+        key
+    } else {
+        rest
+    };
+    legend::draw(&key, &names, !labels.optimal.is_empty(), FAMILY).map_err(|e| plot_err(path, e))?;
     root.present().map_err(|e| plot_err(path, e))?;
     Ok(())
+}
+
+/// What one panel shows: all objects (`focus` none) or zoomed on one, the names, the optimal
+/// grasps, and whether each object's label carries its width and roll.
+#[derive(Clone, Copy)]
+struct Panel<'a> {
+    focus: Option<usize>,
+    names: &'a [String],
+    optimal: &'a [(usize, OptimalMark)],
+    detailed: bool,
+}
+
+/// The label of object `i`: its name, with `detailed` its opening and roll (or why infeasible).
+fn object_label(plan: &GraspPlan, names: &[String], i: usize, detailed: bool) -> String {
+    let g = &plan.objects[i].grasp;
+    if !detailed {
+        return names[i].clone();
+    }
+    let status = match g.reason {
+        None => format!("roll {:+.1}°", g.roll_deg),
+        Some(r) => r.as_str().to_string(),
+    };
+    format!("{}: w {:.0} mm, {}", names[i], g.width_m * 1e3, status)
+}
+
+/// The 2D polyline(s) of an optimal grasp mark under `project`: one segment per axis across the
+/// width through the centre; for a body of revolution the circle of its width about the centre
+/// in the top view and the horizontal diameter in the side view.
+fn optimal_lines(mark: &OptimalMark, frame: &ViewFrame, view: View) -> Vec<Vec<(f64, f64)>> {
+    let project = |p: &Point3| match view {
+        View::Top => frame.top(p),
+        View::Side => frame.side(p),
+    };
+    let half = mark.width_m / 2.0;
+    if !mark.axes.is_empty() {
+        return mark
+            .axes
+            .iter()
+            .map(|a| {
+                vec![
+                    project(&(mark.centre - a * half)),
+                    project(&(mark.centre + a * half)),
+                ]
+            })
+            .collect();
+    }
+    match view {
+        View::Top => vec![
+            (0..=32)
+                .map(|k| {
+                    let t = k as f64 / 32.0 * std::f64::consts::TAU;
+                    project(&(mark.centre + (frame.e1 * t.cos() + frame.e2 * t.sin()) * half))
+                })
+                .collect(),
+        ],
+        View::Side => vec![vec![
+            project(&(mark.centre - frame.e1 * half)),
+            project(&(mark.centre + frame.e1 * half)),
+        ]],
+    }
 }
 
 type PanelResult = std::result::Result<(), Box<dyn std::error::Error>>;
@@ -230,6 +389,7 @@ fn draw_panel(
     plan: &GraspPlan,
     gripper: &GripperSpec,
     frame: &ViewFrame,
+    panel: &Panel<'_>,
 ) -> PanelResult {
     let project = |p: &Point3| match view {
         View::Top => frame.top(p),
@@ -238,7 +398,10 @@ fn draw_panel(
     // Window: the objects (boxes, hulls, grasp points) with a margin; the whole cloud when no
     // object was found.
     let mut focus: Vec<(f64, f64)> = Vec::new();
-    for o in &plan.objects {
+    for (i, o) in plan.objects.iter().enumerate() {
+        if panel.focus.is_some_and(|f| f != i) {
+            continue;
+        }
         let b = &o.bbox;
         for k in 0..8 {
             let l = Vector3::new(
@@ -257,7 +420,8 @@ fn draw_panel(
     if focus.is_empty() {
         focus = cloud.points.iter().filter(|p| finite(p)).map(project).collect();
     }
-    let (x, y) = bounds(focus.into_iter(), 0.08);
+    let margin = if panel.focus.is_some() { 0.03 } else { 0.08 };
+    let (x, y) = bounds(focus.into_iter(), margin);
     let (w, h) = area.dim_in_pixel();
     let (x, mut y) = equal_aspect(x, y, w as f64 - 90.0, h as f64 - 90.0);
     if view == View::Side {
@@ -265,12 +429,14 @@ fn draw_panel(
         let span = y.1 - y.0;
         y = (-0.05, span - 0.05);
     }
-    let title = match view {
-        View::Top => "top view (on the table plane)",
-        View::Side => "side view (height above the table)",
+    let title = match (view, panel.focus) {
+        (_, Some(i)) => object_label(plan, panel.names, i, true),
+        (View::Top, None) => "top view (on the table plane)".to_string(),
+        (View::Side, None) => "side view (height above the table)".to_string(),
     };
+    let caption_size = if panel.focus.is_some() { 17 } else { 22 };
     let mut chart = ChartBuilder::on(area)
-        .caption(title, (FAMILY, 22))
+        .caption(title, (FAMILY, caption_size))
         .margin(10)
         .x_label_area_size(35)
         .y_label_area_size(55)
@@ -310,14 +476,15 @@ fn draw_panel(
         chart.draw_series(LineSeries::new([(x.0, 0.0), (x.1, 0.0)], BLACK.stroke_width(2)))?;
     }
 
-    for o in &plan.objects {
+    for (i, o) in plan.objects.iter().enumerate() {
         let g = &o.grasp;
+        let own = legend::object_colour(i);
         // The hand's outline at the chosen pose, opened as it approaches.
         let hand = HandModel::new(gripper, g.approach_opening_m, 0.0);
         for s in &hand.solids {
             let colour = match s.part {
-                Some(HandPart::Thumb) | Some(HandPart::Index) => RGBColor(20, 60, 220),
-                _ => RGBColor(120, 140, 200),
+                Some(HandPart::Thumb) | Some(HandPart::Index) => own,
+                _ => legend::light(own),
             };
             let poly = outline(&primitive_outline_points(&s.shape, &(g.tcp * s.pose)), project);
             chart.draw_series(std::iter::once(PathElement::new(poly, colour.stroke_width(2))))?;
@@ -327,9 +494,18 @@ fn draw_panel(
         let hull: Vec<(f64, f64)> = o.hull.iter().map(project).collect();
         if hull.len() >= 2 {
             let edges = (0..hull.len()).map(|i| (hull[i], hull[(i + 1) % hull.len()]));
-            chart.draw_series(edges.map(|(a, b)| PathElement::new(vec![a, b], RED.stroke_width(2))))?;
+            chart.draw_series(edges.map(|(a, b)| PathElement::new(vec![a, b], own.stroke_width(2))))?;
         }
         chart.draw_series(hull.iter().map(|&q| Circle::new(q, 3, BLACK.filled())))?;
+        // The judge's optimal grasp of this object, under the grasp points.
+        for (_, mark) in panel.optimal.iter().filter(|(k, _)| *k == i) {
+            for line in optimal_lines(mark, frame, view) {
+                chart.draw_series(std::iter::once(PathElement::new(
+                    line,
+                    legend::OPTIMAL.stroke_width(3),
+                )))?;
+            }
+        }
         // Centre c (yellow), shifted centre (red), grasp points (green).
         let c = project(&o.centre);
         chart.draw_series([
@@ -348,17 +524,14 @@ fn draw_panel(
                 Circle::new(q, 6, BLACK.stroke_width(1)),
             ])?;
         }
-        if view == View::Top {
-            let status = match g.reason {
-                None => format!("roll {:+.1}°", g.roll_deg),
-                Some(r) => r.as_str().to_string(),
-            };
-            let label = format!("#{} w {:.0} mm, {}", o.id, g.width_m * 1e3, status);
+        if view == View::Top && panel.focus.is_none() {
+            let label = object_label(plan, panel.names, i, panel.detailed);
             let at = (
                 c.0 + 0.01,
                 c.1 + o.bbox.half_extents.y.max(o.bbox.half_extents.x) + 0.02,
             );
-            chart.draw_series(std::iter::once(Text::new(label, at, (FAMILY, 15).into_font())))?;
+            let font = (FAMILY, 15).into_font().color(&own);
+            chart.draw_series(std::iter::once(Text::new(label, at, font)))?;
         }
     }
     Ok(())

@@ -804,7 +804,7 @@ fn report_files_are_written_and_rebuilt_from_trials_csv() {
         "| Dextro |",
         "75 % [30, 95] (3/4)",
         "## Planner comparison",
-        "## Outcomes per object and planner",
+        "## Outcomes per object, planner and modality",
         "## Where the simulation disagrees with the paper",
         "the simulated Dextro box is shinier",
         "graspsim campaign --campaign hand.toml",

@@ -446,7 +446,7 @@ impl TrialRecord {
     /// `detail` shortened to one line and a grasp-points outcome in today's words
     /// ([`grasp_points_verdict`]): what the runner writes.
     pub(crate) fn sanitized(mut self) -> Self {
-        self = upgrade_legacy_outcome(self);
+        self = in_todays_words(self);
         let finite = |v: &mut Option<f64>| {
             if v.is_some_and(|x| !x.is_finite()) {
                 *v = None;
@@ -581,7 +581,7 @@ pub(crate) fn parse_trials(path: &Path, text: &str) -> Result<TrialsFile> {
                 .unwrap_or_else(|| "row".into());
             Error::invalid(path, line, format!("a trials.csv row: {e}"))
         })?;
-        records.push(upgrade_legacy_outcome(record));
+        records.push(in_todays_words(record));
     }
     Ok(TrialsFile {
         records,
@@ -593,7 +593,7 @@ pub(crate) fn parse_trials(path: &Path, text: &str) -> Result<TrialsFile> {
 /// `off_optimal_grasp` existed reads in today's words: a grasp-points row with outcome
 /// `success` (or with `points_ok` true) takes its verdict from [`grasp_points_verdict`]; every
 /// other row reads as written (a current file is unchanged by this).
-fn upgrade_legacy_outcome(mut record: TrialRecord) -> TrialRecord {
+pub(crate) fn in_todays_words(mut record: TrialRecord) -> TrialRecord {
     if record.kind == TrialKind::GraspPoints {
         record.outcome = grasp_points_verdict(record.outcome, record.points_ok);
     }

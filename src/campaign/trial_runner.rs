@@ -470,8 +470,20 @@ impl<'a> TrialRunner<'a> {
         std::fs::create_dir_all(dir).map_err(|e| figure(dir, crate::Error::io(dir, e)))?;
         let mut figures = TrialFigures::default();
         let plan_path = dir.join(format!("{stem}_plan.png"));
-        crate::plan_figure::draw_plan_figure(&sensed.cloud, &plan, &self.models.gripper, &plan_path)
-            .map_err(|e| figure(&plan_path, e))?;
+        let labels = trial_figure_labels(
+            &plan,
+            &compiled,
+            spec,
+            &judged_frame(spec.modality, &sensed.acquisition),
+        );
+        crate::plan_figure::draw_plan_figure_with(
+            &sensed.cloud,
+            &plan,
+            &self.models.gripper,
+            &labels,
+            &plan_path,
+        )
+        .map_err(|e| figure(&plan_path, e))?;
         figures.written.push(plan_path);
         let mut data = crate::exec::settle::settled_data(&compiled, &self.exec.home_q, 0.3)
             .map_err(|source| CampaignError::Settle { source })?;
@@ -601,10 +613,7 @@ impl<'a> TrialRunner<'a> {
         // the grasp-point detection). The robot (Table 3) acts in the true world, uncorrected.
         // The fused cloud lies in the laser's frame (the stereo part registered onto it), so `both`
         // is judged there; the stereo cloud in its own calibrated frame.
-        let frame = match spec.modality {
-            Modality::Stereo => sensed.acquisition.cloud_frame_error,
-            Modality::Laser | Modality::Both => Iso3::identity(),
-        };
+        let frame = judged_frame(spec.modality, &sensed.acquisition);
         let optimal = self.optimal_grasps(&compiled, target, &spec.object, &frame)?;
         let judgement = judge_best(&object.grasp.p1, &object.grasp.p2, &optimal).ok_or_else(|| {
             CampaignError::NoOptimalGrasp {
@@ -628,6 +637,50 @@ impl<'a> TrialRunner<'a> {
         }
         Ok(record)
     }
+}
+
+/// The frame a modality's cloud places the world in (see `try_run`): the stereo cloud's own
+/// calibrated frame, the laser's (the world) for laser and fused clouds.
+fn judged_frame(modality: Modality, acquisition: &Acquisition) -> Iso3 {
+    match modality {
+        Modality::Stereo => acquisition.cloud_frame_error,
+        Modality::Laser | Modality::Both => Iso3::identity(),
+    }
+}
+
+/// The plan figure's labels of a trial: each plan object named by the scene instance it is
+/// (by [`match_object`]; `object k+1` where none matches), and the target's optimal grasps in
+/// the judged frame.
+fn trial_figure_labels(
+    plan: &GraspPlan,
+    compiled: &CompiledScene,
+    spec: &TrialSpec,
+    frame: &Iso3,
+) -> crate::plan_figure::FigureLabels {
+    let mut labels = crate::plan_figure::FigureLabels {
+        names: vec![String::new(); plan.objects.len()],
+        optimal: Vec::new(),
+    };
+    for placed in &compiled.scene.objects {
+        if let Some(found) = match_object(&plan.objects, &compiled.scene, &placed.instance)
+            && let Some(k) = plan.objects.iter().position(|o| std::ptr::eq(o, found))
+        {
+            labels.names[k].clone_from(&placed.instance);
+        }
+    }
+    let target = match_object(&plan.objects, &compiled.scene, &spec.object)
+        .and_then(|found| plan.objects.iter().position(|o| std::ptr::eq(o, found)));
+    if let (Some(k), Some((centre, axes, width_m))) = (target, compiled.optimal_grasp_world(&spec.object)) {
+        labels.optimal.push((
+            k,
+            crate::plan_figure::OptimalMark {
+                centre: frame * centre,
+                axes: axes.iter().map(|a| frame.rotation * a).collect(),
+                width_m,
+            },
+        ));
+    }
+    labels
 }
 
 /// The segment that is the named object: the plan object whose bounding-box centre is nearest

@@ -56,12 +56,16 @@ pub const FIGURES_DIR: &str = "figures";
 
 /// Writes `run.json`, `summary.json`, `report.md` and `figures/*.png` for `records` into `dir`
 /// (created if needed); returns the summary. When `dir` holds a `sensitivity.json`
-/// ([`sensitivity::Sensitivity`]), `report.md` gets its section.
+/// ([`sensitivity::Sensitivity`]), `report.md` gets its section. A grasp-points record whose
+/// outcome says `success` (older words) is reported in today's words (`on_optimal_grasp` or
+/// `off_optimal_grasp` by its `points_ok`), as `trials.csv` reads back.
 ///
 /// # Errors
 /// [`Error::Io`] naming the file that could not be written.
 #[cfg(feature = "sim")]
 pub fn write_report(dir: &Path, records: &[TrialRecord], meta: &RunMeta) -> Result<Summary> {
+    let records: Vec<TrialRecord> = records.iter().cloned().map(record::in_todays_words).collect();
+    let records = records.as_slice();
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
     let run_path = dir.join(RUN_FILE);
     let run =
