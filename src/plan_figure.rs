@@ -208,6 +208,46 @@ fn outline(points: &[Point3], project: impl Fn(&Point3) -> (f64, f64)) -> Vec<(f
     poly
 }
 
+/// The part of the segment a–b inside the window `x` × `y` (Liang–Barsky), if any: marks are
+/// cut at a panel's edge instead of piling up on it.
+fn clip_segment(
+    a: (f64, f64),
+    b: (f64, f64),
+    x: (f64, f64),
+    y: (f64, f64),
+) -> Option<((f64, f64), (f64, f64))> {
+    let (dx, dy) = (b.0 - a.0, b.1 - a.1);
+    let (mut t0, mut t1) = (0.0f64, 1.0f64);
+    for (p, q) in [
+        (-dx, a.0 - x.0),
+        (dx, x.1 - a.0),
+        (-dy, a.1 - y.0),
+        (dy, y.1 - a.1),
+    ] {
+        if p == 0.0 {
+            if q < 0.0 {
+                return None;
+            }
+        } else {
+            let r = q / p;
+            if p < 0.0 {
+                t0 = t0.max(r);
+            } else {
+                t1 = t1.min(r);
+            }
+        }
+    }
+    (t0 <= t1).then(|| ((a.0 + t0 * dx, a.1 + t0 * dy), (a.0 + t1 * dx, a.1 + t1 * dy)))
+}
+
+/// The visible pieces of the polyline `line` in the window, one two-point path per segment.
+fn clipped(line: &[(f64, f64)], x: (f64, f64), y: (f64, f64)) -> Vec<Vec<(f64, f64)>> {
+    line.windows(2)
+        .filter_map(|w| clip_segment(w[0], w[1], x, y))
+        .map(|(a, b)| vec![a, b])
+        .collect()
+}
+
 fn plot_err(path: &Path, e: impl std::fmt::Display) -> Error {
     Error::io(
         path,
@@ -487,44 +527,63 @@ fn draw_panel(
                 _ => legend::light(own),
             };
             let poly = outline(&primitive_outline_points(&s.shape, &(g.tcp * s.pose)), project);
-            chart.draw_series(std::iter::once(PathElement::new(poly, colour.stroke_width(2))))?;
+            chart.draw_series(
+                clipped(&poly, x, y)
+                    .into_iter()
+                    .map(|piece| PathElement::new(piece, colour.stroke_width(2))),
+            )?;
         }
         // The cutting-plane hull: black points joined by red lines (one segment per edge: a thick
         // polyline would draw miter spikes at the hairpin turns of a thin hull).
         let hull: Vec<(f64, f64)> = o.hull.iter().map(project).collect();
         if hull.len() >= 2 {
             let edges = (0..hull.len()).map(|i| (hull[i], hull[(i + 1) % hull.len()]));
-            chart.draw_series(edges.map(|(a, b)| PathElement::new(vec![a, b], own.stroke_width(2))))?;
+            chart.draw_series(
+                edges
+                    .filter_map(|(a, b)| clip_segment(a, b, x, y))
+                    .map(|(a, b)| PathElement::new(vec![a, b], own.stroke_width(2))),
+            )?;
         }
-        chart.draw_series(hull.iter().map(|&q| Circle::new(q, 3, BLACK.filled())))?;
+        chart.draw_series(
+            hull.iter()
+                .filter(|&&q| inside(q))
+                .map(|&q| Circle::new(q, 3, BLACK.filled())),
+        )?;
         // The judge's optimal grasp of this object, under the grasp points.
         for (_, mark) in panel.optimal.iter().filter(|(k, _)| *k == i) {
             for line in optimal_lines(mark, frame, view) {
-                chart.draw_series(std::iter::once(PathElement::new(
-                    line,
-                    legend::OPTIMAL.stroke_width(3),
-                )))?;
+                chart.draw_series(
+                    clipped(&line, x, y)
+                        .into_iter()
+                        .map(|piece| PathElement::new(piece, legend::OPTIMAL.stroke_width(3))),
+                )?;
             }
         }
         // Centre c (yellow), shifted centre (red), grasp points (green).
         let c = project(&o.centre);
-        chart.draw_series([
-            Circle::new(c, 7, YELLOW.filled()),
-            Circle::new(c, 7, BLACK.stroke_width(1)),
-        ])?;
+        if inside(c) {
+            chart.draw_series([
+                Circle::new(c, 7, YELLOW.filled()),
+                Circle::new(c, 7, BLACK.stroke_width(1)),
+            ])?;
+        }
         if g.centre_shift_m > 0.0 {
             // Smaller than c, so both show where they coincide in the top view.
             let shifted = project(&Point3::from((g.p1.coords + g.p2.coords) / 2.0));
-            chart.draw_series([Circle::new(shifted, 4, RED.filled())])?;
+            if inside(shifted) {
+                chart.draw_series([Circle::new(shifted, 4, RED.filled())])?;
+            }
         }
-        for p in [&g.p1, &g.p2] {
-            let q = project(p);
+        for q in [project(&g.p1), project(&g.p2)]
+            .into_iter()
+            .filter(|&q| inside(q))
+        {
             chart.draw_series([
                 Circle::new(q, 6, GREEN.filled()),
                 Circle::new(q, 6, BLACK.stroke_width(1)),
             ])?;
         }
-        if view == View::Top && panel.focus.is_none() {
+        if view == View::Top && panel.focus.is_none() && inside(c) {
             let label = object_label(plan, panel.names, i, panel.detailed);
             let at = (
                 c.0 + 0.01,
@@ -547,6 +606,24 @@ mod tests {
         assert!(((x.1 - x.0) / 800.0 - (y.1 - y.0) / 400.0).abs() < 1e-12);
         assert!(x.1 - x.0 >= 1.0 && y.1 - y.0 >= 0.1);
         assert_eq!(bounds(std::iter::empty(), 0.1), ((-0.5, 0.5), (-0.5, 0.5)));
+    }
+
+    #[test]
+    fn segments_are_cut_at_the_window() {
+        let (x, y) = ((0.0, 1.0), (0.0, 1.0));
+        assert_eq!(
+            clip_segment((-1.0, 0.5), (2.0, 0.5), x, y),
+            Some(((0.0, 0.5), (1.0, 0.5)))
+        );
+        assert_eq!(
+            clip_segment((0.2, 0.2), (0.4, 0.6), x, y),
+            Some(((0.2, 0.2), (0.4, 0.6)))
+        );
+        assert_eq!(clip_segment((2.0, 0.0), (3.0, 1.0), x, y), None);
+        assert_eq!(
+            clipped(&[(0.5, 0.5), (0.5, 2.0), (2.0, 2.0)], x, y),
+            vec![vec![(0.5, 0.5), (0.5, 1.0)]]
+        );
     }
 
     #[test]

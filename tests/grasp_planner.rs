@@ -829,11 +829,19 @@ fn plan_figure_shows_hull_centre_and_grasp_points() {
     let path = dir.path().join("plan.png");
     graspsim::plan_figure::draw_plan_figure(&cloud, &p, &GripperSpec::default_hand(), &path).unwrap();
     let img = image::open(&path).unwrap().to_rgb8();
-    assert_eq!(img.dimensions(), (1600, 800));
+    // The two views side by side, the legend strip under them (two objects: no zoomed views).
+    assert_eq!(img.width(), 1600);
+    assert!(img.height() > 800 && img.height() < 1000, "{}", img.height());
     let count = |rgb: [u8; 3]| img.pixels().filter(|px| px.0 == rgb).count();
     assert!(count([0, 255, 0]) > 100, "green grasp points");
     assert!(count([255, 255, 0]) > 50, "yellow centres");
-    assert!(count([255, 0, 0]) > 50, "red hull lines and shifted centre");
+    assert!(
+        count([255, 0, 0]) > 30,
+        "red shifted centre (and its legend entry)"
+    );
+    // Each object's hull and hand in its own colour: the first blue, the second orange.
+    assert!(count([31, 119, 180]) > 100, "the first object's colour");
+    assert!(count([255, 127, 14]) > 100, "the second object's colour");
 }
 
 /// Random point sets with duplicates and collinear runs.

@@ -45,7 +45,8 @@ fn modality_colour(m: Modality) -> RGBColor {
 /// Colour of each outcome (success green, planning failures warm, execution failures cool).
 fn outcome_colour(o: Outcome) -> RGBColor {
     match o {
-        Outcome::Success | Outcome::OnOptimalGrasp => RGBColor(44, 160, 44),
+        Outcome::Success => RGBColor(44, 160, 44),
+        Outcome::OnOptimalGrasp => RGBColor(152, 223, 138),
         Outcome::OffOptimalGrasp => RGBColor(219, 219, 141),
         Outcome::NoObjectFound => RGBColor(127, 127, 127),
         Outcome::NoFeasibleGrasp => RGBColor(255, 127, 14),
