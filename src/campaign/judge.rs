@@ -264,7 +264,7 @@ pub(crate) fn judge_best(p1: &Point3, p2: &Point3, optimal: &[OptimalGrasp]) -> 
     optimal.iter().map(|o| judge(p1, p2, o)).reduce(|best, j| {
         let key = |j: &Judgement| (!j.ok, j.axis_error_rad, j.centre_error_m);
         let (a, b) = (key(&best), key(&j));
-        let better = b.0 < a.0 || (b.0 == a.0 && (b.1, b.2) < (a.1, a.2));
+        let better = (!b.0 && a.0) || (b.0 == a.0 && (b.1, b.2) < (a.1, a.2));
         if better { j } else { best }
     })
 }
