@@ -1,4 +1,5 @@
-//! The `graspsim` command line: campaign, scene, scan, plan, segscore, reach, report, check, baseline.
+//! The `graspsim` command line: campaign, scene, scan, plan, segscore, reach, explain, report, check,
+//! baseline.
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
@@ -115,7 +116,7 @@ enum Command {
         #[arg(long)]
         labels: Option<PathBuf>,
         /// Set one of the built-in planner's settings, KEY=VALUE: a dotted key into its settings
-        /// (e.g. `points.require_supported_edges=false`; VALUE a TOML value). Repeatable; an
+        /// (e.g. `points.require_supported_edges=true`; VALUE a TOML value). Repeatable; an
         /// unknown key is an error.
         #[arg(long = "planner-setting", value_name = "KEY=VALUE")]
         planner_setting: Vec<String>,
@@ -175,6 +176,30 @@ enum Command {
         /// Home configuration of the arm, seven angles in radians (default: the trial's home).
         #[arg(long, num_args = 7, allow_negative_numbers = true)]
         home: Option<Vec<f64>>,
+    },
+    /// Explain one trial of a results directory: re-create it from run.json (same seeds: same
+    /// cloud and plan), check it against its row of trials.csv (exit 1 when it differs), and print
+    /// the optimal grasp and judge range, the object's points by sensor, the cutting slab, hull,
+    /// centre and shifted centre, the edges with their distances, p1/p2, the gripper check's rolls
+    /// and the judge's verdict; draw them as one PNG (top and side view).
+    Explain {
+        /// Results directory (holding trials.csv and run.json).
+        dir: PathBuf,
+        /// Trial index (the `trial` column of trials.csv).
+        trial: usize,
+        /// The picture (PNG); default: DIR/explain/trial_<TRIAL>.png.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Print JSON instead of text.
+        #[arg(long)]
+        json: bool,
+        /// Campaign file (default: the one run.json's command names, else scenes/paper.toml).
+        #[arg(long)]
+        campaign: Option<PathBuf>,
+        /// Re-create the trial with one of the built-in planner's settings changed, KEY=VALUE (as
+        /// `plan --planner-setting`); repeatable. The record then may differ from trials.csv.
+        #[arg(long = "planner-setting", value_name = "KEY=VALUE")]
+        planner_setting: Vec<String>,
     },
     /// Rebuild report.md, summary.json and figures/ of a results directory from its trials.csv.
     Report {
@@ -354,6 +379,22 @@ fn run(args: Args) -> Result<ExitCode> {
             cli::reach(&models, &out, cells.as_deref(), home.as_deref())?;
             Ok(ExitCode::SUCCESS)
         }
+        Command::Explain {
+            dir,
+            trial,
+            out,
+            json,
+            campaign,
+            planner_setting,
+        } => cli::explain(&cli::ExplainArgs {
+            dir: &dir,
+            trial,
+            out: out.as_deref(),
+            json,
+            campaign: campaign.as_deref(),
+            planner_settings: &planner_setting,
+            models_dir: &models_dir,
+        }),
         Command::Report { dir } => {
             cli::report(&dir)?;
             Ok(ExitCode::SUCCESS)

@@ -430,12 +430,12 @@ fn planner_variants_run_beside_the_built_ins_and_their_keys_are_checked() {
             )
         })
         .join(", ");
-    // A variant equal to the default (require_supported_edges is on by default), once in the file
+    // A variant equal to the default (require_supported_edges is off by default), once in the file
     // and once more through --set: the same trials as the built-in, outcome and grasp.
     let spec = format!(
         "name = \"variants\"\nseed = 5\nscenes = [{scenes}]\n[points]\nmodalities = [\"laser\", \"both\"]\n\
          planners = [\"paper\", \"same\"]\n[planners.same]\nbuiltin = \"paper\"\n\
-         settings = {{ \"points.require_supported_edges\" = true }}\n"
+         settings = {{ \"points.require_supported_edges\" = false }}\n"
     );
     std::fs::write(d.join("v.toml"), &spec).unwrap();
     let o = graspsim(
@@ -446,7 +446,7 @@ fn planner_variants_run_beside_the_built_ins_and_their_keys_are_checked() {
             "--out",
             "res",
             "--set",
-            "planners.same.settings.points.require_supported_edges=true",
+            "planners.same.settings.points.require_supported_edges=false",
         ],
         d,
     );
@@ -486,7 +486,7 @@ fn planner_variants_run_beside_the_built_ins_and_their_keys_are_checked() {
 
     // An unknown key exits 2 naming it, in the file or through --set.
     let bad = spec.replace(
-        "points.require_supported_edges\" = true",
+        "points.require_supported_edges\" = false",
         "points.no_such_setting\" = 1",
     );
     std::fs::write(d.join("bad.toml"), bad).unwrap();

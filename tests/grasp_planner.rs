@@ -135,8 +135,11 @@ fn single(solid: Solid, seed: u64) -> PointCloud {
     scene(&[solid], viewpoint(), 0.2, 0.001, 0.002, seed)
 }
 
+/// The plan of the planner with the edge rule before issue 23 ([`former_rule`]): the geometric
+/// expectations of these tests (the narrow side of a box, the diameter of a cylinder) are that
+/// rule's; the paper's rule, the default, is tested by `the_papers_rule_takes_the_nearest_hull_line`.
 fn plan(cloud: &PointCloud) -> GraspPlan {
-    PaperPlanner::default()
+    former_rule()
         .plan(cloud, &GripperSpec::default_hand())
         .expect("plans")
 }
@@ -168,12 +171,74 @@ fn angle_deg(a: &Vector3, b: &Vector3) -> f64 {
         .to_degrees()
 }
 
+/// The planner with the edge rule before issue 23: `pick_edge`'s three departures from Equ. 2
+/// (supported edges only, inner edges first, distance to the segment) switched on.
+fn former_rule() -> PaperPlanner {
+    let mut s = PlannerSettings::default();
+    s.points.require_supported_edges = true;
+    s.points.prefer_inner_edges = true;
+    s.points.edge_distance_to_segment = true;
+    PaperPlanner::new(s)
+}
+
+/// The boxes of `box_grasp_is_across_the_narrow_side_through_the_centre`: half extents, yaw,
+/// seed.
+const BOXES: [(f64, f64, f64, f64, u64); 5] = [
+    (0.03, 0.045, 0.05, 0.8, 1),
+    (0.05, 0.025, 0.04, -0.6, 2),
+    (0.035, 0.03, 0.09, 1.1, 3), // tall: grasped laterally at mid-height
+    (0.06, 0.02, 0.03, 0.0, 4),
+    (0.025, 0.04, 0.06, -1.0, 5),
+];
+
+#[test]
+fn the_papers_rule_takes_the_nearest_hull_line() {
+    // The default (the paper's Equ. 2 over every hull line): p1 is the foot of the shortest
+    // normal from the (shifted) centre on the reported slab's hull lines, whichever line that is
+    // (on these views often the chord across the unseen back, see docs/fidelity.md).
+    let mut checked = 0;
+    for (hx, hy, hz, yaw, seed) in BOXES {
+        let solid = Solid::Box {
+            x: 0.02,
+            y: 0.01,
+            yaw,
+            half: Vector3::new(hx, hy, hz),
+        };
+        let p = PaperPlanner::default()
+            .plan(&single(solid, seed), &GripperSpec::default_hand())
+            .expect("plans");
+        assert_eq!(p.objects.len(), 1);
+        let o = &p.objects[0];
+        let g = &o.grasp;
+        if o.hull.len() < 3 {
+            continue; // no slab gave a pair (a degenerate object): nothing to check
+        }
+        checked += 1;
+        let c = Point3::from((g.p1.coords + g.p2.coords) / 2.0);
+        let dmin = (0..o.hull.len())
+            .filter_map(|i| {
+                let (a, b) = (o.hull[i], o.hull[(i + 1) % o.hull.len()]);
+                let dir = (b - a).try_normalize(1e-12)?;
+                Some((c - a).cross(&dir).norm())
+            })
+            .fold(f64::INFINITY, f64::min);
+        assert!(
+            ((g.p1 - c).norm() - dmin).abs() < 1e-9,
+            "seed {seed}: |p1 - c| {} is not the shortest normal distance {dmin}",
+            (g.p1 - c).norm()
+        );
+    }
+    assert!(checked >= 3, "only {checked} of the boxes gave a pair of points");
+}
+
 #[test]
 fn box_grasp_is_across_the_narrow_side_through_the_centre() {
-    // One view sees a box's side faces only where they do not face away or graze: the hull of
-    // the slab (and so the grasp) can only use the faces it sees. Turned by 35-65° from the view,
-    // both side faces are seen; seen head-on (yaw 0) only the front face is, which here is the
-    // long side, so the grasp runs across the depth, the narrow way.
+    // With the edge rule before issue 23 (the paper's rule takes the nearest hull line, here often
+    // the chord across the unseen back: the test above). One view sees a box's side faces only
+    // where they do not face away or graze: the hull of the slab (and so the grasp) can only use
+    // the faces it sees. Turned by 35-65° from the view, both side faces are seen; seen head-on
+    // (yaw 0) only the front face is, which here is the long side, so the grasp runs across the
+    // depth, the narrow way.
     let cases = [
         (Vector3::new(0.03, 0.045, 0.05), 0.8, 1u64),
         (Vector3::new(0.05, 0.025, 0.04), -0.6, 2),

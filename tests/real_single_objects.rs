@@ -31,7 +31,14 @@ fn the_mug_without_its_table_is_one_object_with_grasp_points_on_it() {
             },
         )
         .unwrap();
-        let plan = PaperPlanner::default()
+        // With the edge rule before issue 23 (supported edges, inner first, distance to the
+        // segment): its contact lies on a seen face. The paper's rule, the default, may take the
+        // chord across the unseen back, whose foot lies off the cloud (docs/fidelity.md).
+        let mut settings = graspsim::grasp::planner::PlannerSettings::default();
+        settings.points.require_supported_edges = true;
+        settings.points.prefer_inner_edges = true;
+        settings.points.edge_distance_to_segment = true;
+        let plan = PaperPlanner::new(settings)
             .plan(&cloud, &GripperSpec::default_hand())
             .unwrap();
         assert_eq!(plan.objects.len(), 1, "{name}: {:?}", plan.front_end.warnings);

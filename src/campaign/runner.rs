@@ -475,8 +475,9 @@ fn resumable_rows(path: &Path, trials: &[TrialSpec]) -> Result<Vec<TrialRecord>>
     Ok(rows)
 }
 
-/// Runs one trial: times it, catches a panic, fixes the identity columns, sanitises.
-fn run_one(spec: &TrialSpec, run_trial: &TrialFn) -> TrialRecord {
+/// Runs one trial: times it, catches a panic, counts MuJoCo's warnings, fixes the identity
+/// columns, sanitises (what a row of trials.csv is made by; `explain` re-creates rows with it).
+pub(crate) fn run_one(spec: &TrialSpec, run_trial: &dyn Fn(&TrialSpec) -> TrialRecord) -> TrialRecord {
     install_quiet_panic_hook();
     LAST_PANIC.with(|l| l.borrow_mut().take());
     let start = Instant::now();

@@ -108,6 +108,8 @@ pub struct TrialRunner<'a> {
     external: BTreeMap<String, ExternalPlanner>,
     variants: BTreeMap<String, PlannerVariant>,
     factory: Option<Arc<PlannerFactory>>,
+    /// Dotted planner settings set on top of every built-in planner's (after a variant's own).
+    extra_settings: Vec<(String, toml::Value)>,
 }
 
 impl<'a> TrialRunner<'a> {
@@ -136,6 +138,7 @@ impl<'a> TrialRunner<'a> {
             external: BTreeMap::new(),
             variants: BTreeMap::new(),
             factory: None,
+            extra_settings: Vec::new(),
         }
     }
 
@@ -163,6 +166,47 @@ impl<'a> TrialRunner<'a> {
     pub fn with_planner_variants(mut self, variants: BTreeMap<String, PlannerVariant>) -> Self {
         self.variants = variants;
         self
+    }
+
+    /// The models this runner's trials use.
+    pub(crate) fn models(&self) -> &Models {
+        self.models
+    }
+
+    /// The same runner with `keys` (dotted keys into
+    /// [`crate::grasp::planner::PlannerSettings`] and their values) set on top of every built-in
+    /// planner's settings, a variant's included (`graspsim explain --planner-setting`: what a trial
+    /// would have given with another setting). An unknown key fails the trial's plan (`crashed`).
+    pub fn with_extra_settings(mut self, keys: Vec<(String, toml::Value)>) -> Self {
+        self.extra_settings = keys;
+        self
+    }
+
+    /// The built-in planner of `spec` (its name: a built-in's own, or a variant's `builtin`) and
+    /// the settings it plans with: [`planner_settings_for`] the modality, then a variant's keys,
+    /// then the runner's extra settings. `None` for an external planner or an unknown name.
+    ///
+    /// # Errors
+    /// A key that names no setting, or a value of the wrong type.
+    pub(crate) fn builtin_settings(
+        &self,
+        spec: &TrialSpec,
+    ) -> Option<Result<(String, PlannerSettings), CampaignError>> {
+        let (builtin, keys) = match self.variants.get(&spec.planner) {
+            Some(v) => (v.builtin.clone(), v.keys()),
+            None if PLANNER_NAMES.contains(&spec.planner.as_str()) => (spec.planner.clone(), Vec::new()),
+            None => return None,
+        };
+        let error = |(key, expected)| CampaignError::PlannerVariant {
+            planner: spec.planner.clone(),
+            key,
+            expected,
+        };
+        let settings = planner_settings_for(spec.modality)
+            .with_dotted(&keys)
+            .and_then(|s| s.with_dotted(&self.extra_settings))
+            .map_err(error);
+        Some(settings.map(|s| (builtin, s)))
     }
 
     /// The same runner making each trial's planner with `factory` instead of [`planner_for`]
@@ -209,7 +253,7 @@ impl<'a> TrialRunner<'a> {
     /// The optimal grasp of `name` (placed as `target` in the compiled scene), as a cloud whose
     /// frame error is `frame` (true world → cloud frame) places it, with the object file's
     /// tolerances and its judge range scaled by the campaign's range scale.
-    fn optimal_grasp(
+    pub(crate) fn optimal_grasp(
         &self,
         compiled: &CompiledScene,
         target: &crate::world::PlacedObject,
@@ -240,7 +284,7 @@ impl<'a> TrialRunner<'a> {
         Ok(tolerances.optimal(frame * centre, kind, up))
     }
 
-    fn scene(&self, spec: &TrialSpec) -> Result<Arc<CompiledScene>, CampaignError> {
+    pub(crate) fn scene(&self, spec: &TrialSpec) -> Result<Arc<CompiledScene>, CampaignError> {
         let cell = self.scenes.get(&spec.scene_name).ok_or_else(|| unknown(spec))?;
         cell.get_or_init(|| {
             let loaded = match &spec.scene {
@@ -275,7 +319,11 @@ impl<'a> TrialRunner<'a> {
         .clone()
     }
 
-    fn sensed(&self, spec: &TrialSpec, compiled: &CompiledScene) -> Result<Arc<Sensed>, CampaignError> {
+    pub(crate) fn sensed(
+        &self,
+        spec: &TrialSpec,
+        compiled: &CompiledScene,
+    ) -> Result<Arc<Sensed>, CampaignError> {
         let key = (spec.scene_name.clone(), spec.modality, spec.repetition);
         let cell = self.sensed.get(&key).ok_or_else(|| unknown(spec))?;
         cell.get_or_init(|| {
@@ -339,21 +387,13 @@ impl<'a> TrialRunner<'a> {
                     .map(Arc::new)
                     .map_err(|e| PlanFailure::Planner(e.to_string()));
             }
-            let made = match (&self.factory, self.variants.get(&spec.planner)) {
+            let made = match (&self.factory, self.builtin_settings(spec)) {
                 (Some(f), _) => f(&spec.planner, spec.modality),
-                (None, Some(v)) => {
-                    let settings = planner_settings_for(spec.modality)
-                        .with_dotted(&v.keys())
-                        .map_err(|(key, expected)| {
-                            PlanFailure::Harness(CampaignError::PlannerVariant {
-                                planner: spec.planner.clone(),
-                                key,
-                                expected,
-                            })
-                        })?;
-                    planner_by_name(&v.builtin, settings)
+                (None, Some(settings)) => {
+                    let (builtin, settings) = settings.map_err(PlanFailure::Harness)?;
+                    planner_by_name(&builtin, settings)
                 }
-                (None, None) => planner_for(&spec.planner, spec.modality),
+                (None, None) => None,
             };
             let planner = made.ok_or_else(|| {
                 PlanFailure::Harness(CampaignError::UnknownPlanner {
@@ -375,7 +415,11 @@ impl<'a> TrialRunner<'a> {
     }
 
     /// The plan of a trial, any failure as an error (for the figures).
-    fn plan_or_error(&self, spec: &TrialSpec, sensed: &Sensed) -> Result<Arc<GraspPlan>, CampaignError> {
+    pub(crate) fn plan_or_error(
+        &self,
+        spec: &TrialSpec,
+        sensed: &Sensed,
+    ) -> Result<Arc<GraspPlan>, CampaignError> {
         self.plan(spec, sensed).map_err(|e| match e {
             PlanFailure::Harness(e) => e,
             PlanFailure::Planner(detail) => CampaignError::PlannerFailed {

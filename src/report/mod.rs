@@ -9,7 +9,13 @@
 #[cfg(feature = "sim")]
 pub mod check;
 #[cfg(feature = "sim")]
+pub mod explain;
+#[cfg(feature = "sim")]
+pub(crate) mod explain_figure;
+#[cfg(feature = "sim")]
 pub mod figures;
+#[cfg(feature = "sim")]
+pub(crate) mod fisher;
 #[cfg(feature = "sim")]
 pub(crate) mod judging;
 pub mod paper;
@@ -24,6 +30,8 @@ pub mod sensitivity;
 pub mod summary;
 #[cfg(feature = "sim")]
 pub(crate) mod tables;
+#[cfg(feature = "sim")]
+pub(crate) mod yaw_figure;
 
 #[cfg(feature = "sim")]
 pub use check::{CheckResult, Mode, check};
@@ -71,7 +79,10 @@ pub fn write_report(dir: &Path, records: &[TrialRecord], meta: &RunMeta) -> Resu
     figures::write_figures(&dir.join(FIGURES_DIR), &summary, records)?;
     let mut md = tables::render_markdown(&summary, records, meta, &meta.explanations);
     // What the regression check can detect at these n, before the reproduction section.
-    let mut power = check::render_power_markdown(&summary);
+    let mut power = fisher::render_markdown(&summary);
+    power.push_str(&yaw_figure::render_markdown(dir, records, meta));
+    power.push_str(&explain::links_markdown(records));
+    power.push_str(&check::render_power_markdown(&summary));
     power.push_str(&check::render_planner_pairs_markdown(records));
     let at = md.find("## Reproduction").unwrap_or(md.len());
     md.insert_str(at, &power);

@@ -15,7 +15,7 @@ mod settings;
 pub use crate::grasp::plan::plan_to_json;
 pub use centroid_axis::CentroidAxisPlanner;
 pub(crate) use front_end::order_objects;
-pub use paper::PaperPlanner;
+pub use paper::{PaperPlanner, TracedPlan};
 pub use settings::{DensitySettings, PlannerSettings, WorkerSettings, dotted_settings};
 
 use crate::cloud::PointCloud;

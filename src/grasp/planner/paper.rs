@@ -7,7 +7,7 @@ use crate::grasp::gripper::GripperSpec;
 use crate::grasp::plan::{Grasp, GraspPlan, InfeasibleReason, ObjectPlan};
 use crate::grasp::planner::front_end::{apply_order, front_end, ms_since, object_order, record};
 use crate::grasp::planner::{GraspPlanner, PlanError, PlanSegments, PlannerSettings};
-use crate::grasp::points::{GraspPoints, ObjectSlabs};
+use crate::grasp::points::{GraspPoints, ObjectSlabs, PointsTrace};
 use crate::grasp::pose::{AxisFrame, PlannerHands, SweepResult, sweep, widest_free_opening};
 use crate::math::{Iso3, Point3, Vector3, any_orthogonal};
 use crate::pool::map_costliest_first;
@@ -132,6 +132,34 @@ impl GraspPlanner for PaperPlanner {
         cloud: &PointCloud,
         gripper: &GripperSpec,
     ) -> Result<(GraspPlan, Option<PlanSegments>), PlanError> {
+        self.plan_inner(cloud, gripper, false)
+            .map(|(plan, segments, _)| (plan, segments))
+    }
+}
+
+/// A plan, its segments and stage 3 of every object step by step, in the plan's object order
+/// (what [`PaperPlanner::plan_traced`] returns; the traces are empty when not asked for).
+pub type TracedPlan = (GraspPlan, Option<PlanSegments>, Vec<Option<PointsTrace>>);
+
+impl PaperPlanner {
+    /// The plan and segments of [`GraspPlanner::plan_with_segments`] (the same plan) with stage 3
+    /// of every object step by step, in the plan's object order ([`PointsTrace`]: the slab that gave the reported points,
+    /// its hull and edges with their distances, the edge picked, the gripper check's rolls);
+    /// `None` for an object whose points had no bounding box. For explaining one plan: the traces
+    /// cost a second pass over each object's reported slab.
+    ///
+    /// # Errors
+    /// As [`GraspPlanner::plan`].
+    pub fn plan_traced(&self, cloud: &PointCloud, gripper: &GripperSpec) -> Result<TracedPlan, PlanError> {
+        self.plan_inner(cloud, gripper, true)
+    }
+
+    fn plan_inner(
+        &self,
+        cloud: &PointCloud,
+        gripper: &GripperSpec,
+        trace: bool,
+    ) -> Result<TracedPlan, PlanError> {
         let start = Instant::now();
         // Inside rayon's current pool, so the serial parts run on a worker and each parallel loop
         // starts on the thread that reaches it (from outside, every loop would be handed to the
@@ -178,6 +206,25 @@ impl GraspPlanner for PaperPlanner {
                 Err(degenerate) => (**degenerate).clone(),
             });
             timings.grasp_points = ms_since(t3);
+            let mut traces: Vec<Option<PointsTrace>> = if trace {
+                (0..points.len())
+                    .map(|j| {
+                        slabs[j].as_ref().ok().map(|sl| {
+                            sl.trace(
+                                &points[j],
+                                table.as_ref(),
+                                gripper,
+                                &s.points,
+                                collision,
+                                &obstacles,
+                                Some(j as u32),
+                            )
+                        })
+                    })
+                    .collect()
+            } else {
+                Vec::new()
+            };
 
             let t4 = Instant::now();
             // Only feasible objects are swept: the others cost nothing.
@@ -223,6 +270,13 @@ impl GraspPlanner for PaperPlanner {
                 .collect();
             let order = object_order(&objects, fe.cloud.viewpoint);
             let objects = apply_order(objects, &order);
+            if trace {
+                let mut slots: Vec<Option<Option<PointsTrace>>> = traces.into_iter().map(Some).collect();
+                traces = order
+                    .iter()
+                    .filter_map(|&j| slots.get_mut(j).and_then(Option::take))
+                    .collect();
+            }
             timings.overall = ms_since(start);
             let plan = GraspPlan {
                 objects,
@@ -230,7 +284,7 @@ impl GraspPlanner for PaperPlanner {
                 timings_ms: timings,
                 front_end: fe.report.clone(),
             };
-            Ok((plan, Some(fe.into_segments(&order, s))))
+            Ok((plan, Some(fe.into_segments(&order, s)), traces))
         })
     }
 }

@@ -8,8 +8,8 @@
 //! 3. the points in a thin slab through c parallel to the top plane, and their planar convex hull
 //!    (Equ. 1);
 //! 4. for each hull edge the altitude d = |v × w| / |v| (Equ. 2) of c over the edge's line; the
-//!    edge with the smallest d gives p1 (the foot of the perpendicular from c, clamped to the
-//!    edge) and p2 = 2c − p1 (the mirror image through c: the unseen back side);
+//!    line with the smallest d gives p1 (the foot of the perpendicular from c on it) and
+//!    p2 = 2c − p1 (the mirror image through c: the unseen back side);
 //! 5. the gripper check of a "potential lateral and above grasp" with the 3D hand model against
 //!    the object's own points and the table: the pair passes when the hand fits at any roll about
 //!    the grasp axis from one lateral approach through "from above" to the other
@@ -17,15 +17,15 @@
 //!    surface along the top normal in 1 mm steps until the check passes (at most up to the top
 //!    plane), the shift is recorded.
 //!
-//! Additions to the paper, needed for single-view data and documented where they act: a hull edge
-//! only counts when it lies on seen surface ([`PointsSettings::require_supported_edges`]; the hull
-//! of the visible half of a box, an L in the slab, or of a cylinder, an arc, closes with a chord
-//! across the unseen side that runs through or near c, and would always win); an edge whose foot
-//! of the perpendicular falls outside it is as far as its nearer end (`pick_edge`); the top plane
-//! is refitted on a thin band ([`PointsSettings::top_refine_band_m`]); and stray extreme points do
-//! not stretch the box (`trimmed_range`). The gripper check uses the same collision model and the
-//! same openings as the sweep of stage 4 ([`crate::grasp::pose::PlannerHands`]), so the two stages
-//! agree on every pose.
+//! Additions to the paper, documented where they act (docs/fidelity.md lists them with their
+//! settings): three rules of step 4 that depart from Equ. 2's every hull line, each off by default
+//! (`pick_edge`: [`PointsSettings::require_supported_edges`], a hull edge only counts when it lies
+//! on seen surface; [`PointsSettings::prefer_inner_edges`], edges with c on their inner side
+//! first; [`PointsSettings::edge_distance_to_segment`], the distance to the edge segment instead
+//! of its line); the top plane is refitted on a thin band
+//! ([`PointsSettings::top_refine_band_m`]); and stray extreme points do not stretch the box
+//! (`trimmed_range`). The gripper check uses the same collision model and the same openings as the
+//! sweep of stage 4 ([`crate::grasp::pose::PlannerHands`]), so the two stages agree on every pose.
 //!
 //! A width beyond the gripper's maximum opening gives `TooWide` with the points still reported (the
 //! paper's object 6, Manner). Frames: everything is in the cloud frame, metres.
@@ -35,11 +35,13 @@ mod edge;
 mod settings;
 mod slabs;
 mod top_plane;
+mod trace;
 
 pub(crate) use bbox::table_aligned_bbox;
 pub use settings::PointsSettings;
 pub(crate) use slabs::ObjectSlabs;
 pub use slabs::{grasp_points, grasp_points_with};
+pub use trace::{EdgeRule, EdgeTrace, PointsTrace, SlabTrace};
 
 use crate::grasp::plan::{BoundingBox, InfeasibleReason};
 use crate::math::{Point3, Vector3};

@@ -35,8 +35,17 @@ pub struct PointsSettings {
     pub seed: u64,
     /// A slab with fewer points gives no hull at this height (default 5).
     pub min_slab_points: usize,
-    /// Only hull edges lying on seen surface count (default true; see `edge_is_supported`).
+    /// A departure from the paper (off by default: the paper takes "the shortest normal distance
+    /// d_min of the convex hull lines" over every hull line): only hull edges lying on seen surface
+    /// count, the nearest of them first (see `edge_is_supported` and `pick_edge`).
     pub require_supported_edges: bool,
+    /// A departure from the paper (off by default: the paper gives no order among the hull lines):
+    /// edges with the centre on their inner side are taken before the others (see `pick_edge`).
+    pub prefer_inner_edges: bool,
+    /// A departure from the paper (off by default: Equ. 2 is the altitude of c over the hull
+    /// *line*, and p1 the foot of that normal): the distance to the edge *segment* (the nearer end
+    /// when the foot falls outside it), and p1 the segment's nearest point (see `pick_edge`).
+    pub edge_distance_to_segment: bool,
     /// Points within this distance of an edge's line support it, metres (default 0.003) ...
     pub edge_support_tol_m: f64,
     /// ... taken from a band of this thickness around the cutting plane, metres (default 0.012;
@@ -100,7 +109,9 @@ impl Default for PointsSettings {
             top_max_points: 1000,
             seed: 0x5EED,
             min_slab_points: 5,
-            require_supported_edges: true,
+            require_supported_edges: false,
+            prefer_inner_edges: false,
+            edge_distance_to_segment: false,
             edge_support_tol_m: 0.003,
             edge_support_band_m: 0.012,
             edge_support_gap_m: 0.010,

@@ -7,8 +7,9 @@ use crate::grasp::collision::{CollisionSettings, ObstacleSet};
 use crate::grasp::gripper::GripperSpec;
 use crate::grasp::plan::{BoundingBox, InfeasibleReason};
 use crate::grasp::points::bbox::{plane_basis, table_aligned_bbox};
-use crate::grasp::points::edge::pick_edge;
+use crate::grasp::points::edge::{is_supported, measure_edges, pick_edge};
 use crate::grasp::points::top_plane::fit_top_plane;
+use crate::grasp::points::trace::{EdgeRule, EdgeTrace, PointsTrace, SlabTrace};
 use crate::grasp::points::{GraspPoints, PointsSettings};
 use crate::grasp::pose::{AxisFrame, OpeningsChecker, PlannerHands};
 use crate::math::{Point2, Point3, UnitQuat, Vector3, any_orthogonal};
@@ -50,6 +51,33 @@ impl Checker<'_> {
             self.collision,
         );
         // The rolls alternate sides (0, -5, 5, -10, ...): one hint per side.
+        self.first_fit(&checker)
+    }
+
+    /// Every check roll (degrees, in the order tried) and whether the hand fits there (for the
+    /// trace: the same checks [`Checker::fits`] stops at the first of).
+    fn every_roll(&self, p1: &Point3, p2: &Point3, width: f64) -> Vec<(f64, bool)> {
+        let fits = width <= self.gripper.max_opening_m;
+        let frame = AxisFrame::new(p1, p2, &self.up).filter(|_| fits);
+        let Some(frame) = frame else {
+            return self.rolls.iter().map(|r| (*r, false)).collect();
+        };
+        let hands = PlannerHands::new(self.gripper, width, self.collision);
+        let checker = OpeningsChecker::from_points(
+            &hands,
+            frame,
+            &self.own_points,
+            self.table.as_ref(),
+            self.collision,
+        );
+        self.rolls
+            .iter()
+            .map(|r| (*r, checker.fit_hinted(r.to_radians(), &mut Vec::new()).is_some()))
+            .collect()
+    }
+
+    /// The first roll of `self.rolls` at which `checker` finds the hand free.
+    fn first_fit(&self, checker: &OpeningsChecker<'_>) -> Option<f64> {
         let (mut below, mut above) = (Vec::new(), Vec::new());
         self.rolls.iter().copied().find(|r| {
             let recent = if *r < 0.0 { &mut below } else { &mut above };
@@ -179,50 +207,18 @@ impl ObjectSlabs {
             n,
             e1,
             e2,
-            ref rows,
+            rows: _,
             top_dist,
         } = *self;
         let step = settings.shift_step_m;
         let n_shifts = ((top_dist.max(0.0) / step + 1e-9).floor() as usize).min(settings.max_shifts);
-        let half = settings.slab_thickness_m / 2.0;
-        let checker = Checker {
-            gripper,
-            collision,
-            own_points: obstacles
-                .points()
-                .iter()
-                .zip(obstacles.labels())
-                .filter(|(_, l)| Some(**l) == own)
-                .map(|(p, _)| (*p, false))
-                .collect(),
-            table: table.copied(),
-            up,
-            rolls: {
-                let mut rolls = settings.check_rolls_deg.clone();
-                rolls.sort_by(|a, b| a.abs().total_cmp(&b.abs()).then(a.total_cmp(b)));
-                rolls
-            },
-        };
+        let checker = self.checker(table, gripper, collision, obstacles, own, settings);
         // One centre shift: the slab, its hull, the edge, the pair and the hand check (None when
         // the slab is too thin or gives no usable edge).
         let at_shift = |k: usize| -> Option<GraspPoints> {
             let s = k as f64 * step;
-            let lo = rows.partition_point(|r| r.0 < s - half);
-            let hi = rows.partition_point(|r| r.0 <= s + half);
-            if hi - lo < settings.min_slab_points.max(2) {
-                return None;
-            }
-            let slab: Vec<Point2> = rows[lo..hi].iter().map(|r| r.1).collect();
-            let hull: Vec<Point2> = convex_hull_2d(&slab).into_iter().map(|i| slab[i]).collect();
-            // Whether an edge lies on seen surface is judged on a thicker band than the slab: a face
-            // seen at a slant is sampled in sparse rows that a thin slab may catch only in part.
-            let band = settings.edge_support_band_m.max(settings.slab_thickness_m) / 2.0;
-            let (blo, bhi) = (
-                rows.partition_point(|r| r.0 < s - band),
-                rows.partition_point(|r| r.0 <= s + band),
-            );
-            let support: Vec<Point2> = rows[blo..bhi].iter().map(|r| r.1).collect();
-            let pick = pick_edge(&hull, &support, settings)?;
+            let cut = self.cut(s, settings)?;
+            let pick = pick_edge(&cut.hull, &cut.support, settings)?;
             let ck = c + n * s;
             let p1 = ck + e1 * pick.foot.x + e2 * pick.foot.y;
             let p2 = Point3::from(ck.coords * 2.0 - p1.coords);
@@ -236,14 +232,14 @@ impl ObjectSlabs {
                 centre: c,
                 top_plane,
                 cut_normal: n,
-                hull: hull.iter().map(|h| ck + e1 * h.x + e2 * h.y).collect(),
+                hull: cut.hull.iter().map(|h| ck + e1 * h.x + e2 * h.y).collect(),
                 p1,
                 p2,
                 axis: (p2 - p1) / width,
                 width_m: width,
                 centre_shift_m: s,
                 check_roll_deg: fit,
-                n_slab_points: slab.len(),
+                n_slab_points: cut.slab.len(),
                 reason: None,
             })
         };
@@ -282,6 +278,136 @@ impl ObjectSlabs {
                 g
             }
             None => degenerate(c, &up, top_plane, n, bbox),
+        }
+    }
+}
+
+/// The cutting slab of one centre shift in the plane's 2D coordinates (centre at the origin).
+struct Cut {
+    /// The points of the slab.
+    slab: Vec<Point2>,
+    /// Their convex hull (counter-clockwise).
+    hull: Vec<Point2>,
+    /// The points of the thicker band that decides whether an edge lies on seen surface.
+    support: Vec<Point2>,
+}
+
+impl ObjectSlabs {
+    /// The gripper check of this object (its own points from `obstacles` under `own`).
+    fn checker<'a>(
+        &self,
+        table: Option<&Plane>,
+        gripper: &'a GripperSpec,
+        collision: &'a CollisionSettings,
+        obstacles: &ObstacleSet,
+        own: Option<u32>,
+        settings: &PointsSettings,
+    ) -> Checker<'a> {
+        Checker {
+            gripper,
+            collision,
+            own_points: obstacles
+                .points()
+                .iter()
+                .zip(obstacles.labels())
+                .filter(|(_, l)| Some(**l) == own)
+                .map(|(p, _)| (*p, false))
+                .collect(),
+            table: table.copied(),
+            up: self.up,
+            rolls: {
+                let mut rolls = settings.check_rolls_deg.clone();
+                rolls.sort_by(|a, b| a.abs().total_cmp(&b.abs()).then(a.total_cmp(b)));
+                rolls
+            },
+        }
+    }
+
+    /// The slab `s` metres above c along the cutting normal, its hull and the support band; `None`
+    /// when the slab holds fewer than `min_slab_points` (at least 2).
+    fn cut(&self, s: f64, settings: &PointsSettings) -> Option<Cut> {
+        let rows = &self.rows;
+        let half = settings.slab_thickness_m / 2.0;
+        let lo = rows.partition_point(|r| r.0 < s - half);
+        let hi = rows.partition_point(|r| r.0 <= s + half);
+        if hi - lo < settings.min_slab_points.max(2) {
+            return None;
+        }
+        let slab: Vec<Point2> = rows[lo..hi].iter().map(|r| r.1).collect();
+        let hull: Vec<Point2> = convex_hull_2d(&slab).into_iter().map(|i| slab[i]).collect();
+        // Whether an edge lies on seen surface is judged on a thicker band than the slab: a face
+        // seen at a slant is sampled in sparse rows that a thin slab may catch only in part.
+        let band = settings.edge_support_band_m.max(settings.slab_thickness_m) / 2.0;
+        let (blo, bhi) = (
+            rows.partition_point(|r| r.0 < s - band),
+            rows.partition_point(|r| r.0 <= s + band),
+        );
+        let support: Vec<Point2> = rows[blo..bhi].iter().map(|r| r.1).collect();
+        Some(Cut { slab, hull, support })
+    }
+
+    /// What stage 3 computed at the shift of `result` (as [`ObjectSlabs::grasp_points`] returned
+    /// it for this object with the same arguments), step by step: see [`PointsTrace`].
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn trace(
+        &self,
+        result: &GraspPoints,
+        table: Option<&Plane>,
+        gripper: &GripperSpec,
+        settings: &PointsSettings,
+        collision: &CollisionSettings,
+        obstacles: &ObstacleSet,
+        own: Option<u32>,
+    ) -> PointsTrace {
+        let (c, n, e1, e2) = (self.centre, self.n, self.e1, self.e2);
+        let to3 = |ck: Point3, q: &Point2| ck + e1 * q.x + e2 * q.y;
+        let checker = self.checker(table, gripper, collision, obstacles, own, settings);
+        let slab = (!result.hull.is_empty() || result.reason != Some(InfeasibleReason::DegenerateObject))
+            .then(|| {
+                let s = result.centre_shift_m;
+                let ck = c + n * s;
+                let cut = self.cut(s, settings)?;
+                let mut edges: Vec<EdgeTrace> = measure_edges(&cut.hull)
+                    .into_iter()
+                    .map(|m| {
+                        let (d, foot) = m.used(settings);
+                        EdgeTrace {
+                            edge: m.edge,
+                            a: to3(ck, &m.a),
+                            b: to3(ck, &m.b),
+                            line_distance_m: m.line_distance_m,
+                            segment_distance_m: m.segment_distance_m,
+                            used_distance_m: d,
+                            foot: to3(ck, &foot),
+                            inner: m.inner,
+                            supported: is_supported(&m, &cut.support, settings),
+                        }
+                    })
+                    .collect();
+                edges.sort_by(|x, y| {
+                    x.used_distance_m
+                        .total_cmp(&y.used_distance_m)
+                        .then(x.edge.cmp(&y.edge))
+                });
+                let picked = pick_edge(&cut.hull, &cut.support, settings).map(|p| p.edge);
+                Some(SlabTrace {
+                    shift_m: s,
+                    shifted_centre: ck,
+                    slab: cut.slab.iter().map(|q| to3(ck, q)).collect(),
+                    hull: cut.hull.iter().map(|q| to3(ck, q)).collect(),
+                    edges,
+                    picked,
+                    rolls: checker.every_roll(&result.p1, &result.p2, result.width_m),
+                })
+            })
+            .flatten();
+        PointsTrace {
+            centre: c,
+            cut_normal: n,
+            top_plane: self.top_plane,
+            bbox: self.bbox,
+            settings_rule: EdgeRule::of(settings),
+            slab,
         }
     }
 }
