@@ -11,7 +11,7 @@
 //! ```
 //! use graspsim::cloud::synthetic::{SyntheticObject, SyntheticSettings, SyntheticShape, synthetic_scene};
 //! use graspsim::grasp::GripperSpec;
-//! use graspsim::grasp::planner::{GraspPlanner, PaperPlanner};
+//! use graspsim::grasp::planner::{GraspPlanner, PaperPlanner, PlannerSettings};
 //! use graspsim::math::Vector3;
 //!
 //! # fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -21,7 +21,14 @@
 //! let objects = [SyntheticObject::standing("box", shape, 0.0, 0.0, 0.0)];
 //! let cloud = synthetic_scene(20_000, &objects, &SyntheticSettings::default(), 7);
 //!
-//! let plan = PaperPlanner::default().plan(&cloud, &GripperSpec::default_hand())?;
+//! // The default is the paper's Equ. 2 over every hull line, which on a 2.5D view may take the
+//! // chord across the unseen back (docs/fidelity.md); here the edge rule before issue 23, its
+//! // three departures switched on: only seen edges, inner edges first, distance to the segment.
+//! let mut settings = PlannerSettings::default();
+//! settings.points.require_supported_edges = true;
+//! settings.points.prefer_inner_edges = true;
+//! settings.points.edge_distance_to_segment = true;
+//! let plan = PaperPlanner::new(settings).plan(&cloud, &GripperSpec::default_hand())?;
 //! assert_eq!(plan.objects.len(), 1);
 //! let grasp = &plan.objects[0].grasp;
 //! // The hand closes across the box's 4 cm side (along y), within a few millimetres.
