@@ -1,4 +1,5 @@
-//! The `graspsim` command line: campaign, scene, scan, plan, segscore, reach, report, check, baseline.
+//! The `graspsim` command line: campaign, merge, scene, scan, plan, segscore, reach, report, check,
+//! baseline.
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
@@ -54,6 +55,23 @@ enum Command {
         /// or `campaign.<field>`, e.g. `--set gripper.finger_friction*=0.7`.
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
+        /// Run only part K of N of the campaign (1 <= K <= N; whole scenes, dealt by a balanced
+        /// order computed from the campaign): N such runs cover every trial once, and `graspsim
+        /// merge` puts their folders together.
+        #[arg(long, value_name = "K/N")]
+        shard: Option<graspsim::campaign::Shard>,
+    },
+    /// Merge the results folders of a campaign's shards (`campaign --shard K/N`) into one, as a
+    /// single run writes it.
+    Merge {
+        /// Output results folder.
+        out: PathBuf,
+        /// The shards' results folders (every K of 1..=N once).
+        #[arg(required = true)]
+        shards: Vec<PathBuf>,
+        /// Replace the results already in OUT.
+        #[arg(long)]
+        force: bool,
     },
     /// Write a scene (arm, gripper, table, objects, lights, cameras, textures) as MuJoCo XML with
     /// its assets beside it.
@@ -333,6 +351,7 @@ fn run(args: Args) -> Result<ExitCode> {
             force,
             trial_timeout_s,
             set,
+            shard,
         } => {
             let args = cli::CampaignArgs {
                 models_dir,
@@ -343,6 +362,7 @@ fn run(args: Args) -> Result<ExitCode> {
                 force,
                 trial_timeout: cli::trial_timeout(trial_timeout_s)?,
                 overrides: graspsim::overrides::Overrides::parse(&set)?,
+                shard,
             };
             // The models are leaked once per run inside: the workers may outlive the campaign
             // call (a hung trial is left behind), so the models live as long as the process.
@@ -352,6 +372,10 @@ fn run(args: Args) -> Result<ExitCode> {
         Command::Reach { out, cells, home } => {
             let models = graspsim::world::Models::load(&models_dir).context("loading the models")?;
             cli::reach(&models, &out, cells.as_deref(), home.as_deref())?;
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Merge { out, shards, force } => {
+            cli::merge(&out, &shards, force)?;
             Ok(ExitCode::SUCCESS)
         }
         Command::Report { dir } => {

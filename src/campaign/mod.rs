@@ -88,6 +88,7 @@ pub(crate) mod judge;
 pub mod record;
 pub mod runner;
 pub mod seed;
+pub mod shard;
 pub mod spec;
 mod trial_figures;
 pub mod trial_runner;
@@ -96,6 +97,7 @@ pub use error::CampaignError;
 pub use record::{TrialIdentity, TrialRecord};
 
 pub use runner::{RunOptions, run_campaign, trials_path};
+pub use shard::Shard;
 
 pub use spec::{
     CampaignSpec, JudgeSpec, MAX_TRIALS, Modality, OverrideTexts, PlannerDef, PlannerVariant, RandomSpec,

@@ -1,8 +1,12 @@
 //! Running a campaign: parallel, ordered, resumable.
 //!
-//! * Trials run on [`RunOptions::threads`] worker threads that take them in order from a shared
-//!   counter; the per-trial work is a closure (which makes its own simulation state per call), so
-//!   the runner knows nothing of MuJoCo.
+//! * Trials run on [`RunOptions::threads`] worker threads that take them from a shared counter in
+//!   execution order ([`execution_order`]: scene by scene, in order of each scene's first trial),
+//!   so the workers finish a scene before they start others and what a scene's trials share can
+//!   be dropped when its last trial has started; the per-trial work is a closure (which makes its
+//!   own simulation state per call), so the runner knows nothing of MuJoCo.
+//! * The trials are a whole campaign or a part of it (a shard: [`crate::campaign::shard`]), with
+//!   their campaign numbers, in increasing order.
 //! * Each finished trial is appended to `trials.csv` and flushed at once (completion order, the
 //!   header written once), so a killed campaign loses only the trials in flight.
 //! * At the end `trials.csv` is rewritten in trial order (temporary file, then rename): the same
@@ -154,11 +158,12 @@ pub fn trials_path(out_dir: &Path) -> PathBuf {
     out_dir.join(TRIALS_FILE)
 }
 
-/// Runs `trials` (which must be numbered 0..n in order, as [`crate::campaign::expand`] makes them)
-/// with `run_trial`, writing `out_dir/trials.csv`; returns one record per trial, in trial order.
+/// Runs `trials` (numbered in increasing order: all of [`crate::campaign::expand`]'s, or a shard of
+/// them) with `run_trial`, writing `out_dir/trials.csv`; returns one record per trial, in trial
+/// order.
 ///
 /// # Errors
-/// [`Error::Invalid`] when the trial numbers are not 0..n, when resuming from a `trials.csv` with
+/// [`Error::Invalid`] when the trial numbers do not increase, when resuming from a `trials.csv` with
 /// another header, unreadable rows, or rows of another campaign; [`Error::Io`] when the folder or
 /// the file cannot be written or a worker thread cannot start.
 ///
@@ -210,14 +215,13 @@ pub fn run_campaign(
     opts: &RunOptions,
 ) -> Result<Vec<TrialRecord>> {
     let path = trials_path(out_dir);
-    if let Some((i, t)) = trials.iter().enumerate().find(|(i, t)| t.trial != *i) {
+    if let Some(w) = trials.windows(2).find(|w| w[0].trial >= w[1].trial) {
         return Err(Error::invalid(
             &path,
             "trial",
             format!(
-                "trials numbered 0..{} in order, but position {i} holds trial {}",
-                trials.len(),
-                t.trial
+                "trials numbered in increasing order, but trial {} follows trial {}",
+                w[1].trial, w[0].trial
             ),
         ));
     }
@@ -225,16 +229,16 @@ pub fn run_campaign(
 
     let mut slots: Vec<Option<TrialRecord>> = vec![None; trials.len()];
     if opts.resume && path.exists() {
-        for record in resumable_rows(&path, trials)? {
-            let index = record.trial;
-            slots[index] = Some(record);
+        for (position, record) in resumable_rows(&path, trials)? {
+            slots[position] = Some(record);
         }
     }
     // Start the file afresh with the kept rows (this also cuts off a truncated line).
     let kept: Vec<TrialRecord> = slots.iter().flatten().cloned().collect();
     record::write_trials_atomic(&path, &kept)?;
 
-    let todo: Vec<usize> = (0..trials.len()).filter(|&i| slots[i].is_none()).collect();
+    let missing: Vec<usize> = (0..trials.len()).filter(|&i| slots[i].is_none()).collect();
+    let todo = execution_order(trials, &missing);
     let file = OpenOptions::new()
         .append(true)
         .open(&path)
@@ -444,20 +448,46 @@ fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
     m.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
 }
 
-/// The rows of an existing `trials.csv` that belong to `trials` (first row per trial kept).
-fn resumable_rows(path: &Path, trials: &[TrialSpec]) -> Result<Vec<TrialRecord>> {
+/// The positions of `positions` (into `trials`) in the order the workers take them: grouped by
+/// scene, the scenes in the order of their first trial among `positions`, each scene's trials in
+/// trial order. A campaign's expansion runs every scene's grasp-point trials before any robot
+/// trial; run in that order a scene's cloud and plans would wait from its first grasp-point
+/// trial to its last robot trial, half the campaign later. Scene by scene, at most about one
+/// scene per worker is in progress at a time. The order changes nothing in the results: each
+/// record depends only on its trial, and `trials.csv` is written in trial order at the end.
+pub(crate) fn execution_order(trials: &[TrialSpec], positions: &[usize]) -> Vec<usize> {
+    let mut first: std::collections::HashMap<&str, usize> = std::collections::HashMap::new();
+    for &p in positions {
+        let next = first.len();
+        first.entry(trials[p].scene_name.as_str()).or_insert(next);
+    }
+    let mut order = positions.to_vec();
+    // Stable: each scene's trials stay in trial order.
+    order.sort_by_key(|&p| first[trials[p].scene_name.as_str()]);
+    order
+}
+
+/// The rows of an existing `trials.csv` that belong to `trials` (first row per trial kept), each
+/// with its trial's position in `trials`.
+fn resumable_rows(path: &Path, trials: &[TrialSpec]) -> Result<Vec<(usize, TrialRecord)>> {
     let file = record::read_trials(path)?;
+    let position: std::collections::HashMap<usize, usize> =
+        trials.iter().enumerate().map(|(i, t)| (t.trial, i)).collect();
     let mut seen = vec![false; trials.len()];
     let mut rows = Vec::new();
     for (row, record) in file.records.into_iter().enumerate() {
         let found = record.identity();
-        let Some(spec) = trials.get(found.trial) else {
+        let Some(&at) = position.get(&found.trial) else {
             return Err(Error::invalid(
                 path,
                 format!("line {}", row + 2),
-                format!("a row of this campaign of {} trials, found {found}", trials.len()),
+                format!(
+                    "a row of this campaign (or shard) of {} trials, found {found}",
+                    trials.len()
+                ),
             ));
         };
+        let spec = &trials[at];
         let expected = TrialIdentity::of_spec(spec);
         if expected != found {
             return Err(Error::invalid(
@@ -468,8 +498,8 @@ fn resumable_rows(path: &Path, trials: &[TrialSpec]) -> Result<Vec<TrialRecord>>
                 ),
             ));
         }
-        if !std::mem::replace(&mut seen[found.trial], true) {
-            rows.push(record);
+        if !std::mem::replace(&mut seen[at], true) {
+            rows.push((at, record));
         }
     }
     Ok(rows)

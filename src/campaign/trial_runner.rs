@@ -6,6 +6,14 @@
 //! comparison fair), and each (cloud, planner) is planned once. Every cached value is a pure
 //! function of its key and the campaign seed, so the results do not depend on which thread fills
 //! the cache first.
+//!
+//! A scene's cache (its compiled model, clouds and plans) is kept only while trials of that scene
+//! remain to start: [`TrialRunner::run`] counts the scene's trials down as they start, and the
+//! trial that starts last takes the cache out of the runner (it and the trials still running hold
+//! it until they end). Run scene by scene (as the campaign runner orders them), the memory held
+//! depends on the worker threads and the largest scene, not on the number of scenes. A trial of a
+//! scene whose count is already down (run again, or drawn for the figures) builds a fresh cache
+//! of its own: the same values, computed again.
 
 use crate::campaign::CampaignError;
 use crate::campaign::judge::{JudgeRange, JudgeTolerances, OptimalAxis, OptimalGrasp, judge};
@@ -27,7 +35,7 @@ use crate::sensor::stereo::StereoPipeline;
 use crate::world::{CompiledScene, Models, Scene};
 use std::cell::RefCell;
 use std::collections::BTreeMap;
-use std::sync::{Arc, OnceLock};
+use std::sync::{Arc, Mutex, OnceLock};
 
 pub use crate::campaign::trial_figures::TrialFigures;
 
@@ -69,9 +77,6 @@ pub(crate) struct Sensed {
 /// A cache slot: computed once by whichever worker needs it first, then shared (or its error).
 type Cached<T> = OnceLock<Result<Arc<T>, CampaignError>>;
 
-/// A plan's identity: scene, modality, repetition, planner.
-type PlanKey = (String, Modality, u32, String);
-
 /// Why a trial has no plan: the harness failed (a bug, `crashed`), or an external planner did
 /// (`planner_error`).
 #[derive(Debug, Clone)]
@@ -96,14 +101,71 @@ thread_local! {
     static STEREO: RefCell<Option<StereoPipeline>> = const { RefCell::new(None) };
 }
 
+/// What a scene's trials share: its compiled model, its clouds and their plans.
+struct SceneCache {
+    compiled: Cached<CompiledScene>,
+    sensed: BTreeMap<(Modality, u32), Cached<Sensed>>,
+    plans: BTreeMap<(Modality, u32, String), OnceLock<Result<Arc<GraspPlan>, PlanFailure>>>,
+}
+
+/// A scene's slot in the runner: the keys its cache is made for, the cache while trials of the
+/// scene remain to start, and how many do.
+struct SceneSlot {
+    sensed_keys: Vec<(Modality, u32)>,
+    plan_keys: Vec<(Modality, u32, String)>,
+    state: Mutex<SlotState>,
+}
+
+struct SlotState {
+    cache: Option<Arc<SceneCache>>,
+    remaining: usize,
+}
+
+impl SceneSlot {
+    /// An empty cache with a cell for every key of the scene.
+    fn fresh(&self) -> Arc<SceneCache> {
+        Arc::new(SceneCache {
+            compiled: OnceLock::new(),
+            sensed: self.sensed_keys.iter().map(|k| (*k, OnceLock::new())).collect(),
+            plans: self
+                .plan_keys
+                .iter()
+                .map(|k| (k.clone(), OnceLock::new()))
+                .collect(),
+        })
+    }
+
+    /// The scene's cache, made if needed. With `start`, one trial of the scene starts: the count
+    /// goes down, and the last one takes the cache out of the slot. Without, the cache stays in
+    /// the slot while trials remain (else the caller's copy is its own).
+    fn cache(&self, start: bool) -> Arc<SceneCache> {
+        let mut state = self.state.lock().unwrap_or_else(|p| p.into_inner());
+        let cache = match &state.cache {
+            Some(c) => c.clone(),
+            None => {
+                let c = self.fresh();
+                if state.remaining > 0 {
+                    state.cache = Some(c.clone());
+                }
+                c
+            }
+        };
+        if start {
+            state.remaining = state.remaining.saturating_sub(1);
+            if state.remaining == 0 {
+                state.cache = None;
+            }
+        }
+        cache
+    }
+}
+
 /// Runs trials of one campaign; `run` is the closure given to [`crate::campaign::run_campaign`].
 pub struct TrialRunner<'a> {
     models: &'a Models,
     sensor: SensorSettings,
     exec: TrialSettings,
-    scenes: BTreeMap<String, Cached<CompiledScene>>,
-    sensed: BTreeMap<(String, Modality, u32), Cached<Sensed>>,
-    plans: BTreeMap<PlanKey, OnceLock<Result<Arc<GraspPlan>, PlanFailure>>>,
+    scenes: BTreeMap<String, SceneSlot>,
     judge: JudgeSpec,
     external: BTreeMap<String, ExternalPlanner>,
     variants: BTreeMap<String, PlannerVariant>,
@@ -111,27 +173,34 @@ pub struct TrialRunner<'a> {
 }
 
 impl<'a> TrialRunner<'a> {
-    /// Prepares the caches for `trials` (as [`crate::campaign::expand`] made them).
+    /// Prepares the caches for `trials` (as [`crate::campaign::expand`] made them, or a shard of
+    /// them): each scene's cache lives until the last of its trials here has started in
+    /// [`TrialRunner::run`] (see the module docs).
     pub fn new(models: &'a Models, trials: &[TrialSpec]) -> TrialRunner<'a> {
-        let mut scenes = BTreeMap::new();
-        let mut sensed = BTreeMap::new();
-        let mut plans = BTreeMap::new();
+        let mut scenes: BTreeMap<String, SceneSlot> = BTreeMap::new();
         for t in trials {
-            scenes.entry(t.scene_name.clone()).or_insert_with(OnceLock::new);
-            sensed
-                .entry((t.scene_name.clone(), t.modality, t.repetition))
-                .or_insert_with(OnceLock::new);
-            plans
-                .entry((t.scene_name.clone(), t.modality, t.repetition, t.planner.clone()))
-                .or_insert_with(OnceLock::new);
+            let slot = scenes.entry(t.scene_name.clone()).or_insert_with(|| SceneSlot {
+                sensed_keys: Vec::new(),
+                plan_keys: Vec::new(),
+                state: Mutex::new(SlotState {
+                    cache: None,
+                    remaining: 0,
+                }),
+            });
+            if !slot.sensed_keys.contains(&(t.modality, t.repetition)) {
+                slot.sensed_keys.push((t.modality, t.repetition));
+            }
+            let plan_key = (t.modality, t.repetition, t.planner.clone());
+            if !slot.plan_keys.contains(&plan_key) {
+                slot.plan_keys.push(plan_key);
+            }
+            slot.state.get_mut().unwrap_or_else(|p| p.into_inner()).remaining += 1;
         }
         TrialRunner {
             models,
             sensor: SensorSettings::default(),
             exec: TrialSettings::default(),
             scenes,
-            sensed,
-            plans,
             judge: JudgeSpec::default(),
             external: BTreeMap::new(),
             variants: BTreeMap::new(),
@@ -240,44 +309,58 @@ impl<'a> TrialRunner<'a> {
         Ok(tolerances.optimal(frame * centre, kind, up))
     }
 
-    fn scene(&self, spec: &TrialSpec) -> Result<Arc<CompiledScene>, CampaignError> {
-        let cell = self.scenes.get(&spec.scene_name).ok_or_else(|| unknown(spec))?;
-        cell.get_or_init(|| {
-            let loaded = match &spec.scene {
-                // Expansion already resolved the path against the campaign file's directory.
-                SceneRef::File(path) => Scene::load(path, &self.models.library, &self.models.world),
-                SceneRef::Random {
-                    target,
-                    neighbours,
-                    placement_seed,
-                    distribution,
-                } => {
-                    let mut names = vec![target.clone()];
-                    names.extend(neighbours.iter().cloned());
-                    Scene::random(
-                        &spec.scene_name,
-                        &names,
-                        *placement_seed,
-                        distribution,
-                        &self.models.library,
-                        &self.models.world,
-                    )
-                }
-            };
-            loaded
-                .and_then(|scene| self.models.compile(&scene))
-                .map(Arc::new)
-                .map_err(|e| CampaignError::Scene {
-                    scene: spec.scene_name.clone(),
-                    source: Arc::new(e),
-                })
-        })
-        .clone()
+    /// The cache of `spec`'s scene (see [`SceneSlot::cache`]).
+    fn cache(&self, spec: &TrialSpec, start: bool) -> Result<Arc<SceneCache>, CampaignError> {
+        let slot = self.scenes.get(&spec.scene_name).ok_or_else(|| unknown(spec))?;
+        Ok(slot.cache(start))
     }
 
-    fn sensed(&self, spec: &TrialSpec, compiled: &CompiledScene) -> Result<Arc<Sensed>, CampaignError> {
-        let key = (spec.scene_name.clone(), spec.modality, spec.repetition);
-        let cell = self.sensed.get(&key).ok_or_else(|| unknown(spec))?;
+    fn scene(&self, cache: &SceneCache, spec: &TrialSpec) -> Result<Arc<CompiledScene>, CampaignError> {
+        cache
+            .compiled
+            .get_or_init(|| {
+                let loaded = match &spec.scene {
+                    // Expansion already resolved the path against the campaign file's directory.
+                    SceneRef::File(path) => Scene::load(path, &self.models.library, &self.models.world),
+                    SceneRef::Random {
+                        target,
+                        neighbours,
+                        placement_seed,
+                        distribution,
+                    } => {
+                        let mut names = vec![target.clone()];
+                        names.extend(neighbours.iter().cloned());
+                        Scene::random(
+                            &spec.scene_name,
+                            &names,
+                            *placement_seed,
+                            distribution,
+                            &self.models.library,
+                            &self.models.world,
+                        )
+                    }
+                };
+                loaded
+                    .and_then(|scene| self.models.compile(&scene))
+                    .map(Arc::new)
+                    .map_err(|e| CampaignError::Scene {
+                        scene: spec.scene_name.clone(),
+                        source: Arc::new(e),
+                    })
+            })
+            .clone()
+    }
+
+    fn sensed(
+        &self,
+        cache: &SceneCache,
+        spec: &TrialSpec,
+        compiled: &CompiledScene,
+    ) -> Result<Arc<Sensed>, CampaignError> {
+        let cell = cache
+            .sensed
+            .get(&(spec.modality, spec.repetition))
+            .ok_or_else(|| unknown(spec))?;
         cell.get_or_init(|| {
             let mut data = crate::exec::settle::settled_data(compiled, &self.exec.home_q, 0.3)
                 .map_err(|source| CampaignError::Settle { source })?;
@@ -314,14 +397,14 @@ impl<'a> TrialRunner<'a> {
         .clone()
     }
 
-    fn plan(&self, spec: &TrialSpec, sensed: &Sensed) -> Result<Arc<GraspPlan>, PlanFailure> {
-        let key = (
-            spec.scene_name.clone(),
-            spec.modality,
-            spec.repetition,
-            spec.planner.clone(),
-        );
-        let cell = self
+    fn plan(
+        &self,
+        cache: &SceneCache,
+        spec: &TrialSpec,
+        sensed: &Sensed,
+    ) -> Result<Arc<GraspPlan>, PlanFailure> {
+        let key = (spec.modality, spec.repetition, spec.planner.clone());
+        let cell = cache
             .plans
             .get(&key)
             .ok_or_else(|| PlanFailure::Harness(unknown(spec)))?;
@@ -375,8 +458,13 @@ impl<'a> TrialRunner<'a> {
     }
 
     /// The plan of a trial, any failure as an error (for the figures).
-    fn plan_or_error(&self, spec: &TrialSpec, sensed: &Sensed) -> Result<Arc<GraspPlan>, CampaignError> {
-        self.plan(spec, sensed).map_err(|e| match e {
+    fn plan_or_error(
+        &self,
+        cache: &SceneCache,
+        spec: &TrialSpec,
+        sensed: &Sensed,
+    ) -> Result<Arc<GraspPlan>, CampaignError> {
+        self.plan(cache, spec, sensed).map_err(|e| match e {
             PlanFailure::Harness(e) => e,
             PlanFailure::Planner(detail) => CampaignError::PlannerFailed {
                 planner: spec.planner.clone(),
@@ -388,8 +476,10 @@ impl<'a> TrialRunner<'a> {
     /// Senses and plans everything `trials` need, in parallel over distinct scenes, modalities and
     /// planners, so that trials later find their cloud and plan ready instead of waiting for one
     /// another. Optional (each trial would otherwise fill the caches itself); the results are the
-    /// same either way. A panic here is swallowed: the trial that needs the value meets it again
-    /// inside the campaign runner, which records it as `crashed`.
+    /// same either way. What it computes stays cached until the trials of its scene have started,
+    /// so memory grows with the scenes of `trials`: for small campaigns and tests (`graspsim
+    /// campaign` does not call it). A panic here is swallowed: the trial that needs the value
+    /// meets it again inside the campaign runner, which records it as `crashed`.
     pub fn prepare(&self, trials: &[TrialSpec], threads: usize) {
         use rayon::prelude::*;
         let mut firsts: BTreeMap<(String, Modality, u32, String), &TrialSpec> = BTreeMap::new();
@@ -417,17 +507,20 @@ impl<'a> TrialRunner<'a> {
             }
             sensing.par_iter().for_each(|t| {
                 quiet(&mut || {
-                    if let Ok(c) = self.scene(t) {
-                        let _ = self.sensed(t, &c);
+                    if let Ok(cache) = self.cache(t, false)
+                        && let Ok(c) = self.scene(&cache, t)
+                    {
+                        let _ = self.sensed(&cache, t, &c);
                     }
                 })
             });
             work.par_iter().for_each(|t| {
                 quiet(&mut || {
-                    if let Ok(c) = self.scene(t)
-                        && let Ok(s) = self.sensed(t, &c)
+                    if let Ok(cache) = self.cache(t, false)
+                        && let Ok(c) = self.scene(&cache, t)
+                        && let Ok(s) = self.sensed(&cache, t, &c)
                     {
-                        let _ = self.plan(t, &s);
+                        let _ = self.plan(&cache, t, &s);
                     }
                 })
             });
@@ -452,9 +545,10 @@ impl<'a> TrialRunner<'a> {
         dir: &std::path::Path,
         stem: &str,
     ) -> Result<TrialFigures, CampaignError> {
-        let compiled = self.scene(spec)?;
-        let sensed = self.sensed(spec, &compiled)?;
-        let plan = self.plan_or_error(spec, &sensed)?;
+        let cache = self.cache(spec, false)?;
+        let compiled = self.scene(&cache, spec)?;
+        let sensed = self.sensed(&cache, spec, &compiled)?;
+        let plan = self.plan_or_error(&cache, spec, &sensed)?;
         let figure = |path: &std::path::Path, e: crate::Error| CampaignError::Figure {
             path: path.to_path_buf(),
             source: Arc::new(e),
@@ -548,6 +642,7 @@ impl<'a> TrialRunner<'a> {
     }
 
     /// Runs one trial. Never panics on its own account; a harness failure becomes `crashed`.
+    /// Counts the trial as started for its scene's cache (see the module docs).
     pub fn run(&self, spec: &TrialSpec) -> TrialRecord {
         match self.try_run(spec) {
             Ok(record) => record,
@@ -556,9 +651,10 @@ impl<'a> TrialRunner<'a> {
     }
 
     fn try_run(&self, spec: &TrialSpec) -> Result<TrialRecord, CampaignError> {
-        let compiled = self.scene(spec)?;
-        let sensed = self.sensed(spec, &compiled)?;
-        let plan = match self.plan(spec, &sensed) {
+        let cache = self.cache(spec, true)?;
+        let compiled = self.scene(&cache, spec)?;
+        let sensed = self.sensed(&cache, spec, &compiled)?;
+        let plan = match self.plan(&cache, spec, &sensed) {
             Ok(plan) => plan,
             Err(PlanFailure::Harness(e)) => return Err(e),
             Err(PlanFailure::Planner(message)) => {

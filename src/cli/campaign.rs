@@ -35,6 +35,8 @@ pub struct CampaignArgs {
     pub trial_timeout: Option<std::time::Duration>,
     /// `--set` overrides, in order.
     pub overrides: graspsim::overrides::Overrides,
+    /// `--shard K/N`: run only part K of N of the campaign (none: all of it).
+    pub shard: Option<graspsim::campaign::Shard>,
 }
 
 /// One run of a campaign ready to go: its models (leaked once: the workers may outlive the call
@@ -43,8 +45,14 @@ struct PreparedRun {
     models: &'static graspsim::world::Models,
     spec: graspsim::campaign::CampaignSpec,
     overrides: graspsim::overrides::Overrides,
-    /// The trials, expanded and checked against the models before any trial runs.
+    /// The trials this run runs (all, or the shard's), expanded and checked against the models
+    /// before any trial runs.
     trials: Vec<graspsim::campaign::TrialSpec>,
+    /// The whole campaign's trial count.
+    campaign_trials: usize,
+    /// The scenes whose first robot trial gets its pictures: the campaign's first four (a shard
+    /// draws those it holds, so merged shards hold the pictures a single run draws).
+    figure_scenes: Vec<String>,
 }
 
 /// Loads the models and the campaign file with `overrides` applied (and `--seed`).
@@ -60,12 +68,28 @@ fn prepare_run(
     if let Some(s) = args.seed {
         spec.seed = s;
     }
-    let trials = graspsim::campaign::expand_checked(&spec, campaign_path, models)?;
+    let all = graspsim::campaign::expand_checked(&spec, campaign_path, models)?;
+    let mut figure_scenes: Vec<String> = Vec::new();
+    for t in all
+        .iter()
+        .filter(|t| t.kind == graspsim::campaign::TrialKind::Robot)
+    {
+        if figure_scenes.len() < 4 && !figure_scenes.contains(&t.scene_name) {
+            figure_scenes.push(t.scene_name.clone());
+        }
+    }
+    let campaign_trials = all.len();
+    let trials = match args.shard {
+        Some(shard) => graspsim::campaign::shard::select(&all, shard),
+        None => all,
+    };
     Ok(PreparedRun {
         models,
         spec,
         overrides,
         trials,
+        campaign_trials,
+        figure_scenes,
     })
 }
 
@@ -101,6 +125,12 @@ pub fn campaign(campaign_path: &Path, args: &CampaignArgs) -> Result<()> {
         run_once(&base, campaign_path, &out, args, true)?;
         return Ok(());
     };
+    if args.shard.is_some() {
+        anyhow::bail!(
+            "{}: --shard: expected a campaign without a [sensitivity] section (a study's runs              are not sharded), found one",
+            campaign_path.display()
+        );
+    }
     // Load every variant first, so a bad override fails before any trial runs.
     let mut variants = Vec::new();
     for p in &study.parameters {
@@ -179,11 +209,16 @@ fn run_once(
         std::sync::Arc::new(move |t: &graspsim::campaign::TrialSpec| runner.run(t))
     };
     let started = std::time::Instant::now();
-    eprintln!(
-        "sensing and planning {} trials' scenes on {used_threads} threads",
-        trials.len()
-    );
-    runner.prepare(trials, used_threads);
+    match args.shard {
+        Some(shard) => eprintln!(
+            "shard {shard}: {} of the campaign's {} trials on {used_threads} threads",
+            trials.len(),
+            run.campaign_trials
+        ),
+        None => eprintln!("{} trials on {used_threads} threads", trials.len()),
+    }
+    // No sensing ahead of the trials: each scene's clouds and plans are made by its first trials
+    // and dropped after its last (memory bounded by the scenes in progress, not the campaign).
     let records = run_campaign(
         trials,
         run_trial,
@@ -204,16 +239,22 @@ fn run_once(
     let campaign_text =
         std::fs::read(campaign_path).with_context(|| format!("reading {}", campaign_path.display()))?;
     meta.campaign_hash = Some(graspsim::report::campaign_hash(&campaign_text, &meta.overrides));
-    meta.trial_count = Some(trials.len() as u64);
+    meta.trial_count = Some(run.campaign_trials as u64);
+    if let Some(shard) = args.shard {
+        meta.shard = Some(shard.to_string());
+        meta.shard_trials = Some(trials.len() as u64);
+    }
     meta.placement = spec.random.as_ref().map(|r| r.distribution());
     let summary = graspsim::report::write_report(out, &records, &meta)?;
-    // Pictures people want to see, for the first robot trial of each of the first scenes.
+    // Pictures people want to see, for the first robot trial of each of the campaign's first
+    // scenes (those of them in this shard).
     let mut drawn = std::collections::BTreeSet::new();
-    for t in trials
-        .iter()
-        .filter(|t| trial_figures && t.kind == graspsim::campaign::TrialKind::Robot)
-    {
-        if drawn.len() >= 4 || !drawn.insert(t.scene_name.clone()) {
+    for t in trials.iter().filter(|t| {
+        trial_figures
+            && t.kind == graspsim::campaign::TrialKind::Robot
+            && run.figure_scenes.contains(&t.scene_name)
+    }) {
+        if !drawn.insert(t.scene_name.clone()) {
             continue;
         }
         let stem = format!("{}_{}_{}", t.scene_name.replace('/', "_"), t.modality, t.planner);
@@ -232,6 +273,31 @@ fn run_once(
         out.display()
     );
     Ok(summary)
+}
+
+/// `graspsim merge OUT SHARD_DIR... [--force]`: the shards of one campaign into one results
+/// folder (see `graspsim::report::merge`), holding OUT's lock as `campaign` does.
+pub fn merge(out: &Path, shards: &[std::path::PathBuf], force: bool) -> Result<()> {
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let _lock = graspsim::campaign::runner::DirLock::acquire(out)?;
+    let existing = graspsim::campaign::trials_path(out);
+    if existing.exists() && !force {
+        anyhow::bail!(
+            "{}: results are already there: pass --force to replace them with the merge",
+            existing.display()
+        );
+    }
+    let started = std::time::Instant::now();
+    let command = std::env::args().collect::<Vec<_>>().join(" ");
+    let merged = graspsim::report::merge::merge(out, shards, &command)?;
+    eprintln!(
+        "merged {} shards ({} trials) into {}/{{trials.csv, summary.json, report.md, run.json, figures/}} in {:.2} s",
+        merged.shards.len(),
+        merged.summary.trials,
+        out.display(),
+        started.elapsed().as_secs_f64()
+    );
+    Ok(())
 }
 
 /// `graspsim report DIR`.

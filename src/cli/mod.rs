@@ -8,7 +8,7 @@ mod reach;
 mod scan;
 mod segscore;
 
-pub use campaign::{CampaignArgs, baseline, campaign, check, report, trial_timeout};
+pub use campaign::{CampaignArgs, baseline, campaign, check, merge, report, trial_timeout};
 pub use plan::plan;
 pub use reach::reach;
 pub use scan::{scan, scene};

@@ -12,6 +12,8 @@ pub mod check;
 pub mod figures;
 #[cfg(feature = "sim")]
 pub(crate) mod judging;
+#[cfg(feature = "sim")]
+pub mod merge;
 pub mod paper;
 #[cfg(feature = "sim")]
 pub mod reach_figure;
@@ -28,7 +30,7 @@ pub(crate) mod tables;
 #[cfg(feature = "sim")]
 pub use check::{CheckResult, Mode, check};
 #[cfg(feature = "sim")]
-pub use summary::{Count, RunMeta, Summary, campaign_hash, wilson};
+pub use summary::{Count, RunMeta, ShardRun, Summary, campaign_hash, wilson};
 
 #[cfg(feature = "sim")]
 use crate::campaign::record::{self, TrialRecord};

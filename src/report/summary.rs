@@ -222,6 +222,35 @@ pub struct RunMeta {
     /// `[random]` section, or an older run.json).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub placement: Option<crate::world::scene::PlacementDistribution>,
+    /// `K/N` when the folder holds shard K of N of the campaign (`graspsim campaign --shard`);
+    /// absent for a whole campaign. `trial_count` is then the whole campaign's.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub shard: Option<String>,
+    /// The trials of this shard (with `shard`; absent for a whole campaign).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub shard_trials: Option<u64>,
+    /// The shards a merged folder was made of (`graspsim merge`), in shard order; empty (absent)
+    /// otherwise.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub shards: Vec<ShardRun>,
+}
+
+/// One shard of a merged folder, as its `run.json` recorded it.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct ShardRun {
+    /// `K/N`.
+    pub shard: String,
+    /// The shard's results folder as given to `graspsim merge`.
+    pub dir: String,
+    /// The machine that ran it (its `run.json`'s `machine`).
+    pub machine: String,
+    /// Its worker threads (null when unknown).
+    pub threads: Option<usize>,
+    /// Its trials.
+    pub trials: u64,
+    /// The command that ran it.
+    pub command: String,
 }
 
 /// The campaign hash of [`RunMeta::campaign_hash`]: SHA-256 of the campaign file's bytes, then for
@@ -253,6 +282,9 @@ impl RunMeta {
             trial_count: None,
             baseline_reason: None,
             placement: None,
+            shard: None,
+            shard_trials: None,
+            shards: Vec::new(),
         }
     }
 }
