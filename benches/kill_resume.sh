@@ -2,14 +2,21 @@
 # Reliability run (issue 17): campaigns killed with SIGKILL at spread-out moments and resumed, and
 # two processes started on one results directory at once. Not part of CI and not a cargo bench;
 # run it by hand from the repository root after `cargo build --release`:
-#   benches/kill_resume.sh [KILLS] [PAIRS]
-# (defaults 12 and 6). Results go to docs/reliability.md by hand; this script prints them.
+#   benches/kill_resume.sh [KILLS] [PAIRS] [SHARDS]
+# (defaults 12, 6 and 3; 0 skips that part). Results go to docs/reliability.md by hand; this script prints them.
 #
 # Kill/resume: one reference run of the campaign (CAMPAIGN, default scenes/paper.toml) into a fresh
 # directory, then KILLS runs, each killed with SIGKILL after a delay spread evenly over the
 # reference's wall time, then `--resume` until it completes (a resume may itself be killed: the
 # delays of the second half are applied to the first resume too). A run passes when its
 # trials.csv equals the reference's outside the timing columns (*_ms) and has each trial id once.
+#
+# Shards (issue 26): each of SHARDS shards of the campaign (`--shard K/SHARDS`, default 3) killed
+# with SIGKILL partway (the delay spread over the shards' share of the reference's wall time, the
+# last shard killed a second time during its first resume), resumed with `--shard K/SHARDS
+# --resume` until complete, then merged with `graspsim merge`; passes when the merged trials.csv
+# equals the reference's outside the timing columns with each trial id once, and every shard's
+# trials.csv holds each of its trials once.
 #
 # Concurrency: PAIRS times, two `campaign --resume` started at the same moment on one killed
 # directory; passes when exactly one of them runs (the other exits 2 naming the lock holder) and
@@ -21,6 +28,7 @@ BIN=target/release/graspsim
 CAMPAIGN=${CAMPAIGN:-scenes/paper.toml}
 KILLS=${1:-12}
 PAIRS=${2:-6}
+SHARDS=${3:-3}
 WORK=$(mktemp -d)
 trap 'rm -rf "$WORK"' EXIT
 [[ -x $BIN ]] || { echo "build first: cargo build --release" >&2; exit 2; }
@@ -88,6 +96,50 @@ for k in $(seq 1 "$KILLS"); do
   fi
 done
 echo "kill/resume: $pass passed, $fail failed, $resumes resumes"
+
+spass=0
+sfail=0
+if ((SHARDS > 0)); then
+  dirs=()
+  share=$(python3 -c "print($REF_S / $SHARDS)")
+  for k in $(seq 1 "$SHARDS"); do
+    d="$WORK/shard$k"
+    dirs+=("$d")
+    delay=$(python3 -c "print(round($share * (0.2 + 0.6 * $k / ($SHARDS + 1)), 2))")
+    $BIN campaign --campaign "$CAMPAIGN" --out "$d" --threads 2 --shard "$k/$SHARDS" >/dev/null 2>&1 &
+    pid=$!
+    sleep "$delay"
+    kill -9 "$pid" 2>/dev/null
+    wait "$pid" 2>/dev/null
+    rows_at_kill=0
+    [[ -f "$d/trials.csv" ]] && rows_at_kill=$(($(wc -l <"$d/trials.csv") - 1))
+    if ((k == SHARDS)); then
+      $BIN campaign --campaign "$CAMPAIGN" --out "$d" --threads 2 --shard "$k/$SHARDS" --resume >/dev/null 2>&1 &
+      pid=$!
+      sleep "$(python3 -c "print(round(($share - $delay) / 2, 2))")"
+      kill -9 "$pid" 2>/dev/null
+      wait "$pid" 2>/dev/null
+    fi
+    $BIN campaign --campaign "$CAMPAIGN" --out "$d" --threads 2 --shard "$k/$SHARDS" --resume >/dev/null 2>"$d.err"
+    rc=$?
+    dup=$(strip "$d/trials.csv" | head -n 1)
+    if ((rc == 0)) && [[ $dup == "dup 0" ]]; then
+      echo "shard $k/$SHARDS killed at ${delay} s ($rows_at_kill rows written): resumed, $dup"
+    else
+      sfail=$((sfail + 1))
+      echo "shard $k/$SHARDS killed at ${delay} s: FAILED rc=$rc $dup $(head -c 300 "$d.err")"
+    fi
+  done
+  if $BIN merge "$WORK/shards-merged" "${dirs[@]}" >/dev/null 2>"$WORK/merge.err" \
+    && strip "$WORK/shards-merged/trials.csv" | cmp -s - "$WORK/ref.txt"; then
+    spass=$((spass + 1))
+    echo "shards merged: identical to the reference, each trial once"
+  else
+    sfail=$((sfail + 1))
+    echo "shards merged: FAILED $(head -c 300 "$WORK/merge.err")"
+  fi
+  echo "shards: $spass passed, $sfail failed"
+fi
 
 cpass=0
 cfail=0

@@ -449,22 +449,50 @@ fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
 }
 
 /// The positions of `positions` (into `trials`) in the order the workers take them: grouped by
-/// scene, the scenes in the order of their first trial among `positions`, each scene's trials in
-/// trial order. A campaign's expansion runs every scene's grasp-point trials before any robot
-/// trial; run in that order a scene's cloud and plans would wait from its first grasp-point
-/// trial to its last robot trial, half the campaign later. Scene by scene, at most about one
-/// scene per worker is in progress at a time. The order changes nothing in the results: each
-/// record depends only on its trial, and `trials.csv` is written in trial order at the end.
+/// scene, the scenes in the order of their first trial among `positions`. A campaign's expansion
+/// runs every scene's grasp-point trials before any robot trial; run in that order a scene's
+/// clouds and plans would wait from its first grasp-point trial to its last robot trial, half the
+/// campaign later. Scene by scene, at most about one scene per worker is in progress at a time.
+///
+/// Within a scene the trials are dealt in rounds, so that workers starting on a scene together
+/// sense and plan different things instead of waiting for one another: round r holds the r-th
+/// trial of every plan (scene, modality, repetition, planner), the first plan of every
+/// acquisition (scene, modality, repetition) before the second, in the order the trials first
+/// name them. The order changes nothing in the results: each record depends only on its trial,
+/// and `trials.csv` is written in trial order at the end.
 pub(crate) fn execution_order(trials: &[TrialSpec], positions: &[usize]) -> Vec<usize> {
-    let mut first: std::collections::HashMap<&str, usize> = std::collections::HashMap::new();
+    use std::collections::HashMap;
+    type Acquisition<'t> = (&'t str, crate::sensor::Modality, u32);
+    let mut scene_rank: HashMap<&str, usize> = HashMap::new();
+    let mut acquisition_rank: HashMap<Acquisition<'_>, usize> = HashMap::new();
+    let mut plans_of_acquisition: HashMap<Acquisition<'_>, usize> = HashMap::new();
+    let mut plan_rank: HashMap<(Acquisition<'_>, &str), usize> = HashMap::new();
+    let mut trials_of_plan: HashMap<(Acquisition<'_>, &str), usize> = HashMap::new();
+    let mut keyed = Vec::with_capacity(positions.len());
     for &p in positions {
-        let next = first.len();
-        first.entry(trials[p].scene_name.as_str()).or_insert(next);
+        let t = &trials[p];
+        let next = scene_rank.len();
+        let scene = *scene_rank.entry(t.scene_name.as_str()).or_insert(next);
+        let acquisition = (t.scene_name.as_str(), t.modality, t.repetition);
+        let next = acquisition_rank.len();
+        let a_rank = *acquisition_rank.entry(acquisition).or_insert(next);
+        let plan = (acquisition, t.planner.as_str());
+        let p_rank = match plan_rank.get(&plan) {
+            Some(&r) => r,
+            None => {
+                let n = plans_of_acquisition.entry(acquisition).or_insert(0);
+                *n += 1;
+                plan_rank.insert(plan, *n - 1);
+                *n - 1
+            }
+        };
+        let round = trials_of_plan.entry(plan).or_insert(0);
+        *round += 1;
+        keyed.push(((scene, *round - 1, p_rank, a_rank), p));
     }
-    let mut order = positions.to_vec();
-    // Stable: each scene's trials stay in trial order.
-    order.sort_by_key(|&p| first[trials[p].scene_name.as_str()]);
-    order
+    // Stable: equal keys (none here) would keep trial order.
+    keyed.sort_by_key(|(key, _)| *key);
+    keyed.into_iter().map(|(_, p)| p).collect()
 }
 
 /// The rows of an existing `trials.csv` that belong to `trials` (first row per trial kept), each
@@ -555,6 +583,67 @@ fn progress_bar(len: u64, wanted: bool) -> ProgressBar {
     let style = ProgressStyle::with_template("{bar:40} {pos}/{len} trials  {elapsed_precise} (eta {eta})")
         .unwrap_or_else(|_| ProgressStyle::default_bar());
     ProgressBar::new(len).with_style(style)
+}
+
+#[cfg(test)]
+mod order_tests {
+    use super::execution_order;
+    use crate::campaign::spec::{SceneRef, TrialKind, TrialSpec};
+    use crate::sensor::Modality;
+
+    fn trial(
+        i: usize,
+        kind: TrialKind,
+        scene: &str,
+        object: &str,
+        modality: Modality,
+        planner: &str,
+    ) -> TrialSpec {
+        TrialSpec {
+            trial: i,
+            kind,
+            scene: SceneRef::File(scene.into()),
+            scene_name: scene.into(),
+            object: object.into(),
+            modality,
+            planner: planner.into(),
+            repetition: 0,
+            seed: 0,
+            exec_seed: 0,
+            calibration_seed: 0,
+        }
+    }
+
+    #[test]
+    fn trials_run_scene_by_scene_and_a_scenes_acquisitions_side_by_side() {
+        // The expansion's order: grasp points of both scenes (two modalities, two planners, one
+        // object), then robot trials of both scenes (laser, paper).
+        let mut trials = Vec::new();
+        for scene in ["a", "b"] {
+            for m in [Modality::Laser, Modality::Stereo] {
+                for p in ["paper", "centroid_axis"] {
+                    trials.push(trial(trials.len(), TrialKind::GraspPoints, scene, "X", m, p));
+                }
+            }
+        }
+        for scene in ["a", "b"] {
+            trials.push(trial(
+                trials.len(),
+                TrialKind::Robot,
+                scene,
+                "X",
+                Modality::Laser,
+                "paper",
+            ));
+        }
+        let all: Vec<usize> = (0..trials.len()).collect();
+        let order = execution_order(&trials, &all);
+        // Scene a: laser/paper, stereo/paper, laser/centroid, stereo/centroid, then the robot
+        // trial (the second trial of laser/paper); then scene b likewise.
+        assert_eq!(order, vec![0, 2, 1, 3, 8, 4, 6, 5, 7, 9]);
+        // A subset (resumed) keeps the rule.
+        assert_eq!(execution_order(&trials, &[1, 5, 8, 9]), vec![1, 8, 5, 9]);
+    }
 }
 
 thread_local! {

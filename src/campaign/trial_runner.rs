@@ -105,8 +105,11 @@ thread_local! {
 struct SceneCache {
     compiled: Cached<CompiledScene>,
     sensed: BTreeMap<(Modality, u32), Cached<Sensed>>,
-    plans: BTreeMap<(Modality, u32, String), OnceLock<Result<Arc<GraspPlan>, PlanFailure>>>,
+    plans: BTreeMap<(Modality, u32, String), PlanCell>,
 }
+
+/// A plan's cache slot (a failure cached like a plan).
+type PlanCell = OnceLock<Result<Arc<GraspPlan>, PlanFailure>>;
 
 /// A scene's slot in the runner: the keys its cache is made for, the cache while trials of the
 /// scene remain to start, and how many do.

@@ -151,7 +151,7 @@ fn checked_shards(dirs: &[PathBuf]) -> Result<Vec<ShardDir>> {
     for s in &shards[1..] {
         if let Some(why) = same_campaign(reference, &s.meta) {
             return Err(Error::invalid(
-                &s.dir.join(RUN_FILE),
+                s.dir.join(RUN_FILE),
                 "campaign",
                 format!(
                     "a shard of the campaign of {} ({}), found {why}",
@@ -166,7 +166,7 @@ fn checked_shards(dirs: &[PathBuf]) -> Result<Vec<ShardDir>> {
     for s in &shards {
         if let Some(other) = by_index.insert(s.index, s) {
             return Err(Error::invalid(
-                &s.dir.join(RUN_FILE),
+                s.dir.join(RUN_FILE),
                 "shard",
                 format!(
                     "each shard once, found shard {}/{count} twice: here and in {}",
