@@ -169,7 +169,9 @@ for k in $(seq 1 "$PAIRS"); do
     echo "pair $k: FAILED exit codes $codes"
   fi
 done
-# Two fresh runs into one new directory, and a report beside a running campaign.
+# Two fresh runs into one new directory, and a report beside a running campaign (skipped when
+# PAIRS is 0).
+((PAIRS > 0)) || exit $((fail + sfail > 0))
 d="$WORK/fresh"
 $BIN campaign --campaign "$CAMPAIGN" --out "$d" --threads 2 >/dev/null 2>"$d.a" &
 a=$!

@@ -1,5 +1,5 @@
-//! The commands of a results folder: `graspsim campaign` (and its sensitivity studies), `report`,
-//! `check` and `baseline`.
+//! The commands of a results folder: `graspsim campaign` (and its sensitivity studies and shards),
+//! `merge`, `report`, `check` and `baseline`.
 
 use anyhow::{Context, Result};
 use std::path::Path;

@@ -177,11 +177,24 @@ pub(crate) fn fisher_lower_p(current: Count, baseline: Count) -> f64 {
     let total = current.n + baseline.n;
     let successes = current.k + baseline.k;
     let lo = successes.saturating_sub(baseline.n);
+    let hi = current.k.min(successes);
+    if lo > hi {
+        return 0.0;
+    }
     let ln_denom = ln_choose(total, current.n);
-    (lo..=current.k.min(successes))
-        .map(|x| (ln_choose(successes, x) + ln_choose(total - successes, current.n - x) - ln_denom).exp())
-        .sum::<f64>()
-        .min(1.0)
+    // The first term in full, each next one from the last (the ratio of consecutive
+    // hypergeometric terms, in logs): linear in the terms, where a binomial coefficient per term
+    // made it quadratic (a 100 000-trial report took minutes).
+    let failures = total - successes;
+    let mut ln_term = ln_choose(successes, lo) + ln_choose(failures, current.n - lo) - ln_denom;
+    let mut sum = ln_term.exp();
+    for x in lo..hi {
+        ln_term += ((successes - x) as f64).ln() + ((current.n - x) as f64).ln()
+            - ((x + 1) as f64).ln()
+            - ((failures + x + 1 - current.n) as f64).ln();
+        sum += ln_term.exp();
+    }
+    sum.min(1.0)
 }
 
 /// The smallest number of lost successes, with none gained, that the paired default check fails
@@ -758,6 +771,41 @@ mod tests {
         // Equal rates are never significant; higher is p near 1.
         assert!(fisher_lower_p(count(17, 40), count(17, 40)) > 0.5);
         assert_eq!(fisher_lower_p(count(0, 0), count(3, 4)), 1.0);
+    }
+
+    #[test]
+    fn fisher_by_term_ratios_matches_the_sum_of_binomial_coefficients() {
+        // The defining sum, one binomial coefficient per term.
+        let direct = |c: Count, b: Count| {
+            let (total, successes) = (c.n + b.n, c.k + b.k);
+            let lo = successes.saturating_sub(b.n);
+            (lo..=c.k.min(successes))
+                .map(|x| {
+                    (ln_choose(successes, x) + ln_choose(total - successes, c.n - x) - ln_choose(total, c.n))
+                        .exp()
+                })
+                .sum::<f64>()
+                .min(1.0)
+        };
+        for (ck, cn, bk, bn) in [
+            (3, 40, 17, 40),
+            (0, 4, 4, 4),
+            (40, 40, 0, 40),
+            (120, 400, 160, 400),
+            (5, 7, 30, 31),
+            (0, 9, 0, 9),
+        ] {
+            let (c, b) = (count(ck, cn), count(bk, bn));
+            let (fast, slow) = (fisher_lower_p(c, b), direct(c, b));
+            assert!(
+                (fast - slow).abs() < 1e-9 * slow.max(1e-300),
+                "{c:?} {b:?}: {fast} {slow}"
+            );
+        }
+        // A rate of a 100 000-trial campaign (minutes with a coefficient per term).
+        let d = unpaired_detectable(count(6_000, 12_500)).unwrap();
+        assert!(fisher_lower_p(count(6_000 - d, 12_500), count(6_000, 12_500)) < ALPHA);
+        assert!(fisher_lower_p(count(6_000 - d + 1, 12_500), count(6_000, 12_500)) >= ALPHA);
     }
 
     #[test]
