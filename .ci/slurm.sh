@@ -79,7 +79,8 @@ chmod 700 "$work/munge"
 dd if=/dev/urandom of="$work/munge/munge.key" bs=1 count=1024 status=none
 chmod 400 "$work/munge/munge.key"
 "$munged_bin" --foreground --force --socket="$work/munge/socket" --key-file="$work/munge/munge.key" \
-  --pid-file="$work/munge/munged.pid" --log-file="$work/munged.log" --seed-file="$work/munge/seed" &
+  --pid-file="$work/munge/munged.pid" --log-file="$work/munged.log" --seed-file="$work/munge/seed" \
+  >"$work/munged.stdout" 2>&1 &
 pids+=($!)
 for _ in $(seq 100); do [[ -S $work/munge/socket ]] && break; sleep 0.1; done
 [[ -S $work/munge/socket ]] || { echo "slurm CI: munged did not start" >&2; exit 1; }
