@@ -13,7 +13,9 @@
 //! it until they end). Run scene by scene (as the campaign runner orders them), the memory held
 //! depends on the worker threads and the largest scene, not on the number of scenes. A trial of a
 //! scene whose count is already down (run again, or drawn for the figures) builds a fresh cache
-//! of its own: the same values, computed again.
+//! of its own: the same values, computed again. The count is of the trials given to
+//! [`TrialRunner::new`]; in a resumed campaign the trials already done never start, so the scenes
+//! that were in progress when it stopped (about one per worker) stay cached to the end.
 
 use crate::campaign::CampaignError;
 use crate::campaign::judge::{JudgeRange, JudgeTolerances, OptimalAxis, OptimalGrasp, judge};
