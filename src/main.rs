@@ -1,5 +1,5 @@
-//! The `graspsim` command line: campaign, scene, scan, plan, segscore, reach, explain, report, check,
-//! baseline.
+//! The `graspsim` command line: campaign, merge, scene, scan, plan, segscore, reach, explain, report,
+//! check, baseline.
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
@@ -59,6 +59,23 @@ enum Command {
         /// than 1 in 10 of them (the warning is printed, and heads report.md, either way).
         #[arg(long)]
         strict: bool,
+        /// Run only part K of N of the campaign (1 <= K <= N; whole scenes, dealt by a balanced
+        /// order computed from the campaign): N such runs cover every trial once, and `graspsim
+        /// merge` puts their folders together.
+        #[arg(long, value_name = "K/N")]
+        shard: Option<graspsim::campaign::Shard>,
+    },
+    /// Merge the results folders of a campaign's shards (`campaign --shard K/N`) into one, as a
+    /// single run writes it.
+    Merge {
+        /// Output results folder.
+        out: PathBuf,
+        /// The shards' results folders (every K of 1..=N once).
+        #[arg(required = true)]
+        shards: Vec<PathBuf>,
+        /// Replace the results already in OUT.
+        #[arg(long)]
+        force: bool,
     },
     /// Write a scene (arm, gripper, table, objects, lights, cameras, textures) as MuJoCo XML with
     /// its assets beside it.
@@ -376,6 +393,7 @@ fn run(args: Args) -> Result<ExitCode> {
             trial_timeout_s,
             set,
             strict,
+            shard,
         } => {
             let args = cli::CampaignArgs {
                 models_dir,
@@ -387,6 +405,7 @@ fn run(args: Args) -> Result<ExitCode> {
                 trial_timeout: cli::trial_timeout(trial_timeout_s)?,
                 overrides: graspsim::overrides::Overrides::parse(&set)?,
                 strict,
+                shard,
             };
             // The models are leaked once per run inside: the workers may outlive the campaign
             // call (a hung trial is left behind), so the models live as long as the process.
@@ -413,6 +432,10 @@ fn run(args: Args) -> Result<ExitCode> {
             planner_settings: &planner_setting,
             models_dir: &models_dir,
         }),
+        Command::Merge { out, shards, force } => {
+            cli::merge(&out, &shards, force)?;
+            Ok(ExitCode::SUCCESS)
+        }
         Command::Report { dir } => {
             cli::report(&dir)?;
             Ok(ExitCode::SUCCESS)

@@ -53,9 +53,12 @@ impl TrialRunner<'_> {
     /// [`CampaignError`]: the trial's harness failed (scene, sensing, a built-in planner).
     pub(crate) fn explain(&self, spec: &TrialSpec) -> Result<TrialExplanation, CampaignError> {
         let record = crate::campaign::runner::run_one(spec, &|s| self.run(s));
-        let compiled = self.scene(spec)?;
-        let sensed = self.sensed(spec, &compiled)?;
-        let plan = match self.plan_or_error(spec, &sensed) {
+        // The scene's cache as the run above left it (made anew if that was its last trial:
+        // sensing and planning are deterministic, so it holds the same clouds and plans).
+        let cache = self.cache(spec, false)?;
+        let compiled = self.scene(&cache, spec)?;
+        let sensed = self.sensed(&cache, spec, &compiled)?;
+        let plan = match self.plan_or_error(&cache, spec, &sensed) {
             Ok(p) => Ok((*p).clone()),
             Err(CampaignError::PlannerFailed { detail, .. }) => Err(detail),
             Err(e) => return Err(e),

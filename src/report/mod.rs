@@ -20,6 +20,8 @@ pub(crate) mod fisher;
 pub mod health;
 #[cfg(feature = "sim")]
 pub(crate) mod judging;
+#[cfg(feature = "sim")]
+pub mod merge;
 pub mod paper;
 #[cfg(feature = "sim")]
 pub mod reach_figure;
@@ -38,7 +40,7 @@ pub(crate) mod yaw_figure;
 #[cfg(feature = "sim")]
 pub use check::{CheckResult, Mode, check};
 #[cfg(feature = "sim")]
-pub use summary::{Count, RunMeta, Summary, campaign_hash, wilson};
+pub use summary::{Count, RunMeta, ShardRun, Summary, campaign_hash, wilson};
 
 #[cfg(feature = "sim")]
 use crate::campaign::record::{self, TrialRecord};
