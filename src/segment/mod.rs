@@ -12,6 +12,10 @@
 //!   (`footprint::supported_by_higher`): stereo noise and mismatches leave patches a centimetre
 //!   or two above the table, and matching and smoothing smear table points up an object's base,
 //!   which would widen its bounding box and move its centre.
+//! - Touching objects leave no depth jump where they touch, but their seen surface folds there
+//!   concavely, which a single convex object's surface never does: an object whose mesh falls
+//!   apart into large pieces without the triangles across concave folds is split into them
+//!   (`crease`; needs the viewpoint). This runs last, after the merges below.
 //! - With a table, components one above the other in the top view are one object whose middle the
 //!   sensor missed (`footprint::merge_stacked`), and components wholly beyond the table's seen
 //!   region are not on it.
@@ -56,6 +60,7 @@
 
 pub mod baseline;
 pub(crate) mod components;
+pub(crate) mod crease;
 pub(crate) mod delaunay;
 pub(crate) mod footprint;
 pub mod labels;

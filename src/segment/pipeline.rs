@@ -1,6 +1,7 @@
 //! [`segment`]: the table, the candidate object points on it, the mesh in the sensor's view, its
-//! connected components and their merges, the components beyond the table's footprint (the
-//! steps of the module docs of [`crate::segment`]), and its result ([`Segmentation`]).
+//! connected components and their merges, the components beyond the table's footprint, the split
+//! of touching objects at their folds (the steps of the module docs of [`crate::segment`]), and
+//! its result ([`Segmentation`]).
 
 use crate::cloud::PointCloud;
 use crate::cloud::grid::is_finite_point;
@@ -12,7 +13,7 @@ use crate::segment::{
     Plane, SegmentError, SegmentSettings, TableModel, TopView, connected_components, in_convex,
     merge_stacked, short_triangles, supported_by_higher, view_projection,
 };
-use crate::segment::{no_table, outside_footprint};
+use crate::segment::{crease, no_table, outside_footprint};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::time::Instant;
@@ -155,6 +156,9 @@ pub fn segment(cloud: &PointCloud, settings: &SegmentSettings) -> Result<Segment
     let comp_start = Instant::now();
     let components = connected_components(cand_points.len(), &local);
     let small = settings.min_object_points.max(1).saturating_mul(10);
+    // The fold split (segment::crease) needs each point's mesh component, before the merges.
+    let fold_view = viewpoint.filter(|_| crease_rule_on(settings.crease_angle_rad));
+    let mesh_of = fold_view.map(|_| mesh_component_of(cand_points.len(), &components));
     // Without a table or a viewpoint, every component and every point in no triangle joins what
     // lies within the edge in 3D (segment::no_table).
     let small = no_table::close_merge_limit(table.is_some(), viewpoint.is_some(), small);
@@ -196,6 +200,19 @@ pub fn segment(cloud: &PointCloud, settings: &SegmentSettings) -> Result<Segment
                 components.sort_unstable_by_key(|c| c[0]);
             }
         }
+    }
+    if let (Some(v), Some(mesh_of)) = (fold_view, &mesh_of) {
+        let normals = candidate_normals(cloud, &candidates, &cand_points, &v);
+        components = crease::split_at_folds(
+            &cand_points,
+            &normals,
+            &local,
+            mesh_of,
+            components,
+            small,
+            settings.crease_angle_rad,
+            settings.crease_depth_m,
+        );
     }
     let objects: Vec<Vec<usize>> = components
         .into_iter()
@@ -289,6 +306,44 @@ fn objects_on_table(
         .collect();
     removed.unsupported = xy.len() - out.len();
     out
+}
+
+/// True when `crease_angle_rad` turns the fold split on: an angle in (0, π).
+fn crease_rule_on(crease_angle_rad: f64) -> bool {
+    crease_angle_rad > 0.0 && crease_angle_rad < std::f64::consts::PI
+}
+
+/// The mesh component of each of `n` points (`u32::MAX`: in none).
+fn mesh_component_of(n: usize, components: &[Vec<usize>]) -> Vec<u32> {
+    let mut of = vec![u32::MAX; n];
+    for (c, comp) in components.iter().enumerate() {
+        for &i in comp {
+            of[i] = c as u32;
+        }
+    }
+    of
+}
+
+/// The unit normals of the candidate points, turned toward `viewpoint`: the cloud's own (the
+/// planner's smoothing sets them from its plane fits) when it has one per point, else the plane
+/// fits of the smoothing's default radius on the candidates (`cloud::smooth`, points not moved).
+fn candidate_normals(
+    cloud: &PointCloud,
+    candidates: &[usize],
+    cand_points: &[Point3],
+    viewpoint: &Point3,
+) -> Vec<Vector3> {
+    let normals = match &cloud.normals {
+        Some(n) if n.len() == cloud.points.len() => crate::cloud::point_cloud::gather(n, candidates),
+        _ => {
+            let off = crate::cloud::smooth::SmoothSettings {
+                radius_m: 0.0,
+                ..Default::default()
+            };
+            crate::cloud::smooth::mls_smooth_with_normals(cand_points, &off, Some(*viewpoint)).1
+        }
+    };
+    crease::toward_viewpoint(cand_points, &normals, viewpoint)
 }
 
 /// Milliseconds since `t`.

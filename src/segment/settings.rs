@@ -64,6 +64,19 @@ pub struct SegmentSettings {
     /// points lie inside the larger one's top-view hull (within `support_radius_m`). A value
     /// outside (0, 1] turns merging off. Default 0.5.
     pub stacked_overlap_fraction: f64,
+    /// Touching objects are split where their seen surface folds (`segment::crease`): a point
+    /// is on a fold when two points of its mesh 1-ring fail the convex test with normals more
+    /// than this angle apart, radians. Three times the scatter of two fitted normals on a plane
+    /// (about 15° with the smoothing's 8 mm fits and 1–1.5 mm depth noise) and half the turn of a
+    /// right-angle fold. Needs the sensor's viewpoint. A value outside (0, π) turns the rule off.
+    /// Default 0.785 (45°).
+    pub crease_angle_rad: f64,
+    /// With `crease_angle_rad`: a pair of points folds only when one lies more than this in
+    /// front of the other's tangent plane (on a convex surface each lies behind the other's),
+    /// metres. Twice the Kinect's random depth error at 1 m (1.5 mm, Khoshelham and Oude
+    /// Elberink 2012), three times a laser's: below it the sign is noise at a convex edge.
+    /// Default 0.003.
+    pub crease_depth_m: f64,
     /// The table's up direction when known in advance (cloud frame, need not be unit); it
     /// constrains the table search and orients the view. Default `None`.
     pub up_hint: Option<Vector3>,
@@ -131,6 +144,8 @@ impl Default for SegmentSettings {
             max_edge_m: 0.01,
             min_object_points: 40,
             stacked_overlap_fraction: 0.5,
+            crease_angle_rad: 45f64.to_radians(),
+            crease_depth_m: 0.003,
             up_hint: None,
             table_max_tilt_rad: 25f64.to_radians(),
             table_min_fraction: 0.15,
@@ -179,6 +194,12 @@ pub(super) fn validate(settings: &SegmentSettings) -> Result<(), SegmentError> {
             format!("a positive length in metres, found {}", settings.max_edge_m),
         ));
     }
+    if settings.crease_angle_rad.is_nan() {
+        return Err(invalid(
+            "crease_angle_rad",
+            "an angle in radians (outside (0, π) turns the rule off), found NaN".to_string(),
+        ));
+    }
     let lengths = [
         ("table_margin_m", settings.table_margin_m),
         ("support_height_m", settings.support_height_m),
@@ -188,6 +209,7 @@ pub(super) fn validate(settings: &SegmentSettings) -> Result<(), SegmentError> {
             settings.table_region_margin_m.unwrap_or(0.0),
         ),
         ("neighbourhood_margin_m", settings.neighbourhood_margin_m),
+        ("crease_depth_m", settings.crease_depth_m),
     ];
     for (field, v) in lengths {
         if !(v.is_finite() && v >= 0.0) {
