@@ -174,16 +174,28 @@ pub(crate) fn toward_viewpoint(points: &[Point3], normals: &[Vector3], viewpoint
         .collect()
 }
 
+/// The fold rule's values: the smallest piece an object is split into (points), the angle
+/// between two normals beyond which a pair can fold (radians) and how far in front of the
+/// other's tangent plane one of them must lie (metres); see the module docs.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct FoldRule {
+    /// Fewest points of a piece that becomes an object.
+    pub(crate) min_piece: usize,
+    /// `crease_angle_rad`; outside (0, π) the rule is off.
+    pub(crate) angle_rad: f64,
+    /// `crease_depth_m`.
+    pub(crate) depth_m: f64,
+}
+
 /// `objects` with every object split at its concave folds (see the module docs).
 ///
 /// `points` and `normals` (unit, toward the sensor) are the segmented points; `triangles` the
 /// mesh (short triangles, indices into `points`); `mesh_of[i]` the mesh component of point `i`
 /// (`u32::MAX`: in none); `objects` lists of point indices, each a union of mesh components and
 /// points of none. A piece is a connected set of the mesh without its fold triangles; a mesh
-/// component whose pieces of at least `min_piece` points number two or more has folds, and an
+/// component whose pieces of at least `rule.min_piece` points number two or more has folds, and an
 /// object holding such a component is split into those pieces, its other points going with the
-/// piece of the nearest point. `crease_angle_rad` outside (0, π) returns `objects` unchanged;
-/// `crease_depth_m` (metres) is how far in front of a tangent plane a point must lie.
+/// piece of the nearest point. `rule.angle_rad` outside (0, π) returns `objects` unchanged.
 /// Each object of the result is ascending; the objects are ordered by their smallest index.
 pub(crate) fn split_at_folds(
     points: &[Point3],
@@ -191,10 +203,13 @@ pub(crate) fn split_at_folds(
     triangles: &[[usize; 3]],
     mesh_of: &[u32],
     objects: Vec<Vec<usize>>,
-    min_piece: usize,
-    crease_angle_rad: f64,
-    crease_depth_m: f64,
+    rule: FoldRule,
 ) -> Vec<Vec<usize>> {
+    let FoldRule {
+        min_piece,
+        angle_rad: crease_angle_rad,
+        depth_m: crease_depth_m,
+    } = rule;
     if !(crease_angle_rad > 0.0 && crease_angle_rad < std::f64::consts::PI) || normals.len() != points.len() {
         return objects;
     }
@@ -301,6 +316,14 @@ mod tests {
     /// The default `crease_depth_m`.
     const D: f64 = 0.003;
 
+    fn rule(min_piece: usize, angle_rad: f64) -> FoldRule {
+        FoldRule {
+            min_piece,
+            angle_rad,
+            depth_m: D,
+        }
+    }
+
     #[test]
     fn convex_folds_are_told_from_concave_and_hidden_ones() {
         let cos45 = 45f64.to_radians().cos();
@@ -363,7 +386,7 @@ mod tests {
         let angle = 45f64.to_radians();
         let all: Vec<usize> = (0..pts.len()).collect();
         let mesh_of = vec![0u32; pts.len()];
-        let split = split_at_folds(&pts, &nrm, &tris, &mesh_of, vec![all.clone()], 100, angle, D);
+        let split = split_at_folds(&pts, &nrm, &tris, &mesh_of, vec![all.clone()], rule(100, angle));
         assert_eq!(split.len(), 2);
         // Every floor point on one side, every wall point on the other (the corner row, z = 0
         // and y = 0, counts as floor).
@@ -374,11 +397,18 @@ mod tests {
         assert_eq!(split.iter().map(Vec::len).sum::<usize>(), pts.len());
         // The same L seen from the other side (normals flipped): a convex edge, one object.
         let flipped: Vec<Vector3> = nrm.iter().map(|n| -n).collect();
-        let one = split_at_folds(&pts, &flipped, &tris, &mesh_of, vec![all.clone()], 100, angle, D);
+        let one = split_at_folds(
+            &pts,
+            &flipped,
+            &tris,
+            &mesh_of,
+            vec![all.clone()],
+            rule(100, angle),
+        );
         assert_eq!(one, vec![all.clone()]);
         // Pieces smaller than the minimum, or the rule off: one object.
         assert_eq!(
-            split_at_folds(&pts, &nrm, &tris, &mesh_of, vec![all.clone()], 600, angle, D),
+            split_at_folds(&pts, &nrm, &tris, &mesh_of, vec![all.clone()], rule(600, angle)),
             vec![all.clone()]
         );
         assert_eq!(
@@ -388,9 +418,7 @@ mod tests {
                 &tris,
                 &mesh_of,
                 vec![all.clone()],
-                100,
-                std::f64::consts::PI,
-                D
+                rule(100, std::f64::consts::PI)
             ),
             vec![all]
         );

@@ -209,9 +209,11 @@ pub fn segment(cloud: &PointCloud, settings: &SegmentSettings) -> Result<Segment
             &local,
             mesh_of,
             components,
-            small,
-            settings.crease_angle_rad,
-            settings.crease_depth_m,
+            crease::FoldRule {
+                min_piece: small,
+                angle_rad: settings.crease_angle_rad,
+                depth_m: settings.crease_depth_m,
+            },
         );
     }
     let objects: Vec<Vec<usize>> = components
