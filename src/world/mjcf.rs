@@ -16,13 +16,24 @@
 //! given, whatever characters it holds; asset file names stay unescaped, as the loader looks them
 //! up.
 
-use crate::math::{Iso3, UnitQuat, Vector3};
+use crate::math::{Iso3, Point3, UnitQuat, Vector3};
 use crate::world::config::WorldConfig;
-use crate::world::mesh::{revolved_frusta, superellipsoid};
+use crate::world::mesh::{TriMesh, revolved_frusta, superellipsoid};
 use crate::world::objects::{ObjectSpec, Shape};
 use crate::world::scene::{PlacedObject, Scene};
 use crate::world::texture::{name_seed, print_texture};
+use std::collections::BTreeMap;
 use std::fmt::Write;
+use std::sync::Arc;
+
+/// Geom group of a mesh object's convex parts: they collide, the sensors do not see them (the
+/// laser casts at groups 0 and 2, the cameras render 0-2); the visual mesh is in
+/// [`OBJECT_GROUP`] and does not collide.
+pub(crate) const PARTS_GROUP: u8 = 3;
+
+/// The convex parts of each mesh object of a scene, by library name
+/// ([`crate::world::decompose::convex_parts`]).
+pub type MeshParts = BTreeMap<String, Arc<Vec<Vec<Point3>>>>;
 
 /// Geom group of scene geoms (objects).
 pub(crate) const OBJECT_GROUP: u8 = 0;
@@ -75,13 +86,15 @@ fn quat(q: &UnitQuat) -> String {
 /// Builds the scene's MJCF.
 ///
 /// `physics_option` is the `<option>` element (see [`crate::world::physics`]), `robot` the arm and
-/// hand, `cameras` the stereo pair. Texture PNGs are returned as assets.
+/// hand, `cameras` the stereo pair, `parts` the convex parts of the scene's mesh objects (a mesh
+/// object without parts collides as its convex hull). Texture PNGs are returned as assets.
 pub fn scene_mjcf(
     scene: &Scene,
     world: &WorldConfig,
     robot: &RobotXml,
     cameras: &[CameraSpec],
     physics_option: &str,
+    parts: &MeshParts,
 ) -> MjcfScene {
     let mut assets = Vec::new();
     let mut asset_xml = String::new();
@@ -154,10 +167,11 @@ pub fn scene_mjcf(
     // Objects: the assets once per library object, a body per instance.
     let mut kinds_written = std::collections::BTreeSet::new();
     for obj in &scene.objects {
+        let mesh_parts = parts.get(&obj.spec.name).map(|p| p.as_slice());
         if kinds_written.insert(obj.spec.name.as_str()) {
-            object_assets(&obj.spec, &mut asset_xml, &mut assets);
+            object_assets(&obj.spec, mesh_parts, &mut asset_xml, &mut assets);
         }
-        object_body(obj, &mut body_xml);
+        object_body(obj, mesh_parts, &mut body_xml);
     }
 
     let mut xml = String::new();
@@ -224,16 +238,33 @@ pub(crate) fn xml_attribute(text: &str) -> String {
 }
 
 /// The texture, material and meshes of one library object (shared by all its copies).
-fn object_assets(s: &ObjectSpec, asset_xml: &mut String, assets: &mut Vec<(String, Vec<u8>)>) {
-    let extent_mm = s.shape.half_extents().max() * 2000.0;
-    let png = print_texture(&s.appearance, extent_mm, 256, name_seed(&s.name)).to_png();
-    // The asset's file name as it is; in the XML, escaped (the loader unescapes it to this).
-    assets.push((format!("{}.png", s.name), png));
+fn object_assets(
+    s: &ObjectSpec,
+    parts: Option<&[Vec<Point3>]>,
+    asset_xml: &mut String,
+    assets: &mut Vec<(String, Vec<u8>)>,
+) {
     let name = xml_attribute(&s.name);
-    let _ = writeln!(
-        asset_xml,
-        r#"    <texture name="tex_{name}" type="cube" file="{name}.png"/>"#
-    );
+    match s.shape.mesh().and_then(|m| m.texture.as_ref()) {
+        // A mesh's own texture, mapped by its texture coordinates.
+        Some(texture) => {
+            assets.push((format!("{}.png", s.name), texture.png.clone()));
+            let _ = writeln!(
+                asset_xml,
+                r#"    <texture name="tex_{name}" type="2d" file="{name}.png"/>"#
+            );
+        }
+        None => {
+            let extent_mm = s.shape.half_extents().max() * 2000.0;
+            let png = print_texture(&s.appearance, extent_mm, 256, name_seed(&s.name)).to_png();
+            // The asset's file name as it is; in the XML, escaped (the loader unescapes it to this).
+            assets.push((format!("{}.png", s.name), png));
+            let _ = writeln!(
+                asset_xml,
+                r#"    <texture name="tex_{name}" type="cube" file="{name}.png"/>"#
+            );
+        }
+    }
     let _ = writeln!(
         asset_xml,
         r#"    <material name="mat_{name}" texture="tex_{name}" specular="{:.3}" shininess="{:.3}" rgba="1 1 1 1"/>"#,
@@ -261,11 +292,46 @@ fn object_assets(s: &ObjectSpec, asset_xml: &mut String, assets: &mut Vec<(Strin
                 );
             }
         }
+        Shape::Mesh { geometry, .. } => {
+            let Some(g) = geometry else { return };
+            let visual = TriMesh {
+                vertices: g.vertices.clone(),
+                faces: g.faces.clone(),
+            };
+            let texcoord = if g.texcoords.is_empty() || g.texture.is_none() {
+                String::new()
+            } else {
+                // OBJ's v runs up the image, MuJoCo's down (as MuJoCo's own OBJ loader flips it).
+                let uv: Vec<String> = g
+                    .texcoords
+                    .iter()
+                    .map(|t| format!("{:.6} {:.6}", t[0], 1.0 - t[1]))
+                    .collect();
+                format!(r#" texcoord="{}""#, uv.join(" "))
+            };
+            let _ = writeln!(
+                asset_xml,
+                r#"    <mesh name="mesh_{name}_visual" vertex="{}" face="{}"{texcoord}/>"#,
+                visual.vertex_attr(),
+                visual.face_attr()
+            );
+            for (i, part) in parts.unwrap_or(&[]).iter().enumerate() {
+                let hull = TriMesh {
+                    vertices: part.clone(),
+                    faces: Vec::new(),
+                };
+                let _ = writeln!(
+                    asset_xml,
+                    r#"    <mesh name="mesh_{name}_{i}" vertex="{}"/>"#,
+                    hull.vertex_attr()
+                );
+            }
+        }
     }
 }
 
 /// The body of one placed object (its assets written by [`object_assets`]).
-fn object_body(obj: &PlacedObject, body_xml: &mut String) {
+fn object_body(obj: &PlacedObject, parts: Option<&[Vec<Point3>]>, body_xml: &mut String) {
     let s = &obj.spec;
     let name = xml_attribute(&s.name);
     let instance = xml_attribute(&obj.instance);
@@ -326,6 +392,28 @@ fn object_body(obj: &PlacedObject, body_xml: &mut String) {
                 let _ = writeln!(
                     body_xml,
                     r#"      <geom name="obj_{instance}_{i}" type="mesh" mesh="mesh_{name}_{i}" mass="{:.6}" {common}/>"#,
+                    s.mass_kg * volume / total
+                );
+            }
+        }
+        Shape::Mesh { .. } => {
+            // Seen (laser, cameras), not collided: the visual mesh with its texture.
+            let _ = writeln!(
+                body_xml,
+                r#"    <geom name="obj_{instance}_visual" type="mesh" mesh="mesh_{name}_visual" group="{OBJECT_GROUP}" material="mat_{name}" contype="0" conaffinity="0" mass="0"/>"#
+            );
+            // Collided, not seen: one convex geom per part, the mass shared by volume.
+            let parts = parts.unwrap_or(&[]);
+            let volumes: Vec<f64> = parts.iter().map(|p| crate::world::decompose::hull_volume(p)).collect();
+            let total: f64 = volumes.iter().sum();
+            let contact = format!(
+                r#"group="{PARTS_GROUP}" rgba="0.5 0.5 0.5 0.3" friction="{:.3} 0.005 0.0001" solref="{:.4} {:.3}" solimp="{:.3} {:.3} {:.4}" condim="4""#,
+                c.friction, c.solref[0], c.solref[1], c.solimp[0], c.solimp[1], c.solimp[2]
+            );
+            for (i, volume) in volumes.iter().enumerate() {
+                let _ = writeln!(
+                    body_xml,
+                    r#"      <geom name="obj_{instance}_{i}" type="mesh" mesh="mesh_{name}_{i}" mass="{:.9}" {contact}/>"#,
                     s.mass_kg * volume / total
                 );
             }

@@ -35,7 +35,9 @@
 
 pub mod arm;
 pub mod config;
+pub mod decompose;
 pub(crate) mod mesh;
+pub mod mesh_file;
 pub mod mjcf;
 pub mod mjlog;
 pub mod objects;
@@ -43,6 +45,7 @@ pub mod optics;
 pub mod physics;
 pub mod robot_index;
 pub mod scene;
+pub mod section;
 pub(crate) mod texture;
 
 use crate::error::{Error, Result};
@@ -83,6 +86,9 @@ pub struct Models {
     pub physics: physics::PhysicsSettings,
     /// Where they were read from.
     pub dir: PathBuf,
+    /// The folder of the convex-decomposition cache ([`decompose::default_cache_dir`] when
+    /// loaded; `None`: decompositions are computed, kept in memory, never written).
+    pub mesh_cache: Option<PathBuf>,
 }
 
 impl Models {
@@ -102,6 +108,7 @@ impl Models {
             arm,
             physics: physics::PhysicsSettings::default(),
             dir: dir.to_path_buf(),
+            mesh_cache: decompose::default_cache_dir(),
         })
     }
 
@@ -147,6 +154,7 @@ impl Models {
             arm,
             physics: physics::PhysicsSettings::default(),
             dir: dir.to_path_buf(),
+            mesh_cache: decompose::default_cache_dir(),
         })
     }
 
@@ -249,12 +257,22 @@ impl Models {
             },
         ];
         let option = self.physics.option_mjcf();
+        let mut parts = mjcf::MeshParts::new();
+        for obj in &scene.objects {
+            if let Some(mesh) = obj.spec.shape.mesh()
+                && !parts.contains_key(&obj.spec.name)
+            {
+                let p = decompose::convex_parts(mesh, self.mesh_cache.as_deref());
+                parts.insert(obj.spec.name.clone(), p);
+            }
+        }
         Ok(mjcf::scene_mjcf(
             scene,
             &self.world,
             &robot_xml,
             &cameras,
             &option,
+            &parts,
         ))
     }
 

@@ -1,6 +1,9 @@
-//! The object library: the paper's ten objects (models/objects/*.toml), validated on load.
+//! The object library: the paper's ten objects and the shipped mesh objects
+//! (models/objects/*.toml), validated on load.
 //!
-//! Object frame: origin at the centre of the object's footprint on the table, z up, metres.
+//! Object frame: origin at the centre of the object's footprint on the table, z up, metres. A
+//! mesh object (`kind = "mesh"`) is read from its file when its object file is loaded
+//! ([`crate::world::mesh_file`]) and placed in that frame like the primitives.
 
 use crate::error::{Error, Result};
 use crate::math::{Point3, Vector3};
@@ -9,6 +12,9 @@ use crate::world::optics::SurfaceOptics;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use crate::world::mesh_file::{MeshGeometry, MeshUp};
 
 /// The geometry of an object, in the object frame (bottom at z = 0).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -39,16 +45,66 @@ pub enum Shape {
         /// Exponent e ≥ 2 (2 = ellipsoid).
         exponent: f64,
     },
+    /// A triangle mesh read from `file`: Wavefront OBJ (with its MTL and texture) or STL, closed.
+    /// Turned so that its `up` axis is +z, scaled by `scale`, then placed with its lowest point on
+    /// the table and its footprint's bounding box centred (as the primitives). Collided as a
+    /// convex decomposition ([`crate::world::decompose`]), rendered with its texture.
+    Mesh {
+        /// The mesh file, relative to the object file's folder.
+        file: PathBuf,
+        /// File units to metres (default 1: the file is in metres).
+        #[serde(default = "unit_scale")]
+        scale: f64,
+        /// The file's up axis: `z` (default), `y`, `x`, `-z`, `-y`, `-x`.
+        #[serde(default)]
+        up: MeshUp,
+        /// The mesh, read and checked when the object file is loaded.
+        #[serde(skip)]
+        geometry: Option<Arc<MeshGeometry>>,
+    },
+}
+
+fn unit_scale() -> f64 {
+    1.0
 }
 
 impl Shape {
-    /// Height of the object, metres.
+    /// Height of the object, metres (0 for a mesh not yet read).
     pub fn height(&self) -> f64 {
         match self {
             Shape::Box { size_m } | Shape::Superellipsoid { size_m, .. } => size_m[2],
             Shape::Cylinder { height_m, .. } => *height_m,
             Shape::Revolved { profile } => profile.last().map(|p| p[0]).unwrap_or(0.0),
+            Shape::Mesh { geometry, .. } => geometry.as_ref().map_or(0.0, |g| g.bounds().1.z),
         }
+    }
+
+    /// The mesh of a `kind = "mesh"` shape, once read (`None` for the primitives).
+    pub fn mesh(&self) -> Option<&Arc<MeshGeometry>> {
+        match self {
+            Shape::Mesh { geometry, .. } => geometry.as_ref(),
+            _ => None,
+        }
+    }
+
+    /// Reads the mesh file of a `kind = "mesh"` shape (relative to `object_file`'s folder) if it is
+    /// not read yet; nothing for the primitives.
+    ///
+    /// # Errors
+    /// The mesh reader's [`Error`], naming the mesh, MTL or texture file.
+    pub fn resolve(&mut self, object_file: &Path) -> Result<()> {
+        if let Shape::Mesh {
+            file,
+            scale,
+            up,
+            geometry,
+        } = self
+            && geometry.is_none()
+        {
+            let path = object_file.parent().unwrap_or(Path::new(".")).join(&*file);
+            *geometry = Some(Arc::new(crate::world::mesh_file::load_mesh(&path, *scale, *up)?));
+        }
+        Ok(())
     }
 
     /// Half extents of the axis-aligned bounding box in the object frame, metres.
@@ -62,6 +118,10 @@ impl Shape {
                 let r = profile.iter().map(|p| p[1]).fold(0.0, f64::max);
                 Vector3::new(r, r, self.height() / 2.0)
             }
+            Shape::Mesh { geometry, .. } => geometry.as_ref().map_or(Vector3::zeros(), |g| {
+                let (lo, hi) = g.bounds();
+                (hi - lo) / 2.0
+            }),
         }
     }
 
@@ -84,7 +144,25 @@ impl Shape {
                     })
                     .collect()
             }
+            Shape::Mesh { geometry, .. } => geometry.as_ref().map_or_else(Vec::new, |g| {
+                let pts: Vec<crate::math::Point2> = g
+                    .solid
+                    .0
+                    .iter()
+                    .map(|p| crate::math::Point2::new(p.x, p.y))
+                    .collect();
+                crate::geometry::hull::convex_hull_2d(&pts)
+                    .into_iter()
+                    .map(|i| [pts[i].x, pts[i].y])
+                    .collect()
+            }),
         }
+    }
+
+    /// The optimal grasp of a read mesh at `height` ([`crate::world::section`]).
+    fn mesh_section(&self, height: f64) -> Option<crate::world::section::SectionGrasp> {
+        let g = self.mesh()?;
+        crate::world::section::section_grasp(&g.solid.0, &g.solid.1, height)
     }
 
     fn validate(&self, path: &Path) -> Result<()> {
@@ -116,6 +194,12 @@ impl Shape {
                 }
                 if profile[0][0] != 0.0 {
                     return Err(c.fail("profile[0][0]", "the profile starts at height 0"));
+                }
+            }
+            Shape::Mesh { scale, geometry, .. } => {
+                c.positive("scale", *scale)?;
+                if geometry.is_none() {
+                    return Err(c.fail("file", "a mesh read with the object file (Shape::resolve)"));
                 }
             }
         }
@@ -229,7 +313,8 @@ impl ObjectSpec {
     /// # Errors
     /// As [`Self::load`], less the I/O errors.
     pub fn from_toml_str(path: &Path, text: &str) -> Result<ObjectSpec> {
-        let spec: ObjectSpec = crate::error::parse_toml(path, text)?;
+        let mut spec: ObjectSpec = crate::error::parse_toml(path, text)?;
+        spec.shape.resolve(path)?;
         spec.validate(path)?;
         Ok(spec)
     }
@@ -241,6 +326,11 @@ impl ObjectSpec {
     /// # Errors
     /// [`Error::Invalid`] naming `path` and the dotted field.
     pub fn validate(&self, path: &Path) -> Result<()> {
+        if matches!(self.shape, Shape::Mesh { geometry: None, .. }) {
+            let mut read = self.clone();
+            read.shape.resolve(path)?;
+            return read.validate(path);
+        }
         let c = Check::new(path);
         check_object_name(&c, "name", &self.name)?;
         if !(self.mass_kg.is_finite() && self.mass_kg > 0.0 && self.mass_kg < 20.0) {
@@ -328,13 +418,21 @@ impl ObjectSpec {
                 format!("a non-negative length in metres, found {face_half}"),
             ));
         }
+        if matches!(self.shape, Shape::Mesh { .. }) && self.shape.mesh_section(g.height_m).is_none() {
+            return Err(Error::invalid(
+                path,
+                "optimal_grasp.height_m",
+                format!("a height where the mesh has a cross-section, found {}", g.height_m),
+            ));
+        }
         let grasp = c.at("optimal_grasp");
         grasp.positive("centre_tol_mm", g.centre_tol_mm)?;
         grasp.inside("axis_tol_deg", g.axis_tol_deg, 0.0, 180.0)?;
         Ok(())
     }
 
-    /// The judge's range by the one rule used for every shipped object, from its geometry: the
+    /// The judge's range by the one rule used for every shipped object, from its geometry (for a
+    /// mesh, from its cross-section at the optimal height, [`crate::world::section`]): the
     /// central half of the object's height about the optimal grasp height (`height_m` ± H/4,
     /// clipped to the object), and along the faces the central half of the face (± W/4, W the
     /// horizontal extent perpendicular to the optimal axis; 0 for a body of revolution, whose
@@ -350,6 +448,11 @@ impl ObjectSpec {
         let face = match &self.shape {
             Shape::Box { size_m } | Shape::Superellipsoid { size_m, .. } => size_m[0].max(size_m[1]) / 4.0,
             Shape::Cylinder { .. } | Shape::Revolved { .. } => 0.0,
+            // The central half of the cross-section's faces ([`crate::world::section`]).
+            Shape::Mesh { .. } => self
+                .shape
+                .mesh_section(c)
+                .map_or(0.0, |s| s.face_extent_m / 4.0),
         };
         (range, face)
     }
@@ -366,7 +469,8 @@ impl ObjectSpec {
 
     /// The optimal grasp in the object frame, derived from the geometry: for boxes and
     /// superellipsoids the axis across the narrower horizontal extent, for round objects any
-    /// horizontal axis through the centre line; always at `optimal_grasp.height_m`.
+    /// horizontal axis through the centre line; for a mesh the rule of [`crate::world::section`]
+    /// on its cross-section; always at `optimal_grasp.height_m`.
     pub fn optimal_grasp_local(&self) -> OptimalGraspLocal {
         let centre = Point3::new(0.0, 0.0, self.optimal_grasp.height_m);
         match &self.shape {
@@ -396,6 +500,19 @@ impl ObjectSpec {
                     width_m: 2.0 * r,
                 }
             }
+            Shape::Mesh { .. } => match self.shape.mesh_section(self.optimal_grasp.height_m) {
+                Some(s) => OptimalGraspLocal {
+                    centre: s.centre,
+                    axis: s.axis,
+                    width_m: s.width_m,
+                },
+                // Refused by `validate`; a mesh not yet read has no section.
+                None => OptimalGraspLocal {
+                    centre,
+                    axis: None,
+                    width_m: 0.0,
+                },
+            },
         }
     }
 }
@@ -471,7 +588,8 @@ impl ObjectLibrary {
         paths.sort();
         let mut objects = BTreeMap::new();
         for path in paths {
-            let spec = load(&path)?;
+            let mut spec = load(&path)?;
+            spec.shape.resolve(&path)?;
             if objects.contains_key(&spec.name) {
                 return Err(Error::invalid(
                     &path,
