@@ -303,29 +303,31 @@ fn mesh_xml(name: &str, points: &[Point3]) -> String {
     format!(r#"<mesh name="{name}" vertex="{}"/>"#, v.join(" "))
 }
 
-/// Where a 4 mm ball dropped at (x, y) onto the fixed drill comes to rest (z of its centre).
-fn drop_ball(parts: &[Vec<Point3>], x: f64, y: f64, z0: f64) -> f64 {
-    let assets: String = parts.iter().enumerate().map(|(i, p)| mesh_xml(&format!("p{i}"), p)).collect();
+/// The contacts (penetrating) of a ball of radius `r` centred at `p` with the fixed drill made of
+/// `parts` (each collided as its convex hull, as MuJoCo does).
+fn ball_contacts(parts: &[Vec<Point3>], p: Point3, r: f64) -> usize {
+    let assets: String = parts.iter().enumerate().map(|(i, q)| mesh_xml(&format!("p{i}"), q)).collect();
     let geoms: String = (0..parts.len())
         .map(|i| format!(r#"<geom type="mesh" mesh="p{i}"/>"#))
         .collect();
     let xml = format!(
-        r#"<mujoco><option timestep="0.001"/><asset>{assets}</asset><worldbody>{geoms}
-        <body pos="{x} {y} {z0}"><freejoint/><geom type="sphere" size="0.004" mass="0.01"/></body></worldbody></mujoco>"#
+        r#"<mujoco><asset>{assets}</asset><worldbody>{geoms}
+        <body pos="{} {} {}"><freejoint/><geom type="sphere" size="{r}" mass="0.01"/></body></worldbody></mujoco>"#,
+        p.x, p.y, p.z
     );
     let model = MjModel::from_xml_string(&xml).unwrap();
     let mut data = MjData::new(&model);
-    for _ in 0..1500 {
-        data.step();
-    }
-    data.qpos()[2]
+    data.forward();
+    data.contact().iter().filter(|c| c.dist < 0.0).count()
 }
 
 /// The decomposition matters: over the drill (lying on its side) there are places where the
 /// top of its convex hull lies well above its surface (between the handle and the body). A ball
-/// dropped there rests on the surface with the convex parts and on the hull's top without them.
+/// held in that concavity, clear of the surface, touches nothing with the convex parts and is
+/// deep inside the drill when the drill is collided as one convex hull (MuJoCo's default for a
+/// mesh); where the drill is solid the parts do collide.
 #[test]
-fn a_ball_rests_in_the_drills_concavity_only_with_the_parts() {
+fn a_ball_in_the_drills_concavity_touches_the_parts_only_where_the_drill_is() {
     let (models, spec) = shipped("YcbPowerDrill");
     let mesh = spec.shape.mesh().unwrap();
     let (v, f) = &mesh.solid;
@@ -333,21 +335,25 @@ fn a_ball_rests_in_the_drills_concavity_only_with_the_parts() {
         v.iter().map(|p| parry3d_f64::math::Vector::new(p.x, p.y, p.z)).collect();
     let (hv, hf) = parry3d_f64::transformation::try_convex_hull(&hull_pts).unwrap();
     let hv: Vec<Point3> = hv.iter().map(|p| Point3::new(p.x, p.y, p.z)).collect();
-    // The deepest place on a 4 mm grid (the surface at least 8 mm inside the hull's bounds).
+    // The deepest place on a 4 mm grid where the surface stays low for the ball's width around,
+    // and the highest place of the surface.
+    let r = 0.003;
     let (lo, hi) = mesh.bounds();
-    let mut best = (0.0, 0.0, 0.0, 0.0, 0.0);
+    let (mut best, mut top) = ((0.0, 0.0, 0.0, 0.0, 0.0), (0.0, 0.0, f64::MIN));
     let mut x = lo.x + 0.01;
     while x < hi.x - 0.01 {
         let mut y = lo.y + 0.01;
         while y < hi.y - 0.01 {
-            if let (Some(top), Some(hull)) = (top_hit(v, f, x, y), top_hit(&hv, &hf, x, y)) {
-                // Only where the surface stays low for the ball's width around.
-                let around = [(0.004, 0.0), (-0.004, 0.0), (0.0, 0.004), (0.0, -0.004)]
+            if let (Some(surface), Some(hull)) = (top_hit(v, f, x, y), top_hit(&hv, &hf, x, y)) {
+                let around = [(r, 0.0), (-r, 0.0), (0.0, r), (0.0, -r), (r, r), (-r, -r), (r, -r), (-r, r)]
                     .iter()
-                    .filter_map(|(dx, dy)| top_hit(v, f, x + dx, y + dy))
-                    .fold(top, f64::max);
+                    .map(|(dx, dy)| top_hit(v, f, x + dx, y + dy).unwrap_or(f64::MAX))
+                    .fold(surface, f64::max);
                 if hull - around > best.0 {
                     best = (hull - around, x, y, around, hull);
+                }
+                if surface > top.2 {
+                    top = (x, y, surface);
                 }
             }
             y += 0.004;
@@ -355,19 +361,18 @@ fn a_ball_rests_in_the_drills_concavity_only_with_the_parts() {
         x += 0.004;
     }
     let (gap, x, y, surface, hull_top) = best;
-    assert!(gap > 0.01, "the drill has a concavity deeper than 10 mm seen from above, found {gap}");
+    assert!(gap > 0.012, "the drill has a concavity deeper than 12 mm seen from above, found {gap}");
     let parts = decompose::convex_parts(mesh, models.mesh_cache.as_deref());
-    let with_parts = drop_ball(&parts, x, y, hi.z + 0.03);
-    let as_hull = drop_ball(&[v.clone()], x, y, hi.z + 0.03);
+    let ball = Point3::new(x, y, (surface + hull_top) / 2.0);
+    let with_parts = ball_contacts(&parts, ball, r);
+    let as_hull = ball_contacts(&[hv.clone()], ball, r);
     assert!(
-        (as_hull - (hull_top + 0.004)).abs() < 0.003,
-        "on the hull the ball rests on its top ({hull_top}), found {as_hull}"
+        with_parts == 0 && as_hull > 0,
+        "a ball at {ball:?} (surface {surface:.4}, hull top {hull_top:.4}): {with_parts} contacts with \
+         the parts, {as_hull} with the hull"
     );
-    assert!(
-        with_parts < as_hull - 0.5 * gap,
-        "with the parts the ball sinks into the concavity at ({x:.3}, {y:.3}), surface {surface:.4}, \
-         hull top {hull_top:.4}: it rests at {with_parts:.4}"
-    );
+    let inside = ball_contacts(&parts, Point3::new(top.0, top.1, top.2 - 0.002), r);
+    assert!(inside > 0, "the parts collide where the drill is solid ({top:?})");
 }
 
 /// The shipped YCB objects state what the rules derive from their meshes: the judge range of

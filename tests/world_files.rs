@@ -29,7 +29,12 @@ fn scene_from(text: &str) -> Result<Scene, String> {
 #[test]
 fn the_library_has_the_papers_ten_objects_and_only_manner_is_too_wide() {
     let lib = library();
-    let names = lib.names_by_number();
+    // The paper's objects are numbered 1..10; the shipped mesh objects (YCB) 100 and above.
+    let names: Vec<String> = lib
+        .names_by_number()
+        .into_iter()
+        .filter(|n| lib.get(n).unwrap().number <= 10)
+        .collect();
     assert_eq!(
         names,
         [

@@ -17,7 +17,7 @@ use graspsim::world::objects::ObjectSpec;
 use graspsim::world::scene::Scene;
 
 /// The readers that have a fuzz target, by target name (the folder names under `fuzz/corpus/`).
-pub const TARGETS: [&str; 6] = ["pcd", "ply", "scene", "campaign", "models", "urdf"];
+pub const TARGETS: [&str; 8] = ["pcd", "ply", "scene", "campaign", "models", "urdf", "obj", "stl"];
 
 /// Runs `data` through the reader of `target` (one of [`TARGETS`]); returns whether it was accepted.
 ///
@@ -31,6 +31,8 @@ pub fn run(target: &str, data: &[u8]) -> bool {
         "campaign" => campaign(data),
         "models" => models(data),
         "urdf" => urdf(data),
+        "obj" => mesh(data, "fuzz.obj"),
+        "stl" => mesh(data, "fuzz.stl"),
         other => panic!("no fuzz target `{other}`"),
     }
 }
@@ -108,4 +110,19 @@ pub fn models(data: &[u8]) -> bool {
 pub fn urdf(data: &[u8]) -> bool {
     let Some(text) = text(data) else { return false };
     ArmModel::from_urdf_str(Path::new("models/arm.urdf"), text).is_ok()
+}
+
+/// The MTL an OBJ under fuzzing refers to (any `mtllib` name reads these bytes).
+const FUZZ_MTL: &[u8] = b"newmtl m\nKd 1 1 1\nmap_Kd m.png\n";
+
+/// Mesh bytes (OBJ, or binary/ASCII STL, by `name`'s extension) through graspsim's mesh reader
+/// (`parse_mesh`) and its checks (`check_mesh`); an OBJ's MTL reads [`FUZZ_MTL`].
+pub fn mesh(data: &[u8], name: &str) -> bool {
+    use graspsim::world::mesh_file::{check::check_mesh, parse_mesh};
+    let path = Path::new(name);
+    let read = |_: &Path| -> graspsim::error::Result<Vec<u8>> { Ok(FUZZ_MTL.to_vec()) };
+    match parse_mesh(data, path, &read) {
+        Ok(raw) => check_mesh(path, &raw).is_ok(),
+        Err(_) => false,
+    }
 }

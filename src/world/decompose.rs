@@ -49,7 +49,8 @@ struct CacheFile {
     version: u32,
     settings: DecompositionSettings,
     source: String,
-    parts: Vec<Vec<[f64; 3]>>,
+    /// The parts' points as the bits of their f64 coordinates (exact, unlike decimal floats).
+    parts: Vec<Vec<[u64; 3]>>,
 }
 
 /// The cache folder from the environment: `$GRASPSIM_CACHE_DIR`, else `$XDG_CACHE_HOME/graspsim`,
@@ -97,7 +98,7 @@ fn read_cache(file: &Path, settings: &DecompositionSettings) -> Option<Vec<Vec<P
         Ok(c) if c.version == CACHE_VERSION && c.settings == *settings && !c.parts.is_empty() => Some(
             c.parts
                 .into_iter()
-                .map(|p| p.into_iter().map(Point3::from).collect())
+                .map(|p| p.into_iter().map(|b| Point3::from(b.map(f64::from_bits))).collect())
                 .collect(),
         ),
         _ => {
@@ -117,7 +118,7 @@ fn write_cache(file: &Path, mesh: &MeshGeometry, settings: &DecompositionSetting
         source: mesh.source.display().to_string(),
         parts: parts
             .iter()
-            .map(|p| p.iter().map(|q| [q.x, q.y, q.z]).collect())
+            .map(|p| p.iter().map(|q| [q.x.to_bits(), q.y.to_bits(), q.z.to_bits()]).collect())
             .collect(),
     };
     let result = file

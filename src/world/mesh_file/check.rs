@@ -34,7 +34,7 @@ pub struct Repairs {
 /// A checked mesh: the triangles kept (into the raw positions), the welded solid (triangles into
 /// the welded positions, `weld_positions[w]` = a raw position index of welded vertex `w`).
 #[derive(Debug, Clone, PartialEq)]
-pub(crate) struct Checked {
+pub struct Checked {
     /// Triangles kept, outward, into the raw positions.
     pub faces: Vec<[u32; 3]>,
     /// The same triangles into the welded vertices.
@@ -47,7 +47,7 @@ pub(crate) struct Checked {
 
 /// Volume enclosed by outward triangles (divergence theorem), m³ for metres; negative when they
 /// face inward.
-pub(crate) fn signed_volume(v: &[Point3], faces: &[[u32; 3]]) -> f64 {
+pub fn signed_volume(v: &[Point3], faces: &[[u32; 3]]) -> f64 {
     faces
         .iter()
         .map(|f| {
@@ -61,7 +61,7 @@ pub(crate) fn signed_volume(v: &[Point3], faces: &[[u32; 3]]) -> f64 {
 ///
 /// # Errors
 /// [`Error::Invalid`] naming `path`, the offending element and what was expected.
-pub(crate) fn check_mesh(path: &Path, raw: &RawMesh) -> Result<Checked> {
+pub fn check_mesh(path: &Path, raw: &RawMesh) -> Result<Checked> {
     if raw.faces.is_empty() || raw.positions.is_empty() {
         return Err(Error::invalid(
             path,
