@@ -1,4 +1,5 @@
-//! The `graspsim` command line: campaign, scene, scan, plan, segscore, reach, report, check, baseline.
+//! The `graspsim` command line: campaign, scene, scan, plan, segscore, reach, report, check, baseline,
+//! object.
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
@@ -206,6 +207,44 @@ enum Command {
         #[arg(long, default_value = "results/baseline")]
         out: PathBuf,
     },
+    /// Mesh objects: write an object file from a mesh (`object import`), or print an object's
+    /// values with a picture (`object show`).
+    Object {
+        #[command(subcommand)]
+        action: ObjectCommand,
+    },
+}
+
+#[derive(Debug, Subcommand)]
+enum ObjectCommand {
+    /// Write an object file for a mesh (OBJ with MTL and texture, or STL), with everything
+    /// derived from it (size, volume, convex parts, optimal grasp, judge range, optics defaults)
+    /// and comments marking what to confirm. The same mesh gives the same file, byte for byte.
+    Import {
+        /// The mesh file (.obj or .stl), metres, z up.
+        mesh: PathBuf,
+        /// The object's name (letters, digits, `_`, `-`); the file is NAME in lower case + .toml.
+        #[arg(long)]
+        name: String,
+        /// The object's mass, kg (default: the mesh volume times 400 kg/m³, to confirm).
+        #[arg(long = "mass-kg")]
+        mass_kg: Option<f64>,
+        /// Folder of the object file (default: the models' objects/).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Replace an existing object file.
+        #[arg(long)]
+        force: bool,
+    },
+    /// Print an object of the library (size, mass, mesh, convex parts, optimal grasp, judge
+    /// range, optics) and, with --figure, draw its top and side view.
+    Show {
+        /// The object's name.
+        name: String,
+        /// PNG to draw: the mesh's vertices, each convex part's outline, the optimal grasp.
+        #[arg(long)]
+        figure: Option<PathBuf>,
+    },
 }
 
 fn main() -> ExitCode {
@@ -361,6 +400,25 @@ fn run(args: Args) -> Result<ExitCode> {
         Command::Check { dir, baseline, exact } => cli::check(&dir, &baseline, exact),
         Command::Baseline { dir, reason, out } => {
             cli::baseline(&dir, &reason, &out)?;
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Object { action } => {
+            match action {
+                ObjectCommand::Import {
+                    mesh,
+                    name,
+                    mass_kg,
+                    out,
+                    force,
+                } => {
+                    let out = out.unwrap_or_else(|| models_dir.join("objects"));
+                    cli::object_import(&mesh, &name, mass_kg, &out, force)?;
+                }
+                ObjectCommand::Show { name, figure } => {
+                    let models = graspsim::world::Models::load(&models_dir).context("loading the models")?;
+                    cli::object_show(&models, &name, figure.as_deref())?;
+                }
+            }
             Ok(ExitCode::SUCCESS)
         }
     }

@@ -30,8 +30,18 @@ fn box_obj(s: [f64; 3]) -> String {
         let _ = writeln!(t, "v {x} {y} {z}");
     }
     for f in [
-        [0, 2, 1], [1, 2, 3], [4, 5, 6], [5, 7, 6], [0, 1, 4], [1, 5, 4],
-        [2, 6, 3], [3, 6, 7], [0, 4, 2], [2, 4, 6], [1, 3, 5], [3, 7, 5],
+        [0, 2, 1],
+        [1, 2, 3],
+        [4, 5, 6],
+        [5, 7, 6],
+        [0, 1, 4],
+        [1, 5, 4],
+        [2, 6, 3],
+        [3, 6, 7],
+        [0, 4, 2],
+        [2, 4, 6],
+        [1, 3, 5],
+        [3, 7, 5],
     ] {
         let _ = writeln!(t, "f {} {} {}", f[0] + 1, f[1] + 1, f[2] + 1);
     }
@@ -76,15 +86,28 @@ fn with_shape(name: &str, shape: &str) -> String {
 
 fn assert_same_rule(primitive: &ObjectSpec, mesh: &ObjectSpec) {
     let (a, b) = (primitive.optimal_grasp_local(), mesh.optimal_grasp_local());
-    assert!((a.centre - b.centre).norm() < 1e-3, "{:?} vs {:?}", a.centre, b.centre);
-    assert!((a.width_m - b.width_m).abs() < 1e-3, "{} vs {}", a.width_m, b.width_m);
+    assert!(
+        (a.centre - b.centre).norm() < 1e-3,
+        "{:?} vs {:?}",
+        a.centre,
+        b.centre
+    );
+    assert!(
+        (a.width_m - b.width_m).abs() < 1e-3,
+        "{} vs {}",
+        a.width_m,
+        b.width_m
+    );
     match (a.axis, b.axis) {
         (None, None) => {}
         (Some(x), Some(y)) => assert!(x.dot(&y).abs() > 1f64.to_radians().cos(), "{x:?} vs {y:?}"),
         other => panic!("axis kinds differ: {other:?}"),
     }
     let ((ra, fa), (rb, fb)) = (primitive.judge_range_rule(), mesh.judge_range_rule());
-    assert!((ra[0] - rb[0]).abs() < 1e-3 && (ra[1] - rb[1]).abs() < 1e-3, "{ra:?} vs {rb:?}");
+    assert!(
+        (ra[0] - rb[0]).abs() < 1e-3 && (ra[1] - rb[1]).abs() < 1e-3,
+        "{ra:?} vs {rb:?}"
+    );
     assert!((fa - fb).abs() < 1e-3, "{fa} vs {fb}");
     assert!((primitive.shape.height() - mesh.shape.height()).abs() < 1e-3);
 }
@@ -97,8 +120,16 @@ fn meshes_of_the_primitives_reproduce_their_judge_ranges() {
     std::fs::write(dir.path().join("box.obj"), box_obj([0.062, 0.024, 0.088])).unwrap();
     std::fs::write(dir.path().join("cyl.stl"), cylinder_stl(0.066, 0.165, 64, 0.5)).unwrap();
     for (file, primitive, shape) in [
-        ("dextro.toml", "Dextro", "[shape]\nkind = \"mesh\"\nfile = \"box.obj\"\n"),
-        ("cappy.toml", "Cappy", "[shape]\nkind = \"mesh\"\nfile = \"cyl.stl\"\n"),
+        (
+            "dextro.toml",
+            "Dextro",
+            "[shape]\nkind = \"mesh\"\nfile = \"box.obj\"\n",
+        ),
+        (
+            "cappy.toml",
+            "Cappy",
+            "[shape]\nkind = \"mesh\"\nfile = \"cyl.stl\"\n",
+        ),
     ] {
         let path = dir.path().join(file);
         std::fs::write(&path, with_shape(file, shape)).unwrap();
@@ -125,7 +156,10 @@ fn meshes_of_the_primitives_reproduce_their_judge_ranges() {
     let path = dir.path().join("dextro_mm.toml");
     std::fs::write(
         &path,
-        with_shape("dextro.toml", "[shape]\nkind = \"mesh\"\nfile = \"box_mm.obj\"\nscale = 0.001\nup = \"y\"\n"),
+        with_shape(
+            "dextro.toml",
+            "[shape]\nkind = \"mesh\"\nfile = \"box_mm.obj\"\nscale = 0.001\nup = \"y\"\n",
+        ),
     )
     .unwrap();
     let mesh = ObjectSpec::load(&path).unwrap_or_else(|e| panic!("{e}"));
@@ -142,7 +176,14 @@ fn load_error(file: &str, mesh: &[u8], extra: &[(&str, &[u8])]) -> String {
         std::fs::write(dir.path().join(name), bytes).unwrap();
     }
     let path = dir.path().join("obj.toml");
-    std::fs::write(&path, with_shape("dextro.toml", &format!("[shape]\nkind = \"mesh\"\nfile = \"{file}\"\n"))).unwrap();
+    std::fs::write(
+        &path,
+        with_shape(
+            "dextro.toml",
+            &format!("[shape]\nkind = \"mesh\"\nfile = \"{file}\"\n"),
+        ),
+    )
+    .unwrap();
     ObjectSpec::load(&path).map(|_| ()).unwrap_err().to_string()
 }
 
@@ -150,14 +191,21 @@ fn load_error(file: &str, mesh: &[u8], extra: &[(&str, &[u8])]) -> String {
 fn bad_meshes_are_errors_naming_the_file() {
     let good = box_obj([0.05, 0.05, 0.05]);
     let e = load_error("empty.obj", b"", &[]);
-    assert!(e.contains("empty.obj") && e.contains("closed triangle mesh"), "{e}");
+    assert!(
+        e.contains("empty.obj") && e.contains("closed triangle mesh"),
+        "{e}"
+    );
     let nan = good.replacen("v -0.025 -0.025 0", "v -0.025 NaN 0", 1);
     let e = load_error("nan.obj", nan.as_bytes(), &[]);
     assert!(e.contains("nan.obj") && e.contains("finite"), "{e}");
     let missing = format!("{good}f 1 2 99\n");
     let e = load_error("missing.obj", missing.as_bytes(), &[]);
     assert!(e.contains("missing.obj"), "{e}");
-    let open: String = good.lines().filter(|l| *l != "f 4 8 6").map(|l| format!("{l}\n")).collect();
+    let open: String = good
+        .lines()
+        .filter(|l| *l != "f 4 8 6")
+        .map(|l| format!("{l}\n"))
+        .collect();
     let e = load_error("open.obj", open.as_bytes(), &[]);
     assert!(e.contains("open.obj") && e.contains("closed surface"), "{e}");
     let stl = load_error("junk.stl", b"solid x\nfacet nonsense\n", &[]);
@@ -166,12 +214,22 @@ fn bad_meshes_are_errors_naming_the_file() {
     let textured = format!("mtllib t.mtl\nusemtl t\n{}vt 0 0\n", good.replace("f ", "f_"))
         .lines()
         .map(|l| match l.strip_prefix("f_") {
-            Some(f) => format!("f {}\n", f.split(' ').map(|i| format!("{i}/1")).collect::<Vec<_>>().join(" ")),
+            Some(f) => format!(
+                "f {}\n",
+                f.split(' ')
+                    .map(|i| format!("{i}/1"))
+                    .collect::<Vec<_>>()
+                    .join(" ")
+            ),
             None => format!("{l}\n"),
         })
         .collect::<String>();
     let mtl: &[u8] = b"newmtl t\nmap_Kd t.png\n";
-    let e = load_error("tex.obj", textured.as_bytes(), &[("t.mtl", mtl), ("t.png", b"not a png")]);
+    let e = load_error(
+        "tex.obj",
+        textured.as_bytes(),
+        &[("t.mtl", mtl), ("t.png", b"not a png")],
+    );
     assert!(e.contains("t.png") && e.contains("PNG"), "{e}");
     let e = load_error("tex.obj", textured.as_bytes(), &[("t.mtl", mtl)]);
     assert!(e.contains("t.png"), "{e}");
@@ -191,7 +249,10 @@ fn models_with(dir: &Path, mesh_name: &str, mesh: &[u8]) -> PathBuf {
     std::fs::write(m.join("objects").join(mesh_name), mesh).unwrap();
     std::fs::write(
         m.join("objects/dextro.toml"),
-        with_shape("dextro.toml", &format!("[shape]\nkind = \"mesh\"\nfile = \"{mesh_name}\"\n")),
+        with_shape(
+            "dextro.toml",
+            &format!("[shape]\nkind = \"mesh\"\nfile = \"{mesh_name}\"\n"),
+        ),
     )
     .unwrap();
     m
@@ -205,13 +266,22 @@ fn the_cli_exits_2_naming_a_bad_mesh() {
     let good = box_obj([0.05, 0.05, 0.05]);
     let scene = root().join("scenes/paper/s01.toml");
     for (name, bytes, limit) in [
-        ("nan.obj", good.replacen("v -0.025 -0.025 0", "v -0.025 nan 0", 1), None),
+        (
+            "nan.obj",
+            good.replacen("v -0.025 -0.025 0", "v -0.025 nan 0", 1),
+            None,
+        ),
         ("huge.obj", good.clone(), Some("200")),
     ] {
         let sub = dir.path().join(name);
         let m = models_with(&sub, name, bytes.as_bytes());
         let mut cmd = Command::new(env!("CARGO_BIN_EXE_graspsim"));
-        cmd.arg("--models").arg(&m).arg("scene").arg(&scene).arg("--mjcf").arg(sub.join("s.xml"));
+        cmd.arg("--models")
+            .arg(&m)
+            .arg("scene")
+            .arg(&scene)
+            .arg("--mjcf")
+            .arg(sub.join("s.xml"));
         if let Some(l) = limit {
             cmd.env("GRASPSIM_MAX_INPUT_BYTES", l);
         }
@@ -255,7 +325,11 @@ fn decomposition_is_deterministic_and_cached() {
         (a.join().unwrap(), b.join().unwrap())
     });
     assert_eq!(digest(&a), digest(&b));
-    assert!(a.len() > 1, "a non-convex bottle has several parts, found {}", a.len());
+    assert!(
+        a.len() > 1,
+        "a non-convex bottle has several parts, found {}",
+        a.len()
+    );
     let cache = tempfile::tempdir().unwrap();
     let first = decompose::convex_parts(mesh, Some(cache.path()));
     assert_eq!(digest(&first), digest(&a));
@@ -299,14 +373,21 @@ fn top_hit(v: &[Point3], faces: &[[u32; 3]], x: f64, y: f64) -> Option<f64> {
 }
 
 fn mesh_xml(name: &str, points: &[Point3]) -> String {
-    let v: Vec<String> = points.iter().map(|p| format!("{} {} {}", p.x, p.y, p.z)).collect();
+    let v: Vec<String> = points
+        .iter()
+        .map(|p| format!("{} {} {}", p.x, p.y, p.z))
+        .collect();
     format!(r#"<mesh name="{name}" vertex="{}"/>"#, v.join(" "))
 }
 
 /// The contacts (penetrating) of a ball of radius `r` centred at `p` with the fixed drill made of
 /// `parts` (each collided as its convex hull, as MuJoCo does).
 fn ball_contacts(parts: &[Vec<Point3>], p: Point3, r: f64) -> usize {
-    let assets: String = parts.iter().enumerate().map(|(i, q)| mesh_xml(&format!("p{i}"), q)).collect();
+    let assets: String = parts
+        .iter()
+        .enumerate()
+        .map(|(i, q)| mesh_xml(&format!("p{i}"), q))
+        .collect();
     let geoms: String = (0..parts.len())
         .map(|i| format!(r#"<geom type="mesh" mesh="p{i}"/>"#))
         .collect();
@@ -331,8 +412,10 @@ fn a_ball_in_the_drills_concavity_touches_the_parts_only_where_the_drill_is() {
     let (models, spec) = shipped("YcbPowerDrill");
     let mesh = spec.shape.mesh().unwrap();
     let (v, f) = &mesh.solid;
-    let hull_pts: Vec<parry3d_f64::math::Vector> =
-        v.iter().map(|p| parry3d_f64::math::Vector::new(p.x, p.y, p.z)).collect();
+    let hull_pts: Vec<parry3d_f64::math::Vector> = v
+        .iter()
+        .map(|p| parry3d_f64::math::Vector::new(p.x, p.y, p.z))
+        .collect();
     let (hv, hf) = parry3d_f64::transformation::try_convex_hull(&hull_pts).unwrap();
     let hv: Vec<Point3> = hv.iter().map(|p| Point3::new(p.x, p.y, p.z)).collect();
     // The deepest place on a 4 mm grid where the surface stays low for the ball's width around,
@@ -345,10 +428,19 @@ fn a_ball_in_the_drills_concavity_touches_the_parts_only_where_the_drill_is() {
         let mut y = lo.y + 0.01;
         while y < hi.y - 0.01 {
             if let (Some(surface), Some(hull)) = (top_hit(v, f, x, y), top_hit(&hv, &hf, x, y)) {
-                let around = [(r, 0.0), (-r, 0.0), (0.0, r), (0.0, -r), (r, r), (-r, -r), (r, -r), (-r, r)]
-                    .iter()
-                    .map(|(dx, dy)| top_hit(v, f, x + dx, y + dy).unwrap_or(f64::MAX))
-                    .fold(surface, f64::max);
+                let around = [
+                    (r, 0.0),
+                    (-r, 0.0),
+                    (0.0, r),
+                    (0.0, -r),
+                    (r, r),
+                    (-r, -r),
+                    (r, -r),
+                    (-r, r),
+                ]
+                .iter()
+                .map(|(dx, dy)| top_hit(v, f, x + dx, y + dy).unwrap_or(f64::MAX))
+                .fold(surface, f64::max);
                 if hull - around > best.0 {
                     best = (hull - around, x, y, around, hull);
                 }
@@ -361,7 +453,10 @@ fn a_ball_in_the_drills_concavity_touches_the_parts_only_where_the_drill_is() {
         x += 0.004;
     }
     let (gap, x, y, surface, hull_top) = best;
-    assert!(gap > 0.012, "the drill has a concavity deeper than 12 mm seen from above, found {gap}");
+    assert!(
+        gap > 0.012,
+        "the drill has a concavity deeper than 12 mm seen from above, found {gap}"
+    );
     let parts = decompose::convex_parts(mesh, models.mesh_cache.as_deref());
     let ball = Point3::new(x, y, (surface + hull_top) / 2.0);
     let with_parts = ball_contacts(&parts, ball, r);
@@ -403,7 +498,9 @@ fn shipped_mesh_objects_state_the_derived_values() {
         );
         let stated = &spec.optimal_grasp;
         if (stated.face_half_range_m.unwrap_or(-1.0) - face).abs() > 1e-6
-            || stated.height_range_m.is_none_or(|r| (r[0] - range[0]).abs() > 1e-6 || (r[1] - range[1]).abs() > 1e-6)
+            || stated
+                .height_range_m
+                .is_none_or(|r| (r[0] - range[0]).abs() > 1e-6 || (r[1] - range[1]).abs() > 1e-6)
             || (spec.optics.red_reflectance - red).abs() > 1e-3
             || stated.centre_tol_mm != if g.axis.is_some() { 15.0 } else { 10.0 }
         {
@@ -411,5 +508,8 @@ fn shipped_mesh_objects_state_the_derived_values() {
         }
     }
     println!("{report}");
-    assert!(failures.is_empty(), "{failures:?} state other values than derived:\n{report}");
+    assert!(
+        failures.is_empty(),
+        "{failures:?} state other values than derived:\n{report}"
+    );
 }

@@ -3,12 +3,14 @@
 //! One file per subcommand family; `main.rs` parses the arguments and calls these.
 
 mod campaign;
+mod object;
 mod plan;
 mod reach;
 mod scan;
 mod segscore;
 
 pub use campaign::{CampaignArgs, baseline, campaign, check, report, trial_timeout};
+pub use object::{object_import, object_show};
 pub use plan::plan;
 pub use reach::reach;
 pub use scan::{scan, scene};

@@ -98,7 +98,11 @@ fn read_cache(file: &Path, settings: &DecompositionSettings) -> Option<Vec<Vec<P
         Ok(c) if c.version == CACHE_VERSION && c.settings == *settings && !c.parts.is_empty() => Some(
             c.parts
                 .into_iter()
-                .map(|p| p.into_iter().map(|b| Point3::from(b.map(f64::from_bits))).collect())
+                .map(|p| {
+                    p.into_iter()
+                        .map(|b| Point3::from(b.map(f64::from_bits)))
+                        .collect()
+                })
                 .collect(),
         ),
         _ => {
@@ -118,7 +122,11 @@ fn write_cache(file: &Path, mesh: &MeshGeometry, settings: &DecompositionSetting
         source: mesh.source.display().to_string(),
         parts: parts
             .iter()
-            .map(|p| p.iter().map(|q| [q.x.to_bits(), q.y.to_bits(), q.z.to_bits()]).collect())
+            .map(|p| {
+                p.iter()
+                    .map(|q| [q.x.to_bits(), q.y.to_bits(), q.z.to_bits()])
+                    .collect()
+            })
             .collect(),
     };
     let result = file
@@ -149,7 +157,11 @@ pub fn decompose(mesh: &MeshGeometry, settings: &DecompositionSettings) -> Vec<V
     let mut parts: Vec<Vec<Point3>> = v
         .compute_exact_convex_hulls(&points, &mesh.solid.1)
         .into_iter()
-        .map(|(vs, _)| vs.into_iter().map(|p| Point3::new(p.x, p.y, p.z)).collect::<Vec<_>>())
+        .map(|(vs, _)| {
+            vs.into_iter()
+                .map(|p| Point3::new(p.x, p.y, p.z))
+                .collect::<Vec<_>>()
+        })
         .filter(|p| hull_volume(p) > 1e-12)
         .collect();
     if parts.is_empty() {

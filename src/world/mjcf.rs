@@ -404,7 +404,10 @@ fn object_body(obj: &PlacedObject, parts: Option<&[Vec<Point3>]>, body_xml: &mut
             );
             // Collided, not seen: one convex geom per part, the mass shared by volume.
             let parts = parts.unwrap_or(&[]);
-            let volumes: Vec<f64> = parts.iter().map(|p| crate::world::decompose::hull_volume(p)).collect();
+            let volumes: Vec<f64> = parts
+                .iter()
+                .map(|p| crate::world::decompose::hull_volume(p))
+                .collect();
             let total: f64 = volumes.iter().sum();
             let contact = format!(
                 r#"group="{PARTS_GROUP}" rgba="0.5 0.5 0.5 0.3" friction="{:.3} 0.005 0.0001" solref="{:.4} {:.3}" solimp="{:.3} {:.3} {:.4}" condim="4""#,

@@ -422,7 +422,10 @@ impl ObjectSpec {
             return Err(Error::invalid(
                 path,
                 "optimal_grasp.height_m",
-                format!("a height where the mesh has a cross-section, found {}", g.height_m),
+                format!(
+                    "a height where the mesh has a cross-section, found {}",
+                    g.height_m
+                ),
             ));
         }
         let grasp = c.at("optimal_grasp");
@@ -449,10 +452,7 @@ impl ObjectSpec {
             Shape::Box { size_m } | Shape::Superellipsoid { size_m, .. } => size_m[0].max(size_m[1]) / 4.0,
             Shape::Cylinder { .. } | Shape::Revolved { .. } => 0.0,
             // The central half of the cross-section's faces ([`crate::world::section`]).
-            Shape::Mesh { .. } => self
-                .shape
-                .mesh_section(c)
-                .map_or(0.0, |s| s.face_extent_m / 4.0),
+            Shape::Mesh { .. } => self.shape.mesh_section(c).map_or(0.0, |s| s.face_extent_m / 4.0),
         };
         (range, face)
     }

@@ -80,7 +80,10 @@ pub fn section_grasp(vertices: &[Point3], faces: &[[u32; 3]], height: f64) -> Op
         let (p, q) = (hull[i], hull[(i + 1) % n]);
         let e = (q - p).normalize();
         let normal = nalgebra::Vector2::new(-e.y, e.x);
-        let w = hull.iter().map(|v| (v - p).dot(&normal).abs()).fold(0.0, f64::max);
+        let w = hull
+            .iter()
+            .map(|v| (v - p).dot(&normal).abs())
+            .fold(0.0, f64::max);
         if best.is_none_or(|(bw, _)| w < bw) {
             best = Some((w, i));
         }
@@ -102,7 +105,8 @@ pub fn section_grasp(vertices: &[Point3], faces: &[[u32; 3]], height: f64) -> Op
     let (p, q) = (hull[i], hull[(i + 1) % n]);
     let e = (q - p).normalize();
     let along: Vec<f64> = hull.iter().map(|v| v.coords.dot(&e)).collect();
-    let extent = along.iter().cloned().fold(f64::MIN, f64::max) - along.iter().cloned().fold(f64::MAX, f64::min);
+    let extent =
+        along.iter().cloned().fold(f64::MIN, f64::max) - along.iter().cloned().fold(f64::MAX, f64::min);
     // The axis sign-free; written with a non-negative x (then y) for a stable file output.
     let mut axis = Vector3::new(-e.y, e.x, 0.0);
     if axis.x < 0.0 || (axis.x == 0.0 && axis.y < 0.0) {
@@ -134,8 +138,18 @@ mod tests {
             })
             .collect();
         let f = vec![
-            [0, 2, 1], [1, 2, 3], [4, 5, 6], [5, 7, 6], [0, 1, 4], [1, 5, 4],
-            [2, 6, 3], [3, 6, 7], [0, 4, 2], [2, 4, 6], [1, 3, 5], [3, 7, 5],
+            [0, 2, 1],
+            [1, 2, 3],
+            [4, 5, 6],
+            [5, 7, 6],
+            [0, 1, 4],
+            [1, 5, 4],
+            [2, 6, 3],
+            [3, 6, 7],
+            [0, 4, 2],
+            [2, 4, 6],
+            [1, 3, 5],
+            [3, 7, 5],
         ];
         (v, f)
     }

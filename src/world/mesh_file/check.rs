@@ -73,14 +73,22 @@ pub fn check_mesh(path: &Path, raw: &RawMesh) -> Result<Checked> {
             ),
         ));
     }
-    if let Some(i) = raw.positions.iter().position(|p| !p.iter().all(|c| c.is_finite())) {
+    if let Some(i) = raw
+        .positions
+        .iter()
+        .position(|p| !p.iter().all(|c| c.is_finite()))
+    {
         return Err(Error::invalid(
             path,
             format!("vertex {}", i + 1),
             format!("finite coordinates, found {:?}", raw.positions[i]),
         ));
     }
-    if let Some(i) = raw.texcoords.iter().position(|t| !t.iter().all(|c| c.is_finite())) {
+    if let Some(i) = raw
+        .texcoords
+        .iter()
+        .position(|t| !t.iter().all(|c| c.is_finite()))
+    {
         return Err(Error::invalid(
             path,
             format!("texture coordinate {}", i + 1),
@@ -97,7 +105,10 @@ pub fn check_mesh(path: &Path, raw: &RawMesh) -> Result<Checked> {
         return Err(Error::invalid(
             path,
             format!("face {}", k + 1),
-            format!("vertex indices 1..={n} (the file has {n} vertices), found {:?}", f.map(|i| i as u64 + 1)),
+            format!(
+                "vertex indices 1..={n} (the file has {n} vertices), found {:?}",
+                f.map(|i| i as u64 + 1)
+            ),
         ));
     }
     // Weld by exact position.
@@ -123,8 +134,16 @@ pub fn check_mesh(path: &Path, raw: &RawMesh) -> Result<Checked> {
     let mut solid_faces = Vec::with_capacity(raw.faces.len());
     for f in &raw.faces {
         let w = f.map(|i| weld[i as usize]);
-        let (a, b, c) = (welded[w[0] as usize], welded[w[1] as usize], welded[w[2] as usize]);
-        if w[0] == w[1] || w[1] == w[2] || w[0] == w[2] || (b - a).cross(&(c - a)) == nalgebra::Vector3::zeros() {
+        let (a, b, c) = (
+            welded[w[0] as usize],
+            welded[w[1] as usize],
+            welded[w[2] as usize],
+        );
+        if w[0] == w[1]
+            || w[1] == w[2]
+            || w[0] == w[2]
+            || (b - a).cross(&(c - a)) == nalgebra::Vector3::zeros()
+        {
             repairs.degenerate_faces_dropped += 1;
             continue;
         }
@@ -132,7 +151,11 @@ pub fn check_mesh(path: &Path, raw: &RawMesh) -> Result<Checked> {
         solid_faces.push(w);
     }
     if solid_faces.is_empty() {
-        return Err(Error::invalid(path, "mesh", "triangles of non-zero area, found none"));
+        return Err(Error::invalid(
+            path,
+            "mesh",
+            "triangles of non-zero area, found none",
+        ));
     }
     let mut edges: HashMap<(u32, u32), u32> = HashMap::new();
     for f in &solid_faces {
@@ -154,16 +177,19 @@ pub fn check_mesh(path: &Path, raw: &RawMesh) -> Result<Checked> {
     }
     repairs.shared_edges = edges.values().filter(|&&c| c > 2).count();
     let volume = signed_volume(&welded, &solid_faces);
-    let (lo, hi) = welded.iter().fold(
-        (welded[0].coords, welded[0].coords),
-        |(lo, hi), p| (lo.inf(&p.coords), hi.sup(&p.coords)),
-    );
+    let (lo, hi) = welded
+        .iter()
+        .fold((welded[0].coords, welded[0].coords), |(lo, hi), p| {
+            (lo.inf(&p.coords), hi.sup(&p.coords))
+        });
     let box_volume = (hi - lo).iter().product::<f64>();
     if !(volume.abs() > 1e-9 * box_volume && volume.abs() > 0.0) {
         return Err(Error::invalid(
             path,
             "mesh",
-            format!("a surface enclosing a volume, found an enclosed volume of {volume:e} (flat or self-cancelling)"),
+            format!(
+                "a surface enclosing a volume, found an enclosed volume of {volume:e} (flat or self-cancelling)"
+            ),
         ));
     }
     if volume < 0.0 {

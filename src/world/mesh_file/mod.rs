@@ -224,12 +224,26 @@ pub(crate) fn read_texture(file: &Path, bytes: &[u8]) -> Result<MeshTexture> {
 }
 
 /// Checks `raw` and places it in the object frame.
-fn place(path: &Path, raw: RawMesh, texture: Option<MeshTexture>, scale: f64, up: MeshUp) -> Result<MeshGeometry> {
+fn place(
+    path: &Path,
+    raw: RawMesh,
+    texture: Option<MeshTexture>,
+    scale: f64,
+    up: MeshUp,
+) -> Result<MeshGeometry> {
     if !(scale.is_finite() && scale > 0.0) {
-        return Err(Error::invalid(path, "shape.scale", format!("a positive factor, found {scale}")));
+        return Err(Error::invalid(
+            path,
+            "shape.scale",
+            format!("a positive factor, found {scale}"),
+        ));
     }
     let checked = check::check_mesh(path, &raw)?;
-    let turned: Vec<[f64; 3]> = raw.positions.iter().map(|p| up.turn(p.map(|c| c * scale))).collect();
+    let turned: Vec<[f64; 3]> = raw
+        .positions
+        .iter()
+        .map(|p| up.turn(p.map(|c| c * scale)))
+        .collect();
     let welded_turned: Vec<Point3> = checked
         .weld_positions
         .iter()

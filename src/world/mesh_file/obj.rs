@@ -12,7 +12,11 @@ use std::path::{Path, PathBuf};
 /// # Errors
 /// [`Error::Invalid`] naming `path` (or the MTL) when the OBJ or MTL does not parse, a face names
 /// a missing vertex, or a named MTL cannot be read.
-pub(super) fn parse_obj(bytes: &[u8], path: &Path, read: &dyn Fn(&Path) -> Result<Vec<u8>>) -> Result<RawMesh> {
+pub(super) fn parse_obj(
+    bytes: &[u8],
+    path: &Path,
+    read: &dyn Fn(&Path) -> Result<Vec<u8>>,
+) -> Result<RawMesh> {
     let dir = path.parent().unwrap_or(Path::new(".")).to_path_buf();
     let mtl_error: RefCell<Option<Error>> = RefCell::new(None);
     let options = tobj::LoadOptions {
@@ -45,15 +49,19 @@ pub(super) fn parse_obj(bytes: &[u8], path: &Path, read: &dyn Fn(&Path) -> Resul
     }
     let (models, materials) =
         loaded.map_err(|e| Error::invalid(path, "mesh", format!("a Wavefront OBJ mesh: {e}")))?;
-    let materials = materials.map_err(|e| Error::invalid(path, "mtllib", format!("readable materials: {e}")))?;
+    let materials =
+        materials.map_err(|e| Error::invalid(path, "mtllib", format!("readable materials: {e}")))?;
     let mut raw = RawMesh::default();
     let mut with_uv = true;
     for m in &models {
         let mesh = &m.mesh;
         let base = raw.positions.len();
         let n = mesh.positions.len() / 3;
-        raw.positions
-            .extend(mesh.positions.chunks_exact(3).map(|p| [p[0] as f64, p[1] as f64, p[2] as f64]));
+        raw.positions.extend(
+            mesh.positions
+                .chunks_exact(3)
+                .map(|p| [p[0] as f64, p[1] as f64, p[2] as f64]),
+        );
         if mesh.texcoords.len() == 2 * n {
             raw.texcoords
                 .extend(mesh.texcoords.chunks_exact(2).map(|t| [t[0], t[1]]));
