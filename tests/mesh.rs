@@ -513,3 +513,63 @@ fn shipped_mesh_objects_state_the_derived_values() {
         "{failures:?} state other values than derived:\n{report}"
     );
 }
+
+/// `object import` writes a file that loads, the same bytes every time; an existing file is
+/// replaced only with --force; `object show` prints the imported object and draws its picture.
+#[test]
+fn object_import_is_deterministic_and_show_draws_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let m = models_with(dir.path(), "box.obj", box_obj([0.05, 0.03, 0.08]).as_bytes());
+    let objects = m.join("objects");
+    let graspsim = |args: &[&str]| {
+        let out = Command::new(env!("CARGO_BIN_EXE_graspsim"))
+            .env("GRASPSIM_CACHE_DIR", dir.path().join("cache"))
+            .arg("--models")
+            .arg(&m)
+            .args(args)
+            .output()
+            .unwrap();
+        (
+            out.status.code(),
+            String::from_utf8_lossy(&out.stdout).to_string() + &String::from_utf8_lossy(&out.stderr),
+        )
+    };
+    let mesh = objects.join("box.obj");
+    let mesh = mesh.to_str().unwrap();
+    let (code, text) = graspsim(&["object", "import", mesh, "--name", "Brick", "--mass-kg", "0.2"]);
+    assert_eq!(code, Some(0), "{text}");
+    let file = objects.join("brick.toml");
+    let first = std::fs::read(&file).unwrap();
+    let (code, text) = graspsim(&["object", "import", mesh, "--name", "Brick", "--mass-kg", "0.2"]);
+    assert_eq!(code, Some(2), "{text}");
+    assert!(text.contains("--force"), "{text}");
+    let (code, text) = graspsim(&[
+        "object",
+        "import",
+        mesh,
+        "--name",
+        "Brick",
+        "--mass-kg",
+        "0.2",
+        "--force",
+    ]);
+    assert_eq!(code, Some(0), "{text}");
+    assert_eq!(
+        std::fs::read(&file).unwrap(),
+        first,
+        "the same mesh gives the same file"
+    );
+    let spec = ObjectSpec::load(&file).unwrap();
+    assert_eq!(spec.mass_kg, 0.2);
+    assert!((spec.optimal_grasp_local().width_m - 0.03).abs() < 1e-9);
+    let picture = dir.path().join("brick.png");
+    let (code, text) = graspsim(&["object", "show", "Brick", "--figure", picture.to_str().unwrap()]);
+    assert_eq!(code, Some(0), "{text}");
+    assert!(
+        text.contains("convex parts") && text.contains("opening 30.0 mm"),
+        "{text}"
+    );
+    assert!(std::fs::metadata(&picture).unwrap().len() > 1000);
+    let (code, text) = graspsim(&["object", "show", "NoSuchThing"]);
+    assert_eq!(code, Some(2), "{text}");
+}
