@@ -460,7 +460,7 @@ fn a_ball_in_the_drills_concavity_touches_the_parts_only_where_the_drill_is() {
     let parts = decompose::convex_parts(mesh, models.mesh_cache.as_deref());
     let ball = Point3::new(x, y, (surface + hull_top) / 2.0);
     let with_parts = ball_contacts(&parts, ball, r);
-    let as_hull = ball_contacts(&[hv.clone()], ball, r);
+    let as_hull = ball_contacts(std::slice::from_ref(&hv), ball, r);
     assert!(
         with_parts == 0 && as_hull > 0,
         "a ball at {ball:?} (surface {surface:.4}, hull top {hull_top:.4}): {with_parts} contacts with \

@@ -24,19 +24,17 @@ pub(super) fn parse_obj(
         triangulate: true,
         ignore_points: true,
         ignore_lines: true,
-        ..Default::default()
     };
     let mut reader = std::io::Cursor::new(bytes);
     let loaded = tobj::load_obj_buf(&mut reader, &options, |mtl: &Path| {
         let file = dir.join(mtl);
         match read(&file) {
-            Ok(b) => tobj::load_mtl_buf(&mut std::io::Cursor::new(b)).map_err(|e| {
+            Ok(b) => tobj::load_mtl_buf(&mut std::io::Cursor::new(b)).inspect_err(|e| {
                 mtl_error.borrow_mut().get_or_insert(Error::invalid(
                     &file,
                     "material",
                     format!("a Wavefront MTL file: {e}"),
                 ));
-                e
             }),
             Err(e) => {
                 mtl_error.borrow_mut().get_or_insert(e);
