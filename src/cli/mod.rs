@@ -4,6 +4,7 @@
 
 mod campaign;
 mod explain;
+mod object;
 mod plan;
 mod reach;
 mod scan;
@@ -11,6 +12,7 @@ mod segscore;
 
 pub use campaign::{CampaignArgs, baseline, campaign, check, merge, report, trial_timeout};
 pub use explain::{ExplainArgs, explain};
+pub use object::{object_import, object_show};
 pub use plan::plan;
 pub use reach::reach;
 pub use scan::{scan, scene};
