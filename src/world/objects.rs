@@ -476,8 +476,9 @@ impl ObjectSpec {
     /// Every optimal grasp axis in the object frame (unit): for boxes and superellipsoids each
     /// horizontal face-pair normal (x, y) whose separation is within [`EQUAL_FACES_TOLERANCE`]
     /// of the narrowest pair's, narrowest first (a square box has two, the paper's ten objects
-    /// one each: their two widths differ by 40 % or more); empty for round objects, whose every
-    /// horizontal axis through the centre line is optimal.
+    /// one each: their two widths differ by 40 % or more); for a mesh the axis of its
+    /// cross-section rule; empty for round objects, whose every horizontal axis through the
+    /// centre line is optimal.
     pub fn optimal_axes_local(&self) -> Vec<Vector3> {
         match &self.shape {
             Shape::Box { size_m } | Shape::Superellipsoid { size_m, .. } => {
@@ -492,6 +493,9 @@ impl ObjectSpec {
                 axes
             }
             Shape::Cylinder { .. } | Shape::Revolved { .. } => Vec::new(),
+            // The section rule's one axis ([`crate::world::section`]); none when it finds the
+            // cross-section round.
+            Shape::Mesh { .. } => self.optimal_grasp_local().axis.into_iter().collect(),
         }
     }
 
