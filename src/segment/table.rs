@@ -413,8 +413,10 @@ fn occupied_region(points: &[Point3], view: &TopView, inliers: &[usize], cell_m:
     for &(x, y) in &keys {
         (x0, x1, y0, y1) = (x0.min(x), x1.max(x), y0.min(y), y1.max(y));
     }
-    let width = (x1 - x0 + 1) as u128;
-    let cells = width * (y1 - y0 + 1) as u128;
+    // In i128: cells of extreme coordinates saturate at i64::MIN / i64::MAX (`cell_keys`), whose
+    // span does not fit an i64 (the raster is then far too large and the sparse path labels it).
+    let width = (i128::from(x1) - i128::from(x0) + 1) as u128;
+    let cells = width.saturating_mul((i128::from(y1) - i128::from(y0) + 1) as u128);
     if cells > (DENSE_CELLS_PER_INLIER * inliers.len()) as u128 + 4096 {
         return occupied_region_sparse(inliers, &keys);
     }
@@ -463,7 +465,9 @@ fn occupied_region(points: &[Point3], view: &TopView, inliers: &[usize], cell_m:
 /// beyond it the sparse labelling is cheaper.
 const DENSE_CELLS_PER_INLIER: usize = 8;
 
-/// The cell of each inlier in the plane of `view`.
+/// The cell of each inlier in the plane of `view`. A coordinate beyond ±2⁶³ cells (a finite but
+/// extreme cloud, e.g. 1e38 m) saturates to the edge cell `i64::MIN` / `i64::MAX` (Rust's float to
+/// integer cast), so every such point shares that cell.
 fn cell_keys(points: &[Point3], view: &TopView, inliers: &[usize], cell_m: f64) -> Vec<(i64, i64)> {
     inliers
         .par_iter()
@@ -500,7 +504,11 @@ fn occupied_region_sparse(inliers: &[usize], keys: &[(i64, i64)]) -> Vec<usize> 
     for (a, &(cx, cy)) in cells.iter().enumerate() {
         // The four neighbours after this cell in sorted order (the others union from their side).
         for (dx, dy) in [(0, 1), (1, -1), (1, 0), (1, 1)] {
-            if let Ok(b) = cells.binary_search(&(cx + dx, cy + dy)) {
+            // No neighbour beyond the saturated edge cells.
+            let (Some(nx), Some(ny)) = (cx.checked_add(dx), cy.checked_add(dy)) else {
+                continue;
+            };
+            if let Ok(b) = cells.binary_search(&(nx, ny)) {
                 groups.union(a as u32, b as u32);
             }
         }
@@ -706,6 +714,36 @@ mod tests {
         let with_gap: Vec<usize> = (0..n_table).filter(|&i| (pts[i].x - 0.2).abs() > 0.006).collect();
         assert_eq!(occupied_region(&pts, &view, &with_gap, 0.02), with_gap);
         assert_eq!(occupied_region(&pts, &view, &all, 0.0), all);
+    }
+
+    #[test]
+    fn extreme_but_finite_coordinates_keep_the_table_and_share_the_edge_cells() {
+        // Issue 28: points at ±1e38 m (and 1e-40) beside a table gave cells saturated at
+        // i64::MIN / i64::MAX whose span overflowed into a zero-sized raster (index out of
+        // bounds). Now the span is taken in i128 and the sparse labelling keeps the table.
+        let mut pts = flat_grid(50, 50, 0.004, 0.0);
+        let n_table = pts.len();
+        for (x, y) in [
+            (1e38, 1e38),
+            (-1e38, -1e38),
+            (1e38, -1e38),
+            (1e-40, 1e38),
+            (-1e38, 1e-40),
+        ] {
+            pts.push(Point3::new(x, y, 0.0));
+        }
+        let view = TopView::new(Plane {
+            normal: Vector3::z(),
+            offset: 0.0,
+        });
+        let all: Vec<usize> = (0..pts.len()).collect();
+        assert_eq!(
+            occupied_region(&pts, &view, &all, 0.02),
+            (0..n_table).collect::<Vec<_>>()
+        );
+        let far: Vec<usize> = (n_table..pts.len()).collect();
+        let region = occupied_region(&pts, &view, &far, 0.02);
+        assert!(!region.is_empty() && region.iter().all(|i| far.contains(i)));
     }
 
     #[test]
