@@ -94,6 +94,17 @@ pub(crate) fn documented_rates(s: &Summary) -> Vec<(String, Option<f64>)> {
 /// with n > 0, or set with n = 0).
 pub fn validate(s: &Summary, path: &Path) -> Result<BTreeMap<String, Count>> {
     for (key, c) in &s.counts {
+        // Bounded before anything loops over a count (issue 28: n = 1e18 ran for ever).
+        if c.n > MAX_COUNT {
+            return Err(Error::invalid(
+                path,
+                format!("counts.{key}"),
+                format!(
+                    "n ≤ {MAX_COUNT} (a campaign has at most that many trials), found n = {}",
+                    c.n
+                ),
+            ));
+        }
         if c.k > c.n {
             return Err(Error::invalid(
                 path,
@@ -139,15 +150,47 @@ pub fn validate(s: &Summary, path: &Path) -> Result<BTreeMap<String, Count>> {
         }
         rates.insert(key, count);
     }
+    if let Some(key) = s.counts.keys().find(|k| !rates.contains_key(*k)) {
+        return Err(Error::invalid(
+            path,
+            format!("counts.{key}"),
+            "only counts of documented rates (table2.*, table3.*, planners.*, each beside its rate), \
+             found a key no rate of this summary has",
+        ));
+    }
     Ok(rates)
 }
 
-/// ln C(n, k).
+/// The largest `n` a count may have: a campaign's most trials ([`crate::campaign::MAX_TRIALS`]).
+pub(crate) const MAX_COUNT: u64 = crate::campaign::MAX_TRIALS;
+
+/// Above this many terms or trials the tests use Stirling's series for ln C(n, k), sum Fisher's
+/// tail only while its terms matter and search the detectable drop by bisection, so that a
+/// count up to [`MAX_COUNT`] is checked in well under a second per rate; at or below it they are
+/// computed term by term as always (the same numbers as before).
+const LARGE: u64 = 10_000;
+
+/// ln C(n, k): term by term up to [`LARGE`] terms, else from [`ln_factorial`].
 fn ln_choose(n: u64, k: u64) -> f64 {
     let k = k.min(n - k);
+    if k > LARGE {
+        return ln_factorial(n) - ln_factorial(k) - ln_factorial(n - k);
+    }
     (0..k)
         .map(|i| ((n - i) as f64).ln() - ((i + 1) as f64).ln())
         .sum()
+}
+
+/// ln n!: the sum of logarithms below 16, else Stirling's series to the n⁻⁵ term (relative error
+/// below 1e-15 there).
+fn ln_factorial(n: u64) -> f64 {
+    if n < 16 {
+        return (2..=n).map(|i| (i as f64).ln()).sum();
+    }
+    let x = n as f64;
+    x * x.ln() - x + 0.5 * (2.0 * std::f64::consts::PI * x).ln() + 1.0 / (12.0 * x)
+        - 1.0 / (360.0 * x.powi(3))
+        + 1.0 / (1260.0 * x.powi(5))
 }
 
 /// P(X ≥ b) for X ~ Bin(n, ½): 1 when b = 0, 0 when b > n.
@@ -178,10 +221,24 @@ pub(crate) fn fisher_lower_p(current: Count, baseline: Count) -> f64 {
     let successes = current.k + baseline.k;
     let lo = successes.saturating_sub(baseline.n);
     let ln_denom = ln_choose(total, current.n);
-    (lo..=current.k.min(successes))
-        .map(|x| (ln_choose(successes, x) + ln_choose(total - successes, current.n - x) - ln_denom).exp())
-        .sum::<f64>()
-        .min(1.0)
+    let hi = current.k.min(successes);
+    let term =
+        |x: u64| (ln_choose(successes, x) + ln_choose(total - successes, current.n - x) - ln_denom).exp();
+    if hi - lo <= LARGE {
+        return (lo..=hi).map(term).sum::<f64>().min(1.0);
+    }
+    // Downward from hi: the terms (unimodal) rise to the mode, then fall; stop once below the
+    // mode they no longer change the sum.
+    let mode = ((successes + 1) as f64 * (current.n + 1) as f64 / (total + 2) as f64).floor() as u64;
+    let mut sum = 0.0;
+    for x in (lo..=hi).rev() {
+        let t = term(x);
+        sum += t;
+        if x < mode && t <= sum * 1e-17 {
+            break;
+        }
+    }
+    sum.min(1.0)
 }
 
 /// The smallest number of lost successes, with none gained, that the paired default check fails
@@ -199,13 +256,26 @@ pub(crate) fn paired_detectable(k: u64, n: u64) -> Option<u64> {
 /// The smallest drop in k at the same n that Fisher's test flags at p < [`ALPHA`] against
 /// `baseline`; `None` when even k = 0 would not be flagged.
 pub(crate) fn unpaired_detectable(baseline: Count) -> Option<u64> {
-    (1..=baseline.k).find(|&d| {
+    let flagged = |d: u64| {
         let current = Count {
             k: baseline.k - d,
             n: baseline.n,
         };
         fisher_lower_p(current, baseline) < ALPHA
-    })
+    };
+    if baseline.k <= LARGE {
+        return (1..=baseline.k).find(|&d| flagged(d));
+    }
+    // The p-value falls as the drop grows: bisect for the smallest flagged drop.
+    if !flagged(baseline.k) {
+        return None;
+    }
+    let (mut lo, mut hi) = (0, baseline.k); // not flagged at lo (or lo = 0), flagged at hi
+    while hi - lo > 1 {
+        let mid = lo + (hi - lo) / 2;
+        if flagged(mid) { hi = mid } else { lo = mid }
+    }
+    Some(hi)
 }
 
 /// One trial whose success changed between the baseline and the current run.
@@ -366,6 +436,18 @@ pub(crate) fn unpairable(base: &Run, current: &Run) -> Option<String> {
 pub fn check(current: &Run, base: &Run, mode: Mode) -> Result<CheckResult> {
     let base_rates = validate(&base.summary, &base.summary_path)?;
     let cur_rates = validate(&current.summary, &current.summary_path)?;
+    // A summary.json must count the trials.csv beside it, paired or not (issue 28: a summary of
+    // another campaign beside the rows went unnoticed in the unpaired mode).
+    let base_members = base
+        .records
+        .as_deref()
+        .map(|b| members_matching(b, &base_rates, &base.summary_path))
+        .transpose()?;
+    let cur_members = current
+        .records
+        .as_deref()
+        .map(|c| members_matching(c, &cur_rates, &current.summary_path))
+        .transpose()?;
     match unpairable(base, current) {
         Some(reason) => Ok(check_unpaired(&cur_rates, &base_rates, mode, reason)),
         None => {
@@ -373,8 +455,8 @@ pub fn check(current: &Run, base: &Run, mode: Mode) -> Result<CheckResult> {
                 base.records.as_deref().unwrap_or_default(),
                 current.records.as_deref().unwrap_or_default(),
             );
-            let base_members = members_matching(b, &base_rates, &base.summary_path)?;
-            let cur_members = members_matching(c, &cur_rates, &current.summary_path)?;
+            let (base_members, cur_members) =
+                (base_members.unwrap_or_default(), cur_members.unwrap_or_default());
             Ok(check_paired(
                 b,
                 c,
@@ -746,6 +828,44 @@ mod tests {
         assert!((mcnemar_p(6, 0) - 1.0 / 64.0).abs() < 1e-12);
         // 7 lost, 1 gained: (C(8,7) + C(8,8)) / 256 = 9/256.
         assert!((mcnemar_p(7, 1) - 9.0 / 256.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn large_counts_use_stirling_and_bisection_with_the_same_answers() {
+        // Stirling's ln n! against the sum of logarithms.
+        for n in [16u64, 100, 20_000] {
+            let exact: f64 = (2..=n).map(|i| (i as f64).ln()).sum();
+            assert!((ln_factorial(n) - exact).abs() < 1e-9 * exact, "{n}");
+        }
+        // The bisection finds the drop the linear search finds, and the tail stops early
+        // without changing the p-value beyond rounding.
+        let base = count(12_000, 20_000);
+        let linear = (1..=base.k).find(|&d| fisher_lower_p(count(base.k - d, base.n), base) < ALPHA);
+        assert_eq!(unpaired_detectable(base), linear);
+        let started = std::time::Instant::now();
+        let huge = count(MAX_COUNT / 2, MAX_COUNT);
+        assert!(unpaired_detectable(huge).is_some());
+        assert!(fisher_lower_p(count(huge.k - 5000, huge.n), huge) < ALPHA);
+        assert!(started.elapsed().as_secs_f64() < 20.0, "{:?}", started.elapsed());
+    }
+
+    #[test]
+    fn a_count_beyond_any_campaign_and_an_unknown_key_are_refused() {
+        let mut s = Summary::default();
+        s.counts.insert("table3.overall".into(), count(1, MAX_COUNT + 1));
+        let e = validate(&s, Path::new("summary.json")).unwrap_err().to_string();
+        assert!(e.contains("counts.table3.overall") && e.contains("n ≤"), "{e}");
+        let mut s = Summary::default();
+        for (key, _) in documented_rates(&s) {
+            s.counts.insert(key, count(0, 0));
+        }
+        assert!(validate(&s, Path::new("summary.json")).is_ok());
+        s.counts.insert("table9.bogus".into(), count(1, 2));
+        let e = validate(&s, Path::new("summary.json")).unwrap_err().to_string();
+        assert!(
+            e.contains("counts.table9.bogus") && e.contains("documented"),
+            "{e}"
+        );
     }
 
     #[test]
