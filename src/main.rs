@@ -5,6 +5,26 @@ use clap::{Parser, Subcommand};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
+/// Like `println!` on standard output, but a failed write is an error (`?` in the caller):
+/// exit 2 for a full device, the SIGPIPE convention for a closed pipe (see `cli::stdout`).
+macro_rules! outln {
+    () => {
+        $crate::cli::stdout("\n")?
+    };
+    ($($t:tt)*) => {
+        $crate::cli::stdout(&format!("{}\n", format_args!($($t)*)))?
+    };
+}
+
+/// Like `eprintln!`, but a failed write to standard error is ignored (there is nowhere left to
+/// report it): never a panic.
+macro_rules! say {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stderr(), $($t)*);
+    }};
+}
+
 mod cli;
 
 /// Plan grasps on unknown objects from single-view 2.5D point clouds (Richtsfeld & Vincze) and
@@ -12,7 +32,8 @@ mod cli;
 #[derive(Debug, Parser)]
 #[command(name = "graspsim", version, about, long_about = None)]
 struct Args {
-    /// Directory of the models (objects, world, gripper, arm); default: the shipped `models/`.
+    /// Directory of the models (objects, world, gripper, arm); default: `$GRASPSIM_MODELS`, else
+    /// the shipped models embedded in the binary (`graspsim models export DIR` writes a copy).
     #[arg(long, global = true)]
     models: Option<PathBuf>,
     #[command(subcommand)]
@@ -23,11 +44,12 @@ struct Args {
 enum Command {
     /// Run a campaign of trials (the main job) and write trials.csv, summary.json, report.md and
     /// figures/ into the output directory. Without arguments: the paper's campaign
-    /// (scenes/paper.toml) into results/paper/.
+    /// (scenes/paper.toml, or the embedded copy when there is none) into results/paper/.
     Campaign {
-        /// Campaign file (TOML).
-        #[arg(long, default_value = "scenes/paper.toml")]
-        campaign: PathBuf,
+        /// Campaign file (TOML); default: scenes/paper.toml when it exists here, else the paper
+        /// campaign embedded in the binary.
+        #[arg(long)]
+        campaign: Option<PathBuf>,
         /// Output directory (default: results/<campaign name>).
         #[arg(long)]
         out: Option<PathBuf>,
@@ -54,6 +76,10 @@ enum Command {
         /// or `campaign.<field>`, e.g. `--set gripper.finger_friction*=0.7`.
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
+        /// Refuse a campaign that names external planners (`[planners.NAME] command`): a
+        /// campaign file from someone else then starts no program.
+        #[arg(long)]
+        no_external: bool,
     },
     /// Write a scene (arm, gripper, table, objects, lights, cameras, textures) as MuJoCo XML with
     /// its assets beside it.
@@ -180,6 +206,11 @@ enum Command {
     Report {
         /// Results directory.
         dir: PathBuf,
+        /// Report a folder that lacks planned trials (an interrupted campaign): every table and
+        /// figure of report.md is marked `partial: k of n trials`. Without it such a folder is
+        /// refused.
+        #[arg(long)]
+        partial: bool,
     },
     /// Compare a results directory with a baseline: trial by trial (exact McNemar) when both ran
     /// the same campaign, seed and trials, else by counts (Fisher's exact); exit 1 when a rate
@@ -193,6 +224,22 @@ enum Command {
         /// Fail on any success lost (paired) or any lower rate (unpaired).
         #[arg(long)]
         exact: bool,
+        /// Compare runs of different experiments anyway (another campaign, models, overrides,
+        /// planners or seed: run.json's fingerprints), by counts; without it they are refused.
+        #[arg(long)]
+        across: bool,
+    },
+    /// The shipped models, embedded in the binary: `models export DIR` writes an editable copy
+    /// (then use it with `--models DIR` or `GRASPSIM_MODELS=DIR`).
+    Models {
+        #[command(subcommand)]
+        what: Export,
+    },
+    /// The shipped paper campaign (scenes/paper.toml and scenes/paper/), embedded in the binary:
+    /// `scenes export DIR` writes DIR/paper.toml and DIR/paper/.
+    Scenes {
+        #[command(subcommand)]
+        what: Export,
     },
     /// Accept a run as the baseline on purpose: copy its trials.csv, summary.json, report.md,
     /// figures/ and run.json (with the reason) into --out.
@@ -205,10 +252,54 @@ enum Command {
         /// Baseline directory.
         #[arg(long, default_value = "results/baseline")]
         out: PathBuf,
+        /// Replace a baseline of another experiment (another campaign or configuration).
+        #[arg(long)]
+        force: bool,
+    },
+}
+
+/// Ends every external planner's process group, then dies of `signal` as it would have.
+#[cfg(all(target_os = "linux", target_env = "gnu"))]
+extern "C" fn end_planners_and_die(signal: libc::c_int) {
+    graspsim::grasp::process_group::kill_all();
+    // SAFETY: restoring the default action and raising the signal again (async-signal-safe).
+    unsafe {
+        libc::signal(signal, libc::SIG_DFL);
+        libc::raise(signal);
+    }
+}
+
+/// SIGINT, SIGTERM and SIGHUP end the external planners' process groups first (they are not in
+/// graspsim's group, so a terminal's Ctrl-C does not reach them).
+fn end_planners_on_signals() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    for signal in [libc::SIGINT, libc::SIGTERM, libc::SIGHUP] {
+        // SAFETY: the handler only uses atomics, kill(2), signal(2) and raise(3).
+        unsafe {
+            libc::signal(signal, end_planners_and_die as *const () as libc::sighandler_t);
+        }
+    }
+}
+
+/// What to do with an embedded set of files.
+#[derive(Debug, Subcommand)]
+enum Export {
+    /// Write an editable copy into DIR (created; refused when DIR already holds one of its files).
+    Export {
+        /// Target directory.
+        dir: PathBuf,
     },
 }
 
 fn main() -> ExitCode {
+    let code = run_main();
+    // Planner processes left by workers still running (an abandoned trial) end with graspsim.
+    graspsim::grasp::process_group::kill_all();
+    code
+}
+
+fn run_main() -> ExitCode {
+    end_planners_on_signals();
     graspsim::heap::keep_freed_memory();
     // MuJoCo's warnings to stderr (never MUJOCO_LOG.TXT), before any thread uses MuJoCo.
     graspsim::world::mjlog::install();
@@ -216,7 +307,7 @@ fn main() -> ExitCode {
     match run(args) {
         Ok(code) => code,
         Err(e) => {
-            eprintln!("graspsim: error: {}", describe(&e));
+            say!("graspsim: error: {}", describe(&e));
             ExitCode::from(2)
         }
     }
@@ -240,10 +331,30 @@ fn describe(e: &anyhow::Error) -> String {
 }
 
 fn run(args: Args) -> Result<ExitCode> {
-    let models_dir = args.models.unwrap_or_else(graspsim::world::default_models_dir);
+    use graspsim::world::shipped;
+    let flag = args.models;
+    let models = || -> Result<shipped::ModelsSource> { Ok(shipped::find_models(flag.as_deref())?) };
     match args.command {
+        Command::Models {
+            what: Export::Export { dir },
+        } => {
+            let n = shipped::export(shipped::Shipped::Models, &dir)?;
+            say!("wrote the {n} files of the shipped models into {}", dir.display());
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Scenes {
+            what: Export::Export { dir },
+        } => {
+            let n = shipped::export(shipped::Shipped::PaperScenes, &dir)?;
+            say!(
+                "wrote the paper campaign ({n} files) into {}: run it with `graspsim campaign --campaign {}`",
+                dir.display(),
+                dir.join("paper.toml").display()
+            );
+            Ok(ExitCode::SUCCESS)
+        }
         Command::Scene { file, mjcf } => {
-            let models = graspsim::world::Models::load(&models_dir).context("loading the models")?;
+            let models = graspsim::world::Models::load(&models()?.dir).context("loading the models")?;
             cli::scene(&models, &file, &mjcf)?;
             Ok(ExitCode::SUCCESS)
         }
@@ -255,7 +366,7 @@ fn run(args: Args) -> Result<ExitCode> {
             seed,
             labels,
         } => {
-            let models = graspsim::world::Models::load(&models_dir).context("loading the models")?;
+            let models = graspsim::world::Models::load(&models()?.dir).context("loading the models")?;
             cli::scan(
                 &models,
                 &file,
@@ -277,7 +388,10 @@ fn run(args: Args) -> Result<ExitCode> {
             labels,
             planner_setting,
         } => {
-            let gripper_path = gripper.unwrap_or_else(|| models_dir.join("gripper.toml"));
+            let gripper_path = match gripper {
+                Some(g) => g,
+                None => models()?.dir.join("gripper.toml"),
+            };
             cli::plan(
                 &cloud,
                 &gripper_path,
@@ -302,7 +416,10 @@ fn run(args: Args) -> Result<ExitCode> {
             pred_from,
             category,
         } => {
-            let gripper_path = gripper.unwrap_or_else(|| models_dir.join("gripper.toml"));
+            let gripper_path = match gripper {
+                Some(g) => g,
+                None => models()?.dir.join("gripper.toml"),
+            };
             let viewpoint = match viewpoint.as_deref() {
                 None => None,
                 Some([x, y, z]) if [x, y, z].iter().all(|c| c.is_finite()) => {
@@ -333,16 +450,39 @@ fn run(args: Args) -> Result<ExitCode> {
             force,
             trial_timeout_s,
             set,
+            no_external,
         } => {
+            // The options first: a bad value is refused before anything is read or written.
+            let trial_timeout = cli::trial_timeout(trial_timeout_s)?;
+            let overrides = graspsim::overrides::Overrides::parse(&set)?;
+            let source = models()?;
+            let campaign = match campaign {
+                Some(c) => c,
+                None => {
+                    let here = PathBuf::from("scenes/paper.toml");
+                    if here.is_file() {
+                        here
+                    } else {
+                        let dir = shipped::materialise(shipped::Shipped::PaperScenes)?;
+                        say!(
+                            "no scenes/paper.toml here: running the paper campaign embedded in graspsim ({})",
+                            dir.display()
+                        );
+                        dir.join("paper.toml")
+                    }
+                }
+            };
             let args = cli::CampaignArgs {
-                models_dir,
+                models_dir: source.dir,
+                models_source: source.how,
                 out,
                 threads,
                 seed,
                 resume,
                 force,
-                trial_timeout: cli::trial_timeout(trial_timeout_s)?,
-                overrides: graspsim::overrides::Overrides::parse(&set)?,
+                trial_timeout,
+                overrides,
+                no_external,
             };
             // The models are leaked once per run inside: the workers may outlive the campaign
             // call (a hung trial is left behind), so the models live as long as the process.
@@ -350,17 +490,27 @@ fn run(args: Args) -> Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
         Command::Reach { out, cells, home } => {
-            let models = graspsim::world::Models::load(&models_dir).context("loading the models")?;
+            let models = graspsim::world::Models::load(&models()?.dir).context("loading the models")?;
             cli::reach(&models, &out, cells.as_deref(), home.as_deref())?;
             Ok(ExitCode::SUCCESS)
         }
-        Command::Report { dir } => {
-            cli::report(&dir)?;
+        Command::Report { dir, partial } => {
+            cli::report(&dir, partial)?;
             Ok(ExitCode::SUCCESS)
         }
-        Command::Check { dir, baseline, exact } => cli::check(&dir, &baseline, exact),
-        Command::Baseline { dir, reason, out } => {
-            cli::baseline(&dir, &reason, &out)?;
+        Command::Check {
+            dir,
+            baseline,
+            exact,
+            across,
+        } => cli::check(&dir, &baseline, exact, across),
+        Command::Baseline {
+            dir,
+            reason,
+            out,
+            force,
+        } => {
+            cli::baseline(&dir, &reason, &out, force)?;
             Ok(ExitCode::SUCCESS)
         }
     }

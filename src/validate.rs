@@ -25,6 +25,41 @@ use std::path::Path;
 #[cfg(any(test, feature = "sim"))]
 pub(crate) const MAX_NAME_BYTES: usize = 255;
 
+/// The longest duration any option or field accepts, seconds: one week (604 800 s). Longer waits
+/// are no use to a planner reply or a trial, and a bound keeps every duration convertible to a
+/// `std::time::Duration` and addable to an `Instant` (a value of about 1.8e19 s or more overflows
+/// `Duration` and panicked before issue 28).
+pub const MAX_DURATION_S: f64 = 7.0 * 24.0 * 3600.0;
+
+/// `seconds` as a duration when finite, at least `min_s` and at most [`MAX_DURATION_S`]; else the
+/// expectation as text (the caller names the option or field). `min_s` is 0 for "≥ 0" values; a
+/// value that must be strictly positive passes `strictly_positive`.
+///
+/// ```
+/// use graspsim::validate::duration_s;
+/// assert_eq!(duration_s(1.5, false).unwrap().as_millis(), 1500);
+/// assert!(duration_s(2e19, false).unwrap_err().contains("604800"));
+/// assert!(duration_s(0.0, true).is_err() && duration_s(f64::NAN, false).is_err());
+/// ```
+///
+/// # Errors
+/// The expectation and the value found, e.g. `finite seconds in [0, 604800], found inf`.
+pub fn duration_s(seconds: f64, strictly_positive: bool) -> std::result::Result<std::time::Duration, String> {
+    let low_ok = if strictly_positive {
+        seconds > 0.0
+    } else {
+        seconds >= 0.0
+    };
+    if seconds.is_finite() && low_ok && seconds <= MAX_DURATION_S {
+        Ok(std::time::Duration::from_secs_f64(seconds))
+    } else {
+        let open = if strictly_positive { "(" } else { "[" };
+        Err(format!(
+            "finite seconds in {open}0, {MAX_DURATION_S}] (at most one week), found {seconds}"
+        ))
+    }
+}
+
 /// Checks values of one file; `prefix` is the dotted path of the section being checked (empty at
 /// the top of the file). Every method returns the value when it is acceptable, else an
 /// [`Error::Invalid`] naming the file, `prefix.field` and what was expected.

@@ -343,7 +343,8 @@ fn campaign_report_and_check() {
     );
 
     let o = graspsim(&["check", "res", "--baseline", "res/summary.json", "--exact"], d);
-    assert!(String::from_utf8_lossy(&o.stdout).starts_with("paired comparison"));
+    // The first line says which experiments are compared (issue 28), the second how.
+    assert!(String::from_utf8_lossy(&o.stdout).starts_with("same experiment\npaired comparison"));
     assert_eq!(
         o.status.code(),
         Some(0),

@@ -88,8 +88,16 @@ fn the_paper_campaign_does_not_regress_against_the_baseline() {
          --reason ...`):\n{text}{}",
         String::from_utf8_lossy(&o.stderr)
     );
-    // The committed baseline is the same campaign: the comparison is paired, trial by trial.
-    assert!(text.starts_with("paired comparison"), "{text}");
+    // The committed baseline is the same campaign: the comparison is paired, trial by trial. The
+    // first line says which experiments are compared (issue 28): the same one (maybe under
+    // another build), or unknown for a baseline written before fingerprints.
+    let mut lines = text.lines();
+    let first = lines.next().unwrap_or_default();
+    assert!(
+        first.starts_with("same experiment") || first.starts_with("unknown experiment"),
+        "{text}"
+    );
+    assert!(lines.next().unwrap_or_default().starts_with("paired comparison"), "{text}");
 }
 
 #[test]

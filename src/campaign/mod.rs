@@ -84,6 +84,7 @@
 //! ```
 
 pub(crate) mod error;
+pub mod fingerprint;
 pub(crate) mod judge;
 pub mod record;
 pub mod runner;

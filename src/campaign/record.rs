@@ -510,6 +510,9 @@ pub(crate) struct TrialsFile {
     pub records: Vec<TrialRecord>,
     /// Bytes of an incomplete last line (a killed run) that were dropped; 0 when none.
     pub dropped_bytes: usize,
+    /// Rows left out for an outcome graspsim does not write (line, trial, outcome); only when
+    /// parsed for a resume ([`parse_trials_with`] `lenient`), which runs those trials again.
+    pub unknown_outcomes: Vec<(usize, usize, String)>,
 }
 
 /// Parses the text of a `trials.csv`; an incomplete last line (no final newline, as a kill
@@ -520,6 +523,16 @@ pub(crate) struct TrialsFile {
 /// [`COLUMNS`] nor the older header without [`CALIBRATION_COLUMNS`] (whose rows read with those
 /// cells empty), or a row does not parse.
 pub(crate) fn parse_trials(path: &Path, text: &str) -> Result<TrialsFile> {
+    parse_trials_with(path, text, false)
+}
+
+/// [`parse_trials`]; with `lenient` a row whose only fault is an outcome graspsim does not write
+/// is left out and listed in [`TrialsFile::unknown_outcomes`] instead of refused (a resume runs
+/// such a trial again).
+///
+/// # Errors
+/// As [`parse_trials`].
+pub(crate) fn parse_trials_with(path: &Path, text: &str, lenient: bool) -> Result<TrialsFile> {
     let complete = match text.rfind('\n') {
         Some(i) => &text[..=i],
         None => "",
@@ -529,6 +542,7 @@ pub(crate) fn parse_trials(path: &Path, text: &str) -> Result<TrialsFile> {
         return Ok(TrialsFile {
             records: Vec::new(),
             dropped_bytes,
+            unknown_outcomes: Vec::new(),
         });
     }
     let mut reader = csv::ReaderBuilder::new()
@@ -553,19 +567,61 @@ pub(crate) fn parse_trials(path: &Path, text: &str) -> Result<TrialsFile> {
         ));
     }
     let mut records = Vec::new();
-    for row in reader.deserialize::<TrialRecord>() {
-        let record = row.map_err(|e| {
+    let mut unknown_outcomes = Vec::new();
+    let outcome_column = header.iter().position(|h| h == "outcome");
+    for row in reader.records() {
+        let row = row.map_err(|e| {
             let line = e
                 .position()
                 .map(|p| format!("line {}", p.line()))
                 .unwrap_or_else(|| "row".into());
             Error::invalid(path, line, format!("a trials.csv row: {e}"))
         })?;
-        records.push(record);
+        let line = row.position().map_or(0, |p| p.line());
+        match row.deserialize::<TrialRecord>(Some(&header)) {
+            Ok(record) => records.push(record),
+            Err(e) => {
+                // A row that reads once its outcome is a known one has an unknown outcome.
+                let known = outcome_column.and_then(|c| {
+                    let cells: csv::StringRecord = row
+                        .iter()
+                        .enumerate()
+                        .map(|(i, cell)| if i == c { "crashed" } else { cell })
+                        .collect();
+                    let r = cells.deserialize::<TrialRecord>(Some(&header)).ok()?;
+                    Some((line as usize, r.trial, row.get(c).unwrap_or_default().to_string()))
+                });
+                match known {
+                    Some(unknown) => unknown_outcomes.push(unknown),
+                    None => {
+                        return Err(Error::invalid(
+                            path,
+                            format!("line {line}"),
+                            format!("a trials.csv row: {e}"),
+                        ));
+                    }
+                }
+            }
+        }
+    }
+    if !lenient && let Some((line, _, outcome)) = unknown_outcomes.first() {
+        return Err(Error::invalid(
+            path,
+            format!("line {line}"),
+            format!(
+                "a trials.csv row: an outcome graspsim writes ({}), found `{outcome}`",
+                crate::exec::Outcome::ALL
+                    .iter()
+                    .map(|o| o.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ),
+        ));
     }
     Ok(TrialsFile {
         records,
         dropped_bytes,
+        unknown_outcomes,
     })
 }
 

@@ -57,7 +57,9 @@ pub(crate) const LOCK_FILE: &str = ".graspsim.lock";
 /// An advisory lock on a results directory: one writer at a time. It is an exclusive `flock` on
 /// `<dir>/.graspsim.lock`, which holds the process id of its holder; the lock lasts as long as
 /// this value (and ends with the process, however it ends, so a killed run leaves no stale lock).
-/// `graspsim campaign` (also with `--resume`) and `graspsim report` hold it for their whole run.
+/// `graspsim campaign` (also with `--resume`), `graspsim report` and `graspsim baseline` (on the
+/// run it copies and on the baseline folder) hold it for their whole run; taking it removes the
+/// temporary files a killed writer left behind.
 #[derive(Debug)]
 pub struct DirLock {
     /// The open lock file; closing it releases the lock.
@@ -112,8 +114,36 @@ impl DirLock {
             .map_err(|e| Error::io(&path, e))?;
         writeln!(file, "{}", std::process::id()).map_err(|e| Error::io(&path, e))?;
         file.flush().map_err(|e| Error::io(&path, e))?;
+        remove_stale_temporaries(dir);
         Ok(DirLock { _file: file, path })
     }
+}
+
+/// Removes the temporary files (`NAME.<pid>.tmp`, see `io::write_atomic`) that a killed writer
+/// left in `dir` and `dir/figures`: whoever holds the lock is the only writer there, so no
+/// other process is still writing them. Best effort: a file that cannot be removed stays.
+fn remove_stale_temporaries(dir: &Path) {
+    let own = format!(".{}.tmp", std::process::id());
+    for d in [dir.to_path_buf(), dir.join(crate::report::FIGURES_DIR)] {
+        let Ok(entries) = std::fs::read_dir(&d) else {
+            continue;
+        };
+        for entry in entries.flatten() {
+            let name = entry.file_name().to_string_lossy().into_owned();
+            if is_pid_temporary(&name) && !name.ends_with(&own) && entry.path().is_file() {
+                let _ = std::fs::remove_file(entry.path());
+            }
+        }
+    }
+}
+
+/// Whether `name` is `SOMETHING.<digits>.tmp`.
+fn is_pid_temporary(name: &str) -> bool {
+    name.strip_suffix(".tmp")
+        .and_then(|stem| stem.rsplit_once('.'))
+        .is_some_and(|(base, pid)| {
+            !base.is_empty() && !pid.is_empty() && pid.bytes().all(|b| b.is_ascii_digit())
+        })
 }
 
 /// How to run a campaign.
@@ -243,7 +273,11 @@ pub fn run_campaign(
     let bar = progress_bar(todo.len() as u64, opts.progress);
     let report = |line: String| match (opts.progress, bar.is_hidden()) {
         (false, _) => {}
-        (true, true) => eprintln!("{line}"),
+        (true, true) => {
+            use std::io::Write as _;
+            // A full or closed stderr loses the line, never the campaign.
+            let _ = writeln!(std::io::stderr(), "{line}");
+        }
         (true, false) => bar.println(line),
     };
 
@@ -446,7 +480,15 @@ fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
 
 /// The rows of an existing `trials.csv` that belong to `trials` (first row per trial kept).
 fn resumable_rows(path: &Path, trials: &[TrialSpec]) -> Result<Vec<TrialRecord>> {
-    let file = record::read_trials(path)?;
+    let text = crate::error::read_text(path)?;
+    let file = record::parse_trials_with(path, &text, true)?;
+    for (line, trial, outcome) in &file.unknown_outcomes {
+        warn(&format!(
+            "{}: line {line}: trial {trial} has the outcome `{outcome}`, which no finished trial has: \
+             running it again",
+            path.display()
+        ));
+    }
     let mut seen = vec![false; trials.len()];
     let mut rows = Vec::new();
     for (row, record) in file.records.into_iter().enumerate() {
@@ -468,11 +510,69 @@ fn resumable_rows(path: &Path, trials: &[TrialSpec]) -> Result<Vec<TrialRecord>>
                 ),
             ));
         }
+        if let Some(column) = impossible_value(&record) {
+            warn(&format!(
+                "{}: line {}: trial {} has a non-finite `{column}`, which no finished trial has: \
+                 running it again",
+                path.display(),
+                row + 2,
+                found.trial
+            ));
+            continue;
+        }
         if !std::mem::replace(&mut seen[found.trial], true) {
             rows.push(record);
         }
     }
     Ok(rows)
+}
+
+/// The first column of `record` holding a value a finished trial cannot have: a measured value
+/// that is not finite (the runner writes them finite or empty, [`TrialRecord::sanitized`]).
+fn impossible_value(record: &TrialRecord) -> Option<&'static str> {
+    let r = record;
+    let measured = [
+        ("centre_error_mm", r.centre_error_mm),
+        ("axis_error_deg", r.axis_error_deg),
+        ("height_offset_mm", r.height_offset_mm),
+        ("face_offset_mm", r.face_offset_mm),
+        ("p1_x", r.p1_x),
+        ("p1_y", r.p1_y),
+        ("p1_z", r.p1_z),
+        ("p2_x", r.p2_x),
+        ("p2_y", r.p2_y),
+        ("p2_z", r.p2_z),
+        ("width_m", r.width_m),
+        ("roll_deg", r.roll_deg),
+        ("lift_height_m", r.lift_height_m),
+        ("sim_time_s", r.sim_time_s),
+        ("calibration_error_mm", r.calibration_error_mm),
+        ("calibration_error_deg", r.calibration_error_deg),
+        ("calibration_shift_mm", r.calibration_shift_mm),
+        ("icp_residual_mm", r.icp_residual_mm),
+        ("icp_residual_deg", r.icp_residual_deg),
+        ("filter_ms", r.filter_ms),
+        ("smooth_ms", r.smooth_ms),
+        ("mesh_ms", r.mesh_ms),
+        ("segmentation_ms", r.segmentation_ms),
+        ("grasp_points_ms", r.grasp_points_ms),
+        ("grasp_angle_ms", r.grasp_angle_ms),
+        ("plan_ms", r.plan_ms),
+        ("sense_ms", r.sense_ms),
+        ("exec_ms", r.exec_ms),
+        ("mj_step_ms", r.mj_step_ms),
+        ("trial_ms", Some(r.trial_ms)),
+    ];
+    measured
+        .into_iter()
+        .find(|(_, v)| v.is_some_and(|x| !x.is_finite()))
+        .map(|(name, _)| name)
+}
+
+/// One line on stderr; a failed write is ignored (never a panic).
+fn warn(line: &str) {
+    use std::io::Write as _;
+    let _ = writeln!(std::io::stderr(), "{line}");
 }
 
 /// Runs one trial: times it, catches a panic, fixes the identity columns, sanitises.

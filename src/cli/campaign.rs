@@ -2,17 +2,17 @@
 //! `check` and `baseline`.
 
 use anyhow::{Context, Result};
+use graspsim::campaign::fingerprint::Fingerprint;
 use std::path::Path;
 
 /// The campaign's trial time limit from `--trial-timeout-s` (0: none).
 ///
 /// # Errors
-/// A negative or non-finite value.
+/// A negative or non-finite value, or one above [`graspsim::validate::MAX_DURATION_S`].
 pub fn trial_timeout(seconds: f64) -> Result<Option<std::time::Duration>> {
-    if !(seconds.is_finite() && seconds >= 0.0) {
-        anyhow::bail!("--trial-timeout-s: expected seconds >= 0 (0: no limit), found {seconds}");
-    }
-    Ok((seconds > 0.0).then(|| std::time::Duration::from_secs_f64(seconds)))
+    let limit = graspsim::validate::duration_s(seconds, false)
+        .map_err(|e| anyhow::anyhow!("--trial-timeout-s: expected {e} (0: no limit)"))?;
+    Ok((seconds > 0.0).then_some(limit))
 }
 
 /// What `graspsim campaign` was asked for besides the campaign file.
@@ -20,6 +20,8 @@ pub fn trial_timeout(seconds: f64) -> Result<Option<std::time::Duration>> {
 pub struct CampaignArgs {
     /// `--models`: the models directory.
     pub models_dir: std::path::PathBuf,
+    /// How the models directory was found (`world::shipped::ModelsSource::how`), for run.json.
+    pub models_source: String,
     /// `--out` (default: `results/<campaign name>`).
     pub out: Option<std::path::PathBuf>,
     /// `--threads` (0 or none: all cores).
@@ -35,6 +37,8 @@ pub struct CampaignArgs {
     pub trial_timeout: Option<std::time::Duration>,
     /// `--set` overrides, in order.
     pub overrides: graspsim::overrides::Overrides,
+    /// `--no-external`: refuse a campaign that names an external planner.
+    pub no_external: bool,
 }
 
 /// One run of a campaign ready to go: its models (leaked once: the workers may outlive the call
@@ -45,6 +49,8 @@ struct PreparedRun {
     overrides: graspsim::overrides::Overrides,
     /// The trials, expanded and checked against the models before any trial runs.
     trials: Vec<graspsim::campaign::TrialSpec>,
+    /// The experiment this run is (written into run.json before the first trial).
+    fingerprint: Fingerprint,
 }
 
 /// Loads the models and the campaign file with `overrides` applied (and `--seed`).
@@ -61,12 +67,73 @@ fn prepare_run(
         spec.seed = s;
     }
     let trials = graspsim::campaign::expand_checked(&spec, campaign_path, models)?;
+    let mut fingerprint =
+        Fingerprint::of_campaign(campaign_path, &spec, &args.models_dir, &overrides.texts())?;
+    fingerprint.models_source.clone_from(&args.models_source);
     Ok(PreparedRun {
         models,
         spec,
         overrides,
         trials,
+        fingerprint,
     })
+}
+
+/// Refuses `--no-external` with a campaign that names external planners; else says on stderr,
+/// before any trial, every external program the campaign will start (resolved path, arguments).
+fn announce_external(
+    spec: &graspsim::campaign::CampaignSpec,
+    campaign_path: &Path,
+    no_external: bool,
+) -> Result<()> {
+    let external = spec.external_planners(campaign_path);
+    if external.is_empty() {
+        return Ok(());
+    }
+    if no_external {
+        anyhow::bail!(
+            "{}: field `planners`: --no-external: expected a campaign that starts no programs, found \
+             external planners {}",
+            campaign_path.display(),
+            external
+                .keys()
+                .map(|k| format!("[planners.{k}]"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+    }
+    for (name, e) in &external {
+        say!(
+            "external planner `{name}` will run: {} {}",
+            e.resolved_program().display(),
+            e.command[1..].join(" ")
+        );
+    }
+    Ok(())
+}
+
+/// Refuses to resume in `out` unless its run.json records the same experiment as `now`.
+fn check_resumable(out: &Path, now: &Fingerprint) -> Result<()> {
+    use graspsim::campaign::fingerprint::{FingerprintMatch, compare};
+    let run_path = out.join(graspsim::report::RUN_FILE);
+    let meta = graspsim::report::read_run_meta(out)?;
+    let Some(before) = &meta.fingerprint else {
+        anyhow::bail!(
+            "{}: field `fingerprint`: --resume: expected the fingerprint of the interrupted run \
+             (the experiment is unknown: an older graspsim wrote this folder, or it has no run.json); \
+             pass --force to start over",
+            run_path.display()
+        );
+    };
+    match compare(before, now) {
+        FingerprintMatch::Same => Ok(()),
+        m => anyhow::bail!(
+            "{}: field `fingerprint`: --resume: expected the experiment of the interrupted run, found \
+             {} (interrupted run vs this one); pass --force to start over",
+            run_path.display(),
+            m.describe()
+        ),
+    }
 }
 
 /// `graspsim campaign [--campaign FILE] [--out DIR] [--threads N] [--seed S] [--resume]
@@ -92,6 +159,10 @@ pub fn campaign(campaign_path: &Path, args: &CampaignArgs) -> Result<()> {
             existing.display()
         );
     }
+    if existing.exists() && args.resume {
+        check_resumable(&out, &base.fingerprint)?;
+    }
+    announce_external(&base.spec, campaign_path, args.no_external)?;
     let stale = out.join(SENSITIVITY_JSON);
     if stale.exists() {
         // A study's results belong to the run that wrote them; this run replaces that one.
@@ -114,7 +185,7 @@ pub fn campaign(campaign_path: &Path, args: &CampaignArgs) -> Result<()> {
         variants.push((p, sides));
     }
     let total = 1 + 2 * variants.len();
-    eprintln!("sensitivity run 1/{total}: the base campaign");
+    say!("sensitivity run 1/{total}: the base campaign");
     let base_summary = run_once(&base, campaign_path, &out, args, true)?;
     let mut results = Vec::new();
     let mut i = 1;
@@ -122,7 +193,7 @@ pub fn campaign(campaign_path: &Path, args: &CampaignArgs) -> Result<()> {
         let mut rates = Vec::new();
         for (dir, run) in sides {
             i += 1;
-            eprintln!(
+            say!(
                 "sensitivity run {i}/{total}: {} with {}",
                 p.label,
                 run.overrides.texts().join(", ")
@@ -147,7 +218,7 @@ pub fn campaign(campaign_path: &Path, args: &CampaignArgs) -> Result<()> {
     sensitivity.write(&out)?;
     // The base report again, now with the study's section.
     graspsim::report::rebuild_report(&out)?;
-    eprintln!(
+    say!(
         "wrote {}/{{sensitivity.json, sensitivity.csv, figures/sensitivity.png}} and the sensitivity section of report.md",
         out.display()
     );
@@ -178,8 +249,32 @@ fn run_once(
         let runner = runner.clone();
         std::sync::Arc::new(move |t: &graspsim::campaign::TrialSpec| runner.run(t))
     };
+    let trials_csv = graspsim::campaign::trials_path(out);
+    let resuming = args.resume && trials_csv.exists();
+    if resuming {
+        check_resumable(out, &run.fingerprint)?;
+    }
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let command = std::env::args().collect::<Vec<_>>().join(" ");
+    let mut meta = graspsim::report::RunMeta::new(&spec.name, spec.seed, used_threads, &command);
+    meta.explanations = spec.notes.clone();
+    meta.overrides = run.overrides.texts();
+    let campaign_text =
+        std::fs::read(campaign_path).with_context(|| format!("reading {}", campaign_path.display()))?;
+    meta.campaign_hash = Some(graspsim::report::campaign_hash(&campaign_text, &meta.overrides));
+    meta.trial_count = Some(trials.len() as u64);
+    meta.placement = spec.random.as_ref().map(|r| r.distribution());
+    meta.fingerprint = Some(run.fingerprint.clone());
+    meta.planned_trials = Some(graspsim::campaign::fingerprint::planned_trials(trials));
+    // This run is one more part of the folder's rows (a resume keeps the earlier parts).
+    if resuming {
+        meta.parts = graspsim::report::read_run_meta(out)?.parts;
+    }
+    meta.parts.push(run.fingerprint.clone());
+    // Before the first trial: an interrupted run can be resumed and its rows checked.
+    graspsim::report::write_run_meta(out, &meta)?;
     let started = std::time::Instant::now();
-    eprintln!(
+    say!(
         "sensing and planning {} trials' scenes on {used_threads} threads",
         trials.len()
     );
@@ -196,16 +291,7 @@ fn run_once(
         },
     )?;
     let wall_s = started.elapsed().as_secs_f64();
-    let command = std::env::args().collect::<Vec<_>>().join(" ");
-    let mut meta = graspsim::report::RunMeta::new(&spec.name, spec.seed, used_threads, &command);
-    meta.explanations = spec.notes.clone();
     meta.judge_ranges = runner.judge_ranges();
-    meta.overrides = run.overrides.texts();
-    let campaign_text =
-        std::fs::read(campaign_path).with_context(|| format!("reading {}", campaign_path.display()))?;
-    meta.campaign_hash = Some(graspsim::report::campaign_hash(&campaign_text, &meta.overrides));
-    meta.trial_count = Some(trials.len() as u64);
-    meta.placement = spec.random.as_ref().map(|r| r.distribution());
     let summary = graspsim::report::write_report(out, &records, &meta)?;
     // Pictures people want to see, for the first robot trial of each of the first scenes.
     let mut drawn = std::collections::BTreeSet::new();
@@ -220,13 +306,13 @@ fn run_once(
         match runner.draw_trial_figures(t, &out.join("figures"), &stem) {
             Ok(figures) => {
                 if let Some(why) = figures.skipped {
-                    eprintln!("figures of trial {} ({stem}): {why}", t.trial);
+                    say!("figures of trial {} ({stem}): {why}", t.trial);
                 }
             }
-            Err(e) => eprintln!("figures of trial {} ({stem}): {e}", t.trial),
+            Err(e) => say!("figures of trial {} ({stem}): {e}", t.trial),
         }
     }
-    eprintln!(
+    say!(
         "{} trials in {wall_s:.1} s on {used_threads} threads; wrote {}/{{trials.csv, summary.json, report.md, figures/}}",
         summary.trials,
         out.display()
@@ -234,8 +320,8 @@ fn run_once(
     Ok(summary)
 }
 
-/// `graspsim report DIR`.
-pub fn report(dir: &Path) -> Result<()> {
+/// `graspsim report DIR [--partial]`.
+pub fn report(dir: &Path, partial: bool) -> Result<()> {
     if !dir.is_dir() {
         anyhow::bail!(
             "{}: expected a results directory (holding trials.csv)",
@@ -243,8 +329,8 @@ pub fn report(dir: &Path) -> Result<()> {
         );
     }
     let _lock = graspsim::campaign::runner::DirLock::acquire(dir)?;
-    let summary = graspsim::report::rebuild_report(dir)?;
-    eprintln!(
+    let summary = graspsim::report::rebuild_report_with(dir, partial)?;
+    say!(
         "rebuilt {}/report.md from {} trials",
         dir.display(),
         summary.trials
@@ -254,13 +340,41 @@ pub fn report(dir: &Path) -> Result<()> {
 
 /// `graspsim check DIR --baseline BASE [--exact]`: BASE is a results directory or its
 /// summary.json. Prints the changed trials and every rate's comparison; exit 1 when a rate fails.
-pub fn check(dir: &Path, baseline: &Path, exact: bool) -> Result<std::process::ExitCode> {
+///
+/// The first line says which experiments are compared (run.json's fingerprints): the same
+/// experiment (also under another build of graspsim: what the check is for), the same campaign
+/// under another configuration, or different campaigns. The last two are refused (exit 2, naming
+/// the part) unless `across`; a side without a fingerprint is compared with a warning.
+pub fn check(dir: &Path, baseline: &Path, exact: bool, across: bool) -> Result<std::process::ExitCode> {
+    use graspsim::campaign::fingerprint::{FingerprintMatch, compare_optional};
     use graspsim::report::check::{Mode, Run, check, render_text};
     let current = Run::load(dir)?;
     let base = Run::load(baseline)?;
+    let relation = compare_optional(
+        current.meta.fingerprint.as_ref(),
+        &dir.display().to_string(),
+        base.meta.fingerprint.as_ref(),
+        &baseline.display().to_string(),
+    );
+    let refused = matches!(
+        relation,
+        FingerprintMatch::SameCampaignOtherConfiguration(_) | FingerprintMatch::DifferentCampaigns(_)
+    );
+    if refused && !across {
+        anyhow::bail!(
+            "{}: field `fingerprint`: expected the experiment of the baseline {}, found {} (this run vs \
+             the baseline); pass --across to compare them by counts anyway",
+            dir.join(graspsim::report::RUN_FILE).display(),
+            baseline.display(),
+            relation.describe()
+        );
+    }
+    if let FingerprintMatch::Unknown(why) = &relation {
+        say!("graspsim: warning: {why}: the experiments cannot be compared; checking as before");
+    }
     let mode = if exact { Mode::Exact } else { Mode::Default };
     let result = check(&current, &base, mode)?;
-    print!("{}", render_text(&result));
+    super::stdout(&format!("{}\n{}", relation.describe(), render_text(&result)))?;
     Ok(if result.passed() {
         std::process::ExitCode::SUCCESS
     } else {
@@ -271,17 +385,60 @@ pub fn check(dir: &Path, baseline: &Path, exact: bool) -> Result<std::process::E
 /// `graspsim baseline DIR --reason TEXT [--out results/baseline]`: accepts the run in DIR as the
 /// baseline on purpose: copies its trials.csv, summary.json, report.md and figures/ into `out` and
 /// writes its run.json there with `baseline_reason` set. Other files in `out` are left as they are.
-pub fn baseline(dir: &Path, reason: &str, out: &Path) -> Result<()> {
+///
+/// Both folders are locked for the copy (no campaign may be writing either). A baseline already
+/// in `out` of another experiment (another campaign or configuration; run.json's fingerprints)
+/// is replaced only with `force`; one without a fingerprint is replaced with a warning.
+pub fn baseline(dir: &Path, reason: &str, out: &Path, force: bool) -> Result<()> {
+    use graspsim::campaign::fingerprint::{FingerprintMatch, compare_optional};
     if reason.trim().is_empty() {
         anyhow::bail!("--reason: expected why this run becomes the baseline, found an empty text");
     }
+    if !dir.is_dir() {
+        anyhow::bail!(
+            "{}: expected a results directory (holding trials.csv)",
+            dir.display()
+        );
+    }
+    let _read_lock = graspsim::campaign::runner::DirLock::acquire(dir)?;
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let same_dir = std::fs::canonicalize(dir).ok() == std::fs::canonicalize(out).ok();
+    let _write_lock = match same_dir {
+        true => None,
+        false => Some(graspsim::campaign::runner::DirLock::acquire(out)?),
+    };
     // Only a consistent run becomes a baseline.
     let run = graspsim::report::check::Run::load(dir)?;
     graspsim::report::check::validate(&run.summary, &run.summary_path)?;
     if run.records.is_none() {
         anyhow::bail!("{}: a results directory with trials.csv", dir.display());
     }
-    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    if out.join(graspsim::report::RUN_FILE).exists() && !same_dir {
+        let old = graspsim::report::read_run_meta(out)?;
+        let relation = compare_optional(
+            run.meta.fingerprint.as_ref(),
+            &dir.display().to_string(),
+            old.fingerprint.as_ref(),
+            &out.display().to_string(),
+        );
+        match relation {
+            FingerprintMatch::SameCampaignOtherConfiguration(_) | FingerprintMatch::DifferentCampaigns(_)
+                if !force =>
+            {
+                anyhow::bail!(
+                    "{}: field `fingerprint`: expected a run of the baseline's experiment, found {} \
+                     (the run vs the baseline in {}); pass --force to replace that baseline",
+                    dir.join(graspsim::report::RUN_FILE).display(),
+                    relation.describe(),
+                    out.display()
+                );
+            }
+            FingerprintMatch::Unknown(why) => {
+                say!("graspsim: warning: {why}: replacing the baseline without comparing experiments")
+            }
+            _ => {}
+        }
+    }
     for name in ["trials.csv", "summary.json", "report.md"] {
         let from = dir.join(name);
         if from.exists() {
@@ -303,10 +460,8 @@ pub fn baseline(dir: &Path, reason: &str, out: &Path) -> Result<()> {
     }
     let mut meta = run.meta;
     meta.baseline_reason = Some(reason.to_string());
-    let run_path = out.join(graspsim::report::RUN_FILE);
-    std::fs::write(&run_path, serde_json::to_string_pretty(&meta)?)
-        .with_context(|| format!("writing {}", run_path.display()))?;
-    eprintln!(
+    graspsim::report::write_run_meta(out, &meta)?;
+    say!(
         "accepted {} as the baseline in {} ({} trials): {reason}",
         dir.display(),
         out.display(),

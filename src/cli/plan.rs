@@ -37,6 +37,8 @@ pub fn plan(
             "--planner-setting: the settings of a built-in planner; an external planner (exec:) has its own"
         );
     }
+    graspsim::validate::duration_s(timeout_s, true)
+        .map_err(|e| anyhow::anyhow!("--planner-timeout-s: expected {e}"))?;
     let settings = PlannerSettings::default()
         .with_dotted(&keys)
         .map_err(|(key, expected)| anyhow::anyhow!("--planner-setting {key}: expected {expected}"))?;
@@ -101,7 +103,7 @@ pub fn plan(
             let finite = segments.labels(&cloud);
             let all = graspsim::segment::labels::expand_to_stored(&stored.points, &finite);
             graspsim::io::write_labelled_cloud(path, stored, &all)?;
-            eprintln!("wrote {} ({} labelled points)", path.display(), all.len());
+            say!("wrote {} ({} labelled points)", path.display(), all.len());
         }
         plan
     };
@@ -109,9 +111,9 @@ pub fn plan(
     match out {
         Some(path) => {
             std::fs::write(path, json).with_context(|| format!("writing {}", path.display()))?;
-            eprintln!("wrote {} ({} objects)", path.display(), plan.objects.len());
+            say!("wrote {} ({} objects)", path.display(), plan.objects.len());
         }
-        None => println!("{json}"),
+        None => outln!("{json}"),
     }
     if let Some(fig) = figure {
         graspsim::plan_figure::draw_plan_figure(&cloud, &plan, &gripper, fig)?;

@@ -30,7 +30,7 @@ pub fn reach(
     }
     let map = graspsim::exec::reach::reach_map(models, &settings, &trial)?;
     graspsim::report::reach_figure::write_reach(out, &map)?;
-    println!(
+    outln!(
         "reach: base at {:?} yaw {} deg; {} cells, min {:.0} %, mean {:.0} % of {} directions; arm at home in view: laser {}, left {}, right {} of {} points; wrote {}",
         map.base_position_m,
         map.base_yaw_deg,

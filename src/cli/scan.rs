@@ -20,7 +20,7 @@ pub fn scene(models: &Models, file: &Path, mjcf_out: &Path) -> Result<()> {
         let path = dir.join(name);
         std::fs::write(&path, bytes).with_context(|| format!("writing {}", path.display()))?;
     }
-    eprintln!(
+    say!(
         "wrote {} ({} objects, {} assets)",
         mjcf_out.display(),
         scene.objects.len(),
@@ -97,7 +97,7 @@ pub fn scan(
             "objects": scene.instance_names(),
             "points_per_label": points_per_label,
         }));
-        eprintln!(
+        say!(
             "wrote {} (labels: 0 nothing, 1 table, 2..{} the objects {})",
             path.display(),
             1 + scene.objects.len(),
@@ -151,7 +151,7 @@ pub fn scan(
     if let (Some(dir), Some(img)) = (images, &acq.images) {
         graspsim::report::scan_images::write_scan_images(dir, img)?;
     }
-    eprintln!(
+    say!(
         "wrote {} ({} points) and {}",
         out.display(),
         acq.cloud.len(),

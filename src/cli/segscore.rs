@@ -195,9 +195,9 @@ pub fn segscore(args: &SegscoreArgs<'_>) -> Result<()> {
             }
         }
     }
-    println!("scene\tsegmenter\tobjects\tsegments\tmean_f1\tover\tunder\tweighted_overlap");
+    outln!("scene\tsegmenter\tobjects\tsegments\tmean_f1\tover\tunder\tweighted_overlap");
     for (scene, seg, s) in &runs {
-        println!(
+        outln!(
             "{scene}\t{seg}\t{}\t{}\t{:.3}\t{}\t{}\t{:.3}",
             s.objects.len(),
             s.segments,
@@ -219,7 +219,7 @@ pub fn segscore(args: &SegscoreArgs<'_>) -> Result<()> {
             .map(|r| r.2.clone())
             .collect();
         let sum = ScoreSummary::of(&scenes);
-        println!(
+        outln!(
             "all ({} scenes)\t{name}\t{}\t-\t{:.3}\t{}\t{}\t{:.3}",
             sum.scenes,
             sum.objects,
@@ -232,11 +232,11 @@ pub fn segscore(args: &SegscoreArgs<'_>) -> Result<()> {
     }
     let mut by_category = serde_json::Map::new();
     if !categories.is_empty() {
-        println!();
-        println!(
+        outln!();
+        outln!(
             "| category | scenes | objects | segmenter | mean F1 | mean P | mean R | mean IoU | over | under | weighted overlap |"
         );
-        println!("|---|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|");
+        outln!("|---|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|");
     }
     for (category, scenes) in &categories {
         let mut per_segmenter = serde_json::Map::new();
@@ -247,7 +247,7 @@ pub fn segscore(args: &SegscoreArgs<'_>) -> Result<()> {
                 .map(|r| r.2.clone())
                 .collect();
             let sum = ScoreSummary::of(&picked);
-            println!(
+            outln!(
                 "| {category} | {} | {} | {name} | {:.3} | {:.3} | {:.3} | {:.3} | {} | {} | {:.3} |",
                 sum.scenes,
                 sum.objects,
@@ -279,7 +279,7 @@ pub fn segscore(args: &SegscoreArgs<'_>) -> Result<()> {
         });
         std::fs::write(out, serde_json::to_string_pretty(&json)?)
             .with_context(|| format!("writing {}", out.display()))?;
-        eprintln!("wrote {}", out.display());
+        say!("wrote {}", out.display());
     }
     Ok(())
 }

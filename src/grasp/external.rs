@@ -13,6 +13,8 @@
 //! back after a good reply; after any failure (exit, timeout, malformed or out-of-range reply)
 //! the process is killed and the next request starts a fresh one. A failure is an
 //! [`ExternalError`] with the reason and the first lines the process wrote to stderr meanwhile.
+//! Each process leads its own process group and is killed with everything it started
+//! ([`crate::grasp::process_group`]).
 
 use crate::cloud::PointCloud;
 use crate::grasp::gripper::{GripperSpec, HandPart, HandShape};
@@ -21,13 +23,14 @@ use crate::grasp::plan::{
 };
 use crate::grasp::planner::{GraspPlanner, PlanError, order_objects};
 use crate::grasp::pose::AxisFrame;
+use crate::grasp::process_group::{GroupChild, spawn_in_group};
 use crate::math::{Iso3, Point3, Vector3};
 use serde::{Deserialize, Serialize};
 use serde_json::json;
 use std::collections::BTreeMap;
 use std::io::{BufRead, BufReader, Read, Write};
 use std::path::Path;
-use std::process::{Child, ChildStdin, Command, Stdio};
+use std::process::{ChildStdin, Command, Stdio};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::mpsc::{Receiver, RecvTimeoutError, channel};
 use std::sync::{Arc, Mutex};
@@ -66,7 +69,8 @@ pub struct ExternalSpec {
     /// campaign file, a relative argument that contains a `/` is resolved against the campaign
     /// file's folder; a bare program name is looked up on `PATH`.
     pub command: Vec<String>,
-    /// Seconds the planner may take for one reply (default [`DEFAULT_TIMEOUT_S`]); finite, > 0.
+    /// Seconds the planner may take for one reply (default [`DEFAULT_TIMEOUT_S`]); finite, > 0,
+    /// at most [`crate::validate::MAX_DURATION_S`].
     #[serde(default = "default_timeout")]
     pub timeout_s: f64,
     /// Extra environment variables of the process (added to graspsim's own).
@@ -96,13 +100,24 @@ impl ExternalSpec {
                 "a program and its arguments, e.g. [\"python3\", \"planner.py\"]".into(),
             ));
         }
-        if !(self.timeout_s.is_finite() && self.timeout_s > 0.0) {
-            return Some((
-                "timeout_s",
-                format!("finite seconds > 0, found {}", self.timeout_s),
-            ));
+        if let Err(expected) = crate::validate::duration_s(self.timeout_s, true) {
+            return Some(("timeout_s", expected));
         }
         None
+    }
+
+    /// The program the command starts: its first word made absolute when it names a path, else
+    /// the first executable file of that name on `PATH` (the word itself when none is found).
+    pub fn resolved_program(&self) -> std::path::PathBuf {
+        let program = Path::new(&self.command[0]);
+        if self.command[0].contains('/') {
+            return std::path::absolute(program).unwrap_or_else(|_| program.to_path_buf());
+        }
+        let path = std::env::var_os("PATH").unwrap_or_default();
+        std::env::split_paths(&path)
+            .map(|d| d.join(program))
+            .find(|p| is_executable(p))
+            .unwrap_or_else(|| program.to_path_buf())
     }
 
     /// The spec with relative arguments that contain a `/` joined to `base` (a campaign file's
@@ -125,6 +140,19 @@ impl ExternalSpec {
             command,
             ..self.clone()
         }
+    }
+}
+
+/// Whether `path` is a regular file someone may execute.
+fn is_executable(path: &Path) -> bool {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        std::fs::metadata(path).is_ok_and(|m| m.is_file() && m.permissions().mode() & 0o111 != 0)
+    }
+    #[cfg(not(unix))]
+    {
+        path.is_file()
     }
 }
 
@@ -171,7 +199,8 @@ struct StderrLog {
 
 /// One running planner process.
 struct Worker {
-    child: Child,
+    /// The planner process, leading its own process group (killed as a group).
+    child: GroupChild,
     stdin: ChildStdin,
     replies: Receiver<std::io::Result<String>>,
     stderr: Arc<Mutex<StderrLog>>,
@@ -186,14 +215,14 @@ impl Worker {
             .stdin(Stdio::piped())
             .stdout(Stdio::piped())
             .stderr(Stdio::piped());
-        let mut child = cmd
-            .spawn()
+        let mut child = spawn_in_group(&mut cmd)
             .map_err(|e| fail(format!("could not start `{}`: {e}", spec.command.join(" "))))?;
-        let (Some(stdin), Some(stdout), Some(stderr_pipe)) =
-            (child.stdin.take(), child.stdout.take(), child.stderr.take())
-        else {
-            let _ = child.kill();
-            let _ = child.wait();
+        let (Some(stdin), Some(stdout), Some(stderr_pipe)) = (
+            child.child.stdin.take(),
+            child.child.stdout.take(),
+            child.child.stderr.take(),
+        ) else {
+            child.kill();
             return Err(fail("the process's pipes could not be opened"));
         };
         let (tx, replies) = channel();
@@ -245,8 +274,7 @@ impl Worker {
     /// Kills the process and returns what it wrote to stderr during the request (waiting a moment
     /// for the pipe to drain).
     fn kill(mut self) -> Vec<String> {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
+        self.child.kill();
         if let Some(t) = self.stderr_thread.take() {
             let until = Instant::now() + Duration::from_millis(500);
             while !t.is_finished() && Instant::now() < until {
@@ -274,6 +302,7 @@ impl Worker {
             Err(RecvTimeoutError::Disconnected) => {
                 let status = self
                     .child
+                    .child
                     .wait()
                     .map(|s| s.to_string())
                     .unwrap_or_else(|e| e.to_string());
@@ -282,13 +311,6 @@ impl Worker {
                 ))
             }
         }
-    }
-}
-
-impl Drop for Worker {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
     }
 }
 

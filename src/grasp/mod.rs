@@ -93,6 +93,7 @@ pub mod plan;
 pub mod planner;
 pub mod points;
 pub mod pose;
+pub mod process_group;
 
 pub use gripper::{GripperSpec, HandPart, HandShape};
 pub use plan::{

@@ -9,6 +9,8 @@
 #[cfg(feature = "sim")]
 pub mod check;
 #[cfg(feature = "sim")]
+pub mod completeness;
+#[cfg(feature = "sim")]
 pub mod figures;
 #[cfg(feature = "sim")]
 pub(crate) mod judging;
@@ -61,10 +63,7 @@ pub const FIGURES_DIR: &str = "figures";
 #[cfg(feature = "sim")]
 pub fn write_report(dir: &Path, records: &[TrialRecord], meta: &RunMeta) -> Result<Summary> {
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
-    let run_path = dir.join(RUN_FILE);
-    let run =
-        serde_json::to_string_pretty(meta).map_err(|e| Error::invalid(&run_path, "run", e.to_string()))?;
-    write_atomic(&run_path, run.as_bytes())?;
+    write_run_meta(dir, meta)?;
     let summary = Summary::from_records(records, meta);
     let summary_path = dir.join(SUMMARY_FILE);
     write_atomic(&summary_path, summary.to_json(&summary_path)?.as_bytes())?;
@@ -84,6 +83,20 @@ pub fn write_report(dir: &Path, records: &[TrialRecord], meta: &RunMeta) -> Resu
     }
     write_atomic(&dir.join(REPORT_FILE), md.as_bytes())?;
     Ok(summary)
+}
+
+/// Writes `meta` as `dir/run.json` (temporary file, then rename). The campaign writes it before
+/// its first trial (with the fingerprint and the planned trials, so that an interrupted run can
+/// be resumed and checked) and again with the report.
+///
+/// # Errors
+/// [`Error::Io`] naming the file.
+#[cfg(feature = "sim")]
+pub fn write_run_meta(dir: &Path, meta: &RunMeta) -> Result<()> {
+    let run_path = dir.join(RUN_FILE);
+    let run =
+        serde_json::to_string_pretty(meta).map_err(|e| Error::invalid(&run_path, "run", e.to_string()))?;
+    write_atomic(&run_path, run.as_bytes())
 }
 
 /// Reads `run.json` from `dir` when it exists (else an empty [`RunMeta`]: seed, threads and
@@ -117,12 +130,26 @@ pub fn read_run_meta(dir: &Path) -> Result<RunMeta> {
 /// `trials.csv` or `run.json` does not parse.
 #[cfg(feature = "sim")]
 pub fn rebuild_report(dir: &Path) -> Result<Summary> {
+    rebuild_report_with(dir, false)
+}
+
+/// [`rebuild_report`], checking the rows against run.json first ([`completeness::check_rows`]):
+/// a part of another experiment, a row beyond the plan or of another campaign is refused; so are
+/// missing rows unless `partial`, which marks report.md's tables and figures `partial: k of n
+/// trials` instead.
+///
+/// # Errors
+/// As [`rebuild_report`], and as [`completeness::check_rows`].
+#[cfg(feature = "sim")]
+pub fn rebuild_report_with(dir: &Path, partial: bool) -> Result<Summary> {
     let path = crate::campaign::trials_path(dir);
     let trials = record::read_trials(&path)?;
     record::check_unique_trials(&path, &trials)?;
     if trials.dropped_bytes > 0 {
         // Said where the user sees it: the report leaves out a trial that was being written.
-        eprintln!(
+        use std::io::Write as _;
+        let _ = writeln!(
+            std::io::stderr(),
             "{}: dropped an incomplete last line ({} bytes, no final newline: a run killed while \
              writing it); its trial is not in the report",
             path.display(),
@@ -130,5 +157,20 @@ pub fn rebuild_report(dir: &Path) -> Result<Summary> {
         );
     }
     let meta = read_run_meta(dir)?;
-    write_report(dir, &trials.records, &meta)
+    let coverage = completeness::check_rows(&path, &dir.join(RUN_FILE), &trials.records, &meta, partial)?;
+    if meta.fingerprint.is_none() {
+        use std::io::Write as _;
+        let _ = writeln!(
+            std::io::stderr(),
+            "{}: no fingerprint (written by an older graspsim): the rows' experiment is unknown",
+            dir.join(RUN_FILE).display()
+        );
+    }
+    let summary = write_report(dir, &trials.records, &meta)?;
+    if !coverage.complete() {
+        let report = dir.join(REPORT_FILE);
+        let md = crate::error::read_text(&report)?;
+        write_atomic(&report, completeness::mark_partial(&md, coverage).as_bytes())?;
+    }
+    Ok(summary)
 }

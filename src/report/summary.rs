@@ -222,6 +222,20 @@ pub struct RunMeta {
     /// `[random]` section, or an older run.json).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub placement: Option<crate::world::scene::PlacementDistribution>,
+    /// The experiment (campaign, models, overrides, planners, build, seed; see
+    /// [`crate::campaign::fingerprint`]); null: unknown (a run.json of an older graspsim).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub fingerprint: Option<crate::campaign::fingerprint::Fingerprint>,
+    /// The fingerprint of each part that wrote rows into this folder (the first run, then every
+    /// resume; a merge adds its shards'), in order. `report` refuses a part that differs from
+    /// [`RunMeta::fingerprint`].
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub parts: Vec<crate::campaign::fingerprint::Fingerprint>,
+    /// The planned trials in order, 8 hex digits each: the first 32 bits of the SHA-256 of the
+    /// trial's identity (see [`crate::campaign::fingerprint::planned_trials`]), so that `report`
+    /// can tell a row of another campaign from a row of this one; null: unknown.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub planned_trials: Option<String>,
 }
 
 /// The campaign hash of [`RunMeta::campaign_hash`]: SHA-256 of the campaign file's bytes, then for
@@ -253,6 +267,9 @@ impl RunMeta {
             trial_count: None,
             baseline_reason: None,
             placement: None,
+            fingerprint: None,
+            parts: Vec::new(),
+            planned_trials: None,
         }
     }
 }

@@ -50,14 +50,16 @@ fn text(message: &MjLogMessage) -> String {
 }
 
 fn handler(message: &MjLogMessage) {
+    use std::io::Write as _;
     match message.level() {
         MjtLogLevel::mjLOG_ERROR => {
-            eprintln!("graspsim: error: MuJoCo: {}", text(message));
+            // Written, not printed: a failed write to stderr must not panic inside MuJoCo's callback.
+            let _ = writeln!(std::io::stderr(), "graspsim: error: MuJoCo: {}", text(message));
             std::process::exit(2);
         }
         MjtLogLevel::mjLOG_WARNING => {
             let text = text(message);
-            eprintln!("MuJoCo warning: {text}");
+            let _ = writeln!(std::io::stderr(), "MuJoCo warning: {text}");
             WARNINGS.with(|w| w.borrow_mut().push(text));
         }
         // Info and debug messages (every topic is enabled by mujoco-rs) are not for users.

@@ -43,6 +43,7 @@ pub mod optics;
 pub mod physics;
 pub mod robot_index;
 pub mod scene;
+pub mod shipped;
 pub(crate) mod texture;
 
 use crate::error::{Error, Result};

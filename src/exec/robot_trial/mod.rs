@@ -328,7 +328,11 @@ fn run_trial(
         grip_max,
         steps: 0,
         step_time: Duration::ZERO,
-        deadline: started + Duration::from_secs_f64(s.wall_time_limit_s.max(0.0)),
+        // A limit beyond what an Instant can hold (or NaN) means no limit, never a panic.
+        deadline: Duration::try_from_secs_f64(s.wall_time_limit_s.max(0.0))
+            .ok()
+            .and_then(|d| started.checked_add(d))
+            .unwrap_or(started + Duration::from_secs(crate::validate::MAX_DURATION_S as u64)),
         phases: Vec::new(),
         phase: Phase::Plan,
     };
