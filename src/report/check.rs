@@ -851,11 +851,11 @@ mod tests {
 
     #[test]
     fn a_count_beyond_any_campaign_and_an_unknown_key_are_refused() {
-        let mut s = Summary::default();
+        let mut s = Summary::from_records(&[], &RunMeta::default());
         s.counts.insert("table3.overall".into(), count(1, MAX_COUNT + 1));
         let e = validate(&s, Path::new("summary.json")).unwrap_err().to_string();
         assert!(e.contains("counts.table3.overall") && e.contains("n ≤"), "{e}");
-        let mut s = Summary::default();
+        let mut s = Summary::from_records(&[], &RunMeta::default());
         for (key, _) in documented_rates(&s) {
             s.counts.insert(key, count(0, 0));
         }

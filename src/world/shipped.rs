@@ -155,7 +155,7 @@ fn materialise_in(base: &Path, set: Shipped) -> Result<PathBuf> {
 pub fn export(set: Shipped, dir: &Path) -> Result<usize> {
     if let Some((path, _)) = set.files().iter().find(|(p, _)| dir.join(p).exists()) {
         return Err(Error::invalid(
-            &dir.join(path),
+            dir.join(path),
             "file",
             format!(
                 "a folder without the shipped {}, found this file there already",
