@@ -97,7 +97,10 @@ fn the_paper_campaign_does_not_regress_against_the_baseline() {
         first.starts_with("same experiment") || first.starts_with("unknown experiment"),
         "{text}"
     );
-    assert!(lines.next().unwrap_or_default().starts_with("paired comparison"), "{text}");
+    assert!(
+        lines.next().unwrap_or_default().starts_with("paired comparison"),
+        "{text}"
+    );
 }
 
 #[test]

@@ -80,7 +80,15 @@ fn copy_dir(from: &Path, to: &Path) {
 
 /// `campaign --campaign two.toml --models models --out OUT` plus `extra`.
 fn run_two(d: &Path, out: &str, extra: &[&str]) -> Output {
-    let mut args = vec!["campaign", "--campaign", "two.toml", "--models", "models", "--out", out];
+    let mut args = vec![
+        "campaign",
+        "--campaign",
+        "two.toml",
+        "--models",
+        "models",
+        "--out",
+        out,
+    ];
     args.extend_from_slice(extra);
     graspsim(&args, d)
 }
@@ -110,7 +118,12 @@ fn a_resume_across_a_changed_override_model_file_or_campaign_is_refused() {
     let run = read_json(&d.join("res/run.json"));
     assert_eq!(run["fingerprint"]["seed"], 3, "{run}");
     assert!(run["fingerprint"]["models"]["gripper.toml"].is_string(), "{run}");
-    assert!(run["fingerprint"]["models_source"].as_str().unwrap().contains("--models"));
+    assert!(
+        run["fingerprint"]["models_source"]
+            .as_str()
+            .unwrap()
+            .contains("--models")
+    );
     assert_eq!(run["parts"].as_array().unwrap().len(), 1);
     assert_eq!(run["planned_trials"].as_str().unwrap().len(), 16);
     let full = std::fs::read_to_string(d.join("res/trials.csv")).unwrap();
@@ -140,13 +153,21 @@ fn a_resume_across_a_changed_override_model_file_or_campaign_is_refused() {
     ok(&o);
     // The columns up to sim_time_s (before `detail` and the timing columns).
     let strip_timing = |t: &str| -> Vec<String> {
-        t.lines().map(|l| l.splitn(27, ',').take(26).collect::<Vec<_>>().join(",")).collect()
+        t.lines()
+            .map(|l| l.splitn(27, ',').take(26).collect::<Vec<_>>().join(","))
+            .collect()
     };
     assert_eq!(
         strip_timing(&std::fs::read_to_string(d.join("res/trials.csv")).unwrap()),
         strip_timing(&full)
     );
-    assert_eq!(read_json(&d.join("res/run.json"))["parts"].as_array().unwrap().len(), 2);
+    assert_eq!(
+        read_json(&d.join("res/run.json"))["parts"]
+            .as_array()
+            .unwrap()
+            .len(),
+        2
+    );
 
     // A folder of an older graspsim (no fingerprint) cannot be resumed: its experiment is unknown.
     let mut run = read_json(&d.join("res/run.json"));
@@ -172,8 +193,16 @@ fn a_report_of_rows_from_another_experiment_or_campaign_is_refused_and_partial_i
     // A part of the folder ran with another model file, override or campaign file.
     for (field, value, words) in [
         ("models", None, "models file gripper.toml"),
-        ("overrides", Some(serde_json::json!(["gripper.finger_friction*=0.7"])), "--set overrides"),
-        ("campaign_sha256", Some(serde_json::json!("00".repeat(32))), "campaign file differs"),
+        (
+            "overrides",
+            Some(serde_json::json!(["gripper.finger_friction*=0.7"])),
+            "--set overrides",
+        ),
+        (
+            "campaign_sha256",
+            Some(serde_json::json!("00".repeat(32))),
+            "campaign file differs",
+        ),
     ] {
         let mut changed = run.clone();
         let part = &mut changed["parts"][0];
@@ -192,7 +221,10 @@ fn a_report_of_rows_from_another_experiment_or_campaign_is_refused_and_partial_i
     let lines: Vec<&str> = text.lines().collect();
     // A header alone, and a missing row: refused, unless --partial, which labels the report.
     std::fs::write(&trials, format!("{}\n", lines[0])).unwrap();
-    refused(&graspsim(&["report", "res"], d), &["trials.csv", "rows", "--partial"]);
+    refused(
+        &graspsim(&["report", "res"], d),
+        &["trials.csv", "rows", "--partial"],
+    );
     std::fs::write(&trials, format!("{}\n{}\n", lines[0], lines[1])).unwrap();
     refused(
         &graspsim(&["report", "res"], d),
@@ -244,7 +276,10 @@ fn a_resume_runs_again_a_row_no_finished_trial_can_have() {
     let o = run_two(d, "res", &["--resume"]);
     ok(&o);
     let e = stderr(&o);
-    assert!(e.contains("non-finite `centre_error_mm`") && e.contains("`exploded`"), "{e}");
+    assert!(
+        e.contains("non-finite `centre_error_mm`") && e.contains("`exploded`"),
+        "{e}"
+    );
     let now = std::fs::read_to_string(&trials).unwrap();
     assert!(!now.contains("NaN") && !now.contains("exploded"), "{now}");
     assert_eq!(now.lines().count(), 3, "{now}");
@@ -264,9 +299,21 @@ fn check_and_baseline_across_a_changed_override_model_file_or_campaign_are_refus
     ok(&run_two(d, "model", &[]));
     std::fs::write(&gripper, &original).unwrap();
     let campaign = std::fs::read_to_string(d.join("two.toml")).unwrap();
-    std::fs::write(d.join("other.toml"), format!("# another campaign file\n{campaign}")).unwrap();
+    std::fs::write(
+        d.join("other.toml"),
+        format!("# another campaign file\n{campaign}"),
+    )
+    .unwrap();
     ok(&graspsim(
-        &["campaign", "--campaign", "other.toml", "--models", "models", "--out", "other"],
+        &[
+            "campaign",
+            "--campaign",
+            "other.toml",
+            "--models",
+            "models",
+            "--out",
+            "other",
+        ],
         d,
     ));
 
@@ -274,8 +321,14 @@ fn check_and_baseline_across_a_changed_override_model_file_or_campaign_are_refus
     ok(&o);
     assert!(stdout(&o).starts_with("same experiment\n"), "{}", stdout(&o));
     for (run, words) in [
-        ("set", "same campaign, other configuration: the --set overrides differ"),
-        ("model", "same campaign, other configuration: the models file gripper.toml differs"),
+        (
+            "set",
+            "same campaign, other configuration: the --set overrides differ",
+        ),
+        (
+            "model",
+            "same campaign, other configuration: the models file gripper.toml differs",
+        ),
         ("other", "different campaigns: the campaign file differs"),
     ] {
         let o = graspsim(&["check", run, "--baseline", "a"], d);
@@ -285,7 +338,10 @@ fn check_and_baseline_across_a_changed_override_model_file_or_campaign_are_refus
         assert!(stdout(&o).starts_with(words), "{}", stdout(&o));
     }
 
-    ok(&graspsim(&["baseline", "a", "--reason", "first", "--out", "base"], d));
+    ok(&graspsim(
+        &["baseline", "a", "--reason", "first", "--out", "base"],
+        d,
+    ));
     for (run, words) in [
         ("set", "--set overrides"),
         ("model", "models file gripper.toml"),
@@ -294,8 +350,22 @@ fn check_and_baseline_across_a_changed_override_model_file_or_campaign_are_refus
         let o = graspsim(&["baseline", run, "--reason", "r", "--out", "base"], d);
         refused(&o, &["fingerprint", words, "--force"]);
     }
-    ok(&graspsim(&["baseline", "same", "--reason", "again", "--out", "base"], d));
-    ok(&graspsim(&["baseline", "set", "--reason", "on purpose", "--out", "base", "--force"], d));
+    ok(&graspsim(
+        &["baseline", "same", "--reason", "again", "--out", "base"],
+        d,
+    ));
+    ok(&graspsim(
+        &[
+            "baseline",
+            "set",
+            "--reason",
+            "on purpose",
+            "--out",
+            "base",
+            "--force",
+        ],
+        d,
+    ));
     let meta = read_json(&d.join("base/run.json"));
     assert_eq!(meta["baseline_reason"], "on purpose");
 }
@@ -309,7 +379,10 @@ fn baseline_refuses_a_folder_a_campaign_holds_and_the_lock_clears_stale_temporar
     std::fs::create_dir(d.join("base")).unwrap();
     let lock = graspsim::campaign::runner::DirLock::acquire(&d.join("base")).unwrap();
     let o = graspsim(&["baseline", "a", "--reason", "r", "--out", "base"], d);
-    refused(&o, &[".graspsim.lock", &format!("process {}", std::process::id())]);
+    refused(
+        &o,
+        &[".graspsim.lock", &format!("process {}", std::process::id())],
+    );
     assert!(!d.join("base/trials.csv").exists());
     drop(lock);
     // A killed writer's temporary files go when the next run takes the lock.
@@ -331,7 +404,11 @@ fn check_refuses_a_summary_of_another_campaign_beside_the_rows_unknown_keys_and_
     ok(&run_two(d, "b", &[]));
     // b's summary replaced by another campaign's (the committed baseline): checked unpaired
     // against a summary alone, its counts do not count b's rows.
-    std::fs::copy(root().join("results/baseline/summary.json"), d.join("b/summary.json")).unwrap();
+    std::fs::copy(
+        root().join("results/baseline/summary.json"),
+        d.join("b/summary.json"),
+    )
+    .unwrap();
     std::fs::copy(root().join("results/baseline/summary.json"), d.join("alone.json")).unwrap();
     let o = graspsim(&["check", "b", "--baseline", "alone.json", "--across"], d);
     refused(&o, &["b/summary.json", "the count of the trials.csv beside it"]);
@@ -344,7 +421,8 @@ fn check_refuses_a_summary_of_another_campaign_beside_the_rows_unknown_keys_and_
 
     // A count of 10^18 trials: refused at once, before any loop over it.
     let mut s = read_json(&d.join("alone.json"));
-    s["counts"]["table3.overall"] = serde_json::json!({"k": 500_000_000_000_000_000u64, "n": 1_000_000_000_000_000_000u64});
+    s["counts"]["table3.overall"] =
+        serde_json::json!({"k": 500_000_000_000_000_000u64, "n": 1_000_000_000_000_000_000u64});
     s["table3"]["overall"] = serde_json::json!(0.5);
     write_json(&d.join("huge.json"), &s);
     let started = std::time::Instant::now();
@@ -395,7 +473,11 @@ fn a_finite_cloud_spanning_1e_minus_40_to_1e38_gives_a_plan() {
     let mut points = Vec::new();
     for i in 0..60 {
         for j in 0..60 {
-            points.push(graspsim::math::Point3::new(-0.3 + i as f64 * 0.01, -0.3 + j as f64 * 0.01, 0.0));
+            points.push(graspsim::math::Point3::new(
+                -0.3 + i as f64 * 0.01,
+                -0.3 + j as f64 * 0.01,
+                0.0,
+            ));
         }
     }
     for i in 0..10 {
@@ -457,7 +539,10 @@ fn a_full_stdout_exits_2_and_a_closed_pipe_ends_by_sigpipe() {
     let status = wait(child);
     let e = std::fs::read_to_string(d.join("err.txt")).unwrap();
     assert_eq!(status.code(), Some(2), "{e}");
-    assert!(e.contains("writing to standard output") && !e.contains("panicked"), "{e}");
+    assert!(
+        e.contains("writing to standard output") && !e.contains("panicked"),
+        "{e}"
+    );
 
     let mut child = Command::new(env!("CARGO_BIN_EXE_graspsim"))
         .args(["check", "a", "--baseline", "a"])
@@ -494,13 +579,26 @@ fn an_external_planner_that_forks_and_ignores_sigterm_leaves_nothing_running() {
     )
     .unwrap();
     let o = graspsim_env(
-        &["plan", "c.pcd", "--planner", "exec:sh p.sh", "--planner-timeout-s", "2"],
+        &[
+            "plan",
+            "c.pcd",
+            "--planner",
+            "exec:sh p.sh",
+            "--planner-timeout-s",
+            "2",
+        ],
         d,
         &[],
         60,
     );
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
-    let pid = |f: &str| std::fs::read_to_string(d.join(f)).unwrap().trim().parse::<i32>().unwrap();
+    let pid = |f: &str| {
+        std::fs::read_to_string(d.join(f))
+            .unwrap()
+            .trim()
+            .parse::<i32>()
+            .unwrap()
+    };
     let (child, planner) = (pid("child.pid"), pid("self.pid"));
     let start = std::time::Instant::now();
     while (alive(child) || alive(planner)) && start.elapsed() < Duration::from_secs(5) {
@@ -511,7 +609,11 @@ fn an_external_planner_that_forks_and_ignores_sigterm_leaves_nothing_running() {
         // SAFETY: ends what the test's planner started, if it is still there.
         unsafe { libc::kill(p, libc::SIGKILL) };
     }
-    assert_eq!(left, (false, false), "the planner's child or the planner outlived graspsim");
+    assert_eq!(
+        left,
+        (false, false),
+        "the planner's child or the planner outlived graspsim"
+    );
 }
 
 #[test]
@@ -529,7 +631,14 @@ fn external_commands_are_printed_before_the_first_trial_and_no_external_refuses_
     .unwrap();
     std::fs::write(d.join("gone.sh"), "exit 3\n").unwrap();
     let o = graspsim(
-        &["campaign", "--campaign", "ext.toml", "--out", "ext", "--no-external"],
+        &[
+            "campaign",
+            "--campaign",
+            "ext.toml",
+            "--out",
+            "ext",
+            "--no-external",
+        ],
         d,
     );
     refused(&o, &["ext.toml", "planners", "--no-external", "[planners.ext]"]);
@@ -577,7 +686,17 @@ fn the_binary_alone_runs_the_paper_campaign_from_exported_models_and_the_embedde
     ok(&run(&["scenes", "export", "s"], &[]));
     assert!(work.join("s/paper.toml").exists() && work.join("s/paper/s20.toml").exists());
     let o = run(
-        &["campaign", "--campaign", "s/paper.toml", "--models", "m", "--out", "exported", "--set", one],
+        &[
+            "campaign",
+            "--campaign",
+            "s/paper.toml",
+            "--models",
+            "m",
+            "--out",
+            "exported",
+            "--set",
+            one,
+        ],
         &[],
     );
     ok(&o);
@@ -589,17 +708,39 @@ fn the_binary_alone_runs_the_paper_campaign_from_exported_models_and_the_embedde
     ok(&o);
     assert!(stderr(&o).contains("embedded"), "{}", stderr(&o));
     let meta2 = read_json(&work.join("embedded/run.json"));
-    assert!(meta2["fingerprint"]["models_source"].as_str().unwrap().starts_with("embedded"));
+    assert!(
+        meta2["fingerprint"]["models_source"]
+            .as_str()
+            .unwrap()
+            .starts_with("embedded")
+    );
     assert_eq!(meta["fingerprint"]["models"], meta2["fingerprint"]["models"]);
     assert_eq!(
-        std::fs::read_to_string(work.join("exported/trials.csv")).unwrap().lines().count(),
-        std::fs::read_to_string(work.join("embedded/trials.csv")).unwrap().lines().count()
+        std::fs::read_to_string(work.join("exported/trials.csv"))
+            .unwrap()
+            .lines()
+            .count(),
+        std::fs::read_to_string(work.join("embedded/trials.csv"))
+            .unwrap()
+            .lines()
+            .count()
     );
     // GRASPSIM_MODELS is used when set, and recorded.
     let o = run(
-        &["campaign", "--campaign", "s/paper.toml", "--out", "env", "--set", one],
+        &[
+            "campaign",
+            "--campaign",
+            "s/paper.toml",
+            "--out",
+            "env",
+            "--set",
+            one,
+        ],
         &[("GRASPSIM_MODELS", "m")],
     );
     ok(&o);
-    assert_eq!(read_json(&work.join("env/run.json"))["fingerprint"]["models_source"], "GRASPSIM_MODELS=m");
+    assert_eq!(
+        read_json(&work.join("env/run.json"))["fingerprint"]["models_source"],
+        "GRASPSIM_MODELS=m"
+    );
 }

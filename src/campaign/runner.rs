@@ -124,7 +124,8 @@ impl DirLock {
 /// other process is still writing them. Best effort: a file that cannot be removed stays.
 fn remove_stale_temporaries(dir: &Path) {
     let own = format!(".{}.tmp", std::process::id());
-    for d in [dir.to_path_buf(), dir.join(crate::report::FIGURES_DIR)] {
+    // `figures/` is the report's FIGURES_DIR (the report layer comes after this one).
+    for d in [dir.to_path_buf(), dir.join("figures")] {
         let Ok(entries) = std::fs::read_dir(&d) else {
             continue;
         };
