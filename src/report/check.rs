@@ -839,9 +839,12 @@ mod tests {
         }
         // The bisection finds the drop the linear search finds, and the tail stops early
         // without changing the p-value beyond rounding.
+        // (The smallest flagged drop: flagged at d, not at d - 1; a linear search from 1 finds the
+        // same d and takes minutes here.)
         let base = count(12_000, 20_000);
-        let linear = (1..=base.k).find(|&d| fisher_lower_p(count(base.k - d, base.n), base) < ALPHA);
-        assert_eq!(unpaired_detectable(base), linear);
+        let d = unpaired_detectable(base).expect("a detectable drop");
+        assert!(fisher_lower_p(count(base.k - d, base.n), base) < ALPHA);
+        assert!(fisher_lower_p(count(base.k - d + 1, base.n), base) >= ALPHA);
         let started = std::time::Instant::now();
         let huge = count(MAX_COUNT / 2, MAX_COUNT);
         assert!(unpaired_detectable(huge).is_some());
