@@ -85,6 +85,7 @@
 
 pub(crate) mod error;
 pub(crate) mod explain;
+pub mod fingerprint;
 pub(crate) mod judge;
 pub mod record;
 pub mod runner;

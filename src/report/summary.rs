@@ -233,6 +233,20 @@ pub struct RunMeta {
     /// otherwise.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub shards: Vec<ShardRun>,
+    /// The experiment (campaign, models, overrides, planners, build, seed; see
+    /// [`crate::campaign::fingerprint`]); null: unknown (a run.json of an older graspsim).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub fingerprint: Option<crate::campaign::fingerprint::Fingerprint>,
+    /// The fingerprint of each part that wrote rows into this folder (the first run, then every
+    /// resume; a merge adds its shards'), in order. `report` refuses a part that differs from
+    /// [`RunMeta::fingerprint`].
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub parts: Vec<crate::campaign::fingerprint::Fingerprint>,
+    /// The planned trials in order, 8 hex digits each: the first 32 bits of the SHA-256 of the
+    /// trial's identity (see [`crate::campaign::fingerprint::planned_trials`]), so that `report`
+    /// can tell a row of another campaign from a row of this one; null: unknown.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub planned_trials: Option<String>,
 }
 
 /// One shard of a merged folder, as its `run.json` recorded it.
@@ -285,6 +299,9 @@ impl RunMeta {
             shard: None,
             shard_trials: None,
             shards: Vec::new(),
+            fingerprint: None,
+            parts: Vec::new(),
+            planned_trials: None,
         }
     }
 }

@@ -46,6 +46,7 @@ pub mod physics;
 pub mod robot_index;
 pub mod scene;
 pub mod section;
+pub mod shipped;
 pub(crate) mod texture;
 
 use crate::error::{Error, Result};
