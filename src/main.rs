@@ -292,6 +292,12 @@ enum Command {
         #[command(subcommand)]
         what: Export,
     },
+    /// Mesh objects: write an object file from a mesh (`object import`), or print an object's
+    /// values with a picture (`object show`).
+    Object {
+        #[command(subcommand)]
+        action: ObjectCommand,
+    },
     /// Accept a run as the baseline on purpose: copy its trials.csv, summary.json, report.md,
     /// figures/ and run.json (with the reason) into --out.
     Baseline {
@@ -339,12 +345,6 @@ enum Export {
     Export {
         /// Target directory.
         dir: PathBuf,
-    },
-    /// Mesh objects: write an object file from a mesh (`object import`), or print an object's
-    /// values with a picture (`object show`).
-    Object {
-        #[command(subcommand)]
-        action: ObjectCommand,
     },
 }
 
