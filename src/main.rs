@@ -649,7 +649,8 @@ fn run(args: Args) -> Result<ExitCode> {
                     cli::object_import(&mesh, &name, mass_kg, &out, force)?;
                 }
                 ObjectCommand::Show { name, figure } => {
-                    let models = graspsim::world::Models::load(&models()?.dir).context("loading the models")?;
+                    let models =
+                        graspsim::world::Models::load(&models()?.dir).context("loading the models")?;
                     cli::object_show(&models, &name, figure.as_deref())?;
                 }
             }

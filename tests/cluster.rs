@@ -82,7 +82,15 @@ fn check_exact(dir: &Path, base: &Path) {
     );
     let t = text(&o);
     assert_eq!(o.status.code(), Some(0), "{t}");
-    assert!(t.starts_with("paired comparison"), "{t}");
+    // The first line names the experiments compared (the same one, maybe another build); the
+    // second says the comparison is paired.
+    assert!(t.starts_with("same experiment"), "{t}");
+    assert!(
+        t.lines()
+            .nth(1)
+            .is_some_and(|l| l.starts_with("paired comparison")),
+        "{t}"
+    );
 }
 
 #[test]

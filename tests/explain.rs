@@ -143,10 +143,12 @@ fn explain_every_outcome_kind() {
         .map(|(i, l)| {
             if i == 1 {
                 let mut c: Vec<&str> = l.split(',').collect();
-                c[outcome] = if c[outcome] == "success" {
-                    "no_object_found"
+                // (Not `success` for a grasp-points row: an old word, read as the verdict of its
+                // points_ok, i.e. unchanged.)
+                c[outcome] = if c[outcome] == "no_object_found" {
+                    "off_optimal_grasp"
                 } else {
-                    "success"
+                    "no_object_found"
                 };
                 c.join(",")
             } else {

@@ -269,6 +269,9 @@ mod sim {
         assert!(axes[0].dot(&axes[1]).abs() < 1e-12);
         for entry in std::fs::read_dir(root().join("models/objects")).unwrap() {
             let path = entry.unwrap().path();
+            if path.extension().is_none_or(|e| e != "toml") {
+                continue; // meshes/: the mesh objects' files
+            }
             let object = graspsim::world::objects::ObjectSpec::load(&path).unwrap();
             let axes = object.optimal_axes_local();
             assert!(axes.len() <= 1, "{}: {axes:?}", path.display());

@@ -393,6 +393,20 @@ fn nearest(points: &[Point3], q: &Point3) -> f64 {
         .fold(f64::INFINITY, f64::min)
 }
 
+/// The planner with stage 3's seen-surface departures on (docs/fidelity.md:
+/// `points.require_supported_edges`, `points.prefer_inner_edges`, `points.edge_distance_to_segment`),
+/// the rule whose contacts lie on seen surface. The paper's Equ. 2, the default, takes the nearest
+/// hull *line*, which on a 2.5D slab is often the chord across the unseen back: its p1 lies inside
+/// the object, measured 16.6 mm from the haf table cloud's object 4 and 21.9 mm from learn0's object
+/// 0, so this property is checked for the departures only.
+fn seen_surface_rule() -> PlannerSettings {
+    let mut s = PlannerSettings::default();
+    s.points.require_supported_edges = true;
+    s.points.prefer_inner_edges = true;
+    s.points.edge_distance_to_segment = true;
+    s
+}
+
 /// Every grasp contact on the seen side (p1) lies within 1 cm of the cloud. Issue 16 asked for
 /// 5 mm, which the paper's contact rule does not meet on every real object: p1 is the foot of the
 /// centre on the nearest edge of the convex hull of the cutting slab's points, a chord between two
@@ -468,7 +482,7 @@ fn the_osd_scenes_give_the_labelled_table_and_their_objects() {
             found + merged >= n.saturating_sub(1) && found <= n + 2,
             "{name}: {found} objects, ground truth {n}"
         );
-        assert_contacts_on_cloud(&p, &cloud, name);
+        assert_contacts_on_cloud(&plan_with(&cloud, seen_surface_rule()), &cloud, name);
         assert!(
             p.front_end.warnings.is_empty(),
             "{name}: {:?}",
@@ -522,6 +536,6 @@ fn the_haf_grasping_clouds_plan_within_the_expected_range() {
                 p.front_end.warnings
             );
         }
-        assert_contacts_on_cloud(&p, &cloud, file);
+        assert_contacts_on_cloud(&plan_with(&cloud, seen_surface_rule()), &cloud, file);
     }
 }

@@ -205,9 +205,21 @@ fn copy_models(to: &Path) {
     for entry in ["arm.urdf", "gripper.toml", "world.toml"] {
         std::fs::copy(src.join(entry), to.join(entry)).unwrap();
     }
-    for entry in std::fs::read_dir(src.join("objects")).unwrap() {
+    copy_tree(&src.join("objects"), &to.join("objects"));
+}
+
+/// Copies the folder `from` into `to`, subfolders included (objects/meshes/ holds the mesh
+/// objects' files).
+fn copy_tree(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for entry in std::fs::read_dir(from).unwrap() {
         let path = entry.unwrap().path();
-        std::fs::copy(&path, to.join("objects").join(path.file_name().unwrap())).unwrap();
+        let target = to.join(path.file_name().unwrap());
+        if path.is_dir() {
+            copy_tree(&path, &target);
+        } else {
+            std::fs::copy(&path, &target).unwrap();
+        }
     }
 }
 

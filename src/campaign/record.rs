@@ -446,7 +446,9 @@ impl TrialRecord {
     /// `detail` shortened to one line and a grasp-points outcome in today's words
     /// ([`grasp_points_verdict`]): what the runner writes.
     pub(crate) fn sanitized(mut self) -> Self {
-        self = in_todays_words(self);
+        if self.kind == TrialKind::GraspPoints {
+            self.outcome = grasp_points_verdict(self.outcome, self.points_ok);
+        }
         let finite = |v: &mut Option<f64>| {
             if v.is_some_and(|x| !x.is_finite()) {
                 *v = None;
@@ -647,10 +649,11 @@ pub(crate) fn parse_trials_with(path: &Path, text: &str, lenient: bool) -> Resul
 
 /// A row of a `trials.csv` written before the grasp-points outcomes `on_optimal_grasp` and
 /// `off_optimal_grasp` existed reads in today's words: a grasp-points row with outcome
-/// `success` (or with `points_ok` true) takes its verdict from [`grasp_points_verdict`]; every
-/// other row reads as written (a current file is unchanged by this).
+/// `success` takes its verdict from [`grasp_points_verdict`] (`on_optimal_grasp` when `points_ok`,
+/// else `off_optimal_grasp`); every other row reads as written (a current file is unchanged by
+/// this, and a row whose outcome was changed by hand stays changed).
 pub(crate) fn in_todays_words(mut record: TrialRecord) -> TrialRecord {
-    if record.kind == TrialKind::GraspPoints {
+    if record.kind == TrialKind::GraspPoints && record.outcome == Outcome::Success {
         record.outcome = grasp_points_verdict(record.outcome, record.points_ok);
     }
     record

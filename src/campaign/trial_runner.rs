@@ -372,7 +372,11 @@ impl<'a> TrialRunner<'a> {
         Ok(slot.cache(start))
     }
 
-    pub(crate) fn scene(&self, cache: &SceneCache, spec: &TrialSpec) -> Result<Arc<CompiledScene>, CampaignError> {
+    pub(crate) fn scene(
+        &self,
+        cache: &SceneCache,
+        spec: &TrialSpec,
+    ) -> Result<Arc<CompiledScene>, CampaignError> {
         cache
             .compiled
             .get_or_init(|| {
