@@ -86,12 +86,12 @@ fn explain_every_outcome_kind() {
             png.display()
         );
         match (outcome.as_str(), r[col("planner")].as_str()) {
-            ("success", "paper") => {
+            ("on_optimal_grasp" | "off_optimal_grasp", "paper") => {
                 assert!(out.contains("stage 3, edge rule the paper's"), "{out}");
                 assert!(out.contains("picked"), "{out}");
                 assert!(out.contains("gripper check at the reported pair"), "{out}");
                 assert!(out.contains("judge: centre error"), "{out}");
-                off |= r[col("points_ok")] == "false";
+                off |= outcome == "off_optimal_grasp";
             }
             ("no_object_found", _) => assert!(out.contains("none matched"), "{out}"),
             ("no_feasible_grasp", _) => assert!(out.contains("grasp:"), "{out}"),
@@ -100,10 +100,18 @@ fn explain_every_outcome_kind() {
         }
         outcomes.insert(outcome);
     }
-    for kind in ["success", "no_object_found", "no_feasible_grasp", "planner_error"] {
+    for kind in ["no_object_found", "no_feasible_grasp", "planner_error"] {
         assert!(outcomes.contains(kind), "no {kind} trial: {outcomes:?}");
     }
-    let _ = off; // whether a success of `paper` was off the optimal grasp depends on the scene
+    assert!(
+        outcomes.contains("on_optimal_grasp") || outcomes.contains("off_optimal_grasp"),
+        "no grasp points judged: {outcomes:?}"
+    );
+    // The robot trials (each explained above, whatever their outcome: success or a failure
+    // reason of the robot).
+    let kind = col("kind");
+    assert_eq!(rows.iter().filter(|r| r[kind] == "robot").count(), 2);
+    let _ = off; // whether the paper's points were off the optimal grasp depends on the scene
 
     // JSON for scripts, with --out.
     let o = graspsim(&["explain", "res", "0", "--json", "--out", "pic.png"], d);
