@@ -464,6 +464,7 @@ fn rec(
         seed: trial as u64,
         exec_seed: 0,
         calibration_seed: 0,
+        gripper: None,
     };
     let mut r = TrialRecord::new(&spec, outcome);
     r.points_ok = ok;

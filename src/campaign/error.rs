@@ -114,6 +114,16 @@ pub enum CampaignError {
         /// Its failure, as the trial's `detail` records it.
         detail: String,
     },
+    /// The trial's gripper (`[robot] grippers`) could not be read (checked when the campaign is
+    /// expanded; this is the same read at the trial), or its scene not compiled with it.
+    #[error("gripper `{gripper}`: {source}")]
+    Gripper {
+        /// The gripper's name.
+        gripper: String,
+        /// The loader's or compiler's error (file, field, expectation).
+        #[source]
+        source: Arc<crate::Error>,
+    },
     /// A figure of the trial could not be drawn or written.
     #[error("figure {path}: {source}")]
     Figure {

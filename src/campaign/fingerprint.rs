@@ -1,8 +1,9 @@
 //! The fingerprint of an experiment: what a campaign's rows depend on besides the code's luck.
 //!
 //! A [`Fingerprint`] holds the SHA-256 of the campaign file, the SHA-256 of every file of the
-//! models directory (objects, world, gripper, arm URDF, meshes: every regular file under it, by
-//! its path relative to the directory), the `--set` overrides in order, every `[planners.NAME]`
+//! models directory (objects, world, gripper, the named grippers of `grippers/` that a campaign's
+//! `[robot] grippers` may list, arm URDF, meshes: every regular file under it, by its path
+//! relative to the directory), the `--set` overrides in order, every `[planners.NAME]`
 //! (a variant's settings, an external planner's command, timeout and environment, as written),
 //! graspsim's version and git revision (embedded at build time by build.rs; `unknown` without
 //! git), and the seed. `run.json` stores it as `fingerprint` (and one copy per part that wrote
@@ -320,9 +321,10 @@ pub fn compare_optional(
 
 /// The hash of one trial identity that [`planned_trials`] lists: 8 hex digits, the first 32 bits
 /// of the SHA-256 of its columns (trial, kind, scene, object, modality, planner, repetition,
-/// seed) joined by tabs.
+/// seed) joined by tabs, then a tab and the gripper where the trial names one (so a trial of a
+/// campaign without `[robot] grippers` hashes as it always did).
 pub fn trial_id_hash(id: &crate::campaign::record::TrialIdentity) -> String {
-    let text = format!(
+    let mut text = format!(
         "{}\t{}\t{}\t{}\t{}\t{}\t{}\t{}",
         id.trial,
         id.kind.as_str(),
@@ -333,6 +335,10 @@ pub fn trial_id_hash(id: &crate::campaign::record::TrialIdentity) -> String {
         id.repetition,
         id.seed
     );
+    if let Some(g) = &id.gripper {
+        text.push('\t');
+        text.push_str(g);
+    }
     sha256_hex(text.as_bytes())[..8].to_string()
 }
 
@@ -463,6 +469,43 @@ mod tests {
             compare_optional(None, "a", Some(&a), "b"),
             FingerprintMatch::Unknown(w) if w == "a records no fingerprint"
         ));
+    }
+
+    #[test]
+    fn every_gripper_file_of_the_models_folder_is_in_the_fingerprint() {
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::write(dir.path().join("gripper.toml"), "a").unwrap();
+        std::fs::create_dir(dir.path().join("grippers")).unwrap();
+        std::fs::write(dir.path().join("grippers/narrow.toml"), "b").unwrap();
+        let before = hash_tree(dir.path()).unwrap();
+        assert!(before.contains_key("grippers/narrow.toml"), "{before:?}");
+        std::fs::write(dir.path().join("grippers/narrow.toml"), "c").unwrap();
+        let after = hash_tree(dir.path()).unwrap();
+        assert_ne!(before["grippers/narrow.toml"], after["grippers/narrow.toml"]);
+        assert_eq!(before["gripper.toml"], after["gripper.toml"]);
+    }
+
+    #[test]
+    fn a_trial_without_a_gripper_hashes_as_before_and_the_gripper_counts() {
+        use crate::campaign::record::TrialIdentity;
+        let mut id = TrialIdentity {
+            trial: 1,
+            kind: crate::campaign::spec::TrialKind::Robot,
+            scene: "paper/s01".into(),
+            object: "Dextro".into(),
+            modality: crate::sensor::Modality::Both,
+            planner: "paper".into(),
+            gripper: None,
+            repetition: 0,
+            seed: 9,
+        };
+        let plain = trial_id_hash(&id);
+        assert_eq!(
+            plain,
+            sha256_hex(b"1\trobot\tpaper/s01\tDextro\tboth\tpaper\t0\t9")[..8]
+        );
+        id.gripper = Some("wide".into());
+        assert_ne!(trial_id_hash(&id), plain);
     }
 
     #[test]

@@ -86,6 +86,7 @@
 pub(crate) mod error;
 pub(crate) mod explain;
 pub mod fingerprint;
+pub mod grippers;
 pub(crate) mod judge;
 pub mod record;
 pub mod runner;

@@ -1,7 +1,8 @@
 //! One row of `trials.csv`, and reading/writing the file.
 //!
 //! Columns, in order (`COLUMNS`): the identity (`trial, kind, scene, object, modality, planner,
-//! repetition, seed`), the result (`outcome, points_ok, centre_error_mm, axis_error_deg,
+//! repetition, seed`; a campaign that names `[robot] grippers` has a `gripper` column after
+//! `planner`, see [`GRIPPER_COLUMN`]), the result (`outcome, points_ok, centre_error_mm, axis_error_deg,
 //! height_offset_mm, face_offset_mm`, the
 //! contact points `p1_x … p2_z` in metres in the world frame, `width_m, roll_deg, feasible,
 //! reason, lift_height_m, sim_time_s, detail`), the lab's calibration and ICP's correction of it
@@ -100,6 +101,10 @@ pub struct TrialRecord {
     pub modality: Modality,
     /// Planner name.
     pub planner: String,
+    /// The hand of a robot trial of a campaign with `[robot] grippers` ([`TrialSpec::gripper`]);
+    /// `None` (an empty cell, or no `gripper` column at all): the default hand.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gripper: Option<String>,
     /// Repetition, 0-based.
     pub repetition: u32,
     /// Sensing seed ([`TrialSpec::seed`]).
@@ -219,6 +224,8 @@ pub struct TrialIdentity {
     pub modality: Modality,
     /// Planner.
     pub planner: String,
+    /// Gripper (`None`: the default hand).
+    pub gripper: Option<String>,
     /// Repetition.
     pub repetition: u32,
     /// Sensing seed.
@@ -235,6 +242,7 @@ impl TrialIdentity {
             object: spec.object.clone(),
             modality: spec.modality,
             planner: spec.planner.clone(),
+            gripper: spec.gripper.clone(),
             repetition: spec.repetition,
             seed: spec.seed,
         }
@@ -243,9 +251,14 @@ impl TrialIdentity {
 
 impl std::fmt::Display for TrialIdentity {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let gripper = self
+            .gripper
+            .as_ref()
+            .map(|g| format!(" gripper {g}"))
+            .unwrap_or_default();
         write!(
             f,
-            "trial {} ({} {} {} {} {} rep {} seed {})",
+            "trial {} ({} {} {} {} {}{gripper} rep {} seed {})",
             self.trial,
             self.kind,
             self.scene,
@@ -295,6 +308,7 @@ impl TrialRecord {
             object: spec.object.clone(),
             modality: spec.modality,
             planner: spec.planner.clone(),
+            gripper: spec.gripper.clone(),
             repetition: spec.repetition,
             seed: spec.seed,
             outcome,
@@ -416,6 +430,7 @@ impl TrialRecord {
             object: self.object.clone(),
             modality: self.modality,
             planner: self.planner.clone(),
+            gripper: self.gripper.clone(),
             repetition: self.repetition,
             seed: self.seed,
         }
@@ -429,6 +444,7 @@ impl TrialRecord {
         self.object.clone_from(&spec.object);
         self.modality = spec.modality;
         self.planner.clone_from(&spec.planner);
+        self.gripper.clone_from(&spec.gripper);
         self.repetition = spec.repetition;
         self.seed = spec.seed;
     }
@@ -574,9 +590,17 @@ pub(crate) fn parse_trials_with(path: &Path, text: &str, lenient: bool) -> Resul
         .headers()
         .map_err(|e| Error::invalid(path, "header", e.to_string()))?
         .clone();
-    if header.iter().ne(COLUMNS.iter().copied())
-        && header.iter().ne(columns_before_mj_warnings())
-        && header.iter().ne(legacy_columns())
+    // The `gripper` column, where present, stands after `planner`; the rest is one of the
+    // known headers.
+    let without_gripper: Vec<&str> = header
+        .iter()
+        .enumerate()
+        .filter(|(i, h)| !(*h == GRIPPER_COLUMN && *i == GRIPPER_AT))
+        .map(|(_, h)| h)
+        .collect();
+    if without_gripper.iter().copied().ne(COLUMNS.iter().copied())
+        && without_gripper.iter().copied().ne(columns_before_mj_warnings())
+        && without_gripper.iter().copied().ne(legacy_columns())
     {
         return Err(Error::invalid(
             path,
@@ -691,32 +715,133 @@ pub(crate) fn read_trials(path: &Path) -> Result<TrialsFile> {
     parse_trials(path, &text)
 }
 
-/// The CSV text (header and rows) of `records`, in the given order.
+/// The column of a robot trial's hand in the `trials.csv` of a campaign that names
+/// `[robot] grippers`: right after `planner`, the gripper's name, empty for a grasp-point row
+/// (the default hand). A campaign without `grippers` writes no such column, so its file is the
+/// one it always was (the paper campaign's `trials.csv` stays byte for byte the baseline's); a
+/// file without it reads as every trial with the default hand.
+pub const GRIPPER_COLUMN: &str = "gripper";
+
+/// Where [`GRIPPER_COLUMN`] stands: after `planner`.
+const GRIPPER_AT: usize = 6;
+
+/// Whether a `trials.csv` of `records` has the [`GRIPPER_COLUMN`]: when any row names a gripper.
+pub(crate) fn has_gripper_column(records: &[TrialRecord]) -> bool {
+    records.iter().any(|r| r.gripper.is_some())
+}
+
+/// The header of a `trials.csv`, with or without the [`GRIPPER_COLUMN`].
+fn header(with_gripper: bool) -> Vec<&'static str> {
+    let mut h = COLUMNS.to_vec();
+    if with_gripper {
+        h.insert(GRIPPER_AT, GRIPPER_COLUMN);
+    }
+    h
+}
+
+/// Writes one row of `r` to `writer`: its serde fields (without the gripper) and, with
+/// `with_gripper`, the gripper cell after `planner`.
+fn write_row<W: std::io::Write>(
+    writer: &mut csv::Writer<W>,
+    path: &Path,
+    r: &TrialRecord,
+    with_gripper: bool,
+) -> Result<()> {
+    let fail = |e: csv::Error| Error::invalid(path, format!("trial {}", r.trial), e.to_string());
+    if !with_gripper && r.gripper.is_none() {
+        return writer.serialize(r).map_err(fail);
+    }
+    let mut plain = r.clone();
+    plain.gripper = None;
+    let mut one = csv::WriterBuilder::new()
+        .has_headers(false)
+        .from_writer(Vec::new());
+    one.serialize(&plain).map_err(fail)?;
+    let bytes = one.into_inner().map_err(|e| Error::io(path, e.into_error()))?;
+    let mut cells = csv::ReaderBuilder::new()
+        .has_headers(false)
+        .from_reader(bytes.as_slice())
+        .records()
+        .next()
+        .transpose()
+        .map_err(fail)?
+        .unwrap_or_default();
+    if with_gripper {
+        let mut with = csv::StringRecord::new();
+        for (i, cell) in cells.iter().enumerate() {
+            if i == GRIPPER_AT {
+                with.push_field(r.gripper.as_deref().unwrap_or(""));
+            }
+            with.push_field(cell);
+        }
+        cells = with;
+    }
+    writer.write_record(&cells).map_err(fail)
+}
+
+/// Appends one row of `r` to an open `trials.csv` (see [`write_row`]) and flushes it.
+///
+/// # Errors
+/// [`Error::Invalid`] when the row cannot be serialised, [`Error::Io`] when it cannot be written.
+pub(crate) fn append_row<W: std::io::Write>(
+    writer: &mut csv::Writer<W>,
+    path: &Path,
+    r: &TrialRecord,
+    with_gripper: bool,
+) -> Result<()> {
+    write_row(writer, path, r, with_gripper)?;
+    writer.flush().map_err(|e| Error::io(path, e))
+}
+
+/// The CSV text (header and rows) of `records`, in the given order, with the
+/// [`GRIPPER_COLUMN`] when `with_gripper`.
 ///
 /// # Errors
 /// [`Error::Invalid`] (naming `path`) if a row cannot be serialised.
-pub(crate) fn to_csv(path: &Path, records: &[TrialRecord]) -> Result<Vec<u8>> {
+pub(crate) fn to_csv_with(path: &Path, records: &[TrialRecord], with_gripper: bool) -> Result<Vec<u8>> {
     let mut writer = csv::WriterBuilder::new()
         .has_headers(false)
         .from_writer(Vec::new());
     writer
-        .write_record(COLUMNS)
+        .write_record(header(with_gripper))
         .map_err(|e| Error::invalid(path, "header", e.to_string()))?;
     for r in records {
-        writer
-            .serialize(r)
-            .map_err(|e| Error::invalid(path, format!("trial {}", r.trial), e.to_string()))?;
+        write_row(&mut writer, path, r, with_gripper)?;
     }
     writer.into_inner().map_err(|e| Error::io(path, e.into_error()))
 }
 
+/// The CSV text of `records` ([`to_csv_with`]), with the [`GRIPPER_COLUMN`] when a row names a
+/// gripper.
+///
+/// # Errors
+/// As [`to_csv_with`].
+#[cfg(test)]
+pub(crate) fn to_csv(path: &Path, records: &[TrialRecord]) -> Result<Vec<u8>> {
+    to_csv_with(path, records, has_gripper_column(records))
+}
+
 /// Writes `records` to `path` atomically: into `<path>.<pid>.tmp` in the same folder, flushed and
-/// synced, then renamed over `path`.
+/// synced, then renamed over `path`. The [`GRIPPER_COLUMN`] is written when a row names a
+/// gripper.
 ///
 /// # Errors
 /// [`Error::Io`] naming the file when writing or renaming fails.
 pub fn write_trials_atomic(path: &Path, records: &[TrialRecord]) -> Result<()> {
-    let bytes = to_csv(path, records)?;
+    write_trials_atomic_with(path, records, has_gripper_column(records))
+}
+
+/// [`write_trials_atomic`] with the [`GRIPPER_COLUMN`] when `with_gripper` (a campaign's runner
+/// decides from its trials, before their rows exist).
+///
+/// # Errors
+/// As [`write_trials_atomic`].
+pub(crate) fn write_trials_atomic_with(
+    path: &Path,
+    records: &[TrialRecord],
+    with_gripper: bool,
+) -> Result<()> {
+    let bytes = to_csv_with(path, records, with_gripper)?;
     write_atomic(path, &bytes)
 }
 
@@ -738,6 +863,7 @@ mod tests {
             seed: 42,
             exec_seed: 7,
             calibration_seed: 11,
+            gripper: None,
         }
     }
 
@@ -792,6 +918,42 @@ mod tests {
         let old_text = String::from_utf8(old.into_inner().unwrap()).unwrap();
         let back = parse_trials(path, &old_text).unwrap().records;
         assert_eq!(back, vec![TrialRecord::new(&spec(), Outcome::Success)]);
+    }
+
+    #[test]
+    fn the_gripper_column_is_written_only_when_a_row_names_a_gripper() {
+        let path = Path::new("t.csv");
+        let plain = TrialRecord::new(&spec(), Outcome::Success);
+        let text = String::from_utf8(to_csv(path, std::slice::from_ref(&plain)).unwrap()).unwrap();
+        assert_eq!(text.lines().next().unwrap(), COLUMNS.join(","));
+        let mut wide = spec();
+        wide.gripper = Some("wide, test".into());
+        wide.trial = 4;
+        let mut named = TrialRecord::new(&wide, Outcome::TooWide);
+        named.width_m = Some(0.07);
+        let both = [plain.clone(), named.clone()];
+        let text = String::from_utf8(to_csv(path, &both).unwrap()).unwrap();
+        let mut lines = text.lines();
+        let head: Vec<&str> = lines.next().unwrap().split(',').collect();
+        assert_eq!(head[GRIPPER_AT - 1..=GRIPPER_AT], ["planner", GRIPPER_COLUMN]);
+        assert_eq!(head.len(), COLUMNS.len() + 1);
+        // The default hand's row has an empty cell; the other names its gripper (quoted).
+        assert!(lines.next().unwrap().contains(",paper,,0,"), "{text}");
+        assert!(
+            lines.next().unwrap().contains(",paper,\"wide, test\",0,"),
+            "{text}"
+        );
+        let back = parse_trials(path, &text).unwrap().records;
+        assert_eq!(back, both);
+        assert_eq!(back[1].identity().gripper.as_deref(), Some("wide, test"));
+        assert!(back[1].identity().to_string().contains("gripper wide, test"));
+        // A file of plain rows written with the column reads the same as without it.
+        let forced =
+            String::from_utf8(to_csv_with(path, std::slice::from_ref(&plain), true).unwrap()).unwrap();
+        assert_eq!(parse_trials(path, &forced).unwrap().records, vec![plain]);
+        // The column anywhere else is not a trials.csv header.
+        let moved = text.replacen("planner,gripper,repetition", "planner,repetition,gripper", 1);
+        assert!(parse_trials(path, &moved).is_err());
     }
 
     #[test]

@@ -264,9 +264,11 @@ pub fn run_campaign(
             slots[position] = Some(record);
         }
     }
-    // Start the file afresh with the kept rows (this also cuts off a truncated line).
+    // Start the file afresh with the kept rows (this also cuts off a truncated line). The
+    // `gripper` column is there when a trial names a gripper, decided before any row exists.
+    let with_gripper = trials.iter().any(|t| t.gripper.is_some());
     let kept: Vec<TrialRecord> = slots.iter().flatten().cloned().collect();
-    record::write_trials_atomic(&path, &kept)?;
+    record::write_trials_atomic_with(&path, &kept, with_gripper)?;
 
     let missing: Vec<usize> = (0..trials.len()).filter(|&i| slots[i].is_none()).collect();
     let todo = execution_order(trials, &missing);
@@ -338,7 +340,7 @@ pub fn run_campaign(
                     record.detail
                 ));
             }
-            append_row(&mut writer, &path, &record)?;
+            record::append_row(&mut writer, &path, &record, with_gripper)?;
             bar.inc(1);
             slots[i] = Some(record);
             done += 1;
@@ -349,7 +351,7 @@ pub fn run_campaign(
     drop(pool);
 
     let records: Vec<TrialRecord> = slots.into_iter().flatten().collect();
-    record::write_trials_atomic(&path, &records)?;
+    record::write_trials_atomic_with(&path, &records, with_gripper)?;
     Ok(records)
 }
 
@@ -491,7 +493,7 @@ fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
 ///
 /// Within a scene the trials are dealt in rounds, so that workers starting on a scene together
 /// sense and plan different things instead of waiting for one another: round r holds the r-th
-/// trial of every plan (scene, modality, repetition, planner), the first plan of every
+/// trial of every plan (scene, modality, repetition, planner, gripper), the first plan of every
 /// acquisition (scene, modality, repetition) before the second, in the order the trials first
 /// name them. The order changes nothing in the results: each record depends only on its trial,
 /// and `trials.csv` is written in trial order at the end.
@@ -501,8 +503,9 @@ pub(crate) fn execution_order(trials: &[TrialSpec], positions: &[usize]) -> Vec<
     let mut scene_rank: HashMap<&str, usize> = HashMap::new();
     let mut acquisition_rank: HashMap<Acquisition<'_>, usize> = HashMap::new();
     let mut plans_of_acquisition: HashMap<Acquisition<'_>, usize> = HashMap::new();
-    let mut plan_rank: HashMap<(Acquisition<'_>, &str), usize> = HashMap::new();
-    let mut trials_of_plan: HashMap<(Acquisition<'_>, &str), usize> = HashMap::new();
+    type Plan<'t> = (Acquisition<'t>, &'t str, Option<&'t str>);
+    let mut plan_rank: HashMap<Plan<'_>, usize> = HashMap::new();
+    let mut trials_of_plan: HashMap<Plan<'_>, usize> = HashMap::new();
     let mut keyed = Vec::with_capacity(positions.len());
     for &p in positions {
         let t = &trials[p];
@@ -511,7 +514,7 @@ pub(crate) fn execution_order(trials: &[TrialSpec], positions: &[usize]) -> Vec<
         let acquisition = (t.scene_name.as_str(), t.modality, t.repetition);
         let next = acquisition_rank.len();
         let a_rank = *acquisition_rank.entry(acquisition).or_insert(next);
-        let plan = (acquisition, t.planner.as_str());
+        let plan = (acquisition, t.planner.as_str(), t.gripper.as_deref());
         let p_rank = match plan_rank.get(&plan) {
             Some(&r) => r,
             None => {
@@ -670,13 +673,6 @@ pub(crate) fn run_one(spec: &TrialSpec, run_trial: &dyn Fn(&TrialSpec) -> TrialR
     record.sanitized()
 }
 
-/// Appends one row and flushes it to the file.
-fn append_row(w: &mut csv::Writer<File>, path: &Path, record: &TrialRecord) -> Result<()> {
-    w.serialize(record)
-        .map_err(|e| Error::invalid(path, format!("trial {}", record.trial), e.to_string()))?;
-    w.flush().map_err(|e| Error::io(path, e))
-}
-
 /// A progress bar on stderr when `wanted` and stderr is a terminal, else a hidden one.
 fn progress_bar(len: u64, wanted: bool) -> ProgressBar {
     if !wanted || !std::io::stderr().is_terminal() {
@@ -713,6 +709,7 @@ mod order_tests {
             seed: 0,
             exec_seed: 0,
             calibration_seed: 0,
+            gripper: None,
         }
     }
 

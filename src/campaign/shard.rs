@@ -119,6 +119,7 @@ mod tests {
             seed: 0,
             exec_seed: 0,
             calibration_seed: 0,
+            gripper: None,
         }
     }
 

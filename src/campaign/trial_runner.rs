@@ -2,8 +2,12 @@
 //!
 //! A [`TrialRunner`] is shared by all workers. Work that several trials need is done once and
 //! cached: each scene is compiled once, each (scene, modality, repetition) is sensed once (both
-//! objects, both planners and both kinds of trial see the same cloud, which makes the planner
-//! comparison fair), and each (cloud, planner) is planned once. Every cached value is a pure
+//! objects, both planners, every gripper and both kinds of trial see the same cloud, which makes
+//! the planner and gripper comparisons fair), and each (cloud, planner, hand) is planned once.
+//! A robot trial of a campaign with `[robot] grippers` is planned with its gripper's hand model
+//! and run in its scene compiled once more with that hand (per scene and gripper); the cloud is
+//! the one sensed in the scene with the default hand (the arm stands at home, out of the
+//! sensors' view, whatever hand it carries). Every cached value is a pure
 //! function of its key and the campaign seed, so the results do not depend on which thread fills
 //! the cache first.
 //!
@@ -103,12 +107,18 @@ thread_local! {
     static STEREO: RefCell<Option<StereoPipeline>> = const { RefCell::new(None) };
 }
 
-/// What a scene's trials share: its compiled model, its clouds and their plans.
+/// What a scene's trials share: its compiled model (default hand), the same scene compiled with
+/// each other gripper of its trials (by name), its clouds and their plans (by modality,
+/// repetition, planner and hand: `None` the default hand, else a gripper's name).
 pub(crate) struct SceneCache {
     compiled: Cached<CompiledScene>,
+    hands: BTreeMap<String, Cached<CompiledScene>>,
     sensed: BTreeMap<(Modality, u32), Cached<Sensed>>,
-    plans: BTreeMap<(Modality, u32, String), PlanCell>,
+    plans: BTreeMap<PlanKey, PlanCell>,
 }
+
+/// A plan's key in a scene: modality, repetition, planner, hand (`None`: the default hand).
+type PlanKey = (Modality, u32, String, Option<String>);
 
 /// A plan's cache slot (a failure cached like a plan).
 type PlanCell = OnceLock<Result<Arc<GraspPlan>, PlanFailure>>;
@@ -117,7 +127,8 @@ type PlanCell = OnceLock<Result<Arc<GraspPlan>, PlanFailure>>;
 /// scene remain to start, and how many do.
 struct SceneSlot {
     sensed_keys: Vec<(Modality, u32)>,
-    plan_keys: Vec<(Modality, u32, String)>,
+    hand_keys: Vec<String>,
+    plan_keys: Vec<PlanKey>,
     state: Mutex<SlotState>,
 }
 
@@ -131,6 +142,11 @@ impl SceneSlot {
     fn fresh(&self) -> Arc<SceneCache> {
         Arc::new(SceneCache {
             compiled: OnceLock::new(),
+            hands: self
+                .hand_keys
+                .iter()
+                .map(|k| (k.clone(), OnceLock::new()))
+                .collect(),
             sensed: self.sensed_keys.iter().map(|k| (*k, OnceLock::new())).collect(),
             plans: self
                 .plan_keys
@@ -177,6 +193,15 @@ pub struct TrialRunner<'a> {
     factory: Option<Arc<PlannerFactory>>,
     /// Dotted planner settings set on top of every built-in planner's (after a variant's own).
     extra_settings: Vec<(String, toml::Value)>,
+    /// The models with each other gripper of the trials as their hand, by gripper name (read
+    /// once, when a trial first needs it).
+    grippers: BTreeMap<String, Cached<Models>>,
+}
+
+/// The hand of a trial other than the default: `spec`'s gripper unless it is the default hand's
+/// name (whose trials share the default hand's model and plans).
+fn other_hand<'s>(spec: &'s TrialSpec, default: &crate::grasp::GripperSpec) -> Option<&'s str> {
+    spec.gripper.as_deref().filter(|g| *g != default.name)
 }
 
 impl<'a> TrialRunner<'a> {
@@ -185,9 +210,12 @@ impl<'a> TrialRunner<'a> {
     /// [`TrialRunner::run`] (see the module docs).
     pub fn new(models: &'a Models, trials: &[TrialSpec]) -> TrialRunner<'a> {
         let mut scenes: BTreeMap<String, SceneSlot> = BTreeMap::new();
+        let mut grippers: BTreeMap<String, Cached<Models>> = BTreeMap::new();
         for t in trials {
+            let hand = other_hand(t, &models.gripper).map(str::to_string);
             let slot = scenes.entry(t.scene_name.clone()).or_insert_with(|| SceneSlot {
                 sensed_keys: Vec::new(),
+                hand_keys: Vec::new(),
                 plan_keys: Vec::new(),
                 state: Mutex::new(SlotState {
                     cache: None,
@@ -197,7 +225,13 @@ impl<'a> TrialRunner<'a> {
             if !slot.sensed_keys.contains(&(t.modality, t.repetition)) {
                 slot.sensed_keys.push((t.modality, t.repetition));
             }
-            let plan_key = (t.modality, t.repetition, t.planner.clone());
+            if let Some(h) = &hand
+                && !slot.hand_keys.contains(h)
+            {
+                slot.hand_keys.push(h.clone());
+                grippers.entry(h.clone()).or_default();
+            }
+            let plan_key = (t.modality, t.repetition, t.planner.clone(), hand);
             if !slot.plan_keys.contains(&plan_key) {
                 slot.plan_keys.push(plan_key);
             }
@@ -213,7 +247,62 @@ impl<'a> TrialRunner<'a> {
             variants: BTreeMap::new(),
             factory: None,
             extra_settings: Vec::new(),
+            grippers,
         }
+    }
+
+    /// The models of `spec`'s hand: `None` for the default hand ([`TrialRunner::models`]), else
+    /// the models with the trial's gripper ([`crate::campaign::grippers::resolve_gripper`]).
+    fn hand_models(&self, spec: &TrialSpec) -> Result<Option<Arc<Models>>, CampaignError> {
+        let Some(name) = other_hand(spec, &self.models.gripper) else {
+            return Ok(None);
+        };
+        let cell = self.grippers.get(name).ok_or_else(|| unknown(spec))?;
+        cell.get_or_init(|| {
+            crate::campaign::grippers::resolve_gripper(&self.models.dir, &self.models.gripper, name)
+                .map(|g| Arc::new(crate::campaign::grippers::models_with_gripper(self.models, g)))
+                .map_err(|e| CampaignError::Gripper {
+                    gripper: name.to_string(),
+                    source: Arc::new(e),
+                })
+        })
+        .clone()
+        .map(Some)
+    }
+
+    /// The hand `spec` plans and runs with (the default hand, or its gripper's).
+    fn gripper_of(&self, spec: &TrialSpec) -> Result<crate::grasp::GripperSpec, CampaignError> {
+        Ok(match self.hand_models(spec)? {
+            Some(m) => m.gripper.clone(),
+            None => self.models.gripper.clone(),
+        })
+    }
+
+    /// The scene of `spec` compiled with its hand: `compiled` itself for the default hand, else
+    /// the same scene compiled once per scene and gripper.
+    fn hand_scene(
+        &self,
+        cache: &SceneCache,
+        spec: &TrialSpec,
+        compiled: &Arc<CompiledScene>,
+    ) -> Result<Arc<CompiledScene>, CampaignError> {
+        let Some(models) = self.hand_models(spec)? else {
+            return Ok(compiled.clone());
+        };
+        let name = other_hand(spec, &self.models.gripper)
+            .unwrap_or_default()
+            .to_string();
+        let cell = cache.hands.get(&name).ok_or_else(|| unknown(spec))?;
+        cell.get_or_init(|| {
+            models
+                .compile(&compiled.scene)
+                .map(Arc::new)
+                .map_err(|e| CampaignError::Gripper {
+                    gripper: name.clone(),
+                    source: Arc::new(e),
+                })
+        })
+        .clone()
     }
 
     /// The same runner with the campaign's external planners (by name, commands resolved, see
@@ -464,12 +553,18 @@ impl<'a> TrialRunner<'a> {
         spec: &TrialSpec,
         sensed: &Sensed,
     ) -> Result<Arc<GraspPlan>, PlanFailure> {
-        let key = (spec.modality, spec.repetition, spec.planner.clone());
+        let key = (
+            spec.modality,
+            spec.repetition,
+            spec.planner.clone(),
+            other_hand(spec, &self.models.gripper).map(str::to_string),
+        );
         let cell = cache
             .plans
             .get(&key)
             .ok_or_else(|| PlanFailure::Harness(unknown(spec)))?;
         cell.get_or_init(|| {
+            let gripper = self.gripper_of(spec).map_err(PlanFailure::Harness)?;
             if let Some(external) = self.external.get(&spec.planner) {
                 // What the built-in planners are told: the laser's table is known (z = 0).
                 let context = PlanContext {
@@ -479,7 +574,7 @@ impl<'a> TrialRunner<'a> {
                     }),
                 };
                 return external
-                    .plan_in(&sensed.cloud, &self.models.gripper, &context)
+                    .plan_in(&sensed.cloud, &gripper, &context)
                     .map(Arc::new)
                     .map_err(|e| PlanFailure::Planner(e.to_string()));
             }
@@ -497,15 +592,12 @@ impl<'a> TrialRunner<'a> {
                     known: PLANNER_NAMES.join(", "),
                 })
             })?;
-            planner
-                .plan(&sensed.cloud, &self.models.gripper)
-                .map(Arc::new)
-                .map_err(|e| {
-                    PlanFailure::Harness(CampaignError::Planner {
-                        planner: spec.planner.clone(),
-                        source: Arc::new(e),
-                    })
+            planner.plan(&sensed.cloud, &gripper).map(Arc::new).map_err(|e| {
+                PlanFailure::Harness(CampaignError::Planner {
+                    planner: spec.planner.clone(),
+                    source: Arc::new(e),
                 })
+            })
         })
         .clone()
     }
@@ -535,10 +627,18 @@ impl<'a> TrialRunner<'a> {
     /// meets it again inside the campaign runner, which records it as `crashed`.
     pub fn prepare(&self, trials: &[TrialSpec], threads: usize) {
         use rayon::prelude::*;
-        let mut firsts: BTreeMap<(String, Modality, u32, String), &TrialSpec> = BTreeMap::new();
+        type First = (String, Modality, u32, String, Option<String>);
+        let mut firsts: BTreeMap<First, &TrialSpec> = BTreeMap::new();
         for t in trials {
+            let hand = other_hand(t, &self.models.gripper).map(str::to_string);
             firsts
-                .entry((t.scene_name.clone(), t.modality, t.repetition, t.planner.clone()))
+                .entry((
+                    t.scene_name.clone(),
+                    t.modality,
+                    t.repetition,
+                    t.planner.clone(),
+                    hand,
+                ))
                 .or_insert(t);
         }
         let work: Vec<&TrialSpec> = firsts.into_values().collect();
@@ -602,6 +702,7 @@ impl<'a> TrialRunner<'a> {
         let compiled = self.scene(&cache, spec)?;
         let sensed = self.sensed(&cache, spec, &compiled)?;
         let plan = self.plan_or_error(&cache, spec, &sensed)?;
+        let gripper = self.gripper_of(spec)?;
         let figure = |path: &std::path::Path, e: crate::Error| CampaignError::Figure {
             path: path.to_path_buf(),
             source: Arc::new(e),
@@ -615,15 +716,15 @@ impl<'a> TrialRunner<'a> {
             spec,
             &judged_frame(spec.modality, &sensed.acquisition),
         );
-        crate::plan_figure::draw_plan_figure_with(
-            &sensed.cloud,
-            &plan,
-            &self.models.gripper,
-            &labels,
-            &plan_path,
-        )
-        .map_err(|e| figure(&plan_path, e))?;
+        crate::plan_figure::draw_plan_figure_with(&sensed.cloud, &plan, &gripper, &labels, &plan_path)
+            .map_err(|e| figure(&plan_path, e))?;
         figures.written.push(plan_path);
+        // The robot trial's pictures show its own hand.
+        let compiled = if spec.kind == TrialKind::Robot {
+            self.hand_scene(&cache, spec, &compiled)?
+        } else {
+            compiled
+        };
         let mut data = crate::exec::settle::settled_data(&compiled, &self.exec.home_q, 0.3)
             .map_err(|source| CampaignError::Settle { source })?;
         let (w, h) = (self.models.world.stereo.width, self.models.world.stereo.height);
@@ -641,7 +742,7 @@ impl<'a> TrialRunner<'a> {
             ));
             return Ok(figures);
         };
-        let result = self.execute(&compiled, object, spec);
+        let result = self.execute(&compiled, object, spec, &gripper);
         let Some(q) = &result.pre_lift_qpos else {
             // The arm at the moment the trial ended (at home when it ended in planning), seen
             // through the same figure camera, named `<stem>_failure.png`.
@@ -689,19 +790,21 @@ impl<'a> TrialRunner<'a> {
         Ok(figures)
     }
 
-    /// The robot part of a trial: `object`'s planned grasp executed on the scene's model.
+    /// The robot part of a trial: `object`'s planned grasp executed by `gripper` on the scene's
+    /// model compiled with that hand.
     fn execute(
         &self,
         compiled: &CompiledScene,
         object: &ObjectPlan,
         spec: &TrialSpec,
+        gripper: &crate::grasp::GripperSpec,
     ) -> crate::exec::robot_trial::TrialResult {
         execute_grasp_indexed(
             &compiled.model,
             &compiled.robot,
             &object.grasp,
             &format!("obj_{}", spec.object),
-            &self.models.gripper,
+            gripper,
             &self.exec,
         )
     }
@@ -767,7 +870,9 @@ impl<'a> TrialRunner<'a> {
             record.outcome = grasp_points_verdict(record.outcome, record.points_ok);
             return Ok(record);
         }
-        let result = self.execute(&compiled, object, spec);
+        let hand = self.hand_scene(&cache, spec, &compiled)?;
+        let gripper = self.gripper_of(spec)?;
+        let result = self.execute(&hand, object, spec, &gripper);
         record.outcome = result.outcome;
         record.lift_height_m = Some(result.lift_height_m);
         record.sim_time_s = Some(result.sim_time_s);

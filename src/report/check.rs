@@ -83,6 +83,12 @@ pub(crate) fn documented_rates(s: &Summary) -> Vec<(String, Option<f64>)> {
             p.table3_overall_without_too_large,
         ));
     }
+    for (name, g) in &s.grippers {
+        out.push((format!("grippers.{name}.table3_overall"), g.table3_overall));
+        for (object, r) in &g.per_object {
+            out.push((format!("grippers.{name}.per_object.{object}"), *r));
+        }
+    }
     out
 }
 
@@ -154,7 +160,8 @@ pub fn validate(s: &Summary, path: &Path) -> Result<BTreeMap<String, Count>> {
         return Err(Error::invalid(
             path,
             format!("counts.{key}"),
-            "only counts of documented rates (table2.*, table3.*, planners.*, each beside its rate), \
+            "only counts of documented rates (table2.*, table3.*, planners.*, grippers.*, each beside \
+             its rate), \
              found a key no rate of this summary has",
         ));
     }
@@ -292,6 +299,9 @@ pub struct TrialChange {
     pub modality: String,
     /// Planner.
     pub planner: String,
+    /// Gripper (a campaign with `[robot] grippers`; absent: the default hand).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gripper: Option<String>,
     /// Repetition.
     pub repetition: u32,
     /// True when a success was lost (a regression), false when one was gained.
@@ -595,6 +605,7 @@ fn check_paired(
             object: x.object.clone(),
             modality: x.modality.to_string(),
             planner: x.planner.clone(),
+            gripper: x.gripper.clone(),
             repetition: x.repetition,
             lost: counts_as_success(x),
             old_outcome: describe(x),
@@ -635,7 +646,7 @@ pub fn render_text(r: &CheckResult) -> String {
     for c in &r.changes {
         let _ = writeln!(
             t,
-            "{} trial {} {} {} {} {} {} rep {}: {} -> {}; centre error {} -> {}, axis error {} -> {}",
+            "{} trial {} {} {} {} {} {}{} rep {}: {} -> {}; centre error {} -> {}, axis error {} -> {}",
             if c.lost { "LOST  " } else { "GAINED" },
             c.trial,
             c.kind,
@@ -643,6 +654,10 @@ pub fn render_text(r: &CheckResult) -> String {
             c.scene,
             c.modality,
             c.planner,
+            c.gripper
+                .as_ref()
+                .map(|g| format!(" gripper {g}"))
+                .unwrap_or_default(),
             c.repetition,
             c.old_outcome,
             c.new_outcome,

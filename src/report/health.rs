@@ -142,6 +142,7 @@ mod tests {
             seed: 1,
             exec_seed: 1,
             calibration_seed: 1,
+            gripper: None,
         };
         let mut r = TrialRecord::new(&spec, outcome);
         r.detail = detail.into();

@@ -19,6 +19,8 @@ pub mod figures;
 #[cfg(feature = "sim")]
 pub(crate) mod fisher;
 #[cfg(feature = "sim")]
+pub mod grippers;
+#[cfg(feature = "sim")]
 pub mod health;
 #[cfg(feature = "sim")]
 pub(crate) mod judging;
@@ -83,10 +85,16 @@ pub fn write_report(dir: &Path, records: &[TrialRecord], meta: &RunMeta) -> Resu
     let summary = Summary::from_records(records, meta);
     let summary_path = dir.join(SUMMARY_FILE);
     write_atomic(&summary_path, summary.to_json(&summary_path)?.as_bytes())?;
+    // With `[robot] grippers` the classic tables and figures are of the first gripper; the
+    // gripper section compares them all.
+    let all = records;
+    let classic = grippers::classic_records(all);
+    let records: &[TrialRecord] = &classic;
     figures::write_figures(&dir.join(FIGURES_DIR), &summary, records)?;
     let mut md = tables::render_markdown(&summary, records, meta, &meta.explanations);
     // What the regression check can detect at these n, before the reproduction section.
-    let mut power = fisher::render_markdown(&summary);
+    let mut power = grippers::render_markdown(&summary, all);
+    power.push_str(&fisher::render_markdown(&summary));
     power.push_str(&yaw_figure::render_markdown(dir, records, meta));
     power.push_str(&explain::links_markdown(records));
     power.push_str(&check::render_power_markdown(&summary));

@@ -16,6 +16,10 @@
 //! * `outcomes.<kind>.<planner>.<outcome>`: trial counts.
 //! * `counts.<key>`: `{k, n}` behind every rate above (key = the rate's dotted path), so that
 //!   `graspsim check` can compute tolerances.
+//! * `grippers.<gripper>.*` and `gripper_pairs` (only for a campaign with `[robot] grippers`):
+//!   the per-gripper rates and the paired tests between grippers ([`crate::report::grippers`]).
+//!   With grippers every key above is of the grasp-point trials and the robot trials of the
+//!   campaign's first gripper.
 //!
 //! `<Name>` is the library object: the copies of one object in a scene (`Dextro`, `Dextro#2`,
 //! see [`crate::world::scene`]) are pooled in its per-object rates.
@@ -363,6 +367,12 @@ pub struct Summary {
     pub outcomes: BTreeMap<String, BTreeMap<String, BTreeMap<String, u64>>>,
     /// k and n behind every rate, by the rate's dotted key.
     pub counts: BTreeMap<String, Count>,
+    /// Per gripper (a campaign with `[robot] grippers`; absent otherwise): its rates.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub grippers: BTreeMap<String, crate::report::grippers::GripperRates>,
+    /// Every two grippers compared on the same trials (absent without grippers).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub gripper_pairs: Vec<crate::report::grippers::GripperPair>,
 }
 
 /// Whether a trial counts as a success in the rates it belongs to: grasp-points trials (Table 2)
@@ -377,8 +387,18 @@ pub(crate) fn counts_as_success(r: &TrialRecord) -> bool {
 /// Which trials lie behind each rate of [`Summary::counts`]: rate key → (trial index, success),
 /// by the same rules (and the same too-large objects) as [`Summary::from_records`]. Keys whose
 /// count has n = 0 are absent.
-pub(crate) fn rate_members(records: &[TrialRecord]) -> BTreeMap<String, Vec<(usize, bool)>> {
+pub(crate) fn rate_members(all: &[TrialRecord]) -> BTreeMap<String, Vec<(usize, bool)>> {
     let mut members: BTreeMap<String, Vec<(usize, bool)>> = BTreeMap::new();
+    for r in all {
+        for k in crate::report::grippers::rate_keys(r) {
+            members
+                .entry(k)
+                .or_default()
+                .push((r.trial, counts_as_success(r)));
+        }
+    }
+    let classic = crate::report::grippers::classic_records(all);
+    let records: &[TrialRecord] = &classic;
     let planner_names: BTreeSet<&str> = records.iter().map(|r| r.planner.as_str()).collect();
     for name in planner_names {
         let too_large = PlannerCounts::of(records, name).too_large();
@@ -538,8 +558,12 @@ impl Summary {
     /// # Ok(())
     /// # }
     /// ```
-    pub fn from_records(records: &[TrialRecord], meta: &RunMeta) -> Summary {
+    pub fn from_records(all: &[TrialRecord], meta: &RunMeta) -> Summary {
         let mut counts = BTreeMap::new();
+        let grippers = crate::report::grippers::gripper_rates(all, &mut counts);
+        let gripper_pairs = crate::report::grippers::gripper_pairs(all);
+        let classic = crate::report::grippers::classic_records(all);
+        let records: &[TrialRecord] = &classic;
 
         let timed: Vec<&TrialRecord> = records
             .iter()
@@ -632,7 +656,7 @@ impl Summary {
             version: env!("CARGO_PKG_VERSION").into(),
             campaign: meta.campaign.clone(),
             seed: meta.seed,
-            trials: records.len() as u64,
+            trials: all.len() as u64,
             threads: meta.threads,
             machine: meta.machine.clone(),
             table1,
@@ -642,6 +666,8 @@ impl Summary {
             planners,
             outcomes,
             counts,
+            grippers,
+            gripper_pairs,
         }
     }
 

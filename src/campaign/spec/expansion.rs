@@ -47,7 +47,7 @@ impl std::fmt::Display for TrialKind {
 }
 
 /// Checks a campaign whole against the models and expands it: `CampaignSpec::check_objects`,
-/// then [`expand`] with every scene file read by [`Scene::load`] (unknown objects, overlaps and
+/// every `[robot] grippers` name resolved (`campaign::grippers::check_grippers`), then [`expand`] with every scene file read by [`Scene::load`] (unknown objects, overlaps and
 /// placements outside the region are errors), then every random placement drawn once (a target
 /// and neighbours that do not fit in the placement region are an error). Nothing is left to be
 /// found out by a trial.
@@ -57,6 +57,9 @@ impl std::fmt::Display for TrialKind {
 pub fn expand_checked(spec: &CampaignSpec, spec_path: &Path, models: &Models) -> Result<Vec<TrialSpec>> {
     spec.validate(spec_path)?;
     spec.check_objects(spec_path, &models.library)?;
+    if let Some(robot) = &spec.robot {
+        crate::campaign::grippers::check_grippers(spec_path, models, &robot.grippers)?;
+    }
     if let Some(random) = &spec.random {
         random
             .distribution()
@@ -154,6 +157,13 @@ pub struct TrialSpec {
     /// of (scene, repetition): see [`seed::calibration_seed`].
     #[serde(default)]
     pub calibration_seed: u64,
+    /// The hand of a robot trial of a campaign that names `[robot] grippers` (its name there);
+    /// `None`: the default hand ([`Models::gripper`]), as every grasp-point trial and every
+    /// trial of a campaign without `grippers`. The gripper changes neither the seeds nor the
+    /// cloud: the trials of one (scene, object, modality, planner, repetition) differ only in
+    /// the hand.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gripper: Option<String>,
 }
 
 /// One scene instance before it is crossed with modalities, planners and repetitions.
@@ -167,7 +177,9 @@ struct SceneInstance {
 /// Expands a campaign into its trials, in a stable order:
 /// kind (grasp points, then robot) → scene (the files in listed order, then the random
 /// placements by object and placement number) → target object (in the order `scene_objects`
-/// returns them) → modality (as listed) → planner (as listed) → repetition.
+/// returns them) → modality (as listed) → planner (as listed) → gripper (robot trials, as
+/// `[robot] grippers` lists them; none without the key) → repetition. Without `grippers` the
+/// trials are those of a campaign that never had the key.
 ///
 /// `spec_path` is the campaign file (scene paths are relative to its folder); `scene_objects`
 /// returns the object names of a scene file (called once per file, with the resolved path).
@@ -201,40 +213,48 @@ pub fn expand(
             TrialKind::Robot => &spec.robot,
         };
         let Some(section) = section else { continue };
+        let grippers: Vec<Option<String>> = if section.grippers.is_empty() {
+            vec![None]
+        } else {
+            section.grippers.iter().cloned().map(Some).collect()
+        };
         for instance in &instances {
             for object in &instance.targets {
                 for &modality in &section.modalities {
                     for planner in &section.planners {
-                        for repetition in 0..section.repetitions {
-                            trials.push(TrialSpec {
-                                trial: trials.len(),
-                                kind,
-                                scene: instance.scene.clone(),
-                                scene_name: instance.scene_name.clone(),
-                                object: object.clone(),
-                                modality,
-                                planner: planner.clone(),
-                                repetition,
-                                seed: seed::sensing_seed(
-                                    spec.seed,
-                                    &instance.scene_name,
-                                    modality.as_str(),
+                        for gripper in &grippers {
+                            for repetition in 0..section.repetitions {
+                                trials.push(TrialSpec {
+                                    trial: trials.len(),
+                                    kind,
+                                    scene: instance.scene.clone(),
+                                    scene_name: instance.scene_name.clone(),
+                                    object: object.clone(),
+                                    modality,
+                                    planner: planner.clone(),
                                     repetition,
-                                ),
-                                exec_seed: seed::execution_seed(
-                                    spec.seed,
-                                    &instance.scene_name,
-                                    object,
-                                    modality.as_str(),
-                                    repetition,
-                                    kind.as_str(),
-                                ),
-                                calibration_seed: seed::calibration_seed(
-                                    spec.seed,
-                                    &instance.scene_name,
-                                    repetition,
-                                ),
-                            });
+                                    seed: seed::sensing_seed(
+                                        spec.seed,
+                                        &instance.scene_name,
+                                        modality.as_str(),
+                                        repetition,
+                                    ),
+                                    exec_seed: seed::execution_seed(
+                                        spec.seed,
+                                        &instance.scene_name,
+                                        object,
+                                        modality.as_str(),
+                                        repetition,
+                                        kind.as_str(),
+                                    ),
+                                    calibration_seed: seed::calibration_seed(
+                                        spec.seed,
+                                        &instance.scene_name,
+                                        repetition,
+                                    ),
+                                    gripper: gripper.clone(),
+                                });
+                            }
                         }
                     }
                 }

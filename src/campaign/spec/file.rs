@@ -25,6 +25,13 @@ pub struct SectionSpec {
     /// Repetitions of each (scene, object, modality, planner), each with its own sensing seed
     /// (default 1).
     pub repetitions: u32,
+    /// `[robot]` only: the hands every robot trial runs with, by name (the default hand's name,
+    /// `ottobock_calliper`, or a file `grippers/NAME.toml` of the models folder: see
+    /// [`crate::campaign::grippers::resolve_gripper`]). Each robot trial is run once per gripper
+    /// on the same cloud with the same seeds, its plan made for that hand. Default: none, every
+    /// robot trial with the default hand (and no `gripper` column in `trials.csv`).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub grippers: Vec<String>,
 }
 
 impl Default for SectionSpec {
@@ -33,6 +40,7 @@ impl Default for SectionSpec {
             modalities: vec![Modality::Both],
             planners: vec!["paper".into()],
             repetitions: 1,
+            grippers: Vec::new(),
         }
     }
 }
@@ -399,6 +407,23 @@ impl CampaignSpec {
                 1,
                 MAX_TRIALS,
             )?;
+            if field == "points" && !section.grippers.is_empty() {
+                return Err(Error::invalid(
+                    path,
+                    "points.grippers",
+                    "grippers under [robot] only (grasp-point trials plan with the default hand)",
+                ));
+            }
+            for (i, g) in section.grippers.iter().enumerate() {
+                c.plain_name(&format!("{field}.grippers[{i}]"), g)?;
+            }
+            if let Some(g) = first_duplicate(section.grippers.iter().map(String::as_str)) {
+                return Err(Error::invalid(
+                    path,
+                    format!("{field}.grippers"),
+                    format!("`{g}` listed twice"),
+                ));
+            }
         }
         for (name, external) in &self.planners {
             if PLANNER_NAMES.contains(&name.as_str()) {
@@ -539,7 +564,11 @@ impl CampaignSpec {
             .into_iter()
             .flatten()
             .map(|s| {
-                targets * s.modalities.len() as u128 * s.planners.len() as u128 * u128::from(s.repetitions)
+                targets
+                    * s.modalities.len() as u128
+                    * s.planners.len() as u128
+                    * u128::from(s.repetitions)
+                    * s.grippers.len().max(1) as u128
             })
             .sum()
     }
