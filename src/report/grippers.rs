@@ -5,8 +5,9 @@
 //! Definitions (the keys of `summary.json`):
 //! * `grippers.<gripper>.table3_overall`: fraction of the robot trials of planner `paper` with
 //!   modality `both` run with that gripper whose outcome is `success` (Table 3's rule);
-//!   `grippers.<gripper>.per_object.<Name>` the same per object; `too_wide_objects` the objects
-//!   whose trials with that gripper were all `too_wide`. Each with its `{k, n}` in `counts`.
+//!   `grippers.<gripper>.per_object.<Name>` the same per object; `no_fit_objects` the objects
+//!   whose trials with that gripper all ended before any motion because the hand does not fit
+//!   ([`hand_refused`]). Each rate with its `{k, n}` in `counts`.
 //! * `gripper_pairs`: for every two grippers A, B (in the campaign's order) the trials of the same
 //!   scene, object, modality, planner and repetition (same cloud, same seeds) run with both: how
 //!   many only A held (`only_a`), only B (`only_b`), and the exact McNemar p-values: two-sided
@@ -34,8 +35,8 @@ pub struct GripperRates {
     pub table3_overall: Option<f64>,
     /// Per object (library name).
     pub per_object: BTreeMap<String, Option<f64>>,
-    /// Objects whose trials with this gripper were all `too_wide`.
-    pub too_wide_objects: Vec<String>,
+    /// Objects whose trials with this gripper were all refused for the hand ([`hand_refused`]).
+    pub no_fit_objects: Vec<String>,
 }
 
 /// Two grippers compared on the same trials (see the module docs).
@@ -94,6 +95,21 @@ pub(crate) fn classic_records(records: &[TrialRecord]) -> Cow<'_, [TrialRecord]>
     }
 }
 
+/// Whether a trial ended before any motion because the hand does not fit the object: `too_wide`
+/// (the planned contact pair is wider than the opening), or `no_feasible_grasp` with the
+/// planner's reason `too_wide` or `no_gripper_fit` (the open hand's model collides with the object
+/// or its neighbours at every centre shift, as it does around an object wider than the opening:
+/// the paper's rule often plans a short chord of a round body, narrower than the body itself).
+pub fn hand_refused(r: &TrialRecord) -> bool {
+    use crate::grasp::InfeasibleReason;
+    r.outcome == Outcome::TooWide
+        || (r.outcome == Outcome::NoFeasibleGrasp
+            && matches!(
+                r.reason,
+                Some(InfeasibleReason::TooWide | InfeasibleReason::NoGripperFit)
+            ))
+}
+
 /// Whether `r` is in the per-gripper rates: a robot trial of planner `paper` with modality `both`
 /// that names a gripper.
 fn compared(r: &TrialRecord) -> bool {
@@ -119,20 +135,22 @@ pub(crate) fn gripper_rates(
     records: &[TrialRecord],
     counts: &mut BTreeMap<String, Count>,
 ) -> BTreeMap<String, GripperRates> {
-    let mut per: BTreeMap<String, (Count, BTreeMap<String, Count>, BTreeSet<String>)> = BTreeMap::new();
+    // Per gripper: overall count, per-object counts, objects the hand fit at least once.
+    type Tally = (Count, BTreeMap<String, Count>, BTreeSet<String>);
+    let mut per: BTreeMap<String, Tally> = BTreeMap::new();
     for r in records.iter().filter(|r| compared(r)) {
         let Some(g) = &r.gripper else { continue };
-        let (overall, objects, not_all_too_wide) = per.entry(g.clone()).or_default();
+        let (overall, objects, fit_once) = per.entry(g.clone()).or_default();
         let ok = counts_as_success(r);
         overall.add(ok);
         let object = object_kind(&r.object).to_string();
         objects.entry(object.clone()).or_default().add(ok);
-        if r.outcome != Outcome::TooWide {
-            not_all_too_wide.insert(object);
+        if !hand_refused(r) {
+            fit_once.insert(object);
         }
     }
     per.into_iter()
-        .map(|(g, (overall, objects, not_all_too_wide))| {
+        .map(|(g, (overall, objects, fit_once))| {
             counts.insert(format!("grippers.{g}.table3_overall"), overall);
             for (o, c) in &objects {
                 counts.insert(format!("grippers.{g}.per_object.{o}"), *c);
@@ -140,9 +158,9 @@ pub(crate) fn gripper_rates(
             let rates = GripperRates {
                 table3_overall: overall.rate(),
                 per_object: objects.iter().map(|(o, c)| (o.clone(), c.rate())).collect(),
-                too_wide_objects: objects
+                no_fit_objects: objects
                     .keys()
-                    .filter(|o| !not_all_too_wide.contains(*o))
+                    .filter(|o| !fit_once.contains(*o))
                     .cloned()
                     .collect(),
             };
@@ -223,10 +241,13 @@ pub(crate) fn render_markdown(s: &Summary, records: &[TrialRecord]) -> String {
         order[0]
     );
     let _ = writeln!(md, "### Table 3 per gripper\n");
-    let _ = writeln!(md, "| Gripper | Grasp rate (sim) | Too wide for it |");
+    let _ = writeln!(
+        md,
+        "| Gripper | Grasp rate (sim) | Objects it never fit (too_wide, no_gripper_fit) |"
+    );
     let _ = writeln!(md, "|---|---:|---|");
     for g in &order {
-        let too_wide = &s.grippers[g].too_wide_objects;
+        let too_wide = &s.grippers[g].no_fit_objects;
         let _ = writeln!(
             md,
             "| `{g}` | {} | {} |",
@@ -320,8 +341,8 @@ mod tests {
         let mut counts = BTreeMap::new();
         let rates = gripper_rates(&records, &mut counts);
         assert_eq!(counts["grippers.a.table3_overall"], Count { k: 3, n: 4 });
-        assert_eq!(rates["c"].too_wide_objects, ["Box"]);
-        assert!(rates["a"].too_wide_objects.is_empty());
+        assert_eq!(rates["c"].no_fit_objects, ["Box"]);
+        assert!(rates["a"].no_fit_objects.is_empty());
         let pairs = gripper_pairs(&records);
         assert_eq!(pairs.len(), 3);
         let ab = &pairs[0];
