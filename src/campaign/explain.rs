@@ -113,7 +113,7 @@ impl TrialRunner<'_> {
             if let Some(Ok((builtin, settings))) = self.builtin_settings(spec)
                 && let Some(k) = object
             {
-                let gripper = &self.models().gripper;
+                let gripper = &self.gripper_of(spec)?;
                 let (segments, traced) = if builtin == "paper" {
                     match PaperPlanner::new(settings).plan_traced(cloud, gripper) {
                         Ok((p, segments, traces)) => (segments, Some((p, traces))),

@@ -251,7 +251,7 @@ impl<'a> TrialRunner<'a> {
         }
     }
 
-    /// The models of `spec`'s hand: `None` for the default hand ([`TrialRunner::models`]), else
+    /// The models of `spec`'s hand: `None` for the default hand (the runner's own models), else
     /// the models with the trial's gripper ([`crate::campaign::grippers::resolve_gripper`]).
     fn hand_models(&self, spec: &TrialSpec) -> Result<Option<Arc<Models>>, CampaignError> {
         let Some(name) = other_hand(spec, &self.models.gripper) else {
@@ -271,7 +271,7 @@ impl<'a> TrialRunner<'a> {
     }
 
     /// The hand `spec` plans and runs with (the default hand, or its gripper's).
-    fn gripper_of(&self, spec: &TrialSpec) -> Result<crate::grasp::GripperSpec, CampaignError> {
+    pub(crate) fn gripper_of(&self, spec: &TrialSpec) -> Result<crate::grasp::GripperSpec, CampaignError> {
         Ok(match self.hand_models(spec)? {
             Some(m) => m.gripper.clone(),
             None => self.models.gripper.clone(),
@@ -329,11 +329,6 @@ impl<'a> TrialRunner<'a> {
     pub fn with_planner_variants(mut self, variants: BTreeMap<String, PlannerVariant>) -> Self {
         self.variants = variants;
         self
-    }
-
-    /// The models this runner's trials use.
-    pub(crate) fn models(&self) -> &Models {
-        self.models
     }
 
     /// The same runner with `keys` (dotted keys into

@@ -141,9 +141,9 @@ pub fn explain_trial(dir: &Path, trial: usize, opts: &ExplainOptions, figure: &P
     };
     if row.identity() != TrialRecord::new(t, row.outcome).identity() {
         differences.push(format!(
-            "identity: trials.csv's row {trial} is {} {} {} {} {}, the campaign's trial {trial} is {} {} {} {} {}",
-            row.scene, row.object, row.modality, row.planner, row.repetition, t.scene_name, t.object, t.modality,
-            t.planner, t.repetition
+            "identity: trials.csv's row {trial} is {}, the campaign's trial {trial} is {}",
+            row.identity(),
+            TrialRecord::new(t, row.outcome).identity()
         ));
     }
     let runner = TrialRunner::new(&models, std::slice::from_ref(t))
