@@ -19,6 +19,11 @@
 //! - With a table, components one above the other in the top view are one object whose middle the
 //!   sensor missed (`footprint::merge_stacked`), and components wholly beyond the table's seen
 //!   region are not on it.
+//! - Without a table (`no_table`): with no viewpoint either, every component joins what comes
+//!   within `max_edge_m` of it in 3D; and where up is a vertical (an up hint, or +z assumed
+//!   with no viewpoint) the cloud's lowest point stands for the table it stood on, and the support
+//!   rule and the stacked merge hold on that base (a removed table's fringe goes, parts of an
+//!   object split by missing returns join).
 //!
 //! The table: the paper's laser could not see the blue table, and its system knew the table plane
 //! from calibration; the simulation likewise knows its table (z = 0 in the world frame) and passes

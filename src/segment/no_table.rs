@@ -9,7 +9,7 @@
 //! faces collapse: their triangles are long in 3D although their points are dense, and one object
 //! falls apart into several components.
 //!
-//! The rule: **without a table and without a viewpoint, the mesh's cuts are not evidence of a
+//! Rule a: **without a table and without a viewpoint, the mesh's cuts are not evidence of a
 //! depth jump, and components that come within `max_edge_m` of each other in 3D are one
 //! object** (every component, not only the small ones that [`segment`](super::segment) joins
 //! always, and every point in no short triangle as a component of its own, [`with_loose_points`]). `max_edge_m` is the same length that separates objects in the mesh: it exceeds the
@@ -18,7 +18,45 @@
 //! residual fringe of the removed table touches its object and joins it; a fringe left alone
 //! beyond the gap is its own component, kept or dropped by the size rule as any other.
 //!
+//! Rule c, the base: **without a table, where the up direction is a vertical (given as
+//! `up_hint`, or the cloud frame's +z assumed when there is no viewpoint either), the cloud's
+//! lowest point along up stands for the table it stood on** ([`base_plane`]): whatever stood on a
+//! table lies above it, and a table removed by the user was cut at or below the lowest point
+//! left. The two table rules that need only a top view and heights then hold as on a found table
+//! (module docs of [`crate::segment`]), with their own values and arguments: the support rule
+//! (`support_height_m`, `support_radius_m`: a point less than 15 mm above the base is kept only
+//! where the object rises above it, so the removed table's fringe, patches of its noise left above
+//! the cut, goes, and the foot of an object's side stays) and the stacked merge
+//! (`stacked_overlap_fraction`: parts one above the other in the top view are one object whose
+//! middle the sensor missed, as on a table; gaps of missing returns wider than the mesh's edge
+//! then no longer split an object, whatever their width). Nothing else of a table is assumed:
+//! no points are removed as the table's own (its level is not known, only bounded), and there is
+//! no footprint. With a viewpoint and no hint the fallback up is the direction to the viewpoint,
+//! along which "below" means "behind", so the base is not used: the mesh in the sensor's view
+//! separates the objects.
+//!
 //! The planner says what it assumed in PLAN.json `warnings` ([`no_table_warning`]).
+
+use crate::math::{Point3, Vector3};
+use crate::segment::Plane;
+
+/// True when the up direction of a cloud without a table is a vertical: given (`has_up_hint`),
+/// or the cloud frame's +z, assumed when there is no viewpoint (`has_viewpoint` false). With a
+/// viewpoint and no hint it is the direction from the points to the sensor, not a vertical.
+pub(crate) fn up_is_vertical(has_up_hint: bool, has_viewpoint: bool) -> bool {
+    has_up_hint || !has_viewpoint
+}
+
+/// The base of a cloud without a table: the plane with unit normal `up` through the lowest of the
+/// points `indices` of `points` along it (heights above it are `>= 0`); `None` for no points or a
+/// non-finite `up`. Rule c of the module docs.
+pub(crate) fn base_plane(points: &[Point3], indices: &[usize], up: Vector3) -> Option<Plane> {
+    let lowest = indices
+        .iter()
+        .map(|&i| up.dot(&points[i].coords))
+        .min_by(f64::total_cmp)?;
+    Plane::new(up, lowest)
+}
 
 /// The size below which [`segment`](super::segment) joins a component to any other that comes
 /// within `max_edge_m` of it in 3D: `small_limit` (its usual rule for the fragments of grazing
@@ -50,22 +88,34 @@ pub(crate) fn with_loose_points(n: usize, components: Vec<Vec<usize>>) -> Vec<Ve
 
 /// The `no_support_plane` warning: what was searched for, and what the planner then assumed
 /// (`has_viewpoint`: whether the mesh was triangulated in the sensor's view).
+///
+/// `base_support_m`: with rule c (the base, [`base_plane`]), the support height; `None` without it.
 pub(crate) fn no_table_warning(
     min_fraction: f64,
     min_extent_m: f64,
     candidates: usize,
     has_viewpoint: bool,
+    base_support_m: Option<f64>,
 ) -> String {
     let how = if has_viewpoint {
         "objects were separated by the mesh in the sensor's view"
     } else {
         "with no viewpoint either, parts closer than the mesh's edge length in 3D were taken as one object"
     };
+    let base = match base_support_m {
+        Some(h) => format!(
+            "; the lowest point along up was taken as the level of the removed table: points less \
+             than {:.0} mm above it were kept only below higher points, and parts one above the \
+             other were taken as one object",
+            1e3 * h
+        ),
+        None => String::new(),
+    };
     format!(
         "no_support_plane: no plane holding {:.0} % of the points, {min_extent_m:.2} m across in every \
          direction and with (almost) nothing below it inside its footprint was found ({candidates} \
          candidate planes); assumed a cloud with no table or with its table removed: every point was \
-         taken as an object point, and {how}",
+         taken as a candidate object point, and {how}{base}",
         100.0 * min_fraction
     )
 }
@@ -74,7 +124,7 @@ pub(crate) fn no_table_warning(
 mod tests {
     use super::*;
     use crate::cloud::PointCloud;
-    use crate::math::Point3;
+    use crate::math::{Point3, Vector3};
     use crate::segment::{SegmentSettings, TableModel, segment};
 
     /// The top (z = h) and the four sides of a box of half sides `hx`, `hy` centred at (cx, cy),
@@ -143,6 +193,71 @@ mod tests {
     }
 
     #[test]
+    fn on_the_base_parts_one_above_the_other_are_one_object_and_the_fringe_goes() {
+        // A 6 x 4 x 20 cm box whose sides have no returns from 8 to 10 cm (a band of missing
+        // returns twice the mesh's edge wide), and a 4 x 4 cm patch of a removed table's fringe
+        // 5 mm above the box's foot, 4 cm beside it: no table, no viewpoint.
+        let banded: Vec<Point3> = box_shell(0.0, 0.0, 0.03, 0.02, 0.2, 0.004)
+            .into_iter()
+            .filter(|p| !(0.078..0.1).contains(&p.z))
+            .collect();
+        let n_box = banded.len();
+        let mut pts = banded;
+        for i in 0..10 {
+            for j in 0..10 {
+                pts.push(Point3::new(
+                    0.07 + i as f64 * 0.004,
+                    -0.02 + j as f64 * 0.004,
+                    0.005,
+                ));
+            }
+        }
+        let cloud = PointCloud::from_points(pts.clone());
+        let seg = segment(&cloud, &SegmentSettings::default()).unwrap();
+        assert_eq!(seg.objects.len(), 1);
+        assert_eq!(seg.objects[0], (0..n_box).collect::<Vec<_>>());
+        assert_eq!(seg.removed.unsupported, 100);
+        assert!(
+            seg.warnings.iter().any(|w| w.contains("lowest point along up")),
+            "{:?}",
+            seg.warnings
+        );
+        // The base is the up hint's too (the cloud turned upside down, the hint pointing down).
+        let flipped = PointCloud::from_points(pts.iter().map(|p| Point3::new(p.x, p.y, -p.z)).collect());
+        let hinted = SegmentSettings {
+            up_hint: Some(-Vector3::z()),
+            ..Default::default()
+        };
+        let seg = segment(&flipped, &hinted).unwrap();
+        assert_eq!(seg.objects, vec![(0..n_box).collect::<Vec<_>>()]);
+        // Without the base (the support rule and the stacked merge off), rule a alone: the two
+        // parts of the box and the fringe.
+        let off = SegmentSettings {
+            support_height_m: 0.0,
+            stacked_overlap_fraction: 0.0,
+            ..Default::default()
+        };
+        assert_eq!(segment(&cloud, &off).unwrap().objects.len(), 3);
+    }
+
+    #[test]
+    fn the_base_is_the_lowest_point_along_up_and_only_a_vertical_up_has_one() {
+        let pts = [
+            Point3::new(0.0, 0.0, 0.3),
+            Point3::new(1.0, 0.0, 0.1),
+            Point3::new(0.0, 5.0, 0.2),
+        ];
+        let b = base_plane(&pts, &[0, 1, 2], Vector3::z()).unwrap();
+        assert_eq!((b.normal, b.offset), (Vector3::z(), 0.1));
+        assert_eq!(b.signed_distance(&pts[0]), 0.3 - 0.1);
+        let b = base_plane(&pts, &[0, 2], -Vector3::z()).unwrap();
+        assert_eq!(b.offset, -0.3);
+        assert!(base_plane(&pts, &[], Vector3::z()).is_none());
+        assert!(up_is_vertical(true, true) && up_is_vertical(true, false) && up_is_vertical(false, false));
+        assert!(!up_is_vertical(false, true));
+    }
+
+    #[test]
     fn loose_points_become_components_in_order() {
         let c = with_loose_points(6, vec![vec![1, 2], vec![4]]);
         assert_eq!(c, vec![vec![0], vec![1, 2], vec![3], vec![4], vec![5]]);
@@ -159,10 +274,12 @@ mod tests {
 
     #[test]
     fn the_warning_keeps_its_code_and_says_the_assumption() {
-        let w = no_table_warning(0.15, 0.15, 0, false);
+        let w = no_table_warning(0.15, 0.15, 0, false, Some(0.015));
         assert!(w.starts_with("no_support_plane: "), "{w}");
         assert!(w.contains("no table or with its table removed"), "{w}");
         assert!(w.contains("one object"), "{w}");
-        assert!(no_table_warning(0.15, 0.15, 2, true).contains("sensor's view"));
+        assert!(w.contains("15 mm above it"), "{w}");
+        let w = no_table_warning(0.15, 0.15, 2, true, None);
+        assert!(w.contains("sensor's view") && !w.contains("lowest point"), "{w}");
     }
 }

@@ -64,7 +64,8 @@ pub struct RemovedCounts {
     /// Above the table, inliers of another large plane steeper than `table_max_tilt_rad` to it,
     /// most of whose inliers lie at the table's edge or beyond (a wall).
     pub other_planes: usize,
-    /// Low points with no higher point near them in the top view (the support rule).
+    /// Low points with no higher point near them in the top view (the support rule), on the table
+    /// or, without one, on the cloud's base (`segment::no_table`).
     pub unsupported: usize,
     /// In components wholly beyond the table's footprint (walls, people, far-range clutter).
     pub outside_footprint: usize,
@@ -122,21 +123,19 @@ pub fn segment(cloud: &PointCloud, settings: &SegmentSettings) -> Result<Segment
                 Some((p, hull)) => (Some(p), Some(hull), search.structure),
                 None => {
                     if !finite.is_empty() {
+                        let base = no_table::up_is_vertical(up_hint.is_some(), viewpoint.is_some());
                         warnings.push(no_table::no_table_warning(
                             settings.table_min_fraction,
                             settings.table_min_extent_m,
                             search.candidates,
                             viewpoint.is_some(),
+                            base.then_some(settings.support_height_m),
                         ));
                     }
                     (None, None, Vec::new())
                 }
             }
         }
-    };
-    let candidates: Vec<usize> = match &table {
-        Some(t) => objects_on_table(points, &finite, t, &structure, settings, &mut removed),
-        None => finite.clone(),
     };
     let up = table.map(|t| t.normal).or(up_hint).unwrap_or_else(|| {
         let centroid = centroid_of(points, &finite);
@@ -145,6 +144,23 @@ pub fn segment(cloud: &PointCloud, settings: &SegmentSettings) -> Result<Segment
             .and_then(|(v, c)| (v - c).try_normalize(1e-12))
             .unwrap_or_else(Vector3::z)
     });
+    // Without a table and with a vertical up, the lowest point stands for the table the cloud
+    // stood on: the support rule and the stacked merge hold on it (segment::no_table, rule c).
+    let base = match table {
+        None if no_table::up_is_vertical(up_hint.is_some(), viewpoint.is_some()) => {
+            no_table::base_plane(points, &finite, up)
+        }
+        _ => None,
+    };
+    let candidates: Vec<usize> = match (&table, &base) {
+        (Some(t), _) => objects_on_table(points, &finite, t, &structure, settings, &mut removed),
+        (None, Some(b)) => {
+            let kept = supported(points, finite.clone(), &TopView::new(*b), settings);
+            removed.unsupported = finite.len() - kept.len();
+            kept
+        }
+        (None, None) => finite.clone(),
+    };
     let table_ms = ms_since(start);
 
     let mesh_start = Instant::now();
@@ -168,7 +184,9 @@ pub fn segment(cloud: &PointCloud, settings: &SegmentSettings) -> Result<Segment
         components
     };
     let mut components = merge_close_components(&cand_points, components, small, settings.max_edge_m);
-    if let Some(t) = &table {
+    // The stacked merge on the table, or on the base of a cloud without one; the footprint cut
+    // only on a found table (`footprint` is `None` otherwise).
+    if let Some(t) = table.as_ref().or(base.as_ref()) {
         let view = TopView::new(*t);
         let xy: Vec<[f64; 2]> = cand_points
             .par_iter()
@@ -295,19 +313,34 @@ fn objects_on_table(
         removed.other_planes = above.len() - kept.len();
         kept
     };
-    let (xy, height): (Vec<[f64; 2]>, Vec<f64>) = above
+    let n_above = above.len();
+    let out = supported(points, above, &view, settings);
+    removed.unsupported = n_above - out.len();
+    out
+}
+
+/// The points `indices` of `points` (ascending) that the support rule keeps in `view` (the table's
+/// or a base's top view): those at least `support_height_m` above its plane and the lower ones
+/// with such a point within `support_radius_m` in the top view ([`supported_by_higher`]).
+///
+/// [`supported_by_higher`]: crate::segment::footprint::supported_by_higher
+fn supported(
+    points: &[Point3],
+    indices: Vec<usize>,
+    view: &TopView,
+    settings: &SegmentSettings,
+) -> Vec<usize> {
+    let (xy, height): (Vec<[f64; 2]>, Vec<f64>) = indices
         .par_iter()
         .with_min_len(8192)
         .map(|&i| (view.xy(&points[i]), view.height(&points[i])))
         .unzip();
     let keep = supported_by_higher(&xy, &height, settings.support_height_m, settings.support_radius_m);
-    let out: Vec<usize> = above
+    indices
         .into_iter()
         .zip(keep)
         .filter_map(|(i, k)| k.then_some(i))
-        .collect();
-    removed.unsupported = xy.len() - out.len();
-    out
+        .collect()
 }
 
 /// True when `crease_angle_rad` turns the fold split on: an angle in (0, π).

@@ -16,7 +16,9 @@ pub enum TableModel {
     /// viewpoint when known, else toward `up_hint` when given, else used as given (so give it
     /// pointing up, toward the objects).
     Known(Plane),
-    /// No table: every point is a candidate object point.
+    /// No table: every point is a candidate object point, as when none is found; the rules of
+    /// `segment::no_table` for such clouds hold (with a vertical up, the support rule and the
+    /// stacked merge on the cloud's lowest point).
     None,
 }
 
