@@ -31,7 +31,8 @@
 //! middle the sensor missed, as on a table; gaps of missing returns wider than the mesh's edge
 //! then no longer split an object, whatever their width). Nothing else of a table is assumed:
 //! no points are removed as the table's own (its level is not known, only bounded), and there is
-//! no footprint. With a viewpoint and no hint the fallback up is the direction to the viewpoint,
+//! no footprint. A stray point below the rest lowers the base, and the support rule then keeps
+//! more points, never fewer. With a viewpoint and no hint the fallback up is the direction to the viewpoint,
 //! along which "below" means "behind", so the base is not used: the mesh in the sensor's view
 //! separates the objects.
 //!
