@@ -2,8 +2,8 @@
 # Coverage-guided fuzzing of graspsim's readers with cargo-afl + AFL++ on stable Rust.
 #
 #   fuzz/run.sh setup                  install afl++ (Debian) and cargo-afl, build AFL++'s Rust runtime
-#   fuzz/run.sh build                  build the eight harnesses (instrumented) into fuzz/target/
-#   fuzz/run.sh fuzz SECONDS [T...]    fuzz each target T (default: all eight) for SECONDS, all at
+#   fuzz/run.sh build                  build the nine harnesses (instrumented) into fuzz/target/
+#   fuzz/run.sh fuzz SECONDS [T...]    fuzz each target T (default: all nine) for SECONDS, all at
 #                                      once at nice 19; output in fuzz/out/<T>/ (not committed)
 #   fuzz/run.sh stats [T...]           print execs_done, corpus_count, bitmap_cvg, crashes, hangs
 #   fuzz/run.sh cmin [T...]            minimise the queue into fuzz/corpus/<T>/ (committed; cover.py)
@@ -14,11 +14,12 @@
 # tests/fuzz_corpus.rs runs it (with the whole corpus) on every `cargo test`.
 set -euo pipefail
 cd "$(dirname "$0")"
-ALL="pcd ply scene campaign models urdf obj stl"
+ALL="pcd ply scene campaign models urdf obj stl ply_mesh"
 
 dict_of() {
     case "$1" in
         pcd | ply | urdf) echo "dict/$1.dict" ;;
+        ply_mesh) echo "dict/ply.dict" ;;
         obj | stl) echo "dict/mesh.dict" ;;
         *) echo "dict/toml.dict" ;;
     esac

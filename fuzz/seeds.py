@@ -7,7 +7,8 @@ binary_compressed (LZF with back-references, as PCL writes it), plus an organise
 PLY: the same points as ascii / binary_little_endian / binary_big_endian, with colour, normals,
 float colour, and elements before/after the vertices (what tests/ and src/io/ply.rs write).
 scene: scenes/paper/*.toml and one [random] scene; campaign: scenes/*.toml. models: models/*.toml and
-models/objects/*.toml. urdf: models/*.urdf.
+models/objects/*.toml. urdf: models/*.urdf. ply_mesh: a closed box (quads and triangles, with and
+without colour) in the three PLY encodings, with `vertex_indices` or `vertex_index`.
 """
 import os, struct, sys, glob, shutil, math
 
@@ -149,6 +150,35 @@ def write_pcd(head, fields, sizes, types, counts, fmt, pts, kind, width, height,
     return out
 
 
+def ply_mesh_bytes(fmt_name, quads, colour, index_name):
+    """A closed 1 x 2 x 3 box as a PLY mesh: 8 corners, 6 quads (or 12 triangles), outward."""
+    pts = [(x, y, z) for z in (0.0, 3.0) for y in (0.0, 2.0) for x in (0.0, 1.0)]
+    quad_faces = [(0, 2, 3, 1), (4, 5, 7, 6), (0, 1, 5, 4), (2, 6, 7, 3), (0, 4, 6, 2), (1, 3, 7, 5)]
+    faces = quad_faces if quads else [t for q in quad_faces for t in ((q[0], q[1], q[2]), (q[0], q[2], q[3]))]
+    h = ["ply", "format %s 1.0" % fmt_name, "comment graspsim fuzz seed", "element vertex 8",
+         "property float x", "property float y", "property float z"]
+    if colour:
+        h += ["property uchar red", "property uchar green", "property uchar blue"]
+    h += ["element face %d" % len(faces), "property list uchar int %s" % index_name, "end_header"]
+    out = ("\n".join(h) + "\n").encode()
+    if fmt_name == "ascii":
+        body = "".join("%r %r %r%s\n" % (x, y, z, " 200 100 50" if colour else "") for x, y, z in pts)
+        body += "".join("%d %s\n" % (len(f), " ".join(map(str, f))) for f in faces)
+        return out + body.encode()
+    e = "<" if fmt_name == "binary_little_endian" else ">"
+    body = b"".join(struct.pack(e + "fff", *p) + (bytes([200, 100, 50]) if colour else b"") for p in pts)
+    body += b"".join(struct.pack(e + "B" + "i" * len(f), len(f), *f) for f in faces)
+    return out + body
+
+
+def ply_mesh_seeds(d):
+    """Writes the ply_mesh seeds into folder `d`."""
+    for fmt_name in ["ascii", "binary_little_endian", "binary_big_endian"]:
+        for quads, colour, index_name in [(True, False, "vertex_indices"), (False, True, "vertex_index")]:
+            name = "box_%s_%s%s.ply" % (fmt_name, "quads" if quads else "triangles", "_colour" if colour else "")
+            open(os.path.join(d, name), "wb").write(ply_mesh_bytes(fmt_name, quads, colour, index_name))
+
+
 def ply_bytes(pts, fmt_name, colour, normals, extra):
     props = [("float", "x"), ("float", "y"), ("float", "z")]
     if normals:
@@ -198,7 +228,7 @@ def ply_bytes(pts, fmt_name, colour, normals, extra):
 def main():
     if os.path.isdir(OUT):
         shutil.rmtree(OUT)
-    dirs = {t: os.path.join(OUT, t) for t in ["pcd", "ply", "scene", "campaign", "models", "urdf"]}
+    dirs = {t: os.path.join(OUT, t) for t in ["pcd", "ply", "scene", "campaign", "models", "urdf", "ply_mesh"]}
     for d in dirs.values():
         os.makedirs(d)
     xyz = []
@@ -226,6 +256,7 @@ def main():
         for colour, normals, extra in [(None, False, False), ("uchar", True, False), ("float", False, True)]:
             name = "%s_%s%s%s.ply" % (fmt_name, colour or "plain", "_normals" if normals else "", "_elements" if extra else "")
             open(os.path.join(dirs["ply"], name), "wb").write(ply_bytes(xyz, fmt_name, colour, normals, extra))
+    ply_mesh_seeds(dirs["ply_mesh"])
     # A scene placed at random (no shipped scene file uses [random]).
     open(os.path.join(dirs["scene"], "random_two.toml"), "w").write(
         'name = "r"\n[random]\nobjects = ["Dextro", "Yippi"]\nseed = 7\n')

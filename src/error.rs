@@ -123,8 +123,16 @@ fn kind_of(meta: &std::fs::Metadata) -> &'static str {
 /// [`Error::Io`] when the file cannot be opened or read; [`Error::Invalid`] when it is not a
 /// regular file or is too large.
 pub(crate) fn read_bytes(path: &std::path::Path) -> Result<Vec<u8>> {
+    read_bytes_at_most(path, max_input_bytes()?, MAX_INPUT_BYTES_ENV)
+}
+
+/// [`read_bytes`] with the size limit `limit` (bytes); the error names `env`, the variable that
+/// raises it.
+///
+/// # Errors
+/// As [`read_bytes`].
+pub(crate) fn read_bytes_at_most(path: &std::path::Path, limit: u64, env: &str) -> Result<Vec<u8>> {
     use std::io::Read;
-    let limit = max_input_bytes()?;
     let meta = std::fs::metadata(path).map_err(|e| Error::io(path, e))?;
     if !meta.is_file() {
         return Err(Error::invalid(
@@ -138,7 +146,7 @@ pub(crate) fn read_bytes(path: &std::path::Path) -> Result<Vec<u8>> {
             path,
             "file size",
             format!(
-                "at most {limit} bytes (set ${MAX_INPUT_BYTES_ENV} to read larger inputs), found {size} bytes"
+                "at most {limit} bytes (set ${env} to read larger inputs), found {size} bytes"
             ),
         )
     };

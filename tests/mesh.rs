@@ -51,6 +51,75 @@ fn box_obj(s: [f64; 3]) -> String {
 /// A closed cylinder (diameter `d`, height `h`, `n` sides) as ASCII STL, lifted by `lift` so the
 /// placement has something to do.
 fn cylinder_stl(d: f64, h: f64, n: usize, lift: f64) -> String {
+    let mut t = String::from("solid cyl\n");
+    for tri in cylinder_triangles(d, h, n, lift) {
+        t.push_str("facet normal 0 0 0\nouter loop\n");
+        for v in tri {
+            let _ = writeln!(t, "vertex {} {} {}", v[0], v[1], v[2]);
+        }
+        t.push_str("endloop\nendfacet\n");
+    }
+    t.push_str("endsolid cyl\n");
+    t
+}
+
+/// Triangles as a PLY mesh in `format` (`ascii`, `binary_little_endian`, `binary_big_endian`):
+/// three float vertices per triangle (the checks weld them), one `vertex_indices` list each.
+fn ply_mesh(tris: &[[[f64; 3]; 3]], format: &str) -> Vec<u8> {
+    let mut b = format!(
+        "ply\nformat {format} 1.0\nelement vertex {}\nproperty float x\nproperty float y\nproperty float z\n\
+         element face {}\nproperty list uchar uint vertex_indices\nend_header\n",
+        3 * tris.len(),
+        tris.len()
+    )
+    .into_bytes();
+    let big = format == "binary_big_endian";
+    for v in tris.iter().flatten() {
+        if format == "ascii" {
+            b.extend(format!("{} {} {}\n", v[0] as f32, v[1] as f32, v[2] as f32).bytes());
+        } else {
+            for c in v {
+                let c = *c as f32;
+                b.extend(if big { c.to_be_bytes() } else { c.to_le_bytes() });
+            }
+        }
+    }
+    for i in 0..tris.len() as u32 {
+        if format == "ascii" {
+            b.extend(format!("3 {} {} {}\n", 3 * i, 3 * i + 1, 3 * i + 2).bytes());
+        } else {
+            b.push(3);
+            for k in 0..3 {
+                let k = 3 * i + k;
+                b.extend(if big { k.to_be_bytes() } else { k.to_le_bytes() });
+            }
+        }
+    }
+    b
+}
+
+/// The triangles of [`box_obj`].
+fn box_triangles(s: [f64; 3]) -> Vec<[[f64; 3]; 3]> {
+    let text = box_obj(s);
+    let v: Vec<[f64; 3]> = text
+        .lines()
+        .filter_map(|l| l.strip_prefix("v "))
+        .map(|l| {
+            let c: Vec<f64> = l.split(' ').map(|x| x.parse().unwrap()).collect();
+            [c[0], c[1], c[2]]
+        })
+        .collect();
+    text.lines()
+        .filter_map(|l| l.strip_prefix("f "))
+        .map(|l| {
+            let i: Vec<usize> = l.split(' ').map(|x| x.parse().unwrap()).collect();
+            [v[i[0] - 1], v[i[1] - 1], v[i[2] - 1]]
+        })
+        .collect()
+}
+
+/// A closed cylinder's outward triangles (diameter `d`, height `h`, `n` sides, bottom at `lift`).
+fn cylinder_triangles(d: f64, h: f64, n: usize, lift: f64) -> Vec<[[f64; 3]; 3]> {
     let r = d / 2.0;
     let p = |i: usize, z: f64| {
         let t = 2.0 * std::f64::consts::PI * (i % n) as f64 / n as f64;
@@ -64,16 +133,7 @@ fn cylinder_stl(d: f64, h: f64, n: usize, lift: f64) -> String {
         tris.push([c0, p(i + 1, 0.0), p(i, 0.0)]);
         tris.push([c1, p(i, h), p(i + 1, h)]);
     }
-    let mut t = String::from("solid cyl\n");
-    for tri in tris {
-        t.push_str("facet normal 0 0 0\nouter loop\n");
-        for v in tri {
-            let _ = writeln!(t, "vertex {} {} {}", v[0], v[1], v[2]);
-        }
-        t.push_str("endloop\nendfacet\n");
-    }
-    t.push_str("endsolid cyl\n");
-    t
+    tris
 }
 
 /// The object file `name` of the shipped library with its `[shape]` replaced by `shape`.
@@ -167,6 +227,30 @@ fn meshes_of_the_primitives_reproduce_their_judge_ranges() {
     assert_same_rule(models.library.get("Dextro").unwrap(), &mesh);
 }
 
+/// PLY meshes (the three encodings) of the box and the cylinder give the primitives' optimal
+/// grasp and judge range as the OBJ and STL meshes do.
+#[test]
+fn ply_meshes_of_the_primitives_reproduce_their_judge_ranges() {
+    let dir = tempfile::tempdir().unwrap();
+    let models = Models::load_default().unwrap();
+    for format in ["ascii", "binary_little_endian", "binary_big_endian"] {
+        for (file, primitive, tris) in [
+            ("dextro.toml", "Dextro", box_triangles([0.062, 0.024, 0.088])),
+            ("cappy.toml", "Cappy", cylinder_triangles(0.066, 0.165, 64, 0.5)),
+        ] {
+            let mesh_name = format!("{primitive}_{format}.ply");
+            std::fs::write(dir.path().join(&mesh_name), ply_mesh(&tris, format)).unwrap();
+            let path = dir.path().join(format!("{primitive}_{format}.toml"));
+            let shape = format!("[shape]\nkind = \"mesh\"\nfile = \"{mesh_name}\"\n");
+            std::fs::write(&path, with_shape(file, &shape)).unwrap();
+            let mesh = ObjectSpec::load(&path).unwrap_or_else(|e| panic!("{format}: {e}"));
+            assert_same_rule(models.library.get(primitive).unwrap(), &mesh);
+            let g = mesh.shape.mesh().unwrap();
+            assert_eq!(g.solid.1.len(), tris.len(), "{format}: every triangle kept");
+        }
+    }
+}
+
 /// The error of loading an object file whose mesh is `mesh` (written as `file`), with `extra`
 /// files beside it.
 fn load_error(file: &str, mesh: &[u8], extra: &[(&str, &[u8])]) -> String {
@@ -235,8 +319,81 @@ fn bad_meshes_are_errors_naming_the_file() {
     assert!(e.contains("t.png"), "{e}");
     let e = load_error("tex.obj", textured.as_bytes(), &[]);
     assert!(e.contains("t.mtl"), "{e}");
-    let e = load_error("model.ply", b"ply\n", &[]);
-    assert!(e.contains("model.ply") && e.contains(".obj or .stl"), "{e}");
+    let e = load_error("model.3ds", b"3ds\n", &[]);
+    assert!(e.contains("model.3ds") && e.contains(".obj, .stl or .ply"), "{e}");
+}
+
+/// The cases of issue 24's "bad meshes" for STL and PLY, each an error naming the file: empty, a
+/// NaN vertex, a face naming a missing vertex (PLY; an STL has no indices, so a truncated one
+/// stands in), a 2 GB file (refused by its size before it is read: a sparse file). Textures are
+/// OBJ's only (an STL or PLY names none); the OBJ cases are `bad_meshes_are_errors_naming_the_file`.
+#[test]
+fn bad_stl_and_ply_meshes_are_errors_naming_the_file() {
+    let tris = box_triangles([0.05, 0.05, 0.05]);
+    let stl_good = {
+        let mut t = String::from("solid b\n");
+        for tri in &tris {
+            t.push_str("facet normal 0 0 0\nouter loop\n");
+            for v in tri {
+                let _ = writeln!(t, "vertex {} {} {}", v[0], v[1], v[2]);
+            }
+            t.push_str("endloop\nendfacet\n");
+        }
+        t + "endsolid b\n"
+    };
+    let ply_good = String::from_utf8(ply_mesh(&tris, "ascii")).unwrap();
+    let stl_nan = stl_good.replacen("vertex -0.025 -0.025 0", "vertex -0.025 nan 0", 1);
+    assert_ne!(stl_nan, stl_good);
+    let ply_nan = ply_good.replacen("-0.025 -0.025 0\n", "-0.025 nan 0\n", 1);
+    assert_ne!(ply_nan, ply_good);
+    let ply_missing = ply_good.replacen("3 0 1 2\n", "3 0 1 99\n", 1);
+    assert_ne!(ply_missing, ply_good);
+    let mut stl_truncated = vec![0u8; 80];
+    stl_truncated.extend(100u32.to_le_bytes());
+    stl_truncated.extend([0u8; 50]);
+    for (file, bytes, want) in [
+        ("empty.stl", Vec::new(), ""),
+        ("empty.ply", Vec::new(), "magic"),
+        ("nan.stl", stl_nan.into_bytes(), "finite"),
+        ("nan.ply", ply_nan.into_bytes(), "finite"),
+        ("missing.ply", ply_missing.into_bytes(), "found 99"),
+        ("truncated.stl", stl_truncated, ""),
+    ] {
+        let e = load_error(file, &bytes, &[]);
+        assert!(e.contains(file) && e.contains(want), "{file}: {e}");
+    }
+    // A good STL and PLY load (the cases above fail for their one defect).
+    assert!(load_ok("good.stl", stl_good.as_bytes()));
+    assert!(load_ok("good.ply", ply_good.as_bytes()));
+    for file in ["huge.obj", "huge.stl", "huge.ply"] {
+        let e = load_error_with(file, |path| {
+            std::fs::File::create(path).unwrap().set_len(2_000_000_000).unwrap();
+        });
+        assert!(
+            e.contains(file) && e.contains("file size") && e.contains("at most 268435456 bytes"),
+            "{file}: {e}"
+        );
+    }
+}
+
+/// Whether an object file whose mesh is `mesh` (written as `file`) loads.
+fn load_ok(file: &str, mesh: &[u8]) -> bool {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join(file), mesh).unwrap();
+    let path = dir.path().join("obj.toml");
+    let shape = format!("[shape]\nkind = \"mesh\"\nfile = \"{file}\"\n");
+    std::fs::write(&path, with_shape("dextro.toml", &shape)).unwrap();
+    ObjectSpec::load(&path).map_err(|e| eprintln!("{file}: {e}")).is_ok()
+}
+
+/// The error of loading an object file whose mesh `file` is made by `make` (given its path).
+fn load_error_with(file: &str, make: impl Fn(&Path)) -> String {
+    let dir = tempfile::tempdir().unwrap();
+    make(&dir.path().join(file));
+    let path = dir.path().join("obj.toml");
+    let shape = format!("[shape]\nkind = \"mesh\"\nfile = \"{file}\"\n");
+    std::fs::write(&path, with_shape("dextro.toml", &shape)).unwrap();
+    ObjectSpec::load(&path).map(|_| ()).unwrap_err().to_string()
 }
 
 /// A models folder whose only object is `object` with mesh `mesh` beside it, for the CLI.
@@ -289,6 +446,137 @@ fn the_cli_exits_2_naming_a_bad_mesh() {
         let err = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(2), "{name}: {err}");
         assert!(err.contains(name), "{name}: {err}");
+    }
+    // A 2 GB PLY (a sparse file) under the default limits: refused by its size, exit 2.
+    let sub = dir.path().join("huge");
+    let m = models_with(&sub, "huge.ply", b"");
+    std::fs::File::options()
+        .write(true)
+        .open(m.join("objects/huge.ply"))
+        .unwrap()
+        .set_len(2_000_000_000)
+        .unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_graspsim"))
+        .env_remove("GRASPSIM_MAX_INPUT_BYTES")
+        .arg("--models")
+        .arg(&m)
+        .arg("scene")
+        .arg(&scene)
+        .arg("--mjcf")
+        .arg(sub.join("s.xml"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("huge.ply") && err.contains("268435456"), "{err}");
+}
+
+/// An object file `file` of the library with `mass_kg` replaced by `[physics] density_kg_m3`
+/// and its shape by `shape`.
+fn with_density(file: &str, shape: &str, density: f64) -> String {
+    let text = with_shape(file, shape);
+    let start = text.find("\nmass_kg").unwrap() + 1;
+    let end = start + text[start..].find('\n').unwrap();
+    format!("{}{}\n[physics]\ndensity_kg_m3 = {density}\n", &text[..start], &text[end + 1..])
+}
+
+/// The compiled body of the object `spec` standing alone: (mass, principal inertia sorted).
+fn body_mass_inertia(spec: ObjectSpec, dir: &Path) -> (f64, [f64; 3]) {
+    let mut models = Models::load_default().unwrap();
+    models.mesh_cache = Some(dir.join("cache"));
+    let name = spec.name.clone();
+    models.library.objects.insert(name.clone(), spec);
+    let scene = dir.join("alone.toml");
+    std::fs::write(
+        &scene,
+        format!("name = \"alone\"\n[[objects]]\nname = \"{name}\"\nx_m = 0.0\ny_m = 0.0\nyaw_deg = 0.0\n"),
+    )
+    .unwrap();
+    let scene = graspsim::world::Scene::load(&scene, &models.library, &models.world).unwrap();
+    let compiled = models.compile(&scene).unwrap();
+    let m = &compiled.model;
+    let id = m
+        .name_to_id(mujoco_rs::prelude::MjtObjBase::mjOBJ_BODY, &format!("obj_{name}"))
+        .unwrap();
+    let i = m.body_inertia()[id];
+    let mut i = [i[0], i[1], i[2]];
+    i.sort_by(f64::total_cmp);
+    (m.body_mass()[id], i)
+}
+
+/// `[physics] density_kg_m3` instead of `mass_kg`: the mass is the density times the volume
+/// (parry's mass properties of the mesh), and the compiled body's mass and inertia are a solid
+/// box's and cylinder's, analytically, for the primitives and for their meshes.
+#[test]
+fn density_gives_the_analytic_mass_and_inertia_of_a_box_and_a_cylinder() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("box.obj"), box_obj([0.062, 0.024, 0.088])).unwrap();
+    std::fs::write(dir.path().join("cyl.stl"), cylinder_stl(0.066, 0.165, 256, 0.0)).unwrap();
+    let rho = 400.0;
+    let (a, b, c) = (0.062, 0.024, 0.088);
+    let box_m = rho * a * b * c;
+    let box_i = {
+        let mut i = [
+            box_m * (b * b + c * c) / 12.0,
+            box_m * (a * a + c * c) / 12.0,
+            box_m * (a * a + b * b) / 12.0,
+        ];
+        i.sort_by(f64::total_cmp);
+        i
+    };
+    let (r, h) = (0.033, 0.165);
+    let cyl_m = rho * std::f64::consts::PI * r * r * h;
+    let cyl_i = {
+        let side = cyl_m * (3.0 * r * r + h * h) / 12.0;
+        let mut i = [side, side, cyl_m * r * r / 2.0];
+        i.sort_by(f64::total_cmp);
+        i
+    };
+    // A 256-gon holds 1 - sin(2π/256) / (2π/256) = 0.01 % less area than its circle.
+    for (file, shape, mass, inertia, tol) in [
+        ("dextro.toml", "[shape]\nkind = \"mesh\"\nfile = \"box.obj\"\n", box_m, box_i, 1e-9),
+        ("dextro.toml", "[shape]\nkind = \"box\"\nsize_m = [0.062, 0.024, 0.088]\n", box_m, box_i, 1e-9),
+        ("cappy.toml", "[shape]\nkind = \"mesh\"\nfile = \"cyl.stl\"\n", cyl_m, cyl_i, 1e-3),
+        ("cappy.toml", "[shape]\nkind = \"cylinder\"\ndiameter_m = 0.066\nheight_m = 0.165\n", cyl_m, cyl_i, 1e-9),
+    ] {
+        let path = dir.path().join(format!("d_{file}"));
+        std::fs::write(&path, with_density(file, shape, rho)).unwrap();
+        let spec = ObjectSpec::load(&path).unwrap_or_else(|e| panic!("{e}"));
+        assert!(spec.mass_kg.is_none());
+        assert!((spec.mass_kg() - mass).abs() <= tol * mass, "{shape}: {} vs {mass}", spec.mass_kg());
+        let (m, i) = body_mass_inertia(spec, dir.path());
+        assert!((m - mass).abs() <= tol * mass + 1e-9, "{shape}: body mass {m} vs {mass}");
+        for k in 0..3 {
+            assert!(
+                (i[k] - inertia[k]).abs() <= 2.0 * tol * inertia[k] + 1e-12,
+                "{shape}: inertia {i:?} vs {inertia:?}"
+            );
+        }
+    }
+}
+
+/// Exactly one of `mass_kg` and `[physics] density_kg_m3`: both, neither, or a density out of
+/// range is an error naming the file and the fields.
+#[test]
+fn mass_and_density_exactly_one_of_them() {
+    let dir = tempfile::tempdir().unwrap();
+    let base = std::fs::read_to_string(models_dir().join("objects/dextro.toml")).unwrap();
+    let both = format!("{base}\n[physics]\ndensity_kg_m3 = 400\n");
+    let start = base.find("\nmass_kg").unwrap() + 1;
+    let end = start + base[start..].find('\n').unwrap();
+    let neither = format!("{}{}", &base[..start], &base[end + 1..]);
+    let too_dense = format!("{neither}\n[physics]\ndensity_kg_m3 = 1e6\n");
+    let zero = format!("{neither}\n[physics]\ndensity_kg_m3 = 0\n");
+    for (name, text, want) in [
+        ("both.toml", both, "found both"),
+        ("neither.toml", neither, "found neither"),
+        ("dense.toml", too_dense, "physics.density_kg_m3"),
+        ("zero.toml", zero, "found 0"),
+    ] {
+        let path = dir.path().join(name);
+        std::fs::write(&path, text).unwrap();
+        let e = ObjectSpec::load(&path).unwrap_err().to_string();
+        assert!(e.contains(name) && e.contains(want) && e.contains("density_kg_m3"), "{name}: {e}");
     }
 }
 
@@ -560,7 +848,7 @@ fn object_import_is_deterministic_and_show_draws_it() {
         "the same mesh gives the same file"
     );
     let spec = ObjectSpec::load(&file).unwrap();
-    assert_eq!(spec.mass_kg, 0.2);
+    assert_eq!(spec.mass_kg(), 0.2);
     assert!((spec.optimal_grasp_local().width_m - 0.03).abs() < 1e-9);
     let picture = dir.path().join("brick.png");
     let (code, text) = graspsim(&["object", "show", "Brick", "--figure", picture.to_str().unwrap()]);

@@ -57,8 +57,8 @@ fn overrides_change_the_loaded_models() {
     for (name, o) in &m.library.objects {
         let b = &base.library.objects[name];
         // In order: ×2 for every object, then +1 g for Dextro.
-        let want = b.mass_kg * 2.0 + if name == "Dextro" { 0.001 } else { 0.0 };
-        assert!((o.mass_kg - want).abs() < 1e-12, "{name}");
+        let want = b.mass_kg() * 2.0 + if name == "Dextro" { 0.001 } else { 0.0 };
+        assert!((o.mass_kg() - want).abs() < 1e-12, "{name}");
         if name != "Dextro" {
             assert_eq!(o.optics, b.optics, "{name}");
         }

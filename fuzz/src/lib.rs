@@ -17,7 +17,9 @@ use graspsim::world::objects::ObjectSpec;
 use graspsim::world::scene::Scene;
 
 /// The readers that have a fuzz target, by target name (the folder names under `fuzz/corpus/`).
-pub const TARGETS: [&str; 8] = ["pcd", "ply", "scene", "campaign", "models", "urdf", "obj", "stl"];
+pub const TARGETS: [&str; 9] = [
+    "pcd", "ply", "scene", "campaign", "models", "urdf", "obj", "stl", "ply_mesh",
+];
 
 /// Runs `data` through the reader of `target` (one of [`TARGETS`]); returns whether it was accepted.
 ///
@@ -33,6 +35,7 @@ pub fn run(target: &str, data: &[u8]) -> bool {
         "urdf" => urdf(data),
         "obj" => mesh(data, "fuzz.obj"),
         "stl" => mesh(data, "fuzz.stl"),
+        "ply_mesh" => mesh(data, "fuzz.ply"),
         other => panic!("no fuzz target `{other}`"),
     }
 }

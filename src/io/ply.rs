@@ -8,6 +8,11 @@
 //! of its properties are present. PLY has no organisation or viewpoint: the cloud is unorganised and
 //! `viewpoint` is `None`.
 //!
+//! Read as a mesh ([`parse_ply_mesh`], the `[shape] kind = "mesh"` reader): the same vertices and the
+//! first `face` element's `vertex_indices` (or `vertex_index`) list, an integer list of at least three
+//! indices into the vertices per face; a polygon is fanned into triangles from its first corner.
+//! Other face properties are skipped.
+//!
 //! Write: `x y z` as `float` (f32), normals as `float nx ny nz`, colour as `uchar red green blue`,
 //! in the order Open3D writes them (x y z nx ny nz red green blue), one `vertex` element, no faces.
 //! Text values use the shortest form that reads back to the same f32.
@@ -34,12 +39,52 @@ pub fn parse_ply_with(bytes: &[u8], path: &Path, options: &ReadOptions) -> Resul
 /// Parses a PLY file's bytes as stored: every vertex, non-finite coordinates included; `path` only
 /// names the file in errors.
 pub(crate) fn parse_ply_as_stored(bytes: &[u8], path: &Path) -> Result<PointCloud> {
-    let header = parse_header(bytes, path)?;
-    Ok(match header.format {
-        PlyFormat::Ascii => read_ascii(bytes, &header, path)?,
-        PlyFormat::BinaryLe => read_binary(bytes, &header, false, path)?,
-        PlyFormat::BinaryBe => read_binary(bytes, &header, true, path)?,
+    Ok(parse_elements(bytes, path, false)?.0)
+}
+
+/// A PLY mesh as stored: the vertices (file frame and units, non-finite values kept for the
+/// mesh checks to name) and the faces fanned into triangles.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlyMesh {
+    /// Vertex positions `x y z`, in file order.
+    pub positions: Vec<[f64; 3]>,
+    /// Vertex colours (`red green blue`) when the file has them.
+    pub colors: Option<Vec<[u8; 3]>>,
+    /// Triangles as indices into `positions` (each checked to be below the vertex count); a face of
+    /// n corners gives n - 2 triangles (c0, ck, ck+1).
+    pub faces: Vec<[u32; 3]>,
+}
+
+/// Parses a PLY mesh's bytes (`ascii`, `binary_little_endian`, `binary_big_endian`): the `vertex`
+/// element's `x y z` and optional colour, and the `face` element's `vertex_indices` or
+/// `vertex_index` lists; `path` only names the file in errors.
+///
+/// # Errors
+/// [`Error::Invalid`] naming `path` and the element, entry or header line: as [`parse_ply`], and a
+/// missing `face` element or index list, a list of a non-integer type, a face with fewer than three
+/// corners, or an index that names no vertex.
+pub fn parse_ply_mesh(bytes: &[u8], path: &Path) -> Result<PlyMesh> {
+    let (cloud, faces) = parse_elements(bytes, path, true)?;
+    Ok(PlyMesh {
+        positions: cloud.points.iter().map(|p| [p.x, p.y, p.z]).collect(),
+        colors: cloud.colors,
+        faces: faces.unwrap_or_default(),
     })
+}
+
+/// The vertices, and with `want_faces` the faces (an error when the file has none).
+fn parse_elements(bytes: &[u8], path: &Path, want_faces: bool) -> Result<(PointCloud, Option<Vec<[u32; 3]>>)> {
+    let header = parse_header(bytes, path)?;
+    let faces = if want_faces {
+        Some(face_roles(&header, path)?)
+    } else {
+        None
+    };
+    match header.format {
+        PlyFormat::Ascii => read_ascii(bytes, &header, faces, path),
+        PlyFormat::BinaryLe => read_binary(bytes, &header, faces, false, path),
+        PlyFormat::BinaryBe => read_binary(bytes, &header, faces, true, path),
+    }
 }
 
 /// Writes `cloud` as PLY (`ascii 1.0` or `binary_little_endian 1.0`) to `w`.
@@ -398,6 +443,99 @@ fn vertex_roles(el: &Element, path: &Path) -> Result<Roles> {
     })
 }
 
+/// Where the faces are: the first `face` element (its index in the header) and its index list
+/// (the property's index), with the number of vertices the indices may name.
+#[derive(Debug, Clone, Copy)]
+struct FaceRoles {
+    element: usize,
+    list: usize,
+    count: Scalar,
+    item: Scalar,
+    vertices: usize,
+}
+
+/// Finds the face element and its `vertex_indices` / `vertex_index` list of integers.
+fn face_roles(header: &Header, path: &Path) -> Result<FaceRoles> {
+    let element = header.elements.iter().position(|e| e.name == "face").ok_or_else(|| {
+        Error::invalid(
+            path,
+            "element face",
+            "a `face` element (a mesh; this file holds only points)",
+        )
+    })?;
+    let el = &header.elements[element];
+    let list = el
+        .props
+        .iter()
+        .position(|p| p.name == "vertex_indices" || p.name == "vertex_index")
+        .ok_or_else(|| {
+            Error::invalid(
+                path,
+                "element face",
+                "a `property list COUNT_TYPE INDEX_TYPE vertex_indices` (or `vertex_index`)",
+            )
+        })?;
+    let (count, item) = match el.props[list].ty {
+        PropType::List { count, item } if item.is_integer() => (count, item),
+        _ => {
+            return Err(Error::invalid(
+                path,
+                format!("element face ({})", el.props[list].name),
+                "a list of an integer type (e.g. `property list uchar int vertex_indices`)",
+            ));
+        }
+    };
+    let vertices = header
+        .elements
+        .iter()
+        .find(|e| e.name == "vertex")
+        .map_or(0, |e| e.count);
+    Ok(FaceRoles {
+        element,
+        list,
+        count,
+        item,
+        vertices,
+    })
+}
+
+/// Fans one face's corner indices into `out`; `entry` is the face's number in the file.
+fn push_face(
+    corners: &[f64],
+    roles: &FaceRoles,
+    entry: usize,
+    out: &mut Vec<[u32; 3]>,
+    path: &Path,
+) -> Result<()> {
+    let field = || format!("element face entry {entry}");
+    if corners.len() < 3 {
+        return Err(Error::invalid(
+            path,
+            field(),
+            format!("at least 3 vertex indices, found {}", corners.len()),
+        ));
+    }
+    let mut idx = Vec::with_capacity(corners.len());
+    for &c in corners {
+        if !(c >= 0.0 && c < roles.vertices as f64) {
+            return Err(Error::invalid(
+                path,
+                field(),
+                format!(
+                    "vertex indices 0..{} (the file has {} vertices), found {c}",
+                    roles.vertices.saturating_sub(1),
+                    roles.vertices
+                ),
+            ));
+        }
+        idx.push(c as u32);
+    }
+    for k in 1..idx.len() - 1 {
+        out.push([idx[0], idx[k], idx[k + 1]]);
+    }
+    Ok(())
+}
+
 /// Storage for the vertex attributes being read.
 struct Vertices {
     points: Vec<Point3>,
@@ -500,10 +638,17 @@ fn walk_record(
     Ok(pos)
 }
 
-fn read_binary(bytes: &[u8], header: &Header, big: bool, path: &Path) -> Result<PointCloud> {
+fn read_binary(
+    bytes: &[u8],
+    header: &Header,
+    face_roles: Option<FaceRoles>,
+    big: bool,
+    path: &Path,
+) -> Result<(PointCloud, Option<Vec<[u32; 3]>>)> {
     let mut pos = header.data_start;
     let mut cloud = None;
-    for el in &header.elements {
+    let mut faces = None;
+    for (e, el) in header.elements.iter().enumerate() {
         let field = || format!("element {}", el.name);
         let have = bytes.len() - pos;
         let min = el.min_size();
@@ -518,6 +663,25 @@ fn read_binary(bytes: &[u8], header: &Header, big: bool, path: &Path) -> Result<
                     el.count
                 ),
             ));
+        }
+        if let Some(roles) = face_roles.filter(|r| r.element == e) {
+            let (count, item) = (roles.count, roles.item);
+            let mut out = Vec::new();
+            let mut starts = vec![0; el.props.len()];
+            let mut corners = Vec::new();
+            for i in 0..el.count {
+                let f = || format!("element face entry {i}");
+                pos = walk_record(bytes, pos, el, big, &mut starts, &f, path)?;
+                let at = starts[roles.list];
+                let n = count.read(&bytes[at..], big) as usize;
+                corners.clear();
+                corners.extend(
+                    (0..n).map(|j| item.read(&bytes[at + count.size() + j * item.size()..], big)),
+                );
+                push_face(&corners, &roles, i, &mut out, path)?;
+            }
+            faces = Some(out);
+            continue;
         }
         // The vertices are the first `vertex` element; every other element, and any `vertex`
         // element after it, is walked over.
@@ -576,10 +740,15 @@ fn read_binary(bytes: &[u8], header: &Header, big: bool, path: &Path) -> Result<
             ),
         ));
     }
-    Ok(cloud)
+    Ok((cloud, faces))
 }
 
-fn read_ascii(bytes: &[u8], header: &Header, path: &Path) -> Result<PointCloud> {
+fn read_ascii(
+    bytes: &[u8],
+    header: &Header,
+    face_roles: Option<FaceRoles>,
+    path: &Path,
+) -> Result<(PointCloud, Option<Vec<[u32; 3]>>)> {
     let data = &bytes[header.data_start..];
     let text = std::str::from_utf8(data).map_err(|e| {
         Error::invalid(
@@ -593,8 +762,14 @@ fn read_ascii(bytes: &[u8], header: &Header, path: &Path) -> Result<PointCloud> 
     })?;
     let mut lines = text.lines().filter(|l| !l.trim_ascii().is_empty());
     let mut cloud = None;
-    for el in &header.elements {
+    let mut faces: Option<Vec<[u32; 3]>> = None;
+    let mut corners = Vec::new();
+    for (e, el) in header.elements.iter().enumerate() {
         let is_vertex = el.name == "vertex" && cloud.is_none();
+        let face_list = face_roles.filter(|r| r.element == e);
+        if face_list.is_some() {
+            faces = Some(Vec::new());
+        }
         let roles = if is_vertex {
             Some(vertex_roles(el, path)?)
         } else {
@@ -646,7 +821,7 @@ fn read_ascii(bytes: &[u8], header: &Header, path: &Path) -> Result<PointCloud> 
                             })?;
                         }
                     }
-                    PropType::List { count, .. } => {
+                    PropType::List { count, item } => {
                         let tok = take()?;
                         let n = count.parse_text(tok).filter(|n| *n >= 0.0).ok_or_else(|| {
                             Error::invalid(
@@ -655,8 +830,22 @@ fn read_ascii(bytes: &[u8], header: &Header, path: &Path) -> Result<PointCloud> 
                                 format!("a list count for `{}`, found `{tok}`", p.name),
                             )
                         })?;
+                        let is_faces = face_list.is_some_and(|r| r.list == k);
+                        corners.clear();
                         for _ in 0..n as usize {
-                            take()?;
+                            let tok = take()?;
+                            if is_faces {
+                                corners.push(item.parse_text(tok).ok_or_else(|| {
+                                    Error::invalid(
+                                        path,
+                                        field(i),
+                                        format!("vertex indices as {item:?}, found `{tok}`"),
+                                    )
+                                })?);
+                            }
+                        }
+                        if let (true, Some(roles), Some(out)) = (is_faces, face_list.as_ref(), faces.as_mut()) {
+                            push_face(&corners, roles, i, out, path)?;
                         }
                     }
                 }
@@ -693,7 +882,7 @@ fn read_ascii(bytes: &[u8], header: &Header, path: &Path) -> Result<PointCloud> 
             ),
         ));
     }
-    Ok(cloud)
+    Ok((cloud, faces))
 }
 
 #[cfg(test)]
@@ -887,6 +1076,93 @@ mod tests {
             parse_ply(text.as_bytes(), p()).unwrap().colors,
             Some(vec![[255, 128, 0]])
         );
+    }
+
+    /// A unit square pyramid as a PLY mesh: one quad (the base) and four triangles, in `format`.
+    fn pyramid(format: &str, index_name: &str) -> Vec<u8> {
+        let pts = [[0.0f32, 0.0, 0.0], [1.0, 0.0, 0.0], [1.0, 1.0, 0.0], [0.0, 1.0, 0.0], [0.5, 0.5, 1.0]];
+        let faces: [&[i32]; 5] = [&[0, 3, 2, 1], &[0, 1, 4], &[1, 2, 4], &[2, 3, 4], &[3, 0, 4]];
+        let mut b = format!(
+            "ply\nformat {format} 1.0\nelement vertex 5\nproperty float x\nproperty float y\n\
+             property float z\nproperty uchar red\nproperty uchar green\nproperty uchar blue\n\
+             element face 5\nproperty uchar flags\nproperty list uchar int {index_name}\nend_header\n"
+        )
+        .into_bytes();
+        let big = format == "binary_big_endian";
+        for p in pts {
+            if format == "ascii" {
+                b.extend(format!("{} {} {} 10 20 30\n", p[0], p[1], p[2]).bytes());
+            } else {
+                for v in p {
+                    b.extend(if big { v.to_be_bytes() } else { v.to_le_bytes() });
+                }
+                b.extend([10, 20, 30]);
+            }
+        }
+        for f in faces {
+            if format == "ascii" {
+                let idx: Vec<String> = f.iter().map(i32::to_string).collect();
+                b.extend(format!("7 {} {}\n", f.len(), idx.join(" ")).bytes());
+            } else {
+                b.extend([7, f.len() as u8]);
+                for &i in f {
+                    b.extend(if big { i.to_be_bytes() } else { i.to_le_bytes() });
+                }
+            }
+        }
+        b
+    }
+
+    #[test]
+    fn meshes_read_alike_in_all_encodings_with_polygons_fanned() {
+        let want = parse_ply_mesh(&pyramid("ascii", "vertex_indices"), p()).unwrap();
+        assert_eq!(want.positions.len(), 5);
+        assert_eq!(want.positions[4], [0.5, 0.5, 1.0]);
+        assert_eq!(want.colors, Some(vec![[10, 20, 30]; 5]));
+        // The quad fanned from its first corner, then the four triangles.
+        assert_eq!(
+            want.faces,
+            vec![[0, 3, 2], [0, 2, 1], [0, 1, 4], [1, 2, 4], [2, 3, 4], [3, 0, 4]]
+        );
+        for format in ["binary_little_endian", "binary_big_endian"] {
+            for name in ["vertex_indices", "vertex_index"] {
+                assert_eq!(parse_ply_mesh(&pyramid(format, name), p()).unwrap(), want, "{format} {name}");
+            }
+        }
+        // The cloud reader still reads the same file as its points.
+        let cloud = parse_ply(&pyramid("binary_big_endian", "vertex_indices"), p()).unwrap();
+        assert_eq!(cloud.points.len(), 5);
+    }
+
+    #[test]
+    fn bad_mesh_faces_name_the_entry() {
+        let merr = |b: &[u8]| parse_ply_mesh(b, p()).unwrap_err().to_string();
+        let text = String::from_utf8(pyramid("ascii", "vertex_indices")).unwrap();
+        let e = merr(text.replace("7 3 3 0 4", "7 3 3 0 5").as_bytes());
+        assert!(e.contains("test.ply") && e.contains("face entry 4") && e.contains("found 5"), "{e}");
+        let e = merr(text.replace("7 3 3 0 4", "7 3 3 0 -1").as_bytes());
+        assert!(e.contains("face entry 4") && e.contains("found -1"), "{e}");
+        let e = merr(text.replace("7 3 3 0 4", "7 2 3 0").as_bytes());
+        assert!(e.contains("face entry 4") && e.contains("at least 3"), "{e}");
+        let e = merr(text.replace("list uchar int", "list uchar float").as_bytes());
+        assert!(e.contains("element face") && e.contains("integer"), "{e}");
+        let e = merr(text.replace("vertex_indices", "corners").as_bytes());
+        assert!(e.contains("element face") && e.contains("vertex_indices"), "{e}");
+        let head = "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\n\
+                    property float z\nend_header\n0 0 0\n";
+        let e = merr(head.as_bytes());
+        assert!(e.contains("element face") && e.contains("only points"), "{e}");
+        let bin = pyramid("binary_little_endian", "vertex_indices");
+        let e = merr(&bin[..bin.len() - 2]);
+        assert!(e.contains("face entry 4") && e.contains("truncated"), "{e}");
+        let mut big_index = pyramid("binary_little_endian", "vertex_indices");
+        let n = big_index.len();
+        big_index[n - 4..].copy_from_slice(&i32::MAX.to_le_bytes());
+        let e = merr(&big_index);
+        assert!(e.contains("face entry 4") && e.contains("2147483647"), "{e}");
+        // Non-finite vertices are kept for the mesh checks to name.
+        let m = parse_ply_mesh(text.replacen("0 0 0 10", "0 nan 0 10", 1).as_bytes(), p()).unwrap();
+        assert!(m.positions[0][1].is_nan());
     }
 
     #[test]

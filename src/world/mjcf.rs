@@ -359,7 +359,7 @@ fn object_body(obj: &PlacedObject, parts: Option<&[Vec<Point3>]>, body_xml: &mut
                 size_m[0] / 2.0,
                 size_m[1] / 2.0,
                 size_m[2] / 2.0,
-                s.mass_kg
+                s.mass_kg()
             );
         }
         Shape::Cylinder { diameter_m, height_m } => {
@@ -369,14 +369,14 @@ fn object_body(obj: &PlacedObject, parts: Option<&[Vec<Point3>]>, body_xml: &mut
                 height_m / 2.0,
                 diameter_m / 2.0,
                 height_m / 2.0,
-                s.mass_kg
+                s.mass_kg()
             );
         }
         Shape::Superellipsoid { .. } => {
             let _ = writeln!(
                 body_xml,
                 r#"      <geom name="obj_{instance}" type="mesh" mesh="mesh_{name}" mass="{:.6}" {common}/>"#,
-                s.mass_kg
+                s.mass_kg()
             );
         }
         Shape::Revolved { profile } => {
@@ -392,7 +392,7 @@ fn object_body(obj: &PlacedObject, parts: Option<&[Vec<Point3>]>, body_xml: &mut
                 let _ = writeln!(
                     body_xml,
                     r#"      <geom name="obj_{instance}_{i}" type="mesh" mesh="mesh_{name}_{i}" mass="{:.6}" {common}/>"#,
-                    s.mass_kg * volume / total
+                    s.mass_kg() * volume / total
                 );
             }
         }
@@ -417,7 +417,7 @@ fn object_body(obj: &PlacedObject, parts: Option<&[Vec<Point3>]>, body_xml: &mut
                 let _ = writeln!(
                     body_xml,
                     r#"      <geom name="obj_{instance}_{i}" type="mesh" mesh="mesh_{name}_{i}" mass="{:.9}" {contact}/>"#,
-                    s.mass_kg * volume / total
+                    s.mass_kg() * volume / total
                 );
             }
         }

@@ -79,6 +79,35 @@ impl Shape {
         }
     }
 
+    /// Volume of the solid as simulated, m³: exact for a box, a cylinder and a revolved profile
+    /// (its frusta), the simulated tessellation's for a superellipsoid ([`crate::world::mesh`]),
+    /// and for a mesh the enclosed volume by parry's mass properties of its closed surface (0 for
+    /// a mesh not yet read).
+    pub fn volume_m3(&self) -> f64 {
+        match self {
+            Shape::Box { size_m } => size_m.iter().product(),
+            Shape::Cylinder { diameter_m, height_m } => {
+                std::f64::consts::PI * diameter_m * diameter_m / 4.0 * height_m
+            }
+            Shape::Revolved { profile } => profile
+                .windows(2)
+                .map(|w| {
+                    let (h, r0, r1) = (w[1][0] - w[0][0], w[0][1], w[1][1]);
+                    std::f64::consts::PI * h / 3.0 * (r0 * r0 + r0 * r1 + r1 * r1)
+                })
+                .sum(),
+            Shape::Superellipsoid { size_m, exponent } => {
+                let m = crate::world::mesh::superellipsoid(*size_m, *exponent, 48, 24);
+                crate::world::mesh_file::check::signed_volume(&m.vertices, &m.faces).abs()
+            }
+            Shape::Mesh { geometry, .. } => geometry.as_ref().map_or(0.0, |g| {
+                use parry3d_f64::math::Vector as PVec;
+                let v: Vec<PVec> = g.solid.0.iter().map(|p| PVec::new(p.x, p.y, p.z)).collect();
+                parry3d_f64::mass_properties::MassProperties::from_trimesh(1.0, &v, &g.solid.1).mass()
+            }),
+        }
+    }
+
     /// The mesh of a `kind = "mesh"` shape, once read (`None` for the primitives).
     pub fn mesh(&self) -> Option<&Arc<MeshGeometry>> {
         match self {
@@ -271,8 +300,10 @@ pub struct ObjectSpec {
     pub number: u32,
     /// What the object is.
     pub description: String,
-    /// Mass, kg.
-    pub mass_kg: f64,
+    /// Mass, kg: given here or derived from `[physics] density_kg_m3` (exactly one of the two;
+    /// [`ObjectSpec::mass_kg`] is the mass either way).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mass_kg: Option<f64>,
     /// Geometry.
     pub shape: Shape,
     /// Contact parameters.
@@ -283,7 +314,24 @@ pub struct ObjectSpec {
     pub optics: SurfaceOptics,
     /// Ground-truth optimal grasp.
     pub optimal_grasp: OptimalGraspSpec,
+    /// The body's density, when the mass derives from it (`[physics]`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub physics: Option<ObjectPhysics>,
 }
+
+/// An object's `[physics]`: the density its mass derives from instead of a given `mass_kg`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ObjectPhysics {
+    /// Mean density of the whole object (package and contents), kg/m³; the mass is this times
+    /// the shape's volume ([`Shape::volume_m3`]), spread uniformly as with a given mass.
+    pub density_kg_m3: f64,
+}
+
+/// The densest an object may be, kg/m³: osmium's 22 590 kg/m³, the densest element (CRC
+/// Handbook of Chemistry and Physics); anything above it is a unit error (g/cm³ read as kg/m³ is
+/// 1000 times too small and is caught by the mass range instead).
+pub const MAX_DENSITY_KG_M3: f64 = 22_590.0;
 
 /// How much wider (as a fraction of the narrowest pair's separation) a box's other pair of
 /// parallel faces may be and still be an optimal grasp: 5 %, a few millimetres on a package
@@ -339,13 +387,8 @@ impl ObjectSpec {
         }
         let c = Check::new(path);
         check_object_name(&c, "name", &self.name)?;
-        if !(self.mass_kg.is_finite() && self.mass_kg > 0.0 && self.mass_kg < 20.0) {
-            return Err(c.fail(
-                "mass_kg",
-                format!("expected a mass in (0, 20) kg, found {}", self.mass_kg),
-            ));
-        }
         self.shape.validate(path)?;
+        self.validate_mass(&c)?;
         let contact = c.at("contact");
         let k = &self.contact;
         contact.in_range("friction", k.friction, 0.0, 3.0)?;
@@ -438,6 +481,51 @@ impl ObjectSpec {
         grasp.positive("centre_tol_mm", g.centre_tol_mm)?;
         grasp.inside("axis_tol_deg", g.axis_tol_deg, 0.0, 180.0)?;
         Ok(())
+    }
+
+    /// The object's mass, kg: `mass_kg` when given, else `physics.density_kg_m3` times the
+    /// shape's volume ([`Shape::volume_m3`]).
+    pub fn mass_kg(&self) -> f64 {
+        match (self.mass_kg, &self.physics) {
+            (Some(m), _) => m,
+            (None, Some(p)) => p.density_kg_m3 * self.shape.volume_m3(),
+            (None, None) => f64::NAN,
+        }
+    }
+
+    /// Exactly one of `mass_kg` and `physics.density_kg_m3`, and a mass in (0, 20) kg either way.
+    fn validate_mass(&self, c: &Check) -> Result<()> {
+        let m = self.mass_kg();
+        let in_range = m.is_finite() && m > 0.0 && m < 20.0;
+        match (self.mass_kg, &self.physics) {
+            (Some(_), Some(_)) => Err(c.fail(
+                "mass_kg, physics.density_kg_m3",
+                "exactly one of `mass_kg` and `[physics] density_kg_m3`, found both",
+            )),
+            (None, None) => Err(c.fail(
+                "mass_kg, physics.density_kg_m3",
+                "exactly one of `mass_kg` and `[physics] density_kg_m3`, found neither",
+            )),
+            (Some(_), None) if !in_range => {
+                Err(c.fail("mass_kg", format!("expected a mass in (0, 20) kg, found {m}")))
+            }
+            (None, Some(p)) => {
+                c.at("physics")
+                    .inside("density_kg_m3", p.density_kg_m3, 0.0, MAX_DENSITY_KG_M3)?;
+                if !in_range {
+                    return Err(c.fail(
+                        "physics.density_kg_m3",
+                        format!(
+                            "a density giving a mass in (0, 20) kg for the shape's volume of {:e} m³, found {} kg/m³ ({m} kg)",
+                            self.shape.volume_m3(),
+                            p.density_kg_m3
+                        ),
+                    ));
+                }
+                Ok(())
+            }
+            (Some(_), None) => Ok(()),
+        }
     }
 
     /// The judge's range by the one rule used for every shipped object, from its geometry (for a

@@ -1,10 +1,11 @@
 //! Objects from mesh files (`[shape] kind = "mesh"`): Wavefront OBJ with its MTL and texture
-//! ([`obj`]), binary or ASCII STL ([`stl`]), checked ([`check`]) and placed in the object frame
+//! ([`obj`]), binary or ASCII STL ([`stl`]), ASCII or binary PLY ([`ply`]), checked ([`check`]) and placed in the object frame
 //! like the primitives: the file's `up` axis turned to +z, scaled, the lowest point on the table
 //! (z = 0) and the footprint's bounding box centred on the origin. Metres, object frame.
 
 pub mod check;
 mod obj;
+mod ply;
 mod stl;
 
 use crate::error::{Error, Result};
@@ -74,6 +75,8 @@ pub enum MeshFormat {
     Obj,
     /// STL (`.stl`), binary or ASCII.
     Stl,
+    /// PLY (`.ply`), ASCII or binary, with a `face` element.
+    Ply,
 }
 
 impl MeshFormat {
@@ -89,10 +92,11 @@ impl MeshFormat {
         match ext.as_str() {
             "obj" => Ok(MeshFormat::Obj),
             "stl" => Ok(MeshFormat::Stl),
+            "ply" => Ok(MeshFormat::Ply),
             _ => Err(Error::invalid(
                 path,
                 "shape.file",
-                format!("a mesh file ending in .obj or .stl, found `.{ext}`"),
+                format!("a mesh file ending in .obj, .stl or .ply, found `.{ext}`"),
             )),
         }
     }
@@ -169,16 +173,36 @@ fn bounds(points: &[Point3]) -> (Point3, Point3) {
     (lo, hi)
 }
 
+/// The largest mesh, MTL or texture file read when `$GRASPSIM_MAX_INPUT_BYTES` is not set, bytes:
+/// 256 MiB. Every vertex and face of a mesh is written into each scene's MJCF as text and MuJoCo
+/// builds the mesh's hull and ray-cast hierarchy at every compile, so a mesh is meant to be a
+/// simulation mesh, not a scan at full resolution: 256 MiB holds 5.6 million binary-STL triangles,
+/// about 340 times the shipped YCB meshes (16 384 triangles in about 0.95 MB of OBJ text each). A
+/// larger file is refused by its size before it is read; `$GRASPSIM_MAX_INPUT_BYTES`, when set,
+/// replaces this limit as it does for every input.
+pub const MAX_MESH_FILE_BYTES: u64 = 256 << 20;
+
+/// Reads one mesh, MTL or texture file under [`MAX_MESH_FILE_BYTES`] (or `$GRASPSIM_MAX_INPUT_BYTES`).
+fn read_mesh_file(path: &Path) -> Result<Vec<u8>> {
+    let env = crate::error::MAX_INPUT_BYTES_ENV;
+    let limit = if std::env::var_os(env).is_some() {
+        crate::error::max_input_bytes()?
+    } else {
+        MAX_MESH_FILE_BYTES
+    };
+    crate::error::read_bytes_at_most(path, limit, env)
+}
+
 /// Reads, checks and places the mesh `path` (`scale`: file units → metres; `up`: the file's up axis).
 ///
 /// # Errors
 /// [`Error::Io`] or [`Error::Invalid`] naming the mesh, MTL or texture file and what was expected
 /// (see [`check::check_mesh`]).
 pub fn load_mesh(path: &Path, scale: f64, up: MeshUp) -> Result<MeshGeometry> {
-    let bytes = crate::error::read_bytes(path)?;
-    let raw = parse_mesh(&bytes, path, &|p: &Path| crate::error::read_bytes(p))?;
+    let bytes = read_mesh_file(path)?;
+    let raw = parse_mesh(&bytes, path, &read_mesh_file)?;
     let texture = match &raw.texture {
-        Some(file) => Some(read_texture(file, &crate::error::read_bytes(file)?)?),
+        Some(file) => Some(read_texture(file, &read_mesh_file(file)?)?),
         None => None,
     };
     place(path, raw, texture, scale, up)
@@ -193,6 +217,7 @@ pub fn parse_mesh(bytes: &[u8], path: &Path, read: &dyn Fn(&Path) -> Result<Vec<
     match MeshFormat::of(path)? {
         MeshFormat::Obj => obj::parse_obj(bytes, path, read),
         MeshFormat::Stl => stl::parse_stl(bytes, path),
+        MeshFormat::Ply => ply::parse_ply(bytes, path),
     }
 }
 
