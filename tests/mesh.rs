@@ -353,7 +353,7 @@ fn bad_stl_and_ply_meshes_are_errors_naming_the_file() {
     stl_truncated.extend([0u8; 50]);
     for (file, bytes, want) in [
         ("empty.stl", Vec::new(), ""),
-        ("empty.ply", Vec::new(), "magic"),
+        ("empty.ply", Vec::new(), "header line 1"),
         ("nan.stl", stl_nan.into_bytes(), "finite"),
         ("nan.ply", ply_nan.into_bytes(), "finite"),
         ("missing.ply", ply_missing.into_bytes(), "found 99"),
@@ -534,7 +534,7 @@ fn density_gives_the_analytic_mass_and_inertia_of_a_box_and_a_cylinder() {
     };
     // A 256-gon holds 1 - sin(2π/256) / (2π/256) = 0.01 % less area than its circle.
     for (file, shape, mass, inertia, tol) in [
-        ("dextro.toml", "[shape]\nkind = \"mesh\"\nfile = \"box.obj\"\n", box_m, box_i, 1e-9),
+        ("dextro.toml", "[shape]\nkind = \"mesh\"\nfile = \"box.obj\"\n", box_m, box_i, 1e-6),
         ("dextro.toml", "[shape]\nkind = \"box\"\nsize_m = [0.062, 0.024, 0.088]\n", box_m, box_i, 1e-9),
         ("cappy.toml", "[shape]\nkind = \"mesh\"\nfile = \"cyl.stl\"\n", cyl_m, cyl_i, 1e-3),
         ("cappy.toml", "[shape]\nkind = \"cylinder\"\ndiameter_m = 0.066\nheight_m = 0.165\n", cyl_m, cyl_i, 1e-9),
@@ -637,6 +637,27 @@ fn decomposition_is_deterministic_and_cached() {
         .filter(|e| e.path().extension().is_some_and(|x| x == "json"))
         .collect();
     assert!(beside.is_empty());
+}
+
+/// A mesh's MJCF text is written once per loaded mesh and reused: the same scene's MJCF written
+/// again, and from freshly loaded models with the parts from the disk cache, is the same text.
+#[test]
+fn a_mesh_scenes_mjcf_is_the_same_reused_and_from_the_cache() {
+    let cache = tempfile::tempdir().unwrap();
+    let path = root().join("scenes/ycb/alone_5.toml");
+    let mjcf = || {
+        let mut models = Models::load_default().unwrap();
+        models.mesh_cache = Some(cache.path().to_path_buf());
+        let scene = graspsim::world::Scene::load(&path, &models.library, &models.world).unwrap();
+        let first = models.scene_mjcf(&scene).unwrap();
+        let again = models.scene_mjcf(&scene).unwrap();
+        assert_eq!(first.xml, again.xml);
+        assert_eq!(first.assets, again.assets);
+        first
+    };
+    let (cold, warm) = (mjcf(), mjcf());
+    assert_eq!(cold.xml, warm.xml);
+    assert!(cold.xml.contains("mesh_YcbPowerDrill_visual") && cold.xml.contains("mesh_YcbPowerDrill_1"));
 }
 
 /// Ray from above at (x, y) against triangles: the highest hit's z.

@@ -5,7 +5,7 @@
 //! * [`write_cloud`] writes `x y z` as `f32` (what Open3D, PCL and CloudCompare expect by default),
 //!   colour as three `uchar` (PLY) or one packed `rgb` (PCD), normals as `f32`.
 //! * [`ply`] and [`pcd`] hold the same operations on byte slices and writers, so they can be tested
-//!   in memory.
+//!   in memory; [`ply::parse_ply_mesh`] reads a PLY file's faces too (the mesh objects' reader).
 //!
 //! What survives a write/read round trip: points (rounded to `f32`), colours, normals (rounded to
 //! `f32`); for PCD also the organisation (`width`/`height`) and the viewpoint translation. PLY has no

@@ -19,6 +19,7 @@
 use crate::math::{Iso3, Point3, UnitQuat, Vector3};
 use crate::world::config::WorldConfig;
 use crate::world::mesh::{TriMesh, revolved_frusta, superellipsoid};
+use crate::world::mesh_file::MeshGeometry;
 use crate::world::objects::{ObjectSpec, Shape};
 use crate::world::scene::{PlacedObject, Scene};
 use crate::world::texture::{name_seed, print_texture};
@@ -34,6 +35,75 @@ pub(crate) const PARTS_GROUP: u8 = 3;
 /// The convex parts of each mesh object of a scene, by library name
 /// ([`crate::world::decompose::convex_parts`]).
 pub type MeshParts = BTreeMap<String, Arc<Vec<Vec<Point3>>>>;
+
+/// What the MJCF writes of one mesh object, derived from its mesh and convex parts once per
+/// loaded mesh (kept in [`MeshGeometry::mjcf`], so every scene with the mesh reuses it): the
+/// visual mesh's `vertex`/`face`/`texcoord` attributes, each part's `vertex` attribute and the
+/// parts' hull volumes (their shares of the mass). The text is the same as written afresh.
+#[derive(Debug)]
+pub(crate) struct MeshMjcf {
+    /// The parts it was made from (a scene given other parts gets its text made afresh).
+    parts: Arc<Vec<Vec<Point3>>>,
+    /// The visual mesh's attributes, from the space before `vertex=` to the last quote.
+    visual: String,
+    /// Each part's `vertex` attribute value.
+    part_vertices: Vec<String>,
+    /// Each part's hull volume, m³.
+    volumes: Vec<f64>,
+}
+
+impl MeshMjcf {
+    fn new(g: &MeshGeometry, parts: &Arc<Vec<Vec<Point3>>>) -> MeshMjcf {
+        let visual = TriMesh {
+            vertices: g.vertices.clone(),
+            faces: g.faces.clone(),
+        };
+        let texcoord = if g.texcoords.is_empty() || g.texture.is_none() {
+            String::new()
+        } else {
+            // OBJ's v runs up the image, MuJoCo's down (as MuJoCo's own OBJ loader flips it).
+            let uv: Vec<String> = g
+                .texcoords
+                .iter()
+                .map(|t| format!("{:.6} {:.6}", t[0], 1.0 - t[1]))
+                .collect();
+            format!(r#" texcoord="{}""#, uv.join(" "))
+        };
+        MeshMjcf {
+            parts: parts.clone(),
+            visual: format!(
+                r#" vertex="{}" face="{}"{texcoord}"#,
+                visual.vertex_attr(),
+                visual.face_attr()
+            ),
+            part_vertices: parts
+                .iter()
+                .map(|p| {
+                    TriMesh {
+                        vertices: p.clone(),
+                        faces: Vec::new(),
+                    }
+                    .vertex_attr()
+                })
+                .collect(),
+            volumes: parts
+                .iter()
+                .map(|p| crate::world::decompose::hull_volume(p))
+                .collect(),
+        }
+    }
+
+    /// The text of mesh `g` with `parts`: the one kept in `g` when it was made from these parts
+    /// (the same `Arc`), else made (and kept, the first time).
+    fn of(g: &MeshGeometry, parts: &Arc<Vec<Vec<Point3>>>) -> Arc<MeshMjcf> {
+        let kept = g.mjcf.get_or_init(|| Arc::new(MeshMjcf::new(g, parts)));
+        if Arc::ptr_eq(&kept.parts, parts) {
+            kept.clone()
+        } else {
+            Arc::new(MeshMjcf::new(g, parts))
+        }
+    }
+}
 
 /// Geom group of scene geoms (objects).
 pub(crate) const OBJECT_GROUP: u8 = 0;
@@ -167,11 +237,15 @@ pub fn scene_mjcf(
     // Objects: the assets once per library object, a body per instance.
     let mut kinds_written = std::collections::BTreeSet::new();
     for obj in &scene.objects {
-        let mesh_parts = parts.get(&obj.spec.name).map(|p| p.as_slice());
+        let mesh = match (obj.spec.shape.mesh(), parts.get(&obj.spec.name)) {
+            (Some(g), Some(p)) => Some(MeshMjcf::of(g, p)),
+            (Some(g), None) => Some(Arc::new(MeshMjcf::new(g, &Arc::new(Vec::new())))),
+            (None, _) => None,
+        };
         if kinds_written.insert(obj.spec.name.as_str()) {
-            object_assets(&obj.spec, mesh_parts, &mut asset_xml, &mut assets);
+            object_assets(&obj.spec, mesh.as_deref(), &mut asset_xml, &mut assets);
         }
-        object_body(obj, mesh_parts, &mut body_xml);
+        object_body(obj, mesh.as_deref(), &mut body_xml);
     }
 
     let mut xml = String::new();
@@ -240,7 +314,7 @@ pub(crate) fn xml_attribute(text: &str) -> String {
 /// The texture, material and meshes of one library object (shared by all its copies).
 fn object_assets(
     s: &ObjectSpec,
-    parts: Option<&[Vec<Point3>]>,
+    mesh: Option<&MeshMjcf>,
     asset_xml: &mut String,
     assets: &mut Vec<(String, Vec<u8>)>,
 ) {
@@ -292,46 +366,22 @@ fn object_assets(
                 );
             }
         }
-        Shape::Mesh { geometry, .. } => {
-            let Some(g) = geometry else { return };
-            let visual = TriMesh {
-                vertices: g.vertices.clone(),
-                faces: g.faces.clone(),
-            };
-            let texcoord = if g.texcoords.is_empty() || g.texture.is_none() {
-                String::new()
-            } else {
-                // OBJ's v runs up the image, MuJoCo's down (as MuJoCo's own OBJ loader flips it).
-                let uv: Vec<String> = g
-                    .texcoords
-                    .iter()
-                    .map(|t| format!("{:.6} {:.6}", t[0], 1.0 - t[1]))
-                    .collect();
-                format!(r#" texcoord="{}""#, uv.join(" "))
-            };
+        Shape::Mesh { .. } => {
+            let Some(m) = mesh else { return };
             let _ = writeln!(
                 asset_xml,
-                r#"    <mesh name="mesh_{name}_visual" vertex="{}" face="{}"{texcoord}/>"#,
-                visual.vertex_attr(),
-                visual.face_attr()
+                r#"    <mesh name="mesh_{name}_visual"{}/>"#,
+                m.visual
             );
-            for (i, part) in parts.unwrap_or(&[]).iter().enumerate() {
-                let hull = TriMesh {
-                    vertices: part.clone(),
-                    faces: Vec::new(),
-                };
-                let _ = writeln!(
-                    asset_xml,
-                    r#"    <mesh name="mesh_{name}_{i}" vertex="{}"/>"#,
-                    hull.vertex_attr()
-                );
+            for (i, part) in m.part_vertices.iter().enumerate() {
+                let _ = writeln!(asset_xml, r#"    <mesh name="mesh_{name}_{i}" vertex="{part}"/>"#);
             }
         }
     }
 }
 
 /// The body of one placed object (its assets written by [`object_assets`]).
-fn object_body(obj: &PlacedObject, parts: Option<&[Vec<Point3>]>, body_xml: &mut String) {
+fn object_body(obj: &PlacedObject, mesh: Option<&MeshMjcf>, body_xml: &mut String) {
     let s = &obj.spec;
     let name = xml_attribute(&s.name);
     let instance = xml_attribute(&obj.instance);
@@ -403,11 +453,7 @@ fn object_body(obj: &PlacedObject, parts: Option<&[Vec<Point3>]>, body_xml: &mut
                 r#"    <geom name="obj_{instance}_visual" type="mesh" mesh="mesh_{name}_visual" group="{OBJECT_GROUP}" material="mat_{name}" contype="0" conaffinity="0" mass="0"/>"#
             );
             // Collided, not seen: one convex geom per part, the mass shared by volume.
-            let parts = parts.unwrap_or(&[]);
-            let volumes: Vec<f64> = parts
-                .iter()
-                .map(|p| crate::world::decompose::hull_volume(p))
-                .collect();
+            let volumes = mesh.map_or(&[][..], |m| m.volumes.as_slice());
             let total: f64 = volumes.iter().sum();
             let contact = format!(
                 r#"group="{PARTS_GROUP}" rgba="0.5 0.5 0.5 0.3" friction="{:.3} 0.005 0.0001" solref="{:.4} {:.3}" solimp="{:.3} {:.3} {:.4}" condim="4""#,

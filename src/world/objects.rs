@@ -45,7 +45,7 @@ pub enum Shape {
         /// Exponent e ≥ 2 (2 = ellipsoid).
         exponent: f64,
     },
-    /// A triangle mesh read from `file`: Wavefront OBJ (with its MTL and texture) or STL, closed.
+    /// A triangle mesh read from `file`: Wavefront OBJ (with its MTL and texture), STL or PLY, closed.
     /// Turned so that its `up` axis is +z, scaled by `scale`, then placed with its lowest point on
     /// the table and its footprint's bounding box centred (as the primitives). Collided as a
     /// convex decomposition ([`crate::world::decompose`]), rendered with its texture.

@@ -136,6 +136,8 @@ pub struct MeshGeometry {
     pub hash: [u8; 32],
     /// The convex parts, once computed ([`crate::world::decompose`]).
     pub(crate) parts: OnceLock<Arc<Vec<Vec<Point3>>>>,
+    /// The MJCF text of the mesh and its parts, once written ([`crate::world::mjcf`]).
+    pub(crate) mjcf: OnceLock<Arc<crate::world::mjcf::MeshMjcf>>,
 }
 
 impl std::fmt::Debug for MeshGeometry {
@@ -302,6 +304,7 @@ fn place(
         repairs: checked.repairs,
         hash: h.finalize().into(),
         parts: OnceLock::new(),
+        mjcf: OnceLock::new(),
     })
 }
 
