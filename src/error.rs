@@ -145,9 +145,7 @@ pub(crate) fn read_bytes_at_most(path: &std::path::Path, limit: u64, env: &str) 
         Error::invalid(
             path,
             "file size",
-            format!(
-                "at most {limit} bytes (set ${env} to read larger inputs), found {size} bytes"
-            ),
+            format!("at most {limit} bytes (set ${env} to read larger inputs), found {size} bytes"),
         )
     };
     if meta.len() > limit {

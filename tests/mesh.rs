@@ -329,7 +329,8 @@ fn bad_meshes_are_errors_naming_the_file() {
 /// OBJ's only (an STL or PLY names none); the OBJ cases are `bad_meshes_are_errors_naming_the_file`.
 #[test]
 fn bad_stl_and_ply_meshes_are_errors_naming_the_file() {
-    let tris = box_triangles([0.05, 0.05, 0.05]);
+    // Dextro's box, so the good files load with dextro.toml's judge range.
+    let tris = box_triangles([0.062, 0.024, 0.088]);
     let stl_good = {
         let mut t = String::from("solid b\n");
         for tri in &tris {
@@ -342,9 +343,9 @@ fn bad_stl_and_ply_meshes_are_errors_naming_the_file() {
         t + "endsolid b\n"
     };
     let ply_good = String::from_utf8(ply_mesh(&tris, "ascii")).unwrap();
-    let stl_nan = stl_good.replacen("vertex -0.025 -0.025 0", "vertex -0.025 nan 0", 1);
+    let stl_nan = stl_good.replacen("vertex -0.031 -0.012 0", "vertex -0.031 nan 0", 1);
     assert_ne!(stl_nan, stl_good);
-    let ply_nan = ply_good.replacen("-0.025 -0.025 0\n", "-0.025 nan 0\n", 1);
+    let ply_nan = ply_good.replacen("-0.031 -0.012 0\n", "-0.031 nan 0\n", 1);
     assert_ne!(ply_nan, ply_good);
     let ply_missing = ply_good.replacen("3 0 1 2\n", "3 0 1 99\n", 1);
     assert_ne!(ply_missing, ply_good);
@@ -352,12 +353,12 @@ fn bad_stl_and_ply_meshes_are_errors_naming_the_file() {
     stl_truncated.extend(100u32.to_le_bytes());
     stl_truncated.extend([0u8; 50]);
     for (file, bytes, want) in [
-        ("empty.stl", Vec::new(), ""),
+        ("empty.stl", Vec::new(), "STL"),
         ("empty.ply", Vec::new(), "header line 1"),
         ("nan.stl", stl_nan.into_bytes(), "finite"),
         ("nan.ply", ply_nan.into_bytes(), "finite"),
         ("missing.ply", ply_missing.into_bytes(), "found 99"),
-        ("truncated.stl", stl_truncated, ""),
+        ("truncated.stl", stl_truncated, "STL"),
     ] {
         let e = load_error(file, &bytes, &[]);
         assert!(e.contains(file) && e.contains(want), "{file}: {e}");
@@ -367,7 +368,10 @@ fn bad_stl_and_ply_meshes_are_errors_naming_the_file() {
     assert!(load_ok("good.ply", ply_good.as_bytes()));
     for file in ["huge.obj", "huge.stl", "huge.ply"] {
         let e = load_error_with(file, |path| {
-            std::fs::File::create(path).unwrap().set_len(2_000_000_000).unwrap();
+            std::fs::File::create(path)
+                .unwrap()
+                .set_len(2_000_000_000)
+                .unwrap();
         });
         assert!(
             e.contains(file) && e.contains("file size") && e.contains("at most 268435456 bytes"),
@@ -383,7 +387,9 @@ fn load_ok(file: &str, mesh: &[u8]) -> bool {
     let path = dir.path().join("obj.toml");
     let shape = format!("[shape]\nkind = \"mesh\"\nfile = \"{file}\"\n");
     std::fs::write(&path, with_shape("dextro.toml", &shape)).unwrap();
-    ObjectSpec::load(&path).map_err(|e| eprintln!("{file}: {e}")).is_ok()
+    ObjectSpec::load(&path)
+        .map_err(|e| eprintln!("{file}: {e}"))
+        .is_ok()
 }
 
 /// The error of loading an object file whose mesh `file` is made by `make` (given its path).
@@ -477,7 +483,11 @@ fn with_density(file: &str, shape: &str, density: f64) -> String {
     let text = with_shape(file, shape);
     let start = text.find("\nmass_kg").unwrap() + 1;
     let end = start + text[start..].find('\n').unwrap();
-    format!("{}{}\n[physics]\ndensity_kg_m3 = {density}\n", &text[..start], &text[end + 1..])
+    format!(
+        "{}{}\n[physics]\ndensity_kg_m3 = {density}\n",
+        &text[..start],
+        &text[end + 1..]
+    )
 }
 
 /// The compiled body of the object `spec` standing alone: (mass, principal inertia sorted).
@@ -534,22 +544,57 @@ fn density_gives_the_analytic_mass_and_inertia_of_a_box_and_a_cylinder() {
     };
     // A 256-gon holds 1 - sin(2π/256) / (2π/256) = 0.01 % less area than its circle.
     for (file, shape, mass, inertia, tol) in [
-        ("dextro.toml", "[shape]\nkind = \"mesh\"\nfile = \"box.obj\"\n", box_m, box_i, 1e-6),
-        ("dextro.toml", "[shape]\nkind = \"box\"\nsize_m = [0.062, 0.024, 0.088]\n", box_m, box_i, 1e-9),
-        ("cappy.toml", "[shape]\nkind = \"mesh\"\nfile = \"cyl.stl\"\n", cyl_m, cyl_i, 1e-3),
-        ("cappy.toml", "[shape]\nkind = \"cylinder\"\ndiameter_m = 0.066\nheight_m = 0.165\n", cyl_m, cyl_i, 1e-9),
+        // MuJoCo computes a mesh's inertia from its parts' float32 vertices.
+        (
+            "dextro.toml",
+            "[shape]\nkind = \"mesh\"\nfile = \"box.obj\"\n",
+            box_m,
+            box_i,
+            1e-4,
+        ),
+        (
+            "dextro.toml",
+            "[shape]\nkind = \"box\"\nsize_m = [0.062, 0.024, 0.088]\n",
+            box_m,
+            box_i,
+            1e-9,
+        ),
+        (
+            "cappy.toml",
+            "[shape]\nkind = \"mesh\"\nfile = \"cyl.stl\"\n",
+            cyl_m,
+            cyl_i,
+            1e-3,
+        ),
+        (
+            "cappy.toml",
+            "[shape]\nkind = \"cylinder\"\ndiameter_m = 0.066\nheight_m = 0.165\n",
+            cyl_m,
+            cyl_i,
+            1e-9,
+        ),
     ] {
         let path = dir.path().join(format!("d_{file}"));
         std::fs::write(&path, with_density(file, shape, rho)).unwrap();
         let spec = ObjectSpec::load(&path).unwrap_or_else(|e| panic!("{e}"));
         assert!(spec.mass_kg.is_none());
-        assert!((spec.mass_kg() - mass).abs() <= tol * mass, "{shape}: {} vs {mass}", spec.mass_kg());
+        assert!(
+            (spec.mass_kg() - mass).abs() <= tol * mass,
+            "{shape}: {} vs {mass}",
+            spec.mass_kg()
+        );
         let (m, i) = body_mass_inertia(spec, dir.path());
-        assert!((m - mass).abs() <= tol * mass + 1e-9, "{shape}: body mass {m} vs {mass}");
+        // The MJCF writes a primitive's mass in whole milligrams ({:.6} kg).
+        assert!(
+            (m - mass).abs() <= tol * mass + 5e-7,
+            "{shape}: body mass {m} vs {mass}"
+        );
         for k in 0..3 {
+            // The inertia MuJoCo derives from the body's mass as written.
+            let want = inertia[k] * m / mass;
             assert!(
-                (i[k] - inertia[k]).abs() <= 2.0 * tol * inertia[k] + 1e-12,
-                "{shape}: inertia {i:?} vs {inertia:?}"
+                (i[k] - want).abs() <= 2.0 * tol * want + 1e-12,
+                "{shape}: inertia {i:?} vs {inertia:?} (times {m} / {mass})"
             );
         }
     }
@@ -576,7 +621,10 @@ fn mass_and_density_exactly_one_of_them() {
         let path = dir.path().join(name);
         std::fs::write(&path, text).unwrap();
         let e = ObjectSpec::load(&path).unwrap_err().to_string();
-        assert!(e.contains(name) && e.contains(want) && e.contains("density_kg_m3"), "{name}: {e}");
+        assert!(
+            e.contains(name) && e.contains(want) && e.contains("density_kg_m3"),
+            "{name}: {e}"
+        );
     }
 }
 

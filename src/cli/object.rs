@@ -208,7 +208,10 @@ pub fn object_show(models: &Models, name: &str, figure: Option<&Path>) -> Result
     println!("{} (number {}): {}", spec.name, spec.number, spec.description);
     println!(
         "  size {:.1} x {:.1} x {:.1} mm, mass {:.3} kg",
-        e.x, e.y, e.z, spec.mass_kg()
+        e.x,
+        e.y,
+        e.z,
+        spec.mass_kg()
     );
     let mut parts = Vec::new();
     if let (Shape::Mesh { file, .. }, Some(m)) = (s, s.mesh()) {

@@ -73,7 +73,11 @@ pub fn parse_ply_mesh(bytes: &[u8], path: &Path) -> Result<PlyMesh> {
 }
 
 /// The vertices, and with `want_faces` the faces (an error when the file has none).
-fn parse_elements(bytes: &[u8], path: &Path, want_faces: bool) -> Result<(PointCloud, Option<Vec<[u32; 3]>>)> {
+fn parse_elements(
+    bytes: &[u8],
+    path: &Path,
+    want_faces: bool,
+) -> Result<(PointCloud, Option<Vec<[u32; 3]>>)> {
     let header = parse_header(bytes, path)?;
     let faces = if want_faces {
         Some(face_roles(&header, path)?)
@@ -456,13 +460,17 @@ struct FaceRoles {
 
 /// Finds the face element and its `vertex_indices` / `vertex_index` list of integers.
 fn face_roles(header: &Header, path: &Path) -> Result<FaceRoles> {
-    let element = header.elements.iter().position(|e| e.name == "face").ok_or_else(|| {
-        Error::invalid(
-            path,
-            "element face",
-            "a `face` element (a mesh; this file holds only points)",
-        )
-    })?;
+    let element = header
+        .elements
+        .iter()
+        .position(|e| e.name == "face")
+        .ok_or_else(|| {
+            Error::invalid(
+                path,
+                "element face",
+                "a `face` element (a mesh; this file holds only points)",
+            )
+        })?;
     let el = &header.elements[element];
     let list = el
         .props
@@ -675,9 +683,7 @@ fn read_binary(
                 let at = starts[roles.list];
                 let n = count.read(&bytes[at..], big) as usize;
                 corners.clear();
-                corners.extend(
-                    (0..n).map(|j| item.read(&bytes[at + count.size() + j * item.size()..], big)),
-                );
+                corners.extend((0..n).map(|j| item.read(&bytes[at + count.size() + j * item.size()..], big)));
                 push_face(&corners, &roles, i, &mut out, path)?;
             }
             faces = Some(out);
@@ -844,7 +850,8 @@ fn read_ascii(
                                 })?);
                             }
                         }
-                        if let (true, Some(roles), Some(out)) = (is_faces, face_list.as_ref(), faces.as_mut()) {
+                        if let (true, Some(roles), Some(out)) = (is_faces, face_list.as_ref(), faces.as_mut())
+                        {
                             push_face(&corners, roles, i, out, path)?;
                         }
                     }
@@ -1080,7 +1087,13 @@ mod tests {
 
     /// A unit square pyramid as a PLY mesh: one quad (the base) and four triangles, in `format`.
     fn pyramid(format: &str, index_name: &str) -> Vec<u8> {
-        let pts = [[0.0f32, 0.0, 0.0], [1.0, 0.0, 0.0], [1.0, 1.0, 0.0], [0.0, 1.0, 0.0], [0.5, 0.5, 1.0]];
+        let pts = [
+            [0.0f32, 0.0, 0.0],
+            [1.0, 0.0, 0.0],
+            [1.0, 1.0, 0.0],
+            [0.0, 1.0, 0.0],
+            [0.5, 0.5, 1.0],
+        ];
         let faces: [&[i32]; 5] = [&[0, 3, 2, 1], &[0, 1, 4], &[1, 2, 4], &[2, 3, 4], &[3, 0, 4]];
         let mut b = format!(
             "ply\nformat {format} 1.0\nelement vertex 5\nproperty float x\nproperty float y\n\
@@ -1126,7 +1139,11 @@ mod tests {
         );
         for format in ["binary_little_endian", "binary_big_endian"] {
             for name in ["vertex_indices", "vertex_index"] {
-                assert_eq!(parse_ply_mesh(&pyramid(format, name), p()).unwrap(), want, "{format} {name}");
+                assert_eq!(
+                    parse_ply_mesh(&pyramid(format, name), p()).unwrap(),
+                    want,
+                    "{format} {name}"
+                );
             }
         }
         // The cloud reader still reads the same file as its points.
@@ -1139,7 +1156,10 @@ mod tests {
         let merr = |b: &[u8]| parse_ply_mesh(b, p()).unwrap_err().to_string();
         let text = String::from_utf8(pyramid("ascii", "vertex_indices")).unwrap();
         let e = merr(text.replace("7 3 3 0 4", "7 3 3 0 5").as_bytes());
-        assert!(e.contains("test.ply") && e.contains("face entry 4") && e.contains("found 5"), "{e}");
+        assert!(
+            e.contains("test.ply") && e.contains("face entry 4") && e.contains("found 5"),
+            "{e}"
+        );
         let e = merr(text.replace("7 3 3 0 4", "7 3 3 0 -1").as_bytes());
         assert!(e.contains("face entry 4") && e.contains("found -1"), "{e}");
         let e = merr(text.replace("7 3 3 0 4", "7 2 3 0").as_bytes());

@@ -368,11 +368,7 @@ fn object_assets(
         }
         Shape::Mesh { .. } => {
             let Some(m) = mesh else { return };
-            let _ = writeln!(
-                asset_xml,
-                r#"    <mesh name="mesh_{name}_visual"{}/>"#,
-                m.visual
-            );
+            let _ = writeln!(asset_xml, r#"    <mesh name="mesh_{name}_visual"{}/>"#, m.visual);
             for (i, part) in m.part_vertices.iter().enumerate() {
                 let _ = writeln!(asset_xml, r#"    <mesh name="mesh_{name}_{i}" vertex="{part}"/>"#);
             }
