@@ -350,11 +350,11 @@ enum Export {
 
 #[derive(Debug, Subcommand)]
 enum ObjectCommand {
-    /// Write an object file for a mesh (OBJ with MTL and texture, or STL), with everything
+    /// Write an object file for a mesh (OBJ with MTL and texture, STL or PLY), with everything
     /// derived from it (size, volume, convex parts, optimal grasp, judge range, optics defaults)
     /// and comments marking what to confirm. The same mesh gives the same file, byte for byte.
     Import {
-        /// The mesh file (.obj or .stl), metres, z up.
+        /// The mesh file (.obj, .stl or .ply), metres, z up.
         mesh: PathBuf,
         /// The object's name (letters, digits, `_`, `-`); the file is NAME in lower case + .toml.
         #[arg(long)]
