@@ -930,3 +930,83 @@ fn object_import_is_deterministic_and_show_draws_it() {
     let (code, text) = graspsim(&["object", "show", "NoSuchThing"]);
     assert_eq!(code, Some(2), "{text}");
 }
+
+/// The laser's noise-free cloud of a one-object scene (the object at the origin, as placed, not
+/// settled).
+fn laser_cloud(spec: ObjectSpec, dir: &Path) -> graspsim::sensor::LaserScan {
+    let mut models = Models::load_default().unwrap();
+    models.mesh_cache = Some(dir.join("cache"));
+    let name = spec.name.clone();
+    models.library.objects.insert(name.clone(), spec);
+    let scene = dir.join("alone.toml");
+    std::fs::write(
+        &scene,
+        format!("name = \"alone\"\n[[objects]]\nname = \"{name}\"\nx_m = 0.0\ny_m = 0.0\nyaw_deg = 90.0\n"),
+    )
+    .unwrap();
+    let scene = graspsim::world::Scene::load(&scene, &models.library, &models.world).unwrap();
+    let compiled = models.compile(&scene).unwrap();
+    let mut data = MjData::new(&compiled.model);
+    data.forward();
+    let settings = graspsim::sensor::SensorSettings::default();
+    let mut scanner = graspsim::sensor::acquire::lab_laser(&models, &settings).unwrap();
+    // Without range noise: the geometry the rays meet, which the noise would hide.
+    scanner.range_noise_sigma_m = 0.0;
+    scanner.range_noise_per_m = 0.0;
+    graspsim::sensor::scan(
+        &mut data,
+        &compiled.optics,
+        &scanner,
+        &graspsim::sensor::RayFilter::default(),
+        7,
+    )
+    .unwrap()
+}
+
+/// The smaller part of the mesh-swap benchmark (benches/mesh_swap.py) that the suite can afford:
+/// the laser sees a box's exact mesh and a cylinder's 256-gon (at most 2.5 µm inside the circle,
+/// 0.5 % of the laser's 0.5 mm range noise) as it sees the primitives: without the range noise the
+/// same rays return, each at the same point within 0.1 mm but for the few that graze an edge
+/// (measured: the box within 1 nm, the cylinder's median 3 µm).
+#[test]
+fn the_laser_sees_meshes_of_the_primitives_as_the_primitives() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("box.obj"), box_obj([0.062, 0.024, 0.088])).unwrap();
+    std::fs::write(dir.path().join("cyl.stl"), cylinder_stl(0.066, 0.165, 256, 0.0)).unwrap();
+    let models = Models::load_default().unwrap();
+    for (file, primitive, mesh) in [
+        ("dextro.toml", "Dextro", "box.obj"),
+        ("cappy.toml", "Cappy", "cyl.stl"),
+    ] {
+        let path = dir.path().join(format!("m_{file}"));
+        std::fs::write(
+            &path,
+            with_shape(file, &format!("[shape]\nkind = \"mesh\"\nfile = \"{mesh}\"\n")),
+        )
+        .unwrap();
+        let as_mesh = laser_cloud(ObjectSpec::load(&path).unwrap(), dir.path());
+        let as_primitive = laser_cloud(models.library.get(primitive).unwrap().clone(), dir.path());
+        let by_ray: std::collections::HashMap<_, _> = as_primitive
+            .ray_index
+            .iter()
+            .zip(&as_primitive.cloud.points)
+            .collect();
+        let (mut common, mut near) = (0usize, 0usize);
+        for (r, p) in as_mesh.ray_index.iter().zip(&as_mesh.cloud.points) {
+            if let Some(q) = by_ray.get(r) {
+                common += 1;
+                near += usize::from((p - *q).norm() < 1e-4);
+            }
+        }
+        let (a, b) = (as_primitive.cloud.len(), as_mesh.cloud.len());
+        assert!(a > 1000, "{primitive}: {a} returns");
+        assert!(
+            common as f64 >= 0.99 * a.max(b) as f64,
+            "{primitive}: {common} common of {a} / {b}"
+        );
+        assert!(
+            near as f64 >= 0.99 * common as f64,
+            "{primitive}: {near} of {common} within 0.1 mm"
+        );
+    }
+}
