@@ -139,7 +139,8 @@ enum Command {
     Plan {
         /// Input cloud (.ply or .pcd), any frame.
         cloud: PathBuf,
-        /// Gripper file (default: models/gripper.toml).
+        /// Gripper file: a NAME.toml of models/grippers/ (with the URDF it names) or your own
+        /// (default: the gripper world.toml names).
         #[arg(long)]
         gripper: Option<PathBuf>,
         /// Output plan (JSON); default: print to stdout.
@@ -192,7 +193,8 @@ enum Command {
         /// (0 invalid, 1-9 table, 20-29 first object, 30-39 second, ...).
         #[arg(long, default_value = "graspsim", value_parser = ["graspsim", "osd"])]
         truth_labels: String,
-        /// Gripper file given to the planner (default: models/gripper.toml).
+        /// Gripper file given to the planner: a NAME.toml with the URDF it names (default: the
+        /// gripper world.toml names).
         #[arg(long)]
         gripper: Option<PathBuf>,
         /// Write all scores (per object, per scene, summary) as JSON.
@@ -228,6 +230,10 @@ enum Command {
         /// Home configuration of the arm, seven angles in radians (default: the trial's home).
         #[arg(long, num_args = 7, allow_negative_numbers = true)]
         home: Option<Vec<f64>>,
+        /// The gripper on the flange: a name of models/grippers/ (default: the one world.toml
+        /// names).
+        #[arg(long)]
+        gripper: Option<String>,
     },
     /// Explain one trial of a results directory: re-create it from run.json (same seeds: same
     /// cloud and plan), check it against its row of trials.csv (exit 1 when it differs), and print
@@ -491,7 +497,11 @@ fn run(args: Args) -> Result<ExitCode> {
         } => {
             let gripper_path = match gripper {
                 Some(g) => g,
-                None => models()?.dir.join("gripper.toml"),
+                None => {
+                    let dir = models()?.dir;
+                    let world = graspsim::world::WorldConfig::load(&dir.join("world.toml"))?;
+                    graspsim::grasp::GripperSpec::named_path(&dir, &world.arm.gripper)?
+                }
             };
             let viewpoint = parse_viewpoint(viewpoint.as_deref())?;
             cli::plan(
@@ -521,7 +531,11 @@ fn run(args: Args) -> Result<ExitCode> {
         } => {
             let gripper_path = match gripper {
                 Some(g) => g,
-                None => models()?.dir.join("gripper.toml"),
+                None => {
+                    let dir = models()?.dir;
+                    let world = graspsim::world::WorldConfig::load(&dir.join("world.toml"))?;
+                    graspsim::grasp::GripperSpec::named_path(&dir, &world.arm.gripper)?
+                }
             };
             let viewpoint = parse_viewpoint(viewpoint.as_deref())?;
             cli::segscore(&cli::SegscoreArgs {
@@ -589,8 +603,16 @@ fn run(args: Args) -> Result<ExitCode> {
             // call (a hung trial is left behind), so the models live as long as the process.
             cli::campaign(&campaign, &args)
         }
-        Command::Reach { out, cells, home } => {
-            let models = graspsim::world::Models::load(&models()?.dir).context("loading the models")?;
+        Command::Reach {
+            out,
+            cells,
+            home,
+            gripper,
+        } => {
+            let mut models = graspsim::world::Models::load(&models()?.dir).context("loading the models")?;
+            if let Some(name) = gripper {
+                models.gripper = graspsim::grasp::GripperSpec::load_named(&models.dir, &name)?;
+            }
             cli::reach(&models, &out, cells.as_deref(), home.as_deref())?;
             Ok(ExitCode::SUCCESS)
         }

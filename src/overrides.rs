@@ -1,7 +1,8 @@
 //! `--set KEY=VALUE` overrides of the TOML files under `models/` and of the campaign file.
 //!
 //! A key is a dotted path into one file:
-//! * `gripper.<field>`: `models/gripper.toml`;
+//! * `gripper.<field>`: the TOML file of the gripper `world.toml` names
+//!   (`models/grippers/NAME.toml`; its URDF's shapes are not overridden);
 //! * `world.<section>.<field>`: `models/world.toml`;
 //! * `objects.<Name>.<section>.<field>` (or `objects.<Name>.<field>`): the object file whose
 //!   `name` is `<Name>`; `objects.*.<...>` is every object file;
@@ -22,24 +23,25 @@
 //! The shipped gripper file with two overrides, as `--set` gives them on the command line:
 //!
 //! ```
-//! use graspsim::grasp::GripperSpec;
+//! use graspsim::grasp::{GripperFile, GripperSpec};
 //! use graspsim::overrides::{Overrides, Target};
 //! use std::path::Path;
 //!
 //! # fn main() -> Result<(), Box<dyn std::error::Error>> {
-//! let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("models/gripper.toml");
+//! let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("models/grippers/ottobock_calliper.toml");
 //! let set = Overrides::parse(&["gripper.max_opening_m=0.08", "gripper.finger_friction*=0.5"])?;
-//! let hand: GripperSpec = set.load(&path, |t| *t == Target::Gripper, GripperSpec::validate)?;
+//! let file: GripperFile = set.load(&path, |t| *t == Target::Gripper, GripperFile::validate)?;
+//! let hand = GripperSpec::compile(&path, &file)?; // with its URDF
 //! assert_eq!(hand.max_opening_m, 0.08); // metres
 //! assert_eq!(hand.finger_friction, GripperSpec::default_hand().finger_friction * 0.5);
 //!
 //! // The file's own validation runs on the result: a negative opening is refused, naming the key.
 //! let bad = Overrides::parse(&["gripper.max_opening_m+=-1"])?;
-//! let err = bad.load(&path, |t| *t == Target::Gripper, GripperSpec::validate).unwrap_err();
+//! let err = bad.load(&path, |t| *t == Target::Gripper, GripperFile::validate).unwrap_err();
 //! assert!(err.to_string().contains("max_opening_m"), "{err}");
 //! // So is a key the file does not have.
 //! let typo = Overrides::parse(&["gripper.max_openin_m=0.08"])?;
-//! assert!(typo.load(&path, |t| *t == Target::Gripper, GripperSpec::validate).is_err());
+//! assert!(typo.load(&path, |t| *t == Target::Gripper, GripperFile::validate).is_err());
 //! # Ok(())
 //! # }
 //! ```
@@ -96,7 +98,7 @@ impl ObjectSelector {
 /// Which file an override changes.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum Target {
-    /// `models/gripper.toml`.
+    /// The gripper's `models/grippers/NAME.toml`.
     Gripper,
     /// `models/world.toml`.
     World,

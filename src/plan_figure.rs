@@ -187,8 +187,30 @@ fn primitive_outline_points(shape: &PrimitiveShape, pose: &crate::math::Iso3) ->
                 }
             }
         }
+        PrimitiveShape::Ball(b) => sphere_points(&mut out, pose, b.radius, 0.0),
+        PrimitiveShape::Capsule { half_height, radius } => {
+            for y in [-half_height, *half_height] {
+                sphere_points(&mut out, pose, *radius, y);
+            }
+        }
     }
     out
+}
+
+/// Points on three great circles of a sphere of `radius` centred at local (0, `y`, 0): its
+/// outline under any of the plan's axis-aligned projections.
+fn sphere_points(out: &mut Vec<Point3>, pose: &crate::math::Iso3, radius: f64, y: f64) {
+    for k in 0..24 {
+        let a = k as f64 / 24.0 * std::f64::consts::TAU;
+        let (c, s) = (radius * a.cos(), radius * a.sin());
+        for l in [
+            Point3::new(c, y + s, 0.0),
+            Point3::new(c, y, s),
+            Point3::new(0.0, y + c, s),
+        ] {
+            out.push(pose * l);
+        }
+    }
 }
 
 /// The 2D outline (closed convex polygon) of 3D points under a projection.

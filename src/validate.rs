@@ -1,7 +1,7 @@
 //! One small helper for checking the values of a file against the ranges physics allows, with
 //! errors that name the file, the dotted field and what was expected.
 //!
-//! Every loader's `validate` (models/world.toml, models/gripper.toml, models/objects/*.toml, scene
+//! Every loader's `validate` (models/world.toml, models/grippers/*.toml, models/objects/*.toml, scene
 //! files, campaign files) checks its numbers through a [`Check`], so a NaN, an infinity or a value
 //! out of range is refused the same way everywhere:
 //!
@@ -22,7 +22,6 @@ use crate::error::{Error, Result};
 use std::path::Path;
 
 /// The longest name [`Check::plain_name`] accepts, in bytes (the usual file-name limit).
-#[cfg(any(test, feature = "sim"))]
 pub(crate) const MAX_NAME_BYTES: usize = 255;
 
 /// The longest duration any option or field accepts, seconds: one week (604 800 s). Longer waits
@@ -189,7 +188,6 @@ impl<'a> Check<'a> {
     ///
     /// # Errors
     /// The first non-finite element.
-    #[cfg(any(test, feature = "sim"))]
     pub(crate) fn finite_all(&self, field: &str, values: &[f64]) -> Result<()> {
         for (i, v) in values.iter().enumerate() {
             self.finite(&format!("{field}[{i}]"), *v)?;
@@ -201,6 +199,7 @@ impl<'a> Check<'a> {
     ///
     /// # Errors
     /// The first element that is not.
+    #[cfg(any(test, feature = "sim"))]
     pub(crate) fn positive_all(&self, field: &str, values: &[f64]) -> Result<()> {
         for (i, v) in values.iter().enumerate() {
             self.positive(&format!("{field}[{i}]"), *v)?;
@@ -241,7 +240,7 @@ impl<'a> Check<'a> {
     ///
     /// # Errors
     /// A name that breaks one of those rules (the message says which).
-    #[cfg(any(test, feature = "sim"))]
+
     pub(crate) fn plain_name(&self, field: &str, name: &str) -> Result<()> {
         let why = if name.trim().is_empty() {
             Some("it is empty".to_string())

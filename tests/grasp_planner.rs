@@ -319,7 +319,7 @@ fn tall_box_too_deep_for_a_lateral_grasp_is_grasped_near_its_top() {
     // behind the TCP, would hit the near side at every roll), and from above the top is too far
     // above the centre, so the check fails at the centre and c moves up until the hand fits from
     // above (the paper's red points).
-    let depth = GripperSpec::default_hand().tcp_to_palm_m;
+    let depth = GripperSpec::default_hand().tcp_to_palm_m();
     let half = Vector3::new(depth + 0.015, 0.0225, depth + 0.025);
     let solid = Solid::Box {
         x: 0.0,
@@ -520,7 +520,7 @@ fn neighbour_pushes_the_roll_away_and_a_low_object_forbids_horizontal_rolls() {
     );
     // A tall slim one fits laterally at its centre, so it is grasped there (no shift) from the
     // side: from above the palm would hit its top, so the free range leaves out roll 0.
-    let depth = GripperSpec::default_hand().tcp_to_palm_m;
+    let depth = GripperSpec::default_hand().tcp_to_palm_m();
     let tall = Solid::Box {
         x: 0.0,
         y: 0.0,
@@ -865,9 +865,9 @@ fn plan_figure_shows_hull_centre_and_grasp_points() {
             // Longer along a lateral approach and taller than the fingers are deep: the palm can
             // pass beside it nowhere at its centre.
             half: Vector3::new(
-                GripperSpec::default_hand().tcp_to_palm_m + 0.015,
+                GripperSpec::default_hand().tcp_to_palm_m() + 0.015,
                 0.0225,
-                GripperSpec::default_hand().tcp_to_palm_m + 0.025,
+                GripperSpec::default_hand().tcp_to_palm_m() + 0.025,
             ),
         },
         Solid::Cylinder {
@@ -1058,10 +1058,12 @@ fn fig9_angles_are_collision_free_with_the_shipped_hand() {
     let shipped = GripperSpec::default_hand();
     assert!(free_at(&shipped, "Cappy", 32.5), "Cappy at 32.5°");
     assert!(free_at(&shipped, "Smoothie", 55.0), "Smoothie at 55°");
-    let shallow = GripperSpec {
-        tcp_to_palm_m: 0.048,
-        ..shipped.clone()
-    };
+    // The hand body moved 47 mm towards the TCP: its front face 48 mm behind it.
+    let mut shallow = shipped.clone();
+    let shift = shipped.tcp_to_palm_m() - 0.048;
+    for s in &mut shallow.body {
+        *s = s.with_pose(graspsim::math::Iso3::translation(0.0, 0.0, shift) * s.pose());
+    }
     assert!(
         !free_at(&shallow, "Cappy", 32.5),
         "a 48 mm deep hand hits Cappy's top"

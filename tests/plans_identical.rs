@@ -331,7 +331,7 @@ mod paper {
 #[test]
 fn plans_are_bit_identical_to_the_golden_digests() {
     let started = std::time::Instant::now();
-    let gripper = GripperSpec::load(&models_dir().join("gripper.toml")).unwrap();
+    let gripper = GripperSpec::load(&models_dir().join("grippers/ottobock_calliper.toml")).unwrap();
     let mut now = BTreeMap::new();
     now.insert("haf", haf_plans(&gripper));
     #[cfg(feature = "sim")]
@@ -387,7 +387,7 @@ fn plans_are_bit_identical_to_the_golden_digests() {
 /// one ulp) or one label changes the digest, and the first differing field is named.
 #[test]
 fn a_one_ulp_change_changes_the_digest_and_is_named() {
-    let gripper = GripperSpec::load(&models_dir().join("gripper.toml")).unwrap();
+    let gripper = GripperSpec::load(&models_dir().join("grippers/ottobock_calliper.toml")).unwrap();
     let path = root().join("tests/data/real/haf_grasping/pcd1.pcd");
     let cloud = graspsim::io::read_cloud_with(
         &path,

@@ -117,7 +117,10 @@ fn a_resume_across_a_changed_override_model_file_or_campaign_is_refused() {
     ok(&run_two(d, "res", &[]));
     let run = read_json(&d.join("res/run.json"));
     assert_eq!(run["fingerprint"]["seed"], 3, "{run}");
-    assert!(run["fingerprint"]["models"]["gripper.toml"].is_string(), "{run}");
+    assert!(
+        run["fingerprint"]["models"]["grippers/ottobock_calliper.toml"].is_string(),
+        "{run}"
+    );
     assert!(
         run["fingerprint"]["models_source"]
             .as_str()
@@ -132,11 +135,11 @@ fn a_resume_across_a_changed_override_model_file_or_campaign_is_refused() {
     let o = run_two(d, "res", &["--resume", "--set", "gripper.finger_friction*=0.7"]);
     refused(&o, &["run.json", "fingerprint", "--set overrides", "--force"]);
 
-    let gripper = d.join("models/gripper.toml");
+    let gripper = d.join("models/grippers/ottobock_calliper.toml");
     let original = std::fs::read_to_string(&gripper).unwrap();
     std::fs::write(&gripper, format!("{original}\n# an edit\n")).unwrap();
     let o = run_two(d, "res", &["--resume"]);
-    refused(&o, &["models file gripper.toml"]);
+    refused(&o, &["models file grippers/ottobock_calliper.toml"]);
     std::fs::write(&gripper, &original).unwrap();
 
     let campaign = std::fs::read_to_string(d.join("two.toml")).unwrap();
@@ -192,7 +195,7 @@ fn a_report_of_rows_from_another_experiment_or_campaign_is_refused_and_partial_i
 
     // A part of the folder ran with another model file, override or campaign file.
     for (field, value, words) in [
-        ("models", None, "models file gripper.toml"),
+        ("models", None, "models file grippers/ottobock_calliper.toml"),
         (
             "overrides",
             Some(serde_json::json!(["gripper.finger_friction*=0.7"])),
@@ -208,7 +211,7 @@ fn a_report_of_rows_from_another_experiment_or_campaign_is_refused_and_partial_i
         let part = &mut changed["parts"][0];
         match value {
             Some(v) => part[field] = v,
-            None => part["models"]["gripper.toml"] = serde_json::json!("11".repeat(32)),
+            None => part["models"]["grippers/ottobock_calliper.toml"] = serde_json::json!("11".repeat(32)),
         }
         write_json(&run_path, &changed);
         let o = graspsim(&["report", "res"], d);
@@ -293,7 +296,7 @@ fn check_and_baseline_across_a_changed_override_model_file_or_campaign_are_refus
     ok(&run_two(d, "a", &[]));
     ok(&run_two(d, "same", &[]));
     ok(&run_two(d, "set", &["--set", "gripper.finger_friction*=0.7"]));
-    let gripper = d.join("models/gripper.toml");
+    let gripper = d.join("models/grippers/ottobock_calliper.toml");
     let original = std::fs::read_to_string(&gripper).unwrap();
     std::fs::write(&gripper, format!("{original}\n# an edit\n")).unwrap();
     ok(&run_two(d, "model", &[]));
@@ -327,7 +330,7 @@ fn check_and_baseline_across_a_changed_override_model_file_or_campaign_are_refus
         ),
         (
             "model",
-            "same campaign, other configuration: the models file gripper.toml differs",
+            "same campaign, other configuration: the models file grippers/ottobock_calliper.toml differs",
         ),
         ("other", "different campaigns: the campaign file differs"),
     ] {
@@ -344,7 +347,7 @@ fn check_and_baseline_across_a_changed_override_model_file_or_campaign_are_refus
     ));
     for (run, words) in [
         ("set", "--set overrides"),
-        ("model", "models file gripper.toml"),
+        ("model", "models file grippers/ottobock_calliper.toml"),
         ("other", "campaign file differs"),
     ] {
         let o = graspsim(&["baseline", run, "--reason", "r", "--out", "base"], d);
@@ -681,7 +684,7 @@ fn the_binary_alone_runs_the_paper_campaign_from_exported_models_and_the_embedde
     // One scene of the paper's twenty keeps the test short; the campaign is the paper's.
     let one = "campaign.scenes=[\"paper/s01.toml\"]";
     ok(&run(&["models", "export", "m"], &[]));
-    assert!(work.join("m/gripper.toml").exists() && work.join("m/objects").is_dir());
+    assert!(work.join("m/grippers/ottobock_calliper.toml").exists() && work.join("m/objects").is_dir());
     refused(&run(&["models", "export", "m"], &[]), &["m/", "already"]);
     ok(&run(&["scenes", "export", "s"], &[]));
     assert!(work.join("s/paper.toml").exists() && work.join("s/paper/s20.toml").exists());

@@ -55,7 +55,8 @@ fn documented_plan_keys() -> BTreeSet<String> {
 #[test]
 fn plan_json_keys_are_the_documented_list() {
     use graspsim::grasp::planner::{PlannerSettings, plan_to_json, planner_by_name};
-    let gripper = graspsim::grasp::GripperSpec::load(&root().join("models/gripper.toml")).unwrap();
+    let gripper =
+        graspsim::grasp::GripperSpec::load(&root().join("models/grippers/ottobock_calliper.toml")).unwrap();
     let (cloud, _) = graspsim::cloud::synthetic::synthetic_table_scene(20_000, 3);
     let planner = planner_by_name("paper", PlannerSettings::default()).unwrap();
     let plan = planner.plan(&cloud, &gripper).unwrap();

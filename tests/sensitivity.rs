@@ -40,7 +40,7 @@ fn overrides_change_the_loaded_models() {
         &set(&[
             "gripper.finger_friction*=0.5",
             "gripper.max_opening_m+=0.01",
-            "gripper.palm_half*=2",
+            "gripper.approach_clearance_m*=2",
             "world.table.friction=0.75",
             "objects.*.mass_kg*=2",
             "objects.Dextro.optics.red_reflectance=0.5",
@@ -50,9 +50,7 @@ fn overrides_change_the_loaded_models() {
     .unwrap();
     assert!((m.gripper.finger_friction - base.gripper.finger_friction * 0.5).abs() < 1e-12);
     assert!((m.gripper.max_opening_m - base.gripper.max_opening_m - 0.01).abs() < 1e-12);
-    for i in 0..3 {
-        assert!((m.gripper.palm_half[i] - 2.0 * base.gripper.palm_half[i]).abs() < 1e-12);
-    }
+    assert!((m.gripper.approach_clearance_m - 2.0 * base.gripper.approach_clearance_m).abs() < 1e-12);
     assert_eq!(m.world.table.friction, 0.75);
     for (name, o) in &m.library.objects {
         let b = &base.library.objects[name];
@@ -66,7 +64,8 @@ fn overrides_change_the_loaded_models() {
     assert_eq!(m.library.objects["Dextro"].optics.red_reflectance, 0.5);
     // Everything not overridden is as read.
     assert_eq!(m.world.stereo, base.world.stereo);
-    assert_eq!(m.gripper.tcp_to_palm_m, base.gripper.tcp_to_palm_m);
+    assert_eq!(m.gripper.body, base.gripper.body);
+    assert_eq!(m.gripper.fingers, base.gripper.fingers);
 }
 
 #[test]
@@ -107,7 +106,7 @@ fn set_rejects_unknown_keys_bad_values_and_bad_operators() {
         (
             "gripper.palm_depth_mm=0.07",
             "gripper.palm_depth_mm",
-            "gripper.toml",
+            "ottobock_calliper.toml",
         ),
         ("world.stereo.no_such=1", "world.stereo.no_such", "world.toml"),
         ("world.nosection.x=1", "world.nosection.x", "world.toml"),
@@ -117,15 +116,19 @@ fn set_rejects_unknown_keys_bad_values_and_bad_operators() {
         (
             "gripper.finger_friction=abc",
             "gripper.finger_friction",
-            "gripper.toml",
+            "ottobock_calliper.toml",
         ),
         (
             "gripper.finger_friction=[1, 2]",
             "gripper.finger_friction",
-            "gripper.toml",
+            "ottobock_calliper.toml",
         ),
-        ("gripper.name*=2", "gripper.name", "gripper.toml"),
-        ("gripper.finger_friction*=-1", "finger_friction", "gripper.toml"),
+        ("gripper.name*=2", "gripper.name", "ottobock_calliper.toml"),
+        (
+            "gripper.finger_friction*=-1",
+            "finger_friction",
+            "ottobock_calliper.toml",
+        ),
         ("campaign.judge.range_scale=0", "judge.range_scale", "paper.toml"),
         ("gripper.finger_friction=nan", "gripper.finger_friction", "--set"),
         (

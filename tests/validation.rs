@@ -368,16 +368,20 @@ fn every_models_file_kind_refuses_nan_and_infinities_naming_file_and_field() {
             &["`laser.detection_spread_ln`", "NaN"],
         ),
         (
-            "gripper.toml",
+            "grippers/ottobock_calliper.toml",
             "finger_friction = 1.1",
             "finger_friction = nan",
-            &["gripper.toml", "`finger_friction`", "NaN"],
+            &["ottobock_calliper.toml", "`finger_friction`", "NaN"],
         ),
         (
-            "gripper.toml",
-            "palm_half = [0.040, 0.065, 0.035]",
-            "palm_half = [0.040, -inf, 0.035]",
-            &["gripper.toml", "`palm_half[1]`", "found -inf"],
+            "grippers/ottobock_calliper.urdf",
+            "<box size=\"0.08 0.13 0.07\"/>",
+            "<box size=\"0.08 -0.13 0.07\"/>",
+            &[
+                "ottobock_calliper.urdf",
+                "link `palm`.collision[0].geometry",
+                "found -0.13",
+            ],
         ),
         (
             "objects/dextro.toml",

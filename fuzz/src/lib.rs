@@ -97,11 +97,19 @@ pub fn campaign(data: &[u8]) -> bool {
     CampaignSpec::from_toml_str(Path::new("scenes/fuzz.toml"), text).is_ok()
 }
 
-/// One TOML text through each models/ reader: `world.toml`, `gripper.toml` and an object file.
+/// One TOML text through each models/ reader: `world.toml`, a gripper's `NAME.toml` (with the
+/// shipped calliper's URDF) and an object file.
 pub fn models(data: &[u8]) -> bool {
     let Some(text) = text(data) else { return false };
     let world = WorldConfig::from_toml_str(Path::new("models/world.toml"), text).is_ok();
-    let gripper = GripperSpec::from_toml_str(Path::new("models/gripper.toml"), text).is_ok();
+    let urdf = include_str!("../../models/grippers/ottobock_calliper.urdf");
+    let gripper = GripperSpec::from_strs(
+        Path::new("models/grippers/fuzz.toml"),
+        text,
+        Path::new("models/grippers/ottobock_calliper.urdf"),
+        urdf,
+    )
+    .is_ok();
     let object = ObjectSpec::from_toml_str(Path::new("models/objects/fuzz.toml"), text).is_ok();
     world || gripper || object
 }

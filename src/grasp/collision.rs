@@ -15,7 +15,7 @@ use crate::math::{Iso3, Point3, Vector3};
 use crate::segment::plane::Plane;
 use parry3d_f64::math::Vector as PVec;
 use parry3d_f64::query::PointQuery;
-use parry3d_f64::shape::{Cuboid, Cylinder};
+use parry3d_f64::shape::{Ball, Cuboid, Cylinder};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
@@ -91,6 +91,16 @@ pub enum PrimitiveShape {
     Cuboid(Cuboid),
     /// A cylinder (parry cylinder: its axis is the local **y** axis).
     Cylinder(Cylinder),
+    /// A sphere.
+    Ball(Ball),
+    /// A capsule: the points within `radius` of the segment from local y = -`half_height` to
+    /// +`half_height` (parry's capsule axis, written out: parry's capsule has no equality).
+    Capsule {
+        /// Half length of the segment, metres.
+        half_height: f64,
+        /// Radius, metres.
+        radius: f64,
+    },
 }
 
 impl PrimitiveShape {
@@ -98,14 +108,23 @@ impl PrimitiveShape {
         match self {
             PrimitiveShape::Cuboid(c) => c.contains_local_point(p),
             PrimitiveShape::Cylinder(c) => c.contains_local_point(p),
+            PrimitiveShape::Ball(b) => b.contains_local_point(p),
+            PrimitiveShape::Capsule { half_height, radius } => {
+                let y = p.y - p.y.clamp(-half_height, *half_height);
+                p.x * p.x + y * y + p.z * p.z <= radius * radius
+            }
         }
     }
 
     #[cfg(test)]
-    fn as_shape(&self) -> &dyn parry3d_f64::shape::Shape {
+    fn as_shape(&self) -> Box<dyn parry3d_f64::shape::Shape> {
         match self {
-            PrimitiveShape::Cuboid(c) => c,
-            PrimitiveShape::Cylinder(c) => c,
+            PrimitiveShape::Cuboid(c) => Box::new(*c),
+            PrimitiveShape::Cylinder(c) => Box::new(*c),
+            PrimitiveShape::Ball(b) => Box::new(*b),
+            PrimitiveShape::Capsule { half_height, radius } => {
+                Box::new(parry3d_f64::shape::Capsule::new_y(*half_height, *radius))
+            }
         }
     }
 
@@ -114,6 +133,10 @@ impl PrimitiveShape {
         match self {
             PrimitiveShape::Cuboid(c) => Vector3::new(c.half_extents.x, c.half_extents.y, c.half_extents.z),
             PrimitiveShape::Cylinder(c) => Vector3::new(c.radius, c.half_height, c.radius),
+            PrimitiveShape::Ball(b) => Vector3::new(b.radius, b.radius, b.radius),
+            PrimitiveShape::Capsule { half_height, radius } => {
+                Vector3::new(*radius, half_height + radius, *radius)
+            }
         }
     }
 }
@@ -198,53 +221,63 @@ impl HandModel {
             0.0
         };
         let margin = if margin.is_finite() { margin.max(0.0) } else { 0.0 };
-        // parry's cylinder axis is its local y; the gripper's wrist cylinder runs along local z.
+        // parry's cylinder and capsule axes are their local y; the gripper's run along local z.
         let y_to_z = Iso3::rotation(Vector3::x() * std::f64::consts::FRAC_PI_2);
+        let m = margin;
         let solids: Vec<HandPrimitive> = gripper
             .shapes(opening)
             .into_iter()
             .map(|s| match s {
-                HandShape::Box { part, pose, half } => {
-                    let m = margin;
-                    HandPrimitive::new(
-                        Some(part),
-                        PrimitiveShape::Cuboid(Cuboid::new(PVec::new(half.x, half.y, half.z))),
-                        PrimitiveShape::Cuboid(Cuboid::new(PVec::new(half.x + m, half.y + m, half.z + m))),
-                        pose,
-                    )
-                }
+                HandShape::Box { part, pose, half } => HandPrimitive::new(
+                    Some(part),
+                    PrimitiveShape::Cuboid(Cuboid::new(PVec::new(half.x, half.y, half.z))),
+                    PrimitiveShape::Cuboid(Cuboid::new(PVec::new(half.x + m, half.y + m, half.z + m))),
+                    pose,
+                ),
                 HandShape::Cylinder {
                     part,
                     pose,
                     radius,
                     half_length,
-                } => {
-                    let m = margin;
-                    HandPrimitive::new(
-                        Some(part),
-                        PrimitiveShape::Cylinder(Cylinder::new(half_length, radius)),
-                        PrimitiveShape::Cylinder(Cylinder::new(half_length + m, radius + m)),
-                        pose * y_to_z,
-                    )
-                }
+                } => HandPrimitive::new(
+                    Some(part),
+                    PrimitiveShape::Cylinder(Cylinder::new(half_length, radius)),
+                    PrimitiveShape::Cylinder(Cylinder::new(half_length + m, radius + m)),
+                    pose * y_to_z,
+                ),
+                HandShape::Sphere { part, pose, radius } => HandPrimitive::new(
+                    Some(part),
+                    PrimitiveShape::Ball(Ball::new(radius)),
+                    PrimitiveShape::Ball(Ball::new(radius + m)),
+                    pose,
+                ),
+                HandShape::Capsule {
+                    part,
+                    pose,
+                    radius,
+                    half_length,
+                } => HandPrimitive::new(
+                    Some(part),
+                    PrimitiveShape::Capsule {
+                        half_height: half_length,
+                        radius,
+                    },
+                    PrimitiveShape::Capsule {
+                        half_height: half_length,
+                        radius: radius + m,
+                    },
+                    pose * y_to_z,
+                ),
             })
             .collect();
-        let pad = gripper.finger_half();
-        // The region the object occupies between the pads: as wide and long as a pad.
-        let closing_half = Vector3::new(pad.x, opening / 2.0, pad.z);
+        // The region the object occupies between the pads: as wide and long as the pads.
+        let (closing_centre, closing_half) = gripper.closing_box(opening);
+        let closing_cuboid = Cuboid::new(PVec::new(closing_half.x, closing_half.y, closing_half.z));
         let closing = HandPrimitive::new(
             None,
-            PrimitiveShape::Cuboid(Cuboid::new(PVec::new(
-                closing_half.x,
-                closing_half.y,
-                closing_half.z,
-            ))),
-            PrimitiveShape::Cuboid(Cuboid::new(PVec::new(
-                closing_half.x,
-                closing_half.y,
-                closing_half.z,
-            ))),
-            Iso3::translation(0.0, 0.0, gripper.pad_centre_z()),
+            PrimitiveShape::Cuboid(closing_cuboid),
+            PrimitiveShape::Cuboid(closing_cuboid),
+            Iso3::translation(closing_centre.x, closing_centre.y, closing_centre.z),
         );
         let mut lo = closing.aabb_min;
         let mut hi = closing.aabb_max;
@@ -365,6 +398,10 @@ impl HandModel {
                     PrimitiveShape::Cylinder(c) => {
                         let along = local.y.abs().min(1.0);
                         c.half_height * along + c.radius * (1.0 - along * along).max(0.0).sqrt()
+                    }
+                    PrimitiveShape::Ball(b) => b.radius * local.norm(),
+                    PrimitiveShape::Capsule { half_height, radius } => {
+                        half_height * local.y.abs() + radius * local.norm()
                     }
                 };
                 centre - support
@@ -741,21 +778,24 @@ mod tests {
         let g = GripperSpec::default_hand();
         let hand = HandModel::new(&g, 0.06, 0.0);
         // Pad centre of the index finger.
-        let pad = Point3::new(0.0, 0.03 + g.finger_half().y, g.pad_centre_z());
+        let pad_z = g.closing_box(0.06).0.z;
+        let pad = Point3::new(0.0, 0.03 + g.finger_thickness_m() / 2.0, pad_z);
         assert!(hand.point_collides(&pad, false));
         // Between the pads: only foreign points collide.
-        let mid = Point3::new(0.0, 0.0, g.pad_centre_z());
+        let mid = Point3::new(0.0, 0.0, pad_z);
         assert!(!hand.point_collides(&mid, false));
         assert!(hand.point_collides(&mid, true));
         // Palm and wrist.
-        assert!(hand.point_collides(&Point3::new(0.0, 0.0, g.palm_centre_z()), false));
-        assert!(hand.point_collides(&Point3::new(0.0, 0.0, g.wrist_centre_z()), false));
+        // (The calliper's palm centre 130 mm and wrist centre 205 mm behind the TCP, wrist radius
+        // 35 mm: models/grippers/ottobock_calliper.urdf.)
+        assert!(hand.point_collides(&Point3::new(0.0, 0.0, -0.13), false));
+        assert!(hand.point_collides(&Point3::new(0.0, 0.0, -0.205), false));
         // Beyond the wrist radius but within the palm's x extent → free at wrist height.
-        let beside_wrist = Point3::new(0.0, g.wrist_radius_m + 0.005, g.wrist_centre_z());
+        let beside_wrist = Point3::new(0.0, 0.035 + 0.005, -0.205);
         assert!(!hand.point_collides(&beside_wrist, false));
         // Far away.
         assert!(!hand.point_collides(&Point3::new(0.5, 0.0, 0.0), true));
-        assert!(hand.reach_m > g.hand_length() * 0.9);
+        assert!(hand.reach_m > (0.012 + g.mount.translation.z) * 0.9);
     }
 
     #[test]
@@ -766,7 +806,7 @@ mod tests {
             ..Default::default()
         };
         let hand = HandModel::for_checks(&g, 0.06, &settings);
-        let z = g.pad_centre_z();
+        let z = g.closing_box(0.06).0.z;
         // 3 mm into the index pad: the grasped object's point is forgiven, a neighbour's is not.
         assert!(!hand.point_collides(&Point3::new(0.0, 0.033, z), false));
         assert!(hand.point_collides(&Point3::new(0.0, 0.033, z), true));
@@ -781,7 +821,14 @@ mod tests {
         let hand = HandModel::new(&g, 0.06, 0.0);
         // Approach from above (hand +z = world -z): tips reach tip_beyond_tcp below the TCP.
         let down = Iso3::from_parts(
-            nalgebra::Translation3::new(0.0, 0.0, g.tip_beyond_tcp_m + 0.01),
+            nalgebra::Translation3::new(
+                0.0,
+                0.0,
+                {
+                    let (c, h) = g.closing_box(0.0);
+                    c.z + h.z
+                } + 0.01,
+            ),
             nalgebra::UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI),
         );
         assert!(!hand.hits_table(&down, &table(), 0.0));
@@ -809,7 +856,7 @@ mod tests {
         let table_pose = PPose::translation(origin.x, origin.y, origin.z);
         hand.solids.iter().any(|s| {
             let pose: PPose = (tcp * s.pose).into();
-            parry3d_f64::query::intersection_test(&table_pose, &half_space, &pose, s.shape.as_shape())
+            parry3d_f64::query::intersection_test(&table_pose, &half_space, &pose, &*s.shape.as_shape())
                 .map(|r| r.intersecting)
                 .unwrap_or(true)
         })

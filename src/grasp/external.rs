@@ -520,13 +520,32 @@ pub(crate) fn gripper_json(g: &GripperSpec) -> serde_json::Value {
                 json!({"part": part(*p), "shape": "cylinder", "centre": centre, "quaternion_wxyz": q,
                        "radius": radius, "half_length": half_length})
             }
+            HandShape::Sphere {
+                part: p,
+                pose: iso,
+                radius,
+            } => {
+                let (centre, q) = pose(iso);
+                json!({"part": part(*p), "shape": "sphere", "centre": centre, "quaternion_wxyz": q,
+                       "radius": radius})
+            }
+            HandShape::Capsule {
+                part: p,
+                pose: iso,
+                radius,
+                half_length,
+            } => {
+                let (centre, q) = pose(iso);
+                json!({"part": part(*p), "shape": "capsule", "centre": centre, "quaternion_wxyz": q,
+                       "radius": radius, "half_length": half_length})
+            }
         })
         .collect();
     json!({
         "name": g.name,
         "max_opening_m": g.max_opening_m,
         "approach_clearance_m": g.approach_clearance_m,
-        "finger_thickness_m": g.finger_thickness_m,
+        "finger_thickness_m": g.finger_thickness_m(),
         "shapes_open": shapes,
     })
 }
@@ -839,7 +858,7 @@ mod tests {
         // The pads stand the maximum opening apart (inner faces), on either side of the TCP.
         let g = gripper();
         let y = shapes[1]["centre"][1].as_f64().unwrap();
-        assert!((y - (g.max_opening_m / 2.0 + g.finger_thickness_m / 2.0)).abs() < 1e-12);
+        assert!((y - (g.max_opening_m / 2.0 + g.finger_thickness_m() / 2.0)).abs() < 1e-12);
     }
 
     #[test]

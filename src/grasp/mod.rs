@@ -102,7 +102,7 @@ pub mod points;
 pub mod pose;
 pub mod process_group;
 
-pub use gripper::{GripperSpec, HandPart, HandShape};
+pub use gripper::{GripperFile, GripperSpec, HandPart, HandShape};
 pub use plan::{
     BoundingBox, FrontEndReport, Grasp, GraspPlan, InfeasibleReason, ObjectPlan, PlaneRecord, StageTimings,
 };

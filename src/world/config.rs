@@ -45,6 +45,9 @@ pub struct PlacementConfig {
 pub struct ArmPlacement {
     /// URDF file, relative to the models directory.
     pub urdf: String,
+    /// The gripper on the flange: the name of a gripper in the models directory's `grippers/`
+    /// (`NAME.toml` and the URDF it names).
+    pub gripper: String,
     /// Base origin in the world, metres.
     pub base_position_m: [f64; 3],
     /// Rotation of the base about z, degrees.
@@ -394,6 +397,7 @@ impl WorldConfig {
         if self.arm.urdf.trim().is_empty() {
             return Err(arm.fail("urdf", "a URDF file name relative to the models directory"));
         }
+        arm.plain_name("gripper", &self.arm.gripper)?;
         arm.finite_all("base_position_m", &self.arm.base_position_m)?;
         arm.in_range("base_yaw_deg", self.arm.base_yaw_deg, -360.0, 360.0)?;
 

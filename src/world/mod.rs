@@ -16,7 +16,7 @@
 //! use std::path::Path;
 //!
 //! # fn main() -> Result<(), Box<dyn std::error::Error>> {
-//! let models = Models::load_default()?; // models/: objects, world.toml, gripper.toml, the arm
+//! let models = Models::load_default()?; // models/: objects, world.toml, grippers/, the arm
 //! let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/paper/s01.toml");
 //! let scene = Scene::load(&path, &models.library, &models.world)?;
 //! assert_eq!(scene.instance_names(), ["Dextro", "Yippi"]);
@@ -93,14 +93,15 @@ pub struct Models {
 }
 
 impl Models {
-    /// Reads and validates `dir/objects/*.toml`, `dir/world.toml`, `dir/gripper.toml` and the arm URDF.
+    /// Reads and validates `dir/objects/*.toml`, `dir/world.toml`, the gripper it names
+    /// (`dir/grippers/NAME.toml` and its URDF) and the arm URDF.
     ///
     /// # Errors
     /// The first file that does not load, naming the file and the field.
     pub fn load(dir: &Path) -> Result<Models> {
         let library = ObjectLibrary::load_dir(&dir.join("objects"))?;
         let world = WorldConfig::load(&dir.join("world.toml"))?;
-        let gripper = GripperSpec::load(&dir.join("gripper.toml"))?;
+        let gripper = GripperSpec::load_named(dir, &world.arm.gripper)?;
         let arm = arm::ArmModel::load(&dir.join(&world.arm.urdf))?;
         Ok(Models {
             library,
@@ -114,7 +115,8 @@ impl Models {
     }
 
     /// As [`Models::load`], with `--set` overrides applied to the TOML documents before they are
-    /// deserialised and validated (see [`crate::overrides`]): `gripper.` keys to `gripper.toml`,
+    /// deserialised and validated (see [`crate::overrides`]): `gripper.` keys to the gripper's
+    /// `grippers/NAME.toml`,
     /// `world.` keys to `world.toml`, `objects.<Name>.` keys to the object file of that `name`
     /// (`objects.*.`: every object file). `campaign.` keys are ignored here.
     ///
@@ -142,11 +144,13 @@ impl Models {
             |t| *t == Target::World,
             WorldConfig::validate,
         )?;
-        let gripper = overrides.load(
-            &dir.join("gripper.toml"),
+        let gripper_path = GripperSpec::named_path(dir, &world.arm.gripper)?;
+        let gripper_file: crate::grasp::gripper::GripperFile = overrides.load(
+            &gripper_path,
             |t| *t == Target::Gripper,
-            GripperSpec::validate,
+            crate::grasp::gripper::GripperFile::validate,
         )?;
+        let gripper = GripperSpec::compile(&gripper_path, &gripper_file)?;
         let arm = arm::ArmModel::load(&dir.join(&world.arm.urdf))?;
         Ok(Models {
             library,
@@ -228,7 +232,7 @@ impl Models {
             actuators: robot.actuators,
             contact: robot.contact_excludes,
             defaults: robot.defaults,
-            equality: String::new(),
+            equality: robot.equality,
         };
         let rig = self.stereo_rig()?;
         let fovy = self.world.stereo.fovy_deg;

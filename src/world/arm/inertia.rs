@@ -1,4 +1,4 @@
-//! Mass properties of the hand's solid parts (boxes and cylinders) and their combination about a
+//! Mass properties of the hand's solid parts (boxes, cylinders, spheres, capsules) and their combination about a
 //! common centre of mass.
 
 use crate::grasp::gripper::HandShape;
@@ -39,6 +39,10 @@ pub(super) fn shape_volume(shape: &HandShape) -> f64 {
         HandShape::Cylinder {
             radius, half_length, ..
         } => std::f64::consts::PI * radius * radius * 2.0 * half_length,
+        HandShape::Sphere { radius, .. } => 4.0 / 3.0 * std::f64::consts::PI * radius.powi(3),
+        HandShape::Capsule {
+            radius, half_length, ..
+        } => std::f64::consts::PI * radius * radius * (2.0 * half_length + 4.0 / 3.0 * radius),
     }
 }
 
@@ -51,6 +55,19 @@ pub(super) fn shape_inertia(shape: &HandShape, mass: f64) -> (Vector3, Matrix3) 
             half_length,
             ..
         } => (pose, cylinder_inertia(mass, *radius, *half_length)),
+        HandShape::Sphere { pose, radius, .. } => {
+            (pose, Matrix3::from_diagonal_element(0.4 * mass * radius * radius))
+        }
+        // Approximated as the cylinder of the same radius and volume (length 2 h + 4 r / 3).
+        HandShape::Capsule {
+            pose,
+            radius,
+            half_length,
+            ..
+        } => (
+            pose,
+            cylinder_inertia(mass, *radius, *half_length + 2.0 / 3.0 * radius),
+        ),
     };
     let r = pose.rotation.to_rotation_matrix();
     (

@@ -59,6 +59,9 @@ pub struct ArmMjcf {
     pub actuators: String,
     /// `<exclude>` elements; goes inside `<contact>`.
     pub contact_excludes: String,
+    /// `<joint>` couplings of mimicking finger joints; goes inside `<equality>` (empty when the
+    /// fingers move independently).
+    pub equality: String,
     /// Default classes `graspsim_robot` and `graspsim_pad`; goes inside the top-level `<default>`.
     pub defaults: String,
     /// The compiler settings the fragment assumes; goes at the top of `<mujoco>`.
@@ -155,12 +158,181 @@ fn hand_geom_xml(out: &mut String, indent: &str, name: &str, class: &str, shape:
             half_length,
             ..
         } => ("cylinder", format!("{radius} {half_length}"), pose),
+        HandShape::Sphere { pose, radius, .. } => ("sphere", format!("{radius}"), pose),
+        HandShape::Capsule {
+            pose,
+            radius,
+            half_length,
+            ..
+        } => ("capsule", format!("{radius} {half_length}"), pose),
     };
     let _ = writeln!(
         out,
         "{indent}<geom name=\"{name}\" class=\"{class}\" type=\"{ty}\" size=\"{size}\" {}/>",
         pose_attrs(pose)
     );
+}
+
+/// The names of the hand's geoms: the body's shapes (`hand_palm`, `hand_wrist` for the first of
+/// each part, then `hand_palm_1`, ...), and each finger's (`pad_thumb`, `pad_index`, then
+/// `pad_thumb_1`, ...).
+fn geom_names(shapes: &[HandShape], prefix: impl Fn(&HandShape) -> &'static str) -> Vec<String> {
+    let mut seen: std::collections::HashMap<&str, usize> = std::collections::HashMap::new();
+    shapes
+        .iter()
+        .map(|s| {
+            let p = prefix(s);
+            let n = seen.entry(p).or_insert(0);
+            let name = if *n == 0 {
+                p.to_string()
+            } else {
+                format!("{p}_{n}")
+            };
+            *n += 1;
+            name
+        })
+        .collect()
+}
+
+/// Mass, centre and inertia of `mass` spread over `shapes` by volume (the shapes' frame).
+fn spread_mass(shapes: &[HandShape], mass: f64) -> (f64, Vector3, Matrix3) {
+    if let [one] = shapes {
+        let (c, i) = shape_inertia(one, mass);
+        return (mass, c, i);
+    }
+    let volume: f64 = shapes.iter().map(shape_volume).sum();
+    let parts: Vec<(f64, Vector3, Matrix3)> = shapes
+        .iter()
+        .map(|s| {
+            let m = mass * shape_volume(s) / volume;
+            let (c, i) = shape_inertia(s, m);
+            (m, c, i)
+        })
+        .collect();
+    combine_inertia(&parts)
+}
+
+/// The hand's body tree at `hand_pose` (the hand frame, TCP at its origin, in the parent body's
+/// frame): the `hand` body with the body's geoms and the `tcp` and `flange` sites, and one body
+/// per finger with its slide joint (`finger_thumb`, `finger_index`, range 0 to half the maximum
+/// opening) and its pad geoms. Masses from the gripper file, spread over the shapes by volume.
+fn hand_bodies(
+    gripper: &GripperSpec,
+    hand_pose: &Iso3,
+    indent: &str,
+    gravcomp: &str,
+    drive: &ArmDrive,
+) -> String {
+    let mut wb = String::new();
+    let _ = writeln!(
+        wb,
+        "{indent}<body name=\"hand\" {}{gravcomp}>",
+        pose_attrs(hand_pose)
+    );
+    let hi = format!("{indent}  ");
+    let (m, c, i) = spread_mass(&gripper.body, gripper.palm_mass_kg);
+    let _ = writeln!(
+        wb,
+        "{hi}<inertial pos=\"{}\" mass=\"{m}\" fullinertia=\"{}\"/>",
+        v3(&c),
+        fullinertia(&i)
+    );
+    let _ = writeln!(wb, "{hi}<site name=\"tcp\" pos=\"0 0 0\" size=\"0.005\"/>");
+    let flange = gripper.flange_in_hand();
+    if flange.rotation == crate::math::UnitQuat::identity() {
+        let _ = writeln!(
+            wb,
+            "{hi}<site name=\"flange\" pos=\"{}\" size=\"0.01\"/>",
+            v3(&flange.translation.vector)
+        );
+    } else {
+        let _ = writeln!(
+            wb,
+            "{hi}<site name=\"flange\" {} size=\"0.01\"/>",
+            pose_attrs(&flange)
+        );
+    }
+    let names = geom_names(&gripper.body, |s| {
+        if s.part() == HandPart::Wrist {
+            "hand_wrist"
+        } else {
+            "hand_palm"
+        }
+    });
+    for (s, name) in gripper.body.iter().zip(&names) {
+        hand_geom_xml(&mut wb, &hi, name, "graspsim_robot", s);
+    }
+    let half_open = gripper.max_opening_m / 2.0;
+    for (finger, f) in ["thumb", "index"].into_iter().zip(&gripper.fingers) {
+        let _ = writeln!(
+            wb,
+            "{hi}<body name=\"hand_{finger}\" {}{gravcomp}>",
+            pose_attrs(&f.origin)
+        );
+        let fi = format!("{hi}  ");
+        let (mass, c, inertia) = spread_mass(&f.shapes, gripper.finger_mass_kg);
+        let _ = writeln!(
+            wb,
+            "{fi}<inertial pos=\"{}\" mass=\"{}\" fullinertia=\"{}\"/>",
+            v3(&c),
+            mass,
+            fullinertia(&inertia)
+        );
+        let _ = writeln!(
+            wb,
+            "{fi}<joint name=\"finger_{finger}\" type=\"slide\" pos=\"0 0 0\" axis=\"{}\" limited=\"true\" \
+             range=\"0 {half_open}\" damping=\"{}\" armature=\"{}\"/>",
+            v3(&f.axis),
+            drive.finger_damping,
+            drive.finger_armature
+        );
+        let pad = if finger == "thumb" {
+            "pad_thumb"
+        } else {
+            "pad_index"
+        };
+        let names = geom_names(&f.shapes, |_| pad);
+        for (s, name) in f.shapes.iter().zip(&names) {
+            hand_geom_xml(&mut wb, &fi, name, "graspsim_pad", s);
+        }
+        let _ = writeln!(wb, "{hi}</body>");
+    }
+    let _ = writeln!(wb, "{indent}</body>");
+    wb
+}
+
+/// MuJoCo equality constraints for mimic joints: a finger that mimics the other holds the same
+/// joint value (empty when the fingers move independently).
+fn finger_equality(gripper: &GripperSpec) -> String {
+    let mut out = String::new();
+    for (k, (me, other)) in [("thumb", "index"), ("index", "thumb")].into_iter().enumerate() {
+        if gripper.fingers[k].mimics_other {
+            let _ = writeln!(
+                out,
+                "<joint name=\"finger_mimic\" joint1=\"finger_{me}\" joint2=\"finger_{other}\" polycoef=\"0 1 0 0 0\"/>"
+            );
+            break;
+        }
+    }
+    out
+}
+
+/// A document with the hand alone at `hand_pose` (world frame, no arm, no gravity compensation)
+/// and `extra_worldbody`: what a test of the hand's geometry compiles (the fingers at their
+/// joints, the pads' default class, no actuators). `option` as in [`ArmMjcf::document`].
+pub fn hand_document(gripper: &GripperSpec, hand_pose: &Iso3, option: &str, extra_worldbody: &str) -> String {
+    let arm = arm_mjcf(&super::ArmModel::default_arm(), gripper, &Iso3::identity());
+    let hand = hand_bodies(gripper, hand_pose, "", "", &ArmDrive::default());
+    let equality = finger_equality(gripper);
+    let equality = if equality.is_empty() {
+        String::new()
+    } else {
+        format!("<equality>\n{equality}</equality>\n")
+    };
+    format!(
+        "<mujoco model=\"hand\">\n{}\n{option}\n<default>\n{}</default>\n<worldbody>\n{extra_worldbody}\n{hand}</worldbody>\n{equality}</mujoco>\n",
+        arm.compiler, arm.defaults
+    )
 }
 
 /// The arm with the hand as MJCF, the base fixed at `base` (world frame), with the default drive
@@ -226,76 +398,8 @@ pub(crate) fn arm_mjcf_with(
         "{indent}<site name=\"arm_flange\" {} size=\"0.01\"/>",
         pose_attrs(&arm.flange)
     );
-    let shapes = gripper.shapes(0.0);
-    let wrist_back = gripper.wrist_centre_z() - gripper.wrist_half_length_m;
-    let hand_pose = arm.flange * Iso3::translation(0.0, 0.0, -wrist_back);
-    let _ = writeln!(
-        wb,
-        "{indent}<body name=\"hand\" {}{gravcomp}>",
-        pose_attrs(&hand_pose)
-    );
-    let hi = format!("{indent}  ");
-    let part_of = |shape: &HandShape| match shape {
-        HandShape::Box { part, .. } | HandShape::Cylinder { part, .. } => *part,
-    };
-    let shape = |part: HandPart| {
-        shapes
-            .iter()
-            .find(|s| part_of(s) == part)
-            .expect("shapes() has every part")
-    };
-    let (thumb, index, palm, wrist) = (
-        shape(HandPart::Thumb),
-        shape(HandPart::Index),
-        shape(HandPart::Palm),
-        shape(HandPart::Wrist),
-    );
-    let palm_and_wrist = [palm, wrist];
-    let volume: f64 = palm_and_wrist.iter().map(|s| shape_volume(s)).sum();
-    let parts: Vec<(f64, Vector3, Matrix3)> = palm_and_wrist
-        .iter()
-        .map(|s| {
-            let m = gripper.palm_mass_kg * shape_volume(s) / volume;
-            let (c, i) = shape_inertia(s, m);
-            (m, c, i)
-        })
-        .collect();
-    let (m, c, i) = combine_inertia(&parts);
-    let _ = writeln!(
-        wb,
-        "{hi}<inertial pos=\"{}\" mass=\"{m}\" fullinertia=\"{}\"/>",
-        v3(&c),
-        fullinertia(&i)
-    );
-    let _ = writeln!(wb, "{hi}<site name=\"tcp\" pos=\"0 0 0\" size=\"0.005\"/>");
-    let _ = writeln!(
-        wb,
-        "{hi}<site name=\"flange\" pos=\"0 0 {wrist_back}\" size=\"0.01\"/>"
-    );
-    hand_geom_xml(&mut wb, &hi, "hand_palm", "graspsim_robot", palm);
-    hand_geom_xml(&mut wb, &hi, "hand_wrist", "graspsim_robot", wrist);
-    let half_open = gripper.max_opening_m / 2.0;
-    for (finger, shape, axis) in [("thumb", thumb, "0 -1 0"), ("index", index, "0 1 0")] {
-        let _ = writeln!(wb, "{hi}<body name=\"hand_{finger}\" pos=\"0 0 0\"{gravcomp}>");
-        let fi = format!("{hi}  ");
-        let (c, inertia) = shape_inertia(shape, gripper.finger_mass_kg);
-        let _ = writeln!(
-            wb,
-            "{fi}<inertial pos=\"{}\" mass=\"{}\" fullinertia=\"{}\"/>",
-            v3(&c),
-            gripper.finger_mass_kg,
-            fullinertia(&inertia)
-        );
-        let _ = writeln!(
-            wb,
-            "{fi}<joint name=\"finger_{finger}\" type=\"slide\" pos=\"0 0 0\" axis=\"{axis}\" limited=\"true\" \
-             range=\"0 {half_open}\" damping=\"{}\" armature=\"{}\"/>",
-            drive.finger_damping, drive.finger_armature
-        );
-        hand_geom_xml(&mut wb, &fi, &format!("pad_{finger}"), "graspsim_pad", shape);
-        let _ = writeln!(wb, "{hi}</body>");
-    }
-    let _ = writeln!(wb, "{indent}</body>");
+    let wb_hand = hand_bodies(gripper, &(arm.flange * gripper.mount), &indent, gravcomp, drive);
+    wb.push_str(&wb_hand);
     for _ in 0..ARM_DOF {
         indent.truncate(indent.len() - 2);
         let _ = writeln!(wb, "{indent}</body>");
@@ -323,6 +427,7 @@ pub(crate) fn arm_mjcf_with(
     }
 
     let contact_excludes = "<exclude body1=\"arm_base\" body2=\"arm_link1\"/>\n".to_string();
+    let equality = finger_equality(gripper);
     let defaults = format!(
         "<default class=\"graspsim_robot\">\n  <geom group=\"1\" contype=\"1\" conaffinity=\"1\" condim=\"3\" \
          friction=\"0.8 0.005 0.0001\" rgba=\"0.62 0.64 0.68 1\"/>\n  <site group=\"1\" rgba=\"1 0.4 0 1\"/>\n  \
@@ -345,6 +450,7 @@ pub(crate) fn arm_mjcf_with(
         worldbody: wb,
         actuators: act,
         contact_excludes,
+        equality,
         defaults,
         compiler: "<compiler angle=\"radian\" autolimits=\"true\"/>".to_string(),
     }

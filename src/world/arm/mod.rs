@@ -46,7 +46,7 @@ use std::path::{Path, PathBuf};
 
 use urdf::build_arm;
 
-pub use mjcf::{ArmMjcf, arm_mjcf};
+pub use mjcf::{ArmMjcf, arm_mjcf, hand_document};
 
 /// Number of arm joints.
 pub(crate) const ARM_DOF: usize = 7;
