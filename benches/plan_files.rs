@@ -69,7 +69,8 @@ fn main() {
         }
         files.push(default);
     }
-    let gripper_path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("models/gripper.toml");
+    let gripper_path =
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("models/grippers/ottobock_calliper.toml");
     let gripper = GripperSpec::load(&gripper_path).unwrap_or_else(|e| {
         eprintln!("plan_files: {e}");
         std::process::exit(1)

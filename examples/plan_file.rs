@@ -12,7 +12,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let cloud = graspsim::io::read_cloud(Path::new(cloud_path))?;
     let gripper = match args.get(1) {
         Some(path) => GripperSpec::load(Path::new(path))?,
-        None => GripperSpec::default_hand(), // the shipped models/gripper.toml
+        None => GripperSpec::default_hand(), // the shipped models/grippers/ottobock_calliper
     };
     let plan = PaperPlanner::default().plan(&cloud, &gripper)?;
     for object in &plan.objects {

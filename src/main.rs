@@ -230,8 +230,8 @@ enum Command {
         /// Home configuration of the arm, seven angles in radians (default: the trial's home).
         #[arg(long, num_args = 7, allow_negative_numbers = true)]
         home: Option<Vec<f64>>,
-        /// The gripper on the flange: a name of models/grippers/ (default: the one world.toml
-        /// names).
+        /// The gripper on the flange: a name of models/grippers/ or a gripper file (default: the
+        /// one world.toml names).
         #[arg(long)]
         gripper: Option<String>,
     },
@@ -304,6 +304,11 @@ enum Command {
         #[command(subcommand)]
         action: ObjectCommand,
     },
+    /// Grippers: models/grippers/NAME.urdf + NAME.toml (docs/formats.md).
+    Gripper {
+        #[command(subcommand)]
+        action: GripperCommand,
+    },
     /// Accept a run as the baseline on purpose: copy its trials.csv, summary.json, report.md,
     /// figures/ and run.json (with the reason) into --out.
     Baseline {
@@ -351,6 +356,20 @@ enum Export {
     Export {
         /// Target directory.
         dir: PathBuf,
+    },
+}
+
+#[derive(Debug, Subcommand)]
+enum GripperCommand {
+    /// Print a gripper's numbers and draw its hand (front and side view, open and closed, TCP and
+    /// approach axis marked, collision shapes outlined), to check a gripper file before a campaign.
+    Show {
+        /// A gripper of the models (its name in models/grippers/) or a gripper file (NAME.toml
+        /// with the URDF it names).
+        gripper: String,
+        /// The picture (PNG); default: NAME.png in the current folder.
+        #[arg(long)]
+        out: Option<PathBuf>,
     },
 }
 
@@ -611,7 +630,7 @@ fn run(args: Args) -> Result<ExitCode> {
         } => {
             let mut models = graspsim::world::Models::load(&models()?.dir).context("loading the models")?;
             if let Some(name) = gripper {
-                models.gripper = graspsim::grasp::GripperSpec::load_named(&models.dir, &name)?;
+                models.gripper = cli::load_gripper(&models.dir, &name)?;
             }
             cli::reach(&models, &out, cells.as_deref(), home.as_deref())?;
             Ok(ExitCode::SUCCESS)
@@ -655,6 +674,12 @@ fn run(args: Args) -> Result<ExitCode> {
             cli::baseline(&dir, &reason, &out, force)?;
             Ok(ExitCode::SUCCESS)
         }
+        Command::Gripper { action } => match action {
+            GripperCommand::Show { gripper, out } => {
+                cli::gripper_show(&models()?.dir, &gripper, out.as_deref())?;
+                Ok(ExitCode::SUCCESS)
+            }
+        },
         Command::Object { action } => {
             match action {
                 ObjectCommand::Import {

@@ -25,6 +25,7 @@ use plotters::prelude::*;
 use std::path::Path;
 use std::sync::OnceLock;
 
+pub mod hand;
 mod legend;
 
 /// More objects than this get one zoomed top view each under the two views (small multiples).

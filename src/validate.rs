@@ -240,7 +240,6 @@ impl<'a> Check<'a> {
     ///
     /// # Errors
     /// A name that breaks one of those rules (the message says which).
-
     pub(crate) fn plain_name(&self, field: &str, name: &str) -> Result<()> {
         let why = if name.trim().is_empty() {
             Some("it is empty".to_string())

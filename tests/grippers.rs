@@ -94,6 +94,46 @@ fn plan_takes_a_gripper_file() {
     }
 }
 
+#[test]
+fn gripper_show_draws_each_shipped_hand_and_refuses_a_bad_file() {
+    let dir = tempfile::tempdir().unwrap();
+    for name in SHIPPED_GRIPPERS {
+        let png = format!("{name}.png");
+        let o = graspsim(&["gripper", "show", name, "--out", &png], dir.path());
+        assert!(
+            o.status.success(),
+            "{name}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        let text = String::from_utf8_lossy(&o.stdout);
+        assert!(text.contains(name) && text.contains("opening"), "{text}");
+        let bytes = std::fs::read(dir.path().join(&png)).unwrap();
+        assert!(
+            bytes.starts_with(b"\x89PNG") && bytes.len() > 10_000,
+            "{name}: {} bytes",
+            bytes.len()
+        );
+    }
+    // A file by path, default picture name.
+    let file = models_dir().join("grippers/franka_hand.toml");
+    let o = graspsim(&["gripper", "show", file.to_str().unwrap()], dir.path());
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(dir.path().join("franka_hand.png").is_file());
+    // A bad file: exit 2 naming the file and the field.
+    let bad = tempfile::tempdir().unwrap();
+    let file = broken(bad.path(), false, "max_opening_m = 0.100", "max_opening_m = -0.1");
+    let o = graspsim(&["gripper", "show", file.to_str().unwrap()], dir.path());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("ottobock_calliper.toml") && err.contains("max_opening_m"),
+        "{err}"
+    );
+    // An unknown name.
+    let o = graspsim(&["gripper", "show", "no_such_hand"], dir.path());
+    assert_eq!(o.status.code(), Some(2));
+}
+
 /// A copy of the calliper's two files with one text replaced in one of them.
 fn broken(dir: &Path, in_urdf: bool, from: &str, to: &str) -> PathBuf {
     let src = models_dir().join("grippers");
@@ -232,7 +272,7 @@ fn the_planner_and_mujoco_see_the_same_hand() {
         );
         let probe = format!(
             "<body name=\"probe\" pos=\"0 0 3\"><freejoint name=\"probe\"/><geom name=\"probe\" type=\"sphere\" \
-             size=\"{PROBE_M}\" contype=\"1\" conaffinity=\"1\"/></body>"
+             size=\"{PROBE_M}\" mass=\"0.01\" contype=\"1\" conaffinity=\"1\"/></body>"
         );
         let xml = graspsim::world::arm::hand_document(&g, &hand_pose, "<option gravity=\"0 0 0\"/>", &probe);
         let model = MjModel::from_xml_string(&xml).unwrap_or_else(|e| panic!("{name}: {e:?}\n{xml}"));

@@ -4,6 +4,7 @@
 
 mod campaign;
 mod explain;
+mod gripper;
 mod object;
 mod plan;
 mod reach;
@@ -12,6 +13,7 @@ mod segscore;
 
 pub use campaign::{CampaignArgs, baseline, campaign, check, merge, report, trial_timeout};
 pub use explain::{ExplainArgs, explain};
+pub use gripper::{gripper_show, load_gripper};
 pub use object::{object_import, object_show};
 pub use plan::plan;
 pub use reach::reach;
