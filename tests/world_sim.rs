@@ -115,7 +115,12 @@ fn the_generated_mjcf_loads_from_disk_with_its_assets() {
 fn a_broken_arm_urdf_in_a_models_directory_is_named() {
     let src = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("models");
     let dir = tempfile::tempdir().unwrap();
-    for entry in ["grippers/ottobock_calliper.toml", "world.toml"] {
+    std::fs::create_dir(dir.path().join("grippers")).unwrap();
+    for entry in [
+        "grippers/ottobock_calliper.toml",
+        "grippers/ottobock_calliper.urdf",
+        "world.toml",
+    ] {
         std::fs::copy(src.join(entry), dir.path().join(entry)).unwrap();
     }
     std::fs::create_dir(dir.path().join("objects")).unwrap();
@@ -202,7 +207,13 @@ fn names_with_markup_characters_round_trip_through_mujocos_loader() {
 fn copy_models(to: &Path) {
     let src = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("models");
     std::fs::create_dir_all(to.join("objects")).unwrap();
-    for entry in ["arm.urdf", "grippers/ottobock_calliper.toml", "world.toml"] {
+    std::fs::create_dir_all(to.join("grippers")).unwrap();
+    for entry in [
+        "arm.urdf",
+        "grippers/ottobock_calliper.toml",
+        "grippers/ottobock_calliper.urdf",
+        "world.toml",
+    ] {
         std::fs::copy(src.join(entry), to.join(entry)).unwrap();
     }
     copy_tree(&src.join("objects"), &to.join("objects"));

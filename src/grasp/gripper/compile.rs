@@ -1,7 +1,7 @@
 //! The gripper's URDF and TOML file put together: the URDF's tree walked from its root link with
 //! the fingers closed, every link's collision shapes expressed in the hand frame (the TCP of the
 //! TOML file) or, for the two finger joints' subtrees, in the finger's frame; then the hand is
-//! checked (prismatic fingers that open along ∓y, a positive stroke that covers the opening, pads
+//! checked (prismatic fingers that open along ∓y, a positive stroke from 0 (closed), pads
 //! that close onto the TCP, the TCP within the pads' reach).
 
 use super::{Finger, GripperFile, GripperSpec, HandPart, HandShape};
@@ -280,15 +280,11 @@ pub(super) fn compile(path: &Path, file: &GripperFile, urdf: &Path, text: &str) 
                 format!("a positive stroke (upper > lower, metres), found lower {lo}, upper {hi}"),
             ));
         }
-        if !(lo <= 0.0 && hi >= file.max_opening_m / 2.0 - 1e-12) {
+        if lo > 0.0 {
             return Err(Error::invalid(
-                path,
-                "max_opening_m",
-                format!(
-                    "an opening the fingers reach: each joint travels from 0 (closed) to half of it, \
-                     but `{}` ranges {lo} .. {hi} m and max_opening_m is {}",
-                    j.name, file.max_opening_m
-                ),
+                urdf,
+                field("limit"),
+                format!("a range from 0 (closed, the pads at the TCP) or below, found lower {lo}"),
             ));
         }
         let mimics_other = match &j.mimic {
