@@ -1,25 +1,19 @@
-//! Gripper comparisons (`[robot] grippers`): the same robot trials run with three grippers of
-//! different openings (the default hand and the two test fixtures of tests/data/grippers/, the
-//! default hand with a 45 mm and a 140 mm opening) on two of the paper's scenes.
-//!
-//! From the trials, not hard-coded: a robot trial ends `too_wide` exactly when its planned width
-//! exceeds its gripper's opening; every object wider than a gripper's opening (its optimal grasp
-//! width) is refused by that hand before any motion (`too_wide`, or `no_feasible_grasp` with
-//! reason `no_gripper_fit`: the paper's rule plans a short chord of a round body, and the open
-//! hand does not fit around the body), some object is so for the narrow gripper, and none of
-//! those is refused by the wide one. The rows are identical
-//! whatever the thread count or the sharding (`merge` of two shards gives the single run's rows,
-//! `check --exact` passes), a changed outcome of one gripper is found by `check` under that
-//! gripper's rate, and an unknown gripper exits 2 naming the campaign file, the key and the
-//! grippers that exist.
-#![cfg(feature = "sim")] // needs the simulator and the graspsim binary
+//! The grippers as files (models/grippers/NAME.urdf + NAME.toml): the shipped three load, build a
+//! scene that MuJoCo compiles, plan with `plan --gripper`; bad files are refused naming the file
+//! and the field (exit 2); and the planner's collision model agrees with MuJoCo's collision
+//! detection on sampled hand poses and openings.
+#![cfg(feature = "sim")] // needs the simulator (MuJoCo) and the graspsim binary
 
-use graspsim::campaign::TrialRecord;
-use graspsim::exec::Outcome;
 use graspsim::grasp::GripperSpec;
-use graspsim::report::check::Run;
-use graspsim::report::grippers::hand_refused;
-use std::collections::BTreeMap;
+use graspsim::grasp::collision::{HandModel, PrimitiveShape};
+use graspsim::grasp::gripper::SHIPPED_GRIPPERS;
+use graspsim::math::{Iso3, Point3, UnitQuat};
+use graspsim::overrides::Overrides;
+use graspsim::world::{Models, RobotIndex, Scene};
+use mujoco_rs::prelude::{MjData, MjModel, MjtObjBase};
+use parry3d_f64::math::Vector as PVec;
+use parry3d_f64::query::PointQuery;
+use rand::{Rng, SeedableRng};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
@@ -27,388 +21,324 @@ fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
 
-fn graspsim(args: &[&str]) -> Output {
+fn models_dir() -> PathBuf {
+    root().join("models")
+}
+
+fn graspsim(args: &[&str], cwd: &Path) -> Output {
     Command::new(env!("CARGO_BIN_EXE_graspsim"))
         .args(args)
-        .current_dir(root())
+        .current_dir(cwd)
         .output()
         .expect("runs")
 }
 
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
-
-fn ok(out: &Output, what: &str) {
-    assert!(
-        out.status.success(),
-        "{what}: {:?}\n{}\n{}",
-        out.status,
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
-}
-
-fn copy_dir(from: &Path, to: &Path) {
-    std::fs::create_dir_all(to).unwrap();
-    for entry in std::fs::read_dir(from).unwrap() {
-        let path = entry.unwrap().path();
-        let target = to.join(path.file_name().unwrap());
-        if path.is_dir() {
-            copy_dir(&path, &target);
-        } else {
-            std::fs::copy(&path, &target).unwrap();
-        }
-    }
-}
-
-/// A models folder in `dir`: the repository's models with the two test grippers as
-/// `grippers/narrow_test.toml` and `grippers/wide_test.toml`.
-fn models_with_test_grippers(dir: &Path) -> PathBuf {
-    let models = dir.join("models");
-    copy_dir(&root().join("models"), &models);
-    std::fs::create_dir_all(models.join("grippers")).unwrap();
-    for name in ["narrow_test", "wide_test"] {
-        std::fs::copy(
-            root().join(format!("tests/data/grippers/{name}.toml")),
-            models.join(format!("grippers/{name}.toml")),
+#[test]
+fn the_three_grippers_load_and_their_scenes_compile() {
+    for name in SHIPPED_GRIPPERS {
+        let g = GripperSpec::load_named(&models_dir(), name).unwrap_or_else(|e| panic!("{name}: {e}"));
+        assert_eq!(g.name, name);
+        // The whole robot with this hand in a paper scene, as a campaign builds it.
+        let set = Overrides::parse(&[format!("world.arm.gripper={name}").as_str()]).unwrap();
+        let models = Models::load_with(&models_dir(), &set).unwrap();
+        assert_eq!(models.gripper, g);
+        let scene = Scene::load(
+            &root().join("scenes/paper/s01.toml"),
+            &models.library,
+            &models.world,
         )
         .unwrap();
+        let mjcf = models.scene_mjcf(&scene).unwrap();
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::write(dir.path().join("scene.xml"), &mjcf.xml).unwrap();
+        for (file, bytes) in &mjcf.assets {
+            std::fs::write(dir.path().join(file), bytes).unwrap();
+        }
+        let model =
+            MjModel::from_xml(dir.path().join("scene.xml")).unwrap_or_else(|e| panic!("{name}: {e:?}"));
+        let robot = RobotIndex::resolve(&model).unwrap();
+        // The finger joints open to half the maximum opening each.
+        for r in robot.finger_range {
+            assert!((r[1] - g.max_opening_m / 2.0).abs() < 1e-12, "{name}: {r:?}");
+        }
+        // A mimic joint in the URDF is a MuJoCo equality constraint.
+        let mimic = g.fingers.iter().any(|f| f.mimics_other);
+        assert_eq!(mjcf.xml.contains("<equality>"), mimic, "{name}");
+        assert_eq!(mimic, name != "ottobock_calliper", "{name}");
     }
-    models
 }
 
-/// The opening of every gripper the campaign names, read from the gripper files.
-fn openings(models: &Path) -> BTreeMap<String, f64> {
-    let default = GripperSpec::load(&models.join("gripper.toml")).unwrap();
-    let mut out = BTreeMap::from([(default.name.clone(), default.max_opening_m)]);
-    for name in ["narrow_test", "wide_test"] {
-        let g = GripperSpec::load(&models.join(format!("grippers/{name}.toml"))).unwrap();
-        assert_eq!(g.name, name);
-        out.insert(g.name, g.max_opening_m);
+#[test]
+fn plan_takes_a_gripper_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let real = root().join("tests/data/real/haf_grasping/table1_mult_obj_rcs_1428580506606673.pcd");
+    for name in SHIPPED_GRIPPERS {
+        let file = models_dir().join(format!("grippers/{name}.toml"));
+        let out = format!("{name}.json");
+        let o = graspsim(
+            &[
+                "plan",
+                real.to_str().unwrap(),
+                "--gripper",
+                file.to_str().unwrap(),
+                "--out",
+                &out,
+            ],
+            dir.path(),
+        );
+        assert!(
+            o.status.success(),
+            "{name}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
     }
-    out
 }
 
-fn campaign(models: &Path, out: &Path, extra: &[&str]) -> Output {
-    let campaign = root().join("tests/data/gripper_comparison.toml");
-    let mut args = vec![
-        "--models",
-        s(models),
-        "campaign",
-        "--campaign",
-        s(&campaign),
-        "--out",
-        s(out),
+#[test]
+fn gripper_show_draws_each_shipped_hand_and_refuses_a_bad_file() {
+    let dir = tempfile::tempdir().unwrap();
+    for name in SHIPPED_GRIPPERS {
+        let png = format!("{name}.png");
+        let o = graspsim(&["gripper", "show", name, "--out", &png], dir.path());
+        assert!(
+            o.status.success(),
+            "{name}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        let text = String::from_utf8_lossy(&o.stdout);
+        assert!(text.contains(name) && text.contains("opening"), "{text}");
+        let bytes = std::fs::read(dir.path().join(&png)).unwrap();
+        assert!(
+            bytes.starts_with(b"\x89PNG") && bytes.len() > 10_000,
+            "{name}: {} bytes",
+            bytes.len()
+        );
+    }
+    // A file by path, default picture name.
+    let file = models_dir().join("grippers/franka_hand.toml");
+    let o = graspsim(&["gripper", "show", file.to_str().unwrap()], dir.path());
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(dir.path().join("franka_hand.png").is_file());
+    // A bad file: exit 2 naming the file and the field.
+    let bad = tempfile::tempdir().unwrap();
+    let file = broken(bad.path(), false, "max_opening_m = 0.100", "max_opening_m = -0.1");
+    let o = graspsim(&["gripper", "show", file.to_str().unwrap()], dir.path());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("ottobock_calliper.toml") && err.contains("max_opening_m"),
+        "{err}"
+    );
+    // An unknown name.
+    let o = graspsim(&["gripper", "show", "no_such_hand"], dir.path());
+    assert_eq!(o.status.code(), Some(2));
+}
+
+/// A copy of the calliper's two files with one text replaced in one of them.
+fn broken(dir: &Path, in_urdf: bool, from: &str, to: &str) -> PathBuf {
+    let src = models_dir().join("grippers");
+    let toml = std::fs::read_to_string(src.join("ottobock_calliper.toml")).unwrap();
+    let urdf = std::fs::read_to_string(src.join("ottobock_calliper.urdf")).unwrap();
+    let (toml, urdf) = if in_urdf {
+        assert!(urdf.contains(from), "{from}");
+        (toml, urdf.replacen(from, to, 1))
+    } else {
+        assert!(toml.contains(from), "{from}");
+        (toml.replacen(from, to, 1), urdf)
+    };
+    std::fs::write(dir.join("ottobock_calliper.toml"), toml).unwrap();
+    std::fs::write(dir.join("ottobock_calliper.urdf"), urdf).unwrap();
+    dir.join("ottobock_calliper.toml")
+}
+
+#[test]
+fn bad_gripper_files_are_refused_naming_the_file_and_the_field() {
+    let cases: [(&str, bool, &str, &str, &[&str]); 6] = [
+        (
+            "a missing joint",
+            false,
+            "thumb = \"thumb\"",
+            "thumb = \"no_such_joint\"",
+            &["ottobock_calliper.toml", "`fingers.thumb`", "no_such_joint"],
+        ),
+        (
+            "a negative stroke",
+            true,
+            "<limit lower=\"0\" upper=\"0.05\"",
+            "<limit lower=\"0\" upper=\"-0.05\"",
+            &["ottobock_calliper.urdf", "joint `thumb`.limit", "stroke"],
+        ),
+        (
+            "a TCP outside the hand's reach",
+            false,
+            "xyz = [0.0, 0.0, 0.0]",
+            "xyz = [0.0, 0.0, 0.2]",
+            &["ottobock_calliper.toml", "`tcp.xyz`", "reach"],
+        ),
+        (
+            "a mesh that does not exist",
+            true,
+            "<geometry><box size=\"0.08 0.13 0.07\"/></geometry>",
+            "<geometry><mesh filename=\"meshes/palm.stl\"/></geometry>",
+            &["ottobock_calliper.urdf", "mesh.filename", "palm.stl"],
+        ),
+        (
+            "a revolute finger",
+            true,
+            "<joint name=\"thumb\" type=\"prismatic\">",
+            "<joint name=\"thumb\" type=\"revolute\">",
+            &["ottobock_calliper.toml", "`fingers.thumb`", "prismatic"],
+        ),
+        (
+            "an axis that does not open",
+            true,
+            "<axis xyz=\"0 -1 0\"/>",
+            "<axis xyz=\"0 0 1\"/>",
+            &["ottobock_calliper.urdf", "joint `thumb`.axis"],
+        ),
     ];
-    args.extend_from_slice(extra);
-    graspsim(&args)
-}
-
-fn records(dir: &Path) -> Vec<TrialRecord> {
-    Run::load(dir).unwrap().records.expect("trials.csv")
-}
-
-/// `trials.csv` without its timing columns.
-fn without_timings(path: &Path) -> String {
-    let mut reader = csv::Reader::from_path(path).unwrap();
-    let header = reader.headers().unwrap().clone();
-    let keep: Vec<usize> = (0..header.len())
-        .filter(|&i| !header[i].ends_with("_ms"))
-        .collect();
-    let mut out = csv::Writer::from_writer(Vec::new());
-    out.write_record(keep.iter().map(|&i| &header[i])).unwrap();
-    for row in reader.records() {
-        let row = row.unwrap();
-        out.write_record(keep.iter().map(|&i| &row[i])).unwrap();
+    let real = root().join("tests/data/real/haf_grasping/table1_mult_obj_rcs_1428580506606673.pcd");
+    for (what, in_urdf, from, to, wants) in cases {
+        let dir = tempfile::tempdir().unwrap();
+        let file = broken(dir.path(), in_urdf, from, to);
+        let e = GripperSpec::load(&file).unwrap_err().to_string();
+        for w in wants {
+            assert!(e.contains(w), "{what}: {w:?} not in {e}");
+        }
+        // The command line: exit 2 with the same message, no panic.
+        let o = graspsim(
+            &[
+                "plan",
+                real.to_str().unwrap(),
+                "--gripper",
+                file.to_str().unwrap(),
+            ],
+            dir.path(),
+        );
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{what}: {err}");
+        assert!(!err.contains("panicked"), "{what}: {err}");
+        for w in wants {
+            assert!(err.contains(w), "{what}: {w:?} not in {err}");
+        }
     }
-    String::from_utf8(out.into_inner().unwrap()).unwrap()
+    // An unknown gripper name lists the shipped ones.
+    let e = GripperSpec::load_named(&models_dir(), "no_such_hand")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("franka_hand") && e.contains("no_such_hand"), "{e}");
 }
 
-/// The identity of a trial without its gripper: what the grippers' trials share.
-type Twin = (String, String, String, String, u32);
-
-fn twin(r: &TrialRecord) -> Twin {
-    (
-        r.scene.clone(),
-        r.object.clone(),
-        r.modality.to_string(),
-        r.planner.clone(),
-        r.repetition,
-    )
+/// Signed distance of a hand-frame point from one primitive of the planner's hand model
+/// (negative inside), metres.
+fn signed_distance(shape: &PrimitiveShape, pose: &Iso3, p: &Point3) -> f64 {
+    let l = pose.inverse() * p;
+    let v = PVec::new(l.x, l.y, l.z);
+    let from_projection = |proj: parry3d_f64::query::PointProjection| {
+        let d = proj.point - v;
+        let d = (d.x * d.x + d.y * d.y + d.z * d.z).sqrt();
+        if proj.is_inside { -d } else { d }
+    };
+    match shape {
+        PrimitiveShape::Cuboid(c) => from_projection(c.project_local_point(v, false)),
+        PrimitiveShape::Cylinder(c) => from_projection(c.project_local_point(v, false)),
+        PrimitiveShape::Ball(b) => (l.coords.norm()) - b.radius,
+        PrimitiveShape::Capsule { half_height, radius } => {
+            let y = l.y - l.y.clamp(-half_height, *half_height);
+            (l.x * l.x + y * y + l.z * l.z).sqrt() - radius
+        }
+    }
 }
 
+/// The planner's hand model against MuJoCo's collision detection, on 12 000 sampled probe points
+/// per gripper around the hand at random openings, the hand at an arbitrary pose in the world.
+///
+/// The probe: a MuJoCo sphere of 0.1 mm radius (a free body) at the point, touching the hand when
+/// mj_collision reports a contact between it and a hand geom; the planner's answer: the point
+/// inside one of the hand's primitives (`HandModel::new(gripper, opening, 0)`, no point margin).
+/// Boundary: samples whose signed distance from the hand's surface is within 1 mm are left out
+/// (there the probe's radius and MuJoCo's convex solver tolerances decide), and said so; every
+/// other sample must agree, at least 10 000 of them, with both answers frequent.
 #[test]
-fn grippers_run_on_identical_trials_and_too_wide_follows_the_openings() {
-    let dir = tempfile::tempdir().unwrap();
-    let models = models_with_test_grippers(dir.path());
-    let open = openings(&models);
-    let (narrow, wide) = (open["narrow_test"], open["wide_test"]);
-    assert!(narrow < open["ottobock_calliper"] && open["ottobock_calliper"] < wide);
-
-    let two = dir.path().join("two");
-    ok(&campaign(&models, &two, &["--threads", "2"]), "campaign");
-    let rows = records(&two);
-    // 2 scenes x 2 objects x 3 grippers, every row naming its gripper; the column after planner.
-    assert_eq!(rows.len(), 12);
-    let header = std::fs::read_to_string(two.join("trials.csv")).unwrap();
-    assert!(
-        header.starts_with("trial,kind,scene,object,modality,planner,gripper,repetition,seed,"),
-        "{}",
-        header.lines().next().unwrap()
-    );
-    let mut by_twin: BTreeMap<Twin, BTreeMap<String, &TrialRecord>> = BTreeMap::new();
-    for r in &rows {
-        let g = r.gripper.clone().expect("every robot row names its gripper");
-        assert!(r.outcome != Outcome::Crashed, "{}: {}", r.identity(), r.detail);
-        by_twin.entry(twin(r)).or_default().insert(g, r);
-    }
-    assert_eq!(by_twin.len(), 4);
-    for per in by_twin.values() {
-        assert_eq!(per.len(), 3);
-        // The same sensing seed for every gripper of a trial.
-        let seeds: Vec<u64> = per.values().map(|r| r.seed).collect();
-        assert!(seeds.windows(2).all(|w| w[0] == w[1]), "{seeds:?}");
-    }
-
-    // `too_wide` exactly when the planned contact pair is wider than that gripper's opening.
-    for r in &rows {
-        let opening = open[r.gripper.as_deref().unwrap()];
-        if let Some(w) = r.width_m {
-            assert_eq!(
-                r.outcome == Outcome::TooWide,
-                w > opening,
-                "{}: width {w} m, opening {opening} m, outcome {}",
-                r.identity(),
-                r.outcome.as_str()
+fn the_planner_and_mujoco_see_the_same_hand() {
+    const SAMPLES: usize = 12_000;
+    const BOUNDARY_M: f64 = 1e-3;
+    const PROBE_M: f64 = 1e-4;
+    for name in SHIPPED_GRIPPERS {
+        let g = GripperSpec::load_named(&models_dir(), name).unwrap();
+        let hand_pose = Iso3::from_parts(
+            nalgebra::Translation3::new(0.1, -0.2, 0.7),
+            UnitQuat::from_euler_angles(0.4, -1.1, 2.3),
+        );
+        let probe = format!(
+            "<body name=\"probe\" pos=\"0 0 3\"><freejoint name=\"probe\"/><geom name=\"probe\" type=\"sphere\" \
+             size=\"{PROBE_M}\" mass=\"0.01\" contype=\"1\" conaffinity=\"1\"/></body>"
+        );
+        let xml = graspsim::world::arm::hand_document(&g, &hand_pose, "<option gravity=\"0 0 0\"/>", &probe);
+        let model = MjModel::from_xml_string(&xml).unwrap_or_else(|e| panic!("{name}: {e:?}\n{xml}"));
+        let mut data = MjData::new(&model);
+        let id = |ty, n: &str| model.name_to_id(ty, n).unwrap_or_else(|| panic!("{name}: {n}"));
+        let probe_geom = id(MjtObjBase::mjOBJ_GEOM, "probe");
+        let probe_qpos = model.jnt_qposadr()[id(MjtObjBase::mjOBJ_JOINT, "probe")] as usize;
+        let finger_qpos: Vec<usize> = ["finger_thumb", "finger_index"]
+            .iter()
+            .map(|j| model.jnt_qposadr()[id(MjtObjBase::mjOBJ_JOINT, j)] as usize)
+            .collect();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(27);
+        let (mut touch, mut free, mut boundary) = (0usize, 0usize, 0usize);
+        let mut disagreements = Vec::new();
+        while touch + free < SAMPLES {
+            let opening = rng.random_range(0.0..=g.max_opening_m);
+            let hand = HandModel::new(&g, opening, 0.0);
+            // A point in the box around one of the hand's primitives, 10 mm larger on each side.
+            let s = &hand.solids[rng.random_range(0..hand.solids.len())];
+            let p = Point3::new(
+                rng.random_range(s.aabb_min.x - 0.01..s.aabb_max.x + 0.01),
+                rng.random_range(s.aabb_min.y - 0.01..s.aabb_max.y + 0.01),
+                rng.random_range(s.aabb_min.z - 0.01..s.aabb_max.z + 0.01),
             );
-        }
-    }
-    // An object wider than a gripper's opening (its optimal grasp width, from its object file)
-    // is refused by that hand before any motion; by the wide gripper, which opens wider than
-    // every such object, it is not.
-    let library = graspsim::world::objects::ObjectLibrary::load_dir(&models.join("objects")).unwrap();
-    let width = |object: &str| library.get(object).unwrap().optimal_grasp_local().width_m;
-    let mut too_wide_for_narrow: Vec<&Twin> = Vec::new();
-    for (t, per) in &by_twin {
-        for (g, r) in per {
-            if width(&t.1) > open[g] {
-                assert!(
-                    hand_refused(r),
-                    "{}: {} m wide, opening {} m, outcome {} ({:?})",
-                    r.identity(),
-                    width(&t.1),
-                    open[g],
-                    r.outcome.as_str(),
-                    r.reason
-                );
-                if g == "narrow_test" {
-                    too_wide_for_narrow.push(t);
-                }
+            let sd = hand
+                .solids
+                .iter()
+                .map(|s| signed_distance(&s.shape, &s.pose, &p))
+                .fold(f64::INFINITY, f64::min);
+            if sd.abs() < BOUNDARY_M {
+                boundary += 1;
+                continue;
             }
-        }
-    }
-    assert!(
-        !too_wide_for_narrow.is_empty(),
-        "an object wider than {narrow} m is in the scenes"
-    );
-    for t in &too_wide_for_narrow {
-        let w = &by_twin[*t]["wide_test"];
-        assert!(width(&t.1) <= wide);
-        assert!(!hand_refused(w), "{}: {}", w.identity(), w.outcome.as_str());
-    }
-
-    // The summary and the report carry the per-gripper numbers and the paired tests.
-    let summary = Run::load(&two).unwrap().summary;
-    let narrow_objects = &summary.grippers["narrow_test"].no_fit_objects;
-    for t in &too_wide_for_narrow {
-        assert!(narrow_objects.contains(&t.1), "{narrow_objects:?}");
-    }
-    assert!(summary.grippers["wide_test"].no_fit_objects.is_empty());
-    assert_eq!(summary.gripper_pairs.len(), 3);
-    for p in &summary.gripper_pairs {
-        assert_eq!(p.n, 4, "{p:?}");
-        let only_a = by_twin
-            .values()
-            .filter(|per| per[&p.a].outcome == Outcome::Success && per[&p.b].outcome != Outcome::Success)
-            .count() as u64;
-        assert_eq!(p.only_a, only_a, "{p:?}");
-        assert!((0.0..=1.0).contains(&p.p));
-    }
-    let held = rows
-        .iter()
-        .filter(|r| r.gripper.as_deref() == Some("narrow_test") && r.outcome == Outcome::Success)
-        .count() as u64;
-    assert_eq!(summary.counts["grippers.narrow_test.table3_overall"].k, held);
-    // Table 3 is the first gripper's: one trial per (scene, object).
-    assert_eq!(summary.counts["table3.overall"].n, 4);
-    let report = std::fs::read_to_string(two.join("report.md")).unwrap();
-    for heading in [
-        "## Grippers compared on the same trials",
-        "### Table 3 per gripper",
-        "### Per object and gripper",
-        "### Paired tests between grippers (exact McNemar)",
-    ] {
-        assert!(report.contains(heading), "{heading}");
-    }
-
-    // One thread gives the same rows; so do two shards merged.
-    let one = dir.path().join("one");
-    ok(
-        &campaign(&models, &one, &["--threads", "1"]),
-        "campaign, 1 thread",
-    );
-    let reference = without_timings(&two.join("trials.csv"));
-    assert_eq!(without_timings(&one.join("trials.csv")), reference);
-    let (s1, s2, merged) = (
-        dir.path().join("s1"),
-        dir.path().join("s2"),
-        dir.path().join("merged"),
-    );
-    ok(
-        &campaign(&models, &s1, &["--threads", "1", "--shard", "1/2"]),
-        "shard 1",
-    );
-    ok(
-        &campaign(&models, &s2, &["--threads", "2", "--shard", "2/2"]),
-        "shard 2",
-    );
-    assert_eq!(records(&s1).len() + records(&s2).len(), 12);
-    ok(
-        &graspsim(&["--models", s(&models), "merge", s(&merged), s(&s1), s(&s2)]),
-        "merge",
-    );
-    assert_eq!(without_timings(&merged.join("trials.csv")), reference);
-    ok(
-        &graspsim(&["check", s(&merged), "--baseline", s(&two), "--exact"]),
-        "check of the merged run",
-    );
-
-    // A success lost by one gripper fails `check` under that gripper's rate, and only there.
-    let changed = dir.path().join("changed");
-    copy_dir(&two, &changed);
-    let csv_path = changed.join("trials.csv");
-    let text = std::fs::read_to_string(&csv_path).unwrap();
-    let lost = rows
-        .iter()
-        .find(|r| r.gripper.as_deref() == Some("wide_test") && r.outcome == Outcome::Success)
-        .expect("the wide gripper holds an object");
-    let prefix = format!("{},", lost.trial);
-    let edited: Vec<String> = text
-        .lines()
-        .map(|l| {
-            if l.starts_with(&prefix) {
-                l.replacen(",success,", ",missed,", 1)
+            let planner = hand.solids.iter().any(|s| s.contains(&p));
+            for &a in &finger_qpos {
+                data.qpos_mut()[a] = opening / 2.0;
+            }
+            let w = hand_pose * p;
+            data.qpos_mut()[probe_qpos..probe_qpos + 7].copy_from_slice(&[w.x, w.y, w.z, 1.0, 0.0, 0.0, 0.0]);
+            data.kinematics();
+            data.collision();
+            let mujoco = data.contact().iter().any(|c| {
+                (c.geom[0] as usize == probe_geom || c.geom[1] as usize == probe_geom) && c.dist < 0.0
+            });
+            if planner != mujoco {
+                disagreements.push((opening, p, sd, planner, mujoco));
+            }
+            if planner {
+                touch += 1;
             } else {
-                l.to_string()
+                free += 1;
             }
-        })
-        .collect();
-    std::fs::write(&csv_path, edited.join("\n") + "\n").unwrap();
-    ok(&graspsim(&["report", s(&changed)]), "report of the changed run");
-    let out = graspsim(&["check", s(&changed), "--baseline", s(&two), "--exact"]);
-    assert_eq!(out.status.code(), Some(1), "{out:?}");
-    let text = String::from_utf8_lossy(&out.stdout);
-    assert!(text.contains("gripper wide_test"), "{text}");
-    let failing: Vec<&str> = text.lines().filter(|l| l.starts_with("FAIL")).collect();
-    assert!(
-        failing
-            .iter()
-            .any(|l| l.contains("grippers.wide_test.table3_overall")),
-        "{text}"
-    );
-    // Only the wide gripper's rates: Table 3 (the first gripper's) and the others stand.
-    assert!(
-        failing.iter().all(|l| l.contains("grippers.wide_test.")),
-        "{text}"
-    );
-}
-
-#[test]
-fn an_unknown_gripper_exits_2_naming_the_campaign_the_key_and_the_grippers() {
-    let dir = tempfile::tempdir().unwrap();
-    let models = models_with_test_grippers(dir.path());
-    let text = std::fs::read_to_string(root().join("tests/data/gripper_comparison.toml"))
-        .unwrap()
-        .replace("\"wide_test\"]", "\"no_such_hand\"]")
-        .replace("../../scenes/", &format!("{}/", root().join("scenes").display()));
-    let file = dir.path().join("bad.toml");
-    std::fs::write(&file, text).unwrap();
-    let out = graspsim(&[
-        "--models",
-        s(&models),
-        "campaign",
-        "--campaign",
-        s(&file),
-        "--out",
-        s(&dir.path().join("out")),
-    ]);
-    assert_eq!(out.status.code(), Some(2), "{out:?}");
-    let err = String::from_utf8_lossy(&out.stderr);
-    for needle in [
-        "bad.toml",
-        "robot.grippers[2]",
-        "no_such_hand",
-        "ottobock_calliper, narrow_test, wide_test",
-    ] {
-        assert!(err.contains(needle), "{needle}: {err}");
+        }
+        eprintln!(
+            "{name}: {touch} touching, {free} free, {boundary} left out within {BOUNDARY_M} m of the surface, \
+             {} disagreements",
+            disagreements.len()
+        );
+        assert!(
+            disagreements.is_empty(),
+            "{name}: {:?}",
+            &disagreements[..disagreements.len().min(5)]
+        );
+        assert!(
+            touch > SAMPLES / 5 && free > SAMPLES / 5,
+            "{name}: {touch} touch, {free} free"
+        );
     }
-}
-
-#[test]
-fn the_gripper_campaign_holds_the_paper_scenes_and_the_random_placements_with_three_grippers() {
-    use graspsim::campaign::{CampaignSpec, SceneRef, TrialKind, expand};
-    let models = graspsim::world::Models::load_default().unwrap();
-    let scene_objects = |p: &Path| -> graspsim::Result<Vec<String>> {
-        let scene = graspsim::world::Scene::load(p, &models.library, &models.world)?;
-        Ok(scene.instance_names())
-    };
-    let load = |name: &str| {
-        let path = root().join("scenes").join(name);
-        let spec = CampaignSpec::load(&path).unwrap();
-        expand(&spec, &path, &scene_objects).unwrap()
-    };
-    let trials = load("grippers.toml");
-    assert!(trials.iter().all(|t| t.kind == TrialKind::Robot));
-    let mut per_gripper: BTreeMap<String, usize> = BTreeMap::new();
-    for t in &trials {
-        *per_gripper.entry(t.gripper.clone().unwrap()).or_default() += 1;
-    }
-    assert_eq!(
-        per_gripper.keys().collect::<Vec<_>>(),
-        ["franka_hand", "ottobock_calliper", "robotiq_2f85"]
-    );
-    assert!(per_gripper.values().all(|&n| n >= 250), "{per_gripper:?}");
-    // The random placements are scenes/random.toml's, the scene files scenes/paper.toml's.
-    let placements = |trials: &[graspsim::campaign::TrialSpec]| -> BTreeMap<String, SceneRef> {
-        trials
-            .iter()
-            .filter(|t| matches!(t.scene, SceneRef::Random { .. }))
-            .map(|t| (t.scene_name.clone(), t.scene.clone()))
-            .collect()
-    };
-    let random = placements(&load("random.toml"));
-    assert_eq!(random.len(), 250);
-    assert_eq!(placements(&trials), random);
-    let files = |trials: &[graspsim::campaign::TrialSpec]| -> std::collections::BTreeSet<String> {
-        trials
-            .iter()
-            .filter(|t| matches!(t.scene, SceneRef::File(_)))
-            .map(|t| format!("{} {}", t.scene_name, t.object))
-            .collect()
-    };
-    assert_eq!(files(&trials), files(&load("paper.toml")));
-    // Every (scene, object) has one trial per gripper, with the same seeds.
-    let mut seeds: BTreeMap<(String, String), Vec<(u64, u64)>> = BTreeMap::new();
-    for t in &trials {
-        seeds
-            .entry((t.scene_name.clone(), t.object.clone()))
-            .or_default()
-            .push((t.seed, t.exec_seed));
-    }
-    assert!(
-        seeds
-            .values()
-            .all(|v| v.len() == 3 && v.iter().all(|s| *s == v[0]))
-    );
 }

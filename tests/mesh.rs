@@ -406,7 +406,13 @@ fn load_error_with(file: &str, make: impl Fn(&Path)) -> String {
 fn models_with(dir: &Path, mesh_name: &str, mesh: &[u8]) -> PathBuf {
     let m = dir.join("models");
     std::fs::create_dir_all(m.join("objects")).unwrap();
-    for f in ["world.toml", "gripper.toml", "arm.urdf"] {
+    std::fs::create_dir_all(m.join("grippers")).unwrap();
+    for f in [
+        "world.toml",
+        "grippers/ottobock_calliper.toml",
+        "grippers/ottobock_calliper.urdf",
+        "arm.urdf",
+    ] {
         std::fs::copy(models_dir().join(f), m.join(f)).unwrap();
     }
     std::fs::write(m.join("objects").join(mesh_name), mesh).unwrap();

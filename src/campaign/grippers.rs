@@ -1,8 +1,9 @@
 //! Grippers by name: the hand a campaign's `[robot] grippers = [...]` entry stands for.
 //!
-//! A name is the default hand ([`Models::gripper`], read from `models/gripper.toml` with the
+//! A name is the default hand ([`Models::gripper`], the gripper models/world.toml names, with the
 //! `--set gripper.` overrides applied) when it is that hand's `name`; any other name is the file
-//! `grippers/NAME.toml` of the models folder, in `models/gripper.toml`'s format, read as it is
+//! `grippers/NAME.toml` of the models folder and the URDF it names
+//! ([`GripperSpec::load_named`]), read as it is
 //! (overrides apply to the default hand only). Every caller goes through [`resolve_gripper`], so
 //! where a name leads is decided in this one place.
 
@@ -20,7 +21,7 @@ fn gripper_file(models_dir: &Path, name: &str) -> PathBuf {
 }
 
 /// The hand called `name`: `default` when `name` is its name, else `grippers/NAME.toml` of
-/// `models_dir` read by [`GripperSpec::load`].
+/// `models_dir` and its URDF, read by [`GripperSpec::load_named`].
 ///
 /// # Errors
 /// [`Error::Io`] when the file does not exist or cannot be read; [`Error::Invalid`] naming the
@@ -29,7 +30,7 @@ pub fn resolve_gripper(models_dir: &Path, default: &GripperSpec, name: &str) -> 
     if name == default.name {
         return Ok(default.clone());
     }
-    GripperSpec::load(&gripper_file(models_dir, name))
+    GripperSpec::load_named(models_dir, name)
 }
 
 /// The gripper names `models_dir` offers: the default hand's, then the stems of
@@ -110,10 +111,15 @@ mod tests {
         );
         assert!(resolve_gripper(dir.path(), &default, "nope").is_err());
         std::fs::create_dir(dir.path().join(GRIPPERS_DIR)).unwrap();
-        let text = include_str!("../../models/gripper.toml")
+        let text = include_str!("../../models/grippers/ottobock_calliper.toml")
             .replace("name = \"ottobock_calliper\"", "name = \"narrow\"")
             .replace("max_opening_m = 0.100", "max_opening_m = 0.050");
         std::fs::write(gripper_file(dir.path(), "narrow"), text).unwrap();
+        std::fs::write(
+            dir.path().join(GRIPPERS_DIR).join("ottobock_calliper.urdf"),
+            include_str!("../../models/grippers/ottobock_calliper.urdf"),
+        )
+        .unwrap();
         let narrow = resolve_gripper(dir.path(), &default, "narrow").unwrap();
         assert_eq!((narrow.name.as_str(), narrow.max_opening_m), ("narrow", 0.050));
         assert_eq!(
