@@ -2,8 +2,9 @@
 # The merge of a large campaign (issue 26): ROWS synthetic trial rows (default 100000) in SHARDS
 # shard folders (default 10), merged with `graspsim merge`, timed. The rows are results/baseline's
 # trials.csv repeated with new trial numbers and scene names (`<scene>~<copy>`), each copy's
-# scenes in one shard, each shard's run.json the baseline's with `shard`, `shard_trials` and
-# `trial_count`. Not a cargo bench; from the repository root after `cargo build --release`:
+# scenes in one shard, each shard's run.json the baseline's (its fingerprint) with `shard`,
+# `shard_trials`, `trial_count` and the rows' `planned_trials` (the identity hashes merge checks
+# every row against). Not a cargo bench; from the repository root after `cargo build --release`:
 #   benches/merge_rows.sh [ROWS] [SHARDS]
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -35,6 +36,10 @@ while n < rows:
         out[k].append(r)
         n += 1
     copy += 1
+import hashlib
+ident = [head.index(c) for c in ("trial", "kind", "scene", "object", "modality", "planner", "repetition", "seed")]
+every = sorted((r for rs in out.values() for r in rs), key=lambda r: int(r[trial]))
+planned = "".join(hashlib.sha256("\t".join(r[i] for i in ident).encode()).hexdigest()[:8] for r in every)
 for k, rs in out.items():
     d = os.path.join(work, f"shard{k}")
     os.makedirs(d)
@@ -42,7 +47,7 @@ for k, rs in out.items():
         w = csv.writer(f, lineterminator="\n")
         w.writerow(head)
         w.writerows(rs)
-    m = dict(meta, shard=f"{k}/{shards}", shard_trials=len(rs), trial_count=rows)
+    m = dict(meta, shard=f"{k}/{shards}", shard_trials=len(rs), trial_count=rows, planned_trials=planned)
     m.pop("baseline_reason", None)
     json.dump(m, open(os.path.join(d, "run.json"), "w"), indent=2)
 PY

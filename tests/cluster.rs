@@ -6,58 +6,20 @@
 //! naming the shard and what differs). The Slurm run of the same is .ci/slurm.sh.
 #![cfg(feature = "sim")] // needs the simulator (MuJoCo) and the graspsim binary
 
+mod common;
+
+use common::cli::{graspsim, text};
+use common::results::without_timings;
+use common::root;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-
-fn graspsim(args: &[&str], cwd: &Path) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_graspsim"))
-        .args(args)
-        .current_dir(cwd)
-        .output()
-        .expect("runs")
-}
-
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
-
-fn text(o: &Output) -> String {
-    format!(
-        "{}{}",
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    )
-}
-
-/// trials.csv without the `*_ms` columns (the only ones allowed to differ between runs).
-fn without_timings(path: &Path) -> Vec<Vec<String>> {
-    let mut reader = csv::Reader::from_path(path).unwrap();
-    let header: Vec<String> = reader.headers().unwrap().iter().map(str::to_string).collect();
-    let keep: Vec<usize> = (0..header.len())
-        .filter(|&i| !header[i].ends_with("_ms"))
-        .collect();
-    let mut rows = vec![keep.iter().map(|&i| header[i].clone()).collect()];
-    for r in reader.records() {
-        let r = r.unwrap();
-        rows.push(keep.iter().map(|&i| r[i].to_string()).collect());
-    }
-    rows
-}
+use std::process::Output;
 
 /// Runs shard `k`/`n` of `campaign` into `out`.
 fn shard(campaign: &Path, k: usize, n: usize, out: &Path, extra: &[&str]) {
     let s = format!("{k}/{n}");
-    let mut args = vec![
-        "campaign",
-        "--campaign",
-        campaign.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--shard",
-        &s,
-    ];
+    let mut args = vec!["--shard", &s];
     args.extend_from_slice(extra);
-    let o = graspsim(&args, &root());
+    let o = common::cli::campaign(campaign, out, &root(), &args);
     assert!(o.status.success(), "shard {s}: {}", text(&o));
 }
 
@@ -217,14 +179,17 @@ fn missing_doubled_foreign_unfinished_and_overlapping_shards_are_refused() {
     shard(&campaign, 2, 3, &reseeded, &["--seed", "6"]);
     refused(
         &merge(&w.join("m3"), &[d1.clone(), reseeded.clone(), d3.clone()]),
-        &["seed Some(6)", reseeded.to_str().unwrap()],
+        &["the seed differs (5 vs 6)", reseeded.to_str().unwrap()],
     );
     let other = small_campaign(w, "other");
     let foreign = w.join("foreign");
     shard(&other, 2, 3, &foreign, &[]);
     refused(
         &merge(&w.join("m4"), &[d1.clone(), foreign.clone(), d3.clone()]),
-        &["campaign \"other\"", foreign.to_str().unwrap()],
+        &[
+            "different campaigns: the campaign file differs",
+            foreign.to_str().unwrap(),
+        ],
     );
     // Of another N.
     let of_two = w.join("of_two");

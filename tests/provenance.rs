@@ -5,50 +5,22 @@
 #![cfg(feature = "sim")] // needs the graspsim binary
 
 mod common;
+use common::cli::{ok, refused, stderr, stdout};
+use common::results::{read_json, write_json};
+use common::{copy_tree, root};
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Command, Output};
 use std::time::Duration;
 
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
-
+/// graspsim in `cwd`, `env` added, failing the test when it still runs after `limit_s` seconds.
 fn graspsim_env(args: &[&str], cwd: &Path, env: &[(&str, &str)], limit_s: u64) -> Output {
-    common::output_within(
-        Command::new(env!("CARGO_BIN_EXE_graspsim"))
-            .args(args)
-            .current_dir(cwd)
-            .envs(env.iter().copied()),
-        Duration::from_secs(limit_s),
-    )
-    .unwrap_or_else(|| panic!("graspsim {args:?} still running after {limit_s} s"))
+    common::cli::graspsim_limited(args, cwd, env, Duration::from_secs(limit_s))
 }
 
+/// graspsim in `cwd`, failing the test when it still runs after 120 s.
 fn graspsim(args: &[&str], cwd: &Path) -> Output {
     graspsim_env(args, cwd, &[], 120)
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-fn stdout(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stdout).into_owned()
-}
-
-fn ok(o: &Output) {
-    assert!(o.status.success(), "{}{}", stdout(o), stderr(o));
-}
-
-/// Asserts a clear refusal: exit 2, every one of `words` in stderr, no panic.
-fn refused(o: &Output, words: &[&str]) {
-    let e = stderr(o);
-    assert_eq!(o.status.code(), Some(2), "{}{e}", stdout(o));
-    for w in words {
-        assert!(e.contains(w), "expected `{w}` in: {e}");
-    }
-    assert!(!e.contains("panicked"), "{e}");
 }
 
 /// A two-trial campaign (laser grasp points of scene s06) in `d/two.toml` and the shipped models
@@ -62,20 +34,7 @@ fn setup(d: &Path) {
         ),
     )
     .unwrap();
-    copy_dir(&root().join("models"), &d.join("models"));
-}
-
-fn copy_dir(from: &Path, to: &Path) {
-    std::fs::create_dir_all(to).unwrap();
-    for e in std::fs::read_dir(from).unwrap() {
-        let p = e.unwrap().path();
-        let target = to.join(p.file_name().unwrap());
-        if p.is_dir() {
-            copy_dir(&p, &target);
-        } else {
-            std::fs::copy(&p, &target).unwrap();
-        }
-    }
+    copy_tree(&root().join("models"), &d.join("models"));
 }
 
 /// `campaign --campaign two.toml --models models --out OUT` plus `extra`.
@@ -91,14 +50,6 @@ fn run_two(d: &Path, out: &str, extra: &[&str]) -> Output {
     ];
     args.extend_from_slice(extra);
     graspsim(&args, d)
-}
-
-fn read_json(path: &Path) -> serde_json::Value {
-    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
-}
-
-fn write_json(path: &Path, v: &serde_json::Value) {
-    std::fs::write(path, serde_json::to_string_pretty(v).unwrap()).unwrap();
 }
 
 /// Keeps the header and the first row of `res/trials.csv`: an interrupted run.
@@ -368,6 +319,93 @@ fn check_and_baseline_across_a_changed_override_model_file_or_campaign_are_refus
     ));
     let meta = read_json(&d.join("base/run.json"));
     assert_eq!(meta["baseline_reason"], "on purpose");
+}
+
+/// `merge` compares the shards' fingerprints as `--resume` does: a shard run with another `--set`,
+/// a changed models file or an edited campaign file is refused, naming the shard and the part.
+/// The merge of matching shards (one scene each) is one experiment with the single run (`check
+/// --exact`), and it, like each shard, passes `report`'s completeness check (a shard records the
+/// whole campaign's planned trials; before, `report` refused both).
+#[test]
+fn a_merge_across_a_changed_override_model_file_or_campaign_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    setup(d);
+    let campaign = format!(
+        "name = \"pair\"\nseed = 3\nscenes = [\"{}\", \"{}\"]\n[points]\nmodalities = [\"laser\"]\nplanners = [\"paper\"]\n",
+        root().join("scenes/paper/s06.toml").display(),
+        root().join("scenes/paper/s03.toml").display()
+    );
+    std::fs::write(d.join("pair.toml"), &campaign).unwrap();
+    let run = |out: &str, extra: &[&str]| {
+        let mut args = vec![
+            "campaign",
+            "--campaign",
+            "pair.toml",
+            "--models",
+            "models",
+            "--out",
+            out,
+        ];
+        args.extend_from_slice(extra);
+        graspsim(&args, d)
+    };
+    ok(&run("single", &[]));
+    ok(&run("s1", &["--shard", "1/2"]));
+    ok(&run("s2", &["--shard", "2/2"]));
+    ok(&run(
+        "s2set",
+        &["--shard", "2/2", "--set", "gripper.finger_friction*=0.7"],
+    ));
+    let gripper = d.join("models/gripper.toml");
+    let original = std::fs::read_to_string(&gripper).unwrap();
+    std::fs::write(&gripper, format!("{original}\n# an edit\n")).unwrap();
+    ok(&run("s2model", &["--shard", "2/2"]));
+    std::fs::write(&gripper, &original).unwrap();
+    std::fs::write(d.join("pair.toml"), format!("# edited\n{campaign}")).unwrap();
+    ok(&run("s2campaign", &["--shard", "2/2"]));
+    std::fs::write(d.join("pair.toml"), &campaign).unwrap();
+
+    for (shard, words) in [
+        (
+            "s2set",
+            "same campaign, other configuration: the --set overrides differ",
+        ),
+        (
+            "s2model",
+            "same campaign, other configuration: the models file gripper.toml differs",
+        ),
+        ("s2campaign", "different campaigns: the campaign file differs"),
+    ] {
+        let o = graspsim(&["merge", "m", "s1", shard], d);
+        refused(&o, &[&format!("{shard}/run.json"), "fingerprint", words]);
+        assert!(!d.join("m/trials.csv").exists(), "{shard}: nothing written");
+    }
+    // A shard of a graspsim before fingerprints is refused too.
+    std::fs::create_dir(d.join("old")).unwrap();
+    std::fs::copy(d.join("s2/trials.csv"), d.join("old/trials.csv")).unwrap();
+    let mut meta = read_json(&d.join("s2/run.json"));
+    meta.as_object_mut().unwrap().remove("fingerprint");
+    write_json(&d.join("old/run.json"), &meta);
+    refused(
+        &graspsim(&["merge", "m", "s1", "old"], d),
+        &["old/run.json", "fingerprint", "found none"],
+    );
+
+    ok(&graspsim(&["merge", "m", "s2", "s1"], d));
+    let o = graspsim(&["check", "m", "--baseline", "single", "--exact"], d);
+    ok(&o);
+    assert!(stdout(&o).starts_with("same experiment\n"), "{}", stdout(&o));
+    let merged = read_json(&d.join("m/run.json"));
+    let single = read_json(&d.join("single/run.json"));
+    assert_eq!(merged["planned_trials"], single["planned_trials"]);
+    assert_eq!(merged["parts"].as_array().unwrap().len(), 2, "{merged}");
+    for folder in ["m", "s1", "s2"] {
+        ok(&graspsim(&["report", folder], d));
+    }
+    let shard = read_json(&d.join("s1/run.json"));
+    assert_eq!(shard["planned_trials"], single["planned_trials"]);
+    assert!(shard["shard_trials"].as_u64().unwrap() < single["trial_count"].as_u64().unwrap());
 }
 
 #[test]

@@ -11,9 +11,9 @@
 //! [`compare`] says how two fingerprints relate ([`FingerprintMatch`]): the same experiment, the
 //! same experiment under another build of graspsim (only the version or revision differ), the
 //! same campaign under another configuration (models, overrides, planners or seed), or different
-//! campaigns; each [`Difference`] names its [`Part`]. `--resume` refuses any difference, `report`
-//! a part that differs from the folder's fingerprint, `check` and `baseline` anything beyond the
-//! build (see docs/reliability.md).
+//! campaigns; each [`Difference`] names its [`Part`]. `--resume` and `merge` (each shard against
+//! the first) refuse any difference, `report` a part that differs from the folder's fingerprint,
+//! `check` and `baseline` anything beyond the build (see docs/reliability.md).
 
 use crate::campaign::spec::{CampaignSpec, PlannerDef};
 use crate::error::{Error, Result};

@@ -56,6 +56,9 @@ struct PreparedRun {
     trials: Vec<graspsim::campaign::TrialSpec>,
     /// The whole campaign's trial count.
     campaign_trials: usize,
+    /// The whole campaign's `planned_trials` (every trial's identity hash in trial order; a
+    /// shard records the campaign's, so that its rows and its merge are checked against them).
+    campaign_planned: String,
     /// The scenes whose first robot trial gets its pictures: the campaign's first four (a shard
     /// draws those it holds, so merged shards hold the pictures a single run draws).
     figure_scenes: Vec<String>,
@@ -87,6 +90,7 @@ fn prepare_run(
         }
     }
     let campaign_trials = all.len();
+    let campaign_planned = graspsim::campaign::fingerprint::planned_trials(&all);
     let trials = match args.shard {
         Some(shard) => graspsim::campaign::shard::select(&all, shard),
         None => all,
@@ -100,6 +104,7 @@ fn prepare_run(
         overrides,
         trials,
         campaign_trials,
+        campaign_planned,
         figure_scenes,
         fingerprint,
     })
@@ -315,7 +320,7 @@ fn run_once(
     }
     meta.placement = spec.random.as_ref().map(|r| r.distribution());
     meta.fingerprint = Some(run.fingerprint.clone());
-    meta.planned_trials = Some(graspsim::campaign::fingerprint::planned_trials(trials));
+    meta.planned_trials = Some(run.campaign_planned.clone());
     // This run is one more part of the folder's rows (a resume keeps the earlier parts).
     if resuming {
         meta.parts = graspsim::report::read_run_meta(out)?.parts;

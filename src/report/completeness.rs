@@ -122,13 +122,43 @@ pub fn check_rows(
             }
         }
     }
+    // A shard's folder holds its own trials of the campaign's plan (their campaign numbers and
+    // hashes): complete with `shard_trials` rows.
+    let own = match (&meta.shard, meta.shard_trials) {
+        (Some(shard), Some(k)) if planned.is_some_and(|n| k > n) => {
+            return Err(Error::invalid(
+                run_path,
+                "shard_trials",
+                format!(
+                    "at most the campaign's {} trials in shard {shard}, found {k}",
+                    planned.unwrap_or(0)
+                ),
+            ));
+        }
+        (Some(shard), Some(k)) => Some((shard.as_str(), k)),
+        (Some(shard), None) => {
+            return Err(Error::invalid(
+                run_path,
+                "shard_trials",
+                format!("the trial count of shard {shard}, found none"),
+            ));
+        }
+        (None, _) => None,
+    };
     let coverage = Coverage {
         present: records.len() as u64,
-        planned,
+        planned: own.map(|(_, k)| k).or(planned),
     };
     if !partial && !coverage.complete() {
-        let expected = match planned {
-            Some(n) => {
+        let expected = match (own, planned) {
+            (Some((shard, k)), _) => format!(
+                "a row for each of the {k} trials of shard {shard}, found {} (missing {}): finish \
+                 the shard with `graspsim campaign --shard {shard} --resume`, or pass --partial for \
+                 a report marked partial",
+                records.len(),
+                k.saturating_sub(records.len() as u64)
+            ),
+            (None, Some(n)) => {
                 let mut have = vec![false; n as usize]; // n ≤ MAX_TRIALS, checked above
                 for r in records {
                     have[r.trial] = true;
@@ -141,9 +171,11 @@ pub fn check_rows(
                     n - records.len() as u64
                 )
             }
-            None => "at least one trial row, found none (a header alone): pass --partial for an empty \
+            (None, None) => {
+                "at least one trial row, found none (a header alone): pass --partial for an empty \
                      report marked partial"
-                .to_string(),
+                    .to_string()
+            }
         };
         return Err(Error::invalid(trials_path, "rows", expected));
     }

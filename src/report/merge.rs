@@ -4,10 +4,14 @@
 //! `report.md`, `figures/` and a `run.json` that lists the shards and their machines.
 //!
 //! Before anything is written the shards are checked: each folder holds a `run.json` of a shard
-//! and a complete `trials.csv`; all are of the same campaign ([`same_campaign`]: name, campaign
-//! hash, seed, overrides, trial count, N); every K of 1..=N is there exactly once; no trial is in
-//! two shards and none is missing; no scene is in two shards. Any mismatch is an error naming the
-//! shard's folder and what differs.
+//! with its experiment's fingerprint and a complete `trials.csv` whose rows are its planned
+//! trials (`report::completeness`: every part of the folder ran its experiment, no row of another
+//! campaign); all run the same experiment, by the one comparison of `--resume`, `report`, `check`
+//! and `baseline` (`campaign::fingerprint::compare`: a changed models file, override, campaign
+//! file, planner definition, seed, version or revision refuses), cut the same way (N, trial
+//! count, planned trials); every K of 1..=N is there exactly once; no trial is in two shards and
+//! none is missing; no scene is in two shards. Any mismatch is an error naming the shard's folder
+//! and what differs.
 
 use crate::campaign::record::{self, TrialRecord};
 use crate::error::{Error, Result};
@@ -26,33 +30,36 @@ struct ShardDir {
     records: Vec<TrialRecord>,
 }
 
-/// What differs between two shards' `run.json` so that they are not parts of one campaign, or
-/// `None` when they are: the campaign name, the campaign hash (the campaign file and its `--set`
-/// overrides), the seed, the overrides, the campaign's trial count and the shard count N.
-/// The one comparison of `merge` (when `run.json` gains an experiment fingerprint, it belongs
-/// here).
-pub fn same_campaign(a: &RunMeta, b: &RunMeta) -> Option<String> {
+/// What makes shard `b` no part of the campaign run that shard `a` belongs to, or `None` when it
+/// is one: first the experiments' fingerprints, compared as `--resume`, `report`, `check` and
+/// `baseline` compare them ([`crate::campaign::fingerprint::compare`]: the campaign file, every
+/// models file, the overrides, the planner definitions, the seed, graspsim's version and git
+/// revision; any difference refuses, the text names the part), then the cutting: the shard count
+/// N, the campaign's trial count and its planned trials (equal whenever the fingerprints are,
+/// unless a run.json was edited). Both sides hold a fingerprint ([`read_shard`] requires one).
+fn shard_difference(a: &RunMeta, b: &RunMeta) -> Option<String> {
+    use crate::campaign::fingerprint::{FingerprintMatch, compare_optional};
+    let relation = compare_optional(
+        a.fingerprint.as_ref(),
+        "the first shard",
+        b.fingerprint.as_ref(),
+        "this shard",
+    );
+    if !matches!(relation, FingerprintMatch::Same) {
+        return Some(format!("{} (the first shard vs this one)", relation.describe()));
+    }
     let count = |m: &RunMeta| {
         m.shard
             .as_deref()
             .and_then(|s| s.split_once('/'))
             .map(|(_, n)| n.to_string())
     };
-    if a.campaign != b.campaign {
-        return Some(format!("campaign {:?}, not {:?}", b.campaign, a.campaign));
-    }
-    if a.campaign_hash != b.campaign_hash {
+    if count(a) != count(b) {
         return Some(format!(
-            "campaign_hash {} (another campaign file or other --set overrides), not {}",
-            b.campaign_hash.as_deref().unwrap_or("null"),
-            a.campaign_hash.as_deref().unwrap_or("null")
+            "shard {} (N differs), not of {}",
+            b.shard.as_deref().unwrap_or("null"),
+            count(a).map_or("null".to_string(), |n| format!("N = {n}"))
         ));
-    }
-    if a.seed != b.seed {
-        return Some(format!("seed {:?}, not {:?}", b.seed, a.seed));
-    }
-    if a.overrides != b.overrides {
-        return Some(format!("overrides {:?}, not {:?}", b.overrides, a.overrides));
     }
     if a.trial_count != b.trial_count {
         return Some(format!(
@@ -60,12 +67,8 @@ pub fn same_campaign(a: &RunMeta, b: &RunMeta) -> Option<String> {
             b.trial_count, a.trial_count
         ));
     }
-    if count(a) != count(b) {
-        return Some(format!(
-            "shard {} (N differs), not of {}",
-            b.shard.as_deref().unwrap_or("null"),
-            count(a).map_or("null".to_string(), |n| format!("N = {n}"))
-        ));
+    if a.planned_trials != b.planned_trials {
+        return Some("planned_trials that differ from the first shard's (another plan of trials)".into());
     }
     None
 }
@@ -91,11 +94,12 @@ fn read_shard(dir: &Path) -> Result<ShardDir> {
     let shard: crate::campaign::shard::Shard = text
         .parse()
         .map_err(|e: crate::campaign::shard::ShardError| Error::invalid(&run_path, "shard", e.to_string()))?;
-    if meta.campaign_hash.is_none() {
+    if meta.fingerprint.is_none() {
         return Err(Error::invalid(
             &run_path,
-            "campaign_hash",
-            "the campaign's hash, found none",
+            "fingerprint",
+            "the fingerprint of the shard's experiment, found none (a shard of a graspsim before \
+             fingerprints): run the shard again with --force",
         ));
     }
     let total = meta
@@ -125,6 +129,9 @@ fn read_shard(dir: &Path) -> Result<ShardDir> {
             format!("trials 0..{total} of the campaign, found trial {}", r.trial),
         ));
     }
+    // Its parts ran its experiment, and every row is the planned trial of its number: the
+    // completeness check of `report` (the row count is checked above).
+    crate::report::completeness::check_rows(&trials_path, &run_path, &file.records, &meta, true)?;
     Ok(ShardDir {
         dir: dir.to_path_buf(),
         meta,
@@ -149,12 +156,12 @@ fn checked_shards(dirs: &[PathBuf]) -> Result<Vec<ShardDir>> {
     }
     let reference = &shards[0].meta;
     for s in &shards[1..] {
-        if let Some(why) = same_campaign(reference, &s.meta) {
+        if let Some(why) = shard_difference(reference, &s.meta) {
             return Err(Error::invalid(
                 s.dir.join(RUN_FILE),
-                "campaign",
+                "fingerprint",
                 format!(
-                    "a shard of the campaign of {} ({}), found {why}",
+                    "a shard of the experiment of {} (shard {}), found {why}",
                     first_dir.display(),
                     reference.shard.as_deref().unwrap_or("")
                 ),
@@ -269,6 +276,8 @@ pub fn merge(out: &Path, dirs: &[PathBuf], command: &str) -> Result<Merged> {
     meta.shard = None;
     meta.shard_trials = None;
     meta.baseline_reason = None;
+    // Every shard's runs wrote rows of the merged folder (all of one experiment, checked above).
+    meta.parts = shards.iter().flat_map(|s| s.meta.parts.iter().cloned()).collect();
     meta.shards = shards
         .iter()
         .map(|s| ShardRun {
@@ -324,35 +333,80 @@ fn copy_missing_files(from: &Path, to: &Path) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::campaign::fingerprint::Fingerprint;
 
     fn shard_meta(k: &str) -> RunMeta {
         let mut m = RunMeta::new("c", 7, 2, "graspsim campaign");
         m.campaign_hash = Some("abc".into());
         m.trial_count = Some(10);
         m.shard = Some(k.into());
+        m.planned_trials = Some("0".repeat(80));
+        m.fingerprint = Some(Fingerprint {
+            campaign_sha256: "aa".repeat(32),
+            models: [("gripper.toml".to_string(), "bb".repeat(32))].into(),
+            models_source: "--models models".into(),
+            version: "0.1.0".into(),
+            git_revision: "abc".into(),
+            seed: 7,
+            ..Fingerprint::default()
+        });
+        m
+    }
+
+    fn with(k: &str, change: impl FnOnce(&mut Fingerprint)) -> RunMeta {
+        let mut m = shard_meta(k);
+        change(m.fingerprint.as_mut().unwrap());
         m
     }
 
     #[test]
-    fn same_campaign_names_what_differs() {
+    fn a_shard_differs_by_its_fingerprint_then_by_its_cutting() {
         let a = shard_meta("1/3");
-        assert_eq!(same_campaign(&a, &shard_meta("2/3")), None);
-        let mut b = shard_meta("2/3");
-        b.seed = Some(8);
-        assert!(same_campaign(&a, &b).unwrap().contains("seed"));
-        let mut b = shard_meta("2/3");
-        b.campaign_hash = Some("abd".into());
-        assert!(same_campaign(&a, &b).unwrap().contains("campaign_hash abd"));
+        assert_eq!(shard_difference(&a, &shard_meta("2/3")), None);
+        // Where the models were read from is not compared (as for --resume).
+        let moved = with("2/3", |f| f.models_source = "embedded".into());
+        assert_eq!(shard_difference(&a, &moved), None);
+        for (b, words) in [
+            (with("2/3", |f| f.seed = 8), "the seed differs (7 vs 8)"),
+            (
+                with("2/3", |f| {
+                    f.models.insert("gripper.toml".into(), "cc".repeat(32));
+                }),
+                "same campaign, other configuration: the models file gripper.toml differs",
+            ),
+            (
+                with("2/3", |f| f.overrides = vec!["campaign.seed=3".into()]),
+                "the --set overrides differ",
+            ),
+            (
+                with("2/3", |f| f.campaign_sha256 = "dd".repeat(32)),
+                "different campaigns: the campaign file differs",
+            ),
+            (
+                with("2/3", |f| f.git_revision = "def".into()),
+                "another build of graspsim: graspsim's git revision differs",
+            ),
+        ] {
+            let why = shard_difference(&a, &b).unwrap();
+            assert!(why.contains(words), "{why}");
+        }
+        let mut none = shard_meta("2/3");
+        none.fingerprint = None;
         assert!(
-            same_campaign(&a, &shard_meta("2/4"))
+            shard_difference(&a, &none)
+                .unwrap()
+                .contains("this shard records no fingerprint")
+        );
+        assert!(
+            shard_difference(&a, &shard_meta("2/4"))
                 .unwrap()
                 .contains("N differs")
         );
         let mut b = shard_meta("2/3");
         b.trial_count = Some(11);
-        assert!(same_campaign(&a, &b).unwrap().contains("trial_count"));
+        assert!(shard_difference(&a, &b).unwrap().contains("trial_count"));
         let mut b = shard_meta("2/3");
-        b.overrides = vec!["campaign.seed=3".into()];
-        assert!(same_campaign(&a, &b).unwrap().contains("overrides"));
+        b.planned_trials = Some("1".repeat(80));
+        assert!(shard_difference(&a, &b).unwrap().contains("planned_trials"));
     }
 }

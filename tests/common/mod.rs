@@ -1,7 +1,50 @@
-//! Helpers shared by integration tests (each test binary that needs them declares `mod common;`).
+//! Helpers shared by integration tests (each test binary that needs them declares `mod common;`,
+//! and compiles this folder on its own: an item one binary leaves unused is allowed to be dead).
+//! `cli` runs the graspsim binary (a child process with a time limit) and reads its output,
+//! `results` reads results folders; both need the `sim` feature (the binary, the csv reader).
+
+#[cfg(feature = "sim")]
+pub mod cli;
+#[cfg(feature = "sim")]
+pub mod results;
 
 use graspsim::cloud::PointCloud;
 use std::path::{Path, PathBuf};
+
+/// The planner's steps as Table 1 of the paper times them: the keys of a plan's `timings_ms`
+/// and of summary.json's `table1`.
+#[allow(dead_code)] // Not every test binary that declares `mod common;` checks timings.
+pub const TABLE1_STEPS: [&str; 7] = [
+    "filter",
+    "smooth",
+    "mesh",
+    "segmentation",
+    "grasp_points",
+    "grasp_angle",
+    "overall",
+];
+
+/// The repository's root (the crate's manifest folder): where `scenes/`, `models/`, `results/`
+/// and `tests/data/` are.
+#[allow(dead_code)] // Not every test binary that declares `mod common;` reads repository files.
+pub fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// Copies the folder `from` into `to` (created if needed), subfolders included.
+#[allow(dead_code)] // Not every test binary that declares `mod common;` copies folders.
+pub fn copy_tree(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for entry in std::fs::read_dir(from).unwrap() {
+        let path = entry.unwrap().path();
+        let target = to.join(path.file_name().unwrap());
+        if path.is_dir() {
+            copy_tree(&path, &target);
+        } else {
+            std::fs::copy(&path, &target).unwrap();
+        }
+    }
+}
 
 /// A file of the real test data in `tests/data/real/` (see its README for origin and licence).
 /// Missing data fails the test that asked for it: the repository ships every file its tests read.
