@@ -54,6 +54,6 @@ PY
 dirs=()
 for k in $(seq 1 "$SHARDS"); do dirs+=("$WORK/shard$k"); done
 start=$(date +%s.%N)
-/usr/bin/time -f "%e s wall, %M KB peak RSS" "$BIN" merge "$WORK/merged" "${dirs[@]}"
+/usr/bin/time -f "%e s wall, %U s user + %S s system CPU, %M KB peak RSS" "$BIN" merge "$WORK/merged" "${dirs[@]}"
 end=$(date +%s.%N)
 echo "merged $ROWS rows from $SHARDS shards in $(python3 -c "print(round($end - $start, 2))") s; $(($(wc -l <"$WORK/merged/trials.csv") - 1)) rows written"

@@ -4,12 +4,14 @@
 # the merge time, the acquisitions (scene, modality, repetition) each run senses (a trial's scene
 # is sensed in the shard that holds it; the sum over the shards against the single run's is the
 # sensing sharding duplicates), and checks that the merged trials.csv equals the single run's
-# outside the timing columns. Not a cargo bench; from the repository root after
-# `cargo build --release`:
-#   benches/shards.sh [CAMPAIGN] [--set KEY=VALUE ...]      (default scenes/paper.toml)
+# outside the timing columns; also the scenes each run senses and the load average before and
+# after (the host's other work slows every wall time). Not a cargo bench; from the repository root
+# after `cargo build --release`:
+#   benches/shards.sh [CAMPAIGN] [--set KEY=VALUE ...]      (default scenes/paper.toml;
+#                                                            GRASPSIM=binary to use another)
 set -euo pipefail
 cd "$(dirname "$0")/.."
-BIN=target/release/graspsim
+BIN=${GRASPSIM:-target/release/graspsim}
 CAMPAIGN=${1:-scenes/paper.toml}
 shift || true
 WORK=$(mktemp -d)
@@ -20,6 +22,7 @@ timed() { # NAME COMMAND...: runs it, writes NAME.time (wall s, peak KB)
   shift
   /usr/bin/time -f "%e %M" -o "$WORK/$name.time" "$@" >/dev/null 2>"$WORK/$name.err"
 }
+echo "load average before: $(cut -d' ' -f1-3 /proc/loadavg)"
 timed one "$BIN" campaign --campaign "$CAMPAIGN" --out "$WORK/one" --threads 2 "$@"
 start=$(date +%s.%N)
 timed a "$BIN" campaign --campaign "$CAMPAIGN" --out "$WORK/a" --threads 1 --shard 1/2 "$@" &
@@ -29,6 +32,7 @@ pb=$!
 wait "$pa"
 wait "$pb"
 end=$(date +%s.%N)
+echo "load average after: $(cut -d' ' -f1-3 /proc/loadavg)"
 timed merge "$BIN" merge "$WORK/merged" "$WORK/a" "$WORK/b"
 python3 - "$WORK" "$start" "$end" <<'PY'
 import csv, sys
@@ -41,6 +45,8 @@ def t(name):
     return float(wall), int(kb) / 1024
 def acquisitions(rs):
     return len({(r["scene"], r["modality"], r["repetition"]) for r in rs})
+def scenes(rs):
+    return {r["scene"] for r in rs}
 one, a, b, merged = rows("one"), rows("a"), rows("b"), rows("merged")
 w1, m1 = t("one")
 wa, ma = t("a")
@@ -52,6 +58,9 @@ print(f"2 shards side by side, 1 thread each: {len(a)} + {len(b)} trials in {w2:
       f"{acquisitions(a)} + {acquisitions(b)} acquisitions")
 wm, mm = t("merge")
 print(f"merge: {wm:.2f} s, peak RSS {mm:.0f} MB")
+sa, sb = scenes(a), scenes(b)
+print(f"scenes sensed: {len(scenes(one))} single; {len(sa)} + {len(sb)} in the shards, "
+      f"{len(sa & sb)} in both (sensing duplicated by sharding)")
 strip = lambda rs: [{k: v for k, v in r.items() if not k.endswith("_ms")} for r in rs]
 print("merged trials.csv equals the single run's outside the timing columns:", strip(merged) == strip(one))
 PY
