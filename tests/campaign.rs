@@ -2,6 +2,8 @@
 //! fake trials, summaries, the baseline check and the report files.
 #![cfg(feature = "sim")] // needs the simulator (MuJoCo) or the graspsim binary
 
+mod common;
+
 use graspsim::campaign::{
     CampaignSpec, Modality, RunOptions, SceneRef, TrialKind, TrialRecord, TrialSpec, expand, run_campaign,
     trials_path,
@@ -768,15 +770,7 @@ fn report_files_are_written_and_rebuilt_from_trials_csv() {
 
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.path().join("summary.json")).unwrap()).unwrap();
-    for key in [
-        "filter",
-        "smooth",
-        "mesh",
-        "segmentation",
-        "grasp_points",
-        "grasp_angle",
-        "overall",
-    ] {
+    for key in common::TABLE1_STEPS {
         assert!(json["table1"].get(key).is_some(), "table1.{key}");
     }
     for m in ["laser", "stereo", "both"] {

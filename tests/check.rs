@@ -5,6 +5,9 @@
 //! and pass the unchanged planner run again. `graspsim baseline` accepts a run with its reason.
 #![cfg(feature = "sim")] // needs the simulator (MuJoCo) or the graspsim binary
 
+mod common;
+
+use common::root;
 use graspsim::campaign::trial_runner::{PlannerFactory, TrialRunner, planner_settings_for};
 use graspsim::campaign::{CampaignSpec, RunOptions, expand, run_campaign};
 use graspsim::cloud::PointCloud;
@@ -15,13 +18,8 @@ use graspsim::math::Vector3;
 use graspsim::report::check::{Comparison, Mode, Run, check};
 use graspsim::sensor::Modality;
 use graspsim::world::{Models, Scene};
-use std::path::{Path, PathBuf};
-use std::process::Command;
+use std::path::Path;
 use std::sync::Arc;
-
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
 
 /// How a degraded planner differs from the paper planner.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -124,12 +122,9 @@ fn run(models: &'static Models, campaign: &Path, how: Option<Degradation>, out: 
     graspsim::report::write_report(out, &records, &meta).unwrap();
 }
 
+/// graspsim in the repository's root.
 fn graspsim(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_graspsim"))
-        .args(args)
-        .current_dir(root())
-        .output()
-        .expect("runs")
+    common::cli::graspsim(args, &root())
 }
 
 fn s(p: &Path) -> &str {

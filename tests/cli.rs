@@ -1,29 +1,12 @@
 //! The command line end to end: every subcommand on small inputs, and bad input.
 #![cfg(feature = "sim")] // needs the simulator (MuJoCo) or the graspsim binary
 
+mod common;
+
+use common::cli::{graspsim, stderr};
+use common::results::read_json as json;
+use common::root;
 use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-
-fn graspsim(args: &[&str], cwd: &Path) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_graspsim"))
-        .args(args)
-        .current_dir(cwd)
-        .output()
-        .expect("runs")
-}
-
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-fn json(path: &Path) -> serde_json::Value {
-    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
-}
 
 #[test]
 fn scene_scan_and_plan() {
@@ -99,15 +82,7 @@ fn scene_scan_and_plan() {
     );
     assert!(o.status.success(), "{}", stderr(&o));
     let plan = json(&d.join("plan.json"));
-    for key in [
-        "filter",
-        "smooth",
-        "mesh",
-        "segmentation",
-        "grasp_points",
-        "grasp_angle",
-        "overall",
-    ] {
+    for key in common::TABLE1_STEPS {
         assert!(plan["timings_ms"][key].is_number(), "timings_ms.{key}");
     }
     assert!(!plan["objects"].as_array().unwrap().is_empty());

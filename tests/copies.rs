@@ -4,26 +4,21 @@
 //! campaign's trial identities and seeds unchanged by instance naming.
 #![cfg(feature = "sim")] // needs the simulator (MuJoCo) or the graspsim binary
 
+mod common;
+
+use common::root;
 use graspsim::campaign::{CampaignSpec, expand};
 use graspsim::world::{Models, ObjectSpec, Scene};
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
-use std::process::Command;
-
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
 
 fn scene_path() -> PathBuf {
     root().join("scenes/clutter/copies12.toml")
 }
 
+/// graspsim in the repository's root.
 fn graspsim(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_graspsim"))
-        .args(args)
-        .current_dir(root())
-        .output()
-        .expect("runs")
+    common::cli::graspsim(args, &root())
 }
 
 fn s(p: &Path) -> &str {

@@ -1,11 +1,10 @@
 //! The user documentation stays true: the README is a front page whose links all resolve, and
 //! docs/cli.md describes every command and option that `graspsim --help` lists, and no other.
 
-use std::path::{Path, PathBuf};
+mod common;
 
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
+use common::root;
+use std::path::Path;
 
 fn read(relative: &str) -> String {
     let path = root().join(relative);

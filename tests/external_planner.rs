@@ -3,18 +3,18 @@
 //! and a one-scene campaign with the Python planner beside `paper`.
 #![cfg(feature = "sim")] // needs the simulator (MuJoCo) or the graspsim binary
 
+mod common;
+
+use common::cli::graspsim;
+use common::results::csv_rows;
+use common::root;
 use graspsim::cloud::PointCloud;
 use graspsim::grasp::GripperSpec;
 use graspsim::grasp::external::{ExternalPlanner, ExternalSpec, PlanContext};
 use graspsim::grasp::plan::PlaneRecord;
 use graspsim::math::{Point3, Vector3};
 use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
-use std::process::Command;
-
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
+use std::path::Path;
 
 fn example(name: &str) -> String {
     root().join("examples/planners").join(name).display().to_string()
@@ -149,29 +149,6 @@ fn a_missing_program_is_an_error_not_a_panic() {
         )
         .unwrap_err();
     assert!(e.reason.contains("could not start"), "{e}");
-}
-
-fn graspsim(args: &[&str], cwd: &Path) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_graspsim"))
-        .args(args)
-        .current_dir(cwd)
-        .output()
-        .expect("runs")
-}
-
-fn csv_rows(path: &Path) -> Vec<BTreeMap<String, String>> {
-    let mut reader = csv::Reader::from_path(path).unwrap();
-    let header: Vec<String> = reader.headers().unwrap().iter().map(str::to_string).collect();
-    reader
-        .records()
-        .map(|r| {
-            header
-                .iter()
-                .cloned()
-                .zip(r.unwrap().iter().map(str::to_string))
-                .collect()
-        })
-        .collect()
 }
 
 #[test]

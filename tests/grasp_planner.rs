@@ -836,15 +836,7 @@ fn plan_json_has_the_documented_shape() {
     }
     assert_eq!(o["grasp"]["p1"].as_array().unwrap().len(), 3);
     assert!(v["table"]["normal"].is_array() && v["table"]["offset"].is_number());
-    for k in [
-        "filter",
-        "smooth",
-        "mesh",
-        "segmentation",
-        "grasp_points",
-        "grasp_angle",
-        "overall",
-    ] {
+    for k in common::TABLE1_STEPS {
         assert!(v["timings_ms"][k].as_f64().unwrap() >= 0.0, "timings_ms.{k}");
     }
     let t = &p.timings_ms;

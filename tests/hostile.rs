@@ -7,44 +7,16 @@ use graspsim::cloud::PointCloud;
 use graspsim::io::{Encoding, pcd, ply};
 use graspsim::math::Point3;
 mod common;
+use common::cli::{graspsim_within, refused, stderr};
+use common::root;
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Command, Output};
 use std::time::Duration;
 
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
-
-/// Runs graspsim in `cwd` with `env`, killed after `limit`; `None` when it had to be killed.
-fn graspsim_within(args: &[&str], cwd: &Path, env: &[(&str, &str)], limit: Duration) -> Option<Output> {
-    common::output_within(
-        Command::new(env!("CARGO_BIN_EXE_graspsim"))
-            .args(args)
-            .current_dir(cwd)
-            .envs(env.iter().copied()),
-        limit,
-    )
-}
-
-/// [`graspsim_within`] with 60 s, failing the test when it hangs.
+/// graspsim in `cwd`, failing the test when it still runs after 60 s.
 fn graspsim(args: &[&str], cwd: &Path) -> Output {
-    graspsim_within(args, cwd, &[], Duration::from_secs(60))
-        .unwrap_or_else(|| panic!("graspsim {args:?} still running after 60 s"))
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-/// Asserts a clear refusal: exit 2 and every one of `words` in stderr.
-fn refused(o: &Output, words: &[&str]) {
-    let e = stderr(o);
-    assert_eq!(o.status.code(), Some(2), "{e}");
-    for w in words {
-        assert!(e.contains(w), "expected `{w}` in: {e}");
-    }
-    assert!(!e.contains("panicked"), "{e}");
+    common::cli::graspsim_limited(args, cwd, &[], Duration::from_secs(60))
 }
 
 fn cloud(n: usize) -> PointCloud {

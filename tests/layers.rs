@@ -18,6 +18,9 @@
 //! `use crate::math::Point3;` there is accepted. The unit checks at the end feed such lines to
 //! the same checker, so this test cannot pass by finding no imports.
 
+mod common;
+
+use common::root;
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 
@@ -266,10 +269,6 @@ fn rust_files(dir: &Path, out: &mut Vec<PathBuf>) {
             out.push(path);
         }
     }
-}
-
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
 
 fn design_order() -> Vec<String> {

@@ -3,6 +3,9 @@
 //! needed: a probe rests in the drill's concavity only with the parts), the shipped YCB objects.
 #![cfg(feature = "sim")]
 
+mod common;
+
+use common::root;
 use graspsim::math::{Point3, Vector3};
 use graspsim::world::decompose::{self, DecompositionSettings};
 use graspsim::world::objects::ObjectSpec;
@@ -11,10 +14,6 @@ use mujoco_rs::prelude::{MjData, MjModel};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::Command;
-
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
 
 fn models_dir() -> PathBuf {
     root().join("models")

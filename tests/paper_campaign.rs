@@ -4,52 +4,20 @@
 //! same seed gives the same trials.csv whatever the thread count; the campaign draws its figures.
 #![cfg(feature = "sim")] // needs the simulator (MuJoCo) or the graspsim binary
 
-use std::path::{Path, PathBuf};
-use std::process::Command;
+mod common;
 
-fn graspsim(args: &[&str], cwd: &Path) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_graspsim"))
-        .args(args)
-        .current_dir(cwd)
-        .output()
-        .expect("runs")
-}
-
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
-
-/// trials.csv without the `*_ms` columns (the only ones allowed to differ between runs).
-fn without_timings(path: &Path) -> Vec<Vec<String>> {
-    let mut reader = csv::Reader::from_path(path).unwrap();
-    let header: Vec<String> = reader.headers().unwrap().iter().map(str::to_string).collect();
-    let keep: Vec<usize> = (0..header.len())
-        .filter(|&i| !header[i].ends_with("_ms"))
-        .collect();
-    let mut rows = vec![keep.iter().map(|&i| header[i].clone()).collect()];
-    for r in reader.records() {
-        let r = r.unwrap();
-        rows.push(keep.iter().map(|&i| r[i].to_string()).collect());
-    }
-    rows
-}
+use common::cli::graspsim;
+use common::results::without_timings;
+use common::root;
+use std::path::Path;
 
 #[test]
 fn the_paper_campaign_does_not_regress_against_the_baseline() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("paper");
     let campaign = root().join("scenes/paper.toml");
-    let o = graspsim(
-        &[
-            "campaign",
-            "--campaign",
-            campaign.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-        ],
-        &root(),
-    );
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = common::cli::campaign(&campaign, &out, &root(), &[]);
+    assert!(o.status.success(), "{}", common::cli::stderr(&o));
     // The pictures of the first robot trials: plan, camera image, and (for those that reached the
     // close) the gripper at the object before lifting, each a real image (not one flat colour).
     let figures = out.join("figures");

@@ -30,6 +30,9 @@
 //! Regenerate the golden file (only on purpose, saying why in the commit):
 //! `UPDATE_PLAN_DIGESTS=1 cargo test --release --test plans_identical`.
 
+mod common;
+
+use common::root;
 use graspsim::grasp::GripperSpec;
 use graspsim::grasp::plan::GraspPlan;
 use graspsim::grasp::planner::planner_by_name;
@@ -39,10 +42,6 @@ use std::path::{Path, PathBuf};
 
 /// Field group → FNV-1a digest (hex) of its leaves.
 type Fields = BTreeMap<String, String>;
-
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
 
 fn golden_path() -> PathBuf {
     root().join("tests/data/plan_digests.json")

@@ -3,13 +3,11 @@
 //! external planner, a planner script beside the campaign file, a square box's two optimal axes
 //! and `[random]` with one object.
 
+mod common;
+
+use common::root;
 use serde_json::Value;
 use std::collections::BTreeSet;
-use std::path::PathBuf;
-
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
 
 /// The dotted key paths of a JSON value (`[]` for each element of an array of objects; a value
 /// that is not an object, or an array of non-objects, is a leaf), over every element.
@@ -82,15 +80,8 @@ mod sim {
     use super::root;
     use graspsim::campaign::{CampaignSpec, TrialSpec, expand};
     use std::path::Path;
-    use std::process::Command;
 
-    fn graspsim(args: &[&str], cwd: &Path) -> std::process::Output {
-        Command::new(env!("CARGO_BIN_EXE_graspsim"))
-            .args(args)
-            .current_dir(cwd)
-            .output()
-            .expect("runs")
-    }
+    use crate::common::cli::graspsim;
 
     fn rows(path: &Path) -> Vec<std::collections::BTreeMap<String, String>> {
         let mut reader = csv::Reader::from_path(path).unwrap();
@@ -175,17 +166,8 @@ mod sim {
             )
             .unwrap();
             let out = d.join(format!("res-{name}"));
-            let o = graspsim(
-                &[
-                    "campaign",
-                    "--campaign",
-                    campaign.to_str().unwrap(),
-                    "--out",
-                    out.to_str().unwrap(),
-                ],
-                &root(),
-            );
-            assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+            let o = crate::common::cli::campaign(&campaign, &out, &root(), &[]);
+            assert!(o.status.success(), "{}", crate::common::cli::stderr(&o));
             results.push(rows(&out.join("trials.csv")));
         }
         assert_eq!(results[0].len(), 2);

@@ -1,27 +1,14 @@
 //! `--set` overrides and `[sensitivity]` studies, end to end.
 #![cfg(feature = "sim")] // needs the simulator (MuJoCo) or the graspsim binary
 
+mod common;
+
+use common::cli::{graspsim, stderr};
+use common::root;
 use graspsim::campaign::CampaignSpec;
 use graspsim::overrides::Overrides;
 use graspsim::world::{Models, default_models_dir};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-
-fn graspsim(args: &[&str], cwd: &Path) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_graspsim"))
-        .args(args)
-        .current_dir(cwd)
-        .output()
-        .expect("runs")
-}
-
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
 
 fn set(texts: &[&str]) -> Overrides {
     Overrides::parse(texts).unwrap()

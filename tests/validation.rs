@@ -6,37 +6,24 @@
 #![cfg(feature = "sim")] // needs the simulator (MuJoCo) or the graspsim binary
 
 mod common;
+use common::{copy_tree, root};
 
 use graspsim::campaign::{CampaignSpec, MAX_TRIALS, SceneRef, expand, expand_checked};
 use graspsim::world::Models;
 use graspsim::{Error, Result};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 use std::time::{Duration, Instant};
-
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
 
 /// Runs graspsim in `cwd`, failing the test when it still runs after `limit`.
 fn graspsim_within(args: &[&str], cwd: &Path, limit: Duration) -> Output {
-    common::output_within(
-        Command::new(env!("CARGO_BIN_EXE_graspsim"))
-            .args(args)
-            .current_dir(cwd),
-        limit,
-    )
-    .unwrap_or_else(|| panic!("graspsim {args:?} still running after {limit:?}"))
+    common::cli::graspsim_limited(args, cwd, &[], limit)
 }
 
 /// Asserts a clear refusal: exit 2, every one of `words` in stderr, no panic, no crashed trial.
 fn refused(o: &Output, words: &[&str]) -> String {
-    let e = String::from_utf8_lossy(&o.stderr).into_owned();
-    assert_eq!(o.status.code(), Some(2), "{e}");
-    for w in words {
-        assert!(e.contains(w), "expected `{w}` in: {e}");
-    }
-    assert!(!e.contains("panicked") && !e.contains("crashed"), "{e}");
+    let e = common::cli::refused(o, words);
+    assert!(!e.contains("crashed"), "{e}");
     e
 }
 
@@ -274,20 +261,6 @@ fn huge_counts_are_refused_at_once() {
         "{:?}",
         started.elapsed()
     );
-}
-
-/// Copies the directory tree `from` into `to`.
-fn copy_tree(from: &Path, to: &Path) {
-    std::fs::create_dir_all(to).unwrap();
-    for entry in std::fs::read_dir(from).unwrap() {
-        let path = entry.unwrap().path();
-        let target = to.join(path.file_name().unwrap());
-        if path.is_dir() {
-            copy_tree(&path, &target);
-        } else {
-            std::fs::copy(&path, &target).unwrap();
-        }
-    }
 }
 
 /// A copy of `models/` in `dir/models` with `old` replaced by `new` (once) in the file `file`.

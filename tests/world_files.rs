@@ -2,14 +2,13 @@
 //! the field and what was expected — never a panic.
 #![cfg(feature = "sim")] // needs the simulator (MuJoCo) or the graspsim binary
 
+mod common;
+
+use common::root;
 use graspsim::world::config::WorldConfig;
 use graspsim::world::objects::{ObjectLibrary, ObjectSpec};
 use graspsim::world::scene::{Scene, polygon_gap, world_footprint};
-use std::path::{Path, PathBuf};
-
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
+use std::path::Path;
 
 fn library() -> ObjectLibrary {
     ObjectLibrary::load_dir(&root().join("models/objects")).expect("shipped objects load")

@@ -3,6 +3,9 @@
 //! names with XML's markup characters reach MuJoCo exactly as given.
 #![cfg(feature = "sim")] // needs the simulator (MuJoCo) or the graspsim binary
 
+mod common;
+
+use common::copy_tree;
 use graspsim::exec::robot_trial::TrialSettings;
 use graspsim::exec::settle::settled_data;
 use graspsim::world::{Models, Scene, Shape};
@@ -206,21 +209,6 @@ fn copy_models(to: &Path) {
         std::fs::copy(src.join(entry), to.join(entry)).unwrap();
     }
     copy_tree(&src.join("objects"), &to.join("objects"));
-}
-
-/// Copies the folder `from` into `to`, subfolders included (objects/meshes/ holds the mesh
-/// objects' files).
-fn copy_tree(from: &Path, to: &Path) {
-    std::fs::create_dir_all(to).unwrap();
-    for entry in std::fs::read_dir(from).unwrap() {
-        let path = entry.unwrap().path();
-        let target = to.join(path.file_name().unwrap());
-        if path.is_dir() {
-            copy_tree(&path, &target);
-        } else {
-            std::fs::copy(&path, &target).unwrap();
-        }
-    }
 }
 
 /// What file input lets through: a models folder and a scene folder with `&` and `'` in their
