@@ -37,12 +37,12 @@ fn setup(d: &Path) {
     copy_tree(&root().join("models"), &d.join("models"));
 }
 
-/// `campaign --campaign two.toml --models models --out OUT` plus `extra`.
-fn run_two(d: &Path, out: &str, extra: &[&str]) -> Output {
+/// `campaign --campaign CAMPAIGN --models models --out OUT` plus `extra`, in `d`.
+fn run_in(d: &Path, campaign: &str, out: &str, extra: &[&str]) -> Output {
     let mut args = vec![
         "campaign",
         "--campaign",
-        "two.toml",
+        campaign,
         "--models",
         "models",
         "--out",
@@ -50,6 +50,11 @@ fn run_two(d: &Path, out: &str, extra: &[&str]) -> Output {
     ];
     args.extend_from_slice(extra);
     graspsim(&args, d)
+}
+
+/// [`run_in`] with `two.toml`.
+fn run_two(d: &Path, out: &str, extra: &[&str]) -> Output {
+    run_in(d, "two.toml", out, extra)
 }
 
 /// Keeps the header and the first row of `res/trials.csv`: an interrupted run.
@@ -337,19 +342,7 @@ fn a_merge_across_a_changed_override_model_file_or_campaign_is_refused() {
         root().join("scenes/paper/s03.toml").display()
     );
     std::fs::write(d.join("pair.toml"), &campaign).unwrap();
-    let run = |out: &str, extra: &[&str]| {
-        let mut args = vec![
-            "campaign",
-            "--campaign",
-            "pair.toml",
-            "--models",
-            "models",
-            "--out",
-            out,
-        ];
-        args.extend_from_slice(extra);
-        graspsim(&args, d)
-    };
+    let run = |out: &str, extra: &[&str]| run_in(d, "pair.toml", out, extra);
     ok(&run("single", &[]));
     ok(&run("s1", &["--shard", "1/2"]));
     ok(&run("s2", &["--shard", "2/2"]));

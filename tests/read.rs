@@ -196,17 +196,8 @@ mod sim {
         // Run from another folder: planner.py is found beside the campaign file.
         let run = |strict: bool, out: &str| {
             let out = d.join(out);
-            let mut args = vec![
-                "campaign",
-                "--campaign",
-                campaign.to_str().unwrap(),
-                "--out",
-                out.to_str().unwrap(),
-            ];
-            if strict {
-                args.push("--strict");
-            }
-            (graspsim(&args, &root()), out)
+            let extra: &[&str] = if strict { &["--strict"] } else { &[] };
+            (crate::common::cli::campaign(&campaign, &out, &root(), extra), out)
         };
         let (o, out) = run(false, "loose");
         let stderr = String::from_utf8_lossy(&o.stderr);
