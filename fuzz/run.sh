@@ -13,6 +13,7 @@
 # fuzz/out/<T>/default/{crashes,hangs}/; a fixed one is copied to fuzz/crashes/<T>/, where
 # tests/fuzz_corpus.rs runs it (with the whole corpus) on every `cargo test`.
 set -euo pipefail
+self="$(cd "$(dirname "$0")" && pwd)/$(basename "$0")" # for the stats after `fuzz` (any cwd)
 cd "$(dirname "$0")"
 ALL="pcd ply scene campaign models urdf obj stl"
 
@@ -65,7 +66,7 @@ case "$cmd" in
                 -i "out/in/$t" -o "out/$t" -- "target/release/$t" >"out/$t.log" 2>&1 &
         done
         wait
-        "$0" stats $targets
+        "$self" stats $targets
         ;;
     stats)
         targets=${*:-$ALL}
