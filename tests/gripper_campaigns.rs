@@ -80,7 +80,7 @@ fn models_with_test_grippers(dir: &Path) -> PathBuf {
 
 /// The opening of every gripper the campaign names, read from the gripper files.
 fn openings(models: &Path) -> BTreeMap<String, f64> {
-    let default = GripperSpec::load(&models.join("gripper.toml")).unwrap();
+    let default = GripperSpec::load(&models.join("grippers/ottobock_calliper.toml")).unwrap();
     let mut out = BTreeMap::from([(default.name.clone(), default.max_opening_m)]);
     for name in ["narrow_test", "wide_test"] {
         let g = GripperSpec::load(&models.join(format!("grippers/{name}.toml"))).unwrap();
@@ -349,7 +349,7 @@ fn an_unknown_gripper_exits_2_naming_the_campaign_the_key_and_the_grippers() {
         "bad.toml",
         "robot.grippers[2]",
         "no_such_hand",
-        "ottobock_calliper, narrow_test, wide_test",
+        "ottobock_calliper, franka_hand, narrow_test, robotiq_2f85, wide_test",
     ] {
         assert!(err.contains(needle), "{needle}: {err}");
     }

@@ -353,7 +353,7 @@ fn a_merge_across_a_changed_override_model_file_or_campaign_is_refused() {
         "s2set",
         &["--shard", "2/2", "--set", "gripper.finger_friction*=0.7"],
     ));
-    let gripper = d.join("models/gripper.toml");
+    let gripper = d.join("models/grippers/ottobock_calliper.toml");
     let original = std::fs::read_to_string(&gripper).unwrap();
     std::fs::write(&gripper, format!("{original}\n# an edit\n")).unwrap();
     ok(&run("s2model", &["--shard", "2/2"]));
@@ -369,7 +369,7 @@ fn a_merge_across_a_changed_override_model_file_or_campaign_is_refused() {
         ),
         (
             "s2model",
-            "same campaign, other configuration: the models file gripper.toml differs",
+            "same campaign, other configuration: the models file grippers/ottobock_calliper.toml differs",
         ),
         ("s2campaign", "different campaigns: the campaign file differs"),
     ] {

@@ -155,8 +155,9 @@ pub struct RobotIndex {
     pub finger_actuators: [usize; 2],
     /// Ranges of `finger_thumb`, `finger_index` (half-openings), metres.
     pub finger_range: [[f64; 2]; 2],
-    /// Geom ids of `pad_thumb`, `pad_index`.
-    pub pad_geoms: [usize; 2],
+    /// Geom ids of each finger's shapes (`pad_thumb`, `pad_thumb_1`, ...; `pad_index`, ...): a
+    /// finger of several shapes (a parallel jaw's base, web and fingertip) touches with any.
+    pub pad_geoms: [Vec<usize>; 2],
     /// Body id of `hand`.
     pub hand_body: usize,
     /// Per geom id: true when the geom belongs to the robot (the `arm_base` subtree).
@@ -207,14 +208,21 @@ impl RobotIndex {
         let mut finger_dof = [0; 2];
         let mut finger_actuators = [0; 2];
         let mut finger_range = [[0.0; 2]; 2];
-        let mut pad_geoms = [0; 2];
+        let mut pad_geoms: [Vec<usize>; 2] = [Vec::new(), Vec::new()];
         for (k, f) in ["thumb", "index"].iter().enumerate() {
             let j = id(MjtObjBase::mjOBJ_JOINT, &format!("finger_{f}"))?;
             finger_qpos[k] = model.jnt_qposadr()[j] as usize;
             finger_dof[k] = model.jnt_dofadr()[j] as usize;
             finger_range[k] = model.jnt_range()[j];
             finger_actuators[k] = id(MjtObjBase::mjOBJ_ACTUATOR, &format!("grip_{f}"))?;
-            pad_geoms[k] = id(MjtObjBase::mjOBJ_GEOM, &format!("pad_{f}"))?;
+            pad_geoms[k].push(id(MjtObjBase::mjOBJ_GEOM, &format!("pad_{f}"))?);
+            // The finger's further shapes, named as src/world/arm/mjcf.rs's `geom_names` does.
+            for n in 1.. {
+                match model.name_to_id(MjtObjBase::mjOBJ_GEOM, &format!("pad_{f}_{n}")) {
+                    Some(g) => pad_geoms[k].push(g),
+                    None => break,
+                }
+            }
         }
         let hand_body = id(MjtObjBase::mjOBJ_BODY, "hand")?;
         let base = id(MjtObjBase::mjOBJ_BODY, "arm_base")?;

@@ -211,8 +211,10 @@ impl<'m> Run<'m, '_> {
                 continue;
             }
             let (g1, g2) = (g1 as usize, g2 as usize);
-            for (k, &pad) in self.robot.pad_geoms.iter().enumerate() {
-                if (g1 == pad && self.target_geom[g2]) || (g2 == pad && self.target_geom[g1]) {
+            for (k, pads) in self.robot.pad_geoms.iter().enumerate() {
+                if (pads.contains(&g1) && self.target_geom[g2])
+                    || (pads.contains(&g2) && self.target_geom[g1])
+                {
                     touch[k] = true;
                 }
             }
