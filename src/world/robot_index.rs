@@ -155,8 +155,9 @@ pub struct RobotIndex {
     pub finger_actuators: [usize; 2],
     /// Ranges of `finger_thumb`, `finger_index` (half-openings), metres.
     pub finger_range: [[f64; 2]; 2],
-    /// Geom ids of each finger's shapes (`pad_thumb`, `pad_thumb_1`, ...; `pad_index`, ...): a
-    /// finger of several shapes (a parallel jaw's base, web and fingertip) touches with any.
+    /// Geom ids of each finger's shapes (the geoms of the body its joint moves: `pad_thumb`,
+    /// `pad_thumb_1`, ...): a finger of several shapes (a parallel jaw's base, web and fingertip)
+    /// touches with any.
     pub pad_geoms: [Vec<usize>; 2],
     /// Body id of `hand`.
     pub hand_body: usize,
@@ -215,14 +216,13 @@ impl RobotIndex {
             finger_dof[k] = model.jnt_dofadr()[j] as usize;
             finger_range[k] = model.jnt_range()[j];
             finger_actuators[k] = id(MjtObjBase::mjOBJ_ACTUATOR, &format!("grip_{f}"))?;
-            pad_geoms[k].push(id(MjtObjBase::mjOBJ_GEOM, &format!("pad_{f}"))?);
-            // The finger's further shapes, named as src/world/arm/mjcf.rs's `geom_names` does.
-            for n in 1.. {
-                match model.name_to_id(MjtObjBase::mjOBJ_GEOM, &format!("pad_{f}_{n}")) {
-                    Some(g) => pad_geoms[k].push(g),
-                    None => break,
-                }
-            }
+            // Every geom of the body the finger's joint moves (its pad and any further shape).
+            id(MjtObjBase::mjOBJ_GEOM, &format!("pad_{f}"))?;
+            let finger_body = model.jnt_bodyid()[j];
+            let geom_body = model.geom_bodyid();
+            pad_geoms[k] = (0..geom_body.len())
+                .filter(|&g| geom_body[g] == finger_body)
+                .collect();
         }
         let hand_body = id(MjtObjBase::mjOBJ_BODY, "hand")?;
         let base = id(MjtObjBase::mjOBJ_BODY, "arm_base")?;
